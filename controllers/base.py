@@ -1,0 +1,126 @@
+"""The controller API: one small protocol, a reference window type and a registry.
+
+A controller is reset with the nominal ``RobotModel`` and the sampling period Ts, then maps
+(step index k, measurement at k, reference window w(k+1 ... k+N)) to the three drive forces
+u(k) [N], held by the plant over [k Ts, (k+1) Ts). Controllers see only what the sensors give
+(``sliding_star.plant.Measurement``: drive encoders and the platform position computed from
+them), never the plant's internal state.
+
+A user's controller plugs in by implementing ``reset`` and ``control`` (and ``horizon``) and
+registering a factory::
+
+    from controllers import register
+
+    @register("my-pd")
+    def make_my_pd(kp: float = 1e4, kd: float = 200.0):
+        return MyPD(kp, kd)
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+from sliding_star.errors import ParameterError
+from sliding_star.model import RobotModel
+from sliding_star.plant import Measurement
+
+
+@dataclass(frozen=True)
+class ReferenceWindow:
+    """Desired values over a controller's horizon: samples k+1 ... k+N.
+
+    Attributes
+    ----------
+    position : ndarray, shape (N, 2)
+        w(k+1) ... w(k+N), platform positions [m].
+    velocity : ndarray, shape (N, 2)
+        Desired velocities [m/s].
+    acceleration : ndarray, shape (N, 2)
+        Desired accelerations [m/s^2].
+    """
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.position.shape[0])
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """What every controller implements.
+
+    Attributes
+    ----------
+    horizon : int
+        Number N of future reference samples the controller wants in each window (>= 1).
+    """
+
+    horizon: int
+
+    def reset(self, model: RobotModel, ts: float) -> None:
+        """Prepare a run with the nominal model and the sampling period Ts [s]."""
+
+    def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
+        """Drive forces u(k) (3,) [N] from the measurement at step k and w(k+1 ... k+N)."""
+
+
+Factory = Callable[..., Controller]
+_REGISTRY: dict[str, Factory] = {}
+
+
+def register(name: str) -> Callable[[Factory], Factory]:
+    """Decorator registering a controller factory under ``name`` (lower case, no '+')."""
+    if not name or "+" in name or name != name.lower():
+        raise ParameterError(f"controller name must be lower case without '+', got {name!r}")
+
+    def deco(factory: Factory) -> Factory:
+        _REGISTRY[name] = factory
+        return factory
+
+    return deco
+
+
+def available() -> list[str]:
+    """Names of the registered controllers (a '+gravity' suffix composes gravity compensation)."""
+    return sorted(_REGISTRY)
+
+
+def make(name: str, **params: Any) -> Controller:
+    """Make a controller by name.
+
+    ``"NAME+gravity"`` wraps controller NAME with gravity compensation (``GravityCompensated``).
+
+    Parameters
+    ----------
+    name : str
+        Registered name, optionally with ``+gravity``.
+    **params
+        Parameters of the controller's factory.
+
+    Raises
+    ------
+    ParameterError
+        Unknown name (with a did-you-mean) or parameters the factory does not take.
+    """
+    base, plus, extra = name.partition("+")
+    if plus and extra != "gravity":
+        raise ParameterError(f"unknown controller composition {name!r}: only 'NAME+gravity' is defined")
+    if base not in _REGISTRY:
+        close = difflib.get_close_matches(base, available(), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParameterError(f"unknown controller {base!r}{hint}; known: {', '.join(available())}")
+    try:
+        ctrl = _REGISTRY[base](**params)
+    except TypeError as exc:
+        raise ParameterError(f"controller {base!r}: {exc}") from None
+    if plus:
+        from controllers.gravity import GravityCompensated
+
+        ctrl = GravityCompensated(ctrl)
+    return ctrl
