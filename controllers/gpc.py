@@ -1,0 +1,351 @@
+"""The GPC core: pure functions on any discrete linear model (A, B, C).
+
+Used by the GPC controllers and by the predictive trajectory planners. Nothing here knows the
+robot; every function works on any state-space model
+
+    X(k+1) = A X(k) + B u(k),    y(k) = C X(k)                                   (10)
+
+with nx states, nu inputs and ny outputs.
+
+Conventions
+-----------
+* Stacked vectors are flat and time-major: ``U = [u(k); u(k+1); ...; u(k+N-1)]`` (N*nu,),
+  ``Y = [y(k+1); ...; y(k+N)]`` (N*ny,); ``U.reshape(N, nu)`` gives one row per step.
+* Penalizations are the paper's *square-root* weights Q̄ of (17): the criterion is
+  ``sum_j ||qy * (ŷ(k+j) - w(k+j))||^2 + sum_j ||qu * u(k+j-1)||^2``, so the equivalent
+  quadratic weights are ``Q = C^T diag(qy)^2 C`` and ``R = diag(qu)^2``.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+import scipy.linalg as sla
+
+from sliding_star.errors import ParameterError
+
+__all__ = [
+    "prediction_matrices",
+    "solve_criterion",
+    "solve_least_squares",
+    "zoh_discretize",
+    "validate_horizons",
+    "validate_penalization",
+]
+
+
+# --------------------------------------------------------------------------------- validation
+def _is_int(v: object) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def validate_horizons(n: int, n_o: int = 0, n_u: int | None = None) -> tuple[int, int, int]:
+    """Check the horizons of criterion (17) and return them as ints.
+
+    Parameters
+    ----------
+    n : int
+        Prediction horizon N >= 1 [samples].
+    n_o : int
+        Initial insensitivity N_o, 0 <= N_o <= N - 1: outputs k+1 ... k+N_o are not penalised.
+    n_u : int, optional
+        Control horizon N_u, 1 <= N_u <= N (default N): inputs beyond it are held.
+
+    Raises
+    ------
+    ParameterError
+        One line naming the horizon and its allowed range.
+    """
+    if not _is_int(n) or n < 1:
+        raise ParameterError(f"horizon N must be an integer >= 1, got {n!r}")
+    n = int(n)
+    if n_u is None:
+        n_u = n
+    if not _is_int(n_o) or not 0 <= n_o <= n - 1:
+        raise ParameterError(f"horizon N_o must be an integer in [0, N-1] = [0, {n - 1}], got {n_o!r}")
+    if not _is_int(n_u) or not 1 <= n_u <= n:
+        raise ParameterError(f"horizon N_u must be an integer in [1, N] = [1, {n}], got {n_u!r}")
+    return n, int(n_o), int(n_u)
+
+
+def validate_penalization(name: str, value: object, rows: int, width: int) -> np.ndarray:
+    """Broadcast a penalization to shape (rows, width) and check it is finite and >= 0.
+
+    Parameters
+    ----------
+    name : str
+        Name used in the error message (``qy``, ``qu``).
+    value : float or array_like
+        Scalar, one weight per component (width,), or one row per step (rows, width).
+    rows, width : int
+        Target shape.
+
+    Raises
+    ------
+    ParameterError
+        Non-finite, negative or wrongly shaped penalization.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"penalization {name} must be a number >= 0 or an array of them, got {value!r}") from None
+    if arr.ndim > 2 or (arr.ndim >= 1 and arr.shape[-1] != width) or (arr.ndim == 2 and arr.shape[0] != rows):
+        raise ParameterError(
+            f"penalization {name} must be a scalar, shape ({width},) or ({rows}, {width}), got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+        raise ParameterError(f"penalization {name} must be finite and >= 0 (allowed range [0, inf)), got {value!r}")
+    return np.broadcast_to(arr, (rows, width))
+
+
+# ----------------------------------------------------------------------------- discretization
+def zoh_discretize(a_c: np.ndarray, b_c: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization of X' = A_c X + B_c u.
+
+    ``A = exp(A_c Ts)``, ``B = int_0^Ts exp(A_c s) ds B_c``, both from one matrix exponential of
+    the block matrix ``[[A_c, B_c], [0, 0]] Ts`` (Van Loan), so singular A_c (the robot's
+    double integrators) is handled exactly.
+
+    Parameters
+    ----------
+    a_c : array_like, shape (nx, nx)
+        Continuous state matrix [1/s].
+    b_c : array_like, shape (nx, nu)
+        Continuous input matrix.
+    ts : float
+        Sampling period [s], > 0.
+
+    Returns
+    -------
+    A : ndarray, shape (nx, nx)
+    B : ndarray, shape (nx, nu)
+    """
+    a_c = np.asarray(a_c, dtype=float)
+    b_c = np.asarray(b_c, dtype=float)
+    if b_c.ndim == 1:
+        b_c = b_c[:, None]
+    nx = a_c.shape[0]
+    if a_c.shape != (nx, nx) or b_c.shape[0] != nx:
+        raise ParameterError(f"zoh_discretize: A_c must be square and B_c have {nx} rows, got {a_c.shape}, {b_c.shape}")
+    if not (np.isfinite(ts) and ts > 0):
+        raise ParameterError(f"Ts must be a positive number of seconds, got {ts!r}")
+    nu = b_c.shape[1]
+    m = np.zeros((nx + nu, nx + nu))
+    m[:nx, :nx] = a_c * ts
+    m[:nx, nx:] = b_c * ts
+    e = sla.expm(m)
+    return e[:nx, :nx].copy(), e[:nx, nx:].copy()
+
+
+# -------------------------------------------------------------------------- prediction (11)-(12)
+def prediction_matrices(a: np.ndarray, b: np.ndarray, c: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Equations of predictions (11)-(12): ``Y = F X(k) + G U`` over the horizon N.
+
+    Built by the recursion ``P_0 = C``, ``H_j = P_{j-1} B = C A^(j-1) B``,
+    ``P_j = P_{j-1} A = C A^j`` (no matrix powers), then G is filled as a block lower-triangular
+    Toeplitz matrix of the Markov parameters H_j.
+
+    Parameters
+    ----------
+    a : array_like, shape (nx, nx)
+    b : array_like, shape (nx, nu)
+    c : array_like, shape (ny, nx)
+    n : int
+        Prediction horizon N >= 1.
+
+    Returns
+    -------
+    F : ndarray, shape (N*ny, nx)
+        Block rows C A, C A^2, ..., C A^N (the free response, eq. (12) ``f = F X(k)``).
+    G : ndarray, shape (N*ny, N*nu)
+        Block (i, l) = C A^(i-l) B for i >= l, zero above the diagonal, eq. (12).
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    c = np.asarray(c, dtype=float)
+    if b.ndim == 1:
+        b = b[:, None]
+    if c.ndim == 1:
+        c = c[None, :]
+    nx = a.shape[0]
+    if a.shape != (nx, nx) or b.shape[0] != nx or c.shape[1] != nx:
+        raise ParameterError(
+            f"prediction_matrices: need A (nx, nx), B (nx, nu), C (ny, nx); got {a.shape}, {b.shape}, {c.shape}"
+        )
+    n, _, _ = validate_horizons(n)
+    ny, nu = c.shape[0], b.shape[1]
+    f = np.empty((n * ny, nx))
+    h = np.empty((n * ny, nu))  # stacked Markov parameters C A^(j-1) B, j = 1..N
+    p = c
+    for j in range(n):
+        rows = slice(j * ny, (j + 1) * ny)
+        h[rows] = p @ b  # C A^j B, eq. (11)
+        p = p @ a
+        f[rows] = p  # C A^(j+1), eq. (12)
+    g = np.zeros((n * ny, n * nu))
+    for l in range(n):  # block column l holds H_1 ... H_(N-l) from block row l down, eq. (12)
+        g[l * ny :, l * nu : (l + 1) * nu] = h[: (n - l) * ny]
+    return f, g
+
+
+# --------------------------------------------------------------------------- criterion (17)-(19)
+def solve_least_squares(m: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Minimum-norm least-squares solution of ``m x ≈ rhs`` by orthogonal-triangular decomposition.
+
+    QR with column pivoting ``m P = Q R``; if R is numerically rank deficient (rank r), a
+    second QR of the first r rows of R transposed completes the orthogonal decomposition and
+    gives the minimum-norm solution (the remark under (19): redundant inputs, qu = 0).
+
+    Parameters
+    ----------
+    m : ndarray, shape (rows, cols)
+    rhs : ndarray, shape (rows,)
+
+    Returns
+    -------
+    x : ndarray, shape (cols,)
+    """
+    q, r, perm = sla.qr(m, mode="economic", pivoting=True, check_finite=False)
+    qtb = q.T @ rhs
+    cols = m.shape[1]
+    diag = np.abs(np.diag(r))
+    if diag.size == 0 or diag[0] == 0.0:
+        return np.zeros(cols)
+    tol = max(m.shape) * np.finfo(float).eps * diag[0]
+    rank = int(np.count_nonzero(diag > tol))
+    x = np.empty(cols)
+    if rank == cols:
+        x[perm] = sla.solve_triangular(r, qtb, check_finite=False)
+        return x
+    # Complete orthogonal decomposition: R[:r] = T^T Z^T with Z (cols, r) orthonormal.
+    z, t = sla.qr(r[:rank].T, mode="economic", check_finite=False)
+    x[perm] = z @ sla.solve_triangular(t, qtb[:rank], trans="T", check_finite=False)
+    return x
+
+
+def _infer_dims(f: np.ndarray, g: np.ndarray, w: np.ndarray, qy: np.ndarray, qu: np.ndarray) -> tuple[int, int, int]:
+    rows, cols = g.shape
+    if w.ndim == 2:
+        n, ny = w.shape
+    elif qy.ndim >= 1:
+        ny = qy.shape[-1]
+        n = rows // ny if ny else 0
+    elif qu.ndim >= 1:
+        nu = qu.shape[-1]
+        n = cols // nu if nu else 0
+        ny = rows // n if n else 0
+    else:
+        raise ParameterError("solve_criterion: pass w with shape (N, ny) (or qy / qu as per-component arrays) so N is known")
+    if n < 1 or ny < 1 or n * ny != rows or cols % n:
+        raise ParameterError(f"solve_criterion: G {g.shape} does not fit N = {n} steps of {ny} outputs")
+    return n, ny, cols // n
+
+
+def solve_criterion(
+    f: np.ndarray,
+    g: np.ndarray,
+    x: np.ndarray,
+    w: np.ndarray,
+    qy: float | np.ndarray,
+    qu: float | np.ndarray,
+    n_o: int,
+    n_u: int,
+) -> np.ndarray:
+    """Minimise criterion (17)-(18) in square-root form (19) by orthogonal-triangular decomposition.
+
+    ``J = sum_{j=N_o+1}^{N} ||qy_j * (ŷ(k+j) - w(k+j))||^2 + sum_{j=1}^{N_u} ||qu_j * u(k+j-1)||^2``
+    with ``ŷ = F x + G U`` and the inputs beyond the control horizon held at their last value,
+    ``u(k+j) = u(k+N_u-1)`` for j >= N_u. The stacked system
+    ``[Qy G M; Qu] V = [Qy (w - F x); 0]`` (19) (M repeats the last free move) is solved in the
+    least-squares sense by QR with column pivoting; a rank-deficient system (redundant inputs with
+    qu = 0) gets its minimum-norm solution.
+
+    Parameters
+    ----------
+    f : ndarray, shape (N*ny, nx)
+        Free-response matrix of ``prediction_matrices``.
+    g : ndarray, shape (N*ny, N*nu)
+        Forced-response matrix of ``prediction_matrices``.
+    x : ndarray, shape (nx,)
+        Current state X(k).
+    w : ndarray, shape (N, ny) or (N*ny,)
+        Desired outputs w(k+1) ... w(k+N). Give it 2-D (or give qy as an (ny,) array) so N
+        and ny are known.
+    qy : float or ndarray, shape (ny,) or (N, ny)
+        Output penalization Q̄_y (square-root weight, >= 0); per step if 2-D.
+    qu : float or ndarray, shape (nu,) or (N_u, nu)
+        Input penalization Q̄_u (square-root weight, >= 0); per step if 2-D.
+    n_o : int
+        Initial insensitivity N_o in [0, N-1].
+    n_u : int
+        Control horizon N_u in [1, N].
+
+    Returns
+    -------
+    U : ndarray, shape (N*nu,)
+        The optimal input sequence u(k) ... u(k+N-1), flat and time-major (entries beyond N_u
+        repeat u(k+N_u-1)); the controller applies ``U[:nu]``.
+
+    Raises
+    ------
+    ParameterError
+        Invalid horizons or penalizations (one line naming the parameter and the allowed range),
+        or inconsistent shapes.
+    """
+    f = np.asarray(f, dtype=float)
+    g = np.asarray(g, dtype=float)
+    x = np.asarray(x, dtype=float).reshape(-1)
+    w_arr = np.asarray(w, dtype=float)
+    qy_arr = np.asarray(qy, dtype=float) if not isinstance(qy, str) else qy
+    qu_arr = np.asarray(qu, dtype=float) if not isinstance(qu, str) else qu
+    if isinstance(qy_arr, str) or isinstance(qu_arr, str):
+        raise ParameterError("penalizations qy and qu must be numbers >= 0 (allowed range [0, inf))")
+    n, ny, nu = _infer_dims(f, g, w_arr, qy_arr, qu_arr)
+    n, n_o, n_u = validate_horizons(n, n_o, n_u)
+    if f.shape != (n * ny, x.size) or w_arr.size != n * ny:
+        raise ParameterError(f"solve_criterion: F {f.shape}, x {x.shape}, w {w_arr.shape} do not fit N = {n}, ny = {ny}")
+    qy_b = validate_penalization("qy", qy_arr, n, ny)
+    qu_b = validate_penalization("qu", qu_arr, n_u, nu)
+    v = _solve(f, g, x, w_arr.reshape(-1), qy_b.reshape(-1), qu_b.reshape(-1), n, ny, nu, n_o, n_u)
+    return hold_inputs(v, n, nu)
+
+
+def hold_inputs(v: np.ndarray, n: int, nu: int) -> np.ndarray:
+    """Expand the N_u free moves V (N_u*nu,) to the full sequence U (N*nu,) by holding the last."""
+    n_u = v.size // nu
+    if n_u == n:
+        return v
+    return np.concatenate([v, np.tile(v[-nu:], n - n_u)])
+
+
+def _solve(
+    f: np.ndarray,
+    g: np.ndarray,
+    x: np.ndarray,
+    w: np.ndarray,
+    qy: np.ndarray,
+    qu: np.ndarray,
+    n: int,
+    ny: int,
+    nu: int,
+    n_o: int,
+    n_u: int,
+) -> np.ndarray:
+    """Unchecked core of ``solve_criterion``: weights already flat (N*ny,), (N_u*nu,).
+
+    Returns the N_u free moves V (N_u*nu,).
+    """
+    r0 = n_o * ny  # outputs k+1 ... k+N_o are free, eq. (17)
+    gs = g[r0:, : n_u * nu]
+    if n_u < n:  # inputs beyond N_u equal u(k+N_u-1): sum their columns into the last free move
+        gs = gs.copy()
+        gs[:, (n_u - 1) * nu :] = g[r0:, (n_u - 1) * nu :].reshape(-1, n - n_u + 1, nu).sum(axis=1)
+    qyv = qy[r0:]
+    m_rows = gs.shape[0]
+    stacked = np.empty((m_rows + n_u * nu, n_u * nu))
+    stacked[:m_rows] = qyv[:, None] * gs  # Qy G, eq. (19)
+    stacked[m_rows:] = np.diag(qu)  # Qu, eq. (19)
+    rhs = np.zeros(m_rows + n_u * nu)
+    rhs[:m_rows] = qyv * (w[r0:] - f[r0:] @ x)  # Qy (w - f), eq. (19)
+    return solve_least_squares(stacked, rhs)
