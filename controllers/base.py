@@ -91,6 +91,24 @@ def available() -> list[str]:
     return sorted(_REGISTRY)
 
 
+def factory(name: str) -> Factory:
+    """The factory registered for ``name`` (the part before any ``+gravity``).
+
+    Raises
+    ------
+    ParameterError
+        Unknown name (with a did-you-mean) or an unknown composition.
+    """
+    base, plus, extra = name.partition("+")
+    if plus and extra != "gravity":
+        raise ParameterError(f"unknown controller composition {name!r}: only 'NAME+gravity' is defined")
+    if base not in _REGISTRY:
+        close = difflib.get_close_matches(base, available(), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParameterError(f"unknown controller {base!r}{hint}; known: {', '.join(available())}")
+    return _REGISTRY[base]
+
+
 def make(name: str, **params: Any) -> Controller:
     """Make a controller by name.
 
@@ -108,18 +126,12 @@ def make(name: str, **params: Any) -> Controller:
     ParameterError
         Unknown name (with a did-you-mean) or parameters the factory does not take.
     """
-    base, plus, extra = name.partition("+")
-    if plus and extra != "gravity":
-        raise ParameterError(f"unknown controller composition {name!r}: only 'NAME+gravity' is defined")
-    if base not in _REGISTRY:
-        close = difflib.get_close_matches(base, available(), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ParameterError(f"unknown controller {base!r}{hint}; known: {', '.join(available())}")
+    make_one = factory(name)
     try:
-        ctrl = _REGISTRY[base](**params)
+        ctrl = make_one(**params)
     except TypeError as exc:
-        raise ParameterError(f"controller {base!r}: {exc}") from None
-    if plus:
+        raise ParameterError(f"controller {name!r}: {exc}") from None
+    if name.endswith("+gravity"):
         from controllers.gravity import GravityCompensated
 
         ctrl = GravityCompensated(ctrl)

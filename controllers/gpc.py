@@ -134,8 +134,32 @@ def zoh_discretize(a_c: np.ndarray, b_c: np.ndarray, ts: float) -> tuple[np.ndar
     m = np.zeros((nx + nu, nx + nu))
     m[:nx, :nx] = a_c * ts
     m[:nx, nx:] = b_c * ts
-    e = sla.expm(m)
+    e = _expm(m)
     return e[:nx, :nx].copy(), e[:nx, nx:].copy()
+
+
+#: Below this 1-norm the Taylor series of exp(M) to order 12 is exact to rounding
+#: (remainder <= 0.1^13 / 13! < 1e-22 relative).
+_TAYLOR_NORM = 0.1
+_TAYLOR_ORDER = 12
+
+
+def _expm(m: np.ndarray) -> np.ndarray:
+    """exp(M): Taylor series for the small-norm matrices of sampled robot models, else scipy."""
+    if not np.abs(m).sum(axis=0).max() <= _TAYLOR_NORM:
+        return sla.expm(m)
+    # Order K: smallest with remainder norm^(K+1)/(K+1)! below 1e-20 (K <= 12).
+    norm = float(np.abs(m).sum(axis=0).max())
+    order, term = 1, norm
+    while order < _TAYLOR_ORDER and term * norm / (order + 1) > 1e-20:
+        order += 1
+        term *= norm / order
+    # Horner form: I + M (I + M/2 (I + M/3 (... (I + M/K)))).
+    eye = np.eye(m.shape[0])
+    e = eye + m / order
+    for j in range(order - 1, 0, -1):
+        e = eye + (m @ e) / j
+    return e
 
 
 # -------------------------------------------------------------------------- prediction (11)-(12)
@@ -222,6 +246,26 @@ def solve_least_squares(m: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     z, t = sla.qr(r[:rank].T, mode="economic", check_finite=False)
     x[perm] = z @ sla.solve_triangular(t, qtb[:rank], trans="T", check_finite=False)
     return x
+
+
+def _solve_full_rank(m: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Least squares for a stacked system (19) known to have full column rank (all qu > 0).
+
+    One Householder QR (LAPACK geqrf) of ``[m | rhs]``: its last column holds Q^T rhs, then one
+    triangular solve. Falls back to the pivoted solver if R is numerically singular.
+    """
+    cols = m.shape[1]
+    aug = np.empty((m.shape[0], cols + 1), order="F")
+    aug[:, :cols] = m
+    aug[:, cols] = rhs
+    qr, _, _, info = _geqrf(aug, overwrite_a=True)
+    diag = np.abs(np.diag(qr[:cols, :cols]))
+    if info != 0 or diag.min() <= max(m.shape) * np.finfo(float).eps * diag.max():
+        return solve_least_squares(m, rhs)
+    return sla.solve_triangular(qr[:cols, :cols], qr[:cols, cols], check_finite=False)
+
+
+_geqrf = sla.lapack.get_lapack_funcs("geqrf", dtype=np.float64)
 
 
 def _infer_dims(f: np.ndarray, g: np.ndarray, w: np.ndarray, qy: np.ndarray, qu: np.ndarray) -> tuple[int, int, int]:
@@ -348,4 +392,6 @@ def _solve(
     stacked[m_rows:] = np.diag(qu)  # Qu, eq. (19)
     rhs = np.zeros(m_rows + n_u * nu)
     rhs[:m_rows] = qyv * (w[r0:] - f[r0:] @ x)  # Qy (w - f), eq. (19)
-    return solve_least_squares(stacked, rhs)
+    if qu.size and qu.min() > 0.0:  # Qu block makes the columns independent: plain QR suffices
+        return _solve_full_rank(stacked, rhs)
+    return solve_least_squares(stacked, rhs)  # possibly rank deficient: minimum-norm solution

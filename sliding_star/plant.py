@@ -94,6 +94,7 @@ class Plant:
         self._act_qadr = self.geometry.qadr_drive
         self._tip_sites = [model.site(n).id for n in mjcf.TIP_SITES]
         self._platform_site = model.site(mjcf.PLATFORM).id
+        self._platform_body = model.body(mjcf.PLATFORM).id
         self.max_loop_violation = 0.0
         self.reset()
 
@@ -143,6 +144,7 @@ class Plant:
         self.data.qvel[:] = qvel
         mujoco.mj_forward(self.model, self.data)
         self.max_loop_violation = self.loop_violation()
+        self.step_loop_violation = self.max_loop_violation
         self.last_u = np.zeros(3)
 
     @property
@@ -199,7 +201,7 @@ class Plant:
         applied = self.saturate(u)
         self.data.ctrl[:] = applied
         m, d = self.model, self.data
-        worst = self.max_loop_violation
+        worst = 0.0
         for _ in range(self.n_sub):
             mujoco.mj_step(m, d)
             # After mj_step the kinematics describe an earlier stage: recompute them at the new
@@ -208,9 +210,17 @@ class Plant:
             worst = max(worst, self.loop_violation())
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(d.qpos)):
             raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
-        self.max_loop_violation = worst
+        self.step_loop_violation = worst
+        self.max_loop_violation = max(self.max_loop_violation, worst)
         self.last_u = applied
         return applied
+
+    def set_platform_force(self, force: np.ndarray) -> None:
+        """Apply an external force (2,) [N] in x, z at the platform (a disturbance), held until
+        changed."""
+        f = np.asarray(force, dtype=float)
+        self.data.xfrc_applied[self._platform_body, :] = 0.0
+        self.data.xfrc_applied[self._platform_body, [0, 2]] = f
 
     def current(self, u: np.ndarray) -> np.ndarray:
         """Drive currents [A] for drive forces u [N]: i = u / k_F."""

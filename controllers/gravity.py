@@ -1,0 +1,85 @@
+"""Gravity compensation (section 2.1): alone (registry name ``"gravity"``) or around any controller.
+
+The compensation is the minimum-norm set of drive forces holding the platform against gravity at
+the *measured* position, ``u_g = distribute(y, 0)`` from (6) with F = 0, i.e.
+``u_g = -J (J^T J)^-1 F_g(y)`` with F_g from (4): it has no internal (antagonistic) part.
+``controllers.make("NAME+gravity")`` wraps controller NAME in ``GravityCompensated``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.base import Controller, ReferenceWindow, register
+from controllers.gpc_full import check_ts
+from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.model import RobotModel
+from sliding_star.plant import Measurement
+
+__all__ = ["GravityCompensation", "GravityCompensated", "gravity_compensation"]
+
+
+def gravity_compensation(model: RobotModel, y: np.ndarray) -> np.ndarray:
+    """Minimum-norm drive forces (3,) [N] holding the platform at y (2,) [m], eqs. (4), (6)."""
+    y = np.asarray(y, dtype=float)
+    if y.shape != (2,) or not np.all(np.isfinite(y)):
+        raise NumericalError(f"gravity compensation: measured position must be 2 finite numbers, got {y!r}")
+    return model.distribute(y, np.zeros(2))  # eq. (6) with F = 0
+
+
+class GravityCompensation:
+    """Gravity compensation alone: u(k) = distribute(y(k), 0). Horizon 1 (ignores w)."""
+
+    horizon = 1
+
+    def __init__(self) -> None:
+        self._model: RobotModel | None = None
+
+    def reset(self, model: RobotModel, ts: float) -> None:
+        """Keep the nominal model; Ts [s] is only validated."""
+        check_ts(ts)
+        self._model = model
+
+    def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
+        """Drive forces (3,) [N] that hold the platform at the measured position."""
+        if self._model is None:
+            raise ParameterError("controller used before reset(model, ts)")
+        return gravity_compensation(self._model, measurement.y)
+
+
+class GravityCompensated:
+    """Wrap a controller and add gravity compensation at the measured position.
+
+    ``u(k) = inner.control(k, measurement, reference) + distribute(y(k), 0)``.
+
+    Parameters
+    ----------
+    inner : Controller
+        Any controller following the protocol of ``controllers.base``.
+    """
+
+    def __init__(self, inner: Controller) -> None:
+        self.inner = inner
+        self.horizon = inner.horizon
+        self._model: RobotModel | None = None
+
+    def reset(self, model: RobotModel, ts: float) -> None:
+        """Reset the inner controller and keep the nominal model."""
+        self.inner.reset(model, ts)
+        self.horizon = self.inner.horizon
+        self._model = model
+
+    def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
+        """Inner drive forces plus gravity compensation (3,) [N]."""
+        if self._model is None:
+            raise ParameterError("controller used before reset(model, ts)")
+        u = np.asarray(self.inner.control(k, measurement, reference), dtype=float)
+        if u.shape != (3,) or not np.all(np.isfinite(u)):
+            raise NumericalError(f"controller output must be 3 finite forces in N, got {u!r} at step {k}")
+        return u + gravity_compensation(self._model, measurement.y)
+
+
+@register("gravity")
+def make_gravity() -> GravityCompensation:
+    """Gravity compensation alone."""
+    return GravityCompensation()

@@ -1,0 +1,146 @@
+"""Dynamically optimal curve-based design, the paper's section 4.2.1, eqs. (25)-(26).
+
+Only the start and the end point and the time T are given. GPC on the nominal model designs the
+resultant forces F with the desired values w = the end point, and only the last k outputs
+penalised (initial insensitivity N_o = N - k, k = 2 the order of the model (5) in each output),
+so the criterion (25) holds the rows of G and (w - f) of the last k predicted outputs only. The
+horizon shrinks, N = N_max = T/Ts, N_max - 1, ..., N_min (26), N_min > k, so the end point is
+aimed at time T; the model is re-linearized by differences (7)-(9) at every step. The forces
+spread the input energy over [0, T]; applied to the nonlinear model they give the trajectory.
+
+The design runs at a design period ``ts_design`` (default 10 ms: N_max = T/ts_design stays
+small enough for the QR of (19) at every step); the result is the nominal model's response to the
+designed forces sampled at the output period ``ts`` (a divisor of ts_design).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from controllers.gpc import prediction_matrices, solve_criterion
+from planners.dynamic import C_OUT, check_design_period, check_drive_limits, check_point, linear_model, resample_design
+from planners.trajectory import Trajectory
+from sliding_star.errors import ParameterError
+from sliding_star.model import RobotModel
+
+
+@dataclass(frozen=True)
+class CurveBasedConfig:
+    """Configuration of the curve-based design.
+
+    Attributes
+    ----------
+    t_final : float
+        Time T of the motion [s], > 0.
+    ts : float
+        Output sampling period [s].
+    ts_design : float
+        Design period of the GPC [s], a whole multiple of ts.
+    qy : float
+        Square-root penalization of the last k outputs [1/m], > 0.
+    qu : float
+        Square-root penalization of F [1/N], > 0.
+    k : int
+        Number of penalised end outputs (N_o = N - k); the model order, 2.
+    n_min : int or None
+        Shortest horizon N_min > k of (26) (default k + 1).
+    check_limits : bool
+        Raise if the designed drive forces exceed the drive limits.
+    """
+
+    t_final: float = 1.0
+    ts: float = 0.002
+    ts_design: float = 0.01
+    qy: float = 1e6
+    qu: float = 1.0
+    k: int = 2
+    n_min: int | None = None
+    check_limits: bool = True
+
+    def __post_init__(self) -> None:
+        check_design_period(self.ts_design, self.ts)
+        for name in ("t_final", "qy", "qu"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (np.isfinite(v) and v > 0):
+                raise ParameterError(f"curve-based {name} must be a number in (0, inf), got {v!r}")
+        if not isinstance(self.k, (int, np.integer)) or self.k < 1:
+            raise ParameterError(f"curve-based k must be an integer >= 1, got {self.k!r}")
+        n_min = self.n_min if self.n_min is not None else self.k + 1
+        if not isinstance(n_min, (int, np.integer)) or n_min <= self.k:
+            raise ParameterError(f"curve-based n_min must be an integer > k = {self.k} (eq. (26)), got {self.n_min!r}")
+        n_max = round(self.t_final / self.ts_design)
+        if abs(n_max * self.ts_design - self.t_final) > 1e-9 * self.t_final:
+            raise ParameterError(f"curve-based t_final = {self.t_final} s must be a whole multiple of ts_design = {self.ts_design} s")
+        if n_max < n_min:
+            raise ParameterError(f"curve-based t_final = {self.t_final} s is shorter than n_min = {n_min} design periods")
+
+    @property
+    def horizon_min(self) -> int:
+        """N_min of (26)."""
+        return int(self.n_min if self.n_min is not None else self.k + 1)
+
+
+def plan_curve_based(model: RobotModel, start: object, end: object, config: CurveBasedConfig | None = None) -> Trajectory:
+    """Design a trajectory from ``start`` to ``end`` in time T by GPC, eqs. (25)-(26).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal model.
+    start, end : array_like, shape (2,)
+        Start and end platform positions [m], inside the workspace; the motion starts at rest.
+    config : CurveBasedConfig
+
+    Returns
+    -------
+    Trajectory
+        Samples 0 ... T/ts at ts: positions, velocities, accelerations of the nominal model under
+        the designed forces, ``force`` F (held over each sample; 0 at the last) and ``drive_force``
+        u = distribute(y, F) (6). ``meta``: end error [m], end speed [m/s], effort sum ||F||^2 Ts
+        [N^2 s], peak drive force [N].
+
+    Raises
+    ------
+    WorkspaceError
+        A point (start, end, or a designed sample) outside the workspace.
+    ParameterError
+        Invalid configuration, or a time T too short for the drive limits.
+    """
+    c = config if config is not None else CurveBasedConfig()
+    y0 = check_point(model, start, "curve-based start")
+    y_end = check_point(model, end, "curve-based end")
+    n_max = int(round(c.t_final / c.ts_design))
+    y, yd = y0.copy(), np.zeros(2)
+    forces = np.empty((n_max, 2))
+    from planners.dynamic import simulate
+
+    for j in range(n_max):
+        n = max(n_max - j, c.horizon_min)  # eq. (26): N = N_max, N_max - 1, ..., N_min
+        a, b = linear_model(model, y, yd, c.ts_design)  # (7)-(10) at the current state
+        f_mat, g_mat = prediction_matrices(a, b, C_OUT, n)  # (11)-(12)
+        w = np.tile(y_end, (n, 1))  # w = end point, eq. (25)
+        # Criterion (25): only the last k outputs penalised, N_o = N - k.
+        u = solve_criterion(f_mat, g_mat, np.concatenate([y, yd]), w, c.qy, c.qu, n - c.k, n)
+        forces[j] = u[:2]
+        ys, yds, _ = simulate(model, y, yd, forces[j : j + 1], c.ts_design, substeps=int(round(c.ts_design / c.ts)))
+        y, yd = ys[-1], yds[-1]
+        model.check_workspace(y, f"curve-based design sample {j + 1}")
+    traj = resample_design(model, y0, forces, c.ts_design, c.ts, {})
+    end_err = float(np.linalg.norm(traj.position[-1] - y_end))
+    meta = {
+        "planner": "curve-based",
+        "start": y0.tolist(),
+        "end": y_end.tolist(),
+        "final_time": float(traj.t[-1]),
+        "end_error": end_err,
+        "end_speed": float(np.linalg.norm(traj.velocity[-1])),
+        "effort": float(np.sum(traj.force[:-1] ** 2) * c.ts),
+        "peak_drive_force": float(np.max(np.abs(traj.drive_force))),
+        "peak_acceleration": float(np.max(np.linalg.norm(traj.acceleration, axis=1))),
+        "config": asdict(c),
+    }
+    if c.check_limits:
+        check_drive_limits(model, traj.drive_force, f"curve-based design: T = {c.t_final} s is too short for the drive limits")
+    return traj.with_meta(**meta)

@@ -1,0 +1,267 @@
+"""Dynamically optimal range-space design, the paper's section 4.2.2, eqs. (27)-(28).
+
+The motion is given by a start point and a corridor: lower and upper bounds r_a(k) <= y <= r_b(k)
+(per coordinate x, z, per sample k), which replace the desired values w. GPC on the nominal model
+minimises (27)
+
+    J = sum_j ||(ŷ(k+j) - r_a(k+j)) Q_ra(k+j)||^2 + ||(ŷ(k+j) - r_b(k+j)) Q_rb(k+j)||^2
+        + sum_j ||F(k+j-1) Q_u||^2,
+
+in the square-root form (28): the outputs are stacked twice (C = [C; C]) so that the stacked
+targets [r_a; r_b] and per-sample weights [Q_ra; Q_rb] go through the ordinary
+``controllers.gpc.solve_criterion``. Its minimum pulls each output towards the weighted point
+``(q_a^2 r_a + q_b^2 r_b) / (q_a^2 + q_b^2)``, which lies between the bounds.
+
+The penalizations follow the bounds as the paper says: a changing bound gets a higher weight,
+constant bounds equal weights. Here ``q = qy (1 + gain |Δr| / Δ_ref)`` per bound, coordinate and
+sample, Δr the change of that bound over one design period and Δ_ref the largest such change of
+the corridor (so q is in [qy, qy (1 + gain)]).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from controllers.gpc import prediction_matrices, solve_criterion
+from planners.dynamic import C_OUT, check_design_period, check_drive_limits, check_point, linear_model, resample_design, simulate
+from planners.kinematic import KinematicConfig, plan_kinematic
+from planners.paths import Arc, Path, polyline
+from planners.trajectory import Trajectory
+from sliding_star.errors import ParameterError
+from sliding_star.model import RobotModel
+
+
+@dataclass(frozen=True)
+class Corridor:
+    """Bounds r_a(k) <= y <= r_b(k) sampled at ts from t = 0.
+
+    Attributes
+    ----------
+    lower : ndarray, shape (K, 2)
+        r_a: lower bounds of x and z [m].
+    upper : ndarray, shape (K, 2)
+        r_b: upper bounds [m]; r_a <= r_b everywhere.
+    ts : float
+        Sampling period of the bounds [s]. Past the last sample the last bounds hold.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    ts: float
+
+    def __post_init__(self) -> None:
+        lo = np.array(self.lower, dtype=float)
+        hi = np.array(self.upper, dtype=float)
+        if lo.ndim != 2 or lo.shape[1] != 2 or lo.shape[0] < 1 or hi.shape != lo.shape:
+            raise ParameterError(f"corridor bounds r_a, r_b must both have shape (K, 2), K >= 1, got {lo.shape}, {hi.shape}")
+        for name, arr in (("r_a", lo), ("r_b", hi)):
+            if not np.all(np.isfinite(arr)):
+                raise ParameterError(f"corridor bound {name} must be finite, sample {int(np.flatnonzero(~np.isfinite(arr).all(axis=1))[0])} is not")
+        bad = np.argwhere(lo > hi)
+        if bad.size:
+            k, i = bad[0]
+            raise ParameterError(
+                f"corridor bound r_a is above r_b at sample {k}, coordinate {'xz'[i]}: {lo[k, i]:.4f} > {hi[k, i]:.4f} m"
+            )
+        if isinstance(self.ts, bool) or not (np.isfinite(self.ts) and self.ts > 0):
+            raise ParameterError(f"corridor ts must be a number of seconds in (0, inf), got {self.ts!r}")
+        lo.setflags(write=False)
+        hi.setflags(write=False)
+        object.__setattr__(self, "lower", lo)
+        object.__setattr__(self, "upper", hi)
+        object.__setattr__(self, "ts", float(self.ts))
+
+    @property
+    def duration(self) -> float:
+        """Time of the last sample [s]."""
+        return (self.lower.shape[0] - 1) * self.ts
+
+    def at(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds (n, 2), (n, 2) at times t (n,) [s], linear between samples, held past the end."""
+        t = np.asarray(t, dtype=float)
+        tk = np.arange(self.lower.shape[0]) * self.ts
+        lo = np.column_stack([np.interp(t, tk, self.lower[:, i]) for i in range(2)])
+        hi = np.column_stack([np.interp(t, tk, self.upper[:, i]) for i in range(2)])
+        return lo, hi
+
+    def contains(self, traj: Trajectory) -> np.ndarray:
+        """Per sample of a 2-D trajectory: is it inside the corridor (bounds at the sample's time)?"""
+        lo, hi = self.at(traj.t - traj.t[0])
+        return np.all((traj.position >= lo) & (traj.position <= hi), axis=1)
+
+    def margin(self, traj: Trajectory) -> float:
+        """Smallest distance of the trajectory's samples to a bound [m] (negative: outside)."""
+        lo, hi = self.at(traj.t - traj.t[0])
+        return float(np.min(np.minimum(traj.position - lo, hi - traj.position)))
+
+    @classmethod
+    def around(cls, center: Trajectory, half_width: float | tuple[float, float]) -> "Corridor":
+        """A box of half-widths (x, z) [m] moving with a (2-D) centre trajectory."""
+        h = np.broadcast_to(np.asarray(half_width, dtype=float), (2,))
+        if not np.all(np.isfinite(h)) or np.any(h <= 0):
+            raise ParameterError(f"corridor half_width must be > 0 m, got {half_width!r}")
+        if center.dim != 2:
+            raise ParameterError("corridor centre must be a 2-D trajectory")
+        return cls(center.position - h, center.position + h, center.ts)
+
+    @classmethod
+    def along(cls, path: Path, half_width: float | tuple[float, float], v_max: float, a_max: float,
+              ts: float = 0.01) -> "Corridor":
+        """A box of half-widths moving along a path, kinematically timed (rest to rest, order 5)."""
+        center = plan_kinematic(path, KinematicConfig(ts=ts, v_max=v_max, a_max=a_max))
+        return cls.around(center, half_width)
+
+
+def l_shaped_corridor(start: tuple[float, float] = (-0.07, -0.06), corner: tuple[float, float] = (0.06, -0.06),
+                      end: tuple[float, float] = (0.06, 0.07), half_width: float = 0.015, v_max: float = 0.25,
+                      a_max: float = 1.5, ts: float = 0.01) -> Corridor:
+    """An L-shaped corridor: a box moving along x, then along z, through a sharp corner."""
+    return Corridor.along(polyline([start, corner, end]), half_width, v_max, a_max, ts)
+
+
+def bending_corridor(center: tuple[float, float] = (0.0, -0.08), radius: float = 0.08, start_angle: float = np.pi,
+                     sweep: float = -np.pi, half_width: float = 0.015, v_max: float = 0.25, a_max: float = 1.5,
+                     ts: float = 0.01) -> Corridor:
+    """A bending corridor: a box moving along a circular arc (default a half circle over the top)."""
+    return Corridor.along(Arc(center, radius, start_angle, sweep), half_width, v_max, a_max, ts)
+
+
+@dataclass(frozen=True)
+class RangeSpaceConfig:
+    """Configuration of the range-space design.
+
+    Attributes
+    ----------
+    ts : float
+        Output sampling period [s].
+    ts_design : float
+        Design period of the GPC [s], a whole multiple of ts.
+    n : int
+        Prediction horizon N [design periods].
+    n_o : int
+        Initial insensitivity N_o.
+    qy : float
+        Base square-root penalization of both bounds [1/m], > 0.
+    qu : float
+        Square-root penalization of F [1/N], > 0.
+    gain : float
+        Extra relative weight of a changing bound, >= 0 (0: constant penalizations).
+    settle : float
+        Design time past the end of the corridor [s], >= 0.
+    check_limits : bool
+        Raise if the drive forces exceed their limits or a sample leaves the corridor.
+    """
+
+    ts: float = 0.002
+    ts_design: float = 0.01
+    n: int = 25
+    n_o: int = 0
+    qy: float = 1e3
+    qu: float = 1.0
+    gain: float = 1.0
+    settle: float = 0.5
+    check_limits: bool = True
+
+    def __post_init__(self) -> None:
+        check_design_period(self.ts_design, self.ts)
+        if not isinstance(self.n, (int, np.integer)) or self.n < 1:
+            raise ParameterError(f"range-space n must be an integer >= 1, got {self.n!r}")
+        if not isinstance(self.n_o, (int, np.integer)) or not 0 <= self.n_o < self.n:
+            raise ParameterError(f"range-space n_o must be an integer in [0, n-1], got {self.n_o!r}")
+        for name, strict in (("qy", True), ("qu", True), ("gain", False), ("settle", False)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not np.isfinite(v) or (v <= 0 if strict else v < 0):
+                raise ParameterError(f"range-space {name} must be a number in {'(0' if strict else '[0'}, inf), got {v!r}")
+
+
+def bound_weights(lower: np.ndarray, upper: np.ndarray, qy: float, gain: float) -> tuple[np.ndarray, np.ndarray]:
+    """Penalizations Q_ra, Q_rb (K, 2) that follow the bounds (section 4.2.2).
+
+    A changing bound weighs more: ``q = qy (1 + gain |Δr| / Δ_ref)`` with Δr the backward change of
+    the bound per sample and Δ_ref the largest change of any bound; constant bounds get qy.
+    """
+    da = np.abs(np.diff(lower, axis=0, prepend=lower[:1]))
+    db = np.abs(np.diff(upper, axis=0, prepend=upper[:1]))
+    ref = max(float(np.max(da)), float(np.max(db)))
+    if ref == 0.0:
+        return np.full(lower.shape, qy), np.full(upper.shape, qy)
+    return qy * (1.0 + gain * da / ref), qy * (1.0 + gain * db / ref)
+
+
+def plan_range_space(model: RobotModel, start: object, corridor: Corridor, config: RangeSpaceConfig | None = None) -> Trajectory:
+    """Design a trajectory through a corridor by range-space GPC, eqs. (27)-(28).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal model.
+    start : array_like, shape (2,)
+        Start position [m] (at rest), inside the corridor's first box and the workspace.
+    corridor : Corridor
+    config : RangeSpaceConfig
+
+    Returns
+    -------
+    Trajectory
+        Over the corridor's duration plus ``settle``, at ts, with ``force`` and ``drive_force``;
+        ``meta``: smallest margin to the bounds [m] (negative: outside), peak acceleration,
+        peak drive force, effort.
+
+    Raises
+    ------
+    ParameterError
+        Invalid configuration, a start outside the first box, drive forces beyond the limits or
+        a designed sample outside the corridor (with ``check_limits``).
+    WorkspaceError
+        A bound or a designed sample outside the workspace.
+    """
+    c = config if config is not None else RangeSpaceConfig()
+    if not isinstance(corridor, Corridor):
+        raise ParameterError(f"range-space design needs a Corridor, got {type(corridor).__name__}")
+    y0 = check_point(model, start, "range-space start")
+    lo0, hi0 = corridor.lower[0], corridor.upper[0]
+    if np.any(y0 < lo0) or np.any(y0 > hi0):
+        raise ParameterError(f"range-space start ({y0[0]:.4f}, {y0[1]:.4f}) m is outside the corridor's first box")
+    n_steps = int(np.ceil((corridor.duration + c.settle) / c.ts_design - 1e-9))
+    tq = np.arange(n_steps + c.n + 1) * c.ts_design
+    r_a, r_b = corridor.at(tq)  # bounds at the design samples, held past the end
+    q_a, q_b = bound_weights(r_a, r_b, c.qy, c.gain)
+    y, yd = y0.copy(), np.zeros(2)
+    c2 = np.vstack([C_OUT, C_OUT])  # outputs stacked twice: [ŷ; ŷ] against [r_a; r_b], eq. (28)
+    forces = np.empty((n_steps, 2))
+    sub = int(round(c.ts_design / c.ts))
+    for j in range(n_steps):
+        a, b = linear_model(model, y, yd, c.ts_design)  # (7)-(10) at the current state
+        f_mat, g_mat = prediction_matrices(a, b, c2, c.n)  # (11)-(12) for the stacked outputs
+        rows = slice(j + 1, j + 1 + c.n)
+        w = np.hstack([r_a[rows], r_b[rows]])  # [r_a(k+j); r_b(k+j)], eq. (28)
+        qy = np.hstack([q_a[rows], q_b[rows]])  # [Q_ra; Q_rb], changing with the bounds
+        u = solve_criterion(f_mat, g_mat, np.concatenate([y, yd]), w, qy, c.qu, c.n_o, c.n)  # (27)-(28)
+        forces[j] = u[:2]
+        ys, yds, _ = simulate(model, y, yd, forces[j : j + 1], c.ts_design, substeps=sub)
+        y, yd = ys[-1], yds[-1]
+        model.check_workspace(y, f"range-space design sample {j + 1}")
+    traj = resample_design(model, y0, forces, c.ts_design, c.ts, {})
+    meta = {
+        "planner": "range-space",
+        "start": y0.tolist(),
+        "final_time": float(traj.t[-1]),
+        "corridor_margin": corridor.margin(traj),
+        "end_speed": float(np.linalg.norm(traj.velocity[-1])),
+        "effort": float(np.sum(traj.force[:-1] ** 2) * c.ts),
+        "peak_drive_force": float(np.max(np.abs(traj.drive_force))),
+        "peak_acceleration": float(np.max(np.linalg.norm(traj.acceleration, axis=1))),
+        "peak_speed": float(np.max(traj.speed)),
+        "config": asdict(c),
+    }
+    if c.check_limits:
+        check_drive_limits(model, traj.drive_force, "range-space design: the corridor moves too fast for the drive limits")
+        if meta["corridor_margin"] < 0.0:
+            k = int(np.flatnonzero(~corridor.contains(traj))[0])
+            raise ParameterError(
+                f"range-space design leaves the corridor at t = {traj.t[k]:.3f} s by {-meta['corridor_margin'] * 1e3:.2f} mm: "
+                "widen the corridor, slow it down or raise qy"
+            )
+    return traj.with_meta(**meta)

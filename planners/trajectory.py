@@ -1,0 +1,305 @@
+"""The trajectory type shared by planners and controllers.
+
+A ``Trajectory`` is a uniformly sampled time history of desired positions, velocities and
+accelerations in 2-D (the robot's platform coordinates y = (x, z)) or 3-D (x, y, z: paths that
+are planned for other robots or projected later), with an optional rotation psi and its
+derivatives, and optional forces from the dynamic designs. ``window(k, N)`` gives a predictive
+controller what it needs at step k: the samples k+1 ... k+N, holding the last sample past the end.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sliding_star.errors import ParameterError
+
+#: Relative tolerance on the uniformity of the sampling times.
+UNIFORM_RTOL = 1e-6
+#: Format tag written into saved files.
+FORMAT = "sliding-star-trajectory-1"
+
+
+def _as_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"trajectory {name} must be numbers, got {type(value).__name__}") from None
+    if shape is not None and arr.shape != shape:
+        raise ParameterError(f"trajectory {name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.isfinite(arr.reshape(arr.shape[0], -1)).all(axis=1))[0]) if arr.ndim else 0
+        raise ParameterError(f"trajectory {name} must be finite, sample {bad} is not")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A uniformly sampled desired motion.
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+        Sampling times [s], strictly increasing and uniform (n >= 1).
+    position : ndarray, shape (n, d)
+        Positions, d = 2 (x, z platform coordinates) or 3 (x, y, z) [m].
+    velocity : ndarray, shape (n, d)
+        Velocities [m/s].
+    acceleration : ndarray, shape (n, d)
+        Accelerations [m/s^2].
+    psi, psi_rate, psi_acceleration : ndarray, shape (n,), optional
+        Rotation [rad], its rate [rad/s] and acceleration [rad/s^2] (all three or none).
+    force : ndarray, shape (n, 2), optional
+        Resultant force F of model (5) designed by a dynamic planner, held over each sample [N].
+    drive_force : ndarray, shape (n, 3), optional
+        Drive forces u = distribute(y, F), eq. (6) [N].
+    meta : dict
+        Free-form description (planner name, limits, ...); saved as JSON.
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    psi: np.ndarray | None = None
+    psi_rate: np.ndarray | None = None
+    psi_acceleration: np.ndarray | None = None
+    force: np.ndarray | None = None
+    drive_force: np.ndarray | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        t = _as_array("t", self.t)
+        if t.ndim != 1 or t.size < 1:
+            raise ParameterError(f"trajectory t must be a non-empty 1-D array of times in s, got shape {t.shape}")
+        n = t.size
+        if n > 1:
+            dt = np.diff(t)
+            if np.any(dt <= 0.0):
+                i = int(np.flatnonzero(dt <= 0.0)[0])
+                raise ParameterError(f"trajectory t must be strictly increasing, t[{i + 1}] = {t[i + 1]} <= t[{i}] = {t[i]}")
+            if np.max(np.abs(dt - dt[0])) > UNIFORM_RTOL * dt[0] + 1e-12:
+                raise ParameterError("trajectory t must be uniformly sampled (one sampling period Ts)")
+        pos = _as_array("position", self.position)
+        if pos.ndim != 2 or pos.shape[0] != n or pos.shape[1] not in (2, 3):
+            raise ParameterError(f"trajectory position must have shape ({n}, 2) or ({n}, 3), got {pos.shape}")
+        d = pos.shape[1]
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "position", pos)
+        object.__setattr__(self, "velocity", _as_array("velocity", self.velocity, (n, d)))
+        object.__setattr__(self, "acceleration", _as_array("acceleration", self.acceleration, (n, d)))
+        rot = (self.psi, self.psi_rate, self.psi_acceleration)
+        if any(r is not None for r in rot):
+            if any(r is None for r in rot):
+                raise ParameterError("trajectory psi, psi_rate and psi_acceleration must be given together")
+            for name in ("psi", "psi_rate", "psi_acceleration"):
+                object.__setattr__(self, name, _as_array(name, getattr(self, name), (n,)))
+        if self.force is not None:
+            object.__setattr__(self, "force", _as_array("force", self.force, (n, 2)))
+        if self.drive_force is not None:
+            object.__setattr__(self, "drive_force", _as_array("drive_force", self.drive_force, (n, 3)))
+        object.__setattr__(self, "meta", dict(self.meta))
+
+    # ------------------------------------------------------------------------------ properties
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def dim(self) -> int:
+        """Number of position coordinates d (2 or 3)."""
+        return int(self.position.shape[1])
+
+    @property
+    def ts(self) -> float:
+        """Sampling period Ts [s] (0.0 for a single sample)."""
+        if self.t.size < 2:
+            return 0.0
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    @property
+    def duration(self) -> float:
+        """t[-1] - t[0] [s]."""
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def speed(self) -> np.ndarray:
+        """Speed |v| (n,) [m/s]."""
+        return np.linalg.norm(self.velocity, axis=1)
+
+    # --------------------------------------------------------------------------------- window
+    def window(self, k: int, n: int) -> "ReferenceWindow":
+        """Reference for a predictive controller at step k: samples k+1 ... k+N.
+
+        Indices past the last sample hold the last sample (position, velocity and acceleration
+        alike); so do negative indices before the first. Only 2-D trajectories have windows.
+
+        Parameters
+        ----------
+        k : int
+            Current step (sample index of the measurement).
+        n : int
+            Horizon N >= 1 [samples].
+
+        Returns
+        -------
+        controllers.base.ReferenceWindow
+            position, velocity, acceleration of shape (N, 2).
+        """
+        from controllers.base import ReferenceWindow
+
+        if self.dim != 2:
+            raise ParameterError(f"window() needs a 2-D trajectory in platform coordinates (x, z), this one is {self.dim}-D")
+        if int(n) != n or n < 1:
+            raise ParameterError(f"window horizon N must be an integer >= 1, got {n!r}")
+        idx = np.clip(np.arange(int(k) + 1, int(k) + 1 + int(n)), 0, len(self) - 1)
+        return ReferenceWindow(
+            position=self.position[idx].copy(),
+            velocity=self.velocity[idx].copy(),
+            acceleration=self.acceleration[idx].copy(),
+        )
+
+    def sample(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity, acceleration at sample k (held past either end)."""
+        i = int(np.clip(k, 0, len(self) - 1))
+        return self.position[i].copy(), self.velocity[i].copy(), self.acceleration[i].copy()
+
+    def with_meta(self, **meta: Any) -> "Trajectory":
+        """A copy with entries added to ``meta``."""
+        return replace(self, meta={**self.meta, **meta})
+
+    # ---------------------------------------------------------------------------------- files
+    def _columns(self) -> list[tuple[str, str, np.ndarray]]:
+        axes = ("x", "z") if self.dim == 2 else ("x", "y", "z")
+        cols: list[tuple[str, str, np.ndarray]] = [("t", "s", self.t)]
+        for j, a in enumerate(axes):
+            cols.append((a, "m", self.position[:, j]))
+        for j, a in enumerate(axes):
+            cols.append((f"v{a}", "m/s", self.velocity[:, j]))
+        for j, a in enumerate(axes):
+            cols.append((f"a{a}", "m/s^2", self.acceleration[:, j]))
+        if self.psi is not None:
+            cols += [("psi", "rad", self.psi), ("psi_rate", "rad/s", self.psi_rate),
+                     ("psi_acceleration", "rad/s^2", self.psi_acceleration)]
+        if self.force is not None:
+            cols += [("Fx", "N", self.force[:, 0]), ("Fz", "N", self.force[:, 1])]
+        if self.drive_force is not None:
+            cols += [(f"u{i + 1}", "N", self.drive_force[:, i]) for i in range(3)]
+        return cols
+
+    def save(self, path: str | Path) -> Path:
+        """Write the trajectory to ``.csv`` or ``.npz`` (chosen by the suffix).
+
+        CSV: comment lines ``# format: ...`` and ``# meta: {json}``, then a header row of
+        ``name [unit]`` columns (t, x, z or x, y, z, vx..., ax..., optional psi, psi_rate,
+        psi_acceleration, Fx, Fz, u1..u3), then one row per sample with 17 significant digits.
+        NPZ: one array per field plus ``format``, ``units`` and ``meta`` (JSON strings).
+        """
+        path = Path(path)
+        suffix = path.suffix.lower()
+        cols = self._columns()
+        if suffix == ".csv":
+            header = ",".join(f"{name} [{unit}]" for name, unit, _ in cols)
+            data = np.column_stack([c for _, _, c in cols])
+            with path.open("w", encoding="utf-8") as fh:
+                fh.write(f"# format: {FORMAT}\n")
+                fh.write(f"# meta: {json.dumps(self.meta, default=str)}\n")
+                fh.write(header + "\n")
+                np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+        elif suffix == ".npz":
+            arrays = {f: getattr(self, f) for f in ("t", "position", "velocity", "acceleration", "psi", "psi_rate",
+                                                   "psi_acceleration", "force", "drive_force")
+                      if getattr(self, f) is not None}
+            units = {"t": "s", "position": "m", "velocity": "m/s", "acceleration": "m/s^2", "psi": "rad",
+                     "psi_rate": "rad/s", "psi_acceleration": "rad/s^2", "force": "N", "drive_force": "N"}
+            np.savez(path, format=FORMAT, units=json.dumps({k: units[k] for k in arrays}),
+                     meta=json.dumps(self.meta, default=str), **arrays)
+        else:
+            raise ParameterError(f"trajectory file {path}: the suffix must be .csv or .npz, got {path.suffix!r}")
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Trajectory":
+        """Read a trajectory written by ``save`` (``.csv`` or ``.npz``).
+
+        Raises
+        ------
+        ParameterError
+            Missing file, unknown suffix, or a file that is not a trajectory (names the file).
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ParameterError(f"trajectory file {path} does not exist")
+        suffix = path.suffix.lower()
+        if suffix == ".npz":
+            try:
+                with np.load(path, allow_pickle=False) as z:
+                    kw: dict[str, Any] = {k: z[k] for k in z.files if k not in ("format", "units", "meta")}
+                    meta = json.loads(str(z["meta"])) if "meta" in z.files else {}
+            except (OSError, ValueError, KeyError) as exc:
+                raise ParameterError(f"trajectory file {path} cannot be read: {exc}") from None
+            for req in ("t", "position", "velocity", "acceleration"):
+                if req not in kw:
+                    raise ParameterError(f"trajectory file {path} has no array {req!r}")
+            return cls(meta=meta, **kw)
+        if suffix != ".csv":
+            raise ParameterError(f"trajectory file {path}: the suffix must be .csv or .npz, got {path.suffix!r}")
+        meta, header = {}, None
+        with path.open(encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("# meta:"):
+                    try:
+                        meta = json.loads(line[len("# meta:"):])
+                    except json.JSONDecodeError:
+                        meta = {}
+                elif not line.startswith("#"):
+                    header = line.strip()
+                    break
+            try:
+                data = np.loadtxt(fh, delimiter=",", ndmin=2)
+            except ValueError as exc:
+                raise ParameterError(f"trajectory file {path} has a non-numeric row: {exc}") from None
+        if header is None:
+            raise ParameterError(f"trajectory file {path} has no header row")
+        names = [h.split("[")[0].strip() for h in header.split(",")]
+        if data.size and data.shape[1] != len(names):
+            raise ParameterError(f"trajectory file {path}: {data.shape[1]} columns but {len(names)} header names")
+        col = {nm: data[:, i] for i, nm in enumerate(names)}
+        axes = ("x", "y", "z") if "y" in col else ("x", "z")
+        try:
+            kw = {
+                "t": col["t"],
+                "position": np.column_stack([col[a] for a in axes]),
+                "velocity": np.column_stack([col[f"v{a}"] for a in axes]),
+                "acceleration": np.column_stack([col[f"a{a}"] for a in axes]),
+            }
+        except KeyError as exc:
+            raise ParameterError(f"trajectory file {path} has no column {exc.args[0]!r}") from None
+        if "psi" in col:
+            kw.update(psi=col["psi"], psi_rate=col["psi_rate"], psi_acceleration=col["psi_acceleration"])
+        if "Fx" in col:
+            kw["force"] = np.column_stack([col["Fx"], col["Fz"]])
+        if "u1" in col:
+            kw["drive_force"] = np.column_stack([col[f"u{i}"] for i in (1, 2, 3)])
+        return cls(meta=meta, **kw)
+
+
+def effort(force: np.ndarray, ts: float) -> float:
+    """Input effort ``sum ||F(k)||^2 Ts`` of forces held over each sample [N^2 s].
+
+    Parameters
+    ----------
+    force : ndarray, shape (n, m)
+        Forces held (zero-order hold) over [k Ts, (k+1) Ts) [N].
+    ts : float
+        Sampling period [s].
+    """
+    force = np.asarray(force, dtype=float)
+    return float(np.sum(force**2) * ts)
+
+
+from controllers.base import ReferenceWindow  # noqa: E402  (type for annotations; import at the end avoids cycles)

@@ -1,0 +1,175 @@
+"""The ``sliding-star`` command: run, list, plan and replay scenarios.
+
+Exit status: 0 success; 1 a run stopped on a numerical failure (outputs kept); 2 bad input
+(one line on stderr naming the file and key; nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from scenarios import config
+from sliding_star.errors import SlidingStarError
+
+EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # argparse exits 2 too; keep it to one line
+        self.exit(EXIT_BAD_INPUT, f"sliding-star: {message}\n")
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr, only when stderr is a terminal."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled and sys.stderr.isatty()
+        self._last = ""
+
+    def __call__(self, label: str, k: int, n: int) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * k / n)
+        line = f"\r{label:>18} [{'#' * filled}{'.' * (width - filled)}] {100 * k / n:5.1f}%"
+        if line != self._last:
+            sys.stderr.write(line)
+            sys.stderr.flush()
+            self._last = line
+        if k == n:
+            sys.stderr.write("\n")
+
+    def close(self) -> None:
+        if self.enabled and self._last and not self._last.endswith("100.0%"):
+            sys.stderr.write("\n")
+
+
+def _say(quiet: bool, *lines: str) -> None:
+    if not quiet:
+        print(*lines, sep="\n")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from scenarios import metrics, runner
+
+    scn = config.load(args.scenario)
+    only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
+    prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
+    out = Path(args.out) if args.out else runner.default_run_dir(scn)
+    if out.exists() and any(out.iterdir()):
+        raise config.ScenarioError(f"{out}: run folder exists and is not empty; choose another --out")
+    _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
+         f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)")
+    bar = ProgressBar(not args.quiet)
+    t0 = time.perf_counter()
+    result = runner.execute(prep, progress=bar)
+    bar.close()
+    loop_s = time.perf_counter() - t0
+    cost = runner.write_outputs(prep, result, out)
+    if not args.quiet:
+        print()
+        print(metrics.table(result.metrics))
+        print()
+        share = cost.get("record_s", 0.0) / loop_s if loop_s > 0 else 0.0
+        print(f"closed loops {loop_s:.2f} s wall; recording {cost.get('record_s', 0.0):.2f} s "
+              f"({100 * share:.1f}% of the loops); figure {cost.get('figure_s', 0.0):.2f} s")
+        print(f"run folder: {out}")
+        for name in ("run.rrd", "figure.png", "metrics.json", "scenario.toml"):
+            if (out / name).exists():
+                print(f"  {name}")
+        if (out / "run.rrd").exists():
+            print(f"replay: sliding-star replay {out}   (or --web without a display)")
+    bad = runner.failed(result)
+    for line in bad:
+        print(f"sliding-star: {line}", file=sys.stderr)
+    return EXIT_FAILED_RUN if bad else EXIT_OK
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    names = config.shipped_names()
+    width = max(len(n) for n in names)
+    for name in names:
+        scn = config.load(name)
+        print(f"{name.ljust(width)}  {scn.description}")
+    return EXIT_OK
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from scenarios import planning
+
+    scn = config.load(args.scenario)
+    out = planning.plan(scn, Path(args.out) if args.out else None)
+    _say(args.quiet, f"planned reference of {scn.name}: {out.summary}", f"written to {out.folder}:",
+         *[f"  {p.name}" for p in out.files])
+    return EXIT_OK
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    path = Path(args.run)
+    rrd = path / "run.rrd" if path.is_dir() else path
+    if not rrd.is_file():
+        raise config.ScenarioError(f"{path}: no recording found (expected a run folder with run.rrd, or an .rrd file)")
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    cmd = [exe, str(rrd)] + (["--serve-web"] if args.web else [])
+    if args.dry_run:
+        print(" ".join(cmd))
+        return EXIT_OK
+    return subprocess.call(cmd)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="sliding-star", description="Sliding Star testbed: run, compare and replay "
+                     "predictive control of a redundantly actuated parallel robot.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("run", help="run a scenario, print the comparison table, write a run folder")
+    p.add_argument("scenario", nargs="?", default="paper_experiment",
+                   help="a shipped scenario name or a path to a .toml file (default: paper_experiment)")
+    p.add_argument("--controller", action="append", metavar="LABEL",
+                   help="run only these controllers (label or name; repeat or comma-separate)")
+    p.add_argument("--out", metavar="DIR", help="run folder (default: <output.dir>/<scenario>-<time>)")
+    p.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: the scenario's)")
+    p.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("list", help="list the shipped scenarios")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("plan", help="design a scenario's reference only: save it (CSV, NPZ) and record it")
+    p.add_argument("scenario", nargs="?", default="paper_experiment")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: <output.dir>/<scenario>-plan-<time>)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("replay", help="open a run's recording in the Rerun viewer")
+    p.add_argument("run", help="a run folder (or an .rrd file)")
+    p.add_argument("--web", action="store_true", help="serve the web viewer instead (no display needed)")
+    p.add_argument("--dry-run", action="store_true", help="print the viewer command instead of running it")
+    p.set_defaults(func=cmd_replay)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``sliding-star`` console script."""
+    args = build_parser().parse_args(argv)
+    if getattr(args, "duration", None) is not None and not (args.duration > 0 and args.duration < 1e5):
+        print(f"sliding-star: --duration must be a positive number of seconds, got {args.duration}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        return args.func(args)
+    except SlidingStarError as exc:
+        print(f"sliding-star: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("sliding-star: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,420 @@
+"""Scenario files: a declarative schema, validation with clear messages, and its documentation.
+
+A scenario is a TOML file with the tables ``[scenario]``, ``[plant]``, ``[timing]``,
+``[reference]``, ``[[controllers]]``, ``[disturbance]`` and ``[output]``. Every key is declared
+once below with its type, unit, default, range and meaning; validation and
+``docs/scenarios.md`` are both derived from these declarations, so they cannot drift apart.
+A wrong file is refused with one line naming the file, the key and what was expected.
+"""
+
+from __future__ import annotations
+
+import difflib
+import inspect
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from sliding_star.errors import SlidingStarError
+
+#: Folder of the shipped scenario files.
+SCENARIO_DIR = Path(__file__).resolve().parent
+
+
+class ScenarioError(SlidingStarError, ValueError):
+    """A scenario file or value that is wrong (one line: file, key, what was expected)."""
+
+
+@dataclass(frozen=True)
+class Key:
+    """One key of a scenario table.
+
+    Attributes
+    ----------
+    name : str
+    kind : str
+        ``"float"``, ``"int"``, ``"bool"``, ``"str"``, ``"vec2"``, ``"vec3"`` (lists of 2 or 3
+        numbers), ``"points"`` (a list of [x, z] pairs) or ``"path"``.
+    default : Any
+        Value when the key is absent; ``None`` for a required key (see ``required``).
+    unit : str
+    doc : str
+    lo, hi : float, optional
+        Inclusive bounds of numbers (each element of vectors).
+    choices : tuple of str, optional
+        Allowed strings.
+    required : bool
+    positive : bool
+        Numbers must be > lo (exclusive lower bound) instead of >= lo.
+    """
+
+    name: str
+    kind: str
+    default: Any
+    unit: str
+    doc: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[str, ...] | None = None
+    required: bool = False
+    positive: bool = False
+
+    def describe_range(self) -> str:
+        if self.choices:
+            return " \\| ".join(f"`{c}`" for c in self.choices)
+        if self.lo is None and self.hi is None:
+            return "—"
+        lo = "−∞" if self.lo is None else f"{self.lo:g}"
+        hi = "∞" if self.hi is None else f"{self.hi:g}"
+        left = "(" if self.positive else "["
+        return f"{left}{lo}, {hi}]"
+
+    def check(self, value: Any, where: str) -> Any:
+        """Return the value converted to Python/numpy-friendly types, or raise ScenarioError."""
+        kind = self.kind
+
+        def fail(expected: str) -> ScenarioError:
+            return ScenarioError(f"{where}: expected {expected}, got {value!r}")
+
+        def number(v: Any, what: str) -> float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise fail(what)
+            v = float(v)
+            if not math.isfinite(v):
+                raise fail(f"a finite {what}")
+            if self.lo is not None and (v <= self.lo if self.positive else v < self.lo):
+                raise ScenarioError(f"{where}: {v:g} is out of range {self.describe_range()}")
+            if self.hi is not None and v > self.hi:
+                raise ScenarioError(f"{where}: {v:g} is out of range {self.describe_range()}")
+            return v
+
+        unit = f" [{self.unit}]" if self.unit else ""
+        if kind == "float":
+            return number(value, f"a number{unit}")
+        if kind == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise fail("an integer")
+            number(value, "an integer")
+            return int(value)
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise fail("true or false")
+            return value
+        if kind in ("str", "path"):
+            if not isinstance(value, str) or not value:
+                raise fail("a non-empty string")
+            if self.choices and value not in self.choices:
+                close = difflib.get_close_matches(value, self.choices, n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ScenarioError(f"{where}: {value!r} is not one of {', '.join(self.choices)}{hint}")
+            return value
+        if kind in ("vec2", "vec3"):
+            n = int(kind[-1])
+            if not isinstance(value, list) or len(value) != n:
+                raise fail(f"a list of {n} numbers{unit}")
+            return tuple(number(v, f"a list of {n} numbers{unit}") for v in value)
+        if kind == "points":
+            if not isinstance(value, list) or len(value) < 2:
+                raise fail(f"a list of at least 2 [x, z] points{unit}")
+            out = []
+            for p in value:
+                if not isinstance(p, list) or len(p) != 2:
+                    raise fail(f"a list of [x, z] points{unit}")
+                out.append(tuple(number(v, f"[x, z] points{unit}") for v in p))
+            return tuple(out)
+        raise AssertionError(f"unknown key kind {kind}")
+
+
+@dataclass(frozen=True)
+class Table:
+    """A scenario table: its keys and what it is for."""
+
+    name: str
+    doc: str
+    keys: tuple[Key, ...]
+
+    def key(self, name: str) -> Key:
+        return next(k for k in self.keys if k.name == name)
+
+
+def _did_you_mean(name: str, known: list[str]) -> str:
+    close = difflib.get_close_matches(name, known, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def check_table(table: Table, raw: Any, where: str, extra: tuple[Key, ...] = ()) -> dict[str, Any]:
+    """Validate one table's raw TOML values against its keys; fill in the defaults.
+
+    Parameters
+    ----------
+    table : Table
+    raw : dict
+        The table as ``tomllib`` read it.
+    where : str
+        ``"file: [table]"`` prefix of messages.
+    extra : tuple of Key
+        Further keys allowed here (for example those of the chosen planner).
+    """
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{where}: expected a table, got {raw!r}")
+    keys = {k.name: k for k in table.keys + extra}
+    out: dict[str, Any] = {}
+    for name, value in raw.items():
+        if name not in keys:
+            raise ScenarioError(f"{where}.{name}: unknown key{_did_you_mean(name, list(keys))}")
+        out[name] = keys[name].check(value, f"{where}.{name}")
+    for name, key in keys.items():
+        if name not in out:
+            if key.required:
+                raise ScenarioError(f"{where}.{name}: missing required key ({key.doc})")
+            out[name] = key.default
+    return out
+
+
+def check_params(factory: Callable[..., Any], raw: dict[str, Any], where: str) -> dict[str, Any]:
+    """Check controller parameters against the factory's signature (names and numbers)."""
+    sig = inspect.signature(factory)
+    accepts_any = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+    names = [n for n, p in sig.parameters.items() if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    for name, value in raw.items():
+        if name not in names and not accepts_any:
+            raise ScenarioError(f"{where}.{name}: unknown parameter{_did_you_mean(name, names)}; known: {', '.join(names)}")
+        default = sig.parameters[name].default if name in sig.parameters else inspect.Parameter.empty
+        if isinstance(default, bool) and not isinstance(value, bool):
+            raise ScenarioError(f"{where}.{name}: expected true or false, got {value!r}")
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ScenarioError(f"{where}.{name}: expected a number, got {value!r}")
+            if isinstance(default, int) and not isinstance(value, int) and not isinstance(default, float):
+                raise ScenarioError(f"{where}.{name}: expected an integer, got {value!r}")
+            if not math.isfinite(value):
+                raise ScenarioError(f"{where}.{name}: expected a finite number, got {value!r}")
+    return dict(raw)
+
+
+# --------------------------------------------------------------------------------- the schema
+SCENARIO = Table("scenario", "What the scenario is.", (
+    Key("name", "str", None, "", "Scenario name (default: the file name without .toml)."),
+    Key("description", "str", "", "", "One or two sentences shown by `sliding-star list`."),
+    Key("seed", "int", 0, "", "Random seed (noise, disturbances); `--seed` overrides it.", lo=0),
+))
+
+PLANT = Table("plant", "The simulated robot: which MJCF and how it differs from the nominal model.", (
+    Key("mjcf", "path", "scene.xml", "", "MJCF of the plant: a file in `mjcf/` or a path relative to the scenario file."),
+    Key("payload", "float", 0.0, "kg", "Mass added at the platform, unknown to the controllers' model.", lo=0.0, hi=5.0),
+    Key("arm_length_delta", "vec3", (0.0, 0.0, 0.0), "m", "Change of each arm's length in the plant (a calibration error).", lo=-0.02, hi=0.02),
+    Key("carriage_mass_scale", "float", 1.0, "", "Factor on the carriage masses.", lo=0.1, hi=10.0),
+    Key("arm_mass_scale", "float", 1.0, "", "Factor on the arm masses.", lo=0.1, hi=10.0),
+    Key("platform_mass_scale", "float", 1.0, "", "Factor on the platform mass.", lo=0.1, hi=10.0),
+    Key("viscous_friction", "vec3", (0.0, 0.0, 0.0), "N s/m", "Viscous friction on each guide.", lo=0.0, hi=500.0),
+    Key("coulomb_friction", "vec3", (0.0, 0.0, 0.0), "N", "Coulomb friction on each guide (MuJoCo frictionloss).", lo=0.0, hi=50.0),
+))
+
+TIMING = Table("timing", "Sampling and simulation times.", (
+    Key("ts", "float", 0.002, "s", "Control (sampling) period Ts; a whole multiple of dt.", lo=1e-4, hi=0.05),
+    Key("dt", "float", 0.0005, "s", "Physics timestep.", lo=1e-5, hi=0.005),
+    Key("duration", "float", 0.0, "s", "Simulated time; 0 means the reference's duration plus `hold`.", lo=0.0, hi=3600.0),
+    Key("hold", "float", 0.5, "s", "Time simulated after the reference ends (its last sample held).", lo=0.0, hi=3600.0),
+    Key("abort_error", "float", 0.05, "m", "A controller's run stops (exit status 1) when its tracking error exceeds this: a diverging loop.", lo=0.0, positive=True, hi=1.0),
+))
+
+DISTURBANCE = Table("disturbance", "An external force pulse on the platform (none by default).", (
+    Key("force", "vec2", (0.0, 0.0), "N", "Force (x, z) applied at the platform during the pulse.", lo=-500.0, hi=500.0),
+    Key("start", "float", 0.0, "s", "Start of the pulse.", lo=0.0),
+    Key("length", "float", 0.0, "s", "Length of the pulse (0: no disturbance).", lo=0.0),
+))
+
+OUTPUT = Table("output", "What a run writes.", (
+    Key("dir", "path", "runs", "", "Parent folder of run folders (relative to the working directory); `--out` overrides the run folder."),
+    Key("record", "bool", True, "", "Write `run.rrd` (Rerun recording)."),
+    Key("figure", "bool", True, "", "Write `figure.png` (errors and currents, like the paper's Figure 10)."),
+    Key("timing", "bool", True, "", "Log each controller's wall-clock time per step in the recording (the one non-deterministic series)."),
+))
+
+CONTROLLER = Table("controllers", "An array of tables `[[controllers]]`, one per controller to compare; "
+                   "every other key is a parameter of that controller (see docs/controllers.md).", (
+    Key("name", "str", None, "", "Registered controller, e.g. `gpc`, `gpc-incremental`, `psd+gravity`.", required=True),
+    Key("label", "str", None, "", "Label in tables, plots and entity paths (default: the name)."),
+))
+
+
+@dataclass
+class Scenario:
+    """A validated scenario.
+
+    Attributes
+    ----------
+    path : Path
+        The file it was read from.
+    name, description : str
+    seed : int
+    plant, timing, reference, disturbance, output : dict
+        Validated tables with defaults filled in.
+    controllers : list of dict
+        Each with ``name``, ``label`` and ``params``.
+    """
+
+    path: Path
+    name: str
+    description: str
+    seed: int
+    plant: dict[str, Any]
+    timing: dict[str, Any]
+    reference: dict[str, Any]
+    controllers: list[dict[str, Any]]
+    disturbance: dict[str, Any]
+    output: dict[str, Any]
+    raw: dict[str, Any] = field(repr=False, default_factory=dict)
+
+    def where(self, table: str, key: str | None = None) -> str:
+        """``"file: [table].key"`` for messages."""
+        return f"{self.path}: [{table}]" + (f".{key}" if key else "")
+
+
+TOP_LEVEL = ("scenario", "plant", "timing", "reference", "controllers", "disturbance", "output")
+
+
+def resolve_path(name_or_path: str | Path) -> Path:
+    """A shipped scenario name (``paper_experiment``) or a path to a TOML file."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists() or len(p.parts) > 1:
+        if not p.is_file():
+            raise ScenarioError(f"{p}: scenario file not found")
+        return p
+    shipped = SCENARIO_DIR / f"{name_or_path}.toml"
+    if not shipped.is_file():
+        names = shipped_names()
+        raise ScenarioError(
+            f"{name_or_path}: no such scenario{_did_you_mean(str(name_or_path), names)}; shipped: {', '.join(names)}"
+        )
+    return shipped
+
+
+def shipped_names() -> list[str]:
+    """Names of the scenarios shipped in ``scenarios/``."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def load(name_or_path: str | Path) -> Scenario:
+    """Read and validate a scenario file.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file, the key and what was expected.
+    """
+    from controllers import base as controller_base  # registry of controller factories
+    from scenarios import references
+
+    path = resolve_path(name_or_path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    for name in raw:
+        if name not in TOP_LEVEL:
+            raise ScenarioError(f"{path}: [{name}]: unknown table{_did_you_mean(name, list(TOP_LEVEL))}")
+    where = lambda t: f"{path}: [{t}]"  # noqa: E731
+    meta = check_table(SCENARIO, raw.get("scenario", {}), where("scenario"))
+    plant = check_table(PLANT, raw.get("plant", {}), where("plant"))
+    timing = check_table(TIMING, raw.get("timing", {}), where("timing"))
+    disturbance = check_table(DISTURBANCE, raw.get("disturbance", {}), where("disturbance"))
+    output = check_table(OUTPUT, raw.get("output", {}), where("output"))
+    reference = references.check(raw.get("reference"), where("reference"))
+    ratio = timing["ts"] / timing["dt"]
+    if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+        raise ScenarioError(f"{where('timing')}.ts: {timing['ts']:g} s must be a whole multiple of dt = {timing['dt']:g} s")
+    ctrl_raw = raw.get("controllers")
+    if not isinstance(ctrl_raw, list) or not ctrl_raw:
+        raise ScenarioError(f"{path}: [[controllers]]: expected at least one controller table")
+    controllers = []
+    labels: set[str] = set()
+    for i, entry in enumerate(ctrl_raw):
+        w = f"{path}: [[controllers]][{i}]"
+        if not isinstance(entry, dict):
+            raise ScenarioError(f"{w}: expected a table, got {entry!r}")
+        head = check_table(CONTROLLER, {k: v for k, v in entry.items() if k in ("name", "label")}, w)
+        base, _, _ = head["name"].partition("+")
+        try:
+            factory = controller_base.factory(head["name"])
+        except SlidingStarError as exc:
+            raise ScenarioError(f"{w}.name: {exc}") from None
+        params = check_params(factory, {k: v for k, v in entry.items() if k not in ("name", "label")}, w)
+        label = head["label"] or head["name"]
+        if label in labels:
+            raise ScenarioError(f"{w}.label: {label!r} is used twice; give each controller its own label")
+        labels.add(label)
+        controllers.append({"name": head["name"], "label": label, "params": params})
+    return Scenario(
+        path=path,
+        name=meta["name"] or path.stem,
+        description=meta["description"],
+        seed=meta["seed"],
+        plant=plant,
+        timing=timing,
+        reference=reference,
+        controllers=controllers,
+        disturbance=disturbance,
+        output=output,
+        raw=raw,
+    )
+
+
+def schema_markdown() -> str:
+    """The reference of every scenario key, as Markdown (``docs/scenarios.md`` is this text)."""
+    from scenarios import references
+
+    lines = [
+        "# Scenario files",
+        "",
+        "A scenario is a TOML file (read with `tomllib`). Shipped scenarios live in `scenarios/`;",
+        "`sliding-star list` lists them and `sliding-star run NAME_OR_PATH` runs one. Every key is",
+        "optional unless marked *required*; a missing key takes its default. Unknown tables and keys",
+        "are errors (with a did-you-mean), and so is any value of the wrong type or out of range:",
+        "the message names the file, the key and what was expected, and the command exits with",
+        "status 2 before anything is written.",
+        "",
+        "This page is generated from the declarations in `scenarios/config.py` and",
+        "`scenarios/references.py` (`python -m scenarios.config > docs/scenarios.md`); a test",
+        "checks that it is current.",
+        "",
+    ]
+
+    def table_md(table: Table, title: str) -> None:
+        lines.extend([f"## {title}", "", table.doc, ""] + markdown_rows(table.keys) + [""])
+
+    table_md(SCENARIO, "[scenario]")
+    table_md(PLANT, "[plant]")
+    table_md(TIMING, "[timing]")
+    lines.extend(references.schema_markdown_lines())
+    table_md(CONTROLLER, "[[controllers]]")
+    table_md(DISTURBANCE, "[disturbance]")
+    table_md(OUTPUT, "[output]")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def markdown_rows(keys: tuple[Key, ...]) -> list[str]:
+    """A Markdown table of keys: name, type, unit, default, range, meaning."""
+    rows = ["| key | type | unit | default | range | meaning |", "|---|---|---|---|---|---|"]
+    for k in keys:
+        default = "*required*" if k.required else ("—" if k.default is None else f"`{_toml(k.default)}`")
+        rows.append(f"| `{k.name}` | {k.kind} | {k.unit or '—'} | {default} | {k.describe_range()} | {k.doc} |")
+    return rows
+
+
+def _toml(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    if isinstance(value, float):
+        return f"{value:g}" if value != int(value) or abs(value) >= 1e6 else f"{value:.1f}"
+    return str(value)
+
+
+if __name__ == "__main__":
+    print(schema_markdown(), end="")

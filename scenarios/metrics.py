@@ -1,0 +1,90 @@
+"""Metrics of a run, per controller (SPEC §7), computed from the logged samples.
+
+Every metric is computed from the ``ControllerRun`` arrays that also go into the recording, so a
+user can recompute each number from ``run.rrd``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE
+from scenarios.runlog import ControllerRun
+
+#: Metric name -> (column header, unit, format) for tables.
+COLUMNS: dict[str, tuple[str, str, str]] = {
+    "rms_error_mm": ("RMS err", "mm", "{:.4f}"),
+    "max_error_mm": ("max err", "mm", "{:.4f}"),
+    "final_error_um": ("final err", "µm", "{:.2f}"),
+    "rms_current_A": ("RMS I", "A", "{:.3f}"),
+    "peak_current_A": ("peak I", "A", "{:.3f}"),
+    "copper_loss_J": ("Cu loss", "J", "{:.2f}"),
+    "internal_force_rms_N": ("int. F RMS", "N", "{:.3f}"),
+    "max_loop_violation_um": ("loop viol", "µm", "{:.3f}"),
+    "controller_time_median_us": ("ctrl med", "µs", "{:.0f}"),
+    "controller_time_p99_us": ("ctrl p99", "µs", "{:.0f}"),
+    "real_time_factor": ("RT factor", "×", "{:.1f}"),
+}
+
+
+def rms_error(run: ControllerRun) -> float:
+    """RMS of the tracking error norm ``sqrt(mean |w(k) - y(k)|^2)`` [m]."""
+    e = run.error
+    return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
+
+
+def compute(run: ControllerRun, ts: float) -> dict[str, float]:
+    """All metrics of one controller run.
+
+    Parameters
+    ----------
+    run : ControllerRun
+    ts : float
+        Control period [s].
+
+    Returns
+    -------
+    dict
+        Keys of ``COLUMNS`` (SI prefixes as in the names) plus ``steps`` and ``status``.
+    """
+    err = np.linalg.norm(run.error, axis=1)
+    current = run.force / FORCE_CONSTANT
+    sim_time = run.steps * ts
+    out: dict[str, float] = {
+        "rms_error_mm": rms_error(run) * 1e3,
+        "max_error_mm": float(err.max()) * 1e3,
+        "final_error_um": float(err[-1]) * 1e6,
+        "rms_current_A": float(np.sqrt(np.mean(current**2))),
+        "peak_current_A": float(np.abs(current).max()),
+        # Copper loss sum_i R i_i^2 over time (forces held over each period).
+        "copper_loss_J": float(WINDING_RESISTANCE * np.sum(current**2) * ts),
+        "internal_force_rms_N": float(np.sqrt(np.mean(run.internal_force**2))),
+        "max_loop_violation_um": float(run.loop_violation.max()) * 1e6,
+        "controller_time_median_us": float(np.median(run.controller_time)) * 1e6,
+        "controller_time_p99_us": float(np.percentile(run.controller_time, 99)) * 1e6,
+        "real_time_factor": sim_time / run.wall_time if run.wall_time > 0 else float("nan"),
+        "steps": run.steps,
+        "status": run.status,
+    }
+    return out
+
+
+def table(metrics: dict[str, dict[str, float]]) -> str:
+    """A fixed-width comparison table, controllers x metrics."""
+    labels = list(metrics)
+    width = max([10] + [len(label) for label in labels])
+    heads = [f"{h} [{u}]" for h, u, _ in COLUMNS.values()]
+    col_w = [max(len(h), 9) for h in heads]
+    lines = ["controller".ljust(width) + "  " + "  ".join(h.rjust(w) for h, w in zip(heads, col_w))]
+    lines.append("-" * len(lines[0]))
+    for label in labels:
+        row = metrics[label]
+        cells = []
+        for (key, (_, _, fmt)), w in zip(COLUMNS.items(), col_w):
+            value = row.get(key, float("nan"))
+            cells.append(fmt.format(value).rjust(w))
+        line = label.ljust(width) + "  " + "  ".join(cells)
+        if row.get("status", "ok") != "ok":
+            line += f"   ({row['status']})"
+        lines.append(line)
+    return "\n".join(lines)

@@ -1,0 +1,167 @@
+"""The ``[reference]`` table: which planner makes the reference, with its keys, and building it.
+
+Each planner declares its keys (``Key``) and a builder ``(values, model, ts) -> Trajectory``.
+Every reference is checked sample by sample against the workspace of the nominal model before
+anything runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from planners import kinematic, paths
+from planners.trajectory import Trajectory
+from scenarios.config import Key, ScenarioError, Table, check_table, markdown_rows
+from sliding_star.errors import SlidingStarError
+from sliding_star.model import RobotModel
+
+Builder = Callable[[dict[str, Any], RobotModel, float], Trajectory]
+
+_LIMITS = (
+    Key("v_max", "float", 0.5, "m/s", "Speed limit of the kinematic design.", lo=0.0, positive=True, hi=5.0),
+    Key("a_max", "float", 5.0, "m/s^2", "Acceleration limit of the kinematic design.", lo=0.0, positive=True, hi=100.0),
+    Key("order", "int", 5, "", "Order of the acceleration polynomial (22): 3 or 5.", lo=3, hi=5),
+    Key("t_final", "float", 0.0, "s", "Final time; 0: the shortest time within the limits (21).", lo=0.0, hi=3600.0),
+)
+
+
+@dataclass(frozen=True)
+class Planner:
+    """A reference planner usable from a scenario file."""
+
+    name: str
+    doc: str
+    keys: tuple[Key, ...]
+    build: Builder
+
+
+def _kinematic(path: paths.Path, v: dict[str, Any], ts: float) -> Trajectory:
+    if v["order"] not in (3, 5):
+        raise SlidingStarError(f"order: expected 3 or 5, got {v['order']}")
+    cfg = kinematic.KinematicConfig(ts=ts, order=v["order"], v_max=v["v_max"], a_max=v["a_max"],
+                                    t_final=v["t_final"] or None)
+    return kinematic.plan_kinematic(path, cfg)
+
+
+def _point_to_point(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    return _kinematic(paths.Line(v["start"], v["end"]), v, ts)
+
+
+def _path(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    shape = v["shape"]
+    if shape == "circle":
+        path: paths.Path = paths.Circle(v["center"], v["radius"])
+    elif shape == "lemniscate":
+        path = paths.Lemniscate(v["center"], a=v["a"], b=v["b"])
+    else:
+        if v["points"] is None:
+            raise SlidingStarError("points: a polyline needs its corner points [[x, z], ...]")
+        path = paths.polyline(np.array(v["points"]), blend_radius=v["blend_radius"])
+    return _kinematic(path, v, ts)
+
+
+def _hold(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    n = int(round(v["duration"] / ts)) + 1
+    pos = np.tile(np.asarray(v["position"], dtype=float), (n, 1))
+    zeros = np.zeros_like(pos)
+    return Trajectory(t=np.arange(n) * ts, position=pos, velocity=zeros, acceleration=zeros.copy())
+
+
+def _file(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    traj = Trajectory.load(Path(v["file"]))
+    if abs(traj.ts - ts) > 1e-9 * ts:
+        raise SlidingStarError(f"file: sampled at {traj.ts:g} s, but [timing].ts is {ts:g} s")
+    return traj
+
+
+PLANNERS: dict[str, Planner] = {
+    p.name: p
+    for p in (
+        Planner("point_to_point", "Kinematic design (20)-(24) along a straight line, rest to rest.", (
+            Key("start", "vec2", (0.0, 0.0), "m", "Start point (x, z)."),
+            Key("end", "vec2", (0.05, 0.05), "m", "End point (x, z)."),
+        ) + _LIMITS, _point_to_point),
+        Planner("path", "Kinematic design (20)-(24) along a circle, a figure-eight or a polyline, rest to rest.", (
+            Key("shape", "str", "circle", "", "Path shape.", choices=("circle", "lemniscate", "polyline")),
+            Key("center", "vec2", (0.0, 0.0), "m", "Centre of the circle or the figure-eight."),
+            Key("radius", "float", 0.05, "m", "Circle radius.", lo=0.0, positive=True, hi=0.2),
+            Key("a", "float", 0.08, "m", "Figure-eight half width.", lo=0.0, positive=True, hi=0.2),
+            Key("b", "float", 0.05, "m", "Figure-eight half height.", lo=0.0, positive=True, hi=0.2),
+            Key("points", "points", None, "m", "Polyline corner points [[x, z], ...]."),
+            Key("blend_radius", "float", 0.0, "m", "Polyline corner blend radius.", lo=0.0, hi=0.1),
+        ) + _LIMITS, _path),
+        Planner("hold", "Hold one position (for example against gravity).", (
+            Key("position", "vec2", (0.0, 0.0), "m", "Position held (x, z)."),
+            Key("duration", "float", 2.0, "s", "How long.", lo=0.0, positive=True, hi=3600.0),
+        ), _hold),
+        Planner("file", "A trajectory saved by `sliding-star plan` or `Trajectory.save` (CSV or NPZ).", (
+            Key("file", "path", None, "", "The file, relative to the scenario file.", required=True),
+        ), _file),
+    )
+}
+
+REFERENCE_DOC = ("The desired trajectory: `planner` selects one of the planners below; "
+                 "the keys of that planner go in the same table.")
+
+
+def register(planner: Planner) -> None:
+    """Add a planner to the table of those usable in scenario files."""
+    PLANNERS[planner.name] = planner
+
+
+def check(raw: Any, where: str) -> dict[str, Any]:
+    """Validate the ``[reference]`` table: the planner's name, then its keys."""
+    raw = {} if raw is None else raw
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{where}: expected a table, got {raw!r}")
+    planner_key = Key("planner", "str", "test_trajectory", "", "", choices=tuple(PLANNERS))
+    name = planner_key.check(raw.get("planner", "test_trajectory"), f"{where}.planner")
+    planner = PLANNERS[name]
+    table = Table("reference", "", (planner_key,))
+    values = check_table(table, raw, where, extra=planner.keys)
+    return values
+
+
+def build(values: dict[str, Any], model: RobotModel, ts: float, where: str, base: Path | None = None) -> Trajectory:
+    """Build the reference and check every sample against the nominal workspace.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the table and the planner's complaint, or the first sample outside the workspace.
+    """
+    planner = PLANNERS[values["planner"]]
+    vals = dict(values)
+    if "file" in vals and base is not None and vals["file"] is not None:
+        vals["file"] = str((base / vals["file"]) if not Path(vals["file"]).is_absolute() else Path(vals["file"]))
+    try:
+        traj = planner.build(vals, model, ts)
+    except SlidingStarError as exc:
+        raise ScenarioError(f"{where} (planner {planner.name!r}): {exc}") from None
+    pos = np.asarray(traj.position)
+    if pos.ndim != 2 or pos.shape[1] != 2:
+        raise ScenarioError(f"{where}: the reference must be planar (x, z), got shape {pos.shape}")
+    for k in range(0, len(pos)):
+        try:
+            model.check_workspace(pos[k], f"sample {k} (t = {traj.t[k]:.3f} s)")
+        except SlidingStarError as exc:
+            raise ScenarioError(f"{where}: reference {exc}") from None
+    return traj
+
+
+def schema_markdown_lines() -> list[str]:
+    """Markdown reference of ``[reference]`` and every planner's keys."""
+    lines = ["## [reference]", "", REFERENCE_DOC, "",
+             "| key | type | unit | default | range | meaning |", "|---|---|---|---|---|---|",
+             "| `planner` | str | — | `\"test_trajectory\"` | " + " \\| ".join(f"`{n}`" for n in PLANNERS)
+             + " | Which planner makes the reference. |",
+             ""]
+    for p in PLANNERS.values():
+        lines.extend([f"### planner = \"{p.name}\"", "", p.doc, ""])
+        lines.extend(markdown_rows(p.keys) if p.keys else ["No further keys."])
+        lines.append("")
+    return lines

@@ -1,0 +1,116 @@
+"""What a run records: per controller, one row per control step, in SI units.
+
+Row k holds the state measured at t_k = k Ts (before the controller acts), the reference w(k)
+for that instant, and the drive forces applied over [t_k, t_k + Ts). These arrays feed the
+metrics, the Rerun recording and the figure, so all three show the same numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sliding_star.kinematics import Geometry
+
+
+@dataclass
+class ControllerRun:
+    """The log of one controller on one plant over one reference.
+
+    Attributes
+    ----------
+    label : str
+        Unique label of this controller in the scenario (entity paths use it), e.g. ``"gpc"``.
+    name : str
+        Registry name, e.g. ``"psd+gravity"``.
+    t : ndarray, shape (K,)
+        Sample times [s].
+    reference : ndarray, shape (K, 2)
+        Desired platform position w(k) [m].
+    position : ndarray, shape (K, 2)
+        True platform position y(k) [m].
+    measured : ndarray, shape (K, 2)
+        Platform position as the sensors give it [m].
+    drive_position : ndarray, shape (K, 3)
+        True drive positions q(k) [m].
+    force_command : ndarray, shape (K, 3)
+        Drive forces the controller asked for [N].
+    force : ndarray, shape (K, 3)
+        Drive forces applied (after saturation) [N].
+    internal_force : ndarray, shape (K,)
+        Signed internal (antagonistic) part of ``force`` along the null direction of J^T,
+        computed with the plant's true geometry [N].
+    loop_violation : ndarray, shape (K,)
+        Largest loop-closure distance during the period [m].
+    controller_time : ndarray, shape (K,)
+        Wall-clock time of the controller call [s] (the only non-deterministic column).
+    status : str
+        ``"ok"``, or the one-line reason the run stopped early.
+    wall_time : float
+        Wall-clock duration of the whole closed loop [s].
+    events : list of (float, str)
+        Time-stamped events (a fault, a stop), [s] and text.
+    """
+
+    label: str
+    name: str
+    t: np.ndarray
+    reference: np.ndarray
+    position: np.ndarray
+    measured: np.ndarray
+    drive_position: np.ndarray
+    force_command: np.ndarray
+    force: np.ndarray
+    internal_force: np.ndarray
+    loop_violation: np.ndarray
+    controller_time: np.ndarray
+    status: str = "ok"
+    wall_time: float = 0.0
+    events: list[tuple[float, str]] = field(default_factory=list)
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error w(k) - y(k), shape (K, 2) [m]."""
+        return self.reference - self.position
+
+    @property
+    def steps(self) -> int:
+        """Number of logged control steps K."""
+        return int(self.t.shape[0])
+
+    def carriage_positions(self, geometry: Geometry) -> np.ndarray:
+        """Carriage hinge points p0 + q e, shape (K, 3, 2) [m], for drawing."""
+        return geometry.p0[None, :, :] + self.drive_position[:, :, None] * geometry.e[None, :, :]
+
+
+@dataclass
+class RunResult:
+    """Everything a scenario run produced.
+
+    Attributes
+    ----------
+    scenario : str
+        Scenario name.
+    seed : int
+        Random seed of the run.
+    ts : float
+        Control period [s].
+    geometry : Geometry
+        The plant's true geometry (for drawing guides and arms).
+    reference_t, reference_position : ndarray, shapes (M,), (M, 2)
+        The whole planned reference [s], [m].
+    runs : list of ControllerRun
+        One per controller, in scenario order.
+    metrics : dict
+        ``{label: {metric: value}}`` as written to ``metrics.json``.
+    """
+
+    scenario: str
+    seed: int
+    ts: float
+    geometry: Geometry
+    reference_t: np.ndarray
+    reference_position: np.ndarray
+    runs: list[ControllerRun]
+    metrics: dict = field(default_factory=dict)

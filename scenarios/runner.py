@@ -1,0 +1,282 @@
+"""Running a scenario: build the plant, the nominal model, the reference and the controllers,
+close the loop for each controller, and write the run folder.
+
+Everything that can be wrong with the input is checked before the run folder is created
+(``prepare``); a numerical failure during a run stops that controller's run, keeps what was
+logged and is reported (``RunResult.failed``).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+import controllers
+from planners.trajectory import Trajectory
+from scenarios import metrics as metrics_mod
+from scenarios import references
+from scenarios.config import Scenario, ScenarioError
+from scenarios.runlog import ControllerRun, RunResult
+from sliding_star import mjcf
+from sliding_star.errors import NumericalError, SlidingStarError
+from sliding_star.kinematics import Geometry
+from sliding_star.model import RobotModel
+from sliding_star.plant import Plant
+
+Progress = Callable[[str, int, int], None]
+
+
+@dataclass
+class Prepared:
+    """A scenario made ready to run: everything built and checked, nothing written yet."""
+
+    scenario: Scenario
+    plant_model: mujoco.MjModel
+    nominal: RobotModel
+    trajectory: Trajectory
+    controllers: list[dict]
+    steps: int
+    seed: int
+
+
+def _mjcf_path(scn: Scenario) -> Path:
+    name = Path(scn.plant["mjcf"])
+    candidates = [scn.path.parent / name, mjcf.MJCF_DIR / name] if not name.is_absolute() else [name]
+    for c in candidates:
+        if c.is_file():
+            return c
+    raise ScenarioError(f"{scn.where('plant', 'mjcf')}: MJCF file {str(name)!r} not found (looked in "
+                        + ", ".join(str(c.parent) for c in candidates) + ")")
+
+
+def build_models(scn: Scenario) -> tuple[mujoco.MjModel, RobotModel]:
+    """The (perturbed) plant model and the nominal controllers' model of a scenario."""
+    path = _mjcf_path(scn)
+    p = scn.plant
+    try:
+        perturbation = mjcf.Perturbation(
+            payload=p["payload"], arm_length_delta=p["arm_length_delta"],
+            carriage_mass_scale=p["carriage_mass_scale"], arm_mass_scale=p["arm_mass_scale"],
+            platform_mass_scale=p["platform_mass_scale"], viscous_friction=p["viscous_friction"],
+            coulomb_friction=p["coulomb_friction"],
+        )
+        plant_model = mjcf.load_model(path, perturbation)
+        nominal = RobotModel(Geometry.from_model(mjcf.load_model(path)))
+    except SlidingStarError as exc:
+        raise ScenarioError(f"{scn.where('plant')}: {exc}") from None
+    plant_model.opt.timestep = scn.timing["dt"]
+    return plant_model, nominal
+
+
+def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None = None,
+            seed: int | None = None) -> Prepared:
+    """Build and check everything a run needs; raise a one-line error on bad input.
+
+    Parameters
+    ----------
+    scn : Scenario
+    only : list of str, optional
+        Labels (or names) of the controllers to run; default all.
+    duration : float, optional
+        Simulated time [s], overriding the scenario's.
+    seed : int, optional
+        Random seed, overriding the scenario's.
+    """
+    plant_model, nominal = build_models(scn)
+    trajectory = references.build(scn.reference, nominal, scn.timing["ts"], scn.where("reference"),
+                                  base=scn.path.parent)
+    chosen = scn.controllers
+    if only:
+        known = {c["label"] for c in chosen} | {c["name"] for c in chosen}
+        for o in only:
+            if o not in known:
+                raise ScenarioError(f"{scn.path}: --controller {o!r}: not in this scenario; it has "
+                                    + ", ".join(c["label"] for c in chosen))
+        chosen = [c for c in chosen if c["label"] in only or c["name"] in only]
+    for c in chosen:  # make and reset once, so that bad parameters fail here
+        try:
+            ctrl = controllers.make(c["name"], **c["params"])
+            ctrl.reset(nominal, scn.timing["ts"])
+        except SlidingStarError as exc:
+            raise ScenarioError(f"{scn.path}: [[controllers]] {c['label']!r}: {exc}") from None
+    total = duration if duration is not None else scn.timing["duration"]
+    if total is None or total <= 0:
+        total = trajectory.duration + scn.timing["hold"]
+    if not np.isfinite(total) or total <= 0:
+        raise ScenarioError(f"{scn.path}: --duration must be a positive number of seconds, got {total}")
+    steps = int(round(total / scn.timing["ts"]))
+    return Prepared(scn, plant_model, nominal, trajectory, chosen, max(steps, 1),
+                    scn.seed if seed is None else int(seed))
+
+
+def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None) -> ControllerRun:
+    """Close the loop of one controller on a fresh plant and log every step."""
+    scn, traj = prep.scenario, prep.trajectory
+    ts, steps = scn.timing["ts"], prep.steps
+    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
+    ctrl = controllers.make(entry["name"], **entry["params"])
+    ctrl.reset(prep.nominal, ts)
+    plant.reset(traj.position[0])
+    horizon = int(ctrl.horizon)
+    dist = scn.disturbance
+    pulse = (dist["start"], dist["start"] + dist["length"]) if dist["length"] > 0 else None
+    log = {
+        "t": np.zeros(steps), "reference": np.zeros((steps, 2)), "position": np.zeros((steps, 2)),
+        "measured": np.zeros((steps, 2)), "drive_position": np.zeros((steps, 3)),
+        "force_command": np.zeros((steps, 3)), "force": np.zeros((steps, 3)),
+        "loop_violation": np.zeros(steps), "controller_time": np.zeros(steps),
+    }
+    status, events = "ok", []
+    last = len(traj.t) - 1
+    done = 0
+    clock = time.perf_counter
+    t_start = clock()
+    for k in range(steps):
+        t = k * ts
+        if pulse is not None:
+            if k == int(round(pulse[0] / ts)):
+                plant.set_platform_force(dist["force"])
+                events.append((t, f"disturbance on: force {dist['force']} N"))
+            elif k == int(round(pulse[1] / ts)):
+                plant.set_platform_force((0.0, 0.0))
+                events.append((t, "disturbance off"))
+        meas = plant.measure()
+        window = traj.window(k, horizon)
+        c0 = clock()
+        u = ctrl.control(k, meas, window)
+        log["controller_time"][k] = clock() - c0
+        log["t"][k] = t
+        log["reference"][k] = traj.position[min(k, last)]
+        log["position"][k] = plant.platform_position()
+        log["measured"][k] = meas.y
+        log["drive_position"][k] = plant.drive_positions()
+        try:
+            u = np.asarray(u, dtype=float)
+            log["force_command"][k] = u
+            if u.shape != (3,) or not np.all(np.isfinite(u)):
+                raise NumericalError(f"controller {entry['label']!r} returned non-finite drive forces {u} at t = {t:.3f} s")
+            log["force"][k] = plant.step(u)
+            log["loop_violation"][k] = plant.step_loop_violation
+            err = float(np.linalg.norm(log["reference"][k] - log["position"][k]))
+            if err > scn.timing["abort_error"]:
+                raise NumericalError(
+                    f"controller {entry['label']!r} diverged: tracking error {err * 1e3:.1f} mm > "
+                    f"abort_error {scn.timing['abort_error'] * 1e3:.1f} mm at t = {t:.3f} s")
+        except NumericalError as exc:
+            status = f"stopped: {exc}"
+            events.append((t, status))
+            done = k + 1
+            break
+        done = k + 1
+        if progress is not None and (k % 50 == 0 or k == steps - 1):
+            progress(entry["label"], k + 1, steps)
+    wall = clock() - t_start
+    cut = {name: a[:done] for name, a in log.items()}
+    true_model = RobotModel(plant.geometry)
+    internal = np.array([true_model.null_direction(y) @ u for y, u in zip(cut["position"], cut["force"])])
+    return ControllerRun(label=entry["label"], name=entry["name"], internal_force=internal, status=status,
+                         wall_time=wall, events=events, **cut)
+
+
+def execute(prep: Prepared, progress: Progress | None = None) -> RunResult:
+    """Run every chosen controller and compute the metrics (writes nothing)."""
+    scn = prep.scenario
+    runs = [run_controller(prep, entry, progress) for entry in prep.controllers]
+    ts = scn.timing["ts"]
+    result = RunResult(
+        scenario=scn.name, seed=prep.seed, ts=ts,
+        geometry=Geometry.from_model(prep.plant_model),
+        reference_t=prep.trajectory.t.copy(), reference_position=prep.trajectory.position[:, :2].copy(),
+        runs=runs,
+    )
+    result.metrics = {r.label: metrics_mod.compute(r, ts) for r in runs}
+    return result
+
+
+def failed(result: RunResult) -> list[str]:
+    """Statuses of the controller runs that stopped early."""
+    return [f"{r.label}: {r.status}" for r in result.runs if r.status != "ok"]
+
+
+def default_run_dir(scn: Scenario) -> Path:
+    """``<output.dir>/<scenario>-<YYYYmmdd-HHMMSS>`` (a new folder for every run)."""
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path(scn.output["dir"]) / f"{scn.name}-{stamp}"
+    out, n = base, 1
+    while out.exists():
+        n += 1
+        out = base.with_name(f"{base.name}-{n}")
+    return out
+
+
+def write_outputs(prep: Prepared, result: RunResult, out: Path) -> dict[str, float]:
+    """Write the run folder: ``metrics.json``, ``scenario.toml`` (resolved), ``run.rrd``,
+    ``figure.png``. Written into a temporary sibling and renamed, so a folder is complete or
+    absent. Returns the seconds spent on each output."""
+    from scenarios import figure, recording
+
+    scn = prep.scenario
+    out = Path(out)
+    if out.exists() and any(out.iterdir()):
+        raise ScenarioError(f"{out}: run folder exists and is not empty; choose another --out")
+    tmp = out.with_name(f".{out.name}.partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    cost: dict[str, float] = {}
+    try:
+        if scn.output["record"]:
+            cost["record_s"] = recording.write_recording(result, tmp / "run.rrd", include_timing=scn.output["timing"])
+        if scn.output["figure"]:
+            t0 = time.perf_counter()
+            figure.write_figure(result, tmp / "figure.png")
+            cost["figure_s"] = time.perf_counter() - t0
+        (tmp / "scenario.toml").write_text(resolved_toml(prep))
+        payload = {"scenario": scn.name, "seed": prep.seed, "ts": result.ts, "steps": prep.steps,
+                   "controllers": result.metrics}
+        (tmp / "metrics.json").write_text(json.dumps(payload, indent=2, sort_keys=False) + "\n")
+        if out.exists():
+            out.rmdir()
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return cost
+
+
+def resolved_toml(prep: Prepared) -> str:
+    """The scenario with every default filled in, as TOML (what actually ran)."""
+    scn = prep.scenario
+
+    def val(v) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        if isinstance(v, str):
+            return json.dumps(v)
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        raise TypeError(v)
+
+    lines = [f"# Resolved scenario {scn.name} (from {scn.path}), seed {prep.seed}, {prep.steps} steps", ""]
+    tables = {"scenario": {"name": scn.name, "description": scn.description, "seed": prep.seed},
+              "plant": scn.plant, "timing": scn.timing, "reference": scn.reference,
+              "disturbance": scn.disturbance, "output": scn.output}
+    for name, table in tables.items():
+        lines.append(f"[{name}]")
+        lines.extend(f"{k} = {val(v)}" for k, v in table.items() if v is not None)
+        lines.append("")
+    for c in prep.controllers:
+        lines.append("[[controllers]]")
+        lines.append(f"name = {val(c['name'])}")
+        lines.append(f"label = {val(c['label'])}")
+        lines.extend(f"{k} = {val(v)}" for k, v in c["params"].items())
+        lines.append("")
+    return "\n".join(lines)

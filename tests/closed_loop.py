@@ -1,0 +1,115 @@
+"""Small closed-loop harness for the controller tests (independent of planners/ and scenarios/).
+
+``run(controller, plant, model, traj, steps)`` resets plant and controller, then for k = 0 ...
+steps-1 measures, asks the controller for u(k) with the window w(k+1 ... k+N), steps the plant,
+and records the true platform position at (k+1) Ts against w(k+1), the applied forces and the
+internal force measured with the plant's true geometry at the true
+position where u(k) starts acting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from controllers.base import ReferenceWindow
+from sliding_star.model import RobotModel
+from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE, Plant
+
+Trajectory = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def min_jerk(t: np.ndarray, t_end: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s, s', s'' of the quintic 0 -> 1 over [0, t_end] with zero end velocities/accelerations."""
+    tau = np.clip(np.asarray(t, dtype=float) / t_end, 0.0, 1.0)
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    sd = (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / t_end
+    sdd = (60 * tau - 180 * tau**2 + 120 * tau**3) / t_end**2
+    return s, sd, sdd
+
+
+def figure_eight(t_end: float = 3.0, a: float = 0.1, b: float = 0.16) -> Trajectory:
+    """Lissajous figure-eight through home, x = a sin th, z = (b/2) sin 2th, th = 2 pi s(t).
+
+    Starts and ends at rest at home (0, 0); |y| <= a; peak speed about 2.2/t_end m/s.
+    """
+
+    def traj(t):
+        s, sd, sdd = min_jerk(t, t_end)
+        th, thd, thdd = 2 * np.pi * s, 2 * np.pi * sd, 2 * np.pi * sdd
+        p = np.stack([a * np.sin(th), 0.5 * b * np.sin(2 * th)], axis=-1)
+        dp = np.stack([a * np.cos(th), b * np.cos(2 * th)], axis=-1)
+        ddp = np.stack([-a * np.sin(th), -2 * b * np.sin(2 * th)], axis=-1)
+        v = dp * thd[..., None]
+        acc = ddp * (thd**2)[..., None] + dp * thdd[..., None]
+        return p, v, acc
+
+    return traj
+
+
+def point_to_point(y0, y1, t_move: float) -> Trajectory:
+    """Straight min-jerk move y0 -> y1 over t_move, then hold."""
+    y0, y1 = np.asarray(y0, float), np.asarray(y1, float)
+
+    def traj(t):
+        s, sd, sdd = min_jerk(t, t_move)
+        d = y1 - y0
+        return y0 + s[..., None] * d, sd[..., None] * d, sdd[..., None] * d
+
+    return traj
+
+
+@dataclass
+class Result:
+    error: np.ndarray  # (steps,) |y_true(k+1) - w(k+1)| [m]
+    u: np.ndarray  # (steps, 3) applied forces [N]
+    internal: np.ndarray  # (steps,) |internal force| with the true geometry [N]
+    y: np.ndarray  # (steps, 2) true positions
+    ts: float
+
+    @property
+    def rms(self) -> float:
+        return float(np.sqrt(np.mean(self.error**2)))
+
+    @property
+    def max(self) -> float:
+        return float(np.max(self.error))
+
+    @property
+    def final(self) -> float:
+        return float(self.error[-1])
+
+    @property
+    def internal_rms(self) -> float:
+        return float(np.sqrt(np.mean(self.internal**2)))
+
+    @property
+    def copper_energy(self) -> float:
+        """sum(R i^2 Ts) over the three drives [J]."""
+        return float(np.sum(WINDING_RESISTANCE * (self.u / FORCE_CONSTANT) ** 2) * self.ts)
+
+
+def run(controller, plant: Plant, model: RobotModel, traj: Trajectory, steps: int) -> Result:
+    ts = plant.ts
+    n = controller.horizon
+    times = np.arange(steps + n + 1) * ts
+    w_all, v_all, a_all = traj(times)
+    plant.reset(w_all[0], v_all[0])
+    controller.reset(model, ts)
+    true_model = RobotModel(plant.geometry)
+    err, us, internal, ys = [], [], [], []
+    for k in range(steps):
+        m = plant.measure()
+        win = ReferenceWindow(w_all[k + 1 : k + 1 + n], v_all[k + 1 : k + 1 + n], a_all[k + 1 : k + 1 + n])
+        y_start = plant.platform_position()  # true position where u(k) starts acting
+        u = controller.control(k, m, win)
+        assert u.shape == (3,) and np.all(np.isfinite(u)), f"non-finite control at step {k}"
+        applied = plant.step(u)
+        y = plant.platform_position()
+        err.append(np.linalg.norm(y - w_all[k + 1]))
+        us.append(applied)
+        internal.append(np.linalg.norm(true_model.internal_force(y_start, applied)))
+        ys.append(y)
+    return Result(np.array(err), np.array(us), np.array(internal), np.array(ys), ts)

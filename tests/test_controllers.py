@@ -1,0 +1,259 @@
+"""Closed-loop tests of the controllers on the MuJoCo plant (Ts = 2 ms) and their API.
+
+Stated tolerances (issue 3):
+* ideal plant, figure-eight (|y| <= 0.12 m, rest to rest, peak speed >= 0.5 m/s): both GPC
+  variants RMS error <= 0.03 mm and max <= 0.1 mm with default penalizations; PSD+gravity is
+  reported beside them (asserted only inside a broad band so the documented figure stays true);
+* offset-free: Coulomb friction 3 N per guide + payload unknown to the model, 0.5 s move, 1 s
+  hold: incremental GPC final error <= 2 um; full-action GPC offset >= 5x that and
+  offset(1.0 kg) / offset(0.5 kg) in [1.6, 2.4];
+* antagonism: plant arm 1 longer by 1 mm, encoders read through the nominal calibration:
+  PSD internal force RMS >= 10 N (true geometry); both GPC <= 0.05 N; PSD without anti-windup
+  winds its integrators up far beyond the drive limit;
+* controllers never output non-finite forces; invalid parameters raise one clear error.
+
+Run with ``-s`` to see the measured numbers.
+"""
+
+from __future__ import annotations
+
+import runpy
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import controllers
+from closed_loop import figure_eight, point_to_point, run
+from controllers.base import ReferenceWindow
+from controllers.gravity import GravityCompensated
+from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.mjcf import Perturbation
+from sliding_star.model import RobotModel
+from sliding_star.plant import Measurement, Plant
+
+TS = 0.002
+MODEL = RobotModel.from_mjcf()
+FIG8_T = 3.0  # peak speed 0.74 m/s, max radius 0.111 m
+FIG8_STEPS = int((FIG8_T + 0.1) / TS)
+
+
+def report(label: str, text: str) -> None:
+    print(f"\n[measured] {label}: {text}")
+
+
+# ------------------------------------------------------------------------------ registry / API
+def test_registry_names_and_composition():
+    assert {"gpc", "gpc-incremental", "psd", "gravity"} <= set(controllers.available())
+    c = controllers.make("psd+gravity")
+    assert isinstance(c, GravityCompensated) and c.horizon == 1
+    assert controllers.make("gpc", n=12).horizon == 12
+    with pytest.raises(ParameterError, match="did you mean 'gpc'"):
+        controllers.make("gcp")
+    with pytest.raises(ParameterError, match="only 'NAME\\+gravity'"):
+        controllers.make("psd+friction")
+    with pytest.raises(ParameterError, match="unexpected keyword"):
+        controllers.make("psd", gain=3)
+
+
+def test_user_controller_example():
+    """The documented example (examples/user_controller.py) registers its controller and runs."""
+    ns = runpy.run_path(str(Path(__file__).parents[1] / "examples" / "user_controller.py"))
+    assert "example-task-pd" in controllers.available()
+    assert ns["main"](steps=300) < 1e-6  # holds its target to < 1 um
+    assert isinstance(controllers.make("example-task-pd+gravity"), GravityCompensated)
+
+
+# ------------------------------------------------------------------------------ ideal tracking
+def test_figure_eight_reference_is_demanding():
+    t = np.arange(0, FIG8_T + 0.2, TS)
+    p, v, _ = figure_eight(FIG8_T)(t)
+    assert np.max(np.linalg.norm(p, axis=1)) <= 0.12
+    assert np.max(np.linalg.norm(v, axis=1)) >= 0.5
+    assert np.allclose(p[[0, -1]], 0.0, atol=1e-12) and np.allclose(v[[0, -1]], 0.0, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def fig8():
+    results = {}
+    for name, kw in [
+        ("gpc", {}),
+        ("gpc-incremental", {}),
+        ("psd+gravity", {}),
+        ("gpc", {"design": "drives"}),
+    ]:
+        plant = Plant.from_mjcf(ts=TS)
+        results[(name, tuple(kw.items()))] = run(controllers.make(name, **kw), plant, MODEL, figure_eight(FIG8_T), FIG8_STEPS)
+    for key, r in results.items():
+        report(f"figure-eight {key}", f"RMS {r.rms * 1e3:.4f} mm, max {r.max * 1e3:.4f} mm, "
+               f"internal RMS {r.internal_rms:.2e} N, copper {r.copper_energy:.2f} J")
+    return results
+
+
+@pytest.mark.parametrize("name", ["gpc", "gpc-incremental"])
+def test_gpc_tracks_figure_eight(fig8, name):
+    r = fig8[(name, ())]
+    assert r.rms <= 0.03e-3
+    assert r.max <= 0.1e-3
+
+
+def test_gpc_direct_drive_design_tracks_figure_eight(fig8):
+    r = fig8[("gpc", (("design", "drives"),))]
+    assert r.rms <= 0.03e-3 and r.max <= 0.1e-3
+    assert r.internal_rms <= 1e-3  # minimum-norm solution of the rank-deficient system
+
+
+def test_psd_figures_beside(fig8):
+    r = fig8[("psd+gravity", ())]
+    # a finding, not a requirement: a stiff PSD tracks to about half a millimetre here
+    assert 0.1e-3 < r.rms < 2e-3
+
+
+# ------------------------------------------------------------------------------ offset-free
+def perturbed_hold(name, payload):
+    plant = Plant.from_mjcf(ts=TS, perturbation=Perturbation(payload=payload, coulomb_friction=(3.0, 3.0, 3.0)))
+    traj = point_to_point((0.0, 0.0), (0.06, 0.04), 0.5)
+    return run(controllers.make(name), plant, MODEL, traj, int(1.5 / TS))
+
+
+def test_offset_free_incremental_against_full_action():
+    inc = perturbed_hold("gpc-incremental", 1.0)
+    full_05 = perturbed_hold("gpc", 0.5)
+    full_10 = perturbed_hold("gpc", 1.0)
+    ratio = full_10.final / full_05.final
+    report("offset", f"incremental (1.0 kg) final {inc.final * 1e6:.3f} um; full-action final "
+           f"{full_05.final * 1e6:.2f} um (0.5 kg), {full_10.final * 1e6:.2f} um (1.0 kg), ratio {ratio:.3f}")
+    assert inc.final <= 2e-6
+    assert full_05.final >= 5 * inc.final and full_10.final >= 5 * inc.final
+    assert 1.6 <= ratio <= 2.4
+    # a steady offset: the same at the start and at the end of the last 0.25 s
+    assert abs(full_10.error[-125] - full_10.final) < 0.05 * full_10.final
+
+
+# ------------------------------------------------------------------------------ antagonism
+@pytest.fixture(scope="module")
+def antagonism():
+    out = {}
+    traj = point_to_point((0.0, 0.0), (0.05, 0.03), 0.4)
+    for label, name, kw in [
+        ("psd", "psd+gravity", {}),
+        ("psd-no-aw", "psd+gravity", {"anti_windup": False}),
+        ("gpc", "gpc", {}),
+        ("gpc-incremental", "gpc-incremental", {}),
+    ]:
+        plant = Plant.from_mjcf(ts=TS, perturbation=Perturbation(arm_length_delta=(0.001, 0.0, 0.0)),
+                                sensor_geometry=MODEL.geometry)  # encoders read with the nominal calibration
+        ctrl = controllers.make(name, **kw)
+        integ = []
+        r = run(_Probe(ctrl, integ), plant, MODEL, traj, int(1.0 / TS))
+        out[label] = (r, np.array(integ) if integ else None)
+        report(f"antagonism {label}", f"internal RMS {r.internal_rms:.4g} N, copper {r.copper_energy:.2f} J, "
+               f"final error {r.final * 1e3:.3f} mm, max |u| {np.abs(r.u).max():.1f} N")
+    return out
+
+
+class _Probe:
+    """Pass-through recording the PSD integrators (if any) after every step."""
+
+    def __init__(self, ctrl, log):
+        self.ctrl, self.log, self.horizon = ctrl, log, ctrl.horizon
+
+    def reset(self, model, ts):
+        self.ctrl.reset(model, ts)
+
+    def control(self, k, m, w):
+        u = self.ctrl.control(k, m, w)
+        inner = getattr(self.ctrl, "inner", self.ctrl)
+        if hasattr(inner, "integrator"):
+            self.log.append(inner.integrator.copy())
+        return u
+
+
+def test_psd_drives_fight_under_calibration_error(antagonism):
+    r, integ = antagonism["psd"]
+    assert r.internal_rms >= 10.0
+    assert np.max(np.abs(integ)) <= 150.0 + 1e-9  # clamped: bounded by the drive limit
+
+
+@pytest.mark.parametrize("name", ["gpc", "gpc-incremental"])
+def test_gpc_has_no_antagonism(antagonism, name):
+    r, _ = antagonism[name]
+    assert r.internal_rms <= 0.05
+
+
+def test_psd_without_anti_windup_runs_away(antagonism):
+    """Documented failure mode: the integrators keep integrating against each other."""
+    _, integ = antagonism["psd-no-aw"]
+    peak = np.max(np.abs(integ), axis=1)
+    report("psd without anti-windup", f"max |I| {peak[249]:.0f} N at 0.5 s, {peak[-1]:.0f} N at 1.0 s")
+    assert peak[-1] > 5 * 150.0  # far beyond anything the drive can deliver
+    assert peak[-1] > 1.5 * peak[249]  # and still growing
+
+
+# ------------------------------------------------------------------------------ robustness
+ALL = ["gpc", "gpc-incremental", "psd", "gravity", "psd+gravity", "gpc+gravity"]
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    name=st.sampled_from(["gpc", "gpc-incremental", "psd+gravity", "gravity"]),
+    design=st.sampled_from(["force", "drives"]),
+)
+def test_outputs_are_finite_on_random_measurements(seed, name, design):
+    rng = np.random.default_rng(seed)
+    kw = {"design": design, "n": 8} if name.startswith("gpc") else {}
+    ctrl = controllers.make(name, **kw)
+    ctrl.reset(MODEL, TS)
+    y = rng.uniform(-0.08, 0.08, 2)
+    for k in range(5):
+        y = np.clip(y + rng.normal(0, 2e-3, 2), -0.1, 0.1)  # up to ~1 m/s jumps between samples
+        m = Measurement(k * TS, MODEL.inverse_kinematics(y), y)
+        w = rng.uniform(-0.1, 0.1, (ctrl.horizon, 2))
+        u = ctrl.control(k, m, ReferenceWindow(w, np.zeros_like(w), np.zeros_like(w)))
+        assert u.shape == (3,) and np.all(np.isfinite(u))
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_non_finite_measurement_raises_instead_of_returning_nan(name):
+    ctrl = controllers.make(name)
+    ctrl.reset(MODEL, TS)
+    w = np.zeros((ctrl.horizon, 2))
+    bad = Measurement(0.0, np.array([np.nan, 0.0, 0.0]), np.array([np.nan, 0.0]))
+    with pytest.raises(NumericalError):
+        ctrl.control(0, bad, ReferenceWindow(w, w, w))
+
+
+@pytest.mark.parametrize(
+    "name,kw,match",
+    [
+        ("gpc", {"n": 0}, r"horizon N must be an integer >= 1"),
+        ("gpc-incremental", {"n": -2}, r"horizon N must be an integer >= 1"),
+        ("gpc", {"n": 10, "n_o": 10}, r"N_o must be an integer in \[0, N-1\] = \[0, 9\]"),
+        ("gpc", {"n": 10, "n_u": 11}, r"N_u must be an integer in \[1, N\] = \[1, 10\]"),
+        ("gpc-incremental", {"n": 10, "n_u": 0}, r"N_u must be an integer in \[1, N\] = \[1, 10\]"),
+        ("gpc", {"qu": -1e-6}, r"penalization qu must be a number in \[0, inf\)"),
+        ("gpc-incremental", {"qy": -1.0}, r"penalization qy must be a number in \[0, inf\)"),
+        ("gpc", {"design": "torques"}, r"design must be one of"),
+        ("psd", {"omega": -100.0}, r"omega must be a number in \(0, inf\)"),
+        ("psd", {"kp": -1.0}, r"kp must be a number in \[0, inf\)"),
+    ],
+)
+def test_invalid_parameters_raise_one_clear_error(name, kw, match):
+    with pytest.raises(ParameterError, match=match) as info:
+        controllers.make(name, **kw)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("name", ["gpc", "gpc-incremental", "psd", "gravity"])
+@pytest.mark.parametrize("ts", [0.0, -0.002, float("nan")])
+def test_invalid_sampling_period(name, ts):
+    with pytest.raises(ParameterError, match=r"Ts must be a number of seconds in \(0, inf\)"):
+        controllers.make(name).reset(MODEL, ts)
+
+
+def test_ts_not_a_multiple_of_the_physics_step():
+    with pytest.raises(ParameterError, match=r"Ts = 0.0013 s must be a whole multiple of the physics dt = 0.0005 s"):
+        Plant.from_mjcf(ts=0.0013)

@@ -1,0 +1,268 @@
+"""Tests of the planners package (issue 4): trajectory type, paths, kinematic and dynamic designs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import planners
+from planners import (
+    Circle,
+    CurveBasedConfig,
+    Corridor,
+    Helix,
+    KinematicConfig,
+    Lemniscate,
+    Line,
+    RangeSpaceConfig,
+    TablePath,
+    Trajectory,
+    bending_corridor,
+    inverse_dynamics,
+    l_shaped_corridor,
+    plan_curve_based,
+    plan_kinematic,
+    plan_range_space,
+    polyline,
+)
+from sliding_star import ParameterError, RobotModel
+
+
+@pytest.fixture(scope="module")
+def model() -> RobotModel:
+    return RobotModel.from_mjcf()
+
+
+# ------------------------------------------------------------------------------- trajectory
+def _small_traj() -> Trajectory:
+    return plan_kinematic(Line((0, 0), (0.05, 0.02)), KinematicConfig(ts=0.01, t_final=0.1))
+
+
+def test_window_holds_last_sample():
+    tr = _small_traj()
+    n = len(tr)
+    w = tr.window(n - 3, 5)
+    assert w.position.shape == (5, 2)
+    np.testing.assert_array_equal(w.position[0], tr.position[n - 2])
+    np.testing.assert_array_equal(w.position[1:], np.repeat(tr.position[-1:], 4, axis=0))
+    np.testing.assert_array_equal(w.velocity[2:], np.repeat(tr.velocity[-1:], 3, axis=0))
+    w0 = tr.window(0, 3)
+    np.testing.assert_array_equal(w0.acceleration, tr.acceleration[1:4])
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".npz"])
+def test_save_load_roundtrip(tmp_path, suffix):
+    tr = plan_kinematic(Line((0, 0), (0.05, 0.02)), KinematicConfig(ts=0.01, t_final=0.1, psi_final=0.3))
+    p = tr.save(tmp_path / f"traj{suffix}")
+    back = Trajectory.load(p)
+    for f in ("t", "position", "velocity", "acceleration", "psi", "psi_rate", "psi_acceleration"):
+        np.testing.assert_array_equal(getattr(back, f), getattr(tr, f))
+    assert back.meta["planner"] == "kinematic"
+    assert back.ts == pytest.approx(0.01)
+    if suffix == ".csv":
+        assert "t [s],x [m],z [m],vx [m/s]" in p.read_text().splitlines()[2]
+
+
+def test_trajectory_validation():
+    with pytest.raises(ParameterError, match="strictly increasing"):
+        Trajectory(t=[0, 0.1, 0.1], position=np.zeros((3, 2)), velocity=np.zeros((3, 2)), acceleration=np.zeros((3, 2)))
+    with pytest.raises(ParameterError, match="finite"):
+        Trajectory(t=[0, 0.1], position=[[0, 0], [np.nan, 0]], velocity=np.zeros((2, 2)), acceleration=np.zeros((2, 2)))
+    with pytest.raises(ParameterError, match="non-empty"):
+        Trajectory(t=[], position=np.zeros((0, 2)), velocity=np.zeros((0, 2)), acceleration=np.zeros((0, 2)))
+
+
+# ------------------------------------------------------------------------------------ paths
+def test_lengths_by_fine_polylines():
+    """Eq. (20): circle and helix lengths by fine polylines within 1e-6 of the analytic value."""
+    c = Circle((0.0, 0.0), 0.05)
+    analytic = 2 * np.pi * 0.05
+    assert c.length == pytest.approx(analytic, rel=1e-15)
+    assert abs(c.polyline_length(10_000) / analytic - 1) < 1e-6
+    h = Helix((0, 0, 0), 0.05, 0.02, 3)
+    analytic_h = 3 * np.hypot(2 * np.pi * 0.05, 0.02)
+    assert h.length == pytest.approx(analytic_h, rel=1e-15)
+    assert abs(h.polyline_length(30_000) / analytic_h - 1) < 1e-6
+    lem = Lemniscate((0, 0), 0.1, 0.06)
+    assert abs(lem.polyline_length(200_000) / lem.length - 1) < 1e-9
+
+
+@pytest.mark.parametrize("path", [Lemniscate((0, 0), 0.1, 0.06), Helix((0, 0, 0), 0.05, 0.02, 1.5),
+                                  polyline([[0, 0], [0.1, 0], [0.1, 0.1]], 0.02)])
+def test_path_derivatives_match_differences(path):
+    rho = np.linspace(0.05, 0.9, 7) * path.length
+    e = 1e-5
+    d1 = (path.position(rho + e) - path.position(rho - e)) / (2 * e)
+    d2 = (path.position(rho + e) - 2 * path.position(rho) + path.position(rho - e)) / e**2
+    np.testing.assert_allclose(path.tangent(rho), d1, atol=1e-7)
+    np.testing.assert_allclose(np.linalg.norm(path.tangent(rho), axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(path.curvature(rho), d2, atol=1e-3 * max(1.0, np.abs(d2).max()))
+
+
+def test_blended_polyline_geometry():
+    p = polyline([[0, 0], [0.1, 0], [0.1, 0.1]], 0.02)
+    # Each 90-degree corner loses 2 r and gains pi r / 2.
+    assert p.length == pytest.approx(0.2 - 2 * 0.02 + np.pi * 0.02 / 2, rel=1e-14)
+    np.testing.assert_allclose(p.end, [0.1, 0.1], atol=1e-15)
+    np.testing.assert_allclose(np.linalg.norm(p.position(np.linspace(0, p.length, 1001)) - [0.08, 0.02], axis=1)[
+        (np.linspace(0, p.length, 1001) > 0.08) & (np.linspace(0, p.length, 1001) < 0.08 + np.pi * 0.01)], 0.02, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------- kinematic
+PATHS = {
+    "line": Line((-0.05, -0.04), (0.06, 0.05)),
+    "circle": Circle((0.0, 0.0), 0.06),
+    "lemniscate": Lemniscate((0, 0), 0.1, 0.06),
+    "helix": Helix((0, 0, 0), 0.05, 0.03, 2),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PATHS))
+@pytest.mark.parametrize("order", [3, 5])
+def test_kinematic_boundaries_and_time_optimal_limits(name, order):
+    path = PATHS[name]
+    vmax, amax = 0.5, 4.0
+    tr = plan_kinematic(path, KinematicConfig(ts=0.002, order=order, v_max=vmax, a_max=amax))
+    # Boundary positions, velocities, accelerations to 1e-9.
+    np.testing.assert_allclose(tr.position[0], path.start, atol=1e-9)
+    np.testing.assert_allclose(tr.position[-1], path.end, atol=1e-9)
+    np.testing.assert_allclose(tr.velocity[[0, -1]], 0.0, atol=1e-9)
+    np.testing.assert_allclose(tr.acceleration[[0, -1]], 0.0, atol=1e-9)
+    speed, acc = tr.speed.max(), np.linalg.norm(tr.acceleration, axis=1).max()
+    assert speed <= vmax * (1 + 1e-9) and acc <= amax * (1 + 1e-9)
+    # Time-optimal: the binding limit is reached within 5 %.
+    assert max(speed / vmax, acc / amax) >= 0.95
+    assert tr.meta["final_time_from"] == "limits (time-optimal)"
+
+
+def test_kinematic_boundary_velocities_eq21():
+    path = Line((0, 0), (0.1, 0))
+    tr = plan_kinematic(path, KinematicConfig(ts=0.001, v_initial=0.2, v_final=0.3))
+    assert tr.duration == pytest.approx(2 * 0.1 / (0.2 + 0.3))  # eq. (21)
+    np.testing.assert_allclose(tr.velocity[0], [0.2, 0], atol=1e-9)
+    np.testing.assert_allclose(tr.velocity[-1], [0.3, 0], atol=1e-9)
+    np.testing.assert_allclose(tr.position[-1], [0.1, 0], atol=1e-9)
+    # The time (21) would break a tight acceleration limit: lengthened, and the limit is kept.
+    # (21) gives T = 0.667 s with a peak of 0.843 m/s^2 for 0.3 -> 0 m/s over 0.1 m.
+    tr2 = plan_kinematic(path, KinematicConfig(ts=0.001, v_initial=0.3, v_final=0.0, a_max=0.8))
+    assert tr2.meta["final_time_from"] == "limits (lengthened from (21))"
+    assert tr2.duration > 2 * 0.1 / 0.3
+    peak = np.linalg.norm(tr2.acceleration, axis=1).max()
+    assert 0.95 * 0.8 <= peak <= 0.8 * (1 + 1e-9)
+    np.testing.assert_allclose(tr2.velocity[[0, -1]], [[0.3, 0], [0, 0]], atol=1e-9)
+    np.testing.assert_allclose(tr2.position[-1], [0.1, 0], atol=1e-9)
+
+
+def test_rotation_eq21_larger_time():
+    tr = plan_kinematic(Line((0, 0), (0.2, 0)), KinematicConfig(ts=0.001, v_initial=0.5, v_final=0.5,
+                                                                  psi_final=1.0, omega_initial=2.0, omega_final=2.0))
+    assert tr.duration == pytest.approx(max(2 * 0.2 / 1.0, 2 * 1.0 / 4.0))  # the higher of t1, t2 (21)
+    assert tr.psi[-1] == pytest.approx(1.0, abs=1e-12)
+    assert tr.psi_rate[0] == pytest.approx(2.0, abs=1e-9) and tr.psi_rate[-1] == pytest.approx(2.0, abs=1e-9)
+
+
+def test_polynomial_orders_continuity():
+    """3rd order: acceleration continuous, jerk jumps at the ends; 5th: jerk zero at the ends too."""
+    path = Line((0, 0), (0.1, 0))
+    for order, jerk_end_zero in ((3, False), (5, True)):
+        law = planners.TimeLaw.solve(0.1, 0.5, 0.0, 0.0, order=order)
+        s, v, a, j = law.evaluate(np.array([0.0, 0.5]))
+        assert abs(a).max() < 1e-12  # a(0) = a(T) = 0: continuous with rest
+        assert (abs(j).max() < 1e-9) == jerk_end_zero
+        tr = plan_kinematic(path, KinematicConfig(ts=0.001, t_final=0.5, order=order))
+        jerk_max = np.abs(law.evaluate(np.linspace(0, 0.5, 5001))[3]).max()
+        jump = np.abs(np.diff(tr.acceleration[:, 0])).max()
+        assert jump <= jerk_max * 0.001 * (1 + 1e-6)  # no step in the sampled acceleration
+        # The jerk at the ends: 60 l / T^3 = 48 m/s^3 for order 3 (a kink in a), 0 for order 5.
+        assert abs(j[0]) == (pytest.approx(0.0, abs=1e-9) if jerk_end_zero else pytest.approx(48.0))
+
+
+def test_table_agrees_with_parametric():
+    """Same design from a parametric path and its densely sampled table (differences (24)).
+
+    Tolerances: positions 1e-6 m (chord error h^2 kappa / 8 = 1.6e-9 m at h = 20 um, plus the
+    shorter chord length); velocities a_max Ts / 2 + 1e-3 m/s (the backward difference lags
+    half a sample); accelerations 0.1 a_max (the second difference of a piecewise linear table
+    plus the one-sample lag of jerk, about jerk_max Ts).
+    """
+    lem = Lemniscate((0, 0), 0.1, 0.06)
+    cfg = KinematicConfig(ts=0.002, v_max=0.4, a_max=4.0)
+    ref = plan_kinematic(lem, cfg)
+    tab = plan_kinematic(lem.table(int(lem.length / 2e-5)), cfg)
+    assert tab.duration == pytest.approx(ref.duration, abs=2 * cfg.ts)
+    n = min(len(ref), len(tab))
+    assert np.abs(tab.position[:n] - ref.position[:n]).max() < 1e-6 + 0.4 * abs(tab.duration - ref.duration)
+    assert np.abs(tab.velocity[:n] - ref.velocity[:n]).max() < 4.0 * cfg.ts / 2 + 1e-3
+    assert np.abs(tab.acceleration[:n] - ref.acceleration[:n]).max() < 0.1 * 4.0
+
+
+def test_default_test_trajectory():
+    tr = planners.test_trajectory(ts=0.002)
+    assert 3.0 <= tr.duration <= 5.0
+    assert np.linalg.norm(tr.position, axis=1).max() <= 0.10
+    np.testing.assert_allclose(tr.position[[0, -1]], 0.0, atol=1e-9)
+    np.testing.assert_allclose(tr.velocity[[0, -1]], 0.0, atol=1e-9)
+    assert 0.57 <= tr.speed.max() <= 0.6 * (1 + 1e-9)
+
+
+# ---------------------------------------------------------------------------------- dynamic
+def test_curve_based_reaches_end(model):
+    a, b, T = (-0.06, -0.05), (0.07, 0.06), 1.0
+    tr = plan_curve_based(model, a, b, CurveBasedConfig(t_final=T))
+    assert tr.t[-1] == pytest.approx(T)
+    assert np.linalg.norm(tr.position[-1] - b) < 1e-4  # 0.1 mm
+    assert np.linalg.norm(tr.velocity[-1]) <= 1e-3  # 1 mm/s
+    assert np.abs(tr.drive_force).max() <= 150.0
+    np.testing.assert_allclose(tr.drive_force[5], model.distribute(tr.position[5], tr.force[5]), atol=1e-12)
+    # Input energy: the dynamic design beats the kinematic one between the same points in T.
+    kin = plan_kinematic(Line(a, b), KinematicConfig(ts=tr.ts, t_final=T, order=3))
+    f_kin, _ = inverse_dynamics(model, kin)
+    e_kin = float(np.sum(f_kin[:-1] ** 2) * kin.ts)
+    assert tr.meta["effort"] < e_kin
+
+
+def test_range_space_stays_in_corridors(model):
+    for corridor, start in ((l_shaped_corridor(), (-0.07, -0.06)), (bending_corridor(), (-0.08, -0.08))):
+        tr = plan_range_space(model, start, corridor, RangeSpaceConfig())
+        assert corridor.contains(tr).all()
+        assert tr.meta["corridor_margin"] > 0.0
+        assert tr.meta["peak_acceleration"] < 5.0
+        assert np.abs(tr.drive_force).max() <= 150.0
+
+
+def test_bound_weights_follow_the_bounds():
+    lo = np.array([[0.0, 0.0], [0.0, 0.01], [0.0, 0.02]])
+    hi = lo + 0.1
+    hi[:, 0] = [0.1, 0.1, 0.1]
+    qa, qb = planners.range_space.bound_weights(lo, hi, 1.0, 1.0)
+    assert qa[2, 1] == pytest.approx(2.0) and qa[2, 0] == pytest.approx(1.0)
+    const = planners.range_space.bound_weights(np.zeros((3, 2)), np.ones((3, 2)), 5.0, 1.0)
+    np.testing.assert_array_equal(const[0], const[1])
+
+
+# -------------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: TablePath(np.zeros((0, 2))), "m >= 1"),
+        (lambda: TablePath([[0, 0], [np.inf, 0]]), "finite"),
+        (lambda: plan_kinematic(TablePath([[0.0, 0.0]]), KinematicConfig()), "zero length and no rotation: give t_final"),
+        (lambda: plan_kinematic(Line((0, 0), (0.1, 0)), KinematicConfig()), "give v_max and/or a_max"),
+        (lambda: KinematicConfig(v_max=0.0), "v_max must be in \\(0.0, inf\\)"),
+        (lambda: KinematicConfig(a_max=-1.0), "a_max must be in"),
+        (lambda: KinematicConfig(order=4), "order must be 3 or 5"),
+        (lambda: plan_kinematic(Line((0, 0), (0.1, 0)), KinematicConfig(v_max=0.1, t_final=0.5)), "too short"),
+        (lambda: plan_kinematic(Line((0, 0), (0.1, 0)), KinematicConfig(v_initial=0.5, v_max=0.3)), "exceeds the limit"),
+        (lambda: Corridor([[0.0, 0.1]], [[0.1, 0.0]], 0.01), "r_a is above r_b at sample 0, coordinate z"),
+        (lambda: Line((0, 0), (np.nan, 0)), "finite"),
+    ],
+)
+def test_bad_input_one_clear_error(make, match):
+    with pytest.raises(ParameterError, match=match) as exc:
+        make()
+    assert "\n" not in str(exc.value)
+
+
+def test_curve_based_time_too_short(model):
+    with pytest.raises(ParameterError, match="too short for the drive limits"):
+        plan_curve_based(model, (-0.06, -0.05), (0.07, 0.06), CurveBasedConfig(t_final=0.1))
