@@ -13,6 +13,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+import planners
 from planners import kinematic, paths
 from planners.trajectory import Trajectory
 from scenarios.config import Key, ScenarioError, Table, check_table, markdown_rows
@@ -78,9 +79,69 @@ def _file(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
     return traj
 
 
+def _test_trajectory(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    if v["order"] not in (3, 5):
+        raise SlidingStarError(f"order: expected 3 or 5, got {v['order']}")
+    cfg = planners.TestTrajectoryConfig(ts=ts, a=v["a"], b=v["b"], laps=v["laps"], v_max=v["v_max"],
+                                        a_max=v["a_max"], order=v["order"])
+    return planners.test_trajectory(ts, cfg)
+
+
+def _curve_based(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    cfg = planners.CurveBasedConfig(t_final=v["t_final"], ts=ts, ts_design=v["ts_design"], qy=v["qy"],
+                                    qu=v["qu"], k=v["k"])
+    return planners.plan_curve_based(model, v["start"], v["end"], cfg)
+
+
+def _range_space(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    if v["corridor"] == "bending":
+        corridor = planners.bending_corridor(half_width=v["half_width"], v_max=v["v_max"], a_max=v["a_max"])
+        start = (-0.08, -0.08)
+    else:
+        corridor = planners.l_shaped_corridor(half_width=v["half_width"], v_max=v["v_max"], a_max=v["a_max"])
+        start = (-0.07, -0.06)
+    cfg = planners.RangeSpaceConfig(ts=ts, ts_design=v["ts_design"], n=v["n"], qy=v["qy"], qu=v["qu"], gain=v["gain"])
+    return planners.plan_range_space(model, start, corridor, cfg)
+
+
+_DESIGN_GRID = Key("ts_design", "float", 0.01, "s", "Design period of the planning GPC, a whole multiple of [timing].ts.",
+                   lo=0.0, positive=True, hi=0.1)
+
 PLANNERS: dict[str, Planner] = {
     p.name: p
     for p in (
+        Planner("test_trajectory", "The default experiment: a figure-eight (lemniscate of Gerono) through home, "
+                "from rest at home back to rest at home, kinematically planned (20)-(24).", (
+            Key("a", "float", 0.095, "m", "Half width in x (every point within `a` of home).", lo=0.0, positive=True, hi=0.12),
+            Key("b", "float", 0.06, "m", "Height of each loop in z (z in [-b/2, b/2]).", lo=0.0, positive=True, hi=0.12),
+            Key("laps", "int", 2, "", "Times the figure-eight is run.", lo=1, hi=100),
+            Key("v_max", "float", 0.6, "m/s", "Speed limit (reached: time-optimal).", lo=0.0, positive=True, hi=5.0),
+            Key("a_max", "float", 15.0, "m/s^2", "Acceleration limit (normal part included).", lo=0.0, positive=True, hi=100.0),
+            Key("order", "int", 5, "", "Order of the acceleration polynomial (22): 3 or 5.", lo=3, hi=5),
+        ), _test_trajectory),
+        Planner("curve_based", "Dynamic curve-based design (25)-(26): GPC on the nominal model reaches `end` at "
+                "`t_final`, only the last k outputs penalised, the horizon shrinking.", (
+            Key("start", "vec2", (-0.06, -0.05), "m", "Start point (at rest)."),
+            Key("end", "vec2", (0.07, 0.06), "m", "End point."),
+            Key("t_final", "float", 1.0, "s", "Time T of the motion.", lo=0.0, positive=True, hi=60.0),
+            Key("qy", "float", 1e6, "1/m", "Square-root penalization of the last k outputs.", lo=0.0, positive=True),
+            Key("qu", "float", 1.0, "1/N", "Square-root penalization of the forces.", lo=0.0, positive=True),
+            Key("k", "int", 2, "", "Model order: number of penalised outputs at the end.", lo=1, hi=10),
+            _DESIGN_GRID,
+        ), _curve_based),
+        Planner("range_space", "Dynamic range-space design (27)-(28): GPC on the nominal model keeps inside a "
+                "corridor r_a <= y <= r_b, penalizations changing with the bounds.", (
+            Key("corridor", "str", "bending", "", "Shipped corridor: a half circle over the top, or an L.",
+                choices=("bending", "l_shaped")),
+            Key("half_width", "float", 0.015, "m", "Half width of the corridor's box.", lo=0.0, positive=True, hi=0.05),
+            Key("v_max", "float", 0.25, "m/s", "Speed at which the corridor's box moves along its centre line.", lo=0.0, positive=True, hi=2.0),
+            Key("a_max", "float", 1.5, "m/s^2", "Acceleration limit of the box's motion.", lo=0.0, positive=True, hi=50.0),
+            Key("n", "int", 25, "", "Prediction horizon N [design periods].", lo=1, hi=500),
+            Key("qy", "float", 1e3, "1/m", "Base square-root penalization of the bounds.", lo=0.0, positive=True),
+            Key("qu", "float", 1.0, "1/N", "Square-root penalization of the forces.", lo=0.0, positive=True),
+            Key("gain", "float", 1.0, "", "How much more a changing bound weighs.", lo=0.0, hi=100.0),
+            _DESIGN_GRID,
+        ), _range_space),
         Planner("point_to_point", "Kinematic design (20)-(24) along a straight line, rest to rest.", (
             Key("start", "vec2", (0.0, 0.0), "m", "Start point (x, z)."),
             Key("end", "vec2", (0.05, 0.05), "m", "End point (x, z)."),

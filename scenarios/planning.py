@@ -1,0 +1,71 @@
+"""``sliding-star plan``: design a scenario's reference only, save it and record it.
+
+The folder gets ``trajectory.csv`` and ``trajectory.npz`` (``planners.Trajectory.save``; a
+scenario can run them again with ``planner = "file"``) and ``plan.rrd``, a recording of the
+reference alone (path, and its position, velocity and acceleration over time).
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from planners import effort
+from scenarios import recording, references, runner
+from scenarios.config import Scenario, ScenarioError
+from scenarios.runlog import RunResult
+from sliding_star.kinematics import Geometry
+
+
+@dataclass(frozen=True)
+class PlanOutput:
+    """What ``plan`` wrote: the folder, its files and a one-line summary."""
+
+    folder: Path
+    files: list[Path]
+    summary: str
+
+
+def plan(scn: Scenario, out: Path | None = None) -> PlanOutput:
+    """Build the scenario's reference and write it into a new folder.
+
+    Parameters
+    ----------
+    scn : Scenario
+    out : Path, optional
+        Output folder (default ``<output.dir>/<scenario>-plan-<time>``); must not hold files.
+    """
+    plant_model, nominal = runner.build_models(scn)
+    ts = scn.timing["ts"]
+    traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
+    if out is None:
+        out = Path(scn.output["dir"]) / f"{scn.name}-plan-{time.strftime('%Y%m%d-%H%M%S')}"
+    if out.exists() and any(out.iterdir()):
+        raise ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
+    tmp = out.with_name(f".{out.name}.partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    try:
+        traj.save(tmp / "trajectory.csv")
+        traj.save(tmp / "trajectory.npz")
+        result = RunResult(scenario=f"{scn.name}-plan", seed=scn.seed, ts=ts,
+                           geometry=Geometry.from_model(plant_model), reference_t=traj.t.copy(),
+                           reference_position=traj.position[:, :2].copy(), runs=[])
+        recording.write_recording(result, tmp / "plan.rrd", include_timing=False)
+        if out.exists():
+            out.rmdir()
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    speed = np.linalg.norm(traj.velocity, axis=1)
+    acc = np.linalg.norm(traj.acceleration, axis=1)
+    summary = (f"{len(traj)} samples, {traj.duration:.3f} s, peak speed {speed.max():.3f} m/s, "
+               f"peak acceleration {acc.max():.2f} m/s^2")
+    if traj.force is not None:
+        summary += f", effort {effort(traj.force, ts):.3f} N^2 s"
+    return PlanOutput(folder=out, files=sorted(out.iterdir()), summary=summary)
