@@ -14,6 +14,11 @@ registering a factory::
     @register("my-pd")
     def make_my_pd(kp: float = 1e4, kd: float = 200.0):
         return MyPD(kp, kd)
+
+Drive faults (optional): a controller that also has ``notify_fault(drive, kind)`` is told by the
+runner, at the sampling instant a drive fails, which drive (1..3) and how (``"zero"``: its force
+dropped to zero; ``"stuck"``: its force froze). Use ``notify_fault(controller, drive, kind)``
+below to call it; controllers without the method simply run on, unaware.
 """
 
 from __future__ import annotations
@@ -68,6 +73,37 @@ class Controller(Protocol):
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Drive forces u(k) (3,) [N] from the measurement at step k and w(k+1 ... k+N)."""
+
+
+#: Kinds of drive fault a controller can be told about.
+FAULT_KINDS = ("zero", "stuck")
+
+
+@runtime_checkable
+class FaultAware(Protocol):
+    """Optional extension of ``Controller``: being told of a drive fault."""
+
+    def notify_fault(self, drive: int, kind: str) -> None:
+        """Drive ``drive`` (1..3) has failed in the way ``kind`` (one of ``FAULT_KINDS``)."""
+
+
+def notify_fault(controller: object, drive: int, kind: str) -> bool:
+    """Tell ``controller`` of a drive fault if it has ``notify_fault``; return whether it had.
+
+    Raises
+    ------
+    ParameterError
+        If ``drive`` is not 1, 2 or 3 or ``kind`` not one of ``FAULT_KINDS``.
+    """
+    if isinstance(drive, bool) or drive not in (1, 2, 3):
+        raise ParameterError(f"faulty drive must be 1, 2 or 3, got {drive!r}")
+    if kind not in FAULT_KINDS:
+        raise ParameterError(f"fault kind must be one of {FAULT_KINDS}, got {kind!r}")
+    method = getattr(controller, "notify_fault", None)
+    if not callable(method):
+        return False
+    method(drive, kind)
+    return True
 
 
 Factory = Callable[..., Controller]

@@ -11,6 +11,13 @@ At every sampling instant k:
    F(k) on the platform (a total force incl. gravity: F = 0 holds the platform at rest);
 5. the drive forces follow from the minimum-norm distribution (6), ``u = model.distribute(y, F)``.
 
+Fast path (issue 7; ``use_fast_path``, on by default): the same steps with the model evaluated once
+per step in closed form (``RobotModel.evaluate``), the difference linearization on that
+evaluation (``velocity_matrix_2``), the discretization and prediction matrices in closed form
+(``gpc.SecondOrderPredictor``) and the criterion on a fixed structure
+(``gpc.StackedCriterion``). The straightforward route (``_control_reference``) is kept as the
+reference and the fallback; both agree to rounding (``tests/test_fast_path.py``).
+
 With ``design="drives"`` the three drive forces are designed directly instead (the remark
 under (19)): the input matrix becomes ``B_c = [0; g J^T]`` (rank 2 with 3 inputs) acting on the
 drive forces beyond the gravity compensation ``u_g = distribute(y, 0)``; the orthogonal-triangular
@@ -19,13 +26,14 @@ solution returns the minimum-norm (hence internal-force-free) forces, ``u = u_g 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from controllers import gpc
 from controllers.base import ReferenceWindow, register
-from controllers.linearization import DEFAULT_EPSILON, difference_linearization
+from controllers.linearization import DEFAULT_EPSILON, difference_linearization, velocity_matrix_2
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
@@ -113,6 +121,8 @@ class FullActionGPC:
         self.horizon = self.config.n
         self._model: RobotModel | None = None
         self._ts = 0.0
+        #: Use the closed-form fast path (True) or the straightforward reference route (False).
+        self.use_fast_path = True
 
     # ----------------------------------------------------------------------------- protocol
     def reset(self, model: RobotModel, ts: float) -> None:
@@ -125,7 +135,11 @@ class FullActionGPC:
         self._qy = np.full(n * 2, float(cfg.qy))
         self._qu = np.full(n_u * self._nu, float(cfg.qu))
         self._y_hist: list[np.ndarray] = []  # y(k-1), y(k-2) for backward differences
+        self._criterion = gpc.StackedCriterion(n, 2, self._nu, cfg.n_o, n_u, self._qy, self._qu)
+        self._predictor = gpc.SecondOrderPredictor(n, incremental=self._incremental)
         self._reset_memory()
+
+    _incremental = False
 
     def _reset_memory(self) -> None:
         """Hook for subclasses (incremental GPC keeps the previous control action)."""
@@ -135,12 +149,14 @@ class FullActionGPC:
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         y = np.asarray(measurement.y, dtype=float)
-        if y.shape != (2,) or not np.all(np.isfinite(y)):
+        if y.shape != (2,) or not math.isfinite(y[0] + y[1]):  # NaN or inf in either
             raise NumericalError(f"GPC: measured platform position must be 2 finite numbers, got {y!r} at step {k}")
-        w = window_positions(reference, self.config.n)
+        w = reference.position
+        if not (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.config.n, 2)):
+            w = window_positions(reference, self.config.n)
         u = self._control(y, w)
         self._y_hist = [y, *self._y_hist[:1]]
-        if not np.all(np.isfinite(u)):
+        if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
             raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
         return u
 
@@ -190,11 +206,50 @@ class FullActionGPC:
     _C = np.hstack([np.eye(2), np.zeros((2, 2))])
 
     def _control(self, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+        if not self.use_fast_path:
+            return self._control_reference(y, w)
+        yd = self._velocity(y)
+        v0, v1 = yd.tolist()
+        fast = self._fast_prediction(y, v0, v1, (v0, v1), y.tolist())
+        if fast is None:
+            return self._control_reference(y, w)
+        terms, free, h, h_sum = fast
+        free = free.reshape(-1)  # F X(k) = y + Ts φ1 S_j y', eq. (12)
+        v = self._criterion.solve(h, h_sum, free, w.reshape(-1))  # eqs. (17)-(19)
+        return self._to_drives_fast(v[: self._nu], terms)
+
+    def _control_reference(self, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The straightforward route: public model methods, expm, prediction_matrices, _solve."""
         yd = self._velocity(y)
         a, b, terms = self._discrete_model(y, yd)
         x = np.concatenate([y, yd])
         designed = self._solve(a, b, self._C, x, w)
         return self._to_drives(designed, terms)
+
+    # ------------------------------------------------------------------------------ fast path
+    def _fast_prediction(
+        self, y: np.ndarray, v0: float, v1: float, d: tuple[float, float], y_f: tuple[float, float],
+        d1: tuple[float, float] = (0.0, 0.0),
+    ) -> tuple | None:
+        """Model terms and the closed-form prediction at X = [y, y'], or None (fallback)."""
+        terms = self._model.evaluate(y)  # f, g, F_g, J in one pass, eqs. (2)-(5)
+        f_x = terms.f(v0, v1)  # eq. (5)
+        a2 = velocity_matrix_2(terms.f, v0, v1, f_x, self.config.eps)  # eqs. (7)-(9)
+        g11, g12, g22 = terms.g
+        if self._nu == 2:
+            bg = [[g11, g12], [g12, g22]]  # B_c = [0; g(y)], eq. (5)
+        else:  # B_c = [0; g J^T]: drive forces beyond gravity compensation, eq. (4)
+            bg = [[g11 * jx + g12 * jz for jx, jz in terms.jq], [g12 * jx + g22 * jz for jx, jz in terms.jq]]
+        pred = self._predictor.markov(a2, bg, self._ts, d, y_f, d1)  # eqs. (10)-(12)
+        if pred is None:
+            return None
+        return (terms, *pred)
+
+    def _to_drives_fast(self, designed: np.ndarray, terms) -> np.ndarray:
+        """``_to_drives`` on the one-pass model terms, eq. (6)."""
+        if self._nu == 2:
+            return np.array(terms.distribute(float(designed[0]), float(designed[1])))  # eq. (6)
+        return np.array(terms.distribute(0.0, 0.0)) + designed  # eq. (6) with F = 0, plus ũ
 
 
 @register("gpc")

@@ -17,6 +17,9 @@ backward-difference velocity v(k) = (y(k) - y(k-1))/Ts, eq. (15). The control ac
 accumulated, u(k) = u(k-1) + ũ(k), eq. (16), on the designed quantity: the resultant F
 (mapped to drives by (6)) or, with ``design="drives"``, the drive forces beyond gravity
 compensation. The input penalization qu weighs the increments ũ.
+
+Fast path as in ``gpc_full`` (closed-form Markov parameters of (14) from
+``gpc.SecondOrderPredictor``); ``_control_reference`` keeps the straightforward route.
 """
 
 from __future__ import annotations
@@ -44,7 +47,31 @@ class IncrementalGPC(FullActionGPC):
     def _reset_memory(self) -> None:
         self._action = np.zeros(self._nu)  # designed quantity at k-1 (F = 0: at rest, gravity held)
 
+    _incremental = True
+
     def _control(self, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+        if not self.use_fast_path:
+            return self._control_reference(y, w)
+        ts = self._ts
+        hist = self._y_hist
+        y0, y1 = y.tolist()
+        # Backward differences from measured positions only, extended state (15).
+        p = hist[0].tolist() if hist else (y0, y1)
+        pp = hist[1].tolist() if len(hist) > 1 else p
+        v0, v1 = (y0 - p[0]) / ts, (y1 - p[1]) / ts
+        d2 = ((v0 - (p[0] - pp[0]) / ts) / ts, (v1 - (p[1] - pp[1]) / ts) / ts)
+        fast = self._fast_prediction(y, v0, v1, d2, (y0, y1), (v0, v1))
+        if fast is None:
+            return self._control_reference(y, w)
+        terms, free, h, h_sum = fast  # F̃ X̃(k) and the Markov parameters of (14)
+        du = self._criterion.solve(h, h_sum, free.reshape(-1), w.reshape(-1))[: self._nu]  # (17)-(19)
+        self._action = self._action + du  # u(k) = u(k-1) + ũ(k), eq. (16)
+        if self.config.design == "drives":
+            self._action = np.array(terms.project_range(*(float(a) for a in self._action)))
+        return self._to_drives_fast(self._action, terms)
+
+    def _control_reference(self, y: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The straightforward route (see ``FullActionGPC._control_reference``)."""
         ts = self._ts
         v_k = self._velocity(y, 0)
         v_km1 = self._velocity(y, 1)

@@ -22,9 +22,9 @@ __all__ = ["GravityCompensation", "GravityCompensated", "gravity_compensation"]
 def gravity_compensation(model: RobotModel, y: np.ndarray) -> np.ndarray:
     """Minimum-norm drive forces (3,) [N] holding the platform at y (2,) [m], eqs. (4), (6)."""
     y = np.asarray(y, dtype=float)
-    if y.shape != (2,) or not np.all(np.isfinite(y)):
+    if y.shape != (2,) or not np.isfinite(y).all():
         raise NumericalError(f"gravity compensation: measured position must be 2 finite numbers, got {y!r}")
-    return model.distribute(y, np.zeros(2))  # eq. (6) with F = 0
+    return np.array(model.evaluate(y).distribute(0.0, 0.0))  # eq. (6) with F = 0 (one-pass model)
 
 
 class GravityCompensation:
@@ -74,7 +74,7 @@ class GravityCompensated:
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         u = np.asarray(self.inner.control(k, measurement, reference), dtype=float)
-        if u.shape != (3,) or not np.all(np.isfinite(u)):
+        if u.shape != (3,) or not np.isfinite(u).all():
             raise NumericalError(f"controller output must be 3 finite forces in N, got {u!r} at step {k}")
         return u + gravity_compensation(self._model, measurement.y)
 

@@ -105,6 +105,8 @@ class PSD:
     def __init__(self, config: PSDConfig | None = None) -> None:
         self.config = config if config is not None else PSDConfig()
         self._model: RobotModel | None = None
+        #: Plain-float fast path (True) or the array reference (False); same results.
+        self.use_fast_path = True
 
     def reset(self, model: RobotModel, ts: float) -> None:
         """Compute the gains for the nominal model and Ts [s]; clear the integrators and filters."""
@@ -131,7 +133,10 @@ class PSD:
         q = np.asarray(measurement.q, dtype=float)
         if q.shape != (3,) or not np.all(np.isfinite(q)):
             raise NumericalError(f"PSD: drive encoders must be 3 finite numbers, got {q!r} at step {k}")
-        q_ref = self._model.inverse_kinematics(window_positions(reference, 1)[0])
+        w1 = window_positions(reference, 1)[0]
+        if self.use_fast_path:
+            return self._control_fast(k, q, w1)
+        q_ref = self._model.inverse_kinematics(w1)
         e = q_ref - q
         e_prev = e if self._e_prev is None else self._e_prev
         ts = self._ts
@@ -149,6 +154,38 @@ class PSD:
         if not np.all(np.isfinite(u)):
             raise NumericalError(f"PSD: non-finite drive forces at step {k}")
         return u
+
+    def _control_fast(self, k: int, q: np.ndarray, w1: np.ndarray) -> np.ndarray:
+        """The same law on plain floats (one-pass inverse kinematics ``RobotModel.evaluate``)."""
+        q_ref = self._model.inverse_kinematics_fast(w1)
+        e = [r - m for r, m in zip(q_ref, q.tolist())]
+        e_prev = e if self._e_prev is None else self._e_prev.tolist()
+        ts, alpha, kp, ki, kd = self._ts, self._alpha, self.kp, self.ki, self.kd
+        clamp = self.config.anti_windup
+        d_new, i_out, u_out = [], [], []
+        for ei, epi, di, ii, lim in zip(e, e_prev, self._d.tolist(), self.integrator.tolist(), self._limit.tolist()):
+            di = alpha * di + (1.0 - alpha) * kd * (ei - epi) / ts  # filtered D
+            i_new = ii + ki * ts * ei
+            ui = kp * ei + i_new + di
+            # Clamping: hold the integrator where it would push a saturated output further out.
+            if clamp and abs(ui) > lim and _sign(ui) == _sign(ei):
+                i_new = ii
+                ui = kp * ei + i_new + di
+            d_new.append(di)
+            i_out.append(i_new)
+            u_out.append(min(max(ui, -lim), lim))
+        self._d = np.array(d_new)
+        self.integrator = np.array(i_out)
+        self._e_prev = np.array(e)
+        u = np.array(u_out)
+        if not np.isfinite(u).all():
+            raise NumericalError(f"PSD: non-finite drive forces at step {k}")
+        return u
+
+
+def _sign(v: float) -> float:
+    """np.sign on a float (0 for 0, NaN for NaN)."""
+    return (v > 0.0) - (v < 0.0) if v == v else v
 
 
 @register("psd")

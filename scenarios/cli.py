@@ -1,4 +1,4 @@
-"""The ``sliding-star`` command: run, list, plan and replay scenarios.
+"""The ``sliding-star`` command: run, sweep, list, plan and replay scenarios.
 
 Exit status: 0 success; 1 a run stopped on a numerical failure (outputs kept); 2 bad input
 (one line on stderr naming the file and key; nothing written).
@@ -61,8 +61,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
     prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
     out = Path(args.out) if args.out else runner.default_run_dir(scn)
-    if out.exists() and any(out.iterdir()):
-        raise config.ScenarioError(f"{out}: run folder exists and is not empty; choose another --out")
+    if out.exists() and any(out.iterdir()):  # before the run, not after it
+        raise config.ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
          f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)")
     bar = ProgressBar(not args.quiet)
@@ -85,6 +85,42 @@ def cmd_run(args: argparse.Namespace) -> int:
         if (out / "run.rrd").exists():
             print(f"replay: sliding-star replay {out}   (or --web without a display)")
     bad = runner.failed(result)
+    for line in bad:
+        print(f"sliding-star: {line}", file=sys.stderr)
+    return EXIT_FAILED_RUN if bad else EXIT_OK
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from scenarios import sweep
+
+    spec = sweep.SweepSpec(scenario=args.scenario, axes=tuple(sweep.parse_param(p) for p in args.param or []),
+                           seeds=args.seeds, duration=args.duration)
+    engine = sweep.EngineConfig(engine=args.engine, workers=args.workers, address=args.address)
+    engine.check()
+    grid = sweep.expand(spec)
+    out = Path(args.out) if args.out else sweep.default_out_dir(grid)
+    if out.exists() and any(out.iterdir()):
+        raise config.ScenarioError(f"{out}: sweep folder exists and is not empty; choose another --out")
+    where = f"{engine.engine}" + (f" at {engine.address}" if engine.address else "")
+    _say(args.quiet, f"sweep {grid.base.name}: {len(grid.runs)} runs ({grid.shape}), engine {where}")
+    bar = ProgressBar(not args.quiet)
+    result = sweep.run(grid, engine, out=out, record=args.record,
+                       progress=lambda k, n: bar(f"run {k}/{n}", k, n))
+    bar.close()
+    if not args.quiet:
+        print()
+        print(sweep.summary_table(result))
+        print()
+        rate = len(grid.runs) / result.wall_s if result.wall_s > 0 else float("nan")
+        print(f"{len(grid.runs)} runs in {result.wall_s:.2f} s wall on {result.workers} worker(s) "
+              f"({rate:.2f} runs/s)")
+        print(f"sweep folder: {out}")
+        for name in ("sweep.csv", "timing.csv", "sweep.json", "summary.rrd", "runs"):
+            if (out / name).exists():
+                print(f"  {name}" + ("/" if name == "runs" else ""))
+        if (out / "summary.rrd").exists():
+            print(f"replay: sliding-star replay {out / 'summary.rrd'}")
+    bad = result.failed()
     for line in bad:
         print(f"sliding-star: {line}", file=sys.stderr)
     return EXIT_FAILED_RUN if bad else EXIT_OK
@@ -137,6 +173,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("sweep", help="run a grid of variations of a scenario on a process pool or a Ray cluster",
+                       description="Run a grid of variations of one scenario (the Cartesian product of the "
+                       "--param axes, times the seeds) and write sweep.csv, timing.csv and sweep.json. "
+                       "See docs/sweeps.md.")
+    p.add_argument("scenario", nargs="?", default="paper_experiment",
+                   help="a shipped scenario name or a path to a .toml file (default: paper_experiment)")
+    p.add_argument("--param", action="append", metavar="KEY=VALUES",
+                   help="an axis of the grid (repeat): TABLE.KEY=V1,V2,... (TABLE: plant, timing, reference, "
+                   "disturbance, ...), controllers.LABEL.PARAM=..., or controller=LABEL1,LABEL2; each value a TOML "
+                   "literal, commas inside [lists] do not separate: plant.coulomb_friction=[1,1,1],[3,3,3]")
+    p.add_argument("--seeds", type=int, metavar="K", help="run seeds 0..K-1 at every point (default: the scenario's seed)")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: every core)")
+    p.add_argument("--engine", choices=("pool", "ray"), default="pool",
+                   help="pool: a local process pool (default); ray: a Ray cluster (optional extra 'ray')")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start a local instance)")
+    p.add_argument("--out", metavar="DIR", help="sweep folder (default: <output.dir>/<scenario>-sweep-<time>)")
+    p.add_argument("--record", choices=("none", "each", "summary"), default="none",
+                   help="none (default); each: a run folder with run.rrd per run; summary: summary.rrd, "
+                   "the metrics over the run index")
+    p.add_argument("--duration", type=float, metavar="S", help="simulated time of every run [s]")
+    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(func=cmd_list)

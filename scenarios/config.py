@@ -1,7 +1,8 @@
 """Scenario files: a declarative schema, validation with clear messages, and its documentation.
 
-A scenario is a TOML file with the tables ``[scenario]``, ``[plant]``, ``[timing]``,
-``[reference]``, ``[[controllers]]``, ``[disturbance]`` and ``[output]``. Every key is declared
+A scenario is a TOML file with the tables ``[scenario]``, ``[plant]``, ``[sensors]``,
+``[timing]``, ``[reference]``, ``[[controllers]]``, ``[disturbance]``, ``[fault]``,
+``[payload_change]`` and ``[output]``. Every key is declared
 once below with its type, unit, default, range and meaning; validation and
 ``docs/scenarios.md`` are both derived from these declarations, so they cannot drift apart.
 A wrong file is refused with one line naming the file, the key and what was expected.
@@ -210,6 +211,36 @@ PLANT = Table("plant", "The simulated robot: which MJCF and how it differs from 
     Key("platform_mass_scale", "float", 1.0, "", "Factor on the platform mass.", lo=0.1, hi=10.0),
     Key("viscous_friction", "vec3", (0.0, 0.0, 0.0), "N s/m", "Viscous friction on each guide.", lo=0.0, hi=500.0),
     Key("coulomb_friction", "vec3", (0.0, 0.0, 0.0), "N", "Coulomb friction on each guide (MuJoCo frictionloss).", lo=0.0, hi=50.0),
+    Key("hysteresis_friction", "vec3", (0.0, 0.0, 0.0), "N", "Dahl (hysteretic, presliding) friction level F_c of each drive; "
+        "applied on the carriage at every physics step (sliding_star/effects.py).", lo=0.0, hi=50.0),
+    Key("hysteresis_stiffness", "float", 1e6, "N/m", "Presliding stiffness sigma of the Dahl friction: the slope after a reversal.",
+        lo=1e3, hi=1e8),
+    Key("backlash", "vec3", (0.0, 0.0, 0.0), "m", "Total gap in each drive's transmission: a motor body coupled to the carriage "
+        "through a dead zone of +-gap/2 (mjcf/README.md).", lo=0.0, hi=0.005),
+    Key("motor_mass", "float", 0.5, "kg", "Reflected motor mass on the motor side of the gap (taken from the carriage; "
+        "only with backlash).", lo=0.01, hi=1.0),
+))
+
+SENSORS = Table("sensors", "The drive encoders (ideal by default). Noise is drawn from a generator seeded by "
+                "[scenario].seed: the same seed gives the same run.", (
+    Key("resolution", "float", 0.0, "m", "Encoder resolution: readings are rounded to multiples of it (0: exact).", lo=0.0, hi=1e-3),
+    Key("noise", "float", 0.0, "m", "Standard deviation of white Gaussian noise on each encoder reading.", lo=0.0, hi=1e-3),
+    Key("delay", "int", 0, "samples", "Measurement delay: the controller at step k sees the encoders of step k - delay.", lo=0, hi=20),
+    Key("encoder", "str", "carriage", "", "With backlash: encoders on the carriage (linear scale) or on the motor.",
+        choices=("carriage", "motor")),
+))
+
+FAULT = Table("fault", "One drive fails during the run (none by default). Controllers with `fault_aware = true` "
+              "are told (`notify_fault`) and redistribute over the two remaining drives; the others are not.", (
+    Key("drive", "int", 0, "", "The drive that fails, 1..3 (0: no fault).", lo=0, hi=3),
+    Key("time", "float", 0.0, "s", "When it fails.", lo=0.0),
+    Key("kind", "str", "zero", "", "`zero`: its force drops to zero; `stuck`: its force stays at its value at the fault.",
+        choices=("zero", "stuck")),
+))
+
+PAYLOAD_CHANGE = Table("payload_change", "The payload at the platform changes at a given time (none by default).", (
+    Key("time", "float", 0.0, "s", "When it changes.", lo=0.0),
+    Key("payload", "float", -1.0, "kg", "Payload from then on (replacing [plant].payload); -1: no change.", lo=-1.0, hi=5.0),
 ))
 
 TIMING = Table("timing", "Sampling and simulation times.", (
@@ -267,13 +298,22 @@ class Scenario:
     disturbance: dict[str, Any]
     output: dict[str, Any]
     raw: dict[str, Any] = field(repr=False, default_factory=dict)
+    sensors: dict[str, Any] = field(default_factory=lambda: defaults(SENSORS))
+    fault: dict[str, Any] = field(default_factory=lambda: defaults(FAULT))
+    payload_change: dict[str, Any] = field(default_factory=lambda: defaults(PAYLOAD_CHANGE))
 
     def where(self, table: str, key: str | None = None) -> str:
         """``"file: [table].key"`` for messages."""
         return f"{self.path}: [{table}]" + (f".{key}" if key else "")
 
 
-TOP_LEVEL = ("scenario", "plant", "timing", "reference", "controllers", "disturbance", "output")
+TOP_LEVEL = ("scenario", "plant", "sensors", "timing", "reference", "controllers", "disturbance", "fault",
+             "payload_change", "output")
+
+
+def defaults(table: Table) -> dict[str, Any]:
+    """The default values of a table's keys."""
+    return {k.name: k.default for k in table.keys}
 
 
 def resolve_path(name_or_path: str | Path) -> Path:
@@ -322,6 +362,13 @@ def load(name_or_path: str | Path) -> Scenario:
     timing = check_table(TIMING, raw.get("timing", {}), where("timing"))
     disturbance = check_table(DISTURBANCE, raw.get("disturbance", {}), where("disturbance"))
     output = check_table(OUTPUT, raw.get("output", {}), where("output"))
+    sensors = check_table(SENSORS, raw.get("sensors", {}), where("sensors"))
+    fault = check_table(FAULT, raw.get("fault", {}), where("fault"))
+    payload_change = check_table(PAYLOAD_CHANGE, raw.get("payload_change", {}), where("payload_change"))
+    if "payload_change" in raw and payload_change["payload"] < 0:
+        raise ScenarioError(f"{where('payload_change')}.payload: missing (the payload from `time` on, 0 to 5 kg)")
+    if "fault" in raw and fault["drive"] == 0:
+        raise ScenarioError(f"{where('fault')}.drive: missing (the drive that fails, 1, 2 or 3)")
     reference = references.check(raw.get("reference"), where("reference"))
     ratio = timing["ts"] / timing["dt"]
     if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
@@ -359,6 +406,9 @@ def load(name_or_path: str | Path) -> Scenario:
         disturbance=disturbance,
         output=output,
         raw=raw,
+        sensors=sensors,
+        fault=fault,
+        payload_change=payload_change,
     )
 
 
@@ -387,10 +437,13 @@ def schema_markdown() -> str:
 
     table_md(SCENARIO, "[scenario]")
     table_md(PLANT, "[plant]")
+    table_md(SENSORS, "[sensors]")
     table_md(TIMING, "[timing]")
     lines.extend(references.schema_markdown_lines())
     table_md(CONTROLLER, "[[controllers]]")
     table_md(DISTURBANCE, "[disturbance]")
+    table_md(FAULT, "[fault]")
+    table_md(PAYLOAD_CHANGE, "[payload_change]")
     table_md(OUTPUT, "[output]")
     return "\n".join(lines).rstrip() + "\n"
 

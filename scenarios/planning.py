@@ -7,7 +7,6 @@ reference alone (path, and its position, velocity and acceleration over time).
 
 from __future__ import annotations
 
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +15,7 @@ import numpy as np
 
 from planners import effort
 from scenarios import recording, references, runner
-from scenarios.config import Scenario, ScenarioError
+from scenarios.config import Scenario
 from scenarios.runlog import RunResult
 from sliding_star.kinematics import Geometry
 
@@ -44,24 +43,13 @@ def plan(scn: Scenario, out: Path | None = None) -> PlanOutput:
     traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
     if out is None:
         out = Path(scn.output["dir"]) / f"{scn.name}-plan-{time.strftime('%Y%m%d-%H%M%S')}"
-    if out.exists() and any(out.iterdir()):
-        raise ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
-    tmp = out.with_name(f".{out.name}.partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
+    with runner.staged_folder(out) as tmp:
         traj.save(tmp / "trajectory.csv")
         traj.save(tmp / "trajectory.npz")
         result = RunResult(scenario=f"{scn.name}-plan", seed=scn.seed, ts=ts,
                            geometry=Geometry.from_model(plant_model), reference_t=traj.t.copy(),
                            reference_position=traj.position[:, :2].copy(), runs=[])
         recording.write_recording(result, tmp / "plan.rrd", include_timing=False)
-        if out.exists():
-            out.rmdir()
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     speed = np.linalg.norm(traj.velocity, axis=1)
     acc = np.linalg.norm(traj.acceleration, axis=1)
     summary = (f"{len(traj)} samples, {traj.duration:.3f} s, peak speed {speed.max():.3f} m/s, "

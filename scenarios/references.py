@@ -174,6 +174,12 @@ def register(planner: Planner) -> None:
     PLANNERS[planner.name] = planner
 
 
+#: Key common to every planner: run the designed reference several times in a row.
+REPEAT = Key("repeat", "int", 1, "", "Run the planned reference this many times in a row (long runs); it must end "
+             "where it starts, at rest (position, velocity and acceleration), so the repeats join smoothly.",
+             lo=1, hi=100000)
+
+
 def check(raw: Any, where: str) -> dict[str, Any]:
     """Validate the ``[reference]`` table: the planner's name, then its keys."""
     raw = {} if raw is None else raw
@@ -182,7 +188,7 @@ def check(raw: Any, where: str) -> dict[str, Any]:
     planner_key = Key("planner", "str", "test_trajectory", "", "", choices=tuple(PLANNERS))
     name = planner_key.check(raw.get("planner", "test_trajectory"), f"{where}.planner")
     planner = PLANNERS[name]
-    table = Table("reference", "", (planner_key,))
+    table = Table("reference", "", (planner_key, REPEAT))
     values = check_table(table, raw, where, extra=planner.keys)
     return values
 
@@ -196,7 +202,7 @@ def build(values: dict[str, Any], model: RobotModel, ts: float, where: str, base
         Naming the table and the planner's complaint, or the first sample outside the workspace.
     """
     planner = PLANNERS[values["planner"]]
-    vals = dict(values)
+    vals = {k: v for k, v in values.items() if k != "repeat"}
     if "file" in vals and base is not None and vals["file"] is not None:
         vals["file"] = str((base / vals["file"]) if not Path(vals["file"]).is_absolute() else Path(vals["file"]))
     try:
@@ -211,7 +217,28 @@ def build(values: dict[str, Any], model: RobotModel, ts: float, where: str, base
             model.check_workspace(pos[k], f"sample {k} (t = {traj.t[k]:.3f} s)")
         except SlidingStarError as exc:
             raise ScenarioError(f"{where}: reference {exc}") from None
-    return traj
+    return repeat(traj, int(values.get("repeat", 1)), f"{where}.repeat")
+
+
+def repeat(traj: Trajectory, times: int, where: str = "repeat") -> Trajectory:
+    """The trajectory run ``times`` times in a row (the joining samples are shared).
+
+    Raises
+    ------
+    ScenarioError
+        If the trajectory does not end where it starts, at rest, within 1e-9 m, m/s, m/s^2.
+    """
+    if times == 1:
+        return traj
+    pos, vel, acc = (np.asarray(a, dtype=float) for a in (traj.position, traj.velocity, traj.acceleration))
+    gaps = [float(np.max(np.abs(a[-1] - a[0]))) for a in (pos, vel, acc)]
+    if len(traj) < 2 or max(gaps) > 1e-9:
+        raise ScenarioError(f"{where}: the reference must end where it starts (position, velocity, acceleration) "
+                            f"to be repeated; its ends differ by {gaps[0]:.3g} m, {gaps[1]:.3g} m/s, {gaps[2]:.3g} m/s^2")
+    body = slice(0, len(traj) - 1)
+    n = (len(traj) - 1) * times + 1
+    tile = lambda a: np.vstack([np.tile(a[body], (times, 1)), a[-1:]])  # noqa: E731
+    return Trajectory(t=np.arange(n) * traj.ts, position=tile(pos), velocity=tile(vel), acceleration=tile(acc))
 
 
 def schema_markdown_lines() -> list[str]:
@@ -220,7 +247,7 @@ def schema_markdown_lines() -> list[str]:
              "| key | type | unit | default | range | meaning |", "|---|---|---|---|---|---|",
              "| `planner` | str | — | `\"test_trajectory\"` | " + " \\| ".join(f"`{n}`" for n in PLANNERS)
              + " | Which planner makes the reference. |",
-             ""]
+             ] + markdown_rows((REPEAT,))[2:] + [""]
     for p in PLANNERS.values():
         lines.extend([f"### planner = \"{p.name}\"", "", p.doc, ""])
         lines.extend(markdown_rows(p.keys) if p.keys else ["No further keys."])

@@ -9,16 +9,19 @@ logged and is reported (``RunResult.failed``).
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import mujoco
 import numpy as np
 
 import controllers
+from controllers.base import ReferenceWindow
 from planners.trajectory import Trajectory
 from scenarios import metrics as metrics_mod
 from scenarios import references
@@ -137,38 +140,58 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
     last = len(traj.t) - 1
     done = 0
     clock = time.perf_counter
+    # Lean loop: windows as views where they lie inside the trajectory (the same samples as
+    # ``traj.window``), the log rows written straight into preallocated arrays.
+    pos, vel, acc = (a.view() for a in (traj.position, traj.velocity, traj.acceleration))
+    for a in (pos, vel, acc):
+        a.flags.writeable = False  # windows are views: a controller must not write into them
+    views = traj.dim == 2
+    log_t, log_ref, log_pos, log_meas = log["t"], log["reference"], log["position"], log["measured"]
+    log_q, log_cmd, log_force = log["drive_position"], log["force_command"], log["force"]
+    log_viol, log_ctime = log["loop_violation"], log["controller_time"]
+    qpos = plant.data.qpos
+    qadr_p, qadr_d, offset = plant.geometry.qadr_platform, plant.geometry.qadr_drive, plant.geometry.platform_offset
+    abort = scn.timing["abort_error"]
+    on_step = int(round(pulse[0] / ts)) if pulse is not None else -1
+    off_step = int(round(pulse[1] / ts)) if pulse is not None else -1
     t_start = clock()
     for k in range(steps):
         t = k * ts
         if pulse is not None:
-            if k == int(round(pulse[0] / ts)):
+            if k == on_step:
                 plant.set_platform_force(dist["force"])
                 events.append((t, f"disturbance on: force {dist['force']} N"))
-            elif k == int(round(pulse[1] / ts)):
+            elif k == off_step:
                 plant.set_platform_force((0.0, 0.0))
                 events.append((t, "disturbance off"))
         meas = plant.measure()
-        window = traj.window(k, horizon)
+        if views and k + horizon <= last:
+            window = ReferenceWindow(pos[k + 1 : k + 1 + horizon], vel[k + 1 : k + 1 + horizon],
+                                     acc[k + 1 : k + 1 + horizon])
+        else:
+            window = traj.window(k, horizon)
         c0 = clock()
         u = ctrl.control(k, meas, window)
-        log["controller_time"][k] = clock() - c0
-        log["t"][k] = t
-        log["reference"][k] = traj.position[min(k, last)]
-        log["position"][k] = plant.platform_position()
-        log["measured"][k] = meas.y
-        log["drive_position"][k] = plant.drive_positions()
+        log_ctime[k] = clock() - c0
+        log_t[k] = t
+        ref_k = pos[k if k < last else last]
+        log_ref[k] = ref_k
+        y_true = qpos[qadr_p] + offset  # plant.platform_position()
+        log_pos[k] = y_true
+        log_meas[k] = meas.y
+        log_q[k] = qpos[qadr_d]  # plant.drive_positions()
         try:
             u = np.asarray(u, dtype=float)
-            log["force_command"][k] = u
-            if u.shape != (3,) or not np.all(np.isfinite(u)):
+            log_cmd[k] = u
+            if u.shape != (3,) or not np.isfinite(u).all():
                 raise NumericalError(f"controller {entry['label']!r} returned non-finite drive forces {u} at t = {t:.3f} s")
-            log["force"][k] = plant.step(u)
-            log["loop_violation"][k] = plant.step_loop_violation
-            err = float(np.linalg.norm(log["reference"][k] - log["position"][k]))
-            if err > scn.timing["abort_error"]:
+            log_force[k] = plant.step(u)
+            log_viol[k] = plant.step_loop_violation
+            err = math.hypot(*(ref_k - y_true).tolist())  # |w - y|, as np.linalg.norm
+            if err > abort:
                 raise NumericalError(
                     f"controller {entry['label']!r} diverged: tracking error {err * 1e3:.1f} mm > "
-                    f"abort_error {scn.timing['abort_error'] * 1e3:.1f} mm at t = {t:.3f} s")
+                    f"abort_error {abort * 1e3:.1f} mm at t = {t:.3f} s")
         except NumericalError as exc:
             status = f"stopped: {exc}"
             events.append((t, status))
@@ -216,21 +239,41 @@ def default_run_dir(scn: Scenario) -> Path:
     return out
 
 
-def write_outputs(prep: Prepared, result: RunResult, out: Path) -> dict[str, float]:
-    """Write the run folder: ``metrics.json``, ``scenario.toml`` (resolved), ``run.rrd``,
-    ``figure.png``. Written into a temporary sibling and renamed, so a folder is complete or
-    absent. Returns the seconds spent on each output."""
-    from scenarios import figure, recording
+@contextmanager
+def staged_folder(out: Path) -> Iterator[Path]:
+    """Write a folder completely or not at all: yield a temporary sibling, rename it to ``out``
+    on success, remove it on any error.
 
-    scn = prep.scenario
+    Raises
+    ------
+    ScenarioError
+        If ``out`` exists and holds files.
+    """
     out = Path(out)
     if out.exists() and any(out.iterdir()):
-        raise ScenarioError(f"{out}: run folder exists and is not empty; choose another --out")
+        raise ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
     tmp = out.with_name(f".{out.name}.partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
-    cost: dict[str, float] = {}
     try:
+        yield tmp
+        if out.exists():
+            out.rmdir()
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def write_outputs(prep: Prepared, result: RunResult, out: Path) -> dict[str, float]:
+    """Write the run folder: ``metrics.json``, ``scenario.toml`` (resolved), ``run.rrd``,
+    ``figure.png``, all or nothing (``staged_folder``). Returns the seconds spent on the
+    recording and the figure."""
+    from scenarios import figure, recording
+
+    scn = prep.scenario
+    cost: dict[str, float] = {}
+    with staged_folder(out) as tmp:
         if scn.output["record"]:
             cost["record_s"] = recording.write_recording(result, tmp / "run.rrd", include_timing=scn.output["timing"])
         if scn.output["figure"]:
@@ -240,13 +283,7 @@ def write_outputs(prep: Prepared, result: RunResult, out: Path) -> dict[str, flo
         (tmp / "scenario.toml").write_text(resolved_toml(prep))
         payload = {"scenario": scn.name, "seed": prep.seed, "ts": result.ts, "steps": prep.steps,
                    "controllers": result.metrics}
-        (tmp / "metrics.json").write_text(json.dumps(payload, indent=2, sort_keys=False) + "\n")
-        if out.exists():
-            out.rmdir()
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        (tmp / "metrics.json").write_text(json.dumps(payload, indent=2) + "\n")
     return cost
 
 

@@ -18,12 +18,14 @@ never sees the plant's state. ``R^T T`` is the transposed drive Jacobian J^T = (
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from sliding_star import kinematics as kin
+from sliding_star.errors import WorkspaceError
 from sliding_star.kinematics import Geometry, LegState
 from sliding_star.mjcf import load_model
 
@@ -63,6 +65,22 @@ class RobotModel:
         rx, rz = g.arm_com[:, 0], g.arm_com[:, 1]
         self._m_pp = g.m_arm * (rx**2 + rz**2) + g.arm_inertia + g.armature_arm
         self._m_plat = g.m_platform + g.armature_platform
+        # Per-leg constants of the one-pass evaluation (``evaluate``) as Python floats.
+        grav = g.gravity
+        self._leg_consts = tuple(
+            (
+                float(g.p0[i, 0]), float(g.p0[i, 1]), float(g.e[i, 0]), float(g.e[i, 1]), float(g.length[i]),
+                float(g.arm_com[i, 0]), float(g.arm_com[i, 1]), float(g.m_arm[i]),
+                float(self._m_qq[i]), float(self._m_pp[i]),
+                float((g.m_carriage[i] + g.m_arm[i]) * (g.e[i] @ grav)),
+            )
+            for i in range(3)
+        )
+        self._plat_consts = (
+            float(self._m_plat[0]), float(self._m_plat[1]),
+            float(g.m_platform * grav[0]), float(g.m_platform * grav[1]),
+            float(grav[0]), float(grav[1]),
+        )
 
     @classmethod
     def from_mjcf(cls, path: str | Path | None = None) -> "RobotModel":
@@ -193,6 +211,103 @@ class RobotModel:
         fg = fg + g.m_platform * g.gravity
         return mr, h, fg
 
+    def evaluate(self, y: np.ndarray) -> "ModelTerms":
+        """Everything the controllers need at the platform position y, in one pass.
+
+        Closed form in scalar arithmetic over the three legs (no small numpy arrays): the same
+        quantities as ``leg_terms``, ``reduced_mass``, ``dynamics``, ``gravity_force`` and
+        ``distribute`` (which stay the straightforward reference, compared in
+        ``tests/test_fast_path.py``), to rounding.
+
+        Parameters
+        ----------
+        y : array_like, shape (2,)
+            Platform position (x, z) [m].
+
+        Returns
+        -------
+        ModelTerms
+
+        Raises
+        ------
+        WorkspaceError
+            If an arm cannot reach the platform point.
+        """
+        x, z = float(y[0]), float(y[1])
+        sqrt = math.sqrt
+        q, jq, jphi, kv = [], [], [], []
+        m11 = m12 = m22 = 0.0
+        fg0, fg1 = 0.0, 0.0
+        grav_x, grav_z = self._plat_consts[4], self._plat_consts[5]
+        for i, (p0x, p0z, ex, ez, length, rx, rz, m_a, m_qq, m_pp, gq) in enumerate(self._leg_consts):
+            # Closed-form inverse kinematics (kinematics.leg_state): y - p0 = a e + b n, n = perp(e).
+            relx, relz = x - p0x, z - p0z
+            a = relx * ex + relz * ez
+            b = -relx * ez + relz * ex
+            disc = length * length - b * b
+            if not disc > 0.0:
+                kin.leg_state(self.geometry, np.array([x, z]))  # raises the WorkspaceError
+                raise WorkspaceError(f"platform position ({x:.4f}, {z:.4f}) m is out of reach of arm {i + 1}")
+            root = sqrt(disc)
+            q.append(a + root)
+            ux = (-root * ex - b * ez) / length
+            uz = (-root * ez + b * ex) / length
+            upx, upz = -uz, ux  # u_perp
+            ue = ux * ex + uz * ez
+            upe = upx * ex + upz * ez
+            # Rows of R, eq. (2): dq/dy = u / (u.e), dphi/dy = (u_perp - (u_perp.e) dq/dy) / L.
+            jqx, jqz = ux / ue, uz / ue
+            jpx, jpz = (upx - upe * jqx) / length, (upz - upe * jqz) / length
+            # Arm com offset r and w = dr/dphi; M_q,phi = m_a e.w, eq. (1).
+            rpx, rpz = rx * ux + rz * upx, rx * uz + rz * upz
+            wx, wz = rx * upx - rz * ux, rx * upz - rz * uz
+            m_qp = m_a * (ex * wx + ez * wz)
+            # R^T M R, eq. (3).
+            m11 += m_qq * jqx * jqx + 2.0 * m_qp * jqx * jpx + m_pp * jpx * jpx
+            m12 += m_qq * jqx * jqz + m_qp * (jqx * jpz + jpx * jqz) + m_pp * jpx * jpz
+            m22 += m_qq * jqz * jqz + 2.0 * m_qp * jqz * jpz + m_pp * jpz * jpz
+            # R^T (g0 - M R' y') per leg is phi'^2 times a fixed vector (``_reduced``):
+            # q''0 = L phi'^2 / (u.e), phi''0 = -phi'^2 (u_perp.e)/(u.e), c_q = m_a (e.r) phi'^2.
+            qdd = length / ue
+            pdd = -upe / ue
+            cq = m_a * (ex * rpx + ez * rpz) - (m_qq * qdd + m_qp * pdd)
+            cp = -(m_qp * qdd + m_pp * pdd)
+            kv.append((jqx * cq + jpx * cp, jqz * cq + jpz * cp))
+            # F_g = R^T g_r, eq. (4).
+            ga = m_a * (wx * grav_x + wz * grav_z)
+            fg0 += jqx * gq + jpx * ga
+            fg1 += jqz * gq + jpz * ga
+            jq.append((jqx, jqz))
+            jphi.append((jpx, jpz))
+        mp0, mp1, gp0, gp1 = self._plat_consts[:4]
+        m11 += mp0
+        m22 += mp1
+        det = m11 * m22 - m12 * m12
+        return ModelTerms(
+            q=tuple(q), jq=tuple(jq), jphi=tuple(jphi), kv=tuple(kv),
+            mass=(m11, m12, m22), g=(m22 / det, -m12 / det, m11 / det),
+            fg=(fg0 + gp0, fg1 + gp1),
+        )
+
+    def inverse_kinematics_fast(self, y: np.ndarray) -> tuple[float, float, float]:
+        """``inverse_kinematics`` on plain floats (the drive positions of ``evaluate``) [m].
+
+        Raises
+        ------
+        WorkspaceError
+            If an arm cannot reach the platform point.
+        """
+        x, z = float(y[0]), float(y[1])
+        out = []
+        for p0x, p0z, ex, ez, length, *_ in self._leg_consts:
+            relx, relz = x - p0x, z - p0z
+            b = -relx * ez + relz * ex
+            disc = length * length - b * b
+            if not disc > 0.0:
+                return tuple(kin.inverse_kinematics(self.geometry, np.array([x, z])))  # raises
+            out.append(relx * ex + relz * ez + math.sqrt(disc))  # q = a + sqrt(L^2 - b^2)
+        return out[0], out[1], out[2]
+
     def reduced_mass(self, y: np.ndarray) -> np.ndarray:
         """R^T M R (2, 2) [kg] at y, eq. (3)."""
         return self._reduced(y, np.zeros(2))[0]
@@ -249,3 +364,68 @@ class RobotModel:
         """
         n = self.null_direction(y)
         return n * (n @ np.asarray(u, dtype=float))
+
+
+@dataclass(frozen=True, slots=True)
+class ModelTerms:
+    """The model at one platform position y, from ``RobotModel.evaluate`` (plain floats).
+
+    Attributes
+    ----------
+    q : tuple of 3 float
+        Drive positions (inverse kinematics) [m].
+    jq, jphi : tuple of 3 (float, float)
+        Rows of R for the drives (J = dq/dy) [-] and the arms [rad/m], eq. (2).
+    kv : tuple of 3 (float, float)
+        ``R^T (g0 - M R' y') = sum_i kv_i (jphi_i . y')^2`` [kg m]: the velocity term of (3).
+    mass : (float, float, float)
+        R^T M R entries (11, 12, 22) [kg], eq. (3).
+    g : (float, float, float)
+        g(y) = (R^T M R)^-1 entries (11, 12, 22) [1/kg], eq. (5).
+    fg : (float, float)
+        F_g = R^T g_r [N], eq. (4).
+    """
+
+    q: tuple
+    jq: tuple
+    jphi: tuple
+    kv: tuple
+    mass: tuple
+    g: tuple
+    fg: tuple
+
+    def f(self, v0: float, v1: float) -> tuple[float, float]:
+        """f(y, y') of (5) at y' = (v0, v1) [m/s^2]: g(y) R^T (g0 - M R' y')."""
+        h0 = h1 = 0.0
+        for (px, pz), (k0, k1) in zip(self.jphi, self.kv):
+            p = px * v0 + pz * v1
+            p *= p
+            h0 += k0 * p
+            h1 += k1 * p
+        g11, g12, g22 = self.g
+        return g11 * h0 + g12 * h1, g12 * h0 + g22 * h1
+
+    def distribute(self, f0: float, f1: float) -> tuple[float, float, float]:
+        """Minimum-norm drive forces (3 floats) [N] for the resultant F [N], eq. (6)."""
+        (a0, a1), (b0, b1), (c0, c1) = self.jq
+        s11 = a0 * a0 + b0 * b0 + c0 * c0
+        s12 = a0 * a1 + b0 * b1 + c0 * c1
+        s22 = a1 * a1 + b1 * b1 + c1 * c1
+        d0, d1 = f0 - self.fg[0], f1 - self.fg[1]
+        det = s11 * s22 - s12 * s12
+        l0 = (s22 * d0 - s12 * d1) / det  # (J^T J)^-1 (F - F_g)
+        l1 = (s11 * d1 - s12 * d0) / det
+        return a0 * l0 + a1 * l1, b0 * l0 + b1 * l1, c0 * l0 + c1 * l1
+
+    def project_range(self, u0: float, u1: float, u2: float) -> tuple[float, float, float]:
+        """J (J^T J)^-1 J^T u: the part of drive forces u that moves the platform."""
+        (a0, a1), (b0, b1), (c0, c1) = self.jq
+        s11 = a0 * a0 + b0 * b0 + c0 * c0
+        s12 = a0 * a1 + b0 * b1 + c0 * c1
+        s22 = a1 * a1 + b1 * b1 + c1 * c1
+        d0 = a0 * u0 + b0 * u1 + c0 * u2
+        d1 = a1 * u0 + b1 * u1 + c1 * u2
+        det = s11 * s22 - s12 * s12
+        l0 = (s22 * d0 - s12 * d1) / det
+        l1 = (s11 * d1 - s12 * d0) / det
+        return a0 * l0 + a1 * l1, b0 * l0 + b1 * l1, c0 * l0 + c1 * l1

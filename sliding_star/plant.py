@@ -9,6 +9,7 @@ is there for metrics and recordings only.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -96,6 +97,9 @@ class Plant:
         self._platform_site = model.site(mjcf.PLATFORM).id
         self._platform_body = model.body(mjcf.PLATFORM).id
         self.max_loop_violation = 0.0
+        self._limit = [float(v) for v in self.force_limit]
+        self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self._sensor_fk = kin.ForwardKinematics(self.sensor_geometry)
         self.reset()
 
     @classmethod
@@ -158,6 +162,17 @@ class Plant:
         p = self.data.site_xpos[self._platform_site]
         return float(max(np.linalg.norm(self.data.site_xpos[i] - p) for i in self._tip_sites))
 
+    def _loop_violation_fast(self) -> float:
+        """``loop_violation`` on plain floats (one read of the site positions), same value."""
+        xpos = self.data.site_xpos.tolist()
+        px, py, pz = xpos[self._platform_site]
+        worst = 0.0
+        for i in self._tip_sites:
+            tx, ty, tz = xpos[i]
+            dx, dy, dz = tx - px, ty - py, tz - pz
+            worst = max(worst, dx * dx + dy * dy + dz * dz)
+        return math.sqrt(worst)
+
     def platform_position(self) -> np.ndarray:
         """True platform position (2,) [m] from the platform joints (for metrics, not control)."""
         g = self.geometry
@@ -174,8 +189,8 @@ class Plant:
     def measure(self) -> Measurement:
         """Sensor readings at the current time: drive encoders and the platform by forward
         kinematics of the encoders."""
-        q = self.data.qpos[self._act_qadr].copy()
-        return Measurement(t=self.time, q=q, y=kin.forward_kinematics(self.sensor_geometry, q))
+        q = self.data.qpos[self._act_qadr]
+        return Measurement(t=float(self.data.time), q=q, y=self._sensor_fk(q))
 
     # ---------------------------------------------------------------------------------- step
     def saturate(self, u: np.ndarray) -> np.ndarray:
@@ -196,19 +211,25 @@ class Plant:
             If u is not finite or the physics becomes unstable.
         """
         u = np.asarray(u, dtype=float)
-        if u.shape != (3,) or not np.all(np.isfinite(u)):
+        if u.shape != (3,) or not np.isfinite(u).all():
             raise NumericalError(f"drive forces must be 3 finite numbers in N, got {u!r} at t = {self.time:.4f} s")
-        applied = self.saturate(u)
-        self.data.ctrl[:] = applied
+        u0, u1, u2 = u.tolist()
+        l0, l1, l2 = self._limit
+        # Saturation (``saturate``) on floats: clip to [-limit, limit].
+        applied = np.array([min(max(u0, -l0), l0), min(max(u1, -l1), l1), min(max(u2, -l2), l2)])
         m, d = self.model, self.data
+        d.ctrl[:] = applied
         worst = 0.0
+        step, kinematics, violation = mujoco.mj_step, mujoco.mj_kinematics, self._loop_violation_fast
         for _ in range(self.n_sub):
-            mujoco.mj_step(m, d)
+            step(m, d)
             # After mj_step the kinematics describe an earlier stage: recompute them at the new
             # state so that every physics step's loop closure is measured.
-            mujoco.mj_kinematics(m, d)
-            worst = max(worst, self.loop_violation())
-        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.all(np.isfinite(d.qpos)):
+            kinematics(m, d)
+            v = violation()
+            if v > worst:
+                worst = v
+        if d.warning[self._bad_qacc].number > 0 or not np.isfinite(d.qpos).all():
             raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
         self.step_loop_violation = worst
         self.max_loop_violation = max(self.max_loop_violation, worst)

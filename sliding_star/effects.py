@@ -1,0 +1,255 @@
+"""Plant-side effects that are not edits of the MJCF: drive-friction hysteresis, sensor
+imperfections, drive faults and a payload that changes during a run.
+
+Everything here is off by default (``PlantEffects()`` is the ideal plant) and deterministic: the
+measurement noise comes from a ``numpy.random.Generator`` seeded by the caller (the scenario
+seed), so the same scenario and seed give bit-identical runs. Guide friction (viscous, Coulomb),
+backlash, masses and arm lengths are model edits: see ``sliding_star.mjcf.Perturbation``.
+
+Drive-friction hysteresis is the Dahl model (presliding friction with memory of the motion's
+direction): per drive, with displacement x along the guide,
+
+    dF/dx = sigma (1 - F / F_c sgn(x')),     integrated exactly over each physics step:
+    F(x + dx) = s F_c + (F - s F_c) exp(-sigma |dx| / F_c),   s = sgn(dx)
+
+F opposes the motion, is bounded by F_c and, for small reversals, follows the stiff presliding
+branch of slope sigma: plotted against x it draws the hysteresis loops that cause the
+steady-state errors of section 3.1 of the paper.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sliding_star.errors import ParameterError
+
+FAULT_KINDS = ("zero", "stuck")
+ENCODER_SITES = ("carriage", "motor")
+
+
+def _vec3(name: str, value, lo: float, hi: float) -> tuple[float, float, float]:
+    try:
+        v = tuple(float(x) for x in np.broadcast_to(np.asarray(value, dtype=float), (3,)))
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be 3 numbers, got {value!r}") from None
+    if not all(np.isfinite(v)) or min(v) < lo or max(v) > hi:
+        raise ParameterError(f"{name} must be 3 numbers in [{lo:g}, {hi:g}], got {value!r}")
+    return v
+
+
+def _number(name: str, value, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise ParameterError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
+    v = float(value)
+    if not (np.isfinite(v) and lo <= v <= hi):
+        raise ParameterError(f"{name} must be a number in [{lo:g}, {hi:g}], got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class HysteresisConfig:
+    """Dahl friction of the drives (off when every ``level`` is 0).
+
+    Attributes
+    ----------
+    level : tuple of 3 float
+        Friction force F_c reached in steady sliding, per drive [N], in [0, 50].
+    stiffness : float
+        Presliding stiffness sigma [N/m], in [1e3, 1e8] (the slope right after a reversal).
+    """
+
+    level: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    stiffness: float = 1e6
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "level", _vec3("hysteresis level", self.level, 0.0, 50.0))
+        object.__setattr__(self, "stiffness", _number("hysteresis stiffness", self.stiffness, 1e3, 1e8))
+
+    @property
+    def enabled(self) -> bool:
+        return any(v > 0 for v in self.level)
+
+
+class DahlFriction:
+    """State of the Dahl friction of the three drives (module docstring).
+
+    Parameters
+    ----------
+    config : HysteresisConfig
+    """
+
+    def __init__(self, config: HysteresisConfig) -> None:
+        self.config = config
+        self._fc = np.asarray(config.level, dtype=float)
+        self._active = self._fc > 0
+        self._ratio = np.where(self._active, config.stiffness / np.where(self._active, self._fc, 1.0), 0.0)
+        self.force = np.zeros(3)
+        self._x: np.ndarray | None = None
+
+    def reset(self, x: np.ndarray) -> None:
+        """Start at rest at drive positions x (3,) [m] with no friction force."""
+        self.force = np.zeros(3)
+        self._x = np.array(x, dtype=float)
+
+    def update(self, x: np.ndarray) -> np.ndarray:
+        """Move to drive positions x (3,) [m]; return the friction forces (3,) [N] (opposing
+        the motion, along each guide), exact for the displacement since the last call."""
+        x = np.asarray(x, dtype=float)
+        if self._x is None:
+            self.reset(x)
+        dx = x - self._x
+        self._x = x.copy()
+        s = np.sign(dx)
+        target = -s * self._fc  # friction opposes the motion: F -> -F_c sgn(x')
+        decay = np.exp(-self._ratio * np.abs(dx))
+        self.force = np.where(self._active & (dx != 0), target + (self.force - target) * decay, self.force)
+        return self.force
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Imperfections of the drive encoders (all off by default).
+
+    Attributes
+    ----------
+    resolution : float
+        Encoder resolution (quantization step) [m], in [0, 1e-3]; 0: exact.
+    noise : float
+        Standard deviation of white Gaussian noise on each encoder reading [m], in [0, 1e-3].
+    delay : int
+        Measurement delay in whole samples, in [0, 20]: the controller at step k sees the
+        encoders of step k - delay (the first reading repeated before that).
+    encoder : {"carriage", "motor"}
+        Where the encoders sit when a drive has backlash: on the carriage (a linear scale, the
+        gap inside the loop) or on the motor (the gap outside the loop).
+    """
+
+    resolution: float = 0.0
+    noise: float = 0.0
+    delay: int = 0
+    encoder: str = "carriage"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "resolution", _number("encoder resolution", self.resolution, 0.0, 1e-3))
+        object.__setattr__(self, "noise", _number("encoder noise", self.noise, 0.0, 1e-3))
+        if isinstance(self.delay, bool) or not isinstance(self.delay, (int, np.integer)) or not 0 <= self.delay <= 20:
+            raise ParameterError(f"measurement delay must be a whole number of samples in [0, 20], got {self.delay!r}")
+        if self.encoder not in ENCODER_SITES:
+            raise ParameterError(f"encoder must be one of {ENCODER_SITES}, got {self.encoder!r}")
+
+    @property
+    def ideal(self) -> bool:
+        return self.resolution == 0.0 and self.noise == 0.0 and self.delay == 0
+
+
+class Sensor:
+    """Turns true encoder positions into readings: noise, quantization, then delay.
+
+    Parameters
+    ----------
+    config : SensorConfig
+    rng : numpy.random.Generator
+        Source of the noise (seeded by the caller).
+    """
+
+    def __init__(self, config: SensorConfig, rng: np.random.Generator) -> None:
+        self.config = config
+        self.rng = rng
+        self._buffer: deque[tuple[float, np.ndarray]] = deque(maxlen=config.delay + 1)
+
+    def reset(self) -> None:
+        self._buffer.clear()
+
+    def read(self, t: float, q: np.ndarray) -> tuple[float, np.ndarray]:
+        """The reading (time it was taken [s], encoder values (3,) [m]) seen at time t."""
+        c = self.config
+        q = np.array(q, dtype=float)
+        if c.noise > 0.0:
+            q = q + self.rng.normal(0.0, c.noise, 3)
+        if c.resolution > 0.0:
+            q = c.resolution * np.round(q / c.resolution)
+        self._buffer.append((t, q))
+        return self._buffer[0]
+
+
+@dataclass(frozen=True)
+class DriveFault:
+    """One drive fails at a given time.
+
+    Attributes
+    ----------
+    drive : int
+        Drive number 1..3.
+    time : float
+        Time of the fault [s], >= 0.
+    kind : {"zero", "stuck"}
+        ``"zero"``: its force drops to zero (amplifier off, the carriage runs free);
+        ``"stuck"``: its force stays at the value it had at the fault (a frozen amplifier).
+    """
+
+    drive: int
+    time: float
+    kind: str = "zero"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.drive, bool) or self.drive not in (1, 2, 3):
+            raise ParameterError(f"faulty drive must be 1, 2 or 3, got {self.drive!r}")
+        object.__setattr__(self, "time", _number("fault time", self.time, 0.0, np.inf))
+        if self.kind not in FAULT_KINDS:
+            raise ParameterError(f"fault kind must be one of {FAULT_KINDS}, got {self.kind!r}")
+
+
+@dataclass(frozen=True)
+class PayloadChange:
+    """The payload at the platform becomes ``payload`` [kg] (>= 0) at ``time`` [s]."""
+
+    time: float
+    payload: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "time", _number("payload change time", self.time, 0.0, np.inf))
+        object.__setattr__(self, "payload", _number("payload", self.payload, 0.0, 5.0))
+
+
+@dataclass(frozen=True)
+class PlantEffects:
+    """Everything the plant does beyond the (perturbed) MJCF physics. Default: nothing.
+
+    Attributes
+    ----------
+    hysteresis : HysteresisConfig
+    sensors : SensorConfig
+    faults : tuple of DriveFault
+    payload_changes : tuple of PayloadChange
+    seed : int
+        Seed of the measurement noise (>= 0).
+    initial_payload : float
+        The payload already compiled into the plant model (``Perturbation.payload``) [kg]; a
+        payload change replaces it.
+    """
+
+    hysteresis: HysteresisConfig = field(default_factory=HysteresisConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    faults: tuple[DriveFault, ...] = ()
+    payload_changes: tuple[PayloadChange, ...] = ()
+    seed: int = 0
+    initial_payload: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "initial_payload", _number("initial payload", self.initial_payload, 0.0, 5.0))
+        object.__setattr__(self, "faults", tuple(self.faults))
+        object.__setattr__(self, "payload_changes", tuple(self.payload_changes))
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise ParameterError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        drives = [f.drive for f in self.faults]
+        if len(set(drives)) != len(drives):
+            raise ParameterError(f"each drive can fail only once, got faults on drives {drives}")
+        if len(self.faults) > 1:
+            raise ParameterError("at most one drive may fail (two remaining drives are needed for the 2-DOF platform)")
+
+    def rng(self) -> np.random.Generator:
+        """A fresh noise generator from the seed (each run starts the same sequence)."""
+        return np.random.default_rng(self.seed)

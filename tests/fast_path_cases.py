@@ -1,0 +1,82 @@
+"""Closed-loop cases of tests/test_fast_path.py and the script that stored their reference.
+
+The reference file ``tests/data/fast_path_reference.npz`` was written by
+``python tests/fast_path_cases.py`` with the straightforward implementation, before the fast
+paths of issue 7 existed (commit 7b5a2a5 plus nothing but this file): for every case the drive
+forces commanded at each step and the measured platform positions. The test reruns the cases
+with the fast paths and compares to 1e-9. (Rerunning the script now would rewrite the file with
+the fast paths: do that only on purpose.) An unstable closed loop (qu = 0 with the drive design)
+amplifies rounding exponentially, so it is compared step by step in lockstep instead.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import controllers
+from controllers.base import ReferenceWindow
+from sliding_star.mjcf import Perturbation
+from sliding_star.model import RobotModel
+from sliding_star.plant import Plant
+
+REFERENCE = Path(__file__).with_name("data") / "fast_path_reference.npz"
+TS = 0.002
+STEPS = 400
+
+#: label -> (controller name, parameters, plant perturbation)
+CASES: dict[str, tuple[str, dict, dict]] = {
+    "gpc": ("gpc", {}, {}),
+    "gpc-drives": ("gpc", {"design": "drives"}, {}),
+    "gpc-n10-nu5-no2": ("gpc", {"n": 10, "n_u": 5, "n_o": 2}, {}),
+    "gpc-incremental": ("gpc-incremental", {}, {}),
+    "gpc-incremental-drives": ("gpc-incremental", {"design": "drives"}, {}),
+    "gpc-incremental-nu5-payload": ("gpc-incremental", {"n_u": 5}, {"payload": 0.5, "coulomb_friction": 3.0}),
+    "psd+gravity": ("psd+gravity", {}, {}),
+    "psd-calibration": ("psd+gravity", {}, {"arm_length_delta": (0.001, 0.0, 0.0)}),
+    "gravity": ("gravity", {}, {"payload": 0.2}),
+}
+
+
+def reference_motion(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A fast figure-eight from rest at home (1.2 s per lap, peak speed about 1.5 m/s)."""
+    th = 2 * np.pi * np.clip(t / 0.8, 0.0, None) ** 2 / (1.0 + np.clip(t / 0.8, 0.0, None))
+    p = np.stack([0.08 * np.sin(th), 0.06 * np.sin(2 * th)], axis=-1)
+    return p, np.zeros_like(p), np.zeros_like(p)
+
+
+def run_case(label: str, steps: int = STEPS) -> dict[str, np.ndarray]:
+    """Close the loop of one case; the commanded forces and the measurements per step."""
+    name, params, pert = CASES[label]
+    nominal = RobotModel.from_mjcf()
+    plant = Plant.from_mjcf(perturbation=Perturbation(**pert), ts=TS, sensor_geometry=nominal.geometry)
+    ctrl = controllers.make(name, **params)
+    ctrl.reset(nominal, TS)
+    n = ctrl.horizon
+    w, v, a = reference_motion(np.arange(steps + n + 1) * TS)
+    plant.reset(w[0])
+    u_log, y_log = np.zeros((steps, 3)), np.zeros((steps, 2))
+    for k in range(steps):
+        m = plant.measure()
+        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
+        u = ctrl.control(k, m, win)
+        u_log[k], y_log[k] = u, m.y
+        plant.step(u)
+    return {"u": u_log, "y": y_log}
+
+
+def main(path: Path = REFERENCE) -> None:
+    """Write the reference file (run only with the reference implementation)."""
+    out = {}
+    for label in CASES:
+        r = run_case(label)
+        out[f"{label}/u"], out[f"{label}/y"] = r["u"], r["y"]
+        print(label, float(np.abs(r["u"]).max()))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, **out)
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else REFERENCE)

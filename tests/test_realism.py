@@ -1,0 +1,212 @@
+"""Each plant effect changes what it physically should (issue 6), measured on closed loops
+through the scenario machinery. The numbers asserted here, with their tolerances, are those
+reported in docs/realism.md."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scenarios import config, runner
+
+# Integration of the plant effects into sliding_star/plant.py, scenarios/runner.py and the GPC
+# controllers is pending (those files were frozen for another change): skip until it is in.
+if not hasattr(runner, "plant_effects"):
+    pytest.skip("issue-6 integration into plant/runner/controllers pending", allow_module_level=True)
+
+
+HOLD_REF = '''
+[reference]
+planner = "point_to_point"
+start = [0.0, 0.0]
+end = [0.04, 0.03]
+v_max = 0.2
+a_max = 2.0
+'''
+
+
+def _run(tmp_path, text: str, only=None, duration=None, seed=None, name="s"):
+    f = tmp_path / f"{name}.toml"
+    f.write_text(text)
+    prep = runner.prepare(config.load(f), only=only, duration=duration, seed=seed)
+    return {r.label: r for r in runner.execute(prep).runs}
+
+
+def _err(run) -> np.ndarray:
+    return np.linalg.norm(run.reference - run.position, axis=1)
+
+
+def _rms(x) -> float:
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+def test_hysteresis_friction_and_payload_change_offset_removed_by_incremental_gpc(tmp_path):
+    runs = _run(tmp_path, HOLD_REF + '''
+[plant]
+hysteresis_friction = [3.0, 3.0, 3.0]
+[payload_change]
+time = 1.0
+payload = 1.0
+[timing]
+hold = 1.5
+[[controllers]]
+name = "gpc-incremental"
+[[controllers]]
+name = "gpc"
+label = "gpc-full"
+''')
+    inc, full = _err(runs["gpc-incremental"]), _err(runs["gpc-full"])
+    assert any("payload becomes 1 kg" in text for _, text in runs["gpc-full"].events)
+    assert inc[-1] < 1e-6  # offset-free: below 1 µm at the end
+    assert full[-1] > 20e-6  # full-action GPC keeps the offset of the unknown load
+    assert full[-1] > 50 * inc[-1]
+
+
+def test_backlash_motor_encoder_dead_band_of_the_order_of_the_gap(tmp_path):
+    gap = 0.0005
+    runs = _run(tmp_path, HOLD_REF + f'''
+[plant]
+backlash = [{gap}, {gap}, {gap}]
+[sensors]
+encoder = "motor"
+[timing]
+hold = 1.5
+[[controllers]]
+name = "psd+gravity"
+''')
+    tail = _err(runs["psd+gravity"])[-250:]
+    # The loop closes on the motors: the platform rests where gravity has pushed the carriages
+    # against one end of each gap, an offset of order gap/2 that no integrator sees.
+    assert 0.25 * gap < tail.mean() < gap
+
+
+def test_backlash_carriage_encoder_raises_tracking_error(tmp_path):
+    text = '''
+[reference]
+planner = "test_trajectory"
+[timing]
+hold = 0.2
+[plant]
+backlash = [GAP, GAP, GAP]
+[[controllers]]
+name = "gpc-incremental"
+'''
+    ideal = _rms(_err(_run(tmp_path, text.replace("GAP", "0.0"), name="a")["gpc-incremental"]))
+    gap = _rms(_err(_run(tmp_path, text.replace("GAP", "0.0005"), name="b")["gpc-incremental"]))
+    assert gap > 3 * ideal  # each force reversal crosses the gap
+    assert gap < 0.0005  # but the error stays below the gap
+
+
+def test_encoder_resolution_sets_an_error_floor_of_its_order(tmp_path):
+    res = 1e-5
+    text = HOLD_REF + '''
+[sensors]
+resolution = RES
+[timing]
+hold = 1.0
+[[controllers]]
+name = "gpc-incremental"
+'''
+    tail = _err(_run(tmp_path, text.replace("RES", str(res)), name="r")["gpc-incremental"])[-250:]
+    exact = _err(_run(tmp_path, text.replace("RES", "0.0"), name="e")["gpc-incremental"])[-250:]
+    assert exact.max() < 0.01e-6
+    assert 0.05 * res < tail.mean() < res and tail.max() < 1.0 * res
+
+
+def test_noise_raises_error_and_currents_in_proportion(tmp_path):
+    text = '''
+[scenario]
+seed = 7
+[reference]
+planner = "hold"
+position = [0.03, 0.02]
+duration = 1.0
+[sensors]
+noise = SIGMA
+[timing]
+hold = 0.0
+[[controllers]]
+name = "gpc-incremental"
+'''
+    base = _run(tmp_path, text.replace("SIGMA", "0.0"), name="n0")["gpc-incremental"]
+    out = {}
+    for sigma in (1e-6, 2e-6):
+        r = _run(tmp_path, text.replace("SIGMA", str(sigma)), name=f"n{sigma:g}")["gpc-incremental"]
+        out[sigma] = (_rms(_err(r)[100:]), _rms((r.force - base.force)[100:] / 25.0))
+    e1, i1 = out[1e-6]
+    e2, i2 = out[2e-6]
+    assert e1 > 10 * _rms(_err(base)[100:])
+    assert e2 / e1 == pytest.approx(2.0, rel=0.05)  # linear loop: error ∝ noise
+    assert i2 / i1 == pytest.approx(2.0, rel=0.05)  # and current ∝ noise
+
+
+def test_one_sample_delay_is_handled_at_the_defaults(tmp_path):
+    runs = _run(tmp_path, '''
+[reference]
+planner = "test_trajectory"
+[sensors]
+delay = 1
+[timing]
+hold = 0.5
+[[controllers]]
+name = "gpc"
+label = "gpc-full"
+[[controllers]]
+name = "gpc-incremental"
+[[controllers]]
+name = "psd+gravity"
+''')
+    for label, r in runs.items():
+        e = _err(r)
+        assert r.status == "ok", label
+        assert _rms(e) < 2e-3, label  # about one sample of lag at 0.6 m/s (1.2 mm)
+        assert e[-1] < 20e-6, label  # and it settles: no limit cycle, no instability
+
+
+def test_drive_fault_fault_aware_incremental_gpc_keeps_tracking():
+    prep = runner.prepare(config.load("drive_fault"))
+    result = runner.execute(prep)
+    runs = {r.label: r for r in result.runs}
+    aware = runs["gpc-incremental-aware"]
+    k = int(round(2.0 / prep.scenario.timing["ts"]))
+    e = _err(aware)
+    assert aware.status == "ok"
+    assert _rms(e[k:]) <= 3 * _rms(e[:k])
+    assert np.max(np.abs(aware.force_command)) <= 150.0
+    assert np.all(aware.force[k:, 0] == 0.0)  # drive 1 gives nothing after the fault
+    assert any("fault: drive1 fails" in text for _, text in aware.events)
+    assert any("notified" in text for _, text in aware.events)
+    # the unaware incremental GPC keeps using drive 1's share: it does not stay on the path
+    unaware = runs["gpc-incremental"]
+    assert unaware.status != "ok" or _rms(_err(unaware)[k:]) > 10 * _rms(e[k:])
+
+
+def test_bounded_gpc_never_exceeds_limits_and_beats_clipping():
+    prep = runner.prepare(config.load("saturation"))
+    runs = {r.label: r for r in runner.execute(prep).runs}
+    bounded, clipped = runs["gpc-bounded"], runs["gpc-clipped"]
+    assert np.max(np.abs(clipped.force_command)) > 150.0  # the trajectory does saturate
+    assert np.max(np.abs(bounded.force_command)) <= 150.0 + 1e-9
+    assert _rms(_err(bounded)) < 0.7 * _rms(_err(clipped))
+
+
+def test_same_scenario_and_seed_give_identical_runs(tmp_path):
+    text = HOLD_REF + '''
+[plant]
+hysteresis_friction = [1.0, 2.0, 1.0]
+backlash = [0.0002, 0.0, 0.0]
+[sensors]
+noise = 1e-6
+resolution = 1e-6
+delay = 1
+[timing]
+hold = 0.2
+[[controllers]]
+name = "gpc-incremental"
+'''
+    a = _run(tmp_path, text, seed=3, name="a")["gpc-incremental"]
+    b = _run(tmp_path, text, seed=3, name="b")["gpc-incremental"]
+    c = _run(tmp_path, text, seed=4, name="c")["gpc-incremental"]
+    for field in ("position", "measured", "force_command", "force", "loop_violation"):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+    assert not np.array_equal(a.measured, c.measured)
