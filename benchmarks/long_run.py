@@ -9,15 +9,19 @@ It reports and checks:
   last must not exceed the first (no drift of the closed loops);
 - resident memory (VmRSS) after the first simulated second and at the end [MB]: growth <= 50 MB;
 - no non-finite value in measurements, forces or the state;
-- the tracking error (RMS per minute) [m], to show that it does not drift either.
+- the tracking error (RMS per minute) [m], to show that it does not drift either;
+- a SHA-256 digest of every drive force applied and every physics state (qpos, qvel) at the
+  sampling instants: two runs of the same scenario and seed must give the same digest
+  (``--repeat`` runs it twice and checks that).
 
-Run: ``python benchmarks/long_run.py [--minutes 10] [--controller gpc-incremental]``
+Run: ``python benchmarks/long_run.py [--minutes 10] [--controller gpc-incremental] [--repeat]``
 (exit status 1 if a check fails), or ``pytest -m slow`` (tests/test_long_run.py).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 import time
@@ -61,6 +65,7 @@ def long_run(minutes: float = 10.0, controller: str | None = None, scenario: str
     err_sq = 0.0
     rms_per_minute = []
     nonfinite = 0
+    digest = hashlib.sha256()
     t0 = time.perf_counter()
     for k in range(steps):
         for ev in plant.apply_events():
@@ -71,7 +76,9 @@ def long_run(minutes: float = 10.0, controller: str | None = None, scenario: str
         if not (np.isfinite(u).all() and np.isfinite(meas.y).all()):
             nonfinite += 1
             break
-        plant.step(u)
+        digest.update(plant.step(u).tobytes())
+        digest.update(plant.data.qpos.tobytes())
+        digest.update(plant.data.qvel.tobytes())
         v = plant.step_loop_violation
         if k < per_s:
             first_second = max(first_second, v)
@@ -93,7 +100,7 @@ def long_run(minutes: float = 10.0, controller: str | None = None, scenario: str
         "loop_violation_first_second_m": first_second, "loop_violation_last_second_m": last_second,
         "rss_after_1s_MB": rss_1s, "rss_end_MB": rss_end, "rss_growth_MB": rss_end - rss_1s,
         "nonfinite": nonfinite, "rms_error_per_minute_m": rms_per_minute,
-        "max_loop_violation_m": plant.max_loop_violation,
+        "max_loop_violation_m": plant.max_loop_violation, "digest": digest.hexdigest(),
     }
     out["ok"] = bool(last_second <= first_second and out["rss_growth_MB"] <= 50.0 and nonfinite == 0)
     return out
@@ -103,8 +110,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--controller", default=None)
+    ap.add_argument("--repeat", action="store_true", help="run twice and check the digests are equal")
     args = ap.parse_args(argv)
     out = long_run(args.minutes, args.controller)
+    if args.repeat:
+        again = long_run(args.minutes, args.controller)
+        out["repeat_digest"] = again["digest"]
+        out["repeat_identical"] = again["digest"] == out["digest"]
+        out["ok"] = out["ok"] and out["repeat_identical"]
     print(json.dumps(out, indent=2))
     return 0 if out["ok"] else 1
 

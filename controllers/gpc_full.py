@@ -18,6 +18,34 @@ evaluation (``velocity_matrix_2``), the discretization and prediction matrices i
 (``gpc.StackedCriterion``). The straightforward route (``_control_reference``) is kept as the
 reference and the fallback; both agree to rounding (``tests/test_fast_path.py``).
 
+Drive faults (``fault_aware=True``): told by ``notify_fault(drive, kind)``, the controller
+stops using the failed drive: the rows of J of failed drives are zeroed, so the distribution (6)
+and the drive-force design run over the two remaining drives (``controllers.faults``).
+
+Saturation inside the optimisation (``bounds=True``, with ``design="drives"``): the designed
+forces ũ beyond the gravity compensation u_g are bounded by ``-limit - u_g <= ũ <= limit - u_g``
+over the whole control horizon and the criterion (17)-(19) is solved by bounded least squares
+on its square-root form (``gpc.solve_criterion_bounded``). The drive-force design is the one
+where the limits are a box on the unknowns; with the F design (6) they would be a polytope in F.
+Because the robot is redundant, a saturated drive's share is moved onto the others (internal
+force is spent only when it helps), which clipping after the fact cannot do.
+Both options take the straightforward route (``_control_reference``) when they act.
+
+Measurement delay (``delay``): a reading d samples old gives X(k-d), not X(k). The controller
+knows the control actions it designed since, so it predicts the present state with its model
+before the criterion, the standard compensation of a known dead time in predictive control:
+
+    X̂(k) = A^d X(k-d) + sum_{j=1..d} A^(d-j) B v(k-d+j-1)                              (10)-(11)
+
+with (A, B) the model (10) linearized at the delayed state and v the designed inputs (F, or the
+drive forces beyond gravity; the increments ũ and the model (14) for the incremental GPC).
+By default (``delay=None``) d is the age of each reading, from its time stamp
+``Measurement.t`` against the controller's own clock (d = round(((k - k0) Ts - (t - t0)) / Ts),
+k0 and t0 those of the first step after ``reset``): d = 0 on a plant without delay, which
+runs exactly as before. ``delay=0`` switches the compensation off, an integer d > 0 assumes a
+fixed delay (in the first d steps of a run: the number of steps so far, as a sensor that
+repeats its first reading gives). With d > 0 the straightforward route is taken.
+
 With ``design="drives"`` the three drive forces are designed directly instead (the remark
 under (19)): the input matrix becomes ``B_c = [0; g J^T]`` (rank 2 with 3 inputs) acting on the
 drive forces beyond the gravity compensation ``u_g = distribute(y, 0)``; the orthogonal-triangular
@@ -27,12 +55,14 @@ solution returns the minimum-norm (hence internal-force-free) forces, ``u = u_g 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from controllers import gpc
 from controllers.base import ReferenceWindow, register
+from controllers.faults import ActiveDrives
 from controllers.linearization import DEFAULT_EPSILON, difference_linearization, velocity_matrix_2
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
@@ -41,6 +71,8 @@ from sliding_star.plant import Measurement
 __all__ = ["GPCConfig", "FullActionGPC", "check_ts", "window_positions"]
 
 DESIGNS = ("force", "drives")
+#: Largest measurement delay the GPC compensates [samples] (the sensors' documented range).
+MAX_DELAY = 20
 
 
 def check_ts(ts: float) -> float:
@@ -82,6 +114,15 @@ class GPCConfig:
         Design the resultant F (2) and distribute it by (6), or the three drive forces directly.
     eps : float
         Replacement of zero velocity components in the difference linearization [m/s], > 0.
+    fault_aware : bool
+        Act on ``notify_fault``: redistribute over the remaining drives (default False: the
+        controller does not know of faults).
+    bounds : bool
+        Bound the drive forces inside the optimisation (needs ``design="drives"``, full-action
+        GPC only); default False: the drives clip whatever is asked.
+    delay : int or None
+        Measurement delay compensated by prediction [samples], in [0, 20]; None (default): the
+        age of each reading from its time stamp; 0: no compensation.
     """
 
     n: int = 20
@@ -91,6 +132,9 @@ class GPCConfig:
     qu: float = 3e-6
     design: str = "force"
     eps: float = DEFAULT_EPSILON
+    fault_aware: bool = False
+    bounds: bool = False
+    delay: int | None = None
     n_u_eff: int = field(init=False, repr=False, default=0)
 
     def __post_init__(self) -> None:
@@ -106,6 +150,15 @@ class GPCConfig:
             raise ParameterError(f"design must be one of {DESIGNS}, got {self.design!r}")
         if not (isinstance(self.eps, (int, float)) and np.isfinite(self.eps) and self.eps > 0):
             raise ParameterError(f"eps must be a number in (0, inf) m/s, got {self.eps!r}")
+        for name in ("fault_aware", "bounds"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.bounds and self.design != "drives":
+            raise ParameterError('bounds = true needs design = "drives" (the limits are a box on the drive forces)')
+        d = self.delay
+        if d is not None and (isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 0 <= d <= MAX_DELAY):
+            raise ParameterError(f"delay must be a whole number of samples in [0, {MAX_DELAY}] (or None: from the "
+                                 f"time stamps), got {d!r}")
 
 
 class FullActionGPC:
@@ -135,14 +188,57 @@ class FullActionGPC:
         self._qy = np.full(n * 2, float(cfg.qy))
         self._qu = np.full(n_u * self._nu, float(cfg.qu))
         self._y_hist: list[np.ndarray] = []  # y(k-1), y(k-2) for backward differences
+        self.drives = ActiveDrives(cfg.fault_aware)
+        self._limit = np.asarray(model.geometry.force_limit, dtype=float)
         self._criterion = gpc.StackedCriterion(n, 2, self._nu, cfg.n_o, n_u, self._qy, self._qu)
         self._predictor = gpc.SecondOrderPredictor(n, incremental=self._incremental)
+        self._designed: deque[np.ndarray] = deque(maxlen=MAX_DELAY)  # v(k-20) ... v(k-1)
+        self._clock0: tuple[int, float] | None = None  # (k0, t0) of the first step
+        self._age = 0
         self._reset_memory()
 
     _incremental = False
 
     def _reset_memory(self) -> None:
         """Hook for subclasses (incremental GPC keeps the previous control action)."""
+
+    def notify_fault(self, drive: int, kind: str) -> None:
+        """Drive ``drive`` (1..3) has failed (``kind``: ``"zero"`` or ``"stuck"``). With
+        ``fault_aware`` the controller redistributes over the remaining drives from now on;
+        without, it notes the fault and carries on as before."""
+        self.drives.notify(drive, kind)
+
+    def _reference_route(self) -> bool:
+        """Whether an option needs the straightforward route (bounds, a drive lost, a delay)."""
+        return self.config.bounds or not self.drives.all_active or self._age > 0
+
+    def _measurement_age(self, k: int, t: float) -> int:
+        """Samples d between the reading (taken at t) and now (step k), see the module docstring.
+
+        Raises
+        ------
+        NumericalError
+            If the time stamps give an age outside [0, MAX_DELAY] (a clock that does not
+            match the steps).
+        """
+        if self.config.delay is not None:  # fixed; before d steps the first reading is the oldest
+            return min(self.config.delay, len(self._designed))
+        if self._clock0 is None:
+            self._clock0 = (int(k), float(t))
+        k0, t0 = self._clock0
+        lag = ((k - k0) * self._ts - (t - t0)) / self._ts
+        if not (math.isfinite(lag) and -0.5 < lag < MAX_DELAY + 0.5):
+            raise NumericalError(f"GPC: the measurement at step {k} is {lag:.3g} samples old by its time stamp "
+                                 f"t = {t!r} s (expected 0 ... {MAX_DELAY}); pass delay = d explicitly")
+        return int(round(lag))
+
+    def _present_state(self, a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """X̂(k) from the state X(k-d) of a reading d = ``_age`` samples old and the designed
+        inputs since (none before the first step: the run started at rest)."""
+        past = list(self._designed)[-self._age:] if self._age else []
+        for v in [np.zeros(b.shape[1])] * (self._age - len(past)) + past:
+            x = a @ x + b @ v  # X(j+1) = A X(j) + B v(j), eq. (10), self-inserted as in (11)
+        return x
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Drive forces u(k) (3,) [N] from the measurement at step k and w(k+1 ... k+N)."""
@@ -154,6 +250,7 @@ class FullActionGPC:
         w = reference.position
         if not (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.config.n, 2)):
             w = window_positions(reference, self.config.n)
+        self._age = self._measurement_age(k, float(measurement.t))
         u = self._control(y, w)
         self._y_hist = [y, *self._y_hist[:1]]
         if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
@@ -176,7 +273,7 @@ class FullActionGPC:
         model = self._model
         f_x, g_y = model.dynamics(y, yd)  # eq. (5)
         lin = difference_linearization(self._f, y, yd, f_x=f_x, eps=self.config.eps)  # (7)-(9)
-        jac = model.drive_jacobian(y)  # J = dq/dy, R^T T = J^T
+        jac = self.drives.restrict(model.drive_jacobian(y))  # J = dq/dy, R^T T = J^T (active rows)
         f_g = model.gravity_force(y)  # F_g, eq. (4)
         b_c = np.zeros((4, self._nu))
         if self.config.design == "force":
@@ -193,6 +290,11 @@ class FullActionGPC:
         """First move of the criterion (17)-(19) on (A, B, C) from state x."""
         cfg = self.config
         f, g = gpc.prediction_matrices(a, b, c, cfg.n)  # eqs. (11)-(12)
+        if cfg.bounds and self._bounds is not None:
+            lower, upper = self._bounds
+            v = gpc.solve_criterion_bounded(f, g, x, w.reshape(cfg.n, 2), float(cfg.qy), float(cfg.qu), cfg.n_o,
+                                            cfg.n_u_eff, lower, upper)  # (17)-(19) with bounds
+            return v[: self._nu]
         v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, 2, self._nu, cfg.n_o, cfg.n_u_eff)
         return v[: self._nu]
 
@@ -205,8 +307,10 @@ class FullActionGPC:
 
     _C = np.hstack([np.eye(2), np.zeros((2, 2))])
 
+    _bounds: tuple[np.ndarray, np.ndarray] | None = None
+
     def _control(self, y: np.ndarray, w: np.ndarray) -> np.ndarray:
-        if not self.use_fast_path:
+        if not self.use_fast_path or self._reference_route():
             return self._control_reference(y, w)
         yd = self._velocity(y)
         v0, v1 = yd.tolist()
@@ -216,14 +320,20 @@ class FullActionGPC:
         terms, free, h, h_sum = fast
         free = free.reshape(-1)  # F X(k) = y + Ts φ1 S_j y', eq. (12)
         v = self._criterion.solve(h, h_sum, free, w.reshape(-1))  # eqs. (17)-(19)
+        self._designed.append(v[: self._nu].copy())
         return self._to_drives_fast(v[: self._nu], terms)
 
     def _control_reference(self, y: np.ndarray, w: np.ndarray) -> np.ndarray:
         """The straightforward route: public model methods, expm, prediction_matrices, _solve."""
         yd = self._velocity(y)
         a, b, terms = self._discrete_model(y, yd)
-        x = np.concatenate([y, yd])
+        x = self._present_state(a, b, np.concatenate([y, yd]))  # X(k) (predicted if the reading is old)
+        if self.config.bounds:
+            jac, f_g = terms
+            u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
+            self._bounds = (-self._limit - u_g, self._limit - u_g)  # box on ũ = u - u_g
         designed = self._solve(a, b, self._C, x, w)
+        self._designed.append(designed)
         return self._to_drives(designed, terms)
 
     # ------------------------------------------------------------------------------ fast path
@@ -261,6 +371,10 @@ def make_gpc(
     qu: float = 3e-6,
     design: str = "force",
     eps: float = DEFAULT_EPSILON,
+    fault_aware: bool = False,
+    bounds: bool = False,
+    delay: int | None = None,
 ) -> FullActionGPC:
     """Full-action GPC; parameters as in ``GPCConfig``."""
-    return FullActionGPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps))
+    return FullActionGPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps,
+                                   fault_aware=fault_aware, bounds=bounds, delay=delay))

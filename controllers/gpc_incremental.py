@@ -18,7 +18,8 @@ accumulated, u(k) = u(k-1) + ũ(k), eq. (16), on the designed quantity: the resu
 (mapped to drives by (6)) or, with ``design="drives"``, the drive forces beyond gravity
 compensation. The input penalization qu weighs the increments ũ.
 
-Fast path as in ``gpc_full`` (closed-form Markov parameters of (14) from
+Measurement delay: compensated as in ``gpc_full`` (``delay``), on the model (14) with the
+increments designed since the reading. Fast path as in ``gpc_full`` (closed-form Markov parameters of (14) from
 ``gpc.SecondOrderPredictor``); ``_control_reference`` keeps the straightforward route.
 """
 
@@ -50,7 +51,7 @@ class IncrementalGPC(FullActionGPC):
     _incremental = True
 
     def _control(self, y: np.ndarray, w: np.ndarray) -> np.ndarray:
-        if not self.use_fast_path:
+        if not self.use_fast_path or self._reference_route():
             return self._control_reference(y, w)
         ts = self._ts
         hist = self._y_hist
@@ -65,6 +66,7 @@ class IncrementalGPC(FullActionGPC):
             return self._control_reference(y, w)
         terms, free, h, h_sum = fast  # F̃ X̃(k) and the Markov parameters of (14)
         du = self._criterion.solve(h, h_sum, free.reshape(-1), w.reshape(-1))[: self._nu]  # (17)-(19)
+        self._designed.append(du.copy())
         self._action = self._action + du  # u(k) = u(k-1) + ũ(k), eq. (16)
         if self.config.design == "drives":
             self._action = np.array(terms.project_range(*(float(a) for a in self._action)))
@@ -82,7 +84,9 @@ class IncrementalGPC(FullActionGPC):
         a_t[2:, 2:] = a
         b_t = np.vstack([b[:2], b / ts])  # [C B; B / Ts]
         x_t = np.concatenate([y, v_k, (v_k - v_km1) / ts])  # extended state (15)
+        x_t = self._present_state(a_t, b_t, x_t)  # X̃(k) from an old reading, model (14)
         du = self._solve(a_t, b_t, self._C6, x_t, w)
+        self._designed.append(du.copy())
         self._action = self._action + du  # u(k) = u(k-1) + ũ(k), eq. (16)
         if self.config.design == "drives":
             # Increments lie in range(J(y)) at the y they were designed for; as J turns with y
@@ -101,6 +105,10 @@ def make_gpc_incremental(
     qu: float = INCREMENTAL_QU,
     design: str = "force",
     eps: float = DEFAULT_EPSILON,
+    fault_aware: bool = False,
+    delay: int | None = None,
 ) -> IncrementalGPC:
-    """Incremental GPC; parameters as in ``GPCConfig`` (qu weighs the increments)."""
-    return IncrementalGPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps))
+    """Incremental GPC; parameters as in ``GPCConfig`` (qu weighs the increments; ``bounds`` is
+    a full-action option only)."""
+    return IncrementalGPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps,
+                                    fault_aware=fault_aware, delay=delay))

@@ -4,6 +4,10 @@ The compensation is the minimum-norm set of drive forces holding the platform ag
 the *measured* position, ``u_g = distribute(y, 0)`` from (6) with F = 0, i.e.
 ``u_g = -J (J^T J)^-1 F_g(y)`` with F_g from (4): it has no internal (antagonistic) part.
 ``controllers.make("NAME+gravity")`` wraps controller NAME in ``GravityCompensated``.
+
+Faults: ``GravityCompensated`` forwards ``notify_fault`` to the controller it wraps; if that
+controller acts on it (``fault_aware``), the compensation is redistributed over the remaining
+drives too (``controllers.faults``), otherwise it stays on all three.
 """
 
 from __future__ import annotations
@@ -76,7 +80,17 @@ class GravityCompensated:
         u = np.asarray(self.inner.control(k, measurement, reference), dtype=float)
         if u.shape != (3,) or not np.isfinite(u).all():
             raise NumericalError(f"controller output must be 3 finite forces in N, got {u!r} at step {k}")
+        drives = getattr(self.inner, "drives", None)
+        if drives is not None and not drives.all_active:
+            y = np.asarray(measurement.y, dtype=float)
+            return u + drives.distribute(self._model.drive_jacobian(y), -self._model.gravity_force(y))  # (6), F = 0
         return u + gravity_compensation(self._model, measurement.y)
+
+    def notify_fault(self, drive: int, kind: str) -> None:
+        """Forward a drive fault to the wrapped controller (if it takes notifications)."""
+        from controllers.base import notify_fault
+
+        notify_fault(self.inner, drive, kind)
 
 
 @register("gravity")

@@ -49,6 +49,9 @@ class Key:
     required : bool
     positive : bool
         Numbers must be > lo (exclusive lower bound) instead of >= lo.
+    min_nonzero : float, optional
+        Numbers must be 0 or at least this (a value that 0 switches off, and that below some
+        size means nothing physical and breaks the arithmetic, e.g. an encoder resolution).
     """
 
     name: str
@@ -61,6 +64,7 @@ class Key:
     choices: tuple[str, ...] | None = None
     required: bool = False
     positive: bool = False
+    min_nonzero: float | None = None
 
     def describe_range(self) -> str:
         if self.choices:
@@ -70,6 +74,8 @@ class Key:
         lo = "−∞" if self.lo is None else f"{self.lo:g}"
         hi = "∞" if self.hi is None else f"{self.hi:g}"
         left = "(" if self.positive else "["
+        if self.min_nonzero is not None:
+            return f"0 or [{self.min_nonzero:g}, {hi}]"
         return f"{left}{lo}, {hi}]"
 
     def check(self, value: Any, where: str) -> Any:
@@ -88,6 +94,8 @@ class Key:
             if self.lo is not None and (v <= self.lo if self.positive else v < self.lo):
                 raise ScenarioError(f"{where}: {v:g} is out of range {self.describe_range()}")
             if self.hi is not None and v > self.hi:
+                raise ScenarioError(f"{where}: {v:g} is out of range {self.describe_range()}")
+            if self.min_nonzero is not None and 0.0 < abs(v) < self.min_nonzero:
                 raise ScenarioError(f"{where}: {v:g} is out of range {self.describe_range()}")
             return v
 
@@ -223,7 +231,8 @@ PLANT = Table("plant", "The simulated robot: which MJCF and how it differs from 
 
 SENSORS = Table("sensors", "The drive encoders (ideal by default). Noise is drawn from a generator seeded by "
                 "[scenario].seed: the same seed gives the same run.", (
-    Key("resolution", "float", 0.0, "m", "Encoder resolution: readings are rounded to multiples of it (0: exact).", lo=0.0, hi=1e-3),
+    Key("resolution", "float", 0.0, "m", "Encoder resolution: readings are rounded to multiples of it (0: exact; "
+        "at least 1 nm otherwise, finer than any linear encoder).", lo=0.0, hi=1e-3, min_nonzero=1e-9),
     Key("noise", "float", 0.0, "m", "Standard deviation of white Gaussian noise on each encoder reading.", lo=0.0, hi=1e-3),
     Key("delay", "int", 0, "samples", "Measurement delay: the controller at step k sees the encoders of step k - delay.", lo=0, hi=20),
     Key("encoder", "str", "carriage", "", "With backlash: encoders on the carriage (linear scale) or on the motor.",

@@ -27,8 +27,10 @@ from scenarios import metrics as metrics_mod
 from scenarios import references
 from scenarios.config import Scenario, ScenarioError
 from scenarios.runlog import ControllerRun, RunResult
+from controllers.base import notify_fault
+from sliding_star import effects as effects_mod
 from sliding_star import mjcf
-from sliding_star.errors import NumericalError, SlidingStarError
+from sliding_star.errors import NumericalError, SlidingStarError, WorkspaceError
 from sliding_star.kinematics import Geometry
 from sliding_star.model import RobotModel
 from sliding_star.plant import Plant
@@ -68,7 +70,7 @@ def build_models(scn: Scenario) -> tuple[mujoco.MjModel, RobotModel]:
             payload=p["payload"], arm_length_delta=p["arm_length_delta"],
             carriage_mass_scale=p["carriage_mass_scale"], arm_mass_scale=p["arm_mass_scale"],
             platform_mass_scale=p["platform_mass_scale"], viscous_friction=p["viscous_friction"],
-            coulomb_friction=p["coulomb_friction"],
+            coulomb_friction=p["coulomb_friction"], backlash=p["backlash"], motor_mass=p["motor_mass"],
         )
         plant_model = mjcf.load_model(path, perturbation)
         nominal = RobotModel(Geometry.from_model(mjcf.load_model(path)))
@@ -119,11 +121,34 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
                     scn.seed if seed is None else int(seed))
 
 
+def plant_effects(scn: Scenario, seed: int) -> effects_mod.PlantEffects:
+    """The plant effects of a scenario ([plant] hysteresis, [sensors], [fault], [payload_change]).
+
+    Raises
+    ------
+    ScenarioError
+        If a value is refused (names the table).
+    """
+    p, s, f, c = scn.plant, scn.sensors, scn.fault, scn.payload_change
+    try:
+        return effects_mod.PlantEffects(
+            hysteresis=effects_mod.HysteresisConfig(level=p["hysteresis_friction"], stiffness=p["hysteresis_stiffness"]),
+            sensors=effects_mod.SensorConfig(resolution=s["resolution"], noise=s["noise"], delay=s["delay"],
+                                             encoder=s["encoder"]),
+            faults=(effects_mod.DriveFault(f["drive"], f["time"], f["kind"]),) if f["drive"] else (),
+            payload_changes=(effects_mod.PayloadChange(c["time"], c["payload"]),) if c["payload"] >= 0 else (),
+            seed=int(seed), initial_payload=p["payload"],
+        )
+    except SlidingStarError as exc:
+        raise ScenarioError(f"{scn.path}: {exc}") from None
+
+
 def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None) -> ControllerRun:
     """Close the loop of one controller on a fresh plant and log every step."""
     scn, traj = prep.scenario, prep.trajectory
     ts, steps = scn.timing["ts"], prep.steps
-    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
+    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry,
+                  effects=plant_effects(scn, prep.seed))
     ctrl = controllers.make(entry["name"], **entry["params"])
     ctrl.reset(prep.nominal, ts)
     plant.reset(traj.position[0])
@@ -164,14 +189,26 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
             elif k == off_step:
                 plant.set_platform_force((0.0, 0.0))
                 events.append((t, "disturbance off"))
-        meas = plant.measure()
+        for ev in plant.apply_events():  # faults and payload changes due now
+            events.append((t, ev.text))
+            if ev.kind == "fault" and notify_fault(ctrl, ev.drive, ev.fault):
+                events.append((t, f"controller {entry['label']!r} notified of the fault of drive{ev.drive}"))
         if views and k + horizon <= last:
             window = ReferenceWindow(pos[k + 1 : k + 1 + horizon], vel[k + 1 : k + 1 + horizon],
                                      acc[k + 1 : k + 1 + horizon])
         else:
             window = traj.window(k, horizon)
-        c0 = clock()
-        u = ctrl.control(k, meas, window)
+        try:
+            meas = plant.measure()
+            c0 = clock()
+            u = ctrl.control(k, meas, window)
+        except (NumericalError, WorkspaceError) as exc:  # a sensor or controller failure stops the run
+            if k == 0:
+                raise  # nothing logged yet: the set-up itself is wrong
+            status = f"stopped: controller {entry['label']!r} at t = {t:.3f} s: {exc}"
+            events.append((t, status))
+            done = k
+            break
         log_ctime[k] = clock() - c0
         log_t[k] = t
         ref_k = pos[k if k < last else last]
@@ -304,8 +341,12 @@ def resolved_toml(prep: Prepared) -> str:
 
     lines = [f"# Resolved scenario {scn.name} (from {scn.path}), seed {prep.seed}, {prep.steps} steps", ""]
     tables = {"scenario": {"name": scn.name, "description": scn.description, "seed": prep.seed},
-              "plant": scn.plant, "timing": scn.timing, "reference": scn.reference,
+              "plant": scn.plant, "sensors": scn.sensors, "timing": scn.timing, "reference": scn.reference,
               "disturbance": scn.disturbance, "output": scn.output}
+    if scn.fault["drive"]:
+        tables["fault"] = scn.fault
+    if scn.payload_change["payload"] >= 0:
+        tables["payload_change"] = scn.payload_change
     for name, table in tables.items():
         lines.append(f"[{name}]")
         lines.extend(f"{k} = {val(v)}" for k, v in table.items() if v is not None)

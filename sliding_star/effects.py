@@ -19,14 +19,19 @@ steady-state errors of section 3.1 of the paper.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from sliding_star.errors import ParameterError
+from sliding_star.errors import NumericalError, ParameterError
 
 FAULT_KINDS = ("zero", "stuck")
+#: Finest encoder resolution accepted [m] (1 nm; 0 means exact readings).
+MIN_RESOLUTION = 1e-9
+#: exp(-x) is 0 to double rounding for x beyond this (exp(-746) underflows to 0).
+_EXP_ZERO = 746.0
 ENCODER_SITES = ("carriage", "motor")
 
 
@@ -85,7 +90,8 @@ class DahlFriction:
         self.config = config
         self._fc = np.asarray(config.level, dtype=float)
         self._active = self._fc > 0
-        self._ratio = np.where(self._active, config.stiffness / np.where(self._active, self._fc, 1.0), 0.0)
+        self._fc_safe = np.where(self._active, self._fc, 1.0)  # F_c, 1 where inactive (no 0/0)
+        self._sigma = float(config.stiffness)
         self.force = np.zeros(3)
         self._x: np.ndarray | None = None
 
@@ -96,16 +102,30 @@ class DahlFriction:
 
     def update(self, x: np.ndarray) -> np.ndarray:
         """Move to drive positions x (3,) [m]; return the friction forces (3,) [N] (opposing
-        the motion, along each guide), exact for the displacement since the last call."""
+        the motion, along each guide), exact for the displacement since the last call.
+
+        Raises
+        ------
+        NumericalError
+            If a drive position is not finite (the physics has failed).
+        """
         x = np.asarray(x, dtype=float)
+        if not math.isfinite(float(x.sum())):
+            raise NumericalError(f"Dahl friction: drive positions must be finite, got {x!r}")
         if self._x is None:
             self.reset(x)
         dx = x - self._x
         self._x = x.copy()
-        s = np.sign(dx)
-        target = -s * self._fc  # friction opposes the motion: F -> -F_c sgn(x')
-        decay = np.exp(-self._ratio * np.abs(dx))
-        self.force = np.where(self._active & (dx != 0), target + (self.force - target) * decay, self.force)
+        moving = self._active & (dx != 0)
+        if not moving.any():
+            return self.force
+        target = -np.sign(dx) * self._fc  # friction opposes the motion: F -> -F_c sgn(x')
+        # decay exp(-sigma |dx| / F_c); where sigma |dx| >= 746 F_c it is 0 to rounding, which is
+        # also what a tiny F_c gives (there the quotient alone would overflow)
+        arg = self._sigma * np.abs(dx)
+        finite = moving & (arg < _EXP_ZERO * self._fc)
+        decay = np.exp(-np.where(finite, arg, 0.0) / self._fc_safe) * finite
+        self.force = np.where(moving, target + (self.force - target) * decay, self.force)
         return self.force
 
 
@@ -116,7 +136,8 @@ class SensorConfig:
     Attributes
     ----------
     resolution : float
-        Encoder resolution (quantization step) [m], in [0, 1e-3]; 0: exact.
+        Encoder resolution (quantization step) [m]: 0 (exact) or in [1e-9, 1e-3] (finer steps
+        mean nothing physical; near the float limit the division by the step overflows).
     noise : float
         Standard deviation of white Gaussian noise on each encoder reading [m], in [0, 1e-3].
     delay : int
@@ -134,6 +155,9 @@ class SensorConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "resolution", _number("encoder resolution", self.resolution, 0.0, 1e-3))
+        if 0.0 < self.resolution < MIN_RESOLUTION:
+            raise ParameterError(f"encoder resolution must be 0 (exact) or in [{MIN_RESOLUTION:g}, 0.001] m, "
+                                 f"got {self.resolution!r}")
         object.__setattr__(self, "noise", _number("encoder noise", self.noise, 0.0, 1e-3))
         if isinstance(self.delay, bool) or not isinstance(self.delay, (int, np.integer)) or not 0 <= self.delay <= 20:
             raise ParameterError(f"measurement delay must be a whole number of samples in [0, 20], got {self.delay!r}")
@@ -164,9 +188,17 @@ class Sensor:
         self._buffer.clear()
 
     def read(self, t: float, q: np.ndarray) -> tuple[float, np.ndarray]:
-        """The reading (time it was taken [s], encoder values (3,) [m]) seen at time t."""
+        """The reading (time it was taken [s], encoder values (3,) [m]) seen at time t.
+
+        Raises
+        ------
+        NumericalError
+            If a true encoder position is not finite.
+        """
         c = self.config
         q = np.array(q, dtype=float)
+        if q.shape != (3,) or not math.isfinite(float(q.sum())):
+            raise NumericalError(f"sensor: encoder positions must be 3 finite numbers, got {q!r}")
         if c.noise > 0.0:
             q = q + self.rng.normal(0.0, c.noise, 3)
         if c.resolution > 0.0:

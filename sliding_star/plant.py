@@ -5,10 +5,17 @@ period Ts (zero-order hold, Ts a whole multiple of dt). Forces are saturated at 
 limits. What a controller may see is ``measure()``: the drive encoders and the platform position
 computed from them by forward kinematics. The true state (``platform_position`` and friends)
 is there for metrics and recordings only.
+
+Effects beyond the MJCF physics (``sliding_star.effects.PlantEffects``, all off by default):
+Dahl friction of the drives (a force on each carriage updated at every physics step), encoder
+resolution, seeded noise and delay, drive faults and payload changes at given times. Timed
+events are applied by ``apply_events()`` at the start of the sampling instant they fall in;
+it returns them so that a runner can log them and tell the controller of a fault.
 """
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +25,7 @@ import numpy as np
 
 from sliding_star import kinematics as kin
 from sliding_star import mjcf
+from sliding_star.effects import DahlFriction, PlantEffects, Sensor
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.kinematics import Geometry
 from sliding_star.mjcf import Perturbation
@@ -46,6 +54,31 @@ def substeps(ts: float, dt: float) -> int:
     if n < 1 or abs(n * dt - ts) > 1e-9 * ts:
         raise ParameterError(f"Ts = {ts} s must be a whole multiple of the physics dt = {dt} s")
     return n
+
+
+@dataclass(frozen=True)
+class PlantEvent:
+    """Something that happened to the plant at a sampling instant.
+
+    Attributes
+    ----------
+    t : float
+        Time [s].
+    kind : str
+        ``"fault"`` or ``"payload"``.
+    text : str
+        One line for logs and recordings.
+    drive : int
+        The failed drive (1..3) of a fault, else 0.
+    fault : str
+        ``"zero"`` or ``"stuck"`` for a fault, else ``""``.
+    """
+
+    t: float
+    kind: str
+    text: str
+    drive: int = 0
+    fault: str = ""
 
 
 @dataclass(frozen=True)
@@ -80,10 +113,19 @@ class Plant:
         Geometry used by the forward kinematics of the platform sensor; by default the plant's
         own. Pass the nominal geometry to model a controller that computes y from encoders with
         its own (possibly wrong) calibration.
+    effects : PlantEffects, optional
+        Friction hysteresis, sensor imperfections, faults, payload changes (default: none).
+        With payload changes the plant works on its own copy of ``model``.
     """
 
-    def __init__(self, model: mujoco.MjModel, ts: float = 0.002, sensor_geometry: Geometry | None = None) -> None:
+    def __init__(self, model: mujoco.MjModel, ts: float = 0.002, sensor_geometry: Geometry | None = None,
+                 effects: PlantEffects | None = None) -> None:
         mjcf.check_contract(model)
+        self.effects = effects if effects is not None else PlantEffects()
+        if not isinstance(self.effects, PlantEffects):
+            raise ParameterError(f"effects must be a PlantEffects, got {type(self.effects).__name__}")
+        if self.effects.payload_changes:
+            model = copy.copy(model)  # payload changes edit body_mass: never touch the caller's model
         self.model = model
         self.data = mujoco.MjData(model)
         self.ts = float(ts)
@@ -100,6 +142,11 @@ class Plant:
         self._limit = [float(v) for v in self.force_limit]
         self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
         self._sensor_fk = kin.ForwardKinematics(self.sensor_geometry)
+        motors = mjcf.motor_joint_ids(model)
+        self._motor_qadr = {i: int(model.jnt_qposadr[j]) for i, j in motors.items()}
+        self._drive_dof = [int(model.jnt_dofadr[model.joint(n).id]) for n in mjcf.DRIVE_JOINTS]
+        self._platform_mass = float(model.body_mass[self._platform_body])
+        self._payload0 = self.effects.initial_payload  # payload already in the compiled platform mass
         self.reset()
 
     @classmethod
@@ -110,6 +157,7 @@ class Plant:
         ts: float = 0.002,
         dt: float | None = None,
         sensor_geometry: Geometry | None = None,
+        effects: PlantEffects | None = None,
     ) -> "Plant":
         """Load (and perturb) an MJCF and make a plant of it.
 
@@ -123,11 +171,13 @@ class Plant:
             Control period [s].
         dt : float, optional
             Physics timestep [s] (default: the MJCF's, 0.5 ms).
+        sensor_geometry, effects
+            As in ``Plant``.
         """
         model = mjcf.load_model(path, perturbation)
         if dt is not None:
             model.opt.timestep = float(dt)
-        return cls(model, ts=ts, sensor_geometry=sensor_geometry)
+        return cls(model, ts=ts, sensor_geometry=sensor_geometry, effects=effects)
 
     # --------------------------------------------------------------------------------- state
     def reset(self, y0: np.ndarray = (0.0, 0.0), yd0: np.ndarray = (0.0, 0.0)) -> None:
@@ -150,6 +200,18 @@ class Plant:
         self.max_loop_violation = self.loop_violation()
         self.step_loop_violation = self.max_loop_violation
         self.last_u = np.zeros(3)
+        fx = self.effects
+        self.model.body_mass[self._platform_body] = self._platform_mass
+        self._pending = sorted([(f.time, 0, f) for f in fx.faults] + [(c.time, 1, c) for c in fx.payload_changes],
+                               key=lambda e: (e[0], e[1]))
+        self.events: list[PlantEvent] = []
+        self.failed: dict[int, str] = {}  # drive number -> fault kind
+        self._stuck = np.zeros(3)
+        self._working = np.ones(3)
+        self._dahl = DahlFriction(fx.hysteresis) if fx.hysteresis.enabled else None
+        if self._dahl is not None:
+            self._dahl.reset(self.data.qpos[self._act_qadr])
+        self._sensor = None if fx.sensors.ideal else Sensor(fx.sensors, fx.rng())
 
     @property
     def time(self) -> float:
@@ -186,11 +248,73 @@ class Plant:
         """True drive positions (3,) [m]."""
         return self.data.qpos[self._act_qadr].copy()
 
+    def encoder_positions(self) -> np.ndarray:
+        """What ideal encoders read (3,) [m]: the carriages, or with backlash and
+        ``encoder = "motor"`` the motors (carriage + motor displacement in the gap)."""
+        q = self.data.qpos[self._act_qadr].copy()
+        if self._motor_qadr and self.effects.sensors.encoder == "motor":
+            for i, adr in self._motor_qadr.items():
+                q[i - 1] += self.data.qpos[adr]
+        return q
+
     def measure(self) -> Measurement:
-        """Sensor readings at the current time: drive encoders and the platform by forward
-        kinematics of the encoders."""
-        q = self.data.qpos[self._act_qadr]
-        return Measurement(t=float(self.data.time), q=q, y=self._sensor_fk(q))
+        """Sensor readings at the current time: drive encoders (with resolution, noise and delay
+        if configured) and the platform by forward kinematics of the encoders. ``t`` is the time
+        the readings were taken (earlier than now with a delay)."""
+        if self._sensor is None and not self._motor_qadr:
+            q = self.data.qpos[self._act_qadr]
+            return Measurement(t=float(self.data.time), q=q, y=self._sensor_fk(q))
+        q = self.encoder_positions()
+        t = float(self.data.time)
+        if self._sensor is not None:
+            t, q = self._sensor.read(t, q)
+        return Measurement(t=t, q=q, y=self._sensor_fk(q))
+
+    # -------------------------------------------------------------------------------- events
+    def apply_events(self) -> list[PlantEvent]:
+        """Apply the faults and payload changes due by now (time >= their time - Ts/2).
+
+        Returns
+        -------
+        list of PlantEvent
+            The events applied in this call (also appended to ``events``).
+        """
+        now = float(self.data.time)
+        out = []
+        while self._pending and self._pending[0][0] <= now + 0.5 * self.ts:
+            _, order, ev = self._pending.pop(0)
+            if order == 0:
+                out.append(self.fail_drive(ev.drive, ev.kind))
+            else:
+                out.append(self.set_payload(ev.payload))
+        return out
+
+    def fail_drive(self, drive: int, kind: str = "zero") -> PlantEvent:
+        """Drive ``drive`` (1..3) fails now: its force becomes zero (``"zero"``) or stays at the
+        value last applied (``"stuck"``) from the next ``step`` on."""
+        if isinstance(drive, bool) or drive not in (1, 2, 3):
+            raise ParameterError(f"faulty drive must be 1, 2 or 3, got {drive!r}")
+        if kind not in ("zero", "stuck"):
+            raise ParameterError(f"fault kind must be 'zero' or 'stuck', got {kind!r}")
+        i = drive - 1
+        self.failed[drive] = kind
+        self._working[i] = 0.0
+        self._stuck[i] = self.last_u[i] if kind == "stuck" else 0.0
+        what = "force drops to zero" if kind == "zero" else f"force stuck at {self._stuck[i]:.2f} N"
+        ev = PlantEvent(self.time, "fault", f"fault: drive{drive} fails ({kind}): {what}", drive=drive, fault=kind)
+        self.events.append(ev)
+        return ev
+
+    def set_payload(self, payload: float) -> PlantEvent:
+        """The payload at the platform becomes ``payload`` [kg] (replacing the compiled one)."""
+        payload = float(payload)
+        if not (np.isfinite(payload) and payload >= 0.0):
+            raise ParameterError(f"payload must be a mass >= 0 kg, got {payload!r}")
+        base = self._platform_mass - self._payload0
+        self.model.body_mass[self._platform_body] = base + payload
+        ev = PlantEvent(self.time, "payload", f"payload becomes {payload:g} kg")
+        self.events.append(ev)
+        return ev
 
     # ---------------------------------------------------------------------------------- step
     def saturate(self, u: np.ndarray) -> np.ndarray:
@@ -217,9 +341,13 @@ class Plant:
         l0, l1, l2 = self._limit
         # Saturation (``saturate``) on floats: clip to [-limit, limit].
         applied = np.array([min(max(u0, -l0), l0), min(max(u1, -l1), l1), min(max(u2, -l2), l2)])
+        if self.failed:
+            applied = applied * self._working + self._stuck
         m, d = self.model, self.data
         d.ctrl[:] = applied
         worst = 0.0
+        if self._dahl is not None:
+            return self._step_with_friction(applied)
         step, kinematics, violation = mujoco.mj_step, mujoco.mj_kinematics, self._loop_violation_fast
         for _ in range(self.n_sub):
             step(m, d)
@@ -229,6 +357,22 @@ class Plant:
             v = violation()
             if v > worst:
                 worst = v
+        if d.warning[self._bad_qacc].number > 0 or not np.isfinite(d.qpos).all():
+            raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
+        self.step_loop_violation = worst
+        self.max_loop_violation = max(self.max_loop_violation, worst)
+        self.last_u = applied
+        return applied
+
+    def _step_with_friction(self, applied: np.ndarray) -> np.ndarray:
+        """``step`` with the Dahl friction force on each carriage updated every physics step."""
+        m, d = self.model, self.data
+        worst = 0.0
+        for _ in range(self.n_sub):
+            d.qfrc_applied[self._drive_dof] = self._dahl.update(d.qpos[self._act_qadr])
+            mujoco.mj_step(m, d)
+            mujoco.mj_kinematics(m, d)
+            worst = max(worst, self._loop_violation_fast())
         if d.warning[self._bad_qacc].number > 0 or not np.isfinite(d.qpos).all():
             raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
         self.step_loop_violation = worst

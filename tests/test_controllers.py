@@ -237,6 +237,8 @@ def test_non_finite_measurement_raises_instead_of_returning_nan(name):
         ("gpc", {"qu": -1e-6}, r"penalization qu must be a number in \[0, inf\)"),
         ("gpc-incremental", {"qy": -1.0}, r"penalization qy must be a number in \[0, inf\)"),
         ("gpc", {"design": "torques"}, r"design must be one of"),
+        ("gpc", {"delay": 21}, r"delay must be a whole number of samples in \[0, 20\]"),
+        ("gpc-incremental", {"delay": 1.5}, r"delay must be a whole number of samples in \[0, 20\]"),
         ("psd", {"omega": -100.0}, r"omega must be a number in \(0, inf\)"),
         ("psd", {"kp": -1.0}, r"kp must be a number in \[0, inf\)"),
     ],
@@ -257,3 +259,25 @@ def test_invalid_sampling_period(name, ts):
 def test_ts_not_a_multiple_of_the_physics_step():
     with pytest.raises(ParameterError, match=r"Ts = 0.0013 s must be a whole multiple of the physics dt = 0.0005 s"):
         Plant.from_mjcf(ts=0.0013)
+
+
+@pytest.mark.parametrize("name", ["gpc", "gpc-incremental"])
+def test_delay_is_read_from_the_time_stamps(name):
+    """delay=None (default) takes each reading's age from Measurement.t: fresh readings give
+    exactly delay=0; readings one sample old give exactly the explicit delay=1."""
+    rng = np.random.default_rng(5)
+    ys = np.cumsum(rng.normal(0, 2e-4, (8, 2)), axis=0)
+    w = np.tile([0.01, 0.005], (20, 1))
+    win = ReferenceWindow(w, np.zeros_like(w), np.zeros_like(w))
+    for lag in (0, 1):
+        auto, fixed = controllers.make(name), controllers.make(name, delay=lag)
+        auto.reset(MODEL, TS)
+        fixed.reset(MODEL, TS)
+        for k, y in enumerate(ys):
+            m = Measurement(max(k - lag, 0) * TS, MODEL.inverse_kinematics(y), y)
+            assert np.array_equal(auto.control(k, m, win), fixed.control(k, m, win)), (lag, k)
+    bad = controllers.make(name)
+    bad.reset(MODEL, TS)
+    bad.control(0, Measurement(0.0, MODEL.inverse_kinematics(ys[0]), ys[0]), win)
+    with pytest.raises(NumericalError, match="samples old by its time stamp"):
+        bad.control(1, Measurement(1.0, MODEL.inverse_kinematics(ys[1]), ys[1]), win)  # from the future

@@ -1,4 +1,5 @@
-"""The 10-minute run (issue 6), marked ``slow``: skipped by default, run with ``pytest -m slow``."""
+"""The 10-minute run (issue 6), marked ``slow``: skipped by default, run with ``pytest -m slow``
+(two 10-minute runs, the second to check the repeat bit for bit: about 2-3 minutes)."""
 
 from __future__ import annotations
 
@@ -20,3 +21,5 @@ def test_ten_minutes_of_figure_eights_without_drift_growth_or_nonfinite_values()
     assert out["rss_growth_MB"] <= 50.0
     errs = out["rms_error_per_minute_m"]
     assert max(errs) < 2 * min(errs)  # the tracking error does not drift either
+    again = mod.long_run(10.0)
+    assert again["digest"] == out["digest"]  # the same scenario and seed, bit for bit

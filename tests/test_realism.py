@@ -55,11 +55,19 @@ name = "gpc-incremental"
 name = "gpc"
 label = "gpc-full"
 ''')
-    inc, full = _err(runs["gpc-incremental"]), _err(runs["gpc-full"])
-    assert any("payload becomes 1 kg" in text for _, text in runs["gpc-full"].events)
-    assert inc[-1] < 1e-6  # offset-free: below 1 µm at the end
-    assert full[-1] > 20e-6  # full-action GPC keeps the offset of the unknown load
-    assert full[-1] > 50 * inc[-1]
+    inc, full = runs["gpc-incremental"], runs["gpc-full"]
+    assert any("payload becomes 1 kg" in text for _, text in full.events)
+    # The offset is the mean error vector over the last 0.5 s. What remains around it is not an
+    # offset but the presliding resonance of the Dahl friction, a spring of stiffness sigma on
+    # each carriage: sqrt(sigma / m) / 2 pi ~ 120 Hz for m ~ 1.7 kg, measured 116 Hz, about
+    # 1 µm RMS, within the presliding range F_c / sigma = 3 µm. It does not decay with a longer
+    # hold (1.16 µm mean |e| over the last second of a 3 s hold), so the bound on |e| is the offset-free
+    # requirement of issue 3 (<= 2 µm), and the offset itself is asserted separately.
+    offset = lambda r: float(np.linalg.norm((r.reference - r.position)[-250:].mean(axis=0)))  # noqa: E731
+    assert offset(inc) < 0.1e-6  # offset-free: measured 0.006 µm
+    assert _err(inc)[-250:].max() <= 2e-6  # measured 1.73 µm (the ~120 Hz presliding oscillation)
+    assert offset(full) > 20e-6  # full-action GPC keeps the offset of the unknown load: 42.4 µm
+    assert offset(full) > 50 * offset(inc)
 
 
 def test_backlash_motor_encoder_dead_band_of_the_order_of_the_gap(tmp_path):
@@ -141,6 +149,11 @@ name = "gpc-incremental"
 
 
 def test_one_sample_delay_is_handled_at_the_defaults(tmp_path):
+    """Measured (test trajectory, delay 1): RMS / final error gpc-full 0.033 mm / 0.006 µm,
+    gpc-incremental 0.014 mm / 0.006 µm (no delay: 0.026 and 0.012 mm), psd+gravity 1.37 mm /
+    0.006 µm. Both GPC predict the present state from the old reading with the controls they
+    designed since (``delay`` = None, the default: the age from the time stamps). Without that
+    (``delay = 0``) both ring at ~0.7 mm with the drives saturated (final 843 / 675 µm)."""
     runs = _run(tmp_path, '''
 [reference]
 planner = "test_trajectory"
@@ -155,12 +168,19 @@ label = "gpc-full"
 name = "gpc-incremental"
 [[controllers]]
 name = "psd+gravity"
+[[controllers]]
+name = "gpc"
+label = "gpc-full-uncompensated"
+delay = 0
 ''')
-    for label, r in runs.items():
+    bound = {"gpc-full": 0.05e-3, "gpc-incremental": 0.05e-3, "psd+gravity": 2e-3}  # RMS [m]
+    for label, rms_max in bound.items():
+        r = runs[label]
         e = _err(r)
         assert r.status == "ok", label
-        assert _rms(e) < 2e-3, label  # about one sample of lag at 0.6 m/s (1.2 mm)
+        assert _rms(e) < rms_max, label  # GPC: near its no-delay figure; PSD: about a sample of lag
         assert e[-1] < 20e-6, label  # and it settles: no limit cycle, no instability
+    assert _err(runs["gpc-full-uncompensated"])[-1] > 100e-6  # what the compensation removes
 
 
 def test_drive_fault_fault_aware_incremental_gpc_keeps_tracking():
