@@ -24,7 +24,10 @@
   <!-- Physics settings chosen for loop closure well below 1 um at dt = 0.5 ms: RK4 keeps the
        arms on their circles, a stiff (2 ms) critically damped loop pulls back what drifts (mjcf/README.md). -->
   <option timestep="0.0005" integrator="RK4" gravity="0 0 -9.81"
-          solver="Newton" iterations="100" tolerance="1e-12"/>
+          solver="Newton" iterations="100" tolerance="1e-12">
+    <!-- No geom collides (contype = conaffinity = 0): skip the collision pipeline. -->
+    <flag contact="disable"/>
+  </option>
 
   <default>
     <default class="sliding_star">
