@@ -32,17 +32,18 @@ class ActiveDrives:
         if not isinstance(enabled, bool):
             raise ParameterError(f"fault_aware must be true or false, got {enabled!r}")
         self.enabled = enabled
-        self.mask = np.ones(3)
-        self.faults: list[tuple[int, str]] = []
+        self.reset()
 
     def reset(self) -> None:
         """All three drives usable again (a new run)."""
         self.mask = np.ones(3)
-        self.faults = []
+        self.faults: list[tuple[int, str]] = []
+        self._all_active = True  # kept with the mask: read at every control step
 
     @property
     def all_active(self) -> bool:
-        return bool(np.all(self.mask == 1.0))
+        """Whether every drive is still in use."""
+        return self._all_active
 
     def notify(self, drive: int, kind: str) -> None:
         """Drive ``drive`` (1..3) failed: stop using it (if enabled). Two drives at least remain.
@@ -62,6 +63,7 @@ class ActiveDrives:
         if mask.sum() < 2:
             raise ParameterError("two drives have failed: the 2-DOF platform needs at least two drives")
         self.mask = mask
+        self._all_active = False
 
     def restrict(self, jac: np.ndarray) -> np.ndarray:
         """J_a (3, 2): the drive Jacobian with the rows of failed drives zeroed."""
