@@ -384,18 +384,7 @@ def _solve(
 
     Returns the N_u free moves V (N_u*nu,).
     """
-    r0 = n_o * ny  # outputs k+1 ... k+N_o are free, eq. (17)
-    gs = g[r0:, : n_u * nu]
-    if n_u < n:  # inputs beyond N_u equal u(k+N_u-1): sum their columns into the last free move
-        gs = gs.copy()
-        gs[:, (n_u - 1) * nu :] = g[r0:, (n_u - 1) * nu :].reshape(-1, n - n_u + 1, nu).sum(axis=1)
-    qyv = qy[r0:]
-    m_rows = gs.shape[0]
-    stacked = np.empty((m_rows + n_u * nu, n_u * nu))
-    stacked[:m_rows] = qyv[:, None] * gs  # Qy G, eq. (19)
-    stacked[m_rows:] = np.diag(qu)  # Qu, eq. (19)
-    rhs = np.zeros(m_rows + n_u * nu)
-    rhs[:m_rows] = qyv * (w[r0:] - f[r0:] @ x)  # Qy (w - f), eq. (19)
+    stacked, rhs = _stacked_system(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u)
     if qu.size and qu.min() > 0.0:  # Qu block makes the columns independent: plain QR suffices
         return _solve_full_rank(stacked, rhs)
     return solve_least_squares(stacked, rhs)  # possibly rank deficient: minimum-norm solution
@@ -754,10 +743,10 @@ def _bounds(name: str, value: float | np.ndarray, n_u: int, nu: int) -> np.ndarr
 
 
 def _stacked_system(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u) -> tuple[np.ndarray, np.ndarray]:
-    """The stacked matrix and right-hand side of (19) exactly as ``_solve`` builds them."""
-    r0 = n_o * ny
+    """The stacked matrix and right-hand side of (19); weights flat (N*ny,), (N_u*nu,)."""
+    r0 = n_o * ny  # outputs k+1 ... k+N_o are free, eq. (17)
     gs = g[r0:, : n_u * nu]
-    if n_u < n:
+    if n_u < n:  # inputs beyond N_u equal u(k+N_u-1): sum their columns into the last free move
         gs = gs.copy()
         gs[:, (n_u - 1) * nu :] = g[r0:, (n_u - 1) * nu :].reshape(-1, n - n_u + 1, nu).sum(axis=1)
     qyv = qy[r0:]

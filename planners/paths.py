@@ -62,12 +62,14 @@ class Path(ABC):
         """Positions (n, d) [m] at arc lengths rho (n,) [m], clipped to [0, length]."""
 
     def tangent(self, rho: np.ndarray) -> np.ndarray:
-        """dp/drho (n, d) [-], the unit tangent."""
-        raise NotImplementedError(f"{type(self).__name__} has no analytic derivatives")
+        """dp/drho (n, d) [-], the unit tangent (parametric paths; a table has none)."""
+        raise ParameterError(f"{type(self).__name__} is sampled: it has no analytic derivatives, "
+                             "use the differences (24)")
 
     def curvature(self, rho: np.ndarray) -> np.ndarray:
-        """d2p/drho2 (n, d) [1/m], the curvature vector."""
-        raise NotImplementedError(f"{type(self).__name__} has no analytic derivatives")
+        """d2p/drho2 (n, d) [1/m], the curvature vector (parametric paths; a table has none)."""
+        raise ParameterError(f"{type(self).__name__} is sampled: it has no analytic derivatives, "
+                             "use the differences (24)")
 
     @property
     def start(self) -> np.ndarray:

@@ -346,10 +346,11 @@ class Plant:
         m, d = self.model, self.data
         d.ctrl[:] = applied
         worst = 0.0
-        if self._dahl is not None:
-            return self._step_with_friction(applied)
         step, kinematics, violation = mujoco.mj_step, mujoco.mj_kinematics, self._loop_violation_fast
+        dahl = self._dahl
         for _ in range(self.n_sub):
+            if dahl is not None:  # Dahl friction force on each carriage, updated every physics step
+                d.qfrc_applied[self._drive_dof] = dahl.update(d.qpos[self._act_qadr])
             step(m, d)
             # After mj_step the kinematics describe an earlier stage: recompute them at the new
             # state so that every physics step's loop closure is measured.
@@ -357,22 +358,6 @@ class Plant:
             v = violation()
             if v > worst:
                 worst = v
-        if d.warning[self._bad_qacc].number > 0 or not np.isfinite(d.qpos).all():
-            raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
-        self.step_loop_violation = worst
-        self.max_loop_violation = max(self.max_loop_violation, worst)
-        self.last_u = applied
-        return applied
-
-    def _step_with_friction(self, applied: np.ndarray) -> np.ndarray:
-        """``step`` with the Dahl friction force on each carriage updated every physics step."""
-        m, d = self.model, self.data
-        worst = 0.0
-        for _ in range(self.n_sub):
-            d.qfrc_applied[self._drive_dof] = self._dahl.update(d.qpos[self._act_qadr])
-            mujoco.mj_step(m, d)
-            mujoco.mj_kinematics(m, d)
-            worst = max(worst, self._loop_violation_fast())
         if d.warning[self._bad_qacc].number > 0 or not np.isfinite(d.qpos).all():
             raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
         self.step_loop_violation = worst
