@@ -29,6 +29,7 @@ from scenarios.config import Scenario, ScenarioError
 from scenarios.runlog import ControllerRun, RunResult
 from controllers.base import notify_fault
 from sliding_star import effects as effects_mod
+from sliding_star import kinematics as kin
 from sliding_star import mjcf
 from sliding_star.errors import NumericalError, SlidingStarError, WorkspaceError
 from sliding_star.kinematics import Geometry
@@ -239,8 +240,8 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
             progress(entry["label"], k + 1, steps)
     wall = clock() - t_start
     cut = {name: a[:done] for name, a in log.items()}
-    true_model = RobotModel(plant.geometry)
-    internal = np.array([true_model.null_direction(y) @ u for y, u in zip(cut["position"], cut["force"])])
+    # Internal force with the plant's true geometry, at the position where u(k) starts acting.
+    internal = np.einsum("ki,ki->k", kin.null_directions(plant.geometry, cut["position"]), cut["force"])
     return ControllerRun(label=entry["label"], name=entry["name"], internal_force=internal, status=status,
                          wall_time=wall, events=events, **cut)
 

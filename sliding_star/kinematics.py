@@ -230,6 +230,36 @@ def leg_state(geom: Geometry, y: np.ndarray) -> LegState:
     return LegState(q=q, phi=phi, u=u)
 
 
+def null_directions(geom: Geometry, y: np.ndarray) -> np.ndarray:
+    """Unit null vectors of J^T for many platform positions at once (for logs and metrics).
+
+    Row k spans the drive forces that move nothing at ``y[k]`` (the antagonistic direction):
+    ``J_k^T n_k = 0`` with ``J_k = dq/dy`` (rows ``u_i / (u_i . e_i)``, see ``leg_jacobians``).
+
+    Parameters
+    ----------
+    geom : Geometry
+    y : array_like, shape (K, 2)
+        Platform positions [m].
+
+    Returns
+    -------
+    ndarray, shape (K, 3)
+    """
+    y = np.asarray(y, dtype=float).reshape(-1, 2)
+    rel = y[:, None, :] - geom.p0[None]  # (K, 3, 2)
+    a = np.einsum("kij,ij->ki", rel, geom.e)
+    b = np.einsum("kij,ij->ki", rel, geom.n)
+    disc = geom.length**2 - b**2
+    if not np.all(disc > 0.0):
+        k = int(np.flatnonzero(~np.all(disc > 0.0, axis=1))[0])
+        raise WorkspaceError(f"platform position ({y[k, 0]:.4f}, {y[k, 1]:.4f}) m is out of reach of an arm")
+    u = (-np.sqrt(disc))[..., None] * geom.e + b[..., None] * geom.n  # L u, as in leg_state
+    jq = u / np.einsum("kij,ij->ki", u, geom.e)[..., None]  # rows u / (u . e): the length cancels
+    n = np.cross(jq[:, :, 0], jq[:, :, 1])
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
 def inverse_kinematics(geom: Geometry, y: np.ndarray) -> np.ndarray:
     """Drive positions q (3,) [m] for the platform position y (2,) [m]."""
     return leg_state(geom, y).q

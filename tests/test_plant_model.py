@@ -116,6 +116,16 @@ def test_drive_jacobian_matches_finite_differences(model):
     np.testing.assert_allclose(model.drive_jacobian(y), fd, rtol=1e-8, atol=1e-8)
 
 
+def test_batch_null_directions_match_the_model(model):
+    from sliding_star.kinematics import null_directions
+
+    ys = disk_grid(n=9)
+    batch = null_directions(model.geometry, ys)
+    for y, n in zip(ys, batch):
+        np.testing.assert_allclose(n, model.null_direction(y), atol=1e-14)
+        assert np.abs(model.drive_jacobian(y).T @ n).max() < 1e-13
+
+
 def test_workspace_check_rejects_unreachable_and_singular_targets(model):
     with pytest.raises(WorkspaceError, match="outside the workspace"):
         model.check_workspace(np.array([0.6, 0.0]))
