@@ -41,6 +41,7 @@ from controllers.base import ReferenceWindow
 from controllers.gravity import gravity_compensation
 from scenarios import config, metrics as metrics_mod, recording, runner
 from scenarios.runlog import RunResult
+from sliding_star import compiled
 from sliding_star import kinematics as kin
 from sliding_star.plant import Plant
 
@@ -130,6 +131,7 @@ def machine() -> dict[str, Any]:
         "scipy": scipy.__version__, "mujoco": mujoco.__version__, "osqp": osqp_version, "blas": blas,
         "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
         "load_average_at_start": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "compiled_kernels": compiled.kernels is not None,
     }
 
 
@@ -206,12 +208,45 @@ def plant_alone(prep: runner.Prepared, steps: int, repeats: int) -> dict[str, An
             "measure": meas, "rtf": ts / (np.median(us) * 1e-6)}
 
 
+def target_loops(prep: runner.Prepared, tmp: Path, rounds: int) -> dict[str, Any]:
+    """The loops of the loop targets, interleaved: each round steps the plant alone, then closes
+    the loop with psd+gravity and with gpc-incremental (N = N_u = 20; its recording written and
+    timed). The fastest of the rounds is kept for each, so that a ratio compares numbers taken
+    minutes apart only if the machine was as calm then."""
+    ts = prep.scenario.timing["ts"]
+    sim = prep.steps * ts
+    best: dict[str, float] = {"plant": np.inf, "psd": np.inf, "gpc": np.inf, "recording": np.inf}
+    per_round = []
+    for i in range(rounds):
+        plant = plant_alone(prep, prep.steps, 1)["step_per_period"]["median_us"]
+        psd = runner.run_controller(prep, {"name": "psd+gravity", "label": "psd+gravity", "params": {}})
+        gi = runner.run_controller(prep, {"name": "gpc-incremental", "label": "gpc-incremental",
+                                          "params": {"n": 20, "n_u": 20}})
+        result = RunResult(scenario=prep.scenario.name, seed=prep.seed, ts=ts, geometry=prep.nominal.geometry,
+                           reference_t=prep.trajectory.t.copy(),
+                           reference_position=prep.trajectory.position[:, :2].copy(), runs=[gi])
+        result.metrics = {gi.label: metrics_mod.compute(gi, ts)}
+        t0 = time.perf_counter()
+        recording.write_recording(result, tmp / f"target-{i}.rrd", include_timing=True)
+        rec = (time.perf_counter() - t0) / gi.t.size * 1e6
+        row = {"plant_us": plant, "psd_us": psd.wall_time / psd.t.size * 1e6, "gpc_us": gi.wall_time / gi.t.size * 1e6,
+               "recording_us": rec}
+        per_round.append(row)
+        best = {"plant": min(best["plant"], row["plant_us"]), "psd": min(best["psd"], row["psd_us"]),
+                "gpc": min(best["gpc"], row["gpc_us"]), "recording": min(best["recording"], rec)}
+    period_us = ts * 1e6
+    return {"rounds": per_round, "best_us": best,
+            "rtf_gpc_recording": period_us / (best["gpc"] + best["recording"]),
+            "gpc_loop_over_plant": best["plant"] / best["gpc"], "psd_loop_over_plant": best["plant"] / best["psd"],
+            "simulated_s": sim}
+
+
 # ----------------------------------------------------------------------- one state, solvers
-def capture_state(prep: runner.Prepared, k_stop: int) -> tuple[Any, Any, Any]:
-    """Run incremental GPC (N = 20) to step k_stop; return the controller, measurement and window."""
+def capture_state(prep: runner.Prepared, k_stop: int, n_u: int = 20) -> tuple[Any, Any, Any]:
+    """Run incremental GPC (N = 20) to step k_stop; return the controller, plant and k_stop."""
     ts = prep.scenario.timing["ts"]
     plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
-    ctrl = controllers.make("gpc-incremental", n=20, n_u=20)
+    ctrl = controllers.make("gpc-incremental", n=20, n_u=n_u)
     ctrl.reset(prep.nominal, ts)
     plant.reset(prep.trajectory.position[0])
     for k in range(k_stop):
@@ -228,6 +263,10 @@ def gpc_components(ctrl, meas, window, k: int) -> dict[str, Any]:
         ctrl._y_hist, ctrl._action = list(state[0]), state[1].copy()
 
     step = stats(samples(lambda: ctrl.control(k, meas, window), 3000, restore))
+    restore()
+    ctrl.use_compiled = False
+    python_step = stats(samples(lambda: ctrl.control(k, meas, window), 3000, restore))
+    ctrl.use_compiled = True
     restore()
     ctrl.use_fast_path = False
     ref_step = stats(samples(lambda: ctrl.control(k, meas, window), 300, restore))
@@ -265,10 +304,19 @@ def gpc_components(ctrl, meas, window, k: int) -> dict[str, Any]:
             lambda: (model.dynamics(y, v_k), model.dynamics(y, np.array([0.0, v1])), model.gravity_force(y),
                      model.drive_jacobian(y), model.distribute(y, np.ones(2))), 200),
     }
-    qr = stats(samples(lambda: _geqrf(aug), 3000))
+    qr_scipy = stats(samples(lambda: _geqrf(aug), 3000))
+    # The bare QR: the kernel's own dgeqrf call (same LAPACK, workspace and matrix), timed in C
+    # around the call alone; without the kernel, SciPy's wrapper (which adds its call overhead).
+    kernel = getattr(ctrl, "_kernel", None)
+    if kernel is not None:
+        qr = stats(kernel.time_qr(aug, 3000) * 1e6)
+        qr_how = f"dgeqrf timed in C (the kernel's call, lwork {kernel.lwork})"
+    else:
+        qr, qr_how = qr_scipy, "scipy.linalg.lapack.dgeqrf (kernels not built)"
     v_ours = crit.solve(h, h_sum, free, w)
     v_lstsq = np.linalg.lstsq(stacked, rhs, rcond=None)[0]
-    return {"step": step, "reference_step": ref_step, "qr": qr, "parts": parts, "stacked_shape": list(stacked.shape),
+    return {"step": step, "python_step": python_step, "reference_step": ref_step, "qr": qr, "qr_how": qr_how,
+            "qr_scipy_wrapper": qr_scipy, "parts": parts, "stacked_shape": list(stacked.shape),
             "stacked": stacked, "rhs": rhs, "solution": v_ours,
             "check_vs_lstsq": float(np.abs(v_ours - v_lstsq).max() / np.abs(v_lstsq).max())}
 
@@ -440,6 +488,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None, help="output file (default runs/benchmarks-<date>-<time>.json)")
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds per closed loop (default: the whole scenario, 4.01 s)")
     ap.add_argument("--repeats", type=int, default=3, help="runs per closed loop, the fastest kept (default 3)")
+    ap.add_argument("--rounds", type=int, default=7,
+                    help="interleaved rounds of the loop targets (plant alone, PSD, GPC), the fastest kept (default 7)")
     args = ap.parse_args(argv)
     with threadpool_limits(limits=1):
         return _main(args)
@@ -449,6 +499,7 @@ def _main(args: argparse.Namespace) -> int:
     info = machine()
     print(f"machine: {info['cpu']}, {info['cores_logical']} logical cores ({info['cores_usable']} usable); {info['platform']}")
     print(f"python {info['python']}, numpy {info['numpy']}, scipy {info['scipy']}, mujoco {info['mujoco']}, osqp {info['osqp']}")
+    print("compiled kernels: " + ("sliding_star._kernels" if compiled.kernels is not None else f"NOT BUILT: {compiled.missing}"))
     load = info["load_average_at_start"]
     if load and load[0] > 0.5:
         print(f"WARNING: load average {load[0]:.2f} at start: other processes share the CPU, timings are disturbed")
@@ -465,12 +516,20 @@ def _main(args: argparse.Namespace) -> int:
     alone = plant_alone(prep, prep.steps, max(1, args.repeats))
     report["plant_alone"] = alone
     plant_us = alone["step_per_period"]["median_us"]
+    with tempfile.TemporaryDirectory() as tmp:
+        tl = target_loops(prep, Path(tmp), max(1, args.rounds))
+    report["target_loops"] = tl
+    b = tl["best_us"]
     print(table("Closed loops (runner loop; controller time from the loop's own clock)",
                 ["controller", "ctrl med [us]", "ctrl p99 [us]", "loop/step [us]", "RTF rec off", "RTF rec on",
                  "rec/step [us]", "loop/plant", "RMS [mm]"],
                 [[r["label"], r["controller"]["median_us"], r["controller"]["p99_us"], r["loop_per_step_us"],
                   r["rtf_recording_off"], r["rtf_recording_on"], r["recording_per_step_us"],
                   plant_us / r["loop_per_step_us"], r["rms_error_mm"]] for r in loops]))
+    print(table(f"Loop targets: {len(tl['rounds'])} interleaved rounds, the fastest of each kept "
+                "(per step, us)", ["round", "plant alone", "psd+gravity loop", "gpc-incremental N=20 loop", "its recording"],
+                [[str(i + 1), r["plant_us"], r["psd_us"], r["gpc_us"], r["recording_us"]] for i, r in enumerate(tl["rounds"])]
+                + [["fastest", b["plant"], b["psd"], b["gpc"], b["recording"]]]))
     print(table("Plant alone (gravity-holding forces)", ["what", "median [us]", "note"], [
         ["Plant.step (one Ts)", plant_us, f"{alone['substeps']} substeps; RTF {alone['rtf']:.1f}"],
         ["mj_step", alone["mj_step"]["median_us"], "one physics step (RK4)"],
@@ -478,16 +537,34 @@ def _main(args: argparse.Namespace) -> int:
         ["Plant.measure", alone["measure"]["median_us"], "encoders + forward kinematics"],
     ]))
 
-    inc, plant, k = capture_state(prep, min(600, prep.steps - 25))
-    meas, window = plant.measure(), prep.trajectory.window(k, 20)
-    comp = gpc_components(inc, meas, window, k)
+    k_state = min(600, prep.steps - 25)
+    by_nu = {}
+    for n_u in (20, 10, 5):
+        ctrl_nu, plant_nu, k = capture_state(prep, k_state, n_u)
+        by_nu[n_u] = (ctrl_nu, plant_nu.measure(), prep.trajectory.window(k, 20), gpc_components(
+            ctrl_nu, plant_nu.measure(), prep.trajectory.window(k, 20), k))
+    inc, meas, window, comp = by_nu[20]
     report["gpc_incremental_N20"] = {kk: v for kk, v in comp.items() if kk not in ("stacked", "rhs", "solution")}
     print(table(f"Incremental GPC step at N = N_u = 20, one state (step {k}); stacked system {comp['stacked_shape']}",
                 ["part", "median [us]"],
-                [["whole control() step", comp["step"]["median_us"]],
-                 ["whole step, reference route (before)", comp["reference_step"]["median_us"]]]
-                + [[name, v["median_us"]] for name, v in comp["parts"].items()]))
+                [["whole control() step (compiled kernel)" if inc._kernel is not None else "whole control() step",
+                  comp["step"]["median_us"]],
+                 ["whole step, Python fast path (use_compiled = False)", comp["python_step"]["median_us"]],
+                 ["whole step, reference route (before issue 7)", comp["reference_step"]["median_us"]],
+                 [f"bare QR: {comp['qr_how']}", comp["qr"]["median_us"]],
+                 ["bare QR through scipy.linalg.lapack.dgeqrf", comp["qr_scipy_wrapper"]["median_us"]]]
+                + [[f"Python fast path: {name}", v["median_us"]] for name, v in comp["parts"].items()]))
     print(f"  fast criterion vs numpy lstsq on the same stacked system: {comp['check_vs_lstsq']:.1e} relative")
+    rows = []
+    report["gpc_incremental_by_nu"] = {}
+    for n_u, (_, _, _, c) in by_nu.items():
+        r = {"step_us": c["step"]["median_us"], "step_p99_us": c["step"]["p99_us"], "qr_us": c["qr"]["median_us"],
+             "step_over_qr": c["step"]["median_us"] / c["qr"]["median_us"], "stacked_shape": c["stacked_shape"]}
+        report["gpc_incremental_by_nu"][n_u] = r
+        rows.append([f"N = 20, N_u = {n_u}", str(c["stacked_shape"]), r["step_us"], r["step_p99_us"], r["qr_us"],
+                     r["step_over_qr"]])
+    print(table("Incremental GPC step against the bare QR of its own stacked system, by control horizon",
+                ["horizons", "stacked", "step med [us]", "step p99 [us]", "bare QR [us]", "step / QR"], rows))
 
     bounded = bounded_problems((inc, meas, window), prep)
     with quiet_stdout():
@@ -513,18 +590,15 @@ def _main(args: argparse.Namespace) -> int:
     print(table("MuJoCo round trips vs closed form", ["quantity", "route", "median [us]"],
                 [[q, route, v["median_us"]] for q, d in trips.items() for route, v in d.items() if isinstance(v, dict)]))
 
-    by = {r["label"]: r for r in loops}
-    gi = by["gpc-incremental N=20 Nu=20"]
-    psd = by["psd+gravity"]
     qr_us = comp["qr"]["median_us"]
     step_us = comp["step"]["median_us"]
     ratios = {
         "step_over_qr": (step_us / qr_us, "<="),
         "rest_over_qr": ((step_us - qr_us) / qr_us, "<="),
         "osqp_over_step": (peer["osqp_unbounded"].get("ratio_osqp_over_gpc_step", float("nan")), ">="),
-        "rtf_gpc_recording": (gi["rtf_recording_on"], ">="),
-        "gpc_loop_over_plant": (plant_us / gi["loop_per_step_us"], ">="),
-        "psd_loop_over_plant": (plant_us / psd["loop_per_step_us"], ">="),
+        "rtf_gpc_recording": (tl["rtf_gpc_recording"], ">="),
+        "gpc_loop_over_plant": (tl["gpc_loop_over_plant"], ">="),
+        "psd_loop_over_plant": (tl["psd_loop_over_plant"], ">="),
     }
     targets = {}
     rows = []

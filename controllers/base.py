@@ -34,7 +34,7 @@ from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class ReferenceWindow:
     """Desired values over a controller's horizon: samples k+1 ... k+N.
 

@@ -64,6 +64,7 @@ from controllers import gpc
 from controllers.base import ReferenceWindow, register
 from controllers.faults import ActiveDrives
 from controllers.linearization import DEFAULT_EPSILON, difference_linearization, velocity_matrix_2
+from sliding_star.compiled import kernels
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
@@ -176,6 +177,8 @@ class FullActionGPC:
         self._ts = 0.0
         #: Use the closed-form fast path (True) or the straightforward reference route (False).
         self.use_fast_path = True
+        #: Run the fast path compiled (``sliding_star._kernels``) where it is built; same results.
+        self.use_compiled = True
 
     # ----------------------------------------------------------------------------- protocol
     def reset(self, model: RobotModel, ts: float) -> None:
@@ -196,11 +199,19 @@ class FullActionGPC:
         self._clock0: tuple[int, float] | None = None  # (k0, t0) of the first step
         self._age = 0
         self._reset_memory()
+        # The fast path compiled (sliding_star._kernels), on the same predictor and criterion.
+        self._kernel = None
+        crit = self._criterion
+        if model.kernel is not None and crit.full_rank and not cfg.bounds:
+            common = crit._qy_common if crit._qy_common is not None else math.nan
+            self._kernel = kernels.GPC(model.kernel, n, cfg.n_o, n_u, self._nu, self._incremental, self._ts,
+                                       float(cfg.eps), self._predictor._coef, crit.qy, crit.qu, common)
 
     _incremental = False
 
     def _reset_memory(self) -> None:
         """Hook for subclasses (incremental GPC keeps the previous control action)."""
+        self._action = None
 
     def notify_fault(self, drive: int, kind: str) -> None:
         """Drive ``drive`` (1..3) has failed (``kind``: ``"zero"`` or ``"stuck"``). With
@@ -245,14 +256,23 @@ class FullActionGPC:
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         y = np.asarray(measurement.y, dtype=float)
-        if y.shape != (2,) or not math.isfinite(y[0] + y[1]):  # NaN or inf in either
+        if y.shape != (2,) or not all(map(math.isfinite, y.tolist())):
             raise NumericalError(f"GPC: measured platform position must be 2 finite numbers, got {y!r} at step {k}")
         w = reference.position
-        if not (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.config.n, 2)):
+        if not (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.horizon, 2)):
             w = window_positions(reference, self.config.n)
-        self._age = self._measurement_age(k, float(measurement.t))
+        self._age = age = self._measurement_age(k, float(measurement.t))
+        hist = self._y_hist
+        if age == 0 and self._kernel is not None and self.use_compiled and self.use_fast_path and self.drives.all_active:
+            p = hist[0] if hist else y
+            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, self._action)  # finite, or None
+            if out is not None:  # None: the kernel declines, the Python code decides
+                self._y_hist = [y, hist[0]] if hist else [y]
+                u, designed = out
+                self._designed.append(designed)
+                return u
         u = self._control(y, w)
-        self._y_hist = [y, *self._y_hist[:1]]
+        self._y_hist = [y, hist[0]] if hist else [y]
         if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
             raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
         return u

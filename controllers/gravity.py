@@ -12,6 +12,8 @@ drives too (``controllers.faults``), otherwise it stays on all three.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controllers.base import Controller, ReferenceWindow, register
@@ -26,8 +28,15 @@ __all__ = ["GravityCompensation", "GravityCompensated", "gravity_compensation"]
 def gravity_compensation(model: RobotModel, y: np.ndarray) -> np.ndarray:
     """Minimum-norm drive forces (3,) [N] holding the platform at y (2,) [m], eqs. (4), (6)."""
     y = np.asarray(y, dtype=float)
-    if y.shape != (2,) or not np.isfinite(y).all():
+    if y.shape != (2,):
         raise NumericalError(f"gravity compensation: measured position must be 2 finite numbers, got {y!r}")
+    x, z = y.tolist()
+    if not (math.isfinite(x) and math.isfinite(z)):
+        raise NumericalError(f"gravity compensation: measured position must be 2 finite numbers, got {y!r}")
+    if model.kernel is not None:
+        u = model.kernel.gravity(x, z)  # eq. (6) with F = 0, compiled; None: out of reach
+        if u is not None:
+            return u
     return np.array(model.evaluate(y).distribute(0.0, 0.0))  # eq. (6) with F = 0 (one-pass model)
 
 
@@ -78,7 +87,7 @@ class GravityCompensated:
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         u = np.asarray(self.inner.control(k, measurement, reference), dtype=float)
-        if u.shape != (3,) or not np.isfinite(u).all():
+        if u.shape != (3,) or not all(map(math.isfinite, u.tolist())):
             raise NumericalError(f"controller output must be 3 finite forces in N, got {u!r} at step {k}")
         drives = getattr(self.inner, "drives", None)
         if drives is not None and not drives.all_active:

@@ -26,12 +26,14 @@ is a fair comparison with GPC.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from controllers.base import ReferenceWindow, register
 from controllers.gpc_full import check_ts, window_positions
+from sliding_star.compiled import kernels
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
@@ -97,7 +99,8 @@ class PSD:
     kp, ki, kd : float
         Gains in use after ``reset``.
     integrator : ndarray, shape (3,)
-        Integrator states I(k) [N] (inspect them to see wind-up).
+        Integrator states I(k) [N] (inspect them to see wind-up); updated in place every step,
+        so copy it to keep a history.
     """
 
     horizon = 1
@@ -107,6 +110,8 @@ class PSD:
         self._model: RobotModel | None = None
         #: Plain-float fast path (True) or the array reference (False); same results.
         self.use_fast_path = True
+        #: Run the fast path compiled (``sliding_star._kernels``) where it is built.
+        self.use_compiled = True
 
     def reset(self, model: RobotModel, ts: float) -> None:
         """Compute the gains for the nominal model and Ts [s]; clear the integrators and filters."""
@@ -122,34 +127,49 @@ class PSD:
         t_f = cfg.t_f if cfg.t_f is not None else self._ts / 2.0
         self._alpha = t_f / (t_f + self._ts)
         self._limit = np.asarray(model.geometry.force_limit, dtype=float)
-        self.integrator = np.zeros(3)
-        self._d = np.zeros(3)
-        self._e_prev: np.ndarray | None = None
+        # The state, updated in place by every route: D (3), I (3), e(k-1) (3), "e(k-1) known".
+        self._state = np.zeros(10)
+        self._d, self.integrator, self._e_prev = self._state[0:3], self._state[3:6], self._state[6:9]
+        self._kernel = None
+        if model.kernel is not None:  # the fast path compiled (sliding_star._kernels), same state
+            self._kernel = kernels.PSD(model.kernel, self.kp, self.ki, self.kd, self._ts, self._alpha,
+                                       self._limit.tolist(), bool(cfg.anti_windup), self._state)
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Drive forces u(k) (3,) [N] from the encoders and the drive references IK(w(k+1))."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         q = np.asarray(measurement.q, dtype=float)
-        if q.shape != (3,) or not np.all(np.isfinite(q)):
+        if q.shape != (3,) or not all(map(math.isfinite, q.tolist())):
             raise NumericalError(f"PSD: drive encoders must be 3 finite numbers, got {q!r} at step {k}")
-        w1 = window_positions(reference, 1)[0]
+        w = reference.position
+        if type(w) is np.ndarray and w.dtype == np.float64 and w.ndim == 2 and w.shape[0] >= 1 and w.shape[1] == 2:
+            w1 = w[0]
+        else:
+            w1 = window_positions(reference, 1)[0]
         if self.use_fast_path:
+            if self._kernel is not None and self.use_compiled:
+                wx, wz = w1.tolist()
+                u = self._kernel.step(q, wx, wz)  # None: w(k+1) out of reach (raised below)
+                if u is not None:
+                    if not math.isfinite(sum(u.tolist())):  # |u| <= limit unless NaN
+                        raise NumericalError(f"PSD: non-finite drive forces at step {k}")
+                    return u
             return self._control_fast(k, q, w1)
         q_ref = self._model.inverse_kinematics(w1)
         e = q_ref - q
-        e_prev = e if self._e_prev is None else self._e_prev
+        e_prev = e if not self._state[9] else self._e_prev
         ts = self._ts
-        self._d = self._alpha * self._d + (1.0 - self._alpha) * self.kd * (e - e_prev) / ts  # filtered D
-        i_new = self.integrator + self.ki * ts * e
-        u = self.kp * e + i_new + self._d
+        d = self._alpha * self._d + (1.0 - self._alpha) * self.kd * (e - e_prev) / ts  # filtered D
+        i_old = self.integrator.copy()
+        i_new = i_old + self.ki * ts * e
+        u = self.kp * e + i_new + d
         if self.config.anti_windup:
             # Clamping: hold the integrator where it would push a saturated output further out.
             windup = (np.abs(u) > self._limit) & (np.sign(u) == np.sign(e))
-            i_new = np.where(windup, self.integrator, i_new)
-            u = self.kp * e + i_new + self._d
-        self.integrator = i_new
-        self._e_prev = e
+            i_new = np.where(windup, i_old, i_new)
+            u = self.kp * e + i_new + d
+        self._d[:], self.integrator[:], self._e_prev[:], self._state[9] = d, i_new, e, 1.0
         u = np.clip(u, -self._limit, self._limit)
         if not np.all(np.isfinite(u)):
             raise NumericalError(f"PSD: non-finite drive forces at step {k}")
@@ -159,7 +179,7 @@ class PSD:
         """The same law on plain floats (one-pass inverse kinematics ``RobotModel.evaluate``)."""
         q_ref = self._model.inverse_kinematics_fast(w1)
         e = [r - m for r, m in zip(q_ref, q.tolist())]
-        e_prev = e if self._e_prev is None else self._e_prev.tolist()
+        e_prev = e if not self._state[9] else self._e_prev.tolist()
         ts, alpha, kp, ki, kd = self._ts, self._alpha, self.kp, self.ki, self.kd
         clamp = self.config.anti_windup
         d_new, i_out, u_out = [], [], []
@@ -174,9 +194,7 @@ class PSD:
             d_new.append(di)
             i_out.append(i_new)
             u_out.append(min(max(ui, -lim), lim))
-        self._d = np.array(d_new)
-        self.integrator = np.array(i_out)
-        self._e_prev = np.array(e)
+        self._d[:], self.integrator[:], self._e_prev[:], self._state[9] = d_new, i_out, e, 1.0
         u = np.array(u_out)
         if not np.isfinite(u).all():
             raise NumericalError(f"PSD: non-finite drive forces at step {k}")

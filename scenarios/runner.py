@@ -156,31 +156,32 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
     horizon = int(ctrl.horizon)
     dist = scn.disturbance
     pulse = (dist["start"], dist["start"] + dist["length"]) if dist["length"] > 0 else None
-    log = {
-        "t": np.zeros(steps), "reference": np.zeros((steps, 2)), "position": np.zeros((steps, 2)),
-        "measured": np.zeros((steps, 2)), "drive_position": np.zeros((steps, 3)),
-        "force_command": np.zeros((steps, 3)), "force": np.zeros((steps, 3)),
-        "loop_violation": np.zeros(steps), "controller_time": np.zeros(steps),
-    }
+    clock = time.perf_counter
+    t_start = clock()  # the wall time includes the loop's own set-up
+    # Lean loop: windows as views where they lie inside the trajectory (the same samples as
+    # ``traj.window``); per step only what changes is logged (the whole qpos row, the measured
+    # position, the commanded and applied forces, the loop violation, the controller time), the
+    # rest (times, reference, true platform and drive positions) is derived from it afterwards.
+    qpos = plant.data.qpos
+    log_qpos = np.zeros((steps, qpos.size))
+    log_meas, log_cmd, log_force = np.zeros((steps, 2)), np.zeros((steps, 3)), np.zeros((steps, 3))
+    log_viol, log_ctime = np.zeros(steps), np.zeros(steps)
     status, events = "ok", []
     last = len(traj.t) - 1
     done = 0
-    clock = time.perf_counter
-    # Lean loop: windows as views where they lie inside the trajectory (the same samples as
-    # ``traj.window``), the log rows written straight into preallocated arrays.
     pos, vel, acc = (a.view() for a in (traj.position, traj.velocity, traj.acceleration))
     for a in (pos, vel, acc):
         a.flags.writeable = False  # windows are views: a controller must not write into them
     views = traj.dim == 2
-    log_t, log_ref, log_pos, log_meas = log["t"], log["reference"], log["position"], log["measured"]
-    log_q, log_cmd, log_force = log["drive_position"], log["force_command"], log["force"]
-    log_viol, log_ctime = log["loop_violation"], log["controller_time"]
-    qpos = plant.data.qpos
     qadr_p, qadr_d, offset = plant.geometry.qadr_platform, plant.geometry.qadr_drive, plant.geometry.platform_offset
+    ix, iz = (int(i) for i in qadr_p)
+    off_x, off_z = (float(v) for v in offset)
     abort = scn.timing["abort_error"]
     on_step = int(round(pulse[0] / ts)) if pulse is not None else -1
     off_step = int(round(pulse[1] / ts)) if pulse is not None else -1
-    t_start = clock()
+    data, half_ts = plant.data, 0.5 * ts
+    next_event = plant.next_event_time()
+    isfinite = math.isfinite
     for k in range(steps):
         t = k * ts
         if pulse is not None:
@@ -190,10 +191,12 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
             elif k == off_step:
                 plant.set_platform_force((0.0, 0.0))
                 events.append((t, "disturbance off"))
-        for ev in plant.apply_events():  # faults and payload changes due now
-            events.append((t, ev.text))
-            if ev.kind == "fault" and notify_fault(ctrl, ev.drive, ev.fault):
-                events.append((t, f"controller {entry['label']!r} notified of the fault of drive{ev.drive}"))
+        if data.time + half_ts >= next_event:  # faults and payload changes due now (as apply_events)
+            for ev in plant.apply_events():
+                events.append((t, ev.text))
+                if ev.kind == "fault" and notify_fault(ctrl, ev.drive, ev.fault):
+                    events.append((t, f"controller {entry['label']!r} notified of the fault of drive{ev.drive}"))
+            next_event = plant.next_event_time()
         if views and k + horizon <= last:
             window = ReferenceWindow(pos[k + 1 : k + 1 + horizon], vel[k + 1 : k + 1 + horizon],
                                      acc[k + 1 : k + 1 + horizon])
@@ -211,21 +214,22 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
             done = k
             break
         log_ctime[k] = clock() - c0
-        log_t[k] = t
-        ref_k = pos[k if k < last else last]
-        log_ref[k] = ref_k
-        y_true = qpos[qadr_p] + offset  # plant.platform_position()
-        log_pos[k] = y_true
+        log_qpos[k] = qpos  # true platform and drive positions at k (derived below)
         log_meas[k] = meas.y
-        log_q[k] = qpos[qadr_d]  # plant.drive_positions()
         try:
             u = np.asarray(u, dtype=float)
+            if u.shape != (3,):
+                raise NumericalError(f"controller {entry['label']!r} returned drive forces of shape {u.shape}, "
+                                     f"not (3,), at t = {t:.3f} s")
             log_cmd[k] = u
-            if u.shape != (3,) or not np.isfinite(u).all():
+            u0, u1, u2 = u.tolist()
+            if not (isfinite(u0) and isfinite(u1) and isfinite(u2)):
                 raise NumericalError(f"controller {entry['label']!r} returned non-finite drive forces {u} at t = {t:.3f} s")
+            y_x, y_z = qpos[ix] + off_x, qpos[iz] + off_z  # plant.platform_position() at k
             log_force[k] = plant.step(u)
             log_viol[k] = plant.step_loop_violation
-            err = math.hypot(*(ref_k - y_true).tolist())  # |w - y|, as np.linalg.norm
+            ref_k = pos[k if k < last else last]
+            err = math.hypot(ref_k[0] - y_x, ref_k[1] - y_z)  # |w - y|, as np.linalg.norm
             if err > abort:
                 raise NumericalError(
                     f"controller {entry['label']!r} diverged: tracking error {err * 1e3:.1f} mm > "
@@ -239,7 +243,13 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
         if progress is not None and (k % 50 == 0 or k == steps - 1):
             progress(entry["label"], k + 1, steps)
     wall = clock() - t_start
-    cut = {name: a[:done] for name, a in log.items()}
+    ks = np.arange(done)
+    cut = {
+        "t": ks * ts, "reference": pos[np.minimum(ks, last), :2].copy(),
+        "position": log_qpos[:done][:, qadr_p] + offset, "measured": log_meas[:done],
+        "drive_position": log_qpos[:done][:, qadr_d], "force_command": log_cmd[:done], "force": log_force[:done],
+        "loop_violation": log_viol[:done], "controller_time": log_ctime[:done],
+    }
     # Internal force with the plant's true geometry, at the position where u(k) starts acting.
     internal = np.einsum("ki,ki->k", kin.null_directions(plant.geometry, cut["position"]), cut["force"])
     return ControllerRun(label=entry["label"], name=entry["name"], internal_force=internal, status=status,

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from sliding_star import mjcf
+from sliding_star.compiled import kernels
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
 
 #: Smallest inverse condition number of the drive Jacobian accepted by the workspace check.
@@ -416,9 +417,26 @@ class ForwardKinematics:
             (float(geom.p0[i, 0]), float(geom.p0[i, 1]), float(geom.e[i, 0]), float(geom.e[i, 1]), float(geom.length[i]))
             for i in range(3)
         ]
+        #: The same iteration compiled (``sliding_star._kernels``), or None (not built / switched off).
+        self.kernel = kernels.ForwardKinematics(self._legs, self.tol, self.max_iter) if kernels is not None else None
+
+    def __reduce__(self):
+        # The compiled kernel does not pickle; rebuild from the geometry.
+        return (ForwardKinematics, (self.geometry, self.tol, self.max_iter))
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
         """Platform position (2,) [m] from drive positions q (3,) [m]; see ``forward_kinematics``."""
+        if self.kernel is not None:
+            try:
+                y = self.kernel(q)
+            except (TypeError, ValueError):
+                y = None  # not three numbers: the Python code below reports it
+            if y is not None:
+                return y
+        return self.python(q)
+
+    def python(self, q: np.ndarray) -> np.ndarray:
+        """``__call__`` in Python (the compiled kernel's reference; it raises what the kernel declines)."""
         try:
             q0, q1, q2 = (float(v) for v in q)
         except (TypeError, ValueError):

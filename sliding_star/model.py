@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from sliding_star import kinematics as kin
+from sliding_star.compiled import kernels
 from sliding_star.errors import WorkspaceError
 from sliding_star.kinematics import Geometry, LegState
 from sliding_star.mjcf import load_model
@@ -81,6 +82,12 @@ class RobotModel:
             float(g.m_platform * grav[0]), float(g.m_platform * grav[1]),
             float(grav[0]), float(grav[1]),
         )
+        #: ``evaluate`` compiled (``sliding_star._kernels.Model``), or None if not built.
+        self.kernel = kernels.Model(self._leg_consts, self._plat_consts) if kernels is not None else None
+
+    def __reduce__(self):
+        # The compiled kernel does not pickle; the model is rebuilt from its geometry.
+        return (RobotModel, (self.geometry,))
 
     @classmethod
     def from_mjcf(cls, path: str | Path | None = None) -> "RobotModel":

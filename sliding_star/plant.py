@@ -81,7 +81,7 @@ class PlantEvent:
     fault: str = ""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Measurement:
     """What the sensors give at one sampling instant.
 
@@ -135,6 +135,9 @@ class Plant:
         self.sensor_geometry = sensor_geometry if sensor_geometry is not None else self.geometry
         self.force_limit = self.geometry.force_limit.copy()
         self._act_qadr = self.geometry.qadr_drive
+        a = [int(i) for i in self._act_qadr]
+        steps = {b - c for b, c in zip(a[1:], a)}
+        self._encoders = slice(a[0], a[-1] + 1, a[1] - a[0]) if len(steps) == 1 and a[1] > a[0] else self._act_qadr
         self._tip_sites = [model.site(n).id for n in mjcf.TIP_SITES]
         self._platform_site = model.site(mjcf.PLATFORM).id
         self._platform_body = model.body(mjcf.PLATFORM).id
@@ -262,8 +265,8 @@ class Plant:
         if configured) and the platform by forward kinematics of the encoders. ``t`` is the time
         the readings were taken (earlier than now with a delay)."""
         if self._sensor is None and not self._motor_qadr:
-            q = self.data.qpos[self._act_qadr]
-            return Measurement(t=float(self.data.time), q=q, y=self._sensor_fk(q))
+            q = self.data.qpos[self._encoders].copy()  # = qpos[qadr_drive] (a slice: cheaper than an index array)
+            return Measurement(float(self.data.time), q, self._sensor_fk(q))
         q = self.encoder_positions()
         t = float(self.data.time)
         if self._sensor is not None:
@@ -288,6 +291,11 @@ class Plant:
             else:
                 out.append(self.set_payload(ev.payload))
         return out
+
+    def next_event_time(self) -> float:
+        """Time [s] of the next pending fault or payload change (inf if none): ``apply_events``
+        applies it once ``time + Ts/2`` reaches it."""
+        return self._pending[0][0] if self._pending else math.inf
 
     def fail_drive(self, drive: int, kind: str = "zero") -> PlantEvent:
         """Drive ``drive`` (1..3) fails now: its force becomes zero (``"zero"``) or stays at the

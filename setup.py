@@ -1,0 +1,18 @@
+"""Build of the compiled kernels (``sliding_star._kernels``); everything else is in pyproject.toml.
+
+The kernels need only numpy's headers and a C compiler: LAPACK is taken from SciPy at import.
+"""
+
+import numpy
+from setuptools import Extension, setup
+
+setup(
+    ext_modules=[
+        Extension(
+            "sliding_star._kernels",
+            sources=["sliding_star/_kernels.c"],
+            include_dirs=[numpy.get_include()],
+            extra_compile_args=["-O2", "-std=c11", "-fno-fast-math"],
+        )
+    ]
+)

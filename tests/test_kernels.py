@@ -1,0 +1,233 @@
+"""The compiled kernels (``sliding_star._kernels``) against the Python fast paths they transcribe.
+
+Each kernel must give what its Python original gives (tolerance 1e-12 relative per evaluation,
+1e-9 over closed loops in lockstep; measured: about 1e-16 and 1e-13), decline (return None,
+state untouched) exactly where the original takes another route or raises, and leave every
+controller's state as the Python route leaves it. The Python fast paths are compared with the
+straightforward references in ``tests/test_fast_path.py``. No timing here (``python -m benchmarks``).
+"""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+import controllers
+from controllers.base import ReferenceWindow
+from controllers.gravity import gravity_compensation
+from fast_path_cases import TS, reference_motion
+from sliding_star import compiled
+from sliding_star import kinematics as kin
+from sliding_star.errors import NumericalError, WorkspaceError
+from sliding_star.mjcf import Perturbation
+from sliding_star.model import RobotModel
+from sliding_star.plant import Measurement, Plant
+
+MODEL = RobotModel.from_mjcf()
+kernels = compiled.kernels
+
+
+def close(a, b, rtol: float) -> bool:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and float(np.abs(a - b).max(initial=0.0)) <= rtol * max(float(np.abs(b).max(initial=0.0)), 1e-300)
+
+
+def test_kernels_are_built():
+    """``pip install -e .`` compiles them; without them everything runs (slower) in Python."""
+    assert kernels is not None, compiled.missing
+    assert MODEL.kernel is not None
+
+
+def positions(seed: int, count: int, radius: float = 0.13) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        y = rng.uniform(-radius, radius, 2)
+        try:
+            MODEL.check_workspace(y)
+        except WorkspaceError:
+            continue
+        out.append(y)
+    return np.array(out)
+
+
+# ------------------------------------------------------------------------------------ model
+def test_model_kernel_equals_evaluate():
+    for y in positions(0, 60):
+        t = MODEL.evaluate(y)
+        q, jq, jphi, kv, mass, g, fg = MODEL.kernel.evaluate(*y.tolist())
+        for ours, theirs in ((q, t.q), (jq, t.jq), (jphi, t.jphi), (kv, t.kv), (mass, t.mass), (g, t.g), (fg, t.fg)):
+            assert close(ours, theirs, 1e-12)
+        assert close(MODEL.kernel.gravity(*y.tolist()), MODEL.distribute(y, np.zeros(2)), 1e-12)
+        assert close(MODEL.kernel.inverse_kinematics(*y.tolist()), MODEL.inverse_kinematics(y), 1e-12)
+
+
+def test_model_kernel_declines_out_of_reach():
+    far = (0.0, 0.6)  # beyond every arm
+    assert MODEL.kernel.evaluate(*far) is None
+    assert MODEL.kernel.gravity(*far) is None
+    assert MODEL.kernel.inverse_kinematics(*far) is None
+    with pytest.raises(WorkspaceError):
+        gravity_compensation(MODEL, np.array(far))  # the Python code raises what the kernel declines
+    with pytest.raises(NumericalError):
+        gravity_compensation(MODEL, np.array([0.0, np.inf]))
+
+
+def test_kernel_objects_pickle_by_rebuilding():
+    model = pickle.loads(pickle.dumps(MODEL))
+    y = np.array([0.02, -0.03])
+    assert model.kernel is not None and close(model.kernel.gravity(*y), MODEL.kernel.gravity(*y), 0.0)
+    fk = pickle.loads(pickle.dumps(kin.ForwardKinematics(MODEL.geometry)))
+    q = MODEL.inverse_kinematics(y)
+    assert fk.kernel is not None and close(fk(q), y, 1e-12)
+
+
+# ------------------------------------------------------------------------ forward kinematics
+def test_forward_kinematics_kernel_equals_python():
+    rng = np.random.default_rng(1)
+    perturbed = Plant.from_mjcf(perturbation=Perturbation(arm_length_delta=(0.001, -0.0005, 0.0))).geometry
+    for geom in (MODEL.geometry, perturbed):
+        fk = kin.ForwardKinematics(geom)
+        for y in positions(2, 40):
+            q = kin.inverse_kinematics(geom, y) + rng.normal(0.0, 2e-4, 3) * rng.choice([0.0, 1.0])
+            assert close(fk.kernel(q), fk.python(q), 1e-13)
+            assert close(fk(q[::1].tolist()), fk.python(q), 1e-13)  # any sequence of 3 numbers
+        strided = np.repeat(kin.inverse_kinematics(geom, np.zeros(2)), 2)[::2]  # a non-contiguous view
+        assert close(fk.kernel(strided), fk.python(strided), 1e-13)
+    fk = kin.ForwardKinematics(MODEL.geometry)
+    assert fk.kernel(np.array([0.0, np.nan, 0.0])) is None
+    with pytest.raises(NumericalError):
+        fk(np.array([0.0, np.nan, 0.0]))
+    with pytest.raises(NumericalError):
+        fk(np.zeros(2))  # the kernel refuses the shape, the Python code reports it
+
+
+# ----------------------------------------------------------------------------------- GPC
+def _pair(name: str, params: dict):
+    compiled_route, python_route = controllers.make(name, **params), controllers.make(name, **params)
+    compiled_route.reset(MODEL, TS)
+    python_route.reset(MODEL, TS)
+    python_route.use_compiled = False
+    return compiled_route, python_route
+
+
+def _lockstep(name: str, params: dict, steps: int = 250, strided: bool = False):
+    """Both routes on the same measurements (the plant driven by the compiled one), per step."""
+    a, b = _pair(name, params)
+    inner_a, inner_b = getattr(a, "inner", a), getattr(b, "inner", b)
+    assert inner_a._kernel is not None, "the compiled route must exist for this case"
+    plant = Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry)
+    n = a.horizon
+    w, v, acc = reference_motion(np.arange(steps + n + 1) * TS)
+    if strided:  # positions as a non-contiguous view, as a user's trajectory might give them
+        w = np.column_stack([w[:, 0], np.zeros(len(w)), w[:, 1]])[:, ::2]
+        assert not w.flags.c_contiguous
+    plant.reset(w[0])
+    for k in range(steps):
+        m = plant.measure()
+        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], acc[k + 1 : k + 1 + n])
+        u_a, u_b = a.control(k, m, win), b.control(k, m, win)
+        assert close(u_a, u_b, 1e-9), (k, u_a, u_b)
+        assert close(inner_a._designed[-1], inner_b._designed[-1], 1e-9)
+        if inner_a._action is not None:
+            assert close(inner_a._action, inner_b._action, 1e-9)
+        plant.step(u_a)
+    return a
+
+
+GPC_CASES = [
+    ("gpc", {}), ("gpc", {"design": "drives"}), ("gpc", {"n": 10, "n_u": 4, "n_o": 1}),
+    ("gpc", {"n": 1, "n_u": 1}), ("gpc", {"n": 15, "n_u": 7, "n_o": 3, "qy": 2.0}),
+    ("gpc-incremental", {}), ("gpc-incremental", {"design": "drives"}), ("gpc-incremental", {"n": 40, "n_u": 10}),
+    ("gpc-incremental", {"n": 20, "n_u": 5, "design": "drives", "qu": 1e-4}), ("gpc+gravity", {"n": 5}),
+]
+
+
+@pytest.mark.parametrize("name, params", GPC_CASES)
+def test_gpc_kernel_in_lockstep_with_python_fast_path(name, params):
+    _lockstep(name, params)
+
+
+def test_gpc_kernel_reads_strided_windows():
+    _lockstep("gpc-incremental", {}, steps=60, strided=True)
+
+
+def test_gpc_kernel_declines_beyond_the_series_radius():
+    """Far from rest the closed-form prediction does not apply (N |A2 Ts| > 2): the kernel
+    returns None and leaves the action alone, and the controller takes the Python route (which
+    falls back to the general one)."""
+    ts = 0.01
+    a, b = (controllers.make("gpc-incremental", n=40) for _ in range(2))
+    for ctrl in (a, b):
+        ctrl.reset(MODEL, ts)
+    b.use_compiled = False
+    p = np.array([-0.04, 0.03])
+    y = p + np.array([0.05, -0.05])  # 5 m/s over one period: N |A2 Ts| = 4.7
+    for ctrl in (a, b):
+        ctrl.control(0, Measurement(0.0, MODEL.inverse_kinematics(p), p), _window(p, 40))
+    assert close(a._action, b._action, 1e-9)
+    before = a._action.copy()
+    assert a._kernel.step(y, p, p, _window(y, 40).position, a._action) is None
+    assert np.array_equal(a._action, before)
+    m = Measurement(ts, MODEL.inverse_kinematics(y), y)
+    assert close(a.control(1, m, _window(y, 40)), b.control(1, m, _window(y, 40)), 1e-9)
+
+
+def _window(y: np.ndarray, n: int) -> ReferenceWindow:
+    w = np.repeat(y[None, :], n, axis=0)
+    return ReferenceWindow(w, np.zeros_like(w), np.zeros_like(w))
+
+
+def test_gpc_kernel_absent_where_python_must_decide():
+    """qu = 0 (minimum-norm solution) and bounds take Python routes only."""
+    for params in ({"design": "drives", "qu": 0.0}, {"design": "drives", "bounds": True}):
+        ctrl = controllers.make("gpc", **params)
+        ctrl.reset(MODEL, TS)
+        assert ctrl._kernel is None
+
+
+def test_gpc_kernel_rejects_bad_arguments():
+    ctrl = controllers.make("gpc")
+    ctrl.reset(MODEL, TS)
+    y = np.zeros(2)
+    with pytest.raises(TypeError, match="w must be"):
+        ctrl._kernel.step(y, y, y, np.zeros((19, 2)), None)
+    with pytest.raises(ValueError, match="p must have 2"):
+        ctrl._kernel.step(y, np.zeros(3), y, np.zeros((20, 2)), None)
+    with pytest.raises(ValueError, match="qu > 0"):
+        crit = ctrl._criterion
+        kernels.GPC(MODEL.kernel, 20, 0, 20, 2, False, TS, 1e-8, ctrl._predictor._coef, crit.qy, 0.0 * crit.qu, 1.0)
+
+
+# ----------------------------------------------------------------------------------- PSD
+@pytest.mark.parametrize("params", [{}, {"anti_windup": False, "omega": 300.0}, {"kp": 2e5, "ki": 0.0}])
+def test_psd_kernel_in_lockstep_with_python_fast_path(params):
+    a, b = _pair("psd", params)
+    assert a._kernel is not None
+    plant = Plant.from_mjcf(perturbation=Perturbation(arm_length_delta=(0.001, 0.0, 0.0)), ts=TS,
+                            sensor_geometry=MODEL.geometry)
+    w, v, acc = reference_motion(np.arange(302) * TS)
+    plant.reset(w[0])
+    grav = controllers.make("gravity")
+    grav.reset(MODEL, TS)
+    for k in range(300):
+        m = plant.measure()
+        win = ReferenceWindow(w[k + 1 : k + 2], v[k + 1 : k + 2], acc[k + 1 : k + 2])
+        u_a, u_b = a.control(k, m, win), b.control(k, m, win)
+        assert close(u_a, u_b, 1e-12), (k, u_a, u_b)
+        assert close(a._state, b._state, 1e-12)
+        plant.step(u_a + grav.control(k, m, win))
+    assert np.abs(a._state[:6]).max() > 0.0  # D and I states were exercised
+
+
+def test_psd_kernel_declines_out_of_reach_and_keeps_its_state():
+    a, _ = _pair("psd", {})
+    y = np.array([0.0, 0.0])
+    a.control(0, Measurement(0.0, MODEL.inverse_kinematics(y), y), _window(y, 1))
+    before = a._state.copy()
+    assert a._kernel.step(MODEL.inverse_kinematics(y), 0.0, 0.6) is None
+    assert np.array_equal(a._state, before)
+    with pytest.raises(WorkspaceError):
+        a.control(1, Measurement(TS, MODEL.inverse_kinematics(y), y), _window(np.array([0.0, 0.6]), 1))
