@@ -57,6 +57,8 @@ TARGETS = {
 }
 
 _geqrf = sla.lapack.get_lapack_funcs("geqrf", dtype=np.float64)
+#: Interleaved rounds of (GPC step, bare QR) timings at one state; the calmest of each is kept.
+ROUNDS_STEP = 7
 
 
 # ----------------------------------------------------------------------------------- helpers
@@ -262,8 +264,6 @@ def gpc_components(ctrl, meas, window, k: int) -> dict[str, Any]:
     def restore():
         ctrl._y_hist, ctrl._action = list(state[0]), state[1].copy()
 
-    step = stats(samples(lambda: ctrl.control(k, meas, window), 3000, restore))
-    restore()
     ctrl.use_compiled = False
     python_step = stats(samples(lambda: ctrl.control(k, meas, window), 3000, restore))
     ctrl.use_compiled = True
@@ -305,14 +305,19 @@ def gpc_components(ctrl, meas, window, k: int) -> dict[str, Any]:
                      model.drive_jacobian(y), model.distribute(y, np.ones(2))), 200),
     }
     qr_scipy = stats(samples(lambda: _geqrf(aug), 3000))
-    # The bare QR: the kernel's own dgeqrf call (same LAPACK, workspace and matrix), timed in C
-    # around the call alone; without the kernel, SciPy's wrapper (which adds its call overhead).
+    # The step and the bare QR, interleaved in rounds; the calmest round of each is kept (as for
+    # the loops). The bare QR is the kernel's own dgeqrf call (same LAPACK, workspace and matrix),
+    # timed in C around the call alone; without the kernel, SciPy's wrapper (adds its overhead).
     kernel = getattr(ctrl, "_kernel", None)
-    if kernel is not None:
-        qr = stats(kernel.time_qr(aug, 3000) * 1e6)
-        qr_how = f"dgeqrf timed in C (the kernel's call, lwork {kernel.lwork})"
-    else:
-        qr, qr_how = qr_scipy, "scipy.linalg.lapack.dgeqrf (kernels not built)"
+    qr_how = (f"dgeqrf timed in C (the kernel's call, lwork {kernel.lwork})" if kernel is not None
+              else "scipy.linalg.lapack.dgeqrf (kernels not built)")
+    step = qr = None
+    for _ in range(ROUNDS_STEP):
+        s_r = stats(samples(lambda: ctrl.control(k, meas, window), 1000, restore))
+        q_r = stats(kernel.time_qr(aug, 1000) * 1e6) if kernel is not None else stats(samples(lambda: _geqrf(aug), 1000))
+        step = s_r if step is None or s_r["median_us"] < step["median_us"] else step
+        qr = q_r if qr is None or q_r["median_us"] < qr["median_us"] else qr
+    restore()
     v_ours = crit.solve(h, h_sum, free, w)
     v_lstsq = np.linalg.lstsq(stacked, rhs, rcond=None)[0]
     return {"step": step, "python_step": python_step, "reference_step": ref_step, "qr": qr, "qr_how": qr_how,
@@ -615,8 +620,10 @@ def _main(args: argparse.Namespace) -> int:
         parts = comp["parts"]
         lines = [f"  {name:58s} {v['median_us']:8.2f} us" for name, v in parts.items()]
         profiles["gpc_step"] = "\n".join(lines)
-        print("\nProfile, incremental GPC step (where the time beside the QR goes; bare QR "
-              f"{qr_us:.1f} us, step {step_us:.1f} us):\n" + profiles["gpc_step"])
+        route = ("compiled kernel (its parts are those of the Python fast path below, in C)"
+                 if inc._kernel is not None else "Python fast path")
+        print(f"\nProfile, incremental GPC step, {route}: bare QR {qr_us:.1f} us, step {step_us:.1f} us; "
+              "the Python fast path by parts:\n" + profiles["gpc_step"])
         buf = io.StringIO()
         state = (list(inc._y_hist), inc._action.copy())
         pr = cProfile.Profile()
