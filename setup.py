@@ -12,7 +12,7 @@ setup(
             "sliding_star._kernels",
             sources=["sliding_star/_kernels.c"],
             include_dirs=[numpy.get_include()],
-            extra_compile_args=["-O2", "-std=c11", "-fno-fast-math"],
+            extra_compile_args=["-O3", "-std=c11", "-fno-fast-math"],
         )
     ]
 )

@@ -339,11 +339,13 @@ def osqp_solve(p_dense: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.
 
     scale = 1.0 / np.abs(p_dense).max()  # the same minimiser; OSQP's tolerances are absolute
     solver = osqp.OSQP()
-    solver.setup(P=sparse.triu(sparse.csc_matrix(p_dense * scale), format="csc"), q=q * scale,
+    p_upper = sparse.triu(sparse.csc_matrix(p_dense * scale), format="csc")
+    solver.setup(P=p_upper, q=q * scale,
                  A=sparse.identity(q.size, format="csc"), l=lower, u=upper, eps_abs=1e-12, eps_rel=1e-12,
                  eps_prim_inf=1e-14, eps_dual_inf=1e-14, max_iter=200000, polishing=True, warm_starting=False,
                  verbose=False)
     res = solver.solve()
+    solver.p_data, solver.q_scaled = p_upper.data.copy(), q * scale  # for update(): the data of one step
     return solver, res.x
 
 
@@ -358,8 +360,12 @@ def peers(comp: dict[str, Any], step_us: float, bounded: dict[str, Any]) -> dict
         solver, x = osqp_solve(p, q, -inf, inf)
         t = stats(samples(solver.solve, 300))
         err = float(np.abs(x - comp["solution"]).max() / np.abs(comp["solution"]).max())
-        out["osqp_unbounded"] = {"solve": t, "rel_diff": err, "agrees_1e-6": err <= 1e-6,
+        # In the loop the QP changes every step (new linearization): OSQP then has to take the new
+        # P and q (and refactor its KKT matrix) before it solves; the ratio target counts the solve only.
+        t_upd = stats(samples(lambda: (solver.update(Px=solver.p_data, q=solver.q_scaled), solver.solve()), 300))
+        out["osqp_unbounded"] = {"solve": t, "update_and_solve": t_upd, "rel_diff": err, "agrees_1e-6": err <= 1e-6,
                                  "ratio_osqp_over_gpc_step": t["median_us"] / step_us,
+                                 "ratio_osqp_update_solve_over_gpc_step": t_upd["median_us"] / step_us,
                                  "ratio_osqp_over_criterion": t["median_us"] / comp["parts"]["criterion: gather + geqrf + trtrs"]["median_us"]}
     except ImportError:
         out["osqp_unbounded"] = {"skipped": "osqp not installed (pip install -e '.[bench]')"}
@@ -464,10 +470,13 @@ def round_trips(prep: runner.Prepared) -> dict[str, Any]:
         },
         "forward_kinematics": {
             "numpy Gauss-Newton (reference)": per_call(lambda: kin.forward_kinematics(prep.nominal.geometry, q), 2000),
-            "scalar closed form + Gauss-Newton (used)": per_call(lambda: fk(q), 5000),
+            "scalar closed form + Gauss-Newton, Python": per_call(lambda: fk.python(q), 5000),
+            "the same compiled (used; Python fallback if not built)": per_call(lambda: fk(q), 5000),
         },
         "model": {
-            "one-pass closed form RobotModel.evaluate (used)": per_call(lambda: prep.nominal.evaluate(y), 5000),
+            "one-pass closed form RobotModel.evaluate, Python": per_call(lambda: prep.nominal.evaluate(y), 5000),
+            **({"the same compiled, all terms as tuples (the GPC kernel uses it inside)": per_call(
+                lambda: prep.nominal.kernel.evaluate(0.03, -0.02), 5000)} if prep.nominal.kernel is not None else {}),
             "MuJoCo round trip mj_forward + mj_fullM (M, bias; no reduction)": per_call(mujoco_model, 2000),
         },
     }
@@ -579,6 +588,8 @@ def _main(args: argparse.Namespace) -> int:
     o = peer["osqp_unbounded"]
     if "solve" in o:
         rows.append(["unbounded", "OSQP solve (polished)", o["solve"]["median_us"], o["rel_diff"], o["ratio_osqp_over_gpc_step"]])
+        rows.append(["unbounded", "OSQP update(P, q) + solve, as in a loop", o["update_and_solve"]["median_us"], o["rel_diff"],
+                     o["ratio_osqp_update_solve_over_gpc_step"]])
     for case in ("tracking", "step_5mm"):
         b = peer[f"bounded_{case}"]
         rows.append([f"bounded {case} ({b['active_bounds']} active)", "ours (active set on the QR)", b["ours_bvls"]["median_us"], 0.0, 1.0])

@@ -135,9 +135,10 @@ class Plant:
         self.sensor_geometry = sensor_geometry if sensor_geometry is not None else self.geometry
         self.force_limit = self.geometry.force_limit.copy()
         self._act_qadr = self.geometry.qadr_drive
+        # The encoders' qpos addresses as a slice where they are evenly spaced (reads faster).
         a = [int(i) for i in self._act_qadr]
-        steps = {b - c for b, c in zip(a[1:], a)}
-        self._encoders = slice(a[0], a[-1] + 1, a[1] - a[0]) if len(steps) == 1 and a[1] > a[0] else self._act_qadr
+        gaps = {b - c for b, c in zip(a[1:], a)}
+        self._encoders = slice(a[0], a[-1] + 1, a[1] - a[0]) if len(gaps) == 1 and a[1] > a[0] else self._act_qadr
         self._tip_sites = [model.site(n).id for n in mjcf.TIP_SITES]
         self._platform_site = model.site(mjcf.PLATFORM).id
         self._platform_body = model.body(mjcf.PLATFORM).id
@@ -265,7 +266,7 @@ class Plant:
         if configured) and the platform by forward kinematics of the encoders. ``t`` is the time
         the readings were taken (earlier than now with a delay)."""
         if self._sensor is None and not self._motor_qadr:
-            q = self.data.qpos[self._encoders].copy()  # = qpos[qadr_drive] (a slice: cheaper than an index array)
+            q = self.data.qpos[self._encoders].copy()  # = qpos[qadr_drive]
             return Measurement(float(self.data.time), q, self._sensor_fk(q))
         q = self.encoder_positions()
         t = float(self.data.time)
