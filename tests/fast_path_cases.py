@@ -1,4 +1,4 @@
-"""Closed-loop cases of tests/test_fast_path.py and the script that stored their reference.
+"""Shared by the fast-path tests: the closed-loop cases, the script that stored their reference, random states.
 
 The reference file ``tests/data/fast_path_reference.npz`` was written by
 ``python tests/fast_path_cases.py`` with the straightforward implementation, before the fast
@@ -18,6 +18,7 @@ import numpy as np
 
 import controllers
 from controllers.base import ReferenceWindow
+from sliding_star.errors import WorkspaceError
 from sliding_star.mjcf import Perturbation
 from sliding_star.model import RobotModel
 from sliding_star.plant import Plant
@@ -38,6 +39,21 @@ CASES: dict[str, tuple[str, dict, dict]] = {
     "psd-calibration": ("psd+gravity", {}, {"arm_length_delta": (0.001, 0.0, 0.0)}),
     "gravity": ("gravity", {}, {"payload": 0.2}),
 }
+
+
+def random_positions(seed: int, count: int, model: RobotModel | None = None) -> np.ndarray:
+    """``count`` platform positions (count, 2) [m] drawn in the 0.13 m square, inside the workspace."""
+    model = model if model is not None else RobotModel.from_mjcf()
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < count:
+        y = rng.uniform(-0.13, 0.13, 2)
+        try:
+            model.check_workspace(y)
+        except WorkspaceError:
+            continue
+        out.append(y)
+    return np.array(out)
 
 
 def reference_motion(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

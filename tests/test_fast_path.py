@@ -21,6 +21,7 @@ import controllers
 from controllers import gpc
 from controllers.base import ReferenceWindow
 from controllers.linearization import difference_linearization, velocity_matrix_2
+import fast_path_cases
 from fast_path_cases import CASES, REFERENCE, TS, reference_motion, run_case
 from sliding_star import kinematics as kin
 from sliding_star.errors import NumericalError, WorkspaceError
@@ -38,16 +39,7 @@ def close(a, b, rtol: float = RTOL) -> bool:
 
 
 def random_positions(seed: int, count: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        y = rng.uniform(-0.13, 0.13, 2)
-        try:
-            MODEL.check_workspace(y)
-        except WorkspaceError:
-            continue
-        out.append(y)
-    return np.array(out)
+    return fast_path_cases.random_positions(seed, count, MODEL)
 
 
 # ------------------------------------------------------------------------------------ model

@@ -17,7 +17,7 @@ import pytest
 import controllers
 from controllers.base import ReferenceWindow
 from controllers.gravity import gravity_compensation
-from fast_path_cases import TS, reference_motion
+from fast_path_cases import TS, random_positions, reference_motion
 from sliding_star import compiled
 from sliding_star import kinematics as kin
 from sliding_star.errors import NumericalError, WorkspaceError
@@ -40,22 +40,9 @@ def test_kernels_are_built():
     assert MODEL.kernel is not None
 
 
-def positions(seed: int, count: int, radius: float = 0.13) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < count:
-        y = rng.uniform(-radius, radius, 2)
-        try:
-            MODEL.check_workspace(y)
-        except WorkspaceError:
-            continue
-        out.append(y)
-    return np.array(out)
-
-
 # ------------------------------------------------------------------------------------ model
 def test_model_kernel_equals_evaluate():
-    for y in positions(0, 60):
+    for y in random_positions(0, 60, MODEL):
         t = MODEL.evaluate(y)
         q, jq, jphi, kv, mass, g, fg = MODEL.kernel.evaluate(*y.tolist())
         for ours, theirs in ((q, t.q), (jq, t.jq), (jphi, t.jphi), (kv, t.kv), (mass, t.mass), (g, t.g), (fg, t.fg)):
@@ -90,7 +77,7 @@ def test_forward_kinematics_kernel_equals_python():
     perturbed = Plant.from_mjcf(perturbation=Perturbation(arm_length_delta=(0.001, -0.0005, 0.0))).geometry
     for geom in (MODEL.geometry, perturbed):
         fk = kin.ForwardKinematics(geom)
-        for y in positions(2, 40):
+        for y in random_positions(2, 40, MODEL):
             q = kin.inverse_kinematics(geom, y) + rng.normal(0.0, 2e-4, 3) * rng.choice([0.0, 1.0])
             assert close(fk.kernel(q), fk.python(q), 1e-13)
             assert close(fk(q[::1].tolist()), fk.python(q), 1e-13)  # any sequence of 3 numbers
