@@ -660,6 +660,47 @@ class SecondOrderPredictor:
         return out[:n, :2], out[n : 2 * n, 2:], out[2 * n :, 2:]
 
 
+    def discrete(
+        self, a2: tuple[float, float, float, float], bg: np.ndarray, ts: float
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The ZOH model (10) itself, A (4, 4) and B (4, nu), in closed form, or None.
+
+        ``A = [[I, Ts φ1], [0, exp(α)]]``, ``B = [[Ts² φ2 Bg], [Ts φ1 Bg]]`` with the series of
+        the class docstring reduced by Cayley-Hamilton, on the same radius and order rule as
+        ``markov`` (so None exactly where ``markov`` declines). ``zoh_discretize`` (expm) is its
+        reference. Used to predict the present state from a delayed reading (``gpc_full``).
+
+        Parameters
+        ----------
+        a2, bg, ts
+            As in ``markov``.
+        """
+        a11, a12, a21, a22 = a2[0] * ts, a2[1] * ts, a2[2] * ts, a2[3] * ts
+        radius = max(abs(a11) + abs(a21), abs(a12) + abs(a22))
+        if not radius * self.n <= _SERIES_RADIUS:
+            return None
+        tr, det = a11 + a22, a11 * a22 - a12 * a21
+        x = radius * self.n
+        order, term = 0, x
+        while order < _SERIES_ORDER and term > 1e-17:
+            order += 1
+            term *= x / (order + 1)
+        # exp(α), φ1, φ2 = Σ c_m α^m with α^m = p_m α + q_m I: each is (Σ c_m p_m) α + (Σ c_m q_m) I.
+        sums = np.zeros((3, 2))  # rows exp, φ1, φ2; columns (α, I) coefficients
+        p, q, fact = 0.0, 1.0, 1.0  # α^0 = I; fact = m!
+        for m in range(order + 1):
+            for row, c in enumerate((1.0 / fact, 1.0 / (fact * (m + 1)), 1.0 / (fact * (m + 1) * (m + 2)))):
+                sums[row, 0] += c * p
+                sums[row, 1] += c * q
+            p, q, fact = tr * p + q, -det * p, fact * (m + 1)
+        alpha = np.array([[a11, a12], [a21, a22]])
+        e, phi1, phi2 = (sa * alpha + si * np.eye(2) for sa, si in sums)
+        bg = np.asarray(bg, dtype=float)
+        a = np.block([[np.eye(2), ts * phi1], [np.zeros((2, 2)), e]])  # eq. (10)
+        b = np.vstack([ts * ts * (phi2 @ bg), ts * (phi1 @ bg)])
+        return a, b
+
+
 # ------------------------------------------------------------------- bounded criterion (issue 6)
 def solve_criterion_bounded(
     f: np.ndarray,

@@ -44,7 +44,8 @@ By default (``delay=None``) d is the age of each reading, from its time stamp
 k0 and t0 those of the first step after ``reset``): d = 0 on a plant without delay, which
 runs exactly as before. ``delay=0`` switches the compensation off, an integer d > 0 assumes a
 fixed delay (in the first d steps of a run: the number of steps so far, as a sensor that
-repeats its first reading gives). With d > 0 the straightforward route is taken.
+repeats its first reading gives). With d > 0 the fast path predicts with (A, B) of (10) in
+closed form (``gpc.SecondOrderPredictor.discrete``), the straightforward route with ``expm``.
 
 With ``design="drives"`` the three drive forces are designed directly instead (the remark
 under (19)): the input matrix becomes ``B_c = [0; g J^T]`` (rank 2 with 3 inputs) acting on the
@@ -220,8 +221,8 @@ class FullActionGPC:
         self.drives.notify(drive, kind)
 
     def _reference_route(self) -> bool:
-        """Whether an option needs the straightforward route (bounds, a drive lost, a delay)."""
-        return self.config.bounds or not self.drives.all_active or self._age > 0
+        """Whether an option needs the straightforward route (bounds, a drive lost)."""
+        return self.config.bounds or not self.drives.all_active
 
     def _measurement_age(self, k: int, t: float) -> int:
         """Samples d between the reading (taken at t) and now (step k), see the module docstring.
@@ -263,9 +264,15 @@ class FullActionGPC:
             w = window_positions(reference, self.config.n)
         self._age = age = self._measurement_age(k, float(measurement.t))
         hist = self._y_hist
-        if age == 0 and self._kernel is not None and self.use_compiled and self.use_fast_path and self.drives.all_active:
+        if self._kernel is not None and self.use_compiled and self.use_fast_path and self.drives.all_active:
             p = hist[0] if hist else y
-            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, self._action)  # finite, or None
+            past = None
+            if age:  # the inputs designed since the reading, oldest first (zeros before the first step)
+                past = np.zeros((age, self._nu))
+                since = list(self._designed)[-age:]
+                if since:
+                    past[age - len(since):] = since
+            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, self._action, past)  # finite, or None
             if out is not None:  # None: the kernel declines, the Python code decides
                 self._y_hist = [y, hist[0]] if hist else [y]
                 u, designed = out
@@ -370,10 +377,21 @@ class FullActionGPC:
             bg = [[g11, g12], [g12, g22]]  # B_c = [0; g(y)], eq. (5)
         else:  # B_c = [0; g J^T]: drive forces beyond gravity compensation, eq. (4)
             bg = [[g11 * jx + g12 * jz for jx, jz in terms.jq], [g12 * jx + g22 * jz for jx, jz in terms.jq]]
+        if self._age:  # a reading d samples old: the present state from the model (10) in closed form
+            ab = self._predictor.discrete(a2, bg, self._ts)
+            if ab is None:
+                return None
+            d, y_f, d1 = self._present_fast(*ab, d, y_f, d1)
         pred = self._predictor.markov(a2, bg, self._ts, d, y_f, d1)  # eqs. (10)-(12)
         if pred is None:
             return None
         return (terms, *pred)
+
+    def _present_fast(self, a: np.ndarray, b: np.ndarray, d: tuple, y_f: tuple, d1: tuple) -> tuple:
+        """(d, y_f, d1) of ``markov`` at the present state X̂(k) = [ŷ, ŷ'] predicted from the
+        delayed X(k-d) = [y_f, d] (``_present_state``, model (10))."""
+        x = self._present_state(a, b, np.array([*y_f, *d]))
+        return (float(x[2]), float(x[3])), (float(x[0]), float(x[1])), d1
 
     def _to_drives_fast(self, designed: np.ndarray, terms) -> np.ndarray:
         """``_to_drives`` on the one-pass model terms, eq. (6)."""

@@ -19,7 +19,7 @@ accumulated, u(k) = u(k-1) + ũ(k), eq. (16), on the designed quantity: the resu
 compensation. The input penalization qu weighs the increments ũ.
 
 Measurement delay: compensated as in ``gpc_full`` (``delay``), on the model (14) with the
-increments designed since the reading. Fast path as in ``gpc_full`` (closed-form Markov parameters of (14) from
+increments designed since the reading (the fast path builds (14) from (10) in closed form). Fast path as in ``gpc_full`` (closed-form Markov parameters of (14) from
 ``gpc.SecondOrderPredictor``); ``_control_reference`` keeps the straightforward route.
 """
 
@@ -72,17 +72,29 @@ class IncrementalGPC(FullActionGPC):
             self._action = np.array(terms.project_range(*(float(a) for a in self._action)))
         return self._to_drives_fast(self._action, terms)
 
+    def _extended(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ã (6, 6), B̃ (6, nu) of the incremental model (14) from A, B of (10)."""
+        ts = self._ts
+        a_t = np.zeros((6, 6))  # eq. (14)
+        a_t[:2, :2] = np.eye(2)
+        a_t[:2, 2:] = a[:2] * ts  # C A Ts
+        a_t[2:, 2:] = a
+        b_t = np.vstack([b[:2], b / ts])  # [C B; B / Ts]
+        return a_t, b_t
+
+    def _present_fast(self, a: np.ndarray, b: np.ndarray, d: tuple, y_f: tuple, d1: tuple) -> tuple:
+        """(d2, y, d1) of ``markov`` at X̃(k) predicted from the delayed X̃(k-d) = [y, d1, d2] with
+        the increments designed since (``_present_state``, model (14))."""
+        x = self._present_state(*self._extended(a, b), np.array([*y_f, *d1, *d]))
+        return (float(x[4]), float(x[5])), (float(x[0]), float(x[1])), (float(x[2]), float(x[3]))
+
     def _control_reference(self, y: np.ndarray, w: np.ndarray) -> np.ndarray:
         """The straightforward route (see ``FullActionGPC._control_reference``)."""
         ts = self._ts
         v_k = self._velocity(y, 0)
         v_km1 = self._velocity(y, 1)
         a, b, terms = self._discrete_model(y, v_k)
-        a_t = np.zeros((6, 6))  # eq. (14)
-        a_t[:2, :2] = np.eye(2)
-        a_t[:2, 2:] = a[:2] * ts  # C A Ts
-        a_t[2:, 2:] = a
-        b_t = np.vstack([b[:2], b / ts])  # [C B; B / Ts]
+        a_t, b_t = self._extended(a, b)  # eq. (14)
         x_t = np.concatenate([y, v_k, (v_k - v_km1) / ts])  # extended state (15)
         x_t = self._present_state(a_t, b_t, x_t)  # X̃(k) from an old reading, model (14)
         du = self._solve(a_t, b_t, self._C6, x_t, w)

@@ -8,6 +8,8 @@
  *   terms_f, distribute     <- sliding_star.model.ModelTerms.f / .distribute / .project_range
  *   velocity_matrix_2       <- controllers.linearization.velocity_matrix_2 (eqs. (7)-(9))
  *   markov                  <- controllers.gpc.SecondOrderPredictor.markov (eqs. (10)-(12), (14))
+ *   discrete_model          <- controllers.gpc.SecondOrderPredictor.discrete (eq. (10))
+ *   present_state           <- controllers.gpc_full.FullActionGPC._present_state (delayed readings)
  *   criterion               <- controllers.gpc.StackedCriterion.solve (eqs. (17)-(19))
  *   ForwardKinematics       <- sliding_star.kinematics.ForwardKinematics (the platform sensor)
  *   PSD.step                <- controllers.psd.PSD._control_fast
@@ -748,6 +750,99 @@ static int markov(GPCObject *self, const double a2[4], const double bg[2][3], co
     return 0;
 }
 
+/* SecondOrderPredictor.discrete: A (4, 4) and B (4, nu) of the ZOH model (10) in closed form,
+ * A = [[I, Ts phi1], [0, exp(alpha)]], B = [[Ts^2 phi2 Bg], [Ts phi1 Bg]]; 0, or -1 beyond the
+ * radius (where markov declines too). */
+static int discrete_model(const GPCObject *self, const double a2[4], const double bg[2][3], double a[4][4],
+                          double b[4][3]) {
+    const double ts = self->ts;
+    const int nu = self->nu;
+    const double a11 = a2[0] * ts, a12 = a2[1] * ts, a21 = a2[2] * ts, a22 = a2[3] * ts;
+    const double radius = fmax(fabs(a11) + fabs(a21), fabs(a12) + fabs(a22));
+    if (!(radius * self->n <= SERIES_RADIUS)) return -1;
+    const double tr = a11 + a22, det = a11 * a22 - a12 * a21;
+    const double x = radius * self->n;
+    int order = 0;
+    double term = x;
+    while (order < SERIES_ORDER && term > 1e-17) {
+        order += 1;
+        term *= x / (order + 1);
+    }
+    /* exp(alpha), phi1, phi2 = sum c_m alpha^m, alpha^m = p_m alpha + q_m I. */
+    double sa[3] = {0.0, 0.0, 0.0}, si[3] = {0.0, 0.0, 0.0};
+    double p = 0.0, q = 1.0, fact = 1.0;
+    for (int m = 0; m <= order; m++) {
+        const double c[3] = {1.0 / fact, 1.0 / (fact * (m + 1)), 1.0 / (fact * (m + 1) * (m + 2))};
+        for (int r = 0; r < 3; r++) {
+            sa[r] += c[r] * p;
+            si[r] += c[r] * q;
+        }
+        const double pn = tr * p + q, qn = -det * p;
+        p = pn, q = qn, fact = fact * (m + 1);
+    }
+    const double al[2][2] = {{a11, a12}, {a21, a22}};
+    double e[2][2], phi1[2][2], phi2[2][2];
+    for (int i = 0; i < 2; i++)
+        for (int j = 0; j < 2; j++) {
+            const double id = i == j ? 1.0 : 0.0;
+            e[i][j] = sa[0] * al[i][j] + si[0] * id;
+            phi1[i][j] = sa[1] * al[i][j] + si[1] * id;
+            phi2[i][j] = sa[2] * al[i][j] + si[2] * id;
+        }
+    memset(a, 0, 16 * sizeof(double));
+    for (int i = 0; i < 2; i++) {
+        a[i][i] = 1.0;
+        for (int j = 0; j < 2; j++) {
+            a[i][2 + j] = ts * phi1[i][j];
+            a[2 + i][2 + j] = e[i][j];
+        }
+        for (int c = 0; c < nu; c++) {
+            b[i][c] = ts * ts * (phi2[i][0] * bg[0][c] + phi2[i][1] * bg[1][c]);
+            b[2 + i][c] = ts * (phi1[i][0] * bg[0][c] + phi1[i][1] * bg[1][c]);
+        }
+    }
+    return 0;
+}
+
+/* FullActionGPC._present_state: X(k) from the delayed state x (4 or 6,) and the inputs designed
+ * since (past: rows oldest first, zeros before the first step), X(j+1) = A X(j) + B v(j),
+ * eq. (10); for the incremental GPC on the model (14) built from (A, B). In place. */
+static void present_state(const GPCObject *self, const double a[4][4], const double b[4][3], const double *past,
+                          int rows, double *x) {
+    const int nu = self->nu, nx = self->incremental ? 6 : 4;
+    double at[6][6], bt[6][3];
+    memset(at, 0, sizeof(at));
+    memset(bt, 0, sizeof(bt));
+    if (self->incremental) { /* eq. (14): [[I, C A Ts], [0, A]], [[C B], [B / Ts]] */
+        at[0][0] = at[1][1] = 1.0;
+        for (int i = 0; i < 2; i++)
+            for (int j = 0; j < 4; j++) at[i][2 + j] = a[i][j] * self->ts;
+        for (int i = 0; i < 4; i++)
+            for (int j = 0; j < 4; j++) at[2 + i][2 + j] = a[i][j];
+        for (int c = 0; c < nu; c++) {
+            bt[0][c] = b[0][c], bt[1][c] = b[1][c];
+            for (int i = 0; i < 4; i++) bt[2 + i][c] = b[i][c] / self->ts;
+        }
+    } else {
+        for (int i = 0; i < 4; i++) {
+            for (int j = 0; j < 4; j++) at[i][j] = a[i][j];
+            for (int c = 0; c < nu; c++) bt[i][c] = b[i][c];
+        }
+    }
+    for (int r = 0; r < rows; r++) {
+        const double *v = past + (size_t)r * nu;
+        double xn[6];
+        for (int i = 0; i < nx; i++) {
+            double s = 0.0;
+            for (int j = 0; j < nx; j++) s += at[i][j] * x[j];
+            double t = 0.0;
+            for (int c = 0; c < nu; c++) t += bt[i][c] * v[c];
+            xn[i] = s + t;
+        }
+        memcpy(x, xn, (size_t)nx * sizeof(double));
+    }
+}
+
 /* StackedCriterion.solve: the first moves V (N_u nu,) of (17)-(19) into v; 0, or -1 if the
  * stacked system may be rank deficient (the Python criterion then decides). z holds H, H_sum. */
 static int criterion(GPCObject *self, const double *free, const double *w, double *v) {
@@ -820,14 +915,16 @@ static int criterion(GPCObject *self, const double *free, const double *w, doubl
     return 0;
 }
 
-/* GPC.step(y, p, pp, w, action): one fast step of FullActionGPC / IncrementalGPC.
+/* GPC.step(y, p, pp, w, action[, past]): one fast step of FullActionGPC / IncrementalGPC.
  *
- * y, p, pp: y(k), y(k-1), y(k-2) (2,) [m] (p = y, pp = p before enough samples); w (N, 2) [m];
- * action: the incremental GPC's u(k-1) (nu,), updated in place, or None (full actions).
+ * y, p, pp: y(k), y(k-1), y(k-2) (2,) [m] (p = y, pp = p before enough samples) of the reading;
+ * w (N, 2) [m]; action: the incremental GPC's u(k-1) (nu,), updated in place, or None (full
+ * actions); past: for a reading d samples old, the d inputs designed since (d, nu), oldest
+ * first (zeros before the first step), or None (d = 0).
  * Returns (u (3,) [N], designed (nu,)), or None (the caller takes the Python route). */
 static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "step(y, p, pp, w, action) takes 5 arguments");
+    if (nargs != 5 && nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "step(y, p, pp, w, action[, past]) takes 5 or 6 arguments");
         return NULL;
     }
     const int n = self->n, nu = self->nu;
@@ -859,6 +956,19 @@ static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nar
         if (action_out == NULL) return NULL;
         memcpy(action, action_out, (size_t)nu * sizeof(double));
     }
+    const double *past = NULL;
+    int past_rows = 0;
+    if (nargs == 6 && args[5] != Py_None) {
+        PyObject *po = args[5];
+        if (!PyArray_Check(po) || PyArray_TYPE((PyArrayObject *)po) != NPY_DOUBLE ||
+            !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)po) || PyArray_NDIM((PyArrayObject *)po) != 2 ||
+            PyArray_DIM((PyArrayObject *)po, 1) != nu || PyArray_DIM((PyArrayObject *)po, 0) > 1000) {
+            PyErr_Format(PyExc_TypeError, "past must be a C-contiguous float64 array of shape (d, %d), d <= 1000", nu);
+            return NULL;
+        }
+        past = (const double *)PyArray_DATA((PyArrayObject *)po);
+        past_rows = (int)PyArray_DIM((PyArrayObject *)po, 0);
+    }
     const double ts = self->ts;
     /* Backward differences from measured positions only: y'(k), and d2 of (15). */
     const double v0 = (y[0] - p[0]) / ts, v1 = (y[1] - p[1]) / ts;
@@ -883,11 +993,28 @@ static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nar
             bg[1][i] = t.g12 * t.jq[i][0] + t.g22 * t.jq[i][1];
         }
     }
-    const double d1[2] = {v0, v1};
+    double d1[2] = {v0, v1}, yf[2] = {y[0], y[1]};
+    if (past != NULL) { /* a reading d samples old: the present state from the model (10) / (14) */
+        double a[4][4], b[4][3], x[6];
+        if (discrete_model(self, a2, bg, a, b) != 0) Py_RETURN_NONE;
+        x[0] = y[0], x[1] = y[1];
+        if (self->incremental) {
+            x[2] = v0, x[3] = v1, x[4] = d[0], x[5] = d[1];
+        } else {
+            x[2] = d[0], x[3] = d[1];
+        }
+        present_state(self, a, b, past, past_rows, x);
+        yf[0] = x[0], yf[1] = x[1];
+        if (self->incremental) {
+            d1[0] = x[2], d1[1] = x[3], d[0] = x[4], d[1] = x[5];
+        } else {
+            d[0] = x[2], d[1] = x[3];
+        }
+    }
     /* Z = [0, H_1 ... H_N, Hsum_1 ... Hsum_N], eqs. (10)-(12) / (14). */
     double *z = self->z;
     z[0] = 0.0;
-    if (markov(self, a2, bg, d, y, d1, free, z + 1, z + 1 + (npy_intp)n * 2 * nu) != 0) Py_RETURN_NONE;
+    if (markov(self, a2, bg, d, yf, d1, free, z + 1, z + 1 + (npy_intp)n * 2 * nu) != 0) Py_RETURN_NONE;
     if (criterion(self, free, w, v) != 0) Py_RETURN_NONE; /* eqs. (17)-(19) */
     double designed[3] = {v[0], v[1], nu == 3 ? v[2] : 0.0};
     double u[3];
@@ -960,7 +1087,7 @@ static PyGetSetDef GPC_getset[] = {
 
 static PyMethodDef GPC_methods[] = {
     {"step", (PyCFunction)(void (*)(void))GPC_step, METH_FASTCALL,
-     "step(y, p, pp, w, action) -> (u (3,), designed (nu,)) or None: one fast GPC step."},
+     "step(y, p, pp, w, action[, past]) -> (u (3,), designed (nu,)) or None: one fast GPC step."},
     {"time_qr", (PyCFunction)(void (*)(void))GPC_time_qr, METH_FASTCALL,
      "time_qr(aug, repeats) -> ndarray [s]: the step's bare dgeqrf call on aug, timed per call."},
     {NULL, NULL, 0, NULL},

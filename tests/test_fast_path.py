@@ -24,6 +24,7 @@ from controllers.linearization import difference_linearization, velocity_matrix_
 import fast_path_cases
 from fast_path_cases import CASES, REFERENCE, TS, reference_motion, run_case
 from sliding_star import kinematics as kin
+from sliding_star.effects import PlantEffects, SensorConfig
 from sliding_star.errors import NumericalError, WorkspaceError
 from sliding_star.mjcf import Perturbation
 from sliding_star.model import RobotModel
@@ -126,6 +127,24 @@ def test_closed_form_prediction_equals_general_route(n, incremental):
         assert close(h_sum, np.cumsum(g[:, :nu].reshape(n, 2, nu), axis=0).reshape(-1, nu), 1e-12)
 
 
+@pytest.mark.parametrize("n, ts", [(1, 0.002), (20, 0.002), (40, 0.002), (5, 0.01)])
+def test_closed_form_discretization_equals_expm(n, ts):
+    """(A, B) of (10) from the series against ``zoh_discretize`` (expm of the augmented matrix)."""
+    rng = np.random.default_rng(n)
+    pred = gpc.SecondOrderPredictor(n, False)
+    for _ in range(10):
+        a2, bg = tuple(rng.normal(0.0, 5.0, 4)), rng.normal(0.0, 1.0, (2, 3))
+        a_c = np.zeros((4, 4))
+        a_c[:2, 2:] = np.eye(2)
+        a_c[2:, 2:] = np.reshape(a2, (2, 2))
+        a_ref, b_ref = gpc.zoh_discretize(a_c, np.vstack([np.zeros((2, 3)), bg]), ts)
+        out = pred.discrete(a2, bg, ts)
+        if out is None:
+            assert pred.markov(a2, bg, ts, (0.0, 0.0)) is None  # the same radius rule
+            continue
+        assert close(out[0], a_ref, 1e-14) and close(out[1], b_ref, 1e-14)
+
+
 def test_closed_form_prediction_declines_outside_its_radius():
     assert gpc.SecondOrderPredictor(20, False).markov((60.0, 0.0, 0.0, 0.0), np.eye(2), 0.002, (1.0, 0.0)) is None
 
@@ -180,6 +199,9 @@ LOCKSTEP = [
     ("gpc", {"design": "drives", "qu": 0.0}), ("gpc-incremental", {}), ("gpc-incremental", {"design": "drives"}),
     ("gpc-incremental", {"n": 40, "n_u": 10}), ("psd", {}), ("psd", {"anti_windup": False, "omega": 300.0}),
     ("psd+gravity", {}), ("gpc+gravity", {"n": 5}),
+    # A fixed delay d: the present state predicted from the designed inputs, (A, B) in closed form.
+    ("gpc", {"delay": 1}), ("gpc", {"delay": 3, "design": "drives"}), ("gpc-incremental", {"delay": 2}),
+    ("gpc-incremental", {"delay": 4, "design": "drives", "n_u": 5}),
 ]
 
 
@@ -202,6 +224,28 @@ def test_fast_controller_in_lockstep_with_its_reference(name, params):
         m = plant.measure()
         win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
         u_fast, u_ref = fast.control(k, m, win), ref.control(k, m, win)
+        assert close(u_fast, u_ref), (k, u_fast, u_ref)
+        plant.step(u_fast)
+
+
+@pytest.mark.parametrize("name, params", [("gpc", {}), ("gpc-incremental", {}), ("gpc", {"design": "drives"}),
+                                          ("gpc-incremental", {"design": "drives"})])
+def test_fast_controller_in_lockstep_with_its_reference_under_a_sensor_delay(name, params):
+    """A plant whose encoders lag 2 samples; the age of each reading from its time stamp."""
+    fast, ref = controllers.make(name, **params), controllers.make(name, **params)
+    fast.reset(MODEL, TS)
+    ref.reset(MODEL, TS)
+    ref.use_fast_path = False
+    plant = Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry,
+                            effects=PlantEffects(sensors=SensorConfig(delay=2)))
+    n = fast.horizon
+    w, v, a = reference_motion(np.arange(200 + n + 1) * TS)
+    plant.reset(w[0])
+    for k in range(200):
+        m = plant.measure()
+        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
+        u_fast, u_ref = fast.control(k, m, win), ref.control(k, m, win)
+        assert fast._age == ref._age == min(k, 2)
         assert close(u_fast, u_ref), (k, u_fast, u_ref)
         plant.step(u_fast)
 

@@ -129,6 +129,8 @@ GPC_CASES = [
     ("gpc", {"n": 1, "n_u": 1}), ("gpc", {"n": 15, "n_u": 7, "n_o": 3, "qy": 2.0}),
     ("gpc-incremental", {}), ("gpc-incremental", {"design": "drives"}), ("gpc-incremental", {"n": 40, "n_u": 10}),
     ("gpc-incremental", {"n": 20, "n_u": 5, "design": "drives", "qu": 1e-4}), ("gpc+gravity", {"n": 5}),
+    ("gpc", {"delay": 2}), ("gpc", {"delay": 5, "design": "drives", "n_u": 6}), ("gpc-incremental", {"delay": 1}),
+    ("gpc-incremental", {"delay": 3, "design": "drives"}),
 ]
 
 
