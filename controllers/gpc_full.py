@@ -20,7 +20,8 @@ reference and the fallback; both agree to rounding (``tests/test_fast_path.py``)
 
 Drive faults (``fault_aware=True``): told by ``notify_fault(drive, kind)``, the controller
 stops using the failed drive: the rows of J of failed drives are zeroed, so the distribution (6)
-and the drive-force design run over the two remaining drives (``controllers.faults``).
+and the drive-force design run over the two remaining drives (``controllers.faults``; on the
+fast path ``ModelTerms.restricted``).
 
 Saturation inside the optimisation (``bounds=True``, with ``design="drives"``): the designed
 forces ũ beyond the gravity compensation u_g are bounded by ``-limit - u_g <= ũ <= limit - u_g``
@@ -29,7 +30,7 @@ on its square-root form (``gpc.solve_criterion_bounded``). The drive-force desig
 where the limits are a box on the unknowns; with the F design (6) they would be a polytope in F.
 Because the robot is redundant, a saturated drive's share is moved onto the others (internal
 force is spent only when it helps), which clipping after the fact cannot do.
-Both options take the straightforward route (``_control_reference``) when they act.
+Bounds take the straightforward route (``_control_reference``).
 
 Measurement delay (``delay``): a reading d samples old gives X(k-d), not X(k). The controller
 knows the control actions it designed since, so it predicts the present state with its model
@@ -221,8 +222,8 @@ class FullActionGPC:
         self.drives.notify(drive, kind)
 
     def _reference_route(self) -> bool:
-        """Whether an option needs the straightforward route (bounds, a drive lost)."""
-        return self.config.bounds or not self.drives.all_active
+        """Whether an option needs the straightforward route (bounds)."""
+        return self.config.bounds
 
     def _measurement_age(self, k: int, t: float) -> int:
         """Samples d between the reading (taken at t) and now (step k), see the module docstring.
@@ -264,7 +265,7 @@ class FullActionGPC:
             w = window_positions(reference, self.config.n)
         self._age = age = self._measurement_age(k, float(measurement.t))
         hist = self._y_hist
-        if self._kernel is not None and self.use_compiled and self.use_fast_path and self.drives.all_active:
+        if self._kernel is not None and self.use_compiled and self.use_fast_path:
             p = hist[0] if hist else y
             past = None
             if age:  # the inputs designed since the reading, oldest first (zeros before the first step)
@@ -272,7 +273,8 @@ class FullActionGPC:
                 since = list(self._designed)[-age:]
                 if since:
                     past[age - len(since):] = since
-            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, self._action, past)  # finite, or None
+            mask = None if self.drives.all_active else self.drives.mask  # fault_aware, drives lost
+            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, self._action, past, mask)  # or None
             if out is not None:  # None: the kernel declines, the Python code decides
                 self._y_hist = [y, hist[0]] if hist else [y]
                 u, designed = out
@@ -370,6 +372,8 @@ class FullActionGPC:
     ) -> tuple | None:
         """Model terms and the closed-form prediction at X = [y, y'], or None (fallback)."""
         terms = self._model.evaluate(y)  # f, g, F_g, J in one pass, eqs. (2)-(5)
+        if not self.drives.all_active:  # fault_aware, drives lost: their rows of J zeroed, (4), (6)
+            terms = terms.restricted(self.drives.mask)
         f_x = terms.f(v0, v1)  # eq. (5)
         a2 = velocity_matrix_2(terms.f, v0, v1, f_x, self.config.eps)  # eqs. (7)-(9)
         g11, g12, g22 = terms.g

@@ -915,18 +915,22 @@ static int criterion(GPCObject *self, const double *free, const double *w, doubl
     return 0;
 }
 
-/* GPC.step(y, p, pp, w, action[, past]): one fast step of FullActionGPC / IncrementalGPC.
+/* GPC.step(y, p, pp, w, action[, past[, mask]]): one fast step of FullActionGPC / IncrementalGPC.
  *
  * y, p, pp: y(k), y(k-1), y(k-2) (2,) [m] (p = y, pp = p before enough samples) of the reading;
  * w (N, 2) [m]; action: the incremental GPC's u(k-1) (nu,), updated in place, or None (full
  * actions); past: for a reading d samples old, the d inputs designed since (d, nu), oldest
- * first (zeros before the first step), or None (d = 0).
+ * first (zeros before the first step), or None (d = 0); mask: 1 for a drive in use, 0 for a
+ * failed one (3,) (ModelTerms.restricted), or None (all in use).
  * Returns (u (3,) [N], designed (nu,)), or None (the caller takes the Python route). */
 static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 5 && nargs != 6) {
-        PyErr_SetString(PyExc_TypeError, "step(y, p, pp, w, action[, past]) takes 5 or 6 arguments");
+    if (nargs < 5 || nargs > 7) {
+        PyErr_SetString(PyExc_TypeError, "step(y, p, pp, w, action[, past[, mask]]) takes 5 to 7 arguments");
         return NULL;
     }
+    double mask[3] = {1.0, 1.0, 1.0};
+    const int masked = nargs == 7 && args[6] != Py_None;
+    if (masked && read_vector(args[6], mask, 3, "mask") < 0) return NULL;
     const int n = self->n, nu = self->nu;
     double y[2], p[2], pp[2];
     if (read_vector(args[0], y, 2, "y") < 0 || read_vector(args[1], p, 2, "p") < 0 ||
@@ -958,7 +962,7 @@ static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nar
     }
     const double *past = NULL;
     int past_rows = 0;
-    if (nargs == 6 && args[5] != Py_None) {
+    if (nargs >= 6 && args[5] != Py_None) {
         PyObject *po = args[5];
         if (!PyArray_Check(po) || PyArray_TYPE((PyArrayObject *)po) != NPY_DOUBLE ||
             !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)po) || PyArray_NDIM((PyArrayObject *)po) != 2 ||
@@ -981,6 +985,8 @@ static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nar
     }
     Terms t;
     if (evaluate_terms(self->model, y[0], y[1], &t) != 0) Py_RETURN_NONE; /* eqs. (2)-(5) */
+    if (masked) /* drives lost (fault_aware): their rows of J zeroed, eqs. (4), (6) */
+        for (int i = 0; i < 3; i++) t.jq[i][0] *= mask[i], t.jq[i][1] *= mask[i];
     double f_x[2], a2[4];
     terms_f(&t, v0, v1, f_x);                          /* eq. (5) */
     velocity_matrix_2(&t, v0, v1, f_x, self->eps, a2); /* eqs. (7)-(9) */
@@ -1087,7 +1093,7 @@ static PyGetSetDef GPC_getset[] = {
 
 static PyMethodDef GPC_methods[] = {
     {"step", (PyCFunction)(void (*)(void))GPC_step, METH_FASTCALL,
-     "step(y, p, pp, w, action[, past]) -> (u (3,), designed (nu,)) or None: one fast GPC step."},
+     "step(y, p, pp, w, action[, past[, mask]]) -> (u (3,), designed (nu,)) or None: one fast GPC step."},
     {"time_qr", (PyCFunction)(void (*)(void))GPC_time_qr, METH_FASTCALL,
      "time_qr(aug, repeats) -> ndarray [s]: the step's bare dgeqrf call on aug, timed per call."},
     {NULL, NULL, 0, NULL},

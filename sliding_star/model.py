@@ -424,6 +424,13 @@ class ModelTerms:
         l1 = (s11 * d1 - s12 * d0) / det
         return a0 * l0 + a1 * l1, b0 * l0 + b1 * l1, c0 * l0 + c1 * l1
 
+    def restricted(self, mask) -> "ModelTerms":
+        """The same terms with the rows of J of drives with ``mask`` 0 zeroed (failed drives): the
+        distribution (6) and the drive design then use the others only. f, g and F_g are those
+        of the whole mechanism."""
+        jq = tuple((jx * m, jz * m) for (jx, jz), m in zip(self.jq, (float(v) for v in mask)))
+        return ModelTerms(q=self.q, jq=jq, jphi=self.jphi, kv=self.kv, mass=self.mass, g=self.g, fg=self.fg)
+
     def project_range(self, u0: float, u1: float, u2: float) -> tuple[float, float, float]:
         """J (J^T J)^-1 J^T u: the part of drive forces u that moves the platform."""
         (a0, a1), (b0, b1), (c0, c1) = self.jq

@@ -250,6 +250,33 @@ def test_fast_controller_in_lockstep_with_its_reference_under_a_sensor_delay(nam
         plant.step(u_fast)
 
 
+@pytest.mark.parametrize("name, params", [("gpc", {}), ("gpc", {"design": "drives"}), ("gpc-incremental", {}),
+                                          ("gpc-incremental", {"design": "drives", "delay": 1})])
+def test_fault_aware_controller_in_lockstep_with_its_reference(name, params):
+    """Drive 2 fails (force zero) at step 80 and both are told: the rows of J of the lost drive
+    zeroed on the fast path (``ModelTerms.restricted``) and on the reference route."""
+    fast, ref = (controllers.make(name, fault_aware=True, **params) for _ in range(2))
+    fast.reset(MODEL, TS)
+    ref.reset(MODEL, TS)
+    ref.use_fast_path = False
+    plant = Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry)
+    n = fast.horizon
+    w, v, a = reference_motion(np.arange(200 + n + 1) * TS)
+    plant.reset(w[0])
+    for k in range(200):
+        if k == 80:
+            plant.fail_drive(2, "zero")
+            fast.notify_fault(2, "zero")
+            ref.notify_fault(2, "zero")
+        m = plant.measure()
+        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
+        u_fast, u_ref = fast.control(k, m, win), ref.control(k, m, win)
+        assert close(u_fast, u_ref), (k, u_fast, u_ref)
+        if k >= 80:
+            assert abs(u_fast[1]) < 1e-9  # nothing asked of the lost drive
+        plant.step(u_fast)
+
+
 @pytest.mark.parametrize("label", list(CASES))
 def test_closed_loop_equals_stored_reference(label):
     """The closed loop with every fast path against the logs of the code before them."""

@@ -100,8 +100,9 @@ def _pair(name: str, params: dict):
     return compiled_route, python_route
 
 
-def _lockstep(name: str, params: dict, steps: int = 250, strided: bool = False):
-    """Both routes on the same measurements (the plant driven by the compiled one), per step."""
+def _lockstep(name: str, params: dict, steps: int = 250, strided: bool = False, fault_at: int | None = None):
+    """Both routes on the same measurements (the plant driven by the compiled one), per step;
+    with ``fault_at`` drive 3 fails then (force zero) and both controllers are told."""
     a, b = _pair(name, params)
     inner_a, inner_b = getattr(a, "inner", a), getattr(b, "inner", b)
     assert inner_a._kernel is not None, "the compiled route must exist for this case"
@@ -113,6 +114,10 @@ def _lockstep(name: str, params: dict, steps: int = 250, strided: bool = False):
         assert not w.flags.c_contiguous
     plant.reset(w[0])
     for k in range(steps):
+        if k == fault_at:
+            plant.fail_drive(3, "zero")
+            a.notify_fault(3, "zero")
+            b.notify_fault(3, "zero")
         m = plant.measure()
         win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], acc[k + 1 : k + 1 + n])
         u_a, u_b = a.control(k, m, win), b.control(k, m, win)
@@ -137,6 +142,13 @@ GPC_CASES = [
 @pytest.mark.parametrize("name, params", GPC_CASES)
 def test_gpc_kernel_in_lockstep_with_python_fast_path(name, params):
     _lockstep(name, params)
+
+
+@pytest.mark.parametrize("name, params", [("gpc", {}), ("gpc-incremental", {"design": "drives"}),
+                                          ("gpc+gravity", {"design": "drives", "delay": 2})])
+def test_gpc_kernel_after_a_drive_fault(name, params):
+    a = _lockstep(name, {"fault_aware": True, **params}, steps=150, fault_at=60)
+    assert not getattr(a, "inner", a).drives.all_active
 
 
 def test_gpc_kernel_reads_strided_windows():
