@@ -354,14 +354,27 @@ def load(name_or_path: str | Path) -> Scenario:
     ScenarioError
         One line naming the file, the key and what was expected.
     """
-    from controllers import base as controller_base  # registry of controller factories
-    from scenarios import references
-
     path = resolve_path(name_or_path)
     try:
         raw = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    return from_raw(raw, path)
+
+
+def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
+    """Validate the tables of a scenario (``tomllib`` output, or a dict of the same shape) as if
+    they had been read from ``path`` (errors name it; relative file references resolve from it).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file, the key and what was expected.
+    """
+    from controllers import base as controller_base  # registry of controller factories
+    from scenarios import references
+
+    path = Path(path)
     for name in raw:
         if name not in TOP_LEVEL:
             raise ScenarioError(f"{path}: [{name}]: unknown table{_did_you_mean(name, list(TOP_LEVEL))}")

@@ -501,18 +501,16 @@ def expand(spec: SweepSpec) -> Grid:
             if label not in selectable:
                 raise ScenarioError(f"--param {axis.key}: no controller labelled {label!r}; this sweep has "
                                     + ", ".join(selectable))
-    with tempfile.TemporaryDirectory(prefix="sliding-star-sweep-") as tmp:
-        tmp_file = Path(tmp) / base.path.name
-        axes = []
-        for axis in spec.axes:  # one value at a time: the error names it
-            checked = [_validated_value(_load_variant(base, ((axis.key, v),), selectable, tmp_file), axis.key, v)
-                       for v in axis.values]
-            for i, v in enumerate(checked):
-                if any(_same(v, w) for w in checked[:i]):
-                    raise ScenarioError(f"--param {axis.key}: value {_text(v)} given twice")
-            axes.append(Axis(axis.key, tuple(checked)))
-        points = list(itertools.product(*[[(a.key, v) for v in a.values] for a in spec.axes]))
-        variants = [_load_variant(base, p, selectable, tmp_file) for p in points]
+    axes = []
+    for axis in spec.axes:  # one value at a time: the error names it
+        checked = [_validated_value(_load_variant(base, ((axis.key, v),), selectable), axis.key, v)
+                   for v in axis.values]
+        for i, v in enumerate(checked):
+            if any(_same(v, w) for w in checked[:i]):
+                raise ScenarioError(f"--param {axis.key}: value {_text(v)} given twice")
+        axes.append(Axis(axis.key, tuple(checked)))
+    points = list(itertools.product(*[[(a.key, v) for v in a.values] for a in spec.axes]))
+    variants = [_load_variant(base, p, selectable) for p in points]
     seeds = tuple(range(int(spec.seeds))) if spec.seeds is not None else (base.seed,)
     runs = []
     for i, (point, scn) in enumerate(zip(points, variants)):
@@ -562,9 +560,8 @@ def _select(entries: dict[str, dict[str, Any]], base: Scenario, value: str) -> s
     return next(c["label"] for c in base.controllers if c["name"] == value)
 
 
-def _load_variant(base: Scenario, point: Sequence[tuple[str, Any]], entries: dict[str, dict[str, Any]],
-                  tmp_file: Path) -> Scenario:
-    """The base scenario with the point's values, validated by :func:`config.load`."""
+def _load_variant(base: Scenario, point: Sequence[tuple[str, Any]], entries: dict[str, dict[str, Any]]) -> Scenario:
+    """The base scenario with the point's values, validated as its file is (``config.from_raw``)."""
     raw = copy.deepcopy(base.raw)
     chosen = [c["label"] for c in base.controllers]
     params: dict[str, dict[str, Any]] = {}
@@ -586,13 +583,11 @@ def _load_variant(base: Scenario, point: Sequence[tuple[str, Any]], entries: dic
         entry.update(params.get(label, {}))
         controllers.append(entry)
     raw["controllers"] = controllers
-    tmp_file.write_text(dump_toml(raw))
     describe = ", ".join(f"{k}={_text(v)}" for k, v in point)
     try:
-        scn = config.load(tmp_file)
+        scn = config.from_raw(copy.deepcopy(raw), base.path)
     except ScenarioError as exc:
-        msg = str(exc).replace(str(tmp_file), str(base.path))
-        raise ScenarioError(f"{msg} (--param {describe})") from None
+        raise ScenarioError(f"{exc} (--param {describe})") from None
     return dataclasses.replace(scn, path=base.path, name=base.name, raw=raw)
 
 
