@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 import uuid
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -96,9 +97,10 @@ def controller_path(label: str, *parts: str) -> str:
     return "/".join([CONTROLLERS, rr.escape_entity_path_part(label), *parts])
 
 
-def recording_id(scenario: str, seed: int) -> str:
-    """The fixed recording id of a run: a UUID-5 of the scenario name and the seed."""
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"sliding-star:{scenario}:{int(seed)}"))
+def recording_id(scenario: str, seed: int, labels: Sequence[str] = ()) -> str:
+    """The fixed recording id of a run: a UUID-5 of the scenario name, the seed and the labels of
+    the controllers run (so that runs of other controllers open as other recordings in one viewer)."""
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"sliding-star:{scenario}:{int(seed)}:{','.join(labels)}"))
 
 
 def _xyz(points: np.ndarray) -> np.ndarray:
@@ -358,7 +360,7 @@ def write_recording(
     start = time.perf_counter()
     rec = rr.RecordingStream(
         application_id,
-        recording_id=recording_id(result.scenario, result.seed),
+        recording_id=recording_id(result.scenario, result.seed, [run.label for run in result.runs]),
         send_properties=False,  # the default properties carry a wall-clock start time
     )
     try:

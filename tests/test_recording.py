@@ -145,13 +145,14 @@ def test_same_result_gives_equal_recordings(result, tmp_path):
     assert out.returncode != 0
 
 
-def test_recording_id_is_fixed_by_scenario_and_seed(result, rrd):
+def test_recording_id_is_fixed_by_scenario_seed_and_controllers(result, rrd):
     import rerun.chunk as rrc
 
     entry = rrc.RrdReader(rrd).recordings()[0]
-    assert entry.recording_id == rec.recording_id("synthetic", 3)
+    assert entry.recording_id == rec.recording_id("synthetic", 3, ("gpc", "psd"))
     assert entry.application_id == "sliding_star"
-    assert rec.recording_id("synthetic", 4) != rec.recording_id("synthetic", 3)
+    assert rec.recording_id("synthetic", 4, ("gpc", "psd")) != entry.recording_id
+    assert rec.recording_id("synthetic", 3, ("gpc",)) != entry.recording_id
     assert rrc.RrdReader(rrd).blueprints(), "default blueprint missing"
 
 
