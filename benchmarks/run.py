@@ -202,11 +202,18 @@ def plant_alone(prep: runner.Prepared, steps: int, repeats: int) -> dict[str, An
         if best is None or np.median(us) < np.median(best):
             best = us
     us = best
+    zero = None
+    for _ in range(repeats):  # the wording: zero forces (the platform falls onto a drive limit)
+        plant.reset(y0)
+        z_us = samples(lambda: plant.step(np.zeros(3)), steps)
+        if zero is None or np.median(z_us) < np.median(zero):
+            zero = z_us
     m, d = plant.model, plant.data
     phys = per_call(lambda: mujoco.mj_step(m, d), 2000)
     kin_us = per_call(lambda: mujoco.mj_kinematics(m, d), 5000)
     meas = per_call(plant.measure, 2000)
-    return {"step_per_period": stats(us), "substeps": plant.n_sub, "mj_step": phys, "mj_kinematics": kin_us,
+    return {"step_per_period": stats(us), "step_per_period_zero_forces": stats(zero), "substeps": plant.n_sub,
+            "mj_step": phys, "mj_kinematics": kin_us,
             "measure": meas, "rtf": ts / (np.median(us) * 1e-6)}
 
 
@@ -546,6 +553,8 @@ def _main(args: argparse.Namespace) -> int:
                 + [["fastest", b["plant"], b["psd"], b["gpc"], b["recording"]]]))
     print(table("Plant alone (gravity-holding forces)", ["what", "median [us]", "note"], [
         ["Plant.step (one Ts)", plant_us, f"{alone['substeps']} substeps; RTF {alone['rtf']:.1f}"],
+        ["Plant.step, zero forces", alone["step_per_period_zero_forces"]["median_us"],
+         "the platform falls onto a drive limit; the targets use the gravity-holding row"],
         ["mj_step", alone["mj_step"]["median_us"], "one physics step (RK4)"],
         ["mj_kinematics", alone["mj_kinematics"]["median_us"], "per physics step, for the loop closure"],
         ["Plant.measure", alone["measure"]["median_us"], "encoders + forward kinematics"],
