@@ -596,7 +596,7 @@ static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
     self->m = self->rows_g + self->cols;
     self->coef = contiguous_doubles(coef, (npy_intp)3 * n * (SERIES_ORDER + 3), "coef");
     if (self->coef == NULL) return -1;
-    const npy_intp zsize = 1 + 2 * (npy_intp)n * 2 * nu;
+    const npy_intp zsize = 2 * (npy_intp)n * 2 * nu; /* H and H_sum by input column */
     self->qy = contiguous_doubles(qy, self->rows_g, "qy");
     self->qu = contiguous_doubles(qu, self->cols, "qu");
     if (self->qy == NULL || self->qu == NULL) return -1;
@@ -676,8 +676,9 @@ static void velocity_matrix_2(const Terms *t, double v0, double v1, const double
     }
 }
 
-/* SecondOrderPredictor.markov: free response (N, 2) into free, Markov parameters H_j and their
- * running sums (N, 2 nu) into h and h_sum (h_sum only if N_u < N). 0, or -1 beyond the radius. */
+/* SecondOrderPredictor.markov: free response (N, 2) into free, the Markov parameters H_j and
+ * their running sums into h and h_sum (h_sum only if N_u < N), stored by input column:
+ * h[c 2N + 2(j-1) + r] = H_j[r][c] (the columns of G, eq. (12)). 0, or -1 beyond the radius. */
 static int markov(GPCObject *self, const double a2[4], const double bg[2][3], const double d[2],
                   const double y[2], const double d1[2], double *free, double *h, double *h_sum) {
     const double ts = self->ts;
@@ -740,10 +741,14 @@ static int markov(GPCObject *self, const double a2[4], const double bg[2][3], co
         double *out = part == 0 ? h : h_sum;
         for (int i = 0; i < n; i++) {
             const double *row = coef + (size_t)((1 + part) * n + i) * stride;
-            for (int c = 0; c < 2 * nu; c++) {
-                double s = 0.0;
-                for (int r = 0; r < kk; r++) s += row[r] * prod[r * width + 2 + c];
-                out[(size_t)i * 2 * nu + c] = s;
+            double acc[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0}; /* H_(i+1) row-major (2, nu) */
+            for (int r = 0; r < kk; r++) {
+                const double a = row[r], *pr = prod + r * width + 2;
+                for (int c = 0; c < 2 * nu; c++) acc[c] += a * pr[c];
+            }
+            for (int c = 0; c < nu; c++) {
+                out[(size_t)c * 2 * n + 2 * i] = acc[c];
+                out[(size_t)c * 2 * n + 2 * i + 1] = acc[nu + c];
             }
         }
     }
@@ -844,11 +849,12 @@ static void present_state(const GPCObject *self, const double a[4][4], const dou
 }
 
 /* StackedCriterion.solve: the first moves V (N_u nu,) of (17)-(19) into v; 0, or -1 if the
- * stacked system may be rank deficient (the Python criterion then decides). z holds H, H_sum. */
+ * stacked system may be rank deficient (the Python criterion then decides). z holds H and H_sum
+ * by input column, as markov writes them. */
 static int criterion(GPCObject *self, const double *free, const double *w, double *v) {
     const int rg = self->rows_g, cols = self->cols, m = self->m;
     const int r0 = self->n_o * 2;
-    const npy_intp zsize = 1 + 2 * (npy_intp)self->n * 2 * self->nu;
+    const npy_intp zsize = 2 * (npy_intp)self->n * 2 * self->nu;
     double *z = self->z, *aug = self->aug;
     const double c = self->qy_common;
     const int common = !isnan(c);
@@ -857,23 +863,16 @@ static int criterion(GPCObject *self, const double *free, const double *w, doubl
     /* Qy G M (rows_g, cols), column by column into the F-ordered buffer, eq. (19): G is block
      * lower-triangular Toeplitz in the Markov parameters, block (i, l) = H_(i-l+1) (row i of the
      * outputs k+i+1, column l of the moves), and the last column, if N_u < N, holds the running
-     * sums (the inputs held beyond N_u, eq. (17)); the layout of StackedCriterion's gather. */
-    const int n = self->n, nu = self->nu, n_u = self->n_u;
-    const npy_intp off_sum = 1 + (npy_intp)n * 2 * nu;
+     * sums (the inputs held beyond N_u, eq. (17)); the layout of StackedCriterion's gather.
+     * Column (l, c) is input c's column of H shifted down by l blocks: zeros, then one copy. */
+    const int n = self->n, nu = self->nu, n_u = self->n_u, n_o = self->n_o;
     for (int col = 0; col < cols; col++) {
         const int l = col / nu, c = col % nu;
-        const npy_intp base = (l == n_u - 1 && n_u < n) ? off_sum : 1;
+        const double *src = z + ((l == n_u - 1 && n_u < n) ? (npy_intp)n * 2 * nu : 0) + (npy_intp)c * 2 * n;
         double *dst = aug + (size_t)col * m;
-        for (int i = self->n_o; i < n; i++) {
-            double *d2 = dst + 2 * (i - self->n_o);
-            if (i < l) {
-                d2[0] = d2[1] = 0.0;
-            } else {
-                const double *hb = z + base + (npy_intp)(i - l) * 2 * nu;
-                d2[0] = hb[c];
-                d2[1] = hb[nu + c];
-            }
-        }
+        const int first = l > n_o ? l : n_o; /* first block row i >= n_o with i >= l */
+        memset(dst, 0, (size_t)2 * (first - n_o) * sizeof(double));
+        memcpy(dst + 2 * (first - n_o), src + 2 * (first - l), (size_t)2 * (n - first) * sizeof(double));
         if (!common)
             for (int r = 0; r < rg; r++) dst[r] *= self->qy[r];
         /* [Qu | 0] below, eq. (19). */
@@ -1017,10 +1016,9 @@ static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nar
             d[0] = x[2], d[1] = x[3];
         }
     }
-    /* Z = [0, H_1 ... H_N, Hsum_1 ... Hsum_N], eqs. (10)-(12) / (14). */
+    /* H_1 ... H_N and their running sums, by input column, eqs. (10)-(12) / (14). */
     double *z = self->z;
-    z[0] = 0.0;
-    if (markov(self, a2, bg, d, yf, d1, free, z + 1, z + 1 + (npy_intp)n * 2 * nu) != 0) Py_RETURN_NONE;
+    if (markov(self, a2, bg, d, yf, d1, free, z, z + (npy_intp)n * 2 * nu) != 0) Py_RETURN_NONE;
     if (criterion(self, free, w, v) != 0) Py_RETURN_NONE; /* eqs. (17)-(19) */
     double designed[3] = {v[0], v[1], nu == 3 ? v[2] : 0.0};
     double u[3];
