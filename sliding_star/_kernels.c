@@ -14,14 +14,17 @@
  *   ForwardKinematics       <- sliding_star.kinematics.ForwardKinematics (the platform sensor)
  *   PSD.step                <- controllers.psd.PSD._control_fast
  *
- * tests/test_fast_path.py compares each kernel with its Python original (1e-9 relative; measured
- * about 1e-15). A kernel never raises for a numerical reason: it returns None when its Python
+ * tests/test_kernels.py compares each kernel with its Python original (1e-12 relative per
+ * evaluation, 1e-9 over closed loops in lockstep; measured about 1e-16 and 2e-12), and
+ * tests/test_fast_path.py holds the compiled controllers to the straightforward reference
+ * routes. A kernel never raises for a numerical reason: it returns None when its Python
  * original would take another route or raise (a point out of reach, a non-finite value, the
  * series radius of the closed-form prediction exceeded, a rank-deficient stacked system), and the
  * caller then runs the Python code, which produces the same result or the same error.
  *
- * LAPACK (dgeqrf, dtrtrs) is the one SciPy ships, taken from scipy.linalg.cython_lapack at import:
- * no library is linked at build time. Units and shapes are those of the Python originals.
+ * LAPACK's dgeqrf is the one SciPy ships, taken from scipy.linalg.cython_lapack at import (the
+ * module's only static state: a function pointer, set once): no library is linked at build time.
+ * Units and shapes are those of the Python originals.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -34,10 +37,7 @@
 
 /* ------------------------------------------------------------------------------- LAPACK */
 typedef void (*geqrf_t)(int *m, int *n, double *a, int *lda, double *tau, double *work, int *lwork, int *info);
-typedef void (*trtrs_t)(char *uplo, char *trans, char *diag, int *n, int *nrhs, double *a, int *lda, double *b,
-                        int *ldb, int *info);
 static geqrf_t dgeqrf_ = NULL;
-static trtrs_t dtrtrs_ = NULL;
 
 static void *lapack_function(PyObject *capi, const char *name) {
     PyObject *cap = PyDict_GetItemString(capi, name); /* borrowed */
@@ -55,9 +55,8 @@ static int load_lapack(void) {
     Py_DECREF(mod);
     if (capi == NULL) return -1;
     dgeqrf_ = (geqrf_t)lapack_function(capi, "dgeqrf");
-    dtrtrs_ = (trtrs_t)lapack_function(capi, "dtrtrs");
     Py_DECREF(capi);
-    return (dgeqrf_ != NULL && dtrtrs_ != NULL) ? 0 : -1;
+    return dgeqrf_ != NULL ? 0 : -1;
 }
 
 /* ------------------------------------------------------------------------ array helpers */
@@ -556,6 +555,7 @@ typedef struct {
     double qy_common;        /* the common output weight, NaN if the weights differ */
     double ts, eps, qu_min, qu_sq, tol;
     int n, n_o, n_u, nu, incremental, rows_g, cols, m, lwork;
+    int ready;                             /* 1 once __init__ has succeeded (buffers match sizes) */
     double *z, *aug, *tau, *work, *r_copy; /* workspaces */
     double *scratch;                       /* (SERIES_ORDER + 3, 2 + 2 nu): products of markov */
     double *wbuf, *freebuf, *vbuf;         /* w (2N), free response (2N), moves (cols) */
@@ -582,6 +582,7 @@ static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
     static char *kwlist[] = {"model", "n", "n_o", "n_u", "nu", "incremental", "ts", "eps",
                              "coef", "qy", "qu", "qy_common", NULL};
     PyObject *model, *coef, *qy, *qu;
+    self->ready = 0;
     if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOOd", kwlist, &ModelType, &model, &self->n, &self->n_o,
                                      &self->n_u, &self->nu, &self->incremental, &self->ts, &self->eps, &coef,
                                      &qy, &qu, &self->qy_common))
@@ -653,7 +654,14 @@ static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
         PyErr_NoMemory();
         return -1;
     }
+    self->ready = 1;
     return 0;
+}
+
+static int GPC_check_ready(const GPCObject *self) {
+    if (self->ready) return 0;
+    PyErr_SetString(PyExc_RuntimeError, "GPC kernel used before a successful __init__");
+    return -1;
 }
 
 /* velocity_matrix_2: a2 of (7)-(8) at y' = (v0, v1), row-major, from f_x = f(y, y'). */
@@ -927,6 +935,7 @@ static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nar
         PyErr_SetString(PyExc_TypeError, "step(y, p, pp, w, action[, past[, mask]]) takes 5 to 7 arguments");
         return NULL;
     }
+    if (GPC_check_ready(self) < 0) return NULL;
     double mask[3] = {1.0, 1.0, 1.0};
     const int masked = nargs == 7 && args[6] != Py_None;
     if (masked && read_vector(args[6], mask, 3, "mask") < 0) return NULL;
@@ -1052,6 +1061,7 @@ static PyObject *GPC_time_qr(GPCObject *self, PyObject *const *args, Py_ssize_t 
         PyErr_SetString(PyExc_TypeError, "time_qr(aug, repeats) takes 2 arguments");
         return NULL;
     }
+    if (GPC_check_ready(self) < 0) return NULL;
     const int m = self->m, ncol = self->cols + 1;
     PyObject *aobj = args[0];
     if (!PyArray_Check(aobj) || PyArray_TYPE((PyArrayObject *)aobj) != NPY_DOUBLE ||

@@ -197,9 +197,13 @@ def test_gpc_kernel_rejects_bad_arguments():
         ctrl._kernel.step(y, y, y, np.zeros((19, 2)), None)
     with pytest.raises(ValueError, match="p must have 2"):
         ctrl._kernel.step(y, np.zeros(3), y, np.zeros((20, 2)), None)
+    crit = ctrl._criterion
     with pytest.raises(ValueError, match="qu > 0"):
-        crit = ctrl._criterion
         kernels.GPC(MODEL.kernel, 20, 0, 20, 2, False, TS, 1e-8, ctrl._predictor._coef, crit.qy, 0.0 * crit.qu, 1.0)
+    with pytest.raises(TypeError, match="coef"):  # a failed re-initialisation leaves it unusable, not unsafe
+        ctrl._kernel.__init__(MODEL.kernel, 40, 0, 40, 2, False, TS, 1e-8, ctrl._predictor._coef, crit.qy, crit.qu, 1.0)
+    with pytest.raises(RuntimeError, match="before a successful __init__"):
+        ctrl._kernel.step(y, y, y, np.zeros((20, 2)), None)
 
 
 # ----------------------------------------------------------------------------------- PSD
