@@ -7,6 +7,7 @@
  *   Model.evaluate_terms   <- sliding_star.model.RobotModel.evaluate (eqs. (1)-(6))
  *   terms_f, distribute     <- sliding_star.model.ModelTerms.f / .distribute / .project_range
  *   velocity_matrix_2       <- controllers.linearization.velocity_matrix_2 (eqs. (7)-(9))
+ *   series                  <- controllers.gpc.SecondOrderPredictor._series
  *   markov                  <- controllers.gpc.SecondOrderPredictor.markov (eqs. (10)-(12), (14))
  *   discrete_model          <- controllers.gpc.SecondOrderPredictor.discrete (eq. (10))
  *   present_state           <- controllers.gpc_full.FullActionGPC._present_state (delayed readings)
@@ -684,6 +685,27 @@ static void velocity_matrix_2(const Terms *t, double v0, double v1, const double
     }
 }
 
+/* SecondOrderPredictor._series: alpha = A2 Ts (row-major), its trace and determinant, and the
+ * series order; 0, or -1 if N |alpha| > SERIES_RADIUS. Shared by markov and discrete_model. */
+static int series(const GPCObject *self, const double a2[4], double al[4], double *tr, double *det, int *order) {
+    const double ts = self->ts;
+    al[0] = a2[0] * ts, al[1] = a2[1] * ts, al[2] = a2[2] * ts, al[3] = a2[3] * ts;
+    const double radius = fmax(fabs(al[0]) + fabs(al[2]), fabs(al[1]) + fabs(al[3]));
+    if (!(radius * self->n <= SERIES_RADIUS)) return -1;
+    *tr = al[0] + al[3];
+    *det = al[0] * al[3] - al[1] * al[2];
+    /* Series order: smallest K with (N |alpha|)^(K+1) / (K+1)! < 1e-17 (the terms left out). */
+    const double x = radius * self->n;
+    int k = 0;
+    double term = x;
+    while (k < SERIES_ORDER && term > 1e-17) {
+        k += 1;
+        term *= x / (k + 1);
+    }
+    *order = k;
+    return 0;
+}
+
 /* SecondOrderPredictor.markov: free response (N, 2) into free, the Markov parameters H_j and
  * their running sums into h and h_sum (h_sum only if N_u < N), stored by input column:
  * h[c 2N + 2(j-1) + r] = H_j[r][c] (the columns of G, eq. (12)). 0, or -1 beyond the radius. */
@@ -691,18 +713,10 @@ static int markov(GPCObject *self, const double a2[4], const double bg[2][3], co
                   const double y[2], const double d1[2], double *free, double *h, double *h_sum) {
     const double ts = self->ts;
     const int n = self->n, nu = self->nu, width = 2 + 2 * nu;
-    const double a11 = a2[0] * ts, a12 = a2[1] * ts, a21 = a2[2] * ts, a22 = a2[3] * ts;
-    const double radius = fmax(fabs(a11) + fabs(a21), fabs(a12) + fabs(a22));
-    if (!(radius * n <= SERIES_RADIUS)) return -1;
-    const double tr = a11 + a22, det = a11 * a22 - a12 * a21;
-    /* Series order: smallest K with (N |alpha|)^(K+1) / (K+1)! < 1e-17 (the terms left out). */
-    const double x = radius * n;
-    int order = 0;
-    double term = x;
-    while (order < SERIES_ORDER && term > 1e-17) {
-        order += 1;
-        term *= x / (order + 1);
-    }
+    double al[4], tr, det;
+    int order;
+    if (series(self, a2, al, &tr, &det, &order) != 0) return -1;
+    const double a11 = al[0], a12 = al[1], a21 = al[2], a22 = al[3];
     /* Basis rows: [j-term; constant; alpha (scaled d, Ts^2 Bg); (scaled d, Ts^2 Bg)]. */
     const double t2 = ts * ts;
     const double ds0 = self->incremental ? t2 * d[0] : ts * d[0], ds1 = self->incremental ? t2 * d[1] : ts * d[1];
@@ -770,17 +784,10 @@ static int discrete_model(const GPCObject *self, const double a2[4], const doubl
                           double b[4][3]) {
     const double ts = self->ts;
     const int nu = self->nu;
-    const double a11 = a2[0] * ts, a12 = a2[1] * ts, a21 = a2[2] * ts, a22 = a2[3] * ts;
-    const double radius = fmax(fabs(a11) + fabs(a21), fabs(a12) + fabs(a22));
-    if (!(radius * self->n <= SERIES_RADIUS)) return -1;
-    const double tr = a11 + a22, det = a11 * a22 - a12 * a21;
-    const double x = radius * self->n;
-    int order = 0;
-    double term = x;
-    while (order < SERIES_ORDER && term > 1e-17) {
-        order += 1;
-        term *= x / (order + 1);
-    }
+    double al4[4], tr, det;
+    int order;
+    if (series(self, a2, al4, &tr, &det, &order) != 0) return -1;
+    const double a11 = al4[0], a12 = al4[1], a21 = al4[2], a22 = al4[3];
     /* exp(alpha), phi1, phi2 = sum c_m alpha^m, alpha^m = p_m alpha + q_m I. */
     double sa[3] = {0.0, 0.0, 0.0}, si[3] = {0.0, 0.0, 0.0};
     double p = 0.0, q = 1.0, fact = 1.0;

@@ -209,62 +209,20 @@ def _inner(ctrl):
     return getattr(ctrl, "inner", ctrl)
 
 
-@pytest.mark.parametrize("name, params", LOCKSTEP)
-def test_fast_controller_in_lockstep_with_its_reference(name, params):
-    """Both routes see the same measurements (the plant driven by the fast one), per step."""
+def _lockstep(name: str, params: dict, steps: int, plant: Plant | None = None, fault_at: int | None = None):
+    """The fast route and the reference route of one controller on the same measurements (the
+    plant driven by the fast one), compared at every step; with ``fault_at`` drive 2 fails then
+    (force zero) and both are told. Yields (k, fast, ref, u_fast) after each step's check."""
     fast, ref = controllers.make(name, **params), controllers.make(name, **params)
     fast.reset(MODEL, TS)
     ref.reset(MODEL, TS)
     _inner(ref).use_fast_path = False
-    plant = Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry)
+    plant = plant if plant is not None else Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry)
     n = fast.horizon
-    w, v, a = reference_motion(np.arange(300 + n + 1) * TS)
+    w, v, a = reference_motion(np.arange(steps + n + 1) * TS)
     plant.reset(w[0])
-    for k in range(300):
-        m = plant.measure()
-        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
-        u_fast, u_ref = fast.control(k, m, win), ref.control(k, m, win)
-        assert close(u_fast, u_ref), (k, u_fast, u_ref)
-        plant.step(u_fast)
-
-
-@pytest.mark.parametrize("name, params", [("gpc", {}), ("gpc-incremental", {}), ("gpc", {"design": "drives"}),
-                                          ("gpc-incremental", {"design": "drives"})])
-def test_fast_controller_in_lockstep_with_its_reference_under_a_sensor_delay(name, params):
-    """A plant whose encoders lag 2 samples; the age of each reading from its time stamp."""
-    fast, ref = controllers.make(name, **params), controllers.make(name, **params)
-    fast.reset(MODEL, TS)
-    ref.reset(MODEL, TS)
-    ref.use_fast_path = False
-    plant = Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry,
-                            effects=PlantEffects(sensors=SensorConfig(delay=2)))
-    n = fast.horizon
-    w, v, a = reference_motion(np.arange(200 + n + 1) * TS)
-    plant.reset(w[0])
-    for k in range(200):
-        m = plant.measure()
-        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
-        u_fast, u_ref = fast.control(k, m, win), ref.control(k, m, win)
-        assert fast._age == ref._age == min(k, 2)
-        assert close(u_fast, u_ref), (k, u_fast, u_ref)
-        plant.step(u_fast)
-
-
-@pytest.mark.parametrize("name, params", [("gpc", {}), ("gpc", {"design": "drives"}), ("gpc-incremental", {}),
-                                          ("gpc-incremental", {"design": "drives", "delay": 1})])
-def test_fault_aware_controller_in_lockstep_with_its_reference(name, params):
-    """Drive 2 fails (force zero) at step 80 and both are told: the rows of J of the lost drive
-    zeroed on the fast path (``ModelTerms.restricted``) and on the reference route."""
-    fast, ref = (controllers.make(name, fault_aware=True, **params) for _ in range(2))
-    fast.reset(MODEL, TS)
-    ref.reset(MODEL, TS)
-    ref.use_fast_path = False
-    plant = Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry)
-    n = fast.horizon
-    w, v, a = reference_motion(np.arange(200 + n + 1) * TS)
-    plant.reset(w[0])
-    for k in range(200):
-        if k == 80:
+    for k in range(steps):
+        if k == fault_at:
             plant.fail_drive(2, "zero")
             fast.notify_fault(2, "zero")
             ref.notify_fault(2, "zero")
@@ -272,9 +230,35 @@ def test_fault_aware_controller_in_lockstep_with_its_reference(name, params):
         win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
         u_fast, u_ref = fast.control(k, m, win), ref.control(k, m, win)
         assert close(u_fast, u_ref), (k, u_fast, u_ref)
+        yield k, fast, ref, u_fast
+        plant.step(u_fast)
+
+
+@pytest.mark.parametrize("name, params", LOCKSTEP)
+def test_fast_controller_in_lockstep_with_its_reference(name, params):
+    """Both routes see the same measurements (the plant driven by the fast one), per step."""
+    for _ in _lockstep(name, params, 300):
+        pass
+
+
+@pytest.mark.parametrize("name, params", [("gpc", {}), ("gpc-incremental", {}), ("gpc", {"design": "drives"}),
+                                          ("gpc-incremental", {"design": "drives"})])
+def test_fast_controller_in_lockstep_with_its_reference_under_a_sensor_delay(name, params):
+    """A plant whose encoders lag 2 samples; the age of each reading from its time stamp."""
+    plant = Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry, effects=PlantEffects(sensors=SensorConfig(delay=2)))
+    for k, fast, ref, _ in _lockstep(name, params, 200, plant):
+        assert fast._age == ref._age == min(k, 2)
+
+
+@pytest.mark.parametrize("name, params", [("gpc", {}), ("gpc", {"design": "drives"}), ("gpc-incremental", {}),
+                                          ("gpc-incremental", {"design": "drives", "delay": 1})])
+def test_fault_aware_controller_in_lockstep_with_its_reference(name, params):
+    """Drive 2 fails (force zero) at step 80 and both are told: the rows of J of the lost drive
+    zeroed on the fast path (``ModelTerms.restricted``) and on the reference route."""
+    for k, fast, _, u_fast in _lockstep(name, {"fault_aware": True, **params}, 200, fault_at=80):
         if k >= 80:
             assert abs(u_fast[1]) < 1e-9  # nothing asked of the lost drive
-        plant.step(u_fast)
+    assert not fast.drives.all_active
 
 
 @pytest.mark.parametrize("label", list(CASES))
