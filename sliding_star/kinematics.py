@@ -249,7 +249,6 @@ def null_directions(geom: Geometry, y: np.ndarray) -> np.ndarray:
     """
     y = np.asarray(y, dtype=float).reshape(-1, 2)
     rel = y[:, None, :] - geom.p0[None]  # (K, 3, 2)
-    a = np.einsum("kij,ij->ki", rel, geom.e)
     b = np.einsum("kij,ij->ki", rel, geom.n)
     disc = geom.length**2 - b**2
     if not np.all(disc > 0.0):

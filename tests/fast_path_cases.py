@@ -63,6 +63,33 @@ def reference_motion(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return p, np.zeros_like(p), np.zeros_like(p)
 
 
+def lockstep(first, second, steps: int, plant: Plant | None = None, fault: tuple[int, int] | None = None,
+             strided: bool = False):
+    """Two reset controllers on the same measurements, the plant driven by the first.
+
+    Yields ``(k, u_first, u_second)`` at every step before the plant steps; the caller compares.
+    ``fault = (k, drive)``: that drive fails then (force zero) and both are told. ``strided``:
+    the reference positions come as a non-contiguous view (as a user's trajectory may give them).
+    """
+    plant = plant if plant is not None else Plant.from_mjcf(ts=TS)  # the nominal robot: sensor = own geometry
+    n = first.horizon
+    w, v, a = reference_motion(np.arange(steps + n + 1) * TS)
+    if strided:
+        w = np.column_stack([w[:, 0], np.zeros(len(w)), w[:, 1]])[:, ::2]
+        assert not w.flags.c_contiguous
+    plant.reset(w[0])
+    for k in range(steps):
+        if fault is not None and k == fault[0]:
+            plant.fail_drive(fault[1], "zero")
+            first.notify_fault(fault[1], "zero")
+            second.notify_fault(fault[1], "zero")
+        m = plant.measure()
+        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
+        u_first, u_second = first.control(k, m, win), second.control(k, m, win)
+        yield k, u_first, u_second
+        plant.step(u_first)
+
+
 def run_case(label: str, steps: int = STEPS) -> dict[str, np.ndarray]:
     """Close the loop of one case; the commanded forces and the measurements per step."""
     name, params, pert = CASES[label]

@@ -19,10 +19,9 @@ from scipy.optimize import lsq_linear
 
 import controllers
 from controllers import gpc
-from controllers.base import ReferenceWindow
 from controllers.linearization import difference_linearization, velocity_matrix_2
 import fast_path_cases
-from fast_path_cases import CASES, REFERENCE, TS, reference_motion, run_case
+from fast_path_cases import CASES, REFERENCE, TS, lockstep, run_case
 from sliding_star import kinematics as kin
 from sliding_star.effects import PlantEffects, SensorConfig
 from sliding_star.errors import NumericalError, WorkspaceError
@@ -210,28 +209,16 @@ def _inner(ctrl):
 
 
 def _lockstep(name: str, params: dict, steps: int, plant: Plant | None = None, fault_at: int | None = None):
-    """The fast route and the reference route of one controller on the same measurements (the
-    plant driven by the fast one), compared at every step; with ``fault_at`` drive 2 fails then
-    (force zero) and both are told. Yields (k, fast, ref, u_fast) after each step's check."""
+    """The fast route and the reference route of one controller in lockstep (``lockstep``),
+    compared at every step; with ``fault_at`` drive 2 fails then. Yields (k, fast, ref, u_fast)."""
     fast, ref = controllers.make(name, **params), controllers.make(name, **params)
     fast.reset(MODEL, TS)
     ref.reset(MODEL, TS)
     _inner(ref).use_fast_path = False
-    plant = plant if plant is not None else Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry)
-    n = fast.horizon
-    w, v, a = reference_motion(np.arange(steps + n + 1) * TS)
-    plant.reset(w[0])
-    for k in range(steps):
-        if k == fault_at:
-            plant.fail_drive(2, "zero")
-            fast.notify_fault(2, "zero")
-            ref.notify_fault(2, "zero")
-        m = plant.measure()
-        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
-        u_fast, u_ref = fast.control(k, m, win), ref.control(k, m, win)
+    fault = (fault_at, 2) if fault_at is not None else None
+    for k, u_fast, u_ref in lockstep(fast, ref, steps, plant, fault):
         assert close(u_fast, u_ref), (k, u_fast, u_ref)
         yield k, fast, ref, u_fast
-        plant.step(u_fast)
 
 
 @pytest.mark.parametrize("name, params", LOCKSTEP)

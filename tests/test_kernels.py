@@ -17,7 +17,7 @@ import pytest
 import controllers
 from controllers.base import ReferenceWindow
 from controllers.gravity import gravity_compensation
-from fast_path_cases import TS, random_positions, reference_motion
+from fast_path_cases import TS, lockstep, random_positions, reference_motion
 from sliding_star import compiled
 from sliding_star import kinematics as kin
 from sliding_star.errors import NumericalError, WorkspaceError
@@ -101,31 +101,17 @@ def _pair(name: str, params: dict):
 
 
 def _lockstep(name: str, params: dict, steps: int = 250, strided: bool = False, fault_at: int | None = None):
-    """Both routes on the same measurements (the plant driven by the compiled one), per step;
-    with ``fault_at`` drive 3 fails then (force zero) and both controllers are told."""
+    """The compiled and the Python route in lockstep (``lockstep``): forces, designed inputs and
+    the incremental action compared at every step; with ``fault_at`` drive 3 fails then."""
     a, b = _pair(name, params)
     inner_a, inner_b = getattr(a, "inner", a), getattr(b, "inner", b)
     assert inner_a._kernel is not None, "the compiled route must exist for this case"
-    plant = Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry)
-    n = a.horizon
-    w, v, acc = reference_motion(np.arange(steps + n + 1) * TS)
-    if strided:  # positions as a non-contiguous view, as a user's trajectory might give them
-        w = np.column_stack([w[:, 0], np.zeros(len(w)), w[:, 1]])[:, ::2]
-        assert not w.flags.c_contiguous
-    plant.reset(w[0])
-    for k in range(steps):
-        if k == fault_at:
-            plant.fail_drive(3, "zero")
-            a.notify_fault(3, "zero")
-            b.notify_fault(3, "zero")
-        m = plant.measure()
-        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], acc[k + 1 : k + 1 + n])
-        u_a, u_b = a.control(k, m, win), b.control(k, m, win)
+    fault = (fault_at, 3) if fault_at is not None else None
+    for k, u_a, u_b in lockstep(a, b, steps, fault=fault, strided=strided):
         assert close(u_a, u_b, 1e-9), (k, u_a, u_b)
         assert close(inner_a._designed[-1], inner_b._designed[-1], 1e-9)
         if inner_a._action is not None:
             assert close(inner_a._action, inner_b._action, 1e-9)
-        plant.step(u_a)
     return a
 
 
