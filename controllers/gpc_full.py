@@ -245,11 +245,19 @@ class FullActionGPC:
                                  f"t = {t!r} s (expected 0 ... {MAX_DELAY}); pass delay = d explicitly")
         return int(round(lag))
 
+    def _inputs_since(self) -> np.ndarray:
+        """The inputs designed since a reading d = ``_age`` samples old (d, nu), oldest first;
+        zeros for the steps before the first (the run started at rest)."""
+        past = np.zeros((self._age, self._nu))
+        since = list(self._designed)[-self._age:] if self._age else []
+        if since:
+            past[self._age - len(since):] = since
+        return past
+
     def _present_state(self, a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """X̂(k) from the state X(k-d) of a reading d = ``_age`` samples old and the designed
-        inputs since (none before the first step: the run started at rest)."""
-        past = list(self._designed)[-self._age:] if self._age else []
-        for v in [np.zeros(b.shape[1])] * (self._age - len(past)) + past:
+        """X̂(k) from the state X(k-d) of a reading d = ``_age`` samples old and the inputs
+        designed since (``_inputs_since``)."""
+        for v in self._inputs_since():
             x = a @ x + b @ v  # X(j+1) = A X(j) + B v(j), eq. (10), self-inserted as in (11)
         return x
 
@@ -267,12 +275,7 @@ class FullActionGPC:
         hist = self._y_hist
         if self._kernel is not None and self.use_compiled and self.use_fast_path:
             p = hist[0] if hist else y
-            past = None
-            if age:  # the inputs designed since the reading, oldest first (zeros before the first step)
-                past = np.zeros((age, self._nu))
-                since = list(self._designed)[-age:]
-                if since:
-                    past[age - len(since):] = since
+            past = self._inputs_since() if age else None  # a delayed reading, eqs. (10)-(11)
             mask = None if self.drives.all_active else self.drives.mask  # fault_aware, drives lost
             out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, self._action, past, mask)  # or None
             if out is not None:  # None: the kernel declines, the Python code decides
