@@ -1,10 +1,13 @@
-"""Controllers: the API and registry (``controllers.base``), the GPC core (``controllers.gpc``),
-full-action and incremental GPC, the PSD baseline and gravity compensation.
+"""Controllers: the API (``controllers.api``) and registry (``controllers.registry``), the GPC
+core (``controllers.gpc``), full-action and incremental GPC, the PSD baseline and gravity
+compensation.
 
-Importing the package registers ``gpc``, ``gpc-incremental``, ``psd`` and ``gravity``.
+Importing the package registers ``gpc``, ``gpc-incremental``, ``psd`` and ``gravity`` (and the
+composition ``NAME+gravity``).
 """
 
-from controllers.base import Controller, ReferenceWindow, available, make, register
-from controllers import gpc_full, gpc_incremental, gravity, psd  # noqa: F401  (register the controllers)
+from controllers.api import Controller, ReferenceWindow
+from controllers.registry import available, factory, make, register
+from controllers import gpc_controller, gravity, psd  # noqa: F401  (register the controllers)
 
-__all__ = ["Controller", "ReferenceWindow", "available", "make", "register"]
+__all__ = ["Controller", "ReferenceWindow", "available", "factory", "make", "register"]

@@ -16,8 +16,8 @@ import math
 
 import numpy as np
 
-from controllers.base import Controller, ReferenceWindow, register
-from controllers.gpc_full import check_ts
+from controllers.api import Controller, ReferenceWindow, check_ts, notify_fault
+from controllers.registry import register, register_composition
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
@@ -37,7 +37,7 @@ def gravity_compensation(model: RobotModel, y: np.ndarray) -> np.ndarray:
         u = model.kernel.gravity(x, z)  # eq. (6) with F = 0, compiled; None: out of reach
         if u is not None:
             return u
-    return np.array(model.evaluate(y).distribute(0.0, 0.0))  # eq. (6) with F = 0 (one-pass model)
+    return model.distribute(y, np.zeros(2))  # eq. (6) with F = 0 (raises what the kernel declines)
 
 
 class GravityCompensation:
@@ -68,7 +68,7 @@ class GravityCompensated:
     Parameters
     ----------
     inner : Controller
-        Any controller following the protocol of ``controllers.base``.
+        Any controller following the protocol of ``controllers.api``.
     """
 
     def __init__(self, inner: Controller) -> None:
@@ -97,8 +97,6 @@ class GravityCompensated:
 
     def notify_fault(self, drive: int, kind: str) -> None:
         """Forward a drive fault to the wrapped controller (if it takes notifications)."""
-        from controllers.base import notify_fault
-
         notify_fault(self.inner, drive, kind)
 
 
@@ -106,3 +104,6 @@ class GravityCompensated:
 def make_gravity() -> GravityCompensation:
     """Gravity compensation alone."""
     return GravityCompensation()
+
+
+register_composition("gravity", GravityCompensated)  # "NAME+gravity"

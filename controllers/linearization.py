@@ -26,7 +26,7 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["Linearization", "difference_linearization", "velocity_matrix_2", "DEFAULT_EPSILON"]
+__all__ = ["Linearization", "difference_linearization", "DEFAULT_EPSILON"]
 
 #: Default replacement for zero velocity components [m/s].
 DEFAULT_EPSILON = 1e-8
@@ -111,48 +111,3 @@ def difference_linearization(
     a_c[n:, :n] = a1
     a_c[n:, n:] = a2
     return Linearization(f=f_x, a1=a1, a2=a2, a_c=a_c)
-
-
-def velocity_matrix_2(
-    fun: Callable[[float, float], tuple[float, float]],
-    v0: float,
-    v1: float,
-    f_x: tuple[float, float],
-    eps: float = DEFAULT_EPSILON,
-) -> tuple[float, float, float, float]:
-    """``a2`` of (7)-(8) for two velocities, on plain floats (the fast path of the GPC).
-
-    The same differences, in the same order and with the same treatment of zeros, as
-    ``difference_linearization`` with n = 2 (its reference, compared in
-    ``tests/test_fast_path.py``), for a ``fun(v0, v1) -> (f0, f1)`` at a fixed position.
-
-    Parameters
-    ----------
-    fun : callable
-        ``fun(v0, v1)`` = f(y, y') at the fixed y, with ``fun(0, 0) = 0``.
-    v0, v1 : float
-        Velocity components [m/s].
-    f_x : (float, float)
-        ``fun(v0, v1)``.
-    eps : float
-        Replacement of zero velocity components [m/s].
-
-    Returns
-    -------
-    (float, float, float, float)
-        a2 row-major: a2[0, 0], a2[0, 1], a2[1, 0], a2[1, 1] [1/s].
-    """
-    # Column 0: f(y, y'_0, y'_1) - f(y, 0, y'_1), divided by y'_0 (or eps), eq. (8).
-    lo = fun(0.0, v1) if v1 != 0.0 else (0.0, 0.0)  # f(y, 0) = 0
-    if abs(v0) < eps:
-        hi = fun(eps, v1)
-        c00, c10 = (hi[0] - lo[0]) / eps, (hi[1] - lo[1]) / eps
-    else:
-        c00, c10 = (f_x[0] - lo[0]) / v0, (f_x[1] - lo[1]) / v0
-    # Column 1: f(y, 0, y'_1) - f(y, 0, 0), divided by y'_1 (or eps), eq. (8).
-    if abs(v1) < eps:
-        hi = fun(0.0, eps)
-        c01, c11 = hi[0] / eps, hi[1] / eps
-    else:
-        c01, c11 = lo[0] / v1, lo[1] / v1
-    return c00, c01, c10, c11

@@ -15,7 +15,7 @@ limit and the error would drive it further out, the integration step is undone. 
 error the three drives' references are inconsistent with the true robot, the integrators fight
 each other and run away (the documented failure mode).
 
-Default tuning (SPEC §5): pole placement per drive on the drive-space inertia m at home, the
+Default tuning: pole placement per drive on the drive-space inertia m at home, the
 diagonal of ``J⁺ᵀ (RᵀMR) J⁺`` (1.74 kg for the shipped robot; the inertia one drive sees when
 the others move consistently), with the closed loop ``m s^3 + Kd s^2 + Kp s + Ki`` given a
 triple pole at -ω: Kp = 3 m ω², Ki = m ω³, Kd = 3 m ω, ω = 100 rad/s at Ts = 2 ms (ω Ts = 0.2,
@@ -31,9 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.base import ReferenceWindow, register
-from controllers.gpc_full import check_ts, window_positions
-from sliding_star.compiled import kernels
+from controllers.api import ReferenceWindow, check_backend, check_ts, window_positions
+from controllers.registry import register
+from sliding_star.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
@@ -72,6 +72,9 @@ class PSDConfig:
         Derivative filter time constant [s], >= 0; None: Ts/2.
     anti_windup : bool
         Clamp the integrators while the output saturates (default True).
+    backend : {"auto", "reference", "compiled"}
+        ``"reference"``: the law below in numpy; ``"compiled"``: ``sliding_star._kernels.PSD``
+        (the same forces to 1e-9); ``"auto"``: compiled where the kernels are built.
     """
 
     omega: float = 100.0
@@ -81,6 +84,7 @@ class PSDConfig:
     kd: float | None = None
     t_f: float | None = None
     anti_windup: bool = True
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         _check_nonneg("omega", self.omega, allow_none=False, positive=True)
@@ -89,6 +93,7 @@ class PSDConfig:
             _check_nonneg(name, getattr(self, name))
         if not isinstance(self.anti_windup, bool):
             raise ParameterError(f"PSD parameter anti_windup must be true or false, got {self.anti_windup!r}")
+        check_backend(self.backend)
 
 
 class PSD:
@@ -108,10 +113,8 @@ class PSD:
     def __init__(self, config: PSDConfig | None = None) -> None:
         self.config = config if config is not None else PSDConfig()
         self._model: RobotModel | None = None
-        #: Plain-float fast path (True) or the array reference (False); same results.
-        self.use_fast_path = True
-        #: Run the fast path compiled (``sliding_star._kernels``) where it is built.
-        self.use_compiled = True
+        #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
+        self.backend = ""
 
     def reset(self, model: RobotModel, ts: float) -> None:
         """Compute the gains for the nominal model and Ts [s]; clear the integrators and filters."""
@@ -131,9 +134,12 @@ class PSD:
         self._state = np.zeros(10)
         self._d, self.integrator, self._e_prev = self._state[0:3], self._state[3:6], self._state[6:9]
         self._kernel = None
-        if model.kernel is not None:  # the fast path compiled (sliding_star._kernels), same state
+        if cfg.backend == "compiled" and model.kernel is None:
+            raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
+        if cfg.backend != "reference" and model.kernel is not None:  # compiled, on the same state array
             self._kernel = kernels.PSD(model.kernel, self.kp, self.ki, self.kd, self._ts, self._alpha,
                                        self._limit.tolist(), bool(cfg.anti_windup), self._state)
+        self.backend = "compiled" if self._kernel is not None else "reference"
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Drive forces u(k) (3,) [N] from the encoders and the drive references IK(w(k+1))."""
@@ -147,15 +153,13 @@ class PSD:
             w1 = w[0]
         else:
             w1 = window_positions(reference, 1)[0]
-        if self.use_fast_path:
-            if self._kernel is not None and self.use_compiled:
-                wx, wz = w1.tolist()
-                u = self._kernel.step(q, wx, wz)  # None: w(k+1) out of reach (raised below)
-                if u is not None:
-                    if not math.isfinite(sum(u.tolist())):  # |u| <= limit unless NaN
-                        raise NumericalError(f"PSD: non-finite drive forces at step {k}")
-                    return u
-            return self._control_fast(k, q, w1)
+        if self._kernel is not None:
+            wx, wz = w1.tolist()
+            u = self._kernel.step(q, wx, wz)  # None: w(k+1) out of reach (the reference raises)
+            if u is not None:
+                if not math.isfinite(sum(u.tolist())):  # |u| <= limit unless NaN
+                    raise NumericalError(f"PSD: non-finite drive forces at step {k}")
+                return u
         q_ref = self._model.inverse_kinematics(w1)
         e = q_ref - q
         e_prev = e if not self._state[9] else self._e_prev
@@ -175,36 +179,6 @@ class PSD:
             raise NumericalError(f"PSD: non-finite drive forces at step {k}")
         return u
 
-    def _control_fast(self, k: int, q: np.ndarray, w1: np.ndarray) -> np.ndarray:
-        """The same law on plain floats (one-pass inverse kinematics ``RobotModel.evaluate``)."""
-        q_ref = self._model.inverse_kinematics_fast(w1)
-        e = [r - m for r, m in zip(q_ref, q.tolist())]
-        e_prev = e if not self._state[9] else self._e_prev.tolist()
-        ts, alpha, kp, ki, kd = self._ts, self._alpha, self.kp, self.ki, self.kd
-        clamp = self.config.anti_windup
-        d_new, i_out, u_out = [], [], []
-        for ei, epi, di, ii, lim in zip(e, e_prev, self._d.tolist(), self.integrator.tolist(), self._limit.tolist()):
-            di = alpha * di + (1.0 - alpha) * kd * (ei - epi) / ts  # filtered D
-            i_new = ii + ki * ts * ei
-            ui = kp * ei + i_new + di
-            # Clamping: hold the integrator where it would push a saturated output further out.
-            if clamp and abs(ui) > lim and _sign(ui) == _sign(ei):
-                i_new = ii
-                ui = kp * ei + i_new + di
-            d_new.append(di)
-            i_out.append(i_new)
-            u_out.append(min(max(ui, -lim), lim))
-        self._d[:], self.integrator[:], self._e_prev[:], self._state[9] = d_new, i_out, e, 1.0
-        u = np.array(u_out)
-        if not np.isfinite(u).all():
-            raise NumericalError(f"PSD: non-finite drive forces at step {k}")
-        return u
-
-
-def _sign(v: float) -> float:
-    """np.sign on a float (0 for 0, NaN for NaN)."""
-    return (v > 0.0) - (v < 0.0) if v == v else v
-
 
 @register("psd")
 def make_psd(
@@ -215,6 +189,8 @@ def make_psd(
     kd: float | None = None,
     t_f: float | None = None,
     anti_windup: bool = True,
+    backend: str = "auto",
 ) -> PSD:
     """Decentralised PID; parameters as in ``PSDConfig``."""
-    return PSD(PSDConfig(omega=omega, mass=mass, kp=kp, ki=ki, kd=kd, t_f=t_f, anti_windup=anti_windup))
+    return PSD(PSDConfig(omega=omega, mass=mass, kp=kp, ki=ki, kd=kd, t_f=t_f, anti_windup=anti_windup,
+                         backend=backend))

@@ -1,31 +1,32 @@
 /*
- * sliding_star._kernels: the compiled fast paths of issue 7.
+ * sliding_star._kernels: the compiled implementations of the robot model, the platform sensor,
+ * the PSD and the GPC step.
  *
- * Every function here is a transcription, in the same order of operations, of a Python fast
- * path that stays in the package as the readable reference and the fallback:
+ * Each kernel computes, in closed form and on fixed structures, what a readable reference in
+ * the Python package computes with numpy and SciPy:
  *
- *   Model.evaluate_terms   <- sliding_star.model.RobotModel.evaluate (eqs. (1)-(6))
- *   terms_f, distribute     <- sliding_star.model.ModelTerms.f / .distribute / .project_range
- *   velocity_matrix_2       <- controllers.linearization.velocity_matrix_2 (eqs. (7)-(9))
- *   series                  <- controllers.gpc.SecondOrderPredictor._series
- *   markov                  <- controllers.gpc.SecondOrderPredictor.markov (eqs. (10)-(12), (14))
- *   discrete_model          <- controllers.gpc.SecondOrderPredictor.discrete (eq. (10))
- *   present_state           <- controllers.gpc_full.FullActionGPC._present_state (delayed readings)
- *   criterion               <- controllers.gpc.StackedCriterion.solve (eqs. (17)-(19))
- *   ForwardKinematics       <- sliding_star.kinematics.ForwardKinematics (the platform sensor)
- *   PSD.step                <- controllers.psd.PSD._control_fast
+ *   Model.evaluate / gravity / inverse_kinematics <- sliding_star.model.RobotModel (eqs. (1)-(6))
+ *   ForwardKinematics                             <- sliding_star.kinematics.forward_kinematics
+ *   PSD.step                                      <- controllers.psd.PSD (backend "reference")
+ *   GPC.step                                      <- controllers.gpc_controller.GPC (backend
+ *                                                    "reference"): the difference linearization
+ *                                                    (7)-(9), the prediction (10)-(12), (14) by the
+ *                                                    series of controllers.predictor, the delayed
+ *                                                    state (controllers.delay), the stacked QR of
+ *                                                    (19) and the distribution (6)
  *
- * tests/test_kernels.py compares each kernel with its Python original (1e-12 relative per
- * evaluation, 1e-9 over closed loops in lockstep; measured about 1e-16 and 2e-12), and
- * tests/test_fast_path.py holds the compiled controllers to the straightforward reference
- * routes. A kernel never raises for a numerical reason: it returns None when its Python
- * original would take another route or raise (a point out of reach, a non-finite value, the
- * series radius of the closed-form prediction exceeded, a rank-deficient stacked system), and the
- * caller then runs the Python code, which produces the same result or the same error.
+ * tests/test_kernels.py compares each kernel with its reference (1e-12 relative per
+ * evaluation) and tests/test_fast_path.py the compiled controllers with the reference ones in
+ * closed loops (1e-9). A kernel never raises for a numerical reason: it returns None where it
+ * cannot give the reference's answer (a point out of reach, a non-finite value, the series
+ * radius of the closed-form prediction exceeded, a possibly rank-deficient stacked system), and
+ * the caller then runs the reference, which produces the same result or the error.
+ * Every constructor takes plain numbers and arrays (the robot's geometry and inertias, the
+ * controller's horizons, weights and series coefficients); no Python object's state is read.
  *
  * LAPACK's dgeqrf is the one SciPy ships, taken from scipy.linalg.cython_lapack at import (the
  * module's only static state: a function pointer, set once): no library is linked at build time.
- * Units and shapes are those of the Python originals.
+ * Units and shapes are those of the Python references.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -85,6 +86,21 @@ static int read_vector(PyObject *obj, double *out, npy_intp n, const char *what)
     return 0;
 }
 
+/* Read n doubles from any array-like of n numbers (any shape, e.g. (3, 2) row-major). */
+static int read_flat(PyObject *obj, double *out, npy_intp n, const char *what) {
+    PyArrayObject *a = (PyArrayObject *)PyArray_FROMANY(obj, NPY_DOUBLE, 0, 2, NPY_ARRAY_CARRAY_RO);
+    if (a == NULL) return -1;
+    if (PyArray_SIZE(a) != n) {
+        PyErr_Format(PyExc_ValueError, "%s must have %zd numbers, got %zd", what, (Py_ssize_t)n,
+                     (Py_ssize_t)PyArray_SIZE(a));
+        Py_DECREF(a);
+        return -1;
+    }
+    memcpy(out, PyArray_DATA(a), (size_t)n * sizeof(double));
+    Py_DECREF(a);
+    return 0;
+}
+
 /* A C-contiguous float64 array with exactly `size` elements, or NULL with an error set. */
 static double *contiguous_doubles(PyObject *obj, npy_intp size, const char *what) {
     if (!PyArray_Check(obj) || PyArray_TYPE((PyArrayObject *)obj) != NPY_DOUBLE ||
@@ -122,8 +138,8 @@ static int parse_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *w
 }
 
 /* ================================================================================= Model */
-/* Per leg, as RobotModel._leg_consts: p0 (x, z), e (x, z), L, arm com (r_x, r_z), m_arm,
- * M_qq, M_phiphi, gravity on the drive coordinate g_q. */
+/* Per leg: guide point p0 (x, z), guide direction e (x, z), arm length L, arm com (r_x, r_z),
+ * m_arm, M_qq, M_phiphi, gravity on the drive coordinate g_q (RobotModel's attributes). */
 typedef struct {
     double p0x, p0z, ex, ez, length, rx, rz, m_a, m_qq, m_pp, gq;
 } LegConst;
@@ -131,10 +147,10 @@ typedef struct {
 typedef struct {
     PyObject_HEAD
     LegConst leg[3];
-    double mp0, mp1, gp0, gp1, grav_x, grav_z; /* RobotModel._plat_consts */
+    double mp0, mp1, gp0, gp1, grav_x, grav_z; /* platform inertia, its weight, gravity */
 } ModelObject;
 
-/* ModelTerms of RobotModel.evaluate. */
+/* The model terms at one platform position y (Model.evaluate). */
 typedef struct {
     double q[3], jq[3][2], jphi[3][2], kv[3][2];
     double m11, m12, m22; /* R^T M R, eq. (3) */
@@ -142,20 +158,28 @@ typedef struct {
     double fg0, fg1;      /* F_g, eq. (4) */
 } Terms;
 
-/* RobotModel.evaluate: 0, or 1 + the index of the leg that cannot reach (x, z). */
+/* Closed-form inverse kinematics of one leg: y - p0 = a e + b n (n = perp(e)), q = a + root,
+ * root = sqrt(L^2 - b^2) (kinematics.leg_state); 0, or -1 if the arm cannot reach (x, z). */
+static int leg_ik(const LegConst *c, double x, double z, double *a, double *b, double *root) {
+    const double relx = x - c->p0x, relz = z - c->p0z;
+    *a = relx * c->ex + relz * c->ez;
+    *b = -relx * c->ez + relz * c->ex;
+    const double disc = c->length * c->length - *b * *b;
+    if (!(disc > 0.0)) return -1;
+    *root = sqrt(disc);
+    return 0;
+}
+
+/* The model terms at y = (x, z) in one pass over the legs: 0, or 1 + the index of the leg that
+ * cannot reach (x, z). */
 static int evaluate_terms(const ModelObject *mo, double x, double z, Terms *t) {
     double m11 = 0.0, m12 = 0.0, m22 = 0.0, fg0 = 0.0, fg1 = 0.0;
     const double grav_x = mo->grav_x, grav_z = mo->grav_z;
     for (int i = 0; i < 3; i++) {
         const LegConst *c = &mo->leg[i];
         const double ex = c->ex, ez = c->ez, length = c->length, m_a = c->m_a, m_qq = c->m_qq, m_pp = c->m_pp;
-        /* Closed-form inverse kinematics: y - p0 = a e + b n, n = perp(e). */
-        const double relx = x - c->p0x, relz = z - c->p0z;
-        const double a = relx * ex + relz * ez;
-        const double b = -relx * ez + relz * ex;
-        const double disc = length * length - b * b;
-        if (!(disc > 0.0)) return i + 1;
-        const double root = sqrt(disc);
+        double a, b, root;
+        if (leg_ik(c, x, z, &a, &b, &root) != 0) return i + 1;
         t->q[i] = a + root;
         const double ux = (-root * ex - b * ez) / length;
         const double uz = (-root * ez + b * ex) / length;
@@ -252,47 +276,44 @@ static void terms_project_range(const Terms *t, double u[3]) {
 /* Drive positions q = a + sqrt(L^2 - b^2) (inverse kinematics): 0, or 1 + the leg out of reach. */
 static int inverse_kinematics(const ModelObject *mo, double x, double z, double q[3]) {
     for (int i = 0; i < 3; i++) {
-        const LegConst *c = &mo->leg[i];
-        const double relx = x - c->p0x, relz = z - c->p0z;
-        const double b = -relx * c->ez + relz * c->ex;
-        const double disc = c->length * c->length - b * b;
-        if (!(disc > 0.0)) return i + 1;
-        q[i] = relx * c->ex + relz * c->ez + sqrt(disc);
+        double a, b, root;
+        if (leg_ik(&mo->leg[i], x, z, &a, &b, &root) != 0) return i + 1;
+        q[i] = a + root;
     }
     return 0;
 }
 
 static int Model_init(ModelObject *self, PyObject *args, PyObject *kwds) {
-    static char *kwlist[] = {"legs", "platform", NULL};
-    PyObject *legs, *plat;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OO", kwlist, &legs, &plat)) return -1;
-    PyObject *fast = PySequence_Fast(legs, "legs must be a sequence of 3 leg constants");
-    if (fast == NULL) return -1;
-    if (PySequence_Fast_GET_SIZE(fast) != 3) {
-        PyErr_SetString(PyExc_ValueError, "legs must hold 3 legs");
-        Py_DECREF(fast);
+    static char *kwlist[] = {"p0", "e", "length", "arm_com", "m_arm", "m_qq", "m_pp", "g_q",
+                             "m_platform", "f_platform", "gravity", NULL};
+    PyObject *o[11];
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOO", kwlist, &o[0], &o[1], &o[2], &o[3], &o[4], &o[5],
+                                     &o[6], &o[7], &o[8], &o[9], &o[10]))
         return -1;
-    }
+    double p0[6], e[6], length[3], com[6], m_a[3], m_qq[3], m_pp[3], g_q[3], m_plat[2], f_plat[2], grav[2];
+    if (read_flat(o[0], p0, 6, "p0 (3, 2)") < 0 || read_flat(o[1], e, 6, "e (3, 2)") < 0 ||
+        read_flat(o[2], length, 3, "length (3,)") < 0 || read_flat(o[3], com, 6, "arm_com (3, 2)") < 0 ||
+        read_flat(o[4], m_a, 3, "m_arm (3,)") < 0 || read_flat(o[5], m_qq, 3, "m_qq (3,)") < 0 ||
+        read_flat(o[6], m_pp, 3, "m_pp (3,)") < 0 || read_flat(o[7], g_q, 3, "g_q (3,)") < 0 ||
+        read_flat(o[8], m_plat, 2, "m_platform (2,)") < 0 || read_flat(o[9], f_plat, 2, "f_platform (2,)") < 0 ||
+        read_flat(o[10], grav, 2, "gravity (2,)") < 0)
+        return -1;
     for (int i = 0; i < 3; i++) {
-        double v[11];
-        if (parse_doubles(PySequence_Fast_GET_ITEM(fast, i), v, 11, "leg constants (11 numbers)") < 0) {
-            Py_DECREF(fast);
-            return -1;
-        }
         LegConst *c = &self->leg[i];
-        c->p0x = v[0], c->p0z = v[1], c->ex = v[2], c->ez = v[3], c->length = v[4], c->rx = v[5];
-        c->rz = v[6], c->m_a = v[7], c->m_qq = v[8], c->m_pp = v[9], c->gq = v[10];
+        c->p0x = p0[2 * i], c->p0z = p0[2 * i + 1], c->ex = e[2 * i], c->ez = e[2 * i + 1], c->length = length[i];
+        c->rx = com[2 * i], c->rz = com[2 * i + 1], c->m_a = m_a[i], c->m_qq = m_qq[i], c->m_pp = m_pp[i];
+        c->gq = g_q[i];
     }
-    Py_DECREF(fast);
-    double p[6];
-    if (parse_doubles(plat, p, 6, "platform constants (6 numbers)") < 0) return -1;
-    self->mp0 = p[0], self->mp1 = p[1], self->gp0 = p[2], self->gp1 = p[3], self->grav_x = p[4], self->grav_z = p[5];
+    self->mp0 = m_plat[0], self->mp1 = m_plat[1], self->gp0 = f_plat[0], self->gp1 = f_plat[1];
+    self->grav_x = grav[0], self->grav_z = grav[1];
     return 0;
 }
 
 static PyObject *pair(double a, double b) { return Py_BuildValue("(dd)", a, b); }
 
-/* Model.evaluate(x, z): the ModelTerms fields as tuples (q, jq, jphi, kv, mass, g, fg), or None. */
+/* Model.evaluate(x, z): the model terms at y as tuples, or None (out of reach): q (3) drive positions,
+ * jq, jphi (3 x 2) rows of R (2), kv (3 x 2) with R^T (g0 - M R' y') = sum_i kv_i (jphi_i . y')^2,
+ * mass (11, 12, 22) of R^T M R (3), g (11, 12, 22) = (R^T M R)^-1 (5), fg (2) = F_g (4). */
 static PyObject *Model_evaluate(ModelObject *self, PyObject *const *args, Py_ssize_t nargs) {
     if (nargs != 2) {
         PyErr_SetString(PyExc_TypeError, "evaluate(x, z) takes 2 numbers");
@@ -344,7 +365,7 @@ static PyObject *Model_inverse_kinematics(ModelObject *self, PyObject *const *ar
 
 static PyMethodDef Model_methods[] = {
     {"evaluate", (PyCFunction)(void (*)(void))Model_evaluate, METH_FASTCALL,
-     "evaluate(x, z) -> (q, jq, jphi, kv, mass, g, fg) or None: RobotModel.evaluate's fields."},
+     "evaluate(x, z) -> (q, jq, jphi, kv, mass, g, fg) or None: the model terms at y = (x, z)."},
     {"gravity", (PyCFunction)(void (*)(void))Model_gravity, METH_FASTCALL,
      "gravity(x, z) -> ndarray (3,) [N] or None: the gravity compensation distribute(y, 0), eq. (6)."},
     {"inverse_kinematics", (PyCFunction)(void (*)(void))Model_inverse_kinematics, METH_FASTCALL,
@@ -354,9 +375,8 @@ static PyMethodDef Model_methods[] = {
 
 static PyTypeObject ModelType = {
     PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.Model",
-    .tp_doc = PyDoc_STR("Model(legs, platform): the closed-form model of RobotModel.evaluate, compiled.\n\n"
-                        "legs: 3 x 11 leg constants, platform: 6 constants (RobotModel._leg_consts, "
-                        "_plat_consts)."),
+    .tp_doc = PyDoc_STR("Model(p0, e, length, arm_com, m_arm, m_qq, m_pp, g_q, m_platform, f_platform, gravity): "
+                        "the reduced model (2)-(6) of RobotModel in closed form, compiled."),
     .tp_basicsize = sizeof(ModelObject),
     .tp_flags = Py_TPFLAGS_DEFAULT,
     .tp_new = PyType_GenericNew,
@@ -373,27 +393,18 @@ typedef struct {
 } FKObject;
 
 static int FK_init(FKObject *self, PyObject *args, PyObject *kwds) {
-    static char *kwlist[] = {"legs", "tol", "max_iter", NULL};
-    PyObject *legs;
-    double tol;
-    int max_iter;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "Odi", kwlist, &legs, &tol, &max_iter)) return -1;
-    PyObject *fast = PySequence_Fast(legs, "legs must be a sequence of 3 legs");
-    if (fast == NULL) return -1;
-    if (PySequence_Fast_GET_SIZE(fast) != 3) {
-        PyErr_SetString(PyExc_ValueError, "legs must hold 3 legs");
-        Py_DECREF(fast);
+    static char *kwlist[] = {"p0", "e", "length", "tol", "max_iter", NULL};
+    PyObject *p0o, *eo, *lo;
+    double p0[6], e[6], length[3];
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOdi", kwlist, &p0o, &eo, &lo, &self->tol, &self->max_iter))
         return -1;
-    }
+    if (read_flat(p0o, p0, 6, "p0 (3, 2)") < 0 || read_flat(eo, e, 6, "e (3, 2)") < 0 ||
+        read_flat(lo, length, 3, "length (3,)") < 0)
+        return -1;
     for (int i = 0; i < 3; i++) {
-        if (parse_doubles(PySequence_Fast_GET_ITEM(fast, i), self->legs[i], 5, "leg (p0x, p0z, ex, ez, L)") < 0) {
-            Py_DECREF(fast);
-            return -1;
-        }
+        double *l = self->legs[i];
+        l[0] = p0[2 * i], l[1] = p0[2 * i + 1], l[2] = e[2 * i], l[3] = e[2 * i + 1], l[4] = length[i];
     }
-    Py_DECREF(fast);
-    self->tol = tol;
-    self->max_iter = max_iter;
     return 0;
 }
 
@@ -447,7 +458,7 @@ static PyObject *FK_call(FKObject *self, PyObject *args, PyObject *kwds) {
 
 static PyTypeObject FKType = {
     PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.ForwardKinematics",
-    .tp_doc = PyDoc_STR("ForwardKinematics(legs, tol, max_iter): kinematics.ForwardKinematics, compiled."),
+    .tp_doc = PyDoc_STR("ForwardKinematics(p0, e, length, tol, max_iter): kinematics.forward_kinematics, compiled."),
     .tp_basicsize = sizeof(FKObject),
     .tp_flags = Py_TPFLAGS_DEFAULT,
     .tp_new = PyType_GenericNew,
@@ -533,8 +544,8 @@ static PyMethodDef PSD_methods[] = {
 
 static PyTypeObject PSDType = {
     PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.PSD",
-    .tp_doc = PyDoc_STR("PSD(model, kp, ki, kd, ts, alpha, limit, anti_windup, state): PSD._control_fast, "
-                        "compiled; the state array is shared with the Python object."),
+    .tp_doc = PyDoc_STR("PSD(model, kp, ki, kd, ts, alpha, limit, anti_windup, state): the PSD law of "
+                        "controllers.psd, compiled; it updates the state array (10,) in place."),
     .tp_basicsize = sizeof(PSDObject),
     .tp_flags = Py_TPFLAGS_DEFAULT,
     .tp_new = PyType_GenericNew,
@@ -544,14 +555,14 @@ static PyTypeObject PSDType = {
 };
 
 /* =================================================================================== GPC */
-#define SERIES_ORDER 24   /* controllers.gpc._SERIES_ORDER */
-#define SERIES_RADIUS 2.0 /* controllers.gpc._SERIES_RADIUS */
+#define SERIES_ORDER 24   /* controllers.predictor.SERIES_ORDER */
+#define SERIES_RADIUS 2.0 /* controllers.predictor.SERIES_RADIUS */
 
 typedef struct {
     PyObject_HEAD
     ModelObject *model;
     PyObject *coef_obj, *qy_obj, *qu_obj;
-    const double *coef;      /* (3N, SERIES_ORDER + 3): SecondOrderPredictor._coef */
+    const double *coef;      /* (3N, SERIES_ORDER + 3): SecondOrderPredictor.coefficients */
     const double *qy, *qu;   /* (rows_g,), (cols,) */
     double qy_common;        /* the common output weight, NaN if the weights differ */
     double ts, eps, qu_min, qu_sq, tol;
@@ -581,12 +592,12 @@ static void GPC_dealloc(GPCObject *self) {
 
 static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
     static char *kwlist[] = {"model", "n", "n_o", "n_u", "nu", "incremental", "ts", "eps",
-                             "coef", "qy", "qu", "qy_common", NULL};
+                             "coef", "qy", "qu", NULL};
     PyObject *model, *coef, *qy, *qu;
     self->ready = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOOd", kwlist, &ModelType, &model, &self->n, &self->n_o,
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOO", kwlist, &ModelType, &model, &self->n, &self->n_o,
                                      &self->n_u, &self->nu, &self->incremental, &self->ts, &self->eps, &coef,
-                                     &qy, &qu, &self->qy_common))
+                                     &qy, &qu))
         return -1;
     const int n = self->n, nu = self->nu;
     if (n < 1 || self->n_o < 0 || self->n_o >= n || self->n_u < 1 || self->n_u > n || (nu != 2 && nu != 3)) {
@@ -602,6 +613,10 @@ static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
     self->qy = contiguous_doubles(qy, self->rows_g, "qy");
     self->qu = contiguous_doubles(qu, self->cols, "qu");
     if (self->qy == NULL || self->qu == NULL) return -1;
+    /* One weight common to every output row is folded into the gathered values (NaN: none). */
+    self->qy_common = self->qy[0];
+    for (int i = 1; i < self->rows_g; i++)
+        if (self->qy[i] != self->qy[0]) self->qy_common = NAN;
     self->qu_min = INFINITY;
     self->qu_sq = 0.0;
     for (int i = 0; i < self->cols; i++) {
@@ -665,7 +680,7 @@ static int GPC_check_ready(const GPCObject *self) {
     return -1;
 }
 
-/* velocity_matrix_2: a2 of (7)-(8) at y' = (v0, v1), row-major, from f_x = f(y, y'). */
+/* a2 of (7)-(8) as linearization.difference_linearization computes it for two velocities at y' = (v0, v1), row-major, from f_x = f(y, y'). */
 static void velocity_matrix_2(const Terms *t, double v0, double v1, const double f_x[2], double eps, double a2[4]) {
     double lo[2] = {0.0, 0.0}, hi[2];
     /* Column 0: f(y, y'_0, y'_1) - f(y, 0, y'_1), divided by y'_0 (or eps), eq. (8). */
@@ -685,7 +700,7 @@ static void velocity_matrix_2(const Terms *t, double v0, double v1, const double
     }
 }
 
-/* SecondOrderPredictor._series: alpha = A2 Ts (row-major), its trace and determinant, and the
+/* The series of controllers.predictor: alpha = A2 Ts (row-major), its trace and determinant, and the
  * series order; 0, or -1 if N |alpha| > SERIES_RADIUS. Shared by markov and discrete_model. */
 static int series(const GPCObject *self, const double a2[4], double al[4], double *tr, double *det, int *order) {
     const double ts = self->ts;
@@ -706,7 +721,7 @@ static int series(const GPCObject *self, const double a2[4], double al[4], doubl
     return 0;
 }
 
-/* SecondOrderPredictor.markov: free response (N, 2) into free, the Markov parameters H_j and
+/* The closed-form prediction of controllers.predictor: free response (N, 2) into free, the Markov parameters H_j and
  * their running sums into h and h_sum (h_sum only if N_u < N), stored by input column:
  * h[c 2N + 2(j-1) + r] = H_j[r][c] (the columns of G, eq. (12)). 0, or -1 beyond the radius. */
 static int markov(GPCObject *self, const double a2[4], const double bg[2][3], const double d[2],
@@ -777,7 +792,7 @@ static int markov(GPCObject *self, const double a2[4], const double bg[2][3], co
     return 0;
 }
 
-/* SecondOrderPredictor.discrete: A (4, 4) and B (4, nu) of the ZOH model (10) in closed form,
+/* The ZOH model (10) in closed form from the same series: A (4, 4) and B (4, nu) of the ZOH model (10) in closed form,
  * A = [[I, Ts phi1], [0, exp(alpha)]], B = [[Ts^2 phi2 Bg], [Ts phi1 Bg]]; 0, or -1 beyond the
  * radius (where markov declines too). */
 static int discrete_model(const GPCObject *self, const double a2[4], const double bg[2][3], double a[4][4],
@@ -824,7 +839,7 @@ static int discrete_model(const GPCObject *self, const double a2[4], const doubl
     return 0;
 }
 
-/* FullActionGPC._present_state: X(k) from the delayed state x (4 or 6,) and the inputs designed
+/* DelayCompensation.present_state: X(k) from the delayed state x (4 or 6,) and the inputs designed
  * since (past: rows oldest first, zeros before the first step), X(j+1) = A X(j) + B v(j),
  * eq. (10); for the incremental GPC on the model (14) built from (A, B). In place. */
 static void present_state(const GPCObject *self, const double a[4][4], const double b[4][3], const double *past,
@@ -863,7 +878,7 @@ static void present_state(const GPCObject *self, const double a[4][4], const dou
     }
 }
 
-/* StackedCriterion.solve: the first moves V (N_u nu,) of (17)-(19) into v; 0, or -1 if the
+/* The criterion (17)-(19) on the stacked system: the first moves V (N_u nu,) of (17)-(19) into v; 0, or -1 if the
  * stacked system may be rank deficient (the Python criterion then decides). z holds H and H_sum
  * by input column, as markov writes them. */
 static int criterion(GPCObject *self, const double *free, const double *w, double *v) {
@@ -878,7 +893,7 @@ static int criterion(GPCObject *self, const double *free, const double *w, doubl
     /* Qy G M (rows_g, cols), column by column into the F-ordered buffer, eq. (19): G is block
      * lower-triangular Toeplitz in the Markov parameters, block (i, l) = H_(i-l+1) (row i of the
      * outputs k+i+1, column l of the moves), and the last column, if N_u < N, holds the running
-     * sums (the inputs held beyond N_u, eq. (17)); the layout of StackedCriterion's gather.
+     * sums (the inputs held beyond N_u, eq. (17)), as gpc._stacked_system builds it.
      * Column (l, c) is input c's column of H shifted down by l blocks: zeros, then one copy. */
     const int n = self->n, nu = self->nu, n_u = self->n_u, n_o = self->n_o;
     for (int col = 0; col < cols; col++) {
@@ -901,7 +916,9 @@ static int criterion(GPCObject *self, const double *free, const double *w, doubl
     for (int r = 0; r < cols; r++) rhs[rg + r] = 0.0;
     int ncol = cols + 1, info = 0, lwork = self->lwork, mm = m;
     dgeqrf_(&mm, &ncol, aug, &mm, self->tau, self->work, &lwork, &info);
-    /* Rank check as StackedCriterion.solve: certain while min(qu) > tol ||A||_F (bounded). */
+    /* Rank check of gpc._solve_full_rank (min |R_ii| <= tol max |R_ii| declines). As the Qu rows give
+     * sigma_min >= min(qu) and max |R_ii| <= ||A||_F, it cannot fire while min(qu) > tol ||A||_F
+     * (bounded from the gathered values): skipped then. */
     int certain = 0;
     if (common) {
         double zz = 0.0;
@@ -929,129 +946,167 @@ static int criterion(GPCObject *self, const double *free, const double *w, doubl
     return 0;
 }
 
-/* GPC.step(y, p, pp, w, action[, past[, mask]]): one fast step of FullActionGPC / IncrementalGPC.
- *
- * y, p, pp: y(k), y(k-1), y(k-2) (2,) [m] (p = y, pp = p before enough samples) of the reading;
- * w (N, 2) [m]; action: the incremental GPC's u(k-1) (nu,), updated in place, or None (full
- * actions); past: for a reading d samples old, the d inputs designed since (d, nu), oldest
- * first (zeros before the first step), or None (d = 0); mask: 1 for a drive in use, 0 for a
- * failed one (3,) (ModelTerms.restricted), or None (all in use).
- * Returns (u (3,) [N], designed (nu,)), or None (the caller takes the Python route). */
-static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs < 5 || nargs > 7) {
-        PyErr_SetString(PyExc_TypeError, "step(y, p, pp, w, action[, past[, mask]]) takes 5 to 7 arguments");
-        return NULL;
-    }
-    if (GPC_check_ready(self) < 0) return NULL;
-    double mask[3] = {1.0, 1.0, 1.0};
-    const int masked = nargs == 7 && args[6] != Py_None;
-    if (masked && read_vector(args[6], mask, 3, "mask") < 0) return NULL;
-    const int n = self->n, nu = self->nu;
-    double y[2], p[2], pp[2];
-    if (read_vector(args[0], y, 2, "y") < 0 || read_vector(args[1], p, 2, "p") < 0 ||
-        read_vector(args[2], pp, 2, "pp") < 0)
-        return NULL;
-    PyObject *wobj = args[3];
+/* The inputs of one step, parsed from GPC.step's arguments. */
+typedef struct {
+    double y[2], p[2], pp[2]; /* y(k), y(k-1), y(k-2) [m] */
+    double mask[3];           /* 1: drive in use, 0: failed */
+    int masked;
+    double *action_out;       /* u(k-1) of the incremental GPC, updated in place (or NULL) */
+    const double *past;       /* (past_rows, nu) inputs designed since a delayed reading, or NULL */
+    int past_rows;
+} StepInput;
+
+/* The reference window w (N, 2), any strides, into self->wbuf; 0 or -1 with an error set. */
+static int read_window(GPCObject *self, PyObject *wobj) {
+    const int n = self->n;
     if (!PyArray_Check(wobj) || PyArray_TYPE((PyArrayObject *)wobj) != NPY_DOUBLE ||
         PyArray_NDIM((PyArrayObject *)wobj) != 2 || PyArray_DIM((PyArrayObject *)wobj, 0) != n ||
         PyArray_DIM((PyArrayObject *)wobj, 1) != 2) {
         PyErr_Format(PyExc_TypeError, "w must be a float64 array of shape (%d, 2)", n);
-        return NULL;
+        return -1;
     }
-    double *w = self->wbuf, *free = self->freebuf, *v = self->vbuf;
-    {
-        PyArrayObject *wa = (PyArrayObject *)wobj;
-        const char *base = PyArray_BYTES(wa);
-        const npy_intp s0 = PyArray_STRIDE(wa, 0), s1 = PyArray_STRIDE(wa, 1);
-        for (int j = 0; j < n; j++) {
-            w[2 * j] = *(const double *)(base + j * s0);
-            w[2 * j + 1] = *(const double *)(base + j * s0 + s1);
-        }
+    PyArrayObject *wa = (PyArrayObject *)wobj;
+    const char *base = PyArray_BYTES(wa);
+    const npy_intp s0 = PyArray_STRIDE(wa, 0), s1 = PyArray_STRIDE(wa, 1);
+    for (int j = 0; j < n; j++) {
+        self->wbuf[2 * j] = *(const double *)(base + j * s0);
+        self->wbuf[2 * j + 1] = *(const double *)(base + j * s0 + s1);
     }
-    double action[3] = {0.0, 0.0, 0.0};
-    double *action_out = NULL;
+    return 0;
+}
+
+/* GPC.step's arguments (y, p, pp, w, action[, past[, mask]]) into `in` and self->wbuf. */
+static int parse_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs, StepInput *in) {
+    if (nargs < 5 || nargs > 7) {
+        PyErr_SetString(PyExc_TypeError, "step(y, p, pp, w, action[, past[, mask]]) takes 5 to 7 arguments");
+        return -1;
+    }
+    if (GPC_check_ready(self) < 0) return -1;
+    const int nu = self->nu;
+    in->mask[0] = in->mask[1] = in->mask[2] = 1.0;
+    in->masked = nargs == 7 && args[6] != Py_None;
+    if (in->masked && read_vector(args[6], in->mask, 3, "mask") < 0) return -1;
+    if (read_vector(args[0], in->y, 2, "y") < 0 || read_vector(args[1], in->p, 2, "p") < 0 ||
+        read_vector(args[2], in->pp, 2, "pp") < 0)
+        return -1;
+    if (read_window(self, args[3]) < 0) return -1;
+    in->action_out = NULL;
     if (self->incremental) {
-        action_out = contiguous_doubles(args[4], nu, "action");
-        if (action_out == NULL) return NULL;
-        memcpy(action, action_out, (size_t)nu * sizeof(double));
+        in->action_out = contiguous_doubles(args[4], nu, "action");
+        if (in->action_out == NULL) return -1;
     }
-    const double *past = NULL;
-    int past_rows = 0;
+    in->past = NULL;
+    in->past_rows = 0;
     if (nargs >= 6 && args[5] != Py_None) {
         PyObject *po = args[5];
         if (!PyArray_Check(po) || PyArray_TYPE((PyArrayObject *)po) != NPY_DOUBLE ||
             !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)po) || PyArray_NDIM((PyArrayObject *)po) != 2 ||
             PyArray_DIM((PyArrayObject *)po, 1) != nu || PyArray_DIM((PyArrayObject *)po, 0) > 1000) {
             PyErr_Format(PyExc_TypeError, "past must be a C-contiguous float64 array of shape (d, %d), d <= 1000", nu);
-            return NULL;
+            return -1;
         }
-        past = (const double *)PyArray_DATA((PyArrayObject *)po);
-        past_rows = (int)PyArray_DIM((PyArrayObject *)po, 0);
+        in->past = (const double *)PyArray_DATA((PyArrayObject *)po);
+        in->past_rows = (int)PyArray_DIM((PyArrayObject *)po, 0);
     }
-    const double ts = self->ts;
-    /* Backward differences from measured positions only: y'(k), and d2 of (15). */
-    const double v0 = (y[0] - p[0]) / ts, v1 = (y[1] - p[1]) / ts;
-    double d[2];
-    if (self->incremental) {
-        d[0] = (v0 - (p[0] - pp[0]) / ts) / ts;
-        d[1] = (v1 - (p[1] - pp[1]) / ts) / ts;
-    } else {
-        d[0] = v0, d[1] = v1;
-    }
-    Terms t;
-    if (evaluate_terms(self->model, y[0], y[1], &t) != 0) Py_RETURN_NONE; /* eqs. (2)-(5) */
-    if (masked) /* drives lost (fault_aware): their rows of J zeroed, eqs. (4), (6) */
-        for (int i = 0; i < 3; i++) t.jq[i][0] *= mask[i], t.jq[i][1] *= mask[i];
-    double f_x[2], a2[4];
-    terms_f(&t, v0, v1, f_x);                          /* eq. (5) */
-    velocity_matrix_2(&t, v0, v1, f_x, self->eps, a2); /* eqs. (7)-(9) */
-    double bg[2][3];
-    if (nu == 2) { /* B_c = [0; g(y)], eq. (5) */
-        bg[0][0] = t.g11, bg[0][1] = t.g12, bg[1][0] = t.g12, bg[1][1] = t.g22;
+    return 0;
+}
+
+/* The model at y(k) and its linearization: the terms t, A2 of (7)-(9) and the input block
+ * Bg (2, nu) of B_c; 0, or -1 if y is out of reach. */
+static int linearized_model(const GPCObject *self, const StepInput *in, double v0, double v1, Terms *t,
+                            double a2[4], double bg[2][3]) {
+    if (evaluate_terms(self->model, in->y[0], in->y[1], t) != 0) return -1; /* eqs. (2)-(5) */
+    if (in->masked) /* drives lost (fault_aware): their rows of J zeroed, eqs. (4), (6) */
+        for (int i = 0; i < 3; i++) t->jq[i][0] *= in->mask[i], t->jq[i][1] *= in->mask[i];
+    double f_x[2];
+    terms_f(t, v0, v1, f_x);                          /* eq. (5) */
+    velocity_matrix_2(t, v0, v1, f_x, self->eps, a2); /* eqs. (7)-(9) */
+    if (self->nu == 2) { /* B_c = [0; g(y)], eq. (5) */
+        bg[0][0] = t->g11, bg[0][1] = t->g12, bg[1][0] = t->g12, bg[1][1] = t->g22;
     } else { /* B_c = [0; g J^T]: drive forces beyond gravity compensation, eq. (4) */
         for (int i = 0; i < 3; i++) {
-            bg[0][i] = t.g11 * t.jq[i][0] + t.g12 * t.jq[i][1];
-            bg[1][i] = t.g12 * t.jq[i][0] + t.g22 * t.jq[i][1];
+            bg[0][i] = t->g11 * t->jq[i][0] + t->g12 * t->jq[i][1];
+            bg[1][i] = t->g12 * t->jq[i][0] + t->g22 * t->jq[i][1];
         }
     }
-    double d1[2] = {v0, v1}, yf[2] = {y[0], y[1]};
-    if (past != NULL) { /* a reading d samples old: the present state from the model (10) / (14) */
-        double a[4][4], b[4][3], x[6];
-        if (discrete_model(self, a2, bg, a, b) != 0) Py_RETURN_NONE;
-        x[0] = y[0], x[1] = y[1];
-        if (self->incremental) {
-            x[2] = v0, x[3] = v1, x[4] = d[0], x[5] = d[1];
-        } else {
-            x[2] = d[0], x[3] = d[1];
-        }
-        present_state(self, a, b, past, past_rows, x);
-        yf[0] = x[0], yf[1] = x[1];
-        if (self->incremental) {
-            d1[0] = x[2], d1[1] = x[3], d[0] = x[4], d[1] = x[5];
-        } else {
-            d[0] = x[2], d[1] = x[3];
-        }
+    return 0;
+}
+
+/* A reading d samples old: the present state (yf, d1, d) predicted by the model (10) / (14)
+ * with the inputs designed since; 0, or -1 beyond the series radius. */
+static int delayed_state(const GPCObject *self, const StepInput *in, const double a2[4], const double bg[2][3],
+                         double yf[2], double d1[2], double d[2]) {
+    double a[4][4], b[4][3], x[6];
+    if (discrete_model(self, a2, bg, a, b) != 0) return -1;
+    x[0] = yf[0], x[1] = yf[1];
+    if (self->incremental) {
+        x[2] = d1[0], x[3] = d1[1], x[4] = d[0], x[5] = d[1];
+    } else {
+        x[2] = d[0], x[3] = d[1];
     }
-    /* H_1 ... H_N and their running sums, by input column, eqs. (10)-(12) / (14). */
-    double *z = self->z;
-    if (markov(self, a2, bg, d, yf, d1, free, z, z + (npy_intp)n * 2 * nu) != 0) Py_RETURN_NONE;
-    if (criterion(self, free, w, v) != 0) Py_RETURN_NONE; /* eqs. (17)-(19) */
-    double designed[3] = {v[0], v[1], nu == 3 ? v[2] : 0.0};
-    double u[3];
+    present_state(self, a, b, in->past, in->past_rows, x);
+    yf[0] = x[0], yf[1] = x[1];
+    if (self->incremental) {
+        d1[0] = x[2], d1[1] = x[3], d[0] = x[4], d[1] = x[5];
+    } else {
+        d[0] = x[2], d[1] = x[3];
+    }
+    return 0;
+}
+
+/* Drive forces u (3,) from the designed moves: u(k) = u(k-1) + du(k) (16) for the incremental
+ * GPC (into action), then the distribution (6) or gravity compensation plus the drive forces. */
+static void drive_forces(const GPCObject *self, const Terms *t, const double designed[3], double action[3],
+                         double u[3]) {
+    const int nu = self->nu;
     const double *act = designed;
     if (self->incremental) {
-        for (int i = 0; i < nu; i++) action[i] = action[i] + designed[i]; /* u(k) = u(k-1) + du(k), eq. (16) */
-        if (nu == 3) terms_project_range(&t, action); /* drop the null-space part of the summed increments */
+        for (int i = 0; i < nu; i++) action[i] = action[i] + designed[i]; /* eq. (16) */
+        if (nu == 3) terms_project_range(t, action); /* drop the null-space part of the summed increments */
         act = action;
     }
     if (nu == 2) {
-        terms_distribute(&t, act[0], act[1], u); /* eq. (6) */
+        terms_distribute(t, act[0], act[1], u); /* eq. (6) */
     } else {
-        terms_distribute(&t, 0.0, 0.0, u); /* eq. (6) with F = 0, plus the designed drive forces */
+        terms_distribute(t, 0.0, 0.0, u); /* eq. (6) with F = 0, plus the designed drive forces */
         for (int i = 0; i < 3; i++) u[i] = u[i] + act[i];
     }
+}
+
+/* GPC.step(y, p, pp, w, action[, past[, mask]]): one step of controllers.gpc_controller.GPC.
+ *
+ * y, p, pp: y(k), y(k-1), y(k-2) (2,) [m] (p = y, pp = p before enough samples) of the reading;
+ * w (N, 2) [m]; action: the incremental GPC's u(k-1) (nu,), updated in place, or None (full
+ * actions); past: for a reading d samples old, the d inputs designed since (d, nu), oldest
+ * first (zeros before the first step), or None (d = 0); mask: 1 for a drive in use, 0 for a
+ * failed one (3,), or None (all in use).
+ * Returns (u (3,) [N], designed (nu,)), or None (the caller runs the reference). */
+static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    StepInput in;
+    if (parse_step(self, args, nargs, &in) < 0) return NULL;
+    const int n = self->n, nu = self->nu;
+    const double ts = self->ts;
+    /* Backward differences from measured positions only: y'(k), and d2 of (15). */
+    const double v0 = (in.y[0] - in.p[0]) / ts, v1 = (in.y[1] - in.p[1]) / ts;
+    double d[2] = {v0, v1}, d1[2] = {v0, v1}, yf[2] = {in.y[0], in.y[1]};
+    if (self->incremental) {
+        d[0] = (v0 - (in.p[0] - in.pp[0]) / ts) / ts;
+        d[1] = (v1 - (in.p[1] - in.pp[1]) / ts) / ts;
+    }
+    Terms t;
+    double a2[4], bg[2][3];
+    if (linearized_model(self, &in, v0, v1, &t, a2, bg) != 0) Py_RETURN_NONE;
+    if (in.past != NULL && delayed_state(self, &in, a2, bg, yf, d1, d) != 0) Py_RETURN_NONE;
+    /* H_1 ... H_N and their running sums, by input column, eqs. (10)-(12) / (14). */
+    double *z = self->z, *free = self->freebuf, *v = self->vbuf;
+    if (markov(self, a2, bg, d, yf, d1, free, z, z + (npy_intp)n * 2 * nu) != 0) Py_RETURN_NONE;
+    if (criterion(self, free, self->wbuf, v) != 0) Py_RETURN_NONE; /* eqs. (17)-(19) */
+    double designed[3] = {v[0], v[1], nu == 3 ? v[2] : 0.0};
+    double action[3] = {0.0, 0.0, 0.0}, u[3];
+    if (self->incremental) memcpy(action, in.action_out, (size_t)nu * sizeof(double));
+    drive_forces(self, &t, designed, action, u);
     if (!isfinite(u[0] + u[1] + u[2])) Py_RETURN_NONE;
-    if (self->incremental) memcpy(action_out, action, (size_t)nu * sizeof(double));
+    if (self->incremental) memcpy(in.action_out, action, (size_t)nu * sizeof(double));
     PyObject *uo = new_vector(u, 3);
     PyObject *dobj = uo != NULL ? new_vector(designed, nu) : NULL;
     if (dobj == NULL) {
@@ -1116,8 +1171,9 @@ static PyMethodDef GPC_methods[] = {
 
 static PyTypeObject GPCType = {
     PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.GPC",
-    .tp_doc = PyDoc_STR("GPC(model, n, n_o, n_u, nu, incremental, ts, eps, coef, qy, qu, qy_common): the "
-                        "fast path of controllers.gpc_full / gpc_incremental, compiled."),
+    .tp_doc = PyDoc_STR("GPC(model, n, n_o, n_u, nu, incremental, ts, eps, coef, qy, qu): one step of "
+                        "controllers.gpc_controller.GPC, compiled (coef: SecondOrderPredictor.coefficients, "
+                        "qy (rows of the outputs past N_o), qu (N_u nu))."),
     .tp_basicsize = sizeof(GPCObject),
     .tp_flags = Py_TPFLAGS_DEFAULT,
     .tp_new = PyType_GenericNew,
@@ -1130,7 +1186,7 @@ static PyTypeObject GPCType = {
 /* ================================================================================ module */
 static struct PyModuleDef kernels_module = {
     PyModuleDef_HEAD_INIT, "sliding_star._kernels",
-    "Compiled kernels of the fast paths (issue 7); each is the transcription of a Python original.", -1, NULL,
+    "Compiled implementations of the robot model, the platform sensor, the PSD and the GPC step.", -1, NULL,
 };
 
 PyMODINIT_FUNC PyInit__kernels(void) {

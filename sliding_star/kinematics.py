@@ -13,7 +13,6 @@ the nominal model each have their own geometry. Arrays: y (2,), q (3,), phi (3,)
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
@@ -393,12 +392,13 @@ def forward_kinematics(geom: Geometry, q: np.ndarray, tol: float = 1e-13, max_it
 
 
 class ForwardKinematics:
-    """``forward_kinematics`` for one geometry on plain floats (the plant's platform sensor).
+    """``forward_kinematics`` for one geometry, compiled where the kernels are built (the plant's
+    platform sensor).
 
-    The same method as ``forward_kinematics`` (its reference, compared in
-    ``tests/test_fast_path.py``): the radical centre of the three circles as the start, then
-    Gauss-Newton on the residuals ``|y - c_i| - L_i`` with the 2x2 normal equations solved in
-    closed form, until the step is below ``tol``.
+    ``sliding_star._kernels.ForwardKinematics`` runs the same method (the radical centre of the
+    three circles as the start, then Gauss-Newton on the residuals ``|y - c_i| - L_i`` with the
+    2x2 normal equations solved in closed form, until the step is below ``tol``);
+    ``forward_kinematics`` is its reference and runs where the kernel is missing or declines.
 
     Parameters
     ----------
@@ -412,12 +412,11 @@ class ForwardKinematics:
     def __init__(self, geom: Geometry, tol: float = 1e-13, max_iter: int = 20) -> None:
         self.geometry = geom
         self.tol, self.max_iter = float(tol), int(max_iter)
-        self._legs = [
-            (float(geom.p0[i, 0]), float(geom.p0[i, 1]), float(geom.e[i, 0]), float(geom.e[i, 1]), float(geom.length[i]))
-            for i in range(3)
-        ]
-        #: The same iteration compiled (``sliding_star._kernels``), or None (not built / switched off).
-        self.kernel = kernels.ForwardKinematics(self._legs, self.tol, self.max_iter) if kernels is not None else None
+        #: The compiled iteration, or None (not built).
+        self.kernel = None
+        if kernels is not None:
+            self.kernel = kernels.ForwardKinematics(p0=geom.p0, e=geom.e, length=geom.length, tol=self.tol,
+                                                    max_iter=self.max_iter)
 
     def __reduce__(self):
         # The compiled kernel does not pickle; rebuild from the geometry.
@@ -429,47 +428,7 @@ class ForwardKinematics:
             try:
                 y = self.kernel(q)
             except (TypeError, ValueError):
-                y = None  # not three numbers: the Python code below reports it
+                y = None  # not three numbers: the reference below reports it
             if y is not None:
                 return y
-        return self.python(q)
-
-    def python(self, q: np.ndarray) -> np.ndarray:
-        """``__call__`` in Python (the compiled kernel's reference; it raises what the kernel declines)."""
-        try:
-            q0, q1, q2 = (float(v) for v in q)
-        except (TypeError, ValueError):
-            return forward_kinematics(self.geometry, q)  # raises the NumericalError
-        if not (math.isfinite(q0) and math.isfinite(q1) and math.isfinite(q2)):
-            return forward_kinematics(self.geometry, q)
-        centres = []
-        for (px, pz, ex, ez, length), qi in zip(self._legs, (q0, q1, q2)):
-            cx, cz = px + qi * ex, pz + qi * ez
-            centres.append((cx, cz, length, cx * cx + cz * cz - length * length))
-        (c0x, c0z, _, s0), (c1x, c1z, _, s1), (c2x, c2z, _, s2) = centres
-        # Radical centre: 2 (c_i - c_0) . y = |c_i|^2 - L_i^2 - (|c_0|^2 - L_0^2), i = 1, 2.
-        a11, a12, a21, a22 = 2.0 * (c1x - c0x), 2.0 * (c1z - c0z), 2.0 * (c2x - c0x), 2.0 * (c2z - c0z)
-        b1, b2 = s1 - s0, s2 - s0
-        det = a11 * a22 - a12 * a21
-        x, z = (a22 * b1 - a12 * b2) / det, (a11 * b2 - a21 * b1) / det
-        sqrt = math.sqrt
-        for _ in range(self.max_iter):
-            n11 = n12 = n22 = g0 = g1 = 0.0
-            for cx, cz, length, _ in centres:
-                dx, dz = x - cx, z - cz
-                dist = sqrt(dx * dx + dz * dz)
-                r = dist - length
-                jx, jz = dx / dist, dz / dist
-                n11 += jx * jx
-                n12 += jx * jz
-                n22 += jz * jz
-                g0 += jx * r
-                g1 += jz * r
-            det = n11 * n22 - n12 * n12
-            sx, sz = -(n22 * g0 - n12 * g1) / det, -(n11 * g1 - n12 * g0) / det
-            x, z = x + sx, z + sz
-            if sqrt(sx * sx + sz * sz) < self.tol:
-                return np.array([x, z])
-        if not (math.isfinite(x) and math.isfinite(z)):
-            raise NumericalError(f"forward kinematics did not converge for drive positions {q}")
-        return np.array([x, z])
+        return forward_kinematics(self.geometry, q, self.tol, self.max_iter)

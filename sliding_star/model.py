@@ -18,7 +18,6 @@ never sees the plant's state. ``R^T T`` is the transposed drive Jacobian J^T = (
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +25,6 @@ import numpy as np
 
 from sliding_star import kinematics as kin
 from sliding_star.compiled import kernels
-from sliding_star.errors import WorkspaceError
 from sliding_star.kinematics import Geometry, LegState
 from sliding_star.mjcf import load_model
 
@@ -61,29 +59,22 @@ class RobotModel:
     def __init__(self, geometry: Geometry) -> None:
         self.geometry = geometry
         g = geometry
-        # Per-leg inertia in the leg coordinates (q, phi), eq. (1): M_qq, and the arm terms.
-        self._m_qq = g.m_carriage + g.m_arm + g.armature_drive
         rx, rz = g.arm_com[:, 0], g.arm_com[:, 1]
-        self._m_pp = g.m_arm * (rx**2 + rz**2) + g.arm_inertia + g.armature_arm
-        self._m_plat = g.m_platform + g.armature_platform
-        # Per-leg constants of the one-pass evaluation (``evaluate``) as Python floats.
-        grav = g.gravity
-        self._leg_consts = tuple(
-            (
-                float(g.p0[i, 0]), float(g.p0[i, 1]), float(g.e[i, 0]), float(g.e[i, 1]), float(g.length[i]),
-                float(g.arm_com[i, 0]), float(g.arm_com[i, 1]), float(g.m_arm[i]),
-                float(self._m_qq[i]), float(self._m_pp[i]),
-                float((g.m_carriage[i] + g.m_arm[i]) * (g.e[i] @ grav)),
-            )
-            for i in range(3)
-        )
-        self._plat_consts = (
-            float(self._m_plat[0]), float(self._m_plat[1]),
-            float(g.m_platform * grav[0]), float(g.m_platform * grav[1]),
-            float(grav[0]), float(grav[1]),
-        )
-        #: ``evaluate`` compiled (``sliding_star._kernels.Model``), or None if not built.
-        self.kernel = kernels.Model(self._leg_consts, self._plat_consts) if kernels is not None else None
+        #: Per-leg inertia in the leg coordinates (q, phi), eq. (1): M_qq [kg] and M_phiphi
+        #: [kg m^2] (3,), and the platform's (x, z) [kg] (2,).
+        self.m_qq = g.m_carriage + g.m_arm + g.armature_drive
+        self.m_pp = g.m_arm * (rx**2 + rz**2) + g.arm_inertia + g.armature_arm
+        self.platform_inertia = g.m_platform + g.armature_platform
+        #: Gravity on each drive coordinate, (m_carriage + m_arm) e . gravity [N] (3,), eq. (4).
+        self.drive_gravity = np.array([(g.m_carriage[i] + g.m_arm[i]) * (g.e[i] @ g.gravity) for i in range(3)])
+        #: The model in closed form compiled (``sliding_star._kernels.Model``: the terms of (2)-(6)
+        #: at one y in one pass, for the compiled controllers), or None if the kernels are not built.
+        self.kernel = None
+        if kernels is not None:
+            self.kernel = kernels.Model(
+                p0=g.p0, e=g.e, length=g.length, arm_com=g.arm_com, m_arm=g.m_arm, m_qq=self.m_qq, m_pp=self.m_pp,
+                g_q=self.drive_gravity, m_platform=self.platform_inertia,
+                f_platform=g.m_platform * g.gravity, gravity=g.gravity)
 
     def __reduce__(self):
         # The compiled kernel does not pickle; the model is rebuilt from its geometry.
@@ -169,23 +160,12 @@ class RobotModel:
         _, _, m_qp = self._leg_inertia(legs)
         m = np.zeros((g.nq, g.nq))
         d, a, p = g.qadr_drive, g.qadr_arm, g.qadr_platform
-        m[d, d] = self._m_qq
-        m[a, a] = self._m_pp
+        m[d, d] = self.m_qq
+        m[a, a] = self.m_pp
         m[d, a] = m_qp
         m[a, d] = m_qp
-        m[p, p] = self._m_plat
+        m[p, p] = self.platform_inertia
         return m
-
-    def gravity_vector(self, y: np.ndarray) -> np.ndarray:
-        """g_r(s) (nq,): generalised gravity forces of the cut tree, eq. (3) [N, N m]."""
-        g = self.geometry
-        legs = kin.leg_state(g, y)
-        _, w, _ = self._leg_inertia(legs)
-        out = np.zeros(g.nq)
-        out[g.qadr_drive] = (g.m_carriage + g.m_arm) * (g.e @ g.gravity)
-        out[g.qadr_arm] = g.m_arm * (w @ g.gravity)
-        out[g.qadr_platform] = g.m_platform * g.gravity
-        return out
 
     def _reduced(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R^T M R (2, 2), R^T (g0 - M R' y') (2,) and F_g (2,) in one pass over the legs."""
@@ -202,118 +182,21 @@ class RobotModel:
         phidd0 = -qdd0 * upe / g.length
         # g0 = -(Coriolis and centrifugal forces): only the drive rows, c_q = -m_a (e.r) phi'^2.
         g0_q = g.m_arm * np.einsum("ij,ij->i", g.e, r) * phid**2
-        h_q = g0_q - (self._m_qq * qdd0 + m_qp * phidd0)
-        h_p = -(m_qp * qdd0 + self._m_pp * phidd0)
+        h_q = g0_q - (self.m_qq * qdd0 + m_qp * phidd0)
+        h_p = -(m_qp * qdd0 + self.m_pp * phidd0)
         jq, jp = t.jq, t.jphi
         mr = (
-            np.einsum("ia,i,ib->ab", jq, self._m_qq, jq)
+            np.einsum("ia,i,ib->ab", jq, self.m_qq, jq)
             + np.einsum("ia,i,ib->ab", jq, m_qp, jp)
             + np.einsum("ia,i,ib->ab", jp, m_qp, jq)
-            + np.einsum("ia,i,ib->ab", jp, self._m_pp, jp)
-            + np.diag(self._m_plat)
+            + np.einsum("ia,i,ib->ab", jp, self.m_pp, jp)
+            + np.diag(self.platform_inertia)
         )
         h = jq.T @ h_q + jp.T @ h_p
         # F_g = R^T g_r, eq. (4).
         fg = jq.T @ ((g.m_carriage + g.m_arm) * (g.e @ g.gravity)) + jp.T @ (g.m_arm * (w @ g.gravity))
         fg = fg + g.m_platform * g.gravity
         return mr, h, fg
-
-    def evaluate(self, y: np.ndarray) -> "ModelTerms":
-        """Everything the controllers need at the platform position y, in one pass.
-
-        Closed form in scalar arithmetic over the three legs (no small numpy arrays): the same
-        quantities as ``leg_terms``, ``reduced_mass``, ``dynamics``, ``gravity_force`` and
-        ``distribute`` (which stay the straightforward reference, compared in
-        ``tests/test_fast_path.py``), to rounding.
-
-        Parameters
-        ----------
-        y : array_like, shape (2,)
-            Platform position (x, z) [m].
-
-        Returns
-        -------
-        ModelTerms
-
-        Raises
-        ------
-        WorkspaceError
-            If an arm cannot reach the platform point.
-        """
-        x, z = float(y[0]), float(y[1])
-        sqrt = math.sqrt
-        q, jq, jphi, kv = [], [], [], []
-        m11 = m12 = m22 = 0.0
-        fg0, fg1 = 0.0, 0.0
-        grav_x, grav_z = self._plat_consts[4], self._plat_consts[5]
-        for i, (p0x, p0z, ex, ez, length, rx, rz, m_a, m_qq, m_pp, gq) in enumerate(self._leg_consts):
-            # Closed-form inverse kinematics (kinematics.leg_state): y - p0 = a e + b n, n = perp(e).
-            relx, relz = x - p0x, z - p0z
-            a = relx * ex + relz * ez
-            b = -relx * ez + relz * ex
-            disc = length * length - b * b
-            if not disc > 0.0:
-                kin.leg_state(self.geometry, np.array([x, z]))  # raises the WorkspaceError
-                raise WorkspaceError(f"platform position ({x:.4f}, {z:.4f}) m is out of reach of arm {i + 1}")
-            root = sqrt(disc)
-            q.append(a + root)
-            ux = (-root * ex - b * ez) / length
-            uz = (-root * ez + b * ex) / length
-            upx, upz = -uz, ux  # u_perp
-            ue = ux * ex + uz * ez
-            upe = upx * ex + upz * ez
-            # Rows of R, eq. (2): dq/dy = u / (u.e), dphi/dy = (u_perp - (u_perp.e) dq/dy) / L.
-            jqx, jqz = ux / ue, uz / ue
-            jpx, jpz = (upx - upe * jqx) / length, (upz - upe * jqz) / length
-            # Arm com offset r and w = dr/dphi; M_q,phi = m_a e.w, eq. (1).
-            rpx, rpz = rx * ux + rz * upx, rx * uz + rz * upz
-            wx, wz = rx * upx - rz * ux, rx * upz - rz * uz
-            m_qp = m_a * (ex * wx + ez * wz)
-            # R^T M R, eq. (3).
-            m11 += m_qq * jqx * jqx + 2.0 * m_qp * jqx * jpx + m_pp * jpx * jpx
-            m12 += m_qq * jqx * jqz + m_qp * (jqx * jpz + jpx * jqz) + m_pp * jpx * jpz
-            m22 += m_qq * jqz * jqz + 2.0 * m_qp * jqz * jpz + m_pp * jpz * jpz
-            # R^T (g0 - M R' y') per leg is phi'^2 times a fixed vector (``_reduced``):
-            # q''0 = L phi'^2 / (u.e), phi''0 = -phi'^2 (u_perp.e)/(u.e), c_q = m_a (e.r) phi'^2.
-            qdd = length / ue
-            pdd = -upe / ue
-            cq = m_a * (ex * rpx + ez * rpz) - (m_qq * qdd + m_qp * pdd)
-            cp = -(m_qp * qdd + m_pp * pdd)
-            kv.append((jqx * cq + jpx * cp, jqz * cq + jpz * cp))
-            # F_g = R^T g_r, eq. (4).
-            ga = m_a * (wx * grav_x + wz * grav_z)
-            fg0 += jqx * gq + jpx * ga
-            fg1 += jqz * gq + jpz * ga
-            jq.append((jqx, jqz))
-            jphi.append((jpx, jpz))
-        mp0, mp1, gp0, gp1 = self._plat_consts[:4]
-        m11 += mp0
-        m22 += mp1
-        det = m11 * m22 - m12 * m12
-        return ModelTerms(
-            q=tuple(q), jq=tuple(jq), jphi=tuple(jphi), kv=tuple(kv),
-            mass=(m11, m12, m22), g=(m22 / det, -m12 / det, m11 / det),
-            fg=(fg0 + gp0, fg1 + gp1),
-        )
-
-    def inverse_kinematics_fast(self, y: np.ndarray) -> tuple[float, float, float]:
-        """``inverse_kinematics`` on plain floats (the drive positions of ``evaluate``) [m].
-
-        Raises
-        ------
-        WorkspaceError
-            If an arm cannot reach the platform point.
-        """
-        x, z = float(y[0]), float(y[1])
-        out = []
-        for p0x, p0z, ex, ez, length, *_ in self._leg_consts:
-            relx, relz = x - p0x, z - p0z
-            b = -relx * ez + relz * ex
-            disc = length * length - b * b
-            if not disc > 0.0:
-                return tuple(kin.inverse_kinematics(self.geometry, np.array([x, z])))  # raises
-            out.append(relx * ex + relz * ez + math.sqrt(disc))  # q = a + sqrt(L^2 - b^2)
-        return out[0], out[1], out[2]
 
     def reduced_mass(self, y: np.ndarray) -> np.ndarray:
         """R^T M R (2, 2) [kg] at y, eq. (3)."""
@@ -371,75 +254,3 @@ class RobotModel:
         """
         n = self.null_direction(y)
         return n * (n @ np.asarray(u, dtype=float))
-
-
-@dataclass(frozen=True, slots=True)
-class ModelTerms:
-    """The model at one platform position y, from ``RobotModel.evaluate`` (plain floats).
-
-    Attributes
-    ----------
-    q : tuple of 3 float
-        Drive positions (inverse kinematics) [m].
-    jq, jphi : tuple of 3 (float, float)
-        Rows of R for the drives (J = dq/dy) [-] and the arms [rad/m], eq. (2).
-    kv : tuple of 3 (float, float)
-        ``R^T (g0 - M R' y') = sum_i kv_i (jphi_i . y')^2`` [kg m]: the velocity term of (3).
-    mass : (float, float, float)
-        R^T M R entries (11, 12, 22) [kg], eq. (3).
-    g : (float, float, float)
-        g(y) = (R^T M R)^-1 entries (11, 12, 22) [1/kg], eq. (5).
-    fg : (float, float)
-        F_g = R^T g_r [N], eq. (4).
-    """
-
-    q: tuple
-    jq: tuple
-    jphi: tuple
-    kv: tuple
-    mass: tuple
-    g: tuple
-    fg: tuple
-
-    def f(self, v0: float, v1: float) -> tuple[float, float]:
-        """f(y, y') of (5) at y' = (v0, v1) [m/s^2]: g(y) R^T (g0 - M R' y')."""
-        h0 = h1 = 0.0
-        for (px, pz), (k0, k1) in zip(self.jphi, self.kv):
-            p = px * v0 + pz * v1
-            p *= p
-            h0 += k0 * p
-            h1 += k1 * p
-        g11, g12, g22 = self.g
-        return g11 * h0 + g12 * h1, g12 * h0 + g22 * h1
-
-    def distribute(self, f0: float, f1: float) -> tuple[float, float, float]:
-        """Minimum-norm drive forces (3 floats) [N] for the resultant F [N], eq. (6)."""
-        (a0, a1), (b0, b1), (c0, c1) = self.jq
-        s11 = a0 * a0 + b0 * b0 + c0 * c0
-        s12 = a0 * a1 + b0 * b1 + c0 * c1
-        s22 = a1 * a1 + b1 * b1 + c1 * c1
-        d0, d1 = f0 - self.fg[0], f1 - self.fg[1]
-        det = s11 * s22 - s12 * s12
-        l0 = (s22 * d0 - s12 * d1) / det  # (J^T J)^-1 (F - F_g)
-        l1 = (s11 * d1 - s12 * d0) / det
-        return a0 * l0 + a1 * l1, b0 * l0 + b1 * l1, c0 * l0 + c1 * l1
-
-    def restricted(self, mask) -> "ModelTerms":
-        """The same terms with the rows of J of drives with ``mask`` 0 zeroed (failed drives): the
-        distribution (6) and the drive design then use the others only. f, g and F_g are those
-        of the whole mechanism."""
-        jq = tuple((jx * m, jz * m) for (jx, jz), m in zip(self.jq, (float(v) for v in mask)))
-        return ModelTerms(q=self.q, jq=jq, jphi=self.jphi, kv=self.kv, mass=self.mass, g=self.g, fg=self.fg)
-
-    def project_range(self, u0: float, u1: float, u2: float) -> tuple[float, float, float]:
-        """J (J^T J)^-1 J^T u: the part of drive forces u that moves the platform."""
-        (a0, a1), (b0, b1), (c0, c1) = self.jq
-        s11 = a0 * a0 + b0 * b0 + c0 * c0
-        s12 = a0 * a1 + b0 * b1 + c0 * c1
-        s22 = a1 * a1 + b1 * b1 + c1 * c1
-        d0 = a0 * u0 + b0 * u1 + c0 * u2
-        d1 = a1 * u0 + b1 * u1 + c1 * u2
-        det = s11 * s22 - s12 * s12
-        l0 = (s22 * d0 - s12 * d1) / det
-        l1 = (s11 * d1 - s12 * d0) / det
-        return a0 * l0 + a1 * l1, b0 * l0 + b1 * l1, c0 * l0 + c1 * l1

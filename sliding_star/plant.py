@@ -224,12 +224,8 @@ class Plant:
 
     def loop_violation(self) -> float:
         """Largest distance between connected points (arm tip - platform) [m] at the current
-        state (the kinematics are kept current by ``reset`` and ``step``)."""
-        p = self.data.site_xpos[self._platform_site]
-        return float(max(np.linalg.norm(self.data.site_xpos[i] - p) for i in self._tip_sites))
-
-    def _loop_violation_fast(self) -> float:
-        """``loop_violation`` on plain floats (one read of the site positions), same value."""
+        state (the kinematics are kept current by ``reset`` and ``step``); one read of the site
+        positions, on floats (it runs at every physics step)."""
         xpos = self.data.site_xpos.tolist()
         px, py, pz = xpos[self._platform_site]
         worst = 0.0
@@ -247,10 +243,6 @@ class Plant:
     def platform_velocity(self) -> np.ndarray:
         """True platform velocity (2,) [m/s] (for metrics, not control)."""
         return self.data.qvel[self.geometry.qadr_platform].copy()
-
-    def drive_positions(self) -> np.ndarray:
-        """True drive positions (3,) [m]."""
-        return self.data.qpos[self._act_qadr].copy()
 
     def encoder_positions(self) -> np.ndarray:
         """What ideal encoders read (3,) [m]: the carriages, or with backlash and
@@ -327,8 +319,10 @@ class Plant:
 
     # ---------------------------------------------------------------------------------- step
     def saturate(self, u: np.ndarray) -> np.ndarray:
-        """Clip drive forces (3,) [N] to the drive limits."""
-        return np.clip(u, -self.force_limit, self.force_limit)
+        """Clip drive forces u (3,) [N] to the drive limits [-limit, limit] (on floats)."""
+        u0, u1, u2 = np.asarray(u, dtype=float).tolist()
+        l0, l1, l2 = self._limit
+        return np.array([min(max(u0, -l0), l0), min(max(u1, -l1), l1), min(max(u2, -l2), l2)])
 
     def step(self, u: np.ndarray) -> np.ndarray:
         """Hold drive forces u (3,) [N] over one control period Ts.
@@ -346,16 +340,13 @@ class Plant:
         u = np.asarray(u, dtype=float)
         if u.shape != (3,) or not np.isfinite(u).all():
             raise NumericalError(f"drive forces must be 3 finite numbers in N, got {u!r} at t = {self.time:.4f} s")
-        u0, u1, u2 = u.tolist()
-        l0, l1, l2 = self._limit
-        # Saturation (``saturate``) on floats: clip to [-limit, limit].
-        applied = np.array([min(max(u0, -l0), l0), min(max(u1, -l1), l1), min(max(u2, -l2), l2)])
+        applied = self.saturate(u)
         if self.failed:
             applied = applied * self._working + self._stuck
         m, d = self.model, self.data
         d.ctrl[:] = applied
         worst = 0.0
-        step, kinematics, violation = mujoco.mj_step, mujoco.mj_kinematics, self._loop_violation_fast
+        step, kinematics, violation = mujoco.mj_step, mujoco.mj_kinematics, self.loop_violation
         dahl = self._dahl
         for _ in range(self.n_sub):
             if dahl is not None:  # Dahl friction force on each carriage, updated every physics step

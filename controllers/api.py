@@ -1,4 +1,6 @@
-"""The controller API: one small protocol, a reference window type and a registry.
+"""The controller API: one small protocol, the reference window, and the checks every controller shares.
+
+The bottom module of ``controllers``: it imports nothing from the package.
 
 A controller is reset with the nominal ``RobotModel`` and the sampling period Ts, then maps
 (step index k, measurement at k, reference window w(k+1 ... k+N)) to the three drive forces
@@ -7,7 +9,7 @@ u(k) [N], held by the plant over [k Ts, (k+1) Ts). Controllers see only what the
 them), never the plant's internal state.
 
 A user's controller plugs in by implementing ``reset`` and ``control`` (and ``horizon``) and
-registering a factory::
+registering a factory (``controllers.registry``)::
 
     from controllers import register
 
@@ -23,9 +25,8 @@ below to call it; controllers without the method simply run on, unaware.
 
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass
-from typing import Any, Callable, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -75,15 +76,14 @@ class Controller(Protocol):
         """Drive forces u(k) (3,) [N] from the measurement at step k and w(k+1 ... k+N)."""
 
 
+__all__ = ["BACKENDS", "Controller", "FAULT_KINDS", "ReferenceWindow", "check_backend", "check_ts", "notify_fault",
+           "window_positions"]
+
 #: Kinds of drive fault a controller can be told about.
 FAULT_KINDS = ("zero", "stuck")
 
 
-@runtime_checkable
-class FaultAware(Protocol):
-    """Optional extension of ``Controller``: being told of a drive fault."""
-
-    def notify_fault(self, drive: int, kind: str) -> None:
+def notify_fault(self, drive: int, kind: str) -> None:
         """Drive ``drive`` (1..3) has failed in the way ``kind`` (one of ``FAULT_KINDS``)."""
 
 
@@ -106,69 +106,31 @@ def notify_fault(controller: object, drive: int, kind: str) -> bool:
     return True
 
 
-Factory = Callable[..., Controller]
-_REGISTRY: dict[str, Factory] = {}
+def check_ts(ts: float) -> float:
+    """Validate a sampling period Ts [s] (finite, > 0) and return it as float."""
+    if isinstance(ts, bool) or not isinstance(ts, (int, float, np.floating)) or not (np.isfinite(ts) and ts > 0):
+        raise ParameterError(f"sampling period Ts must be a number of seconds in (0, inf), got {ts!r}")
+    return float(ts)
 
 
-def register(name: str) -> Callable[[Factory], Factory]:
-    """Decorator registering a controller factory under ``name`` (lower case, no '+')."""
-    if not name or "+" in name or name != name.lower():
-        raise ParameterError(f"controller name must be lower case without '+', got {name!r}")
-
-    def deco(factory: Factory) -> Factory:
-        _REGISTRY[name] = factory
-        return factory
-
-    return deco
+def window_positions(reference: ReferenceWindow, n: int) -> np.ndarray:
+    """w(k+1) ... w(k+N) (N, 2) from a window, holding the last sample if the window is shorter."""
+    w = np.asarray(reference.position, dtype=float)
+    if w.ndim != 2 or w.shape[1] != 2 or w.shape[0] < 1:
+        raise ParameterError(f"reference window positions must have shape (N, 2), got {w.shape}")
+    if w.shape[0] >= n:
+        return w[:n]
+    return np.vstack([w, np.repeat(w[-1:], n - w.shape[0], axis=0)])
 
 
-def available() -> list[str]:
-    """Names of the registered controllers (a '+gravity' suffix composes gravity compensation)."""
-    return sorted(_REGISTRY)
+#: Implementations a built-in controller can run on: ``"reference"`` (the equations as the paper
+#: states them, in numpy/SciPy), ``"compiled"`` (``sliding_star._kernels``, the same forces to
+#: 1e-9) and ``"auto"`` (compiled where the kernels are built and the configuration allows it).
+BACKENDS = ("auto", "reference", "compiled")
 
 
-def factory(name: str) -> Factory:
-    """The factory registered for ``name`` (the part before any ``+gravity``).
-
-    Raises
-    ------
-    ParameterError
-        Unknown name (with a did-you-mean) or an unknown composition.
-    """
-    base, plus, extra = name.partition("+")
-    if plus and extra != "gravity":
-        raise ParameterError(f"unknown controller composition {name!r}: only 'NAME+gravity' is defined")
-    if base not in _REGISTRY:
-        close = difflib.get_close_matches(base, available(), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ParameterError(f"unknown controller {base!r}{hint}; known: {', '.join(available())}")
-    return _REGISTRY[base]
-
-
-def make(name: str, **params: Any) -> Controller:
-    """Make a controller by name.
-
-    ``"NAME+gravity"`` wraps controller NAME with gravity compensation (``GravityCompensated``).
-
-    Parameters
-    ----------
-    name : str
-        Registered name, optionally with ``+gravity``.
-    **params
-        Parameters of the controller's factory.
-
-    Raises
-    ------
-    ParameterError
-        Unknown name (with a did-you-mean) or parameters the factory does not take.
-    """
-    make_one = factory(name)
-    try:
-        ctrl = make_one(**params)
-    except TypeError as exc:
-        raise ParameterError(f"controller {name!r}: {exc}") from None
-    if name.endswith("+gravity"):
-        from controllers.gravity import GravityCompensated
-
-        ctrl = GravityCompensated(ctrl)
-    return ctrl
+def check_backend(backend: str) -> str:
+    """Validate a ``backend`` option (one of ``BACKENDS``) and return it."""
+    if backend not in BACKENDS:
+        raise ParameterError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    return backend

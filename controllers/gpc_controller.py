@@ -1,0 +1,365 @@
+"""The GPC controllers: full control actions (``"gpc"``) and increments of them (``"gpc-incremental"``).
+
+At every sampling instant k:
+
+1. the state X(k) = [y(k), y'(k)] is formed from the measured platform position and the
+   backward difference y'(k) = (y(k) - y(k-1)) / Ts (zero at the first step: runs start at rest);
+2. the nominal model (5) ``y'' = f(y, y') + g(y) F`` is linearized by differences (7)-(9) into
+   ``X' = A_c(X) X + B_c F``, ``B_c = [0; g(y)]``;
+3. it is discretized exactly (zero-order hold) into (10);
+4. the equations of predictions (11)-(12) and the criterion (17)-(19) give the resultant
+   F(k) on the platform (a total force incl. gravity: F = 0 holds the platform at rest);
+5. the drive forces follow from the minimum-norm distribution (6), ``u = model.distribute(y, F)``.
+
+Incremental GPC (``GPCConfig(incremental=True)``, (13)-(16)): the integrator of (13) is put
+into the model, so the controller removes steady-state errors (friction, unknown payload) by
+construction. (13) is the continuous statement "u = integral of ũ"; the plant, however, holds
+u constant over each period, so a literal ZOH discretization of (13) (ũ held, u ramping) would
+not describe it. The exact ZOH model (10) is differenced instead, the same integrator in
+discrete time: ``ΔX(k+1) = A ΔX(k) + B ũ(k)``, with the extended state (15)
+X̃(k) = [y(k); ΔX(k)/Ts] = [y, v(k), (v(k) - v(k-1))/Ts] from measured positions only and
+
+    X̃(k+1) = [[I, C A Ts], [0, A]] X̃(k) + [[C B], [B / Ts]] ũ(k),   y = [I 0] X̃      (14)
+
+The control action is accumulated, u(k) = u(k-1) + ũ(k) (16), on the designed quantity; qu
+weighs the increments.
+
+``design="drives"`` designs the three drive forces directly (the remark under (19)): the input
+matrix becomes ``B_c = [0; g J^T]`` (rank 2 with 3 inputs) acting on the drive forces beyond the
+gravity compensation ``u_g = distribute(y, 0)``; the orthogonal-triangular solution returns the
+minimum-norm (internal-force-free) forces, ``u = u_g + ũ``. With increments, the accumulated
+forces are re-projected on range(J(y)) every step (increments designed at earlier y would
+otherwise sum to a small internal force).
+
+Drive faults (``fault_aware=True``): told by ``notify_fault(drive, kind)``, the controller
+stops using the failed drive: the rows of J of failed drives are zeroed, so the distribution (6)
+and the drive-force design run over the two remaining drives (``controllers.faults``).
+
+Saturation inside the optimisation (``bounds=True``, full actions with ``design="drives"``):
+the designed forces ũ are bounded by ``-limit - u_g <= ũ <= limit - u_g`` over the control
+horizon and (17)-(19) is solved by bounded least squares on its square-root form
+(``gpc.solve_criterion_bounded``). Because the robot is redundant, a saturated drive's share is
+moved onto the others, which clipping after the fact cannot do.
+
+Measurement delay (``delay``): the present state is predicted from the reading and the inputs
+designed since (``controllers.delay``).
+
+Backends (``backend``, resolved once in ``reset``): ``"reference"`` runs the steps above as
+written (public model methods, ``zoh_discretize``, ``prediction_matrices``, ``solve_criterion``'s
+core); ``"compiled"`` runs the whole step in ``sliding_star._kernels.GPC`` (the model in closed
+form, the prediction by ``controllers.predictor``'s series, the stacked QR of (19)), the same
+forces to 1e-9; ``"auto"`` (default) is compiled where the kernels are built and the
+configuration allows it (every qu > 0, no bounds), else the reference. A step the kernel
+declines (the series radius exceeded, a possibly rank-deficient stacked system, a point out of
+reach) runs on the reference.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers import gpc
+from controllers.api import ReferenceWindow, check_backend, check_ts, window_positions
+from controllers.delay import MAX_DELAY, DelayCompensation
+from controllers.faults import ActiveDrives
+from controllers.linearization import DEFAULT_EPSILON, difference_linearization
+from controllers.predictor import SecondOrderPredictor
+from controllers.registry import register
+from sliding_star.compiled import kernels, missing
+from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.model import RobotModel
+from sliding_star.plant import Measurement
+
+__all__ = ["GPC", "GPCConfig", "FULL_ACTION_QU", "INCREMENTAL_QU"]
+
+DESIGNS = ("force", "drives")
+#: Default penalizations [1/N] of F (full actions) and of its increments (docs/controllers.md).
+FULL_ACTION_QU = 3e-6
+INCREMENTAL_QU = 3e-5
+
+
+@dataclass(frozen=True)
+class GPCConfig:
+    """Parameters of both GPC controllers.
+
+    Attributes
+    ----------
+    n : int
+        Prediction horizon N >= 1 [samples].
+    n_o : int
+        Initial insensitivity N_o in [0, N-1].
+    n_u : int or None
+        Control horizon N_u in [1, N]; None means N.
+    qy : float
+        Output penalization Q̄_y (square-root weight) [1/m], > 0.
+    qu : float or None
+        Input penalization Q̄_u (square-root weight) on F [1/N] (full actions) or on the
+        increments of F (incremental), >= 0; None: 3e-6 (full actions; 3e-7 already
+        limit-cycles on the ideal plant), 3e-5 incremental (1e-6 diverges).
+    design : {"force", "drives"}
+        Design the resultant F (2) and distribute it by (6), or the three drive forces directly.
+    eps : float
+        Replacement of zero velocity components in the difference linearization [m/s], > 0.
+    fault_aware : bool
+        Act on ``notify_fault``: redistribute over the remaining drives (default False: the
+        controller does not know of faults).
+    bounds : bool
+        Bound the drive forces inside the optimisation (needs ``design="drives"``, full-action
+        GPC only); default False: the drives clip whatever is asked.
+    delay : int or None
+        Measurement delay compensated by prediction [samples], in [0, 20]; None (default): the
+        age of each reading from its time stamp; 0: no compensation.
+    incremental : bool
+        Increments of the control actions, model (13)-(16) (default False: full actions).
+    backend : {"auto", "reference", "compiled"}
+        Implementation of the step (module docstring).
+    """
+
+    n: int = 20
+    n_o: int = 0
+    n_u: int | None = None
+    qy: float = 1.0
+    qu: float | None = None
+    design: str = "force"
+    eps: float = DEFAULT_EPSILON
+    fault_aware: bool = False
+    bounds: bool = False
+    delay: int | None = None
+    incremental: bool = False
+    backend: str = "auto"
+    n_u_eff: int = field(init=False, repr=False, default=0)
+
+    def __post_init__(self) -> None:
+        n, n_o, n_u = gpc.validate_horizons(self.n, self.n_o, self.n_u)
+        object.__setattr__(self, "n_u_eff", n_u)
+        for name in ("fault_aware", "bounds", "incremental"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.qu is None:
+            object.__setattr__(self, "qu", INCREMENTAL_QU if self.incremental else FULL_ACTION_QU)
+        for name in ("qy", "qu"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (np.isfinite(v) and v >= 0):
+                raise ParameterError(f"penalization {name} must be a number in [0, inf), got {v!r}")
+        if self.qy == 0:
+            raise ParameterError("penalization qy must be in (0, inf) for a controller (0 ignores the reference)")
+        if self.design not in DESIGNS:
+            raise ParameterError(f"design must be one of {DESIGNS}, got {self.design!r}")
+        if not (isinstance(self.eps, (int, float)) and np.isfinite(self.eps) and self.eps > 0):
+            raise ParameterError(f"eps must be a number in (0, inf) m/s, got {self.eps!r}")
+        if self.bounds and self.design != "drives":
+            raise ParameterError('bounds = true needs design = "drives" (the limits are a box on the drive forces)')
+        if self.bounds and self.incremental:
+            raise ParameterError("bounds = true is an option of the full-action GPC only")
+        d = self.delay
+        if d is not None and (isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 0 <= d <= MAX_DELAY):
+            raise ParameterError(f"delay must be a whole number of samples in [0, {MAX_DELAY}] (or None: from the "
+                                 f"time stamps), got {d!r}")
+        check_backend(self.backend)
+        if self.backend == "compiled" and (self.bounds or self.qu == 0):
+            raise ParameterError("backend 'compiled' needs qu > 0 and bounds = false (use 'auto' or 'reference')")
+
+
+class GPC:
+    """GPC on model (10) from (5) (or (13)-(16) incremental), linearized and discretized every step.
+
+    Parameters
+    ----------
+    config : GPCConfig
+    """
+
+    def __init__(self, config: GPCConfig | None = None) -> None:
+        self.config = config if config is not None else GPCConfig()
+        self.horizon = self.config.n
+        self._model: RobotModel | None = None
+        self._ts = 0.0
+        #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
+        self.backend = ""
+
+    # ----------------------------------------------------------------------------- protocol
+    def reset(self, model: RobotModel, ts: float) -> None:
+        """Prepare a run with the nominal model and the sampling period Ts [s]."""
+        self._model = model
+        self._ts = check_ts(ts)
+        cfg = self.config
+        self._nu = 2 if cfg.design == "force" else 3
+        self._nx = 6 if cfg.incremental else 4
+        self._qy = np.full(cfg.n * 2, float(cfg.qy))
+        self._qu = np.full(cfg.n_u_eff * self._nu, float(cfg.qu))
+        self._y_hist: list[np.ndarray] = []  # y(k-1), y(k-2) for backward differences
+        self.drives = ActiveDrives(cfg.fault_aware)
+        self.delay = DelayCompensation(cfg.delay, self._ts, self._nu)
+        self._limit = np.asarray(model.geometry.force_limit, dtype=float)
+        # u(k-1) of the incremental GPC (F = 0: at rest, gravity held), updated in place by the kernel.
+        self._action = np.zeros(self._nu) if cfg.incremental else None
+        self._kernel = self._compiled_step(model)
+        self.backend = "compiled" if self._kernel is not None else "reference"
+
+    def _compiled_step(self, model: RobotModel):
+        """The compiled step for this configuration, or None where the reference runs."""
+        cfg = self.config
+        if cfg.backend == "compiled" and model.kernel is None:
+            raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
+        if cfg.backend == "reference" or model.kernel is None or cfg.bounds or cfg.qu == 0:
+            return None
+        rows_g = (cfg.n - cfg.n_o) * 2
+        coefficients = SecondOrderPredictor(cfg.n, cfg.incremental).coefficients
+        return kernels.GPC(model.kernel, cfg.n, cfg.n_o, cfg.n_u_eff, self._nu, cfg.incremental, self._ts,
+                           float(cfg.eps), coefficients, self._qy[:rows_g].copy(), self._qu.copy())
+
+    def notify_fault(self, drive: int, kind: str) -> None:
+        """Drive ``drive`` (1..3) has failed (``kind``: ``"zero"`` or ``"stuck"``). With
+        ``fault_aware`` the controller redistributes over the remaining drives from now on;
+        without, it notes the fault and carries on as before."""
+        self.drives.notify(drive, kind)
+
+    def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
+        """Drive forces u(k) (3,) [N] from the measurement at step k and w(k+1 ... k+N)."""
+        if self._model is None:
+            raise ParameterError("controller used before reset(model, ts)")
+        y = np.asarray(measurement.y, dtype=float)
+        if y.shape != (2,) or not all(map(math.isfinite, y.tolist())):
+            raise NumericalError(f"GPC: measured platform position must be 2 finite numbers, got {y!r} at step {k}")
+        w = reference.position
+        if not (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.horizon, 2)):
+            w = window_positions(reference, self.config.n)
+        age = self.delay.update(k, float(measurement.t))
+        hist = self._y_hist
+        self._y_hist = [y, hist[0]] if hist else [y]
+        if self._kernel is not None:
+            p = hist[0] if hist else y
+            past = self.delay.inputs_since() if age else None  # a delayed reading, eqs. (10)-(11)
+            mask = None if self.drives.all_active else self.drives.mask  # fault_aware, drives lost
+            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, self._action, past, mask)
+            if out is not None:  # None: the kernel declines this step, the reference runs it
+                u, designed = out
+                self.delay.record(designed)
+                return u
+        u = self._reference_step(y, hist, w)
+        if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
+            raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
+        return u
+
+    # ----------------------------------------------------------------------- reference route
+    def _reference_step(self, y: np.ndarray, hist: list[np.ndarray], w: np.ndarray) -> np.ndarray:
+        """One step as the module docstring states it: (5), (7)-(12) or (14), (17)-(19), (6)."""
+        ts = self._ts
+        v_k = self._velocity([y, *hist], 0)
+        a, b, terms = self._discrete_model(y, v_k)
+        if self.config.incremental:
+            a, b = self._extended(a, b)  # eq. (14)
+            x = np.concatenate([y, v_k, (v_k - self._velocity([y, *hist], 1)) / ts])  # extended state (15)
+        else:
+            x = np.concatenate([y, v_k])
+        x = self.delay.present_state(a, b, x)  # X(k), predicted if the reading is old
+        designed = self._solve(a, b, x, w, terms)
+        self.delay.record(designed)
+        if not self.config.incremental:
+            return self._to_drives(designed, terms)
+        self._action = self._action + designed  # u(k) = u(k-1) + ũ(k), eq. (16)
+        if self.config.design == "drives":
+            # Increments lie in range(J(y)) at the y they were designed for; as J turns with y
+            # their sum gains a null-space (antagonistic) part that moves nothing: drop it.
+            jac = terms[0]
+            self._action = jac @ np.linalg.solve(jac.T @ jac, jac.T @ self._action)
+        return self._to_drives(self._action, terms)
+
+    def _velocity(self, hist: list[np.ndarray], back: int) -> np.ndarray:
+        """Backward-difference velocity at k - back [m/s] from [y(k), y(k-1), y(k-2)] (zero
+        before enough samples)."""
+        if len(hist) < back + 2:
+            return np.zeros(2)
+        return (hist[back] - hist[back + 1]) / self._ts
+
+    def _discrete_model(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """Exact ZOH discretization (A (4,4), B (4,nu)) of the linearized (5) at X = [y, yd].
+
+        Also returns what ``_to_drives`` needs at this y: (J (3,2), F_g (2,)).
+        """
+        model = self._model
+        f_x, g_y = model.dynamics(y, yd)  # eq. (5)
+        lin = difference_linearization(self._f, y, yd, f_x=f_x, eps=self.config.eps)  # (7)-(9)
+        jac = self.drives.restrict(model.drive_jacobian(y))  # J = dq/dy, R^T T = J^T (active rows)
+        f_g = model.gravity_force(y)  # F_g, eq. (4)
+        b_c = np.zeros((4, self._nu))
+        if self.config.design == "force":
+            b_c[2:] = g_y  # input F, eq. (5)
+        else:
+            b_c[2:] = g_y @ jac.T  # drive forces beyond gravity compensation: F = J^T u, eq. (4)
+        a, b = gpc.zoh_discretize(lin.a_c, b_c, self._ts)  # (9) -> (10)
+        return a, b, (jac, f_g)
+
+    def _f(self, y: np.ndarray, yd: np.ndarray) -> np.ndarray:
+        return self._model.dynamics(y, yd)[0]
+
+    def _extended(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Ã (6, 6), B̃ (6, nu) of the incremental model (14) from A, B of (10)."""
+        ts = self._ts
+        a_t = np.zeros((6, 6))  # eq. (14)
+        a_t[:2, :2] = np.eye(2)
+        a_t[:2, 2:] = a[:2] * ts  # C A Ts
+        a_t[2:, 2:] = a
+        b_t = np.vstack([b[:2], b / ts])  # [C B; B / Ts]
+        return a_t, b_t
+
+    def _solve(self, a: np.ndarray, b: np.ndarray, x: np.ndarray, w: np.ndarray, terms: tuple) -> np.ndarray:
+        """First move (nu,) of the criterion (17)-(19) on (A, B, C = [I 0]) from state x."""
+        cfg = self.config
+        c = np.hstack([np.eye(2), np.zeros((2, self._nx - 2))])
+        f, g = gpc.prediction_matrices(a, b, c, cfg.n)  # eqs. (11)-(12)
+        if cfg.bounds:
+            jac, f_g = terms
+            u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
+            v = gpc.solve_criterion_bounded(f, g, x, w.reshape(cfg.n, 2), float(cfg.qy), float(cfg.qu), cfg.n_o,
+                                            cfg.n_u_eff, -self._limit - u_g, self._limit - u_g)  # box on ũ
+            return v[: self._nu]
+        v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, 2, self._nu, cfg.n_o, cfg.n_u_eff)
+        return v[: self._nu].copy()
+
+    def _to_drives(self, designed: np.ndarray, terms: tuple) -> np.ndarray:
+        """Drive forces (3,) [N]: distribution (6) of F, or gravity compensation + designed u."""
+        jac, f_g = terms
+        if self.config.design == "force":
+            return jac @ np.linalg.solve(jac.T @ jac, designed - f_g)  # eq. (6)
+        return jac @ np.linalg.solve(jac.T @ jac, -f_g) + designed  # eq. (6) with F = 0, plus ũ
+
+
+@register("gpc")
+def make_gpc(
+    n: int = 20,
+    n_o: int = 0,
+    n_u: int | None = None,
+    qy: float = 1.0,
+    qu: float = FULL_ACTION_QU,
+    design: str = "force",
+    eps: float = DEFAULT_EPSILON,
+    fault_aware: bool = False,
+    bounds: bool = False,
+    delay: int | None = None,
+    backend: str = "auto",
+) -> GPC:
+    """Full-action GPC; parameters as in ``GPCConfig``."""
+    return GPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps, fault_aware=fault_aware,
+                         bounds=bounds, delay=delay, backend=backend))
+
+
+@register("gpc-incremental")
+def make_gpc_incremental(
+    n: int = 20,
+    n_o: int = 0,
+    n_u: int | None = None,
+    qy: float = 1.0,
+    qu: float = INCREMENTAL_QU,
+    design: str = "force",
+    eps: float = DEFAULT_EPSILON,
+    fault_aware: bool = False,
+    delay: int | None = None,
+    backend: str = "auto",
+) -> GPC:
+    """Incremental GPC; parameters as in ``GPCConfig`` (qu weighs the increments; ``bounds`` is
+    a full-action option only)."""
+    return GPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps, fault_aware=fault_aware,
+                         delay=delay, incremental=True, backend=backend))

@@ -1,0 +1,104 @@
+"""The registry of controllers: factories by name, and the compositions ``NAME+WRAPPER``.
+
+A factory is registered under a lower-case name (``register``); ``make("NAME", **params)``
+calls it. A composition (``register_composition``) wraps any controller: the module that
+defines the wrapper registers it (``controllers.gravity`` registers ``"gravity"``), so
+``make("psd+gravity")`` is ``GravityCompensated(make("psd"))`` without this module importing
+any controller.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import Any, Callable
+
+from controllers.api import Controller
+from sliding_star.errors import ParameterError
+
+__all__ = ["Factory", "available", "factory", "make", "register", "register_composition"]
+
+Factory = Callable[..., Controller]
+Wrapper = Callable[[Controller], Controller]
+_REGISTRY: dict[str, Factory] = {}
+_COMPOSITIONS: dict[str, Wrapper] = {}
+
+
+def _check_name(name: str) -> None:
+    if not name or "+" in name or name != name.lower():
+        raise ParameterError(f"controller name must be lower case without '+', got {name!r}")
+
+
+def register(name: str) -> Callable[[Factory], Factory]:
+    """Decorator registering a controller factory under ``name`` (lower case, no '+')."""
+    _check_name(name)
+
+    def deco(factory: Factory) -> Factory:
+        _REGISTRY[name] = factory
+        return factory
+
+    return deco
+
+
+def register_composition(name: str, wrapper: Wrapper) -> Wrapper:
+    """Register ``wrapper(controller) -> controller`` as the composition ``"NAME+name"``."""
+    _check_name(name)
+    _COMPOSITIONS[name] = wrapper
+    return wrapper
+
+
+def available() -> list[str]:
+    """Names of the registered controllers (a '+gravity' suffix composes gravity compensation)."""
+    return sorted(_REGISTRY)
+
+
+def _split(name: str) -> tuple[str, Wrapper | None]:
+    """The registered base name and the composition's wrapper (None without '+')."""
+    base, plus, extra = name.partition("+")
+    if not plus:
+        return base, None
+    if extra not in _COMPOSITIONS:
+        known = " or ".join(f"'NAME+{c}'" for c in sorted(_COMPOSITIONS)) or "none"
+        raise ParameterError(f"unknown controller composition {name!r}: only {known} is defined")
+    return base, _COMPOSITIONS[extra]
+
+
+def factory(name: str) -> Factory:
+    """The factory registered for ``name`` (the part before any ``+gravity``).
+
+    Raises
+    ------
+    ParameterError
+        Unknown name (with a did-you-mean) or an unknown composition.
+    """
+    base, _ = _split(name)
+    if base not in _REGISTRY:
+        close = difflib.get_close_matches(base, available(), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParameterError(f"unknown controller {base!r}{hint}; known: {', '.join(available())}")
+    return _REGISTRY[base]
+
+
+def make(name: str, **params: Any) -> Controller:
+    """Make a controller by name.
+
+    ``"NAME+gravity"`` wraps controller NAME with gravity compensation (``GravityCompensated``).
+
+    Parameters
+    ----------
+    name : str
+        Registered name, optionally with ``+gravity``.
+    **params
+        Parameters of the controller's factory.
+
+    Raises
+    ------
+    ParameterError
+        Unknown name (with a did-you-mean) or parameters the factory does not take.
+    """
+    make_one = factory(name)
+    _, wrapper = _split(name)
+    try:
+        ctrl = make_one(**params)
+    except TypeError as exc:
+        raise ParameterError(f"controller {name!r}: {exc}") from None
+    return wrapper(ctrl) if wrapper is not None else ctrl
