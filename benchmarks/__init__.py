@@ -1,4 +1,4 @@
-"""Benchmarks of the Sliding Star testbed (issue 7): ``python -m benchmarks``.
+"""Benchmarks of the Sliding Star testbed: ``python -m benchmarks``.
 
 Importing this package pins BLAS to one thread *before* numpy is imported (the environment
 variables are read when the BLAS library loads); ``run.py`` also limits the thread pools with

@@ -1,4 +1,4 @@
-"""Long run (issue 6): continuous figure-eights for 10 simulated minutes (``scenarios/long_run.toml``).
+"""Long run: continuous figure-eights for 10 simulated minutes (``scenarios/long_run.toml``).
 
 Closes the loop like ``scenarios.runner.run_controller`` (the same plant, effects, events and
 controller calls) but keeps no per-step log, so that what it measures is the plant and the

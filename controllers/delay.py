@@ -76,6 +76,11 @@ class DelayCompensation:
         """Keep the inputs designed at this step (nu,)."""
         self._designed.append(designed)
 
+    @property
+    def latest(self) -> np.ndarray | None:
+        """The inputs designed at the last step (nu,), or None before the first."""
+        return self._designed[-1] if self._designed else None
+
     def inputs_since(self) -> np.ndarray:
         """The inputs designed since the reading (d, nu), oldest first; zeros for the steps
         before the first (the run started at rest)."""

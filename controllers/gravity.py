@@ -16,8 +16,9 @@ import math
 
 import numpy as np
 
-from controllers.api import Controller, ReferenceWindow, check_ts, notify_fault
+from controllers.api import Controller, ReferenceWindow, check_backend, check_ts, notify_fault
 from controllers.registry import register, register_composition
+from sliding_star.compiled import missing
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
@@ -25,15 +26,16 @@ from sliding_star.plant import Measurement
 __all__ = ["GravityCompensation", "GravityCompensated", "gravity_compensation"]
 
 
-def gravity_compensation(model: RobotModel, y: np.ndarray) -> np.ndarray:
-    """Minimum-norm drive forces (3,) [N] holding the platform at y (2,) [m], eqs. (4), (6)."""
+def gravity_compensation(model: RobotModel, y: np.ndarray, compiled: bool = True) -> np.ndarray:
+    """Minimum-norm drive forces (3,) [N] holding the platform at y (2,) [m], eqs. (4), (6);
+    compiled where ``compiled`` and the model's kernel is built, else the reference."""
     y = np.asarray(y, dtype=float)
     if y.shape != (2,):
         raise NumericalError(f"gravity compensation: measured position must be 2 finite numbers, got {y!r}")
     x, z = y.tolist()
     if not (math.isfinite(x) and math.isfinite(z)):
         raise NumericalError(f"gravity compensation: measured position must be 2 finite numbers, got {y!r}")
-    if model.kernel is not None:
+    if compiled and model.kernel is not None:
         u = model.kernel.gravity(x, z)  # eq. (6) with F = 0, compiled; None: out of reach
         if u is not None:
             return u
@@ -41,29 +43,49 @@ def gravity_compensation(model: RobotModel, y: np.ndarray) -> np.ndarray:
 
 
 class GravityCompensation:
-    """Gravity compensation alone: u(k) = distribute(y(k), 0). Horizon 1 (ignores w)."""
+    """Gravity compensation alone: u(k) = distribute(y(k), 0). Horizon 1 (ignores w).
+
+    Parameters
+    ----------
+    backend : {"auto", "reference", "compiled"}
+        ``RobotModel.distribute`` or the model's compiled kernel (``"auto"``: where built).
+    """
 
     horizon = 1
 
-    def __init__(self) -> None:
+    def __init__(self, backend: str = "auto") -> None:
         self._model: RobotModel | None = None
+        self._backend = check_backend(backend)
+        #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
+        self.backend = ""
 
     def reset(self, model: RobotModel, ts: float) -> None:
         """Keep the nominal model; Ts [s] is only validated."""
         check_ts(ts)
         self._model = model
+        self.backend = _resolve(self._backend, model)
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Drive forces (3,) [N] that hold the platform at the measured position."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
-        return gravity_compensation(self._model, measurement.y)
+        return gravity_compensation(self._model, measurement.y, self.backend == "compiled")
+
+
+def _resolve(backend: str, model: RobotModel) -> str:
+    """``"compiled"`` or ``"reference"`` for a requested backend and the model's kernel."""
+    if backend == "compiled" and model.kernel is None:
+        raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
+    return "compiled" if backend != "reference" and model.kernel is not None else "reference"
 
 
 class GravityCompensated:
     """Wrap a controller and add gravity compensation at the measured position.
 
     ``u(k) = inner.control(k, measurement, reference) + distribute(y(k), 0)``.
+
+    The compensation runs on the inner controller's ``backend`` (compiled unless it says
+    ``"reference"``).
 
     Parameters
     ----------
@@ -81,6 +103,8 @@ class GravityCompensated:
         self.inner.reset(model, ts)
         self.horizon = self.inner.horizon
         self._model = model
+        self._compiled = _resolve("reference" if getattr(self.inner, "backend", "") == "reference" else "auto",
+                                  model) == "compiled"
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Inner drive forces plus gravity compensation (3,) [N]."""
@@ -93,7 +117,7 @@ class GravityCompensated:
         if drives is not None and not drives.all_active:
             y = np.asarray(measurement.y, dtype=float)
             return u + drives.distribute(self._model.drive_jacobian(y), -self._model.gravity_force(y))  # (6), F = 0
-        return u + gravity_compensation(self._model, measurement.y)
+        return u + gravity_compensation(self._model, measurement.y, self._compiled)
 
     def notify_fault(self, drive: int, kind: str) -> None:
         """Forward a drive fault to the wrapped controller (if it takes notifications)."""
@@ -101,9 +125,9 @@ class GravityCompensated:
 
 
 @register("gravity")
-def make_gravity() -> GravityCompensation:
-    """Gravity compensation alone."""
-    return GravityCompensation()
+def make_gravity(backend: str = "auto") -> GravityCompensation:
+    """Gravity compensation alone; ``backend`` as in ``GravityCompensation``."""
+    return GravityCompensation(backend)
 
 
 register_composition("gravity", GravityCompensated)  # "NAME+gravity"

@@ -1,6 +1,6 @@
 """A user's own controller in ~30 lines: task-space PD + minimum-norm distribution (6).
 
-Implement the protocol of ``controllers.base`` (``horizon``, ``reset(model, ts)``,
+Implement the protocol of ``controllers.api`` (``horizon``, ``reset(model, ts)``,
 ``control(k, measurement, reference)``), register a factory under a name, and every tool that
 makes controllers by name (``controllers.make``, scenario files) can use it; ``NAME+gravity``
 composes gravity compensation as for the built-in controllers. Run it::

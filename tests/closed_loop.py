@@ -14,7 +14,7 @@ from typing import Callable
 
 import numpy as np
 
-from controllers.base import ReferenceWindow
+from controllers.api import ReferenceWindow
 from sliding_star.model import RobotModel
 from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE, Plant
 

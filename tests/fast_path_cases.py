@@ -1,12 +1,12 @@
 """Shared by the fast-path tests: the closed-loop cases, the script that stored their reference, random states.
 
 The reference file ``tests/data/fast_path_reference.npz`` was written by
-``python tests/fast_path_cases.py`` with the straightforward implementation, before the fast
-paths of issue 7 existed (commit 7b5a2a5 plus nothing but this file): for every case the drive
-forces commanded at each step and the measured platform positions. The test reruns the cases
-with the fast paths and compares to 1e-9. (Rerunning the script now would rewrite the file with
-the fast paths: do that only on purpose.) An unstable closed loop (qu = 0 with the drive design)
-amplifies rounding exponentially, so it is compared step by step in lockstep instead.
+``python tests/fast_path_cases.py`` with the reference implementation, before any compiled or
+closed-form route existed: for every case the drive forces commanded at each step and the
+measured platform positions. The test reruns the cases on each backend and compares to 1e-9.
+(Rerunning the script rewrites the file with the default backend: do that only on purpose.) An
+unstable closed loop (qu = 0 with the drive design) amplifies rounding exponentially, so it is
+compared step by step in lockstep instead.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import controllers
-from controllers.base import ReferenceWindow
+from controllers.api import ReferenceWindow
 from sliding_star.errors import WorkspaceError
 from sliding_star.mjcf import Perturbation
 from sliding_star.model import RobotModel
@@ -90,9 +90,10 @@ def lockstep(first, second, steps: int, plant: Plant | None = None, fault: tuple
         plant.step(u_first)
 
 
-def run_case(label: str, steps: int = STEPS) -> dict[str, np.ndarray]:
-    """Close the loop of one case; the commanded forces and the measurements per step."""
+def run_case(label: str, steps: int = STEPS, backend: str = "auto") -> dict[str, np.ndarray]:
+    """Close the loop of one case on a backend; the commanded forces and the measurements per step."""
     name, params, pert = CASES[label]
+    params = {**params, "backend": backend}
     nominal = RobotModel.from_mjcf()
     plant = Plant.from_mjcf(perturbation=Perturbation(**pert), ts=TS, sensor_geometry=nominal.geometry)
     ctrl = controllers.make(name, **params)

@@ -1,6 +1,6 @@
 """Closed-loop tests of the controllers on the MuJoCo plant (Ts = 2 ms) and their API.
 
-Stated tolerances (issue 3):
+Stated tolerances:
 * ideal plant, figure-eight (|y| <= 0.12 m, rest to rest, peak speed >= 0.5 m/s): both GPC
   variants RMS error <= 0.03 mm and max <= 0.1 mm with default penalizations; PSD+gravity is
   reported beside them (asserted only inside a broad band so the documented figure stays true);
@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 
 import controllers
 from closed_loop import figure_eight, point_to_point, run
-from controllers.base import ReferenceWindow
+from controllers.api import ReferenceWindow
 from controllers.gravity import GravityCompensated
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.mjcf import Perturbation

@@ -1,10 +1,9 @@
-"""The compiled kernels (``sliding_star._kernels``) against the Python fast paths they transcribe.
+"""The compiled kernels (``sliding_star._kernels``) against the reference implementations.
 
-Each kernel must give what its Python original gives (tolerance 1e-12 relative per evaluation,
-1e-9 over closed loops in lockstep; measured: about 1e-16 and 1e-13), decline (return None,
-state untouched) exactly where the original takes another route or raises, and leave every
-controller's state as the Python route leaves it. The Python fast paths are compared with the
-straightforward references in ``tests/test_fast_path.py``. No timing here (``python -m benchmarks``).
+Each kernel must give what its reference gives (tolerance 1e-12 relative per evaluation, 1e-9
+over closed loops in lockstep), decline (return None, state untouched) where it cannot, and
+leave every controller's state as the reference leaves it. ``tests/test_fast_path.py`` holds
+both backends to the stored closed-loop logs. No timing here (``python -m benchmarks``).
 """
 
 from __future__ import annotations
@@ -15,12 +14,13 @@ import numpy as np
 import pytest
 
 import controllers
-from controllers.base import ReferenceWindow
+from controllers.api import ReferenceWindow
 from controllers.gravity import gravity_compensation
+from controllers.predictor import SecondOrderPredictor
 from fast_path_cases import TS, lockstep, random_positions, reference_motion
 from sliding_star import compiled
 from sliding_star import kinematics as kin
-from sliding_star.errors import NumericalError, WorkspaceError
+from sliding_star.errors import NumericalError, ParameterError, WorkspaceError
 from sliding_star.mjcf import Perturbation
 from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement, Plant
@@ -35,18 +35,26 @@ def close(a, b, rtol: float) -> bool:
 
 
 def test_kernels_are_built():
-    """``pip install -e .`` compiles them; without them everything runs (slower) in Python."""
+    """``pip install -e .`` compiles them; without them everything runs (slower) on the reference."""
     assert kernels is not None, compiled.missing
     assert MODEL.kernel is not None
 
 
 # ------------------------------------------------------------------------------------ model
-def test_model_kernel_equals_evaluate():
+def test_model_kernel_equals_reference():
+    rng = np.random.default_rng(0)
     for y in random_positions(0, 60, MODEL):
-        t = MODEL.evaluate(y)
         q, jq, jphi, kv, mass, g, fg = MODEL.kernel.evaluate(*y.tolist())
-        for ours, theirs in ((q, t.q), (jq, t.jq), (jphi, t.jphi), (kv, t.kv), (mass, t.mass), (g, t.g), (fg, t.fg)):
-            assert close(ours, theirs, 1e-12)
+        m = MODEL.reduced_mass(y)
+        assert close(q, MODEL.inverse_kinematics(y), 1e-12)
+        assert close(jq, MODEL.drive_jacobian(y), 1e-12)
+        assert close(jphi, MODEL.leg_terms(y).jphi, 1e-12)
+        assert close(mass, (m[0, 0], m[0, 1], m[1, 1]), 1e-12)
+        assert close(g, np.linalg.inv(m)[[0, 0, 1], [0, 1, 1]], 1e-12)
+        assert close(fg, MODEL.gravity_force(y), 1e-12)
+        yd = rng.uniform(-1.5, 1.5, 2)  # the velocity term of (5): g sum_i kv_i (jphi_i . y')^2
+        f = np.array([[g[0], g[1]], [g[1], g[2]]]) @ (np.array(kv).T @ (np.array(jphi) @ yd) ** 2)
+        assert close(f, MODEL.dynamics(y, yd)[0], 1e-12)
         assert close(MODEL.kernel.gravity(*y.tolist()), MODEL.distribute(y, np.zeros(2)), 1e-12)
         assert close(MODEL.kernel.inverse_kinematics(*y.tolist()), MODEL.inverse_kinematics(y), 1e-12)
 
@@ -72,44 +80,45 @@ def test_kernel_objects_pickle_by_rebuilding():
 
 
 # ------------------------------------------------------------------------ forward kinematics
-def test_forward_kinematics_kernel_equals_python():
+def test_forward_kinematics_kernel_equals_reference():
     rng = np.random.default_rng(1)
     perturbed = Plant.from_mjcf(perturbation=Perturbation(arm_length_delta=(0.001, -0.0005, 0.0))).geometry
     for geom in (MODEL.geometry, perturbed):
         fk = kin.ForwardKinematics(geom)
         for y in random_positions(2, 40, MODEL):
             q = kin.inverse_kinematics(geom, y) + rng.normal(0.0, 2e-4, 3) * rng.choice([0.0, 1.0])
-            assert close(fk.kernel(q), fk.python(q), 1e-13)
-            assert close(fk(q[::1].tolist()), fk.python(q), 1e-13)  # any sequence of 3 numbers
+            ref = kin.forward_kinematics(geom, q)
+            assert close(fk.kernel(q), ref, 1e-13)
+            assert close(fk(q[::1].tolist()), ref, 1e-13)  # any sequence of 3 numbers
         strided = np.repeat(kin.inverse_kinematics(geom, np.zeros(2)), 2)[::2]  # a non-contiguous view
-        assert close(fk.kernel(strided), fk.python(strided), 1e-13)
+        assert close(fk.kernel(strided), kin.forward_kinematics(geom, strided), 1e-13)
     fk = kin.ForwardKinematics(MODEL.geometry)
     assert fk.kernel(np.array([0.0, np.nan, 0.0])) is None
     with pytest.raises(NumericalError):
         fk(np.array([0.0, np.nan, 0.0]))
     with pytest.raises(NumericalError):
-        fk(np.zeros(2))  # the kernel refuses the shape, the Python code reports it
+        fk(np.zeros(2))  # the kernel refuses the shape, the reference reports it
 
 
 # ----------------------------------------------------------------------------------- GPC
 def _pair(name: str, params: dict):
-    compiled_route, python_route = controllers.make(name, **params), controllers.make(name, **params)
+    compiled_route = controllers.make(name, **params, backend="compiled")
+    reference = controllers.make(name, **params, backend="reference")
     compiled_route.reset(MODEL, TS)
-    python_route.reset(MODEL, TS)
-    python_route.use_compiled = False
-    return compiled_route, python_route
+    reference.reset(MODEL, TS)
+    return compiled_route, reference
 
 
 def _lockstep(name: str, params: dict, steps: int = 250, strided: bool = False, fault_at: int | None = None):
-    """The compiled and the Python route in lockstep (``lockstep``): forces, designed inputs and
-    the incremental action compared at every step; with ``fault_at`` drive 3 fails then."""
+    """The compiled and the reference backend in lockstep (``lockstep``): forces, designed
+    inputs and the incremental action compared at every step; with ``fault_at`` drive 3 fails."""
     a, b = _pair(name, params)
     inner_a, inner_b = getattr(a, "inner", a), getattr(b, "inner", b)
-    assert inner_a._kernel is not None, "the compiled route must exist for this case"
+    assert inner_a.backend == "compiled" and inner_b.backend == "reference"
     fault = (fault_at, 3) if fault_at is not None else None
     for k, u_a, u_b in lockstep(a, b, steps, fault=fault, strided=strided):
         assert close(u_a, u_b, 1e-9), (k, u_a, u_b)
-        assert close(inner_a._designed[-1], inner_b._designed[-1], 1e-9)
+        assert close(inner_a.delay.latest, inner_b.delay.latest, 1e-9)
         if inner_a._action is not None:
             assert close(inner_a._action, inner_b._action, 1e-9)
     return a
@@ -126,7 +135,7 @@ GPC_CASES = [
 
 
 @pytest.mark.parametrize("name, params", GPC_CASES)
-def test_gpc_kernel_in_lockstep_with_python_fast_path(name, params):
+def test_gpc_kernel_in_lockstep_with_reference(name, params):
     _lockstep(name, params)
 
 
@@ -143,13 +152,11 @@ def test_gpc_kernel_reads_strided_windows():
 
 def test_gpc_kernel_declines_beyond_the_series_radius():
     """Far from rest the closed-form prediction does not apply (N |A2 Ts| > 2): the kernel
-    returns None and leaves the action alone, and the controller takes the Python route (which
-    falls back to the general one)."""
+    returns None and leaves the action alone, and the controller runs the step on the reference."""
     ts = 0.01
-    a, b = (controllers.make("gpc-incremental", n=40) for _ in range(2))
+    a, b = (controllers.make("gpc-incremental", n=40, backend=backend) for backend in ("compiled", "reference"))
     for ctrl in (a, b):
         ctrl.reset(MODEL, ts)
-    b.use_compiled = False
     p = np.array([-0.04, 0.03])
     y = p + np.array([0.05, -0.05])  # 5 m/s over one period: N |A2 Ts| = 4.7
     for ctrl in (a, b):
@@ -167,12 +174,15 @@ def _window(y: np.ndarray, n: int) -> ReferenceWindow:
     return ReferenceWindow(w, np.zeros_like(w), np.zeros_like(w))
 
 
-def test_gpc_kernel_absent_where_python_must_decide():
-    """qu = 0 (minimum-norm solution) and bounds take Python routes only."""
+def test_gpc_kernel_absent_where_the_reference_must_decide():
+    """qu = 0 (minimum-norm solution) and bounds run on the reference only: "auto" takes it,
+    "compiled" is refused with a one-line error."""
     for params in ({"design": "drives", "qu": 0.0}, {"design": "drives", "bounds": True}):
         ctrl = controllers.make("gpc", **params)
         ctrl.reset(MODEL, TS)
-        assert ctrl._kernel is None
+        assert ctrl.backend == "reference" and ctrl._kernel is None
+        with pytest.raises(ParameterError, match="backend 'compiled' needs qu > 0"):
+            controllers.make("gpc", **params, backend="compiled")
 
 
 def test_gpc_kernel_rejects_bad_arguments():
@@ -183,18 +193,18 @@ def test_gpc_kernel_rejects_bad_arguments():
         ctrl._kernel.step(y, y, y, np.zeros((19, 2)), None)
     with pytest.raises(ValueError, match="p must have 2"):
         ctrl._kernel.step(y, np.zeros(3), y, np.zeros((20, 2)), None)
-    crit = ctrl._criterion
+    coef, qy, qu = SecondOrderPredictor(20, False).coefficients, np.ones(40), np.full(40, 3e-6)
     with pytest.raises(ValueError, match="qu > 0"):
-        kernels.GPC(MODEL.kernel, 20, 0, 20, 2, False, TS, 1e-8, ctrl._predictor._coef, crit.qy, 0.0 * crit.qu, 1.0)
+        kernels.GPC(MODEL.kernel, 20, 0, 20, 2, False, TS, 1e-8, coef, qy, 0.0 * qu)
     with pytest.raises(TypeError, match="coef"):  # a failed re-initialisation leaves it unusable, not unsafe
-        ctrl._kernel.__init__(MODEL.kernel, 40, 0, 40, 2, False, TS, 1e-8, ctrl._predictor._coef, crit.qy, crit.qu, 1.0)
+        ctrl._kernel.__init__(MODEL.kernel, 40, 0, 40, 2, False, TS, 1e-8, coef, np.ones(80), np.full(80, 3e-6))
     with pytest.raises(RuntimeError, match="before a successful __init__"):
         ctrl._kernel.step(y, y, y, np.zeros((20, 2)), None)
 
 
 # ----------------------------------------------------------------------------------- PSD
 @pytest.mark.parametrize("params", [{}, {"anti_windup": False, "omega": 300.0}, {"kp": 2e5, "ki": 0.0}])
-def test_psd_kernel_in_lockstep_with_python_fast_path(params):
+def test_psd_kernel_in_lockstep_with_reference(params):
     a, b = _pair("psd", params)
     assert a._kernel is not None
     plant = Plant.from_mjcf(perturbation=Perturbation(arm_length_delta=(0.001, 0.0, 0.0)), ts=TS,

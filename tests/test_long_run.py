@@ -1,4 +1,4 @@
-"""The 10-minute run (issue 6), marked ``slow``: skipped by default, run with ``pytest -m slow``
+"""The 10-minute run, marked ``slow``: skipped by default, run with ``pytest -m slow``
 (two 10-minute runs, the second to check the repeat bit for bit: about 2-3 minutes)."""
 
 from __future__ import annotations

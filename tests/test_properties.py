@@ -1,4 +1,4 @@
-"""Property-based tests (hypothesis, issue 6): scenario values and controller inputs drawn within
+"""Property-based tests (hypothesis): scenario values and controller inputs drawn within
 their documented ranges never crash and never give a non-finite output; the only errors are the
 documented ones (ScenarioError for input, a run stopped with a NumericalError status)."""
 
@@ -10,16 +10,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import controllers
-from controllers.base import ReferenceWindow, notify_fault
+from controllers.api import ReferenceWindow, notify_fault
 from scenarios import config, runner
 from sliding_star import RobotModel
 from sliding_star.errors import SlidingStarError
 from sliding_star.plant import Measurement
 
-# Integration of the plant effects into sliding_star/plant.py, scenarios/runner.py and the GPC
-# controllers is pending (those files were frozen for another change): skip until it is in.
-if not hasattr(runner, "plant_effects"):
-    pytest.skip("issue-6 integration into plant/runner/controllers pending", allow_module_level=True)
 
 
 MODEL = RobotModel.from_mjcf()
