@@ -29,12 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-import controllers  # noqa: E402
-from controllers.base import notify_fault  # noqa: E402
-from scenarios import config, runner  # noqa: E402
-from sliding_star.plant import Plant  # noqa: E402
+import controllers
+from controllers.api import notify_fault
+from scenarios import config, runner
+from sliding_star.plant import Plant
 
 
 def rss_mb() -> float:

@@ -1,4 +1,4 @@
-"""The benchmark of issue 7: controllers, closed loops, physics, model, recording and peer solvers.
+"""The benchmark: controllers, closed loops, physics, model, recording and peer solvers.
 
 ``python -m benchmarks`` (or ``python benchmarks/run.py``) runs everything in one process with
 BLAS pinned to one thread, prints a table per section, the targets as ratios measured in this
@@ -17,6 +17,7 @@ import argparse
 import cProfile
 import io
 import json
+import math
 import platform
 import pstats
 import sys
@@ -24,9 +25,6 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any, Callable
-
-if __package__ in (None, ""):  # python benchmarks/run.py
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import mujoco
 import numpy as np
@@ -37,7 +35,7 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 import controllers
 from controllers import gpc
-from controllers.base import ReferenceWindow
+from controllers.api import ReferenceWindow, window_positions
 from controllers.gravity import gravity_compensation
 from scenarios import config, metrics as metrics_mod, recording, runner
 from scenarios.runlog import RunResult
@@ -203,7 +201,7 @@ def plant_alone(prep: runner.Prepared, steps: int, repeats: int) -> dict[str, An
             best = us
     us = best
     zero = None
-    for _ in range(repeats):  # the issue's wording: zero forces (the platform falls onto a drive limit)
+    for _ in range(repeats):  # zero forces too (the platform falls onto a drive limit)
         plant.reset(y0)
         z_us = samples(lambda: plant.step(np.zeros(3)), steps)
         if zero is None or np.median(z_us) < np.median(zero):
@@ -251,71 +249,71 @@ def target_loops(prep: runner.Prepared, tmp: Path, rounds: int) -> dict[str, Any
 
 
 # ----------------------------------------------------------------------- one state, solvers
-def capture_state(prep: runner.Prepared, k_stop: int, n_u: int = 20) -> tuple[Any, Any, Any]:
-    """Run incremental GPC (N = 20) to step k_stop; return the controller, plant and k_stop."""
+def capture_state(prep: runner.Prepared, k_stop: int, n_u: int = 20) -> tuple[Any, Any, Any, int]:
+    """Run incremental GPC (N = 20) compiled, with its reference twin on the same measurements,
+    to step k_stop; return both controllers, the plant and k_stop."""
     ts = prep.scenario.timing["ts"]
     plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
     ctrl = controllers.make("gpc-incremental", n=20, n_u=n_u)
+    ref = controllers.make("gpc-incremental", n=20, n_u=n_u, backend="reference")
     ctrl.reset(prep.nominal, ts)
+    ref.reset(prep.nominal, ts)
     plant.reset(prep.trajectory.position[0])
     for k in range(k_stop):
-        u = ctrl.control(k, plant.measure(), prep.trajectory.window(k, 20))
+        meas, window = plant.measure(), prep.trajectory.window(k, 20)
+        u = ctrl.control(k, meas, window)
+        ref.control(k, meas, window)
         plant.step(u)
-    return ctrl, plant, k_stop
+    return ctrl, ref, plant, k_stop
 
 
-def gpc_components(ctrl, meas, window, k: int) -> dict[str, Any]:
-    """The incremental GPC step at one state, whole and by parts; its stacked system."""
+def _restorer(ctrl) -> Callable[[], None]:
+    """A function putting the controller's step memory back to what it is now."""
     state = (list(ctrl._y_hist), ctrl._action.copy())
 
-    def restore():
+    def restore() -> None:
         ctrl._y_hist, ctrl._action = list(state[0]), state[1].copy()
 
-    ctrl.use_compiled = False
-    python_step = stats(samples(lambda: ctrl.control(k, meas, window), 3000, restore))
-    ctrl.use_compiled = True
-    restore()
-    ctrl.use_fast_path = False
-    ref_step = stats(samples(lambda: ctrl.control(k, meas, window), 300, restore))
-    ctrl.use_fast_path = True
-    restore()
-    y = np.asarray(meas.y, dtype=float)
-    ts = ctrl._ts
-    v_k, v_km1 = ctrl._velocity(y, 0), ctrl._velocity(y, 1)
-    v0, v1 = float(v_k[0]), float(v_k[1])
-    d2 = ((v0 - float(v_km1[0])) / ts, (v1 - float(v_km1[1])) / ts)
-    model = ctrl._model
-    terms = model.evaluate(y)
-    from controllers.linearization import velocity_matrix_2
+    return restore
 
-    f_x = terms.f(v0, v1)
-    a2 = velocity_matrix_2(terms.f, v0, v1, f_x, ctrl.config.eps)
-    g11, g12, g22 = terms.g
-    bg = np.array([[g11, g12], [g12, g22]])
-    yf = tuple(y.tolist())
-    free, h, h_sum = ctrl._predictor.markov(a2, bg, ts, d2, yf, (v0, v1))
+
+def reference_parts(ref, meas, window) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
+    """The reference step by parts at one state; its stacked system [S, r] of (19)."""
+    y = np.asarray(meas.y, dtype=float)
+    hist = [y, *ref._y_hist]
+    v_k, v_km1 = ref._velocity(hist, 0), ref._velocity(hist, 1)
+    model, cfg = ref._model, ref.config
+    a, b, _ = ref._discrete_model(y, v_k)
+    a_t, b_t = ref._extended(a, b)
+    c = np.hstack([np.eye(2), np.zeros((2, 4))])
+    f, g = gpc.prediction_matrices(a_t, b_t, c, 20)
+    x = np.concatenate([y, v_k, (v_k - v_km1) / ref._ts])
     w = gpc_window(window, 20)
-    free = free.reshape(-1)
-    crit = ctrl._criterion
-    stacked = crit.stacked(h, h_sum)
-    rhs = np.concatenate([crit.qy * (w - free), np.zeros(crit.cols)])
-    aug = np.asfortranarray(np.column_stack([stacked, rhs]))
+    args = (f, g, x, w, ref._qy, ref._qu, 20, 2, 2, cfg.n_o, cfg.n_u_eff)
+    stacked, rhs = gpc._stacked_system(*args)
     parts = {
-        "model evaluate (f, g, F_g, J)": per_call(lambda: model.evaluate(y), 3000),
-        "linearization (3 f evaluations)": per_call(lambda: velocity_matrix_2(terms.f, v0, v1, terms.f(v0, v1), 1e-8), 5000),
-        "discretization + prediction (closed form)": per_call(lambda: ctrl._predictor.markov(a2, bg, ts, d2, yf, (v0, v1)), 3000),
-        "criterion: gather + geqrf + trtrs": per_call(lambda: crit.solve(h, h_sum, free, w), 3000),
-        "bare LAPACK geqrf of [S | r]": per_call(lambda: _geqrf(aug), 3000),
-        "distribution (6)": per_call(lambda: terms.distribute(1.0, 2.0), 5000),
-        "reference model (dynamics x2 + F_g + J + distribute)": per_call(
-            lambda: (model.dynamics(y, v_k), model.dynamics(y, np.array([0.0, v1])), model.gravity_force(y),
-                     model.drive_jacobian(y), model.distribute(y, np.ones(2))), 200),
+        "model (dynamics, J, F_g)": per_call(
+            lambda: (model.dynamics(y, v_k), model.drive_jacobian(y), model.gravity_force(y)), 300),
+        "linearization (7)-(9) + ZOH (10) by expm": per_call(lambda: ref._discrete_model(y, v_k), 200),
+        "prediction matrices (11)-(12), (14)": per_call(lambda: gpc.prediction_matrices(a_t, b_t, c, 20), 300),
+        "stacked system (19)": per_call(lambda: gpc._stacked_system(*args), 1000),
+        "QR solve of the stacked system": per_call(lambda: gpc._solve_full_rank(stacked, rhs), 1000),
     }
+    return parts, stacked, rhs
+
+
+def gpc_components(ctrl, ref, meas, window, k: int) -> dict[str, Any]:
+    """The incremental GPC step at one state, compiled and reference (by parts); its stacked system."""
+    restore, restore_ref = _restorer(ctrl), _restorer(ref)
+    ref_step = stats(samples(lambda: ref.control(k, meas, window), 300, restore_ref))
+    restore_ref()
+    parts, stacked, rhs = reference_parts(ref, meas, window)
+    aug = np.asfortranarray(np.column_stack([stacked, rhs]))
     qr_scipy = stats(samples(lambda: _geqrf(aug), 3000))
     # The step and the bare QR, interleaved in rounds; the calmest round of each is kept (as for
     # the loops). The bare QR is the kernel's own dgeqrf call (same LAPACK, workspace and matrix),
     # timed in C around the call alone; without the kernel, SciPy's wrapper (adds its overhead).
-    kernel = getattr(ctrl, "_kernel", None)
+    kernel = ctrl._kernel
     qr_how = (f"dgeqrf timed in C (the kernel's call, lwork {kernel.lwork})" if kernel is not None
               else "scipy.linalg.lapack.dgeqrf (kernels not built)")
     step = qr = None
@@ -325,17 +323,16 @@ def gpc_components(ctrl, meas, window, k: int) -> dict[str, Any]:
         step = s_r if step is None or s_r["median_us"] < step["median_us"] else step
         qr = q_r if qr is None or q_r["median_us"] < qr["median_us"] else qr
     restore()
-    v_ours = crit.solve(h, h_sum, free, w)
+    v_ours = gpc._solve_full_rank(stacked, rhs)
     v_lstsq = np.linalg.lstsq(stacked, rhs, rcond=None)[0]
-    return {"step": step, "python_step": python_step, "reference_step": ref_step, "qr": qr, "qr_how": qr_how,
+    return {"step": step, "reference_step": ref_step, "qr": qr, "qr_how": qr_how,
             "qr_scipy_wrapper": qr_scipy, "parts": parts, "stacked_shape": list(stacked.shape),
             "stacked": stacked, "rhs": rhs, "solution": v_ours,
             "check_vs_lstsq": float(np.abs(v_ours - v_lstsq).max() / np.abs(v_lstsq).max())}
 
 
 def gpc_window(window: ReferenceWindow, n: int) -> np.ndarray:
-    from controllers.gpc_full import window_positions
-
+    """w(k+1) ... w(k+N) flat (2N,)."""
     return window_positions(window, n).reshape(-1)
 
 
@@ -373,7 +370,7 @@ def peers(comp: dict[str, Any], step_us: float, bounded: dict[str, Any]) -> dict
         out["osqp_unbounded"] = {"solve": t, "update_and_solve": t_upd, "rel_diff": err, "agrees_1e-6": err <= 1e-6,
                                  "ratio_osqp_over_gpc_step": t["median_us"] / step_us,
                                  "ratio_osqp_update_solve_over_gpc_step": t_upd["median_us"] / step_us,
-                                 "ratio_osqp_over_criterion": t["median_us"] / comp["parts"]["criterion: gather + geqrf + trtrs"]["median_us"]}
+                                 "ratio_osqp_over_qr_solve": t["median_us"] / comp["parts"]["QR solve of the stacked system"]["median_us"]}
     except ImportError:
         out["osqp_unbounded"] = {"skipped": "osqp not installed (pip install -e '.[bench]')"}
     # Bounded: drive forces designed directly, total force u_g + ũ within +-FORCE_BOUND.
@@ -409,11 +406,11 @@ def bounded_problems(ctrl_state, prep: runner.Prepared) -> dict[str, Any]:
     model = prep.nominal
     g = controllers.make("gpc", n=20, n_u=20, design="drives")
     g.reset(model, inc._ts)
-    yd = inc._velocity(y, 0)
+    yd = inc._velocity([y, *inc._y_hist], 0)
     a, b, (jac, f_g) = g._discrete_model(y, yd)
-    f, gm = gpc.prediction_matrices(a, b, g._C, 20)
+    f, gm = gpc.prediction_matrices(a, b, np.hstack([np.eye(2), np.zeros((2, 2))]), 20)
     x = np.concatenate([y, yd])
-    u_g = np.array(model.evaluate(y).distribute(0.0, 0.0))
+    u_g = gravity_compensation(model, y)
     lo, hi = -FORCE_BOUND - u_g, FORCE_BOUND - u_g
     out = {}
     for case, shift in (("tracking", 0.0), ("step_5mm", 0.005)):
@@ -439,7 +436,6 @@ def round_trips(prep: runner.Prepared) -> dict[str, Any]:
              int(geom.qadr_drive[i]), int(geom.qadr_arm[i])) for i in range(3)]
     px_i, pz_i = (int(i) for i in geom.qadr_platform)
     offx, offz = geom.platform_offset.tolist()
-    import math
 
     def closed_form_violation() -> float:  # tips from qpos: p0 + q e + L u(phi)
         qpos = d.qpos.tolist()
@@ -470,19 +466,20 @@ def round_trips(prep: runner.Prepared) -> dict[str, Any]:
     y = np.array([0.03, -0.02])
     return {
         "loop_violation": {
-            "mj_kinematics + numpy norms (reference)": per_call(lambda: (mujoco.mj_kinematics(m, d), plant.loop_violation()), 5000),
-            "mj_kinematics + float read (used)": per_call(lambda: (mujoco.mj_kinematics(m, d), plant._loop_violation_fast()), 5000),
+            "mj_kinematics + one float read of the sites (used)": per_call(
+                lambda: (mujoco.mj_kinematics(m, d), plant.loop_violation()), 5000),
             "closed form from qpos": per_call(closed_form_violation, 5000),
             "closed_form_minus_mujoco_m": check,
         },
         "forward_kinematics": {
             "numpy Gauss-Newton (reference)": per_call(lambda: kin.forward_kinematics(prep.nominal.geometry, q), 2000),
-            "scalar closed form + Gauss-Newton, Python": per_call(lambda: fk.python(q), 5000),
-            "the same compiled (used; Python fallback if not built)": per_call(lambda: fk(q), 5000),
+            "the same compiled (used; the reference if not built)": per_call(lambda: fk(q), 5000),
         },
         "model": {
-            "one-pass closed form RobotModel.evaluate, Python": per_call(lambda: prep.nominal.evaluate(y), 5000),
-            **({"the same compiled, all terms as tuples (the GPC kernel uses it inside)": per_call(
+            "reference: reduced_mass, dynamics, gravity_force, drive_jacobian": per_call(
+                lambda: (prep.nominal.reduced_mass(y), prep.nominal.dynamics(y, np.ones(2)),
+                         prep.nominal.gravity_force(y), prep.nominal.drive_jacobian(y)), 1000),
+            **({"one-pass closed form compiled, all terms as tuples (inside the GPC kernel)": per_call(
                 lambda: prep.nominal.kernel.evaluate(0.03, -0.02), 5000)} if prep.nominal.kernel is not None else {}),
             "MuJoCo round trip mj_forward + mj_fullM (M, bias; no reduction)": per_call(mujoco_model, 2000),
         },
@@ -516,8 +513,8 @@ def main(argv: list[str] | None = None) -> int:
         return _main(args)
 
 
-def _main(args: argparse.Namespace) -> int:
-    info = machine()
+def print_header(info: dict[str, Any]) -> None:
+    """The machine, the versions and a warning if the machine is loaded."""
     print(f"machine: {info['cpu']}, {info['cores_logical']} logical cores ({info['cores_usable']} usable); {info['platform']}")
     print(f"python {info['python']}, numpy {info['numpy']}, scipy {info['scipy']}, mujoco {info['mujoco']}, osqp {info['osqp']}")
     print("compiled kernels: " + ("sliding_star._kernels" if compiled.kernels is not None else f"NOT BUILT: {compiled.missing}"))
@@ -525,21 +522,17 @@ def _main(args: argparse.Namespace) -> int:
     if load and load[0] > 0.5:
         print(f"WARNING: load average {load[0]:.2f} at start: other processes share the CPU, timings are disturbed")
     print("BLAS: " + "; ".join(f"{b['internal_api']} {b['version']} ({b['num_threads']} thread(s), {b['architecture']})" for b in info["blas"]))
-    scn = config.load(SCENARIO)
-    prep = runner.prepare(scn, duration=args.duration)
-    ts = scn.timing["ts"]
-    print(f"scenario {SCENARIO}: {prep.steps} steps of Ts = {ts * 1e3:g} ms, physics dt = {scn.timing['dt'] * 1e3:g} ms")
-    report: dict[str, Any] = {"machine": info, "scenario": SCENARIO, "steps": prep.steps, "ts": ts, "dt": scn.timing["dt"]}
 
+
+def loop_section(prep: runner.Prepared, args: argparse.Namespace, report: dict[str, Any]) -> dict[str, Any]:
+    """Closed loops, loop targets and the plant alone: measured, printed, stored in ``report``."""
     with tempfile.TemporaryDirectory() as tmp:
         loops = closed_loops(prep, Path(tmp), max(1, args.repeats))
-    report["closed_loops"] = loops
     alone = plant_alone(prep, prep.steps, max(1, args.repeats))
-    report["plant_alone"] = alone
-    plant_us = alone["step_per_period"]["median_us"]
     with tempfile.TemporaryDirectory() as tmp:
         tl = target_loops(prep, Path(tmp), max(1, args.rounds))
-    report["target_loops"] = tl
+    report.update(closed_loops=loops, plant_alone=alone, target_loops=tl)
+    plant_us = alone["step_per_period"]["median_us"]
     b = tl["best_us"]
     print(table("Closed loops (runner loop; controller time from the loop's own clock)",
                 ["controller", "ctrl med [us]", "ctrl p99 [us]", "loop/step [us]", "RTF rec off", "RTF rec on",
@@ -559,25 +552,27 @@ def _main(args: argparse.Namespace) -> int:
         ["mj_kinematics", alone["mj_kinematics"]["median_us"], "per physics step, for the loop closure"],
         ["Plant.measure", alone["measure"]["median_us"], "encoders + forward kinematics"],
     ]))
+    return tl
 
+
+def step_section(prep: runner.Prepared, report: dict[str, Any]) -> tuple[Any, Any, Any, dict[str, Any], int]:
+    """The GPC step at one state by control horizon: measured, printed, stored in ``report``."""
     k_state = min(600, prep.steps - 25)
     by_nu = {}
     for n_u in (20, 10, 5):
-        ctrl_nu, plant_nu, k = capture_state(prep, k_state, n_u)
-        by_nu[n_u] = (ctrl_nu, plant_nu.measure(), prep.trajectory.window(k, 20), gpc_components(
-            ctrl_nu, plant_nu.measure(), prep.trajectory.window(k, 20), k))
+        ctrl_nu, ref_nu, plant_nu, k = capture_state(prep, k_state, n_u)
+        meas, window = plant_nu.measure(), prep.trajectory.window(k, 20)
+        by_nu[n_u] = (ctrl_nu, meas, window, gpc_components(ctrl_nu, ref_nu, meas, window, k))
     inc, meas, window, comp = by_nu[20]
     report["gpc_incremental_N20"] = {kk: v for kk, v in comp.items() if kk not in ("stacked", "rhs", "solution")}
     print(table(f"Incremental GPC step at N = N_u = 20, one state (step {k}); stacked system {comp['stacked_shape']}",
                 ["part", "median [us]"],
-                [["whole control() step (compiled kernel)" if inc._kernel is not None else "whole control() step",
-                  comp["step"]["median_us"]],
-                 ["whole step, Python fast path (use_compiled = False)", comp["python_step"]["median_us"]],
-                 ["whole step, reference route (before issue 7)", comp["reference_step"]["median_us"]],
+                [[f"whole control() step, backend {inc.backend!r}", comp["step"]["median_us"]],
+                 ["whole step, backend 'reference'", comp["reference_step"]["median_us"]],
                  [f"bare QR: {comp['qr_how']}", comp["qr"]["median_us"]],
                  ["bare QR through scipy.linalg.lapack.dgeqrf", comp["qr_scipy_wrapper"]["median_us"]]]
-                + [[f"Python fast path: {name}", v["median_us"]] for name, v in comp["parts"].items()]))
-    print(f"  fast criterion vs numpy lstsq on the same stacked system: {comp['check_vs_lstsq']:.1e} relative")
+                + [[f"reference: {name}", v["median_us"]] for name, v in comp["parts"].items()]))
+    print(f"  reference QR solve vs numpy lstsq on the same stacked system: {comp['check_vs_lstsq']:.1e} relative")
     rows = []
     report["gpc_incremental_by_nu"] = {}
     for n_u, (_, _, _, c) in by_nu.items():
@@ -588,8 +583,12 @@ def _main(args: argparse.Namespace) -> int:
                      r["step_over_qr"]])
     print(table("Incremental GPC step against the bare QR of its own stacked system, by control horizon",
                 ["horizons", "stacked", "step med [us]", "step p99 [us]", "bare QR [us]", "step / QR"], rows))
+    return inc, meas, window, comp, k
 
-    bounded = bounded_problems((inc, meas, window), prep)
+
+def peer_section(prep: runner.Prepared, state: tuple, comp: dict[str, Any], report: dict[str, Any]) -> dict[str, Any]:
+    """OSQP and lsq_linear on the identical problems: measured, printed, stored in ``report``."""
+    bounded = bounded_problems(state, prep)
     with quiet_stdout():
         peer = peers(comp, comp["step"]["median_us"], bounded)
     report["peers"] = peer
@@ -609,12 +608,15 @@ def _main(args: argparse.Namespace) -> int:
                 rows.append([f"bounded {case}", key, b[key]["solve"]["median_us"], b[key]["rel_diff"], b[key]["ratio_over_ours"]])
     print(table("Peers on the identical problem (same state, same stacked system)",
                 ["problem", "solver", "median [us]", "rel. diff to ours", "time ratio (peer / ours)"], rows))
-
     trips = round_trips(prep)
     report["round_trips"] = trips
     print(table("MuJoCo round trips vs closed form", ["quantity", "route", "median [us]"],
                 [[q, route, v["median_us"]] for q, d in trips.items() for route, v in d.items() if isinstance(v, dict)]))
+    return peer
 
+
+def target_section(comp: dict[str, Any], peer: dict[str, Any], tl: dict[str, Any], report: dict[str, Any]) -> dict:
+    """The targets as ratios of this run's numbers: printed, stored in ``report``."""
     qr_us = comp["qr"]["median_us"]
     step_us = comp["step"]["median_us"]
     ratios = {
@@ -634,22 +636,24 @@ def _main(args: argparse.Namespace) -> int:
         rows.append([name, value, f"{op} {goal}", "met" if met else "MISSED"])
     report["targets"] = targets
     print(table("Targets (ratios measured in this run)", ["target", "measured", "goal", ""], rows))
+    return targets
 
+
+def profile_section(prep: runner.Prepared, targets: dict, step: tuple, report: dict[str, Any]) -> None:
+    """For every target missed, where the time goes (the step by parts, cProfiles)."""
+    inc, meas, window, comp, k = step
     profiles = {}
     if not (targets["step_over_qr"]["met"] and targets["rest_over_qr"]["met"]):
-        parts = comp["parts"]
-        lines = [f"  {name:58s} {v['median_us']:8.2f} us" for name, v in parts.items()]
+        lines = [f"  {name:58s} {v['median_us']:8.2f} us" for name, v in comp["parts"].items()]
         profiles["gpc_step"] = "\n".join(lines)
-        route = ("compiled kernel (its parts are those of the Python fast path below, in C)"
-                 if inc._kernel is not None else "Python fast path")
-        print(f"\nProfile, incremental GPC step, {route}: bare QR {qr_us:.1f} us, step {step_us:.1f} us; "
-              "the Python fast path by parts:\n" + profiles["gpc_step"])
+        print(f"\nProfile, incremental GPC step, backend {inc.backend!r}: bare QR {comp['qr']['median_us']:.1f} us, "
+              f"step {comp['step']['median_us']:.1f} us; the reference step by parts:\n" + profiles["gpc_step"])
         buf = io.StringIO()
-        state = (list(inc._y_hist), inc._action.copy())
+        restore = _restorer(inc)
         pr = cProfile.Profile()
         pr.enable()
         for _ in range(2000):
-            inc._y_hist, inc._action = list(state[0]), state[1].copy()
+            restore()
             inc.control(k, meas, window)
         pr.disable()
         pstats.Stats(pr, stream=buf).sort_stats("tottime").print_stats(12)
@@ -663,6 +667,21 @@ def _main(args: argparse.Namespace) -> int:
             print(f"\nProfile, closed loop {name} (runner loop, own time):\n" + profiles[f"loop_{name}"])
     report["profiles"] = profiles
 
+
+def _main(args: argparse.Namespace) -> int:
+    info = machine()
+    print_header(info)
+    scn = config.load(SCENARIO)
+    prep = runner.prepare(scn, duration=args.duration)
+    ts = scn.timing["ts"]
+    print(f"scenario {SCENARIO}: {prep.steps} steps of Ts = {ts * 1e3:g} ms, physics dt = {scn.timing['dt'] * 1e3:g} ms")
+    report: dict[str, Any] = {"machine": info, "scenario": SCENARIO, "steps": prep.steps, "ts": ts, "dt": scn.timing["dt"]}
+    tl = loop_section(prep, args, report)
+    step = step_section(prep, report)
+    inc, meas, window, comp, _ = step
+    peer = peer_section(prep, (inc, meas, window), comp, report)
+    targets = target_section(comp, peer, tl, report)
+    profile_section(prep, targets, step, report)
     out = args.json
     if out is None:
         out = Path("runs") / f"benchmarks-{time.strftime('%Y%m%d-%H%M%S')}.json"
