@@ -10,7 +10,7 @@ starting the workers, every run, collecting the results). BLAS is pinned to one 
 process and in every worker (the sweep's own ``BLAS_ENV``); the script checks that the workers
 see it and that both tables are identical, and reports how much CPU other processes took
 meanwhile (``other load``: a machine shared with another benchmark halves the 2-worker
-throughput). Target: 2 workers ≥ 1.7× the throughput of 1.
+throughput). Target (issue 7): 2 workers ≥ 1.7× the throughput of 1.
 """
 
 from __future__ import annotations

@@ -30,8 +30,14 @@ import mujoco
 import numpy as np
 import scipy
 import scipy.linalg as sla
+from scipy import sparse
 from scipy.optimize import lsq_linear
 from threadpoolctl import threadpool_info, threadpool_limits
+
+try:  # the peers need the bench extra (pip install -e '.[bench]')
+    import osqp
+except ImportError:
+    osqp = None
 
 import controllers
 from controllers import gpc
@@ -116,12 +122,7 @@ def machine() -> dict[str, Any]:
                 break
     except OSError:
         pass
-    try:
-        import osqp
-
-        osqp_version = getattr(osqp, "__version__", "?")
-    except ImportError:
-        osqp_version = None
+    osqp_version = getattr(osqp, "__version__", "?") if osqp is not None else None
     blas = [{k: info.get(k) for k in ("internal_api", "version", "num_threads", "threading_layer", "architecture")}
             for info in threadpool_info() if info.get("user_api") == "blas"]
     return {
@@ -337,9 +338,11 @@ def gpc_window(window: ReferenceWindow, n: int) -> np.ndarray:
 
 
 def osqp_solve(p_dense: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> tuple[Any, np.ndarray]:
-    """An OSQP solver set up for min 1/2 v'Pv + q'v, lower <= v <= upper (objective scaled)."""
-    import osqp
-    from scipy import sparse
+    """An OSQP solver set up for min 1/2 v'Pv + q'v, lower <= v <= upper (objective scaled).
+
+    Raises ImportError without the ``bench`` extra (the peers are then skipped)."""
+    if osqp is None:
+        raise ImportError("osqp is not installed")
 
     scale = 1.0 / np.abs(p_dense).max()  # the same minimiser; OSQP's tolerances are absolute
     solver = osqp.OSQP()

@@ -590,53 +590,11 @@ static void GPC_dealloc(GPCObject *self) {
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
-static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
-    static char *kwlist[] = {"model", "n", "n_o", "n_u", "nu", "incremental", "ts", "eps",
-                             "coef", "qy", "qu", NULL};
-    PyObject *model, *coef, *qy, *qu;
-    self->ready = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOO", kwlist, &ModelType, &model, &self->n, &self->n_o,
-                                     &self->n_u, &self->nu, &self->incremental, &self->ts, &self->eps, &coef,
-                                     &qy, &qu))
-        return -1;
+/* The workspaces of a GPC kernel: the gathered values z, the F-ordered [Qy G M | r; Qu | 0], tau,
+ * the LAPACK work array (its size queried); 0, or -1 with MemoryError set. */
+static int GPC_alloc(GPCObject *self) {
     const int n = self->n, nu = self->nu;
-    if (n < 1 || self->n_o < 0 || self->n_o >= n || self->n_u < 1 || self->n_u > n || (nu != 2 && nu != 3)) {
-        PyErr_SetString(PyExc_ValueError, "GPC kernel: horizons or input count out of range");
-        return -1;
-    }
-    self->rows_g = (n - self->n_o) * 2;
-    self->cols = self->n_u * nu;
-    self->m = self->rows_g + self->cols;
-    self->coef = contiguous_doubles(coef, (npy_intp)3 * n * (SERIES_ORDER + 3), "coef");
-    if (self->coef == NULL) return -1;
     const npy_intp zsize = 2 * (npy_intp)n * 2 * nu; /* H and H_sum by input column */
-    self->qy = contiguous_doubles(qy, self->rows_g, "qy");
-    self->qu = contiguous_doubles(qu, self->cols, "qu");
-    if (self->qy == NULL || self->qu == NULL) return -1;
-    /* One weight common to every output row is folded into the gathered values (NaN: none). */
-    self->qy_common = self->qy[0];
-    for (int i = 1; i < self->rows_g; i++)
-        if (self->qy[i] != self->qy[0]) self->qy_common = NAN;
-    self->qu_min = INFINITY;
-    self->qu_sq = 0.0;
-    for (int i = 0; i < self->cols; i++) {
-        self->qu_min = fmin(self->qu_min, self->qu[i]);
-        self->qu_sq += self->qu[i] * self->qu[i];
-    }
-    if (!(self->qu_min > 0.0)) {
-        PyErr_SetString(PyExc_ValueError, "GPC kernel needs every qu > 0 (full column rank)");
-        return -1;
-    }
-    self->tol = (double)(self->m > self->cols ? self->m : self->cols) * 2.220446049250313e-16;
-    Py_INCREF(model);
-    Py_XSETREF(self->model, (ModelObject *)model);
-    Py_INCREF(coef);
-    Py_XSETREF(self->coef_obj, coef);
-    Py_INCREF(qy);
-    Py_XSETREF(self->qy_obj, qy);
-    Py_INCREF(qu);
-    Py_XSETREF(self->qu_obj, qu);
-    /* Workspaces: the gathered values z, the F-ordered [Qy G M | r; Qu | 0], tau, LAPACK work. */
     int ncol = self->cols + 1;
     PyMem_Free(self->wbuf);
     PyMem_Free(self->freebuf);
@@ -670,6 +628,55 @@ static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
         PyErr_NoMemory();
         return -1;
     }
+    return 0;
+}
+
+static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
+    static char *kwlist[] = {"model", "n", "n_o", "n_u", "nu", "incremental", "ts", "eps",
+                             "coef", "qy", "qu", NULL};
+    PyObject *model, *coef, *qy, *qu;
+    self->ready = 0;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOO", kwlist, &ModelType, &model, &self->n, &self->n_o,
+                                     &self->n_u, &self->nu, &self->incremental, &self->ts, &self->eps, &coef,
+                                     &qy, &qu))
+        return -1;
+    const int n = self->n, nu = self->nu;
+    if (n < 1 || self->n_o < 0 || self->n_o >= n || self->n_u < 1 || self->n_u > n || (nu != 2 && nu != 3)) {
+        PyErr_SetString(PyExc_ValueError, "GPC kernel: horizons or input count out of range");
+        return -1;
+    }
+    self->rows_g = (n - self->n_o) * 2;
+    self->cols = self->n_u * nu;
+    self->m = self->rows_g + self->cols;
+    self->coef = contiguous_doubles(coef, (npy_intp)3 * n * (SERIES_ORDER + 3), "coef");
+    if (self->coef == NULL) return -1;
+    self->qy = contiguous_doubles(qy, self->rows_g, "qy");
+    self->qu = contiguous_doubles(qu, self->cols, "qu");
+    if (self->qy == NULL || self->qu == NULL) return -1;
+    /* One weight common to every output row is folded into the gathered values (NaN: none). */
+    self->qy_common = self->qy[0];
+    for (int i = 1; i < self->rows_g; i++)
+        if (self->qy[i] != self->qy[0]) self->qy_common = NAN;
+    self->qu_min = INFINITY;
+    self->qu_sq = 0.0;
+    for (int i = 0; i < self->cols; i++) {
+        self->qu_min = fmin(self->qu_min, self->qu[i]);
+        self->qu_sq += self->qu[i] * self->qu[i];
+    }
+    if (!(self->qu_min > 0.0)) {
+        PyErr_SetString(PyExc_ValueError, "GPC kernel needs every qu > 0 (full column rank)");
+        return -1;
+    }
+    self->tol = (double)(self->m > self->cols ? self->m : self->cols) * 2.220446049250313e-16;
+    Py_INCREF(model);
+    Py_XSETREF(self->model, (ModelObject *)model);
+    Py_INCREF(coef);
+    Py_XSETREF(self->coef_obj, coef);
+    Py_INCREF(qy);
+    Py_XSETREF(self->qy_obj, qy);
+    Py_INCREF(qu);
+    Py_XSETREF(self->qu_obj, qu);
+    if (GPC_alloc(self) < 0) return -1;
     self->ready = 1;
     return 0;
 }
@@ -680,7 +687,8 @@ static int GPC_check_ready(const GPCObject *self) {
     return -1;
 }
 
-/* a2 of (7)-(8) as linearization.difference_linearization computes it for two velocities at y' = (v0, v1), row-major, from f_x = f(y, y'). */
+/* a2 of (7)-(8) at y' = (v0, v1), row-major, from f_x = f(y, y'): the differences of
+ * linearization.difference_linearization for two velocities, zeros treated the same way. */
 static void velocity_matrix_2(const Terms *t, double v0, double v1, const double f_x[2], double eps, double a2[4]) {
     double lo[2] = {0.0, 0.0}, hi[2];
     /* Column 0: f(y, y'_0, y'_1) - f(y, 0, y'_1), divided by y'_0 (or eps), eq. (8). */
