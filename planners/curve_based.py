@@ -19,8 +19,17 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from controllers.gpc import prediction_matrices, solve_criterion
-from planners.dynamic import C_OUT, check_design_period, check_drive_limits, check_point, linear_model, resample_design
+from planners.design_criterion import output_markov, solve_penalised
+from planners.dynamic import (
+    C_OUT,
+    check_design_period,
+    check_drive_limits,
+    check_point,
+    design_step,
+    linear_model,
+    model_terms,
+    resample_design,
+)
 from planners.trajectory import Trajectory
 from sliding_star.errors import ParameterError
 from sliding_star.model import RobotModel
@@ -112,20 +121,19 @@ def plan_curve_based(model: RobotModel, start: object, end: object, config: Curv
     y0 = check_point(model, start, "curve-based start")
     y_end = check_point(model, end, "curve-based end")
     n_max = int(round(c.t_final / c.ts_design))
+    sub = int(round(c.ts_design / c.ts))
     y, yd = y0.copy(), np.zeros(2)
     forces = np.empty((n_max, 2))
-    from planners.dynamic import simulate
-
+    w = np.tile(y_end, (c.k, 1))  # w = end point on the penalised rows, eq. (25)
     for j in range(n_max):
         n = max(n_max - j, c.horizon_min)  # eq. (26): N = N_max, N_max - 1, ..., N_min
-        a, b = linear_model(model, y, yd, c.ts_design)  # (7)-(10) at the current state
-        f_mat, g_mat = prediction_matrices(a, b, C_OUT, n)  # (11)-(12)
-        w = np.tile(y_end, (n, 1))  # w = end point, eq. (25)
-        # Criterion (25): only the last k outputs penalised, N_o = N - k.
-        u = solve_criterion(f_mat, g_mat, np.concatenate([y, yd]), w, c.qy, c.qu, n - c.k, n)
+        terms = model_terms(model, y)
+        a, b = linear_model(model, y, yd, c.ts_design, terms)  # (7)-(10) at the current state
+        h, p = output_markov(a, b, C_OUT, n)  # Markov parameters C A^m B and C A^(m+1), (11)-(12)
+        # Criterion (25): only the last k outputs penalised, N_o = N - k: only their rows are built.
+        u = solve_penalised(h, p, np.concatenate([y, yd]), np.arange(n - c.k, n), w, c.qy, c.qu)
         forces[j] = u[:2]
-        ys, yds, _ = simulate(model, y, yd, forces[j : j + 1], c.ts_design, substeps=int(round(c.ts_design / c.ts)))
-        y, yd = ys[-1], yds[-1]
+        y, yd = design_step(model, y, yd, forces[j], c.ts_design, sub, terms)
         model.check_workspace(y, f"curve-based design sample {j + 1}")
     traj = resample_design(model, y0, forces, c.ts_design, c.ts, {})
     end_err = float(np.linalg.norm(traj.position[-1] - y_end))

@@ -18,32 +18,89 @@ from controllers.gpc import zoh_discretize
 from controllers.linearization import difference_linearization
 from planners.trajectory import Trajectory
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model import RobotModel
+from sliding_star.model import ModelTerms, RobotModel
 
 #: Output matrix C of (10): the outputs are the platform positions y.
 C_OUT = np.hstack([np.eye(2), np.zeros((2, 2))])
 
 
-def linear_model(model: RobotModel, y: np.ndarray, yd: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+def model_terms(model: RobotModel, y: np.ndarray) -> ModelTerms:
+    """``RobotModel.evaluate`` at the platform position y, on the compiled model when it is built.
+
+    Raises
+    ------
+    WorkspaceError
+        If an arm cannot reach y.
+    """
+    if model.kernel is not None:
+        fields = model.kernel.evaluate(float(y[0]), float(y[1]))
+        if fields is not None:  # None: out of reach, evaluate below raises the WorkspaceError
+            return ModelTerms(*fields)
+    return model.evaluate(y)
+
+
+def linear_model(model: RobotModel, y: np.ndarray, yd: np.ndarray, ts: float,
+                 terms: ModelTerms | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Discrete (A, B) of model (10) at the state X = [y, y'] with input F.
 
     ``X' = A_c(X) X + B_c F`` with A_c from the difference linearization (9) and
-    ``B_c = [0; g(y)]`` (5), discretized by zero-order hold over Ts.
+    ``B_c = [0; g(y)]`` (5), discretized by zero-order hold over Ts. ``terms`` is
+    ``model_terms(model, y)`` if the caller has it.
     """
-    lin = difference_linearization(lambda a, b: model.dynamics(a, b)[0], y, yd)  # eqs. (7)-(9)
-    g = model.dynamics(y, np.zeros(2))[1]
-    b_c = np.vstack([np.zeros((2, 2)), g])
+    t = terms if terms is not None else model_terms(model, y)
+    lin = difference_linearization(lambda _y, v: np.array(t.f(v[0], v[1])), y, yd)  # eqs. (7)-(9)
+    g11, g12, g22 = t.g
+    b_c = np.array([[0.0, 0.0], [0.0, 0.0], [g11, g12], [g12, g22]])
     return zoh_discretize(lin.a_c, b_c, ts)
 
 
-def _rhs(model: RobotModel, x: np.ndarray, force: np.ndarray) -> np.ndarray:
-    f, g = model.dynamics(x[:2], x[2:])  # eq. (5)
-    return np.concatenate([x[2:], f + g @ force])
+def _acceleration(t: ModelTerms, vx: float, vz: float, f0: float, f1: float) -> tuple[float, float]:
+    """y'' = f(y, y') + g(y) F of model (5) at the position of ``t`` [m/s^2]."""
+    a0, a1 = t.f(vx, vz)
+    g11, g12, g22 = t.g
+    return a0 + (g11 * f0 + g12 * f1), a1 + (g12 * f0 + g22 * f1)
+
+
+def rk4_step(model: RobotModel, state: tuple[float, float, float, float], force: tuple[float, float], h: float,
+             terms: ModelTerms | None = None) -> tuple[float, float, float, float]:
+    """One classical Runge-Kutta step of model (5) under a constant F, on plain floats.
+
+    Parameters
+    ----------
+    state : (x, z, vx, vz)
+        Position [m] and velocity [m/s] at the start of the step.
+    force : (F_x, F_z)
+        Resultant force [N], held over the step.
+    h : float
+        Step [s].
+    terms : ModelTerms, optional
+        ``model_terms`` at the start position, if the caller has it.
+    """
+    x, z, vx, vz = state
+    f0, f1 = force
+    t1 = terms if terms is not None else model_terms(model, (x, z))
+    a1 = _acceleration(t1, vx, vz, f0, f1)
+    hh = 0.5 * h
+    x2, z2, vx2, vz2 = x + hh * vx, z + hh * vz, vx + hh * a1[0], vz + hh * a1[1]
+    a2 = _acceleration(model_terms(model, (x2, z2)), vx2, vz2, f0, f1)
+    x3, z3, vx3, vz3 = x + hh * vx2, z + hh * vz2, vx + hh * a2[0], vz + hh * a2[1]
+    a3 = _acceleration(model_terms(model, (x3, z3)), vx3, vz3, f0, f1)
+    x4, z4, vx4, vz4 = x + h * vx3, z + h * vz3, vx + h * a3[0], vz + h * a3[1]
+    a4 = _acceleration(model_terms(model, (x4, z4)), vx4, vz4, f0, f1)
+    s = h / 6.0
+    return (
+        x + s * (vx + 2 * vx2 + 2 * vx3 + vx4),
+        z + s * (vz + 2 * vz2 + 2 * vz3 + vz4),
+        vx + s * (a1[0] + 2 * a2[0] + 2 * a3[0] + a4[0]),
+        vz + s * (a1[1] + 2 * a2[1] + 2 * a3[1] + a4[1]),
+    )
 
 
 def simulate(model: RobotModel, y0: np.ndarray, yd0: np.ndarray, forces: np.ndarray, ts: float,
              substeps: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nonlinear nominal model (5) under forces held over each period (RK4, ``substeps`` per Ts).
+
+    Runs on the compiled model evaluation (``model_terms``) with plain floats.
 
     Parameters
     ----------
@@ -56,27 +113,48 @@ def simulate(model: RobotModel, y0: np.ndarray, yd0: np.ndarray, forces: np.ndar
         Positions [m] and velocities [m/s] at the samples 0 ... n.
     ydd : ndarray, shape (n + 1, 2)
         Accelerations at the samples (right-sided: under F(k); the last under F = 0) [m/s^2].
+
+    Raises
+    ------
+    NumericalError
+        A non-finite state.
+    WorkspaceError
+        A state out of reach of an arm.
     """
     n = forces.shape[0]
-    x = np.concatenate([np.asarray(y0, float), np.asarray(yd0, float)])
     xs = np.empty((n + 1, 4))
     acc = np.empty((n + 1, 2))
-    xs[0] = x
+    state = (float(y0[0]), float(y0[1]), float(yd0[0]), float(yd0[1]))
+    xs[0] = state
     h = ts / substeps
-    for k in range(n):
-        fk = forces[k]
-        acc[k] = _rhs(model, x, fk)[2:]
+    for k, (f0, f1) in enumerate(forces.tolist()):
+        terms = model_terms(model, state[:2])
+        acc[k] = _acceleration(terms, state[2], state[3], f0, f1)
         for _ in range(substeps):
-            k1 = _rhs(model, x, fk)
-            k2 = _rhs(model, x + 0.5 * h * k1, fk)
-            k3 = _rhs(model, x + 0.5 * h * k2, fk)
-            k4 = _rhs(model, x + h * k3, fk)
-            x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-        if not np.all(np.isfinite(x)):
+            state = rk4_step(model, state, (f0, f1), h, terms)
+            terms = None
+        if not all(map(math.isfinite, state)):
             raise NumericalError(f"design simulation became non-finite at step {k}")
-        xs[k + 1] = x
-    acc[n] = _rhs(model, x, np.zeros(2))[2:]
+        xs[k + 1] = state
+    acc[n] = _acceleration(model_terms(model, state[:2]), state[2], state[3], 0.0, 0.0)
     return xs[:, :2], xs[:, 2:], acc
+
+
+def design_step(model: RobotModel, y: np.ndarray, yd: np.ndarray, force: np.ndarray, ts: float, substeps: int,
+                terms: ModelTerms | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The state (y, y') one design period later under the held force F (``substeps`` RK4 steps).
+
+    ``terms`` is ``model_terms(model, y)`` if the caller has it.
+    """
+    state = (float(y[0]), float(y[1]), float(yd[0]), float(yd[1]))
+    f = (float(force[0]), float(force[1]))
+    h = ts / substeps
+    for _ in range(substeps):
+        state = rk4_step(model, state, f, h, terms)
+        terms = None
+    if not all(map(math.isfinite, state)):
+        raise NumericalError("design simulation became non-finite")
+    return np.array(state[:2]), np.array(state[2:])
 
 
 def resample_design(model: RobotModel, y0: np.ndarray, forces: np.ndarray, ts_design: float, ts: float,
@@ -90,7 +168,7 @@ def resample_design(model: RobotModel, y0: np.ndarray, forces: np.ndarray, ts_de
     fine = np.repeat(forces, m, axis=0)
     y, yd, ydd = simulate(model, y0, np.zeros(2), fine, ts)
     force = np.vstack([fine, np.zeros((1, 2))])
-    drive = np.array([model.distribute(yk, fk) for yk, fk in zip(y, force)])  # eq. (6)
+    drive = np.array([model_terms(model, yk).distribute(fk[0], fk[1]) for yk, fk in zip(y, force.tolist())])  # eq. (6)
     t = np.arange(y.shape[0]) * ts
     return Trajectory(t=t, position=y, velocity=yd, acceleration=ydd, force=force, drive_force=drive, meta=meta)
 
