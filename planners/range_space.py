@@ -24,8 +24,17 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from controllers.gpc import prediction_matrices, solve_criterion
-from planners.dynamic import C_OUT, check_design_period, check_drive_limits, check_point, linear_model, resample_design, simulate
+from planners.design_criterion import output_markov, solve_penalised
+from planners.dynamic import (
+    C_OUT,
+    check_design_period,
+    check_drive_limits,
+    check_point,
+    design_step,
+    linear_model,
+    model_terms,
+    resample_design,
+)
 from planners.kinematic import KinematicConfig, plan_kinematic
 from planners.paths import Arc, Path, polyline
 from planners.trajectory import Trajectory
@@ -228,20 +237,25 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
     tq = np.arange(n_steps + c.n + 1) * c.ts_design
     r_a, r_b = corridor.at(tq)  # bounds at the design samples, held past the end
     q_a, q_b = bound_weights(r_a, r_b, c.qy, c.gain)
+    # The pair of rows (28) of each output, q_a (ŷ - r_a) and q_b (ŷ - r_b), has the same minimiser
+    # as one row q (ŷ - r) with q^2 = q_a^2 + q_b^2 and r = (q_a^2 r_a + q_b^2 r_b) / q^2 (the
+    # criteria differ by a constant): one output row per coordinate and step instead of two.
+    qa2, qb2 = q_a**2, q_b**2
+    q_sum = qa2 + qb2
+    q_merged = np.sqrt(q_sum)
+    r_merged = (qa2 * r_a + qb2 * r_b) / q_sum
+    steps = np.arange(c.n_o, c.n)  # penalised outputs k+N_o+1 ... k+N, eq. (27)
     y, yd = y0.copy(), np.zeros(2)
-    c2 = np.vstack([C_OUT, C_OUT])  # outputs stacked twice: [ŷ; ŷ] against [r_a; r_b], eq. (28)
     forces = np.empty((n_steps, 2))
     sub = int(round(c.ts_design / c.ts))
     for j in range(n_steps):
-        a, b = linear_model(model, y, yd, c.ts_design)  # (7)-(10) at the current state
-        f_mat, g_mat = prediction_matrices(a, b, c2, c.n)  # (11)-(12) for the stacked outputs
-        rows = slice(j + 1, j + 1 + c.n)
-        w = np.hstack([r_a[rows], r_b[rows]])  # [r_a(k+j); r_b(k+j)], eq. (28)
-        qy = np.hstack([q_a[rows], q_b[rows]])  # [Q_ra; Q_rb], changing with the bounds
-        u = solve_criterion(f_mat, g_mat, np.concatenate([y, yd]), w, qy, c.qu, c.n_o, c.n)  # (27)-(28)
+        terms = model_terms(model, y)
+        a, b = linear_model(model, y, yd, c.ts_design, terms)  # (7)-(10) at the current state
+        h, p = output_markov(a, b, C_OUT, c.n)  # Markov parameters C A^m B and C A^(m+1), (11)-(12)
+        rows = j + 1 + steps
+        u = solve_penalised(h, p, np.concatenate([y, yd]), steps, r_merged[rows], q_merged[rows], c.qu)  # (27)-(28)
         forces[j] = u[:2]
-        ys, yds, _ = simulate(model, y, yd, forces[j : j + 1], c.ts_design, substeps=sub)
-        y, yd = ys[-1], yds[-1]
+        y, yd = design_step(model, y, yd, forces[j], c.ts_design, sub, terms)
         model.check_workspace(y, f"range-space design sample {j + 1}")
     traj = resample_design(model, y0, forces, c.ts_design, c.ts, {})
     meta = {
