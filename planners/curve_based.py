@@ -8,9 +8,11 @@ horizon shrinks, N = N_max = T/Ts, N_max - 1, ..., N_min (26), N_min > k, so the
 aimed at time T; the model is re-linearized by differences (7)-(9) at every step. The forces
 spread the input energy over [0, T]; applied to the nonlinear model they give the trajectory.
 
-The design runs at a design period ``ts_design`` (default 10 ms: N_max = T/ts_design stays
-small enough for the QR of (19) at every step); the result is the nominal model's response to the
-designed forces sampled at the output period ``ts`` (a divisor of ts_design).
+Only those k ny rows are built, from the Markov parameters C A^m B (``planners.design_criterion``:
+no full G, no N nu x N nu factorisation), so a design step costs O(N) and the whole design
+about linearly more with T. The design runs at a design period ``ts_design`` (default 10 ms);
+the result is the nominal model's response to the designed forces sampled at the output period
+``ts`` (a divisor of ts_design).
 """
 
 from __future__ import annotations

@@ -5,7 +5,9 @@ The designs run GPC (``controllers.gpc``) on the nominal model ``y'' = f(y, y') 
 re-linearized at every design step by the difference linearization (7)-(9)
 (``controllers.linearization``) and discretized exactly (zero-order hold). The designed forces F
 are then applied to the *nonlinear* nominal model (RK4), and the resulting motion is the designed
-trajectory.
+trajectory. Model, linearization and simulation evaluate the model through ``model_terms``: the
+compiled closed form of ``RobotModel.evaluate`` when it is built (``RobotModel.kernel``), else the
+Python one, the same values to rounding.
 """
 
 from __future__ import annotations

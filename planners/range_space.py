@@ -7,10 +7,11 @@ minimises (27)
     J = sum_j ||(ŷ(k+j) - r_a(k+j)) Q_ra(k+j)||^2 + ||(ŷ(k+j) - r_b(k+j)) Q_rb(k+j)||^2
         + sum_j ||F(k+j-1) Q_u||^2,
 
-in the square-root form (28): the outputs are stacked twice (C = [C; C]) so that the stacked
-targets [r_a; r_b] and per-sample weights [Q_ra; Q_rb] go through the ordinary
-``controllers.gpc.solve_criterion``. Its minimum pulls each output towards the weighted point
-``(q_a^2 r_a + q_b^2 r_b) / (q_a^2 + q_b^2)``, which lies between the bounds.
+in the square-root form (28). Each output has two rows there, q_a (ŷ - r_a) and q_b (ŷ - r_b);
+their sum of squares is, up to a constant, one row q (ŷ - r) with q^2 = q_a^2 + q_b^2 towards
+the weighted point ``r = (q_a^2 r_a + q_b^2 r_b) / q^2`` between the bounds (``merged_bounds``),
+so the criterion is solved with one row per output (``planners.design_criterion``): the same
+minimiser as the doubled outputs C -> [C; C] with targets [r_a; r_b], in half the rows.
 
 The penalizations follow the bounds as the paper says: a changing bound gets a higher weight,
 constant bounds equal weights. Here ``q = qy (1 + gain |Δr| / Δ_ref)`` per bound, coordinate and
@@ -199,6 +200,25 @@ def bound_weights(lower: np.ndarray, upper: np.ndarray, qy: float, gain: float) 
     return qy * (1.0 + gain * da / ref), qy * (1.0 + gain * db / ref)
 
 
+def merged_bounds(r_a: np.ndarray, r_b: np.ndarray, q_a: np.ndarray, q_b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One target and weight per output with the same minimiser as the pair of rows of (28).
+
+    ``||q_a (y - r_a)||^2 + ||q_b (y - r_b)||^2 = ||q (y - r)||^2 + const`` (per coordinate) with
+    ``q^2 = q_a^2 + q_b^2`` and ``r = (q_a^2 r_a + q_b^2 r_b) / q^2``, the weighted point between the
+    bounds; the criterion then has one output row per coordinate and step instead of two.
+
+    Returns
+    -------
+    r : ndarray
+        Targets [m], the shape of r_a.
+    q : ndarray
+        Square-root penalizations [1/m], the shape of q_a.
+    """
+    qa2, qb2 = q_a * q_a, q_b * q_b
+    q2 = qa2 + qb2
+    return (qa2 * r_a + qb2 * r_b) / q2, np.sqrt(q2)
+
+
 def plan_range_space(model: RobotModel, start: object, corridor: Corridor, config: RangeSpaceConfig | None = None) -> Trajectory:
     """Design a trajectory through a corridor by range-space GPC, eqs. (27)-(28).
 
@@ -237,13 +257,7 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
     tq = np.arange(n_steps + c.n + 1) * c.ts_design
     r_a, r_b = corridor.at(tq)  # bounds at the design samples, held past the end
     q_a, q_b = bound_weights(r_a, r_b, c.qy, c.gain)
-    # The pair of rows (28) of each output, q_a (ŷ - r_a) and q_b (ŷ - r_b), has the same minimiser
-    # as one row q (ŷ - r) with q^2 = q_a^2 + q_b^2 and r = (q_a^2 r_a + q_b^2 r_b) / q^2 (the
-    # criteria differ by a constant): one output row per coordinate and step instead of two.
-    qa2, qb2 = q_a**2, q_b**2
-    q_sum = qa2 + qb2
-    q_merged = np.sqrt(q_sum)
-    r_merged = (qa2 * r_a + qb2 * r_b) / q_sum
+    r_merged, q_merged = merged_bounds(r_a, r_b, q_a, q_b)  # one row per output instead of two, (28)
     steps = np.arange(c.n_o, c.n)  # penalised outputs k+N_o+1 ... k+N, eq. (27)
     y, yd = y0.copy(), np.zeros(2)
     forces = np.empty((n_steps, 2))

@@ -1,4 +1,4 @@
-"""Tests of the planners package (issue 4): trajectory type, paths, kinematic and dynamic designs."""
+"""Tests of the planners package: trajectory type, paths, kinematic and dynamic designs."""
 
 from __future__ import annotations
 
@@ -6,6 +6,11 @@ import numpy as np
 import pytest
 
 import planners
+from controllers.gpc import prediction_matrices, solve_criterion
+from planner_cases import CASES, FIELDS, REFERENCE, record
+from planners.design_criterion import output_markov, penalised_rows, solve_penalised
+from planners.dynamic import C_OUT, design_step, linear_model, model_terms, simulate
+from planners.range_space import bound_weights, merged_bounds
 from planners import (
     Circle,
     CurveBasedConfig,
@@ -25,7 +30,7 @@ from planners import (
     plan_range_space,
     polyline,
 )
-from sliding_star import ParameterError, RobotModel
+from sliding_star import ParameterError, RobotModel, WorkspaceError
 
 
 @pytest.fixture(scope="module")
@@ -230,13 +235,130 @@ def test_range_space_stays_in_corridors(model):
         assert np.abs(tr.drive_force).max() <= 150.0
 
 
+@pytest.fixture(scope="module")
+def reference() -> dict[str, np.ndarray]:
+    with np.load(REFERENCE) as data:
+        return {k: data[k] for k in data.files}
+
+
+@pytest.mark.parametrize("label", list(CASES))
+def test_dynamic_designs_equal_the_stored_reference(model, reference, label):
+    # The first implementation (full G, QR of the whole stacked system (19), numpy model) stored
+    # these designs; solving only the penalised rows on the compiled model must give the same
+    # trajectory to 1e-9 of each field's scale (measured: 2e-11 and below).
+    got = record(CASES[label](model))
+    for field in FIELDS:
+        want = reference[f"{label}/{field}"]
+        assert got[field].shape == want.shape, field
+        scale = np.abs(want).max()
+        assert np.abs(got[field] - want).max() <= 1e-9 * scale, field
+
+
+def _linear_model_at(model, y, yd, ts=0.01):
+    return linear_model(model, np.array(y), np.array(yd), ts)
+
+
+def test_output_markov_equals_prediction_matrices(model):
+    a, b = _linear_model_at(model, (0.02, -0.03), (0.3, -0.2))
+    for n in (1, 2, 7, 64, 300):
+        f, g = prediction_matrices(a, b, C_OUT, n)
+        h, p = output_markov(a, b, C_OUT, n)
+        np.testing.assert_allclose(p.reshape(-1, 4), f, rtol=0, atol=1e-13 * np.abs(f).max())
+        rows = np.arange(n)
+        np.testing.assert_allclose(penalised_rows(h, rows), g, rtol=0, atol=1e-13 * np.abs(g).max())
+        last = np.arange(max(n - 2, 0), n)
+        np.testing.assert_array_equal(penalised_rows(h, last), penalised_rows(h, rows)[-2 * last.size :])
+
+
+@pytest.mark.parametrize("n, n_o", [(3, 1), (40, 38), (300, 298), (25, 0), (25, 5), (10, 9)])
+def test_penalised_rows_solve_the_whole_criterion(model, n, n_o):
+    # Against controllers.gpc.solve_criterion on the full G (QR of the whole stacked system (19)):
+    # wide (few penalised rows: push-through by the SVD) and tall (every row: QR) alike.
+    rng = np.random.default_rng(n + n_o)
+    y, yd = np.array([-0.03, 0.01]), np.array([0.2, -0.1])
+    a, b = _linear_model_at(model, y, yd)
+    x = np.concatenate([y, yd])
+    w = 0.05 * rng.standard_normal((n, 2))
+    qy = rng.uniform(1e2, 1e4, (n, 2))
+    f, g = prediction_matrices(a, b, C_OUT, n)
+    want = solve_criterion(f, g, x, w, qy, np.array([1.0, 2.0]), n_o, n)
+    h, p = output_markov(a, b, C_OUT, n)
+    rows = np.arange(n_o, n)
+    got = solve_penalised(h, p, x, rows, w[rows], qy[rows], np.array([1.0, 2.0]))
+    assert np.abs(got - want).max() <= 1e-10 * np.abs(want).max()
+
+
+def test_merged_bounds_have_the_stacked_minimiser(model):
+    # (28) with the outputs doubled, C -> [C; C], targets [r_a; r_b], weights [q_a; q_b], through
+    # solve_criterion, against one row per output towards the weighted point.
+    n = 12
+    rng = np.random.default_rng(3)
+    r_a = rng.uniform(-0.05, 0.0, (n, 2))
+    r_b = r_a + rng.uniform(0.01, 0.03, (n, 2))
+    q_a, q_b = rng.uniform(1e3, 2e3, (n, 2)), rng.uniform(1e3, 2e3, (n, 2))
+    y, yd = np.array([-0.02, -0.01]), np.array([0.1, 0.05])
+    a, b = _linear_model_at(model, y, yd)
+    x = np.concatenate([y, yd])
+    f2, g2 = prediction_matrices(a, b, np.vstack([C_OUT, C_OUT]), n)
+    want = solve_criterion(f2, g2, x, np.hstack([r_a, r_b]), np.hstack([q_a, q_b]), 1.0, 0, n)
+    r, q = merged_bounds(r_a, r_b, q_a, q_b)
+    assert np.all((r >= r_a) & (r <= r_b))
+    h, p = output_markov(a, b, C_OUT, n)
+    got = solve_penalised(h, p, x, np.arange(n), r, q, 1.0)
+    assert np.abs(got - want).max() <= 1e-10 * np.abs(want).max()
+
+
+def _rk4_numpy(model, x, force, h):
+    def rhs(s):
+        f, g = model.dynamics(s[:2], s[2:])  # eq. (5) on the numpy model
+        return np.concatenate([s[2:], f + g @ force])
+
+    k1 = rhs(x)
+    k2 = rhs(x + 0.5 * h * k1)
+    k3 = rhs(x + 0.5 * h * k2)
+    k4 = rhs(x + h * k3)
+    return x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def test_design_simulation_equals_rk4_on_the_numpy_model(model):
+    rng = np.random.default_rng(5)
+    forces = rng.uniform(-20.0, 20.0, (30, 2))
+    y0, yd0 = np.array([0.01, -0.02]), np.array([0.05, 0.1])
+    ys, yds, acc = simulate(model, y0, yd0, forces, 0.002, substeps=2)
+    x = np.concatenate([y0, yd0])
+    for k, fk in enumerate(forces):
+        f, g = model.dynamics(x[:2], x[2:])
+        np.testing.assert_allclose(acc[k], f + g @ fk, rtol=1e-12, atol=1e-12)
+        x = _rk4_numpy(model, _rk4_numpy(model, x, fk, 0.001), fk, 0.001)
+        np.testing.assert_allclose(ys[k + 1], x[:2], rtol=0, atol=1e-13)
+        np.testing.assert_allclose(yds[k + 1], x[2:], rtol=0, atol=1e-12)
+    y1, yd1 = design_step(model, y0, yd0, forces[0], 0.002, 2)
+    np.testing.assert_array_equal(np.concatenate([y1, yd1]), np.concatenate([ys[1], yds[1]]))
+
+
+def test_design_without_the_compiled_model_is_the_same(model):
+    # model_terms falls back to the Python closed form when the kernel is missing.
+    plain = RobotModel(model.geometry)
+    plain.kernel = None
+    cfg = CurveBasedConfig(t_final=0.3, ts=0.01, ts_design=0.01, check_limits=False)
+    a = plan_curve_based(model, (-0.02, -0.02), (0.03, 0.01), cfg)
+    b = plan_curve_based(plain, (-0.02, -0.02), (0.03, 0.01), cfg)
+    np.testing.assert_allclose(b.position, a.position, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.force, a.force, rtol=0, atol=1e-9 * np.abs(a.force).max())
+    terms = model_terms(plain, np.array([0.01, 0.02]))
+    np.testing.assert_allclose(np.array(terms.g), np.array(model_terms(model, np.array([0.01, 0.02])).g), rtol=1e-12)
+    for m in (model, plain):
+        with pytest.raises(WorkspaceError):
+            model_terms(m, np.array([2.0, 2.0]))
+
+
 def test_bound_weights_follow_the_bounds():
     lo = np.array([[0.0, 0.0], [0.0, 0.01], [0.0, 0.02]])
     hi = lo + 0.1
     hi[:, 0] = [0.1, 0.1, 0.1]
-    qa, qb = planners.range_space.bound_weights(lo, hi, 1.0, 1.0)
+    qa, qb = bound_weights(lo, hi, 1.0, 1.0)
     assert qa[2, 1] == pytest.approx(2.0) and qa[2, 0] == pytest.approx(1.0)
-    const = planners.range_space.bound_weights(np.zeros((3, 2)), np.ones((3, 2)), 5.0, 1.0)
+    const = bound_weights(np.zeros((3, 2)), np.ones((3, 2)), 5.0, 1.0)
     np.testing.assert_array_equal(const[0], const[1])
 
 
