@@ -8,8 +8,8 @@
   outputs only, so a step costs O(N) and the design O(N_max^2) in flops, but the flops are few:
   the time should grow about linearly with T.
 * Range-space design (27)-(28) through the shipped bending corridor, its box moving at 0.25,
-  0.125 and 0.0625 m/s (so the corridor lasts about 1.6, 2.8 and 5.2 s; N = 25): the cost per
-  design step is fixed, the time linear in the duration.
+  0.125 and 0.0625 m/s (the designed motion, the corridor and 0.5 s to settle, lasts 2.7, 4.9
+  and 9.3 s; N = 25): the cost per design step is fixed, the time linear in the duration.
 
 BLAS is pinned to one thread (environment before numpy loads, and threadpoolctl). The cases
 alternate ``--repeats`` times (interleaved rounds) and the best time of each counts; the load

@@ -5,6 +5,7 @@
 * ``plan_kinematic`` — kinematically optimal time parameterisation, eqs. (20)-(24).
 * ``plan_curve_based`` — dynamic design between two points in time T, eqs. (25)-(26).
 * ``plan_range_space`` — dynamic design through a corridor r_a <= y <= r_b, eqs. (27)-(28).
+* ``planners.design_criterion`` — their GPC criterion built and solved on its penalised rows only.
 * ``test_trajectory`` — the default figure-eight reference for experiments.
 """
 
