@@ -1,6 +1,7 @@
-"""Build of the compiled kernels (``sliding_star._kernels``); everything else is in pyproject.toml.
+"""Build of the compiled kernels (``sliding_star._kernels``) and the Riccati solver
+(``sliding_star._riccati``); everything else is in pyproject.toml.
 
-The kernels need only numpy's headers and a C compiler: LAPACK is taken from SciPy at import.
+Both need only numpy's headers and a C compiler: LAPACK is taken from SciPy at import.
 """
 
 import numpy
@@ -13,6 +14,13 @@ setup(
             sources=["sliding_star/_kernels.c"],
             include_dirs=[numpy.get_include()],
             extra_compile_args=["-O3", "-std=c11", "-fno-fast-math"],
-        )
+        ),
+        Extension(
+            "sliding_star._riccati",
+            sources=["sliding_star/_riccati_ext.c"],
+            depends=["sliding_star/_riccati.h"],
+            include_dirs=[numpy.get_include()],
+            extra_compile_args=["-O3", "-std=c11", "-fno-fast-math"],
+        ),
     ]
 )

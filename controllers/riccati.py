@@ -114,8 +114,9 @@ def solve_criterion_riccati(
         )
     if tail not in TAILS:
         raise ParameterError(f"tail must be one of {TAILS}, got {tail!r}")
-    stages = _backward(a, b, c, w, qy_b, qu_b, n_o, n_u, tail)
-    u = _forward(a, b, x, stages, n, n_u, tail, first_only)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported below
+        stages = _backward(a, b, c, w, qy_b, qu_b, n_o, n_u, tail)
+        u = _forward(a, b, x, stages, n, n_u, tail, first_only)
     if not np.all(np.isfinite(u)):
         raise NumericalError("solve_criterion_riccati: the recursion overflowed (non-finite moves)")
     return u
