@@ -1,9 +1,10 @@
 """Criterion (17)-(19) on the incremental robot model: square-root Riccati recursion vs stacked QR.
 
-    python benchmarks/bench_riccati.py [--rounds R] [--repeats K] [--json PATH]
+    python benchmarks/bench_riccati.py [--rounds R] [--repeats K] [--nu 2|3] [--json PATH]
 
 The problem is the incremental GPC's (``controllers.gpc_incremental``): model (14) (nx = 6,
-ny = 2, nu = 2, the resultant force designed, qy = 1, qu = ``INCREMENTAL_QU`` on the increments)
+ny = 2, nu = 2: the resultant force designed, or with ``--nu 3`` the three drive forces,
+``design="drives"``; qy = 1, qu = ``INCREMENTAL_QU`` on the increments)
 linearized and sampled (Ts = 2 ms) at one moving state of the robot, for N = N_u = 10, 20, 40,
 80, 160 (N_o = 0). Per horizon, timed in C around the call alone (``sliding_star._riccati``):
 
@@ -52,17 +53,18 @@ C_KINDS = ("riccati", "riccati-lapack", "stacked-qr")
 PY_KINDS = ("riccati (Python call)", "StackedCriterion.solve")
 
 
-def robot_incremental_model(ts: float = TS) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Model (14) (Ã, B̃, C̃) and its state X̃ at a moving state of the robot (resultant designed).
+def robot_incremental_model(nu: int = 2, ts: float = TS) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Model (14) (Ã, B̃, C̃) and its state X̃ at a moving state of the robot.
 
-    y = (0.03, -0.02) m, y' = (0.1, -0.05) m/s: linearization (7)-(9), ZOH (10), then (14).
+    y = (0.03, -0.02) m, y' = (0.1, -0.05) m/s: linearization (7)-(9), ZOH (10), then (14);
+    inputs: the resultant F (nu = 2) or the drive forces beyond gravity compensation (nu = 3).
     """
     model = RobotModel.from_mjcf()
     y, yd = np.array([0.03, -0.02]), np.array([0.1, -0.05])
     f_x, g_y = model.dynamics(y, yd)  # eq. (5)
     lin = difference_linearization(lambda p, v: model.dynamics(p, v)[0], y, yd, f_x=f_x)  # (7)-(9)
-    b_c = np.zeros((4, 2))
-    b_c[2:] = g_y  # input: the resultant F, eq. (5)
+    b_c = np.zeros((4, nu))
+    b_c[2:] = g_y if nu == 2 else g_y @ model.drive_jacobian(y).T  # F, or drive forces: F = J^T u, (4)-(5)
     a, b = gpc.zoh_discretize(lin.a_c, b_c, ts)  # eq. (10)
     a_t = np.zeros((6, 6))  # eq. (14)
     a_t[:2, :2] = np.eye(2)
@@ -135,12 +137,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=7, help="interleaved rounds (default 7)")
     parser.add_argument("--repeats", type=int, default=200, help="calls per kind and round (default 200)")
+    parser.add_argument("--nu", type=int, choices=(2, 3), default=2, help="inputs: 2 resultant, 3 drives")
     parser.add_argument("--json", type=Path, help="also write the numbers as JSON")
     args = parser.parse_args(argv)
     load = os.getloadavg()[0]
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, load average {load:.2f}"
           + ("  (loaded: timings disturbed)" if load > 0.5 else ""))
-    model = robot_incremental_model()
+    model = robot_incremental_model(args.nu)
     problems = {n: Problem(model, n) for n in HORIZONS}
     with threadpool_limits(1):
         for p in problems.values():  # warm up (code, caches) before timing
@@ -155,7 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append([str(n), f"{p.aug.shape[0]} x {p.aug.shape[1]}"] + [f"{t[k]:.2f}" for k in kinds]
                     + [f"{t['stacked-qr'] / t['riccati']:.2f}", f"{p.check():.1e}"])
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
-    print("Criterion (17)-(19), incremental model (14) nx = 6, ny = 2, nu = 2; fastest round's median per call")
+    print(f"Criterion (17)-(19), incremental model (14) nx = 6, ny = 2, nu = {args.nu}; fastest round's median per call")
     print("  ".join(h.rjust(wd) for h, wd in zip(header, widths)))
     for r in rows:
         print("  ".join(c.rjust(wd) for c, wd in zip(r, widths)))
@@ -172,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"target {name}: {value:.2f} {'met' if met else 'MISSED'}")
     if args.json:
         args.json.write_text(json.dumps({
-            "load_average": load, "horizons": HORIZONS,
+            "load_average": load, "horizons": HORIZONS, "nu": args.nu,
             "median_us": {k: [best[(k, n)] * 1e6 for n in HORIZONS] for k in kinds},
             "exponents": fits, "targets": {k: {"value": v, "met": m} for k, (v, m) in targets.items()},
             "first_move_rel_diff": {n: p.check() for n, p in problems.items()},

@@ -6,8 +6,7 @@ seeded random problems: nx 2..6, nu 1..3, ny 1..3, N 1..60, N_o in [0, N-1], N_u
 stable and unstable A (spectral radius 0.5 ... 1.15), per-step weights (qy may be 0), and every
 fourth problem the incremental model (14) of a sampled second-order model (nx = 6, ny = 2,
 nu = 2 or 3, robot-like scales, qu = 3e-5). The reference is ``gpc.solve_criterion`` (held
-moves) and ``gpc.solve_least_squares`` on the stacked system with the later columns dropped
-(zero moves).
+moves) and one QR of the stacked system with the later columns dropped (zero moves).
 
 Tolerances (relative): the whole sequence, ``||U - U_ref|| <= tol ||U_ref||``; the first move,
 ``||u(k) - u_ref(k)|| <= tol max(||u_ref(k)||, 1e-3 ||U_ref||)``, with ``tol = 1e-9`` or, for a
@@ -28,8 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.linalg as sla
 
-from controllers.gpc import prediction_matrices, solve_criterion, solve_least_squares, zoh_discretize
+from controllers.gpc import prediction_matrices, solve_criterion, zoh_discretize
 from controllers.riccati import solve_criterion_riccati
 from sliding_star.errors import NumericalError, ParameterError
 
@@ -92,7 +92,11 @@ def stacked_reference(a, b, c, x, w, qy, qu, n_o, n_u, tail):
     qyv = qy.reshape(-1)[r0:]
     stacked = np.vstack([qyv[:, None] * g[r0:, : n_u * nu], np.diag(qu.reshape(-1))])  # eq. (19)
     rhs = np.concatenate([qyv * (w.reshape(-1)[r0:] - f[r0:] @ x), np.zeros(n_u * nu)])
-    return np.concatenate([solve_least_squares(stacked, rhs), np.zeros((w.shape[0] - n_u) * nu)])
+    # Full column rank (qu > 0): one QR of [S | rhs], its last column is Q^T rhs.
+    r = sla.qr(np.column_stack([stacked, rhs]), mode="r", check_finite=False)[0]
+    cols = n_u * nu
+    v = sla.solve_triangular(r[:cols, :cols], r[:cols, cols], check_finite=False)
+    return np.concatenate([v, np.zeros((w.shape[0] - n_u) * nu)])
 
 
 def stacked_system(a, b, c, x, w, qy, qu, n_o, n_u, tail):
