@@ -25,9 +25,10 @@ handled by augmenting the state with the held input v from stage N_u - 1 on: for
 cost-to-go is a function of [x_j; v], propagated by ``[x; v] -> [A x + B v; v]``, and stage
 N_u - 1 minimises over v.
 
-Each stage's u-block R_uu contains diag(qu_j) in its rows, so its singular values are >= min qu
-and the recursion needs qu > 0. With qu = 0 and redundant inputs the problem is rank deficient;
-its minimum-norm solution comes from the stacked QR of (19) (``solve_criterion``).
+The u columns of every stage matrix contain the rows diag(qu_j), so R_uu^T R_uu >= diag(qu_j)^2:
+with qu > 0 the pivots |R_uu[i, i]| are >= min qu_j and the recursion never divides by a small
+number; it requires qu > 0. With qu = 0 and redundant inputs the problem is rank deficient; its
+minimum-norm solution comes from the stacked QR of (19) (``solve_criterion``).
 
 ``sliding_star/_riccati.h`` is the same algorithm in C (wrapped as ``sliding_star._riccati``).
 """
@@ -35,6 +36,7 @@ its minimum-norm solution comes from the stacked QR of (19) (``solve_criterion``
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg as sla
 
 from controllers.gpc import validate_horizons, validate_penalization
 from sliding_star.errors import NumericalError, ParameterError
@@ -212,7 +214,7 @@ def _forward(a, b, x, stages, n: int, n_u: int, tail: str, first_only: bool) -> 
     nu = b.shape[1]
     moves = []
     for r_uu, r_ux, r_u in stages:
-        u = np.linalg.solve(r_uu, r_u - r_ux @ x)  # triangular, diagonal >= min qu in size
+        u = sla.solve_triangular(r_uu, r_u - r_ux @ x, check_finite=False)  # |pivots| >= min qu
         if first_only:
             return u
         moves.append(u)
