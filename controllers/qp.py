@@ -1,0 +1,604 @@
+"""A dual active-set QP for the bounded criterion (17)-(19): Goldfarb-Idnani on the factor R.
+
+The problem is the square-root criterion (19) with linear inequalities,
+
+    min_v 1/2 ||S v - r||^2   subject to   lb <= v <= ub   and   lo <= D v <= hi,
+
+where S (m x n, m >= n) is the stacked matrix of (19) with full column rank (every qu > 0): the
+box holds the drive forces, the rows of D the force increments (differences of consecutive
+moves) or the predicted outputs (rows of the prediction G of (12)).
+
+Method (D. Goldfarb and A. Idnani, "A numerically stable dual method for solving strictly
+convex quadratic programs", Math. Programming 27, 1983):
+
+1. One QR ``S = Q R`` gives the unconstrained minimiser ``v0 = R^-1 (Q^T r)`` and the
+   criterion as ``1/2 ||R (v - v0)||^2 + const``: the Hessian is ``H = R^T R`` (never formed).
+   If v0 meets every constraint it is the answer (the common case costs an unbounded solve).
+2. Otherwise the dual method starts from v0 and adds the most violated constraint at a time,
+   dropping an active one whenever its multiplier would turn negative. It keeps
+   ``J = R^-1 Q_a`` and the triangular factor ``R_a`` of ``Q_a^T R^-T N`` (N the normals of the
+   active constraints), updated by Givens rotations when a constraint is added or dropped; every
+   iterate minimises the criterion on its active constraints with multipliers >= 0, so the
+   first iterate without a violated constraint is optimal. No constraint is violated twice the
+   same way: the method ends in finitely many steps or proves the constraints infeasible.
+3. A warm start (the previous control step's active set) first takes those constraints as
+   equalities, drops the ones whose multipliers come out negative, and continues from there.
+
+Constraints are numbered ``0 ... n-1`` for the box on v and ``n ... n+p-1`` for the rows of D; an
+active constraint is at its lower side (``v_k = lb_k``, ``D_j v = lo_j``) or its upper side.
+``sliding_star/_qp.h`` is the same algorithm in C (wrapped for tests as ``sliding_star._qp``).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import numbers
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from sliding_star.errors import NumericalError, ParameterError
+
+__all__ = [
+    "Constraints",
+    "QPResult",
+    "QPStatus",
+    "bounded_least_squares",
+    "increment_constraints",
+    "output_constraints",
+    "solve_criterion_bounded",
+    "solve_least_squares_qp",
+    "solve_triangular_qp",
+]
+
+#: A constraint is violated when its normalised slack is below -FEASIBILITY_TOL (1 + |bound|).
+FEASIBILITY_TOL = 1e-10
+#: A new normal is taken as dependent on the active ones when ||J_2^T n|| <= DEPENDENCE_TOL ||J^T n||.
+DEPENDENCE_TOL = 1e-10
+
+
+class QPStatus(enum.IntEnum):
+    """How a solve ended (the C header ``_qp.h`` uses the same numbers)."""
+
+    OPTIMAL = 0
+    INFEASIBLE = 1  # the constraints have no common point (a dual ray was found)
+    ITERATION_LIMIT = 2  # max_iter additions and drops without reaching the optimum
+    SINGULAR = 3  # S is numerically rank deficient, or a value turned non-finite
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """``lb <= v <= ub`` and ``lo <= D v <= hi`` (``-inf``/``inf`` allowed); see ``make``.
+
+    Attributes
+    ----------
+    lb, ub : ndarray, shape (n,)
+    d : ndarray, shape (p, n)
+    lo, hi : ndarray, shape (p,)
+    """
+
+    lb: np.ndarray
+    ub: np.ndarray
+    d: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    norms: np.ndarray = field(repr=False)  # ||D_j||, for normalised slacks
+
+    @classmethod
+    def make(cls, n: int, lb=None, ub=None, d=None, lo=None, hi=None) -> "Constraints":
+        """Validate and broadcast the constraints of an n-variable problem.
+
+        Parameters
+        ----------
+        n : int
+            Number of variables.
+        lb, ub : float or array_like, shape (n,), optional
+            Box on v (default unbounded).
+        d : array_like, shape (p, n), optional
+            Rows of the general constraints (default none).
+        lo, hi : float or array_like, shape (p,), optional
+            Their bounds (default unbounded).
+
+        Raises
+        ------
+        ParameterError
+            Wrong shapes, NaN, ``lb > ub``, ``lo > hi`` or a zero row of D.
+        """
+        d_arr = np.zeros((0, n)) if d is None else np.asarray(d, dtype=float)
+        if d_arr.ndim != 2 or d_arr.shape[1] != n:
+            raise ParameterError(f"constraint matrix D must have shape (p, {n}), got {d_arr.shape}")
+        p = d_arr.shape[0]
+        vals = [_vector(name, v, size, default)
+                for name, v, size, default in (("lb", lb, n, -np.inf), ("ub", ub, n, np.inf),
+                                               ("lo", lo, p, -np.inf), ("hi", hi, p, np.inf))]
+        if np.any(vals[0] > vals[1]) or np.any(vals[2] > vals[3]):
+            raise ParameterError("a lower bound is above its upper bound (lb > ub or lo > hi): no feasible point")
+        if not np.all(np.isfinite(d_arr)):
+            raise ParameterError("constraint matrix D must be finite")
+        norms = np.sqrt((d_arr * d_arr).sum(axis=1))
+        if np.any(norms == 0.0):
+            raise ParameterError("constraint matrix D has a zero row")
+        return cls(*vals[:2], d_arr, *vals[2:], norms)
+
+    @property
+    def count(self) -> int:
+        """n + p, the number of two-sided constraints."""
+        return self.lb.size + self.lo.size
+
+    def normal(self, k: int, upper: bool) -> tuple[np.ndarray, float]:
+        """Normal a and bound b of constraint k on one side, written ``a^T v >= b``."""
+        n = self.lb.size
+        if k < n:
+            a = np.zeros(n)
+            a[k] = -1.0 if upper else 1.0
+            return a, (-self.ub[k] if upper else self.lb[k])
+        j = k - n
+        return (-self.d[j], -self.hi[j]) if upper else (self.d[j].copy(), self.lo[j])
+
+    def most_violated(self, v: np.ndarray, skip: set[int]) -> tuple[int, bool] | None:
+        """The constraint (k, upper side?) violated most at v (normalised), or None."""
+        dv = self.d @ v
+        slack = np.concatenate([v - self.lb, self.ub - v, (dv - self.lo) / self.norms, (self.hi - dv) / self.norms])
+        bound = np.concatenate([self.lb, self.ub, self.lo / self.norms, self.hi / self.norms])
+        with np.errstate(invalid="ignore"):
+            scaled = slack / (1.0 + np.abs(bound))  # inf / inf (unbounded side): NaN, never violated
+        scaled[~np.isfinite(bound)] = np.inf
+        n = self.lb.size
+        p = self.lo.size
+        for k in skip:  # active constraints hold with equality: not candidates
+            scaled[[k, n + k] if k < n else [n + k, n + p + k]] = np.inf
+        i = int(np.argmin(scaled))
+        if not scaled[i] < -FEASIBILITY_TOL:
+            return None
+        if i < 2 * n:  # order: box lower, box upper, rows lower, rows upper
+            return i % n, i >= n
+        return n + (i - 2 * n) % p, i >= 2 * n + p
+
+
+def _vector(name: str, value, size: int, default: float) -> np.ndarray:
+    if value is None:
+        return np.full(size, default)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"bound {name} must be a number or an array of numbers, got {value!r}") from None
+    if arr.ndim > 1 or (arr.ndim == 1 and arr.size != size):
+        raise ParameterError(f"bound {name} must be a scalar or have shape ({size},), got shape {arr.shape}")
+    if np.any(np.isnan(arr)):
+        raise ParameterError(f"bound {name} must not be NaN")
+    return np.broadcast_to(arr, (size,)).copy()
+
+
+@dataclass(frozen=True)
+class QPResult:
+    """The answer of a solve.
+
+    Attributes
+    ----------
+    x : ndarray, shape (n,)
+        The minimiser (the last iterate if the status is not OPTIMAL).
+    active : ndarray of int, shape (q,)
+        Indices of the active constraints (box ``0 ... n-1``, rows of D ``n ... n+p-1``).
+    upper : ndarray of bool, shape (q,)
+        Whether each is active at its upper side.
+    multipliers : ndarray, shape (q,)
+        Their Lagrange multipliers (>= 0): ``S^T (S x - r) = sum_j u_j a_j`` with ``a_j`` the
+        inward normal (``+e_k`` at a lower bound, ``-e_k`` at an upper one, ``+-D_j`` likewise).
+    iterations : int
+        Constraints added and dropped (those of the warm start included).
+    status : QPStatus
+    """
+
+    x: np.ndarray
+    active: np.ndarray
+    upper: np.ndarray
+    multipliers: np.ndarray
+    iterations: int
+    status: QPStatus
+
+
+class _ActiveFactor:
+    """``J = R^-1 Q_a`` (n, n) and ``R_a`` (q, q) with ``J^T N = [R_a; 0]`` for the active normals N."""
+
+    def __init__(self, r: np.ndarray) -> None:
+        n = r.shape[0]
+        self.j = sla.solve_triangular(r, np.eye(n), check_finite=False)  # J = R^-1: J^T H J = I
+        self.ra = np.zeros((n, n))
+        self.q = 0
+
+    def directions(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``d = J^T a``, the primal step ``z = J_2 d_2`` and the dual step ``R_a^-1 d_1``."""
+        d = self.j.T @ a
+        q = self.q
+        z = self.j[:, q:] @ d[q:]  # H z = a - N (R_a^-1 d_1): z keeps the active constraints
+        dual = sla.solve_triangular(self.ra[:q, :q], d[:q], check_finite=False) if q else np.zeros(0)
+        return d, z, dual
+
+    def add(self, d: np.ndarray) -> None:
+        """Append a normal with ``d = J^T a``: rotate d[q:] onto d[q] (columns q... of J)."""
+        d = d.copy()
+        for i in range(d.size - 1, self.q, -1):
+            c, s = _givens(d[i - 1], d[i])
+            d[i - 1], d[i] = math.hypot(d[i - 1], d[i]), 0.0
+            _rotate(self.j[:, i - 1], self.j[:, i], c, s)
+        self.ra[: self.q + 1, self.q] = d[: self.q + 1]
+        self.q += 1
+
+    def drop(self, pos: int) -> None:
+        """Remove the active normal at position pos and restore R_a to triangular form."""
+        q, ra = self.q, self.ra
+        ra[:q, pos : q - 1] = ra[:q, pos + 1 : q]
+        ra[:q, q - 1] = 0.0
+        for i in range(pos, q - 1):  # R_a is upper Hessenberg from column pos on
+            c, s = _givens(ra[i, i], ra[i + 1, i])
+            _rotate(ra[i, i:q - 1], ra[i + 1, i:q - 1], c, s)
+            ra[i + 1, i] = 0.0
+            _rotate(self.j[:, i], self.j[:, i + 1], c, s)
+        self.q -= 1
+
+    def multipliers(self, rhs: np.ndarray) -> np.ndarray:
+        """``u = (N^T H^-1 N)^-1 rhs = R_a^-1 R_a^-T rhs``."""
+        ra = self.ra[: self.q, : self.q]
+        w = sla.solve_triangular(ra, rhs, trans="T", check_finite=False)
+        return sla.solve_triangular(ra, w, check_finite=False)
+
+
+def _givens(a: float, b: float) -> tuple[float, float]:
+    """(c, s) with ``c a + s b = hypot(a, b)`` and ``-s a + c b = 0``."""
+    h = math.hypot(a, b)
+    return (1.0, 0.0) if h == 0.0 else (a / h, b / h)
+
+
+def _rotate(x: np.ndarray, y: np.ndarray, c: float, s: float) -> None:
+    """In place: ``x, y = c x + s y, -s x + c y``."""
+    tmp = c * x + s * y
+    y[:] = c * y - s * x
+    x[:] = tmp
+
+
+def _dependent(d: np.ndarray, q: int) -> bool:
+    """Whether the normal with ``d = J^T a`` lies (numerically) in the span of the active ones."""
+    return float(d[q:] @ d[q:]) <= DEPENDENCE_TOL**2 * float(d @ d)
+
+
+class _Solver:
+    """State of one dual active-set solve: iterate, factor, active set and multipliers."""
+
+    def __init__(self, r: np.ndarray, v0: np.ndarray, cons: Constraints, max_iter: int) -> None:
+        self.v0, self.x, self.cons, self.max_iter = v0, v0.copy(), cons, max_iter
+        self.fac = _ActiveFactor(r)
+        self.active: list[tuple[int, bool]] = []
+        self.u = np.zeros(0)
+        self.iterations = 0
+
+    def result(self, status: QPStatus) -> QPResult:
+        if not (np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.u))):
+            status = QPStatus.SINGULAR
+        act = np.array([k for k, _ in self.active], dtype=np.intp)
+        up = np.array([s for _, s in self.active], dtype=bool)
+        return QPResult(self.x, act, up, self.u.copy(), self.iterations, status)
+
+    def _add(self, d: np.ndarray, k: int, upper: bool, u_new: float) -> None:
+        self.fac.add(d)
+        self.active.append((k, upper))
+        self.u = np.append(self.u, u_new)
+        self.iterations += 1
+
+    def _drop(self, pos: int) -> None:
+        self.fac.drop(pos)
+        del self.active[pos]
+        self.u = np.delete(self.u, pos)
+        self.iterations += 1
+
+    def warm_start(self, active: np.ndarray, upper: np.ndarray) -> None:
+        """Take the given constraints as equalities, then drop those with negative multipliers."""
+        n_con = self.cons.count
+        for k, up in zip(np.asarray(active).tolist(), np.asarray(upper).tolist()):
+            if not (isinstance(k, int) and 0 <= k < n_con) or any(k == a for a, _ in self.active):
+                raise ParameterError(f"warm start: constraint index {k!r} repeated or outside [0, {n_con - 1}]")
+            a, b = self.cons.normal(k, bool(up))
+            d = self.fac.j.T @ a
+            if math.isfinite(b) and not _dependent(d, self.fac.q):
+                self._add(d, k, bool(up), 0.0)
+        while self.active:
+            normals = np.array([self.cons.normal(k, up) for k, up in self.active], dtype=object)
+            rhs = np.array([b - a @ self.v0 for a, b in normals])  # N^T v = b on the active set
+            self.u = self.fac.multipliers(rhs)
+            negative = np.flatnonzero(self.u < 0.0)
+            if negative.size == 0:
+                break
+            for pos in negative[::-1]:  # the highest position first: the others keep theirs
+                self._drop(int(pos))
+        q = self.fac.q
+        # v = v0 + H^-1 N u = v0 + J_1 R_a u: the minimiser on the active set.
+        self.x = self.v0 + self.fac.j[:, :q] @ (self.fac.ra[:q, :q] @ self.u) if q else self.v0.copy()
+
+    def run(self) -> QPStatus:
+        """The dual iterations (Goldfarb-Idnani step 2) from the current dual-feasible point."""
+        while True:
+            worst = self.cons.most_violated(self.x, {k for k, _ in self.active})
+            if worst is None:
+                return QPStatus.OPTIMAL
+            k, upper = worst
+            a, b = self.cons.normal(k, upper)
+            u_new = 0.0
+            while True:  # until constraint k is added
+                if self.iterations >= self.max_iter:
+                    return QPStatus.ITERATION_LIMIT
+                d, z, dual = self.fac.directions(a)
+                # Partial step: the largest t keeping u - t dual >= 0 (an active one to drop).
+                ratios = np.where(dual > 0.0, self.u / np.where(dual > 0.0, dual, 1.0), np.inf)
+                pos = int(np.argmin(ratios)) if ratios.size else -1
+                t_dual = float(ratios[pos]) if ratios.size else math.inf
+                q = self.fac.q
+                if _dependent(d, q):  # no primal step possible: a dual step only
+                    if not math.isfinite(t_dual):
+                        return QPStatus.INFEASIBLE
+                    self.u -= t_dual * dual
+                    u_new += t_dual
+                    self._drop(pos)
+                    continue
+                t_full = -(a @ self.x - b) / float(d[q:] @ d[q:])  # makes a^T x = b
+                t = min(t_dual, t_full)
+                self.x = self.x + t * z
+                self.u = self.u - t * dual
+                u_new += t
+                if t_full <= t_dual:
+                    self._add(d, k, upper, u_new)
+                    break
+                self._drop(pos)
+
+
+def solve_triangular_qp(
+    r: np.ndarray,
+    v0: np.ndarray,
+    constraints: Constraints,
+    *,
+    warm_start: tuple[np.ndarray, np.ndarray] | None = None,
+    max_iter: int | None = None,
+) -> QPResult:
+    """``min 1/2 ||R (v - v0)||^2`` subject to ``constraints``, by the dual active-set method.
+
+    Parameters
+    ----------
+    r : ndarray, shape (n, n)
+        Upper triangular factor of S (``S = Q R``), nonsingular.
+    v0 : ndarray, shape (n,)
+        The unconstrained minimiser ``R^-1 (Q^T r)``.
+    constraints : Constraints
+    warm_start : (active, upper), optional
+        An initial active set, e.g. ``(res.active, res.upper)`` of the previous control step.
+    max_iter : int, optional
+        Cap on constraints added and dropped (default 10 (n + p) + 10).
+
+    Returns
+    -------
+    QPResult
+        Status OPTIMAL, INFEASIBLE, ITERATION_LIMIT or SINGULAR (non-finite values); never raises
+        for a numerical reason.
+    """
+    v0 = np.asarray(v0, dtype=float)
+    max_iter = 10 * constraints.count + 10 if max_iter is None else int(max_iter)
+    if constraints.most_violated(v0, set()) is None:  # the unconstrained minimiser is feasible
+        status = QPStatus.OPTIMAL if np.all(np.isfinite(v0)) else QPStatus.SINGULAR
+        return QPResult(v0.copy(), np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool), np.zeros(0), 0, status)
+    solver = _Solver(np.asarray(r, dtype=float), v0, constraints, max_iter)
+    if warm_start is not None:
+        solver.warm_start(*warm_start)
+    return solver.result(solver.run())
+
+
+_geqrf = sla.lapack.get_lapack_funcs("geqrf", dtype=np.float64)
+
+
+def solve_least_squares_qp(
+    a: np.ndarray,
+    b: np.ndarray,
+    constraints: Constraints,
+    *,
+    warm_start: tuple[np.ndarray, np.ndarray] | None = None,
+    max_iter: int | None = None,
+) -> QPResult:
+    """``min 1/2 ||a v - b||^2`` subject to ``constraints`` (a: full column rank).
+
+    One Householder QR (LAPACK geqrf) of ``[a | b]`` gives R and ``Q^T b``, one triangular solve
+    the unconstrained minimiser; then ``solve_triangular_qp``. Status SINGULAR, without
+    iterations, if R is numerically singular (``min |R_ii| <= max(a.shape) eps max |R_ii|``).
+
+    Parameters
+    ----------
+    a : ndarray, shape (m, n), m >= n
+    b : ndarray, shape (m,)
+    constraints, warm_start, max_iter
+        As in ``solve_triangular_qp``.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float).reshape(-1)
+    m, n = a.shape
+    if m < n or b.size != m or constraints.lb.size != n:
+        raise ParameterError(f"least-squares QP: need a (m, n) with m >= n, b (m,), {n} variables; got a {a.shape}, "
+                             f"b {b.shape}, {constraints.lb.size} variables")
+    aug = np.empty((m, n + 1), order="F")
+    aug[:, :n] = a
+    aug[:, n] = b
+    qr, _, _, info = _geqrf(aug, overwrite_a=True)
+    r = np.triu(qr[:n, :n])
+    diag = np.abs(np.diag(r))
+    if info != 0 or not diag.min() > max(m, n) * np.finfo(float).eps * diag.max():
+        return QPResult(np.full(n, np.nan), np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool), np.zeros(0), 0,
+                        QPStatus.SINGULAR)
+    v0 = sla.solve_triangular(r, qr[:n, n], check_finite=False)
+    return solve_triangular_qp(r, v0, constraints, warm_start=warm_start, max_iter=max_iter)
+
+
+# ------------------------------------------------------------------ constraints of (17)-(19)
+def increment_constraints(n_u: int, nu: int, u_prev: np.ndarray, lower, upper) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows D, bounds lo, hi of ``lower <= u(k+j) - u(k+j-1) <= upper``, j = 0 ... N_u-1.
+
+    Parameters
+    ----------
+    n_u, nu : int
+        Control horizon and inputs per step; the unknowns are the N_u moves V (N_u*nu,).
+    u_prev : array_like, shape (nu,)
+        u(k-1), the input applied at the previous step.
+    lower, upper : float or array_like, shape (nu,)
+        Bounds on each increment (``-inf``/``inf`` allowed).
+
+    Returns
+    -------
+    d : ndarray, shape (N_u*nu, N_u*nu)
+    lo, hi : ndarray, shape (N_u*nu,)
+    """
+    cols = n_u * nu
+    d = np.eye(cols) - np.eye(cols, k=-nu)  # u(k+j) - u(k+j-1)
+    u_prev = np.asarray(u_prev, dtype=float).reshape(nu)
+    lo = np.tile(np.broadcast_to(np.asarray(lower, dtype=float), (nu,)), n_u)
+    hi = np.tile(np.broadcast_to(np.asarray(upper, dtype=float), (nu,)), n_u)
+    lo[:nu] += u_prev  # the first increment is taken from u(k-1)
+    hi[:nu] += u_prev
+    return d, lo, hi
+
+
+def output_constraints(f: np.ndarray, g: np.ndarray, x: np.ndarray, n_u: int, nu: int, lower, upper
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows D, bounds lo, hi of ``lower <= ŷ(k+j) <= upper``, j = 1 ... N, ``Ŷ = F x + G U`` (12).
+
+    The inputs beyond N_u equal the last free move, so D is G with its held columns summed
+    into the last free move's (the G M of (19)).
+
+    Parameters
+    ----------
+    f : ndarray, shape (N*ny, nx)
+    g : ndarray, shape (N*ny, N*nu)
+    x : ndarray, shape (nx,)
+        The state X(k).
+    n_u, nu : int
+    lower, upper : float or array_like, shape (ny,)
+        Bounds on each output (``-inf``/``inf`` allowed).
+
+    Returns
+    -------
+    d : ndarray, shape (N*ny, N_u*nu)
+    lo, hi : ndarray, shape (N*ny,)
+    """
+    g = np.asarray(g, dtype=float)
+    rows, n = g.shape[0], g.shape[1] // nu
+    d = g[:, : n_u * nu].copy()
+    d[:, (n_u - 1) * nu :] = g[:, (n_u - 1) * nu :].reshape(rows, n - n_u + 1, nu).sum(axis=1)
+    free = np.asarray(f, dtype=float) @ np.asarray(x, dtype=float)  # F X(k), eq. (12)
+    ny = rows // n
+    lo = np.tile(np.broadcast_to(np.asarray(lower, dtype=float), (ny,)), n) - free
+    hi = np.tile(np.broadcast_to(np.asarray(upper, dtype=float), (ny,)), n) - free
+    return d, lo, hi
+
+
+# ------------------------------------------------------------- drop-ins for the bounded GPC
+def bounded_least_squares(
+    a: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray, *, max_iter: int | None = None
+) -> np.ndarray:
+    """``min ||a v - b||`` subject to ``lower <= v <= upper``, a of full column rank.
+
+    ``solve_least_squares_qp`` on a box.
+
+    Raises
+    ------
+    ParameterError
+        Shapes or bounds invalid.
+    NumericalError
+        a numerically rank deficient, or no optimum within max_iter (one line, with the status).
+    """
+    a = np.asarray(a, dtype=float)
+    res = solve_least_squares_qp(a, b, Constraints.make(a.shape[1], lower, upper), max_iter=max_iter)
+    if res.status != QPStatus.OPTIMAL:
+        raise NumericalError(f"bounded least squares ended with status {res.status.name} after "
+                             f"{res.iterations} iterations")
+    return res.x
+
+
+def solve_criterion_bounded(
+    f: np.ndarray,
+    g: np.ndarray,
+    x: np.ndarray,
+    w: np.ndarray,
+    qy: float | np.ndarray,
+    qu: float | np.ndarray,
+    n_o: int,
+    n_u: int,
+    lower: float | np.ndarray,
+    upper: float | np.ndarray,
+    *,
+    max_iter: int | None = None,
+) -> np.ndarray:
+    """Minimise criterion (17)-(18) in square-root form (19) with bounds on the inputs.
+
+    The stacked system ``[Qy G M; Qu] V ≈ [Qy (w - F x); 0]`` (19) of ``gpc.solve_criterion``,
+    solved subject to ``lower <= u(k+j) <= upper`` for the N_u free moves (the held inputs beyond
+    N_u equal the last one, so they are bounded too) by ``solve_least_squares_qp``.
+
+    Parameters
+    ----------
+    f : ndarray, shape (N*ny, nx)
+    g : ndarray, shape (N*ny, N*nu)
+    x : ndarray, shape (nx,)
+    w : ndarray, shape (N, ny) (or (N*ny,) with qy of shape (ny,))
+    qy : float or ndarray, shape (ny,) or (N, ny)
+        Output penalization (square-root weight, >= 0).
+    qu : float or ndarray, shape (nu,) or (N_u, nu)
+        Input penalization (square-root weight, > 0: the stacked matrix has full column rank).
+    n_o, n_u : int
+        Initial insensitivity N_o in [0, N-1], control horizon N_u in [1, N].
+    lower, upper : float or ndarray, shape (nu,) or (N_u, nu)
+        Bounds on each input (``-inf``/``inf`` allowed), ``lower <= upper``.
+    max_iter : int, optional
+        Cap on constraints added and dropped (default 10 N_u nu + 10).
+
+    Returns
+    -------
+    U : ndarray, shape (N*nu,)
+        The optimal bounded inputs u(k) ... u(k+N-1), time-major (beyond N_u the last repeated).
+
+    Raises
+    ------
+    ParameterError
+        Invalid horizons, penalizations, shapes or bounds.
+    NumericalError
+        Stacked matrix numerically rank deficient, or no optimum within max_iter.
+    """
+    f, g = np.asarray(f, dtype=float), np.asarray(g, dtype=float)
+    x = np.asarray(x, dtype=float).reshape(-1)
+    w = np.asarray(w, dtype=float)
+    qy_a, qu_a = np.asarray(qy, dtype=float), np.asarray(qu, dtype=float)
+    rows, cols_all = g.shape if g.ndim == 2 else (0, 0)
+    ny = w.shape[1] if w.ndim == 2 else (qy_a.shape[-1] if qy_a.ndim else 0)
+    n = rows // ny if ny else 0
+    if n < 1 or n * ny != rows or cols_all % n or f.shape != (rows, x.size) or w.size != rows:
+        raise ParameterError(f"solve_criterion_bounded: F {f.shape}, G {g.shape}, x {x.shape}, w {w.shape} do not "
+                             "fit N steps of ny outputs (give w as (N, ny))")
+    nu = cols_all // n
+    if not (_whole(n_o) and 0 <= n_o <= n - 1 and _whole(n_u) and 1 <= n_u <= n):
+        raise ParameterError(f"horizons must be integers N_o in [0, {n - 1}] and N_u in [1, {n}], got {n_o!r}, {n_u!r}")
+    qy_v = _per_step("qy", qy_a, n, ny)
+    qu_v = _per_step("qu", qu_a, n_u, nu)
+    lo = _per_step("lower", np.asarray(lower, dtype=float), n_u, nu, signed=True)
+    hi = _per_step("upper", np.asarray(upper, dtype=float), n_u, nu, signed=True)
+    r0 = n_o * ny  # outputs k+1 ... k+N_o are free, eq. (17)
+    gm, _, _ = output_constraints(f, g, x, n_u, nu, 0.0, 0.0)  # G M: held inputs summed, eq. (19)
+    stacked = np.vstack([qy_v[r0:, None] * gm[r0:], np.diag(qu_v)])  # [Qy G M; Qu], eq. (19)
+    rhs = np.concatenate([qy_v[r0:] * (w.reshape(-1)[r0:] - f[r0:] @ x), np.zeros(n_u * nu)])  # [Qy (w - F x); 0]
+    v = bounded_least_squares(stacked, rhs, lo, hi, max_iter=max_iter)
+    return np.concatenate([v, np.tile(v[-nu:], n - n_u)])
+
+
+def _whole(v: object) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+
+def _per_step(name: str, arr: np.ndarray, rows: int, width: int, signed: bool = False) -> np.ndarray:
+    """A scalar, (width,) or (rows, width) value flattened to (rows*width,), checked."""
+    if arr.ndim > 2 or (arr.ndim >= 1 and arr.shape[-1] != width) or (arr.ndim == 2 and arr.shape[0] != rows):
+        raise ParameterError(f"{name} must be a scalar, shape ({width},) or ({rows}, {width}), got shape {arr.shape}")
+    if np.any(np.isnan(arr)) or (not signed and (not np.all(np.isfinite(arr)) or np.any(arr < 0.0))):
+        raise ParameterError(f"{name} must be " + ("a number (not NaN)" if signed else "finite and >= 0"))
+    return np.broadcast_to(arr, (rows, width)).reshape(-1).copy()
