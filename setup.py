@@ -1,4 +1,4 @@
-"""Build of the compiled kernels (``sliding_star._kernels``); everything else is in pyproject.toml.
+"""Build of the compiled kernels (``sliding_star._kernels``, ``sliding_star._qp``); the rest is in pyproject.toml.
 
 The kernels need only numpy's headers and a C compiler: LAPACK is taken from SciPy at import.
 """
@@ -13,6 +13,13 @@ setup(
             sources=["sliding_star/_kernels.c"],
             include_dirs=[numpy.get_include()],
             extra_compile_args=["-O3", "-std=c11", "-fno-fast-math"],
-        )
+        ),
+        Extension(
+            "sliding_star._qp",
+            sources=["sliding_star/_qp_ext.c"],
+            depends=["sliding_star/_qp.h"],
+            include_dirs=[numpy.get_include()],
+            extra_compile_args=["-O3", "-std=c11", "-fno-fast-math"],
+        ),
     ]
 )

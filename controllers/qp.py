@@ -15,12 +15,15 @@ convex quadratic programs", Math. Programming 27, 1983):
    criterion as ``1/2 ||R (v - v0)||^2 + const``: the Hessian is ``H = R^T R`` (never formed).
    If v0 meets every constraint it is the answer (the common case costs an unbounded solve).
 2. Otherwise the dual method starts from v0 and adds the most violated constraint at a time,
-   dropping an active one whenever its multiplier would turn negative. It keeps
-   ``J = R^-1 Q_a`` and the triangular factor ``R_a`` of ``Q_a^T R^-T N`` (N the normals of the
-   active constraints), updated by Givens rotations when a constraint is added or dropped; every
+   dropping an active one whenever its multiplier would turn negative. With N the normals of the
+   active constraints it keeps the thin QR ``R^-T N = Q_a R_a``: Goldfarb and Idnani's
+   ``J = R^-1 [Q_a Q_2]`` with ``J_1 = R^-1 Q_a`` applied by triangular solves with R (neither
+   R^-1 nor Q_2 is formed). Adding a constraint appends a Gram-Schmidt column (orthogonalised
+   twice) to Q_a, dropping one restores R_a by Givens rotations (applied to Q_a too). Every
    iterate minimises the criterion on its active constraints with multipliers >= 0, so the
-   first iterate without a violated constraint is optimal. No constraint is violated twice the
-   same way: the method ends in finitely many steps or proves the constraints infeasible.
+   first iterate without a violated constraint is optimal; the dual objective rises at every
+   full step, so no active set repeats and the method ends in finitely many steps (or finds the
+   constraints infeasible).
 3. A warm start (the previous control step's active set) first takes those constraints as
    equalities, drops the ones whose multipliers come out negative, and continues from there.
 
@@ -200,42 +203,57 @@ class QPResult:
 
 
 class _ActiveFactor:
-    """``J = R^-1 Q_a`` (n, n) and ``R_a`` (q, q) with ``J^T N = [R_a; 0]`` for the active normals N."""
+    """``J_1 = R^-1 Q_a`` kept as Q_a (n, q) and R_a (q, q): ``R^-T N = Q_a R_a`` for the active normals N.
+
+    The thin factor of Goldfarb and Idnani's ``J = R^-1 [Q_a Q_2]``: the primal step
+    ``J_2 J_2^T a = R^-1 (I - Q_a Q_a^T) R^-T a`` needs no Q_2, and R^-1 is applied by
+    triangular solves (never formed), so a step costs two solves with R and O(n q).
+    """
 
     def __init__(self, r: np.ndarray) -> None:
         n = r.shape[0]
-        self.j = sla.solve_triangular(r, np.eye(n), check_finite=False)  # J = R^-1: J^T H J = I
+        self.r = r
+        self.qa = np.zeros((n, n))
         self.ra = np.zeros((n, n))
         self.q = 0
 
-    def directions(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``d = J^T a``, the primal step ``z = J_2 d_2`` and the dual step ``R_a^-1 d_1``."""
-        d = self.j.T @ a
-        q = self.q
-        z = self.j[:, q:] @ d[q:]  # H z = a - N (R_a^-1 d_1): z keeps the active constraints
-        dual = sla.solve_triangular(self.ra[:q, :q], d[:q], check_finite=False) if q else np.zeros(0)
-        return d, z, dual
+    def project(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """For a normal a: ``d_1 = Q_a^T R^-T a``, the rest ``w = (I - Q_a Q_a^T) R^-T a``
+        (Gram-Schmidt, twice) and whether a depends on the active normals (``||w||`` tiny)."""
+        b = sla.solve_triangular(self.r, a, trans="T", check_finite=False)  # R^-T a
+        q1 = self.qa[:, : self.q]
+        d1 = q1.T @ b
+        w = b - q1 @ d1
+        again = q1.T @ w  # reorthogonalisation: w orthogonal to Q_a to rounding
+        w -= q1 @ again
+        d1 += again
+        return d1, w, bool(w @ w <= DEPENDENCE_TOL**2 * (b @ b))
 
-    def add(self, d: np.ndarray) -> None:
-        """Append a normal with ``d = J^T a``: rotate d[q:] onto d[q] (columns q... of J)."""
-        d = d.copy()
-        for i in range(d.size - 1, self.q, -1):
-            c, s = _givens(d[i - 1], d[i])
-            d[i - 1], d[i] = math.hypot(d[i - 1], d[i]), 0.0
-            _rotate(self.j[:, i - 1], self.j[:, i], c, s)
-        self.ra[: self.q + 1, self.q] = d[: self.q + 1]
+    def dual(self, d1: np.ndarray) -> np.ndarray:
+        """The dual step ``R_a^-1 d_1`` (the change of the active multipliers per unit step)."""
+        q = self.q
+        return sla.solve_triangular(self.ra[:q, :q], d1, check_finite=False) if q else np.zeros(0)
+
+    def add(self, d1: np.ndarray, w: np.ndarray) -> None:
+        """Append the normal with ``project`` = (d_1, w): Q_a gains w / ||w||, R_a [d_1; ||w||]."""
+        q = self.q
+        h = math.sqrt(float(w @ w))
+        self.qa[:, q] = w / h
+        self.ra[:q, q] = d1
+        self.ra[q, q] = h
         self.q += 1
 
     def drop(self, pos: int) -> None:
-        """Remove the active normal at position pos and restore R_a to triangular form."""
+        """Remove the active normal at position pos; Givens rotations restore R_a (and Q_a)."""
         q, ra = self.q, self.ra
         ra[:q, pos : q - 1] = ra[:q, pos + 1 : q]
         ra[:q, q - 1] = 0.0
         for i in range(pos, q - 1):  # R_a is upper Hessenberg from column pos on
             c, s = _givens(ra[i, i], ra[i + 1, i])
-            _rotate(ra[i, i:q - 1], ra[i + 1, i:q - 1], c, s)
+            _rotate(ra[i, i : q - 1], ra[i + 1, i : q - 1], c, s)
             ra[i + 1, i] = 0.0
-            _rotate(self.j[:, i], self.j[:, i + 1], c, s)
+            _rotate(self.qa[:, i], self.qa[:, i + 1], c, s)
+        self.qa[:, q - 1] = 0.0
         self.q -= 1
 
     def multipliers(self, rhs: np.ndarray) -> np.ndarray:
@@ -244,10 +262,15 @@ class _ActiveFactor:
         w = sla.solve_triangular(ra, rhs, trans="T", check_finite=False)
         return sla.solve_triangular(ra, w, check_finite=False)
 
+    def minimiser(self, v0: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``v0 + H^-1 N u = v0 + R^-1 Q_a R_a u``: the minimiser on the active set."""
+        q = self.q
+        return v0 + sla.solve_triangular(self.r, self.qa[:, :q] @ (self.ra[:q, :q] @ u), check_finite=False)
+
 
 def _givens(a: float, b: float) -> tuple[float, float]:
-    """(c, s) with ``c a + s b = hypot(a, b)`` and ``-s a + c b = 0``."""
-    h = math.hypot(a, b)
+    """(c, s) with ``c a + s b = sqrt(a^2 + b^2)`` and ``-s a + c b = 0``."""
+    h = math.sqrt(a * a + b * b)
     return (1.0, 0.0) if h == 0.0 else (a / h, b / h)
 
 
@@ -256,11 +279,6 @@ def _rotate(x: np.ndarray, y: np.ndarray, c: float, s: float) -> None:
     tmp = c * x + s * y
     y[:] = c * y - s * x
     x[:] = tmp
-
-
-def _dependent(d: np.ndarray, q: int) -> bool:
-    """Whether the normal with ``d = J^T a`` lies (numerically) in the span of the active ones."""
-    return float(d[q:] @ d[q:]) <= DEPENDENCE_TOL**2 * float(d @ d)
 
 
 class _Solver:
@@ -280,8 +298,8 @@ class _Solver:
         up = np.array([s for _, s in self.active], dtype=bool)
         return QPResult(self.x, act, up, self.u.copy(), self.iterations, status)
 
-    def _add(self, d: np.ndarray, k: int, upper: bool, u_new: float) -> None:
-        self.fac.add(d)
+    def _add(self, d1: np.ndarray, w: np.ndarray, k: int, upper: bool, u_new: float) -> None:
+        self.fac.add(d1, w)
         self.active.append((k, upper))
         self.u = np.append(self.u, u_new)
         self.iterations += 1
@@ -299,11 +317,11 @@ class _Solver:
             if not (isinstance(k, int) and 0 <= k < n_con) or any(k == a for a, _ in self.active):
                 raise ParameterError(f"warm start: constraint index {k!r} repeated or outside [0, {n_con - 1}]")
             a, b = self.cons.normal(k, bool(up))
-            d = self.fac.j.T @ a
-            if math.isfinite(b) and not _dependent(d, self.fac.q):
-                self._add(d, k, bool(up), 0.0)
+            d1, w, dependent = self.fac.project(a)
+            if math.isfinite(b) and not dependent:
+                self._add(d1, w, k, bool(up), 0.0)
         while self.active:
-            normals = np.array([self.cons.normal(k, up) for k, up in self.active], dtype=object)
+            normals = [self.cons.normal(k, up) for k, up in self.active]
             rhs = np.array([b - a @ self.v0 for a, b in normals])  # N^T v = b on the active set
             self.u = self.fac.multipliers(rhs)
             negative = np.flatnonzero(self.u < 0.0)
@@ -311,9 +329,7 @@ class _Solver:
                 break
             for pos in negative[::-1]:  # the highest position first: the others keep theirs
                 self._drop(int(pos))
-        q = self.fac.q
-        # v = v0 + H^-1 N u = v0 + J_1 R_a u: the minimiser on the active set.
-        self.x = self.v0 + self.fac.j[:, :q] @ (self.fac.ra[:q, :q] @ self.u) if q else self.v0.copy()
+        self.x = self.fac.minimiser(self.v0, self.u) if self.active else self.v0.copy()
 
     def run(self) -> QPStatus:
         """The dual iterations (Goldfarb-Idnani step 2) from the current dual-feasible point."""
@@ -327,26 +343,27 @@ class _Solver:
             while True:  # until constraint k is added
                 if self.iterations >= self.max_iter:
                     return QPStatus.ITERATION_LIMIT
-                d, z, dual = self.fac.directions(a)
+                d1, w, dependent = self.fac.project(a)
+                dual = self.fac.dual(d1)
                 # Partial step: the largest t keeping u - t dual >= 0 (an active one to drop).
                 ratios = np.where(dual > 0.0, self.u / np.where(dual > 0.0, dual, 1.0), np.inf)
                 pos = int(np.argmin(ratios)) if ratios.size else -1
                 t_dual = float(ratios[pos]) if ratios.size else math.inf
-                q = self.fac.q
-                if _dependent(d, q):  # no primal step possible: a dual step only
+                if dependent:  # no primal step possible: a dual step only
                     if not math.isfinite(t_dual):
                         return QPStatus.INFEASIBLE
                     self.u -= t_dual * dual
                     u_new += t_dual
                     self._drop(pos)
                     continue
-                t_full = -(a @ self.x - b) / float(d[q:] @ d[q:])  # makes a^T x = b
+                z = sla.solve_triangular(self.fac.r, w, check_finite=False)  # H z = a - N dual
+                t_full = -(a @ self.x - b) / float(w @ w)  # a^T z = ||w||^2: makes a^T x = b
                 t = min(t_dual, t_full)
                 self.x = self.x + t * z
                 self.u = self.u - t * dual
                 u_new += t
                 if t_full <= t_dual:
-                    self._add(d, k, upper, u_new)
+                    self._add(d1, w, k, upper, u_new)
                     break
                 self._drop(pos)
 
