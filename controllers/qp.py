@@ -51,6 +51,7 @@ __all__ = [
     "bounded_least_squares",
     "increment_constraints",
     "output_constraints",
+    "shifted_active_set",
     "solve_criterion_bounded",
     "solve_least_squares_qp",
     "solve_triangular_qp",
@@ -450,6 +451,25 @@ def solve_least_squares_qp(
     return solve_triangular_qp(r, v0, constraints, warm_start=warm_start, max_iter=max_iter)
 
 
+def shifted_active_set(active: np.ndarray, upper: np.ndarray, nu: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The previous control step's active box bounds moved one step on, for a warm start.
+
+    Move j of step k is move j-1 of step k+1 (time-major unknowns, nu per step): box
+    constraint i becomes i - nu, the first step's are dropped, and so are rows of D (their
+    meaning depends on D).
+
+    Parameters
+    ----------
+    active, upper : ndarray, shape (q,)
+        ``QPResult.active`` and ``QPResult.upper`` of the previous step.
+    nu, n : int
+        Inputs per step and number of unknowns (box constraints are 0 ... n-1).
+    """
+    active = np.asarray(active, dtype=np.intp)
+    keep = (active >= nu) & (active < n)
+    return active[keep] - nu, np.asarray(upper, dtype=bool)[keep]
+
+
 # ------------------------------------------------------------------ constraints of (17)-(19)
 def increment_constraints(n_u: int, nu: int, u_prev: np.ndarray, lower, upper) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rows D, bounds lo, hi of ``lower <= u(k+j) - u(k+j-1) <= upper``, j = 0 ... N_u-1.
@@ -529,8 +549,11 @@ def bounded_least_squares(
     a = np.asarray(a, dtype=float)
     res = solve_least_squares_qp(a, b, Constraints.make(a.shape[1], lower, upper), max_iter=max_iter)
     if res.status != QPStatus.OPTIMAL:
-        raise NumericalError(f"bounded least squares ended with status {res.status.name} after "
-                             f"{res.iterations} iterations")
+        why = {QPStatus.INFEASIBLE: "the constraints have no common point",
+               QPStatus.ITERATION_LIMIT: f"no optimum within max_iter = {res.iterations} iterations",
+               QPStatus.SINGULAR: "the stacked matrix is numerically rank deficient (a zero qu?) or a value "
+                                  "turned non-finite"}[res.status]
+        raise NumericalError(f"bounded least squares: status {res.status.name}: {why}")
     return res.x
 
 
