@@ -387,6 +387,19 @@ static int qp_solve_triangular(int n, const double *r, int ldr, const double *v0
     return info->status = status;
 }
 
+/* The previous control step's active box bounds moved one step on (controllers.qp.
+ * shifted_active_set): box constraint i becomes i - nu, those of the first step (i < nu) and
+ * rows of D (i >= n) are dropped. In place; returns the new count. */
+static int qp_shift_active(int *active, int *upper, int count, int nu, int n) {
+    int kept = 0;
+    for (int i = 0; i < count; i++)
+        if (active[i] >= nu && active[i] < n) {
+            active[kept] = active[i] - nu, upper[kept] = upper[i];
+            kept++;
+        }
+    return kept;
+}
+
 /* LAPACK workspace (doubles) dgeqrf wants for an m x cols matrix (a workspace query). */
 static int qp_geqrf_lwork(qp_geqrf_fn geqrf, int m, int cols) {
     double best = 0.0, dummy = 0.0;

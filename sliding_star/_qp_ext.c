@@ -6,6 +6,7 @@
  *       -> (x (n,), active (q,) int64, upper (q,) bool, multipliers (q,), iterations, status)
  *   lstsq(a, b) -> x (n,): the unbounded solve (dgeqrf of [a | b], back substitution), the
  *       baseline a bounded solve with no active bound is measured against.
+ *   shift_active(active, upper, nu, n) -> (active, upper): qp_shift_active (warm starts).
  *
  * The arguments and results are those of controllers.qp.solve_least_squares_qp /
  * solve_triangular_qp (status: 0 optimal, 1 infeasible, 2 iteration limit, 3 singular); a warm
@@ -293,6 +294,35 @@ done:
     return out;
 }
 
+static PyObject *py_shift_active(PyObject *self, PyObject *args) {
+    PyObject *act, *up;
+    int nu, n;
+    if (!PyArg_ParseTuple(args, "OOii", &act, &up, &nu, &n)) return NULL;
+    PyArrayObject *ka = (PyArrayObject *)PyArray_FROMANY(act, NPY_INT, 1, 1, NPY_ARRAY_ENSURECOPY | NPY_ARRAY_FORCECAST);
+    PyArrayObject *ua = ka != NULL ? (PyArrayObject *)PyArray_FROMANY(up, NPY_INT, 1, 1,
+                                                                        NPY_ARRAY_ENSURECOPY | NPY_ARRAY_FORCECAST) : NULL;
+    PyObject *out = NULL;
+    if (ua != NULL && PyArray_DIM(ka, 0) == PyArray_DIM(ua, 0)) {
+        const npy_intp kept = qp_shift_active(PyArray_DATA(ka), PyArray_DATA(ua), (int)PyArray_DIM(ka, 0), nu, n);
+        PyArrayObject *ko = (PyArrayObject *)PyArray_SimpleNew(1, &kept, NPY_INT64);
+        PyArrayObject *uo = (PyArrayObject *)PyArray_SimpleNew(1, &kept, NPY_BOOL);
+        if (ko != NULL && uo != NULL) {
+            for (npy_intp i = 0; i < kept; i++) {
+                ((npy_int64 *)PyArray_DATA(ko))[i] = ((int *)PyArray_DATA(ka))[i];
+                ((npy_bool *)PyArray_DATA(uo))[i] = (npy_bool)(((int *)PyArray_DATA(ua))[i] != 0);
+            }
+            out = Py_BuildValue("(NN)", ko, uo);
+        } else {
+            Py_XDECREF(ko), Py_XDECREF(uo);
+        }
+    } else if (ua != NULL) {
+        PyErr_SetString(PyExc_ValueError, "active and upper must have one length");
+    }
+    Py_XDECREF(ka);
+    Py_XDECREF(ua);
+    return out;
+}
+
 static PyMethodDef qp_methods[] = {
     {"solve_least_squares", (PyCFunction)(void (*)(void))py_solve_least_squares, METH_VARARGS | METH_KEYWORDS,
      "solve_least_squares(a, b, lb, ub, d=None, lo=None, hi=None, active=None, upper=None, max_iter=-1) -> "
@@ -301,6 +331,8 @@ static PyMethodDef qp_methods[] = {
      "solve_triangular(r, v0, lb, ub, d=None, ...) -> as solve_least_squares: min 1/2 ||r (v - v0)||^2."},
     {"lstsq", (PyCFunction)py_lstsq, METH_VARARGS,
      "lstsq(a, b) -> x: the unbounded least-squares solution (dgeqrf of [a | b], back substitution)."},
+    {"shift_active", (PyCFunction)py_shift_active, METH_VARARGS,
+     "shift_active(active, upper, nu, n) -> (active, upper): the active box bounds moved one step on."},
     {NULL, NULL, 0, NULL},
 };
 

@@ -219,6 +219,8 @@ def test_warm_start_with_the_optimal_set_adds_only_it():
 def test_shifted_active_set():
     act, up = qp.shifted_active_set(np.array([0, 4, 7, 61]), np.array([True, False, True, False]), 3, 60)
     assert act.tolist() == [1, 4] and up.tolist() == [False, True]
+    c_act, c_up = _qp.shift_active(np.array([0, 4, 7, 61]), np.array([True, False, True, False]), 3, 60)
+    assert c_act.tolist() == [1, 4] and c_up.tolist() == [False, True]
 
 
 # ---------------------------------------------------------------------- status and errors
