@@ -62,6 +62,8 @@ FEASIBILITY_TOL = 1e-10
 #: A new normal is taken as dependent on the active ones when ||J_2^T n|| <= DEPENDENCE_TOL ||J^T n||.
 DEPENDENCE_TOL = 1e-10
 
+_geqrf = sla.lapack.get_lapack_funcs("geqrf", dtype=np.float64)
+
 
 class QPStatus(enum.IntEnum):
     """How a solve ended (the C header ``_qp.h`` uses the same numbers)."""
@@ -394,21 +396,24 @@ def solve_triangular_qp(
     Returns
     -------
     QPResult
-        Status OPTIMAL, INFEASIBLE, ITERATION_LIMIT or SINGULAR (non-finite values); never raises
-        for a numerical reason.
+        Status OPTIMAL, INFEASIBLE, ITERATION_LIMIT or SINGULAR (``min |R_ii| <= n eps max |R_ii|``
+        when a constraint is violated at v0, or non-finite values); never raises for a numerical
+        reason.
     """
     v0 = np.asarray(v0, dtype=float)
     max_iter = 10 * constraints.count + 10 if max_iter is None else int(max_iter)
     if constraints.most_violated(v0, set()) is None:  # the unconstrained minimiser is feasible
         status = QPStatus.OPTIMAL if np.all(np.isfinite(v0)) else QPStatus.SINGULAR
         return QPResult(v0.copy(), np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool), np.zeros(0), 0, status)
-    solver = _Solver(np.asarray(r, dtype=float), v0, constraints, max_iter)
+    r = np.asarray(r, dtype=float)
+    diag = np.abs(np.diag(r))
+    if not (np.all(np.isfinite(v0)) and diag.min() > r.shape[0] * np.finfo(float).eps * diag.max()):
+        return QPResult(v0.copy(), np.zeros(0, dtype=np.intp), np.zeros(0, dtype=bool), np.zeros(0), 0,
+                        QPStatus.SINGULAR)
+    solver = _Solver(r, v0, constraints, max_iter)
     if warm_start is not None:
         solver.warm_start(*warm_start)
     return solver.result(solver.run())
-
-
-_geqrf = sla.lapack.get_lapack_funcs("geqrf", dtype=np.float64)
 
 
 def solve_least_squares_qp(

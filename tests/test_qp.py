@@ -248,6 +248,10 @@ def test_rank_deficient_system_is_reported_and_raised():
     assert _qp.solve_least_squares(s, np.ones(5), -np.ones(2), np.ones(2))[5] == QPStatus.SINGULAR
     with pytest.raises(NumericalError, match="SINGULAR"):
         qp.bounded_least_squares(s, np.ones(5), -1.0, 1.0)
+    r_singular = np.array([[1.0, 1.0], [0.0, 0.0]])
+    v0 = np.array([2.0, 2.0])  # outside the box: the solver needs R
+    assert qp.solve_triangular_qp(r_singular, v0, Constraints.make(2, -1.0, 1.0)).status == QPStatus.SINGULAR
+    assert _qp.solve_triangular(r_singular, v0, -np.ones(2), np.ones(2))[5] == QPStatus.SINGULAR
 
 
 def test_bad_input():
