@@ -16,7 +16,7 @@ import numpy as np
 import planners
 from planners import kinematic, paths
 from planners.trajectory import Trajectory
-from scenarios.config import Key, ScenarioError, Table, check_table, markdown_rows
+from scenarios.schema import Key, ScenarioError, Table, check_table, markdown_rows
 from sliding_star.errors import SlidingStarError
 from sliding_star.model import RobotModel
 

@@ -15,19 +15,18 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Any, Callable, Iterator
 
 import mujoco
 import numpy as np
 
 import controllers
-from controllers.base import ReferenceWindow
+from controllers.api import ReferenceWindow, notify_fault
 from planners.trajectory import Trajectory
+from scenarios import figure, recording, references, toml_writer
 from scenarios import metrics as metrics_mod
-from scenarios import references
 from scenarios.config import Scenario, ScenarioError
 from scenarios.runlog import ControllerRun, RunResult
-from controllers.base import notify_fault
 from sliding_star import effects as effects_mod
 from sliding_star import kinematics as kin
 from sliding_star import mjcf
@@ -144,59 +143,113 @@ def plant_effects(scn: Scenario, seed: int) -> effects_mod.PlantEffects:
         raise ScenarioError(f"{scn.path}: {exc}") from None
 
 
+@dataclass
+class _StepLog:
+    """What one closed loop logs per step k (the rest is derived afterwards, ``_controller_run``).
+
+    Attributes
+    ----------
+    qpos : ndarray, shape (K, nq)
+        The plant's whole qpos row at k (true platform and drive positions).
+    measured : ndarray, shape (K, 2)
+        Measured platform position y(k) [m].
+    command, force : ndarray, shape (K, 3)
+        Commanded and applied drive forces [N].
+    violation : ndarray, shape (K,)
+        Loop-closure violation over the step [m].
+    controller_time : ndarray, shape (K,)
+        Wall-clock time of ``control`` [s].
+    """
+
+    qpos: np.ndarray
+    measured: np.ndarray
+    command: np.ndarray
+    force: np.ndarray
+    violation: np.ndarray
+    controller_time: np.ndarray
+
+    @classmethod
+    def zeros(cls, steps: int, nq: int) -> "_StepLog":
+        """Room for ``steps`` steps of a plant with ``nq`` position coordinates."""
+        return cls(np.zeros((steps, nq)), np.zeros((steps, 2)), np.zeros((steps, 3)), np.zeros((steps, 3)),
+                   np.zeros(steps), np.zeros(steps))
+
+
 def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None) -> ControllerRun:
     """Close the loop of one controller on a fresh plant and log every step."""
     scn, traj = prep.scenario, prep.trajectory
-    ts, steps = scn.timing["ts"], prep.steps
+    ts = scn.timing["ts"]
     plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry,
                   effects=plant_effects(scn, prep.seed))
     ctrl = controllers.make(entry["name"], **entry["params"])
     ctrl.reset(prep.nominal, ts)
     plant.reset(traj.position[0])
+    t_start = time.perf_counter()  # the wall time includes the loop's own set-up
+    log = _StepLog.zeros(prep.steps, plant.data.qpos.size)
+    done, status, events = _close_loop(prep, entry, plant, ctrl, log, progress)
+    wall = time.perf_counter() - t_start
+    return _controller_run(entry, plant, traj, ts, log, done, status, events, wall)
+
+
+def _disturbance_steps(scn: Scenario) -> tuple[int, int]:
+    """Steps at which the ``[disturbance]`` pulse switches on and off (-1, -1: no pulse)."""
+    dist, ts = scn.disturbance, scn.timing["ts"]
+    if dist["length"] <= 0:
+        return -1, -1
+    return int(round(dist["start"] / ts)), int(round((dist["start"] + dist["length"]) / ts))
+
+
+def _apply_plant_events(plant: Plant, ctrl: object, label: str, t: float, events: list) -> float:
+    """Apply the faults and payload changes due now, tell a fault-aware controller of a fault,
+    log them in ``events``; return the time of the next event [s]."""
+    for ev in plant.apply_events():
+        events.append((t, ev.text))
+        if ev.kind == "fault" and notify_fault(ctrl, ev.drive, ev.fault):
+            events.append((t, f"controller {label!r} notified of the fault of drive{ev.drive}"))
+    return plant.next_event_time()
+
+
+def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _StepLog,
+                progress: Progress | None) -> tuple[int, str, list]:
+    """The control loop: every step measure, control, step the plant and log into ``log``.
+
+    Lean loop: windows are views where they lie inside the trajectory (the same samples as
+    ``traj.window``); per step only what changes is logged (``_StepLog``).
+
+    Returns
+    -------
+    done : int
+        Steps logged (fewer than ``prep.steps`` if the run stopped).
+    status : str
+        ``"ok"`` or ``"stopped: ..."``.
+    events : list of (float, str)
+        Time [s] and text of every event.
+    """
+    scn, traj, steps, label = prep.scenario, prep.trajectory, prep.steps, entry["label"]
+    ts, abort, dist = scn.timing["ts"], scn.timing["abort_error"], scn.disturbance
     horizon = int(ctrl.horizon)
-    dist = scn.disturbance
-    pulse = (dist["start"], dist["start"] + dist["length"]) if dist["length"] > 0 else None
-    clock = time.perf_counter
-    t_start = clock()  # the wall time includes the loop's own set-up
-    # Lean loop: windows as views where they lie inside the trajectory (the same samples as
-    # ``traj.window``); per step only what changes is logged (the whole qpos row, the measured
-    # position, the commanded and applied forces, the loop violation, the controller time), the
-    # rest (times, reference, true platform and drive positions) is derived from it afterwards.
-    qpos = plant.data.qpos
-    log_qpos = np.zeros((steps, qpos.size))
-    log_meas, log_cmd, log_force = np.zeros((steps, 2)), np.zeros((steps, 3)), np.zeros((steps, 3))
-    log_viol, log_ctime = np.zeros(steps), np.zeros(steps)
-    status, events = "ok", []
+    clock, isfinite = time.perf_counter, math.isfinite
+    status, events, done = "ok", [], 0
     last = len(traj.t) - 1
-    done = 0
     pos, vel, acc = (a.view() for a in (traj.position, traj.velocity, traj.acceleration))
     for a in (pos, vel, acc):
         a.flags.writeable = False  # windows are views: a controller must not write into them
     views = traj.dim == 2
-    qadr_p, qadr_d, offset = plant.geometry.qadr_platform, plant.geometry.qadr_drive, plant.geometry.platform_offset
-    ix, iz = (int(i) for i in qadr_p)
-    off_x, off_z = (float(v) for v in offset)
-    abort = scn.timing["abort_error"]
-    on_step = int(round(pulse[0] / ts)) if pulse is not None else -1
-    off_step = int(round(pulse[1] / ts)) if pulse is not None else -1
-    data, half_ts = plant.data, 0.5 * ts
+    qpos, data, half_ts = plant.data.qpos, plant.data, 0.5 * ts
+    ix, iz = (int(i) for i in plant.geometry.qadr_platform)
+    off_x, off_z = (float(v) for v in plant.geometry.platform_offset)
+    on_step, off_step = _disturbance_steps(scn)
     next_event = plant.next_event_time()
-    isfinite = math.isfinite
     for k in range(steps):
         t = k * ts
-        if pulse is not None:
-            if k == on_step:
-                plant.set_platform_force(dist["force"])
-                events.append((t, f"disturbance on: force {dist['force']} N"))
-            elif k == off_step:
-                plant.set_platform_force((0.0, 0.0))
-                events.append((t, "disturbance off"))
+        if k == on_step:
+            plant.set_platform_force(dist["force"])
+            events.append((t, f"disturbance on: force {dist['force']} N"))
+        elif k == off_step:
+            plant.set_platform_force((0.0, 0.0))
+            events.append((t, "disturbance off"))
         if data.time + half_ts >= next_event:  # faults and payload changes due now (as apply_events)
-            for ev in plant.apply_events():
-                events.append((t, ev.text))
-                if ev.kind == "fault" and notify_fault(ctrl, ev.drive, ev.fault):
-                    events.append((t, f"controller {entry['label']!r} notified of the fault of drive{ev.drive}"))
-            next_event = plant.next_event_time()
+            next_event = _apply_plant_events(plant, ctrl, label, t, events)
         if views and k + horizon <= last:
             window = ReferenceWindow(pos[k + 1 : k + 1 + horizon], vel[k + 1 : k + 1 + horizon],
                                      acc[k + 1 : k + 1 + horizon])
@@ -209,51 +262,54 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
         except (NumericalError, WorkspaceError) as exc:  # a sensor or controller failure stops the run
             if k == 0:
                 raise  # nothing logged yet: the set-up itself is wrong
-            status = f"stopped: controller {entry['label']!r} at t = {t:.3f} s: {exc}"
+            status = f"stopped: controller {label!r} at t = {t:.3f} s: {exc}"
             events.append((t, status))
-            done = k
-            break
-        log_ctime[k] = clock() - c0
-        log_qpos[k] = qpos  # true platform and drive positions at k (derived below)
-        log_meas[k] = meas.y
+            return k, status, events
+        log.controller_time[k] = clock() - c0
+        log.qpos[k] = qpos  # true platform and drive positions at k (derived afterwards)
+        log.measured[k] = meas.y
         try:
             u = np.asarray(u, dtype=float)
             if u.shape != (3,):
-                raise NumericalError(f"controller {entry['label']!r} returned drive forces of shape {u.shape}, "
+                raise NumericalError(f"controller {label!r} returned drive forces of shape {u.shape}, "
                                      f"not (3,), at t = {t:.3f} s")
-            log_cmd[k] = u
+            log.command[k] = u
             u0, u1, u2 = u.tolist()
             if not (isfinite(u0) and isfinite(u1) and isfinite(u2)):
-                raise NumericalError(f"controller {entry['label']!r} returned non-finite drive forces {u} at t = {t:.3f} s")
+                raise NumericalError(f"controller {label!r} returned non-finite drive forces {u} at t = {t:.3f} s")
             y_x, y_z = qpos[ix] + off_x, qpos[iz] + off_z  # plant.platform_position() at k
-            log_force[k] = plant.step(u)
-            log_viol[k] = plant.step_loop_violation
+            log.force[k] = plant.step(u)
+            log.violation[k] = plant.step_loop_violation
             ref_k = pos[k if k < last else last]
             err = math.hypot(ref_k[0] - y_x, ref_k[1] - y_z)  # |w - y|, as np.linalg.norm
             if err > abort:
-                raise NumericalError(
-                    f"controller {entry['label']!r} diverged: tracking error {err * 1e3:.1f} mm > "
-                    f"abort_error {abort * 1e3:.1f} mm at t = {t:.3f} s")
+                raise NumericalError(f"controller {label!r} diverged: tracking error {err * 1e3:.1f} mm > "
+                                     f"abort_error {abort * 1e3:.1f} mm at t = {t:.3f} s")
         except NumericalError as exc:
             status = f"stopped: {exc}"
             events.append((t, status))
-            done = k + 1
-            break
+            return k + 1, status, events
         done = k + 1
         if progress is not None and (k % 50 == 0 or k == steps - 1):
-            progress(entry["label"], k + 1, steps)
-    wall = clock() - t_start
+            progress(label, k + 1, steps)
+    return done, status, events
+
+
+def _controller_run(entry: dict, plant: Plant, traj: Trajectory, ts: float, log: _StepLog, done: int,
+                    status: str, events: list, wall: float) -> ControllerRun:
+    """The logged samples of a closed loop, with times, reference, true positions and internal
+    force derived from what was logged."""
+    geometry, last = plant.geometry, len(traj.t) - 1
     ks = np.arange(done)
-    cut = {
-        "t": ks * ts, "reference": pos[np.minimum(ks, last), :2].copy(),
-        "position": log_qpos[:done][:, qadr_p] + offset, "measured": log_meas[:done],
-        "drive_position": log_qpos[:done][:, qadr_d], "force_command": log_cmd[:done], "force": log_force[:done],
-        "loop_violation": log_viol[:done], "controller_time": log_ctime[:done],
-    }
+    position = log.qpos[:done][:, geometry.qadr_platform] + geometry.platform_offset
     # Internal force with the plant's true geometry, at the position where u(k) starts acting.
-    internal = np.einsum("ki,ki->k", kin.null_directions(plant.geometry, cut["position"]), cut["force"])
-    return ControllerRun(label=entry["label"], name=entry["name"], internal_force=internal, status=status,
-                         wall_time=wall, events=events, **cut)
+    internal = np.einsum("ki,ki->k", kin.null_directions(geometry, position), log.force[:done])
+    return ControllerRun(
+        label=entry["label"], name=entry["name"], internal_force=internal, status=status, wall_time=wall,
+        events=events, t=ks * ts, reference=traj.position[np.minimum(ks, last), :2].copy(), position=position,
+        measured=log.measured[:done], drive_position=log.qpos[:done][:, geometry.qadr_drive],
+        force_command=log.command[:done], force=log.force[:done], loop_violation=log.violation[:done],
+        controller_time=log.controller_time[:done])
 
 
 def execute(prep: Prepared, progress: Progress | None = None) -> RunResult:
@@ -317,8 +373,6 @@ def write_outputs(prep: Prepared, result: RunResult, out: Path) -> dict[str, flo
     """Write the run folder: ``metrics.json``, ``scenario.toml`` (resolved), ``run.rrd``,
     ``figure.png``, all or nothing (``staged_folder``). Returns the seconds spent on the
     recording and the figure."""
-    from scenarios import figure, recording
-
     scn = prep.scenario
     cost: dict[str, float] = {}
     with staged_folder(out) as tmp:
@@ -328,7 +382,7 @@ def write_outputs(prep: Prepared, result: RunResult, out: Path) -> dict[str, flo
             t0 = time.perf_counter()
             figure.write_figure(result, tmp / "figure.png")
             cost["figure_s"] = time.perf_counter() - t0
-        (tmp / "scenario.toml").write_text(resolved_toml(prep))
+        (tmp / "scenario.toml").write_text(resolved_toml(prep), encoding="utf-8")
         payload = {"scenario": scn.name, "seed": prep.seed, "ts": result.ts, "steps": prep.steps,
                    "controllers": result.metrics}
         (tmp / "metrics.json").write_text(json.dumps(payload, indent=2) + "\n")
@@ -336,36 +390,19 @@ def write_outputs(prep: Prepared, result: RunResult, out: Path) -> dict[str, flo
 
 
 def resolved_toml(prep: Prepared) -> str:
-    """The scenario with every default filled in, as TOML (what actually ran)."""
+    """The scenario with every default filled in, as TOML (what actually ran); ``sliding-star run``
+    runs it again to the same metrics."""
     scn = prep.scenario
-
-    def val(v) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, (int, float)):
-            return repr(v)
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        raise TypeError(v)
-
-    lines = [f"# Resolved scenario {scn.name} (from {scn.path}), seed {prep.seed}, {prep.steps} steps", ""]
-    tables = {"scenario": {"name": scn.name, "description": scn.description, "seed": prep.seed},
-              "plant": scn.plant, "sensors": scn.sensors, "timing": scn.timing, "reference": scn.reference,
-              "disturbance": scn.disturbance, "output": scn.output}
+    tables: dict[str, Any] = {
+        "scenario": {"name": scn.name, "description": scn.description, "seed": prep.seed},
+        "plant": scn.plant, "sensors": scn.sensors, "timing": scn.timing, "reference": scn.reference,
+        "disturbance": scn.disturbance, "output": scn.output}
     if scn.fault["drive"]:
         tables["fault"] = scn.fault
     if scn.payload_change["payload"] >= 0:
         tables["payload_change"] = scn.payload_change
-    for name, table in tables.items():
-        lines.append(f"[{name}]")
-        lines.extend(f"{k} = {val(v)}" for k, v in table.items() if v is not None)
-        lines.append("")
-    for c in prep.controllers:
-        lines.append("[[controllers]]")
-        lines.append(f"name = {val(c['name'])}")
-        lines.append(f"label = {val(c['label'])}")
-        lines.extend(f"{k} = {val(v)}" for k, v in c["params"].items())
-        lines.append("")
-    return "\n".join(lines)
+    document: dict[str, Any] = {name: {k: v for k, v in table.items() if v is not None}
+                                for name, table in tables.items()}
+    document["controllers"] = [{"name": c["name"], "label": c["label"], **c["params"]} for c in prep.controllers]
+    comment = f"Resolved scenario {scn.name} (from {scn.path}), seed {prep.seed}, {prep.steps} steps"
+    return toml_writer.dumps(document, comment)
