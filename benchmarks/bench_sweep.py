@@ -10,7 +10,7 @@ starting the workers, every run, collecting the results). BLAS is pinned to one 
 process and in every worker (the sweep's own ``BLAS_ENV``); the script checks that the workers
 see it and that both tables are identical, and reports how much CPU other processes took
 meanwhile (``other load``: a machine shared with another benchmark halves the 2-worker
-throughput). Target (issue 7): 2 workers ≥ 1.7× the throughput of 1.
+throughput). Target: 2 workers ≥ 1.7× the throughput of 1.
 """
 
 from __future__ import annotations
@@ -27,6 +27,12 @@ import sys  # noqa: E402
 import time  # noqa: E402
 from dataclasses import asdict, dataclass  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy  # noqa: E402
+import scipy  # noqa: E402
+
+from scenarios import sweep  # noqa: E402
 
 TARGET = 1.7
 SCENARIO = "paper_experiment"
@@ -64,10 +70,6 @@ def _own_cpu_s() -> float:
 
 
 def _machine() -> dict[str, str]:
-    import mujoco
-    import numpy
-    import scipy
-
     cpu = platform.processor() or ""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -76,8 +78,6 @@ def _machine() -> dict[str, str]:
                 break
     except OSError:
         pass
-    from scenarios import sweep
-
     return {"cpu": cpu, "cores": str(sweep.default_workers()), "python": platform.python_version(),
             "numpy": numpy.__version__, "scipy": scipy.__version__, "mujoco": mujoco.__version__,
             "platform": platform.platform()}
@@ -85,8 +85,6 @@ def _machine() -> dict[str, str]:
 
 def measure(workers: int, duration: float | None) -> tuple[Measurement, str]:
     """Run the sweep once on ``workers`` workers: the measurement and the table (CSV text)."""
-    from scenarios import sweep
-
     spec = sweep.SweepSpec(SCENARIO, tuple(sweep.parse_param(p) for p in PARAMS), seeds=SEEDS, duration=duration)
     grid = sweep.expand(spec)
     busy0, own0, t0 = _cpu_busy_s(), _own_cpu_s(), time.perf_counter()
@@ -107,8 +105,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="also write the results here")
     parser.add_argument("--check", action="store_true", help=f"exit 1 if the ratio is below {TARGET}")
     args = parser.parse_args(argv)
-
-    from scenarios import sweep
 
     machine = _machine()
     probe = sweep.probe_workers(sweep.EngineConfig(workers=2), tasks=2)

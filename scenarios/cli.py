@@ -13,7 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-from scenarios import config
+from scenarios import config, metrics, planning, runner, sweep
+from scenarios.schema import ScenarioError
 from sliding_star.errors import SlidingStarError
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT = 0, 1, 2
@@ -55,14 +56,12 @@ def _say(quiet: bool, *lines: str) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from scenarios import metrics, runner
-
     scn = config.load(args.scenario)
     only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
     prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
     out = Path(args.out) if args.out else runner.default_run_dir(scn)
     if out.exists() and any(out.iterdir()):  # before the run, not after it
-        raise config.ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
+        raise ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
          f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)")
     bar = ProgressBar(not args.quiet)
@@ -91,8 +90,6 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from scenarios import sweep
-
     spec = sweep.SweepSpec(scenario=args.scenario, axes=tuple(sweep.parse_param(p) for p in args.param or []),
                            seeds=args.seeds, duration=args.duration)
     engine = sweep.EngineConfig(engine=args.engine, workers=args.workers, address=args.address)
@@ -100,7 +97,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     grid = sweep.expand(spec)
     out = Path(args.out) if args.out else sweep.default_out_dir(grid)
     if out.exists() and any(out.iterdir()):
-        raise config.ScenarioError(f"{out}: sweep folder exists and is not empty; choose another --out")
+        raise ScenarioError(f"{out}: sweep folder exists and is not empty; choose another --out")
     where = f"{engine.engine}" + (f" at {engine.address}" if engine.address else "")
     _say(args.quiet, f"sweep {grid.base.name}: {len(grid.runs)} runs ({grid.shape}), engine {where}")
     bar = ProgressBar(not args.quiet)
@@ -136,8 +133,6 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from scenarios import planning
-
     scn = config.load(args.scenario)
     out = planning.plan(scn, Path(args.out) if args.out else None)
     _say(args.quiet, f"planned reference of {scn.name}: {out.summary}", f"written to {out.folder}:",
@@ -149,7 +144,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     path = Path(args.run)
     rrd = path / "run.rrd" if path.is_dir() else path
     if not rrd.is_file():
-        raise config.ScenarioError(f"{path}: no recording found (expected a run folder with run.rrd, or an .rrd file)")
+        raise ScenarioError(f"{path}: no recording found (expected a run folder with run.rrd, or an .rrd file)")
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     cmd = [exe, str(rrd)] + (["--serve-web"] if args.web else [])
     if args.dry_run:

@@ -19,6 +19,7 @@ import pytest
 
 from scenarios import cli, config, recording, runner, sweep
 from scenarios.config import ScenarioError
+from scenarios.sweep import engines
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 DURATION = 0.1  # s: 50 control steps per run
@@ -175,7 +176,7 @@ def test_cli_bad_input_exit_2_nothing_written(tmp_path, monkeypatch, capsys, cas
 
 
 def test_ray_missing_is_one_line(monkeypatch, capsys, tmp_path):
-    monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
+    monkeypatch.setattr(engines, "ray", None)  # as when `import ray` failed
     monkeypatch.chdir(tmp_path)
     code = cli.main(["sweep", "gravity_hold", "--engine", "ray", "--duration", "0.05"])
     _, err = capsys.readouterr()
@@ -250,15 +251,15 @@ def test_summary_recording(pool_1, tmp_path):
     sweep.write_summary_recording(pool_1, path)
     rows = pool_1.rows()
     for label in ("gpc-incremental", "psd+gravity"):
-        runs, rms = recording.read_scalar_series(
-            path, sweep.summary_path(sweep.SUMMARY_METRICS, "rms_error_mm", label), timeline=sweep.TIMELINE_RUN)
+        runs, rms = recording.read_scalar_series(path, recording.sweep_path(recording.SWEEP_METRICS, "rms_error_mm", label),
+                                                 timeline=recording.TIMELINE_RUN)
         want = [(r["run"], r["rms_error_mm"]) for r in rows if r["controller"] == label]
         assert list(runs) == [w[0] for w in want] and list(rms) == [w[1] for w in want]
-    _, payload = recording.read_scalar_series(path, sweep.summary_path(sweep.SUMMARY_PARAMS, "plant.payload"),
-                                              timeline=sweep.TIMELINE_RUN)
+    _, payload = recording.read_scalar_series(path, recording.sweep_path(recording.SWEEP_PARAMS, "plant.payload"),
+                                              timeline=recording.TIMELINE_RUN)
     assert list(payload) == [0.0] * 4 + [0.5] * 4
     paths = recording.entity_paths(path)
-    assert sweep.SUMMARY_DOC in paths and sweep.SUMMARY_RUNS in paths
+    assert recording.SWEEP_DOC in paths and recording.SWEEP_RUNS in paths
     verify = subprocess.run([RERUN, "rrd", "verify", str(path)], capture_output=True, text=True)
     assert verify.returncode == 0, verify.stderr
 

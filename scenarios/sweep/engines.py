@@ -1,0 +1,240 @@
+"""Where the runs of a sweep execute: a local process pool or a Ray cluster.
+
+Workers run with BLAS pinned to one thread: the variables of :data:`BLAS_ENV` are in every
+worker's environment before it starts, and threadpoolctl (the ``bench`` extra), where it is
+installed, limits the libraries already loaded. Ray is the optional extra ``ray``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Callable, Iterator, Mapping, Sequence
+
+import numpy  # noqa: F401  (numpy's and scipy's BLAS loaded before threadpoolctl limits them)
+import scipy.linalg  # noqa: F401
+
+from scenarios.schema import ScenarioError
+
+try:  # the optional extra "bench"
+    from threadpoolctl import threadpool_info, threadpool_limits
+except ImportError:
+    threadpool_info = threadpool_limits = None
+try:  # the optional extra "ray"
+    import ray
+except ImportError:
+    ray = None
+
+#: Environment of every worker process: one BLAS/OpenMP thread each.
+BLAS_ENV: Mapping[str, str] = MappingProxyType(
+    {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
+#: The engines.
+ENGINES = ("pool", "ray")
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    """Where the runs execute.
+
+    Attributes
+    ----------
+    engine : str
+        ``"pool"`` (a local process pool) or ``"ray"`` (a Ray cluster).
+    workers : int, optional
+        Pool: number of worker processes (default: every core this process may use).
+        Ray: CPUs of the local instance started when ``address`` is ``None``, or the most
+        runs in flight on a cluster (default: no limit).
+    address : str, optional
+        Ray only: address of a running cluster (``auto``, ``HOST:PORT``, ``ray://HOST:10001``);
+        ``None`` starts a local instance for the sweep.
+    """
+
+    engine: str = "pool"
+    workers: int | None = None
+    address: str | None = None
+
+    def check(self) -> None:
+        """Raise ScenarioError on an unknown engine, a bad worker count or a stray address."""
+        if self.engine not in ENGINES:
+            raise ScenarioError(f"--engine {self.engine!r}: expected one of {', '.join(ENGINES)}")
+        if self.workers is not None and (isinstance(self.workers, bool) or int(self.workers) < 1):
+            raise ScenarioError(f"--workers {self.workers!r}: expected a positive integer")
+        if self.address is not None and self.engine != "ray":
+            raise ScenarioError("--address: only with --engine ray")
+
+
+def worker_init() -> None:
+    """Initializer of every worker process: one BLAS/OpenMP thread.
+
+    The variables of :data:`BLAS_ENV` are already in the worker's environment when it starts
+    (see :func:`_worker_environment`); here they are set again for libraries loaded later, and
+    threadpoolctl, where installed, limits the libraries already loaded.
+    """
+    os.environ.update(BLAS_ENV)
+    if threadpool_limits is not None:
+        threadpool_limits(limits=1)
+
+
+def blas_threads() -> dict[str, int]:
+    """``{library: threads}`` of the BLAS/OpenMP libraries loaded in this process (empty without
+    threadpoolctl)."""
+    if threadpool_info is None:
+        return {}
+    return {f"{i['internal_api']}:{Path(i['filepath']).name}": int(i["num_threads"]) for i in threadpool_info()}
+
+
+def default_workers() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+@contextlib.contextmanager
+def _worker_environment(env: Mapping[str, str]) -> Iterator[None]:
+    """Set ``env`` in this process's environment while worker processes are started (they
+    inherit it, so BLAS reads it before any import), then restore it."""
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+class PoolEngine:
+    """Runs on a local :class:`~concurrent.futures.ProcessPoolExecutor` (spawn context).
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes.
+    """
+
+    name = "pool"
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        """``fn(item)`` for every item, yielded as they complete."""
+        ctx = multiprocessing.get_context("spawn")
+        n = max(1, min(self.workers, len(items)))
+        with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=worker_init) as pool:
+            # Every worker is spawned inside submit(), so inside this block.
+            with _worker_environment(BLAS_ENV):
+                futures = [pool.submit(fn, item) for item in items]
+            try:
+                pending = set(futures)
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        yield f.result()
+            finally:
+                for f in futures:
+                    f.cancel()
+
+
+class RayEngine:
+    """Runs as Ray tasks (one CPU each) on a local instance or a running cluster.
+
+    Parameters
+    ----------
+    workers : int, optional
+        CPUs of the local instance, or the most tasks in flight on a cluster.
+    address : str, optional
+        Cluster address; ``None`` starts (and afterwards stops) a local instance.
+
+    Raises
+    ------
+    ScenarioError
+        If Ray is not installed.
+    """
+
+    name = "ray"
+
+    def __init__(self, workers: int | None, address: str | None) -> None:
+        if ray is None:
+            raise ScenarioError("--engine ray: Ray is not installed; install the optional extra: "
+                                "pip install 'sliding-star[ray]'")
+        self.address = address
+        self.workers = workers
+
+    @contextlib.contextmanager
+    def session(self) -> Iterator[int]:
+        """Connect (or start a local instance) for the sweep; yield the cluster's CPUs.
+
+        Raises
+        ------
+        ScenarioError
+            If the cluster cannot be reached or the local instance cannot start.
+        """
+        owned = False
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                                      "configure_logging": False}
+            if self.address is None:
+                kwargs["num_cpus"] = self.workers or default_workers()
+            try:
+                ray.init(address=self.address, **kwargs)
+            except Exception as exc:  # noqa: BLE001 (Ray raises many kinds; one line for all)
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                raise ScenarioError(f"--engine ray --address {self.address}: cannot start or reach Ray: "
+                                    f"{first}") from None
+            owned = True
+        try:
+            yield int(ray.cluster_resources().get("CPU", 1))
+        finally:
+            if owned:
+                ray.shutdown()
+
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        """``fn(item)`` as Ray tasks, yielded as they complete (call within :meth:`session`)."""
+        remote = ray.remote(fn).options(num_cpus=1, max_retries=0, runtime_env={"env_vars": dict(BLAS_ENV)})
+        limit = self.workers if (self.workers and self.address is not None) else len(items)
+        queue = list(items)
+        in_flight: list[Any] = []
+        try:
+            while queue or in_flight:
+                while queue and len(in_flight) < limit:
+                    in_flight.append(remote.remote(queue.pop(0)))
+                done, in_flight = ray.wait(in_flight, num_returns=1)
+                for ref in done:
+                    yield ray.get(ref)
+        finally:
+            for ref in in_flight:
+                ray.cancel(ref, force=True)
+
+
+@contextlib.contextmanager
+def open_engine(cfg: EngineConfig) -> Iterator[tuple[PoolEngine | RayEngine, int]]:
+    """The engine of ``cfg``, ready to ``map``, and the workers (pool) or CPUs (Ray) it uses."""
+    cfg.check()
+    if cfg.engine == "pool":
+        workers = cfg.workers or default_workers()
+        yield PoolEngine(workers), workers
+    else:
+        eng = RayEngine(cfg.workers, cfg.address)
+        with eng.session() as cpus:
+            yield eng, (min(cfg.workers, cpus) if cfg.workers else cpus)
+
+
+def _probe(_: int) -> dict[str, Any]:
+    return {"env": {k: os.environ.get(k) for k in BLAS_ENV}, "blas": blas_threads(), "pid": os.getpid()}
+
+
+def probe_workers(cfg: EngineConfig, tasks: int = 4) -> list[dict[str, Any]]:
+    """What workers of an engine see: ``{"env": BLAS variables, "blas": {library: threads}, "pid": ...}``
+    for each of ``tasks`` tasks (``blas`` is empty where threadpoolctl is not installed)."""
+    with open_engine(cfg) as (eng, _):
+        return list(eng.map(_probe, list(range(tasks))))

@@ -1,0 +1,168 @@
+"""Running a sweep: every run of the grid on an engine, then the sweep folder, written
+completely or not at all.
+
+Each run is one call of :func:`runner.prepare` and :func:`runner.execute` on a scenario
+variant, in a worker process (:func:`execute_run`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+import shutil
+import socket
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable
+
+from scenarios import runner
+from scenarios.schema import ScenarioError
+from scenarios.sweep.engines import EngineConfig, open_engine
+from scenarios.sweep.grid import Grid, Run
+from scenarios.sweep.outputs import write_outputs
+from scenarios.sweep.results import RunOutcome, SweepResult
+from sliding_star.errors import SlidingStarError
+
+#: Recording modes: nothing, a run folder per run, or one summary recording.
+RECORD_MODES = ("none", "each", "summary")
+
+Progress = Callable[[int, int], None]
+
+
+def execute_run(run: Run) -> RunOutcome:
+    """Prepare and execute one run (in a worker); return its metrics and, to record, its files."""
+    t0 = time.perf_counter()
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    try:
+        prep = runner.prepare(run.scenario, duration=run.duration, seed=run.seed)
+    except SlidingStarError as exc:
+        return RunOutcome(run.index, error=str(exc), worker=worker)
+    result = runner.execute(prep)
+    files: dict[str, bytes] = {}
+    if run.record:
+        with tempfile.TemporaryDirectory(prefix="sliding-star-run-") as tmp:
+            folder = Path(tmp) / "run"
+            runner.write_outputs(prep, result, folder)
+            files = {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+    return RunOutcome(
+        index=run.index,
+        labels=[r.label for r in result.runs],
+        names=[r.name for r in result.runs],
+        metrics=result.metrics,
+        files=files,
+        wall_s=time.perf_counter() - t0,
+        worker=worker,
+    )
+
+
+def default_out_dir(grid: Grid) -> Path:
+    """``<output.dir>/<scenario>-sweep-<YYYYmmdd-HHMMSS>``."""
+    return runner.default_run_dir(dataclasses.replace(grid.base, name=f"{grid.base.name}-sweep"))
+
+
+def run_folder_name(grid: Grid, index: int) -> str:
+    """Folder of run ``index`` under ``runs/`` (zero-padded, so that they sort in grid order)."""
+    width = max(4, len(str(len(grid.runs) - 1)))
+    return f"{index:0{width}d}"
+
+
+def run(grid: Grid, engine: EngineConfig = EngineConfig(), *, out: Path | None = None, record: str = "none",
+        progress: Progress | None = None) -> SweepResult:
+    """Execute every run of a grid and, with ``out``, write the sweep folder.
+
+    Parameters
+    ----------
+    grid : Grid
+        From :func:`expand`.
+    engine : EngineConfig
+    out : Path, optional
+        Sweep folder (must not exist or be empty); ``None`` writes nothing.
+    record : str
+        ``"none"``; ``"each"``: a run folder per run under ``runs/``; ``"summary"``: one
+        ``summary.rrd`` with the metrics over the run index.
+    progress : callable, optional
+        ``progress(done, total)`` after every finished run.
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ScenarioError
+        On bad options, or an input error a worker found in :func:`runner.prepare` (then the
+        remaining runs are cancelled and nothing is left written).
+    """
+    out = _check_options(engine, out, record)
+    runs = [_for_recording(r, record == "each") for r in grid.runs]
+    stage = out.with_name(f".{out.name}.partial") if out is not None else None
+    if stage is not None:
+        shutil.rmtree(stage, ignore_errors=True)
+    try:
+        with open_engine(engine) as (eng, workers):
+            t0 = time.perf_counter()
+            outcomes = _collect(grid, eng.map(execute_run, runs), stage, progress)
+            wall = time.perf_counter() - t0
+        result = SweepResult(grid, outcomes, wall, engine, workers, out)
+        if stage is not None and out is not None:
+            stage.mkdir(parents=True, exist_ok=True)
+            write_outputs(result, stage, summary=record == "summary")
+            if out.exists():
+                out.rmdir()
+            stage.rename(out)
+    except BaseException:
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
+        raise
+    return result
+
+
+def _check_options(engine: EngineConfig, out: Path | None, record: str) -> Path | None:
+    """Refuse a bad recording mode, engine or sweep folder; return the folder as a Path."""
+    if record not in RECORD_MODES:
+        raise ScenarioError(f"--record {record!r}: expected one of {', '.join(RECORD_MODES)}")
+    if out is None and record != "none":
+        raise ScenarioError(f"--record {record}: needs an output folder")
+    engine.check()
+    out = Path(out) if out is not None else None
+    if out is not None and out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ScenarioError(f"{out}: sweep folder exists and is not empty; choose another --out")
+    return out
+
+
+def _collect(grid: Grid, results, stage: Path | None, progress: Progress | None) -> list[RunOutcome]:
+    """The outcomes as the engine yields them, sorted into grid order; the run folders of
+    recorded runs written under ``stage/runs``.
+
+    Raises
+    ------
+    ScenarioError
+        On the first input error of a run (the engine's pending runs are cancelled).
+    """
+    outcomes: dict[int, RunOutcome] = {}
+    if progress is not None:
+        progress(0, len(grid.runs))
+    # Closed before the engine (pending runs cancelled) when anything goes wrong.
+    with contextlib.closing(results):
+        for oc in results:
+            if oc.error is not None:
+                desc = grid.runs[oc.index].describe()
+                raise ScenarioError(f"{oc.error} (sweep run {oc.index}" + (f": {desc})" if desc else ")"))
+            if oc.files and stage is not None:
+                folder = stage / "runs" / run_folder_name(grid, oc.index)
+                folder.mkdir(parents=True)
+                for name, data in oc.files.items():
+                    (folder / name).write_bytes(data)
+                oc.files = {}
+            outcomes[oc.index] = oc
+            if progress is not None:
+                progress(len(outcomes), len(grid.runs))
+    return [outcomes[i] for i in range(len(grid.runs))]
+
+
+def _for_recording(r: Run, record: bool) -> Run:
+    output = {**r.scenario.output, "record": record, "figure": False}
+    name = f"{r.scenario.name}-run{r.index:04d}"  # a recording id of its own for every run
+    return dataclasses.replace(r, record=record, scenario=dataclasses.replace(r.scenario, output=output, name=name))
