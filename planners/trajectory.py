@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers.api import ReferenceWindow
 from sliding_star.errors import ParameterError
 
 #: Relative tolerance on the uniformity of the sampling times.
@@ -132,7 +133,7 @@ class Trajectory:
         return np.linalg.norm(self.velocity, axis=1)
 
     # --------------------------------------------------------------------------------- window
-    def window(self, k: int, n: int) -> "ReferenceWindow":
+    def window(self, k: int, n: int) -> ReferenceWindow:
         """Reference for a predictive controller at step k: samples k+1 ... k+N.
 
         Indices past the last sample hold the last sample (position, velocity and acceleration
@@ -147,11 +148,9 @@ class Trajectory:
 
         Returns
         -------
-        controllers.base.ReferenceWindow
+        controllers.api.ReferenceWindow
             position, velocity, acceleration of shape (N, 2).
         """
-        from controllers.base import ReferenceWindow
-
         if self.dim != 2:
             raise ParameterError(f"window() needs a 2-D trajectory in platform coordinates (x, z), this one is {self.dim}-D")
         if int(n) != n or n < 1:
@@ -300,6 +299,3 @@ def effort(force: np.ndarray, ts: float) -> float:
     """
     force = np.asarray(force, dtype=float)
     return float(np.sum(force**2) * ts)
-
-
-from controllers.base import ReferenceWindow  # noqa: E402  (type for annotations; import at the end avoids cycles)

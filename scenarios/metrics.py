@@ -1,4 +1,4 @@
-"""Metrics of a run, per controller (SPEC §7), computed from the logged samples.
+"""Metrics of a run, per controller, computed from the logged samples.
 
 Every metric is computed from the ``ControllerRun`` arrays that also go into the recording, so a
 user can recompute each number from ``run.rrd``.

@@ -209,21 +209,23 @@ def _apply_plant_events(plant: Plant, ctrl: object, label: str, t: float, events
     return plant.next_event_time()
 
 
+def _read_only_views(traj: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Views of the reference position, velocity and acceleration that cannot be written into
+    (windows are views: a controller must not write into them)."""
+    views = tuple(a.view() for a in (traj.position, traj.velocity, traj.acceleration))
+    for a in views:
+        a.flags.writeable = False
+    return views
+
+
 def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _StepLog,
                 progress: Progress | None) -> tuple[int, str, list]:
-    """The control loop: every step measure, control, step the plant and log into ``log``.
+    """The control loop: every step measure, control, step the plant and log into ``log``; return
+    the steps logged (fewer than ``prep.steps`` if the run stopped), the status (``"ok"`` or
+    ``"stopped: ..."``) and the events (time [s], text).
 
     Lean loop: windows are views where they lie inside the trajectory (the same samples as
     ``traj.window``); per step only what changes is logged (``_StepLog``).
-
-    Returns
-    -------
-    done : int
-        Steps logged (fewer than ``prep.steps`` if the run stopped).
-    status : str
-        ``"ok"`` or ``"stopped: ..."``.
-    events : list of (float, str)
-        Time [s] and text of every event.
     """
     scn, traj, steps, label = prep.scenario, prep.trajectory, prep.steps, entry["label"]
     ts, abort, dist = scn.timing["ts"], scn.timing["abort_error"], scn.disturbance
@@ -231,15 +233,15 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
     clock, isfinite = time.perf_counter, math.isfinite
     status, events, done = "ok", [], 0
     last = len(traj.t) - 1
-    pos, vel, acc = (a.view() for a in (traj.position, traj.velocity, traj.acceleration))
-    for a in (pos, vel, acc):
-        a.flags.writeable = False  # windows are views: a controller must not write into them
+    pos, vel, acc = _read_only_views(traj)
     views = traj.dim == 2
     qpos, data, half_ts = plant.data.qpos, plant.data, 0.5 * ts
     ix, iz = (int(i) for i in plant.geometry.qadr_platform)
     off_x, off_z = (float(v) for v in plant.geometry.platform_offset)
     on_step, off_step = _disturbance_steps(scn)
     next_event = plant.next_event_time()
+    log_qpos, log_meas, log_cmd, log_force, log_viol, log_ctime = (
+        log.qpos, log.measured, log.command, log.force, log.violation, log.controller_time)
     for k in range(steps):
         t = k * ts
         if k == on_step:
@@ -265,21 +267,21 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
             status = f"stopped: controller {label!r} at t = {t:.3f} s: {exc}"
             events.append((t, status))
             return k, status, events
-        log.controller_time[k] = clock() - c0
-        log.qpos[k] = qpos  # true platform and drive positions at k (derived afterwards)
-        log.measured[k] = meas.y
+        log_ctime[k] = clock() - c0
+        log_qpos[k] = qpos  # true platform and drive positions at k (derived afterwards)
+        log_meas[k] = meas.y
         try:
             u = np.asarray(u, dtype=float)
             if u.shape != (3,):
                 raise NumericalError(f"controller {label!r} returned drive forces of shape {u.shape}, "
                                      f"not (3,), at t = {t:.3f} s")
-            log.command[k] = u
+            log_cmd[k] = u
             u0, u1, u2 = u.tolist()
             if not (isfinite(u0) and isfinite(u1) and isfinite(u2)):
                 raise NumericalError(f"controller {label!r} returned non-finite drive forces {u} at t = {t:.3f} s")
             y_x, y_z = qpos[ix] + off_x, qpos[iz] + off_z  # plant.platform_position() at k
-            log.force[k] = plant.step(u)
-            log.violation[k] = plant.step_loop_violation
+            log_force[k] = plant.step(u)
+            log_viol[k] = plant.step_loop_violation
             ref_k = pos[k if k < last else last]
             err = math.hypot(ref_k[0] - y_x, ref_k[1] - y_z)  # |w - y|, as np.linalg.norm
             if err > abort:

@@ -95,6 +95,32 @@ def test_controller_subset_and_duration(tmp_path, capsys):
     assert metrics["steps"] == 100
 
 
+def test_resolved_scenario_outside_the_bmp_runs_again_to_the_same_metrics(tmp_path, capsys):
+    """The resolved ``scenario.toml`` is UTF-8 TOML: a description with characters outside the
+    Basic Multilingual Plane (written by JSON-style escaping as surrogate pairs, which TOML
+    readers refuse) reads back unchanged, and the file runs again to identical metrics."""
+    description = "Payload 🤖 on friction 𝜇, 0.5 kg"
+    text = (SCENARIOS / "offset_free.toml").read_text(encoding="utf-8")
+    original = 'description = "Friction and an unknown 0.5 kg payload'
+    assert original in text
+    scn = tmp_path / "emoji.toml"
+    scn.write_text(text.replace(original, f'description = "{description}'), encoding="utf-8")
+    runs = [tmp_path / "first", tmp_path / "again"]
+    assert cli.main(["run", str(scn), "--out", str(runs[0]), "--quiet", "--duration", "0.1"]) == 0
+    resolved = (runs[0] / "scenario.toml").read_bytes()
+    assert "🤖".encode() in resolved and b"\\ud83e" not in resolved.lower()
+    again = config.load(runs[0] / "scenario.toml")
+    assert again.description.startswith(description)
+    assert cli.main(["run", str(runs[0] / "scenario.toml"), "--out", str(runs[1]), "--quiet", "--duration", "0.1"]) == 0
+    first, second = (json.loads((r / "metrics.json").read_text())["controllers"] for r in runs)
+    assert list(first) == list(second) == ["gpc-incremental", "gpc-full"]
+    wall_clock = ("controller_time_median_us", "controller_time_p99_us", "real_time_factor")
+    for label in first:
+        kept = {k: v for k, v in first[label].items() if k not in wall_clock}
+        assert kept == {k: v for k, v in second[label].items() if k not in wall_clock}
+        assert len(kept) == 10  # every deterministic metric, compared exactly
+
+
 # ----------------------------------------------------------------------------------- bad input
 def _bad(tmp_path: Path, text: str) -> Path:
     path = tmp_path / "bad.toml"

@@ -1,4 +1,4 @@
-"""Each plant effect changes what it physically should (issue 6), measured on closed loops
+"""Each plant effect changes what it physically should, measured on closed loops
 through the scenario machinery. The numbers asserted here, with their tolerances, are those
 reported in docs/realism.md."""
 
@@ -8,12 +8,6 @@ import numpy as np
 import pytest
 
 from scenarios import config, runner
-
-# Integration of the plant effects into sliding_star/plant.py, scenarios/runner.py and the GPC
-# controllers is pending (those files were frozen for another change): skip until it is in.
-if not hasattr(runner, "plant_effects"):
-    pytest.skip("issue-6 integration into plant/runner/controllers pending", allow_module_level=True)
-
 
 HOLD_REF = '''
 [reference]
@@ -62,7 +56,7 @@ label = "gpc-full"
     # each carriage: sqrt(sigma / m) / 2 pi ~ 120 Hz for m ~ 1.7 kg, measured 116 Hz, about
     # 1 µm RMS, within the presliding range F_c / sigma = 3 µm. It does not decay with a longer
     # hold (1.16 µm mean |e| over the last second of a 3 s hold), so the bound on |e| is the offset-free
-    # requirement of issue 3 (<= 2 µm), and the offset itself is asserted separately.
+    # bound of the controller tests (<= 2 µm), and the offset itself is asserted separately.
     offset = lambda r: float(np.linalg.norm((r.reference - r.position)[-250:].mean(axis=0)))  # noqa: E731
     assert offset(inc) < 0.1e-6  # offset-free: measured 0.006 µm
     assert _err(inc)[-250:].max() <= 2e-6  # measured 1.73 µm (the ~120 Hz presliding oscillation)

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun.chunk as rrc
 
 import sliding_star
 from scenarios import recording as rec
@@ -146,8 +147,6 @@ def test_same_result_gives_equal_recordings(result, tmp_path):
 
 
 def test_recording_id_is_fixed_by_scenario_seed_and_controllers(result, rrd):
-    import rerun.chunk as rrc
-
     entry = rrc.RrdReader(rrd).recordings()[0]
     assert entry.recording_id == rec.recording_id("synthetic", 3, ("gpc", "psd"))
     assert entry.application_id == "sliding_star"
