@@ -13,6 +13,7 @@ import rerun.chunk as rrc
 
 import sliding_star
 from scenarios import recording as rec
+from scenarios.recording import run_recording
 from scenarios.runlog import ControllerRun, RunResult
 from sliding_star.kinematics import inverse_kinematics
 from sliding_star.plant import FORCE_CONSTANT
@@ -168,7 +169,7 @@ def test_failed_write_leaves_no_file(result, tmp_path, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("injected failure")
 
-    monkeypatch.setattr(rec, "_log_controller", boom)
+    monkeypatch.setattr(run_recording, "_log_controller", boom)
     path = tmp_path / "bad.rrd"
     with pytest.raises(RuntimeError, match="injected"):
         rec.write_recording(result, path)
