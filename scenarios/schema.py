@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import difflib
 import math
-from dataclasses import dataclass
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from scenarios import toml_writer
@@ -61,6 +61,7 @@ class Key:
     min_nonzero: float | None = None
 
     def describe_range(self) -> str:
+        """The allowed values as Markdown: ``[lo, hi]``, ``(lo, hi]``, ``0 or [m, hi]`` or the choices."""
         if self.choices:
             return " \\| ".join(f"`{c}`" for c in self.choices)
         if self.lo is None and self.hi is None:
@@ -139,6 +140,7 @@ class Table:
     keys: tuple[Key, ...]
 
     def key(self, name: str) -> Key:
+        """The key called ``name`` (StopIteration if there is none)."""
         return next(k for k in self.keys if k.name == name)
 
 

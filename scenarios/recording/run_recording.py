@@ -29,9 +29,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from sliding_star.plant import FORCE_CONSTANT
-
 from scenarios.runlog import ControllerRun, RunResult
+from sliding_star.plant import FORCE_CONSTANT
 
 __all__ = [
     "CONTROLLERS",
