@@ -9,9 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun.chunk as rrc
 
 import sliding_star
 from scenarios import recording as rec
+from scenarios.recording import run_recording
 from scenarios.runlog import ControllerRun, RunResult
 from sliding_star.kinematics import inverse_kinematics
 from sliding_star.plant import FORCE_CONSTANT
@@ -146,8 +148,6 @@ def test_same_result_gives_equal_recordings(result, tmp_path):
 
 
 def test_recording_id_is_fixed_by_scenario_seed_and_controllers(result, rrd):
-    import rerun.chunk as rrc
-
     entry = rrc.RrdReader(rrd).recordings()[0]
     assert entry.recording_id == rec.recording_id("synthetic", 3, ("gpc", "psd"))
     assert entry.application_id == "sliding_star"
@@ -169,7 +169,7 @@ def test_failed_write_leaves_no_file(result, tmp_path, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("injected failure")
 
-    monkeypatch.setattr(rec, "_log_controller", boom)
+    monkeypatch.setattr(run_recording, "_log_controller", boom)
     path = tmp_path / "bad.rrd"
     with pytest.raises(RuntimeError, match="injected"):
         rec.write_recording(result, path)
