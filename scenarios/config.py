@@ -223,6 +223,18 @@ PLANT = Table("plant", "The simulated robot: which MJCF and how it differs from 
         "applied on the carriage at every physics step (sliding_star/effects.py).", lo=0.0, hi=50.0),
     Key("hysteresis_stiffness", "float", 1e6, "N/m", "Presliding stiffness sigma of the Dahl friction: the slope after a reversal.",
         lo=1e3, hi=1e8),
+    Key("lugre_static", "vec3", (0.0, 0.0, 0.0), "N", "LuGre breakaway (static) friction force F_s of each drive; 0: no LuGre "
+        "friction on that drive. Applied on the carriage at every physics step (sliding_star/friction.py).", lo=0.0, hi=50.0),
+    Key("lugre_coulomb", "vec3", (0.0, 0.0, 0.0), "N", "LuGre Coulomb (sliding) force F_c of each drive, in (0, F_s] where F_s > 0.",
+        lo=0.0, hi=50.0),
+    Key("lugre_stribeck_velocity", "vec3", (1e-3, 1e-3, 1e-3), "m/s", "LuGre Stribeck velocity v_s: the friction falls from F_s "
+        "to F_c over about v_s.", lo=1e-5, hi=0.1),
+    Key("lugre_stiffness", "vec3", (1e6, 1e6, 1e6), "N/m", "LuGre presliding (bristle) stiffness sigma0.", lo=1e4, hi=1e7),
+    Key("lugre_damping_ratio", "vec3", (1.0, 1.0, 1.0), "", "Damping ratio of the LuGre presliding spring on 1.7 kg: micro-damping "
+        "sigma1 = ratio * 2 sqrt(sigma0 * 1.7 kg); stiffness and damping too large for the physics step are refused.",
+        lo=0.0, hi=2.0),
+    Key("lugre_viscous", "vec3", (0.0, 0.0, 0.0), "N s/m", "LuGre viscous coefficient sigma2 (only on drives with F_s > 0).",
+        lo=0.0, hi=500.0),
     Key("backlash", "vec3", (0.0, 0.0, 0.0), "m", "Total gap in each drive's transmission: a motor body coupled to the carriage "
         "through a dead zone of +-gap/2 (mjcf/README.md).", lo=0.0, hi=0.005),
     Key("motor_mass", "float", 0.5, "kg", "Reflected motor mass on the motor side of the gap (taken from the carriage; "

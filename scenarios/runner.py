@@ -29,6 +29,7 @@ from scenarios.config import Scenario, ScenarioError
 from scenarios.runlog import ControllerRun, RunResult
 from controllers.base import notify_fault
 from sliding_star import effects as effects_mod
+from sliding_star import friction
 from sliding_star import kinematics as kin
 from sliding_star import mjcf
 from sliding_star.errors import NumericalError, SlidingStarError, WorkspaceError
@@ -118,12 +119,13 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
     if not np.isfinite(total) or total <= 0:
         raise ScenarioError(f"{scn.path}: --duration must be a positive number of seconds, got {total}")
     steps = int(round(total / scn.timing["ts"]))
+    plant_effects(scn, scn.seed)  # bad plant effects (e.g. LuGre F_c > F_s) fail here, before any run
     return Prepared(scn, plant_model, nominal, trajectory, chosen, max(steps, 1),
                     scn.seed if seed is None else int(seed))
 
 
 def plant_effects(scn: Scenario, seed: int) -> effects_mod.PlantEffects:
-    """The plant effects of a scenario ([plant] hysteresis, [sensors], [fault], [payload_change]).
+    """The plant effects of a scenario ([plant] hysteresis and LuGre friction, [sensors], [fault], [payload_change]).
 
     Raises
     ------
@@ -132,8 +134,13 @@ def plant_effects(scn: Scenario, seed: int) -> effects_mod.PlantEffects:
     """
     p, s, f, c = scn.plant, scn.sensors, scn.fault, scn.payload_change
     try:
+        lugre = friction.LuGreConfig(static=p["lugre_static"], coulomb=p["lugre_coulomb"],
+                                     stribeck_velocity=p["lugre_stribeck_velocity"], stiffness=p["lugre_stiffness"],
+                                     damping_ratio=p["lugre_damping_ratio"], viscous=p["lugre_viscous"])
+        lugre.check_step(scn.timing["dt"])
         return effects_mod.PlantEffects(
             hysteresis=effects_mod.HysteresisConfig(level=p["hysteresis_friction"], stiffness=p["hysteresis_stiffness"]),
+            lugre=lugre,
             sensors=effects_mod.SensorConfig(resolution=s["resolution"], noise=s["noise"], delay=s["delay"],
                                              encoder=s["encoder"]),
             faults=(effects_mod.DriveFault(f["drive"], f["time"], f["kind"]),) if f["drive"] else (),

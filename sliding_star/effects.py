@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.friction import LuGreConfig
 
 FAULT_KINDS = ("zero", "stuck")
 #: Finest encoder resolution accepted [m] (1 nm; 0 means exact readings).
@@ -253,6 +254,8 @@ class PlantEffects:
     Attributes
     ----------
     hysteresis : HysteresisConfig
+    lugre : LuGreConfig
+        LuGre friction of the drives (stiction, presliding; ``sliding_star.friction``).
     sensors : SensorConfig
     faults : tuple of DriveFault
     payload_changes : tuple of PayloadChange
@@ -264,6 +267,7 @@ class PlantEffects:
     """
 
     hysteresis: HysteresisConfig = field(default_factory=HysteresisConfig)
+    lugre: LuGreConfig = field(default_factory=LuGreConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     faults: tuple[DriveFault, ...] = ()
     payload_changes: tuple[PayloadChange, ...] = ()

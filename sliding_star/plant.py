@@ -7,7 +7,7 @@ computed from them by forward kinematics. The true state (``platform_position`` 
 is there for metrics and recordings only.
 
 Effects beyond the MJCF physics (``sliding_star.effects.PlantEffects``, all off by default):
-Dahl friction of the drives (a force on each carriage updated at every physics step), encoder
+Dahl and LuGre friction of the drives (a force on each carriage updated at every physics step), encoder
 resolution, seeded noise and delay, drive faults and payload changes at given times. Timed
 events are applied by ``apply_events()`` at the start of the sampling instant they fall in;
 it returns them so that a runner can log them and tell the controller of a fault.
@@ -27,6 +27,7 @@ from sliding_star import kinematics as kin
 from sliding_star import mjcf
 from sliding_star.effects import DahlFriction, PlantEffects, Sensor
 from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.friction import LuGreFriction
 from sliding_star.kinematics import Geometry
 from sliding_star.mjcf import Perturbation
 
@@ -151,6 +152,7 @@ class Plant:
         self._drive_dof = [int(model.jnt_dofadr[model.joint(n).id]) for n in mjcf.DRIVE_JOINTS]
         self._platform_mass = float(model.body_mass[self._platform_body])
         self._payload0 = self.effects.initial_payload  # payload already in the compiled platform mass
+        self.effects.lugre.check_step(self.dt)
         self.reset()
 
     @classmethod
@@ -215,6 +217,7 @@ class Plant:
         self._dahl = DahlFriction(fx.hysteresis) if fx.hysteresis.enabled else None
         if self._dahl is not None:
             self._dahl.reset(self.data.qpos[self._act_qadr])
+        self._lugre = LuGreFriction(fx.lugre, self.dt) if fx.lugre.enabled else None
         self._sensor = None if fx.sensors.ideal else Sensor(fx.sensors, fx.rng())
 
     @property
@@ -356,10 +359,14 @@ class Plant:
         d.ctrl[:] = applied
         worst = 0.0
         step, kinematics, violation = mujoco.mj_step, mujoco.mj_kinematics, self._loop_violation_fast
-        dahl = self._dahl
+        dahl, lugre, dof = self._dahl, self._lugre, self._drive_dof
         for _ in range(self.n_sub):
-            if dahl is not None:  # Dahl friction force on each carriage, updated every physics step
-                d.qfrc_applied[self._drive_dof] = dahl.update(d.qpos[self._act_qadr])
+            # Dahl and LuGre friction forces on each carriage, updated every physics step
+            if lugre is not None:
+                f = lugre.update(d.qvel[dof].tolist())
+                d.qfrc_applied[dof] = f if dahl is None else dahl.update(d.qpos[self._act_qadr]) + f
+            elif dahl is not None:
+                d.qfrc_applied[dof] = dahl.update(d.qpos[self._act_qadr])
             step(m, d)
             # After mj_step the kinematics describe an earlier stage: recompute them at the new
             # state so that every physics step's loop closure is measured.
