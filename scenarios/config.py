@@ -230,8 +230,8 @@ PLANT = Table("plant", "The simulated robot: which MJCF and how it differs from 
     Key("lugre_stribeck_velocity", "vec3", (1e-3, 1e-3, 1e-3), "m/s", "LuGre Stribeck velocity v_s: the friction falls from F_s "
         "to F_c over about v_s.", lo=1e-5, hi=0.1),
     Key("lugre_stiffness", "vec3", (1e6, 1e6, 1e6), "N/m", "LuGre presliding (bristle) stiffness sigma0.", lo=1e4, hi=1e7),
-    Key("lugre_damping_ratio", "vec3", (1.0, 1.0, 1.0), "", "Damping ratio of the LuGre presliding spring on 1.7 kg: micro-damping "
-        "sigma1 = ratio * 2 sqrt(sigma0 * 1.7 kg); stiffness and damping too large for the physics step are refused.",
+    Key("lugre_damping_ratio", "vec3", (1.0, 1.0, 1.0), "", "Damping ratio of the LuGre presliding spring on the drive-space mass 2.6 kg: "
+        "micro-damping sigma1 = ratio * 2 sqrt(sigma0 * 2.6 kg); stiffness and damping too large for the physics step are refused.",
         lo=0.0, hi=2.0),
     Key("lugre_viscous", "vec3", (0.0, 0.0, 0.0), "N s/m", "LuGre viscous coefficient sigma2 (only on drives with F_s > 0).",
         lo=0.0, hi=500.0),

@@ -35,11 +35,13 @@ import numpy as np
 
 from sliding_star.errors import NumericalError, ParameterError
 
-#: Mass seen by each drive's presliding spring [kg]: about 1.7-1.9 kg for the Sliding Star
-#: (carriage 1.5 kg plus its share of arm and platform; a 1e6 N/m spring rings at 116 Hz).
-DRIVE_MASS = 1.7
-#: Largest value of h (sigma1 + sigma2) / m + h^2 sigma0 / (2 m) accepted (stable below 2).
-STABILITY_MARGIN = 1.0
+#: Mass seen by each drive's presliding spring [kg]: the generalized eigenvalues of the reduced
+#: mass (3) against J_q^T J_q (the three springs sigma0 on the carriages, as a platform stiffness)
+#: are 2.61 kg at home and 2.4-2.8 kg across the workspace (a 1e6 N/m spring rings at 95-103 Hz).
+DRIVE_MASS = 2.6
+#: Largest value of h (sigma1 + sigma2) / m + h^2 sigma0 / (2 m) accepted (stable below 2; the
+#: margin covers the lightest drive-space mass, 2.4 kg, and the coupling of the three drives).
+STABILITY_MARGIN = 1.5
 
 
 def _vec3(name: str, value, lo: float, hi: float) -> tuple[float, float, float]:
