@@ -48,16 +48,16 @@ def test_paper_experiment_only_psd_preloads_the_mechanism(paper):
 
 
 def test_offset_free_incremental_against_full_action():
-    """Friction and an unknown payload: the incremental GPC removes the offset, the full-action
-    GPC keeps one proportional to the payload (measured: 0.02 um against 21.2 um at 0.5 kg,
-    42.4 um at 1.0 kg)."""
+    """Stiction and an unknown payload: the incremental GPC removes the offset, the full-action
+    GPC keeps one that grows with the payload (measured: 0.007 um against 33.1 um at 0.5 kg,
+    48.1 um at 1.0 kg; 27.7 um with stiction alone, 21.2 / 42.4 um with the payload alone: the
+    carriages stop where the controller's force falls below breakaway, so the shares do not add)."""
     half = run("offset_free")["metrics"]
     one = run("offset_free", payload=1.0)["metrics"]
     assert half["gpc-incremental"]["final_error_um"] <= 2.0
     assert one["gpc-incremental"]["final_error_um"] <= 2.0
     assert half["gpc-full"]["final_error_um"] >= 5.0 * max(half["gpc-incremental"]["final_error_um"], 1.0)
-    ratio = one["gpc-full"]["final_error_um"] / half["gpc-full"]["final_error_um"]
-    assert 1.6 <= ratio <= 2.4, ratio
+    assert one["gpc-full"]["final_error_um"] >= half["gpc-full"]["final_error_um"] + 5.0
 
 
 def test_antagonism_under_calibration_error():

@@ -105,7 +105,7 @@ def test_grid_order_and_validated_values():
                      (0.0, "gpc-full", 20, 1), (0.0, "psd+gravity", 10, 0)]
     assert isinstance(first[0][0], float)
     scn = grid.runs[2].scenario
-    assert scn.plant["payload"] == 0.0 and scn.plant["coulomb_friction"] == (2.0, 2.0, 2.0)  # kept from the file
+    assert scn.plant["payload"] == 0.0 and scn.plant["lugre_coulomb"] == (2.0, 2.0, 2.0)  # kept from the file
     assert scn.controllers == [{"name": "gpc", "label": "gpc-full", "params": {"n": 20}}]
     assert grid.runs[4].scenario.controllers == [{"name": "psd+gravity", "label": "psd+gravity", "params": {}}]
     assert grid.runs[-1].scenario.plant["payload"] == 1.0
