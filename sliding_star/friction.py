@@ -19,7 +19,7 @@ dz/dt = v - a z with a = sigma0 |v| / g(v), so it is solved exactly,
 
     z(h) = z_ss + (z - z_ss) exp(-a h),      z_ss = sgn(v) g(v) / sigma0,
 
-stable for any stiffness and step (a h may be 1e5 in fast sliding). The force held on the
+stable for any stiffness and step (a h exceeds 100 in fast sliding). The force held on the
 carriage over the step is F = sigma0 z(h) + sigma1 (z(h) - z) / h + sigma2 v: the bristle
 spring at the end of the step (implicit in the carriage velocity, which keeps the coupling to
 the explicitly held force stable: for the presliding spring on a mass m the step is stable

@@ -145,8 +145,10 @@ def test_released_mass_stops_and_converges_with_the_step_size():
             assert stop(h, ratio=ratio)[1] <= 1.0 + 1e-6  # measured up to 1.000 (sigma1 = 0, h = H)
     coarse, fine, finest = stop(H)[0], stop(H / 10)[0], stop(H / 100)[0]
     analytic = DRIVE_MASS * 0.1**2 / (2 * FC)
-    assert finest == pytest.approx(analytic, abs=5e-6)  # within the presliding range
-    assert abs(coarse - finest) < 2e-6 and abs(fine - finest) < 2e-6  # F_c / sigma0 = 2 µm
+    # at the stop the bristles unload backwards from F_c / sigma0 along dz/dx = 1 + sigma0 z / F_c:
+    # the mass ends (F_c / sigma0) ln 2 = 1.386 µm short of the Coulomb distance
+    assert finest == pytest.approx(analytic - FC / S0 * math.log(2.0), abs=1e-9)
+    assert abs(coarse - finest) < 1e-9 and abs(fine - finest) < 1e-9  # measured < 1e-14 m
     assert stop(H, stiffness=4e6)[1] <= 1.0 + 1e-6  # the stiffest accepted at critical damping
 
 
@@ -215,11 +217,11 @@ def test_stiction_holds_below_breakaway_where_mujoco_frictionloss_creeps():
     log = _push(lugre, extra, 1050)  # 2.1 s
     y = np.array([r[3] for r in log])
     assert np.linalg.norm(y[-1] - y[49]) <= 0.1e-6  # creep from 0.1 s to 2.1 s: measured 0.0000 µm
-    assert np.linalg.norm(y[-1] - Y0) < 10e-6  # the presliding displacement: measured 4.2 µm
+    assert np.linalg.norm(y[-1] - Y0) < 10e-6  # the presliding displacement: measured 3.7 µm
     # MuJoCo's frictionloss at the same level is a soft constraint: it creeps like a damper
     soft = Plant.from_mjcf(perturbation=Perturbation(coulomb_friction=(FS, FS, FS)))
     y = np.array([r[3] for r in _push(soft, extra, 1050)])
-    assert np.linalg.norm(y[-1] - y[49]) > 1e-3  # measured 2.4 mm in 2 s (1.2 mm/s)
+    assert np.linalg.norm(y[-1] - y[49]) > 1e-3  # measured 2.26 mm in 2 s (largest drive 1.26 mm/s)
 
 
 def test_above_breakaway_the_platform_slides_against_the_coulomb_force():
