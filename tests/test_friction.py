@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from scenarios import config, runner
 from sliding_star import RobotModel
-from sliding_star.effects import PlantEffects
+from sliding_star.effects import HysteresisConfig, PlantEffects
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.friction import DRIVE_MASS, LuGreConfig, LuGreFriction, critical_damping
 from sliding_star.mjcf import Perturbation
@@ -277,3 +277,12 @@ def test_scenario_refuses_coulomb_above_static(tmp_path):
     f.write_text(OFFSET_FREE.replace("lugre_coulomb = [2.0, 2.0, 2.0]", "lugre_coulomb = [2.0, 4.0, 2.0]"))
     with pytest.raises(config.ScenarioError, match="bad.toml.*coulomb of drive 2"):
         runner.prepare(config.load(f))
+
+
+def test_lugre_and_dahl_together_apply_their_sum():
+    fx = PlantEffects(lugre=LuGreConfig(static=FS, coulomb=FC), hysteresis=HysteresisConfig(level=1.0))
+    plant = Plant.from_mjcf(effects=fx)
+    _push(plant, 8.0 * _pattern(), 20)
+    applied = plant.data.qfrc_applied[plant._drive_dof]
+    assert np.allclose(applied, np.asarray(plant._dahl.force) + np.asarray(plant._lugre.force), rtol=0, atol=1e-12)
+    assert np.abs(plant._dahl.force).max() > 0.9 and np.abs(plant._lugre.force).max() > 1.9  # both sliding
