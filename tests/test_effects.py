@@ -1,4 +1,4 @@
-"""Plant effects in isolation (issue 6): backlash in the MJCF, Dahl friction, sensors, faults,
+"""Plant effects in isolation: backlash in the MJCF, Dahl friction, sensors, faults,
 repeated references, the scenario keys."""
 
 from __future__ import annotations
@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import planners
 from scenarios import config, references
 from sliding_star import Geometry, mjcf
 from sliding_star.effects import (DahlFriction, DriveFault, HysteresisConfig, PayloadChange, PlantEffects, Sensor,
@@ -74,7 +75,6 @@ def test_effect_configs_refuse_bad_values():
 
 
 def test_repeat_joins_rest_to_rest_references():
-    import planners
     tr = planners.test_trajectory(0.002, planners.TestTrajectoryConfig(laps=1))
     rep = references.repeat(tr, 3)
     assert len(rep) == 3 * (len(tr) - 1) + 1

@@ -11,7 +11,7 @@ import pytest
 
 from sliding_star import Geometry, ModelError, Perturbation, RobotModel, WorkspaceError, load_model
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.kinematics import leg_state
+from sliding_star.kinematics import leg_state, null_directions
 from sliding_star.mjcf import DEFAULT_MJCF, MJCF_DIR
 from sliding_star.plant import Plant
 
@@ -117,8 +117,6 @@ def test_drive_jacobian_matches_finite_differences(model):
 
 
 def test_batch_null_directions_match_the_model(model):
-    from sliding_star.kinematics import null_directions
-
     ys = disk_grid(n=9)
     batch = null_directions(model.geometry, ys)
     for y, n in zip(ys, batch):

@@ -53,10 +53,10 @@ def saturation_problem(n: int, shift: float = 0.005, y=(0.03, -0.02), yd=(0.3, 0
     ctrl.reset(MODEL, TS)
     y, yd = np.array(y), np.array(yd)
     a, b, _ = ctrl._discrete_model(y, yd)
-    f, g = gpc.prediction_matrices(a, b, ctrl._C, n)
+    f, g = gpc.prediction_matrices(a, b, np.hstack([np.eye(2), np.zeros((2, 2))]), n)  # C of (10)
     x = np.concatenate([y, yd])
     w = y + TS * np.arange(1, n + 1)[:, None] * yd + np.array([0.0, shift])
-    u_g = np.array(MODEL.evaluate(y).distribute(0.0, 0.0))
+    u_g = MODEL.distribute(y, np.zeros(2))  # gravity compensation, eq. (6)
     lo, hi = -150.0 - u_g, 150.0 - u_g
     s, r = gpc._stacked_system(f, g, x, w.reshape(-1), ctrl._qy, ctrl._qu, n, 2, 3, 0, n)
     return (f, g, x, w, lo, hi), (s, r, Constraints.make(3 * n, np.tile(lo, n), np.tile(hi, n)))
@@ -286,7 +286,7 @@ def test_drop_in_equals_previous_bounded_criterion(n, n_u, n_o):
     ctrl.reset(MODEL, TS)
     y = random_positions(n_o + 7, 1)[0]
     a, b, _ = ctrl._discrete_model(y, rng.uniform(-0.5, 0.5, 2))
-    f, g = gpc.prediction_matrices(a, b, ctrl._C, n)
+    f, g = gpc.prediction_matrices(a, b, np.hstack([np.eye(2), np.zeros((2, 2))]), n)  # C of (10)
     x = np.concatenate([y, rng.uniform(-0.5, 0.5, 2)])
     w = y + 0.01 * rng.standard_normal((n, 2))
     qy, qu = rng.uniform(0.5, 1.5, (n, 2)), rng.uniform(1e-6, 1e-5, (n_u, 3))
@@ -310,7 +310,7 @@ def test_increment_and_output_constraints():
     ctrl = controllers.make("gpc", n=n, design="drives")
     ctrl.reset(MODEL, TS)
     am, bm, _ = ctrl._discrete_model(np.array([0.02, 0.01]), np.array([0.1, -0.2]))
-    f, g = gpc.prediction_matrices(am, bm, ctrl._C, n)
+    f, g = gpc.prediction_matrices(am, bm, np.hstack([np.eye(2), np.zeros((2, 2))]), n)  # C of (10)
     x = rng.standard_normal(4)
     d, lo, hi = qp.output_constraints(f, g, x, n_u, nu, [-0.1, -0.2], [0.1, 0.2])
     y_pred = f @ x + g @ gpc.hold_inputs(v, n, nu)  # eq. (12) with the held inputs
