@@ -7,13 +7,15 @@ Exit status: 0 success; 1 a run stopped on a numerical failure (outputs kept); 2
 from __future__ import annotations
 
 import argparse
-import shutil
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
-from scenarios import config, metrics, planning, runner, sweep
+from scenarios import config, planning, report, runner, sweep
+from scenarios.progress import ProgressBar
+from scenarios.recording import viewer
 from scenarios.schema import ScenarioError
 from sliding_star.errors import SlidingStarError
 
@@ -21,68 +23,106 @@ EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT = 0, 1, 2
 
 
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:  # keep the examples' line breaks
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str) -> None:  # argparse exits 2 too; keep it to one line
         self.exit(EXIT_BAD_INPUT, f"sliding-star: {message}\n")
 
 
-class ProgressBar:
-    """A one-line progress bar on stderr, only when stderr is a terminal."""
+#: Per subcommand: one-line help, description and examples (the epilog of its --help).
+_TEXTS: dict[str, tuple[str, str, str]] = {
+    "run": (
+        "run a scenario, print the comparison table, write a run folder",
+        "Run every controller of a scenario in closed loop on the MuJoCo plant, print the comparison "
+        "table and write a new run folder: run.rrd (Rerun recording), figure.png (errors and drive "
+        "currents), metrics.json (every number of the table) and scenario.toml (the scenario as it ran).",
+        "examples:\n"
+        "  sliding-star run                                  # the paper's experiment\n"
+        "  sliding-star run offset_free --controller gpc-incremental --duration 1\n"
+        "  sliding-star run antagonism --wide                # every metric\n"
+        "  sliding-star run --format json --quiet | python -m json.tool\n"
+        "  sliding-star run --live                           # and watch it in a Rerun viewer\n"
+        "  sliding-star run --connect 9876                   # a viewer already running (rerun --serve-web)"),
+    "sweep": (
+        "run a grid of variations of a scenario on a process pool or a Ray cluster",
+        "Run a grid of variations of one scenario (the Cartesian product of the --param axes, times the "
+        "seeds) and write sweep.csv, timing.csv and sweep.json in a new sweep folder.",
+        "examples:\n"
+        "  sliding-star sweep offset_free --param plant.payload=0,0.5,1\n"
+        "  sliding-star sweep offset_free --param controller=gpc-full,gpc-incremental --seeds 3\n"
+        "  sliding-star sweep offset_free --param plant.coulomb_friction=[1,1,1],[3,3,3] --record summary"),
+    "list": ("list the shipped scenarios", "List the scenarios shipped with the package, with their descriptions.",
+             "example:\n  sliding-star list"),
+    "plan": (
+        "design a scenario's reference only: save it, draw it and record it",
+        "Design the reference of a scenario without running any controller and write a new folder: "
+        "trajectory.csv and trajectory.npz (a scenario runs them again with planner = \"file\"), plan.png "
+        "(path, speed, acceleration and drive forces) and plan.rrd (the same in a Rerun recording).",
+        "examples:\n"
+        "  sliding-star plan curve_based_planning\n"
+        "  sliding-star plan range_space_planning --out /tmp/plan"),
+    "replay": (
+        "open a run's recording in the Rerun viewer",
+        "Open the recording of a run folder (or an .rrd file) in the native Rerun viewer, or serve the "
+        "web viewer with --web where there is no display.",
+        "examples:\n"
+        "  sliding-star replay runs/paper_experiment-20261212-095400\n"
+        "  sliding-star replay runs/paper_experiment-20261212-095400 --web   # then open the printed address"),
+}
 
-    def __init__(self, enabled: bool) -> None:
-        self.enabled = enabled and sys.stderr.isatty()
-        self._last = ""
 
-    def __call__(self, label: str, k: int, n: int) -> None:
-        if not self.enabled:
-            return
-        width = 30
-        filled = int(width * k / n)
-        line = f"\r{label:>18} [{'#' * filled}{'.' * (width - filled)}] {100 * k / n:5.1f}%"
-        if line != self._last:
-            sys.stderr.write(line)
-            sys.stderr.flush()
-            self._last = line
-        if k == n:
-            sys.stderr.write("\n")
-
-    def close(self) -> None:
-        if self.enabled and self._last and not self._last.endswith("100.0%"):
-            sys.stderr.write("\n")
+def _texts(name: str) -> dict[str, str]:
+    help_, description, epilog = _TEXTS[name]
+    return {"help": help_, "description": textwrap.fill(description, 79), "epilog": epilog}
 
 
-def _say(quiet: bool, *lines: str) -> None:
+def _say(quiet: bool, *lines: str, file=None) -> None:
     if not quiet:
-        print(*lines, sep="\n")
+        print(*lines, sep="\n", file=file)
+
+
+def _live_url(args: argparse.Namespace) -> str | None:
+    """The viewer a run streams to: ``--connect ADDR``, a spawned one with ``--live``, or none."""
+    if args.connect is not None:
+        return viewer.viewer_url(args.connect)
+    return viewer.spawn_viewer() if args.live else None
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     scn = config.load(args.scenario)
+    live = _live_url(args)
     only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
     prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
     out = Path(args.out) if args.out else runner.default_run_dir(scn)
     if out.exists() and any(out.iterdir()):  # before the run, not after it
         raise ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
+    # The table goes to stdout with the messages; JSON and CSV alone on stdout, messages on stderr.
+    info = sys.stdout if args.format == "table" else sys.stderr
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
-         f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)")
+         f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)",
+         file=info)
     bar = ProgressBar(not args.quiet)
     t0 = time.perf_counter()
     result = runner.execute(prep, progress=bar)
     bar.close()
     loop_s = time.perf_counter() - t0
-    cost = runner.write_outputs(prep, result, out)
+    cost = runner.write_outputs(prep, result, out, live=live)
+    if args.format == "json":
+        sys.stdout.write((out / "metrics.json").read_text(encoding="utf-8"))  # the file, byte for byte
+    elif args.format == "csv":
+        sys.stdout.write(report.csv_text(result.metrics))
     if not args.quiet:
-        print()
-        print(metrics.table(result.metrics))
-        print()
+        if args.format == "table":
+            print("\n" + report.table(result.metrics, wide=args.wide) + "\n")
         share = cost.get("record_s", 0.0) / loop_s if loop_s > 0 else 0.0
-        print(f"closed loops {loop_s:.2f} s wall; recording {cost.get('record_s', 0.0):.2f} s "
-              f"({100 * share:.1f}% of the loops); figure {cost.get('figure_s', 0.0):.2f} s")
-        print(f"run folder: {out}")
-        for name in ("run.rrd", "figure.png", "metrics.json", "scenario.toml"):
-            if (out / name).exists():
-                print(f"  {name}")
+        _say(False, f"closed loops {loop_s:.2f} s wall; recording {cost.get('record_s', 0.0):.2f} s "
+             f"({100 * share:.1f}% of the loops); figure {cost.get('figure_s', 0.0):.2f} s", f"run folder: {out}",
+             *[f"  {name}" for name in ("run.rrd", "figure.png", "metrics.json", "scenario.toml")
+               if (out / name).exists()], file=info)
         if (out / "run.rrd").exists():
-            print(f"replay: sliding-star replay {out}   (or --web without a display)")
+            _say(False, f"replay: sliding-star replay {out}   (or --web without a display)", file=info)
     bad = runner.failed(result)
     for line in bad:
         print(f"sliding-star: {line}", file=sys.stderr)
@@ -100,9 +140,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise ScenarioError(f"{out}: sweep folder exists and is not empty; choose another --out")
     where = f"{engine.engine}" + (f" at {engine.address}" if engine.address else "")
     _say(args.quiet, f"sweep {grid.base.name}: {len(grid.runs)} runs ({grid.shape}), engine {where}")
-    bar = ProgressBar(not args.quiet)
-    result = sweep.run(grid, engine, out=out, record=args.record,
-                       progress=lambda k, n: bar(f"run {k}/{n}", k, n))
+    bar = ProgressBar(not args.quiet, unit="run")
+    result = sweep.run(grid, engine, out=out, record=args.record, progress=lambda k, n: bar("sweep", k, n))
     bar.close()
     if not args.quiet:
         print()
@@ -145,36 +184,43 @@ def cmd_replay(args: argparse.Namespace) -> int:
     rrd = path / "run.rrd" if path.is_dir() else path
     if not rrd.is_file():
         raise ScenarioError(f"{path}: no recording found (expected a run folder with run.rrd, or an .rrd file)")
-    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
-    cmd = [exe, str(rrd)] + (["--serve-web"] if args.web else [])
+    cmd = [viewer.rerun_executable(), str(rrd)] + (["--serve-web"] if args.web else [])
     if args.dry_run:
         print(" ".join(cmd))
         return EXIT_OK
+    if not args.web and not viewer.display_available():
+        raise ScenarioError(f"no display to open the viewer on (DISPLAY and WAYLAND_DISPLAY are unset): "
+                            f"use sliding-star replay {args.run} --web")
     return subprocess.call(cmd)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="sliding-star", description="Sliding Star testbed: run, compare and replay "
-                     "predictive control of a redundantly actuated parallel robot.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = _Parser(prog="sliding-star", description="Sliding Star testbed: run, compare and replay predictive "
+                     "control\nof a redundantly actuated parallel robot.",
+                     epilog="Run 'sliding-star COMMAND --help' for a command's options and examples.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    scenario_help = "a shipped scenario name or a path to a .toml file (default: paper_experiment)"
+    quiet_help = "print no messages and no progress bar (errors still go to stderr)"
 
-    p = sub.add_parser("run", help="run a scenario, print the comparison table, write a run folder")
-    p.add_argument("scenario", nargs="?", default="paper_experiment",
-                   help="a shipped scenario name or a path to a .toml file (default: paper_experiment)")
+    p = sub.add_parser("run", **_texts("run"))
+    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
     p.add_argument("--controller", action="append", metavar="LABEL",
                    help="run only these controllers (label or name; repeat or comma-separate)")
     p.add_argument("--out", metavar="DIR", help="run folder (default: <output.dir>/<scenario>-<time>)")
     p.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: the scenario's)")
     p.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--format", choices=report.FORMATS, default="table",
+                   help="table (default); json: metrics.json on stdout; csv: one row per controller on stdout "
+                   "(messages then go to stderr)")
+    p.add_argument("--wide", action="store_true", help="the table with every metric (wider than 100 columns)")
+    p.add_argument("--live", action="store_true", help="also stream the recording to a spawned Rerun viewer")
+    p.add_argument("--connect", metavar="ADDR", help="also stream the recording to a running Rerun viewer or "
+                   "server: a port (rerun+http://127.0.0.1:PORT/proxy) or a rerun+http:// URL")
+    p.add_argument("--quiet", action="store_true", help=quiet_help)
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("sweep", help="run a grid of variations of a scenario on a process pool or a Ray cluster",
-                       description="Run a grid of variations of one scenario (the Cartesian product of the "
-                       "--param axes, times the seeds) and write sweep.csv, timing.csv and sweep.json. "
-                       "See docs/sweeps.md.")
-    p.add_argument("scenario", nargs="?", default="paper_experiment",
-                   help="a shipped scenario name or a path to a .toml file (default: paper_experiment)")
+    p = sub.add_parser("sweep", **_texts("sweep"))
+    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
     p.add_argument("--param", action="append", metavar="KEY=VALUES",
                    help="an axis of the grid (repeat): TABLE.KEY=V1,V2,... (TABLE: plant, timing, reference, "
                    "disturbance, ...), controllers.LABEL.PARAM=..., or controller=LABEL1,LABEL2; each value a TOML "
@@ -189,19 +235,19 @@ def build_parser() -> argparse.ArgumentParser:
                    help="none (default); each: a run folder with run.rrd per run; summary: summary.rrd, "
                    "the metrics over the run index")
     p.add_argument("--duration", type=float, metavar="S", help="simulated time of every run [s]")
-    p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--quiet", action="store_true", help=quiet_help)
     p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("list", help="list the shipped scenarios")
+    p = sub.add_parser("list", **_texts("list"))
     p.set_defaults(func=cmd_list)
 
-    p = sub.add_parser("plan", help="design a scenario's reference only: save it (CSV, NPZ) and record it")
-    p.add_argument("scenario", nargs="?", default="paper_experiment")
+    p = sub.add_parser("plan", **_texts("plan"))
+    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
     p.add_argument("--out", metavar="DIR", help="output folder (default: <output.dir>/<scenario>-plan-<time>)")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--quiet", action="store_true", help=quiet_help)
     p.set_defaults(func=cmd_plan)
 
-    p = sub.add_parser("replay", help="open a run's recording in the Rerun viewer")
+    p = sub.add_parser("replay", **_texts("replay"))
     p.add_argument("run", help="a run folder (or an .rrd file)")
     p.add_argument("--web", action="store_true", help="serve the web viewer instead (no display needed)")
     p.add_argument("--dry-run", action="store_true", help="print the viewer command instead of running it")
@@ -211,7 +257,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sliding-star`` console script."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:  # a bare call: the usage and the commands
+        parser.print_help()
+        return EXIT_OK
     if getattr(args, "duration", None) is not None and not (args.duration > 0 and args.duration < 1e5):
         print(f"sliding-star: --duration must be a positive number of seconds, got {args.duration}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -378,15 +378,16 @@ def staged_folder(out: Path) -> Iterator[Path]:
         raise
 
 
-def write_outputs(prep: Prepared, result: RunResult, out: Path) -> dict[str, float]:
+def write_outputs(prep: Prepared, result: RunResult, out: Path, live: str | None = None) -> dict[str, float]:
     """Write the run folder: ``metrics.json``, ``scenario.toml`` (resolved), ``run.rrd``,
-    ``figure.png``, all or nothing (``staged_folder``). Returns the seconds spent on the
-    recording and the figure."""
+    ``figure.png``, all or nothing (``staged_folder``); ``live``, a viewer's gRPC URL, gets the
+    recording too. Returns the seconds spent on the recording and the figure."""
     scn = prep.scenario
     cost: dict[str, float] = {}
     with staged_folder(out) as tmp:
         if scn.output["record"]:
-            cost["record_s"] = recording.write_recording(result, tmp / "run.rrd", include_timing=scn.output["timing"])
+            cost["record_s"] = recording.write_recording(result, tmp / "run.rrd", include_timing=scn.output["timing"],
+                                                         stream_to=live)
         if scn.output["figure"]:
             t0 = time.perf_counter()
             figure.write_figure(result, tmp / "figure.png")

@@ -333,6 +333,7 @@ def write_recording(
     *,
     include_timing: bool = True,
     application_id: str = "sliding_star",
+    stream_to: str | None = None,
 ) -> float:
     """Write ``result`` to one Rerun recording at ``path`` and return the seconds it took.
 
@@ -348,6 +349,9 @@ def write_recording(
         recordings (``rerun rrd compare``).
     application_id : str
         Rerun application id.
+    stream_to : str, optional
+        gRPC proxy URL of a Rerun viewer (:func:`~scenarios.recording.viewer.viewer_url`) that gets
+        the recording too, as it is written.
 
     Returns
     -------
@@ -364,7 +368,11 @@ def write_recording(
     try:
         rec.set_log_time_enabled(False)
         rec.set_log_tick_enabled(False)
-        rec.save(path, default_blueprint=_blueprint(result, include_timing))
+        blueprint = _blueprint(result, include_timing)
+        if stream_to is None:
+            rec.save(path, default_blueprint=blueprint)
+        else:
+            rec.set_sinks(rr.FileSink(path), rr.GrpcSink(stream_to), default_blueprint=blueprint)
         rec.send_recording_name(f"{result.scenario} (seed {result.seed})")
         rec.send_property(
             "run",

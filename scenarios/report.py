@@ -1,0 +1,98 @@
+"""The result of ``sliding-star run`` for people and for programs: a table, JSON or CSV.
+
+The table has a two-line header (name, then unit) so that it stays narrow: by default it shows
+the columns in :data:`DEFAULT_COLUMNS` and fits :data:`TABLE_WIDTH` characters for labels of up
+to :data:`LABEL_WIDTH` characters (longer labels are shortened with an ellipsis); ``wide=True``
+shows every metric of :data:`scenarios.metrics.COLUMNS` and full labels. A run that stopped
+early is marked ``*`` and its reason is given below the table, wrapped to the same width.
+
+JSON output is ``metrics.json`` itself; CSV has one row per controller with the metric
+keys (units in their names, e.g. ``rms_error_mm``) as the header.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import textwrap
+from typing import Any
+
+from scenarios.metrics import COLUMNS
+
+__all__ = ["DEFAULT_COLUMNS", "FORMATS", "LABEL_WIDTH", "TABLE_WIDTH", "csv_text", "table"]
+
+#: Output formats of ``sliding-star run --format``.
+FORMATS = ("table", "json", "csv")
+#: Width [characters] the default table keeps to (for labels up to ``LABEL_WIDTH``).
+TABLE_WIDTH = 100
+#: Longest label shown in full in the default table.
+LABEL_WIDTH = 20
+#: Metrics of the default table (``wide=True`` shows every one of ``metrics.COLUMNS``).
+DEFAULT_COLUMNS = (
+    "rms_error_mm", "max_error_mm", "final_error_um", "rms_current_A", "peak_current_A",
+    "internal_force_rms_N", "controller_time_median_us", "real_time_factor",
+)
+_GAP = "  "
+
+
+def _short(label: str, width: int) -> str:
+    return label if len(label) <= width else label[: width - 1] + "…"
+
+
+def table(metrics: dict[str, dict[str, Any]], wide: bool = False) -> str:
+    """A fixed-width comparison table, one row per controller.
+
+    Parameters
+    ----------
+    metrics : dict
+        ``{label: {metric: value}}`` as in ``metrics.json`` (``status`` ``"ok"`` or a reason).
+    wide : bool
+        Every metric and full labels, whatever the width; default: :data:`DEFAULT_COLUMNS`.
+
+    Returns
+    -------
+    str
+        Header (names, units), a rule, the rows, and a note per run that stopped early.
+    """
+    keys = list(COLUMNS) if wide else [k for k in DEFAULT_COLUMNS if k in COLUMNS]
+    labels = [label if wide else _short(label, LABEL_WIDTH) for label in metrics]
+    stopped = [row.get("status", "ok") != "ok" for row in metrics.values()]
+    names = [label + ("*" if bad else "") for label, bad in zip(labels, stopped)]
+    first = max([len("controller")] + [len(n) for n in names])
+    cells = [[COLUMNS[k][2].format(row.get(k, float("nan"))) for k in keys] for row in metrics.values()]
+    widths = [max(len(COLUMNS[k][0]), len(COLUMNS[k][1]) + 2, *(len(c[i]) for c in cells))
+              for i, k in enumerate(keys)]
+    head = "controller".ljust(first) + "".join(_GAP + COLUMNS[k][0].rjust(w) for k, w in zip(keys, widths))
+    unit = " " * first + "".join(_GAP + f"[{COLUMNS[k][1]}]".rjust(w) for k, w in zip(keys, widths))
+    lines = [head, unit, "-" * len(head)]
+    for name, row in zip(names, cells):
+        lines.append(name.ljust(first) + "".join(_GAP + c.rjust(w) for c, w in zip(row, widths)))
+    notes = [f"* {label}: {row['status']}" for label, row in metrics.items() if row.get("status", "ok") != "ok"]
+    if notes:
+        lines.append("")
+        for note in notes:
+            lines.extend(textwrap.wrap(note, width=max(len(head), TABLE_WIDTH), subsequent_indent="  "))
+    return "\n".join(lines)
+
+
+def csv_text(metrics: dict[str, dict[str, Any]]) -> str:
+    """One CSV row per controller: ``controller``, ``status``, ``steps``, then every metric key.
+
+    Parameters
+    ----------
+    metrics : dict
+        ``{label: {metric: value}}`` as in ``metrics.json``.
+    """
+    extra = sorted({k for row in metrics.values() for k in row} - set(COLUMNS) - {"status", "steps"})
+    fields = ["controller", "status", "steps", *COLUMNS, *extra]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n", extrasaction="ignore")
+    writer.writeheader()
+    for label, row in metrics.items():
+        writer.writerow({"controller": label, **{k: _csv_value(v) for k, v in row.items()}})
+    return buf.getvalue()
+
+
+def _csv_value(value: Any) -> Any:
+    """Floats in full precision (``repr``), everything else as it is."""
+    return repr(value) if isinstance(value, float) else value
