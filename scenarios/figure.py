@@ -1,12 +1,15 @@
-"""The PNG figure of a run, after the paper's Figure 10: control errors and control actions.
+"""The PNG figure of a run, after the paper's Figure 10: tracking errors and drive currents.
 
-One column per controller (scenario order). Top row: the tracking error components e_x, e_z and
-its magnitude |e| [mm] over time; bottom row: the three drive currents [A] over time. The time
-axes are shared by all panels and the current axes by all columns; the error axes are shared too
-unless the controllers' peak errors differ by more than ``ERROR_SHARE_RATIO``, when each column
-gets its own error scale (and says so), so that a small error is not drawn as a flat line. Each
-title carries the controller label, its registry name and its RMS error. Events are marked by
-dotted vertical lines, an early stop by a red one.
+One column per controller (scenario order). Top row: the tracking error [mm] over time; bottom
+row: the three drive currents [A] over time. Every axis is shared across the columns, so the
+controllers compare at a glance: while the controllers' peak errors are within
+``ERROR_SHARE_RATIO`` of each other the error row shows the components e_x, e_z and the magnitude
+|e| on one linear scale; when they differ more (GPC against PSD: about 14x on the default run) it
+shows |e| on one logarithmic scale spanning from a hundredth of the smallest peak to the largest,
+with each controller's RMS error as a dashed line. Each title carries the controller label, its
+registry name and its RMS error. Events are dotted vertical lines with a number at the top of
+the error panel (events closer than ``EVENT_MERGE`` of the time axis share a number), listed with
+their times under the column; an early stop is a red dashed line.
 
 Drawn with matplotlib's Agg canvas (no display, no pyplot state); the same run gives the same
 file.
@@ -14,6 +17,7 @@ file.
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib as mpl
@@ -25,15 +29,20 @@ from sliding_star.plant import FORCE_CONSTANT
 
 from scenarios.runlog import ControllerRun, RunResult
 
-__all__ = ["ERROR_SHARE_RATIO", "write_figure"]
+__all__ = ["ERROR_SHARE_RATIO", "EVENT_MERGE", "build_figure", "error_scale", "event_groups", "write_figure"]
 
-#: Largest ratio of peak errors between controllers for which the error axes are shared.
+#: Largest ratio of peak errors between controllers drawn on one linear scale (beyond: log scale).
 ERROR_SHARE_RATIO = 10.0
+#: Events closer than this fraction of the time axis share one mark and number.
+EVENT_MERGE = 0.03
+#: Decades below the smallest controller's peak error that the logarithmic scale shows.
+_LOG_DECADES = 2.0
+#: Events listed under a column (the rest are counted).
+_MAX_EVENT_LINES = 6
 
 # Same colours as the recording: drives in Dark2, error components in a neutral pair.
 _DRIVE_COLORS = ["#1b9e77", "#d95f02", "#7570b3"]
 _EX_COLOR, _EZ_COLOR, _NORM_COLOR = "#4c72b0", "#dd8452", "#222222"
-_MAX_EVENT_LABELS = 4
 _STYLE = {
     "font.size": 9,
     "axes.titlesize": 10,
@@ -63,6 +72,29 @@ def _peak(values: np.ndarray) -> float:
     return float(values.max()) if values.size else 0.0
 
 
+def error_scale(runs: list[ControllerRun]) -> tuple[float, float] | None:
+    """The error axis of the figure: ``None`` for one linear scale, or the limits (lo, hi) [mm] of
+    one logarithmic scale when the largest and smallest peak errors differ by more than
+    ``ERROR_SHARE_RATIO``."""
+    peaks = [_peak(np.hypot(r.error[:, 0], r.error[:, 1])) * 1e3 for r in runs if r.steps]
+    peaks = [p for p in peaks if p > 0]
+    if len(peaks) < 2 or max(peaks) <= ERROR_SHARE_RATIO * min(peaks):
+        return None
+    return min(peaks) * 10.0**-_LOG_DECADES, max(peaks) * 1.5
+
+
+def event_groups(events: list[tuple[float, str]], t_end: float) -> list[tuple[float, list[tuple[float, str]]]]:
+    """Events grouped for marking: consecutive events (by time) closer than ``EVENT_MERGE * t_end``
+    to the first of their group share its mark; returns ``[(t_mark, [(t, text), ...]), ...]``."""
+    groups: list[tuple[float, list[tuple[float, str]]]] = []
+    for te, text in sorted(events, key=lambda e: e[0]):
+        if groups and te - groups[-1][0] < EVENT_MERGE * t_end:
+            groups[-1][1].append((te, text))
+        else:
+            groups.append((te, [(te, text)]))
+    return groups
+
+
 def write_figure(result: RunResult, path: Path) -> None:
     """Write the errors-and-currents figure of ``result`` as a PNG at ``path``.
 
@@ -73,44 +105,38 @@ def write_figure(result: RunResult, path: Path) -> None:
     path : Path
         The PNG file to write (overwritten).
     """
-    path = Path(path)
+    with mpl.rc_context(_STYLE):
+        fig = build_figure(result)
+        fig.savefig(Path(path), format="png", metadata={"Software": None})
+
+
+def build_figure(result: RunResult) -> Figure:
+    """The errors-and-currents figure of ``result`` (a matplotlib ``Figure`` on an Agg canvas)."""
     runs = result.runs
     ncol = max(1, len(runs))
     with mpl.rc_context(_STYLE):
-        fig = Figure(figsize=(3.9 * ncol + 0.8, 5.6), dpi=130, layout="constrained")
+        fig = Figure(figsize=(3.9 * ncol + 0.8, 5.8), dpi=130, layout="constrained")
         FigureCanvasAgg(fig)
-        axes = fig.subplots(2, ncol, sharex=True, squeeze=False)
-        share_err = _share_axes(axes, runs)
+        axes = fig.subplots(2, ncol, sharex=True, sharey="row", squeeze=False)
+        log_range = error_scale(runs)
         limit = float(np.min(result.geometry.force_limit)) / FORCE_CONSTANT
         peak_current = max((_peak(r.force) for r in runs if r.steps), default=0.0)
         peak_current /= FORCE_CONSTANT
         t_end = max((float(r.t[-1]) for r in runs if r.steps), default=1.0)
         for j, run in enumerate(runs):
-            _draw_column(axes[0, j], axes[1, j], run, limit if peak_current > 0.6 * limit else None,
-                         t_end, share_err)
-        _label_axes(axes, share_err, t_end)
-        fig.suptitle(f"{result.scenario} — control errors and control actions "
+            _draw_column(axes[0, j], axes[1, j], run, limit if peak_current > 0.6 * limit else None, log_range)
+            _mark_events(axes[0, j], axes[1, j], run.events, t_end)
+        _label_axes(axes, log_range, t_end)
+        fig.suptitle(f"{result.scenario} — tracking errors and drive currents "
                      f"(seed {result.seed}, Ts = {result.ts * 1e3:g} ms)", fontsize=11)
-        fig.savefig(path, format="png", metadata={"Software": None})
+    return fig
 
 
-def _share_axes(axes: np.ndarray, runs: list[ControllerRun]) -> bool:
-    """Share the current axes of all columns, and the error axes unless the controllers' peak
-    errors differ by more than ``ERROR_SHARE_RATIO``; return whether the error axes are shared."""
-    peaks = [_peak(r.error) for r in runs if r.steps]
-    share_err = bool(peaks) and min(peaks) > 0 and max(peaks) / min(peaks) <= ERROR_SHARE_RATIO
-    if share_err:
-        for ax in axes[0, 1:]:
-            ax.sharey(axes[0, 0])
-    for ax in axes[1, 1:]:
-        ax.sharey(axes[1, 0])
-    return share_err
+def _draw_column(ax_e, ax_i, run: ControllerRun, limit: float | None, log_range: tuple[float, float] | None) -> None:
+    """One controller's column: title, errors (top), currents (bottom) and an early stop.
 
-
-def _draw_column(ax_e, ax_i, run: ControllerRun, limit: float | None, t_end: float, share_err: bool) -> None:
-    """One controller's column: title, errors (top), currents (bottom), events and an early stop.
-
-    ``limit`` is the current limit [A] drawn as dashed lines, or ``None`` to leave it out.
+    ``limit`` is the current limit [A] drawn as dashed lines, or ``None`` to leave it out;
+    ``log_range`` the limits of the logarithmic error scale, or ``None`` for the linear one.
     """
     status = "" if run.status == "ok" else "  (stopped early)"
     rms = _rms_mm(run.error)
@@ -124,9 +150,15 @@ def _draw_column(ax_e, ax_i, run: ControllerRun, limit: float | None, t_end: flo
         return
     t = run.t
     e = run.error * 1e3
-    ax_e.plot(t, e[:, 0], color=_EX_COLOR, lw=0.9, label="$e_x$")
-    ax_e.plot(t, e[:, 1], color=_EZ_COLOR, lw=0.9, label="$e_z$")
-    ax_e.plot(t, np.hypot(e[:, 0], e[:, 1]), color=_NORM_COLOR, lw=1.3, label="$|e|$")
+    norm = np.hypot(e[:, 0], e[:, 1])
+    if log_range is None:
+        ax_e.plot(t, e[:, 0], color=_EX_COLOR, lw=0.9, label="$e_x$")
+        ax_e.plot(t, e[:, 1], color=_EZ_COLOR, lw=0.9, label="$e_z$")
+        ax_e.plot(t, norm, color=_NORM_COLOR, lw=1.3, label="$|e|$")
+    else:  # values below the axis are drawn at its floor (zero has no logarithm)
+        ax_e.plot(t, np.maximum(norm, log_range[0]), color=_NORM_COLOR, lw=1.2, label="$|e|$")
+        if np.isfinite(rms) and rms > 0:
+            ax_e.axhline(rms, color=_EX_COLOR, lw=1.0, ls="--", label="RMS $|e|$")
     current = run.force / FORCE_CONSTANT
     for i in range(current.shape[1]):
         ax_i.plot(t, current[:, i], color=_DRIVE_COLORS[i % 3], lw=1.0, label=f"drive {i + 1}")
@@ -134,46 +166,53 @@ def _draw_column(ax_e, ax_i, run: ControllerRun, limit: float | None, t_end: flo
         for sign in (1, -1):
             ax_i.axhline(sign * limit, color="#888888", lw=0.8, ls="--")
         ax_i.text(t[0], limit, f" ±{limit:g} A limit", va="bottom", ha="left", fontsize=7, color="#666666")
-    _mark_events(ax_e, ax_i, run.events, t_end)
     if run.status != "ok":
         for ax in (ax_e, ax_i):
             ax.axvline(t[-1], color="#b00000", lw=1.0, ls="--")
-    if not share_err:
-        ax_e.text(0.99, 0.02, "own scale", transform=ax_e.transAxes, ha="right", va="bottom", fontsize=7,
-                  color="#666666")
 
 
 def _mark_events(ax_e, ax_i, events: list[tuple[float, str]], t_end: float) -> None:
-    """Dotted vertical lines at the events, the first ``_MAX_EVENT_LABELS`` labelled on the error axes."""
-    for n, (te, text) in enumerate(events):
+    """Dotted vertical lines at the events, a number per group (``event_groups``) at the top of the
+    error panel, and the list of the events with their times under the column."""
+    lines = []
+    for n, (t_mark, group) in enumerate(event_groups(events, t_end), start=1):
         for ax in (ax_e, ax_i):
-            ax.axvline(te, color="#555555", lw=0.8, ls=":")
-        if n < _MAX_EVENT_LABELS:
-            short = text if len(text) <= 28 else text[:27] + "…"
-            late = te > 0.85 * t_end  # put the label left of a line near the end
-            ax_e.annotate(short, xy=(te, 1.0), xycoords=("data", "axes fraction"),
-                          xytext=(-2 if late else 2, -2), textcoords="offset points",
-                          ha="right", va="bottom" if late else "top", fontsize=7,
-                          color="#555555", rotation=90, rotation_mode="anchor")
+            ax.axvline(t_mark, color="#555555", lw=0.8, ls=":")
+        ax_e.annotate(str(n), xy=(t_mark, 1.0), xycoords=("data", "axes fraction"), xytext=(0, -1),
+                      textcoords="offset points", ha="center", va="top", fontsize=7, color="#333333",
+                      bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "#888888", "lw": 0.6})
+        for te, text in group:
+            lines.append(f"{n}  t = {te:.3f} s  {text}")
+    if not lines:
+        ax_i.set_xlabel("time [s]")
+        return
+    if len(lines) > _MAX_EVENT_LINES:
+        lines = lines[: _MAX_EVENT_LINES - 1] + [f"… and {len(lines) - _MAX_EVENT_LINES + 1} more (run.rrd, events)"]
+    wrapped = [textwrap.fill(line, 62, subsequent_indent="      ") for line in lines]
+    ax_i.set_xlabel("time [s]\n\n" + "\n".join(wrapped))
+    ax_i.xaxis.label.set_multialignment("left")
+    ax_i.xaxis.label.set_fontsize(7)
 
 
-def _label_axes(axes: np.ndarray, share_err: bool, t_end: float) -> None:
-    """Axis labels, zero lines, the time range and the legends right of the last column."""
-    ncol = axes.shape[1]
-    for j in range(ncol):
-        axes[1, j].set_xlabel("time [s]")
-        axes[0, j].axhline(0.0, color="#999999", lw=0.6)
+def _label_axes(axes: np.ndarray, log_range: tuple[float, float] | None, t_end: float) -> None:
+    """Axis labels and scales, zero lines, the time range and the legends right of the last column."""
+    for j in range(axes.shape[1]):
+        if log_range is None:
+            axes[0, j].axhline(0.0, color="#999999", lw=0.6)
         axes[1, j].axhline(0.0, color="#999999", lw=0.6)
-        if j > 0 and share_err:
-            axes[0, j].tick_params(labelleft=False)
         if j > 0:
-            axes[1, j].tick_params(labelleft=False)
+            for row in (0, 1):
+                axes[row, j].tick_params(labelleft=False)
     axes[0, 0].set_xlim(0.0, t_end)
-    axes[0, 0].set_ylabel("control error [mm]")
+    if log_range is None:
+        axes[0, 0].set_ylabel("tracking error [mm]")
+    else:
+        axes[0, 0].set_yscale("log")
+        axes[0, 0].set_ylim(*log_range)
+        axes[0, 0].set_ylabel("tracking error |e| [mm], log scale")
+        axes[0, 0].text(0.99, 0.02, f"below {log_range[0]:.2g} mm drawn at the axis", transform=axes[0, 0].transAxes,
+                        ha="right", va="bottom", fontsize=7, color="#666666")
     axes[1, 0].set_ylabel("drive current [A]")
-    if not share_err:
-        for j in range(1, ncol):
-            axes[0, j].set_ylabel("control error [mm]")
     for row in (0, 1):
         handles, labels = axes[row, 0].get_legend_handles_labels()
         if handles:
