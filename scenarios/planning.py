@@ -1,8 +1,10 @@
 """``sliding-star plan``: design a scenario's reference only, save it and record it.
 
 The folder gets ``trajectory.csv`` and ``trajectory.npz`` (``planners.Trajectory.save``; a
-scenario can run them again with ``planner = "file"``) and ``plan.rrd``, a recording of the
-reference alone (path, and its position, velocity and acceleration over time).
+scenario can run them again with ``planner = "file"``), ``plan.png`` (the path, the speed, the
+acceleration and the nominal drive forces over time, like the paper's Figures 2, 4 and 6) and
+``plan.rrd``, the same in a Rerun recording. The drive forces are the designed ones of a dynamic
+design, else the inverse dynamics (5)-(6) of the nominal model along the reference.
 """
 
 from __future__ import annotations
@@ -13,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from planners import effort
+from planners import effort, inverse_dynamics
 from scenarios import recording, references, runner
 from scenarios.config import Scenario
-from scenarios.runlog import RunResult
+from scenarios.plan_figure import write_plan_figure
 from sliding_star.kinematics import Geometry
 
 
@@ -43,17 +45,19 @@ def plan(scn: Scenario, out: Path | None = None) -> PlanOutput:
     traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
     if out is None:
         out = Path(scn.output["dir"]) / f"{scn.name}-plan-{time.strftime('%Y%m%d-%H%M%S')}"
+    drive_force = traj.drive_force if traj.drive_force is not None else inverse_dynamics(nominal, traj)[1]
+    geometry = Geometry.from_model(plant_model)
+    title = f"{scn.name} — planned reference ({scn.reference['planner']}), Ts = {ts * 1e3:g} ms"
     with runner.staged_folder(out) as tmp:
         traj.save(tmp / "trajectory.csv")
         traj.save(tmp / "trajectory.npz")
-        result = RunResult(scenario=f"{scn.name}-plan", seed=scn.seed, ts=ts,
-                           geometry=Geometry.from_model(plant_model), reference_t=traj.t.copy(),
-                           reference_position=traj.position[:, :2].copy(), runs=[])
-        recording.write_recording(result, tmp / "plan.rrd", include_timing=False)
+        write_plan_figure(traj, drive_force, geometry.force_limit, title, tmp / "plan.png")
+        recording.write_plan_recording(f"{scn.name}-plan", scn.seed, traj, drive_force, geometry, tmp / "plan.rrd")
     speed = np.linalg.norm(traj.velocity, axis=1)
     acc = np.linalg.norm(traj.acceleration, axis=1)
     summary = (f"{len(traj)} samples, {traj.duration:.3f} s, peak speed {speed.max():.3f} m/s, "
                f"peak acceleration {acc.max():.2f} m/s^2")
+    summary += f", peak drive force {float(np.max(np.abs(drive_force))):.1f} N"
     if traj.force is not None:
         summary += f", effort {effort(traj.force, ts):.3f} N^2 s"
     return PlanOutput(folder=out, files=sorted(out.iterdir()), summary=summary)

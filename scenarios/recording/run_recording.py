@@ -36,6 +36,7 @@ __all__ = [
     "CONTROLLERS",
     "CONTROLLER_COLORS",
     "DRIVE_COLORS",
+    "ERROR_MM",
     "GUIDES",
     "REFERENCE_PATH",
     "REFERENCE_POINT",
@@ -62,6 +63,8 @@ REFERENCE_POINT = "/robot/reference/point"
 SUMMARY = "/summary"
 #: Root of the per-controller entity trees, ``/controllers/{label}/...``.
 CONTROLLERS = "/controllers"
+#: Per-controller subtree of the tracking error in mm (``x``, ``z``, ``norm``) that the plots show.
+ERROR_MM = "error_mm"
 
 # Colours (RGB). Controllers follow matplotlib's tab10, drives Dark2 (as in the figure).
 CONTROLLER_COLORS = [
@@ -75,6 +78,7 @@ CONTROLLER_COLORS = [
     (127, 127, 127),
 ]
 DRIVE_COLORS = [(27, 158, 119), (217, 95, 2), (117, 112, 179)]
+_EX_COLOR, _EZ_COLOR = (95, 95, 95), (175, 175, 175)  # error components: greys beside the controller colour
 _GUIDE_COLOR = (110, 110, 110)
 _REFERENCE_COLOR = (20, 20, 20)
 _DRIVES = ("drive 1", "drive 2", "drive 3")
@@ -84,6 +88,8 @@ _GUIDE_RADIUS = 0.006
 _ARM_RADIUS = 0.005
 _PATH_RADIUS = 0.0015
 _PLATFORM_RADIUS = 0.015
+# The reference point in UI points (a negative radius in Rerun): the same size at any zoom.
+_REFERENCE_POINT_UI_RADIUS = -5.0
 _CARRIAGE_HALF_SIZES = (0.04, 0.018, 0.022)  # along the guide, across the plane (y), normal
 
 
@@ -172,7 +178,7 @@ def _log_geometry(w: _Writer, result: RunResult) -> None:
                             labels="reference", show_labels=False),
         )
     if ref.shape[0] >= 1:
-        w.static(REFERENCE_POINT, rr.Points3D.from_fields(radii=_PLATFORM_RADIUS * 0.5,
+        w.static(REFERENCE_POINT, rr.Points3D.from_fields(radii=_REFERENCE_POINT_UI_RADIUS,
                                                           colors=_REFERENCE_COLOR))
         w.columns(
             REFERENCE_POINT,
@@ -216,11 +222,15 @@ def _log_controller(w: _Writer, result: RunResult, run: ControllerRun, color, in
 
     # --- time series ---------------------------------------------------------------------------
     err = run.error
+    norm = np.hypot(err[:, 0], err[:, 1])
     w.scalars(controller_path(label, "error", "x"), idx, err[:, 0], f"{label} e_x", [color])
     w.scalars(controller_path(label, "error", "z"), idx, err[:, 1], f"{label} e_z", [color])
-    w.scalars(controller_path(label, "error", "norm"), idx, np.hypot(err[:, 0], err[:, 1]),
-              f"{label} |e|", [color])
-    names = [f"{label} {d}" for d in _DRIVES]
+    w.scalars(controller_path(label, "error", "norm"), idx, norm, f"{label} |e|", [color])
+    # The same errors in mm for the plots (Rerun's plots have no unit scaling).
+    w.scalars(controller_path(label, ERROR_MM, "x"), idx, err[:, 0] * 1e3, "e_x", [_EX_COLOR], widths=1.0)
+    w.scalars(controller_path(label, ERROR_MM, "z"), idx, err[:, 1] * 1e3, "e_z", [_EZ_COLOR], widths=1.0)
+    w.scalars(controller_path(label, ERROR_MM, "norm"), idx, norm * 1e3, label, [color], widths=2.0)
+    names = list(_DRIVES)
     w.scalars(controller_path(label, "force"), idx, run.force, names, DRIVE_COLORS)
     w.scalars(controller_path(label, "force_command"), idx, run.force_command,
               [f"{n} (command)" for n in names], DRIVE_COLORS, widths=1.0)
@@ -275,20 +285,25 @@ def _summary(result: RunResult) -> str:
 
 
 def _blueprint(result: RunResult, include_timing: bool) -> rrb.Blueprint:
+    """The default layout: the robot and the events on the left; on the right the tracking errors
+    (per controller, each on its own scale, in mm), the drive currents per controller and tabs with
+    the other series. Titles are short enough for a 1600-pixel-wide window."""
     labels = [run.label for run in result.runs if run.steps > 0]
     linked = rrb.TimeAxis(link="LinkToGlobal")
 
-    def series(name: str, leaf: str, *, legend=True) -> rrb.TimeSeriesView:
-        return rrb.TimeSeriesView(
-            name=name,
-            origin=CONTROLLERS,
-            contents=[controller_path(lab, leaf) for lab in labels] or "$origin/**",
-            axis_x=linked,
-            plot_legend=rrb.PlotLegend(corner="RightTop", visible=legend),
-        )
+    def series(name: str, leaf: str) -> rrb.TimeSeriesView:
+        return rrb.TimeSeriesView(name=name, origin=CONTROLLERS, axis_x=linked,
+                                  contents=[controller_path(lab, leaf) for lab in labels] or "$origin/**",
+                                  plot_legend=rrb.PlotLegend(corner="RightTop"))
+
+    def per_controller(leaf: str, parts: tuple[str, ...]) -> list[rrb.TimeSeriesView]:
+        return [rrb.TimeSeriesView(name=lab, origin=controller_path(lab, leaf), axis_x=linked,
+                                   contents=[controller_path(lab, leaf, *filter(None, p.split("/"))) for p in parts],
+                                   plot_legend=rrb.PlotLegend(corner="RightTop", visible=i == len(labels) - 1))
+                for i, lab in enumerate(labels)]
 
     robot = rrb.Spatial3DView(
-        name="Robot (x–z plane, z up) [m]",
+        name="Robot, x–z plane [m]",
         origin="/",
         contents=["/robot/**"] + [controller_path(lab, "robot", "**") for lab in labels],
         line_grid=rrb.LineGrid3D(visible=True, spacing=0.1, plane=rr.components.Plane3D.ZX),
@@ -297,24 +312,19 @@ def _blueprint(result: RunResult, include_timing: bool) -> rrb.Blueprint:
             eye_up=(0.0, 0.0, 1.0)),
     )
     errors = rrb.Tabs(
-        series("Tracking error |w − y| [m]", "error/norm"),
-        rrb.TimeSeriesView(
-            name="Error components e_x, e_z [m]",
-            origin=CONTROLLERS,
-            contents=[controller_path(lab, "error", c) for lab in labels for c in ("x", "z")]
-            or "$origin/**",
-            axis_x=linked,
-        ),
+        rrb.Horizontal(*per_controller(ERROR_MM, ("norm", "x", "z")), name="Error per controller [mm]")
+        if labels else series("Error [mm]", f"{ERROR_MM}/norm"),
+        series("|e| all [mm]", f"{ERROR_MM}/norm"),
+        active_tab=0,
     )
-    currents = rrb.Horizontal(*[
-        rrb.TimeSeriesView(name=f"Currents {lab} [A]", origin=controller_path(lab, "current"),
-                           axis_x=linked)
-        for lab in labels
-    ]) if labels else rrb.TimeSeriesView(name="Currents [A]", origin=CONTROLLERS)
+    currents = rrb.Tabs(
+        rrb.Horizontal(*per_controller("current", ("",)), name="Drive currents [A]")
+        if labels else rrb.TimeSeriesView(name="Drive currents [A]", origin=CONTROLLERS),
+    )
     extra = [series("Internal force [N]", "internal_force")]
     if include_timing:
-        extra.append(series("Controller time per step [s]", "controller_time"))
-    extra.append(series("Loop-closure violation [m]", "loop_violation"))
+        extra.append(series("Control time [s]", "controller_time"))
+    extra.append(series("Loop closure [m]", "loop_violation"))
     extra.append(rrb.TextDocumentView(name="Summary", origin=SUMMARY))
     lower = rrb.Tabs(*extra, active_tab=0)
     right = rrb.Vertical(errors, currents, lower, row_shares=[1.0, 1.0, 1.0])
@@ -322,8 +332,9 @@ def _blueprint(result: RunResult, include_timing: bool) -> rrb.Blueprint:
                         row_shares=[4.0, 1.0])
     return rrb.Blueprint(
         rrb.Horizontal(left, right, column_shares=[2.0, 3.0]),
-        rrb.TimePanel(timeline=TIMELINE_TIME, expanded=True),
-        collapse_panels=False,
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline=TIMELINE_TIME, state="collapsed"),
     )
 
 

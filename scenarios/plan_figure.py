@@ -1,0 +1,114 @@
+"""The PNG figure of a planned reference (``sliding-star plan``), after the paper's Figures 2, 4 and 6.
+
+Left: the path in the x–z plane (equal scales), with the start, the end, the direction of motion
+and a dot every ``TIME_MARK`` seconds (dense dots: slow, sparse: fast). Right, over time: the
+speed |v| with v_x and v_z [m/s], the acceleration |a| with a_x and a_z [m/s²] and the nominal
+drive forces u_1..u_3 [N] (the designed forces of a dynamic design, else the inverse dynamics
+(5)–(6) of the nominal model), with the drive limits when a force comes near them.
+
+Drawn with matplotlib's Agg canvas (no display, no pyplot state); the same plan gives the same file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib as mpl
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from planners.trajectory import Trajectory
+
+__all__ = ["TIME_MARK", "build_plan_figure", "write_plan_figure"]
+
+#: Interval [s] of the time dots along the path.
+TIME_MARK = 0.1
+
+_DRIVE_COLORS = ["#1b9e77", "#d95f02", "#7570b3"]  # as in the run figure and the recording
+_X_COLOR, _Z_COLOR, _NORM_COLOR = "#4c72b0", "#dd8452", "#222222"
+_STYLE = {
+    "font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8, "xtick.labelsize": 8,
+    "ytick.labelsize": 8, "axes.grid": True, "grid.alpha": 0.35, "grid.linewidth": 0.6,
+    "axes.spines.top": False, "axes.spines.right": False,
+}
+
+
+def write_plan_figure(traj: Trajectory, drive_force: np.ndarray, force_limit: np.ndarray, title: str,
+                      path: Path) -> None:
+    """Write the figure of a planned reference as a PNG at ``path``.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        A planar reference (position (n, 2) [m], velocity [m/s], acceleration [m/s²]).
+    drive_force : ndarray, shape (n, 3)
+        Nominal drive forces [N] along the reference.
+    force_limit : ndarray, shape (3,)
+        Drive force limits [N].
+    title : str
+        The figure's title.
+    path : Path
+        The PNG file to write (overwritten).
+    """
+    with mpl.rc_context(_STYLE):
+        fig = build_plan_figure(traj, drive_force, force_limit, title)
+        fig.savefig(Path(path), format="png", metadata={"Software": None})
+
+
+def build_plan_figure(traj: Trajectory, drive_force: np.ndarray, force_limit: np.ndarray, title: str) -> Figure:
+    """The figure of :func:`write_plan_figure` (a matplotlib ``Figure`` on an Agg canvas)."""
+    with mpl.rc_context(_STYLE):
+        fig = Figure(figsize=(11.0, 6.4), dpi=130, layout="constrained")
+        FigureCanvasAgg(fig)
+        grid = fig.add_gridspec(3, 2, width_ratios=[1.0, 1.25])
+        ax_path = fig.add_subplot(grid[:, 0])
+        ax_v = fig.add_subplot(grid[0, 1])
+        ax_a = fig.add_subplot(grid[1, 1], sharex=ax_v)
+        ax_u = fig.add_subplot(grid[2, 1], sharex=ax_v)
+        _draw_path(ax_path, traj)
+        t = traj.t
+        for ax, values, name, unit in ((ax_v, traj.velocity, "v", "m/s"), (ax_a, traj.acceleration, "a", "m/s²")):
+            ax.plot(t, values[:, 0], color=_X_COLOR, lw=0.9, label=f"${name}_x$")
+            ax.plot(t, values[:, 1], color=_Z_COLOR, lw=0.9, label=f"${name}_z$")
+            ax.plot(t, np.linalg.norm(values[:, :2], axis=1), color=_NORM_COLOR, lw=1.3, label=f"$|{name}|$")
+            ax.set_ylabel(f"{'velocity' if name == 'v' else 'acceleration'} [{unit}]")
+            ax.axhline(0.0, color="#999999", lw=0.6)
+            ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
+            ax.tick_params(labelbottom=False)
+        for i in range(drive_force.shape[1]):
+            ax_u.plot(t, drive_force[:, i], color=_DRIVE_COLORS[i % 3], lw=1.0, label=f"$u_{i + 1}$")
+        peak = float(np.max(np.abs(drive_force))) if drive_force.size else 0.0
+        limit = float(np.min(force_limit))
+        if peak > 0.6 * limit:
+            for sign in (1, -1):
+                ax_u.axhline(sign * limit, color="#888888", lw=0.8, ls="--")
+            ax_u.text(t[0], limit, f" ±{limit:g} N limit", va="bottom", ha="left", fontsize=7, color="#666666")
+        ax_u.axhline(0.0, color="#999999", lw=0.6)
+        ax_u.set_ylabel("drive force [N]")
+        ax_u.set_xlabel("time [s]")
+        ax_u.set_xlim(float(t[0]), float(t[-1]))
+        ax_u.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
+        fig.suptitle(title, fontsize=11)
+    return fig
+
+
+def _draw_path(ax, traj: Trajectory) -> None:
+    """The path in the x–z plane [mm]: line, time dots, start, end and the direction at the start."""
+    p = traj.position[:, :2] * 1e3
+    every = max(1, int(round(TIME_MARK / traj.ts)))
+    ax.plot(p[:, 0], p[:, 1], color=_NORM_COLOR, lw=1.2, zorder=2)
+    ax.plot(p[::every, 0], p[::every, 1], ls="none", marker="o", ms=2.5, color="#4c72b0", zorder=3,
+            label=f"every {TIME_MARK:g} s")
+    ax.plot(*p[0], marker="o", ms=8, mfc="white", mec="#1a7f37", mew=2, ls="none", zorder=4, label="start")
+    ax.plot(*p[-1], marker="s", ms=7, mfc="#b00000", mec="#b00000", ls="none", zorder=4, label="end")
+    moved = np.nonzero(np.linalg.norm(p - p[0], axis=1) > 0.04 * max(1e-9, float(np.ptp(p, axis=0).max())))[0]
+    if moved.size:  # an arrow from the start along the first stretch of the path
+        k = int(moved[0])
+        ax.annotate("", xy=tuple(p[k]), xytext=tuple(p[0]), zorder=5,
+                    arrowprops={"arrowstyle": "-|>", "color": "#1a7f37", "lw": 1.5})
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("z [mm] (up)")
+    ax.set_title(f"path: {traj.duration:.3f} s, peak speed {float(np.max(np.linalg.norm(traj.velocity[:, :2], axis=1))):.3f} m/s")
+    ax.legend(loc="best", frameon=True, framealpha=0.85)
