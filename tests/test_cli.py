@@ -2,16 +2,25 @@
 
 from __future__ import annotations
 
+import argparse
+import csv
+import io
 import json
 import os
+import socket
 import subprocess
 import sys
+import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun.chunk as rrc
 
+from planners.trajectory import Trajectory
 from scenarios import cli, config, recording
+from scenarios.recording import viewer
 
 SCENARIOS = config.SCENARIO_DIR
 RERUN = str(Path(sys.executable).with_name("rerun"))
@@ -81,9 +90,117 @@ def test_same_seed_gives_equal_recordings(tmp_path, capsys):
 def test_run_prints_the_comparison_table(tmp_path, capsys):
     code, out, err = run_cli(["run", "gravity_hold", "--out", str(tmp_path / "g")], capsys)
     assert code == 0, err
-    assert "RMS err [mm]" in out and "gravity" in out and "run folder:" in out
+    assert "RMS err" in out and "[mm]" in out and "gravity" in out and "run folder:" in out
     assert "replay: sliding-star replay" in out
     assert "% of the loops" in out  # the logging overhead is reported (measured in benchmarks/)
+
+
+def _table_lines(out: str) -> list[str]:
+    lines = out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("controller"))
+    end = next(i for i in range(start, len(lines)) if not lines[i].strip())
+    return lines[start:end]
+
+
+def test_default_table_fits_100_columns_and_wide_shows_every_metric(tmp_path, capsys):
+    """The default table of the default scenario (labels up to 15 characters) is at most 100
+    characters wide; --wide adds the columns left out (copper loss, loop closure, p99 time)."""
+    code, out, err = run_cli(["run", "--duration", "0.2", "--out", str(tmp_path / "n")], capsys)
+    assert code == 0, err
+    narrow = _table_lines(out)
+    assert len(narrow) == 3 + 3  # header, units, rule, three controllers
+    assert max(len(line) for line in narrow) <= 100, narrow
+    code, out, err = run_cli(["run", "--duration", "0.2", "--wide", "--out", str(tmp_path / "w")], capsys)
+    assert code == 0, err
+    wide = _table_lines(out)
+    assert "Cu loss" in wide[0] and "loop viol" in wide[0] and "ctrl p99" in wide[0]
+    assert "Cu loss" not in narrow[0]
+
+
+def test_run_format_json_and_csv_put_only_data_on_stdout(tmp_path, capsys):
+    """--format json prints metrics.json itself and nothing else on stdout; --format csv one row per
+    controller whose numbers read back to the metrics exactly; the messages go to stderr."""
+    code, out, err = run_cli(["run", "offset_free", "--duration", "0.2", "--format", "json", "--out",
+                              str(tmp_path / "j")], capsys)
+    assert code == 0, err
+    assert json.loads(out) == json.loads((tmp_path / "j" / "metrics.json").read_text())
+    assert "run folder:" in err and "scenario offset_free" in err
+    code, out, err = run_cli(["run", "offset_free", "--duration", "0.2", "--format", "csv", "--out",
+                              str(tmp_path / "c")], capsys)
+    assert code == 0, err
+    rows = list(csv.DictReader(io.StringIO(out)))
+    metrics = json.loads((tmp_path / "c" / "metrics.json").read_text())["controllers"]
+    assert [r["controller"] for r in rows] == list(metrics)
+    for row in rows:
+        m = metrics[row["controller"]]
+        assert int(row["steps"]) == m["steps"] == 100 and row["status"] == m["status"]
+        for key in ("rms_error_mm", "max_error_mm", "copper_loss_J", "real_time_factor"):
+            assert float(row[key]) == m[key]
+    assert "run folder:" in err
+
+
+def test_bare_call_prints_the_usage(capsys):
+    code, out, _ = run_cli([], capsys)
+    assert code == 0
+    assert out.startswith("usage: sliding-star") and "run" in out and "replay" in out
+
+
+def test_every_command_has_a_description_examples_and_help_texts():
+    parser = cli.build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(sub.choices) >= {"run", "sweep", "list", "plan", "replay"}
+    for name, p in sub.choices.items():
+        assert p.description and len(p.description) > 40, name
+        assert p.epilog and p.epilog.startswith("example"), name
+        for action in p._actions:
+            assert action.help, (name, action.dest)
+
+
+def test_live_needs_a_display_and_connect_a_valid_address(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    for args, expected in ((["--live"], "--connect"), (["--connect", "localhost"], "expected a port or a URL"),
+                           (["--connect", "70000"], "1..65535")):
+        code, _, err = run_cli(["run", "gravity_hold", "--out", str(tmp_path / "x"), *args], capsys)
+        assert code == 2 and expected in err and err.count("\n") == 1, err
+        assert not (tmp_path / "x").exists()
+    assert viewer.viewer_url("9876") == "rerun+http://127.0.0.1:9876/proxy"
+    assert viewer.viewer_url("rerun+http://10.0.0.2:9000/proxy") == "rerun+http://10.0.0.2:9000/proxy"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_connect_streams_the_recording_to_a_running_server(tmp_path, capsys):
+    """A Rerun gRPC server (``rerun --serve-grpc --save``) started here receives, through
+    --connect, every entity of the run's recording and the whole error series."""
+    port, saved = _free_port(), tmp_path / "received.rrd"
+    server = subprocess.Popen([RERUN, "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port), "--save",
+                               str(saved)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        for _ in range(100):  # until it listens
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.1)
+        out = tmp_path / "run"
+        code, _, err = run_cli(["run", "gravity_hold", "--duration", "0.2", "--connect", str(port), "--out", str(out),
+                                "--quiet"], capsys)
+        assert code == 0, err
+    finally:
+        server.terminate()
+        server.wait(timeout=20)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a streamed file has no footer; read it chunk by chunk
+        chunks = rrc.RrdReader(saved).stream().to_chunks()
+    received = {c.entity_path for c in chunks}
+    assert received >= set(recording.entity_paths(out / "run.rrd"))
+    norm = recording.controller_path("gravity", "error", "norm")
+    assert sum(c.num_rows for c in chunks if c.entity_path == norm and not c.is_static) == 100
 
 
 def test_controller_subset_and_duration(tmp_path, capsys):
@@ -101,7 +218,7 @@ def test_resolved_scenario_outside_the_bmp_runs_again_to_the_same_metrics(tmp_pa
     readers refuse) reads back unchanged, and the file runs again to identical metrics."""
     description = "Payload 🤖 on friction 𝜇, 0.5 kg"
     text = (SCENARIOS / "offset_free.toml").read_text(encoding="utf-8")
-    original = 'description = "Friction and an unknown 0.5 kg payload'
+    original = 'description = "Stiction and an unknown 0.5 kg payload'
     assert original in text
     scn = tmp_path / "emoji.toml"
     scn.write_text(text.replace(original, f'description = "{description}'), encoding="utf-8")
@@ -209,7 +326,19 @@ def test_list_and_plan(tmp_path, capsys):
     plan_dir = tmp_path / "plan"
     code, out, err = run_cli(["plan", "curve_based_planning", "--out", str(plan_dir)], capsys)
     assert code == 0, err
-    assert sorted(p.name for p in plan_dir.iterdir()) == ["plan.rrd", "trajectory.csv", "trajectory.npz"]
+    assert sorted(p.name for p in plan_dir.iterdir()) == ["plan.png", "plan.rrd", "trajectory.csv", "trajectory.npz"]
+    assert (plan_dir / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # plan.rrd holds the saved trajectory's speed, acceleration and designed drive forces exactly.
+    traj = Trajectory.load(plan_dir / "trajectory.npz")
+    rrd = plan_dir / "plan.rrd"
+    t, speed = recording.read_scalar_series(rrd, recording.PLAN_SPEED)
+    np.testing.assert_allclose(t, traj.t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(speed, np.linalg.norm(traj.velocity, axis=1), rtol=0, atol=1e-15)
+    _, acc = recording.read_scalar_series(rrd, recording.PLAN_ACCELERATION)
+    np.testing.assert_array_equal(acc, traj.acceleration)
+    _, force = recording.read_scalar_series(rrd, recording.PLAN_DRIVE_FORCE)
+    np.testing.assert_array_equal(force, traj.drive_force)
+    assert recording.REFERENCE_PATH in recording.entity_paths(rrd)
     # The saved plan runs again as a reference from a file.
     scn = tmp_path / "again.toml"
     scn.write_text(f'[reference]\nplanner = "file"\nfile = "{plan_dir / "trajectory.npz"}"\n'
@@ -224,6 +353,15 @@ def test_replay_command(default_run, capsys):
     assert out.strip().endswith(f"{default_run / 'run.rrd'} --serve-web")
     code, _, err = run_cli(["replay", str(default_run / "nothing")], capsys)
     assert code == 2 and "no recording found" in err
+
+
+def test_replay_without_a_display_points_to_web(default_run, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    code, out, err = run_cli(["replay", str(default_run)], capsys)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and f"sliding-star replay {default_run} --web" in err
 
 
 def test_python_dash_m_scenarios_help():

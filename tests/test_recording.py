@@ -107,6 +107,22 @@ def test_rms_error_from_logged_samples(result, rrd):
         np.testing.assert_array_equal(ex, e[:, 0])
 
 
+def test_errors_in_mm_and_a_reference_point_of_fixed_screen_size(result, rrd):
+    """The plotted errors are 1000 times the SI ones (to rounding of the product), and the
+    reference point's radius is negative: UI points, the same size at any zoom."""
+    for run in result.runs:
+        for part in ("x", "z", "norm"):
+            _, si = rec.read_scalar_series(rrd, rec.controller_path(run.label, "error", part))
+            _, mm = rec.read_scalar_series(rrd, rec.controller_path(run.label, rec.ERROR_MM, part))
+            np.testing.assert_allclose(mm, 1e3 * si, rtol=1e-15, atol=0)
+    radii = []
+    for chunk in rrc.RrdReader(rrd).store().stream().filter(content=rec.REFERENCE_POINT).to_chunks():
+        batch = chunk.to_record_batch()
+        if chunk.is_static and "Points3D:radii" in batch.schema.names:
+            radii += batch.column(batch.schema.names.index("Points3D:radii")).flatten().to_pylist()
+    assert radii and all(r < 0 for r in radii), radii
+
+
 def test_drive_series_read_back(result, rrd):
     run = result.runs[1]
     steps, current = rec.read_scalar_series(rrd, rec.controller_path(run.label, "current"),
