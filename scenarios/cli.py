@@ -213,9 +213,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="table (default); json: metrics.json on stdout; csv: one row per controller on stdout "
                    "(messages then go to stderr)")
     p.add_argument("--wide", action="store_true", help="the table with every metric (wider than 100 columns)")
-    p.add_argument("--live", action="store_true", help="also stream the recording to a spawned Rerun viewer")
-    p.add_argument("--connect", metavar="ADDR", help="also stream the recording to a running Rerun viewer or "
-                   "server: a port (rerun+http://127.0.0.1:PORT/proxy) or a rerun+http:// URL")
+    viewer_group = p.add_mutually_exclusive_group()
+    viewer_group.add_argument("--live", action="store_true", help="also stream the recording to a spawned Rerun viewer")
+    viewer_group.add_argument("--connect", metavar="ADDR", help="also stream the recording to a running Rerun viewer "
+                              "or server: a port (rerun+http://127.0.0.1:PORT/proxy) or a rerun+http:// URL")
     p.add_argument("--quiet", action="store_true", help=quiet_help)
     p.set_defaults(func=cmd_run)
 
