@@ -7,6 +7,7 @@ import csv
 import io
 import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -179,8 +180,10 @@ def test_connect_streams_the_recording_to_a_running_server(tmp_path, capsys):
     """A Rerun gRPC server (``rerun --serve-grpc --save``) started here receives, through
     --connect, every entity of the run's recording and the whole error series."""
     port, saved = _free_port(), tmp_path / "received.rrd"
+    # Its own process group: the ``rerun`` script runs the viewer binary as a child, ended with it.
     server = subprocess.Popen([RERUN, "--serve-grpc", "--bind", "127.0.0.1", "--port", str(port), "--save",
-                               str(saved)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                               str(saved)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
     try:
         for _ in range(100):  # until it listens
             with socket.socket() as s:
@@ -192,7 +195,7 @@ def test_connect_streams_the_recording_to_a_running_server(tmp_path, capsys):
                                 "--quiet"], capsys)
         assert code == 0, err
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=20)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a streamed file has no footer; read it chunk by chunk
