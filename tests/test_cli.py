@@ -4,13 +4,17 @@ from __future__ import annotations
 
 import argparse
 import csv
+import fcntl
 import io
 import json
 import os
+import pty
 import signal
 import socket
+import struct
 import subprocess
 import sys
+import termios
 import time
 import warnings
 from pathlib import Path
@@ -379,3 +383,38 @@ def test_every_shipped_scenario_loads_and_the_docs_are_current():
         assert scn.description, name
     docs = Path(__file__).resolve().parent.parent / "docs" / "scenarios.md"
     assert docs.read_text() == config.schema_markdown(), "regenerate: python -m scenarios.config > docs/scenarios.md"
+
+
+def _run_in_pty(args: list[str]) -> str:
+    """Run the console script with stdout and stderr on a pseudo-terminal (100 columns); its output."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 100, 0, 0))
+    exe = Path(sys.executable).with_name("sliding-star")
+    proc = subprocess.Popen([str(exe), *args], stdin=slave, stdout=slave, stderr=slave, close_fds=True)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # the terminal closed with the process
+            break
+        if not chunk:
+            break
+        chunks.append(chunk)
+    os.close(master)
+    assert proc.wait(timeout=120) == 0
+    return b"".join(chunks).decode("utf-8", errors="replace")
+
+
+def test_progress_bar_on_a_terminal_only(tmp_path):
+    """On a terminal each controller gets a bar with its count, elapsed time and time left; with
+    stdout and stderr redirected there is no bar and no carriage return anywhere."""
+    shown = _run_in_pty(["run", "offset_free", "--duration", "0.2", "--out", str(tmp_path / "tty")])
+    for label in ("gpc-incremental", "gpc-full"):
+        assert any(label in line and "100/100" in line and "elapsed" in line and "left" in line
+                   for line in shown.replace("\r", "\n").splitlines()), shown
+    exe = Path(sys.executable).with_name("sliding-star")
+    proc = subprocess.run([str(exe), "run", "offset_free", "--duration", "0.2", "--out", str(tmp_path / "pipe")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "\r" not in proc.stdout + proc.stderr and "elapsed" not in proc.stderr
