@@ -1,0 +1,239 @@
+/* One GPC step (GPC.step) and the GPC type.
+ * Part of sliding_star._kernels: included once by _kernels.c, after the parts before it. */
+/* The inputs of one step, parsed from GPC.step's arguments. */
+typedef struct {
+    double y[2], p[2], pp[2]; /* y(k), y(k-1), y(k-2) [m] */
+    double mask[3];           /* 1: drive in use, 0: failed */
+    int masked;
+    double *action_out;       /* u(k-1) of the incremental GPC, updated in place (or NULL) */
+    const double *past;       /* (past_rows, nu) inputs designed since a delayed reading, or NULL */
+    int past_rows;
+} StepInput;
+
+/* The reference window w (N, 2), any strides, into self->wbuf; 0 or -1 with an error set. */
+static int read_window(GPCObject *self, PyObject *wobj) {
+    const int n = self->n;
+    if (!PyArray_Check(wobj) || PyArray_TYPE((PyArrayObject *)wobj) != NPY_DOUBLE ||
+        PyArray_NDIM((PyArrayObject *)wobj) != 2 || PyArray_DIM((PyArrayObject *)wobj, 0) != n ||
+        PyArray_DIM((PyArrayObject *)wobj, 1) != 2) {
+        PyErr_Format(PyExc_TypeError, "w must be a float64 array of shape (%d, 2)", n);
+        return -1;
+    }
+    PyArrayObject *wa = (PyArrayObject *)wobj;
+    const char *base = PyArray_BYTES(wa);
+    const npy_intp s0 = PyArray_STRIDE(wa, 0), s1 = PyArray_STRIDE(wa, 1);
+    for (int j = 0; j < n; j++) {
+        self->wbuf[2 * j] = *(const double *)(base + j * s0);
+        self->wbuf[2 * j + 1] = *(const double *)(base + j * s0 + s1);
+    }
+    return 0;
+}
+
+/* GPC.step's arguments (y, p, pp, w, action[, past[, mask]]) into `in` and self->wbuf. */
+static int parse_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs, StepInput *in) {
+    if (nargs < 5 || nargs > 7) {
+        PyErr_SetString(PyExc_TypeError, "step(y, p, pp, w, action[, past[, mask]]) takes 5 to 7 arguments");
+        return -1;
+    }
+    if (GPC_check_ready(self) < 0) return -1;
+    const int nu = self->nu;
+    in->mask[0] = in->mask[1] = in->mask[2] = 1.0;
+    in->masked = nargs == 7 && args[6] != Py_None;
+    if (in->masked && read_vector(args[6], in->mask, 3, "mask") < 0) return -1;
+    if (read_vector(args[0], in->y, 2, "y") < 0 || read_vector(args[1], in->p, 2, "p") < 0 ||
+        read_vector(args[2], in->pp, 2, "pp") < 0)
+        return -1;
+    if (read_window(self, args[3]) < 0) return -1;
+    in->action_out = NULL;
+    if (self->incremental) {
+        in->action_out = contiguous_doubles(args[4], nu, "action");
+        if (in->action_out == NULL) return -1;
+    }
+    in->past = NULL;
+    in->past_rows = 0;
+    if (nargs >= 6 && args[5] != Py_None) {
+        PyObject *po = args[5];
+        if (!PyArray_Check(po) || PyArray_TYPE((PyArrayObject *)po) != NPY_DOUBLE ||
+            !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)po) || PyArray_NDIM((PyArrayObject *)po) != 2 ||
+            PyArray_DIM((PyArrayObject *)po, 1) != nu || PyArray_DIM((PyArrayObject *)po, 0) > 1000) {
+            PyErr_Format(PyExc_TypeError, "past must be a C-contiguous float64 array of shape (d, %d), d <= 1000", nu);
+            return -1;
+        }
+        in->past = (const double *)PyArray_DATA((PyArrayObject *)po);
+        in->past_rows = (int)PyArray_DIM((PyArrayObject *)po, 0);
+    }
+    return 0;
+}
+
+/* The model at y(k) and its linearization: the terms t, A2 of (7)-(9) and the input block
+ * Bg (2, nu) of B_c; 0, or -1 if y is out of reach. */
+static int linearized_model(const GPCObject *self, const StepInput *in, double v0, double v1, Terms *t,
+                            double a2[4], double bg[2][3]) {
+    if (evaluate_terms(self->model, in->y[0], in->y[1], t) != 0) return -1; /* eqs. (2)-(5) */
+    if (in->masked) /* drives lost (fault_aware): their rows of J zeroed, eqs. (4), (6) */
+        for (int i = 0; i < 3; i++) t->jq[i][0] *= in->mask[i], t->jq[i][1] *= in->mask[i];
+    double f_x[2];
+    terms_f(t, v0, v1, f_x);                          /* eq. (5) */
+    velocity_matrix_2(t, v0, v1, f_x, self->eps, a2); /* eqs. (7)-(9) */
+    if (self->nu == 2) { /* B_c = [0; g(y)], eq. (5) */
+        bg[0][0] = t->g11, bg[0][1] = t->g12, bg[1][0] = t->g12, bg[1][1] = t->g22;
+    } else { /* B_c = [0; g J^T]: drive forces beyond gravity compensation, eq. (4) */
+        for (int i = 0; i < 3; i++) {
+            bg[0][i] = t->g11 * t->jq[i][0] + t->g12 * t->jq[i][1];
+            bg[1][i] = t->g12 * t->jq[i][0] + t->g22 * t->jq[i][1];
+        }
+    }
+    return 0;
+}
+
+/* A reading d samples old: the present state (yf, d1, d) predicted by the model (10) / (14)
+ * with the inputs designed since; 0, or -1 beyond the series radius. */
+static int delayed_state(const GPCObject *self, const StepInput *in, const double a2[4], const double bg[2][3],
+                         double yf[2], double d1[2], double d[2]) {
+    double a[4][4], b[4][3], x[6];
+    if (discrete_model(self, a2, bg, a, b) != 0) return -1;
+    x[0] = yf[0], x[1] = yf[1];
+    if (self->incremental) {
+        x[2] = d1[0], x[3] = d1[1], x[4] = d[0], x[5] = d[1];
+    } else {
+        x[2] = d[0], x[3] = d[1];
+    }
+    present_state(self, a, b, in->past, in->past_rows, x);
+    yf[0] = x[0], yf[1] = x[1];
+    if (self->incremental) {
+        d1[0] = x[2], d1[1] = x[3], d[0] = x[4], d[1] = x[5];
+    } else {
+        d[0] = x[2], d[1] = x[3];
+    }
+    return 0;
+}
+
+/* Drive forces u (3,) from the designed moves: u(k) = u(k-1) + du(k) (16) for the incremental
+ * GPC (into action), then the distribution (6) or gravity compensation plus the drive forces. */
+static void drive_forces(const GPCObject *self, const Terms *t, const double designed[3], double action[3],
+                         double u[3]) {
+    const int nu = self->nu;
+    const double *act = designed;
+    if (self->incremental) {
+        for (int i = 0; i < nu; i++) action[i] = action[i] + designed[i]; /* eq. (16) */
+        if (nu == 3) terms_project_range(t, action); /* drop the null-space part of the summed increments */
+        act = action;
+    }
+    if (nu == 2) {
+        terms_distribute(t, act[0], act[1], u); /* eq. (6) */
+    } else {
+        terms_distribute(t, 0.0, 0.0, u); /* eq. (6) with F = 0, plus the designed drive forces */
+        for (int i = 0; i < 3; i++) u[i] = u[i] + act[i];
+    }
+}
+
+/* GPC.step(y, p, pp, w, action[, past[, mask]]): one step of controllers.gpc_controller.GPC.
+ *
+ * y, p, pp: y(k), y(k-1), y(k-2) (2,) [m] (p = y, pp = p before enough samples) of the reading;
+ * w (N, 2) [m]; action: the incremental GPC's u(k-1) (nu,), updated in place, or None (full
+ * actions); past: for a reading d samples old, the d inputs designed since (d, nu), oldest
+ * first (zeros before the first step), or None (d = 0); mask: 1 for a drive in use, 0 for a
+ * failed one (3,), or None (all in use).
+ * Returns (u (3,) [N], designed (nu,)), or None (the caller runs the reference). */
+static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    StepInput in;
+    if (parse_step(self, args, nargs, &in) < 0) return NULL;
+    const int n = self->n, nu = self->nu;
+    const double ts = self->ts;
+    /* Backward differences from measured positions only: y'(k), and d2 of (15). */
+    const double v0 = (in.y[0] - in.p[0]) / ts, v1 = (in.y[1] - in.p[1]) / ts;
+    double d[2] = {v0, v1}, d1[2] = {v0, v1}, yf[2] = {in.y[0], in.y[1]};
+    if (self->incremental) {
+        d[0] = (v0 - (in.p[0] - in.pp[0]) / ts) / ts;
+        d[1] = (v1 - (in.p[1] - in.pp[1]) / ts) / ts;
+    }
+    Terms t;
+    double a2[4], bg[2][3];
+    if (linearized_model(self, &in, v0, v1, &t, a2, bg) != 0) Py_RETURN_NONE;
+    if (in.past != NULL && delayed_state(self, &in, a2, bg, yf, d1, d) != 0) Py_RETURN_NONE;
+    /* H_1 ... H_N and their running sums, by input column, eqs. (10)-(12) / (14). */
+    double *z = self->z, *free = self->freebuf, *v = self->vbuf;
+    if (markov(self, a2, bg, d, yf, d1, free, z, z + (npy_intp)n * 2 * nu) != 0) Py_RETURN_NONE;
+    if (criterion(self, free, self->wbuf, v) != 0) Py_RETURN_NONE; /* eqs. (17)-(19) */
+    double designed[3] = {v[0], v[1], nu == 3 ? v[2] : 0.0};
+    double action[3] = {0.0, 0.0, 0.0}, u[3];
+    if (self->incremental) memcpy(action, in.action_out, (size_t)nu * sizeof(double));
+    drive_forces(self, &t, designed, action, u);
+    if (!isfinite(u[0] + u[1] + u[2])) Py_RETURN_NONE;
+    if (self->incremental) memcpy(in.action_out, action, (size_t)nu * sizeof(double));
+    PyObject *uo = new_vector(u, 3);
+    PyObject *dobj = uo != NULL ? new_vector(designed, nu) : NULL;
+    if (dobj == NULL) {
+        Py_XDECREF(uo);
+        return NULL;
+    }
+    return Py_BuildValue("(NN)", uo, dobj);
+}
+
+/* GPC.time_qr(aug, repeats): seconds of each bare dgeqrf call on a copy of the stacked system
+ * aug = [S | r] (Fortran order), the same call and workspace as step (benchmarks/run.py). */
+static PyObject *GPC_time_qr(GPCObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "time_qr(aug, repeats) takes 2 arguments");
+        return NULL;
+    }
+    if (GPC_check_ready(self) < 0) return NULL;
+    const int m = self->m, ncol = self->cols + 1;
+    PyObject *aobj = args[0];
+    if (!PyArray_Check(aobj) || PyArray_TYPE((PyArrayObject *)aobj) != NPY_DOUBLE ||
+        !PyArray_IS_F_CONTIGUOUS((PyArrayObject *)aobj) || PyArray_NDIM((PyArrayObject *)aobj) != 2 ||
+        PyArray_DIM((PyArrayObject *)aobj, 0) != m || PyArray_DIM((PyArrayObject *)aobj, 1) != ncol) {
+        PyErr_Format(PyExc_TypeError, "aug must be a Fortran-ordered float64 array of shape (%d, %d)", m, ncol);
+        return NULL;
+    }
+    const long repeats = PyLong_AsLong(args[1]);
+    if (repeats < 1) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "repeats must be >= 1");
+        return NULL;
+    }
+    npy_intp nr = repeats;
+    PyObject *out = PyArray_SimpleNew(1, &nr, NPY_DOUBLE);
+    if (out == NULL) return NULL;
+    double *times = (double *)PyArray_DATA((PyArrayObject *)out);
+    const double *src = (const double *)PyArray_DATA((PyArrayObject *)aobj);
+    int info = 0, lwork = self->lwork, mm = m, nc = ncol;
+    for (long i = 0; i < repeats; i++) {
+        memcpy(self->r_copy, src, (size_t)m * ncol * sizeof(double));
+        struct timespec t0, t1;
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        dgeqrf_(&mm, &nc, self->r_copy, &mm, self->tau, self->work, &lwork, &info);
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        times[i] = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
+    }
+    return out;
+}
+
+static PyObject *GPC_get_lwork(GPCObject *self, void *closure) { return PyLong_FromLong(self->lwork); }
+
+static PyGetSetDef GPC_getset[] = {
+    {"lwork", (getter)GPC_get_lwork, NULL, "LAPACK workspace of the QR (doubles).", NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
+static PyMethodDef GPC_methods[] = {
+    {"step", (PyCFunction)(void (*)(void))GPC_step, METH_FASTCALL,
+     "step(y, p, pp, w, action[, past[, mask]]) -> (u (3,), designed (nu,)) or None: one fast GPC step."},
+    {"time_qr", (PyCFunction)(void (*)(void))GPC_time_qr, METH_FASTCALL,
+     "time_qr(aug, repeats) -> ndarray [s]: the step's bare dgeqrf call on aug, timed per call."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject GPCType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.GPC",
+    .tp_doc = PyDoc_STR("GPC(model, n, n_o, n_u, nu, incremental, ts, eps, coef, qy, qu): one step of "
+                        "controllers.gpc_controller.GPC, compiled (coef: SecondOrderPredictor.coefficients, "
+                        "qy (rows of the outputs past N_o), qu (N_u nu))."),
+    .tp_basicsize = sizeof(GPCObject),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)GPC_init,
+    .tp_dealloc = (destructor)GPC_dealloc,
+    .tp_methods = GPC_methods,
+    .tp_getset = GPC_getset,
+};
+

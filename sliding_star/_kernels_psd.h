@@ -1,0 +1,90 @@
+/* The PSD law of controllers.psd (PSD).
+ * Part of sliding_star._kernels: included once by _kernels.c, after the parts before it. */
+/* =================================================================================== PSD */
+typedef struct {
+    PyObject_HEAD
+    ModelObject *model;
+    PyObject *state_obj; /* float64 (10,): D (3), I (3), e(k-1) (3), "e(k-1) known" flag */
+    double *state;
+    double kp, ki, kd, ts, alpha, limit[3];
+    int clamp;
+} PSDObject;
+
+static int PSD_init(PSDObject *self, PyObject *args, PyObject *kwds) {
+    static char *kwlist[] = {"model", "kp", "ki", "kd", "ts", "alpha", "limit", "anti_windup", "state", NULL};
+    PyObject *model, *limit, *state;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!dddddOpO", kwlist, &ModelType, &model, &self->kp, &self->ki,
+                                     &self->kd, &self->ts, &self->alpha, &limit, &self->clamp, &state))
+        return -1;
+    if (parse_doubles(limit, self->limit, 3, "limit (3 forces)") < 0) return -1;
+    self->state = contiguous_doubles(state, 10, "state");
+    if (self->state == NULL) return -1;
+    Py_INCREF(model);
+    Py_XSETREF(self->model, (ModelObject *)model);
+    Py_INCREF(state);
+    Py_XSETREF(self->state_obj, state);
+    return 0;
+}
+
+static void PSD_dealloc(PSDObject *self) {
+    Py_XDECREF(self->model);
+    Py_XDECREF(self->state_obj);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+static double sign(double v) { return (double)((v > 0.0) - (v < 0.0)); }
+
+/* PSD.step(q, wx, wz): drive forces (3,) [N] from encoders q and the reference w(k+1), or None
+ * if w(k+1) is out of reach (the state is then untouched). The state is updated in place. */
+static PyObject *PSD_step(PSDObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "step(q, wx, wz) takes 3 arguments");
+        return NULL;
+    }
+    double q[3], q_ref[3], u[3];
+    if (read_vector(args[0], q, 3, "drive positions q") < 0) return NULL;
+    const double wx = PyFloat_AsDouble(args[1]), wz = PyFloat_AsDouble(args[2]);
+    if (PyErr_Occurred()) return NULL;
+    if (inverse_kinematics(self->model, wx, wz, q_ref) != 0) Py_RETURN_NONE;
+    double *d = self->state, *integ = self->state + 3, *e_prev = self->state + 6;
+    const int known = self->state[9] != 0.0;
+    for (int i = 0; i < 3; i++) {
+        const double ei = q_ref[i] - q[i];
+        const double epi = known ? e_prev[i] : ei;
+        const double di = self->alpha * d[i] + (1.0 - self->alpha) * self->kd * (ei - epi) / self->ts; /* filtered D */
+        double i_new = integ[i] + self->ki * self->ts * ei;
+        double ui = self->kp * ei + i_new + di;
+        /* Clamping: hold the integrator where it would push a saturated output further out. */
+        if (self->clamp && fabs(ui) > self->limit[i] && sign(ui) == sign(ei)) {
+            i_new = integ[i];
+            ui = self->kp * ei + i_new + di;
+        }
+        d[i] = di;
+        integ[i] = i_new;
+        e_prev[i] = ei;
+        const double lim = self->limit[i];
+        u[i] = fmin(fmax(ui, -lim), lim);
+        if (isnan(ui)) u[i] = ui;
+    }
+    self->state[9] = 1.0;
+    return new_vector(u, 3); /* NaN only if a gain or the state is NaN: the caller checks */
+}
+
+static PyMethodDef PSD_methods[] = {
+    {"step", (PyCFunction)(void (*)(void))PSD_step, METH_FASTCALL,
+     "step(q, wx, wz) -> ndarray (3,) [N] or None: one PSD step (controllers.psd)."},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject PSDType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.PSD",
+    .tp_doc = PyDoc_STR("PSD(model, kp, ki, kd, ts, alpha, limit, anti_windup, state): the PSD law of "
+                        "controllers.psd, compiled; it updates the state array (10,) in place."),
+    .tp_basicsize = sizeof(PSDObject),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_new = PyType_GenericNew,
+    .tp_init = (initproc)PSD_init,
+    .tp_dealloc = (destructor)PSD_dealloc,
+    .tp_methods = PSD_methods,
+};
+
