@@ -13,11 +13,62 @@ typedef struct {
     double qy_common;        /* the common output weight, NaN if the weights differ */
     double ts, eps, qu_min, qu_sq, tol;
     int n, n_o, n_u, nu, incremental, rows_g, cols, m, lwork;
+    int tail;                              /* moves beyond N_u: RIC_TAIL_HOLD or RIC_TAIL_ZERO */
+    int bounded;                           /* 1: drive forces within +-limit inside the optimisation */
+    double limit[3];                       /* drive force limits [N] (bounded) */
     int ready;                             /* 1 once __init__ has succeeded (buffers match sizes) */
-    double *z, *aug, *tau, *work, *r_copy; /* workspaces */
+    double *z, *aug, *tau, *work, *r_copy; /* workspaces of the stacked system (19) */
     double *scratch;                       /* (SERIES_ORDER + 3, 2 + 2 nu): products of markov */
     double *wbuf, *freebuf, *vbuf;         /* w (2N), free response (2N), moves (cols) */
+    double *ric_work, *ric_qy;             /* Riccati workspace; qy per step (N, 2), 0 up to N_o */
+    double *qp_work, *qp_x, *qp_mult, *lb, *ub; /* the bounded QP: workspace, minimiser, multipliers, box */
+    int *qp_iwork, *active, *upper;        /* its index workspace; the active set kept between steps */
+    int n_active;                          /* size of the kept active set (warm start) */
 } GPCObject;
+
+static void GPC_free_solvers(GPCObject *self) {
+    PyMem_Free(self->ric_work);
+    PyMem_Free(self->ric_qy);
+    PyMem_Free(self->qp_work);
+    PyMem_Free(self->qp_x);
+    PyMem_Free(self->qp_mult);
+    PyMem_Free(self->lb);
+    PyMem_Free(self->ub);
+    PyMem_Free(self->qp_iwork);
+    PyMem_Free(self->active);
+    PyMem_Free(self->upper);
+}
+
+/* The dimensions of the criterion (17) on the model (10) (4 states) or (14) (6 states). */
+static ric_dims GPC_dims(const GPCObject *self) {
+    ric_dims d = {self->incremental ? 6 : 4, self->nu, 2, self->n, self->n_o, self->n_u, self->tail};
+    return d;
+}
+
+/* The workspaces of the Riccati recursion and of the bounded QP; 0, or -1 with MemoryError set. */
+static int GPC_alloc_solvers(GPCObject *self) {
+    const ric_dims d = GPC_dims(self);
+    const int cols = self->cols, n = self->n;
+    GPC_free_solvers(self);
+    self->ric_work = PyMem_Calloc(ric_workspace_size(&d), sizeof(double));
+    self->ric_qy = PyMem_Calloc((size_t)2 * n, sizeof(double));
+    self->qp_work = PyMem_Calloc(qp_work_doubles(cols, 0) + (size_t)cols, sizeof(double));
+    self->qp_x = PyMem_Calloc((size_t)cols, sizeof(double));
+    self->qp_mult = PyMem_Calloc((size_t)cols, sizeof(double));
+    self->lb = PyMem_Calloc((size_t)cols, sizeof(double));
+    self->ub = PyMem_Calloc((size_t)cols, sizeof(double));
+    self->qp_iwork = PyMem_Calloc(qp_work_ints(cols, 0), sizeof(int));
+    self->active = PyMem_Calloc((size_t)cols, sizeof(int));
+    self->upper = PyMem_Calloc((size_t)cols, sizeof(int));
+    if (!self->ric_work || !self->ric_qy || !self->qp_work || !self->qp_x || !self->qp_mult || !self->lb ||
+        !self->ub || !self->qp_iwork || !self->active || !self->upper) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    for (int r = 0; r < self->rows_g; r++) self->ric_qy[2 * self->n_o + r] = self->qy[r];
+    self->n_active = 0;
+    return 0;
+}
 
 static void GPC_dealloc(GPCObject *self) {
     Py_XDECREF(self->model);
@@ -33,6 +84,7 @@ static void GPC_dealloc(GPCObject *self) {
     PyMem_Free(self->wbuf);
     PyMem_Free(self->freebuf);
     PyMem_Free(self->vbuf);
+    GPC_free_solvers(self);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
@@ -79,13 +131,24 @@ static int GPC_alloc(GPCObject *self) {
 
 static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
     static char *kwlist[] = {"model", "n", "n_o", "n_u", "nu", "incremental", "ts", "eps",
-                             "coef", "qy", "qu", NULL};
-    PyObject *model, *coef, *qy, *qu;
+                             "coef", "qy", "qu", "tail", "limit", NULL};
+    PyObject *model, *coef, *qy, *qu, *limit = Py_None;
     self->ready = 0;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOO", kwlist, &ModelType, &model, &self->n, &self->n_o,
-                                     &self->n_u, &self->nu, &self->incremental, &self->ts, &self->eps, &coef,
-                                     &qy, &qu))
+    self->tail = RIC_TAIL_HOLD;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOO|iO", kwlist, &ModelType, &model, &self->n,
+                                     &self->n_o, &self->n_u, &self->nu, &self->incremental, &self->ts, &self->eps,
+                                     &coef, &qy, &qu, &self->tail, &limit))
         return -1;
+    self->bounded = limit != Py_None;
+    if (self->bounded && (read_vector(limit, self->limit, 3, "limit") < 0)) return -1;
+    if (self->bounded && (self->nu != 3 || self->incremental)) {
+        PyErr_SetString(PyExc_ValueError, "GPC kernel: limit needs full actions designed as drive forces (nu = 3)");
+        return -1;
+    }
+    if (self->tail != RIC_TAIL_HOLD && self->tail != RIC_TAIL_ZERO) {
+        PyErr_SetString(PyExc_ValueError, "GPC kernel: tail must be 0 (hold) or 1 (zero)");
+        return -1;
+    }
     const int n = self->n, nu = self->nu;
     if (n < 1 || self->n_o < 0 || self->n_o >= n || self->n_u < 1 || self->n_u > n || (nu != 2 && nu != 3)) {
         PyErr_SetString(PyExc_ValueError, "GPC kernel: horizons or input count out of range");
@@ -122,7 +185,7 @@ static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
     Py_XSETREF(self->qy_obj, qy);
     Py_INCREF(qu);
     Py_XSETREF(self->qu_obj, qu);
-    if (GPC_alloc(self) < 0) return -1;
+    if (GPC_alloc(self) < 0 || GPC_alloc_solvers(self) < 0) return -1;
     self->ready = 1;
     return 0;
 }

@@ -86,26 +86,38 @@ static int linearized_model(const GPCObject *self, const StepInput *in, double v
     return 0;
 }
 
-/* A reading d samples old: the present state (yf, d1, d) predicted by the model (10) / (14)
- * with the inputs designed since; 0, or -1 beyond the series radius. */
-static int delayed_state(const GPCObject *self, const StepInput *in, const double a2[4], const double bg[2][3],
-                         double yf[2], double d1[2], double d[2]) {
-    double a[4][4], b[4][3], x[6];
+/* The box of the bounded GPC on the designed drive forces: -limit - u_g <= v <= limit - u_g at
+ * every free move, u_g = distribute(y, 0) the gravity compensation, eq. (6) with F = 0. */
+static void force_box(GPCObject *self, const Terms *t) {
+    double ug[3];
+    terms_distribute(t, 0.0, 0.0, ug);
+    for (int i = 0; i < self->cols; i++) {
+        const int c = i % 3;
+        self->lb[i] = -self->limit[c] - ug[c];
+        self->ub[i] = self->limit[c] - ug[c];
+    }
+}
+
+/* The designed moves of one step into v: the ZOH model (10) (or (14)), the present state x (4 or 6,
+ * predicted with the inputs designed since a delayed reading, in place), then criterion (17)-(19):
+ * unbounded by the Riccati recursion; bounded by it too if its moves lie in the box, else on the
+ * stacked system (19) with the prediction (11)-(12). 0, or -1 (the step declines). */
+static int design_moves(GPCObject *self, const StepInput *in, const Terms *t, const double a2[4],
+                        const double bg[2][3], double *x, double *v) {
+    double a[4][4], b[4][3], ap[36], bp[18];
     if (discrete_model(self, a2, bg, a, b) != 0) return -1;
-    x[0] = yf[0], x[1] = yf[1];
-    if (self->incremental) {
-        x[2] = d1[0], x[3] = d1[1], x[4] = d[0], x[5] = d[1];
-    } else {
-        x[2] = d[0], x[3] = d[1];
+    state_model(self, a, b, ap, bp);
+    if (in->past != NULL) present_state(self, ap, bp, in->past, in->past_rows, x);
+    if (!self->bounded) return criterion_riccati(self, ap, bp, x, 1, v);
+    force_box(self, t);
+    if (criterion_riccati(self, ap, bp, x, self->n_u, v) == 0 && inside_box(self, v)) {
+        self->n_active = 0; /* no bound active: the unbounded minimiser is the bounded one */
+        return 0;
     }
-    present_state(self, a, b, in->past, in->past_rows, x);
-    yf[0] = x[0], yf[1] = x[1];
-    if (self->incremental) {
-        d1[0] = x[2], d1[1] = x[3], d[0] = x[4], d[1] = x[5];
-    } else {
-        d[0] = x[2], d[1] = x[3];
-    }
-    return 0;
+    const double yf[2] = {x[0], x[1]}, d[2] = {x[2], x[3]}; /* full actions only: x = [y, y'] */
+    double *z = self->z;
+    if (markov(self, a2, bg, d, yf, d, self->freebuf, z, z + (npy_intp)self->n * 2 * self->nu) != 0) return -1;
+    return criterion_bounded(self, self->freebuf, self->wbuf, v);
 }
 
 /* Drive forces u (3,) from the designed moves: u(k) = u(k-1) + du(k) (16) for the incremental
@@ -138,7 +150,7 @@ static void drive_forces(const GPCObject *self, const Terms *t, const double des
 static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs) {
     StepInput in;
     if (parse_step(self, args, nargs, &in) < 0) return NULL;
-    const int n = self->n, nu = self->nu;
+    const int nu = self->nu;
     const double ts = self->ts;
     /* Backward differences from measured positions only: y'(k), and d2 of (15). */
     const double v0 = (in.y[0] - in.p[0]) / ts, v1 = (in.y[1] - in.p[1]) / ts;
@@ -148,13 +160,11 @@ static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nar
         d[1] = (v1 - (in.p[1] - in.pp[1]) / ts) / ts;
     }
     Terms t;
-    double a2[4], bg[2][3];
+    double a2[4], bg[2][3], *v = self->vbuf;
     if (linearized_model(self, &in, v0, v1, &t, a2, bg) != 0) Py_RETURN_NONE;
-    if (in.past != NULL && delayed_state(self, &in, a2, bg, yf, d1, d) != 0) Py_RETURN_NONE;
-    /* H_1 ... H_N and their running sums, by input column, eqs. (10)-(12) / (14). */
-    double *z = self->z, *free = self->freebuf, *v = self->vbuf;
-    if (markov(self, a2, bg, d, yf, d1, free, z, z + (npy_intp)n * 2 * nu) != 0) Py_RETURN_NONE;
-    if (criterion(self, free, self->wbuf, v) != 0) Py_RETURN_NONE; /* eqs. (17)-(19) */
+    double x[6] = {yf[0], yf[1], d[0], d[1], 0.0, 0.0}; /* X(k) of (10), or of (14): [y, d1, d], eq. (15) */
+    if (self->incremental) x[2] = d1[0], x[3] = d1[1], x[4] = d[0], x[5] = d[1];
+    if (design_moves(self, &in, &t, a2, bg, x, v) != 0) Py_RETURN_NONE; /* eqs. (10)-(19) */
     double designed[3] = {v[0], v[1], nu == 3 ? v[2] : 0.0};
     double action[3] = {0.0, 0.0, 0.0}, u[3];
     if (self->incremental) memcpy(action, in.action_out, (size_t)nu * sizeof(double));

@@ -160,42 +160,45 @@ static int discrete_model(const GPCObject *self, const double a2[4], const doubl
     return 0;
 }
 
-/* DelayCompensation.present_state: X(k) from the delayed state x (4 or 6,) and the inputs designed
- * since (past: rows oldest first, zeros before the first step), X(j+1) = A X(j) + B v(j),
- * eq. (10); for the incremental GPC on the model (14) built from (A, B). In place. */
-static void present_state(const GPCObject *self, const double a[4][4], const double b[4][3], const double *past,
-                          int rows, double *x) {
+/* The state model of the criterion, packed row-major: A (nx, nx), B (nx, nu) of (10) (nx = 4), or of the
+ * incremental model (14) built from them (nx = 6). */
+static void state_model(const GPCObject *self, const double a[4][4], const double b[4][3], double *ap, double *bp) {
     const int nu = self->nu, nx = self->incremental ? 6 : 4;
-    double at[6][6], bt[6][3];
-    memset(at, 0, sizeof(at));
-    memset(bt, 0, sizeof(bt));
+    memset(ap, 0, (size_t)nx * nx * sizeof(double));
     if (self->incremental) { /* eq. (14): [[I, C A Ts], [0, A]], [[C B], [B / Ts]] */
-        at[0][0] = at[1][1] = 1.0;
+        ap[0 * nx + 0] = ap[1 * nx + 1] = 1.0;
         for (int i = 0; i < 2; i++)
-            for (int j = 0; j < 4; j++) at[i][2 + j] = a[i][j] * self->ts;
+            for (int j = 0; j < 4; j++) ap[i * nx + 2 + j] = a[i][j] * self->ts;
         for (int i = 0; i < 4; i++)
-            for (int j = 0; j < 4; j++) at[2 + i][2 + j] = a[i][j];
+            for (int j = 0; j < 4; j++) ap[(2 + i) * nx + 2 + j] = a[i][j];
         for (int c = 0; c < nu; c++) {
-            bt[0][c] = b[0][c], bt[1][c] = b[1][c];
-            for (int i = 0; i < 4; i++) bt[2 + i][c] = b[i][c] / self->ts;
+            bp[0 * nu + c] = b[0][c], bp[1 * nu + c] = b[1][c];
+            for (int i = 0; i < 4; i++) bp[(2 + i) * nu + c] = b[i][c] / self->ts;
         }
     } else {
         for (int i = 0; i < 4; i++) {
-            for (int j = 0; j < 4; j++) at[i][j] = a[i][j];
-            for (int c = 0; c < nu; c++) bt[i][c] = b[i][c];
+            for (int j = 0; j < 4; j++) ap[i * nx + j] = a[i][j];
+            for (int c = 0; c < nu; c++) bp[i * nu + c] = b[i][c];
         }
     }
+}
+
+/* DelayCompensation.present_state: X(k) from the delayed state x (4 or 6,) and the inputs designed
+ * since (past: rows oldest first, zeros before the first step), X(j+1) = A X(j) + B v(j),
+ * eq. (10) or (14), with the packed state model (ap, bp). In place. */
+static void present_state(const GPCObject *self, const double *ap, const double *bp, const double *past, int rows,
+                          double *x) {
+    const int nu = self->nu, nx = self->incremental ? 6 : 4;
     for (int r = 0; r < rows; r++) {
         const double *v = past + (size_t)r * nu;
         double xn[6];
         for (int i = 0; i < nx; i++) {
             double s = 0.0;
-            for (int j = 0; j < nx; j++) s += at[i][j] * x[j];
+            for (int j = 0; j < nx; j++) s += ap[i * nx + j] * x[j];
             double t = 0.0;
-            for (int c = 0; c < nu; c++) t += bt[i][c] * v[c];
+            for (int c = 0; c < nu; c++) t += bp[i * nu + c] * v[c];
             xn[i] = s + t;
         }
         memcpy(x, xn, (size_t)nx * sizeof(double));
     }
 }
-

@@ -161,7 +161,7 @@ def test_gpc_kernel_declines_beyond_the_series_radius():
     y = p + np.array([0.05, -0.05])  # 5 m/s over one period: N |A2 Ts| = 4.7
     for ctrl in (a, b):
         ctrl.control(0, Measurement(0.0, MODEL.inverse_kinematics(p), p), _window(p, 40))
-    assert close(a._action, b._action, 1e-9)
+    assert np.abs(a._action - b._action).max() <= 1e-9  # [N]; both about 0 (at rest on the reference)
     before = a._action.copy()
     assert a._kernel.step(y, p, p, _window(y, 40).position, a._action) is None
     assert np.array_equal(a._action, before)
