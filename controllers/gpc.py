@@ -23,9 +23,11 @@ import numbers
 import numpy as np
 import scipy.linalg as sla
 
+from controllers import qp
 from sliding_star.errors import NumericalError, ParameterError
 
 __all__ = [
+    "TAILS",
     "prediction_matrices",
     "solve_criterion_bounded",
     "solve_criterion",
@@ -34,6 +36,9 @@ __all__ = [
     "validate_horizons",
     "validate_penalization",
 ]
+
+#: Conventions for the moves beyond the control horizon N_u: held at u(k+N_u-1), or zero.
+TAILS = ("hold", "zero")
 
 
 # --------------------------------------------------------------------------------- validation
@@ -296,6 +301,7 @@ def solve_criterion(
     qu: float | np.ndarray,
     n_o: int,
     n_u: int,
+    tail: str = "hold",
 ) -> np.ndarray:
     """Minimise criterion (17)-(18) in square-root form (19) by orthogonal-triangular decomposition.
 
@@ -325,12 +331,14 @@ def solve_criterion(
         Initial insensitivity N_o in [0, N-1].
     n_u : int
         Control horizon N_u in [1, N].
+    tail : {"hold", "zero"}
+        Inputs beyond N_u: held at u(k+N_u-1) (M repeats the last free move) or zero (M = [I 0]).
 
     Returns
     -------
     U : ndarray, shape (N*nu,)
         The optimal input sequence u(k) ... u(k+N-1), flat and time-major (entries beyond N_u
-        repeat u(k+N_u-1)); the controller applies ``U[:nu]``.
+        repeat u(k+N_u-1), or are zero); the controller applies ``U[:nu]``.
 
     Raises
     ------
@@ -352,16 +360,26 @@ def solve_criterion(
         raise ParameterError(f"solve_criterion: F {f.shape}, x {x.shape}, w {w_arr.shape} do not fit N = {n}, ny = {ny}")
     qy_b = validate_penalization("qy", qy_arr, n, ny)
     qu_b = validate_penalization("qu", qu_arr, n_u, nu)
-    v = _solve(f, g, x, w_arr.reshape(-1), qy_b.reshape(-1), qu_b.reshape(-1), n, ny, nu, n_o, n_u)
-    return hold_inputs(v, n, nu)
+    check_tail(tail)
+    v = _solve(f, g, x, w_arr.reshape(-1), qy_b.reshape(-1), qu_b.reshape(-1), n, ny, nu, n_o, n_u, tail)
+    return hold_inputs(v, n, nu, tail)
 
 
-def hold_inputs(v: np.ndarray, n: int, nu: int) -> np.ndarray:
-    """Expand the N_u free moves V (N_u*nu,) to the full sequence U (N*nu,) by holding the last."""
+def check_tail(tail: object) -> str:
+    """``tail`` if it is one of ``TAILS``, else ParameterError."""
+    if tail not in TAILS:
+        raise ParameterError(f"tail must be one of {TAILS}, got {tail!r}")
+    return tail
+
+
+def hold_inputs(v: np.ndarray, n: int, nu: int, tail: str = "hold") -> np.ndarray:
+    """Expand the N_u free moves V (N_u*nu,) to the full sequence U (N*nu,): the last one held
+    (``tail="hold"``) or zeros (``"zero"``)."""
     n_u = v.size // nu
     if n_u == n:
         return v
-    return np.concatenate([v, np.tile(v[-nu:], n - n_u)])
+    rest = np.tile(v[-nu:], n - n_u) if tail == "hold" else np.zeros((n - n_u) * nu)
+    return np.concatenate([v, rest])
 
 
 def _solve(
@@ -376,12 +394,13 @@ def _solve(
     nu: int,
     n_o: int,
     n_u: int,
+    tail: str = "hold",
 ) -> np.ndarray:
     """Unchecked core of ``solve_criterion``: weights already flat (N*ny,), (N_u*nu,).
 
     Returns the N_u free moves V (N_u*nu,).
     """
-    stacked, rhs = _stacked_system(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u)
+    stacked, rhs = _stacked_system(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u, tail)
     if qu.size and qu.min() > 0.0:  # Qu block makes the columns independent: plain QR suffices
         return _solve_full_rank(stacked, rhs)
     return solve_least_squares(stacked, rhs)  # possibly rank deficient: minimum-norm solution
@@ -401,6 +420,7 @@ def solve_criterion_bounded(
     upper: float | np.ndarray,
     *,
     max_iter: int | None = None,
+    tail: str = "hold",
 ) -> np.ndarray:
     """Minimise criterion (17)-(18) in square-root form (19) with bounds on the inputs.
 
@@ -408,13 +428,10 @@ def solve_criterion_bounded(
     (19), solved subject to ``lower <= u(k+j) <= upper`` for the N_u free moves (the held
     inputs beyond N_u equal the last one, so they are bounded too). Method: one QR of the
     stacked system reduces it to the small triangular problem ``min ||R V - Q^T b||``
-    (``||A V - b||^2 = ||R V - Q^T b||^2 + const``), then a primal active-set method
-    (Lawson-Hanson/Stark-Parker bounded-variable least squares) on R: variables at a bound are
-    fixed, the free ones solved by least squares on their columns of R (a QR of at most
-    N_u*nu columns), a blocked step stops at the first bound met, and a fixed variable is
-    released when its multiplier ``-∂J/∂v`` points into the box. It starts from the unbounded
-    solution clipped to the box and terminates in finitely many steps (each iteration either
-    fixes one more variable or strictly lowers the criterion).
+    (``||A V - b||^2 = ||R V - Q^T b||^2 + const``), then the dual active-set method of
+    Goldfarb and Idnani on R (``qp.bounded_least_squares``): it starts from the unbounded
+    minimiser and adds the most violated bound, updating the factorisation of the active set
+    instead of recomputing it.
 
     Parameters
     ----------
@@ -423,7 +440,9 @@ def solve_criterion_bounded(
     lower, upper : float or ndarray, shape (nu,) or (N_u, nu)
         Bounds on each input (``-inf``/``inf`` allowed), ``lower <= upper``.
     max_iter : int, optional
-        Iteration cap (default 10 * N_u * nu + 10).
+        Cap on the bounds added and dropped (default 10 * N_u * nu + 10).
+    tail : {"hold", "zero"}
+        Inputs beyond N_u, as in ``solve_criterion``.
 
     Returns
     -------
@@ -435,6 +454,9 @@ def solve_criterion_bounded(
     ------
     ParameterError
         Invalid horizons, penalizations, shapes or bounds (lower > upper, NaN).
+    NumericalError
+        Stacked matrix numerically rank deficient (qu = 0 with redundant inputs), or no optimum
+        within max_iter.
     """
     f = np.asarray(f, dtype=float)
     g = np.asarray(g, dtype=float)
@@ -452,9 +474,10 @@ def solve_criterion_bounded(
     hi = _bounds("upper", upper, n_u, nu)
     if np.any(lo > hi):
         raise ParameterError("solve_criterion_bounded: lower bound above upper bound")
-    stacked, rhs = _stacked_system(f, g, x, w_arr.reshape(-1), qy_b, qu_b, n, ny, nu, n_o, n_u)
-    v = bounded_least_squares(stacked, rhs, lo, hi, max_iter=max_iter)
-    return hold_inputs(v, n, nu)
+    check_tail(tail)
+    stacked, rhs = _stacked_system(f, g, x, w_arr.reshape(-1), qy_b, qu_b, n, ny, nu, n_o, n_u, tail)
+    v = qp.bounded_least_squares(stacked, rhs, lo, hi, max_iter=max_iter)
+    return hold_inputs(v, n, nu, tail)
 
 
 def _bounds(name: str, value: float | np.ndarray, n_u: int, nu: int) -> np.ndarray:
@@ -469,11 +492,11 @@ def _bounds(name: str, value: float | np.ndarray, n_u: int, nu: int) -> np.ndarr
     return np.broadcast_to(arr, (n_u, nu)).reshape(-1).copy()
 
 
-def _stacked_system(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u) -> tuple[np.ndarray, np.ndarray]:
+def _stacked_system(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u, tail="hold") -> tuple[np.ndarray, np.ndarray]:
     """The stacked matrix and right-hand side of (19); weights flat (N*ny,), (N_u*nu,)."""
     r0 = n_o * ny  # outputs k+1 ... k+N_o are free, eq. (17)
     gs = g[r0:, : n_u * nu]
-    if n_u < n:  # inputs beyond N_u equal u(k+N_u-1): sum their columns into the last free move
+    if n_u < n and tail == "hold":  # inputs beyond N_u equal u(k+N_u-1): sum their columns into the last free move
         gs = gs.copy()
         gs[:, (n_u - 1) * nu :] = g[r0:, (n_u - 1) * nu :].reshape(-1, n - n_u + 1, nu).sum(axis=1)
     qyv = qy[r0:]
@@ -484,80 +507,3 @@ def _stacked_system(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u) -> tuple[np.ndarray
     rhs = np.zeros(m_rows + n_u * nu)
     rhs[:m_rows] = qyv * (w[r0:] - f[r0:] @ x)  # Qy (w - f), eq. (19)
     return stacked, rhs
-
-
-def bounded_least_squares(
-    a: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray, *, max_iter: int | None = None
-) -> np.ndarray:
-    """``min ||a v - b||`` subject to ``lower <= v <= upper`` (bounded-variable least squares).
-
-    See ``solve_criterion_bounded``. ``a`` may be rank deficient where the bounds or a
-    penalization make the problem well posed; the least-squares subproblems use
-    ``solve_least_squares`` (minimum norm), so free directions get their minimum-norm value.
-    """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    cols = a.shape[1]
-    lower = np.asarray(lower, dtype=float)
-    upper = np.asarray(upper, dtype=float)
-    # Reduce to the triangular problem once: ||a v - b|| = ||r v - c|| + const.
-    if a.shape[0] > cols:
-        qm, r = np.linalg.qr(a, mode="reduced")
-        c = qm.T @ b
-    else:
-        r, c = a, b
-    max_iter = 10 * cols + 10 if max_iter is None else int(max_iter)
-    diag = np.abs(np.diag(r)) if a.shape[0] > cols else np.zeros(0)  # r triangular only then
-    full_rank = bool(diag.size == cols and diag.min() > max(a.shape) * np.finfo(float).eps * diag.max())
-
-    def sub_solve(free: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        """Least squares on the free columns of R (full rank: one QR; else minimum norm)."""
-        if full_rank:
-            if free.all():
-                return sla.solve_triangular(r, rhs, check_finite=False)
-            qf, rf = np.linalg.qr(r[:, free], mode="reduced")
-            return sla.solve_triangular(rf, qf.T @ rhs, check_finite=False)
-        return solve_least_squares(r[:, free], rhs)
-
-    v = np.clip(sub_solve(np.ones(cols, dtype=bool), c), lower, upper)
-    at_lo = v <= lower
-    at_hi = v >= upper
-    free = ~(at_lo | at_hi)
-    scale = max(1.0, float(np.abs(r).max())) * (abs(c).max() + 1.0)
-    tol = 1e3 * np.finfo(float).eps * scale
-    for _ in range(max_iter):
-        # Inner loop: least squares on the free variables, stepping back into the box.
-        for _ in range(cols + 1):
-            z = v.copy()
-            if free.any():
-                z[free] = sub_solve(free, c - r[:, ~free] @ v[~free])
-            out = free & ((z < lower) | (z > upper))
-            if not out.any():
-                v = z
-                break
-            # Largest step from v towards z staying in the box; fix the variables it meets.
-            d = z - v
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t_lo = np.where(out & (z < lower), (lower - v) / d, np.inf)
-                t_hi = np.where(out & (z > upper), (upper - v) / d, np.inf)
-            t = float(min(t_lo.min(), t_hi.min(), 1.0))
-            v = np.clip(v + t * d, lower, upper)
-            hit_lo = free & ((v <= lower) | (t_lo <= t))
-            hit_hi = free & ((v >= upper) | (t_hi <= t))
-            v[hit_lo] = lower[hit_lo]
-            v[hit_hi] = upper[hit_hi]
-            at_lo |= hit_lo
-            at_hi |= hit_hi
-            free = ~(at_lo | at_hi)
-        # Multipliers of the fixed variables: the negative gradient r^T (c - r v).
-        grad = r.T @ (c - r @ v)
-        release_lo = at_lo & (grad > tol) & (lower < upper)
-        release_hi = at_hi & (grad < -tol) & (lower < upper)
-        cand = release_lo | release_hi
-        if not cand.any():
-            return v
-        # Release the one with the largest multiplier (Lawson-Hanson).
-        j = int(np.argmax(np.where(cand, np.abs(grad), -1.0)))
-        at_lo[j] = at_hi[j] = False
-        free[j] = True
-    raise NumericalError(f"bounded least squares did not converge in {max_iter} iterations")

@@ -38,7 +38,7 @@ and the drive-force design run over the two remaining drives (``controllers.faul
 Saturation inside the optimisation (``bounds=True``, full actions with ``design="drives"``):
 the designed forces ũ are bounded by ``-limit - u_g <= ũ <= limit - u_g`` over the control
 horizon and (17)-(19) is solved by bounded least squares on its square-root form
-(``gpc.solve_criterion_bounded``). Because the robot is redundant, a saturated drive's share is
+(``gpc.solve_criterion_bounded``: the dual active-set QP on the factor of (19)). Because the robot is redundant, a saturated drive's share is
 moved onto the others, which clipping after the fact cannot do.
 
 Measurement delay (``delay``): the present state is predicted from the reading and the inputs
@@ -47,9 +47,12 @@ designed since (``controllers.delay``).
 Backends (``backend``, resolved once in ``reset``): ``"reference"`` runs the steps above as
 written (public model methods, ``zoh_discretize``, ``prediction_matrices``, ``solve_criterion``'s
 core); ``"compiled"`` runs the whole step in ``sliding_star._kernels.GPC`` (the model in closed
-form, the prediction by ``controllers.predictor``'s series, the stacked QR of (19)), the same
+form, criterion (17)-(19) by the square-root Riccati recursion of ``controllers.riccati``;
+with bounds, the box checked on its moves first, and only if a bound is violated the stacked
+system (19) with ``controllers.predictor``'s series and the dual active-set QP of
+``controllers.qp`` on its factor, warm-started from the previous step's active set), the same
 forces to 1e-9; ``"auto"`` (default) is compiled where the kernels are built and the
-configuration allows it (every qu > 0, no bounds), else the reference. A step the kernel
+configuration allows it (every qu > 0), else the reference. A step the kernel
 declines (the series radius exceeded, a possibly rank-deficient stacked system, a point out of
 reach) runs on the reference.
 """
@@ -114,6 +117,9 @@ class GPCConfig:
         age of each reading from its time stamp; 0: no compensation.
     incremental : bool
         Increments of the control actions, model (13)-(16) (default False: full actions).
+    tail : {"hold", "zero"}
+        The designed quantity (F, the drive forces, or their increments) beyond the control
+        horizon N_u: held at its value at k+N_u-1, or zero (docs/controllers.md compares them).
     backend : {"auto", "reference", "compiled"}
         Implementation of the step (module docstring).
     """
@@ -129,6 +135,7 @@ class GPCConfig:
     bounds: bool = False
     delay: int | None = None
     incremental: bool = False
+    tail: str = "hold"
     backend: str = "auto"
     n_u_eff: int = field(init=False, repr=False, default=0)
 
@@ -158,9 +165,10 @@ class GPCConfig:
         if d is not None and (isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 0 <= d <= MAX_DELAY):
             raise ParameterError(f"delay must be a whole number of samples in [0, {MAX_DELAY}] (or None: from the "
                                  f"time stamps), got {d!r}")
+        gpc.check_tail(self.tail)
         check_backend(self.backend)
-        if self.backend == "compiled" and (self.bounds or self.qu == 0):
-            raise ParameterError("backend 'compiled' needs qu > 0 and bounds = false (use 'auto' or 'reference')")
+        if self.backend == "compiled" and self.qu == 0:
+            raise ParameterError("backend 'compiled' needs qu > 0 (use 'auto' or 'reference')")
 
 
 class GPC:
@@ -203,12 +211,13 @@ class GPC:
         cfg = self.config
         if cfg.backend == "compiled" and model.kernel is None:
             raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
-        if cfg.backend == "reference" or model.kernel is None or cfg.bounds or cfg.qu == 0:
+        if cfg.backend == "reference" or model.kernel is None or cfg.qu == 0:
             return None
         rows_g = (cfg.n - cfg.n_o) * 2
         coefficients = SecondOrderPredictor(cfg.n, cfg.incremental).coefficients
         return kernels.GPC(model.kernel, cfg.n, cfg.n_o, cfg.n_u_eff, self._nu, cfg.incremental, self._ts,
-                           float(cfg.eps), coefficients, self._qy[:rows_g].copy(), self._qu.copy())
+                           float(cfg.eps), coefficients, self._qy[:rows_g].copy(), self._qu.copy(),
+                           gpc.TAILS.index(cfg.tail), self._limit.copy() if cfg.bounds else None)
 
     def notify_fault(self, drive: int, kind: str) -> None:
         """Drive ``drive`` (1..3) has failed (``kind``: ``"zero"`` or ``"stuck"``). With
@@ -314,9 +323,10 @@ class GPC:
             jac, f_g = terms
             u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
             v = gpc.solve_criterion_bounded(f, g, x, w.reshape(cfg.n, 2), float(cfg.qy), float(cfg.qu), cfg.n_o,
-                                            cfg.n_u_eff, -self._limit - u_g, self._limit - u_g)  # box on ũ
+                                            cfg.n_u_eff, -self._limit - u_g, self._limit - u_g, tail=cfg.tail)  # box on ũ
             return v[: self._nu]
-        v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, 2, self._nu, cfg.n_o, cfg.n_u_eff)
+        v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, 2, self._nu, cfg.n_o, cfg.n_u_eff,
+                       cfg.tail)
         return v[: self._nu].copy()
 
     def _to_drives(self, designed: np.ndarray, terms: tuple) -> np.ndarray:
@@ -339,11 +349,12 @@ def make_gpc(
     fault_aware: bool = False,
     bounds: bool = False,
     delay: int | None = None,
+    tail: str = "hold",
     backend: str = "auto",
 ) -> GPC:
     """Full-action GPC; parameters as in ``GPCConfig``."""
     return GPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps, fault_aware=fault_aware,
-                         bounds=bounds, delay=delay, backend=backend))
+                         bounds=bounds, delay=delay, tail=tail, backend=backend))
 
 
 @register("gpc-incremental")
@@ -357,9 +368,10 @@ def make_gpc_incremental(
     eps: float = DEFAULT_EPSILON,
     fault_aware: bool = False,
     delay: int | None = None,
+    tail: str = "hold",
     backend: str = "auto",
 ) -> GPC:
     """Incremental GPC; parameters as in ``GPCConfig`` (qu weighs the increments; ``bounds`` is
     a full-action option only)."""
     return GPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps, fault_aware=fault_aware,
-                         delay=delay, incremental=True, backend=backend))
+                         delay=delay, incremental=True, tail=tail, backend=backend))

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import enum
 import math
-import numbers
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,7 +51,6 @@ __all__ = [
     "increment_constraints",
     "output_constraints",
     "shifted_active_set",
-    "solve_criterion_bounded",
     "solve_least_squares_qp",
     "solve_triangular_qp",
 ]
@@ -560,90 +558,3 @@ def bounded_least_squares(
                                   "turned non-finite"}[res.status]
         raise NumericalError(f"bounded least squares: status {res.status.name}: {why}")
     return res.x
-
-
-def solve_criterion_bounded(
-    f: np.ndarray,
-    g: np.ndarray,
-    x: np.ndarray,
-    w: np.ndarray,
-    qy: float | np.ndarray,
-    qu: float | np.ndarray,
-    n_o: int,
-    n_u: int,
-    lower: float | np.ndarray,
-    upper: float | np.ndarray,
-    *,
-    max_iter: int | None = None,
-) -> np.ndarray:
-    """Minimise criterion (17)-(18) in square-root form (19) with bounds on the inputs.
-
-    The stacked system ``[Qy G M; Qu] V ≈ [Qy (w - F x); 0]`` (19) of ``gpc.solve_criterion``,
-    solved subject to ``lower <= u(k+j) <= upper`` for the N_u free moves (the held inputs beyond
-    N_u equal the last one, so they are bounded too) by ``solve_least_squares_qp``.
-
-    Parameters
-    ----------
-    f : ndarray, shape (N*ny, nx)
-    g : ndarray, shape (N*ny, N*nu)
-    x : ndarray, shape (nx,)
-    w : ndarray, shape (N, ny) (or (N*ny,) with qy of shape (ny,))
-    qy : float or ndarray, shape (ny,) or (N, ny)
-        Output penalization (square-root weight, >= 0).
-    qu : float or ndarray, shape (nu,) or (N_u, nu)
-        Input penalization (square-root weight, > 0: the stacked matrix has full column rank).
-    n_o, n_u : int
-        Initial insensitivity N_o in [0, N-1], control horizon N_u in [1, N].
-    lower, upper : float or ndarray, shape (nu,) or (N_u, nu)
-        Bounds on each input (``-inf``/``inf`` allowed), ``lower <= upper``.
-    max_iter : int, optional
-        Cap on constraints added and dropped (default 10 N_u nu + 10).
-
-    Returns
-    -------
-    U : ndarray, shape (N*nu,)
-        The optimal bounded inputs u(k) ... u(k+N-1), time-major (beyond N_u the last repeated).
-
-    Raises
-    ------
-    ParameterError
-        Invalid horizons, penalizations, shapes or bounds.
-    NumericalError
-        Stacked matrix numerically rank deficient, or no optimum within max_iter.
-    """
-    f, g = np.asarray(f, dtype=float), np.asarray(g, dtype=float)
-    x = np.asarray(x, dtype=float).reshape(-1)
-    w = np.asarray(w, dtype=float)
-    qy_a, qu_a = np.asarray(qy, dtype=float), np.asarray(qu, dtype=float)
-    rows, cols_all = g.shape if g.ndim == 2 else (0, 0)
-    ny = w.shape[1] if w.ndim == 2 else (qy_a.shape[-1] if qy_a.ndim else 0)
-    n = rows // ny if ny else 0
-    if n < 1 or n * ny != rows or cols_all % n or f.shape != (rows, x.size) or w.size != rows:
-        raise ParameterError(f"solve_criterion_bounded: F {f.shape}, G {g.shape}, x {x.shape}, w {w.shape} do not "
-                             "fit N steps of ny outputs (give w as (N, ny))")
-    nu = cols_all // n
-    if not (_whole(n_o) and 0 <= n_o <= n - 1 and _whole(n_u) and 1 <= n_u <= n):
-        raise ParameterError(f"horizons must be integers N_o in [0, {n - 1}] and N_u in [1, {n}], got {n_o!r}, {n_u!r}")
-    qy_v = _per_step("qy", qy_a, n, ny)
-    qu_v = _per_step("qu", qu_a, n_u, nu)
-    lo = _per_step("lower", np.asarray(lower, dtype=float), n_u, nu, signed=True)
-    hi = _per_step("upper", np.asarray(upper, dtype=float), n_u, nu, signed=True)
-    r0 = n_o * ny  # outputs k+1 ... k+N_o are free, eq. (17)
-    gm, _, _ = output_constraints(f, g, x, n_u, nu, 0.0, 0.0)  # G M: held inputs summed, eq. (19)
-    stacked = np.vstack([qy_v[r0:, None] * gm[r0:], np.diag(qu_v)])  # [Qy G M; Qu], eq. (19)
-    rhs = np.concatenate([qy_v[r0:] * (w.reshape(-1)[r0:] - f[r0:] @ x), np.zeros(n_u * nu)])  # [Qy (w - F x); 0]
-    v = bounded_least_squares(stacked, rhs, lo, hi, max_iter=max_iter)
-    return np.concatenate([v, np.tile(v[-nu:], n - n_u)])
-
-
-def _whole(v: object) -> bool:
-    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
-
-
-def _per_step(name: str, arr: np.ndarray, rows: int, width: int, signed: bool = False) -> np.ndarray:
-    """A scalar, (width,) or (rows, width) value flattened to (rows*width,), checked."""
-    if arr.ndim > 2 or (arr.ndim >= 1 and arr.shape[-1] != width) or (arr.ndim == 2 and arr.shape[0] != rows):
-        raise ParameterError(f"{name} must be a scalar, shape ({width},) or ({rows}, {width}), got shape {arr.shape}")
-    if np.any(np.isnan(arr)) or (not signed and (not np.all(np.isfinite(arr)) or np.any(arr < 0.0))):
-        raise ParameterError(f"{name} must be " + ("a number (not NaN)" if signed else "finite and >= 0"))
-    return np.broadcast_to(arr, (rows, width)).reshape(-1).copy()

@@ -38,13 +38,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from controllers.gpc import validate_horizons, validate_penalization
+from controllers.gpc import TAILS, validate_horizons, validate_penalization
 from sliding_star.errors import NumericalError, ParameterError
 
 __all__ = ["TAILS", "solve_criterion_riccati"]
 
-#: Conventions for the moves beyond the control horizon: held at u(k+N_u-1), or zero.
-TAILS = ("hold", "zero")
 
 
 def solve_criterion_riccati(

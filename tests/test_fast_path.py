@@ -139,7 +139,8 @@ def test_bounded_criterion_equals_lsq_linear(seed, n, n_u, nu, n_o, qu, bound):
                                        n, 2, nu, n_o, n_u)
     ref = lsq_linear(stacked, rhs, bounds=(-bound, bound), method="bvls", tol=1e-14, lsmr_tol=None)
     v = u.reshape(n, nu)[:n_u].reshape(-1)
-    assert np.all(v >= -bound) and np.all(v <= bound)
+    slack = 1e-10 * (1.0 + bound)  # the QP's feasibility tolerance (qp.FEASIBILITY_TOL)
+    assert np.all(v >= -bound - slack) and np.all(v <= bound + slack)
     scale = max(1.0, float(np.abs(ref.x).max()))
     assert float(np.abs(v - ref.x).max()) <= 1e-6 * scale, (np.abs(v - ref.x).max(), scale)
     if bound > 1e5:  # bounds inactive: the unbounded solution
@@ -156,4 +157,4 @@ def test_bounded_criterion_parameters():
     with pytest.raises(gpc.ParameterError):
         gpc.solve_criterion_bounded(f, g, x, w, 1.0, 3e-6, 0, 20, [-1.0, -1.0, -1.0], 1.0)
     u = gpc.solve_criterion_bounded(f, g, x, w, 1.0, 3e-6, 0, 5, np.array([-10.0, -np.inf]), np.array([10.0, np.inf]))
-    assert u.shape == (40,) and np.all(np.abs(u.reshape(20, 2)[:, 0]) <= 10.0)
+    assert u.shape == (40,) and np.all(np.abs(u.reshape(20, 2)[:, 0]) <= 10.0 + 11e-10)

@@ -8,6 +8,7 @@ both backends to the stored closed-loop logs. No timing here (``python -m benchm
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 
 import numpy as np
@@ -131,6 +132,9 @@ GPC_CASES = [
     ("gpc-incremental", {"n": 20, "n_u": 5, "design": "drives", "qu": 1e-4}), ("gpc+gravity", {"n": 5}),
     ("gpc", {"delay": 2}), ("gpc", {"delay": 5, "design": "drives", "n_u": 6}), ("gpc-incremental", {"delay": 1}),
     ("gpc-incremental", {"delay": 3, "design": "drives"}),
+    ("gpc", {"n": 20, "n_u": 5, "tail": "zero"}), ("gpc-incremental", {"n": 20, "n_u": 5, "tail": "zero"}),
+    ("gpc-incremental", {"n": 30, "n_u": 1, "n_o": 2, "tail": "zero", "design": "drives"}),
+    ("gpc", {"design": "drives", "bounds": True}), ("gpc", {"design": "drives", "bounds": True, "n_u": 5}),
 ]
 
 
@@ -144,6 +148,24 @@ def test_gpc_kernel_in_lockstep_with_reference(name, params):
 def test_gpc_kernel_after_a_drive_fault(name, params):
     a = _lockstep(name, {"fault_aware": True, **params}, steps=150, fault_at=60)
     assert not getattr(a, "inner", a).drives.all_active
+
+
+@pytest.mark.parametrize("params", [{}, {"n_u": 6}, {"n_u": 6, "tail": "zero"}, {"delay": 2}])
+def test_bounded_gpc_kernel_in_lockstep_with_active_bounds(params):
+    """Drive forces within +-25 N (the robot's model with lower limits): bounds are active on
+    many steps, and the compiled step (box check on the Riccati moves, else the QP on (19),
+    warm-started) gives the reference's forces (a cold dual active set per step) to 1e-9."""
+    model = RobotModel(dataclasses.replace(MODEL.geometry, force_limit=np.full(3, 25.0)))
+    a, b = (controllers.make("gpc", design="drives", bounds=True, **params, backend=backend)
+            for backend in ("compiled", "reference"))
+    a.reset(model, TS)
+    b.reset(model, TS)
+    assert a.backend == "compiled" and b.backend == "reference"
+    at_limit = 0
+    for k, u_a, u_b in lockstep(a, b, 200):
+        assert close(u_a, u_b, 1e-9), (k, u_a, u_b)
+        at_limit += bool(np.any(np.abs(u_b) > 25.0 - 1e-6))
+    assert at_limit >= 20, at_limit
 
 
 def test_gpc_kernel_reads_strided_windows():
@@ -175,9 +197,9 @@ def _window(y: np.ndarray, n: int) -> ReferenceWindow:
 
 
 def test_gpc_kernel_absent_where_the_reference_must_decide():
-    """qu = 0 (minimum-norm solution) and bounds run on the reference only: "auto" takes it,
-    "compiled" is refused with a one-line error."""
-    for params in ({"design": "drives", "qu": 0.0}, {"design": "drives", "bounds": True}):
+    """qu = 0 (minimum-norm solution) runs on the reference only: "auto" takes it, "compiled" is
+    refused with a one-line error."""
+    for params in ({"design": "drives", "qu": 0.0}, {"design": "drives", "bounds": True, "qu": 0.0}):
         ctrl = controllers.make("gpc", **params)
         ctrl.reset(MODEL, TS)
         assert ctrl.backend == "reference" and ctrl._kernel is None

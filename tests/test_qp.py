@@ -4,7 +4,7 @@ Every answer is held to conditions computed here independently from S and r: the
 conditions (primal feasibility to 1e-9, multipliers >= 0, active constraints holding with
 equality, stationarity ``S^T (S x - r) = sum_j u_j a_j`` to 1e-8 relative to ``|S^T r|``) and
 the multipliers recovered by least squares from the gradient; and to other solvers: scipy's
-``lsq_linear`` (box only), the previous primal active set ``gpc.solve_criterion_bounded``, and
+``lsq_linear`` (box only, also for ``gpc.solve_criterion_bounded`` which runs on this QP), and
 DAQP / quadprog where installed (the ``bench`` extra), all to 1e-6 relative. The C code must
 give the Python reference's active sets and iteration counts exactly and its minimisers to 1e-12.
 Problems: seeded random ones and the saturation problems of the bounded GPC (drive design,
@@ -127,15 +127,13 @@ def test_box_problems_equal_lsq_linear(seed):
 
 @pytest.mark.parametrize("n", [20, 40])
 def test_gpc_saturation_problems(n):
-    """About 10 bounds active: KKT, the previous primal active set, the drop-in, C."""
+    """About 10 bounds active: KKT, gpc.solve_criterion_bounded, C."""
     args, (s, r, cons) = saturation_problem(n)
     res = qp.solve_least_squares_qp(s, r, cons)
     assert res.status == QPStatus.OPTIMAL and 8 <= res.active.size <= 20
     assert_kkt(s, r, cons, res)
     scale = float(np.abs(res.x).max())
-    old = gpc.solve_criterion_bounded(*args[:4], 1.0, 3e-6, 0, n, *args[4:])
-    new = qp.solve_criterion_bounded(*args[:4], 1.0, 3e-6, 0, n, *args[4:])
-    assert float(np.abs(old - res.x).max()) <= 1e-6 * scale
+    new = gpc.solve_criterion_bounded(*args[:4], 1.0, 3e-6, 0, n, *args[4:])
     assert float(np.abs(new - res.x).max()) <= 1e-12 * scale
     x, active, _, _, iters, status = c_solve(s, r, cons)
     assert status == 0 and iters == res.iterations and active.tolist() == res.active.tolist()
@@ -238,7 +236,7 @@ def test_iteration_limit_is_reported_and_raised():
     assert res.status == QPStatus.ITERATION_LIMIT and res.iterations == 3
     assert c_solve(s, r, cons, max_iter=3)[5] == QPStatus.ITERATION_LIMIT
     with pytest.raises(NumericalError, match="ITERATION_LIMIT"):
-        qp.solve_criterion_bounded(*args[:4], 1.0, 3e-6, 0, 20, *args[4:], max_iter=3)
+        gpc.solve_criterion_bounded(*args[:4], 1.0, 3e-6, 0, 20, *args[4:], max_iter=3)
 
 
 def test_rank_deficient_system_is_reported_and_raised():
@@ -271,16 +269,16 @@ def test_bad_input():
     with pytest.raises(ValueError, match="box"):
         _qp.solve_least_squares(np.eye(2), np.ones(2), np.ones(2), np.zeros(2))
     args, _ = saturation_problem(20)
-    with pytest.raises(ParameterError, match="horizons"):
-        qp.solve_criterion_bounded(*args[:4], 1.0, 3e-6, 0, 21, *args[4:])
+    with pytest.raises(ParameterError, match="horizon N_u"):
+        gpc.solve_criterion_bounded(*args[:4], 1.0, 3e-6, 0, 21, *args[4:])
     with pytest.raises(ParameterError, match="qu"):
-        qp.solve_criterion_bounded(*args[:4], 1.0, -1.0, 0, 20, *args[4:])
+        gpc.solve_criterion_bounded(*args[:4], 1.0, -1.0, 0, 20, *args[4:])
 
 
 # --------------------------------------------------------------- the criterion's constraints
 @pytest.mark.parametrize("n, n_u, n_o", [(20, 20, 0), (20, 5, 0), (10, 10, 2), (40, 10, 0)])
-def test_drop_in_equals_previous_bounded_criterion(n, n_u, n_o):
-    """Per-step weights, short control horizons and N_o: the same minimiser as gpc's."""
+def test_bounded_criterion_equals_lsq_linear(n, n_u, n_o):
+    """Per-step weights, short control horizons and N_o: the minimiser of scipy's lsq_linear."""
     rng = np.random.default_rng(n + n_u + n_o)
     ctrl = controllers.make("gpc", n=n, design="drives")
     ctrl.reset(MODEL, TS)
@@ -291,11 +289,12 @@ def test_drop_in_equals_previous_bounded_criterion(n, n_u, n_o):
     w = y + 0.01 * rng.standard_normal((n, 2))
     qy, qu = rng.uniform(0.5, 1.5, (n, 2)), rng.uniform(1e-6, 1e-5, (n_u, 3))
     lo, hi = -rng.uniform(20.0, 60.0, 3), rng.uniform(20.0, 60.0, 3)
-    old = gpc.solve_criterion_bounded(f, g, x, w, qy, qu, n_o, n_u, lo, hi)
-    new = qp.solve_criterion_bounded(f, g, x, w, qy, qu, n_o, n_u, lo, hi)
+    new = gpc.solve_criterion_bounded(f, g, x, w, qy, qu, n_o, n_u, lo, hi)
+    s, r = gpc._stacked_system(f, g, x, w.reshape(-1), qy.reshape(-1), qu.reshape(-1), n, 2, 3, n_o, n_u)
+    old = lsq_linear(s, r, bounds=(np.tile(lo, n_u), np.tile(hi, n_u)), method="bvls", tol=1e-14, lsmr_tol=None).x
     v = new.reshape(n, 3)
     assert np.any(np.isclose(v, lo) | np.isclose(v, hi)), "the test should have active bounds"
-    assert float(np.abs(new - old).max()) <= 1e-6 * float(np.abs(old).max())
+    assert float(np.abs(new[: n_u * 3] - old).max()) <= 1e-6 * float(np.abs(old).max())
 
 
 def test_increment_and_output_constraints():
