@@ -11,7 +11,11 @@ On the identical QPs it times, in interleaved rounds (best of the rounds, BLAS o
 * the unbounded solve alone (geqrf + back substitution of the same stacked system, in C);
 * DAQP (``daqp.solve``: H = S^T S and f = -S^T r already formed, scaled to max |H| = 1),
   quadprog and proxsuite (if installed) on the same H and f;
-* the Python reference and the previous primal active set (``gpc.bounded_least_squares``).
+* the Python reference;
+* the whole compiled GPC step (``sliding_star._kernels.GPC``, bounds inside, as the controller
+  runs it: model, Riccati moves, box check, and if a bound is violated the stacked system and
+  the QP warm-started from its previous call's active set) and the unbounded compiled step on
+  the same state and window: the step against DAQP's bare solve, and the no-bound overhead.
 
 Every answer is checked against ours (relative difference of the minimisers). Then a bounded
 closed loop (a 5 mm step of the reference) solves each step cold and warm-started from the
@@ -43,9 +47,13 @@ from threadpoolctl import threadpool_limits
 import controllers
 from benchmarks.run import FORCE_BOUND, SCENARIO, capture_state, machine, table
 from controllers import gpc, qp
+from controllers.gravity import gravity_compensation
 from scenarios import config, runner
 from sliding_star import _qp
 from sliding_star.plant import Plant
+
+#: C of the model (10): the platform position from the state [y, y'].
+C_OUT = np.hstack([np.eye(2), np.zeros((2, 2))])
 
 try:
     import proxsuite
@@ -61,15 +69,21 @@ def saturation_problem(prep: runner.Prepared, state: tuple, n: int, shift: float
     y = np.asarray(meas.y, dtype=float)
     ctrl = controllers.make("gpc", n=n, n_u=n, design="drives")
     ctrl.reset(prep.nominal, inc._ts)
-    yd = inc._velocity(y, 0)
+    hist = [y, *inc._y_hist]
+    yd = inc._velocity(hist, 0)
     a, b, _ = ctrl._discrete_model(y, yd)
-    f, g = gpc.prediction_matrices(a, b, ctrl._C, n)
+    f, g = gpc.prediction_matrices(a, b, C_OUT, n)
     x = np.concatenate([y, yd])
-    u_g = np.array(prep.nominal.evaluate(y).distribute(0.0, 0.0))
+    u_g = gravity_compensation(prep.nominal, y)  # distribute(y, 0), eq. (6)
     w = np.asarray(window.position, dtype=float)[:n]
     w = np.vstack([w, np.repeat(w[-1:], n - w.shape[0], axis=0)]) + np.array([0.0, shift])
     s, r = gpc._stacked_system(f, g, x, w.reshape(-1), ctrl._qy, ctrl._qu, n, 2, 3, 0, n)
-    return {"s": s, "r": r, "lb": np.tile(-FORCE_BOUND - u_g, n), "ub": np.tile(FORCE_BOUND - u_g, n)}
+    steps = {}  # the whole compiled GPC step on the same state and window, bounded and not
+    for label, bounds in (("bounded", True), ("unbounded", False)):
+        g_ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", bounds=bounds, backend="compiled")
+        g_ctrl.reset(prep.nominal, inc._ts)
+        steps[label] = (g_ctrl._kernel, (y, hist[1], hist[2] if len(hist) > 2 else hist[1], np.ascontiguousarray(w), None))
+    return {"s": s, "r": r, "lb": np.tile(-FORCE_BOUND - u_g, n), "ub": np.tile(FORCE_BOUND - u_g, n), "steps": steps}
 
 
 def best_per_call(fns: dict[str, tuple[Callable[[], Any], int]], rounds: int) -> dict[str, float]:
@@ -110,13 +124,16 @@ def peers(prob: dict[str, Any], rounds: int) -> dict[str, Any]:
         "DAQP, H and f given": (lambda: daqp.solve(h, f, empty, ub, lb)[0], 200),
         "quadprog, H and f given": (lambda: quadprog.solve_qp(h, -f, c_qp, b_qp)[0], 100),
         "ours, Python reference": (lambda: solve_py(s, r, cons).x, 10),
-        "previous primal active set (gpc)": (lambda: gpc.bounded_least_squares(s, r, lb, ub), 3),
     }
+    for label, (kernel, step_args) in prob["steps"].items():  # answer: the first move (and the rest, if bounded)
+        fns[f"{label} GPC step (compiled, whole step)"] = (lambda kernel=kernel, a=step_args: kernel.step(*a), 200)
     if proxsuite is not None:
         fns["proxsuite, H and f given"] = (
             lambda: proxsuite.proxqp.dense.solve(h, f, None, None, None, None, None, l_box=lb, u_box=ub,
                                                  eps_abs=1e-12, eps_rel=0.0, max_iter=10000).x, 50)
-    answers = {name: fn() for name, (fn, _) in fns.items() if "unbounded" not in name}
+    answers = {name: fn() for name, (fn, _) in fns.items() if "unbounded" not in name and "step" not in name}
+    bounded_step = prob["steps"]["bounded"][0].step(*prob["steps"]["bounded"][1])
+    answers["bounded GPC step (compiled, whole step)"] = np.concatenate([bounded_step[1], x[3:]])  # first move
     times = best_per_call(fns, rounds)
     norm = max(float(np.abs(x).max()), 1.0)
     diffs = {name: float(np.abs(v - x).max() / norm) for name, v in answers.items()}
@@ -140,7 +157,7 @@ def warm_start_loop(prep: runner.Prepared, k0: int, steps: int, n: int = 20) -> 
         yd = np.zeros(2) if y_prev is None else (y - y_prev) / ts
         y_prev = y
         a, b, (jac, f_g) = ctrl._discrete_model(y, yd)
-        f, g = gpc.prediction_matrices(a, b, ctrl._C, n)
+        f, g = gpc.prediction_matrices(a, b, C_OUT, n)
         w = gpc_window(prep, k, n) + np.array([0.0, SHIFT])
         s, r = gpc._stacked_system(f, g, np.concatenate([y, yd]), w.reshape(-1), ctrl._qy, ctrl._qu, n, 2, 3, 0, n)
         u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
@@ -191,7 +208,7 @@ def _main(args: argparse.Namespace) -> int:
     scn = config.load(SCENARIO)
     prep = runner.prepare(scn)
     k_state = min(600, prep.steps - 45)
-    inc, plant, k = capture_state(prep, k_state, 20)
+    inc, _, plant, k = capture_state(prep, k_state, 20)
     state = (inc, plant.measure(), prep.trajectory.window(k, 40))
     report: dict[str, Any] = {"machine": info, "state_step": k, "problems": {}}
     for n in (20, 40):
