@@ -1,5 +1,5 @@
 """``python -m benchmarks``: see benchmarks/README.md."""
 
-from benchmarks.run import main
+from benchmarks.solvers import main
 
 raise SystemExit(main())

@@ -40,7 +40,7 @@ except ImportError:
     osqp = None
 
 import controllers
-from controllers import gpc
+from controllers import gpc, qp
 from controllers.api import ReferenceWindow, window_positions
 from controllers.gravity import gravity_compensation
 from scenarios import config, metrics as metrics_mod, recording, runner
@@ -65,7 +65,6 @@ _geqrf = sla.lapack.get_lapack_funcs("geqrf", dtype=np.float64)
 ROUNDS_STEP = 7
 
 
-# ----------------------------------------------------------------------------------- helpers
 def per_call(fn: Callable[[], Any], number: int, repeat: int = 7) -> dict[str, float]:
     """Median and p99 over ``repeat`` batches of ``number`` calls, in microseconds per call."""
     fn()
@@ -379,8 +378,8 @@ def peers(comp: dict[str, Any], step_us: float, bounded: dict[str, Any]) -> dict
     # Bounded: drive forces designed directly, total force u_g + ũ within +-FORCE_BOUND.
     for case, prob in bounded.items():
         a, b, lo, hi = prob["stacked"], prob["rhs"], prob["lower"], prob["upper"]
-        ours_x = gpc.bounded_least_squares(a, b, lo, hi)
-        ours = stats(samples(lambda: gpc.bounded_least_squares(a, b, lo, hi), 200))
+        ours_x = qp.bounded_least_squares(a, b, lo, hi)
+        ours = stats(samples(lambda: qp.bounded_least_squares(a, b, lo, hi), 200))
         whole = stats(samples(lambda: gpc.solve_criterion_bounded(*prob["criterion_args"]), 200))
         row = {"ours_bvls": ours, "ours_solve_criterion_bounded": whole, "active_bounds": prob["active"](ours_x)}
         for method in ("bvls", "trf"):
@@ -504,7 +503,8 @@ def profile_loop(prep: runner.Prepared, name: str, params: dict, top: int = 14) 
 
 
 # ------------------------------------------------------------------------------------- main
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, more: Callable[[runner.Prepared, dict], None] | None = None) -> int:
+    """Run the sections (and ``more(prep, report)`` after them, into the same report)."""
     ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
     ap.add_argument("--json", type=Path, default=None, help="output file (default runs/benchmarks-<date>-<time>.json)")
     ap.add_argument("--duration", type=float, default=None, help="simulated seconds per closed loop (default: the whole scenario, 4.01 s)")
@@ -513,7 +513,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="interleaved rounds of the loop targets (plant alone, PSD, GPC), the fastest kept (default 7)")
     args = ap.parse_args(argv)
     with threadpool_limits(limits=1):
-        return _main(args)
+        return _main(args, more)
 
 
 def print_header(info: dict[str, Any]) -> None:
@@ -603,7 +603,7 @@ def peer_section(prep: runner.Prepared, state: tuple, comp: dict[str, Any], repo
                      o["ratio_osqp_update_solve_over_gpc_step"]])
     for case in ("tracking", "step_5mm"):
         b = peer[f"bounded_{case}"]
-        rows.append([f"bounded {case} ({b['active_bounds']} active)", "ours (active set on the QR)", b["ours_bvls"]["median_us"], 0.0, 1.0])
+        rows.append([f"bounded {case} ({b['active_bounds']} active)", "ours (dual active set on the QR)", b["ours_bvls"]["median_us"], 0.0, 1.0])
         rows.append([f"bounded {case}", "ours: solve_criterion_bounded (F, G in)", b["ours_solve_criterion_bounded"]["median_us"], 0.0,
                      b["ours_solve_criterion_bounded"]["median_us"] / b["ours_bvls"]["median_us"]])
         for key in ("lsq_linear_bvls", "lsq_linear_trf", "osqp"):
@@ -671,7 +671,7 @@ def profile_section(prep: runner.Prepared, targets: dict, step: tuple, report: d
     report["profiles"] = profiles
 
 
-def _main(args: argparse.Namespace) -> int:
+def _main(args: argparse.Namespace, more: Callable[[runner.Prepared, dict], None] | None) -> int:
     info = machine()
     print_header(info)
     scn = config.load(SCENARIO)
@@ -685,6 +685,8 @@ def _main(args: argparse.Namespace) -> int:
     peer = peer_section(prep, (inc, meas, window), comp, report)
     targets = target_section(comp, peer, tl, report)
     profile_section(prep, targets, step, report)
+    if more is not None:
+        more(prep, report)
     out = args.json
     if out is None:
         out = Path("runs") / f"benchmarks-{time.strftime('%Y%m%d-%H%M%S')}.json"
