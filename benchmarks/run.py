@@ -45,15 +45,15 @@ from controllers.api import ReferenceWindow, window_positions
 from controllers.gravity import gravity_compensation
 from scenarios import config, metrics as metrics_mod, recording, runner
 from scenarios.runlog import RunResult
-from sliding_star import compiled
+from sliding_star import _riccati, compiled
 from sliding_star import kinematics as kin
 from sliding_star.plant import Plant
 
 SCENARIO = "paper_experiment"  # Ts = 2 ms, dt = 0.5 ms, figure-eight at up to 0.6 m/s
 FORCE_BOUND = 150.0  # drive-force bounds of the bounded case [N]
 TARGETS = {
-    "step_over_qr": 1.5,  # incremental GPC step at N = N_u = 20 <= 1.5 x bare QR
-    "rest_over_qr": 0.5,  # everything but the QR <= 0.5 x QR
+    "step_over_solve": 1.5,  # incremental GPC step at N = N_u = 20 <= 1.5 x its bare Riccati solve
+    "rest_over_solve": 0.5,  # everything but the criterion's solve <= 0.5 x the solve
     "osqp_over_step": 2.0,  # OSQP solve >= 2 x the GPC step
     "rtf_gpc_recording": 15.0,  # closed loop, recording on, >= 15x real time
     "gpc_loop_over_plant": 0.4,  # closed loop >= 40 % as fast as the plant alone
@@ -61,7 +61,7 @@ TARGETS = {
 }
 
 _geqrf = sla.lapack.get_lapack_funcs("geqrf", dtype=np.float64)
-#: Interleaved rounds of (GPC step, bare QR) timings at one state; the calmest of each is kept.
+#: Interleaved rounds of (GPC step, bare criterion solve) timings at one state; the calmest of each is kept.
 ROUNDS_STEP = 7
 
 
@@ -277,8 +277,8 @@ def _restorer(ctrl) -> Callable[[], None]:
     return restore
 
 
-def reference_parts(ref, meas, window) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
-    """The reference step by parts at one state; its stacked system [S, r] of (19)."""
+def reference_parts(ref, meas, window) -> tuple[dict[str, Any], np.ndarray, np.ndarray, tuple]:
+    """The reference step by parts at one state; its stacked system [S, r] of (19); the Riccati arguments."""
     y = np.asarray(meas.y, dtype=float)
     hist = [y, *ref._y_hist]
     v_k, v_km1 = ref._velocity(hist, 0), ref._velocity(hist, 1)
@@ -299,7 +299,8 @@ def reference_parts(ref, meas, window) -> tuple[dict[str, Any], np.ndarray, np.n
         "stacked system (19)": per_call(lambda: gpc._stacked_system(*args), 1000),
         "QR solve of the stacked system": per_call(lambda: gpc._solve_full_rank(stacked, rhs), 1000),
     }
-    return parts, stacked, rhs
+    ric_args = (a_t, b_t, c, x, w.reshape(20, 2), 1.0, cfg.qu, cfg.n_o, cfg.n_u_eff)
+    return parts, stacked, rhs, ric_args
 
 
 def gpc_components(ctrl, ref, meas, window, k: int) -> dict[str, Any]:
@@ -307,19 +308,18 @@ def gpc_components(ctrl, ref, meas, window, k: int) -> dict[str, Any]:
     restore, restore_ref = _restorer(ctrl), _restorer(ref)
     ref_step = stats(samples(lambda: ref.control(k, meas, window), 300, restore_ref))
     restore_ref()
-    parts, stacked, rhs = reference_parts(ref, meas, window)
+    parts, stacked, rhs, ric_args = reference_parts(ref, meas, window)
     aug = np.asfortranarray(np.column_stack([stacked, rhs]))
     qr_scipy = stats(samples(lambda: _geqrf(aug), 3000))
-    # The step and the bare QR, interleaved in rounds; the calmest round of each is kept (as for
-    # the loops). The bare QR is the kernel's own dgeqrf call (same LAPACK, workspace and matrix),
-    # timed in C around the call alone; without the kernel, SciPy's wrapper (adds its overhead).
+    # The step and the bare solve of its criterion (ric_solve on the same model (14), state and window,
+    # timed in C around the call alone), interleaved in rounds, the calmest of each kept (no kernel: the QR).
     kernel = ctrl._kernel
-    qr_how = (f"dgeqrf timed in C (the kernel's call, lwork {kernel.lwork})" if kernel is not None
-              else "scipy.linalg.lapack.dgeqrf (kernels not built)")
+    qr_how = "Riccati ric_solve timed in C" if kernel is not None else "scipy.linalg.lapack.dgeqrf (kernels not built)"
     step = qr = None
     for _ in range(ROUNDS_STEP):
         s_r = stats(samples(lambda: ctrl.control(k, meas, window), 1000, restore))
-        q_r = stats(kernel.time_qr(aug, 1000) * 1e6) if kernel is not None else stats(samples(lambda: _geqrf(aug), 1000))
+        q_r = (stats(_riccati.time_solve(*ric_args, first_only=True, repeats=1000) * 1e6) if kernel is not None
+               else stats(samples(lambda: _geqrf(aug), 1000)))
         step = s_r if step is None or s_r["median_us"] < step["median_us"] else step
         qr = q_r if qr is None or q_r["median_us"] < qr["median_us"] else qr
     restore()
@@ -572,7 +572,7 @@ def step_section(prep: runner.Prepared, report: dict[str, Any]) -> tuple[Any, An
                 ["part", "median [us]"],
                 [[f"whole control() step, backend {inc.backend!r}", comp["step"]["median_us"]],
                  ["whole step, backend 'reference'", comp["reference_step"]["median_us"]],
-                 [f"bare QR: {comp['qr_how']}", comp["qr"]["median_us"]],
+                 [f"bare criterion solve: {comp['qr_how']}", comp["qr"]["median_us"]],
                  ["bare QR through scipy.linalg.lapack.dgeqrf", comp["qr_scipy_wrapper"]["median_us"]]]
                 + [[f"reference: {name}", v["median_us"]] for name, v in comp["parts"].items()]))
     print(f"  reference QR solve vs numpy lstsq on the same stacked system: {comp['check_vs_lstsq']:.1e} relative")
@@ -580,12 +580,12 @@ def step_section(prep: runner.Prepared, report: dict[str, Any]) -> tuple[Any, An
     report["gpc_incremental_by_nu"] = {}
     for n_u, (_, _, _, c) in by_nu.items():
         r = {"step_us": c["step"]["median_us"], "step_p99_us": c["step"]["p99_us"], "qr_us": c["qr"]["median_us"],
-             "step_over_qr": c["step"]["median_us"] / c["qr"]["median_us"], "stacked_shape": c["stacked_shape"]}
+             "step_over_solve": c["step"]["median_us"] / c["qr"]["median_us"], "stacked_shape": c["stacked_shape"]}
         report["gpc_incremental_by_nu"][n_u] = r
         rows.append([f"N = 20, N_u = {n_u}", str(c["stacked_shape"]), r["step_us"], r["step_p99_us"], r["qr_us"],
-                     r["step_over_qr"]])
-    print(table("Incremental GPC step against the bare QR of its own stacked system, by control horizon",
-                ["horizons", "stacked", "step med [us]", "step p99 [us]", "bare QR [us]", "step / QR"], rows))
+                     r["step_over_solve"]])
+    print(table("Incremental GPC step against the bare Riccati solve of its own criterion, by control horizon",
+                ["horizons", "stacked (19)", "step med [us]", "step p99 [us]", "bare solve [us]", "step / solve"], rows))
     return inc, meas, window, comp, k
 
 
@@ -623,8 +623,8 @@ def target_section(comp: dict[str, Any], peer: dict[str, Any], tl: dict[str, Any
     qr_us = comp["qr"]["median_us"]
     step_us = comp["step"]["median_us"]
     ratios = {
-        "step_over_qr": (step_us / qr_us, "<="),
-        "rest_over_qr": ((step_us - qr_us) / qr_us, "<="),
+        "step_over_solve": (step_us / qr_us, "<="),
+        "rest_over_solve": ((step_us - qr_us) / qr_us, "<="),
         "osqp_over_step": (peer["osqp_unbounded"].get("ratio_osqp_over_gpc_step", float("nan")), ">="),
         "rtf_gpc_recording": (tl["rtf_gpc_recording"], ">="),
         "gpc_loop_over_plant": (tl["gpc_loop_over_plant"], ">="),
@@ -646,10 +646,10 @@ def profile_section(prep: runner.Prepared, targets: dict, step: tuple, report: d
     """For every target missed, where the time goes (the step by parts, cProfiles)."""
     inc, meas, window, comp, k = step
     profiles = {}
-    if not (targets["step_over_qr"]["met"] and targets["rest_over_qr"]["met"]):
+    if not (targets["step_over_solve"]["met"] and targets["rest_over_solve"]["met"]):
         lines = [f"  {name:58s} {v['median_us']:8.2f} us" for name, v in comp["parts"].items()]
         profiles["gpc_step"] = "\n".join(lines)
-        print(f"\nProfile, incremental GPC step, backend {inc.backend!r}: bare QR {comp['qr']['median_us']:.1f} us, "
+        print(f"\nProfile, incremental GPC step, backend {inc.backend!r}: bare solve {comp['qr']['median_us']:.1f} us, "
               f"step {comp['step']['median_us']:.1f} us; the reference step by parts:\n" + profiles["gpc_step"])
         buf = io.StringIO()
         restore = _restorer(inc)

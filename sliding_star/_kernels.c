@@ -10,16 +10,23 @@
  *   PSD.step                                      <- controllers.psd.PSD (backend "reference")
  *   GPC.step                                      <- controllers.gpc_controller.GPC (backend
  *                                                    "reference"): the difference linearization
- *                                                    (7)-(9), the prediction (10)-(12), (14) by the
+ *                                                    (7)-(9), the ZOH model (10) / (14) by the
  *                                                    series of controllers.predictor, the delayed
- *                                                    state (controllers.delay), the stacked QR of
- *                                                    (19) and the distribution (6)
+ *                                                    state (controllers.delay), criterion (17)-(19)
+ *                                                    by the square-root Riccati recursion
+ *                                                    (_riccati.h = controllers.riccati; the
+ *                                                    reference solves the stacked QR of (19)), and
+ *                                                    with bounds, if the Riccati moves leave the box,
+ *                                                    the stacked system (19) from the prediction
+ *                                                    (11)-(12) and the dual active-set QP (_qp.h =
+ *                                                    controllers.qp) on its QR; the distribution (6)
  *
  * tests/test_kernels.py compares each kernel with its reference (1e-12 relative per
  * evaluation) and tests/test_fast_path.py the compiled controllers with the reference ones in
  * closed loops (1e-9). A kernel never raises for a numerical reason: it returns None where it
  * cannot give the reference's answer (a point out of reach, a non-finite value, the series
- * radius of the closed-form prediction exceeded, a possibly rank-deficient stacked system), and
+ * radius of the closed-form prediction exceeded, a possibly rank-deficient stacked system, a QP
+ * without optimum), and
  * the caller then runs the reference, which produces the same result or the error.
  * Every constructor takes plain numbers and arrays (the robot's geometry and inertias, the
  * controller's horizons, weights and series coefficients); no Python object's state is read.
@@ -35,7 +42,6 @@
 
 #include <math.h>
 #include <string.h>
-#include <time.h>
 
 /* The parts, each one job, in dependency order (one translation unit: every function static). */
 #include "_riccati.h"

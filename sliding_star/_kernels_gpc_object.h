@@ -17,7 +17,7 @@ typedef struct {
     int bounded;                           /* 1: drive forces within +-limit inside the optimisation */
     double limit[3];                       /* drive force limits [N] (bounded) */
     int ready;                             /* 1 once __init__ has succeeded (buffers match sizes) */
-    double *z, *aug, *tau, *work, *r_copy; /* workspaces of the stacked system (19) */
+    double *z, *aug, *tau, *work;          /* workspaces of the stacked system (19) */
     double *scratch;                       /* (SERIES_ORDER + 3, 2 + 2 nu): products of markov */
     double *wbuf, *freebuf, *vbuf;         /* w (2N), free response (2N), moves (cols) */
     double *ric_work, *ric_qy;             /* Riccati workspace; qy per step (N, 2), 0 up to N_o */
@@ -79,7 +79,6 @@ static void GPC_dealloc(GPCObject *self) {
     PyMem_Free(self->aug);
     PyMem_Free(self->tau);
     PyMem_Free(self->work);
-    PyMem_Free(self->r_copy);
     PyMem_Free(self->scratch);
     PyMem_Free(self->wbuf);
     PyMem_Free(self->freebuf);
@@ -101,17 +100,16 @@ static int GPC_alloc(GPCObject *self) {
     PyMem_Free(self->aug);
     PyMem_Free(self->tau);
     PyMem_Free(self->work);
-    PyMem_Free(self->r_copy);
     PyMem_Free(self->scratch);
-    self->z = PyMem_Calloc((size_t)zsize, sizeof(double));
-    self->aug = PyMem_Calloc((size_t)self->m * ncol, sizeof(double));
+    /* The stacked system (19) is formed only by the bounded step, when a bound is violated. */
+    self->z = PyMem_Calloc(self->bounded ? (size_t)zsize : 1, sizeof(double));
+    self->aug = PyMem_Calloc(self->bounded ? (size_t)self->m * ncol : 1, sizeof(double));
     self->tau = PyMem_Calloc((size_t)ncol, sizeof(double));
-    self->r_copy = PyMem_Calloc((size_t)self->m * ncol, sizeof(double));
     self->scratch = PyMem_Calloc((size_t)(SERIES_ORDER + 3) * (2 + 2 * nu), sizeof(double));
     self->wbuf = PyMem_Calloc((size_t)2 * n, sizeof(double));
     self->freebuf = PyMem_Calloc((size_t)2 * n, sizeof(double));
     self->vbuf = PyMem_Calloc((size_t)self->cols, sizeof(double));
-    if (!self->z || !self->aug || !self->tau || !self->r_copy || !self->scratch || !self->wbuf || !self->freebuf ||
+    if (!self->z || !self->aug || !self->tau || !self->scratch || !self->wbuf || !self->freebuf ||
         !self->vbuf) {
         PyErr_NoMemory();
         return -1;

@@ -180,70 +180,23 @@ static PyObject *GPC_step(GPCObject *self, PyObject *const *args, Py_ssize_t nar
     return Py_BuildValue("(NN)", uo, dobj);
 }
 
-/* GPC.time_qr(aug, repeats): seconds of each bare dgeqrf call on a copy of the stacked system
- * aug = [S | r] (Fortran order), the same call and workspace as step (benchmarks/run.py). */
-static PyObject *GPC_time_qr(GPCObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    if (nargs != 2) {
-        PyErr_SetString(PyExc_TypeError, "time_qr(aug, repeats) takes 2 arguments");
-        return NULL;
-    }
-    if (GPC_check_ready(self) < 0) return NULL;
-    const int m = self->m, ncol = self->cols + 1;
-    PyObject *aobj = args[0];
-    if (!PyArray_Check(aobj) || PyArray_TYPE((PyArrayObject *)aobj) != NPY_DOUBLE ||
-        !PyArray_IS_F_CONTIGUOUS((PyArrayObject *)aobj) || PyArray_NDIM((PyArrayObject *)aobj) != 2 ||
-        PyArray_DIM((PyArrayObject *)aobj, 0) != m || PyArray_DIM((PyArrayObject *)aobj, 1) != ncol) {
-        PyErr_Format(PyExc_TypeError, "aug must be a Fortran-ordered float64 array of shape (%d, %d)", m, ncol);
-        return NULL;
-    }
-    const long repeats = PyLong_AsLong(args[1]);
-    if (repeats < 1) {
-        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "repeats must be >= 1");
-        return NULL;
-    }
-    npy_intp nr = repeats;
-    PyObject *out = PyArray_SimpleNew(1, &nr, NPY_DOUBLE);
-    if (out == NULL) return NULL;
-    double *times = (double *)PyArray_DATA((PyArrayObject *)out);
-    const double *src = (const double *)PyArray_DATA((PyArrayObject *)aobj);
-    int info = 0, lwork = self->lwork, mm = m, nc = ncol;
-    for (long i = 0; i < repeats; i++) {
-        memcpy(self->r_copy, src, (size_t)m * ncol * sizeof(double));
-        struct timespec t0, t1;
-        clock_gettime(CLOCK_MONOTONIC, &t0);
-        dgeqrf_(&mm, &nc, self->r_copy, &mm, self->tau, self->work, &lwork, &info);
-        clock_gettime(CLOCK_MONOTONIC, &t1);
-        times[i] = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
-    }
-    return out;
-}
-
-static PyObject *GPC_get_lwork(GPCObject *self, void *closure) { return PyLong_FromLong(self->lwork); }
-
-static PyGetSetDef GPC_getset[] = {
-    {"lwork", (getter)GPC_get_lwork, NULL, "LAPACK workspace of the QR (doubles).", NULL},
-    {NULL, NULL, NULL, NULL, NULL},
-};
-
 static PyMethodDef GPC_methods[] = {
     {"step", (PyCFunction)(void (*)(void))GPC_step, METH_FASTCALL,
      "step(y, p, pp, w, action[, past[, mask]]) -> (u (3,), designed (nu,)) or None: one fast GPC step."},
-    {"time_qr", (PyCFunction)(void (*)(void))GPC_time_qr, METH_FASTCALL,
-     "time_qr(aug, repeats) -> ndarray [s]: the step's bare dgeqrf call on aug, timed per call."},
     {NULL, NULL, 0, NULL},
 };
 
 static PyTypeObject GPCType = {
     PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.GPC",
-    .tp_doc = PyDoc_STR("GPC(model, n, n_o, n_u, nu, incremental, ts, eps, coef, qy, qu): one step of "
+    .tp_doc = PyDoc_STR("GPC(model, n, n_o, n_u, nu, incremental, ts, eps, coef, qy, qu[, tail[, limit]]): one step of "
                         "controllers.gpc_controller.GPC, compiled (coef: SecondOrderPredictor.coefficients, "
-                        "qy (rows of the outputs past N_o), qu (N_u nu))."),
+                        "qy (rows of the outputs past N_o), qu (N_u nu), tail (0 hold, 1 zero), limit (3,) [N] or None: "
+                        "drive forces bounded inside the optimisation)."),
     .tp_basicsize = sizeof(GPCObject),
     .tp_flags = Py_TPFLAGS_DEFAULT,
     .tp_new = PyType_GenericNew,
     .tp_init = (initproc)GPC_init,
     .tp_dealloc = (destructor)GPC_dealloc,
     .tp_methods = GPC_methods,
-    .tp_getset = GPC_getset,
 };
 
