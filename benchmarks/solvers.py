@@ -139,15 +139,16 @@ def planner_section(report: dict[str, Any]) -> dict[str, float]:
 
 
 def saturation_section(report: dict[str, Any]) -> dict[str, float]:
-    """The shipped ``saturation`` scenario: bounded against clipped GPC, real-time factors (best of 3)."""
+    """The shipped ``saturation`` scenario: bounded against clipped GPC, real-time factors (best of 5,
+    interleaved)."""
     scn = config.load("saturation")
     prep = runner.prepare(scn)
     best: dict[str, float] = {}
-    for _ in range(3):
+    for _ in range(5):
         for entry in prep.controllers:
             run = runner.run_controller(prep, entry)
             best[entry["label"]] = max(best.get(entry["label"], 0.0), run.t[-1] / run.wall_time)
-    print(table("Saturation scenario: closed-loop real-time factor (best of 3 runs)", ["controller", "RTF"],
+    print(table("Saturation scenario: closed-loop real-time factor (best of 5 interleaved runs)", ["controller", "RTF"],
                 [[label, rtf] for label, rtf in best.items()]))
     report["saturation_rtf"] = best
     return {"saturation_rtf_bounded_over_clipped": best["gpc-bounded"] / best["gpc-clipped"]}

@@ -64,7 +64,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers import gpc
+from controllers import gpc, qp
 from controllers.api import ReferenceWindow, check_backend, check_ts, window_positions
 from controllers.delay import MAX_DELAY, DelayCompensation
 from controllers.faults import ActiveDrives
@@ -115,6 +115,13 @@ class GPCConfig:
     delay : int or None
         Measurement delay compensated by prediction [samples], in [0, 20]; None (default): the
         age of each reading from its time stamp; 0: no compensation.
+    increment_limit : float or None
+        Bound on the drive-force increments inside the optimisation,
+        ``|u(k+j) - u(k+j-1)| <= increment_limit`` [N per sample] over the control horizon
+        (``design="drives"``, full actions); None (default): none.
+    output_bounds : ((float, float), (float, float)) or None
+        Box ``((x_lo, z_lo), (x_hi, z_hi))`` [m] on the predicted platform positions
+        ŷ(k+1) ... ŷ(k+N) inside the optimisation (full actions); None (default): none.
     incremental : bool
         Increments of the control actions, model (13)-(16) (default False: full actions).
     tail : {"hold", "zero"}
@@ -134,6 +141,8 @@ class GPCConfig:
     fault_aware: bool = False
     bounds: bool = False
     delay: int | None = None
+    increment_limit: float | None = None
+    output_bounds: tuple | None = None
     incremental: bool = False
     tail: str = "hold"
     backend: str = "auto"
@@ -165,10 +174,33 @@ class GPCConfig:
         if d is not None and (isinstance(d, bool) or not isinstance(d, (int, np.integer)) or not 0 <= d <= MAX_DELAY):
             raise ParameterError(f"delay must be a whole number of samples in [0, {MAX_DELAY}] (or None: from the "
                                  f"time stamps), got {d!r}")
+        self._check_inequalities()
         gpc.check_tail(self.tail)
         check_backend(self.backend)
-        if self.backend == "compiled" and self.qu == 0:
-            raise ParameterError("backend 'compiled' needs qu > 0 (use 'auto' or 'reference')")
+        if self.backend == "compiled" and (self.qu == 0 or self.increment_limit is not None
+                                           or self.output_bounds is not None):
+            raise ParameterError("backend 'compiled' needs qu > 0 and no increment_limit or output_bounds "
+                                 "(use 'auto' or 'reference')")
+
+
+    def _check_inequalities(self) -> None:
+        """increment_limit and output_bounds: values and the configurations they apply to."""
+        lim = self.increment_limit
+        if lim is not None:
+            if isinstance(lim, bool) or not isinstance(lim, (int, float)) or not (math.isfinite(lim) and lim > 0):
+                raise ParameterError(f"increment_limit must be a number in (0, inf) N, got {lim!r}")
+            if self.design != "drives" or self.incremental:
+                raise ParameterError('increment_limit needs design = "drives" and full actions (incremental = false)')
+        if self.output_bounds is not None:
+            try:
+                box = np.asarray(self.output_bounds, dtype=float)
+            except (TypeError, ValueError):
+                box = np.zeros(0)
+            if box.shape != (2, 2) or np.any(np.isnan(box)) or np.any(box[0] > box[1]):
+                raise ParameterError("output_bounds must be ((x_lo, z_lo), (x_hi, z_hi)) in m with lo <= hi, "
+                                     f"got {self.output_bounds!r}")
+            if self.incremental:
+                raise ParameterError("output_bounds is an option of the full-action GPC only")
 
 
 class GPC:
@@ -203,6 +235,8 @@ class GPC:
         self._limit = np.asarray(model.geometry.force_limit, dtype=float)
         # u(k-1) of the incremental GPC (F = 0: at rest, gravity held), updated in place by the kernel.
         self._action = np.zeros(self._nu) if cfg.incremental else None
+        self._inequalities = cfg.increment_limit is not None or cfg.output_bounds is not None
+        self._last_u: np.ndarray | None = None  # u(k-1) [N], for increment_limit
         self._kernel = self._compiled_step(model)
         self.backend = "compiled" if self._kernel is not None else "reference"
 
@@ -211,7 +245,7 @@ class GPC:
         cfg = self.config
         if cfg.backend == "compiled" and model.kernel is None:
             raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
-        if cfg.backend == "reference" or model.kernel is None or cfg.qu == 0:
+        if cfg.backend == "reference" or model.kernel is None or cfg.qu == 0 or self._inequalities:
             return None
         rows_g = (cfg.n - cfg.n_o) * 2
         coefficients = SecondOrderPredictor(cfg.n, cfg.incremental).coefficients
@@ -250,6 +284,7 @@ class GPC:
         u = self._reference_step(y, hist, w)
         if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
             raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
+        self._last_u = u
         return u
 
     # ----------------------------------------------------------------------- reference route
@@ -319,6 +354,8 @@ class GPC:
         cfg = self.config
         c = np.hstack([np.eye(2), np.zeros((2, self._nx - 2))])
         f, g = gpc.prediction_matrices(a, b, c, cfg.n)  # eqs. (11)-(12)
+        if self._inequalities:
+            return self._solve_constrained(f, g, x, w, terms)
         if cfg.bounds:
             jac, f_g = terms
             u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
@@ -328,6 +365,32 @@ class GPC:
         v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, 2, self._nu, cfg.n_o, cfg.n_u_eff,
                        cfg.tail)
         return v[: self._nu].copy()
+
+    def _solve_constrained(self, f: np.ndarray, g: np.ndarray, x: np.ndarray, w: np.ndarray,
+                           terms: tuple) -> np.ndarray:
+        """First move (nu,) of (17)-(19) with the configured inequalities on the stacked system:
+        the force box (``bounds``), drive-force increments, predicted positions (``qp``)."""
+        cfg, nu, n_u = self.config, self._nu, self.config.n_u_eff
+        stacked, rhs = gpc._stacked_system(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, 2, nu, cfg.n_o, n_u,
+                                           cfg.tail)  # eq. (19)
+        jac, f_g = terms
+        u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g) if cfg.design == "drives" else np.zeros(nu)  # eq. (6), F = 0
+        lb = np.tile(-self._limit - u_g, n_u) if cfg.bounds else None
+        ub = np.tile(self._limit - u_g, n_u) if cfg.bounds else None
+        parts = []
+        if cfg.increment_limit is not None:  # u(k+j) - u(k+j-1) = ũ(k+j) - ũ(k+j-1), u(k-1) - u_g at j = 0
+            u_prev = (self._last_u if self._last_u is not None else u_g) - u_g
+            parts.append(qp.increment_constraints(n_u, nu, u_prev, -cfg.increment_limit, cfg.increment_limit))
+        if cfg.output_bounds is not None:  # ŷ = F x + G M V, eq. (12)
+            box = np.asarray(cfg.output_bounds, dtype=float)
+            parts.append(qp.output_constraints(f, g, x, n_u, nu, box[0], box[1], cfg.tail))
+        d, lo, hi = (np.vstack([p[i] for p in parts]) if i == 0 else np.concatenate([p[i] for p in parts])
+                     for i in range(3))
+        res = qp.solve_least_squares_qp(stacked, rhs, qp.Constraints.make(n_u * nu, lb, ub, d, lo, hi))
+        if res.status != qp.QPStatus.OPTIMAL:
+            raise NumericalError(f"GPC: the constrained criterion has no optimum (status {res.status.name}: "
+                                 "bounds, increment_limit and output_bounds cannot all hold)")
+        return res.x[:nu]
 
     def _to_drives(self, designed: np.ndarray, terms: tuple) -> np.ndarray:
         """Drive forces (3,) [N]: distribution (6) of F, or gravity compensation + designed u."""
@@ -349,12 +412,15 @@ def make_gpc(
     fault_aware: bool = False,
     bounds: bool = False,
     delay: int | None = None,
+    increment_limit: float | None = None,
+    output_bounds: tuple | None = None,
     tail: str = "hold",
     backend: str = "auto",
 ) -> GPC:
     """Full-action GPC; parameters as in ``GPCConfig``."""
     return GPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps, fault_aware=fault_aware,
-                         bounds=bounds, delay=delay, tail=tail, backend=backend))
+                         bounds=bounds, delay=delay, increment_limit=increment_limit, output_bounds=output_bounds,
+                         tail=tail, backend=backend))
 
 
 @register("gpc-incremental")

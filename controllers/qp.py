@@ -501,12 +501,13 @@ def increment_constraints(n_u: int, nu: int, u_prev: np.ndarray, lower, upper) -
     return d, lo, hi
 
 
-def output_constraints(f: np.ndarray, g: np.ndarray, x: np.ndarray, n_u: int, nu: int, lower, upper
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def output_constraints(f: np.ndarray, g: np.ndarray, x: np.ndarray, n_u: int, nu: int, lower, upper,
+                       tail: str = "hold") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rows D, bounds lo, hi of ``lower <= ŷ(k+j) <= upper``, j = 1 ... N, ``Ŷ = F x + G U`` (12).
 
-    The inputs beyond N_u equal the last free move, so D is G with its held columns summed
-    into the last free move's (the G M of (19)).
+    The inputs beyond N_u equal the last free move (``tail="hold"``), so D is G with its held
+    columns summed into the last free move's (the G M of (19)); with ``tail="zero"`` they are
+    zero and D is G's first N_u nu columns.
 
     Parameters
     ----------
@@ -517,6 +518,8 @@ def output_constraints(f: np.ndarray, g: np.ndarray, x: np.ndarray, n_u: int, nu
     n_u, nu : int
     lower, upper : float or array_like, shape (ny,)
         Bounds on each output (``-inf``/``inf`` allowed).
+    tail : {"hold", "zero"}
+        The inputs beyond N_u (``gpc.solve_criterion``).
 
     Returns
     -------
@@ -526,7 +529,8 @@ def output_constraints(f: np.ndarray, g: np.ndarray, x: np.ndarray, n_u: int, nu
     g = np.asarray(g, dtype=float)
     rows, n = g.shape[0], g.shape[1] // nu
     d = g[:, : n_u * nu].copy()
-    d[:, (n_u - 1) * nu :] = g[:, (n_u - 1) * nu :].reshape(rows, n - n_u + 1, nu).sum(axis=1)
+    if tail == "hold":
+        d[:, (n_u - 1) * nu :] = g[:, (n_u - 1) * nu :].reshape(rows, n - n_u + 1, nu).sum(axis=1)
     free = np.asarray(f, dtype=float) @ np.asarray(x, dtype=float)  # F X(k), eq. (12)
     ny = rows // n
     lo = np.tile(np.broadcast_to(np.asarray(lower, dtype=float), (ny,)), n) - free

@@ -105,6 +105,31 @@ def test_gpc_direct_drive_design_tracks_figure_eight(fig8):
     assert r.internal_rms <= 1e-3  # minimum-norm solution of the rank-deficient system
 
 
+def test_gpc_with_increment_limit_keeps_the_drive_force_slew():
+    """increment_limit = 0.03 N per sample on the figure-eight's first 0.8 s: every commanded drive
+    force moves by at most 0.03 N per step (to the QP's feasibility tolerance, 1e-10 (1 + |bound|)),
+    while the unconstrained GPC moves them by up to 0.058 N; the slew-limited one lags (measured
+    RMS 0.67 mm against 0.004 mm)."""
+    free = run(controllers.make("gpc", design="drives"), Plant.from_mjcf(ts=TS), MODEL, figure_eight(FIG8_T), 400)
+    slew = run(controllers.make("gpc", design="drives", increment_limit=0.03), Plant.from_mjcf(ts=TS), MODEL,
+               figure_eight(FIG8_T), 400)
+    assert np.abs(np.diff(free.u, axis=0)).max() > 0.05
+    assert np.abs(np.diff(slew.u, axis=0)).max() <= 0.03 + 1e-9
+    assert slew.rms <= 1e-3
+
+
+def test_gpc_with_output_bounds_keeps_the_platform_in_the_box():
+    """The figure-eight reaches x = +0.1 m; with output_bounds x <= 0.05 m the predicted
+    positions are kept inside, and on the ideal plant the platform overshoots the bound by at
+    most 0.5 mm (measured 0.24 mm: it arrives at 0.7 m/s and the prediction is linearized), against
+    more than 40 mm beyond it without."""
+    box = ((-1.0, -1.0), (0.05, 1.0))
+    free = run(controllers.make("gpc"), Plant.from_mjcf(ts=TS), MODEL, figure_eight(FIG8_T), 700)
+    kept = run(controllers.make("gpc", output_bounds=box), Plant.from_mjcf(ts=TS), MODEL, figure_eight(FIG8_T), 700)
+    assert free.y[:, 0].max() > 0.09
+    assert kept.y[:, 0].max() <= 0.05 + 5e-4
+
+
 def test_psd_figures_beside(fig8):
     r = fig8[("psd+gravity", ())]
     # a finding, not a requirement: a stiff PSD tracks to about half a millimetre here
@@ -239,6 +264,11 @@ def test_non_finite_measurement_raises_instead_of_returning_nan(name):
         ("gpc", {"design": "torques"}, r"design must be one of"),
         ("gpc", {"delay": 21}, r"delay must be a whole number of samples in \[0, 20\]"),
         ("gpc-incremental", {"delay": 1.5}, r"delay must be a whole number of samples in \[0, 20\]"),
+        ("gpc", {"tail": "ramp"}, r"tail must be one of \('hold', 'zero'\)"),
+        ("gpc", {"increment_limit": 5.0}, r'increment_limit needs design = "drives"'),
+        ("gpc", {"design": "drives", "increment_limit": -1.0}, r"increment_limit must be a number in \(0, inf\) N"),
+        ("gpc", {"output_bounds": ((0.1, 0.0), (0.0, 0.1))}, r"output_bounds must be \(\(x_lo, z_lo\), \(x_hi, z_hi\)\)"),
+        ("gpc", {"output_bounds": ((0.0, 0.0), (0.1, 0.1)), "backend": "compiled"}, r"no increment_limit or output_bounds"),
         ("psd", {"omega": -100.0}, r"omega must be a number in \(0, inf\)"),
         ("psd", {"kp": -1.0}, r"kp must be a number in \[0, inf\)"),
     ],
