@@ -41,6 +41,12 @@ horizon and (17)-(19) is solved by bounded least squares on its square-root form
 (``gpc.solve_criterion_bounded``: the dual active-set QP on the factor of (19)). Because the robot is redundant, a saturated drive's share is
 moved onto the others, which clipping after the fact cannot do.
 
+Further inequalities inside the optimisation (full actions, on the reference route: the dual
+active-set QP of ``controllers.qp`` on the stacked system (19)): ``increment_limit`` bounds the
+drive-force increments ``|u(k+j) - u(k+j-1)|`` (``design="drives"``, u(k-1) the last command,
+gravity compensation held at its present value over the horizon), ``output_bounds`` the
+predicted platform positions ŷ(k+1) ... ŷ(k+N) to a box.
+
 Measurement delay (``delay``): the present state is predicted from the reading and the inputs
 designed since (``controllers.delay``).
 
@@ -52,7 +58,8 @@ with bounds, the box checked on its moves first, and only if a bound is violated
 system (19) with ``controllers.predictor``'s series and the dual active-set QP of
 ``controllers.qp`` on its factor, warm-started from the previous step's active set), the same
 forces to 1e-9; ``"auto"`` (default) is compiled where the kernels are built and the
-configuration allows it (every qu > 0), else the reference. A step the kernel
+configuration allows it (every qu > 0, no ``increment_limit`` or ``output_bounds``), else the
+reference. A step the kernel
 declines (the series radius exceeded, a possibly rank-deficient stacked system, a point out of
 reach) runs on the reference.
 """
