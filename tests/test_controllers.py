@@ -106,16 +106,16 @@ def test_gpc_direct_drive_design_tracks_figure_eight(fig8):
 
 
 def test_gpc_with_increment_limit_keeps_the_drive_force_slew():
-    """increment_limit = 0.03 N per sample on the figure-eight's first 0.8 s: every commanded drive
-    force moves by at most 0.03 N per step (to the QP's feasibility tolerance, 1e-10 (1 + |bound|)),
-    while the unconstrained GPC moves them by up to 0.058 N; the slew-limited one lags (measured
-    RMS 0.67 mm against 0.004 mm)."""
-    free = run(controllers.make("gpc", design="drives"), Plant.from_mjcf(ts=TS), MODEL, figure_eight(FIG8_T), 400)
-    slew = run(controllers.make("gpc", design="drives", increment_limit=0.03), Plant.from_mjcf(ts=TS), MODEL,
-               figure_eight(FIG8_T), 400)
-    assert np.abs(np.diff(free.u, axis=0)).max() > 0.05
-    assert np.abs(np.diff(slew.u, axis=0)).max() <= 0.03 + 1e-9
-    assert slew.rms <= 1e-3
+    """increment_limit = 0.01 N per sample on the figure-eight's first 0.3 s (N = 10): every
+    commanded drive force moves by at most 0.01 N per step (to the QP's feasibility tolerance,
+    1e-10 (1 + |bound|)), while the unconstrained GPC moves them by up to 0.019 N; the slew-limited
+    one lags (measured RMS 0.058 mm against 0.004 mm)."""
+    free = run(controllers.make("gpc", n=10, design="drives"), Plant.from_mjcf(ts=TS), MODEL, figure_eight(FIG8_T), 150)
+    slew = run(controllers.make("gpc", n=10, design="drives", increment_limit=0.01), Plant.from_mjcf(ts=TS), MODEL,
+               figure_eight(FIG8_T), 150)
+    assert np.abs(np.diff(free.u, axis=0)).max() > 0.015
+    assert np.abs(np.diff(slew.u, axis=0)).max() <= 0.01 + 1e-9
+    assert slew.rms <= 0.2e-3
 
 
 def test_gpc_with_output_bounds_keeps_the_platform_in_the_box():
