@@ -41,8 +41,8 @@ horizon and (17)-(19) is solved by bounded least squares on its square-root form
 (``gpc.solve_criterion_bounded``: the dual active-set QP on the factor of (19)). Because the robot is redundant, a saturated drive's share is
 moved onto the others, which clipping after the fact cannot do.
 
-Further inequalities inside the optimisation (full actions, on the reference route: the dual
-active-set QP of ``controllers.qp`` on the stacked system (19)): ``increment_limit`` bounds the
+Further inequalities inside the optimisation (full actions; the dual active-set QP of
+``controllers.qp`` on the stacked system (19), compiled as for the bounds): ``increment_limit`` bounds the
 drive-force increments ``|u(k+j) - u(k+j-1)|`` (``design="drives"``, u(k-1) the last command,
 gravity compensation held at its present value over the horizon), ``output_bounds`` the
 predicted platform positions ŷ(k+1) ... ŷ(k+N) to a box.
@@ -58,8 +58,7 @@ with bounds, the box checked on its moves first, and only if a bound is violated
 system (19) with ``controllers.predictor``'s series and the dual active-set QP of
 ``controllers.qp`` on its factor, warm-started from the previous step's active set), the same
 forces to 1e-9; ``"auto"`` (default) is compiled where the kernels are built and the
-configuration allows it (every qu > 0, no ``increment_limit`` or ``output_bounds``), else the
-reference. A step the kernel
+configuration allows it (every qu > 0), else the reference. A step the kernel
 declines (the series radius exceeded, a possibly rank-deficient stacked system, a point out of
 reach) runs on the reference.
 """
@@ -184,10 +183,8 @@ class GPCConfig:
         self._check_inequalities()
         gpc.check_tail(self.tail)
         check_backend(self.backend)
-        if self.backend == "compiled" and (self.qu == 0 or self.increment_limit is not None
-                                           or self.output_bounds is not None):
-            raise ParameterError("backend 'compiled' needs qu > 0 and no increment_limit or output_bounds "
-                                 "(use 'auto' or 'reference')")
+        if self.backend == "compiled" and self.qu == 0:
+            raise ParameterError("backend 'compiled' needs qu > 0 (use 'auto' or 'reference')")
 
 
     def _check_inequalities(self) -> None:
@@ -252,13 +249,14 @@ class GPC:
         cfg = self.config
         if cfg.backend == "compiled" and model.kernel is None:
             raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
-        if cfg.backend == "reference" or model.kernel is None or cfg.qu == 0 or self._inequalities:
+        if cfg.backend == "reference" or model.kernel is None or cfg.qu == 0:
             return None
         rows_g = (cfg.n - cfg.n_o) * 2
         coefficients = SecondOrderPredictor(cfg.n, cfg.incremental).coefficients
         return kernels.GPC(model.kernel, cfg.n, cfg.n_o, cfg.n_u_eff, self._nu, cfg.incremental, self._ts,
                            float(cfg.eps), coefficients, self._qy[:rows_g].copy(), self._qu.copy(),
-                           gpc.TAILS.index(cfg.tail), self._limit.copy() if cfg.bounds else None)
+                           gpc.TAILS.index(cfg.tail), self._limit.copy() if cfg.bounds else None,
+                           float(cfg.increment_limit or 0.0), cfg.output_bounds)
 
     def notify_fault(self, drive: int, kind: str) -> None:
         """Drive ``drive`` (1..3) has failed (``kind``: ``"zero"`` or ``"stuck"``). With
@@ -283,10 +281,12 @@ class GPC:
             p = hist[0] if hist else y
             past = self.delay.inputs_since() if age else None  # a delayed reading, eqs. (10)-(11)
             mask = None if self.drives.all_active else self.drives.mask  # fault_aware, drives lost
-            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, self._action, past, mask)
+            action = self._action if self.config.incremental else self._last_u  # u(k-1): increments, increment_limit
+            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, action, past, mask)
             if out is not None:  # None: the kernel declines this step, the reference runs it
                 u, designed = out
                 self.delay.record(designed)
+                self._last_u = u
                 return u
         u = self._reference_step(y, hist, w)
         if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component

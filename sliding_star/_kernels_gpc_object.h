@@ -16,6 +16,12 @@ typedef struct {
     int tail;                              /* moves beyond N_u: RIC_TAIL_HOLD or RIC_TAIL_ZERO */
     int bounded;                           /* 1: drive forces within +-limit inside the optimisation */
     double limit[3];                       /* drive force limits [N] (bounded) */
+    double inc_limit;                      /* bound on the drive-force increments [N] (> 0), or 0: none */
+    int outputs;                           /* 1: predicted positions within [out_lo, out_hi] */
+    double out_lo[2], out_hi[2];           /* their box [m] */
+    int constrained;                       /* bounded, inc_limit or outputs: the step may need the QP */
+    int p;                                 /* rows of D: N_u nu increments, then 2N outputs */
+    double *dmat, *dlo, *dhi;              /* D (p, cols) row-major, its bounds (p,) */
     int ready;                             /* 1 once __init__ has succeeded (buffers match sizes) */
     double *z, *aug, *tau, *work;          /* workspaces of the stacked system (19) */
     double *scratch;                       /* (SERIES_ORDER + 3, 2 + 2 nu): products of markov */
@@ -34,6 +40,9 @@ static void GPC_free_solvers(GPCObject *self) {
     PyMem_Free(self->qp_mult);
     PyMem_Free(self->lb);
     PyMem_Free(self->ub);
+    PyMem_Free(self->dmat);
+    PyMem_Free(self->dlo);
+    PyMem_Free(self->dhi);
     PyMem_Free(self->qp_iwork);
     PyMem_Free(self->active);
     PyMem_Free(self->upper);
@@ -48,20 +57,23 @@ static ric_dims GPC_dims(const GPCObject *self) {
 /* The workspaces of the Riccati recursion and of the bounded QP; 0, or -1 with MemoryError set. */
 static int GPC_alloc_solvers(GPCObject *self) {
     const ric_dims d = GPC_dims(self);
-    const int cols = self->cols, n = self->n;
+    const int cols = self->cols, n = self->n, p = self->p;
     GPC_free_solvers(self);
     self->ric_work = PyMem_Calloc(ric_workspace_size(&d), sizeof(double));
     self->ric_qy = PyMem_Calloc((size_t)2 * n, sizeof(double));
-    self->qp_work = PyMem_Calloc(qp_work_doubles(cols, 0) + (size_t)cols, sizeof(double));
+    self->qp_work = PyMem_Calloc(qp_work_doubles(cols, p) + (size_t)cols, sizeof(double));
+    self->dmat = PyMem_Calloc((size_t)(p > 0 ? p : 1) * cols, sizeof(double));
+    self->dlo = PyMem_Calloc((size_t)(p > 0 ? p : 1), sizeof(double));
+    self->dhi = PyMem_Calloc((size_t)(p > 0 ? p : 1), sizeof(double));
     self->qp_x = PyMem_Calloc((size_t)cols, sizeof(double));
-    self->qp_mult = PyMem_Calloc((size_t)cols, sizeof(double));
+    self->qp_mult = PyMem_Calloc((size_t)(cols + p), sizeof(double));
     self->lb = PyMem_Calloc((size_t)cols, sizeof(double));
     self->ub = PyMem_Calloc((size_t)cols, sizeof(double));
-    self->qp_iwork = PyMem_Calloc(qp_work_ints(cols, 0), sizeof(int));
-    self->active = PyMem_Calloc((size_t)cols, sizeof(int));
-    self->upper = PyMem_Calloc((size_t)cols, sizeof(int));
+    self->qp_iwork = PyMem_Calloc(qp_work_ints(cols, p), sizeof(int));
+    self->active = PyMem_Calloc((size_t)(cols + p), sizeof(int));
+    self->upper = PyMem_Calloc((size_t)(cols + p), sizeof(int));
     if (!self->ric_work || !self->ric_qy || !self->qp_work || !self->qp_x || !self->qp_mult || !self->lb ||
-        !self->ub || !self->qp_iwork || !self->active || !self->upper) {
+        !self->ub || !self->dmat || !self->dlo || !self->dhi || !self->qp_iwork || !self->active || !self->upper) {
         PyErr_NoMemory();
         return -1;
     }
@@ -101,9 +113,9 @@ static int GPC_alloc(GPCObject *self) {
     PyMem_Free(self->tau);
     PyMem_Free(self->work);
     PyMem_Free(self->scratch);
-    /* The stacked system (19) is formed only by the bounded step, when a bound is violated. */
-    self->z = PyMem_Calloc(self->bounded ? (size_t)zsize : 1, sizeof(double));
-    self->aug = PyMem_Calloc(self->bounded ? (size_t)self->m * ncol : 1, sizeof(double));
+    /* The stacked system (19) is formed only by a step with inequalities, when one is violated. */
+    self->z = PyMem_Calloc(self->constrained ? (size_t)zsize : 1, sizeof(double));
+    self->aug = PyMem_Calloc(self->constrained ? (size_t)self->m * ncol : 1, sizeof(double));
     self->tau = PyMem_Calloc((size_t)ncol, sizeof(double));
     self->scratch = PyMem_Calloc((size_t)(SERIES_ORDER + 3) * (2 + 2 * nu), sizeof(double));
     self->wbuf = PyMem_Calloc((size_t)2 * n, sizeof(double));
@@ -127,16 +139,33 @@ static int GPC_alloc(GPCObject *self) {
     return 0;
 }
 
+/* increment_limit (drive forces, full actions) and output_bounds ((2, 2): lower row, upper row [m]). */
+static int GPC_init_inequalities(GPCObject *self, PyObject *outb) {
+    double box[4] = {0.0, 0.0, 0.0, 0.0};
+    self->outputs = outb != Py_None;
+    if (self->outputs && read_flat(outb, box, 4, "output_bounds") < 0) return -1;
+    self->out_lo[0] = box[0], self->out_lo[1] = box[1], self->out_hi[0] = box[2], self->out_hi[1] = box[3];
+    if (!(self->inc_limit >= 0.0) || (self->inc_limit > 0.0 && (self->nu != 3 || self->incremental)) ||
+        (self->outputs && self->incremental)) {
+        PyErr_SetString(PyExc_ValueError, "GPC kernel: increment_limit (>= 0, drive forces) and output_bounds "
+                                          "need full actions");
+        return -1;
+    }
+    return 0;
+}
+
 static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
     static char *kwlist[] = {"model", "n", "n_o", "n_u", "nu", "incremental", "ts", "eps",
-                             "coef", "qy", "qu", "tail", "limit", NULL};
-    PyObject *model, *coef, *qy, *qu, *limit = Py_None;
+                             "coef", "qy", "qu", "tail", "limit", "increment_limit", "output_bounds", NULL};
+    PyObject *model, *coef, *qy, *qu, *limit = Py_None, *outb = Py_None;
+    self->inc_limit = 0.0;
     self->ready = 0;
     self->tail = RIC_TAIL_HOLD;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOO|iO", kwlist, &ModelType, &model, &self->n,
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOO|iOdO", kwlist, &ModelType, &model, &self->n,
                                      &self->n_o, &self->n_u, &self->nu, &self->incremental, &self->ts, &self->eps,
-                                     &coef, &qy, &qu, &self->tail, &limit))
+                                     &coef, &qy, &qu, &self->tail, &limit, &self->inc_limit, &outb))
         return -1;
+    if (GPC_init_inequalities(self, outb) < 0) return -1;
     self->bounded = limit != Py_None;
     if (self->bounded && (read_vector(limit, self->limit, 3, "limit") < 0)) return -1;
     if (self->bounded && (self->nu != 3 || self->incremental)) {
@@ -154,6 +183,8 @@ static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
     }
     self->rows_g = (n - self->n_o) * 2;
     self->cols = self->n_u * nu;
+    self->constrained = self->bounded || self->inc_limit > 0.0 || self->outputs;
+    self->p = (self->inc_limit > 0.0 ? self->cols : 0) + (self->outputs ? 2 * n : 0);
     self->m = self->rows_g + self->cols;
     self->coef = contiguous_doubles(coef, (npy_intp)3 * n * (SERIES_ORDER + 3), "coef");
     if (self->coef == NULL) return -1;

@@ -6,6 +6,8 @@ typedef struct {
     double mask[3];           /* 1: drive in use, 0: failed */
     int masked;
     double *action_out;       /* u(k-1) of the incremental GPC, updated in place (or NULL) */
+    double last_u[3];         /* with increment_limit: the last drive command u(k-1) [N] */
+    int has_last;             /* 0: none given (the first step: u(k-1) = u_g, at rest) */
     const double *past;       /* (past_rows, nu) inputs designed since a delayed reading, or NULL */
     int past_rows;
 } StepInput;
@@ -45,9 +47,13 @@ static int parse_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs, 
         return -1;
     if (read_window(self, args[3]) < 0) return -1;
     in->action_out = NULL;
+    in->has_last = 0;
     if (self->incremental) {
         in->action_out = contiguous_doubles(args[4], nu, "action");
         if (in->action_out == NULL) return -1;
+    } else if (self->inc_limit > 0.0 && args[4] != Py_None) { /* full actions: action = u(k-1) (3,) */
+        if (read_vector(args[4], in->last_u, 3, "action") < 0) return -1;
+        in->has_last = 1;
     }
     in->past = NULL;
     in->past_rows = 0;
@@ -87,11 +93,13 @@ static int linearized_model(const GPCObject *self, const StepInput *in, double v
 }
 
 /* The box of the bounded GPC on the designed drive forces: -limit - u_g <= v <= limit - u_g at
- * every free move, u_g = distribute(y, 0) the gravity compensation, eq. (6) with F = 0. */
-static void force_box(GPCObject *self, const Terms *t) {
+ * every free move, u_g = distribute(y, 0) the gravity compensation, eq. (6) with F = 0; and
+ * du0 = u(k-1) - u_g, the previous command seen from the designed forces (0 without one). */
+static void force_box(GPCObject *self, const StepInput *in, const Terms *t, double du0[3]) {
     double ug[3];
     terms_distribute(t, 0.0, 0.0, ug);
-    for (int i = 0; i < self->cols; i++) {
+    for (int c = 0; c < 3; c++) du0[c] = in->has_last ? in->last_u[c] - ug[c] : 0.0;
+    for (int i = 0; i < self->cols && self->bounded; i++) {
         const int c = i % 3;
         self->lb[i] = -self->limit[c] - ug[c];
         self->ub[i] = self->limit[c] - ug[c];
@@ -100,24 +108,26 @@ static void force_box(GPCObject *self, const Terms *t) {
 
 /* The designed moves of one step into v: the ZOH model (10) (or (14)), the present state x (4 or 6,
  * predicted with the inputs designed since a delayed reading, in place), then criterion (17)-(19):
- * unbounded by the Riccati recursion; bounded by it too if its moves lie in the box, else on the
- * stacked system (19) with the prediction (11)-(12). 0, or -1 (the step declines). */
+ * unbounded by the Riccati recursion; bounded by it too if its moves lie in the box, else (and
+ * always with increment or output inequalities) on the stacked system (19) with the prediction
+ * (11)-(12) and the QP. 0, or -1 (the step declines). */
 static int design_moves(GPCObject *self, const StepInput *in, const Terms *t, const double a2[4],
                         const double bg[2][3], double *x, double *v) {
     double a[4][4], b[4][3], ap[36], bp[18];
     if (discrete_model(self, a2, bg, a, b) != 0) return -1;
     state_model(self, a, b, ap, bp);
     if (in->past != NULL) present_state(self, ap, bp, in->past, in->past_rows, x);
-    if (!self->bounded) return criterion_riccati(self, ap, bp, x, 1, v);
-    force_box(self, t);
-    if (criterion_riccati(self, ap, bp, x, self->n_u, v) == 0 && inside_box(self, v)) {
+    if (!self->constrained) return criterion_riccati(self, ap, bp, x, 1, v);
+    double du0[3];
+    force_box(self, in, t, du0);
+    if (self->p == 0 && criterion_riccati(self, ap, bp, x, self->n_u, v) == 0 && inside_box(self, v)) {
         self->n_active = 0; /* no bound active: the unbounded minimiser is the bounded one */
         return 0;
     }
     const double yf[2] = {x[0], x[1]}, d[2] = {x[2], x[3]}; /* full actions only: x = [y, y'] */
     double *z = self->z;
     if (markov(self, a2, bg, d, yf, d, self->freebuf, z, z + (npy_intp)self->n * 2 * self->nu) != 0) return -1;
-    return criterion_bounded(self, self->freebuf, self->wbuf, v);
+    return criterion_bounded(self, self->freebuf, self->wbuf, du0, v);
 }
 
 /* Drive forces u (3,) from the designed moves: u(k) = u(k-1) + du(k) (16) for the incremental
@@ -142,8 +152,8 @@ static void drive_forces(const GPCObject *self, const Terms *t, const double des
 /* GPC.step(y, p, pp, w, action[, past[, mask]]): one step of controllers.gpc_controller.GPC.
  *
  * y, p, pp: y(k), y(k-1), y(k-2) (2,) [m] (p = y, pp = p before enough samples) of the reading;
- * w (N, 2) [m]; action: the incremental GPC's u(k-1) (nu,), updated in place, or None (full
- * actions); past: for a reading d samples old, the d inputs designed since (d, nu), oldest
+ * w (N, 2) [m]; action: the incremental GPC's u(k-1) (nu,), updated in place; for full actions
+ * with increment_limit the last drive command u(k-1) (3,) [N], read only; else None; past: for a reading d samples old, the d inputs designed since (d, nu), oldest
  * first (zeros before the first step), or None (d = 0); mask: 1 for a drive in use, 0 for a
  * failed one (3,), or None (all in use).
  * Returns (u (3,) [N], designed (nu,)), or None (the caller runs the reference). */
@@ -188,10 +198,12 @@ static PyMethodDef GPC_methods[] = {
 
 static PyTypeObject GPCType = {
     PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.GPC",
-    .tp_doc = PyDoc_STR("GPC(model, n, n_o, n_u, nu, incremental, ts, eps, coef, qy, qu[, tail[, limit]]): one step of "
+    .tp_doc = PyDoc_STR("GPC(model, n, n_o, n_u, nu, incremental, ts, eps, coef, qy, qu[, tail, limit, "
+                        "increment_limit, output_bounds]): one step of "
                         "controllers.gpc_controller.GPC, compiled (coef: SecondOrderPredictor.coefficients, "
                         "qy (rows of the outputs past N_o), qu (N_u nu), tail (0 hold, 1 zero), limit (3,) [N] or None: "
-                        "drive forces bounded inside the optimisation)."),
+                        "drive forces bounded inside the optimisation, increment_limit [N] (0: none), "
+                        "output_bounds ((2, 2) [m]) or None)."),
     .tp_basicsize = sizeof(GPCObject),
     .tp_flags = Py_TPFLAGS_DEFAULT,
     .tp_new = PyType_GenericNew,

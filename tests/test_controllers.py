@@ -268,7 +268,6 @@ def test_non_finite_measurement_raises_instead_of_returning_nan(name):
         ("gpc", {"increment_limit": 5.0}, r'increment_limit needs design = "drives"'),
         ("gpc", {"design": "drives", "increment_limit": -1.0}, r"increment_limit must be a number in \(0, inf\) N"),
         ("gpc", {"output_bounds": ((0.1, 0.0), (0.0, 0.1))}, r"output_bounds must be \(\(x_lo, z_lo\), \(x_hi, z_hi\)\)"),
-        ("gpc", {"output_bounds": ((0.0, 0.0), (0.1, 0.1)), "backend": "compiled"}, r"no increment_limit or output_bounds"),
         ("psd", {"omega": -100.0}, r"omega must be a number in \(0, inf\)"),
         ("psd", {"kp": -1.0}, r"kp must be a number in \[0, inf\)"),
     ],

@@ -168,6 +168,32 @@ def test_bounded_gpc_kernel_in_lockstep_with_active_bounds(params):
     assert at_limit >= 20, at_limit
 
 
+@pytest.mark.parametrize("params", [
+    {"design": "drives", "increment_limit": 0.01, "n": 10},
+    {"design": "drives", "increment_limit": 0.01, "bounds": True, "n": 10, "n_u": 4},
+    {"output_bounds": ((-1.0, -0.02), (0.03, 1.0)), "n": 10},
+    {"output_bounds": ((-1.0, -0.02), (0.03, 1.0)), "n": 10, "n_u": 3, "tail": "zero", "design": "drives"},
+])
+def test_gpc_kernel_with_inequalities_in_lockstep(params):
+    """Drive-force increments and predicted positions bounded (the reference motion leaves
+    x <= 30 mm and z >= -20 mm, and asks for faster slews than 0.01 N per step): the compiled step
+    (stacked system, QP warm-started) gives the reference's forces (a cold QP) to 1e-9, with
+    inequalities active on many steps."""
+    a, b = _pair("gpc", params)
+    assert a.backend == "compiled" and b.backend == "reference"
+    plant = Plant.from_mjcf(ts=TS)
+    active, previous = 0, None
+    for k, u_a, u_b in lockstep(a, b, 150, plant=plant):
+        assert close(u_a, u_b, 1e-9), (k, u_a, u_b)
+        y = plant.measure().y
+        if "increment_limit" in params:  # a slew at its limit
+            active += previous is not None and bool(np.abs(u_b - previous).max() > 0.01 - 1e-7)
+        else:  # the platform at the box
+            active += bool(y[0] > 0.03 - 2e-4 or y[1] < -0.02 + 2e-4)
+        previous = u_b
+    assert active >= 10, active
+
+
 def test_gpc_kernel_reads_strided_windows():
     _lockstep("gpc-incremental", {}, steps=60, strided=True)
 
