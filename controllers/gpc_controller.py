@@ -38,12 +38,13 @@ and the drive-force design run over the two remaining drives (``controllers.faul
 Saturation inside the optimisation (``bounds=True``, full actions with ``design="drives"``):
 the designed forces ũ are bounded by ``-limit - u_g <= ũ <= limit - u_g`` over the control
 horizon and (17)-(19) is solved by bounded least squares on its square-root form
-(``gpc.solve_criterion_bounded``: the dual active-set QP on the factor of (19)). Because the robot is redundant, a saturated drive's share is
-moved onto the others, which clipping after the fact cannot do.
+(``gpc.solve_criterion_bounded``: the dual active-set QP on the factor of (19)). Because the
+robot is redundant, a saturated drive's share is moved onto the others, which clipping after
+the fact cannot do.
 
 Further inequalities inside the optimisation (full actions; the dual active-set QP of
-``controllers.qp`` on the stacked system (19), compiled as for the bounds): ``increment_limit`` bounds the
-drive-force increments ``|u(k+j) - u(k+j-1)|`` (``design="drives"``, u(k-1) the last command,
+``controllers.qp`` on the stacked system (19), compiled as for the bounds): ``increment_limit``
+bounds the drive-force increments ``|u(k+j) - u(k+j-1)|`` (``design="drives"``, u(k-1) the last command,
 gravity compensation held at its present value over the horizon), ``output_bounds`` the
 predicted platform positions ŷ(k+1) ... ŷ(k+N) to a box.
 
@@ -59,8 +60,8 @@ system (19) with ``controllers.predictor``'s series and the dual active-set QP o
 ``controllers.qp`` on its factor, warm-started from the previous step's active set), the same
 forces to 1e-9; ``"auto"`` (default) is compiled where the kernels are built and the
 configuration allows it (every qu > 0), else the reference. A step the kernel
-declines (the series radius exceeded, a possibly rank-deficient stacked system, a point out of
-reach) runs on the reference.
+declines (the series radius exceeded, a possibly rank-deficient stacked system, a QP without
+optimum, a point out of reach) runs on the reference.
 """
 
 from __future__ import annotations
@@ -185,7 +186,6 @@ class GPCConfig:
         check_backend(self.backend)
         if self.backend == "compiled" and self.qu == 0:
             raise ParameterError("backend 'compiled' needs qu > 0 (use 'auto' or 'reference')")
-
 
     def _check_inequalities(self) -> None:
         """increment_limit and output_bounds: values and the configurations they apply to."""
