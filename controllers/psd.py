@@ -15,13 +15,20 @@ limit and the error would drive it further out, the integration step is undone. 
 error the three drives' references are inconsistent with the true robot, the integrators fight
 each other and run away (the documented failure mode).
 
-Default tuning: pole placement per drive on the drive-space inertia m at home, the
-diagonal of ``J⁺ᵀ (RᵀMR) J⁺`` (1.74 kg for the shipped robot; the inertia one drive sees when
-the others move consistently), with the closed loop ``m s^3 + Kd s^2 + Kp s + Ki`` given a
-triple pole at -ω: Kp = 3 m ω², Ki = m ω³, Kd = 3 m ω, ω = 100 rad/s at Ts = 2 ms (ω Ts = 0.2,
-fast but well inside the discrete stability limit with the hold delay and the derivative filter
-T_f = Ts/2). The result is a stiff loop (Kp ≈ 5.2e4 N/m): on an ideal plant it tracks well, which
-is a fair comparison with GPC.
+Default tuning (``omega=None``): ``controllers.psd_tuning.tune`` on the drive-space inertia m
+at home, the diagonal of ``J⁺ᵀ (RᵀMR) J⁺`` (1.74 kg for the shipped robot; the inertia one drive
+sees when the others move consistently): the highest crossover of the sampled loop with gain
+margins >= 6 dB (both sides) and a phase margin >= 45° (Kp = 6.14e3 N/m, Ki = 1.25e6 N/(m s),
+Kd = 467 N s/m, crossover 241 rad/s at Ts = 2 ms). A number ``omega`` gives the pole placement
+instead: a triple pole at -ω of ``m s^3 + Kd s^2 + Kp s + Ki``, Kp = 3 m ω², Ki = m ω³,
+Kd = 3 m ω (ω = 100 rad/s was the former default: PM 23°, GM 6.9 dB).
+
+Velocity (``velocity``, ``controllers.velocity``): the derivative uses
+``de/dt = (q_ref(k) - q_ref(k-1)) / Ts - q'(k)`` with the drive velocity q'(k) estimated from the
+encoders; ``"difference"`` is the backward difference of the error above (compiled or not), the
+model-based estimates run on the reference route with the drive acceleration
+``q'' = J a + J' y'`` of the model acceleration a under the last output (J' by the difference of
+J over the last period).
 """
 
 from __future__ import annotations
@@ -32,7 +39,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.api import ReferenceWindow, check_backend, check_ts, window_positions
+from controllers.psd_tuning import tune
 from controllers.registry import register
+from controllers.velocity import VelocityEstimator, check_velocity
 from sliding_star.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
@@ -62,8 +71,9 @@ class PSDConfig:
 
     Attributes
     ----------
-    omega : float
-        Triple closed-loop pole at -omega [rad/s], > 0.
+    omega : float or None
+        None: the margin tuning (module docstring); a number: triple closed-loop pole at -omega
+        [rad/s], > 0.
     mass : float or None
         Drive-space inertia [kg]; None: ``drive_space_inertia(model)`` at reset.
     kp, ki, kd : float or None
@@ -72,28 +82,35 @@ class PSDConfig:
         Derivative filter time constant [s], >= 0; None: Ts/2.
     anti_windup : bool
         Clamp the integrators while the output saturates (default True).
+    velocity : {"difference", "half-step", "observer"}
+        Drive velocity estimate in the derivative (module docstring).
     backend : {"auto", "reference", "compiled"}
         ``"reference"``: the law below in numpy; ``"compiled"``: ``sliding_star._kernels.PSD``
-        (the same forces to 1e-9); ``"auto"``: compiled where the kernels are built.
+        (the same forces to 1e-9; backward difference only); ``"auto"``: compiled where the
+        kernels are built and the velocity is the backward difference.
     """
 
-    omega: float = 100.0
+    omega: float | None = None
     mass: float | None = None
     kp: float | None = None
     ki: float | None = None
     kd: float | None = None
     t_f: float | None = None
     anti_windup: bool = True
+    velocity: str = "difference"
     backend: str = "auto"
 
     def __post_init__(self) -> None:
-        _check_nonneg("omega", self.omega, allow_none=False, positive=True)
+        _check_nonneg("omega", self.omega, positive=True)
         _check_nonneg("mass", self.mass, positive=True)
         for name in ("kp", "ki", "kd", "t_f"):
             _check_nonneg(name, getattr(self, name))
         if not isinstance(self.anti_windup, bool):
             raise ParameterError(f"PSD parameter anti_windup must be true or false, got {self.anti_windup!r}")
         check_backend(self.backend)
+        check_velocity(self.velocity)
+        if self.backend == "compiled" and self.velocity != "difference":
+            raise ParameterError(f"backend 'compiled' needs velocity = 'difference', got {self.velocity!r}")
 
 
 class PSD:
@@ -122,11 +139,14 @@ class PSD:
         self._model = model
         self._ts = check_ts(ts)
         m = cfg.mass if cfg.mass is not None else drive_space_inertia(model)
-        w = cfg.omega
-        # Triple pole at -omega on m s^3 + Kd s^2 + Kp s + Ki.
-        self.kp = cfg.kp if cfg.kp is not None else 3.0 * m * w**2
-        self.ki = cfg.ki if cfg.ki is not None else m * w**3
-        self.kd = cfg.kd if cfg.kd is not None else 3.0 * m * w
+        if cfg.omega is None:
+            gains = tune(float(m), self._ts)[0]  # highest crossover with GM >= 6 dB, PM >= 45 deg
+            kp, ki, kd = gains.kp, gains.ki, gains.kd
+        else:  # triple pole at -omega on m s^3 + Kd s^2 + Kp s + Ki
+            kp, ki, kd = 3.0 * m * cfg.omega**2, m * cfg.omega**3, 3.0 * m * cfg.omega
+        self.kp = cfg.kp if cfg.kp is not None else kp
+        self.ki = cfg.ki if cfg.ki is not None else ki
+        self.kd = cfg.kd if cfg.kd is not None else kd
         t_f = cfg.t_f if cfg.t_f is not None else self._ts / 2.0
         self._alpha = t_f / (t_f + self._ts)
         self._limit = np.asarray(model.geometry.force_limit, dtype=float)
@@ -134,26 +154,38 @@ class PSD:
         self._state = np.zeros(10)
         self._d, self.integrator, self._e_prev = self._state[0:3], self._state[3:6], self._state[6:9]
         self._kernel = None
+        self._vel = VelocityEstimator(cfg.velocity, self._ts, 3)
+        self._q_ref_prev: np.ndarray | None = None
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # y, J(y), u of the last step
         if cfg.backend == "compiled" and model.kernel is None:
             raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
-        if cfg.backend != "reference" and model.kernel is not None:  # compiled, on the same state array
+        if cfg.backend != "reference" and model.kernel is not None and cfg.velocity == "difference":  # compiled, on the same state array
             self._kernel = kernels.PSD(model.kernel, self.kp, self.ki, self.kd, self._ts, self._alpha,
                                        self._limit.tolist(), bool(cfg.anti_windup), self._state)
         self.backend = "compiled" if self._kernel is not None else "reference"
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Drive forces u(k) (3,) [N] from the encoders and the drive references IK(w(k+1))."""
+        return self.control_with_offset(k, measurement, reference, None)
+
+    def control_with_offset(self, k: int, measurement: Measurement, reference: ReferenceWindow,
+                            offset: np.ndarray | None, target: np.ndarray | None = None) -> np.ndarray:
+        """``offset`` (3,) [N] (a feedforward, or None) plus the PID law, saturated as one output
+        (the anti-windup sees the sum); offsets run on the reference route. ``target`` (2,) [m]
+        replaces w(k+1) as the platform position the drive references come from."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         q = np.asarray(measurement.q, dtype=float)
         if q.shape != (3,) or not all(map(math.isfinite, q.tolist())):
             raise NumericalError(f"PSD: drive encoders must be 3 finite numbers, got {q!r} at step {k}")
         w = reference.position
-        if type(w) is np.ndarray and w.dtype == np.float64 and w.ndim == 2 and w.shape[0] >= 1 and w.shape[1] == 2:
+        if target is not None:
+            w1 = np.asarray(target, dtype=float)
+        elif type(w) is np.ndarray and w.dtype == np.float64 and w.ndim == 2 and w.shape[0] >= 1 and w.shape[1] == 2:
             w1 = w[0]
         else:
             w1 = window_positions(reference, 1)[0]
-        if self._kernel is not None:
+        if self._kernel is not None and offset is None:
             wx, wz = w1.tolist()
             u = self._kernel.step(q, wx, wz)  # None: w(k+1) out of reach (the reference raises)
             if u is not None:
@@ -164,33 +196,57 @@ class PSD:
         e = q_ref - q
         e_prev = e if not self._state[9] else self._e_prev
         ts = self._ts
-        d = self._alpha * self._d + (1.0 - self._alpha) * self.kd * (e - e_prev) / ts  # filtered D
+        if self._vel.uses_model:
+            de = self._error_rate(q, q_ref, np.asarray(measurement.y, dtype=float))
+        else:
+            de = (e - e_prev) / ts  # backward difference
+        d = self._alpha * self._d + (1.0 - self._alpha) * self.kd * de  # filtered D
         i_old = self.integrator.copy()
         i_new = i_old + self.ki * ts * e
-        u = self.kp * e + i_new + d
+        u0 = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
+        u = u0 + self.kp * e + i_new + d
         if self.config.anti_windup:
             # Clamping: hold the integrator where it would push a saturated output further out.
             windup = (np.abs(u) > self._limit) & (np.sign(u) == np.sign(e))
             i_new = np.where(windup, i_old, i_new)
-            u = self.kp * e + i_new + d
+            u = u0 + self.kp * e + i_new + d
         self._d[:], self.integrator[:], self._e_prev[:], self._state[9] = d, i_new, e, 1.0
         u = np.clip(u, -self._limit, self._limit)
         if not np.all(np.isfinite(u)):
             raise NumericalError(f"PSD: non-finite drive forces at step {k}")
+        if self._vel.uses_model:
+            self._last = (self._last[0], self._last[1], u.copy())
         return u
+
+    def _error_rate(self, q: np.ndarray, q_ref: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """de/dt (3,) with the model-based drive velocity estimate (module docstring)."""
+        model, ts = self._model, self._ts
+        jac = model.drive_jacobian(y)
+        accel = None
+        if self._last is not None:
+            y_prev, jac_prev, u_prev = self._last
+            v = (y - y_prev) / ts
+            a = model.acceleration(y, v, u_prev)  # eqs. (4)-(5) under the last output
+            accel = jac @ a + (jac - jac_prev) @ v / ts  # q'' = J y'' + J' y'
+        qd = self._vel.update(q, accel)
+        dref = np.zeros(3) if self._q_ref_prev is None else (q_ref - self._q_ref_prev) / ts
+        self._q_ref_prev = q_ref
+        self._last = (y, jac, np.zeros(3))  # the output is filled in by the caller
+        return dref - qd
 
 
 @register("psd")
 def make_psd(
-    omega: float = 100.0,
+    omega: float | None = None,
     mass: float | None = None,
     kp: float | None = None,
     ki: float | None = None,
     kd: float | None = None,
     t_f: float | None = None,
     anti_windup: bool = True,
+    velocity: str = "difference",
     backend: str = "auto",
 ) -> PSD:
     """Decentralised PID; parameters as in ``PSDConfig``."""
     return PSD(PSDConfig(omega=omega, mass=mass, kp=kp, ki=ki, kd=kd, t_f=t_f, anti_windup=anti_windup,
-                         backend=backend))
+                         velocity=velocity, backend=backend))

@@ -1,0 +1,103 @@
+"""PSD with model feedforward (name ``"psd-ff"``): the baseline an industrial drive would be.
+
+    u(k) = sat( u_ff(k) + PID(e(k)) )
+
+The feedback is the PSD of ``controllers.psd`` (same tuning, same anti-windup, which here sees
+the sum) on the per-drive references IK(w(k)) of the present sample: the feedforward already
+moves the platform towards w(k+1), and a feedback on IK(w(k+1)) - q(k) would see the motion of
+one period, about 1.2 mm at 0.6 m/s, as an error and push ahead of the reference. The feedforward is the inverse dynamics
+of the reference through the nominal model (4)-(6), gravity included: with the reference
+position, velocity and acceleration w, w', w'' taken at the middle of the period the force is
+held over (the mean of samples k and k+1),
+
+    F_ff = g(w)^-1 (w'' - f(w, w'))          from (5)  y'' = f(y, y') + g(y) F
+    u_ff = distribute(w, F_ff)               (6): minimum norm, gravity included, no preload
+
+so on the nominal plant the feedback only corrects what the model and the hold miss. The
+feedforward has no internal (antagonistic) part; the feedback, acting per drive, may have one.
+Reference route only (numpy).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.api import ReferenceWindow, check_ts
+from controllers.psd import PSD, PSDConfig
+from controllers.registry import register
+from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.model import RobotModel
+from sliding_star.plant import Measurement
+
+__all__ = ["PSDFeedforward", "feedforward"]
+
+
+def feedforward(model: RobotModel, w: np.ndarray, wd: np.ndarray, wdd: np.ndarray) -> np.ndarray:
+    """Drive forces (3,) [N] of the inverse dynamics of (w, w', w'') (each (2,)), eqs. (4)-(6)."""
+    f, g = model.dynamics(w, wd)  # eq. (5)
+    force = np.linalg.solve(g, np.asarray(wdd, dtype=float) - f)  # F = g^-1 (y'' - f)
+    return model.distribute(w, force)  # eq. (6), gravity included
+
+
+class PSDFeedforward:
+    """PSD feedback plus the nominal model's inverse dynamics of the reference (horizon 1).
+
+    Parameters
+    ----------
+    config : PSDConfig or None
+        The feedback's parameters (``backend`` must allow the reference route).
+    """
+
+    horizon = 1
+
+    def __init__(self, config: PSDConfig | None = None) -> None:
+        config = config if config is not None else PSDConfig()
+        if config.backend == "compiled":
+            raise ParameterError("psd-ff runs on the reference route: backend must be 'auto' or 'reference'")
+        self.feedback = PSD(config)
+        self.config = config
+        self._model: RobotModel | None = None
+        self.backend = "reference"
+
+    def reset(self, model: RobotModel, ts: float) -> None:
+        """Reset the feedback; forget the previous reference sample."""
+        check_ts(ts)
+        self.feedback.reset(model, ts)
+        self._model = model
+        self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def integrator(self) -> np.ndarray:
+        """The feedback's integrator states (3,) [N]."""
+        return self.feedback.integrator
+
+    def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
+        """Drive forces u(k) (3,) [N]: feedforward of the reference over [k Ts, (k+1) Ts) plus PSD."""
+        if self._model is None:
+            raise ParameterError("controller used before reset(model, ts)")
+        nxt = tuple(np.asarray(getattr(reference, name)[0], dtype=float)
+                    for name in ("position", "velocity", "acceleration"))
+        prev = self._prev if self._prev is not None else nxt  # runs start at rest on the reference
+        mid = [0.5 * (a + b) for a, b in zip(prev, nxt)]
+        self._prev = nxt
+        u_ff = feedforward(self._model, *mid)
+        if not np.all(np.isfinite(u_ff)):
+            raise NumericalError(f"psd-ff: non-finite feedforward at step {k}")
+        return self.feedback.control_with_offset(k, measurement, reference, u_ff, target=prev[0])
+
+
+@register("psd-ff")
+def make_psd_ff(
+    omega: float | None = None,
+    mass: float | None = None,
+    kp: float | None = None,
+    ki: float | None = None,
+    kd: float | None = None,
+    t_f: float | None = None,
+    anti_windup: bool = True,
+    velocity: str = "difference",
+    backend: str = "auto",
+) -> PSDFeedforward:
+    """PSD with model feedforward; parameters of the feedback as in ``PSDConfig``."""
+    return PSDFeedforward(PSDConfig(omega=omega, mass=mass, kp=kp, ki=ki, kd=kd, t_f=t_f, anti_windup=anti_windup,
+                                    velocity=velocity, backend=backend))

@@ -1,0 +1,145 @@
+"""Velocity estimates from sampled positions: the choice every controller here makes.
+
+The encoders give positions only. Three estimates of the velocity v(k) at the sampling instant
+k from positions p(k), p(k-1), ... (platform coordinates for GPC, drive coordinates for PSD),
+option ``velocity`` of every controller:
+
+``"difference"``
+    The backward difference of (15), ``v(k) = (p(k) - p(k-1)) / Ts``: the mean velocity over
+    the last period, i.e. the velocity of half a sample ago (a lag of Ts/2 = 1 ms).
+``"half-step"``
+    The backward difference advanced by half a sample with the model,
+    ``v(k) = (p(k) - p(k-1)) / Ts + (Ts/2) a(k-1)``, where a(k-1) is the acceleration the
+    nominal model (4)-(5) predicts over the last period under the input applied over it (the
+    controller's own last output). Exact for a constant acceleration over the period.
+``"observer"``
+    A steady-state Kalman filter per coordinate on the sampled double integrator driven by the
+    same model acceleration a(k-1), ``x = [p, v]``::
+
+        x⁻(k) = [[1, Ts], [0, 1]] x(k-1) + [Ts²/2, Ts] a(k-1)
+        x(k)  = x⁻(k) + L (p(k) - p⁻(k))
+
+    with L from the discrete algebraic Riccati equation for a white acceleration error of
+    standard deviation ``sigma_a`` (what the model does not know: payload, friction) and a
+    position noise ``sigma_p`` (the encoders). It filters noise that the differences amplify
+    (by sqrt(2)/Ts), but follows a model error only through L.
+
+Every estimate is zero at the first sample (runs start at rest); the observer starts there at
+rest at the first reading.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from sliding_star.errors import ParameterError
+
+__all__ = ["ESTIMATES", "ObserverNoise", "VelocityEstimator", "check_velocity", "observer_gain"]
+
+ESTIMATES = ("difference", "half-step", "observer")
+
+
+def check_velocity(kind: str) -> str:
+    """``kind`` if it names an estimate, else a ``ParameterError`` naming the choices."""
+    if kind not in ESTIMATES:
+        raise ParameterError(f"velocity must be one of {ESTIMATES}, got {kind!r}")
+    return kind
+
+
+@dataclass(frozen=True)
+class ObserverNoise:
+    """Noise levels that set the observer's gain.
+
+    Attributes
+    ----------
+    sigma_a : float
+        Standard deviation of the acceleration the model misses [m/s²], > 0.
+    sigma_p : float
+        Standard deviation of the position reading [m], > 0.
+    """
+
+    sigma_a: float = 1.0
+    sigma_p: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in ("sigma_a", "sigma_p"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (np.isfinite(v) and v > 0):
+                raise ParameterError(f"observer {name} must be a number in (0, inf), got {v!r}")
+
+
+def observer_gain(ts: float, noise: ObserverNoise) -> np.ndarray:
+    """Steady-state Kalman gain L (2,) of the observer for one coordinate (module docstring).
+
+    The process noise enters as the acceleration over a period, ``G = [Ts²/2, Ts]``,
+    ``Q = sigma_a² G Gᵀ``; ``R = sigma_p²``.
+    """
+    a = np.array([[1.0, ts], [0.0, 1.0]])
+    g = np.array([[0.5 * ts * ts], [ts]])
+    c = np.array([[1.0, 0.0]])
+    q = noise.sigma_a**2 * (g @ g.T)
+    r = np.array([[noise.sigma_p**2]])
+    p = scipy.linalg.solve_discrete_are(a.T, c.T, q, r)  # a priori covariance
+    return (p @ c.T / (c @ p @ c.T + r)).ravel()
+
+
+class VelocityEstimator:
+    """One of the estimates of the module docstring for an n-vector of positions.
+
+    Parameters
+    ----------
+    kind : {"difference", "half-step", "observer"}
+    ts : float
+        Sampling period [s].
+    n : int
+        Number of coordinates.
+    noise : ObserverNoise or None
+        Observer gain setting (default ``ObserverNoise()``); ignored by the other estimates.
+    """
+
+    def __init__(self, kind: str, ts: float, n: int, noise: ObserverNoise | None = None) -> None:
+        self.kind = check_velocity(kind)
+        self.ts = float(ts)
+        self.n = int(n)
+        self._gain = observer_gain(self.ts, noise or ObserverNoise()) if kind == "observer" else None
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the past samples (the next one is the first)."""
+        self._p_prev: np.ndarray | None = None
+        self._x: np.ndarray | None = None  # observer state [p (n), v (n)]
+        self.velocity = np.zeros(self.n)
+
+    @property
+    def uses_model(self) -> bool:
+        """Whether ``update`` needs the model acceleration (``"half-step"``, ``"observer"``)."""
+        return self.kind != "difference"
+
+    def update(self, p: np.ndarray, accel: np.ndarray | None = None) -> np.ndarray:
+        """The estimate v(k) (n,) [m/s] from p(k) (n,) and the model acceleration a(k-1) (n,).
+
+        ``accel`` is the acceleration over the last period predicted by the model under the
+        last applied input (ignored by ``"difference"``; None counts as zero).
+        """
+        p = np.asarray(p, dtype=float)
+        ts = self.ts
+        a = np.zeros(self.n) if accel is None else np.asarray(accel, dtype=float)
+        if self._p_prev is None:
+            v = np.zeros(self.n)
+            self._x = np.concatenate([p, v])
+        elif self.kind == "difference":
+            v = (p - self._p_prev) / ts  # eq. (15)
+        elif self.kind == "half-step":
+            v = (p - self._p_prev) / ts + 0.5 * ts * a
+        else:
+            x_p = self._x[: self.n] + ts * self._x[self.n :] + 0.5 * ts * ts * a  # prediction
+            v_p = self._x[self.n :] + ts * a
+            innovation = p - x_p
+            self._x = np.concatenate([x_p + self._gain[0] * innovation, v_p + self._gain[1] * innovation])
+            v = self._x[self.n :].copy()
+        self._p_prev = p.copy()
+        self.velocity = v
+        return v
