@@ -3,7 +3,8 @@
 At every sampling instant k:
 
 1. the state X(k) = [y(k), y'(k)] is formed from the measured platform position and the
-   backward difference y'(k) = (y(k) - y(k-1)) / Ts (zero at the first step: runs start at rest);
+   backward difference y'(k) = (y(k) - y(k-1)) / Ts (zero at the first step: runs start at rest),
+   or another velocity estimate (``velocity``, ``controllers.velocity``);
 2. the nominal model (5) ``y'' = f(y, y') + g(y) F`` is linearized by differences (7)-(9) into
    ``X' = A_c(X) X + B_c F``, ``B_c = [0; g(y)]``;
 3. it is discretized exactly (zero-order hold) into (10);
@@ -44,6 +45,12 @@ moved onto the others, which clipping after the fact cannot do.
 Measurement delay (``delay``): the present state is predicted from the reading and the inputs
 designed since (``controllers.delay``).
 
+Velocity (``velocity``): the model-based estimates of ``controllers.velocity`` use the model
+acceleration (4)-(5) at y(k) under the drive forces applied over the last period. Both routes
+compute the backward differences of (15) from y(k), y(k-1), y(k-2); with an estimate v̂ they
+are given the virtual past positions p1 = y(k) - Ts v̂(k), p2 = p1 - Ts v̂(k-1), whose
+differences are v̂(k) and v̂(k-1) (to rounding).
+
 Backends (``backend``, resolved once in ``reset``): ``"reference"`` runs the steps above as
 written (public model methods, ``zoh_discretize``, ``prediction_matrices``, ``solve_criterion``'s
 core); ``"compiled"`` runs the whole step in ``sliding_star._kernels.GPC`` (the model in closed
@@ -68,6 +75,7 @@ from controllers.faults import ActiveDrives
 from controllers.linearization import DEFAULT_EPSILON, difference_linearization
 from controllers.predictor import SecondOrderPredictor
 from controllers.registry import register
+from controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
 from sliding_star.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
@@ -79,6 +87,9 @@ DESIGNS = ("force", "drives")
 #: Default penalizations [1/N] of F (full actions) and of its increments (docs/controllers.md).
 FULL_ACTION_QU = 3e-6
 INCREMENTAL_QU = 3e-5
+#: Default velocity estimates (``controllers.velocity``; measured in docs/controllers.md).
+FULL_ACTION_VELOCITY = "observer"
+INCREMENTAL_VELOCITY = "difference"
 
 
 @dataclass(frozen=True)
@@ -114,6 +125,9 @@ class GPCConfig:
         age of each reading from its time stamp; 0: no compensation.
     incremental : bool
         Increments of the control actions, model (13)-(16) (default False: full actions).
+    velocity : {"difference", "half-step", "observer"} or None
+        Velocity estimate in the state (``controllers.velocity``); None: ``"observer"`` for full
+        actions, ``"difference"`` incremental (docs/controllers.md has the measurements).
     backend : {"auto", "reference", "compiled"}
         Implementation of the step (module docstring).
     """
@@ -129,6 +143,7 @@ class GPCConfig:
     bounds: bool = False
     delay: int | None = None
     incremental: bool = False
+    velocity: str | None = None
     backend: str = "auto"
     n_u_eff: int = field(init=False, repr=False, default=0)
 
@@ -159,6 +174,9 @@ class GPCConfig:
             raise ParameterError(f"delay must be a whole number of samples in [0, {MAX_DELAY}] (or None: from the "
                                  f"time stamps), got {d!r}")
         check_backend(self.backend)
+        if self.velocity is None:
+            object.__setattr__(self, "velocity", INCREMENTAL_VELOCITY if self.incremental else FULL_ACTION_VELOCITY)
+        check_velocity(self.velocity)
         if self.backend == "compiled" and (self.bounds or self.qu == 0):
             raise ParameterError("backend 'compiled' needs qu > 0 and bounds = false (use 'auto' or 'reference')")
 
@@ -190,6 +208,8 @@ class GPC:
         self._qy = np.full(cfg.n * 2, float(cfg.qy))
         self._qu = np.full(cfg.n_u_eff * self._nu, float(cfg.qu))
         self._y_hist: list[np.ndarray] = []  # y(k-1), y(k-2) for backward differences
+        self._vel = VelocityEstimator(cfg.velocity, self._ts, 2)
+        self._u_hist: list[np.ndarray] = []  # drive forces of the last MAX_DELAY + 1 steps, newest last
         self.drives = ActiveDrives(cfg.fault_aware)
         self.delay = DelayCompensation(cfg.delay, self._ts, self._nu)
         self._limit = np.asarray(model.geometry.force_limit, dtype=float)
@@ -229,6 +249,8 @@ class GPC:
         age = self.delay.update(k, float(measurement.t))
         hist = self._y_hist
         self._y_hist = [y, hist[0]] if hist else [y]
+        if self._vel.uses_model:
+            hist = self._virtual_history(y, hist, age)
         if self._kernel is not None:
             p = hist[0] if hist else y
             past = self.delay.inputs_since() if age else None  # a delayed reading, eqs. (10)-(11)
@@ -237,11 +259,30 @@ class GPC:
             if out is not None:  # None: the kernel declines this step, the reference runs it
                 u, designed = out
                 self.delay.record(designed)
-                return u
+                return self._applied(u)
         u = self._reference_step(y, hist, w)
         if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
             raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
+        return self._applied(u)
+
+    def _applied(self, u: np.ndarray) -> np.ndarray:
+        """Keep u (for the model-based velocity estimates) and return it."""
+        if self._vel.uses_model:
+            self._u_hist = [*self._u_hist[-MAX_DELAY:], np.clip(u, -self._limit, self._limit)]  # as the drives apply it
         return u
+
+    def _virtual_history(self, y: np.ndarray, hist: list[np.ndarray], age: int) -> list[np.ndarray]:
+        """[p1, p2] whose backward differences from y are the estimates v̂(k), v̂(k-1)."""
+        ts = self._ts
+        accel = None
+        if hist and len(self._u_hist) > age:  # the forces applied over the period before the reading
+            accel = model_acceleration(self._model, y, (y - hist[0]) / ts, self._u_hist[-1 - age])  # (4)-(5)
+        v_prev = self._vel.velocity
+        v = self._vel.update(y, accel)
+        if not hist:
+            return []
+        p1 = y - ts * v
+        return [p1] if len(hist) < 2 else [p1, p1 - ts * v_prev]
 
     # ----------------------------------------------------------------------- reference route
     def _reference_step(self, y: np.ndarray, hist: list[np.ndarray], w: np.ndarray) -> np.ndarray:
@@ -339,11 +380,12 @@ def make_gpc(
     fault_aware: bool = False,
     bounds: bool = False,
     delay: int | None = None,
+    velocity: str = FULL_ACTION_VELOCITY,
     backend: str = "auto",
 ) -> GPC:
     """Full-action GPC; parameters as in ``GPCConfig``."""
     return GPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps, fault_aware=fault_aware,
-                         bounds=bounds, delay=delay, backend=backend))
+                         bounds=bounds, delay=delay, velocity=velocity, backend=backend))
 
 
 @register("gpc-incremental")
@@ -357,9 +399,10 @@ def make_gpc_incremental(
     eps: float = DEFAULT_EPSILON,
     fault_aware: bool = False,
     delay: int | None = None,
+    velocity: str = INCREMENTAL_VELOCITY,
     backend: str = "auto",
 ) -> GPC:
     """Incremental GPC; parameters as in ``GPCConfig`` (qu weighs the increments; ``bounds`` is
     a full-action option only)."""
     return GPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps, fault_aware=fault_aware,
-                         delay=delay, incremental=True, backend=backend))
+                         delay=delay, incremental=True, velocity=velocity, backend=backend))

@@ -82,7 +82,8 @@ def _resolve(backend: str, model: RobotModel) -> str:
 class GravityCompensated:
     """Wrap a controller and add gravity compensation at the measured position.
 
-    ``u(k) = inner.control(k, measurement, reference) + distribute(y(k), 0)``.
+    ``u(k) = inner.control(k, measurement, reference) + distribute(y(k), 0)``. An inner
+    controller with ``note_applied(u)`` is told the total u(k).
 
     The compensation runs on the inner controller's ``backend`` (compiled unless it says
     ``"reference"``).
@@ -116,8 +117,13 @@ class GravityCompensated:
         drives = getattr(self.inner, "drives", None)
         if drives is not None and not drives.all_active:
             y = np.asarray(measurement.y, dtype=float)
-            return u + drives.distribute(self._model.drive_jacobian(y), -self._model.gravity_force(y))  # (6), F = 0
-        return u + gravity_compensation(self._model, measurement.y, self._compiled)
+            u = u + drives.distribute(self._model.drive_jacobian(y), -self._model.gravity_force(y))  # (6), F = 0
+        else:
+            u = u + gravity_compensation(self._model, measurement.y, self._compiled)
+        note = getattr(self.inner, "note_applied", None)
+        if note is not None:  # the inner controller predicts with the forces commanded in all
+            note(u)
+        return u
 
     def notify_fault(self, drive: int, kind: str) -> None:
         """Forward a drive fault to the wrapped controller (if it takes notifications)."""

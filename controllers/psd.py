@@ -15,20 +15,24 @@ limit and the error would drive it further out, the integration step is undone. 
 error the three drives' references are inconsistent with the true robot, the integrators fight
 each other and run away (the documented failure mode).
 
-Default tuning (``omega=None``): ``controllers.psd_tuning.tune`` on the drive-space inertia m
-at home, the diagonal of ``J⁺ᵀ (RᵀMR) J⁺`` (1.74 kg for the shipped robot; the inertia one drive
-sees when the others move consistently): the highest crossover of the sampled loop with gain
-margins >= 6 dB (both sides) and a phase margin >= 45° (Kp = 6.14e3 N/m, Ki = 1.25e6 N/(m s),
-Kd = 467 N s/m, crossover 241 rad/s at Ts = 2 ms). A number ``omega`` gives the pole placement
-instead: a triple pole at -ω of ``m s^3 + Kd s^2 + Kp s + Ki``, Kp = 3 m ω², Ki = m ω³,
-Kd = 3 m ω (ω = 100 rad/s was the former default: PM 23°, GM 6.9 dB).
+Tuning: by default pole placement per drive on the drive-space inertia m at home, the diagonal
+of ``J⁺ᵀ (RᵀMR) J⁺`` (1.74 kg for the shipped robot; the inertia one drive sees when the others
+move consistently), with the closed loop ``m s^3 + Kd s^2 + Kp s + Ki`` given a triple pole at
+-ω: Kp = 3 m ω², Ki = m ω³, Kd = 3 m ω, ω = 100 rad/s at Ts = 2 ms (Kp ≈ 5.2e4 N/m). On the
+sampled loop (``controllers.psd_tuning.margins``) this design has a gain margin of 6.9 dB and a
+phase margin of 23°. ``omega=None`` selects instead ``controllers.psd_tuning.tune``: the highest
+crossover with gain margins >= 6 dB (both sides) and a phase margin >= 45° (Kp = 6.14e3 N/m,
+Ki = 1.25e6 N/(m s), Kd = 467 N s/m, crossover 241 rad/s). The default stays the stiffer design
+because it tracks better on every shipped case measured (docs/controllers.md): the comparisons
+are made against the stronger baseline.
 
-Velocity (``velocity``, ``controllers.velocity``): the derivative uses
-``de/dt = (q_ref(k) - q_ref(k-1)) / Ts - q'(k)`` with the drive velocity q'(k) estimated from the
-encoders; ``"difference"`` is the backward difference of the error above (compiled or not), the
-model-based estimates run on the reference route with the drive acceleration
-``q'' = J a + J' y'`` of the model acceleration a under the last output (J' by the difference of
-J over the last period).
+Velocity (``velocity``, ``controllers.velocity``): ``"difference"`` is the backward difference
+of the error above (compiled or not). The model-based estimates run on the reference route with
+``de/dt = J(w) w' - q'(k)``: the reference's own drive velocity at the sample it is taken at,
+and q'(k) estimated from the encoders with the drive acceleration ``q'' = J a + J' y'`` of the
+model acceleration a under the last drive forces (J' by the difference of J over the last
+period). A wrapper that adds forces (gravity compensation) reports the total through
+``note_applied``.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ import numpy as np
 from controllers.api import ReferenceWindow, check_backend, check_ts, window_positions
 from controllers.psd_tuning import tune
 from controllers.registry import register
-from controllers.velocity import VelocityEstimator, check_velocity
+from controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
 from sliding_star.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
@@ -72,8 +76,8 @@ class PSDConfig:
     Attributes
     ----------
     omega : float or None
-        None: the margin tuning (module docstring); a number: triple closed-loop pole at -omega
-        [rad/s], > 0.
+        Triple closed-loop pole at -omega [rad/s], > 0; None: the margin tuning (module
+        docstring).
     mass : float or None
         Drive-space inertia [kg]; None: ``drive_space_inertia(model)`` at reset.
     kp, ki, kd : float or None
@@ -90,7 +94,7 @@ class PSDConfig:
         kernels are built and the velocity is the backward difference.
     """
 
-    omega: float | None = None
+    omega: float | None = 100.0
     mass: float | None = None
     kp: float | None = None
     ki: float | None = None
@@ -155,7 +159,6 @@ class PSD:
         self._d, self.integrator, self._e_prev = self._state[0:3], self._state[3:6], self._state[6:9]
         self._kernel = None
         self._vel = VelocityEstimator(cfg.velocity, self._ts, 3)
-        self._q_ref_prev: np.ndarray | None = None
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # y, J(y), u of the last step
         if cfg.backend == "compiled" and model.kernel is None:
             raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
@@ -169,10 +172,12 @@ class PSD:
         return self.control_with_offset(k, measurement, reference, None)
 
     def control_with_offset(self, k: int, measurement: Measurement, reference: ReferenceWindow,
-                            offset: np.ndarray | None, target: np.ndarray | None = None) -> np.ndarray:
+                            offset: np.ndarray | None, target: tuple[np.ndarray, np.ndarray] | None = None
+                            ) -> np.ndarray:
         """``offset`` (3,) [N] (a feedforward, or None) plus the PID law, saturated as one output
-        (the anti-windup sees the sum); offsets run on the reference route. ``target`` (2,) [m]
-        replaces w(k+1) as the platform position the drive references come from."""
+        (the anti-windup sees the sum); offsets run on the reference route. ``target``: the
+        platform position (2,) [m] and velocity (2,) [m/s] the drive references come from
+        instead of w(k+1), w'(k+1)."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         q = np.asarray(measurement.q, dtype=float)
@@ -180,7 +185,7 @@ class PSD:
             raise NumericalError(f"PSD: drive encoders must be 3 finite numbers, got {q!r} at step {k}")
         w = reference.position
         if target is not None:
-            w1 = np.asarray(target, dtype=float)
+            w1 = np.asarray(target[0], dtype=float)
         elif type(w) is np.ndarray and w.dtype == np.float64 and w.ndim == 2 and w.shape[0] >= 1 and w.shape[1] == 2:
             w1 = w[0]
         else:
@@ -197,7 +202,9 @@ class PSD:
         e_prev = e if not self._state[9] else self._e_prev
         ts = self._ts
         if self._vel.uses_model:
-            de = self._error_rate(q, q_ref, np.asarray(measurement.y, dtype=float))
+            v1 = reference.velocity[0] if target is None else target[1]
+            de = self._model.drive_jacobian(w1) @ np.asarray(v1, dtype=float) - self._drive_velocity(
+                q, np.asarray(measurement.y, dtype=float))
         else:
             de = (e - e_prev) / ts  # backward difference
         d = self._alpha * self._d + (1.0 - self._alpha) * self.kd * de  # filtered D
@@ -215,29 +222,32 @@ class PSD:
         if not np.all(np.isfinite(u)):
             raise NumericalError(f"PSD: non-finite drive forces at step {k}")
         if self._vel.uses_model:
-            self._last = (self._last[0], self._last[1], u.copy())
+            self.note_applied(u)
         return u
 
-    def _error_rate(self, q: np.ndarray, q_ref: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """de/dt (3,) with the model-based drive velocity estimate (module docstring)."""
+    def note_applied(self, u: np.ndarray) -> None:
+        """The drive forces (3,) [N] commanded this step in all (a wrapper adding gravity
+        compensation tells them); the model-based velocity estimates predict with them."""
+        if self._last is not None:
+            self._last = (self._last[0], self._last[1], np.asarray(u, dtype=float).copy())
+
+    def _drive_velocity(self, q: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Model-based drive velocity estimate q'(k) (3,) [m/s] (module docstring)."""
         model, ts = self._model, self._ts
         jac = model.drive_jacobian(y)
         accel = None
         if self._last is not None:
             y_prev, jac_prev, u_prev = self._last
             v = (y - y_prev) / ts
-            a = model.acceleration(y, v, u_prev)  # eqs. (4)-(5) under the last output
+            a = model_acceleration(model, y, v, u_prev)  # eqs. (4)-(5) under the last output
             accel = jac @ a + (jac - jac_prev) @ v / ts  # q'' = J y'' + J' y'
-        qd = self._vel.update(q, accel)
-        dref = np.zeros(3) if self._q_ref_prev is None else (q_ref - self._q_ref_prev) / ts
-        self._q_ref_prev = q_ref
-        self._last = (y, jac, np.zeros(3))  # the output is filled in by the caller
-        return dref - qd
+        self._last = (y, jac, np.zeros(3))  # the output is filled in by note_applied
+        return self._vel.update(q, accel)
 
 
 @register("psd")
 def make_psd(
-    omega: float | None = None,
+    omega: float | None = 100.0,
     mass: float | None = None,
     kp: float | None = None,
     ki: float | None = None,

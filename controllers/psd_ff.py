@@ -83,12 +83,12 @@ class PSDFeedforward:
         u_ff = feedforward(self._model, *mid)
         if not np.all(np.isfinite(u_ff)):
             raise NumericalError(f"psd-ff: non-finite feedforward at step {k}")
-        return self.feedback.control_with_offset(k, measurement, reference, u_ff, target=prev[0])
+        return self.feedback.control_with_offset(k, measurement, reference, u_ff, target=(prev[0], prev[1]))
 
 
 @register("psd-ff")
 def make_psd_ff(
-    omega: float | None = None,
+    omega: float | None = 100.0,
     mass: float | None = None,
     kp: float | None = None,
     ki: float | None = None,
