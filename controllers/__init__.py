@@ -8,6 +8,6 @@ composition ``NAME+gravity``).
 
 from controllers.api import Controller, ReferenceWindow
 from controllers.registry import available, factory, make, register
-from controllers import gpc_controller, gravity, psd, psd_ff  # noqa: F401  (register the controllers)
+from controllers import backlash, gpc_controller, gravity, psd, psd_ff  # noqa: F401  (register the controllers)
 
 __all__ = ["Controller", "ReferenceWindow", "available", "factory", "make", "register"]
