@@ -1,15 +1,19 @@
 """Controller comparisons on the shipped scenarios: the paper's claims as this project measures
-them. Each scenario runs as shipped (in full: they are short) through the same runner as the
-command line; the margins asserted are stated beside the numbers measured when they were set.
+them, against the decentralised PSD and the PSD with model feedforward (the stronger baseline).
+The rows of docs/comparison.md come from ``scenarios.comparison`` and each row's margin is
+asserted here on the same runs; each scenario runs in full (they are short) through the same
+runner as the command line. Figures measured when the margins were set are in the docstrings.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from planners import bending_corridor
-from scenarios import config, runner
+from scenarios import comparison, config, runner
 
 
 def run(name: str, **plant) -> dict:
@@ -22,53 +26,66 @@ def run(name: str, **plant) -> dict:
 
 
 @pytest.fixture(scope="module")
-def paper():
-    return run("paper_experiment")
+def measured():
+    """Every case of ``scenarios.comparison`` run once (as ``python -m scenarios.comparison``)."""
+    return comparison.run_cases()
 
 
-def test_paper_experiment_gpc_tracks_better_than_psd(paper):
-    """Measured: RMS gpc-full 0.0257 mm, gpc-incremental 0.0116 mm, psd+gravity 0.713 mm
-    (PSD 28x and 62x worse). Asserted: both GPC <= 0.03 mm and PSD at least 10x worse."""
-    m = paper["metrics"]
-    for label in ("gpc-full", "gpc-incremental"):
+@pytest.mark.parametrize("claim", comparison.CLAIMS, ids=lambda c: f"{c.case}:{c.gpc}-vs-{c.baseline}:{c.metric}")
+def test_claim_margin(measured, claim):
+    """Each row of docs/comparison.md: the ratio baseline / GPC against its asserted margin."""
+    (row,) = [r for r in comparison.evaluate(measured) if r.claim is claim]
+    assert row.holds, (claim.claim, row.gpc_value, row.baseline_value, row.ratio, claim.relation, claim.margin)
+
+
+def test_comparison_table_is_current(measured):
+    """docs/comparison.md holds the rows the script writes from these runs: the same claims in the
+    same order, and figures within 5 % (or 1e-4 of the unit) of the ones measured now."""
+    table = (Path(__file__).resolve().parents[1] / "docs" / "comparison.md").read_text(encoding="utf-8")
+    stored = [line.split(" | ") for line in table.splitlines() if line.startswith("| ") and " | >= " in line
+              or line.startswith("| ") and " | <= " in line]
+    rows = comparison.evaluate(measured)
+    assert [cells[0][2:] for cells in stored] == [r.claim.claim for r in rows]
+    for cells, row in zip(stored, rows):
+        for text, value in ((cells[4], row.gpc_value), (cells[6], row.baseline_value)):
+            assert float(text) == pytest.approx(value, rel=0.05, abs=1e-4), (row.claim.claim, text, value)
+
+
+def test_paper_experiment_absolute_figures(measured):
+    """Measured: RMS gpc-full 0.00112 mm (observer velocity), gpc-incremental 0.0116 mm, psd+gravity
+    0.713 mm, psd-ff 0.000161 mm; internal force GPC 5e-7 N, psd-ff 0.013 N, psd+gravity 7.1 N."""
+    m = measured["paper"]
+    for label in ("gpc-full", "gpc-incremental", "psd-ff"):
         assert m[label]["rms_error_mm"] <= 0.03, (label, m[label]["rms_error_mm"])
-        assert m["psd+gravity"]["rms_error_mm"] >= 10.0 * m[label]["rms_error_mm"]
-    # Same drive effort: the energy figures differ by less than 10 % (GPC 16.3 J, PSD 17.1 J).
-    cu = [m[label]["copper_loss_J"] for label in m]
-    assert max(cu) <= 1.1 * min(cu)
-
-
-def test_paper_experiment_only_psd_preloads_the_mechanism(paper):
-    """The minimum-norm distribution (6) leaves no internal force; PSD's per-drive errors are not
-    consistent with a rigid mechanism and load it (measured 7.1 N RMS, GPC < 1e-3 N)."""
-    m = paper["metrics"]
-    assert m["gpc-full"]["internal_force_rms_N"] <= 0.05
-    assert m["gpc-incremental"]["internal_force_rms_N"] <= 0.05
+        assert m[label]["internal_force_rms_N"] <= 0.05, (label, m[label]["internal_force_rms_N"])
     assert m["psd+gravity"]["internal_force_rms_N"] >= 1.0
+    cu = [m[label]["copper_loss_J"] for label in m]
+    assert max(cu) <= 1.1 * min(cu)  # the same drive effort (16.3-17.1 J)
 
 
-def test_offset_free_incremental_against_full_action():
-    """Stiction and an unknown payload: the incremental GPC removes the offset, the full-action
-    GPC keeps one that grows with the payload (measured: 0.007 um against 33.1 um at 0.5 kg,
-    48.1 um at 1.0 kg; 27.7 um with stiction alone, 21.2 / 42.4 um with the payload alone: the
-    carriages stop where the controller's force falls below breakaway, so the shares do not add)."""
-    half = run("offset_free")["metrics"]
-    one = run("offset_free", payload=1.0)["metrics"]
-    assert half["gpc-incremental"]["final_error_um"] <= 2.0
-    assert one["gpc-incremental"]["final_error_um"] <= 2.0
-    assert half["gpc-full"]["final_error_um"] >= 5.0 * max(half["gpc-incremental"]["final_error_um"], 1.0)
-    assert one["gpc-full"]["final_error_um"] >= half["gpc-full"]["final_error_um"] + 5.0
-
-
-def test_antagonism_under_calibration_error():
-    """Arm 1 is 1 mm longer in the plant: PSD's integrators drive the drives against each other
-    (measured 219 N RMS internal force, 315 J copper loss in 2 s, drives saturated); GPC shows
-    0.031 N and 7 J. Internal force is measured with the plant's true geometry."""
-    m = run("antagonism")["metrics"]
+def test_antagonism_psd_ff_fights_gpc_does_not(measured):
+    """Arm 1 is 1 mm longer in the plant: the integrators of both PSDs drive the drives against each
+    other (measured 219 N RMS internal force for both, drives saturated; the feedforward is
+    internal-force free but the feedback is not); GPC 0.031 N, 7 J against 315 J."""
+    m = measured["antagonism"]
+    assert m["psd-ff"]["internal_force_rms_N"] >= 10.0
     assert m["psd+gravity"]["internal_force_rms_N"] >= 10.0
     for label in ("gpc-full", "gpc-incremental"):
         assert m[label]["internal_force_rms_N"] <= 0.05, (label, m[label]["internal_force_rms_N"])
-        assert m[label]["copper_loss_J"] <= 0.1 * m["psd+gravity"]["copper_loss_J"]
+        assert m[label]["copper_loss_J"] <= 0.1 * m["psd-ff"]["copper_loss_J"]
+
+
+def test_offset_free_incremental_against_full_action(measured):
+    """Stiction and an unknown payload: the incremental GPC removes the offset, the full-action
+    GPC keeps one that grows with the payload (measured: 0.007 um against 23.0 um at 0.5 kg; at
+    1.0 kg see the second run); psd-ff's integrators remove it too (0.007 um)."""
+    half = measured["offset_free"]
+    one = run("offset_free", payload=1.0)["metrics"]
+    assert half["gpc-incremental"]["final_error_um"] <= 2.0
+    assert half["psd-ff"]["final_error_um"] <= 2.0
+    assert one["gpc-incremental"]["final_error_um"] <= 2.0
+    assert half["gpc-full"]["final_error_um"] >= 5.0 * max(half["gpc-incremental"]["final_error_um"], 1.0)
+    assert one["gpc-full"]["final_error_um"] >= half["gpc-full"]["final_error_um"] + 5.0
 
 
 def test_gravity_compensation_holds_the_platform():

@@ -1,0 +1,201 @@
+"""The paper's claims measured against the baselines: the table of docs/comparison.md.
+
+``python -m scenarios.comparison`` runs the cases below (shipped scenarios, some with a plant or
+sensor change or extra controllers), evaluates every claim and rewrites docs/comparison.md;
+tests/test_comparisons.py asserts each row's margin on the same runs. Every claim compares a
+GPC figure with a baseline figure of one metric; ``margin`` is the ratio baseline / GPC that
+the row asserts (``at_least``: the ratio is at least ``margin``, the GPC better by that factor;
+``at_most``: the ratio is at most ``margin``, the baseline is as good or better: the claim does
+not hold against that baseline).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from scenarios import config, runner
+
+__all__ = ["CASES", "CLAIMS", "Case", "Claim", "Row", "evaluate", "render", "run_cases"]
+
+
+@dataclass(frozen=True)
+class Case:
+    """A scenario run for the comparison.
+
+    Attributes
+    ----------
+    scenario : str
+        Shipped scenario name.
+    plant, sensors : dict
+        Keys changed from the scenario file.
+    extra : tuple of (name, label, params)
+        Controllers added to the scenario's own.
+    note : str
+        How the run differs from the shipped scenario (for the table).
+    """
+
+    scenario: str
+    plant: dict = field(default_factory=dict)
+    sensors: dict = field(default_factory=dict)
+    extra: tuple = ()
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim: the GPC label, the baseline label, the metric and the asserted margin."""
+
+    claim: str
+    case: str
+    gpc: str
+    baseline: str
+    metric: str
+    relation: str  # "at_least" or "at_most"
+    margin: float
+
+
+@dataclass(frozen=True)
+class Row:
+    """A claim with its measured figures."""
+
+    claim: Claim
+    gpc_value: float
+    baseline_value: float
+
+    @property
+    def ratio(self) -> float:
+        """Baseline / GPC (inf when the GPC figure is 0)."""
+        return self.baseline_value / self.gpc_value if self.gpc_value > 0 else float("inf")
+
+    @property
+    def holds(self) -> bool:
+        """Whether the asserted margin holds on these figures."""
+        if self.claim.relation == "at_least":
+            return self.ratio >= self.claim.margin
+        return self.ratio <= self.claim.margin
+
+
+_FF = ("psd-ff", "psd-ff", {})
+CASES: dict[str, Case] = {
+    "paper": Case("paper_experiment"),
+    "paper-perturbed": Case("paper_experiment", plant={"payload": 0.5}, sensors={"noise": 1e-6},
+                            note="+ 0.5 kg payload unknown to the model, 1 µm encoder noise"),
+    "antagonism": Case("antagonism"),
+    "offset_free": Case("offset_free", extra=(_FF,), note="+ psd-ff"),
+    "backlash-motor": Case("backlash"),
+    "backlash-carriage": Case("backlash", plant={"backlash": [0.001] * 3}, sensors={"encoder": "carriage"},
+                              extra=(_FF, ("gpc-incremental", "gpc-incremental-observer", {"velocity": "observer"})),
+                              note="1 mm gap, encoders on the carriages, + psd-ff, incremental GPC with the observer"),
+}
+
+_T = "Tracking the test trajectory"
+CLAIMS: tuple[Claim, ...] = (
+    Claim(f"{_T}: GPC better than decentralised PSD", "paper", "gpc-incremental", "psd+gravity", "rms_error_mm",
+          "at_least", 20.0),
+    Claim(f"{_T}: full-action GPC better than decentralised PSD", "paper", "gpc-full", "psd+gravity",
+          "rms_error_mm", "at_least", 100.0),
+    Claim(f"{_T}: GPC better than PSD with model feedforward (does not hold)", "paper", "gpc-full", "psd-ff",
+          "rms_error_mm", "at_most", 0.5),
+    Claim(f"{_T}: incremental GPC better than PSD with feedforward (does not hold)", "paper", "gpc-incremental",
+          "psd-ff", "rms_error_mm", "at_most", 0.1),
+    Claim(f"{_T}, payload and noise: incremental GPC better than PSD with feedforward", "paper-perturbed",
+          "gpc-incremental", "psd-ff", "rms_error_mm", "at_least", 1.2),
+    Claim(f"{_T}, payload and noise: full-action GPC better than PSD with feedforward (does not hold)",
+          "paper-perturbed", "gpc-full", "psd-ff", "rms_error_mm", "at_most", 0.8),
+    Claim("Same drive effort as PSD (copper loss within 10 %)", "paper", "gpc-incremental", "psd-ff",
+          "copper_loss_J", "at_most", 1.1),
+    Claim("No internal force from the distribution (6); decentralised PSD preloads", "paper", "gpc-incremental",
+          "psd+gravity", "internal_force_rms_N", "at_least", 1e3),
+    Claim("No internal force; PSD with feedforward preloads less, still more than GPC", "paper", "gpc-incremental",
+          "psd-ff", "internal_force_rms_N", "at_least", 1e3),
+    Claim("Antagonism under a 1 mm arm error: PSD's drives fight, GPC's do not", "antagonism", "gpc-incremental",
+          "psd+gravity", "internal_force_rms_N", "at_least", 200.0),
+    Claim("Antagonism under a 1 mm arm error: PSD with feedforward fights too", "antagonism", "gpc-incremental",
+          "psd-ff", "internal_force_rms_N", "at_least", 200.0),
+    Claim("Antagonism: the fight costs energy", "antagonism", "gpc-incremental", "psd-ff", "copper_loss_J",
+          "at_least", 10.0),
+    Claim("Offset-free: incremental GPC removes friction and payload offsets; full-action GPC keeps one",
+          "offset_free", "gpc-incremental", "gpc-full", "final_error_um", "at_least", 5.0),
+    Claim("Offset-free: PSD with feedforward removes the offsets too (no advantage, does not hold)",
+          "offset_free", "gpc-incremental", "psd-ff", "final_error_um", "at_most", 2.0),
+    Claim("Backlash 1 mm, carriage encoders: incremental GPC removes it (does not hold at the defaults)",
+          "backlash-carriage", "gpc-incremental", "psd-ff", "final_error_um", "at_most", 0.01),
+    Claim("Backlash 1 mm, carriage encoders: incremental GPC with the observer velocity settles", "backlash-carriage",
+          "gpc-incremental-observer", "gpc-incremental", "final_error_um", "at_least", 1e3),
+    Claim("Backlash 0.5 mm, motor encoders: a dead band for every controller; the gap-aware correction removes it",
+          "backlash-motor", "gpc-incremental-compensated", "psd-ff", "final_error_um", "at_least", 1e3),
+)
+
+
+def run_cases(names: list[str] | None = None) -> dict[str, dict[str, dict]]:
+    """Run the cases (all, or ``names``) without recordings; metrics per case and label."""
+    out = {}
+    for name in names if names is not None else list(CASES):
+        case = CASES[name]
+        scn = config.load(case.scenario)
+        scn.plant.update(case.plant)
+        scn.sensors.update(case.sensors)
+        scn.output["record"] = False
+        scn.output["figure"] = False
+        scn.controllers = list(scn.controllers) + [dict(name=n, label=lab, params=p) for n, lab, p in case.extra]
+        result = runner.execute(runner.prepare(scn))
+        if runner.failed(result):
+            raise RuntimeError(f"comparison case {name!r} failed: {[r.status for r in result.runs]}")
+        out[name] = result.metrics
+    return out
+
+
+def evaluate(metrics: dict[str, dict[str, dict]]) -> list[Row]:
+    """Every claim whose case is in ``metrics``, with its figures."""
+    return [Row(c, float(metrics[c.case][c.gpc][c.metric]), float(metrics[c.case][c.baseline][c.metric]))
+            for c in CLAIMS if c.case in metrics]
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.3g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.2e}"
+
+
+def render(rows: list[Row]) -> str:
+    """docs/comparison.md from the rows."""
+    lines = [
+        "# The paper's claims against the baselines",
+        "",
+        "Generated by `python -m scenarios.comparison` from runs of the shipped scenarios (the case",
+        "column says what differs); `tests/test_comparisons.py` asserts every margin on the same runs.",
+        "Baselines: `psd+gravity`, decentralised PID per drive with gravity compensation (the paper's",
+        "comparison); `psd-ff`, the same PID with the inverse dynamics of the reference through the",
+        "nominal model (4)-(6) as feedforward, what an industrial drive would run (docs/controllers.md).",
+        "Margin: the asserted bound on the ratio baseline / GPC of the metric (>= : GPC better by at least",
+        "that factor; <= : the baseline as good or better, the claim does not hold against it).",
+        "",
+        "| claim | case | metric | GPC | GPC figure | baseline | baseline figure | ratio | margin asserted |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        c = r.claim
+        case = CASES[c.case]
+        where = f"`{case.scenario}`" + (f" {case.note}" if case.note else "")
+        sign = ">=" if c.relation == "at_least" else "<="
+        lines.append(f"| {c.claim} | {where} | {c.metric} | {c.gpc} | {_fmt(r.gpc_value)} | {c.baseline} | "
+                     f"{_fmt(r.baseline_value)} | {_fmt(r.ratio)} | {sign} {_fmt(c.margin)} |")
+    lines += ["", "Metrics as in the README's run table (errors against the true platform position;",
+              "internal force with the plant's true geometry; copper loss Σ 2 Ω i² Ts).", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run every case and write the table (default docs/comparison.md)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "comparison.md")
+    args = parser.parse_args(argv)
+    rows = evaluate(run_cases())
+    args.out.write_text(render(rows), encoding="utf-8")
+    for r in rows:
+        print(f"{'ok  ' if r.holds else 'FAIL'} {r.claim.claim}: {_fmt(r.gpc_value)} vs {_fmt(r.baseline_value)}")
+    return 0 if all(r.holds for r in rows) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
