@@ -37,12 +37,12 @@ def test_default_run_writes_the_run_folder(default_run):
     assert names == ["figure.png", "metrics.json", "run.rrd", "scenario.toml"]
     metrics = json.loads((default_run / "metrics.json").read_text())
     assert metrics["scenario"] == "paper_experiment"
-    assert set(metrics["controllers"]) == {"gpc-full", "gpc-incremental", "psd+gravity"}
+    assert set(metrics["controllers"]) == {"gpc-full", "gpc-incremental", "psd+gravity", "psd-ff"}
     assert (default_run / "figure.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     # The resolved scenario is itself a valid scenario that names every table.
     resolved = config.load(default_run / "scenario.toml")
     assert resolved.reference["planner"] == "test_trajectory"
-    assert [c["label"] for c in resolved.controllers] == ["gpc-full", "gpc-incremental", "psd+gravity"]
+    assert [c["label"] for c in resolved.controllers] == ["gpc-full", "gpc-incremental", "psd+gravity", "psd-ff"]
 
 
 def test_recording_rms_equals_metrics(default_run):
