@@ -88,7 +88,7 @@ DESIGNS = ("force", "drives")
 FULL_ACTION_QU = 3e-6
 INCREMENTAL_QU = 3e-5
 #: Default velocity estimates (``controllers.velocity``; measured in docs/controllers.md).
-FULL_ACTION_VELOCITY = "observer"
+FULL_ACTION_VELOCITY = "difference"
 INCREMENTAL_VELOCITY = "difference"
 
 
@@ -126,8 +126,8 @@ class GPCConfig:
     incremental : bool
         Increments of the control actions, model (13)-(16) (default False: full actions).
     velocity : {"difference", "half-step", "observer"} or None
-        Velocity estimate in the state (``controllers.velocity``); None: ``"observer"`` for full
-        actions, ``"difference"`` incremental (docs/controllers.md has the measurements).
+        Velocity estimate in the state (``controllers.velocity``); None: the default of each
+        (``"difference"`` for both; docs/controllers.md has the measurements).
     backend : {"auto", "reference", "compiled"}
         Implementation of the step (module docstring).
     """

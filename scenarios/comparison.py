@@ -78,10 +78,11 @@ class Row:
 
 
 _FF = ("psd-ff", "psd-ff", {})
+_OBS = ("gpc", "gpc-full-observer", {"velocity": "observer"})
 CASES: dict[str, Case] = {
-    "paper": Case("paper_experiment"),
-    "paper-perturbed": Case("paper_experiment", plant={"payload": 0.5}, sensors={"noise": 1e-6},
-                            note="+ 0.5 kg payload unknown to the model, 1 µm encoder noise"),
+    "paper": Case("paper_experiment", extra=(_OBS,), note="+ full-action GPC with the observer velocity"),
+    "paper-perturbed": Case("paper_experiment", plant={"payload": 0.5}, sensors={"noise": 1e-6}, extra=(_OBS,),
+                            note="+ 0.5 kg payload unknown to the model, 1 µm encoder noise, + gpc-full-observer"),
     "antagonism": Case("antagonism"),
     "offset_free": Case("offset_free", extra=(_FF,), note="+ psd-ff"),
     "backlash-motor": Case("backlash"),
@@ -95,15 +96,19 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(f"{_T}: GPC better than decentralised PSD", "paper", "gpc-incremental", "psd+gravity", "rms_error_mm",
           "at_least", 20.0),
     Claim(f"{_T}: full-action GPC better than decentralised PSD", "paper", "gpc-full", "psd+gravity",
-          "rms_error_mm", "at_least", 100.0),
-    Claim(f"{_T}: GPC better than PSD with model feedforward (does not hold)", "paper", "gpc-full", "psd-ff",
-          "rms_error_mm", "at_most", 0.5),
+          "rms_error_mm", "at_least", 20.0),
+    Claim(f"{_T}: full-action GPC better than PSD with model feedforward (does not hold)", "paper", "gpc-full",
+          "psd-ff", "rms_error_mm", "at_most", 0.1),
+    Claim(f"{_T}: full-action GPC with the observer velocity better than PSD with feedforward (does not hold)",
+          "paper", "gpc-full-observer", "psd-ff", "rms_error_mm", "at_most", 0.5),
     Claim(f"{_T}: incremental GPC better than PSD with feedforward (does not hold)", "paper", "gpc-incremental",
           "psd-ff", "rms_error_mm", "at_most", 0.1),
     Claim(f"{_T}, payload and noise: incremental GPC better than PSD with feedforward", "paper-perturbed",
           "gpc-incremental", "psd-ff", "rms_error_mm", "at_least", 1.2),
     Claim(f"{_T}, payload and noise: full-action GPC better than PSD with feedforward (does not hold)",
           "paper-perturbed", "gpc-full", "psd-ff", "rms_error_mm", "at_most", 0.8),
+    Claim(f"{_T}, payload and noise: full-action GPC with the observer better than PSD with feedforward "
+          "(does not hold)", "paper-perturbed", "gpc-full-observer", "psd-ff", "rms_error_mm", "at_most", 0.8),
     Claim("Same drive effort as PSD (copper loss within 10 %)", "paper", "gpc-incremental", "psd-ff",
           "copper_loss_J", "at_most", 1.1),
     Claim("No internal force from the distribution (6); decentralised PSD preloads", "paper", "gpc-incremental",

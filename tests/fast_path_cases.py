@@ -29,10 +29,9 @@ STEPS = 400
 
 #: label -> (controller name, parameters, plant perturbation)
 CASES: dict[str, tuple[str, dict, dict]] = {
-    # Stored with the backward-difference velocity (15), the full-action default then.
-    "gpc": ("gpc", {"velocity": "difference"}, {}),
-    "gpc-drives": ("gpc", {"design": "drives", "velocity": "difference"}, {}),
-    "gpc-n10-nu5-no2": ("gpc", {"n": 10, "n_u": 5, "n_o": 2, "velocity": "difference"}, {}),
+    "gpc": ("gpc", {}, {}),
+    "gpc-drives": ("gpc", {"design": "drives"}, {}),
+    "gpc-n10-nu5-no2": ("gpc", {"n": 10, "n_u": 5, "n_o": 2}, {}),
     "gpc-incremental": ("gpc-incremental", {}, {}),
     "gpc-incremental-drives": ("gpc-incremental", {"design": "drives"}, {}),
     "gpc-incremental-nu5-payload": ("gpc-incremental", {"n_u": 5}, {"payload": 0.5, "coulomb_friction": 3.0}),

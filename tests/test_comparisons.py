@@ -52,8 +52,9 @@ def test_comparison_table_is_current(measured):
 
 
 def test_paper_experiment_absolute_figures(measured):
-    """Measured: RMS gpc-full 0.00112 mm (observer velocity), gpc-incremental 0.0116 mm, psd+gravity
-    0.713 mm, psd-ff 0.000161 mm; internal force GPC 5e-7 N, psd-ff 0.013 N, psd+gravity 7.1 N."""
+    """Measured: RMS gpc-full 0.0257 mm (0.00112 mm with the observer velocity), gpc-incremental
+    0.0116 mm, psd+gravity 0.713 mm, psd-ff 0.000161 mm; internal force GPC 5e-7 N, psd-ff
+    0.013 N, psd+gravity 7.1 N."""
     m = measured["paper"]
     for label in ("gpc-full", "gpc-incremental", "psd-ff"):
         assert m[label]["rms_error_mm"] <= 0.03, (label, m[label]["rms_error_mm"])
@@ -77,8 +78,8 @@ def test_antagonism_psd_ff_fights_gpc_does_not(measured):
 
 def test_offset_free_incremental_against_full_action(measured):
     """Stiction and an unknown payload: the incremental GPC removes the offset, the full-action
-    GPC keeps one that grows with the payload (measured: 0.007 um against 23.0 um at 0.5 kg; at
-    1.0 kg see the second run); psd-ff's integrators remove it too (0.007 um)."""
+    GPC keeps one that grows with the payload (measured: 0.007 um against 33.1 um at 0.5 kg,
+    48.1 um at 1.0 kg); psd-ff's integrators remove it too (0.007 um)."""
     half = measured["offset_free"]
     one = run("offset_free", payload=1.0)["metrics"]
     assert half["gpc-incremental"]["final_error_um"] <= 2.0

@@ -166,7 +166,6 @@ name = "psd+gravity"
 name = "gpc"
 label = "gpc-full-uncompensated"
 delay = 0
-velocity = "difference"
 ''')
     bound = {"gpc-full": 0.05e-3, "gpc-incremental": 0.05e-3, "psd+gravity": 2e-3}  # RMS [m]
     for label, rms_max in bound.items():

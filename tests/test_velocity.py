@@ -90,7 +90,7 @@ def test_bad_choice_is_named():
 
 def test_full_action_gpc_velocity_choices_on_the_test_trajectory():
     """Measured (ideal plant): RMS / max error difference 0.0257 / 0.106 mm, half-step 0.0011 /
-    0.0077 mm, observer 0.0011 / 0.0077 mm (the default). Asserted: each model-based estimate at
+    0.0077 mm, observer 0.0011 / 0.0077 mm (the default is the difference). Asserted: each model-based estimate at
     least 10x below the backward difference in RMS."""
     scn = config.load("paper_experiment")
     scn.output["record"] = scn.output["figure"] = False
