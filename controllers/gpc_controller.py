@@ -3,7 +3,8 @@
 At every sampling instant k:
 
 1. the state X(k) = [y(k), y'(k)] is formed from the measured platform position and the
-   backward difference y'(k) = (y(k) - y(k-1)) / Ts (zero at the first step: runs start at rest);
+   backward difference y'(k) = (y(k) - y(k-1)) / Ts (zero at the first step: runs start at rest),
+   or another velocity estimate (``velocity``, ``controllers.velocity``);
 2. the nominal model (5) ``y'' = f(y, y') + g(y) F`` is linearized by differences (7)-(9) into
    ``X' = A_c(X) X + B_c F``, ``B_c = [0; g(y)]``;
 3. it is discretized exactly (zero-order hold) into (10);
@@ -51,6 +52,12 @@ predicted platform positions ŷ(k+1) ... ŷ(k+N) to a box.
 Measurement delay (``delay``): the present state is predicted from the reading and the inputs
 designed since (``controllers.delay``).
 
+Velocity (``velocity``): the model-based estimates of ``controllers.velocity`` use the model
+acceleration (4)-(5) at y(k) under the drive forces applied over the last period. Both routes
+compute the backward differences of (15) from y(k), y(k-1), y(k-2); with an estimate v̂ they
+are given the virtual past positions p1 = y(k) - Ts v̂(k), p2 = p1 - Ts v̂(k-1), whose
+differences are v̂(k) and v̂(k-1) (to rounding).
+
 Backends (``backend``, resolved once in ``reset``): ``"reference"`` runs the steps above as
 written (public model methods, ``zoh_discretize``, ``prediction_matrices``, ``solve_criterion``'s
 core); ``"compiled"`` runs the whole step in ``sliding_star._kernels.GPC`` (the model in closed
@@ -78,6 +85,7 @@ from controllers.faults import ActiveDrives
 from controllers.linearization import DEFAULT_EPSILON, difference_linearization
 from controllers.predictor import SecondOrderPredictor
 from controllers.registry import register
+from controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
 from sliding_star.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import RobotModel
@@ -89,6 +97,9 @@ DESIGNS = ("force", "drives")
 #: Default penalizations [1/N] of F (full actions) and of its increments (docs/controllers.md).
 FULL_ACTION_QU = 3e-6
 INCREMENTAL_QU = 3e-5
+#: Default velocity estimates (``controllers.velocity``; measured in docs/controllers.md).
+FULL_ACTION_VELOCITY = "difference"
+INCREMENTAL_VELOCITY = "difference"
 
 
 @dataclass(frozen=True)
@@ -134,6 +145,9 @@ class GPCConfig:
     tail : {"hold", "zero"}
         The designed quantity (F, the drive forces, or their increments) beyond the control
         horizon N_u: held at its value at k+N_u-1, or zero (docs/controllers.md compares them).
+    velocity : {"difference", "half-step", "observer"} or None
+        Velocity estimate in the state (``controllers.velocity``); None: the default of each
+        (``"difference"`` for both; docs/controllers.md has the measurements).
     backend : {"auto", "reference", "compiled"}
         Implementation of the step (module docstring).
     """
@@ -152,6 +166,7 @@ class GPCConfig:
     output_bounds: tuple | None = None
     incremental: bool = False
     tail: str = "hold"
+    velocity: str | None = None
     backend: str = "auto"
     n_u_eff: int = field(init=False, repr=False, default=0)
 
@@ -184,6 +199,9 @@ class GPCConfig:
         self._check_inequalities()
         gpc.check_tail(self.tail)
         check_backend(self.backend)
+        if self.velocity is None:
+            object.__setattr__(self, "velocity", INCREMENTAL_VELOCITY if self.incremental else FULL_ACTION_VELOCITY)
+        check_velocity(self.velocity)
         if self.backend == "compiled" and self.qu == 0:
             raise ParameterError("backend 'compiled' needs qu > 0 (use 'auto' or 'reference')")
 
@@ -234,6 +252,8 @@ class GPC:
         self._qy = np.full(cfg.n * 2, float(cfg.qy))
         self._qu = np.full(cfg.n_u_eff * self._nu, float(cfg.qu))
         self._y_hist: list[np.ndarray] = []  # y(k-1), y(k-2) for backward differences
+        self._vel = VelocityEstimator(cfg.velocity, self._ts, 2)
+        self._u_hist: list[np.ndarray] = []  # drive forces of the last MAX_DELAY + 1 steps, newest last
         self.drives = ActiveDrives(cfg.fault_aware)
         self.delay = DelayCompensation(cfg.delay, self._ts, self._nu)
         self._limit = np.asarray(model.geometry.force_limit, dtype=float)
@@ -277,6 +297,8 @@ class GPC:
         age = self.delay.update(k, float(measurement.t))
         hist = self._y_hist
         self._y_hist = [y, hist[0]] if hist else [y]
+        if self._vel.uses_model:
+            hist = self._virtual_history(y, hist, age)
         if self._kernel is not None:
             p = hist[0] if hist else y
             past = self.delay.inputs_since() if age else None  # a delayed reading, eqs. (10)-(11)
@@ -287,12 +309,31 @@ class GPC:
                 u, designed = out
                 self.delay.record(designed)
                 self._last_u = u
-                return u
+                return self._applied(u)
         u = self._reference_step(y, hist, w)
         if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
             raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
         self._last_u = u
+        return self._applied(u)
+
+    def _applied(self, u: np.ndarray) -> np.ndarray:
+        """Keep u (for the model-based velocity estimates) and return it."""
+        if self._vel.uses_model:
+            self._u_hist = [*self._u_hist[-MAX_DELAY:], np.clip(u, -self._limit, self._limit)]  # as the drives apply it
         return u
+
+    def _virtual_history(self, y: np.ndarray, hist: list[np.ndarray], age: int) -> list[np.ndarray]:
+        """[p1, p2] whose backward differences from y are the estimates v̂(k), v̂(k-1)."""
+        ts = self._ts
+        accel = None
+        if hist and len(self._u_hist) > age:  # the forces applied over the period before the reading
+            accel = model_acceleration(self._model, y, (y - hist[0]) / ts, self._u_hist[-1 - age])  # (4)-(5)
+        v_prev = self._vel.velocity
+        v = self._vel.update(y, accel)
+        if not hist:
+            return []
+        p1 = y - ts * v
+        return [p1] if len(hist) < 2 else [p1, p1 - ts * v_prev]
 
     # ----------------------------------------------------------------------- reference route
     def _reference_step(self, y: np.ndarray, hist: list[np.ndarray], w: np.ndarray) -> np.ndarray:
@@ -422,12 +463,13 @@ def make_gpc(
     increment_limit: float | None = None,
     output_bounds: tuple | None = None,
     tail: str = "hold",
+    velocity: str = FULL_ACTION_VELOCITY,
     backend: str = "auto",
 ) -> GPC:
     """Full-action GPC; parameters as in ``GPCConfig``."""
     return GPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps, fault_aware=fault_aware,
                          bounds=bounds, delay=delay, increment_limit=increment_limit, output_bounds=output_bounds,
-                         tail=tail, backend=backend))
+                         tail=tail, velocity=velocity, backend=backend))
 
 
 @register("gpc-incremental")
@@ -442,9 +484,10 @@ def make_gpc_incremental(
     fault_aware: bool = False,
     delay: int | None = None,
     tail: str = "hold",
+    velocity: str = INCREMENTAL_VELOCITY,
     backend: str = "auto",
 ) -> GPC:
     """Incremental GPC; parameters as in ``GPCConfig`` (qu weighs the increments; ``bounds`` is
     a full-action option only)."""
     return GPC(GPCConfig(n=n, n_o=n_o, n_u=n_u, qy=qy, qu=qu, design=design, eps=eps, fault_aware=fault_aware,
-                         delay=delay, incremental=True, tail=tail, backend=backend))
+                         delay=delay, incremental=True, tail=tail, velocity=velocity, backend=backend))
