@@ -2,12 +2,12 @@
 core (``controllers.gpc``), full-action and incremental GPC, the PSD baseline and gravity
 compensation.
 
-Importing the package registers ``gpc``, ``gpc-incremental``, ``psd`` and ``gravity`` (and the
-composition ``NAME+gravity``).
+Importing the package registers ``gpc``, ``gpc-incremental``, ``gpc-corridor``, ``psd`` and ``gravity``
+(and the composition ``NAME+gravity``).
 """
 
 from controllers.api import Controller, ReferenceWindow
 from controllers.registry import available, factory, make, register
-from controllers import gpc_controller, gravity, psd  # noqa: F401  (register the controllers)
+from controllers import corridor, gpc_controller, gravity, psd  # noqa: F401  (register the controllers)
 
 __all__ = ["Controller", "ReferenceWindow", "available", "factory", "make", "register"]

@@ -47,11 +47,16 @@ class ReferenceWindow:
         Desired velocities [m/s].
     acceleration : ndarray, shape (N, 2)
         Desired accelerations [m/s^2].
+    lower, upper : ndarray, shape (N, 2), optional
+        A corridor r_a <= y <= r_b around the desired positions over the same samples [m]
+        (None: no corridor; a corridor controller keeps its predictions inside).
     """
 
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.position.shape[0])

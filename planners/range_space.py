@@ -21,7 +21,9 @@ the corridor (so q is in [qy, qy (1 + gain)]).
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+from os import PathLike
+from pathlib import Path as FilePath
 
 import numpy as np
 
@@ -37,7 +39,7 @@ from planners.dynamic import (
     resample_design,
 )
 from planners.kinematic import KinematicConfig, plan_kinematic
-from planners.paths import Arc, Path, polyline
+from planners.paths import Arc, Line, Path, polyline
 from planners.trajectory import Trajectory
 from sliding_star.errors import ParameterError
 from sliding_star.model import RobotModel
@@ -107,14 +109,92 @@ class Corridor:
         return float(np.min(np.minimum(traj.position - lo, hi - traj.position)))
 
     @classmethod
-    def around(cls, center: Trajectory, half_width: float | tuple[float, float]) -> "Corridor":
-        """A box of half-widths (x, z) [m] moving with a (2-D) centre trajectory."""
-        h = np.broadcast_to(np.asarray(half_width, dtype=float), (2,))
-        if not np.all(np.isfinite(h)) or np.any(h <= 0):
-            raise ParameterError(f"corridor half_width must be > 0 m, got {half_width!r}")
+    def around(cls, center: Trajectory, half_width: float | tuple[float, float],
+               above: float | tuple[float, float] | None = None) -> "Corridor":
+        """A box moving with a (2-D) centre trajectory: ``half_width`` (x, z) [m] below the centre
+        (r_a) and ``above`` (x, z) [m] above it (r_b; default the same as below)."""
+        widths = []
+        for name, value in (("half_width", half_width), ("above", half_width if above is None else above)):
+            h = np.broadcast_to(np.asarray(value, dtype=float), (2,))
+            if not np.all(np.isfinite(h)) or np.any(h <= 0):
+                raise ParameterError(f"corridor {name} must be > 0 m in x and z, got {value!r}")
+            widths.append(h)
         if center.dim != 2:
             raise ParameterError("corridor centre must be a 2-D trajectory")
-        return cls(center.position - h, center.position + h, center.ts)
+        return cls(center.position - widths[0], center.position + widths[1], center.ts)
+
+    @classmethod
+    def from_table(cls, t: np.ndarray, lower: np.ndarray, upper: np.ndarray, ts: float = 0.01) -> "Corridor":
+        """Bounds given at times t (K,) [s] (from 0, strictly increasing), resampled at ts by linear
+        interpolation (the last time rounded up to a whole ts, the last bounds held)."""
+        t = np.asarray(t, dtype=float)
+        if t.ndim != 1 or t.size < 2 or not np.all(np.isfinite(t)):
+            raise ParameterError(f"corridor table: needs at least 2 finite times, got {t.size}")
+        if abs(t[0]) > 1e-12:
+            raise ParameterError(f"corridor table: the first time must be 0 s, got {t[0]:g} s")
+        if np.any(np.diff(t) <= 0):
+            k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+            raise ParameterError(f"corridor table: times must increase strictly, row {k} has t = {t[k]:g} s")
+        table = cls(lower, upper, 1.0)  # validates shapes, finiteness and r_a <= r_b row by row
+        if table.lower.shape[0] != t.size:
+            raise ParameterError(f"corridor table: {t.size} times but {table.lower.shape[0]} rows of bounds")
+        tq = np.arange(int(np.ceil(t[-1] / ts - 1e-9)) + 1) * ts
+        lo = np.column_stack([np.interp(tq, t, table.lower[:, i]) for i in range(2)])
+        hi = np.column_stack([np.interp(tq, t, table.upper[:, i]) for i in range(2)])
+        return cls(lo, hi, ts)
+
+    @classmethod
+    def load(cls, path: str | PathLike, ts: float = 0.01) -> "Corridor":
+        """A corridor from a CSV file: a header row naming the columns ``t, x_lower, z_lower, x_upper,
+        z_upper`` (units in brackets allowed, in s and m), one row per time, ``#`` comment lines.
+
+        Raises
+        ------
+        ParameterError
+            A missing file or column, a non-numeric row, or bounds refused by ``from_table``
+            (naming the file).
+        """
+        path = FilePath(path)
+        if not path.is_file():
+            raise ParameterError(f"corridor file {path} does not exist")
+        lines = [ln for ln in path.read_text(encoding="utf-8").splitlines() if ln.strip() and not ln.startswith("#")]
+        if len(lines) < 3:
+            raise ParameterError(f"corridor file {path}: needs a header row and at least 2 rows of bounds")
+        names = [h.split("[")[0].strip() for h in lines[0].split(",")]
+        missing = [c for c in TABLE_COLUMNS if c not in names]
+        if missing:
+            raise ParameterError(f"corridor file {path}: no column {missing[0]!r} (needs {', '.join(TABLE_COLUMNS)})")
+        try:
+            data = np.array([[float(v) for v in ln.split(",")] for ln in lines[1:]])
+        except ValueError as exc:
+            raise ParameterError(f"corridor file {path}: a non-numeric value ({exc})") from None
+        if data.ndim != 2 or data.shape[1] != len(names):
+            raise ParameterError(f"corridor file {path}: every row needs {len(names)} values like the header")
+        col = {nm: data[:, i] for i, nm in enumerate(names)}
+        try:
+            return cls.from_table(col["t"], np.column_stack([col["x_lower"], col["z_lower"]]),
+                                  np.column_stack([col["x_upper"], col["z_upper"]]), ts)
+        except ParameterError as exc:
+            raise ParameterError(f"corridor file {path}: {exc}") from None
+
+    def save(self, path: str | PathLike) -> FilePath:
+        """Write the bounds as the CSV that ``load`` reads."""
+        path = FilePath(path)
+        t = np.arange(self.lower.shape[0]) * self.ts
+        data = np.column_stack([t, self.lower, self.upper])
+        header = ",".join(f"{c} [{'s' if c == 't' else 'm'}]" for c in TABLE_COLUMNS)
+        np.savetxt(path, data, delimiter=",", fmt="%.10g", header=header, comments="")
+        return path
+
+    def reference(self, ts: float) -> Trajectory:
+        """The corridor's centre (r_a + r_b) / 2 at ts as a trajectory carrying the bounds (for
+        on-line corridor control); velocity and acceleration by central differences."""
+        tq = np.arange(int(np.ceil(self.duration / ts - 1e-9)) + 1) * ts
+        lo, hi = self.at(tq)
+        center = 0.5 * (lo + hi)
+        vel = np.gradient(center, ts, axis=0) if len(tq) > 1 else np.zeros_like(center)
+        acc = np.gradient(vel, ts, axis=0) if len(tq) > 1 else np.zeros_like(center)
+        return Trajectory(t=tq, position=center, velocity=vel, acceleration=acc, lower=lo, upper=hi)
 
     @classmethod
     def along(cls, path: Path, half_width: float | tuple[float, float], v_max: float, a_max: float,
@@ -122,6 +202,35 @@ class Corridor:
         """A box of half-widths moving along a path, kinematically timed (rest to rest, order 5)."""
         center = plan_kinematic(path, KinematicConfig(ts=ts, v_max=v_max, a_max=a_max))
         return cls.around(center, half_width)
+
+
+#: Columns of a corridor table file (``Corridor.load``).
+TABLE_COLUMNS = ("t", "x_lower", "z_lower", "x_upper", "z_upper")
+
+
+def with_corridor(center: Trajectory, corridor: Corridor) -> Trajectory:
+    """The centre trajectory carrying the corridor's bounds at its sampling times."""
+    lo, hi = corridor.at(center.t - center.t[0])
+    return replace(center, lower=lo, upper=hi)
+
+
+def one_sided_bend_corridor(start: tuple[float, float] = (-0.08, -0.04), end_x: float = 0.08, half_width: float = 0.015,
+                            rise: float = 0.04, bend: tuple[float, float] = (-0.03, 0.03), v_max: float = 0.1,
+                            a_max: float = 1.0, ts: float = 0.01) -> Corridor:
+    """A corridor along x whose floor bends up while its ceiling stays put (a one-sided bend).
+
+    The box of half width ``half_width`` moves from ``start`` to x = ``end_x`` (kinematic timing,
+    rest to rest); in z the upper bound stays at start_z + half_width + rise, the lower bound
+    rises by ``rise`` [m] as the box's centre passes x in ``bend`` (a half-cosine ramp). Only
+    the floor changes there, so its penalization weighs more than the ceiling's (27)-(28).
+    """
+    x0, z0 = start
+    center = plan_kinematic(Line((x0, z0), (end_x, z0)), KinematicConfig(ts=ts, v_max=v_max, a_max=a_max))
+    x = center.position[:, 0]
+    s = np.clip((x - bend[0]) / (bend[1] - bend[0]), 0.0, 1.0)
+    lower = np.column_stack([x - half_width, z0 - half_width + rise * 0.5 * (1.0 - np.cos(np.pi * s))])
+    upper = np.column_stack([x + half_width, np.full_like(x, z0 + half_width + rise)])
+    return Corridor(lower, upper, ts)
 
 
 def l_shaped_corridor(start: tuple[float, float] = (-0.07, -0.06), corner: tuple[float, float] = (0.06, -0.06),
@@ -162,6 +271,9 @@ class RangeSpaceConfig:
         Design time past the end of the corridor [s], >= 0.
     check_limits : bool
         Raise if the drive forces exceed their limits or a sample leaves the corridor.
+    auto_qy : bool
+        Where the design with qy leaves the corridor, use the smallest larger qy that keeps it
+        inside (``plan_range_space``); False: raise, naming that qy.
     """
 
     ts: float = 0.002
@@ -173,6 +285,7 @@ class RangeSpaceConfig:
     gain: float = 1.0
     settle: float = 0.5
     check_limits: bool = True
+    auto_qy: bool = True
 
     def __post_init__(self) -> None:
         check_design_period(self.ts_design, self.ts)
@@ -184,6 +297,9 @@ class RangeSpaceConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not np.isfinite(v) or (v <= 0 if strict else v < 0):
                 raise ParameterError(f"range-space {name} must be a number in {'(0' if strict else '[0'}, inf), got {v!r}")
+        for name in ("check_limits", "auto_qy"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"range-space {name} must be true or false, got {getattr(self, name)!r}")
 
 
 def bound_weights(lower: np.ndarray, upper: np.ndarray, qy: float, gain: float) -> tuple[np.ndarray, np.ndarray]:
@@ -222,6 +338,11 @@ def merged_bounds(r_a: np.ndarray, r_b: np.ndarray, q_a: np.ndarray, q_b: np.nda
 def plan_range_space(model: RobotModel, start: object, corridor: Corridor, config: RangeSpaceConfig | None = None) -> Trajectory:
     """Design a trajectory through a corridor by range-space GPC, eqs. (27)-(28).
 
+    If the design with ``qy`` leaves the corridor while the drives stay within their limits,
+    larger ``qy`` (doubling, up to ``QY_SEARCH`` times qy) are tried: the smallest that keeps
+    the trajectory inside within the drive limits is used with ``auto_qy`` (``meta["qy"]``),
+    or named in the error without it.
+
     Parameters
     ----------
     model : RobotModel
@@ -235,14 +356,16 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
     -------
     Trajectory
         Over the corridor's duration plus ``settle``, at ts, with ``force`` and ``drive_force``;
-        ``meta``: smallest margin to the bounds [m] (negative: outside), peak acceleration,
-        peak drive force, effort.
+        ``meta``: smallest margin to the bounds [m] (negative: outside), the qy used, the largest
+        difference of the penalizations |q_a - q_b| [1/m], peak acceleration, peak drive force,
+        effort.
 
     Raises
     ------
     ParameterError
         Invalid configuration, a start outside the first box, drive forces beyond the limits or
-        a designed sample outside the corridor (with ``check_limits``).
+        a designed sample outside the corridor (with ``check_limits``; naming the qy that would
+        keep it inside, if one does).
     WorkspaceError
         A bound or a designed sample outside the workspace.
     """
@@ -253,6 +376,42 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
     lo0, hi0 = corridor.lower[0], corridor.upper[0]
     if np.any(y0 < lo0) or np.any(y0 > hi0):
         raise ParameterError(f"range-space start ({y0[0]:.4f}, {y0[1]:.4f}) m is outside the corridor's first box")
+    traj = _design(model, y0, corridor, c)
+    if not c.check_limits:
+        return traj
+    check_drive_limits(model, traj.drive_force, "range-space design: the corridor moves too fast for the drive limits")
+    if traj.meta["corridor_margin"] >= 0.0:
+        return traj
+    better = _search_qy(model, y0, corridor, c)
+    if better is not None and c.auto_qy:
+        return better.with_meta(qy_auto=True)
+    k = int(np.flatnonzero(~corridor.contains(traj))[0])
+    head = (f"range-space design leaves the corridor at t = {traj.t[k]:.3f} s by {-traj.meta['corridor_margin'] * 1e3:.2f} mm "
+            f"with qy = {c.qy:g} 1/m")
+    if better is None:
+        raise ParameterError(f"{head}, and no qy up to {c.qy * QY_SEARCH:g} keeps it inside within the drive limits: "
+                             "widen the corridor or slow it down")
+    raise ParameterError(f"{head}: qy = {better.meta['qy']:g} keeps it inside (or set auto_qy)")
+
+
+#: The largest factor on qy that the search for a qy keeping the corridor tries (2^12).
+QY_SEARCH = 4096.0
+
+
+def _search_qy(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig) -> Trajectory | None:
+    """The design with the smallest qy * 2^i (i = 1 ... 12) inside the corridor within the drive limits, or None."""
+    lim = model.geometry.force_limit
+    for i in range(1, int(np.log2(QY_SEARCH)) + 1):
+        trial = _design(model, y0, corridor, replace(c, qy=c.qy * 2.0**i))
+        if np.any(np.abs(trial.drive_force) > lim[None, :]):
+            return None  # stiffer designs need still more force
+        if trial.meta["corridor_margin"] >= 0.0:
+            return trial
+    return None
+
+
+def _design(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig) -> Trajectory:
+    """The range-space design (27)-(28) from rest at y0 with the configuration c (no limits checked)."""
     n_steps = int(np.ceil((corridor.duration + c.settle) / c.ts_design - 1e-9))
     tq = np.arange(n_steps + c.n + 1) * c.ts_design
     r_a, r_b = corridor.at(tq)  # bounds at the design samples, held past the end
@@ -277,6 +436,8 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
         "start": y0.tolist(),
         "final_time": float(traj.t[-1]),
         "corridor_margin": corridor.margin(traj),
+        "qy": float(c.qy),
+        "max_weight_difference": float(np.max(np.abs(q_a - q_b))),
         "end_speed": float(np.linalg.norm(traj.velocity[-1])),
         "effort": float(np.sum(traj.force[:-1] ** 2) * c.ts),
         "peak_drive_force": float(np.max(np.abs(traj.drive_force))),
@@ -284,12 +445,4 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
         "peak_speed": float(np.max(traj.speed)),
         "config": asdict(c),
     }
-    if c.check_limits:
-        check_drive_limits(model, traj.drive_force, "range-space design: the corridor moves too fast for the drive limits")
-        if meta["corridor_margin"] < 0.0:
-            k = int(np.flatnonzero(~corridor.contains(traj))[0])
-            raise ParameterError(
-                f"range-space design leaves the corridor at t = {traj.t[k]:.3f} s by {-meta['corridor_margin'] * 1e3:.2f} mm: "
-                "widen the corridor, slow it down or raise qy"
-            )
     return traj.with_meta(**meta)

@@ -59,6 +59,8 @@ class Trajectory:
         Resultant force F of model (5) designed by a dynamic planner, held over each sample [N].
     drive_force : ndarray, shape (n, 3), optional
         Drive forces u = distribute(y, F), eq. (6) [N].
+    lower, upper : ndarray, shape (n, 2), optional
+        A corridor r_a <= position <= r_b (x, z) of 2-D trajectories [m], both or none.
     meta : dict
         Free-form description (planner name, limits, ...); saved as JSON.
     """
@@ -72,6 +74,8 @@ class Trajectory:
     psi_acceleration: np.ndarray | None = None
     force: np.ndarray | None = None
     drive_force: np.ndarray | None = None
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
     meta: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -104,6 +108,15 @@ class Trajectory:
             object.__setattr__(self, "force", _as_array("force", self.force, (n, 2)))
         if self.drive_force is not None:
             object.__setattr__(self, "drive_force", _as_array("drive_force", self.drive_force, (n, 3)))
+        if (self.lower is None) != (self.upper is None):
+            raise ParameterError("trajectory corridor bounds lower and upper must be given together")
+        if self.lower is not None:
+            lo, hi = _as_array("lower", self.lower, (n, 2)), _as_array("upper", self.upper, (n, 2))
+            if np.any(lo > hi):
+                k = int(np.flatnonzero(np.any(lo > hi, axis=1))[0])
+                raise ParameterError(f"trajectory corridor bound lower is above upper at sample {k}")
+            object.__setattr__(self, "lower", lo)
+            object.__setattr__(self, "upper", hi)
         object.__setattr__(self, "meta", dict(self.meta))
 
     # ------------------------------------------------------------------------------ properties
@@ -149,7 +162,8 @@ class Trajectory:
         Returns
         -------
         controllers.api.ReferenceWindow
-            position, velocity, acceleration of shape (N, 2).
+            position, velocity, acceleration of shape (N, 2) (and the corridor's lower, upper
+            bounds if the trajectory has them).
         """
         if self.dim != 2:
             raise ParameterError(f"window() needs a 2-D trajectory in platform coordinates (x, z), this one is {self.dim}-D")
@@ -160,6 +174,8 @@ class Trajectory:
             position=self.position[idx].copy(),
             velocity=self.velocity[idx].copy(),
             acceleration=self.acceleration[idx].copy(),
+            lower=None if self.lower is None else self.lower[idx].copy(),
+            upper=None if self.upper is None else self.upper[idx].copy(),
         )
 
     def sample(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -188,6 +204,9 @@ class Trajectory:
             cols += [("Fx", "N", self.force[:, 0]), ("Fz", "N", self.force[:, 1])]
         if self.drive_force is not None:
             cols += [(f"u{i + 1}", "N", self.drive_force[:, i]) for i in range(3)]
+        if self.lower is not None:
+            cols += [("x_lower", "m", self.lower[:, 0]), ("z_lower", "m", self.lower[:, 1]),
+                     ("x_upper", "m", self.upper[:, 0]), ("z_upper", "m", self.upper[:, 1])]
         return cols
 
     def save(self, path: str | Path) -> Path:
@@ -211,10 +230,11 @@ class Trajectory:
                 np.savetxt(fh, data, delimiter=",", fmt="%.17g")
         elif suffix == ".npz":
             arrays = {f: getattr(self, f) for f in ("t", "position", "velocity", "acceleration", "psi", "psi_rate",
-                                                   "psi_acceleration", "force", "drive_force")
+                                                   "psi_acceleration", "force", "drive_force", "lower", "upper")
                       if getattr(self, f) is not None}
             units = {"t": "s", "position": "m", "velocity": "m/s", "acceleration": "m/s^2", "psi": "rad",
-                     "psi_rate": "rad/s", "psi_acceleration": "rad/s^2", "force": "N", "drive_force": "N"}
+                     "psi_rate": "rad/s", "psi_acceleration": "rad/s^2", "force": "N", "drive_force": "N",
+                     "lower": "m", "upper": "m"}
             np.savez(path, format=FORMAT, units=json.dumps({k: units[k] for k in arrays}),
                      meta=json.dumps(self.meta, default=str), **arrays)
         else:
@@ -284,6 +304,9 @@ class Trajectory:
             kw["force"] = np.column_stack([col["Fx"], col["Fz"]])
         if "u1" in col:
             kw["drive_force"] = np.column_stack([col[f"u{i}"] for i in (1, 2, 3)])
+        if "x_lower" in col:
+            kw["lower"] = np.column_stack([col["x_lower"], col["z_lower"]])
+            kw["upper"] = np.column_stack([col["x_upper"], col["z_upper"]])
         return cls(meta=meta, **kw)
 
 

@@ -25,6 +25,8 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
     "controller_time_p99_us": ("ctrl p99", "µs", "{:.0f}"),
     "real_time_factor": ("RT factor", "×", "{:.1f}"),
 }
+#: Column of runs whose reference has a corridor (added to their metrics by the runner).
+CORRIDOR_COLUMN = {"corridor_violation_um": ("corr viol", "µm", "{:.2f}")}
 
 
 def rms_error(run: ControllerRun) -> float:
@@ -69,18 +71,34 @@ def compute(run: ControllerRun, ts: float) -> dict[str, float]:
     return out
 
 
+def corridor_violation(run: ControllerRun, lower: np.ndarray, upper: np.ndarray) -> float:
+    """Largest distance [m] by which the true platform left the corridor (0: never left).
+
+    Parameters
+    ----------
+    run : ControllerRun
+    lower, upper : ndarray, shape (n, 2)
+        The reference's corridor r_a, r_b per sample (the last held past the end) [m].
+    """
+    k = np.minimum(np.arange(run.steps), len(lower) - 1)
+    outside = np.maximum(lower[k] - run.position, run.position - upper[k])
+    return float(max(0.0, outside.max())) if run.steps else 0.0
+
+
 def table(metrics: dict[str, dict[str, float]]) -> str:
-    """A fixed-width comparison table, controllers x metrics."""
+    """A fixed-width comparison table, controllers x metrics (and the corridor violation if there is one)."""
     labels = list(metrics)
+    with_corridor = any("corridor_violation_um" in row for row in metrics.values())
+    columns = {**COLUMNS, **CORRIDOR_COLUMN} if with_corridor else COLUMNS
     width = max([10] + [len(label) for label in labels])
-    heads = [f"{h} [{u}]" for h, u, _ in COLUMNS.values()]
+    heads = [f"{h} [{u}]" for h, u, _ in columns.values()]
     col_w = [max(len(h), 9) for h in heads]
     lines = ["controller".ljust(width) + "  " + "  ".join(h.rjust(w) for h, w in zip(heads, col_w))]
     lines.append("-" * len(lines[0]))
     for label in labels:
         row = metrics[label]
         cells = []
-        for (key, (_, _, fmt)), w in zip(COLUMNS.items(), col_w):
+        for (key, (_, _, fmt)), w in zip(columns.items(), col_w):
             value = row.get(key, float("nan"))
             cells.append(fmt.format(value).rjust(w))
         line = label.ljust(width) + "  " + "  ".join(cells)

@@ -14,7 +14,7 @@ from typing import Any, Callable
 import numpy as np
 
 import planners
-from planners import kinematic, paths
+from planners import kinematic, paths, range_space
 from planners.trajectory import Trajectory
 from scenarios.schema import Key, ScenarioError, Table, check_table, markdown_rows
 from sliding_star.errors import SlidingStarError
@@ -93,15 +93,75 @@ def _curve_based(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
     return planners.plan_curve_based(model, v["start"], v["end"], cfg)
 
 
-def _range_space(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+def _corridor_path(v: dict[str, Any]) -> paths.Path | None:
+    """The centre line of a shipped or polyline corridor (None: one given by its bounds)."""
     if v["corridor"] == "bending":
-        corridor = planners.bending_corridor(half_width=v["half_width"], v_max=v["v_max"], a_max=v["a_max"])
-        start = (-0.08, -0.08)
+        return paths.Arc((0.0, -0.08), 0.08, np.pi, -np.pi)
+    if v["corridor"] == "l_shaped":
+        return paths.polyline(np.array([(-0.07, -0.06), (0.06, -0.06), (0.06, 0.07)]))
+    if v["corridor"] == "polyline":
+        if v["points"] is None:
+            raise SlidingStarError("points: a polyline corridor needs its centre line's corner points [[x, z], ...]")
+        return paths.polyline(np.array(v["points"]), blend_radius=v["blend_radius"])
+    return None
+
+
+def _widths(v: dict[str, Any]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Distances (x, z) from the centre line down to r_a and up to r_b [m] (0: half_width)."""
+    h = v["half_width"]
+    return tuple(tuple(w if w > 0 else h for w in v[k]) for k in ("width_lower", "width_upper"))  # type: ignore[return-value]
+
+
+def _bounds_corridor(v: dict[str, Any], ts: float) -> range_space.Corridor:
+    """A corridor given by its bounds: the one-sided bend or a table file."""
+    if v["corridor"] == "one_sided":
+        return range_space.one_sided_bend_corridor(half_width=v["half_width"], v_max=v["v_max"], a_max=v["a_max"], ts=ts)
+    if v["corridor_file"] is None:
+        raise SlidingStarError('corridor_file: corridor = "file" needs a CSV of t, x_lower, z_lower, x_upper, z_upper')
+    return range_space.Corridor.load(v["corridor_file"], ts)
+
+
+def _range_space(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    path = _corridor_path(v)
+    if path is not None:
+        lower, upper = _widths(v)
+        center = kinematic.plan_kinematic(path, kinematic.KinematicConfig(ts=0.01, v_max=v["v_max"], a_max=v["a_max"]))
+        corridor = range_space.Corridor.around(center, lower, upper)
+        start = center.position[0]
     else:
-        corridor = planners.l_shaped_corridor(half_width=v["half_width"], v_max=v["v_max"], a_max=v["a_max"])
-        start = (-0.07, -0.06)
-    cfg = planners.RangeSpaceConfig(ts=ts, ts_design=v["ts_design"], n=v["n"], qy=v["qy"], qu=v["qu"], gain=v["gain"])
+        corridor = _bounds_corridor(v, 0.01)
+        start = 0.5 * (corridor.lower[0] + corridor.upper[0])
+    if v["start"] is not None:
+        start = v["start"]
+    cfg = planners.RangeSpaceConfig(ts=ts, ts_design=v["ts_design"], n=v["n"], qy=v["qy"], qu=v["qu"], gain=v["gain"],
+                                    auto_qy=v["auto_qy"])
     return planners.plan_range_space(model, start, corridor, cfg)
+
+
+def _corridor_reference(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    path = _corridor_path(v)
+    if path is None:
+        return _bounds_corridor(v, ts).reference(ts)
+    center = kinematic.plan_kinematic(path, kinematic.KinematicConfig(ts=ts, v_max=v["v_max"], a_max=v["a_max"]))
+    return range_space.with_corridor(center, range_space.Corridor.around(center, *_widths(v)))
+
+
+_CORRIDOR_KEYS = (
+    Key("corridor", "str", "bending", "", "The corridor: shipped shapes (a half circle over the top, an L, a floor "
+        "that bends up under a straight ceiling), a centre polyline (`points`) with a width on each side, or a "
+        "table of bounds (`corridor_file`).", choices=("bending", "l_shaped", "one_sided", "polyline", "file")),
+    Key("half_width", "float", 0.015, "m", "Half width of the corridor's box.", lo=0.0, positive=True, hi=0.05),
+    Key("width_lower", "vec2", (0.0, 0.0), "m", "Shapes and polyline: distance (x, z) from the centre line down to "
+        "the lower bound r_a; 0: `half_width`.", lo=0.0, hi=0.1),
+    Key("width_upper", "vec2", (0.0, 0.0), "m", "Shapes and polyline: distance (x, z) from the centre line up to "
+        "the upper bound r_b; 0: `half_width`.", lo=0.0, hi=0.1),
+    Key("points", "points", None, "m", "corridor = \"polyline\": corner points [[x, z], ...] of the centre line."),
+    Key("blend_radius", "float", 0.0, "m", "corridor = \"polyline\": corner blend radius.", lo=0.0, hi=0.1),
+    Key("corridor_file", "path", None, "", "corridor = \"file\": CSV with a header row `t, x_lower, z_lower, "
+        "x_upper, z_upper` (s, m; times from 0, increasing), relative to the scenario file."),
+    Key("v_max", "float", 0.25, "m/s", "Speed at which the corridor's box moves along its centre line.", lo=0.0, positive=True, hi=2.0),
+    Key("a_max", "float", 1.5, "m/s^2", "Acceleration limit of the box's motion.", lo=0.0, positive=True, hi=50.0),
+)
 
 
 _DESIGN_GRID = Key("ts_design", "float", 0.01, "s", "Design period of the planning GPC, a whole multiple of [timing].ts.",
@@ -131,17 +191,19 @@ PLANNERS: dict[str, Planner] = {
         ), _curve_based),
         Planner("range_space", "Dynamic range-space design (27)-(28): GPC on the nominal model keeps inside a "
                 "corridor r_a <= y <= r_b, penalizations changing with the bounds.", (
-            Key("corridor", "str", "bending", "", "Shipped corridor: a half circle over the top, or an L.",
-                choices=("bending", "l_shaped")),
-            Key("half_width", "float", 0.015, "m", "Half width of the corridor's box.", lo=0.0, positive=True, hi=0.05),
-            Key("v_max", "float", 0.25, "m/s", "Speed at which the corridor's box moves along its centre line.", lo=0.0, positive=True, hi=2.0),
-            Key("a_max", "float", 1.5, "m/s^2", "Acceleration limit of the box's motion.", lo=0.0, positive=True, hi=50.0),
+            Key("start", "vec2", None, "m", "Start point (at rest); default the centre of the corridor's first box."),
+        ) + _CORRIDOR_KEYS + (
             Key("n", "int", 25, "", "Prediction horizon N [design periods].", lo=1, hi=500),
             Key("qy", "float", 1e3, "1/m", "Base square-root penalization of the bounds.", lo=0.0, positive=True),
             Key("qu", "float", 1.0, "1/N", "Square-root penalization of the forces.", lo=0.0, positive=True),
             Key("gain", "float", 1.0, "", "How much more a changing bound weighs.", lo=0.0, hi=100.0),
+            Key("auto_qy", "bool", True, "", "Where `qy` would leave the corridor, use the smallest larger qy (doubling) "
+                "that keeps it inside within the drive limits; false: stop with an error naming that qy."),
             _DESIGN_GRID,
         ), _range_space),
+        Planner("corridor", "A corridor for on-line range-space control (`gpc-corridor`): its centre as the "
+                "reference, kinematically timed (or the middle of a table's bounds), with the bounds r_a, r_b "
+                "carried in every reference window.", _CORRIDOR_KEYS, _corridor_reference),
         Planner("point_to_point", "Kinematic design (20)-(24) along a straight line, rest to rest.", (
             Key("start", "vec2", (0.0, 0.0), "m", "Start point (x, z)."),
             Key("end", "vec2", (0.05, 0.05), "m", "End point (x, z)."),
@@ -203,8 +265,9 @@ def build(values: dict[str, Any], model: RobotModel, ts: float, where: str, base
     """
     planner = PLANNERS[values["planner"]]
     vals = {k: v for k, v in values.items() if k != "repeat"}
-    if "file" in vals and base is not None and vals["file"] is not None:
-        vals["file"] = str((base / vals["file"]) if not Path(vals["file"]).is_absolute() else Path(vals["file"]))
+    for key in planner.keys:  # file references are relative to the scenario file
+        if key.kind == "path" and base is not None and vals.get(key.name) is not None:
+            vals[key.name] = str(base / vals[key.name]) if not Path(vals[key.name]).is_absolute() else vals[key.name]
     try:
         traj = planner.build(vals, model, ts)
     except SlidingStarError as exc:

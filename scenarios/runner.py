@@ -241,7 +241,7 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
     status, events, done = "ok", [], 0
     last = len(traj.t) - 1
     pos, vel, acc = _read_only_views(traj)
-    views = traj.dim == 2
+    views = traj.dim == 2 and traj.lower is None  # a corridor comes in traj.window
     qpos, data, half_ts = plant.data.qpos, plant.data, 0.5 * ts
     ix, iz = (int(i) for i in plant.geometry.qadr_platform)
     off_x, off_z = (float(v) for v in plant.geometry.platform_offset)
@@ -333,6 +333,10 @@ def execute(prep: Prepared, progress: Progress | None = None) -> RunResult:
         runs=runs,
     )
     result.metrics = {r.label: metrics_mod.compute(r, ts) for r in runs}
+    if prep.trajectory.lower is not None:  # a corridor: how far each controller left it
+        for r in runs:
+            result.metrics[r.label]["corridor_violation_um"] = metrics_mod.corridor_violation(
+                r, prep.trajectory.lower, prep.trajectory.upper) * 1e6
     return result
 
 
