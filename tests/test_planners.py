@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -10,6 +12,7 @@ from controllers.gpc import prediction_matrices, solve_criterion
 from planner_cases import CASES, FIELDS, REFERENCE, record
 from planners.design_criterion import output_markov, penalised_rows, solve_penalised
 from planners.dynamic import C_OUT, design_step, linear_model, model_terms, simulate
+from planners import range_space
 from planners.range_space import bound_weights, merged_bounds
 from planners import (
     Circle,
@@ -388,3 +391,82 @@ def test_bad_input_one_clear_error(make, match):
 def test_curve_based_time_too_short(model):
     with pytest.raises(ParameterError, match="too short for the drive limits"):
         plan_curve_based(model, (-0.06, -0.05), (0.07, 0.06), CurveBasedConfig(t_final=0.1))
+
+
+# ------------------------------------------------------------------ user corridors (27)-(28)
+CORRIDOR_TABLE = Path(__file__).parent / "data" / "corridor_table.csv"
+
+
+def test_one_sided_bend_weights_differ_and_the_design_keeps_a_margin(model):
+    corridor = range_space.one_sided_bend_corridor()
+    q_a, q_b = bound_weights(corridor.lower, corridor.upper, 1e3, 1.0)
+    # Only the floor (z lower bound) changes: in x both bounds move together, so q_a = q_b there.
+    assert np.max(np.abs(q_a[:, 0] - q_b[:, 0])) < 1e-9 * 1e3
+    assert np.max(q_a[:, 1]) == pytest.approx(2e3, rel=1e-12)  # qy (1 + gain) where the floor changes fastest
+    assert np.all(q_b[:, 1] == 1e3)  # the ceiling is constant: qy
+    traj = plan_range_space(model, (-0.08, -0.04), corridor)
+    assert traj.meta["max_weight_difference"] == pytest.approx(1e3, rel=1e-12)
+    assert traj.meta["corridor_margin"] > 0.005  # 8.7 mm measured, half width 15 mm
+    assert traj.meta.get("qy_auto") is None
+
+
+def test_shipped_bending_corridor_weights_are_equal(model):
+    traj = plan_range_space(model, (-0.08, -0.08), bending_corridor(), RangeSpaceConfig(settle=0.1))
+    assert traj.meta["max_weight_difference"] < 1e-9 * 1e3  # both bounds move together: q_a = q_b
+
+
+def test_user_corridor_from_a_table_file(model):
+    corridor = Corridor.load(CORRIDOR_TABLE)
+    assert corridor.ts == 0.01 and corridor.lower.shape == (201, 2)
+    lo, hi = corridor.at(np.array([0.25, 0.75]))  # linear between the rows of the file
+    np.testing.assert_allclose(lo, [[-0.0575, -0.02], [-0.0325, -0.0125]], atol=1e-12)
+    np.testing.assert_allclose(hi[:, 1], [0.035, 0.035], atol=1e-12)
+    traj = plan_range_space(model, 0.5 * (corridor.lower[0] + corridor.upper[0]), corridor)
+    assert traj.meta["max_weight_difference"] > 100.0  # the floor rises under a fixed ceiling
+    assert traj.meta["corridor_margin"] > 0.005  # 12.1 mm measured
+
+
+def test_corridor_table_round_trip(tmp_path):
+    corridor = range_space.one_sided_bend_corridor()
+    again = Corridor.load(corridor.save(tmp_path / "c.csv"))
+    np.testing.assert_allclose(again.lower, corridor.lower, atol=1e-10)
+    np.testing.assert_allclose(again.upper, corridor.upper, atol=1e-10)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("t,x_lower,z_lower,x_upper\n0,0,0,1\n1,0,0,1\n", "no column 'z_upper'"),
+    ("t,x_lower,z_lower,x_upper,z_upper\n0,0,0,1,1\n0,0,0,1,1\n", "times must increase strictly"),
+    ("t,x_lower,z_lower,x_upper,z_upper\n0.5,0,0,1,1\n1,0,0,1,1\n", "first time must be 0 s"),
+    ("t,x_lower,z_lower,x_upper,z_upper\n0,0,0,1,1\n1,0,2,1,1\n", "r_a is above r_b at sample 1, coordinate z"),
+    ("t,x_lower,z_lower,x_upper,z_upper\n0,0,0,1,1\n1,0,a,1,1\n", "non-numeric"),
+    ("t,x_lower,z_lower,x_upper,z_upper\n0,0,0,1,1\n", "at least 2 rows"),
+])
+def test_bad_corridor_tables_are_one_clear_error(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(ParameterError, match=message):
+        Corridor.load(path)
+    with pytest.raises(ParameterError, match="does not exist"):
+        Corridor.load(tmp_path / "missing.csv")
+
+
+def test_corridor_around_a_centre_with_a_width_on_each_side():
+    center = plan_kinematic(polyline(np.array([(-0.05, 0.0), (0.05, 0.0)])), KinematicConfig(ts=0.01, v_max=0.2, a_max=2.0))
+    corridor = Corridor.around(center, (0.01, 0.004), (0.02, 0.03))
+    np.testing.assert_allclose(center.position - corridor.lower, np.tile([0.01, 0.004], (len(center), 1)), atol=1e-15)
+    np.testing.assert_allclose(corridor.upper - center.position, np.tile([0.02, 0.03], (len(center), 1)), atol=1e-15)
+    with pytest.raises(ParameterError, match="above must be > 0"):
+        Corridor.around(center, 0.01, (0.0, 0.01))
+
+
+def test_tight_fast_corridor_gets_a_larger_qy_or_an_error_naming_it(model):
+    # Half width 1 mm at 0.5 m/s: qy = 1e3 leaves the corridor; 2e3 (one doubling) keeps it.
+    corridor = bending_corridor(half_width=0.001, v_max=0.5)
+    cfg = RangeSpaceConfig(settle=0.1)
+    with pytest.raises(ParameterError, match=r"with qy = 1000 1/m: qy = 2000 keeps it inside"):
+        plan_range_space(model, (-0.08, -0.08), corridor, RangeSpaceConfig(settle=0.1, auto_qy=False))
+    traj = plan_range_space(model, (-0.08, -0.08), corridor, cfg)
+    assert traj.meta["qy"] == 2e3 and traj.meta["qy_auto"] is True
+    assert traj.meta["corridor_margin"] >= 0.0
+    inside = plan_range_space(model, (-0.08, -0.08), corridor, RangeSpaceConfig(settle=0.1, qy=2e3))
+    np.testing.assert_allclose(inside.position, traj.position, atol=1e-12)  # the same design as asking for qy = 2000
