@@ -45,7 +45,8 @@ from sliding_star.plant import Measurement
 
 __all__ = ["CorridorConfig", "CorridorGPC"]
 
-#: Default square-root penalization of the force increments [1/N] (docs/controllers.md).
+#: Default square-root penalization of the force increments [1/N]: soft (3e-3 lets a 200 N push carry the
+#: platform 20 mm off the centre line inside the bending corridor; 1e-3 keeps it within 17 mm, the box 15 mm).
 CORRIDOR_QU = 1e-3
 
 
