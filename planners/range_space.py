@@ -382,32 +382,35 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
     check_drive_limits(model, traj.drive_force, "range-space design: the corridor moves too fast for the drive limits")
     if traj.meta["corridor_margin"] >= 0.0:
         return traj
-    better = _search_qy(model, y0, corridor, c)
+    better, too_strong = _search_qy(model, y0, corridor, c)
     if better is not None and c.auto_qy:
         return better.with_meta(qy_auto=True)
     k = int(np.flatnonzero(~corridor.contains(traj))[0])
     head = (f"range-space design leaves the corridor at t = {traj.t[k]:.3f} s by {-traj.meta['corridor_margin'] * 1e3:.2f} mm "
             f"with qy = {c.qy:g} 1/m")
-    if better is None:
-        raise ParameterError(f"{head}, and no qy up to {c.qy * QY_SEARCH:g} keeps it inside within the drive limits: "
-                             "widen the corridor or slow it down")
-    raise ParameterError(f"{head}: qy = {better.meta['qy']:g} keeps it inside (or set auto_qy)")
+    if better is not None:
+        raise ParameterError(f"{head}: qy = {better.meta['qy']:g} keeps it inside (or set auto_qy = true)")
+    why = (f"qy = {too_strong:g} already needs more than the drive limits" if too_strong is not None
+           else f"no qy up to {c.qy * QY_SEARCH:g} keeps it inside")
+    raise ParameterError(f"{head}, and {why}: widen the corridor or slow it down")
 
 
 #: The largest factor on qy that the search for a qy keeping the corridor tries (2^12).
 QY_SEARCH = 4096.0
 
 
-def _search_qy(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig) -> Trajectory | None:
-    """The design with the smallest qy * 2^i (i = 1 ... 12) inside the corridor within the drive limits, or None."""
+def _search_qy(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig
+               ) -> tuple[Trajectory | None, float | None]:
+    """The design with the smallest qy * 2^i (i = 1 ... 12) inside the corridor within the drive
+    limits (or None), and the first qy tried that needed more than the drive limits (or None)."""
     lim = model.geometry.force_limit
     for i in range(1, int(np.log2(QY_SEARCH)) + 1):
         trial = _design(model, y0, corridor, replace(c, qy=c.qy * 2.0**i))
         if np.any(np.abs(trial.drive_force) > lim[None, :]):
-            return None  # stiffer designs need still more force
+            return None, c.qy * 2.0**i  # stiffer designs need still more force
         if trial.meta["corridor_margin"] >= 0.0:
-            return trial
-    return None
+            return trial, None
+    return None, None
 
 
 def _design(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig) -> Trajectory:

@@ -129,3 +129,14 @@ def test_range_space_error_names_the_qy_that_works(tmp_path):
                           tmp_path / "s.toml")
     with pytest.raises(config.ScenarioError, match=r"\[reference\] \(planner 'range_space'\).*qy = 2000 keeps it inside"):
         runner.prepare(scn)
+
+
+def test_range_space_error_when_no_qy_keeps_the_corridor(tmp_path):
+    # An L of half width 2 mm at 0.8 m/s: the design leaves by 12 mm, and the qy that would follow
+    # the corner more tightly needs more than the drives' 150 N.
+    scn = config.from_raw({"reference": {"planner": "range_space", "corridor": "l_shaped", "half_width": 0.002,
+                                         "v_max": 0.8, "a_max": 10.0}, "controllers": [{"name": "gpc-incremental"}]},
+                          tmp_path / "s.toml")
+    with pytest.raises(config.ScenarioError, match=r"by 12\.\d\d mm with qy = 1000 1/m, and qy = 32000 already needs "
+                                                   r"more than the drive limits: widen the corridor or slow it down"):
+        runner.prepare(scn)
