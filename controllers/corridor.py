@@ -7,24 +7,33 @@ sampling instant k the corridor over the horizon comes with the reference window
 (``ReferenceWindow.lower``, ``upper``) and the bounds on the predicted outputs enter the
 optimisation of (17)-(19) as linear inequalities,
 
-    min  sum_j ||qy (ŷ(k+j) - w(k+j))||^2 + sum_j ||qu ΔF(k+j-1)||^2                (17)-(19)
+    min  sum_j ||qy (ŷ(k+j) - w(k+j))||^2 + sum_j ||qu Δu(k+j-1)||^2                (17)-(19)
     s.t. r_a(k+j) + margin <= ŷ(k+j) <= r_b(k+j) - margin,       j = 1 ... N         (outputs)
-         -u_max <= distribute(y(k), F(k+j)) <= u_max,            j = 0 ... N-1       (drives)
+         -u_max <= drive forces at k+j <= u_max,                 j = 0 ... N-1       (drives)
 
-with w the corridor's centre, Ŷ = F X̃ + G ΔF the predictions (11)-(12) of the incremental model
-(14): the integrator of (13)-(16) carries a constant unknown force (a push on the platform,
-friction, a payload) into the prediction through the measured motion, so the bounds hold on the
-plant and not only on the model. The resultant F(k+j) = F(k-1) + ΔF(k) + ... + ΔF(k+j) (16) is
-mapped on the drives by the distribution (6) at the current y, ``u = P (F - F_g)``,
-``P = J (J^T J)^-1``, so the drive limits are rows of the same inequality system. The QP is
-solved by the dual active-set method of ``controllers.qp`` on the square-root form (19): when no
-bound is active it costs one unbounded solve.
+with w the corridor's centre and Ŷ = F X̃ + G ΔU the predictions (11)-(12) of the incremental
+model (14): the integrator of (13)-(16) carries a constant unknown force (a push on the
+platform, friction, a payload) into the prediction through the measured motion, so the bounds
+hold on the plant and not only on the model. The designed input u is accumulated,
+u(k+j) = u(k-1) + Δu(k) + ... + Δu(k+j) (16), so the drive limits are rows of the same
+inequality system:
 
-If no input keeps the prediction inside (a push stronger than the drives, or a state already
-outside), the output bounds of the first steps are released in turn (from step N/4, N/2, then
-none) and the step is counted in ``released``. With ``keep_corridor=False`` the same controller
-tracks the centre (the same criterion, model and drive limits, without the output bounds): the
-baseline of the comparison.
+* ``design="drives"`` (default): u are the three drive forces beyond the gravity compensation
+  u_g = distribute(y, 0) (input matrix ``[0; g J^T]``, the remark under (19)); the drive forces
+  are u_g + u, and a saturated drive's share moves onto the others through an internal force.
+  Before each step u(k-1) is re-projected on range(J(y(k))) (increments designed at earlier y
+  would sum to an internal force); a saturated step designs its internal force in its increment.
+* ``design="force"``: u is the resultant F, the drive forces ``P (F - F_g)`` with
+  ``P = J (J^T J)^-1`` at the current y (the distribution (6)).
+
+The QP is solved by the dual active-set method of ``controllers.qp`` on the square-root form
+(19): when no bound is active it costs one unbounded solve.
+
+If no input keeps the prediction inside (a push stronger than the drives, or one seen too late
+to brake within the limits over the horizon), the output bounds of the first steps are released
+in turn (from step N/4, N/2, then none) and the step is counted in ``released``. With
+``keep_corridor=False`` the same controller tracks the centre (the same criterion, model and
+drive limits, without the output bounds): the baseline of the comparison.
 """
 
 from __future__ import annotations
@@ -45,9 +54,14 @@ from sliding_star.plant import Measurement
 
 __all__ = ["CorridorConfig", "CorridorGPC"]
 
-#: Default square-root penalization of the force increments [1/N]: soft (3e-3 lets a 200 N push carry the
-#: platform 20 mm off the centre line inside the bending corridor; 1e-3 keeps it within 17 mm, the box 15 mm).
-CORRIDOR_QU = 1e-3
+DESIGNS = ("drives", "force")
+
+#: Default square-root penalization of the force increments [1/N]: a soft tuning (the stiff
+#: ``gpc-incremental`` default is 3e-5), so that the corridor, not the centre line, is what holds.
+CORRIDOR_QU = 1.5e-3
+#: Default tightening of the bounds [m]: the model does not know a push's onset, and the first
+#: saturated steps after it overshoot a bound by about 12 um without it (``corridor_control``).
+CORRIDOR_MARGIN = 1e-4
 
 
 @dataclass(frozen=True)
@@ -68,6 +82,10 @@ class CorridorConfig:
         Bound the predicted outputs (default True); False: track the centre only.
     force_limits : bool
         Bound the drive forces inside the optimisation (default True).
+    design : {"drives", "force"}
+        Design the three drive forces beyond the gravity compensation directly (default: a
+        saturated drive's share can move onto the others through an internal force), or the
+        resultant F distributed by (6).
     eps : float
         Replacement of zero velocity components in the difference linearization [m/s], > 0.
     """
@@ -75,9 +93,10 @@ class CorridorConfig:
     n: int = 20
     qy: float = 1.0
     qu: float = CORRIDOR_QU
-    margin: float = 0.0
+    margin: float = CORRIDOR_MARGIN
     keep_corridor: bool = True
     force_limits: bool = True
+    design: str = "drives"
     eps: float = DEFAULT_EPSILON
 
     def __post_init__(self) -> None:
@@ -90,6 +109,8 @@ class CorridorConfig:
         for name in ("keep_corridor", "force_limits"):
             if not isinstance(getattr(self, name), bool):
                 raise ParameterError(f"corridor GPC {name} must be true or false, got {getattr(self, name)!r}")
+        if self.design not in DESIGNS:
+            raise ParameterError(f"corridor GPC design must be one of {DESIGNS}, got {self.design!r}")
 
 
 class CorridorGPC:
@@ -116,7 +137,9 @@ class CorridorGPC:
         self._ts = check_ts(ts)
         self._limit = np.asarray(model.geometry.force_limit, dtype=float)
         self._y_hist: list[np.ndarray] = []
-        self._action = np.zeros(2)  # F(k-1): F = 0 holds the platform at rest (gravity compensated)
+        self._nu = 3 if self.config.design == "drives" else 2
+        # u(k-1) of (16): the drive forces beyond gravity compensation, or F (F = 0 holds the platform at rest).
+        self._action = np.zeros(self._nu)
         self.released = 0
         self.active = 0
 
@@ -136,11 +159,18 @@ class CorridorGPC:
         v_prev = (hist[1] - hist[2]) / self._ts if len(hist) > 2 else np.zeros(2)
         a_t, b_t, jac, f_g = self._incremental_model(y, v_k)
         x = np.concatenate([y, v_k, (v_k - v_prev) / self._ts])  # extended state (15)
+        if self._nu == 3:
+            # Increments designed at earlier y sum to an internal force as J turns: keep only the part
+            # of u(k-1) in range(J(y)) (a saturated step designs its internal force in its increment).
+            self._action = jac @ np.linalg.solve(jac.T @ jac, jac.T @ self._action)
         c = np.hstack([np.eye(2), np.zeros((2, 4))])
         f, g = gpc.prediction_matrices(a_t, b_t, c, n)  # eqs. (11)-(12)
         dv = self._solve(f, g, x, w, bounds, jac, f_g)
-        self._action = self._action + dv[:2]  # F(k) = F(k-1) + ΔF(k), eq. (16)
-        u = jac @ np.linalg.solve(jac.T @ jac, self._action - f_g)  # eq. (6)
+        self._action = self._action + dv[: self._nu]  # u(k) = u(k-1) + Δu(k), eq. (16)
+        if self._nu == 2:
+            u = jac @ np.linalg.solve(jac.T @ jac, self._action - f_g)  # eq. (6)
+        else:
+            u = jac @ np.linalg.solve(jac.T @ jac, -f_g) + self._action  # u_g, eq. (6) with F = 0, plus u
         if not np.all(np.isfinite(u)):
             raise NumericalError(f"corridor GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
         return u
@@ -159,41 +189,47 @@ class CorridorGPC:
         return lo + m, hi - m
 
     def _incremental_model(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Ã (6, 6), B̃ (6, 2) of (14) from the ZOH model (10) of the linearized (5), and J, F_g at y."""
+        """Ã (6, 6), B̃ (6, nu) of (14) from the ZOH model (10) of the linearized (5), and J, F_g at y."""
         model, ts = self._model, self._ts
         f_x, g_y = model.dynamics(y, yd)  # eq. (5)
         lin = difference_linearization(lambda p, v: model.dynamics(p, v)[0], y, yd, f_x=f_x,
                                        eps=self.config.eps)  # (7)-(9)
-        b_c = np.zeros((4, 2))
-        b_c[2:] = g_y
+        jac = model.drive_jacobian(y)
+        b_c = np.zeros((4, self._nu))
+        b_c[2:] = g_y if self._nu == 2 else g_y @ jac.T  # input F (5), or drive forces: F = J^T u (4)
         a, b = gpc.zoh_discretize(lin.a_c, b_c, ts)  # (9) -> (10)
         a_t = np.zeros((6, 6))  # eq. (14)
         a_t[:2, :2] = np.eye(2)
         a_t[:2, 2:] = a[:2] * ts
         a_t[2:, 2:] = a
         b_t = np.vstack([b[:2], b / ts])
-        return a_t, b_t, model.drive_jacobian(y), model.gravity_force(y)
+        return a_t, b_t, jac, model.gravity_force(y)
 
     def _drive_rows(self, jac: np.ndarray, f_g: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Rows D, bounds lo, hi of ``-u_max <= P (F(k+j) - F_g) <= u_max``, j = 0 ... N-1."""
-        p = jac @ np.linalg.inv(jac.T @ jac)  # u = P (F - F_g), eq. (6)
-        cumulative = np.tril(np.ones((n, n)))  # F(k+j) - F(k-1) = sum_{i <= j} ΔF(k+i), eq. (16)
-        d = np.kron(cumulative, p)
-        offset = np.tile(p @ (self._action - f_g), n)
+        """Rows D, bounds lo, hi of ``-u_max <= u(k+j) <= u_max``, j = 0 ... N-1: ``u = P (F - F_g)``
+        (P = J (J^T J)^-1, eq. (6)) or ``u = u_g + action`` (drive design)."""
+        p = jac @ np.linalg.inv(jac.T @ jac)
+        cumulative = np.tril(np.ones((n, n)))  # u(k+j) - u(k-1) = sum_{i <= j} Δu(k+i), eq. (16)
+        if self._nu == 2:
+            d = np.kron(cumulative, p)
+            offset = np.tile(p @ (self._action - f_g), n)
+        else:
+            d = np.kron(cumulative, np.eye(3))
+            offset = np.tile(self._action - p @ f_g, n)
         lim = np.tile(self._limit, n)
         return d, -lim - offset, lim - offset
 
     def _solve(self, f: np.ndarray, g: np.ndarray, x: np.ndarray, w: np.ndarray,
                bounds: tuple[np.ndarray, np.ndarray] | None, jac: np.ndarray, f_g: np.ndarray) -> np.ndarray:
-        """The increments ΔF (2N,) of the criterion (19) subject to the corridor and the drive limits."""
+        """The increments Δu (N nu,) of the criterion (19) subject to the corridor and the drive limits."""
         cfg = self.config
-        n = cfg.n
-        stacked = np.vstack([cfg.qy * g, cfg.qu * np.eye(2 * n)])  # [Qy G; Qu], eq. (19)
-        rhs = np.concatenate([cfg.qy * (w.reshape(-1) - f @ x), np.zeros(2 * n)])  # [Qy (w - F x); 0]
+        n, nu = cfg.n, self._nu
+        stacked = np.vstack([cfg.qy * g, cfg.qu * np.eye(nu * n)])  # [Qy G; Qu], eq. (19)
+        rhs = np.concatenate([cfg.qy * (w.reshape(-1) - f @ x), np.zeros(nu * n)])  # [Qy (w - F x); 0]
         rows = [self._drive_rows(jac, f_g, n)] if cfg.force_limits else []
         if bounds is None:
             return self._qp(stacked, rhs, rows)
-        d_y, lo_y, hi_y = output_constraints(f, g, x, n, 2, 0.0, 0.0)  # ŷ = F x + G ΔF, eq. (12)
+        d_y, lo_y, hi_y = output_constraints(f, g, x, n, nu, 0.0, 0.0)  # ŷ = F x + G Δu, eq. (12)
         lo_y, hi_y = lo_y + bounds[0].reshape(-1), hi_y + bounds[1].reshape(-1)
         for first in (0, n // 4, n // 2):  # release the first steps' output bounds if infeasible
             out = (d_y[2 * first:], lo_y[2 * first:], hi_y[2 * first:])
@@ -226,11 +262,12 @@ def make_gpc_corridor(
     n: int = 20,
     qy: float = 1.0,
     qu: float = CORRIDOR_QU,
-    margin: float = 0.0,
+    margin: float = CORRIDOR_MARGIN,
     keep_corridor: bool = True,
     force_limits: bool = True,
+    design: str = "drives",
     eps: float = DEFAULT_EPSILON,
 ) -> CorridorGPC:
     """On-line range-space control (incremental GPC inside a corridor); parameters as in ``CorridorConfig``."""
     return CorridorGPC(CorridorConfig(n=n, qy=qy, qu=qu, margin=margin, keep_corridor=keep_corridor,
-                                      force_limits=force_limits, eps=eps))
+                                      force_limits=force_limits, design=design, eps=eps))

@@ -1,11 +1,12 @@
 """On-line range-space control (``gpc-corridor``) and corridors carried by references.
 
 Stated tolerances:
-* ``corridor_control`` shortened to 1.4 s (the 200 N push of 0.2 s from t = 1 s included): the
+* ``corridor_control`` shortened to 1.4 s (the 200 N push of 0.25 s from t = 1 s included): the
   corridor controller never leaves the corridor by more than 1 um; the same controller tracking
   the centre (same model, criterion and drive limits) leaves it by more than 5 mm;
 * without output bounds and drive limits the corridor controller is the incremental GPC (13)-(16)
-  with N_u = N: the same drive forces as ``gpc-incremental`` (reference backend) to 1e-9 N;
+  with N_u = N: the same drive forces as ``gpc-incremental`` (reference backend, both designs)
+  to 1e-9 N;
 * a reference window carries the trajectory's corridor sample by sample; bad input raises one
   clear error.
 """
@@ -45,11 +46,12 @@ def test_corridor_kept_under_a_push_that_throws_centre_tracking_out():
     assert m["gpc-centre"]["corridor_violation_um"] > 5000.0
 
 
-def test_without_bounds_it_is_the_incremental_gpc():
+@pytest.mark.parametrize("design", ["drives", "force"])
+def test_without_bounds_it_is_the_incremental_gpc(design):
     traj = centre_line()
     corridor = with_corridor(traj, Corridor.around(traj, 0.01))
-    free = controllers.make("gpc-corridor", qu=3e-5, keep_corridor=False, force_limits=False)
-    inc = controllers.make("gpc-incremental", qu=3e-5, backend="reference")
+    free = controllers.make("gpc-corridor", qu=3e-5, keep_corridor=False, force_limits=False, design=design)
+    inc = controllers.make("gpc-incremental", qu=3e-5, backend="reference", design=design)
     for c in (free, inc):
         c.reset(MODEL, TS)
     rng = np.random.default_rng(3)
@@ -95,7 +97,8 @@ def test_bad_corridor_input_is_one_clear_error():
     narrow.reset(MODEL, TS)
     with pytest.raises(ParameterError, match="narrower than 2 margin"):
         narrow.control(0, meas, with_corridor(traj, Corridor.around(traj, 0.005)).window(0, 20))
-    for bad in ({"qu": 0.0}, {"qy": -1.0}, {"margin": float("nan")}, {"keep_corridor": 1}, {"n": 0}):
+    for bad in ({"qu": 0.0}, {"qy": -1.0}, {"margin": float("nan")}, {"keep_corridor": 1}, {"n": 0},
+                {"design": "torque"}):
         with pytest.raises(ParameterError):
             CorridorConfig(**bad)
 
