@@ -113,7 +113,7 @@ def test_default_table_fits_100_columns_and_wide_shows_every_metric(tmp_path, ca
     code, out, err = run_cli(["run", "--duration", "0.2", "--out", str(tmp_path / "n")], capsys)
     assert code == 0, err
     narrow = _table_lines(out)
-    assert len(narrow) == 3 + 3  # header, units, rule, three controllers
+    assert len(narrow) == 3 + 4  # header, units, rule, four controllers
     assert max(len(line) for line in narrow) <= 100, narrow
     code, out, err = run_cli(["run", "--duration", "0.2", "--wide", "--out", str(tmp_path / "w")], capsys)
     assert code == 0, err
