@@ -7,17 +7,17 @@ Exit status: 0 success; 1 a run stopped on a numerical failure (outputs kept); 2
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from scenarios import config, metrics, planning, runner, sweep
+from scenarios import boundary, config, metrics, outputs, planning, runner, signals, sweep
+from scenarios.boundary import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_OK
 from scenarios.schema import ScenarioError
-from sliding_star.errors import SlidingStarError
-
-EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT = 0, 1, 2
 
 
 class _Parser(argparse.ArgumentParser):
@@ -59,9 +59,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     scn = config.load(args.scenario)
     only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
     prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
-    out = Path(args.out) if args.out else runner.default_run_dir(scn)
-    if out.exists() and any(out.iterdir()):  # before the run, not after it
-        raise ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
+    with outputs.claim(Path(args.out) if args.out else None, parent=Path(scn.output["dir"]), stem=scn.name,
+                       force=args.force, what="run folder") as claim:  # before the run, not after it
+        return _run_into(args, scn, prep, claim)
+
+
+def _run_into(args: argparse.Namespace, scn: config.Scenario, prep: runner.Prepared, claim: outputs.Claim) -> int:
+    """Run a prepared scenario, write it into the claimed folder and print the table."""
+    out = claim.path
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
          f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)")
     bar = ProgressBar(not args.quiet)
@@ -69,7 +74,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = runner.execute(prep, progress=bar)
     bar.close()
     loop_s = time.perf_counter() - t0
-    cost = runner.write_outputs(prep, result, out)
+    cost = runner.write_files(prep, result, claim.staging)
+    claim.commit()
     if not args.quiet:
         print()
         print(metrics.table(result.metrics))
@@ -95,14 +101,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     engine = sweep.EngineConfig(engine=args.engine, workers=args.workers, address=args.address)
     engine.check()
     grid = sweep.expand(spec)
-    out = Path(args.out) if args.out else sweep.default_out_dir(grid)
-    if out.exists() and any(out.iterdir()):
-        raise ScenarioError(f"{out}: sweep folder exists and is not empty; choose another --out")
     where = f"{engine.engine}" + (f" at {engine.address}" if engine.address else "")
     _say(args.quiet, f"sweep {grid.base.name}: {len(grid.runs)} runs ({grid.shape}), engine {where}")
     bar = ProgressBar(not args.quiet)
-    result = sweep.run(grid, engine, out=out, record=args.record,
-                       progress=lambda k, n: bar(f"run {k}/{n}", k, n))
+    result = sweep.run(grid, engine, out=Path(args.out) if args.out else None, record=args.record,
+                       progress=lambda k, n: bar(f"run {k}/{n}", k, n), force=args.force, default_out=not args.out)
+    out = result.out
     bar.close()
     if not args.quiet:
         print()
@@ -134,7 +138,7 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     scn = config.load(args.scenario)
-    out = planning.plan(scn, Path(args.out) if args.out else None)
+    out = planning.plan(scn, Path(args.out) if args.out else None, force=args.force)
     _say(args.quiet, f"planned reference of {scn.name}: {out.summary}", f"written to {out.folder}:",
          *[f"  {p.name}" for p in out.files])
     return EXIT_OK
@@ -150,7 +154,23 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(" ".join(cmd))
         return EXIT_OK
-    return subprocess.call(cmd)
+    return _viewer(cmd)
+
+
+def _viewer(cmd: list[str]) -> int:
+    """Run the viewer in a process group of its own, tied to this process: on SIGINT, SIGTERM or
+    any error here the whole group ends (its web server's ports are freed)."""
+    proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=signals.die_with_parent)
+    try:
+        return proc.wait()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGTERM)
+            try:
+                proc.wait(3.0)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -167,6 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, metavar="S", help="simulated time [s] (default: the scenario's)")
     p.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--force", action="store_true", help="replace a run folder --out that holds files")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("sweep", help="run a grid of variations of a scenario on a process pool or a Ray cluster",
@@ -190,6 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "the metrics over the run index")
     p.add_argument("--duration", type=float, metavar="S", help="simulated time of every run [s]")
     p.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    p.add_argument("--force", action="store_true", help="replace a sweep folder --out that holds files")
     p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("list", help="list the shipped scenarios")
@@ -199,6 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", nargs="?", default="paper_experiment")
     p.add_argument("--out", metavar="DIR", help="output folder (default: <output.dir>/<scenario>-plan-<time>)")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
     p.set_defaults(func=cmd_plan)
 
     p = sub.add_parser("replay", help="open a run's recording in the Rerun viewer")
@@ -211,18 +234,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sliding-star`` console script."""
+    boundary.tolerant_streams()
     args = build_parser().parse_args(argv)
-    if getattr(args, "duration", None) is not None and not (args.duration > 0 and args.duration < 1e5):
-        print(f"sliding-star: --duration must be a positive number of seconds, got {args.duration}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    try:
-        return args.func(args)
-    except SlidingStarError as exc:
-        print(f"sliding-star: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("sliding-star: interrupted", file=sys.stderr)
-        return 130
+    with signals.handled():  # SIGINT and SIGTERM alike; every error class to its exit status
+        return boundary.guarded(args.func, args)
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ from typing import Any, Callable
 
 from controllers import factory as controller_factory
 from scenarios import references
+from scenarios.outputs import check_name, safe_name
 from scenarios.schema import Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
 from sliding_star.errors import SlidingStarError
 
@@ -27,6 +28,9 @@ __all__ = ["SCENARIO_DIR", "TOP_LEVEL", "Key", "Scenario", "ScenarioError", "Tab
 
 #: Folder of the shipped scenario files.
 SCENARIO_DIR = Path(__file__).resolve().parent
+
+#: Largest scenario file read [bytes].
+MAX_FILE_BYTES = 1_000_000
 
 
 def check_params(factory: Callable[..., Any], raw: dict[str, Any], where: str) -> dict[str, Any]:
@@ -54,7 +58,7 @@ def check_params(factory: Callable[..., Any], raw: dict[str, Any], where: str) -
 SCENARIO = Table("scenario", "What the scenario is.", (
     Key("name", "str", None, "", "Scenario name (default: the file name without .toml)."),
     Key("description", "str", "", "", "One or two sentences shown by `sliding-star list`."),
-    Key("seed", "int", 0, "", "Random seed (noise, disturbances); `--seed` overrides it.", lo=0),
+    Key("seed", "int", 0, "", "Random seed (noise, disturbances); `--seed` overrides it.", lo=0, hi=2**32 - 1),
 ))
 
 PLANT = Table("plant", "The simulated robot: which MJCF and how it differs from the nominal model.", (
@@ -101,13 +105,13 @@ SENSORS = Table("sensors", "The drive encoders (ideal by default). Noise is draw
 FAULT = Table("fault", "One drive fails during the run (none by default). Controllers with `fault_aware = true` "
               "are told (`notify_fault`) and redistribute over the two remaining drives; the others are not.", (
     Key("drive", "int", 0, "", "The drive that fails, 1..3 (0: no fault).", lo=0, hi=3),
-    Key("time", "float", 0.0, "s", "When it fails.", lo=0.0),
+    Key("time", "float", 0.0, "s", "When it fails.", lo=0.0, hi=3600.0),
     Key("kind", "str", "zero", "", "`zero`: its force drops to zero; `stuck`: its force stays at its value at the fault.",
         choices=("zero", "stuck")),
 ))
 
 PAYLOAD_CHANGE = Table("payload_change", "The payload at the platform changes at a given time (none by default).", (
-    Key("time", "float", 0.0, "s", "When it changes.", lo=0.0),
+    Key("time", "float", 0.0, "s", "When it changes.", lo=0.0, hi=3600.0),
     Key("payload", "float", -1.0, "kg", "Payload from then on (replacing [plant].payload); -1: no change.", lo=-1.0, hi=5.0),
 ))
 
@@ -121,8 +125,8 @@ TIMING = Table("timing", "Sampling and simulation times.", (
 
 DISTURBANCE = Table("disturbance", "An external force pulse on the platform (none by default).", (
     Key("force", "vec2", (0.0, 0.0), "N", "Force (x, z) applied at the platform during the pulse.", lo=-500.0, hi=500.0),
-    Key("start", "float", 0.0, "s", "Start of the pulse.", lo=0.0),
-    Key("length", "float", 0.0, "s", "Length of the pulse (0: no disturbance).", lo=0.0),
+    Key("start", "float", 0.0, "s", "Start of the pulse.", lo=0.0, hi=3600.0),
+    Key("length", "float", 0.0, "s", "Length of the pulse (0: no disturbance).", lo=0.0, hi=3600.0),
 ))
 
 OUTPUT = Table("output", "What a run writes.", (
@@ -215,9 +219,18 @@ def load(name_or_path: str | Path) -> Scenario:
     """
     path = resolve_path(name_or_path)
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(f"{path}: {size} bytes is too large for a scenario file (at most {MAX_FILE_BYTES})")
+        raw = tomllib.loads(path.read_bytes().decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}); a scenario file is UTF-8 TOML") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: malformed TOML: nested too deeply") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}") from None
     return from_raw(raw, path)
 
 
@@ -274,7 +287,7 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
         controllers.append({"name": head["name"], "label": label, "params": params})
     return Scenario(
         path=path,
-        name=meta["name"] or path.stem,
+        name=check_name(meta["name"], f"{where('scenario')}.name") if meta["name"] else safe_name(path.stem),
         description=meta["description"],
         seed=meta["seed"],
         plant=plant,

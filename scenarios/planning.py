@@ -7,14 +7,13 @@ reference alone (path, and its position, velocity and acceleration over time).
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from planners import effort
-from scenarios import recording, references, runner
+from scenarios import budget, outputs, recording, references, runner
 from scenarios.config import Scenario
 from scenarios.runlog import RunResult
 from sliding_star.kinematics import Geometry
@@ -29,7 +28,7 @@ class PlanOutput:
     summary: str
 
 
-def plan(scn: Scenario, out: Path | None = None) -> PlanOutput:
+def plan(scn: Scenario, out: Path | None = None, force: bool = False) -> PlanOutput:
     """Build the scenario's reference and write it into a new folder.
 
     Parameters
@@ -37,19 +36,23 @@ def plan(scn: Scenario, out: Path | None = None) -> PlanOutput:
     scn : Scenario
     out : Path, optional
         Output folder (default ``<output.dir>/<scenario>-plan-<time>``); must not hold files.
+    force : bool
+        Replace ``out`` if it holds files.
     """
+    budget.check_reference(scn)
     plant_model, nominal = runner.build_models(scn)
     ts = scn.timing["ts"]
     traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
-    if out is None:
-        out = Path(scn.output["dir"]) / f"{scn.name}-plan-{time.strftime('%Y%m%d-%H%M%S')}"
-    with runner.staged_folder(out) as tmp:
+    with outputs.claim(out, parent=Path(scn.output["dir"]), stem=f"{scn.name}-plan", force=force,
+                       what="plan folder") as claim:
+        tmp = claim.staging
         traj.save(tmp / "trajectory.csv")
         traj.save(tmp / "trajectory.npz")
         result = RunResult(scenario=f"{scn.name}-plan", seed=scn.seed, ts=ts,
                            geometry=Geometry.from_model(plant_model), reference_t=traj.t.copy(),
                            reference_position=traj.position[:, :2].copy(), runs=[])
         recording.write_recording(result, tmp / "plan.rrd", include_timing=False)
+        out = claim.commit()
     speed = np.linalg.norm(traj.velocity, axis=1)
     acc = np.linalg.norm(traj.acceleration, axis=1)
     summary = (f"{len(traj)} samples, {traj.duration:.3f} s, peak speed {speed.max():.3f} m/s, "

@@ -10,12 +10,10 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable
 
 import mujoco
 import numpy as np
@@ -23,7 +21,7 @@ import numpy as np
 import controllers
 from controllers.api import ReferenceWindow, notify_fault
 from planners.trajectory import Trajectory
-from scenarios import figure, recording, references, toml_writer
+from scenarios import budget, figure, outputs, recording, references, toml_writer
 from scenarios import metrics as metrics_mod
 from scenarios.config import Scenario, ScenarioError
 from scenarios.runlog import ControllerRun, RunResult
@@ -95,6 +93,7 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
     seed : int, optional
         Random seed, overriding the scenario's.
     """
+    budget.check_run(scn, duration)
     plant_model, nominal = build_models(scn)
     trajectory = references.build(scn.reference, nominal, scn.timing["ts"], scn.where("reference"),
                                   base=scn.path.parent)
@@ -109,6 +108,7 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
     for c in chosen:  # make and reset once, so that bad parameters fail here
         try:
             ctrl = controllers.make(c["name"], **c["params"])
+            budget.check_horizon(ctrl.horizon, f"{scn.path}: [[controllers]] {c['label']!r}")
             ctrl.reset(nominal, scn.timing["ts"])
         except SlidingStarError as exc:
             raise ScenarioError(f"{scn.path}: [[controllers]] {c['label']!r}: {exc}") from None
@@ -118,6 +118,7 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
     if not np.isfinite(total) or total <= 0:
         raise ScenarioError(f"{scn.path}: --duration must be a positive number of seconds, got {total}")
     steps = int(round(total / scn.timing["ts"]))
+    budget.check_steps(scn, total, len(trajectory), len(chosen))
     plant_effects(scn, scn.seed)  # bad plant effects (e.g. LuGre F_c > F_s) fail here, before any run
     return Prepared(scn, plant_model, nominal, trajectory, chosen, max(steps, 1),
                     scn.seed if seed is None else int(seed))
@@ -341,60 +342,30 @@ def failed(result: RunResult) -> list[str]:
     return [f"{r.label}: {r.status}" for r in result.runs if r.status != "ok"]
 
 
-def default_run_dir(scn: Scenario) -> Path:
-    """``<output.dir>/<scenario>-<YYYYmmdd-HHMMSS>`` (a new folder for every run)."""
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    base = Path(scn.output["dir"]) / f"{scn.name}-{stamp}"
-    out, n = base, 1
-    while out.exists():
-        n += 1
-        out = base.with_name(f"{base.name}-{n}")
-    return out
-
-
-@contextmanager
-def staged_folder(out: Path) -> Iterator[Path]:
-    """Write a folder completely or not at all: yield a temporary sibling, rename it to ``out``
-    on success, remove it on any error.
-
-    Raises
-    ------
-    ScenarioError
-        If ``out`` exists and holds files.
-    """
-    out = Path(out)
-    if out.exists() and any(out.iterdir()):
-        raise ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
-    tmp = out.with_name(f".{out.name}.partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    try:
-        yield tmp
-        if out.exists():
-            out.rmdir()
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-
-
-def write_outputs(prep: Prepared, result: RunResult, out: Path) -> dict[str, float]:
-    """Write the run folder: ``metrics.json``, ``scenario.toml`` (resolved), ``run.rrd``,
-    ``figure.png``, all or nothing (``staged_folder``). Returns the seconds spent on the
-    recording and the figure."""
+def write_files(prep: Prepared, result: RunResult, folder: Path) -> dict[str, float]:
+    """Write ``metrics.json``, ``scenario.toml`` (resolved), ``run.rrd`` and ``figure.png`` into
+    an existing (staging) folder. Returns the seconds spent on the recording and the figure."""
     scn = prep.scenario
     cost: dict[str, float] = {}
-    with staged_folder(out) as tmp:
-        if scn.output["record"]:
-            cost["record_s"] = recording.write_recording(result, tmp / "run.rrd", include_timing=scn.output["timing"])
-        if scn.output["figure"]:
-            t0 = time.perf_counter()
-            figure.write_figure(result, tmp / "figure.png")
-            cost["figure_s"] = time.perf_counter() - t0
-        (tmp / "scenario.toml").write_text(resolved_toml(prep), encoding="utf-8")
-        payload = {"scenario": scn.name, "seed": prep.seed, "ts": result.ts, "steps": prep.steps,
-                   "controllers": result.metrics}
-        (tmp / "metrics.json").write_text(json.dumps(payload, indent=2) + "\n")
+    if scn.output["record"]:
+        cost["record_s"] = recording.write_recording(result, folder / "run.rrd", include_timing=scn.output["timing"])
+    if scn.output["figure"]:
+        t0 = time.perf_counter()
+        figure.write_figure(result, folder / "figure.png")
+        cost["figure_s"] = time.perf_counter() - t0
+    (folder / "scenario.toml").write_text(resolved_toml(prep), encoding="utf-8")
+    payload = {"scenario": scn.name, "seed": prep.seed, "ts": result.ts, "steps": prep.steps,
+               "controllers": result.metrics}
+    (folder / "metrics.json").write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
+    return cost
+
+
+def write_outputs(prep: Prepared, result: RunResult, out: Path, force: bool = False) -> dict[str, float]:
+    """Write the run folder ``out`` all or nothing (:func:`outputs.claim`: staged, then renamed).
+    Returns the seconds spent on the recording and the figure."""
+    with outputs.claim(out, force=force, what="run folder") as claim:
+        cost = write_files(prep, result, claim.staging)
+        claim.commit()
     return cost
 
 
@@ -403,8 +374,10 @@ def resolved_toml(prep: Prepared) -> str:
     runs it again to the same metrics."""
     scn = prep.scenario
     tables: dict[str, Any] = {
-        "scenario": {"name": scn.name, "description": scn.description, "seed": prep.seed},
-        "plant": scn.plant, "sensors": scn.sensors, "timing": scn.timing, "reference": scn.reference,
+        "scenario": {"name": scn.name, "description": scn.description or None, "seed": prep.seed},
+        "plant": {**scn.plant, "mjcf": _portable_mjcf(scn)},
+        "sensors": scn.sensors, "timing": {**scn.timing, "duration": prep.steps * scn.timing["ts"]},
+        "reference": _portable_reference(scn),
         "disturbance": scn.disturbance, "output": scn.output}
     if scn.fault["drive"]:
         tables["fault"] = scn.fault
@@ -415,3 +388,20 @@ def resolved_toml(prep: Prepared) -> str:
     document["controllers"] = [{"name": c["name"], "label": c["label"], **c["params"]} for c in prep.controllers]
     comment = f"Resolved scenario {scn.name} (from {scn.path}), seed {prep.seed}, {prep.steps} steps"
     return toml_writer.dumps(document, comment)
+
+
+def _portable_mjcf(scn: Scenario) -> str:
+    """``[plant].mjcf`` as found from anywhere: a shipped file by its name, any other as an
+    absolute path."""
+    path = _mjcf_path(scn)
+    shipped = mjcf.MJCF_DIR / path.name
+    return path.name if shipped.is_file() and shipped.resolve() == path.resolve() else str(path.resolve())
+
+
+def _portable_reference(scn: Scenario) -> dict[str, Any]:
+    """``[reference]`` with a trajectory file as an absolute path (it resolved from the scenario file)."""
+    ref = dict(scn.reference)
+    if ref.get("file"):
+        name = Path(ref["file"])
+        ref["file"] = str((name if name.is_absolute() else scn.path.parent / name).resolve())
+    return ref

@@ -18,6 +18,10 @@ from scenarios import toml_writer
 from sliding_star.errors import SlidingStarError
 
 
+#: Most points of a ``points`` key.
+MAX_POINTS = 10_000
+
+
 class ScenarioError(SlidingStarError, ValueError):
     """A scenario file or value that is wrong (one line: file, key, what was expected)."""
 
@@ -120,8 +124,8 @@ class Key:
                 raise fail(f"a list of {n} numbers{unit}")
             return tuple(number(v, f"a list of {n} numbers{unit}") for v in value)
         if kind == "points":
-            if not isinstance(value, list) or len(value) < 2:
-                raise fail(f"a list of at least 2 [x, z] points{unit}")
+            if not isinstance(value, list) or not 2 <= len(value) <= MAX_POINTS:
+                raise fail(f"a list of 2 to {MAX_POINTS} [x, z] points{unit}")
             out = []
             for p in value:
                 if not isinstance(p, list) or len(p) != 2:

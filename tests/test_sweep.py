@@ -154,8 +154,8 @@ def test_bad_grid_point(case):
 CLI_BAD = {
     "bad value": (["--param", "plant.payload=-1"], "[plant].payload: -1 is out of range"),
     "bad key": (["--param", "plant.paylod=1"], "did you mean 'payload'?"),
-    "seeds": (["--seeds", "0"], "--seeds 0: expected a positive integer"),
-    "workers": (["--workers", "0"], "--workers 0: expected a positive integer"),
+    "seeds": (["--seeds", "0"], "--seeds 0: out of range [1, 10000]"),
+    "workers": (["--workers", "0"], "--workers 0: out of range [1, 256]"),
     "address without ray": (["--address", "auto"], "--address: only with --engine ray"),
     # Found by runner.prepare in a worker: the sweep stops and leaves nothing behind.
     "outside workspace": (["--param", "reference.end=[0.06,0.04],[0.3,0.0]", "--workers", "1"],

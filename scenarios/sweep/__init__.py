@@ -20,7 +20,7 @@ One module per job:
 """
 
 from scenarios.sweep.engines import BLAS_ENV, ENGINES, EngineConfig, default_workers, probe_workers
-from scenarios.sweep.execution import RECORD_MODES, default_out_dir, execute_run, run, run_folder_name
+from scenarios.sweep.execution import RECORD_MODES, execute_run, run, run_folder_name
 from scenarios.sweep.grammar import CONTROLLER_AXIS, SWEEPABLE_TABLES, Axis, parse_param, parse_value, split_values
 from scenarios.sweep.grid import Grid, Run, SweepSpec, expand
 from scenarios.sweep.outputs import csv_text, summary_table, write_outputs, write_summary_recording
@@ -28,7 +28,7 @@ from scenarios.sweep.results import TIMING_METRICS, RunOutcome, SweepResult, tab
 
 __all__ = [
     "BLAS_ENV", "CONTROLLER_AXIS", "ENGINES", "RECORD_MODES", "SWEEPABLE_TABLES", "TIMING_METRICS", "Axis",
-    "EngineConfig", "Grid", "Run", "RunOutcome", "SweepResult", "SweepSpec", "csv_text", "default_out_dir",
+    "EngineConfig", "Grid", "Run", "RunOutcome", "SweepResult", "SweepSpec", "csv_text",
     "default_workers", "execute_run", "expand", "parse_param", "parse_value", "probe_workers", "run",
     "run_folder_name", "split_values", "summary_table", "table_metrics", "write_outputs", "write_summary_recording",
 ]

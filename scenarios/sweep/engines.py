@@ -19,6 +19,7 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 import numpy  # noqa: F401  (numpy's and scipy's BLAS loaded before threadpoolctl limits them)
 import scipy.linalg  # noqa: F401
 
+from scenarios import signals
 from scenarios.schema import ScenarioError
 
 try:  # the optional extra "bench"
@@ -76,6 +77,7 @@ def worker_init() -> None:
     threadpoolctl, where installed, limits the libraries already loaded.
     """
     os.environ.update(BLAS_ENV)
+    signals.worker_signals()
     if threadpool_limits is not None:
         threadpool_limits(limits=1)
 
@@ -112,6 +114,18 @@ def _worker_environment(env: Mapping[str, str]) -> Iterator[None]:
                 os.environ[k] = v
 
 
+def _terminate(pool: ProcessPoolExecutor) -> None:
+    """End a pool's worker processes at once (SIGTERM, then SIGKILL after 2 s)."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(2.0)
+        if p.is_alive():
+            p.kill()
+            p.join(1.0)
+
+
 class PoolEngine:
     """Runs on a local :class:`~concurrent.futures.ProcessPoolExecutor` (spawn context).
 
@@ -140,6 +154,11 @@ class PoolEngine:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for f in done:
                         yield f.result()
+            except BaseException:  # an error, SIGINT or SIGTERM: the workers end now, not after their runs
+                for f in futures:
+                    f.cancel()
+                _terminate(pool)
+                raise
             finally:
                 for f in futures:
                     f.cancel()

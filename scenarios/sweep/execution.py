@@ -10,14 +10,13 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import os
-import shutil
 import socket
 import tempfile
 import time
 from pathlib import Path
 from typing import Callable
 
-from scenarios import runner
+from scenarios import outputs, runner
 from scenarios.schema import ScenarioError
 from scenarios.sweep.engines import EngineConfig, open_engine
 from scenarios.sweep.grid import Grid, Run
@@ -57,11 +56,6 @@ def execute_run(run: Run) -> RunOutcome:
     )
 
 
-def default_out_dir(grid: Grid) -> Path:
-    """``<output.dir>/<scenario>-sweep-<YYYYmmdd-HHMMSS>``."""
-    return runner.default_run_dir(dataclasses.replace(grid.base, name=f"{grid.base.name}-sweep"))
-
-
 def run_folder_name(grid: Grid, index: int) -> str:
     """Folder of run ``index`` under ``runs/`` (zero-padded, so that they sort in grid order)."""
     width = max(4, len(str(len(grid.runs) - 1)))
@@ -69,7 +63,7 @@ def run_folder_name(grid: Grid, index: int) -> str:
 
 
 def run(grid: Grid, engine: EngineConfig = EngineConfig(), *, out: Path | None = None, record: str = "none",
-        progress: Progress | None = None) -> SweepResult:
+        progress: Progress | None = None, force: bool = False, default_out: bool = False) -> SweepResult:
     """Execute every run of a grid and, with ``out``, write the sweep folder.
 
     Parameters
@@ -84,6 +78,10 @@ def run(grid: Grid, engine: EngineConfig = EngineConfig(), *, out: Path | None =
         ``summary.rrd`` with the metrics over the run index.
     progress : callable, optional
         ``progress(done, total)`` after every finished run.
+    force : bool
+        Replace ``out`` if it holds files.
+    default_out : bool
+        Without ``out``: write a new folder ``<output.dir>/<scenario>-sweep-<YYYYmmdd-HHMMSS>``.
 
     Returns
     -------
@@ -95,41 +93,34 @@ def run(grid: Grid, engine: EngineConfig = EngineConfig(), *, out: Path | None =
         On bad options, or an input error a worker found in :func:`runner.prepare` (then the
         remaining runs are cancelled and nothing is left written).
     """
-    out = _check_options(engine, out, record)
+    out = _check_options(engine, out, record, default_out)
     runs = [_for_recording(r, record == "each") for r in grid.runs]
-    stage = out.with_name(f".{out.name}.partial") if out is not None else None
-    if stage is not None:
-        shutil.rmtree(stage, ignore_errors=True)
-    try:
-        with open_engine(engine) as (eng, workers):
-            t0 = time.perf_counter()
-            outcomes = _collect(grid, eng.map(execute_run, runs), stage, progress)
-            wall = time.perf_counter() - t0
+    with contextlib.ExitStack() as stack:
+        eng, workers = stack.enter_context(open_engine(engine))
+        claim = None
+        if out is not None or default_out:  # after the engine started, before any run
+            claim = stack.enter_context(outputs.claim(out, parent=Path(grid.base.output["dir"]),
+                                                      stem=f"{grid.base.name}-sweep", force=force, what="sweep folder"))
+            out = claim.path
+        stage = claim.staging if claim is not None else None
+        t0 = time.perf_counter()
+        outcomes = _collect(grid, eng.map(execute_run, runs), stage, progress)
+        wall = time.perf_counter() - t0
         result = SweepResult(grid, outcomes, wall, engine, workers, out)
-        if stage is not None and out is not None:
-            stage.mkdir(parents=True, exist_ok=True)
+        if claim is not None and stage is not None:
             write_outputs(result, stage, summary=record == "summary")
-            if out.exists():
-                out.rmdir()
-            stage.rename(out)
-    except BaseException:
-        if stage is not None:
-            shutil.rmtree(stage, ignore_errors=True)
-        raise
+            claim.commit()
     return result
 
 
-def _check_options(engine: EngineConfig, out: Path | None, record: str) -> Path | None:
+def _check_options(engine: EngineConfig, out: Path | None, record: str, default_out: bool) -> Path | None:
     """Refuse a bad recording mode, engine or sweep folder; return the folder as a Path."""
     if record not in RECORD_MODES:
         raise ScenarioError(f"--record {record!r}: expected one of {', '.join(RECORD_MODES)}")
-    if out is None and record != "none":
+    if out is None and not default_out and record != "none":
         raise ScenarioError(f"--record {record}: needs an output folder")
     engine.check()
-    out = Path(out) if out is not None else None
-    if out is not None and out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise ScenarioError(f"{out}: sweep folder exists and is not empty; choose another --out")
-    return out
+    return Path(out) if out is not None else None
 
 
 def _collect(grid: Grid, results, stage: Path | None, progress: Progress | None) -> list[RunOutcome]:

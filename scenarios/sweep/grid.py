@@ -18,7 +18,7 @@ from typing import Any, Sequence
 
 from controllers import available as available_controllers
 from controllers import factory as controller_factory
-from scenarios import config
+from scenarios import budget, config
 from scenarios.config import Scenario
 from scenarios.schema import ScenarioError, did_you_mean
 from scenarios.sweep.grammar import CONTROLLER_AXIS, Axis, same_value, thaw, value_text
@@ -116,6 +116,7 @@ def expand(spec: SweepSpec) -> Grid:
     """
     base = config.load(spec.scenario)
     _check_spec(spec)
+    budget.check_sweep_size(math.prod(len(a.values) for a in spec.axes) * (spec.seeds or 1))
     selectable = _controller_entries(base, spec.axes)
     for axis in spec.axes:
         if axis.key.startswith("controllers."):
@@ -140,6 +141,8 @@ def expand(spec: SweepSpec) -> Grid:
         for seed in seeds:
             runs.append(Run(index=len(runs), point=i, values=values, seed=seed, scenario=scn,
                             duration=spec.duration))
+    for scn in variants:  # the work of every run, before any runs
+        budget.check_sweep(len(runs), budget.check_run(scn, spec.duration))
     return Grid(spec=spec, base=base, axes=tuple(axes), seeds=seeds, points=points,
                 variants=variants, runs=runs)
 

@@ -1,0 +1,265 @@
+"""Output folders written completely or not at all, one writer at a time.
+
+A command first *claims* its output folder (:func:`claim`), before any simulation: the
+parent folder is created, an exclusive lock is taken on ``.<name>.lock`` beside the folder
+(``fcntl.flock``: released by the kernel if the process dies), the folder is checked (absent,
+empty, or replaced with ``force``) and a staging folder ``.<name>.partial-XXXXXXXX`` unique to
+this process is made beside it. The command writes into the staging folder; :meth:`Claim.commit`
+renames it to the output folder in one ``rename`` (atomic on one file system). Leaving the
+``with`` block any other way (an error, SIGINT, SIGTERM) removes the staging folder; the lock
+file is removed in every case. So a reader sees either no folder or a complete one, and two
+commands aimed at one folder never mix: the later one is refused while the first holds the lock,
+and after it the folder is no longer empty.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+import re
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator
+
+from scenarios.schema import ScenarioError
+from sliding_star.errors import SlidingStarError
+
+#: A scenario name: letters, digits, ``.``, ``_``, ``+``, ``-``; not starting with a dot; at most 100.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_+\-][A-Za-z0-9._+\-]{0,99}")
+
+#: Candidates tried for a default folder name before giving up.
+_DEFAULT_TRIES = 1000
+
+
+class OutputError(SlidingStarError):
+    """An output folder or stream that cannot be written (a file in the way, no permission, a
+    read-only or full file system, a closed pipe): one line naming the path."""
+
+
+def os_message(exc: OSError, path: Path | str | None = None) -> str:
+    """``"PATH: reason"`` for an OS error (the path it names, else ``path``)."""
+    where = exc.filename if exc.filename is not None else path
+    reason = exc.strerror or str(exc)
+    return f"{where}: {reason}" if where is not None else reason
+
+
+def check_name(name: str, where: str) -> str:
+    """A scenario name used in folder names: a name, not a path.
+
+    Raises
+    ------
+    ScenarioError
+        If it holds ``/``, ``..``, starts with a dot or has other characters than
+        :data:`NAME_PATTERN` allows.
+    """
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or ".." in name:
+        raise ScenarioError(f"{where}: {name!r} is not a name (letters, digits, '.', '_', '+', '-'; "
+                            "no '/' or '..', not starting with '.'; at most 100 characters)")
+    return name
+
+
+def safe_name(text: str) -> str:
+    """``text`` with every character a name may not hold replaced by ``_`` (for names taken
+    from file names)."""
+    name = re.sub(r"[^A-Za-z0-9._+\-]", "_", text)[:100].lstrip(".") or "scenario"
+    return name.replace("..", "_")
+
+
+@dataclass
+class Claim:
+    """A claimed output folder: the lock held, a staging folder ready.
+
+    Attributes
+    ----------
+    path : Path
+        The output folder (absent or empty until :meth:`commit`, unless ``force``).
+    staging : Path
+        Where to write; renamed to ``path`` by :meth:`commit`.
+    force : bool
+        Replace a non-empty ``path`` on commit.
+    """
+
+    path: Path
+    staging: Path
+    force: bool = False
+    committed: bool = False
+    _lock_fd: int = field(default=-1, repr=False)
+    _lock_path: Path | None = field(default=None, repr=False)
+
+    def commit(self) -> Path:
+        """Rename the staging folder to the output folder (replacing an empty one, or with
+        ``force`` a non-empty one, which is moved aside first and then removed)."""
+        old = None
+        try:
+            if self.path.is_dir() and any(self.path.iterdir()):
+                if not self.force:
+                    raise ScenarioError(f"{self.path}: folder is no longer empty; nothing written (use --force)")
+                old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.old-", dir=self.path.parent))
+                os.rename(self.path, old / "folder")
+            os.rename(self.staging, self.path)  # an empty folder in the way is replaced
+        except OSError as exc:
+            raise OutputError(f"{self.path}: cannot write the output folder: {os_message(exc)}") from None
+        self.committed = True
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        return self.path
+
+    def release(self) -> None:
+        """Remove the staging folder if not committed; remove the lock file and drop the lock."""
+        if not self.committed:
+            shutil.rmtree(self.staging, ignore_errors=True)
+        if self._lock_fd >= 0:
+            with contextlib.suppress(OSError):
+                if self._lock_path is not None:
+                    os.unlink(self._lock_path)  # still holding the lock: nobody else has it
+            os.close(self._lock_fd)
+            self._lock_fd = -1
+
+
+def _lock(lock_path: Path) -> int | None:
+    """An exclusive lock on ``lock_path`` (the file created if needed), or None if another
+    process holds it. The lock is on the file that is at ``lock_path`` now (a file removed by
+    its previous holder meanwhile is opened again)."""
+    while True:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            return None
+        try:
+            same = os.fstat(fd).st_ino == os.stat(lock_path).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode())
+            return fd
+        os.close(fd)
+
+
+def _make_parent(parent: Path, what: str) -> list[Path]:
+    """Create the parent folder of an output folder, or raise OutputError naming it; return the
+    folders created (deepest first), to be removed again if nothing is written."""
+    created = []
+    p = parent
+    while not p.exists() and not p.is_symlink() and p != p.parent:
+        created.append(p)
+        p = p.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise OutputError(f"{parent}: cannot hold the {what}: a file is in the way") from None
+    except OSError as exc:
+        raise OutputError(f"{parent}: cannot create the folder of the {what}: {os_message(exc)}") from None
+    if not parent.is_dir():
+        raise OutputError(f"{parent}: cannot hold the {what}: not a folder")
+    return created
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove the folders (deepest first) that are still empty."""
+    for f in folders:
+        try:
+            f.rmdir()
+        except OSError:
+            return
+
+
+def _try_claim(path: Path, force: bool, what: str, default: bool) -> Claim | None:
+    """Claim ``path``; None if it is taken and ``default`` (the caller tries another name)."""
+    lock_path = path.with_name(f".{path.name}.lock")
+    try:
+        fd = _lock(lock_path)
+    except OSError as exc:
+        raise OutputError(f"{path.parent}: cannot write the {what} there: {os_message(exc)}") from None
+    if fd is None:
+        if default:
+            return None
+        raise ScenarioError(f"{path}: another command is writing this {what} now; choose another --out")
+    claim = Claim(path, path, force, _lock_fd=fd, _lock_path=lock_path)
+    try:
+        if path.exists() or path.is_symlink():
+            if not path.is_dir():
+                raise OutputError(f"{path}: cannot write the {what}: a file is in the way")
+            if any(path.iterdir()):
+                if default:
+                    claim.committed = True  # nothing staged yet
+                    claim.release()
+                    return None
+                if not force:
+                    raise ScenarioError(f"{path}: {what} exists and is not empty; choose another --out "
+                                        "(or --force to replace it)")
+        claim.staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.partial-", dir=path.parent))
+    except OSError as exc:
+        claim.committed = True
+        claim.release()
+        raise OutputError(f"{path}: cannot write the {what}: {os_message(exc)}") from None
+    except BaseException:
+        claim.committed = True
+        claim.release()
+        raise
+    return claim
+
+
+@contextlib.contextmanager
+def claim(path: Path | None = None, *, parent: Path | None = None, stem: str | None = None,
+          force: bool = False, what: str = "output folder") -> Iterator[Claim]:
+    """Claim an output folder for the ``with`` block (see the module's text).
+
+    Parameters
+    ----------
+    path : Path, optional
+        The folder (``--out``). Without it, a new folder ``parent/stem-YYYYmmdd-HHMMSS`` (then
+        ``-2``, ``-3``, ...: the first that is free and not being written).
+    parent, stem : Path, str
+        Where and how to name a default folder.
+    force : bool
+        Replace a non-empty ``path`` (on commit).
+    what : str
+        What the folder is, for messages (``"run folder"``).
+
+    Raises
+    ------
+    ScenarioError
+        The folder exists and is not empty (without ``force``), or another process writes it.
+    OutputError
+        It cannot be written: a file in the way, no permission, a read-only file system.
+    """
+    if path is not None:
+        path = Path(path)
+        if path.name in ("", ".", ".."):
+            path = path.resolve()
+    folder = path.parent if path is not None else Path(parent if parent is not None else ".")
+    created = _make_parent(folder, what)
+    try:
+        c = _claim_in(path, folder, stem, force, what)
+    except BaseException:
+        _remove_empty(created)
+        raise
+    try:
+        yield c
+    finally:
+        c.release()
+        if not c.committed:
+            _remove_empty(created)
+
+
+def _claim_in(path: Path | None, parent: Path, stem: str | None, force: bool, what: str) -> Claim:
+    """Claim ``path``, or the first free default name ``parent/stem-<time>[-n]``."""
+    if path is not None:
+        c = _try_claim(path, force, what, default=False)
+        assert c is not None  # not a default name: taken raises
+        return c
+    base = f"{stem}-{time.strftime('%Y%m%d-%H%M%S')}"
+    for n in range(1, _DEFAULT_TRIES + 1):
+        c = _try_claim(parent / (base if n == 1 else f"{base}-{n}"), False, what, default=True)
+        if c is not None:
+            return c
+    raise OutputError(f"{parent}: no free name for a new {what} ({base}-N up to N = {_DEFAULT_TRIES})")
+
+
