@@ -67,6 +67,7 @@ from controllers.delay import MAX_DELAY, DelayCompensation
 from controllers.faults import ActiveDrives
 from controllers.linearization import DEFAULT_EPSILON, difference_linearization
 from controllers.predictor import SecondOrderPredictor
+from controllers.reference_check import ReachCheck
 from controllers.registry import register
 from sliding_star.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
@@ -193,6 +194,7 @@ class GPC:
         self.drives = ActiveDrives(cfg.fault_aware)
         self.delay = DelayCompensation(cfg.delay, self._ts, self._nu)
         self._limit = np.asarray(model.geometry.force_limit, dtype=float)
+        self._reach = ReachCheck(model.geometry, "GPC")
         # u(k-1) of the incremental GPC (F = 0: at rest, gravity held), updated in place by the kernel.
         self._action = np.zeros(self._nu) if cfg.incremental else None
         self._kernel = self._compiled_step(model)
@@ -226,6 +228,7 @@ class GPC:
         w = reference.position
         if not (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.horizon, 2)):
             w = window_positions(reference, self.config.n)
+        self._reach(w, k)  # finite, and within reach of the arms: else a clear error, not 1e6 N
         age = self.delay.update(k, float(measurement.t))
         hist = self._y_hist
         self._y_hist = [y, hist[0]] if hist else [y]

@@ -153,6 +153,8 @@ class PSD:
             w1 = w[0]
         else:
             w1 = window_positions(reference, 1)[0]
+        if not np.isfinite(w1).all():
+            raise NumericalError(f"PSD: the reference w(k+1) at step {k} is not finite: {w1!r}")
         if self._kernel is not None:
             wx, wz = w1.tolist()
             u = self._kernel.step(q, wx, wz)  # None: w(k+1) out of reach (the reference raises)

@@ -70,6 +70,8 @@ def factory(name: str) -> Factory:
     ParameterError
         Unknown name (with a did-you-mean) or an unknown composition.
     """
+    if not isinstance(name, str):
+        raise ParameterError(f"controller name must be a string such as 'gpc', got {name!r}")
     base, _ = _split(name)
     if base not in _REGISTRY:
         close = difflib.get_close_matches(base, available(), n=1)

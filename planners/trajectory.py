@@ -137,12 +137,12 @@ class Trajectory:
         """Reference for a predictive controller at step k: samples k+1 ... k+N.
 
         Indices past the last sample hold the last sample (position, velocity and acceleration
-        alike); so do negative indices before the first. Only 2-D trajectories have windows.
+        alike). Only 2-D trajectories have windows.
 
         Parameters
         ----------
         k : int
-            Current step (sample index of the measurement).
+            Current step (sample index of the measurement), k >= 0.
         n : int
             Horizon N >= 1 [samples].
 
@@ -155,6 +155,8 @@ class Trajectory:
             raise ParameterError(f"window() needs a 2-D trajectory in platform coordinates (x, z), this one is {self.dim}-D")
         if int(n) != n or n < 1:
             raise ParameterError(f"window horizon N must be an integer >= 1, got {n!r}")
+        if int(k) != k or k < 0:
+            raise ParameterError(f"window step k must be an integer >= 0, got {k!r}")
         idx = np.clip(np.arange(int(k) + 1, int(k) + 1 + int(n)), 0, len(self) - 1)
         return ReferenceWindow(
             position=self.position[idx].copy(),

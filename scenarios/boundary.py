@@ -22,6 +22,7 @@ import math
 import os
 import sys
 import traceback
+import warnings
 from typing import Callable
 
 from scenarios import config
@@ -90,8 +91,26 @@ def check_flags(args: argparse.Namespace) -> None:
             raise ScenarioError(f"{flag} {value:g}: out of range {left}{lo:g}, {hi:g}] ({what})")
 
 
+#: Most warnings printed after a command (one line each; the rest counted).
+MAX_WARNINGS = 2
+
+
 def guarded(func: Callable[[argparse.Namespace], int], args: argparse.Namespace, prog: str = "sliding-star") -> int:
     """Run a command; map every foreseeable error to one line on stderr and its exit status.
+    Warnings (MuJoCo's among them) are recorded and printed afterwards, one line each."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        code = _guarded(func, args, prog)
+    texts = list(dict.fromkeys(f"warning: {w.category.__name__}: {w.message}" for w in caught))
+    for text in texts[:MAX_WARNINGS]:
+        _say(prog, text)
+    if len(texts) > MAX_WARNINGS:
+        _say(prog, f"and {len(texts) - MAX_WARNINGS} more warning(s)")
+    return code
+
+
+def _guarded(func: Callable[[argparse.Namespace], int], args: argparse.Namespace, prog: str) -> int:
+    """``guarded`` without the warnings.
 
     Long: one ``except`` clause per error class, in the order of precedence, reads best as one block.
     """
@@ -101,10 +120,10 @@ def guarded(func: Callable[[argparse.Namespace], int], args: argparse.Namespace,
         sys.stdout.flush()  # a full or closed stdout fails here, not at exit
         return code
     except Interrupted as exc:
-        _say(prog, f"stopped by {exc}; nothing of this command was written (staging removed)")
+        _say(prog, f"stopped by {exc}; nothing written")
         return exc.exit_status
     except KeyboardInterrupt:
-        _say(prog, "stopped by SIGINT; nothing of this command was written (staging removed)")
+        _say(prog, "stopped by SIGINT; nothing written")
         return 130
     except OutputError as exc:
         _say(prog, str(exc))

@@ -3,7 +3,7 @@
 A command first *claims* its output folder (:func:`claim`), before any simulation: the
 parent folder is created, an exclusive lock is taken on ``.<name>.lock`` beside the folder
 (``fcntl.flock``: released by the kernel if the process dies), the folder is checked (absent,
-empty, or replaced with ``force``) and a staging folder ``.<name>.partial-XXXXXXXX`` unique to
+empty, or replaced with ``force``) and a staging folder ``.<name>.partial-<pid>-XXXXXXXX`` unique to
 this process is made beside it. The command writes into the staging folder; :meth:`Claim.commit`
 renames it to the output folder in one ``rename`` (atomic on one file system). Leaving the
 ``with`` block any other way (an error, SIGINT, SIGTERM) removes the staging folder; the lock
@@ -170,6 +170,26 @@ def _remove_empty(folders: list[Path]) -> None:
             return
 
 
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _remove_stale_staging(path: Path) -> None:
+    """Remove staging folders of ``path`` left by processes that were killed (SIGKILL) while
+    writing it (the lock on ``path`` is held, so no live process writes them)."""
+    pattern = re.compile(rf"\.{re.escape(path.name)}\.partial-(\d+)-[^/]+")
+    for p in path.parent.iterdir():
+        m = pattern.fullmatch(p.name)
+        if m and int(m.group(1)) != os.getpid() and not _pid_alive(int(m.group(1))):
+            shutil.rmtree(p, ignore_errors=True)
+
+
 def _try_claim(path: Path, force: bool, what: str, default: bool) -> Claim | None:
     """Claim ``path``; None if it is taken and ``default`` (the caller tries another name)."""
     lock_path = path.with_name(f".{path.name}.lock")
@@ -194,7 +214,8 @@ def _try_claim(path: Path, force: bool, what: str, default: bool) -> Claim | Non
                 if not force:
                     raise ScenarioError(f"{path}: {what} exists and is not empty; choose another --out "
                                         "(or --force to replace it)")
-        claim.staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.partial-", dir=path.parent))
+        _remove_stale_staging(path)
+        claim.staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.partial-{os.getpid()}-", dir=path.parent))
     except OSError as exc:
         claim.committed = True
         claim.release()

@@ -346,6 +346,11 @@ def check_workspace(geom: Geometry, y: np.ndarray, what: str = "target") -> None
         )
 
 
+#: Largest arm-length residual [m] of forward kinematics from three drive positions that still
+#: counts as one platform position (calibration errors of the arms stay well below it).
+FK_MISS_LIMIT = 0.05
+
+
 def forward_kinematics(geom: Geometry, q: np.ndarray, tol: float = 1e-13, max_iter: int = 20) -> np.ndarray:
     """Platform position from three (redundant) drive positions.
 
@@ -368,6 +373,8 @@ def forward_kinematics(geom: Geometry, q: np.ndarray, tol: float = 1e-13, max_it
     ------
     NumericalError
         If the drive positions are not finite or the iteration does not converge.
+    WorkspaceError
+        If no platform position fits the three drive positions within ``FK_MISS_LIMIT``.
     """
     q = np.asarray(q, dtype=float)
     if q.shape != (3,) or not np.all(np.isfinite(q)):
@@ -385,9 +392,14 @@ def forward_kinematics(geom: Geometry, q: np.ndarray, tol: float = 1e-13, max_it
         step = np.linalg.solve(jac.T @ jac, -(jac.T @ r))
         y = y + step
         if np.linalg.norm(step) < tol:
-            return y
+            break
     if not np.all(np.isfinite(y)):
         raise NumericalError(f"forward kinematics did not converge for drive positions {q}")
+    d = y[None, :] - c
+    miss = float(np.max(np.abs(np.sqrt(np.einsum("ij,ij->i", d, d)) - geom.length)))
+    if miss > FK_MISS_LIMIT:  # no platform position closes all three loops: impossible drive positions
+        raise WorkspaceError(f"drive positions {q} m are impossible together: the arms miss the nearest platform "
+                             f"position by up to {miss * 1e3:.1f} mm")
     return y
 
 

@@ -20,6 +20,7 @@ middle of the gap, so a plant reset to a platform position starts centred.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +28,20 @@ import mujoco
 import numpy as np
 
 from sliding_star.errors import ModelError
+
+
+class MuJoCoWarning(UserWarning):
+    """A warning of the MuJoCo engine (an unstable simulation, a full buffer), as a Python warning."""
+
+
+def _mujoco_warning(text: str) -> None:
+    warnings.warn(f"MuJoCo: {text}", MuJoCoWarning, stacklevel=2)
+
+
+# MuJoCo's warnings become Python warnings (reported by the caller, filtered or recorded like any
+# other) instead of lines on stderr and a MUJOCO_LOG.TXT in the working directory. MuJoCo keeps
+# one warning handler per process; this module installs it once, when first imported.
+mujoco.set_mju_user_warning(_mujoco_warning)
 
 #: Folder of the shipped MJCF files (``mjcf/`` beside the packages, in a checkout and installed).
 MJCF_DIR = Path(__file__).resolve().parent.parent / "mjcf"

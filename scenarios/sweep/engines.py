@@ -154,14 +154,9 @@ class PoolEngine:
                     done, pending = wait(pending, return_when=FIRST_COMPLETED)
                     for f in done:
                         yield f.result()
-            except BaseException:  # an error, SIGINT or SIGTERM: the workers end now, not after their runs
-                for f in futures:
-                    f.cancel()
-                _terminate(pool)
+            except BaseException:  # an error, SIGINT, SIGTERM or closed early: the workers end now
+                _terminate(pool)  # (the pool then fails every pending run; none is cancelled before)
                 raise
-            finally:
-                for f in futures:
-                    f.cancel()
 
 
 class RayEngine:

@@ -1,0 +1,58 @@
+"""A cheap per-step check of a reference window for predictive controllers: finite, and every
+sample that enters the window within reach of all three arms.
+
+An arm of length L_i on a guide through p0_i along e_i reaches a point y only if the distance
+of y from the guide's line, |(y - p0_i) x e_i|, is at most L_i. The check costs a few
+microseconds: the whole window's finiteness, and the reach of its first and last samples (in a
+window that slides by one sample per step every sample is the last one once).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sliding_star.errors import NumericalError, WorkspaceError
+from sliding_star.kinematics import Geometry
+
+
+class ReachCheck:
+    """Check reference windows against the reach of one geometry's arms.
+
+    Parameters
+    ----------
+    geometry : Geometry
+        The nominal geometry (guide points p0 (3, 2), directions e (3, 2), arm lengths (3,) [m]).
+    who : str
+        The controller, for messages.
+    """
+
+    def __init__(self, geometry: Geometry, who: str) -> None:
+        p0, e, length = (np.asarray(a, dtype=float) for a in (geometry.p0, geometry.e, geometry.length))
+        self._legs = tuple(zip(p0[:, 0].tolist(), p0[:, 1].tolist(), e[:, 0].tolist(), e[:, 1].tolist(),
+                               length.tolist()))
+        self.who = who
+
+    def reachable(self, x: float, z: float) -> bool:
+        """Whether every arm reaches the point (x, z) [m] from some position on its guide."""
+        for px, pz, ex, ez, length in self._legs:
+            if abs((x - px) * ez - (z - pz) * ex) > length:
+                return False
+        return True
+
+    def __call__(self, w: np.ndarray, k: int) -> None:
+        """Raise unless the window positions ``w`` (N, 2) [m] at step ``k`` are finite and their
+        first and last samples are within reach.
+
+        Raises
+        ------
+        NumericalError
+            A non-finite sample.
+        WorkspaceError
+            A sample out of reach of an arm.
+        """
+        if not np.isfinite(w).all():
+            raise NumericalError(f"{self.who}: the reference window at step {k} holds non-finite positions")
+        for x, z in (w[0].tolist(), w[-1].tolist()):
+            if not self.reachable(x, z):
+                raise WorkspaceError(f"{self.who}: reference ({x:.4f}, {z:.4f}) m at step {k} is outside the "
+                                     "workspace: an arm cannot reach it")
