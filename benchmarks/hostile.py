@@ -14,7 +14,6 @@ import argparse
 import collections
 import json
 import os
-import resource
 import signal
 import subprocess
 import sys
@@ -54,7 +53,7 @@ def _one_error(proc: subprocess.CompletedProcess, code: int) -> list[str]:
 
 
 def stream_cases(tmp: Path) -> list[Outcome]:
-    """Closed and full output streams, an ASCII terminal, a file size limit."""
+    """Closed and full output streams, an ASCII terminal, a full file system."""
     scn = tmp / "s.toml"
     scn.write_text(SLOW_TOML.replace("duration = 2.0", "duration = 0.1"))
     out: list[Outcome] = []
@@ -76,16 +75,26 @@ def stream_cases(tmp: Path) -> list[Outcome]:
                           env=_env(PYTHONIOENCODING="ascii", LANG="C", LC_ALL="C"), cwd=tmp)
     out.append(_judge("streams", "ASCII terminal", t0, _one_error(proc, 0)))
 
-    def small_files() -> None:
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
-    t0 = time.perf_counter()
-    proc = subprocess.run(EXE + ["run", str(scn), "--out", str(tmp / "fsize"), "--quiet"], capture_output=True,
-                          text=True, env=_env(), cwd=tmp, preexec_fn=small_files)
-    left = [p.name for p in tmp.iterdir() if p.name.startswith((".fsize", "fsize"))]
-    problems = _one_error(proc, 3) + ([f"left {left}"] if left else [])
-    out.append(_judge("streams", "disk full (file size limit 20 kB)", t0, problems))
+    out.append(disk_full_case(tmp, scn))
     return out
+
+
+def disk_full_case(tmp: Path, scn: Path) -> Outcome:
+    """A run into a full file system (a 64 kB tmpfs, mounted where this process may mount)."""
+    t0 = time.perf_counter()
+    mnt = tmp / "tiny"
+    mnt.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True)
+    if mounted.returncode != 0:
+        return _judge("streams", "disk full (not run: cannot mount a small tmpfs here)", t0, [])
+    try:
+        proc = subprocess.run(EXE + ["run", str(scn), "--out", str(mnt / "r"), "--quiet"], capture_output=True,
+                              text=True, env=_env(), cwd=tmp)
+        left = sorted(p.name for p in mnt.iterdir())
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
+    problems = _one_error(proc, 3) + ([f"left {left}"] if left else [])
+    return _judge("streams", "disk full (64 kB tmpfs)", t0, problems)
 
 
 def _alive(pids: list[int]) -> list[int]:

@@ -104,7 +104,8 @@ def _path_length(ref: dict[str, Any]) -> float:
 
 
 def reference_duration(ref: dict[str, Any]) -> float:
-    """An upper estimate of the duration of the planned reference, one repeat [s].
+    """An estimate of the duration of the planned reference, one repeat [s] (within a factor 2
+    for the shipped scenarios).
 
     A kinematic design within speed and acceleration limits takes about l / v_max plus the time
     to reach the speed (21); the other planners state their time.

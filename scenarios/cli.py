@@ -67,6 +67,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def _run_into(args: argparse.Namespace, scn: config.Scenario, prep: runner.Prepared, claim: outputs.Claim) -> int:
     """Run a prepared scenario, write it into the claimed folder and print the table."""
     out = claim.path
+    claim.require_space(runner.output_bytes(prep))
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
          f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)")
     bar = ProgressBar(not args.quiet)

@@ -108,6 +108,23 @@ class Claim:
             shutil.rmtree(old, ignore_errors=True)
         return self.path
 
+    def require_space(self, nbytes: int) -> None:
+        """Refuse to start when the file system of the folder has less than ``nbytes`` free.
+
+        Raises
+        ------
+        OutputError
+            Naming the folder, the free space and the space needed.
+        """
+        try:
+            st = os.statvfs(self.staging)
+        except OSError as exc:
+            raise OutputError(f"{self.path}: cannot check the free space: {os_message(exc)}") from None
+        free = st.f_bavail * st.f_frsize
+        if free < nbytes:
+            raise OutputError(f"{self.path.parent}: {free / 1e6:.2f} MB free on its file system; the outputs need about "
+                              f"{nbytes / 1e6:.2f} MB")
+
     def release(self) -> None:
         """Remove the staging folder if not committed; remove the lock file and drop the lock."""
         if not self.committed:

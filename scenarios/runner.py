@@ -348,7 +348,10 @@ def write_files(prep: Prepared, result: RunResult, folder: Path) -> dict[str, fl
     scn = prep.scenario
     cost: dict[str, float] = {}
     if scn.output["record"]:
-        cost["record_s"] = recording.write_recording(result, folder / "run.rrd", include_timing=scn.output["timing"])
+        try:
+            cost["record_s"] = recording.write_recording(result, folder / "run.rrd", include_timing=scn.output["timing"])
+        except RuntimeError as exc:  # the recording's file writer failed (a full disk, a file size limit)
+            raise outputs.OutputError(f"{folder.parent}: run.rrd could not be written: {exc}") from None
     if scn.output["figure"]:
         t0 = time.perf_counter()
         figure.write_figure(result, folder / "figure.png")
@@ -360,10 +363,21 @@ def write_files(prep: Prepared, result: RunResult, folder: Path) -> dict[str, fl
     return cost
 
 
+#: Bytes of a run folder: a fixed part (figure, static recording) and per logged step [B].
+OUTPUT_BYTES_FIXED, OUTPUT_BYTES_PER_STEP = 1_000_000, 1_500
+
+
+def output_bytes(prep: Prepared) -> int:
+    """An estimate (generous by about 1.5) of the bytes a run folder will take."""
+    per_step = OUTPUT_BYTES_PER_STEP if prep.scenario.output["record"] else 200
+    return OUTPUT_BYTES_FIXED + per_step * prep.steps * len(prep.controllers)
+
+
 def write_outputs(prep: Prepared, result: RunResult, out: Path, force: bool = False) -> dict[str, float]:
     """Write the run folder ``out`` all or nothing (:func:`outputs.claim`: staged, then renamed).
     Returns the seconds spent on the recording and the figure."""
     with outputs.claim(out, force=force, what="run folder") as claim:
+        claim.require_space(output_bytes(prep))
         cost = write_files(prep, result, claim.staging)
         claim.commit()
     return cost
