@@ -1,7 +1,8 @@
 """The ``sliding-star`` command: run, sweep, list, plan and replay scenarios.
 
 Exit status: 0 success; 1 a run stopped on a numerical failure (outputs kept); 2 bad input
-(one line on stderr naming the file and key; nothing written).
+(one line on stderr naming the file and key; nothing written); 3 the system refused; 4 a bug;
+130/143 SIGINT/SIGTERM (see ``scenarios.boundary`` and docs/reliability.md).
 """
 
 from __future__ import annotations
