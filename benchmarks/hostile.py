@@ -123,12 +123,28 @@ def _descendants(pid: int) -> list[int]:
     return out
 
 
+def _wait_for_handler(pid: int, timeout_s: float = 120.0) -> None:
+    """Wait until the process catches SIGTERM (its command started; before, Python is still
+    importing and a signal has its default action)."""
+    t_end = time.monotonic() + timeout_s
+    while time.monotonic() < t_end:
+        try:
+            text = Path(f"/proc/{pid}/status").read_text()
+        except OSError:
+            return
+        caught = int(next(ln.split()[1] for ln in text.splitlines() if ln.startswith("SigCgt:")), 16)
+        if caught >> (signal.SIGTERM - 1) & 1:
+            return
+        time.sleep(0.05)
+
+
 def signal_case(name: str, cmd: list[str], cwd: Path, wait_s: float, sig: int = signal.SIGTERM) -> tuple[Outcome, dict]:
-    """Start a command, send ``sig`` after ``wait_s``, and report its exit status, what is left in
+    """Start a command, send ``sig`` ``wait_s`` after it started its work, and report its exit status, what is left in
     ``cwd`` and the processes left 5 s later."""
     t0 = time.perf_counter()
     before = {p.name for p in cwd.iterdir()}
     p = subprocess.Popen(EXE + cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env(), cwd=cwd)
+    _wait_for_handler(p.pid)
     time.sleep(wait_s)
     kids = _descendants(p.pid)
     p.send_signal(sig)
@@ -151,12 +167,12 @@ def signal_cases(tmp: Path) -> tuple[list[Outcome], list[dict]]:
     (tmp / "s.toml").write_text(SLOW_TOML)
     ok = subprocess.run(EXE + ["run", "s.toml", "--out", "done", "--quiet"], cwd=tmp, env=_env(), capture_output=True)
     assert ok.returncode == 0, ok.stderr
-    rows = [("SIGTERM run", ["run", "s.toml", "--out", "r"], 3.0, signal.SIGTERM),
-            ("SIGINT run", ["run", "s.toml", "--out", "r"], 3.0, signal.SIGINT),
-            ("SIGTERM plan", ["plan", "range_space_planning", "--out", "p"], 2.5, signal.SIGTERM),
-            ("SIGTERM sweep, 2 workers", ["sweep", "s.toml", "--seeds", "6", "--workers", "2", "--out", "sw"], 6.0,
+    rows = [("SIGTERM run", ["run", "s.toml", "--out", "r"], 1.5, signal.SIGTERM),
+            ("SIGINT run", ["run", "s.toml", "--out", "r"], 1.5, signal.SIGINT),
+            ("SIGTERM plan", ["plan", "range_space_planning", "--out", "p"], 1.0, signal.SIGTERM),
+            ("SIGTERM sweep, 2 workers", ["sweep", "s.toml", "--seeds", "6", "--workers", "2", "--out", "sw"], 5.0,
              signal.SIGTERM),
-            ("SIGTERM replay --web", ["replay", "done", "--web"], 5.0, signal.SIGTERM)]
+            ("SIGTERM replay --web", ["replay", "done", "--web"], 3.0, signal.SIGTERM)]
     outs, facts = [], []
     for name, cmd, wait_s, sig in rows:
         o, f = signal_case(name, cmd, tmp, wait_s, sig)

@@ -5,13 +5,13 @@ resolved scenario's round trip and MuJoCo's warnings."""
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
 import sys
 import time
 import warnings
-from pathlib import Path
 
 import mujoco
 import pytest
@@ -21,6 +21,7 @@ from scenarios import boundary, budget, cli, config, outputs, references, runner
 from scenarios.schema import ScenarioError
 from scenarios.sweep import TIMING_METRICS, engines
 from sliding_star.mjcf import MuJoCoWarning
+from sliding_star.model import RobotModel
 
 CLI_CASES = hostile_cases.cli_cases()
 API_CASES = hostile_cases.api_cases()
@@ -72,7 +73,6 @@ def test_reference_duration_estimate_is_an_upper_bound(name):
 
 
 def _nominal():
-    from sliding_star.model import RobotModel  # noqa: PLC0415 - kept local to this helper's single use
     return RobotModel.from_mjcf()
 
 
@@ -203,7 +203,6 @@ def test_sigterm_raises_interrupted_in_the_block():
 
 
 def test_pool_workers_end_when_the_sweep_is_left_early():
-    import multiprocessing  # noqa: PLC0415 - only this test counts the children
     results = engines.PoolEngine(2).map(time.sleep, [0.0, 60.0, 60.0])
     assert next(results) is None
     results.close()  # as on an error, SIGINT or SIGTERM in the parent
