@@ -165,11 +165,13 @@ def signal_case(name: str, cmd: list[str], cwd: Path, wait_s: float, sig: int = 
 def signal_cases(tmp: Path) -> tuple[list[Outcome], list[dict]]:
     """SIGTERM during a run, a plan, a sweep on 2 workers and ``replay --web``; SIGINT during a run."""
     (tmp / "s.toml").write_text(SLOW_TOML)
+    (tmp / "long.toml").write_text(SLOW_TOML.replace("duration = 2.0", "duration = 60.0"))
+    (tmp / "plan.toml").write_text(SLOW_TOML.replace("duration = 2.0", "duration = 3000.0"))
     ok = subprocess.run(EXE + ["run", "s.toml", "--out", "done", "--quiet"], cwd=tmp, env=_env(), capture_output=True)
     assert ok.returncode == 0, ok.stderr
-    rows = [("SIGTERM run", ["run", "s.toml", "--out", "r"], 1.5, signal.SIGTERM),
-            ("SIGINT run", ["run", "s.toml", "--out", "r"], 1.5, signal.SIGINT),
-            ("SIGTERM plan", ["plan", "range_space_planning", "--out", "p"], 1.0, signal.SIGTERM),
+    rows = [("SIGTERM run", ["run", "long.toml", "--out", "r"], 2.0, signal.SIGTERM),
+            ("SIGINT run", ["run", "long.toml", "--out", "r"], 2.0, signal.SIGINT),
+            ("SIGTERM plan", ["plan", "plan.toml", "--out", "p"], 1.0, signal.SIGTERM),
             ("SIGTERM sweep, 2 workers", ["sweep", "s.toml", "--seeds", "6", "--workers", "2", "--out", "sw"], 5.0,
              signal.SIGTERM),
             ("SIGTERM replay --web", ["replay", "done", "--web"], 3.0, signal.SIGTERM)]
