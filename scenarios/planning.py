@@ -40,11 +40,11 @@ def plan(scn: Scenario, out: Path | None = None, force: bool = False) -> PlanOut
         Replace ``out`` if it holds files.
     """
     budget.check_reference(scn)
-    plant_model, nominal = runner.build_models(scn)
     ts = scn.timing["ts"]
-    traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
     with outputs.claim(out, parent=Path(scn.output["dir"]), stem=f"{scn.name}-plan", force=force,
-                       what="plan folder") as claim:
+                       what="plan folder") as claim:  # before the design: a bad --out is found at once
+        plant_model, nominal = runner.build_models(scn)
+        traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
         tmp = claim.staging
         traj.save(tmp / "trajectory.csv")
         traj.save(tmp / "trajectory.npz")

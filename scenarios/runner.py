@@ -93,7 +93,7 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
     seed : int, optional
         Random seed, overriding the scenario's.
     """
-    budget.check_run(scn, duration)
+    budget.check_run(scn, duration, 1 if only else None)  # exactly again below, once planned
     plant_model, nominal = build_models(scn)
     trajectory = references.build(scn.reference, nominal, scn.timing["ts"], scn.where("reference"),
                                   base=scn.path.parent)
