@@ -3,11 +3,13 @@ sample that enters the window within reach of all three arms.
 
 An arm of length L_i on a guide through p0_i along e_i reaches a point y only if the distance
 of y from the guide's line, |(y - p0_i) x e_i|, is at most L_i. The check costs a few
-microseconds: the whole window's finiteness, and the reach of its first and last samples (in a
-window that slides by one sample per step every sample is the last one once).
+microsecond: the whole window at the first call, then only the sample that enters it, the last
+(in a window that slides by one sample per step every sample is the last one once).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -31,6 +33,7 @@ class ReachCheck:
         self._legs = tuple(zip(p0[:, 0].tolist(), p0[:, 1].tolist(), e[:, 0].tolist(), e[:, 1].tolist(),
                                length.tolist()))
         self.who = who
+        self._seen = False
 
     def reachable(self, x: float, z: float) -> bool:
         """Whether every arm reaches the point (x, z) [m] from some position on its guide."""
@@ -40,8 +43,8 @@ class ReachCheck:
         return True
 
     def __call__(self, w: np.ndarray, k: int) -> None:
-        """Raise unless the window positions ``w`` (N, 2) [m] at step ``k`` are finite and their
-        first and last samples are within reach.
+        """Raise unless the window positions ``w`` (N, 2) [m] at step ``k`` are finite and within
+        reach: the whole window at the first call, then the sample entering it (the last).
 
         Raises
         ------
@@ -50,9 +53,13 @@ class ReachCheck:
         WorkspaceError
             A sample out of reach of an arm.
         """
-        if not np.isfinite(w).all():
-            raise NumericalError(f"{self.who}: the reference window at step {k} holds non-finite positions")
-        for x, z in (w[0].tolist(), w[-1].tolist()):
+        x, z = w[-1].tolist()
+        if self._seen and math.isfinite(x + z) and self.reachable(x, z):
+            return
+        for x, z in w.tolist():
+            if not math.isfinite(x + z):
+                raise NumericalError(f"{self.who}: the reference window at step {k} holds non-finite positions")
             if not self.reachable(x, z):
                 raise WorkspaceError(f"{self.who}: reference ({x:.4f}, {z:.4f}) m at step {k} is outside the "
                                      "workspace: an arm cannot reach it")
+        self._seen = True
