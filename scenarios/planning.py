@@ -9,14 +9,13 @@ design, else the inverse dynamics (5)-(6) of the nominal model along the referen
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from planners import effort, inverse_dynamics
-from scenarios import recording, references, runner
+from scenarios import budget, outputs, recording, references, runner
 from scenarios.config import Scenario
 from scenarios.plan_figure import write_plan_figure
 from sliding_star.kinematics import Geometry
@@ -31,7 +30,7 @@ class PlanOutput:
     summary: str
 
 
-def plan(scn: Scenario, out: Path | None = None) -> PlanOutput:
+def plan(scn: Scenario, out: Path | None = None, force: bool = False) -> PlanOutput:
     """Build the scenario's reference and write it into a new folder.
 
     Parameters
@@ -39,20 +38,24 @@ def plan(scn: Scenario, out: Path | None = None) -> PlanOutput:
     scn : Scenario
     out : Path, optional
         Output folder (default ``<output.dir>/<scenario>-plan-<time>``); must not hold files.
+    force : bool
+        Replace ``out`` if it holds files.
     """
-    plant_model, nominal = runner.build_models(scn)
+    budget.check_reference(scn)
     ts = scn.timing["ts"]
-    traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
-    if out is None:
-        out = Path(scn.output["dir"]) / f"{scn.name}-plan-{time.strftime('%Y%m%d-%H%M%S')}"
-    drive_force = traj.drive_force if traj.drive_force is not None else inverse_dynamics(nominal, traj)[1]
-    geometry = Geometry.from_model(plant_model)
-    title = f"{scn.name} — planned reference ({scn.reference['planner']}), Ts = {ts * 1e3:g} ms"
-    with runner.staged_folder(out) as tmp:
+    with outputs.claim(out, parent=Path(scn.output["dir"]), stem=f"{scn.name}-plan", force=force,
+                       what="plan folder") as claim:  # before the design: a bad --out is found at once
+        plant_model, nominal = runner.build_models(scn)
+        traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
+        drive_force = traj.drive_force if traj.drive_force is not None else inverse_dynamics(nominal, traj)[1]
+        geometry = Geometry.from_model(plant_model)
+        title = f"{scn.name} — planned reference ({scn.reference['planner']}), Ts = {ts * 1e3:g} ms"
+        tmp = claim.staging
         traj.save(tmp / "trajectory.csv")
         traj.save(tmp / "trajectory.npz")
         write_plan_figure(traj, drive_force, geometry.force_limit, title, tmp / "plan.png")
         recording.write_plan_recording(f"{scn.name}-plan", scn.seed, traj, drive_force, geometry, tmp / "plan.rrd")
+        out = claim.commit()
     speed = np.linalg.norm(traj.velocity, axis=1)
     acc = np.linalg.norm(traj.acceleration, axis=1)
     summary = (f"{len(traj)} samples, {traj.duration:.3f} s, peak speed {speed.max():.3f} m/s, "

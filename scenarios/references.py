@@ -181,11 +181,11 @@ PLANNERS: dict[str, Planner] = {
         ), _test_trajectory),
         Planner("curve_based", "Dynamic curve-based design (25)-(26): GPC on the nominal model reaches `end` at "
                 "`t_final`, only the last k outputs penalised, the horizon shrinking.", (
-            Key("start", "vec2", (-0.06, -0.05), "m", "Start point (at rest)."),
-            Key("end", "vec2", (0.07, 0.06), "m", "End point."),
+            Key("start", "vec2", (-0.06, -0.05), "m", "Start point (at rest).", lo=-1.0, hi=1.0),
+            Key("end", "vec2", (0.07, 0.06), "m", "End point.", lo=-1.0, hi=1.0),
             Key("t_final", "float", 1.0, "s", "Time T of the motion.", lo=0.0, positive=True, hi=60.0),
-            Key("qy", "float", 1e6, "1/m", "Square-root penalization of the last k outputs.", lo=0.0, positive=True),
-            Key("qu", "float", 1.0, "1/N", "Square-root penalization of the forces.", lo=0.0, positive=True),
+            Key("qy", "float", 1e6, "1/m", "Square-root penalization of the last k outputs.", lo=0.0, positive=True, hi=1e12),
+            Key("qu", "float", 1.0, "1/N", "Square-root penalization of the forces.", lo=0.0, positive=True, hi=1e6),
             Key("k", "int", 2, "", "Model order: number of penalised outputs at the end.", lo=1, hi=10),
             _DESIGN_GRID,
         ), _curve_based),
@@ -194,8 +194,8 @@ PLANNERS: dict[str, Planner] = {
             Key("start", "vec2", None, "m", "Start point (at rest); default the centre of the corridor's first box."),
         ) + _CORRIDOR_KEYS + (
             Key("n", "int", 25, "", "Prediction horizon N [design periods].", lo=1, hi=500),
-            Key("qy", "float", 1e3, "1/m", "Base square-root penalization of the bounds.", lo=0.0, positive=True),
-            Key("qu", "float", 1.0, "1/N", "Square-root penalization of the forces.", lo=0.0, positive=True),
+            Key("qy", "float", 1e3, "1/m", "Base square-root penalization of the bounds.", lo=0.0, positive=True, hi=1e12),
+            Key("qu", "float", 1.0, "1/N", "Square-root penalization of the forces.", lo=0.0, positive=True, hi=1e6),
             Key("gain", "float", 1.0, "", "How much more a changing bound weighs.", lo=0.0, hi=100.0),
             Key("auto_qy", "bool", True, "", "Where `qy` would leave the corridor, use the smallest larger qy (doubling) "
                 "that keeps it inside within the drive limits; false: stop with an error naming that qy."),
@@ -205,20 +205,20 @@ PLANNERS: dict[str, Planner] = {
                 "reference, kinematically timed (or the middle of a table's bounds), with the bounds r_a, r_b "
                 "carried in every reference window.", _CORRIDOR_KEYS, _corridor_reference),
         Planner("point_to_point", "Kinematic design (20)-(24) along a straight line, rest to rest.", (
-            Key("start", "vec2", (0.0, 0.0), "m", "Start point (x, z)."),
-            Key("end", "vec2", (0.05, 0.05), "m", "End point (x, z)."),
+            Key("start", "vec2", (0.0, 0.0), "m", "Start point (x, z).", lo=-1.0, hi=1.0),
+            Key("end", "vec2", (0.05, 0.05), "m", "End point (x, z).", lo=-1.0, hi=1.0),
         ) + _LIMITS, _point_to_point),
         Planner("path", "Kinematic design (20)-(24) along a circle, a figure-eight or a polyline, rest to rest.", (
             Key("shape", "str", "circle", "", "Path shape.", choices=("circle", "lemniscate", "polyline")),
-            Key("center", "vec2", (0.0, 0.0), "m", "Centre of the circle or the figure-eight."),
+            Key("center", "vec2", (0.0, 0.0), "m", "Centre of the circle or the figure-eight.", lo=-1.0, hi=1.0),
             Key("radius", "float", 0.05, "m", "Circle radius.", lo=0.0, positive=True, hi=0.2),
             Key("a", "float", 0.08, "m", "Figure-eight half width.", lo=0.0, positive=True, hi=0.2),
             Key("b", "float", 0.05, "m", "Figure-eight half height.", lo=0.0, positive=True, hi=0.2),
-            Key("points", "points", None, "m", "Polyline corner points [[x, z], ...]."),
+            Key("points", "points", None, "m", "Polyline corner points [[x, z], ...].", lo=-1.0, hi=1.0),
             Key("blend_radius", "float", 0.0, "m", "Polyline corner blend radius.", lo=0.0, hi=0.1),
         ) + _LIMITS, _path),
         Planner("hold", "Hold one position (for example against gravity).", (
-            Key("position", "vec2", (0.0, 0.0), "m", "Position held (x, z)."),
+            Key("position", "vec2", (0.0, 0.0), "m", "Position held (x, z).", lo=-1.0, hi=1.0),
             Key("duration", "float", 2.0, "s", "How long.", lo=0.0, positive=True, hi=3600.0),
         ), _hold),
         Planner("file", "A trajectory saved by `sliding-star plan` or `Trajectory.save` (CSV or NPZ).", (
