@@ -308,7 +308,7 @@ def _flag_cases() -> list[CliCase]:
         (["sweep", "--duration", "0"], "--duration"), (["plan", "--bogus"], "bogus"),
     ]
     cases = [CliCase("flags", " ".join(a), [a[0], "{tmp}/s.toml", *a[1:]], f, needle=nd) for a, nd in rows]
-    cases += [CliCase("flags", "no command", [], needle="command"),
+    cases += [CliCase("flags", "unknown global flag", ["--frobnicate"], needle="frobnicate"),
               CliCase("flags", "unknown command", ["fly"], needle="fly"),
               CliCase("flags", "unknown shipped scenario", ["run", "paper_experimnt"], needle="did you mean"),
               CliCase("flags", "replay missing", ["replay", "{tmp}/none"], needle="no recording")]

@@ -155,7 +155,8 @@ _CORRIDOR_KEYS = (
         "the lower bound r_a; 0: `half_width`.", lo=0.0, hi=0.1),
     Key("width_upper", "vec2", (0.0, 0.0), "m", "Shapes and polyline: distance (x, z) from the centre line up to "
         "the upper bound r_b; 0: `half_width`.", lo=0.0, hi=0.1),
-    Key("points", "points", None, "m", "corridor = \"polyline\": corner points [[x, z], ...] of the centre line."),
+    Key("points", "points", None, "m", "corridor = \"polyline\": corner points [[x, z], ...] of the centre line.",
+        lo=-1.0, hi=1.0),
     Key("blend_radius", "float", 0.0, "m", "corridor = \"polyline\": corner blend radius.", lo=0.0, hi=0.1),
     Key("corridor_file", "path", None, "", "corridor = \"file\": CSV with a header row `t, x_lower, z_lower, "
         "x_upper, z_upper` (s, m; times from 0, increasing), relative to the scenario file."),
@@ -191,7 +192,8 @@ PLANNERS: dict[str, Planner] = {
         ), _curve_based),
         Planner("range_space", "Dynamic range-space design (27)-(28): GPC on the nominal model keeps inside a "
                 "corridor r_a <= y <= r_b, penalizations changing with the bounds.", (
-            Key("start", "vec2", None, "m", "Start point (at rest); default the centre of the corridor's first box."),
+            Key("start", "vec2", None, "m", "Start point (at rest); default the centre of the corridor's first box.",
+                lo=-1.0, hi=1.0),
         ) + _CORRIDOR_KEYS + (
             Key("n", "int", 25, "", "Prediction horizon N [design periods].", lo=1, hi=500),
             Key("qy", "float", 1e3, "1/m", "Base square-root penalization of the bounds.", lo=0.0, positive=True, hi=1e12),

@@ -263,7 +263,7 @@ def test_resolved_scenario_without_description_and_relative_files_reruns(tmp_pat
 
 def test_a_recording_that_cannot_be_written_is_exit_3_and_nothing_left(tmp_path, monkeypatch, capsys):
     """The recording's file writer fails (as on a disk that fills during the write)."""
-    def failing(result, path, include_timing=True):
+    def failing(result, path, include_timing=True, stream_to=None):
         path.write_bytes(b"partial")
         raise RuntimeError("File-writer thread shut down prematurely")
     monkeypatch.setattr(runner.recording, "write_recording", failing)
