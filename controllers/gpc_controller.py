@@ -1,4 +1,4 @@
-"""The GPC controllers: full control actions (``"gpc"``) and increments of them (``"gpc-incremental"``).
+"""The GPC controllers: full control actions (``"gpc-full"``, alias ``"gpc"``) and increments of them (``"gpc-incremental"``).
 
 At every sampling instant k:
 
@@ -327,7 +327,7 @@ class GPC:
         return jac @ np.linalg.solve(jac.T @ jac, -f_g) + designed  # eq. (6) with F = 0, plus ũ
 
 
-@register("gpc")
+@register("gpc-full", aliases=("gpc",))
 def make_gpc(
     n: int = 20,
     n_o: int = 0,

@@ -5,6 +5,11 @@ calls it. A composition (``register_composition``) wraps any controller: the mod
 defines the wrapper registers it (``controllers.gravity`` registers ``"gravity"``), so
 ``make("psd+gravity")`` is ``GravityCompensated(make("psd"))`` without this module importing
 any controller.
+
+Each controller has one name (the one tables, metrics and resolved scenario files show); a
+factory may also be registered under aliases (``register("gpc-full", aliases=("gpc",))``) that
+resolve to it. Names of installed plug-ins and ``"package.module:factory"`` are resolved by
+``controllers.plugins``, on top of this registry.
 """
 
 from __future__ import annotations
@@ -15,12 +20,14 @@ from typing import Any, Callable
 from controllers.api import Controller
 from sliding_star.errors import ParameterError
 
-__all__ = ["Factory", "available", "factory", "make", "register", "register_composition"]
+__all__ = ["Factory", "aliases", "aliases_of", "available", "canonical", "factory", "is_registered", "make", "register",
+           "register_composition", "split"]
 
 Factory = Callable[..., Controller]
 Wrapper = Callable[[Controller], Controller]
 _REGISTRY: dict[str, Factory] = {}
 _COMPOSITIONS: dict[str, Wrapper] = {}
+_ALIASES: dict[str, str] = {}
 
 
 def _check_name(name: str) -> None:
@@ -28,12 +35,16 @@ def _check_name(name: str) -> None:
         raise ParameterError(f"controller name must be lower case without '+', got {name!r}")
 
 
-def register(name: str) -> Callable[[Factory], Factory]:
-    """Decorator registering a controller factory under ``name`` (lower case, no '+')."""
-    _check_name(name)
+def register(name: str, aliases: tuple[str, ...] = ()) -> Callable[[Factory], Factory]:
+    """Decorator registering a controller factory under ``name`` (lower case, no '+'), and
+    under each of ``aliases`` (other names resolving to ``name``)."""
+    for n in (name, *aliases):
+        _check_name(n)
 
     def deco(factory: Factory) -> Factory:
         _REGISTRY[name] = factory
+        for a in aliases:
+            _ALIASES[a] = name
         return factory
 
     return deco
@@ -51,7 +62,27 @@ def available() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def _split(name: str) -> tuple[str, Wrapper | None]:
+def canonical(name: str) -> str:
+    """The registered name of ``name`` if it is an alias, else ``name`` unchanged."""
+    return _ALIASES.get(name, name)
+
+
+def aliases_of(name: str) -> tuple[str, ...]:
+    """The aliases registered for ``name``."""
+    return tuple(sorted(a for a, n in _ALIASES.items() if n == name))
+
+
+def aliases() -> list[str]:
+    """Every registered alias."""
+    return sorted(_ALIASES)
+
+
+def is_registered(name: str) -> bool:
+    """Whether ``name`` (without ``+``) is a registered name or alias."""
+    return canonical(name) in _REGISTRY
+
+
+def split(name: str) -> tuple[str, Wrapper | None]:
     """The registered base name and the composition's wrapper (None without '+')."""
     base, plus, extra = name.partition("+")
     if not plus:
@@ -70,7 +101,7 @@ def factory(name: str) -> Factory:
     ParameterError
         Unknown name (with a did-you-mean) or an unknown composition.
     """
-    base, _ = _split(name)
+    base = canonical(split(name)[0])
     if base not in _REGISTRY:
         close = difflib.get_close_matches(base, available(), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -96,7 +127,7 @@ def make(name: str, **params: Any) -> Controller:
         Unknown name (with a did-you-mean) or parameters the factory does not take.
     """
     make_one = factory(name)
-    _, wrapper = _split(name)
+    _, wrapper = split(name)
     try:
         ctrl = make_one(**params)
     except TypeError as exc:

@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from controllers import factory as controller_factory
+from controllers.plugins import canonical as canonical_controller
+from controllers.plugins import factory as controller_factory
 from scenarios import references
 from scenarios.schema import Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
 from sliding_star.errors import SlidingStarError
@@ -134,7 +135,9 @@ OUTPUT = Table("output", "What a run writes.", (
 
 CONTROLLER = Table("controllers", "An array of tables `[[controllers]]`, one per controller to compare; "
                    "every other key is a parameter of that controller (see docs/controllers.md).", (
-    Key("name", "str", None, "", "Registered controller, e.g. `gpc`, `gpc-incremental`, `psd+gravity`.", required=True),
+    Key("name", "str", None, "", "Controller: a registered name (`gpc-full`, `gpc-incremental`, `psd+gravity`; "
+        "`sliding-star controllers` lists all), an installed plug-in's, or `package.module:factory` (the module "
+        "from sys.path or beside the scenario file; the factory gets the other keys as keywords).", required=True),
     Key("label", "str", None, "", "Label in tables, plots and entity paths (default: the name)."),
 ))
 
@@ -261,17 +264,17 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
         if not isinstance(entry, dict):
             raise ScenarioError(f"{w}: expected a table, got {entry!r}")
         head = check_table(CONTROLLER, {k: v for k, v in entry.items() if k in ("name", "label")}, w)
-        base, _, _ = head["name"].partition("+")
-        try:
-            factory = controller_factory(head["name"])
+        try:  # a "package.module:factory" module is also looked for beside the scenario file
+            factory = controller_factory(head["name"], base=path.parent)
         except SlidingStarError as exc:
             raise ScenarioError(f"{w}.name: {exc}") from None
         params = check_params(factory, {k: v for k, v in entry.items() if k not in ("name", "label")}, w)
-        label = head["label"] or head["name"]
+        name = canonical_controller(head["name"])
+        label = head["label"] or name
         if label in labels:
             raise ScenarioError(f"{w}.label: {label!r} is used twice; give each controller its own label")
         labels.add(label)
-        controllers.append({"name": head["name"], "label": label, "params": params})
+        controllers.append({"name": name, "label": label, "params": params})
     return Scenario(
         path=path,
         name=meta["name"] or path.stem,

@@ -45,8 +45,12 @@ def compute(run: ControllerRun, ts: float) -> dict[str, float]:
     Returns
     -------
     dict
-        Keys of ``COLUMNS`` (SI prefixes as in the names) plus ``steps`` and ``status``.
+        Keys of ``COLUMNS`` (SI prefixes as in the names) plus ``steps`` and ``status``, and
+        ``diagnostics`` (name -> ``diagnostic_summary``) when the controller reported any.
     """
+    if run.steps == 0:  # failed before its first step: nothing to measure
+        return {**{k: float("nan") for k in COLUMNS}, "steps": 0, "status": run.status,
+                **({"diagnostics": {}} if run.diagnostics else {})}
     err = np.linalg.norm(run.error, axis=1)
     current = run.force / FORCE_CONSTANT
     sim_time = run.steps * ts
@@ -66,7 +70,20 @@ def compute(run: ControllerRun, ts: float) -> dict[str, float]:
         "steps": run.steps,
         "status": run.status,
     }
+    if run.diagnostics:
+        out["diagnostics"] = {name: diagnostic_summary(v) for name, v in run.diagnostics.items()}
     return out
+
+
+def diagnostic_summary(values: np.ndarray) -> dict[str, float]:
+    """Mean, minimum, maximum, last value and count of one diagnostic series over the steps it
+    was reported at (NaN elsewhere); all NaN when never reported."""
+    v = np.asarray(values, dtype=float)
+    v = v[~np.isnan(v)]
+    if v.size == 0:
+        return {"mean": float("nan"), "min": float("nan"), "max": float("nan"), "last": float("nan"), "count": 0}
+    return {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max()), "last": float(v[-1]),
+            "count": int(v.size)}
 
 
 def table(metrics: dict[str, dict[str, float]]) -> str:

@@ -51,6 +51,9 @@ class ControllerRun:
         Wall-clock duration of the whole closed loop [s].
     events : list of (float, str)
         Time-stamped events (a fault, a stop), [s] and text.
+    diagnostics : dict of str to ndarray, shape (K,)
+        Named scalars the controller reported per step (``diagnostics()``), NaN at steps where
+        a name was not reported; empty for controllers without the method.
     """
 
     label: str
@@ -68,6 +71,7 @@ class ControllerRun:
     status: str = "ok"
     wall_time: float = 0.0
     events: list[tuple[float, str]] = field(default_factory=list)
+    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def error(self) -> np.ndarray:

@@ -4,16 +4,23 @@ close the loop for each controller, and write the run folder.
 Everything that can be wrong with the input is checked before the run folder is created
 (``prepare``); a numerical failure during a run stops that controller's run, keeps what was
 logged and is reported (``RunResult.failed``).
+
+The plug-in contract (docs/controllers.md): each controller is made and reset exactly once per
+run (in ``prepare``, so that bad parameters fail before anything runs); any exception its
+``control`` raises stops only its own run, marked failed with a one-line reason, while the
+other controllers run and are written; an optional ``diagnostics()`` method is called after
+each ``control`` and its named scalars are logged per step (``ControllerRun.diagnostics``).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 import shutil
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
@@ -37,6 +44,7 @@ from sliding_star.model import RobotModel
 from sliding_star.plant import Plant
 
 Progress = Callable[[str, int, int], None]
+_DIAGNOSTIC_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
 
 @dataclass
@@ -50,6 +58,7 @@ class Prepared:
     controllers: list[dict]
     steps: int
     seed: int
+    built: dict[str, Any] = field(default_factory=dict)  # label -> controller made and reset, not yet run
 
 
 def _mjcf_path(scn: Scenario) -> Path:
@@ -106,12 +115,7 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
                 raise ScenarioError(f"{scn.path}: --controller {o!r}: not in this scenario; it has "
                                     + ", ".join(c["label"] for c in chosen))
         chosen = [c for c in chosen if c["label"] in only or c["name"] in only]
-    for c in chosen:  # make and reset once, so that bad parameters fail here
-        try:
-            ctrl = controllers.make(c["name"], **c["params"])
-            ctrl.reset(nominal, scn.timing["ts"])
-        except SlidingStarError as exc:
-            raise ScenarioError(f"{scn.path}: [[controllers]] {c['label']!r}: {exc}") from None
+    built = {c["label"]: make_controller(scn, c, nominal) for c in chosen}  # once: bad parameters fail here
     total = duration if duration is not None else scn.timing["duration"]
     if total is None or total <= 0:
         total = trajectory.duration + scn.timing["hold"]
@@ -120,7 +124,30 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
     steps = int(round(total / scn.timing["ts"]))
     plant_effects(scn, scn.seed)  # bad plant effects (e.g. LuGre F_c > F_s) fail here, before any run
     return Prepared(scn, plant_model, nominal, trajectory, chosen, max(steps, 1),
-                    scn.seed if seed is None else int(seed))
+                    scn.seed if seed is None else int(seed), built)
+
+
+def make_controller(scn: Scenario, entry: dict, nominal: RobotModel) -> Any:
+    """Make one ``[[controllers]]`` entry and reset it with the nominal model and Ts.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the entry, for any exception of the factory or of ``reset`` (a
+        set-up that cannot run is bad input: nothing is written).
+    """
+    where = f"{scn.path}: [[controllers]] {entry['label']!r}"
+    try:
+        ctrl = controllers.make(entry["name"], base=scn.path.parent, **entry["params"])
+        ctrl.reset(nominal, scn.timing["ts"])
+    except SlidingStarError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    except Exception as exc:  # a plug-in's own error type: still one line, naming the controller
+        raise ScenarioError(f"{where}: set-up raised {type(exc).__name__}: {exc}") from None
+    horizon = getattr(ctrl, "horizon", None)
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+        raise ScenarioError(f"{where}: horizon must be an integer >= 1, got {horizon!r}")
+    return ctrl
 
 
 def plant_effects(scn: Scenario, seed: int) -> effects_mod.PlantEffects:
@@ -174,6 +201,25 @@ class _StepLog:
     force: np.ndarray
     violation: np.ndarray
     controller_time: np.ndarray
+    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (K,), NaN where not reported
+
+    def diagnose(self, k: int, values: Any, label: str) -> None:
+        """Log the controller's ``diagnostics()`` of step k (a dict of named finite scalars)."""
+        if not isinstance(values, dict):
+            raise NumericalError(f"controller {label!r}: diagnostics() must return a dict of named numbers, "
+                                 f"got {type(values).__name__}")
+        for name, value in values.items():
+            series = self.diagnostics.get(name)
+            if series is None and not (isinstance(name, str) and _DIAGNOSTIC_NAME.fullmatch(name)):
+                raise NumericalError(f"controller {label!r}: diagnostic name {name!r} must be letters, digits, "
+                                     "'_', '-' or '.'")
+            if series is None:
+                series = self.diagnostics[name] = np.full(self.controller_time.shape[0], np.nan)
+            try:
+                series[k] = value
+            except (TypeError, ValueError):
+                raise NumericalError(f"controller {label!r}: diagnostic {name!r} must be a number, "
+                                     f"got {value!r}") from None
 
     @classmethod
     def zeros(cls, steps: int, nq: int) -> "_StepLog":
@@ -188,14 +234,17 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
     ts = scn.timing["ts"]
     plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry,
                   effects=plant_effects(scn, prep.seed))
-    ctrl = controllers.make(entry["name"], **entry["params"])
-    ctrl.reset(prep.nominal, ts)
+    ctrl = prep.built.pop(entry["label"], None)  # made and reset by prepare; a second execute makes anew
+    if ctrl is None:
+        ctrl = make_controller(scn, entry, prep.nominal)
     plant.reset(traj.position[0])
     t_start = time.perf_counter()  # the wall time includes the loop's own set-up
     log = _StepLog.zeros(prep.steps, plant.data.qpos.size)
     done, status, events = _close_loop(prep, entry, plant, ctrl, log, progress)
     wall = time.perf_counter() - t_start
-    return _controller_run(entry, plant, traj, ts, log, done, status, events, wall)
+    run = _controller_run(entry, plant, traj, ts, log, done, status, events, wall)
+    run.diagnostics = {name: values[:done].copy() for name, values in log.diagnostics.items()}
+    return run
 
 
 def _disturbance_steps(scn: Scenario) -> tuple[int, int]:
@@ -225,6 +274,21 @@ def _read_only_views(traj: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarr
     return views
 
 
+def _diagnostics_method(ctrl: object) -> Callable[[], dict] | None:
+    """The controller's ``diagnostics`` method, or None if it has none."""
+    method = getattr(ctrl, "diagnostics", None)
+    return method if callable(method) else None
+
+
+def _stop_status(exc: Exception, label: str, t: float) -> str:
+    """The one-line status of a run stopped by ``exc`` at time t [s]: ``"stopped: ..."`` for the
+    project's numerical and workspace errors, ``"failed: ... raised TYPE ..."`` for any other."""
+    if isinstance(exc, (NumericalError, WorkspaceError)):
+        return f"stopped: controller {label!r} at t = {t:.3f} s: {exc}"
+    reason = (str(exc).strip().splitlines() or [""])[0]
+    return f"failed: controller {label!r} raised {type(exc).__name__} at t = {t:.3f} s: {reason}"
+
+
 def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _StepLog,
                 progress: Progress | None) -> tuple[int, str, list]:
     """The control loop: every step measure, control, step the plant and log into ``log``; return
@@ -236,7 +300,7 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
     """
     scn, traj, steps, label = prep.scenario, prep.trajectory, prep.steps, entry["label"]
     ts, abort, dist = scn.timing["ts"], scn.timing["abort_error"], scn.disturbance
-    horizon = int(ctrl.horizon)
+    horizon, diagnose = int(ctrl.horizon), _diagnostics_method(ctrl)
     clock, isfinite = time.perf_counter, math.isfinite
     status, events, done = "ok", [], 0
     last = len(traj.t) - 1
@@ -268,13 +332,15 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
             meas = plant.measure()
             c0 = clock()
             u = ctrl.control(k, meas, window)
-        except (NumericalError, WorkspaceError) as exc:  # a sensor or controller failure stops the run
-            if k == 0:
+            log_ctime[k] = clock() - c0
+            if diagnose is not None:
+                log.diagnose(k, diagnose(), label)
+        except Exception as exc:  # a sensor or controller failure stops this run only
+            if k == 0 and isinstance(exc, (NumericalError, WorkspaceError)):
                 raise  # nothing logged yet: the set-up itself is wrong
-            status = f"stopped: controller {label!r} at t = {t:.3f} s: {exc}"
+            status = _stop_status(exc, label, t)
             events.append((t, status))
             return k, status, events
-        log_ctime[k] = clock() - c0
         log_qpos[k] = qpos  # true platform and drive positions at k (derived afterwards)
         log_meas[k] = meas.y
         try:

@@ -46,7 +46,8 @@ def report(label: str, text: str) -> None:
 
 # ------------------------------------------------------------------------------ registry / API
 def test_registry_names_and_composition():
-    assert {"gpc", "gpc-incremental", "psd", "gravity"} <= set(controllers.available())
+    assert {"gpc-full", "gpc-incremental", "psd", "gravity"} <= set(controllers.available())
+    assert "gpc" not in controllers.available()  # an alias of gpc-full, not a second name
     c = controllers.make("psd+gravity")
     assert isinstance(c, GravityCompensated) and c.horizon == 1
     assert controllers.make("gpc", n=12).horizon == 12

@@ -24,7 +24,7 @@ from scenarios.sweep import engines
 RERUN = str(Path(sys.executable).with_name("rerun"))
 DURATION = 0.1  # s: 50 control steps per run
 
-# offset_free has gpc-incremental and gpc (label gpc-full); psd+gravity is only registered.
+# offset_free has gpc-incremental and gpc-full; psd+gravity is only registered.
 PARAMS = ["plant.payload=0,0.5", "controller=gpc-incremental,psd+gravity"]
 SEEDS = 2
 
@@ -107,7 +107,7 @@ def test_grid_order_and_validated_values():
     assert isinstance(first[0][0], float)
     scn = grid.runs[2].scenario
     assert scn.plant["payload"] == 0.0 and scn.plant["lugre_coulomb"] == (2.0, 2.0, 2.0)  # kept from the file
-    assert scn.controllers == [{"name": "gpc", "label": "gpc-full", "params": {"n": 20}}]
+    assert scn.controllers == [{"name": "gpc-full", "label": "gpc-full", "params": {"n": 20}}]
     assert grid.runs[4].scenario.controllers == [{"name": "psd+gravity", "label": "psd+gravity", "params": {}}]
     assert grid.runs[-1].scenario.plant["payload"] == 1.0
     assert grid.base.path == config.resolve_path("offset_free") and scn.path == grid.base.path

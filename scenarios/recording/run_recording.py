@@ -233,6 +233,8 @@ def _log_controller(w: _Writer, result: RunResult, run: ControllerRun, color, in
     if include_timing:
         w.scalars(controller_path(label, "controller_time"), idx, run.controller_time, label,
                   [color])
+    for name, values in run.diagnostics.items():  # the controller's own named scalars
+        w.scalars(controller_path(label, "diagnostics", name), idx, values, f"{label} {name}", [color])
 
     # --- events --------------------------------------------------------------------------------
     ev_t = [float(t) for t, _ in run.events]
