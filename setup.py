@@ -5,10 +5,16 @@
 - ``sliding_star._qp``: the dual active-set QP of bounded GPC (tests, benchmarks).
 
 They need only numpy's headers and a C compiler: LAPACK is taken from SciPy at import.
+The build is optional: if it fails (no C compiler), the install goes on without the extensions
+and the package runs on its Python reference implementation (``sliding_star/compiled.py``).
 """
+
+import sys
 
 import numpy
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
+from setuptools.errors import CCompilerError, CompileError, ExecError, LinkError, PlatformError
 
 FLAGS = ["-O3", "-std=c11", "-fno-fast-math"]
 
@@ -19,7 +25,33 @@ def extension(name: str, source: str, depends: list[str]) -> Extension:
                      extra_compile_args=FLAGS)
 
 
+BUILD_ERRORS = (CCompilerError, CompileError, ExecError, LinkError, PlatformError, OSError)
+
+
+class OptionalBuildExt(build_ext):
+    """``build_ext`` that skips an extension it cannot build instead of failing the install."""
+
+    def run(self) -> None:
+        try:
+            super().run()
+        except BUILD_ERRORS as exc:  # no compiler at all
+            self._skip("the C extensions", exc)
+
+    def build_extension(self, ext: Extension) -> None:
+        try:
+            super().build_extension(ext)
+        except BUILD_ERRORS as exc:
+            self._skip(ext.name, exc)
+
+    @staticmethod
+    def _skip(what: str, exc: Exception) -> None:
+        print(f"WARNING: building {what} failed ({exc}); installing without the compiled kernels: "
+              "the package runs on its Python reference implementation (slower; see "
+              "docs/controllers.md, Backends)", file=sys.stderr)
+
+
 setup(
+    cmdclass={"build_ext": OptionalBuildExt},
     ext_modules=[
         extension("sliding_star._kernels", "sliding_star/_kernels.c", []),
         extension("sliding_star._riccati", "sliding_star/_riccati_ext.c", ["sliding_star/_riccati.h"]),

@@ -9,13 +9,35 @@ u(k) [N], held by the plant over [k Ts, (k+1) Ts). Controllers see only what the
 them), never the plant's internal state.
 
 A user's controller plugs in by implementing ``reset`` and ``control`` (and ``horizon``) and
-registering a factory (``controllers.registry``)::
+naming its factory: ``"package.module:factory"`` in a scenario file, an entry point of the group
+``sliding_star.controllers``, or ``controllers.registry.register`` (``controllers.plugins``)::
 
-    from controllers import register
-
-    @register("my-pd")
     def make_my_pd(kp: float = 1e4, kd: float = 200.0):
         return MyPD(kp, kd)
+
+The contract a run keeps (``scenarios.runner``):
+
+- The factory is called and ``reset`` is called exactly once per run, before the first step,
+  with the nominal model and Ts; an exception there is bad input (one line, nothing written).
+- ``control`` is called for k = 0, 1, ..., K-1 in order. The window holds w(k+1) ... w(k+N):
+  ``reference.position[0]`` is w(k+1), the sample *after* the one the measurement is taken at
+  (``ReferenceWindow.sample``); past the end of the reference its last sample is held. The
+  window's arrays are read-only views: copy before changing them.
+- Any exception ``control`` raises stops that controller's run only, marked failed with a one-line
+  reason (``"failed: controller 'x' raised RuntimeError at t = ... s: ..."``); the other
+  controllers run and are written, and the command exits with status 1.
+- Diagnostics (optional): a controller with a ``diagnostics()`` method is asked after every
+  ``control`` for a dict of named finite scalars (e.g. ``{"iterations": 7.0, "cost": 1.2e-3}``;
+  names of letters, digits, ``_``, ``-``, ``.``); each name becomes a series (NaN at the steps
+  it was not reported) in ``ControllerRun.diagnostics``, its summary (mean, min, max, last,
+  count) in ``metrics.json`` under ``diagnostics``, and a time series
+  ``/controllers/<label>/diagnostics/<name>`` in the recording.
+- Velocities are not measured: the built-in controllers use the backward difference of the
+  measured position, y'(k) = (y(k) - y(k-1)) / Ts, zero at k = 0 (runs start at rest);
+  ``BackwardDifference`` below is that estimate.
+- ``ModelTerms`` gives the model terms a controller needs every step (the reduced mass (3), the
+  distribution (6)) from the compiled kernel where it is built: about 20 times cheaper than
+  the ``RobotModel`` methods, which stay the readable reference.
 
 Drive faults (optional): a controller that also has ``notify_fault(drive, kind)`` is told by the
 runner, at the sampling instant a drive fails, which drive (1..3) and how (``"zero"``: its force
@@ -56,6 +78,18 @@ class ReferenceWindow:
     def __len__(self) -> int:
         return int(self.position.shape[0])
 
+    def sample(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """w(k+j), its velocity and acceleration, each (2,), for j = 1 ... N (row j - 1).
+
+        Raises
+        ------
+        ParameterError
+            If j is not in 1 ... len(window).
+        """
+        if isinstance(j, bool) or not isinstance(j, (int, np.integer)) or not 1 <= j <= len(self):
+            raise ParameterError(f"window sample j must be an integer in 1 ... {len(self)}, got {j!r}")
+        return self.position[j - 1], self.velocity[j - 1], self.acceleration[j - 1]
+
 
 @runtime_checkable
 class Controller(Protocol):
@@ -76,8 +110,76 @@ class Controller(Protocol):
         """Drive forces u(k) (3,) [N] from the measurement at step k and w(k+1 ... k+N)."""
 
 
-__all__ = ["BACKENDS", "Controller", "FAULT_KINDS", "ReferenceWindow", "check_backend", "check_ts", "notify_fault",
-           "window_positions"]
+__all__ = ["BACKENDS", "BackwardDifference", "Controller", "FAULT_KINDS", "ModelTerms", "ReferenceWindow",
+           "check_backend", "check_ts", "notify_fault", "window_positions"]
+
+class BackwardDifference:
+    """The velocity estimate of the built-in controllers: y'(k) = (y(k) - y(k-1)) / Ts, zero at
+    the first call after ``reset`` (runs start at rest).
+
+    Parameters
+    ----------
+    ts : float
+        Sampling period Ts [s], > 0.
+    """
+
+    def __init__(self, ts: float) -> None:
+        self.ts = check_ts(ts)
+        self._prev: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the previous position (the next ``update`` returns zero)."""
+        self._prev = None
+
+    def update(self, y: np.ndarray) -> np.ndarray:
+        """The velocity (2,) [m/s] at the measured position y (2,) [m] of this step."""
+        y = np.array(y, dtype=float)
+        v = np.zeros_like(y) if self._prev is None else (y - self._prev) / self.ts
+        self._prev = y
+        return v
+
+
+class ModelTerms:
+    """The model terms a controller needs every step, from the compiled kernel where it is built.
+
+    ``RobotModel.reduced_mass`` and ``RobotModel.distribute`` are the readable reference (about
+    130 µs a call); here the same numbers (to rounding) come from one call of the model's
+    compiled kernel (``RobotModel.kernel.evaluate``, a few µs). Without the kernels, or out of
+    reach of the kernel, the ``RobotModel`` methods are used (and raise ``WorkspaceError``).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal model given to ``reset``.
+    """
+
+    def __init__(self, model: RobotModel) -> None:
+        self.model = model
+        self._evaluate = model.kernel.evaluate if model.kernel is not None else None
+
+    def reduced_mass(self, y: np.ndarray) -> np.ndarray:
+        """R^T M R (2, 2) [kg] at y (2,) [m], eq. (3)."""
+        terms = self._evaluate(float(y[0]), float(y[1])) if self._evaluate is not None else None
+        if terms is None:
+            return self.model.reduced_mass(y)
+        m11, m12, m22 = terms[4]
+        return np.array([[m11, m12], [m12, m22]])
+
+    def distribute(self, y: np.ndarray, force: np.ndarray) -> np.ndarray:
+        """Minimum-norm drive forces u (3,) [N] for the resultant F (2,) [N] at y, eq. (6):
+        u = J (J^T J)^-1 (F - F_g), which includes the gravity compensation (F = 0 holds)."""
+        terms = self._evaluate(float(y[0]), float(y[1])) if self._evaluate is not None else None
+        if terms is None:
+            return self.model.distribute(y, force)
+        jq, (fg0, fg1) = terms[1], terms[6]
+        a11 = sum(r[0] * r[0] for r in jq)
+        a12 = sum(r[0] * r[1] for r in jq)
+        a22 = sum(r[1] * r[1] for r in jq)
+        d0, d1 = float(force[0]) - fg0, float(force[1]) - fg1
+        det = a11 * a22 - a12 * a12
+        v0, v1 = (a22 * d0 - a12 * d1) / det, (a11 * d1 - a12 * d0) / det  # (J^T J)^-1 (F - F_g)
+        return np.array([r[0] * v0 + r[1] * v1 for r in jq])
+
 
 #: Kinds of drive fault a controller can be told about.
 FAULT_KINDS = ("zero", "stuck")

@@ -39,8 +39,8 @@ from controllers.api import Controller
 from controllers import registry
 from sliding_star.errors import ParameterError
 
-__all__ = ["ENTRY_POINT_GROUP", "ControllerInfo", "ParameterInfo", "catalogue", "canonical", "entry_points",
-           "factory", "make"]
+__all__ = ["ENTRY_POINT_GROUP", "ControllerInfo", "ParameterInfo", "catalogue", "canonical", "describe",
+           "entry_points", "factory", "make", "parameter_docs"]
 
 #: The entry-point group installed plug-ins declare their controller factories in.
 ENTRY_POINT_GROUP = "sliding_star.controllers"
@@ -198,7 +198,7 @@ class ControllerInfo:
 
 
 _SECTION = re.compile(r"^\s*(Parameters|Attributes)\s*\n\s*-{3,}\s*\n(.*?)(?:\n\s*\n\s*\w[\w ]*\n\s*-{3,}|\Z)", re.S | re.M)
-_AS_IN = re.compile(r"parameters\s+as\s+in\s+``(\w+)``", re.I)
+_AS_IN = re.compile(r"as\s+in\s+``(\w+)``", re.I)
 
 
 def _numpydoc_entries(doc: str) -> dict[str, str]:
@@ -247,6 +247,25 @@ def parameter_docs(make_one: registry.Factory) -> tuple[ParameterInfo, ...]:
 def _info(name: str, make_one: registry.Factory, source: str, aliases: tuple[str, ...] = ()) -> ControllerInfo:
     summary = (inspect.getdoc(make_one) or "").split("\n\n")[0].replace("\n", " ")
     return ControllerInfo(name, aliases, source, summary, parameter_docs(make_one))
+
+
+def describe(name: str, base: Path | str | None = None) -> ControllerInfo:
+    """A ``ControllerInfo`` of any name ``factory`` resolves (e.g. ``"package.module:factory"``,
+    whose source is the module's file).
+
+    Raises
+    ------
+    ParameterError
+        As ``factory``.
+    """
+    head = _base_name(name)
+    for info in catalogue():
+        if head == info.name or head in info.aliases:
+            return info
+    make_one = factory(head, base)
+    module = sys.modules.get(getattr(make_one, "__module__", ""), None)
+    where = getattr(module, "__file__", None) or "?"
+    return _info(head, make_one, f"module {head.partition(':')[0]} ({where})")
 
 
 def catalogue() -> list[ControllerInfo]:

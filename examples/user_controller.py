@@ -1,54 +1,68 @@
-"""A user's own controller in ~30 lines: task-space PD + minimum-norm distribution (6).
+"""A user's own controller in ~40 lines: task-space PD + minimum-norm distribution (6).
 
 Implement the protocol of ``controllers.api`` (``horizon``, ``reset(model, ts)``,
-``control(k, measurement, reference)``), register a factory under a name, and every tool that
-makes controllers by name (``controllers.make``, scenario files) can use it; ``NAME+gravity``
-composes gravity compensation as for the built-in controllers. Run it::
+``control(k, measurement, reference)``) and write a factory; nothing is registered in the
+project. Name the factory ``"module:factory"`` in a scenario file: the module is imported from
+``sys.path`` or from the scenario file's folder, so ``examples/user_pd.toml`` beside this file
+runs it, and a sweep varies its parameters::
+
+    sliding-star run examples/user_pd.toml
+    sliding-star sweep examples/user_pd.toml --param controllers.task-pd.kp=1000,2500,5000
+
+``distribute(y, F)`` of (6) already compensates gravity (F is the total resultant: F = 0 holds
+the platform), so this controller is *not* composed with ``+gravity`` (that would compensate
+gravity twice). ``ModelTerms`` computes the model terms with the compiled kernel (about 6 µs a
+call against 130 µs for the ``RobotModel`` methods). Run it alone::
 
     python examples/user_controller.py
-
-``tests/test_controllers.py::test_user_controller_example`` executes this file.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-import controllers
-from controllers import ReferenceWindow, register
+from controllers.api import BackwardDifference, ModelTerms, ReferenceWindow, check_ts
 from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement, Plant
 
 
 class TaskPD:
-    """F = M_y (kp (w - y) - kd y'), u = distribute(y, F): no internal preload by construction."""
+    """F = M_y (w'' + kp (w - y) + kd (w' - y')), u = distribute(y, F): no internal preload."""
 
-    horizon = 1
+    horizon = 1  # uses w(k+1) only
 
     def __init__(self, kp: float = 2500.0, kd: float = 100.0) -> None:
         self.kp, self.kd = kp, kd  # [1/s^2], [1/s]: a critically damped pair at 50 rad/s
 
     def reset(self, model: RobotModel, ts: float) -> None:
-        self.model, self.ts, self.y_prev = model, ts, None
+        self.terms, self.velocity = ModelTerms(model), BackwardDifference(check_ts(ts))
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         y = measurement.y
-        yd = np.zeros(2) if self.y_prev is None else (y - self.y_prev) / self.ts
-        self.y_prev = y
-        acc = self.kp * (reference.position[0] - y) + self.kd * (reference.velocity[0] - yd)
-        force = self.model.reduced_mass(y) @ acc  # resultant F on the platform, eq. (4)
-        return self.model.distribute(y, force)  # eq. (6), includes gravity compensation
+        yd = self.velocity.update(y)  # backward difference, zero at k = 0
+        w, wd, wdd = reference.sample(1)  # w(k+1): the window starts one sample ahead
+        acc = wdd + self.kp * (w - y) + self.kd * (wd - yd)
+        force = self.terms.reduced_mass(y) @ acc  # resultant F on the platform, eq. (4)
+        return self.terms.distribute(y, force)  # eq. (6), includes gravity compensation
 
 
-@register("example-task-pd")
 def make_task_pd(kp: float = 2500.0, kd: float = 100.0) -> TaskPD:
+    """Task-space PD with minimum-norm distribution.
+
+    Parameters
+    ----------
+    kp : float
+        Position gain [1/s^2], > 0.
+    kd : float
+        Velocity gain [1/s], >= 0 (2 sqrt(kp) is critically damped).
+    """
     return TaskPD(kp, kd)
 
 
 def main(steps: int = 400) -> float:
     """Hold the platform at (0.03, 0.02) m from home for steps * 2 ms; return the final error [m]."""
     model, plant = RobotModel.from_mjcf(), Plant.from_mjcf(ts=0.002)
-    ctrl = controllers.make("example-task-pd", kp=2500.0)
+    ctrl = make_task_pd(kp=2500.0)
     target = np.array([0.03, 0.02])
     plant.reset((0.0, 0.0))
     ctrl.reset(model, plant.ts)
@@ -59,4 +73,4 @@ def main(steps: int = 400) -> float:
 
 
 if __name__ == "__main__":
-    print(f"final error {main() * 1e6:.2f} um")
+    print(f"final error {main() * 1e6:.3f} um")

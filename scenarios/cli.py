@@ -13,8 +13,9 @@ import sys
 import time
 from pathlib import Path
 
-from scenarios import config, metrics, planning, runner, sweep
+from scenarios import catalogue, config, metrics, planning, runner, sweep
 from scenarios.schema import ScenarioError
+from sliding_star import compiled
 from sliding_star.errors import SlidingStarError
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT = 0, 1, 2
@@ -64,6 +65,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ScenarioError(f"{out}: folder exists and is not empty; choose another --out")
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
          f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)")
+    if compiled.status_line():
+        print(f"sliding-star: {compiled.status_line()}", file=sys.stderr)
     bar = ProgressBar(not args.quiet)
     t0 = time.perf_counter()
     result = runner.execute(prep, progress=bar)
@@ -132,6 +135,12 @@ def cmd_list(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_controllers(args: argparse.Namespace) -> int:
+    scn = config.load(args.scenario) if args.scenario else None
+    print(catalogue.controllers_json(scn) if args.format == "json" else catalogue.controllers_text(scn))
+    return EXIT_OK
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     scn = config.load(args.scenario)
     out = planning.plan(scn, Path(args.out) if args.out else None)
@@ -156,6 +165,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="sliding-star", description="Sliding Star testbed: run, compare and replay "
                      "predictive control of a redundantly actuated parallel robot.")
+    parser.add_argument("--version", action="version", version=catalogue.version_text(),
+                        help="print the versions of sliding-star, MuJoCo and Rerun and whether the compiled kernels are on")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("run", help="run a scenario, print the comparison table, write a run folder")
@@ -194,6 +205,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("controllers", help="list every controller a scenario can name, with its source and parameters",
+                       description="List every controller a scenario file can name: built-in, registered, and "
+                       "installed plug-ins (entry points of the group sliding_star.controllers), each with its "
+                       "source and parameters (defaults; type, unit and range as documented).")
+    p.add_argument("scenario", nargs="?", help="also list the 'module:factory' controllers this scenario names")
+    p.add_argument("--format", choices=("text", "json"), default="text", help="text (default) or json")
+    p.set_defaults(func=cmd_controllers)
 
     p = sub.add_parser("plan", help="design a scenario's reference only: save it (CSV, NPZ) and record it")
     p.add_argument("scenario", nargs="?", default="paper_experiment")

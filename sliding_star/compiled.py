@@ -6,6 +6,10 @@ that stays the readable reference (the list is at the top of ``_kernels.c``); th
 use one (``RobotModel``, ``kinematics.ForwardKinematics``, the GPCs, the PSD) fall back to the
 Python code, with the same results, when the module is missing or a kernel declines a case.
 
+The build is optional: without a working C compiler ``pip install`` still succeeds (``setup.py``
+skips the extensions with a warning), and everything runs on the reference implementation.
+``status_line()`` is the one line the command line prints then.
+
 Attributes
 ----------
 kernels : module or None
@@ -19,8 +23,24 @@ from __future__ import annotations
 try:
     from sliding_star import _kernels as kernels
     missing = ""
-except ImportError as exc:  # not built: a source tree used without installing it
+except ImportError as exc:  # not built: no C compiler at install, or a source tree used without installing it
     kernels = None
-    missing = f"sliding_star._kernels is not built ({exc}); run pip install -e . to build it"
+    missing = f"sliding_star._kernels is not built ({exc}); run pip install -e . with a C compiler to build it"
 
-__all__ = ["kernels", "missing"]
+__all__ = ["COST", "available", "kernels", "missing", "status_line"]
+
+#: What running without the kernels costs, measured on the paper experiment (2 cores, loaded
+#: machine, BLAS on one thread; docs/controllers.md, "Backends").
+COST = "closed loops run about 4x slower (paper experiment: 4.4x real time instead of 18x)"
+
+
+def available() -> bool:
+    """Whether the compiled kernels are built and importable."""
+    return kernels is not None
+
+
+def status_line() -> str:
+    """One line saying that the compiled kernels are off and what that costs; "" when they are on."""
+    if kernels is not None:
+        return ""
+    return f"compiled kernels are off (sliding_star._kernels not built): {COST}"
