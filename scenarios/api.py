@@ -1,0 +1,179 @@
+"""One call for notebooks and scripts: run a scenario and get its metrics and time series as arrays.
+
+::
+
+    from scenarios import api
+
+    result = api.run("paper_experiment", overrides={"plant.payload": 0.5, "controllers.gpc-full.n": 10},
+                     duration=1.0)
+    result.metrics["gpc-full"]["rms_error_mm"]          # float
+    gpc = result["gpc-full"]                             # ControllerSeries
+    gpc.t, gpc.error, gpc.force                          # ndarrays (K,), (K, 2), (K, 3)
+
+Overrides use the keys of ``sliding-star sweep --param`` (``TABLE.KEY``,
+``controllers.LABEL.PARAM``, ``controller``), with Python values (lists for vectors), and are
+validated like a scenario file. Nothing is written unless ``out`` is given (then the run folder
+of ``sliding-star run``). A controller that fails stops only its own run: its ``status`` says
+why and ``Result.failed`` lists it; bad input raises ``ScenarioError`` before anything runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from scenarios import runner, sweep
+from scenarios.config import Scenario
+from scenarios.runlog import ControllerRun, RunResult
+from scenarios.schema import ScenarioError
+
+__all__ = ["ControllerSeries", "Result", "run", "scenario_with"]
+
+
+@dataclass(frozen=True)
+class ControllerSeries:
+    """The time series of one controller's run (row k: step k, t = k Ts), SI units.
+
+    Attributes
+    ----------
+    label, name, status : str
+        Label, controller name, ``"ok"`` or why the run stopped.
+    t : ndarray, shape (K,)
+        Sample times [s].
+    reference, position, measured, error : ndarray, shape (K, 2)
+        w(k), true y(k), measured y(k), w(k) - y(k) [m].
+    force_command, force : ndarray, shape (K, 3)
+        Commanded and applied drive forces [N].
+    internal_force, controller_time : ndarray, shape (K,)
+        Internal (antagonistic) force [N]; wall time of each ``control`` call [s].
+    diagnostics : dict of str to ndarray, shape (K,)
+        The controller's own named scalars (``diagnostics()``), if it reports any.
+    """
+
+    label: str
+    name: str
+    status: str
+    t: np.ndarray
+    reference: np.ndarray
+    position: np.ndarray
+    measured: np.ndarray
+    error: np.ndarray
+    force_command: np.ndarray
+    force: np.ndarray
+    internal_force: np.ndarray
+    controller_time: np.ndarray
+    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, r: ControllerRun) -> "ControllerSeries":
+        """The series of a logged run."""
+        return cls(r.label, r.name, r.status, r.t, r.reference, r.position, r.measured, r.error, r.force_command,
+                   r.force, r.internal_force, r.controller_time, dict(r.diagnostics))
+
+
+@dataclass(frozen=True)
+class Result:
+    """What ``run`` returns.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The validated scenario that ran (overrides applied).
+    seed, steps : int
+    ts : float
+        Control period [s].
+    metrics : dict
+        ``{label: {metric: value}}`` as in ``metrics.json``.
+    series : dict of str to ControllerSeries
+        By label, in the scenario's order.
+    folder : Path or None
+        The run folder, if ``out`` was given.
+    """
+
+    scenario: Scenario
+    seed: int
+    steps: int
+    ts: float
+    metrics: dict[str, dict[str, Any]]
+    series: dict[str, ControllerSeries]
+    folder: Path | None
+    raw: RunResult = field(repr=False)
+
+    def __getitem__(self, label: str) -> ControllerSeries:
+        if label not in self.series:
+            raise KeyError(f"no controller labelled {label!r}; this run has {', '.join(self.series)}")
+        return self.series[label]
+
+    @property
+    def labels(self) -> list[str]:
+        """The controllers' labels, in the scenario's order."""
+        return list(self.series)
+
+    @property
+    def failed(self) -> list[str]:
+        """``"label: status"`` of every controller run that stopped early."""
+        return runner.failed(self.raw)
+
+
+def _frozen(value: Any) -> Any:
+    """Lists as tuples (the form sweep axes hold values in)."""
+    if isinstance(value, (list, tuple)):
+        return tuple(_frozen(v) for v in value)
+    return value
+
+
+def scenario_with(scenario: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """A shipped scenario (by name) or a scenario file, with overrides, validated.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file or the override and the key.
+    """
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise ScenarioError(f"overrides must be a mapping of keys to values, got {type(overrides).__name__}")
+    axes = tuple(sweep.Axis(str(k), (_frozen(v),)) for k, v in (overrides or {}).items())
+    try:
+        return sweep.expand(sweep.SweepSpec(scenario=scenario, axes=axes)).runs[0].scenario
+    except ScenarioError as exc:  # name the override as given here, not as a command-line --param
+        raise ScenarioError(str(exc).replace("(--param ", "(override ")) from None
+
+
+def run(scenario: str | Path, overrides: Mapping[str, Any] | None = None, *, controllers: list[str] | None = None,
+        duration: float | None = None, seed: int | None = None, out: str | Path | None = None) -> Result:
+    """Run a scenario (shipped name or path) with overrides; return metrics and time series.
+
+    Parameters
+    ----------
+    scenario : str or Path
+        ``"paper_experiment"`` or ``"path/to/file.toml"``.
+    overrides : mapping, optional
+        ``{"plant.payload": 0.5, "controllers.gpc-full.n": 10, "controller": "psd+gravity"}``.
+    controllers : list of str, optional
+        Labels (or names) to run; default all.
+    duration : float, optional
+        Simulated time [s].
+    seed : int, optional
+        Random seed.
+    out : str or Path, optional
+        Write the run folder there (``metrics.json``, ``scenario.toml``, recording, figure as
+        the scenario's ``[output]`` says); default: write nothing.
+
+    Raises
+    ------
+    ScenarioError
+        Bad input, before anything runs.
+    """
+    scn = scenario_with(scenario, overrides)
+    prep = runner.prepare(scn, only=controllers, duration=duration, seed=seed)
+    result = runner.execute(prep)
+    folder = None
+    if out is not None:
+        folder = Path(out)
+        runner.write_outputs(prep, result, folder)
+    series = {r.label: ControllerSeries.of(r) for r in result.runs}
+    return Result(scenario=scn, seed=prep.seed, steps=prep.steps, ts=result.ts, metrics=result.metrics,
+                  series=series, folder=folder, raw=result)
