@@ -139,7 +139,7 @@ def scenario_with(scenario: str | Path, overrides: Mapping[str, Any] | None = No
     try:
         return sweep.expand(sweep.SweepSpec(scenario=scenario, axes=axes)).runs[0].scenario
     except ScenarioError as exc:  # name the override as given here, not as a command-line --param
-        raise ScenarioError(str(exc).replace("(--param ", "(override ")) from None
+        raise ScenarioError(str(exc).replace("--param ", "override ").replace("this sweep has", "the scenario has")) from None
 
 
 def run(scenario: str | Path, overrides: Mapping[str, Any] | None = None, *, controllers: list[str] | None = None,
