@@ -28,7 +28,7 @@ def versions() -> dict[str, str]:
     """Versions of the project, MuJoCo and Rerun, and whether the compiled kernels are built."""
     return {"sliding-star": _version("sliding-star"), "mujoco": _version("mujoco"),
             "rerun-sdk": _version("rerun-sdk"),
-            "compiled kernels": "on" if compiled.available() else f"off ({compiled.COST})"}
+            "compiled kernels": "on" if compiled.available() else "off"}
 
 
 def version_text() -> str:

@@ -29,9 +29,10 @@ except ImportError as exc:  # not built: no C compiler at install, or a source t
 
 __all__ = ["COST", "available", "kernels", "missing", "status_line"]
 
-#: What running without the kernels costs, measured on the paper experiment (2 cores, loaded
-#: machine, BLAS on one thread; docs/controllers.md, "Backends").
-COST = "closed loops run about 4x slower (paper experiment: 4.4x real time instead of 18x)"
+#: What running without the kernels costs, measured on the paper experiment (same machine, side
+#: by side, best of 3, BLAS on one thread): real-time factor of the closed loops with GPC 1.3-1.5
+#: instead of 8.0-8.1, with PSD 3.3 instead of 10.4.
+COST = "the controllers and the model run on the numpy reference: GPC closed loops about 6x slower, PSD about 3x"
 
 
 def available() -> bool:

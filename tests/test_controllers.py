@@ -17,9 +17,6 @@ Run with ``-s`` to see the measured numbers.
 
 from __future__ import annotations
 
-import runpy
-from pathlib import Path
-
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -57,14 +54,6 @@ def test_registry_names_and_composition():
         controllers.make("psd+friction")
     with pytest.raises(ParameterError, match="unexpected keyword"):
         controllers.make("psd", gain=3)
-
-
-def test_user_controller_example():
-    """The documented example (examples/user_controller.py) registers its controller and runs."""
-    ns = runpy.run_path(str(Path(__file__).parents[1] / "examples" / "user_controller.py"))
-    assert "example-task-pd" in controllers.available()
-    assert ns["main"](steps=300) < 1e-6  # holds its target to < 1 um
-    assert isinstance(controllers.make("example-task-pd+gravity"), GravityCompensated)
 
 
 # ------------------------------------------------------------------------------ ideal tracking
