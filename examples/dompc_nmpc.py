@@ -51,7 +51,9 @@ class DoMpcNMPC:
     def reset(self, model: RobotModel, ts: float) -> None:
         self.ts = check_ts(ts)
         self.terms, self.velocity = ModelTerms(model), BackwardDifference(self.ts)
-        self.mpc = self._build(CasadiModel(model))
+        with warnings.catch_warnings():  # casadi 3.8's notice on numpy calls inside do-mpc 5.1
+            warnings.simplefilter("ignore", FutureWarning)
+            self.mpc = self._build(CasadiModel(model))
         self._first = True
 
     def _build(self, cm: CasadiModel) -> "do_mpc.controller.MPC":
@@ -73,6 +75,7 @@ class DoMpcNMPC:
         err = y - w
         stage = COST_SCALE * (self.qy**2 * ca.sumsqr(err) + self.qu**2 * ca.sumsqr(force))
         mpc.set_objective(lterm=stage, mterm=COST_SCALE * self.qy**2 * ca.sumsqr(err))
+        mpc.set_rterm(F=0.0)  # the full-action criterion weighs F itself (in lterm), not its changes
         template = mpc.get_tvp_template()
 
         def tvp(t_now: float):
@@ -94,7 +97,9 @@ class DoMpcNMPC:
             self.mpc.set_initial_guess()
             self._first = False
         t0 = time.perf_counter()
-        force = np.asarray(self.mpc.make_step(x0), dtype=float).reshape(-1)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            force = np.asarray(self.mpc.make_step(x0), dtype=float).reshape(-1)
         stats = self.mpc.solver_stats
         self._stats = {"ipopt_iterations": float(stats.get("iter_count", np.nan)),
                        "ipopt_success": 1.0 if stats.get("success", False) else 0.0,

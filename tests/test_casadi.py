@@ -3,11 +3,14 @@ model (``RobotModel``) at 200 random states, and its derivatives against central
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 casadi = pytest.importorskip("casadi", reason="optional extra: pip install -e '.[casadi]'")
 
+from scenarios import api  # noqa: E402
 from sliding_star.casadi_model import CasadiModel  # noqa: E402  (after the skip: needs casadi)
 from sliding_star.errors import WorkspaceError  # noqa: E402
 from sliding_star.model import RobotModel  # noqa: E402
@@ -75,3 +78,15 @@ def test_casadi_jacobian_matches_central_differences(models):
                         model.acceleration(minus[:2], minus[2:4], minus[4:])) / (2 * h[j])
         ad = np.array(jac(x0))
         assert np.allclose(ad, fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())
+
+
+def test_dompc_example_minimises_the_gpc_cost():
+    """The do-mpc NMPC example (optional extra do-mpc) on (5) with the full-action GPC's cost
+    tracks like gpc-full: first 0.1 s of the test trajectory, RMS within 2 %, every IPOPT solve
+    converged, forces within 0.5 N of gpc-full's."""
+    pytest.importorskip("do_mpc", reason="optional extra: pip install -e '.[do-mpc]'")
+    result = api.run(Path(__file__).parents[1] / "examples" / "dompc_nmpc.toml", duration=0.1)
+    nmpc, gpc = result.metrics["dompc-nmpc"], result.metrics["gpc-full"]
+    assert nmpc["status"] == "ok" and nmpc["diagnostics"]["ipopt_success"]["min"] == 1.0
+    assert nmpc["rms_error_mm"] == pytest.approx(gpc["rms_error_mm"], rel=0.02)
+    assert np.max(np.abs(result["dompc-nmpc"].force - result["gpc-full"].force)) < 0.5
