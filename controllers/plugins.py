@@ -51,17 +51,27 @@ def entry_points() -> dict[str, importlib.metadata.EntryPoint]:
     return {ep.name.lower(): ep for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)}
 
 
+def _import(module: str) -> Any:
+    """``importlib.import_module``, with any error of the module's own code as one line."""
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError:
+        raise
+    except Exception as exc:  # the user's module itself is broken: say where, in one line
+        raise ParameterError(f"importing controller module {module!r} raised {type(exc).__name__}: {exc}") from None
+
+
 def _import_module(module: str, base: Path | None) -> Any:
     """Import ``module`` from ``sys.path``, else from the folder ``base`` (only during the import)."""
     try:
-        return importlib.import_module(module)
+        return _import(module)
     except ModuleNotFoundError as exc:
         if base is None or not (exc.name == module or module.startswith(f"{exc.name}.")):
             raise ParameterError(f"controller module {module!r} not found on sys.path ({exc})") from None
     folder = str(Path(base).resolve())
     sys.path.insert(0, folder)
     try:
-        return importlib.import_module(module)
+        return _import(module)
     except ModuleNotFoundError as exc:
         raise ParameterError(f"controller module {module!r} not found on sys.path nor in {folder} "
                              f"({exc})") from None

@@ -29,6 +29,7 @@ import numpy as np
 
 import controllers
 from controllers.api import ReferenceWindow, notify_fault
+from controllers.plugins import canonical as canonical_controller
 from planners.trajectory import Trajectory
 from scenarios import figure, recording, references, toml_writer
 from scenarios import metrics as metrics_mod
@@ -109,6 +110,7 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
                                   base=scn.path.parent)
     chosen = scn.controllers
     if only:
+        only = [o if any(o == c["label"] for c in chosen) else canonical_controller(o) for o in only]  # "gpc": gpc-full
         known = {c["label"] for c in chosen} | {c["name"] for c in chosen}
         for o in only:
             if o not in known:
@@ -480,4 +482,6 @@ def resolved_toml(prep: Prepared) -> str:
                                 for name, table in tables.items()}
     document["controllers"] = [{"name": c["name"], "label": c["label"], **c["params"]} for c in prep.controllers]
     comment = f"Resolved scenario {scn.name} (from {scn.path}), seed {prep.seed}, {prep.steps} steps"
+    if any(":" in c["name"] for c in prep.controllers):  # a module beside the scenario file is not beside this one
+        comment += f"; its module:factory controllers import from sys.path or {scn.path.parent.resolve()}"
     return toml_writer.dumps(document, comment)

@@ -168,10 +168,12 @@ def test_module_factory_in_a_sweep_varies_its_parameter(tmp_path):
 
 
 def test_module_factory_errors_are_one_line(tmp_path):
+    (tmp_path / "broken_ctrl.py").write_text("1 / 0\n", encoding="utf-8")
     for name, expected in (("no_such_module_xyz:make", "not found on sys.path nor in"),
                            ("user_ctrl_c:missing", "has no 'missing'"),
                            ("user_ctrl_c:make_scaled:x", "expected 'package.module:factory'"),
-                           ("user_ctrl_c:make_bad_reset", "set-up raised KeyError")):
+                           ("user_ctrl_c:make_bad_reset", "set-up raised KeyError"),
+                           ("broken_ctrl:make", "importing controller module 'broken_ctrl' raised ZeroDivisionError")):
         path = _scenario(tmp_path, f'[[controllers]]\nname = "{name}"\n', module="user_ctrl_c")
         with pytest.raises(ScenarioError) as exc:
             runner.prepare(config.load(path))
@@ -276,6 +278,7 @@ def test_one_name_per_controller():
     scn = config.from_raw({"reference": {"planner": "test_trajectory"}, "controllers": [{"name": "gpc", "n": 10}]},
                           ROOT / "x.toml")
     assert scn.controllers == [{"name": "gpc-full", "label": "gpc-full", "params": {"n": 10}}]
+    assert [c["label"] for c in runner.prepare(config.load("paper_experiment"), only=["gpc"]).controllers] == ["gpc-full"]
     for path in sorted(config.SCENARIO_DIR.glob("*.toml")):
         for c in config.load(path).controllers:
             assert c["name"].partition("+")[0] in controllers.available(), (path.name, c["name"])

@@ -176,7 +176,7 @@ def _controller_entries(base: Scenario, axes: Sequence[Axis]) -> dict[str, dict[
                                         f"{base.path} ({', '.join(by_name[v])}); give a label")
                 continue
             try:
-                controller_factory(v)
+                controller_factory(v, base=base.path.parent)
             except SlidingStarError as exc:
                 known = list(entries) + available_controllers()
                 raise ScenarioError(f"--param controller={v}: not a controller of {base.path} nor a registered one"
