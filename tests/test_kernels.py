@@ -27,6 +27,9 @@ from sliding_star.plant import Measurement, Plant
 
 MODEL = RobotModel.from_mjcf()
 kernels = compiled.kernels
+# Installed without a C compiler: nothing to compare (tests/test_plugins.py checks that the
+# kernels are built wherever a C compiler works).
+pytestmark = pytest.mark.skipif(kernels is None, reason=f"compiled kernels not built: {compiled.missing}")
 
 
 def close(a, b, rtol: float) -> bool:

@@ -5,8 +5,12 @@ controller's run, diagnostics, the fast model terms and the user-controller exam
 from __future__ import annotations
 
 import json
+import os
 import runpy
+import shlex
+import subprocess
 import sys
+import sysconfig
 import textwrap
 import tomllib
 from pathlib import Path
@@ -300,6 +304,30 @@ def test_listing_and_version(tmp_path, capsys):
     out = capsys.readouterr().out
     assert out.startswith("sliding-star ") and "MuJoCo 4." in out and "Rerun 0." in out
     assert ("compiled kernels on" in out) == compiled.available()
+
+
+def _c_compiler_works(tmp: Path) -> bool:
+    """Whether the C compiler a build would use (``CC``, else Python's) compiles a C file."""
+    source = tmp / "probe.c"
+    source.write_text("int probe(void) { return 1; }\n", encoding="utf-8")
+    cc = shlex.split(os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc")
+    try:
+        done = subprocess.run([*cc, "-c", str(source), "-o", str(tmp / "probe.o")], capture_output=True, timeout=60)
+    except OSError:
+        return False
+    return done.returncode == 0
+
+
+def test_kernels_are_built_wherever_a_c_compiler_works(tmp_path):
+    """The build is optional (setup.py skips what it cannot compile); with a working compiler
+    it must have built the kernels, else they are off and ``sliding-star run`` says so."""
+    assert (compiled.status_line() == "") == compiled.available()
+    if not compiled.available():
+        assert compiled.status_line().startswith("compiled kernels are off")
+    if not _c_compiler_works(tmp_path):
+        pytest.skip(f"no working C compiler ({sysconfig.get_config_var('CC')}, CC={os.environ.get('CC')})")
+    assert compiled.available(), compiled.missing
+    assert compiled.status_line() == ""
 
 
 def test_model_terms_match_the_model():
