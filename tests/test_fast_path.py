@@ -20,6 +20,7 @@ from scipy.optimize import lsq_linear
 import controllers
 from controllers import gpc
 from fast_path_cases import CASES, REFERENCE, TS, lockstep, random_positions, run_case
+from sliding_star import compiled
 from sliding_star.effects import PlantEffects, SensorConfig
 from sliding_star.model import RobotModel
 from sliding_star.plant import Plant
@@ -103,7 +104,8 @@ def test_fault_aware_controller_in_lockstep_with_its_reference(name, params):
     assert not fast.drives.all_active
 
 
-@pytest.mark.parametrize("backend", ["compiled", "reference"])
+@pytest.mark.parametrize("backend", [pytest.param("compiled", marks=pytest.mark.skipif(
+    compiled.kernels is None, reason="compiled kernels not built")), "reference"])
 @pytest.mark.parametrize("label", list(CASES))
 def test_closed_loop_equals_stored_reference(label, backend):
     """The closed loop on each backend against the stored logs of the reference."""
