@@ -2,12 +2,15 @@
 core (``controllers.gpc``), full-action and incremental GPC, the on-line corridor GPC, the PSD
 baselines (with and without model feedforward) and gravity compensation.
 
-Importing the package registers ``gpc``, ``gpc-incremental``, ``gpc-corridor``, ``psd``,
-``psd-ff``, ``backlash-compensated`` and ``gravity`` (and the composition ``NAME+gravity``).
+Importing the package registers ``gpc-full`` (alias ``gpc``), ``gpc-incremental``,
+``gpc-corridor``, ``psd``, ``psd-ff``, ``backlash-compensated`` and ``gravity`` (and the
+composition ``NAME+gravity``). ``make`` and ``factory`` also resolve installed plug-ins and
+``"package.module:factory"`` names (``controllers.plugins``).
 """
 
 from controllers.api import Controller, ReferenceWindow
-from controllers.registry import available, factory, make, register
+from controllers.plugins import factory, make
+from controllers.registry import available, register
 from controllers import backlash, corridor, gpc_controller, gravity, psd, psd_ff  # noqa: F401  (register the controllers)
 
 __all__ = ["Controller", "ReferenceWindow", "available", "factory", "make", "register"]

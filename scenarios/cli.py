@@ -16,11 +16,12 @@ import textwrap
 import time
 from pathlib import Path
 
-from scenarios import boundary, config, outputs, planning, report, runner, signals, sweep
+from scenarios import boundary, catalogue, config, outputs, planning, report, runner, signals, sweep
 from scenarios.boundary import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_OK
 from scenarios.progress import ProgressBar
 from scenarios.recording import viewer
 from scenarios.schema import ScenarioError
+from sliding_star import compiled
 
 
 class _Parser(argparse.ArgumentParser):
@@ -64,6 +65,15 @@ _TEXTS: dict[str, tuple[str, str, str]] = {
         "examples:\n"
         "  sliding-star plan curve_based_planning\n"
         "  sliding-star plan range_space_planning --out /tmp/plan"),
+    "controllers": (
+        "list every controller a scenario can name, with its source and parameters",
+        "List every controller a scenario file can name: built-in, registered, and installed plug-ins "
+        "(entry points of the group sliding_star.controllers), each with its source and parameters "
+        "(defaults; type, unit and range as documented). With a scenario, also the 'package.module:factory' "
+        "controllers it names.",
+        "examples:\n"
+        "  sliding-star controllers\n"
+        "  sliding-star controllers examples/user_pd.toml --format json"),
     "replay": (
         "open a run's recording in the Rerun viewer",
         "Open the recording of a run folder (or an .rrd file) in the native Rerun viewer, or serve the "
@@ -111,6 +121,8 @@ def _run_into(args: argparse.Namespace, scn: config.Scenario, prep: runner.Prepa
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
          f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)",
          file=info)
+    if compiled.status_line():
+        print(f"sliding-star: {compiled.status_line()}", file=sys.stderr)
     bar = ProgressBar(not args.quiet)
     t0 = time.perf_counter()
     result = runner.execute(prep, progress=bar)
@@ -179,6 +191,12 @@ def cmd_list(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_controllers(args: argparse.Namespace) -> int:
+    scn = config.load(args.scenario) if args.scenario else None
+    print(catalogue.controllers_json(scn) if args.format == "json" else catalogue.controllers_text(scn))
+    return EXIT_OK
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     scn = config.load(args.scenario)
     out = planning.plan(scn, Path(args.out) if args.out else None, force=args.force)
@@ -222,6 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="sliding-star", description="Sliding Star testbed: run, compare and replay predictive "
                      "control\nof a redundantly actuated parallel robot.",
                      epilog="Run 'sliding-star COMMAND --help' for a command's options and examples.")
+    parser.add_argument("--version", action="version", version=catalogue.version_text(),
+                        help="print the versions of sliding-star, MuJoCo and Rerun and whether the compiled kernels are on")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     scenario_help = "a shipped scenario name or a path to a .toml file (default: paper_experiment)"
     quiet_help = "print no messages and no progress bar (errors still go to stderr)"
@@ -267,6 +287,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("list", **_texts("list"))
     p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("controllers", **_texts("controllers"))
+    p.add_argument("scenario", nargs="?", help="also list the 'module:factory' controllers this scenario names")
+    p.add_argument("--format", choices=("text", "json"), default="text", help="text (default) or json")
+    p.set_defaults(func=cmd_controllers)
 
     p = sub.add_parser("plan", **_texts("plan"))
     p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
