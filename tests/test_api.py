@@ -26,7 +26,7 @@ def test_run_gives_the_metrics_of_the_command_line(tmp_path):
     for label, m in result.metrics.items():
         for key in ("rms_error_mm", "max_error_mm", "copper_loss_J", "internal_force_rms_N", "steps"):
             assert m[key] == again[label][key], (label, key)
-    assert result.labels == ["gpc-full", "gpc-incremental", "psd+gravity"] and result.failed == []
+    assert result.labels == ["gpc-full", "gpc-incremental", "psd+gravity", "psd-ff"] and result.failed == []
 
 
 def test_series_are_arrays_of_the_run():
