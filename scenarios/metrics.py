@@ -6,6 +6,10 @@ user can recompute each number from ``run.rrd``.
 
 from __future__ import annotations
 
+import json
+import math
+from typing import Any
+
 import numpy as np
 
 from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE
@@ -123,3 +127,20 @@ def table(metrics: dict[str, dict[str, float]]) -> str:
             line += f"   ({row['status']})"
         lines.append(line)
     return "\n".join(lines)
+
+
+def strict_json(payload: Any) -> str:
+    """``payload`` as strict JSON text (indented, with a final newline): a number that does not
+    exist - NaN for a run stopped at its first step, a diagnostic never reported - is ``null``,
+    so that every JSON reader accepts the file."""
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+
+    return json.dumps(clean(payload), indent=2, allow_nan=False) + "\n"

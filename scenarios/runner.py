@@ -14,7 +14,6 @@ each ``control`` and its named scalars are logged per step (``ControllerRun.diag
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import time
@@ -435,7 +434,7 @@ def write_files(prep: Prepared, result: RunResult, folder: Path, live: str | Non
     (folder / "scenario.toml").write_text(resolved_toml(prep), encoding="utf-8")
     payload = {"scenario": scn.name, "seed": prep.seed, "ts": result.ts, "steps": prep.steps,
                "controllers": result.metrics}
-    (folder / "metrics.json").write_text(json.dumps(payload, indent=2) + "\n", encoding="utf-8")
+    (folder / "metrics.json").write_text(metrics_mod.strict_json(payload), encoding="utf-8")
     return cost
 
 

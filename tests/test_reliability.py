@@ -17,7 +17,7 @@ import mujoco
 import pytest
 
 from benchmarks import hostile_cases
-from scenarios import boundary, budget, cli, config, outputs, references, runner, signals
+from scenarios import boundary, budget, cli, config, metrics, outputs, references, runner, signals
 from scenarios.schema import ScenarioError
 from scenarios.sweep import TIMING_METRICS, engines
 from sliding_star.mjcf import MuJoCoWarning
@@ -272,3 +272,13 @@ def test_a_recording_that_cannot_be_written_is_exit_3_and_nothing_left(tmp_path,
     err = capsys.readouterr().err
     assert "run.rrd could not be written" in err and err.count("\n") == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["s.toml"]
+
+
+def test_metrics_json_is_strict_json_where_a_number_does_not_exist():
+    """NaN (a run stopped at its first step, a diagnostic never reported) is written as null."""
+    from_metrics = metrics.strict_json({"a": float("nan"), "b": [1.0, float("inf")], "c": {"d": 2}})
+
+    def refuse(name):
+        raise ValueError(name)
+
+    assert json.loads(from_metrics, parse_constant=refuse) == {"a": None, "b": [1.0, None], "c": {"d": 2}}

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import statistics
 import uuid
 from pathlib import Path
@@ -60,7 +59,7 @@ def write_outputs(result: SweepResult, folder: Path, *, summary: bool = False) -
     """Write ``sweep.csv``, ``timing.csv``, ``sweep.json`` (and ``summary.rrd``) into ``folder``."""
     (folder / "sweep.csv").write_text(csv_text(result.rows()), encoding="utf-8")
     (folder / "timing.csv").write_text(csv_text(result.timing_rows()), encoding="utf-8")
-    (folder / "sweep.json").write_text(json.dumps(manifest(result), indent=2) + "\n")
+    (folder / "sweep.json").write_text(metrics.strict_json(manifest(result)), encoding="utf-8")
     if summary:
         write_summary_recording(result, folder / "summary.rrd")
 
