@@ -172,8 +172,8 @@ def signal_cases(tmp: Path) -> tuple[list[Outcome], list[dict]]:
     rows = [("SIGTERM run", ["run", "long.toml", "--out", "r"], 2.0, signal.SIGTERM),
             ("SIGINT run", ["run", "long.toml", "--out", "r"], 2.0, signal.SIGINT),
             ("SIGTERM plan", ["plan", "plan.toml", "--out", "p"], 1.0, signal.SIGTERM),
-            ("SIGTERM sweep, 2 workers", ["sweep", "s.toml", "--seeds", "6", "--workers", "2", "--out", "sw"], 5.0,
-             signal.SIGTERM),
+            ("SIGTERM sweep, 2 workers", ["sweep", "long.toml", "--seeds", "4", "--workers", "2", "--out", "sw"], 5.0,
+             signal.SIGTERM),  # runs of 60 s simulated: the workers are busy when the signal comes
             ("SIGTERM replay --web", ["replay", "done", "--web"], 3.0, signal.SIGTERM)]
     outs, facts = [], []
     for name, cmd, wait_s, sig in rows:
