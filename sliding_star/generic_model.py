@@ -49,6 +49,8 @@ PLATFORM_JOINT_NAMES = ("platform_x", "platform_z", "platform_phi")
 CLOSURE_TOLERANCE = 1e-13
 #: Largest number of Newton iterations for a configuration.
 MAX_NEWTON_ITERATIONS = 50
+#: Largest gain of a solve with the loop-closure Jacobian before the configuration counts as singular.
+SINGULAR_GAIN = 1e8
 #: Step of the central difference of Phi_s along s', in coordinate units [m or rad].
 JACOBIAN_STEP = 1e-3
 
@@ -85,6 +87,22 @@ class ModelTerms:
     drive_map: np.ndarray
 
 
+def _solve(a: np.ndarray, b: np.ndarray, what: str) -> np.ndarray:
+    """a^-1 b for square a (least squares otherwise); a singular or ill-conditioned a is reported."""
+    if a.shape[0] == a.shape[1]:
+        try:
+            x = np.linalg.solve(a, b)
+        except np.linalg.LinAlgError:
+            raise NumericalError(f"{what}: singular configuration") from None
+    else:
+        x, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
+        if rank < a.shape[1]:
+            raise NumericalError(f"{what}: singular configuration")
+    if not np.all(np.isfinite(x)) or np.abs(x).max() > SINGULAR_GAIN:
+        raise NumericalError(f"{what}: singular configuration (gain {np.abs(x).max():.3g})")
+    return x
+
+
 def _named_ids(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[str]:
     return [mujoco.mj_id2name(model, obj, i) or f"#{i}" for i in range(count)]
 
@@ -109,6 +127,7 @@ class GenericModel:
         self.model = model
         self._data = mujoco.MjData(model)
         self._check(model, source)
+        self._ne = self._ne_expected()
         names = _named_ids(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
         #: Names of the platform joints present, in the order of y.
         self.platform_names = tuple(n for n in PLATFORM_JOINT_NAMES if n in names)
@@ -176,8 +195,8 @@ class GenericModel:
         d.qpos[:] = s
         d.qvel[:] = 0.0
         mujoco.mj_fwdPosition(self.model, d)
-        if d.ne != self._ne_expected():
-            raise NumericalError(f"MuJoCo made {d.ne} equality rows, expected {self._ne_expected()}")
+        if d.ne != self._ne:
+            raise NumericalError(f"MuJoCo made {d.ne} equality rows, expected {self._ne}")
         return d
 
     def _ne_expected(self) -> int:
@@ -211,20 +230,27 @@ class GenericModel:
         return int(self.model.nv - np.linalg.matrix_rank(self.constraint_jacobian(s), tol=1e-9))
 
     # ----------------------------------------------------------------------------- kinematics
-    def _close_loops(self, s: np.ndarray, free: np.ndarray, what: str) -> np.ndarray:
-        """Newton's method on f(s) = 0 over the coordinates ``free``, the others held fixed."""
+    def _close_loops(self, s: np.ndarray, free: np.ndarray, label: str) -> np.ndarray:
+        """Newton's method on f(s) = 0 over the coordinates ``free``, the others held fixed at s.
+
+        ``label`` names the fixed coordinates in error messages (their values are appended).
+        """
         s = np.array(s, dtype=float)
+        fixed = np.setdiff1d(np.arange(s.size), free)
         for _ in range(MAX_NEWTON_ITERATIONS):
             d = self._position(s)
             res = np.asarray(d.efc_pos[: d.ne])[self._rows]
             if not np.all(np.isfinite(res)):
-                raise NumericalError(f"{what}: non-finite loop residual")
+                raise NumericalError(f"{label} {s[fixed]}: non-finite loop residual")
             if np.abs(res).max() <= CLOSURE_TOLERANCE:
                 return s
             jac = self._raw_jacobian(d)[self._rows][:, free]
-            s[free] -= np.linalg.lstsq(jac, res, rcond=None)[0]
-        raise NumericalError(f"{what}: the loops do not close (residual {np.abs(res).max():.3g}) "
-                             "- out of reach or singular")
+            try:
+                s[free] -= _solve(jac, res, label)
+            except NumericalError:
+                raise NumericalError(f"{label} {s[fixed]}: singular configuration") from None
+        raise NumericalError(f"{label} {s[fixed]}: the loops do not close (residual "
+                             f"{np.abs(res).max():.3g}) - out of reach or singular")
 
     def joint_coordinates(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """All joint coordinates s (nv,) of the platform position y (k,) [m, rad], loops closed.
@@ -238,7 +264,7 @@ class GenericModel:
         """
         s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
         s[self.platform_index] = np.asarray(y, dtype=float)
-        return self._close_loops(s, self._other_index, f"platform position {np.asarray(y)}")
+        return self._close_loops(s, self._other_index, "platform position")
 
     def inverse_kinematics(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Drive positions q (nu,) [m or rad] of the platform position y (k,)."""
@@ -249,21 +275,30 @@ class GenericModel:
         s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
         s[self.drive_index] = np.asarray(q, dtype=float)
         free = np.setdiff1d(np.arange(self.model.nv), self.drive_index)
-        return self._close_loops(s, free, f"drive positions {np.asarray(q)}")[self.platform_index]
+        return self._close_loops(s, free, "drive positions")[self.platform_index]
 
     def null_space(self, s: np.ndarray) -> np.ndarray:
         """R = ds/dy (nv, k) at s: null-space basis of Phi_s with identity platform rows, eq. (2)."""
-        return self._null_space(self.constraint_jacobian(s))
+        return self._null_space(self.constraint_jacobian(s))[0]
 
-    def _null_space(self, phi: np.ndarray) -> np.ndarray:
-        # Phi_o s_o' + Phi_y y' = 0  =>  s_o' = -Phi_o^+ Phi_y y' (Phi_o of full column rank).
-        phi_o, phi_y = phi[:, self._other_index], phi[:, self.platform_index]
-        if np.linalg.matrix_rank(phi_o, tol=1e-9) < self._other_index.size:
-            raise NumericalError("singular configuration: the platform coordinates do not fix the mechanism")
-        r = np.zeros((self.model.nv, self.platform_index.size))
-        r[self._other_index] = -np.linalg.lstsq(phi_o, phi_y, rcond=None)[0]
-        r[self.platform_index] = np.eye(self.platform_index.size)
-        return r
+    def _null_space(self, phi: np.ndarray, extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """R (nv, k), eq. (2), and the solution x (nv,) of Phi_s x = -extra with zero platform rows.
+
+        Phi_o s_o' + Phi_y y' = 0 gives s_o' = -Phi_o^-1 Phi_y y' (Phi_o: the columns of the other
+        coordinates, of full column rank away from singular configurations).
+        """
+        k = self.platform_index.size
+        rhs = phi[:, self.platform_index]
+        if extra is not None:
+            rhs = np.column_stack([rhs, extra])
+        sol = _solve(phi[:, self._other_index], rhs, "null space of the loop-closure Jacobian")
+        r = np.zeros((self.model.nv, k))
+        r[self._other_index] = -sol[:, :k]
+        r[self.platform_index] = np.eye(k)
+        x = np.zeros(self.model.nv)
+        if extra is not None:
+            x[self._other_index] = -sol[:, k]
+        return r, x
 
     def _phi_dot_sd(self, s: np.ndarray, sd: np.ndarray) -> np.ndarray:
         """Phi_s' s' (m,): the derivative of Phi_s along s', by a fourth-order central difference."""
@@ -297,7 +332,8 @@ class GenericModel:
         phi_dot_sd = self._phi_dot_sd(s, sd)
         self._position(s)
         phi = self._raw_jacobian(d)[self._rows].copy()
-        r = self._null_space(phi)
+        # R, and R' y' = s'' at y'' = 0 from Phi_s s'' = -Phi_s' s' (platform rows of s'' zero).
+        r, rdot_yd = self._null_space(phi, phi_dot_sd)
         full_m = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, full_m)
         mujoco.mj_fwdVelocity(m, d)  # at rest: qfrc_bias = -g_r
@@ -305,9 +341,6 @@ class GenericModel:
         d.qvel[:] = sd
         mujoco.mj_fwdVelocity(m, d)
         g0 = -np.asarray(d.qfrc_bias) - g_r + np.asarray(d.qfrc_passive)  # velocity forces of (3)
-        # R' y' = s'' at y'' = 0: Phi_s s'' = -Phi_s' s', platform rows of s'' zero.
-        rdot_yd = np.zeros(m.nv)
-        rdot_yd[self._other_index] = -np.linalg.lstsq(phi[:, self._other_index], phi_dot_sd, rcond=None)[0]
         return ModelTerms(
             s=s, sd=sd, r=r, rdot_yd=rdot_yd,
             reduced_mass=r.T @ full_m @ r,                     # eq. (3)

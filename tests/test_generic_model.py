@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sliding_star import robots
-from sliding_star.errors import ModelError, ParameterError
+from sliding_star.errors import ModelError, NumericalError, ParameterError
 from sliding_star.generic_model import GenericModel
 from sliding_star.mjcf import MJCF_DIR, load_model
 from sliding_star.model import RobotModel
@@ -255,3 +255,11 @@ def test_gravity_hold_by_the_distribution(robot):
     assert drift <= 0.05e-3, drift
     if k == 3:
         assert abs(d.qpos[gm.platform_index[2]]) <= 1e-4  # orientation [rad]
+
+
+def test_unreachable_platform_position_is_reported(robot):
+    _, _, gm = robot
+    far = np.zeros(gm.platform_index.size)
+    far[0] = 2.0  # beyond every leg's reach
+    with pytest.raises(NumericalError, match="platform position"):
+        gm.joint_coordinates(far)
