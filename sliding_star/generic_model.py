@@ -21,8 +21,10 @@ construction). With R = ds/dy, a null-space basis of Phi_s whose platform rows a
     y'' = f(y, y') + g(y) F,   f = (R^T M R)^-1 R^T (g0 - M R' y'),   g = (R^T M R)^-1,
     F = R^T g_r + R^T T u = F_g + F_tau                                              (4), (5)
 
-with g_r MuJoCo's gravity forces (-qfrc_bias at rest) and g0 the velocity forces (the change of
--qfrc_bias with the velocity, plus qfrc_passive). The R' y' term is s'' at y'' = 0, from the time
+with g_r the forces at rest (MuJoCo's qfrc_passive - qfrc_bias at s' = 0: gravity, and joint
+springs if any) and g0 the velocity forces (the change of qfrc_passive - qfrc_bias with the
+velocity: Coriolis and centrifugal forces, joint damping), so that f(y, 0) = 0 as in (5).
+M is MuJoCo's joint-space inertia (with joint armature). The R' y' term is s'' at y'' = 0, from the time
 derivative of Phi_s s' = 0: Phi_s (R' y') = -Phi_s' s', with Phi_s' s' the directional
 derivative of Phi_s along s' taken by a fourth-order central difference of MuJoCo's Phi_s
 (truncation ~1e-13 at the step used, rounding ~1e-13).
@@ -322,8 +324,9 @@ class GenericModel:
             Start of the loop closure (default qpos0).
         """
         yd = np.asarray(yd, dtype=float)
-        s = self.joint_coordinates(y, guess)
-        return self.terms_at(s, self.null_space(s) @ yd)
+        s = self.joint_coordinates(y, guess)  # leaves MuJoCo's data at s: Phi_s is read from it
+        r = self._null_space(self._raw_jacobian(self._data)[self._rows])[0]
+        return self.terms_at(s, r @ yd)
 
     def terms_at(self, s: np.ndarray, sd: np.ndarray) -> ModelTerms:
         """The terms of the reduced model at a closed-loop configuration s (nv,) and velocity s' (nv,)."""
@@ -336,11 +339,11 @@ class GenericModel:
         r, rdot_yd = self._null_space(phi, phi_dot_sd)
         full_m = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, full_m)
-        mujoco.mj_fwdVelocity(m, d)  # at rest: qfrc_bias = -g_r
-        g_r = -np.asarray(d.qfrc_bias).copy()
+        mujoco.mj_fwdVelocity(m, d)  # at rest: gravity (and springs, if any)
+        g_r = np.asarray(d.qfrc_passive) - np.asarray(d.qfrc_bias)
         d.qvel[:] = sd
         mujoco.mj_fwdVelocity(m, d)
-        g0 = -np.asarray(d.qfrc_bias) - g_r + np.asarray(d.qfrc_passive)  # velocity forces of (3)
+        g0 = np.asarray(d.qfrc_passive) - np.asarray(d.qfrc_bias) - g_r  # velocity forces of (3)
         return ModelTerms(
             s=s, sd=sd, r=r, rdot_yd=rdot_yd,
             reduced_mass=r.T @ full_m @ r,                     # eq. (3)

@@ -263,3 +263,34 @@ def test_unreachable_platform_position_is_reported(robot):
     far[0] = 2.0  # beyond every leg's reach
     with pytest.raises(NumericalError, match="platform position"):
         gm.joint_coordinates(far)
+
+
+def test_f_vanishes_at_rest(robot):
+    _, _, gm = robot
+    rng = np.random.default_rng(RNG_SEED + 6)
+    for y, _, _ in random_states(gm, rng, 3):
+        f, g = gm.dynamics(y, np.zeros_like(y))
+        assert np.all(f == 0.0)
+        np.testing.assert_allclose(g @ gm.terms(y, np.zeros_like(y)).reduced_mass, np.eye(y.size), atol=1e-9)
+
+
+def test_damping_springs_and_armature_follow_mujoco():
+    """Passive forces and armature enter the model as MuJoCo has them: 4-drive star with damped,
+    armatured drives and sprung arms, against MuJoCo extrapolated to rigid loops (1e-6)."""
+    model = robots.build_model("star4")
+    gm0 = GenericModel(model)
+    model.dof_damping[gm0.drive_index] = 8.0       # N s/m
+    model.dof_armature[gm0.drive_index] = 0.2      # kg
+    arms = np.setdiff1d(np.arange(model.nv), np.concatenate([gm0.drive_index, gm0.platform_index]))
+    model.jnt_stiffness[arms] = 3.0                # N m/rad about the home angles
+    gm = GenericModel(model)
+    models = [with_impedance(model, d) for d in IMPEDANCES]
+    rng = np.random.default_rng(RNG_SEED + 7)
+    for y, yd, u in random_states(gm, rng, 10):
+        t = gm.terms(y, yd)
+        ref = rigid_mujoco_acceleration(models, t.s, t.sd, u, gm.platform_index)
+        assert np.linalg.norm(gm.acceleration_of(t, u) - ref) <= 1e-6 * max(np.linalg.norm(ref), 1.0)
+    # The springs load the drives at rest away from home: F_g differs from the spring-free model.
+    y = np.array([0.04, -0.03])
+    plain = GenericModel(robots.build_model("star4"))
+    assert np.linalg.norm(gm.gravity_force(y) - plain.gravity_force(y)) > 0.1
