@@ -355,6 +355,11 @@ class GenericModel:
     def dynamics(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The reduced model (5): y'' = f(y, y') + g(y) F.
 
+        Parameters
+        ----------
+        y, yd : array_like, shape (k,)
+            Platform coordinates [m, rad] and velocities [m/s, rad/s].
+
         Returns
         -------
         f : ndarray, shape (k,)
@@ -382,9 +387,16 @@ class GenericModel:
         return np.linalg.solve(t.reduced_mass, t.h + force)
 
     def distribute(self, y: np.ndarray, force: np.ndarray) -> np.ndarray:
-        """Minimum-norm drive inputs u (nu,) producing the resultant F (k,), eq. (6).
+        """Minimum-norm drive inputs u (nu,) [N or N m] producing the resultant F (k,), eq. (6).
 
         ``u = T^T R (R^T T T^T R)^-1 (F - F_g)``; ``distribute(y, 0)`` is the gravity compensation.
+
+        Parameters
+        ----------
+        y : array_like, shape (k,)
+            Platform coordinates [m, rad].
+        force : array_like, shape (k,)
+            Resultant F of (4) on the platform coordinates [N, N m].
         """
         t = self.terms(y, np.zeros(len(self.platform_index)))
         return self.distribute_with(t, force)
