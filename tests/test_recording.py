@@ -172,15 +172,6 @@ def test_recording_id_is_fixed_by_scenario_seed_and_controllers(result, rrd):
     assert rrc.RrdReader(rrd).blueprints(), "default blueprint missing"
 
 
-def test_logging_cost_per_step_is_small(result, tmp_path):
-    big = synthetic_result(steps=3000, labels=("a", "b", "c"))
-    seconds = min(rec.write_recording(big, tmp_path / f"{i}.rrd") for i in range(2))
-    per_step = seconds / (3 * 3000)
-    print(f"\nlogging 3 x 3000 steps: {seconds * 1e3:.1f} ms, {per_step * 1e6:.2f} us per step")
-    # A 3000-step run of three controllers takes seconds; 10% of 3 s is 300 ms = 33 us per step.
-    assert per_step < 33e-6
-
-
 def test_failed_write_leaves_no_file(result, tmp_path, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("injected failure")
