@@ -20,7 +20,7 @@ FLAGS = ["-O3", "-std=c11", "-fno-fast-math"]
 #: The parts _kernels.c includes (one translation unit), and the two solvers it shares.
 KERNEL_PARTS = [f"sliding_star/_kernels_{part}.h" for part in
                 ("arrays", "model", "psd", "gpc_object", "prediction", "criterion", "gpc_step")]
-KERNEL_PARTS += ["sliding_star/_riccati.h", "sliding_star/_qp.h"]
+KERNEL_PARTS += ["sliding_star/_riccati.h", "sliding_star/_qp.h", "sliding_star/_scipy_lapack.h"]
 
 
 def extension(name: str, source: str, depends: list[str]) -> Extension:
@@ -58,7 +58,8 @@ setup(
     cmdclass={"build_ext": OptionalBuildExt},
     ext_modules=[
         extension("sliding_star._kernels", "sliding_star/_kernels.c", KERNEL_PARTS),
-        extension("sliding_star._riccati", "sliding_star/_riccati_ext.c", ["sliding_star/_riccati.h"]),
-        extension("sliding_star._qp", "sliding_star/_qp_ext.c", ["sliding_star/_qp.h"]),
+        extension("sliding_star._riccati", "sliding_star/_riccati_ext.c",
+                  ["sliding_star/_riccati.h", "sliding_star/_scipy_lapack.h"]),
+        extension("sliding_star._qp", "sliding_star/_qp_ext.c", ["sliding_star/_qp.h", "sliding_star/_scipy_lapack.h"]),
     ]
 )

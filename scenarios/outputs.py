@@ -3,7 +3,7 @@
 A command first *claims* its output folder (:func:`claim`), before any simulation: the
 parent folder is created, an exclusive lock is taken on ``.<name>.lock`` beside the folder
 (``fcntl.flock``: released by the kernel if the process dies), the folder is checked (absent,
-empty, or replaced with ``force``) and a staging folder ``.<name>.partial-<pid>-XXXXXXXX`` unique to
+empty, or replaced with ``force``) and a staging folder ``.<name>.partial-<pid>-<random>`` unique to
 this process is made beside it. The command writes into the staging folder; :meth:`Claim.commit`
 renames it to the output folder in one ``rename`` (atomic on one file system). Leaving the
 ``with`` block any other way (an error, SIGINT, SIGTERM) removes the staging folder; the lock

@@ -46,6 +46,7 @@
 /* The parts, each one job, in dependency order (one translation unit: every function static). */
 #include "_riccati.h"
 #include "_qp.h"
+#include "_scipy_lapack.h"
 #include "_kernels_arrays.h"
 #include "_kernels_model.h"
 #include "_kernels_psd.h"

@@ -4,23 +4,8 @@
 typedef void (*geqrf_t)(int *m, int *n, double *a, int *lda, double *tau, double *work, int *lwork, int *info);
 static geqrf_t dgeqrf_ = NULL;
 
-static void *lapack_function(PyObject *capi, const char *name) {
-    PyObject *cap = PyDict_GetItemString(capi, name); /* borrowed */
-    if (cap == NULL) {
-        PyErr_Format(PyExc_ImportError, "scipy.linalg.cython_lapack has no %s", name);
-        return NULL;
-    }
-    return PyCapsule_GetPointer(cap, PyCapsule_GetName(cap));
-}
-
 static int load_lapack(void) {
-    PyObject *mod = PyImport_ImportModule("scipy.linalg.cython_lapack");
-    if (mod == NULL) return -1;
-    PyObject *capi = PyObject_GetAttrString(mod, "__pyx_capi__");
-    Py_DECREF(mod);
-    if (capi == NULL) return -1;
-    dgeqrf_ = (geqrf_t)lapack_function(capi, "dgeqrf");
-    Py_DECREF(capi);
+    dgeqrf_ = (geqrf_t)scipy_lapack_function("dgeqrf");
     return dgeqrf_ != NULL ? 0 : -1;
 }
 

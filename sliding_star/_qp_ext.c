@@ -20,23 +20,12 @@
 #include <numpy/arrayobject.h>
 
 #include "_qp.h"
+#include "_scipy_lapack.h"
 
 static qp_geqrf_fn qp_dgeqrf = NULL;
 
 static int load_dgeqrf(void) {
-    PyObject *mod = PyImport_ImportModule("scipy.linalg.cython_lapack");
-    if (mod == NULL) return -1;
-    PyObject *capi = PyObject_GetAttrString(mod, "__pyx_capi__");
-    Py_DECREF(mod);
-    if (capi == NULL) return -1;
-    PyObject *cap = PyDict_GetItemString(capi, "dgeqrf"); /* borrowed */
-    if (cap == NULL) {
-        Py_DECREF(capi);
-        PyErr_SetString(PyExc_ImportError, "scipy.linalg.cython_lapack has no dgeqrf");
-        return -1;
-    }
-    qp_dgeqrf = (qp_geqrf_fn)PyCapsule_GetPointer(cap, PyCapsule_GetName(cap));
-    Py_DECREF(capi);
+    qp_dgeqrf = (qp_geqrf_fn)scipy_lapack_function("dgeqrf");
     return qp_dgeqrf != NULL ? 0 : -1;
 }
 

@@ -15,25 +15,14 @@
 #include <time.h>
 
 #include "_riccati.h"
+#include "_scipy_lapack.h"
 
 static ric_geqrf_t lapack_dgeqrf = NULL;
 static PyObject *parameter_error = NULL; /* sliding_star.errors.ParameterError */
 static PyObject *numerical_error = NULL; /* sliding_star.errors.NumericalError */
 
 static int load_imports(void) {
-    PyObject *mod = PyImport_ImportModule("scipy.linalg.cython_lapack");
-    if (mod == NULL) return -1;
-    PyObject *capi = PyObject_GetAttrString(mod, "__pyx_capi__");
-    Py_DECREF(mod);
-    if (capi == NULL) return -1;
-    PyObject *cap = PyDict_GetItemString(capi, "dgeqrf"); /* borrowed */
-    if (cap == NULL) {
-        Py_DECREF(capi);
-        PyErr_SetString(PyExc_ImportError, "scipy.linalg.cython_lapack has no dgeqrf");
-        return -1;
-    }
-    lapack_dgeqrf = (ric_geqrf_t)PyCapsule_GetPointer(cap, PyCapsule_GetName(cap));
-    Py_DECREF(capi);
+    lapack_dgeqrf = (ric_geqrf_t)scipy_lapack_function("dgeqrf");
     if (lapack_dgeqrf == NULL) return -1;
     PyObject *errors = PyImport_ImportModule("sliding_star.errors");
     if (errors == NULL) return -1;
