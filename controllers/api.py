@@ -148,8 +148,8 @@ class ModelTerms:
     """The model terms a controller needs every step, from the compiled kernel where it is built.
 
     ``RobotModel.reduced_mass`` and ``RobotModel.distribute`` are the readable reference (about
-    130 µs a call); here the same numbers (to rounding) come from one call of the model's
-    compiled kernel (``RobotModel.kernel.evaluate``, a few µs). Without the kernels, or out of
+    130 µs a call); here the same numbers (to rounding) come from one pass of the model's
+    compiled kernel (``RobotModel.point_terms``, a few µs). Without the kernels, or out of
     reach of the kernel, the ``RobotModel`` methods are used (and raise ``WorkspaceError``).
 
     Parameters
@@ -160,30 +160,22 @@ class ModelTerms:
 
     def __init__(self, model: RobotModel) -> None:
         self.model = model
-        self._evaluate = model.kernel.evaluate if model.kernel is not None else None
 
     def reduced_mass(self, y: np.ndarray) -> np.ndarray:
         """R^T M R (2, 2) [kg] at y (2,) [m], eq. (3)."""
-        terms = self._evaluate(float(y[0]), float(y[1])) if self._evaluate is not None else None
+        terms = self.model.point_terms(y)
         if terms is None:
             return self.model.reduced_mass(y)
-        m11, m12, m22 = terms[4]
+        m11, m12, m22 = terms.mass
         return np.array([[m11, m12], [m12, m22]])
 
     def distribute(self, y: np.ndarray, force: np.ndarray) -> np.ndarray:
         """Minimum-norm drive forces u (3,) [N] for the resultant F (2,) [N] at y, eq. (6):
         u = J (J^T J)^-1 (F - F_g), which includes the gravity compensation (F = 0 holds)."""
-        terms = self._evaluate(float(y[0]), float(y[1])) if self._evaluate is not None else None
+        terms = self.model.point_terms(y)
         if terms is None:
             return self.model.distribute(y, force)
-        jq, (fg0, fg1) = terms[1], terms[6]
-        a11 = sum(r[0] * r[0] for r in jq)
-        a12 = sum(r[0] * r[1] for r in jq)
-        a22 = sum(r[1] * r[1] for r in jq)
-        d0, d1 = float(force[0]) - fg0, float(force[1]) - fg1
-        det = a11 * a22 - a12 * a12
-        v0, v1 = (a22 * d0 - a12 * d1) / det, (a11 * d1 - a12 * d0) / det  # (J^T J)^-1 (F - F_g)
-        return np.array([r[0] * v0 + r[1] * v1 for r in jq])
+        return np.array(terms.distribute(float(force[0]), float(force[1])))
 
 
 #: Kinds of drive fault a controller can be told about.

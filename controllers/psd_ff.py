@@ -38,21 +38,13 @@ def feedforward(model: RobotModel, w: np.ndarray, wd: np.ndarray, wdd: np.ndarra
     On the compiled closed form of the model terms where the kernels are built (a few µs),
     else ``RobotModel.dynamics`` and ``distribute``; the same forces to rounding.
     """
-    fields = model.kernel.evaluate(float(w[0]), float(w[1])) if model.kernel is not None else None
-    if fields is None:  # no kernel, or out of reach (the numpy model raises the WorkspaceError)
+    terms = model.point_terms(w)
+    if terms is None:  # no kernel, or out of reach (the numpy model raises the WorkspaceError)
         f, g = model.dynamics(w, wd)  # eq. (5)
         force = np.linalg.solve(g, np.asarray(wdd, dtype=float) - f)  # F = g^-1 (y'' - f)
         return model.distribute(w, force)  # eq. (6), gravity included
-    _q, jq, jphi, kv, (m11, m12, m22), _g, (fg0, fg1) = fields
-    v0, v1 = float(wd[0]), float(wd[1])
-    a0, a1 = float(wdd[0]), float(wdd[1])
-    d0, d1 = m11 * a0 + m12 * a1 - fg0, m12 * a0 + m22 * a1 - fg1  # R^T M R y'' - F_g
-    for (px, pz), (k0, k1) in zip(jphi, kv):
-        p = px * v0 + pz * v1
-        d0 -= k0 * p * p  # minus R^T (-M R' y'): F = g^-1 (y'' - f) = R^T M R y'' - h
-        d1 -= k1 * p * p
-    jac = np.array(jq)
-    return jac @ np.linalg.solve(jac.T @ jac, np.array([d0, d1]))  # eq. (6)
+    force = terms.inverse_dynamics(float(wd[0]), float(wd[1]), float(wdd[0]), float(wdd[1]))  # eq. (5)
+    return np.array(terms.distribute(*force))  # eq. (6), gravity included
 
 
 class PSDFeedforward:

@@ -57,20 +57,10 @@ def model_acceleration(model: RobotModel, y: np.ndarray, v: np.ndarray, u: np.nd
     ``y'' = f(y, y') + g(y) (Jᵀ u + F_g)``, on the compiled closed form (about 1 µs) where the
     kernels are built, else ``RobotModel.acceleration`` (the same numbers to rounding).
     """
-    fields = model.kernel.evaluate(float(y[0]), float(y[1])) if model.kernel is not None else None
-    if fields is None:  # no kernel, or out of reach (the numpy model raises the WorkspaceError)
+    terms = model.point_terms(y)
+    if terms is None:  # no kernel, or out of reach (the numpy model raises the WorkspaceError)
         return model.acceleration(y, v, u)
-    _q, jq, jphi, kv, _mass, (g11, g12, g22), (fg0, fg1) = fields
-    v0, v1 = float(v[0]), float(v[1])
-    h0 = h1 = 0.0
-    f0, f1 = fg0, fg1
-    for (px, pz), (k0, k1), (j0, j1), ui in zip(jphi, kv, jq, u.tolist()):
-        p = px * v0 + pz * v1
-        h0 += k0 * p * p  # R^T (g0 - M R' y') without gravity, per leg
-        h1 += k1 * p * p
-        f0 += j0 * ui  # J^T u + F_g
-        f1 += j1 * ui
-    return np.array([g11 * (h0 + f0) + g12 * (h1 + f1), g12 * (h0 + f0) + g22 * (h1 + f1)])
+    return np.array(terms.acceleration(float(v[0]), float(v[1]), u.tolist()))
 
 
 @dataclass(frozen=True)

@@ -20,18 +20,15 @@ from controllers.gpc import zoh_discretize
 from controllers.linearization import difference_linearization
 from planners.trajectory import Trajectory
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model import RobotModel
+from sliding_star.model import PointTerms, RobotModel
 
 #: Output matrix C of (10): the outputs are the platform positions y.
 C_OUT = np.hstack([np.eye(2), np.zeros((2, 2))])
 
 
-class ModelTerms:
-    """The reduced model (5) and the distribution (6) at one platform position y (plain floats).
-
-    Built from the compiled closed form (``RobotModel.kernel.evaluate``) when the kernels are
-    built, else from the numpy model (``RobotModel.dynamics`` and ``RobotModel.distribute``);
-    both give the same numbers to rounding.
+class NumpyTerms:
+    """The same interface as ``PointTerms`` (``g``, ``f``, ``distribute``) on the numpy model,
+    where the compiled kernels are not built: the same numbers to rounding.
 
     Attributes
     ----------
@@ -39,55 +36,26 @@ class ModelTerms:
         g(y) = (R^T M R)^-1 entries (11, 12, 22) [1/kg], eq. (5).
     """
 
-    __slots__ = ("g", "_jphi", "_kv", "_jq", "_fg", "_model", "_y")
+    __slots__ = ("g", "_model", "_y")
 
-    def __init__(self, g: tuple, jphi: tuple | None = None, kv: tuple | None = None, jq: tuple | None = None,
-                 fg: tuple | None = None, model: RobotModel | None = None, y: np.ndarray | None = None) -> None:
-        self.g = g
-        self._jphi, self._kv, self._jq, self._fg = jphi, kv, jq, fg
-        self._model, self._y = model, y
-
-    @classmethod
-    def compiled(cls, fields: tuple) -> "ModelTerms":
-        """From the tuple (q, jq, jphi, kv, mass, g, fg) of ``kernel.evaluate``."""
-        _q, jq, jphi, kv, _mass, g, fg = fields
-        return cls(g, jphi=jphi, kv=kv, jq=jq, fg=fg)
-
-    @classmethod
-    def numpy(cls, model: RobotModel, y: np.ndarray) -> "ModelTerms":
-        """From the numpy model at y (raises WorkspaceError out of reach)."""
-        y = np.asarray(y, dtype=float)
-        _f, g = model.dynamics(y, np.zeros(2))
-        return cls((float(g[0, 0]), float(g[0, 1]), float(g[1, 1])), model=model, y=y)
+    def __init__(self, model: RobotModel, y: np.ndarray) -> None:
+        self._model, self._y = model, np.asarray(y, dtype=float)
+        _f, g = model.dynamics(self._y, np.zeros(2))  # eq. (5); raises WorkspaceError out of reach
+        self.g = (float(g[0, 0]), float(g[0, 1]), float(g[1, 1]))
 
     def f(self, v0: float, v1: float) -> tuple[float, float]:
-        """f(y, y') of (5) at y' = (v0, v1) [m/s^2]: g(y) R^T (g0 - M R' y')."""
-        if self._model is not None:
-            f, _g = self._model.dynamics(self._y, np.array([v0, v1]))
-            return float(f[0]), float(f[1])
-        h0 = h1 = 0.0
-        for (px, pz), (k0, k1) in zip(self._jphi, self._kv):
-            p = px * v0 + pz * v1
-            p *= p
-            h0 += k0 * p
-            h1 += k1 * p
-        g11, g12, g22 = self.g
-        return g11 * h0 + g12 * h1, g12 * h0 + g22 * h1
+        """f(y, y') of (5) at y' = (v0, v1) [m/s^2]."""
+        f, _g = self._model.dynamics(self._y, np.array([v0, v1]))
+        return float(f[0]), float(f[1])
 
     def distribute(self, f0: float, f1: float) -> tuple[float, float, float]:
         """Minimum-norm drive forces (3 floats) [N] for the resultant F [N], eq. (6)."""
-        if self._model is not None:
-            u = self._model.distribute(self._y, np.array([f0, f1]))
-            return float(u[0]), float(u[1]), float(u[2])
-        (a0, a1), (b0, b1), (c0, c1) = self._jq
-        s11 = a0 * a0 + b0 * b0 + c0 * c0
-        s12 = a0 * a1 + b0 * b1 + c0 * c1
-        s22 = a1 * a1 + b1 * b1 + c1 * c1
-        d0, d1 = f0 - self._fg[0], f1 - self._fg[1]
-        det = s11 * s22 - s12 * s12
-        l0 = (s22 * d0 - s12 * d1) / det  # (J^T J)^-1 (F - F_g)
-        l1 = (s11 * d1 - s12 * d0) / det
-        return a0 * l0 + a1 * l1, b0 * l0 + b1 * l1, c0 * l0 + c1 * l1
+        u = self._model.distribute(self._y, np.array([f0, f1]))
+        return float(u[0]), float(u[1]), float(u[2])
+
+
+#: The model terms at one position: compiled (``PointTerms``) or on the numpy model.
+ModelTerms = PointTerms | NumpyTerms
 
 
 def model_terms(model: RobotModel, y: np.ndarray) -> ModelTerms:
@@ -98,11 +66,8 @@ def model_terms(model: RobotModel, y: np.ndarray) -> ModelTerms:
     WorkspaceError
         If an arm cannot reach y.
     """
-    if model.kernel is not None:
-        fields = model.kernel.evaluate(float(y[0]), float(y[1]))
-        if fields is not None:  # None: out of reach, the numpy model below raises the WorkspaceError
-            return ModelTerms.compiled(fields)
-    return ModelTerms.numpy(model, y)
+    terms = model.point_terms(y)  # None without kernels or out of reach: the numpy model raises then
+    return terms if terms is not None else NumpyTerms(model, y)
 
 
 def linear_model(model: RobotModel, y: np.ndarray, yd: np.ndarray, ts: float,

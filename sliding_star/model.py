@@ -47,6 +47,86 @@ class LegTerms:
     jphi: np.ndarray
 
 
+@dataclass(frozen=True, slots=True)
+class PointTerms:
+    """The reduced model (3)-(6) at one platform position y, as plain floats.
+
+    What the compiled kernel evaluates in one pass (``RobotModel.point_terms``); the per-step
+    arithmetic of controllers and planners that need a few terms fast (a few µs against about
+    100 µs for the numpy methods of ``RobotModel``, which stay the readable reference).
+
+    Attributes
+    ----------
+    q : tuple of 3 float
+        Drive positions (inverse kinematics) [m].
+    jq, jphi : tuple of 3 (float, float)
+        Rows of R for the drives (J = dq/dy) [-] and the arms [rad/m], eq. (2).
+    kv : tuple of 3 (float, float)
+        ``R^T (g0 - M R' y') = sum_i kv_i (jphi_i . y')^2`` [kg m]: the velocity term of (3).
+    mass : (float, float, float)
+        R^T M R entries (11, 12, 22) [kg], eq. (3).
+    g : (float, float, float)
+        g(y) = (R^T M R)^-1 entries (11, 12, 22) [1/kg], eq. (5).
+    fg : (float, float)
+        F_g = R^T g_r [N], eq. (4).
+    """
+
+    q: tuple
+    jq: tuple
+    jphi: tuple
+    kv: tuple
+    mass: tuple
+    g: tuple
+    fg: tuple
+
+    def velocity_term(self, v0: float, v1: float) -> tuple[float, float]:
+        """h = R^T (g0 - M R' y') [N] at y' = (v0, v1) [m/s], eq. (3)."""
+        h0 = h1 = 0.0
+        for (px, pz), (k0, k1) in zip(self.jphi, self.kv):
+            p = px * v0 + pz * v1
+            p *= p
+            h0 += k0 * p
+            h1 += k1 * p
+        return h0, h1
+
+    def f(self, v0: float, v1: float) -> tuple[float, float]:
+        """f(y, y') = g(y) h of (5) at y' = (v0, v1) [m/s^2]."""
+        h0, h1 = self.velocity_term(v0, v1)
+        g11, g12, g22 = self.g
+        return g11 * h0 + g12 * h1, g12 * h0 + g22 * h1
+
+    def distribute(self, f0: float, f1: float) -> tuple[float, float, float]:
+        """Minimum-norm drive forces (3 floats) [N] for the resultant F [N], eq. (6):
+        u = J (J^T J)^-1 (F - F_g), gravity compensation included."""
+        (a0, a1), (b0, b1), (c0, c1) = self.jq
+        s11 = a0 * a0 + b0 * b0 + c0 * c0
+        s12 = a0 * a1 + b0 * b1 + c0 * c1
+        s22 = a1 * a1 + b1 * b1 + c1 * c1
+        d0, d1 = f0 - self.fg[0], f1 - self.fg[1]
+        det = s11 * s22 - s12 * s12
+        l0 = (s22 * d0 - s12 * d1) / det  # (J^T J)^-1 (F - F_g)
+        l1 = (s11 * d1 - s12 * d0) / det
+        return a0 * l0 + a1 * l1, b0 * l0 + b1 * l1, c0 * l0 + c1 * l1
+
+    def acceleration(self, v0: float, v1: float, u: tuple) -> tuple[float, float]:
+        """y'' [m/s^2] at y' = (v0, v1) under drive forces u (3 floats) [N], eqs. (4)-(5):
+        y'' = g(y) (h + J^T u + F_g)."""
+        h0, h1 = self.velocity_term(v0, v1)
+        f0, f1 = self.fg
+        for (j0, j1), ui in zip(self.jq, u):
+            f0 += j0 * ui  # J^T u + F_g, eq. (4)
+            f1 += j1 * ui
+        g11, g12, g22 = self.g
+        return g11 * (h0 + f0) + g12 * (h1 + f1), g12 * (h0 + f0) + g22 * (h1 + f1)
+
+    def inverse_dynamics(self, v0: float, v1: float, a0: float, a1: float) -> tuple[float, float]:
+        """The resultant F [N] that gives y'' = (a0, a1) at y' = (v0, v1), from (5):
+        F = g(y)^-1 (y'' - f) = R^T M R y'' - h."""
+        h0, h1 = self.velocity_term(v0, v1)
+        m11, m12, m22 = self.mass
+        return m11 * a0 + m12 * a1 - h0, m12 * a0 + m22 * a1 - h1
+
+
 class RobotModel:
     """Dynamics of the Sliding Star in the platform coordinates y = (x, z).
 
@@ -84,6 +164,15 @@ class RobotModel:
     def from_mjcf(cls, path: str | Path | None = None) -> "RobotModel":
         """The nominal model of an MJCF file (default: the shipped robot)."""
         return cls(Geometry.from_model(load_model(path)))
+
+    def point_terms(self, y: np.ndarray) -> PointTerms | None:
+        """The model terms at y (2,) [m] in one pass of the compiled kernel (``PointTerms``), or
+        None where the kernels are not built or an arm cannot reach y (the numpy methods then
+        give the same numbers, or raise the WorkspaceError)."""
+        if self.kernel is None:
+            return None
+        fields = self.kernel.evaluate(float(y[0]), float(y[1]))
+        return PointTerms(*fields) if fields is not None else None
 
     # ----------------------------------------------------------------------------- kinematics
     def inverse_kinematics(self, y: np.ndarray) -> np.ndarray:
