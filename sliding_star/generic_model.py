@@ -43,7 +43,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from sliding_star.errors import ModelError, NumericalError
+from sliding_star.errors import ModelError, NumericalError, WorkspaceError
 
 #: Names of the platform joints, in the order of the platform coordinates y.
 PLATFORM_JOINT_NAMES = ("platform_x", "platform_z", "platform_phi")
@@ -55,6 +55,43 @@ MAX_NEWTON_ITERATIONS = 50
 SINGULAR_GAIN = 1e8
 #: Step of the central difference of Phi_s along s', in coordinate units [m or rad].
 JACOBIAN_STEP = 1e-3
+
+
+#: Names of the platform coordinates y of each platform joint, and their units.
+OUTPUT_NAMES = {"platform_x": ("x", "m"), "platform_z": ("z", "m"), "platform_phi": ("phi", "rad")}
+#: Smallest conditioning (1/cond of the drive Jacobian) of a usable platform position.
+MIN_CONDITIONING = 0.02
+
+
+@dataclass(frozen=True)
+class PointEvaluation:
+    """The reduced model at one platform position y for several velocities, in one pass.
+
+    What a controller needs every step: (5) and its difference linearization (7)-(8) evaluate
+    f at a few velocities and g, R^T T, F_g once at the same y.
+
+    Attributes
+    ----------
+    s : ndarray, shape (nv,)
+        Joint coordinates of y, loops closed [m, rad].
+    reduced_mass : ndarray, shape (k, k)
+        R^T M R, eq. (3).
+    g : ndarray, shape (k, k)
+        g(y) = (R^T M R)^-1, eq. (5).
+    drive_jacobian : ndarray, shape (nu, k)
+        J with R^T T = J^T, eq. (4) (dq/dy times the gear).
+    gravity_force : ndarray, shape (k,)
+        F_g = R^T g_r, eq. (4) [N, N m].
+    f : ndarray, shape (m, k)
+        f(y, y'_j) of (5) for each of the m velocities given.
+    """
+
+    s: np.ndarray
+    reduced_mass: np.ndarray
+    g: np.ndarray
+    drive_jacobian: np.ndarray
+    gravity_force: np.ndarray
+    f: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -148,6 +185,23 @@ class GenericModel:
         self._rows = self._nonzero_rows()
         #: Number of independent loop-closure equations (rows of Phi_s).
         self.n_constraints = int(self._rows.size)
+        #: Model name (MuJoCo's ``<mujoco model=...>``).
+        self.name = str(model.names[: model.names.index(b"\0")].decode() if model.names else source)
+        #: Number k of platform coordinates (outputs) and nu of drives.
+        self.n_outputs = int(self.platform_index.size)
+        self.n_drives = int(model.nu)
+        #: Names and units of the platform coordinates y, in order ("x", "z", "phi"; m, rad).
+        self.output_names = tuple(OUTPUT_NAMES[n][0] for n in self.platform_names)
+        self.output_units = tuple(OUTPUT_NAMES[n][1] for n in self.platform_names)
+        hinge = int(mujoco.mjtJoint.mjJNT_HINGE)
+        drive_joints = model.actuator_trnid[:, 0]
+        #: Unit of each drive input: "N" (slide) or "N m" (hinge).
+        self.drive_units = tuple("N m" if int(model.jnt_type[j]) == hinge else "N" for j in drive_joints)
+        #: Largest drive input magnitude (nu,) [N or N m] (actuator ctrlrange; inf if unlimited).
+        self.force_limit = np.array([max(abs(lo), abs(hi)) if model.actuator_ctrllimited[a] else np.inf
+                                     for a, (lo, hi) in enumerate(model.actuator_ctrlrange)], dtype=float)
+        #: The compiled closed form (none for a generic model; see ``RobotModel``).
+        self.kernel = None
 
     @classmethod
     def from_mjcf(cls, path: str | Path) -> "GenericModel":
@@ -279,6 +333,42 @@ class GenericModel:
         free = np.setdiff1d(np.arange(self.model.nv), self.drive_index)
         return self._close_loops(s, free, "drive positions")[self.platform_index]
 
+    def drive_jacobian(self, y: np.ndarray) -> np.ndarray:
+        """J (nu, k) at the platform position y, with R^T T = J^T (dq/dy times each drive's gear)."""
+        return self.terms(y, np.zeros(self.n_outputs)).drive_map.T.copy()
+
+    def conditioning(self, y: np.ndarray) -> float:
+        """Singularity measure in [0, 1]: 1/cond of the drive Jacobian at y."""
+        sv = np.linalg.svd(self.drive_jacobian(y), compute_uv=False)
+        return float(sv[-1] / sv[0])
+
+    def check_workspace(self, y: np.ndarray, what: str = "target") -> None:
+        """Raise ``WorkspaceError`` unless the loops close at y (k,), the drive joints stay in
+        their ranges and the drive Jacobian is well conditioned (>= ``MIN_CONDITIONING``)."""
+        y = np.asarray(y, dtype=float)
+        names = ", ".join(self.output_names)
+        if y.shape != (self.n_outputs,) or not np.all(np.isfinite(y)):
+            raise WorkspaceError(f"{what} must be a finite platform position ({names}), got {y!r}")
+        where = f"{what} (" + ", ".join(f"{v:.4f}" for v in y) + ")"
+        try:
+            s = self.joint_coordinates(y)
+            c = self.conditioning(y)
+        except NumericalError:
+            raise WorkspaceError(f"{where} is outside the workspace: the loops do not close there") from None
+        m = self.model
+        for i, j in enumerate(m.actuator_trnid[:, 0]):
+            lo, hi = m.jnt_range[j]
+            if m.jnt_limited[j] and not lo <= s[self.drive_index[i]] <= hi:
+                raise WorkspaceError(f"{where} is outside the workspace: drive{i + 1} would be at "
+                                     f"{s[self.drive_index[i]]:.4f}, beyond its range [{lo:.4f}, {hi:.4f}]")
+        if c < MIN_CONDITIONING:
+            raise WorkspaceError(f"{where} is outside the workspace: too close to a singularity "
+                                 f"(conditioning {c:.3f} < {MIN_CONDITIONING})")
+
+    def point_terms(self, y: np.ndarray) -> None:
+        """No compiled one-pass terms for a generic model (``RobotModel.point_terms`` has them)."""
+        return None
+
     def null_space(self, s: np.ndarray) -> np.ndarray:
         """R = ds/dy (nv, k) at s: null-space basis of Phi_s with identity platform rows, eq. (2)."""
         return self._null_space(self.constraint_jacobian(s))[0]
@@ -370,6 +460,21 @@ class GenericModel:
         t = self.terms(y, yd)
         ginv = np.linalg.inv(t.reduced_mass)
         return ginv @ t.h, ginv
+
+    def evaluate(self, y: np.ndarray, velocities: np.ndarray, guess: np.ndarray | None = None) -> PointEvaluation:
+        """The reduced model at y (k,) for m velocities (m, k) in one pass (``PointEvaluation``)."""
+        vel = np.atleast_2d(np.asarray(velocities, dtype=float))
+        s = self.joint_coordinates(y, guess)
+        r = self._null_space(self._raw_jacobian(self._data)[self._rows])[0]
+        t0 = self.terms_at(s, np.zeros(self.model.nv))
+        g = np.linalg.inv(t0.reduced_mass)
+        f = np.array([g @ self.terms_at(s, r @ v).h if np.any(v) else np.zeros(self.n_outputs) for v in vel])
+        return PointEvaluation(s=s, reduced_mass=t0.reduced_mass, g=g, drive_jacobian=t0.drive_map.T.copy(),
+                               gravity_force=t0.gravity_force, f=f.reshape(vel.shape[0], self.n_outputs))
+
+    def reduced_mass(self, y: np.ndarray) -> np.ndarray:
+        """R^T M R (k, k) at y, eq. (3)."""
+        return self.terms(y, np.zeros(self.n_outputs)).reduced_mass
 
     def gravity_force(self, y: np.ndarray) -> np.ndarray:
         """F_g = R^T g_r (k,) [N, N m] at the platform position y, eq. (4)."""

@@ -136,9 +136,20 @@ class RobotModel:
         Kinematic and inertial parameters, usually ``Geometry.from_model`` of the nominal MJCF.
     """
 
+    #: The common interface of the nominal models (``sliding_star.generic_model.GenericModel``
+    #: has the same): k platform coordinates y, nu drives, their names and units.
+    name = "sliding_star"
+    n_outputs = 2
+    n_drives = 3
+    output_names = ("x", "z")
+    output_units = ("m", "m")
+    drive_units = ("N", "N", "N")
+
     def __init__(self, geometry: Geometry) -> None:
         self.geometry = geometry
         g = geometry
+        #: Largest drive force magnitude (3,) [N] (the actuators' ctrlrange).
+        self.force_limit = np.asarray(g.force_limit, dtype=float)
         rx, rz = g.arm_com[:, 0], g.arm_com[:, 1]
         #: Per-leg inertia in the leg coordinates (q, phi), eq. (1): M_qq [kg] and M_phiphi
         #: [kg m^2] (3,), and the platform's (x, z) [kg] (2,).
