@@ -60,6 +60,9 @@ class KinematicConfig:
         Final rotation [rad]; None: no rotation in the result.
     omega_initial, omega_final : float
         Rotation rates at the start and the end [rad/s], in the sense of the rotation (>= 0).
+    alpha_initial, alpha_final : float
+        Rotation accelerations at the start and the end [rad/s^2], in the sense of the rotation
+        (the paper selects 0).
     omega_max, alpha_max : float or None
         Limits on |omega| [rad/s] and |alpha| [rad/s^2], > 0.
     t0 : float
@@ -79,6 +82,8 @@ class KinematicConfig:
     psi_final: float | None = None
     omega_initial: float = 0.0
     omega_final: float = 0.0
+    alpha_initial: float = 0.0
+    alpha_final: float = 0.0
     omega_max: float | None = None
     alpha_max: float | None = None
     t0: float = 0.0
@@ -99,7 +104,7 @@ class KinematicConfig:
             raise ParameterError(f"kinematic order must be 3 or 5 (acceleration polynomial (22)), got {self.order!r}")
         for name in ("v_initial", "v_final", "omega_initial", "omega_final"):
             num(name, 0.0)
-        for name in ("a_initial", "a_final", "psi_initial", "t0"):
+        for name in ("a_initial", "a_final", "alpha_initial", "alpha_final", "psi_initial", "t0"):
             num(name)
         num("psi_final", optional=True)
         for name in ("v_max", "a_max", "t_final", "omega_max", "alpha_max"):
@@ -186,7 +191,11 @@ class TimeLaw:
 
 @dataclass(frozen=True)
 class _Axis:
-    """One channel of the design: translation along the path or rotation."""
+    """One channel of the design: translation along the path or rotation.
+
+    ``distance`` is signed (the rotation psi of (20) may be negative); the boundary speeds
+    ``r0``, ``r1`` (>= 0) and accelerations ``a0``, ``a1`` are in the sense of the motion.
+    """
 
     name: str
     distance: float
@@ -199,11 +208,20 @@ class _Axis:
     path: Path | None = None
 
     def law(self, T: float, order: int) -> TimeLaw:
-        return TimeLaw.solve(self.distance, T, self.r0, self.r1, self.a0, self.a1, order)
+        sgn = -1.0 if self.distance < 0 else 1.0
+        return TimeLaw.solve(self.distance, T, sgn * self.r0, sgn * self.r1, sgn * self.a0, sgn * self.a1, order)
 
     @property
     def at_rest(self) -> bool:
         return self.r0 == 0.0 and self.r1 == 0.0 and self.a0 == 0.0 and self.a1 == 0.0
+
+    @property
+    def limited(self) -> bool:
+        return self.v_max is not None or self.a_max is not None
+
+    @property
+    def limit_names(self) -> str:
+        return "v_max and/or a_max" if self.path is not None else "omega_max and/or alpha_max"
 
     def peaks(self, law: TimeLaw, t: np.ndarray) -> tuple[float, float, float, float, float]:
         """(peak speed, peak acceleration, min rate, min s, max s) over the times t."""
@@ -261,6 +279,11 @@ def _grid(T: float, ts: float) -> np.ndarray:
 def final_time(path: Path, config: KinematicConfig) -> tuple[float, str]:
     """Final time T [s] of the design and how it was chosen.
 
+    Each channel (the path and the rotation) gives a time: (21) from its boundary speeds, or,
+    at rest at both ends, the time-optimal one within its limits; T is the higher one. A channel
+    without boundary speeds and without limits follows the time of the others (a rotation along
+    a path timed by its speed limit, or a path along a rotation timed by omega_max/alpha_max).
+
     Returns
     -------
     T : float
@@ -272,8 +295,9 @@ def final_time(path: Path, config: KinematicConfig) -> tuple[float, str]:
     Raises
     ------
     ParameterError
-        No final time can be found (zero length and no time, zero boundary speeds and no limits,
-        a boundary speed above its limit, no time satisfying the limits, a given time too short).
+        No final time can be found (zero length and no time, no channel with boundary speeds or
+        limits, a boundary speed above its limit, no time satisfying the limits, a given time
+        too short).
     """
     axes = _axes(path, config)
     c = config
@@ -291,18 +315,29 @@ def final_time(path: Path, config: KinematicConfig) -> tuple[float, str]:
             if not ok:
                 raise ParameterError(f"t_final = {c.t_final} s is too short or incompatible: {why}")
         return T, "given"
+    T, how = _estimate(axes, c)
+    if all(ax.feasible(ax.law(T, c.order), _grid(T, c.ts))[0] for ax in axes):
+        return T, how
+    # The time (21) (or the estimate) breaks a limit: the shortest longer time that keeps them.
+    how = "limits (lengthened from (21))" if how.startswith("boundary") else how
+    return _lengthen(axes, c, T), how
+
+
+def _estimate(axes: list[_Axis], c: KinematicConfig) -> tuple[float, str]:
+    """The higher of the channels' times (21) and time-optimal times, rounded up to Ts."""
+    if not any(ax.r0 + ax.r1 > 0.0 or ax.limited for ax in axes):
+        ax = axes[0]
+        raise ParameterError(
+            f"the boundary {ax.name} speeds are both zero, so (21) gives no final time: give {ax.limit_names} "
+            "(or t_final)"
+        )
     # Eq. (21): t1 = 2 l / (v_i + v_f), t2 = 2 psi / (omega_i + omega_f); the higher one.
     t21 = [2.0 * abs(ax.distance) / (ax.r0 + ax.r1) for ax in axes if ax.r0 + ax.r1 > 0.0]
     T = max(t21) if t21 else 0.0
     how = "boundary velocities (21)"
     for ax in axes:
-        if ax.r0 + ax.r1 > 0.0:
+        if ax.r0 + ax.r1 > 0.0 or not ax.limited:
             continue
-        if ax.v_max is None and ax.a_max is None:
-            lim = "v_max and/or a_max" if ax.path is not None else "omega_max and/or alpha_max"
-            raise ParameterError(
-                f"the boundary {ax.name} speeds are both zero, so (21) gives no final time: give {lim} (or t_final)"
-            )
         if ax.at_rest:  # peaks scale exactly: speed ~ 1/T, acceleration ~ 1/T^2
             vp, ap, *_ = ax.peaks(ax.law(1.0, c.order), np.linspace(0.0, 1.0, 20 * GRID))
             cand = [vp / ax.v_max] if ax.v_max is not None else []
@@ -311,12 +346,11 @@ def final_time(path: Path, config: KinematicConfig) -> tuple[float, str]:
                 T, how = max(cand), "limits (time-optimal)"
     if T <= 0.0:
         T, how = c.ts, "limits (time-optimal)"
-    T = _round_up(T, c.ts)
-    ok = all(ax.feasible(ax.law(T, c.order), _grid(T, c.ts))[0] for ax in axes)
-    if ok:
-        return T, how
-    # The time (21) (or the estimate) breaks a limit: the shortest longer time that keeps them.
-    how = "limits (lengthened from (21))" if how.startswith("boundary") else how
+    return _round_up(T, c.ts), how
+
+
+def _lengthen(axes: list[_Axis], c: KinematicConfig, T: float) -> float:
+    """The shortest time from T on (a scan by 5 %, then bisection) at which every channel keeps its limits."""
     lo, hi = T, None
     for _ in range(200):
         cand = lo * 1.05
@@ -335,8 +369,7 @@ def final_time(path: Path, config: KinematicConfig) -> tuple[float, str]:
             hi = mid
         else:
             lo = mid
-    T = _round_up(hi, c.ts)
-    return T, how
+    return _round_up(hi, c.ts)
 
 
 def _round_up(T: float, ts: float) -> float:
@@ -350,11 +383,15 @@ def _axes(path: Path, c: KinematicConfig) -> list[_Axis]:
     elif c.v_initial > 0 or c.v_final > 0:
         raise ParameterError("path has zero length but nonzero boundary speeds")
     if c.psi_final is not None and c.psi_final != c.psi_initial:
-        dpsi = c.psi_final - c.psi_initial  # eq. (20): psi = psi_final - psi_initial
-        sgn = 1.0 if dpsi > 0 else -1.0
-        axes.append(_Axis("rotation", dpsi, sgn * c.omega_initial, sgn * c.omega_final, 0.0, 0.0,
-                          c.omega_max, c.alpha_max))
+        axes.append(_rotation_axis(c))
     return axes
+
+
+def _rotation_axis(c: KinematicConfig) -> _Axis:
+    """The rotation channel: psi = psi_final - psi_initial (20), its boundary rates and limits."""
+    dpsi = c.psi_final - c.psi_initial  # eq. (20)
+    return _Axis("rotation", dpsi, c.omega_initial, c.omega_final, c.alpha_initial, c.alpha_final,
+                 c.omega_max, c.alpha_max)
 
 
 def _check_path(path: Path) -> None:
@@ -362,6 +399,25 @@ def _check_path(path: Path) -> None:
         raise ParameterError(f"kinematic design needs a planners.paths.Path, got {type(path).__name__}")
     if not math.isfinite(path.length):
         raise ParameterError("path length is not finite")
+
+
+def _rotation(c: KinematicConfig, T: float, tk: np.ndarray) -> dict:
+    """psi, psi_rate, psi_acceleration (n,) at the times tk of the rotation's time law (22)-(23),
+    the boundary values exact; empty without a final rotation."""
+    if c.psi_final is None:
+        return {}
+    n = tk.size
+    dpsi = c.psi_final - c.psi_initial  # eq. (20)
+    if dpsi == 0.0:
+        return dict(psi=np.full(n, float(c.psi_initial)), psi_rate=np.zeros(n), psi_acceleration=np.zeros(n))
+    axis = _rotation_axis(c)
+    ps, pw, pa, _ = axis.law(T, c.order).evaluate(tk)  # eq. (23) for the rotation: rho = psi(t)
+    psi = c.psi_initial + ps
+    sgn = 1.0 if dpsi > 0 else -1.0
+    psi[0], psi[-1] = c.psi_initial, c.psi_final  # exact boundary values
+    pw[0], pw[-1] = sgn * c.omega_initial, sgn * c.omega_final
+    pa[0], pa[-1] = sgn * c.alpha_initial, sgn * c.alpha_final
+    return dict(psi=psi, psi_rate=pw, psi_acceleration=pa)
 
 
 def plan_kinematic(path: Path, config: KinematicConfig | None = None) -> Trajectory:
@@ -418,17 +474,7 @@ def plan_kinematic(path: Path, config: KinematicConfig | None = None) -> Traject
         w = np.tile(path.start, (n + 1, 1))
         v = np.zeros((n + 1, d))
         a = np.zeros((n + 1, d))
-    rot: dict = {}
-    if c.psi_final is not None:
-        dpsi = c.psi_final - c.psi_initial
-        if dpsi != 0.0:
-            sgn = 1.0 if dpsi > 0 else -1.0
-            lpsi = TimeLaw.solve(dpsi, T, sgn * c.omega_initial, sgn * c.omega_final, 0.0, 0.0, c.order)
-            ps, pw, pa, _ = lpsi.evaluate(tk)  # eq. (23) for the rotation
-            ps[0], ps[-1] = 0.0, dpsi
-            rot = dict(psi=c.psi_initial + ps, psi_rate=pw, psi_acceleration=pa)
-        else:
-            rot = dict(psi=np.full(n + 1, c.psi_initial), psi_rate=np.zeros(n + 1), psi_acceleration=np.zeros(n + 1))
+    rot = _rotation(c, T, tk)
     speed = np.linalg.norm(v, axis=1)
     acc = np.linalg.norm(a, axis=1)
     meta = {
@@ -441,4 +487,7 @@ def plan_kinematic(path: Path, config: KinematicConfig | None = None) -> Traject
         "peak_acceleration": float(np.max(acc)),
         "config": {k: v_ for k, v_ in asdict(c).items()},
     }
+    if rot:
+        meta.update(rotation=float(c.psi_final - c.psi_initial), peak_rotation_rate=float(np.max(np.abs(rot["psi_rate"]))),
+                    peak_rotation_acceleration=float(np.max(np.abs(rot["psi_acceleration"]))))
     return Trajectory(t=c.t0 + tk, position=w, velocity=v, acceleration=a, meta=meta, **rot)

@@ -5,6 +5,12 @@ accelerations in 2-D (the robot's platform coordinates y = (x, z)) or 3-D (x, y,
 are planned for other robots or projected later), with an optional rotation psi and its
 derivatives, and optional forces from the dynamic designs. ``window(k, N)`` gives a predictive
 controller what it needs at step k: the samples k+1 ... k+N, holding the last sample past the end.
+
+Platform coordinates: a robot's outputs y are named (``output_names`` of its model: ("x", "z")
+or ("x", "z", "phi")). In a 2-D trajectory x and z are the two position columns and phi is the
+rotation psi; ``platform(outputs)`` and ``window(k, N, outputs)`` give them as (n, k) / (N, k)
+arrays in the robot's order, ``Trajectory.from_platform`` builds a trajectory from such arrays.
+A 3-D trajectory (x, y, z) is a path in space, not platform coordinates: it has neither.
 """
 
 from __future__ import annotations
@@ -23,6 +29,35 @@ from sliding_star.errors import ParameterError
 UNIFORM_RTOL = 1e-6
 #: Format tag written into saved files.
 FORMAT = "sliding-star-trajectory-1"
+#: The platform coordinates a 2-D trajectory holds: x, z (the position columns) and phi (psi).
+PLATFORM_COORDINATES = ("x", "z", "phi")
+#: Units of the platform coordinates and of their generalised forces.
+COORDINATE_UNITS = {"x": "m", "z": "m", "phi": "rad"}
+FORCE_NAMES = {"x": "Fx", "z": "Fz", "phi": "Mphi"}
+FORCE_UNITS = {"x": "N", "z": "N", "phi": "N m"}
+
+
+def _joined_units(units: list[str] | tuple[str, ...]) -> str:
+    """One unit if all columns share it, else the units of the columns joined by commas."""
+    return units[0] if len(set(units)) == 1 else ", ".join(units)
+
+
+def check_outputs(outputs: object) -> tuple[str, ...]:
+    """A robot's output names as a tuple of distinct names from ``PLATFORM_COORDINATES``.
+
+    Raises
+    ------
+    ParameterError
+        Not a sequence of distinct names among x, z, phi.
+    """
+    names = (outputs,) if isinstance(outputs, str) else outputs
+    try:
+        names = tuple(names)  # type: ignore[arg-type]
+    except TypeError:
+        raise ParameterError(f"platform outputs must be names among {PLATFORM_COORDINATES}, got {outputs!r}") from None
+    if not names or len(set(names)) != len(names) or any(n not in PLATFORM_COORDINATES for n in names):
+        raise ParameterError(f"platform outputs must be distinct names among {PLATFORM_COORDINATES}, got {outputs!r}")
+    return names  # type: ignore[return-value]
 
 
 def _as_array(name: str, value: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -55,10 +90,11 @@ class Trajectory:
         Accelerations [m/s^2].
     psi, psi_rate, psi_acceleration : ndarray, shape (n,), optional
         Rotation [rad], its rate [rad/s] and acceleration [rad/s^2] (all three or none).
-    force : ndarray, shape (n, 2), optional
-        Resultant force F of model (5) designed by a dynamic planner, held over each sample [N].
-    drive_force : ndarray, shape (n, 3), optional
-        Drive forces u = distribute(y, F), eq. (6) [N].
+    force : ndarray, shape (n, 2) or (n, 3), optional
+        Resultant force F of model (5) designed by a dynamic planner, held over each sample, on
+        the platform coordinates (x, z) [N] or (x, z, phi) [N, N, N m] (the last needs psi).
+    drive_force : ndarray, shape (n, nu), optional
+        Drive inputs u = distribute(y, F), eq. (6) [N or N m; ``meta["drive_units"]`` if given].
     lower, upper : ndarray, shape (n, 2), optional
         A corridor r_a <= position <= r_b (x, z) of 2-D trajectories [m], both or none.
     meta : dict
@@ -105,9 +141,17 @@ class Trajectory:
             for name in ("psi", "psi_rate", "psi_acceleration"):
                 object.__setattr__(self, name, _as_array(name, getattr(self, name), (n,)))
         if self.force is not None:
-            object.__setattr__(self, "force", _as_array("force", self.force, (n, 2)))
+            force = _as_array("force", self.force)
+            k = 3 if self.psi is not None else 2
+            if force.ndim != 2 or force.shape[0] != n or not 2 <= force.shape[1] <= k:
+                shapes = f"({n}, 2) or ({n}, 3)" if k == 3 else f"({n}, 2) (({n}, 3) needs psi)"
+                raise ParameterError(f"trajectory force must have shape {shapes}, got {force.shape}")
+            object.__setattr__(self, "force", force)
         if self.drive_force is not None:
-            object.__setattr__(self, "drive_force", _as_array("drive_force", self.drive_force, (n, 3)))
+            drive = _as_array("drive_force", self.drive_force)
+            if drive.ndim != 2 or drive.shape[0] != n or drive.shape[1] < 1:
+                raise ParameterError(f"trajectory drive_force must have shape ({n}, nu), nu >= 1, got {drive.shape}")
+            object.__setattr__(self, "drive_force", drive)
         if (self.lower is None) != (self.upper is None):
             raise ParameterError("trajectory corridor bounds lower and upper must be given together")
         if self.lower is not None:
@@ -146,7 +190,78 @@ class Trajectory:
         return np.linalg.norm(self.velocity, axis=1)
 
     # --------------------------------------------------------------------------------- window
-    def window(self, k: int, n: int) -> ReferenceWindow:
+    def platform(self, outputs: tuple[str, ...] = ("x", "z")) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity and acceleration in a robot's platform coordinates.
+
+        Parameters
+        ----------
+        outputs : tuple of str
+            The robot's output names in order (``model.output_names``): ("x", "z") or
+            ("x", "z", "phi"); x and z are the position columns, phi the rotation psi.
+
+        Returns
+        -------
+        position, velocity, acceleration : ndarray, shape (n, k)
+            [m, rad], [m/s, rad/s], [m/s^2, rad/s^2] in the order of ``outputs``.
+
+        Raises
+        ------
+        ParameterError
+            A 3-D trajectory (x, y, z), outputs with phi but no psi, or a trajectory that turns
+            the platform (nonzero psi) for outputs without phi.
+        """
+        return self._platform_rows(slice(None), check_outputs(outputs))
+
+    def _platform_rows(self, idx: slice | np.ndarray, outputs: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        names = ", ".join(outputs)
+        if self.dim != 2:
+            raise ParameterError(f"a 3-D trajectory (x, y, z) is a path in space, not platform coordinates ({names}): "
+                                 "plan a 2-D path in (x, z)")
+        if "phi" in outputs and self.psi is None:
+            raise ParameterError(f"the platform coordinates ({names}) include the orientation phi, but the trajectory "
+                                 "has no rotation psi (plan one with psi_final)")
+        if "phi" not in outputs and self.psi is not None and np.any(self.psi != 0.0):
+            raise ParameterError(f"the trajectory turns the platform (psi up to {np.max(np.abs(self.psi)):.4g} rad), but "
+                                 f"the platform coordinates ({names}) have no orientation phi")
+        if outputs == ("x", "z"):
+            return self.position[idx].copy(), self.velocity[idx].copy(), self.acceleration[idx].copy()
+        cols = []
+        for array, rot in ((self.position, self.psi), (self.velocity, self.psi_rate),
+                           (self.acceleration, self.psi_acceleration)):
+            cols.append(np.column_stack([rot[idx] if name == "phi" else array[idx, "xz".index(name)]
+                                         for name in outputs]))
+        return cols[0], cols[1], cols[2]
+
+    @classmethod
+    def from_platform(cls, t: np.ndarray, outputs: tuple[str, ...], position: np.ndarray, velocity: np.ndarray,
+                      acceleration: np.ndarray, **fields: Any) -> "Trajectory":
+        """A 2-D trajectory from arrays (n, k) in platform coordinates ``outputs`` (the inverse of
+        ``platform``): x and z become the position columns, phi the rotation psi.
+
+        ``fields`` are the other attributes (force, drive_force, lower, upper, meta).
+
+        Raises
+        ------
+        ParameterError
+            Outputs without x or z, or arrays whose width is not len(outputs).
+        """
+        outputs = check_outputs(outputs)
+        if "x" not in outputs or "z" not in outputs:
+            raise ParameterError(f"a trajectory needs the platform coordinates x and z, got ({', '.join(outputs)})")
+        arrays = [np.asarray(a, dtype=float) for a in (position, velocity, acceleration)]
+        for name, a in zip(("position", "velocity", "acceleration"), arrays):
+            if a.ndim != 2 or a.shape[1] != len(outputs):
+                raise ParameterError(f"trajectory {name} in ({', '.join(outputs)}) must have shape (n, {len(outputs)}), "
+                                     f"got {a.shape}")
+        ix, iz = outputs.index("x"), outputs.index("z")
+        xz = [a[:, [ix, iz]] for a in arrays]
+        if "phi" in outputs:
+            ip = outputs.index("phi")
+            fields.update(psi=arrays[0][:, ip], psi_rate=arrays[1][:, ip], psi_acceleration=arrays[2][:, ip])
+        return cls(t=t, position=xz[0], velocity=xz[1], acceleration=xz[2], **fields)
+
+    # --------------------------------------------------------------------------------- window
+    def window(self, k: int, n: int, outputs: tuple[str, ...] = ("x", "z")) -> ReferenceWindow:
         """Reference for a predictive controller at step k: samples k+1 ... k+N.
 
         Indices past the last sample hold the last sample (position, velocity and acceleration
@@ -158,26 +273,33 @@ class Trajectory:
             Current step (sample index of the measurement), k >= 0.
         n : int
             Horizon N >= 1 [samples].
+        outputs : tuple of str
+            The robot's platform coordinates in order (``model.output_names``; see ``platform``).
 
         Returns
         -------
         controllers.api.ReferenceWindow
-            position, velocity, acceleration of shape (N, 2) (and the corridor's lower, upper
-            bounds if the trajectory has them).
+            position, velocity, acceleration of shape (N, k) (and the corridor's lower, upper
+            bounds if the trajectory has them; a corridor bounds x and z only).
         """
+        outputs = check_outputs(outputs)
         if self.dim != 2:
             raise ParameterError(f"window() needs a 2-D trajectory in platform coordinates (x, z), this one is {self.dim}-D")
         if int(n) != n or n < 1:
             raise ParameterError(f"window horizon N must be an integer >= 1, got {n!r}")
         if int(k) != k or k < 0:
             raise ParameterError(f"window step k must be an integer >= 0, got {k!r}")
+        if self.lower is not None and "phi" in outputs:
+            raise ParameterError(f"the trajectory's corridor bounds x and z only, not the outputs ({', '.join(outputs)})")
         idx = np.clip(np.arange(int(k) + 1, int(k) + 1 + int(n)), 0, len(self) - 1)
+        position, velocity, acceleration = self._platform_rows(idx, outputs)
+        cols = ["xz".index(name) for name in outputs]
         return ReferenceWindow(
-            position=self.position[idx].copy(),
-            velocity=self.velocity[idx].copy(),
-            acceleration=self.acceleration[idx].copy(),
-            lower=None if self.lower is None else self.lower[idx].copy(),
-            upper=None if self.upper is None else self.upper[idx].copy(),
+            position=position,
+            velocity=velocity,
+            acceleration=acceleration,
+            lower=None if self.lower is None else self.lower[idx][:, cols],
+            upper=None if self.upper is None else self.upper[idx][:, cols],
         )
 
     def sample(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -203,9 +325,10 @@ class Trajectory:
             cols += [("psi", "rad", self.psi), ("psi_rate", "rad/s", self.psi_rate),
                      ("psi_acceleration", "rad/s^2", self.psi_acceleration)]
         if self.force is not None:
-            cols += [("Fx", "N", self.force[:, 0]), ("Fz", "N", self.force[:, 1])]
+            cols += [(FORCE_NAMES[a], FORCE_UNITS[a], self.force[:, j]) for j, a in enumerate(PLATFORM_COORDINATES[:self.force.shape[1]])]
         if self.drive_force is not None:
-            cols += [(f"u{i + 1}", "N", self.drive_force[:, i]) for i in range(3)]
+            units = self.meta.get("drive_units") or ("N",) * self.drive_force.shape[1]
+            cols += [(f"u{i + 1}", str(units[i]), self.drive_force[:, i]) for i in range(self.drive_force.shape[1])]
         if self.lower is not None:
             cols += [("x_lower", "m", self.lower[:, 0]), ("z_lower", "m", self.lower[:, 1]),
                      ("x_upper", "m", self.upper[:, 0]), ("z_upper", "m", self.upper[:, 1])]
@@ -216,7 +339,8 @@ class Trajectory:
 
         CSV: comment lines ``# format: ...`` and ``# meta: {json}``, then a header row of
         ``name [unit]`` columns (t, x, z or x, y, z, vx..., ax..., optional psi, psi_rate,
-        psi_acceleration, Fx, Fz, u1..u3), then one row per sample with 17 significant digits.
+        psi_acceleration, Fx, Fz (and Mphi for a turning platform), u1..u_nu), then one row per
+        sample with 17 significant digits.
         NPZ: one array per field plus ``format``, ``units`` and ``meta`` (JSON strings).
         """
         path = Path(path)
@@ -235,8 +359,9 @@ class Trajectory:
                                                    "psi_acceleration", "force", "drive_force", "lower", "upper")
                       if getattr(self, f) is not None}
             units = {"t": "s", "position": "m", "velocity": "m/s", "acceleration": "m/s^2", "psi": "rad",
-                     "psi_rate": "rad/s", "psi_acceleration": "rad/s^2", "force": "N", "drive_force": "N",
-                     "lower": "m", "upper": "m"}
+                     "psi_rate": "rad/s", "psi_acceleration": "rad/s^2", "force": _joined_units(
+                         [FORCE_UNITS[a] for a in PLATFORM_COORDINATES[:self.force.shape[1]]] if self.force is not None else []),
+                     "drive_force": _joined_units(self.meta.get("drive_units") or ["N"]), "lower": "m", "upper": "m"}
             np.savez(path, format=FORMAT, units=json.dumps({k: units[k] for k in arrays}),
                      meta=json.dumps(self.meta, default=str), **arrays)
         else:
@@ -303,9 +428,10 @@ class Trajectory:
         if "psi" in col:
             kw.update(psi=col["psi"], psi_rate=col["psi_rate"], psi_acceleration=col["psi_acceleration"])
         if "Fx" in col:
-            kw["force"] = np.column_stack([col["Fx"], col["Fz"]])
+            kw["force"] = np.column_stack([col[FORCE_NAMES[a]] for a in PLATFORM_COORDINATES if FORCE_NAMES[a] in col])
         if "u1" in col:
-            kw["drive_force"] = np.column_stack([col[f"u{i}"] for i in (1, 2, 3)])
+            nu = next(i for i in range(1, len(names) + 2) if f"u{i}" not in col) - 1
+            kw["drive_force"] = np.column_stack([col[f"u{i}"] for i in range(1, nu + 1)])
         if "x_lower" in col:
             kw["lower"] = np.column_stack([col["x_lower"], col["z_lower"]])
             kw["upper"] = np.column_stack([col["x_upper"], col["z_upper"]])
