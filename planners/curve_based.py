@@ -23,18 +23,18 @@ import numpy as np
 
 from planners.design_criterion import output_markov, solve_penalised
 from planners.dynamic import (
-    C_OUT,
+    NominalModel,
     check_design_period,
     check_drive_limits,
     check_point,
     design_step,
     linear_model,
     model_terms,
+    output_matrix,
     resample_design,
 )
 from planners.trajectory import Trajectory
 from sliding_star.errors import ParameterError
-from sliding_star.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -93,15 +93,17 @@ class CurveBasedConfig:
         return int(self.n_min if self.n_min is not None else self.k + 1)
 
 
-def plan_curve_based(model: RobotModel, start: object, end: object, config: CurveBasedConfig | None = None) -> Trajectory:
+def plan_curve_based(model: NominalModel, start: object, end: object, config: CurveBasedConfig | None = None) -> Trajectory:
     """Design a trajectory from ``start`` to ``end`` in time T by GPC, eqs. (25)-(26).
 
     Parameters
     ----------
-    model : RobotModel
-        The nominal model.
-    start, end : array_like, shape (2,)
-        Start and end platform positions [m], inside the workspace; the motion starts at rest.
+    model : RobotModel or GenericModel
+        The nominal model (any robot with the common model interface: k platform coordinates,
+        nu drives).
+    start, end : array_like, shape (k,)
+        Start and end platform positions [m, rad] in ``model.output_names`` order, inside the
+        workspace; the motion starts at rest.
     config : CurveBasedConfig
 
     Returns
@@ -109,8 +111,10 @@ def plan_curve_based(model: RobotModel, start: object, end: object, config: Curv
     Trajectory
         Samples 0 ... T/ts at ts: positions, velocities, accelerations of the nominal model under
         the designed forces, ``force`` F (held over each sample; 0 at the last) and ``drive_force``
-        u = distribute(y, F) (6). ``meta``: end error [m], end speed [m/s], effort sum ||F||^2 Ts
-        [N^2 s], peak drive force [N].
+        u = distribute(y, F) (6), in the model's platform coordinates (phi as psi). ``meta``: end
+        error [m] and end speed [m/s] of (x, z) (and ``end_orientation_error`` [rad],
+        ``end_rotation_rate`` [rad/s] of phi), effort sum ||F||^2 Ts [N^2 s], peak drive input
+        [N or N m], the outputs and drive units.
 
     Raises
     ------
@@ -124,33 +128,41 @@ def plan_curve_based(model: RobotModel, start: object, end: object, config: Curv
     y_end = check_point(model, end, "curve-based end")
     n_max = int(round(c.t_final / c.ts_design))
     sub = int(round(c.ts_design / c.ts))
-    y, yd = y0.copy(), np.zeros(2)
-    forces = np.empty((n_max, 2))
+    ny = model.n_outputs
+    c_out = output_matrix(ny)  # C = [I 0] of (10)
+    y, yd = y0.copy(), np.zeros(ny)
+    forces = np.empty((n_max, ny))
     w = np.tile(y_end, (c.k, 1))  # w = end point on the penalised rows, eq. (25)
     for j in range(n_max):
         n = max(n_max - j, c.horizon_min)  # eq. (26): N = N_max, N_max - 1, ..., N_min
-        terms = model_terms(model, y)
+        terms = model_terms(model, y, yd)
         a, b = linear_model(model, y, yd, c.ts_design, terms)  # (7)-(10) at the current state
-        h, p = output_markov(a, b, C_OUT, n)  # Markov parameters C A^m B and C A^(m+1), (11)-(12)
+        h, p = output_markov(a, b, c_out, n)  # Markov parameters C A^m B and C A^(m+1), (11)-(12)
         # Criterion (25): only the last k outputs penalised, N_o = N - k: only their rows are built.
         u = solve_penalised(h, p, np.concatenate([y, yd]), np.arange(n - c.k, n), w, c.qy, c.qu)
-        forces[j] = u[:2]
+        forces[j] = u[:ny]
         y, yd = design_step(model, y, yd, forces[j], c.ts_design, sub, terms)
         model.check_workspace(y, f"curve-based design sample {j + 1}")
     traj = resample_design(model, y0, forces, c.ts_design, c.ts, {})
-    end_err = float(np.linalg.norm(traj.position[-1] - y_end))
+    pos, vel, _ = traj.platform(model.output_names)
+    xz = [model.output_names.index(a) for a in ("x", "z")]
     meta = {
         "planner": "curve-based",
         "start": y0.tolist(),
         "end": y_end.tolist(),
         "final_time": float(traj.t[-1]),
-        "end_error": end_err,
-        "end_speed": float(np.linalg.norm(traj.velocity[-1])),
+        "end_error": float(np.linalg.norm(pos[-1, xz] - y_end[xz])),
+        "end_speed": float(np.linalg.norm(vel[-1, xz])),
         "effort": float(np.sum(traj.force[:-1] ** 2) * c.ts),
         "peak_drive_force": float(np.max(np.abs(traj.drive_force))),
         "peak_acceleration": float(np.max(np.linalg.norm(traj.acceleration, axis=1))),
+        "outputs": list(model.output_names),
+        "drive_units": list(model.drive_units),
         "config": asdict(c),
     }
+    if "phi" in model.output_names:
+        i = model.output_names.index("phi")
+        meta.update(end_orientation_error=float(abs(pos[-1, i] - y_end[i])), end_rotation_rate=float(abs(vel[-1, i])))
     if c.check_limits:
         check_drive_limits(model, traj.drive_force, f"curve-based design: T = {c.t_final} s is too short for the drive limits")
     return traj.with_meta(**meta)

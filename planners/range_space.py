@@ -29,20 +29,20 @@ import numpy as np
 
 from planners.design_criterion import output_markov, solve_penalised
 from planners.dynamic import (
-    C_OUT,
+    NominalModel,
     check_design_period,
     check_drive_limits,
     check_point,
     design_step,
     linear_model,
     model_terms,
+    output_matrix,
     resample_design,
 )
 from planners.kinematic import KinematicConfig, plan_kinematic
 from planners.paths import Arc, Line, Path, polyline
 from planners.trajectory import Trajectory
 from sliding_star.errors import ParameterError
-from sliding_star.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -335,7 +335,7 @@ def merged_bounds(r_a: np.ndarray, r_b: np.ndarray, q_a: np.ndarray, q_b: np.nda
     return (qa2 * r_a + qb2 * r_b) / q2, np.sqrt(q2)
 
 
-def plan_range_space(model: RobotModel, start: object, corridor: Corridor, config: RangeSpaceConfig | None = None) -> Trajectory:
+def plan_range_space(model: NominalModel, start: object, corridor: Corridor, config: RangeSpaceConfig | None = None) -> Trajectory:
     """Design a trajectory through a corridor by range-space GPC, eqs. (27)-(28).
 
     If the design with ``qy`` leaves the corridor while the drives stay within their limits,
@@ -345,8 +345,9 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
 
     Parameters
     ----------
-    model : RobotModel
-        The nominal model.
+    model : RobotModel or GenericModel
+        The nominal model, with the platform coordinates (x, z) of the corridor (any number
+        of drives).
     start : array_like, shape (2,)
         Start position [m] (at rest), inside the corridor's first box and the workspace.
     corridor : Corridor
@@ -363,7 +364,8 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
     Raises
     ------
     ParameterError
-        Invalid configuration, a start outside the first box, drive forces beyond the limits or
+        Invalid configuration, a model whose platform coordinates are not (x, z) (the corridor
+        bounds x and z only), a start outside the first box, drive forces beyond the limits or
         a designed sample outside the corridor (with ``check_limits``; naming the qy that would
         keep it inside, if one does).
     WorkspaceError
@@ -372,6 +374,9 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
     c = config if config is not None else RangeSpaceConfig()
     if not isinstance(corridor, Corridor):
         raise ParameterError(f"range-space design needs a Corridor, got {type(corridor).__name__}")
+    if tuple(model.output_names) != ("x", "z"):
+        raise ParameterError(f"range-space design: the corridor bounds (x, z), but {model.name} has the platform "
+                             f"coordinates ({', '.join(model.output_names)}); use the curve-based design")
     y0 = check_point(model, start, "range-space start")
     lo0, hi0 = corridor.lower[0], corridor.upper[0]
     if np.any(y0 < lo0) or np.any(y0 > hi0):
@@ -399,11 +404,11 @@ def plan_range_space(model: RobotModel, start: object, corridor: Corridor, confi
 QY_SEARCH = 4096.0
 
 
-def _search_qy(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig
+def _search_qy(model: NominalModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig
                ) -> tuple[Trajectory | None, float | None]:
     """The design with the smallest qy * 2^i (i = 1 ... 12) inside the corridor within the drive
     limits (or None), and the first qy tried that needed more than the drive limits (or None)."""
-    lim = model.geometry.force_limit
+    lim = np.asarray(model.force_limit, dtype=float)
     for i in range(1, int(np.log2(QY_SEARCH)) + 1):
         trial = _design(model, y0, corridor, replace(c, qy=c.qy * 2.0**i))
         if np.any(np.abs(trial.drive_force) > lim[None, :]):
@@ -413,7 +418,7 @@ def _search_qy(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSp
     return None, None
 
 
-def _design(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig) -> Trajectory:
+def _design(model: NominalModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig) -> Trajectory:
     """The range-space design (27)-(28) from rest at y0 with the configuration c (no limits checked)."""
     n_steps = int(np.ceil((corridor.duration + c.settle) / c.ts_design - 1e-9))
     tq = np.arange(n_steps + c.n + 1) * c.ts_design
@@ -421,16 +426,18 @@ def _design(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSpace
     q_a, q_b = bound_weights(r_a, r_b, c.qy, c.gain)
     r_merged, q_merged = merged_bounds(r_a, r_b, q_a, q_b)  # one row per output instead of two, (28)
     steps = np.arange(c.n_o, c.n)  # penalised outputs k+N_o+1 ... k+N, eq. (27)
-    y, yd = y0.copy(), np.zeros(2)
-    forces = np.empty((n_steps, 2))
+    ny = model.n_outputs
+    c_out = output_matrix(ny)  # C = [I 0] of (10)
+    y, yd = y0.copy(), np.zeros(ny)
+    forces = np.empty((n_steps, ny))
     sub = int(round(c.ts_design / c.ts))
     for j in range(n_steps):
-        terms = model_terms(model, y)
+        terms = model_terms(model, y, yd)
         a, b = linear_model(model, y, yd, c.ts_design, terms)  # (7)-(10) at the current state
-        h, p = output_markov(a, b, C_OUT, c.n)  # Markov parameters C A^m B and C A^(m+1), (11)-(12)
+        h, p = output_markov(a, b, c_out, c.n)  # Markov parameters C A^m B and C A^(m+1), (11)-(12)
         rows = j + 1 + steps
         u = solve_penalised(h, p, np.concatenate([y, yd]), steps, r_merged[rows], q_merged[rows], c.qu)  # (27)-(28)
-        forces[j] = u[:2]
+        forces[j] = u[:ny]
         y, yd = design_step(model, y, yd, forces[j], c.ts_design, sub, terms)
         model.check_workspace(y, f"range-space design sample {j + 1}")
     traj = resample_design(model, y0, forces, c.ts_design, c.ts, {})
@@ -446,6 +453,8 @@ def _design(model: RobotModel, y0: np.ndarray, corridor: Corridor, c: RangeSpace
         "peak_drive_force": float(np.max(np.abs(traj.drive_force))),
         "peak_acceleration": float(np.max(np.linalg.norm(traj.acceleration, axis=1))),
         "peak_speed": float(np.max(traj.speed)),
+        "outputs": list(model.output_names),
+        "drive_units": list(model.drive_units),
         "config": asdict(c),
     }
     return traj.with_meta(**meta)
