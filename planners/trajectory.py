@@ -293,14 +293,11 @@ class Trajectory:
             raise ParameterError(f"the trajectory's corridor bounds x and z only, not the outputs ({', '.join(outputs)})")
         idx = np.clip(np.arange(int(k) + 1, int(k) + 1 + int(n)), 0, len(self) - 1)
         position, velocity, acceleration = self._platform_rows(idx, outputs)
-        cols = ["xz".index(name) for name in outputs]
-        return ReferenceWindow(
-            position=position,
-            velocity=velocity,
-            acceleration=acceleration,
-            lower=None if self.lower is None else self.lower[idx][:, cols],
-            upper=None if self.upper is None else self.upper[idx][:, cols],
-        )
+        lower = upper = None
+        if self.lower is not None:
+            cols = ["xz".index(name) for name in outputs]
+            lower, upper = self.lower[idx][:, cols], self.upper[idx][:, cols]
+        return ReferenceWindow(position=position, velocity=velocity, acceleration=acceleration, lower=lower, upper=upper)
 
     def sample(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration at sample k (held past either end)."""
