@@ -243,7 +243,7 @@ def simulate(model: NominalModel, y0: np.ndarray, yd0: np.ndarray, forces: np.nd
         A state out of reach of an arm.
     """
     if not isinstance(model, RobotModel):
-        return _simulate_generic(model, y0, yd0, forces, ts, substeps)
+        return _simulate_generic(model, y0, yd0, forces, ts, substeps)[:3]
     n = forces.shape[0]
     xs = np.empty((n + 1, 4))
     acc = np.empty((n + 1, 2))
@@ -288,23 +288,26 @@ def _rk4_generic(model: GenericModel, y: np.ndarray, yd: np.ndarray, force: np.n
 
 
 def _simulate_generic(model: GenericModel, y0: np.ndarray, yd0: np.ndarray, forces: np.ndarray, ts: float,
-                      substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``simulate`` on a generic model: arrays (n + 1, k) of y, y', y''."""
+                      substeps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``simulate`` on a generic model: arrays (n + 1, k) of y, y', y'', and the drive inputs
+    (n + 1, nu) of (6) at the samples (under F(k); the last under F = 0)."""
     n, k = forces.shape
     ys, yds, acc = np.empty((n + 1, k)), np.empty((n + 1, k)), np.empty((n + 1, k))
+    drive = np.empty((n + 1, model.n_drives))
     y, yd = np.array(y0, dtype=float), np.array(yd0, dtype=float)
     ys[0], yds[0] = y, yd
     h = ts / substeps
     guess = None
     for j, fj in enumerate(forces):
         terms: GenericTerms | None = GenericTerms(model, y, yd[None, :], guess)
-        acc[j] = terms.acceleration(yd, fj)
+        acc[j], drive[j] = terms.acceleration(yd, fj), terms.distribute(fj)  # eqs. (5), (6)
         for _ in range(substeps):
             y, yd, guess = _rk4_generic(model, y, yd, fj, h, terms, guess)
             terms = None
         ys[j + 1], yds[j + 1] = y, yd
-    acc[n] = GenericTerms(model, y, yd[None, :], guess).acceleration(yd, np.zeros(k))
-    return ys, yds, acc
+    last = GenericTerms(model, y, yd[None, :], guess)
+    acc[n], drive[n] = last.acceleration(yd, np.zeros(k)), last.distribute(np.zeros(k))
+    return ys, yds, acc, drive
 
 
 def design_step(model: NominalModel, y: np.ndarray, yd: np.ndarray, force: np.ndarray, ts: float, substeps: int,
@@ -343,12 +346,12 @@ def resample_design(model: NominalModel, y0: np.ndarray, forces: np.ndarray, ts_
     m = int(round(ts_design / ts))
     fine = np.repeat(forces, m, axis=0)
     k = forces.shape[1]
-    y, yd, ydd = simulate(model, y0, np.zeros(k), fine, ts)
     force = np.vstack([fine, np.zeros((1, k))])
     if isinstance(model, RobotModel):
+        y, yd, ydd = simulate(model, y0, np.zeros(k), fine, ts)
         drive = np.array([model_terms(model, yk).distribute(fk[0], fk[1]) for yk, fk in zip(y, force.tolist())])  # eq. (6)
     else:
-        drive = np.array([model_terms(model, yk).distribute(fk) for yk, fk in zip(y, force)])  # eq. (6)
+        y, yd, ydd, drive = _simulate_generic(model, y0, np.zeros(k), fine, ts, 1)  # drives by (6) on the way
     t = np.arange(y.shape[0]) * ts
     return Trajectory.from_platform(t, model.output_names, y, yd, ydd, force=force, drive_force=drive, meta=meta)
 
