@@ -133,6 +133,7 @@ def test_negative_rotation_boundary_rates_eq21():
     [
         (KinematicConfig(psi_final=0.5), "rotation speeds are both zero.*give omega_max and/or alpha_max"),
         (KinematicConfig(psi_final=0.5, omega_initial=2.0, omega_max=1.0), "boundary rotation speed 2 exceeds the limit 1"),
+        (KinematicConfig(psi_final=-0.5, omega_final=2.0, omega_max=1.0), "boundary rotation speed 2 exceeds the limit 1"),
         (KinematicConfig(psi_final=0.5, omega_max=1.0, t_final=0.2), "too short or incompatible: peak rotation speed"),
         (KinematicConfig(psi_final=0.5, alpha_max=1.0, t_final=0.5), "too short or incompatible: peak rotation acceleration"),
     ],
