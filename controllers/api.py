@@ -2,9 +2,12 @@
 
 The bottom module of ``controllers``: it imports nothing from the package.
 
-A controller is reset with the nominal ``RobotModel`` and the sampling period Ts, then maps
-(step index k, measurement at k, reference window w(k+1 ... k+N)) to the three drive forces
-u(k) [N], held by the plant over [k Ts, (k+1) Ts). Controllers see only what the sensors give
+A controller is reset with the nominal model and the sampling period Ts, then maps (step index
+k, measurement at k, reference window w(k+1 ... k+N)) to the nu drive inputs u(k) [N or N m],
+held by the plant over [k Ts, (k+1) Ts). The nominal model is Sliding Star's closed form
+(``sliding_star.model.RobotModel``: k = 2 platform coordinates, nu = 3 drives) or the model of
+any robot of the family (``sliding_star.generic_model.GenericModel``: k platform coordinates
+(x, z) or (x, z, phi), nu drives); both have the same interface (``NominalModel``). Controllers see only what the sensors give
 (``sliding_star.plant.Measurement``: drive encoders and the platform position computed from
 them), never the plant's internal state.
 
@@ -40,7 +43,7 @@ The contract a run keeps (``scenarios.runner``):
   the ``RobotModel`` methods, which stay the readable reference.
 
 Drive faults (optional): a controller that also has ``notify_fault(drive, kind)`` is told by the
-runner, at the sampling instant a drive fails, which drive (1..3) and how (``"zero"``: its force
+runner, at the sampling instant a drive fails, which drive (1..nu) and how (``"zero"``: its force
 dropped to zero; ``"stuck"``: its force froze). Use ``notify_fault(controller, drive, kind)``
 below to call it; controllers without the method simply run on, unaware.
 """
@@ -53,8 +56,13 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from sliding_star.errors import ParameterError
+from sliding_star.generic_model import GenericModel
 from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
+
+#: The nominal models a controller is reset with: Sliding Star's closed form or any robot's
+#: generic model (the same interface: ``n_outputs`` k, ``n_drives`` nu, ``distribute``, ...).
+NominalModel = RobotModel | GenericModel
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,13 +71,13 @@ class ReferenceWindow:
 
     Attributes
     ----------
-    position : ndarray, shape (N, 2)
-        w(k+1) ... w(k+N), platform positions [m].
-    velocity : ndarray, shape (N, 2)
-        Desired velocities [m/s].
-    acceleration : ndarray, shape (N, 2)
-        Desired accelerations [m/s^2].
-    lower, upper : ndarray, shape (N, 2), optional
+    position : ndarray, shape (N, k)
+        w(k+1) ... w(k+N), platform coordinates [m, rad] (k = the model's ``n_outputs``).
+    velocity : ndarray, shape (N, k)
+        Desired velocities [m/s, rad/s].
+    acceleration : ndarray, shape (N, k)
+        Desired accelerations [m/s^2, rad/s^2].
+    lower, upper : ndarray, shape (N, k), optional
         A corridor r_a <= y <= r_b around the desired positions over the same samples [m]
         (None: no corridor; a corridor controller keeps its predictions inside).
     """
@@ -84,7 +92,7 @@ class ReferenceWindow:
         return int(self.position.shape[0])
 
     def sample(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """w(k+j), its velocity and acceleration, each (2,), for j = 1 ... N (row j - 1).
+        """w(k+j), its velocity and acceleration, each (k,), for j = 1 ... N (row j - 1).
 
         Raises
         ------
@@ -108,15 +116,15 @@ class Controller(Protocol):
 
     horizon: int
 
-    def reset(self, model: RobotModel, ts: float) -> None:
+    def reset(self, model: NominalModel, ts: float) -> None:
         """Prepare a run with the nominal model and the sampling period Ts [s]."""
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
-        """Drive forces u(k) (3,) [N] from the measurement at step k and w(k+1 ... k+N)."""
+        """Drive inputs u(k) (nu,) [N or N m] from the measurement at step k and w(k+1 ... k+N)."""
 
 
-__all__ = ["BACKENDS", "BackwardDifference", "Controller", "FAULT_KINDS", "ModelTerms", "ReferenceWindow",
-           "check_backend", "check_ts", "notify_fault", "window_positions"]
+__all__ = ["BACKENDS", "BackwardDifference", "Controller", "FAULT_KINDS", "ModelTerms", "NominalModel",
+           "ReferenceWindow", "check_backend", "check_ts", "notify_fault", "window_positions"]
 
 class BackwardDifference:
     """The velocity estimate of the built-in controllers: y'(k) = (y(k) - y(k-1)) / Ts, zero at
@@ -137,7 +145,7 @@ class BackwardDifference:
         self._prev = None
 
     def update(self, y: np.ndarray) -> np.ndarray:
-        """The velocity (2,) [m/s] at the measured position y (2,) [m] of this step."""
+        """The velocity (k,) [m/s, rad/s] at the measured position y (k,) [m, rad] of this step."""
         y = np.array(y, dtype=float)
         v = np.zeros_like(y) if self._prev is None else (y - self._prev) / self.ts
         self._prev = y
@@ -149,20 +157,21 @@ class ModelTerms:
 
     ``RobotModel.reduced_mass`` and ``RobotModel.distribute`` are the readable reference (about
     130 µs a call); here the same numbers (to rounding) come from one pass of the model's
-    compiled kernel (``RobotModel.point_terms``, a few µs). Without the kernels, or out of
-    reach of the kernel, the ``RobotModel`` methods are used (and raise ``WorkspaceError``).
+    compiled kernel (``RobotModel.point_terms``, a few µs). Without the kernels, out of
+    reach of the kernel, or for a generic model (no kernel), the model's methods are used (and
+    raise ``WorkspaceError``).
 
     Parameters
     ----------
-    model : RobotModel
+    model : NominalModel
         The nominal model given to ``reset``.
     """
 
-    def __init__(self, model: RobotModel) -> None:
+    def __init__(self, model: NominalModel) -> None:
         self.model = model
 
     def reduced_mass(self, y: np.ndarray) -> np.ndarray:
-        """R^T M R (2, 2) [kg] at y (2,) [m], eq. (3)."""
+        """R^T M R (k, k) at y (k,), eq. (3)."""
         terms = self.model.point_terms(y)
         if terms is None:
             return self.model.reduced_mass(y)
@@ -170,7 +179,7 @@ class ModelTerms:
         return np.array([[m11, m12], [m12, m22]])
 
     def distribute(self, y: np.ndarray, force: np.ndarray) -> np.ndarray:
-        """Minimum-norm drive forces u (3,) [N] for the resultant F (2,) [N] at y, eq. (6):
+        """Minimum-norm drive inputs u (nu,) for the resultant F (k,) at y, eq. (6):
         u = J (J^T J)^-1 (F - F_g), which includes the gravity compensation (F = 0 holds)."""
         terms = self.model.point_terms(y)
         if terms is None:
@@ -182,20 +191,29 @@ class ModelTerms:
 FAULT_KINDS = ("zero", "stuck")
 
 
-def notify_fault(self, drive: int, kind: str) -> None:
-        """Drive ``drive`` (1..3) has failed in the way ``kind`` (one of ``FAULT_KINDS``)."""
-
-
-def notify_fault(controller: object, drive: int, kind: str) -> bool:
+def notify_fault(controller: object, drive: int, kind: str, n_drives: int | None = None) -> bool:
     """Tell ``controller`` of a drive fault if it has ``notify_fault``; return whether it had.
+
+    Parameters
+    ----------
+    drive : int
+        The failed drive, 1 ... nu.
+    kind : str
+        One of ``FAULT_KINDS``.
+    n_drives : int, optional
+        The robot's number of drives nu (``model.n_drives``): drives above it are refused here;
+        without it the controller checks the upper end.
 
     Raises
     ------
     ParameterError
-        If ``drive`` is not 1, 2 or 3 or ``kind`` not one of ``FAULT_KINDS``.
+        If ``drive`` is not a whole number in 1 ... nu or ``kind`` not one of ``FAULT_KINDS``.
     """
-    if isinstance(drive, bool) or drive not in (1, 2, 3):
-        raise ParameterError(f"faulty drive must be 1, 2 or 3, got {drive!r}")
+    top = 3 if n_drives is None else int(n_drives)
+    if (isinstance(drive, bool) or not isinstance(drive, (int, np.integer)) or drive < 1
+            or (n_drives is not None and drive > top)):
+        span = "1, 2 or 3" if top == 3 else f"a whole number in 1 ... {top}"
+        raise ParameterError(f"faulty drive must be {span}, got {drive!r}")
     if kind not in FAULT_KINDS:
         raise ParameterError(f"fault kind must be one of {FAULT_KINDS}, got {kind!r}")
     method = getattr(controller, "notify_fault", None)
@@ -212,11 +230,12 @@ def check_ts(ts: float) -> float:
     return float(ts)
 
 
-def window_positions(reference: ReferenceWindow, n: int) -> np.ndarray:
-    """w(k+1) ... w(k+N) (N, 2) from a window, holding the last sample if the window is shorter."""
+def window_positions(reference: ReferenceWindow, n: int, k: int = 2) -> np.ndarray:
+    """w(k+1) ... w(k+N) (N, k) from a window, holding the last sample if the window is shorter
+    (k: the model's number of platform coordinates)."""
     w = np.asarray(reference.position, dtype=float)
-    if w.ndim != 2 or w.shape[1] != 2 or w.shape[0] < 1:
-        raise ParameterError(f"reference window positions must have shape (N, 2), got {w.shape}")
+    if w.ndim != 2 or w.shape[1] != k or w.shape[0] < 1:
+        raise ParameterError(f"reference window positions must have shape (N, {k}), got {w.shape}")
     if w.shape[0] >= n:
         return w[:n]
     return np.vstack([w, np.repeat(w[-1:], n - w.shape[0], axis=0)])

@@ -69,6 +69,16 @@ forces to 1e-9; ``"auto"`` (default) is compiled where the kernels are built and
 configuration allows it (every qu > 0), else the reference. A step the kernel
 declines (the series radius exceeded, a possibly rank-deficient stacked system, a QP without
 optimum, a point out of reach) runs on the reference.
+
+Other robots (a generic model, ``sliding_star.generic_model.GenericModel``: k platform
+coordinates, nu drives, no kernel): the same equations with 2 -> k, 3 -> nu (``design =
+"force"`` designs the k components of F; ``"drives"`` the nu drive inputs, N or N m). The
+reference route is the one above; ``"compiled"`` and ``"auto"`` run the fast generic step of
+``controllers.generic_step``: the model terms from one ``model.evaluate`` per step, the closed-form
+ZOH discretization (10), the extension (14) and the criterion by the compiled square-root Riccati
+recursion (the same forces as the reference to 1e-9). The inequalities (``bounds``,
+``increment_limit``, ``output_bounds``: a box ((lo ...), (hi ...)) over the k coordinates) run
+on the reference route for a generic model (``"auto"`` resolves to it; ``"compiled"`` is refused).
 """
 
 from __future__ import annotations
@@ -79,12 +89,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controllers import gpc, qp
-from controllers.api import ReferenceWindow, check_backend, check_ts, window_positions
+from controllers import generic_step
+from controllers.api import NominalModel, ReferenceWindow, check_backend, check_ts, window_positions
 from controllers.delay import MAX_DELAY, DelayCompensation
 from controllers.faults import ActiveDrives
 from controllers.linearization import DEFAULT_EPSILON, difference_linearization
 from controllers.predictor import SecondOrderPredictor
-from controllers.reference_check import ReachCheck
+from controllers.reference_check import reference_check
 from controllers.registry import register
 from controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
 from sliding_star.compiled import kernels, missing
@@ -122,7 +133,8 @@ class GPCConfig:
         increments of F (incremental), >= 0; None: 3e-6 (full actions; 3e-7 already
         limit-cycles on the ideal plant), 3e-5 incremental (1e-6 diverges).
     design : {"force", "drives"}
-        Design the resultant F (2) and distribute it by (6), or the three drive forces directly.
+        Design the resultant F (k components) and distribute it by (6), or the nu drive forces
+        directly.
     eps : float
         Replacement of zero velocity components in the difference linearization [m/s], > 0.
     fault_aware : bool
@@ -139,7 +151,8 @@ class GPCConfig:
         ``|u(k+j) - u(k+j-1)| <= increment_limit`` [N per sample] over the control horizon
         (``design="drives"``, full actions); None (default): none.
     output_bounds : ((float, float), (float, float)) or None
-        Box ``((x_lo, z_lo), (x_hi, z_hi))`` [m] on the predicted platform positions
+        Box ``((x_lo, z_lo), (x_hi, z_hi))`` [m] (on a 3-DOF platform ``((x_lo, z_lo, phi_lo),
+        (x_hi, z_hi, phi_hi))`` [m, rad]) on the predicted platform positions
         ŷ(k+1) ... ŷ(k+N) inside the optimisation (full actions); None (default): none.
     incremental : bool
         Increments of the control actions, model (13)-(16) (default False: full actions).
@@ -219,7 +232,8 @@ class GPCConfig:
                 box = np.asarray(self.output_bounds, dtype=float)
             except (TypeError, ValueError):
                 box = np.zeros(0)
-            if box.shape != (2, 2) or np.any(np.isnan(box)) or np.any(box[0] > box[1]):
+            if box.ndim != 2 or box.shape[0] != 2 or box.shape[1] not in (2, 3) or np.any(np.isnan(box)) \
+                    or np.any(box[0] > box[1]):
                 raise ParameterError("output_bounds must be ((x_lo, z_lo), (x_hi, z_hi)) in m with lo <= hi, "
                                      f"got {self.output_bounds!r}")
             if self.incremental:
@@ -237,38 +251,65 @@ class GPC:
     def __init__(self, config: GPCConfig | None = None) -> None:
         self.config = config if config is not None else GPCConfig()
         self.horizon = self.config.n
-        self._model: RobotModel | None = None
+        self._model: NominalModel | None = None
         self._ts = 0.0
         #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
         self.backend = ""
 
     # ----------------------------------------------------------------------------- protocol
-    def reset(self, model: RobotModel, ts: float) -> None:
-        """Prepare a run with the nominal model and the sampling period Ts [s]."""
+    def reset(self, model: NominalModel, ts: float) -> None:
+        """Prepare a run with the nominal model and the sampling period Ts [s].
+
+        Raises
+        ------
+        ParameterError
+            A configuration the model cannot run (``output_bounds`` of another dimension than
+            the platform's, inequalities with backend ``"compiled"`` on a generic model).
+        """
         self._model = model
         self._ts = check_ts(ts)
         cfg = self.config
-        self._nu = 2 if cfg.design == "force" else 3
-        self._nx = 6 if cfg.incremental else 4
-        self._qy = np.full(cfg.n * 2, float(cfg.qy))
+        k, n_drives = int(model.n_outputs), int(model.n_drives)
+        self._k = k
+        self._nu = k if cfg.design == "force" else n_drives
+        self._nx = 3 * k if cfg.incremental else 2 * k
+        self._qy = np.full(cfg.n * k, float(cfg.qy))
         self._qu = np.full(cfg.n_u_eff * self._nu, float(cfg.qu))
         self._y_hist: list[np.ndarray] = []  # y(k-1), y(k-2) for backward differences
-        self._vel = VelocityEstimator(cfg.velocity, self._ts, 2)
+        self._vel = VelocityEstimator(cfg.velocity, self._ts, k)
         self._u_hist: list[np.ndarray] = []  # drive forces of the last MAX_DELAY + 1 steps, newest last
-        self.drives = ActiveDrives(cfg.fault_aware)
+        self.drives = ActiveDrives(cfg.fault_aware, n_drives, k)
         self.delay = DelayCompensation(cfg.delay, self._ts, self._nu)
-        self._limit = np.asarray(model.geometry.force_limit, dtype=float)
-        self._reach = ReachCheck(model.geometry, "GPC")
+        self._limit = np.asarray(model.force_limit, dtype=float)
+        self._reach = reference_check(model, "GPC")
         # u(k-1) of the incremental GPC (F = 0: at rest, gravity held), updated in place by the kernel.
         self._action = np.zeros(self._nu) if cfg.incremental else None
         self._inequalities = cfg.increment_limit is not None or cfg.output_bounds is not None
         self._last_u: np.ndarray | None = None  # u(k-1) [N], for increment_limit
+        self._c = np.hstack([np.eye(k), np.zeros((k, self._nx - k))])  # y = C X
+        if cfg.output_bounds is not None and np.shape(cfg.output_bounds)[1] != k:
+            raise ParameterError(f"output_bounds must bound the {k} platform coordinates "
+                                 f"({', '.join(model.output_names)}), got {cfg.output_bounds!r}")
         self._kernel = self._compiled_step(model)
-        self.backend = "compiled" if self._kernel is not None else "reference"
+        self._fast = self._generic_fast(model)
+        self.backend = "compiled" if self._kernel is not None or self._fast else "reference"
 
-    def _compiled_step(self, model: RobotModel):
+    def _generic_fast(self, model: NominalModel) -> bool:
+        """Whether the fast generic step runs (a generic model, no inequalities, every qu > 0)."""
+        cfg = self.config
+        if isinstance(model, RobotModel):  # Sliding Star: its compiled step or the reference
+            return False
+        constrained = cfg.bounds or self._inequalities
+        if cfg.backend == "compiled" and constrained:
+            raise ParameterError("bounds, increment_limit and output_bounds run on the reference route for a "
+                                 "generic model: use backend 'auto' or 'reference'")
+        return cfg.backend != "reference" and not constrained and cfg.qu > 0
+
+    def _compiled_step(self, model: NominalModel):
         """The compiled step for this configuration, or None where the reference runs."""
         cfg = self.config
+        if not isinstance(model, RobotModel):
+            return None  # a generic model: the fast generic step (``_generic_fast``) or the reference
         if cfg.backend == "compiled" and model.kernel is None:
             raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
         if cfg.backend == "reference" or model.kernel is None or cfg.qu == 0:
@@ -281,21 +322,22 @@ class GPC:
                            float(cfg.increment_limit or 0.0), cfg.output_bounds)
 
     def notify_fault(self, drive: int, kind: str) -> None:
-        """Drive ``drive`` (1..3) has failed (``kind``: ``"zero"`` or ``"stuck"``). With
+        """Drive ``drive`` (1..nu) has failed (``kind``: ``"zero"`` or ``"stuck"``). With
         ``fault_aware`` the controller redistributes over the remaining drives from now on;
         without, it notes the fault and carries on as before."""
         self.drives.notify(drive, kind)
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
-        """Drive forces u(k) (3,) [N] from the measurement at step k and w(k+1 ... k+N)."""
+        """Drive inputs u(k) (nu,) [N or N m] from the measurement at step k and w(k+1 ... k+N)."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         y = np.asarray(measurement.y, dtype=float)
-        if y.shape != (2,) or not all(map(math.isfinite, y.tolist())):
-            raise NumericalError(f"GPC: measured platform position must be 2 finite numbers, got {y!r} at step {k}")
+        dim = self._k
+        if y.shape != (dim,) or not all(map(math.isfinite, y.tolist())):
+            raise NumericalError(f"GPC: measured platform position must be {dim} finite numbers, got {y!r} at step {k}")
         w = reference.position
-        if not (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.horizon, 2)):
-            w = window_positions(reference, self.config.n)
+        if not (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.horizon, dim)):
+            w = window_positions(reference, self.config.n, dim)
         self._reach(w, k)  # finite, and within reach of the arms: else a clear error, not 1e6 N
         age = self.delay.update(k, float(measurement.t))
         hist = self._y_hist
@@ -313,7 +355,7 @@ class GPC:
                 self.delay.record(designed)
                 self._last_u = u
                 return self._applied(u)
-        u = self._reference_step(y, hist, w)
+        u = self._reference_step(y, hist, w, self._fast)
         if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
             raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
         self._last_u = u
@@ -339,18 +381,24 @@ class GPC:
         return [p1] if len(hist) < 2 else [p1, p1 - ts * v_prev]
 
     # ----------------------------------------------------------------------- reference route
-    def _reference_step(self, y: np.ndarray, hist: list[np.ndarray], w: np.ndarray) -> np.ndarray:
-        """One step as the module docstring states it: (5), (7)-(12) or (14), (17)-(19), (6)."""
+    def _reference_step(self, y: np.ndarray, hist: list[np.ndarray], w: np.ndarray, fast: bool = False) -> np.ndarray:
+        """One step as the module docstring states it: (5), (7)-(12) or (14), (17)-(19), (6);
+        ``fast``: the generic model's step on ``controllers.generic_step``."""
         ts = self._ts
         v_k = self._velocity([y, *hist], 0)
-        a, b, terms = self._discrete_model(y, v_k)
+        a, b, terms = self._evaluated_model(y, v_k) if fast else self._discrete_model(y, v_k)
         if self.config.incremental:
-            a, b = self._extended(a, b)  # eq. (14)
+            a, b = generic_step.incremental_model(a, b, ts) if fast else self._extended(a, b)  # eq. (14)
             x = np.concatenate([y, v_k, (v_k - self._velocity([y, *hist], 1)) / ts])  # extended state (15)
         else:
             x = np.concatenate([y, v_k])
         x = self.delay.present_state(a, b, x)  # X(k), predicted if the reading is old
-        designed = self._solve(a, b, x, w, terms)
+        if fast:
+            cfg = self.config
+            designed = generic_step.first_move(a, b, self._c, x, w, float(cfg.qy), float(cfg.qu), cfg.n_o,
+                                               cfg.n_u_eff, cfg.tail)  # (17)-(19), Riccati
+        else:
+            designed = self._solve(a, b, x, w, terms)
         self.delay.record(designed)
         if not self.config.incremental:
             return self._to_drives(designed, terms)
@@ -366,54 +414,66 @@ class GPC:
         """Backward-difference velocity at k - back [m/s] from [y(k), y(k-1), y(k-2)] (zero
         before enough samples)."""
         if len(hist) < back + 2:
-            return np.zeros(2)
+            return np.zeros(self._k)
         return (hist[back] - hist[back + 1]) / self._ts
 
     def _discrete_model(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
-        """Exact ZOH discretization (A (4,4), B (4,nu)) of the linearized (5) at X = [y, yd].
+        """Exact ZOH discretization (A (2k,2k), B (2k,nu)) of the linearized (5) at X = [y, yd].
 
-        Also returns what ``_to_drives`` needs at this y: (J (3,2), F_g (2,)).
+        Also returns what ``_to_drives`` needs at this y: (J (nu,k), F_g (k,)).
         """
         model = self._model
         f_x, g_y = model.dynamics(y, yd)  # eq. (5)
         lin = difference_linearization(self._f, y, yd, f_x=f_x, eps=self.config.eps)  # (7)-(9)
         jac = self.drives.restrict(model.drive_jacobian(y))  # J = dq/dy, R^T T = J^T (active rows)
         f_g = model.gravity_force(y)  # F_g, eq. (4)
-        b_c = np.zeros((4, self._nu))
+        k = self._k
+        b_c = np.zeros((2 * k, self._nu))
         if self.config.design == "force":
-            b_c[2:] = g_y  # input F, eq. (5)
+            b_c[k:] = g_y  # input F, eq. (5)
         else:
-            b_c[2:] = g_y @ jac.T  # drive forces beyond gravity compensation: F = J^T u, eq. (4)
+            b_c[k:] = g_y @ jac.T  # drive forces beyond gravity compensation: F = J^T u, eq. (4)
         a, b = gpc.zoh_discretize(lin.a_c, b_c, self._ts)  # (9) -> (10)
         return a, b, (jac, f_g)
+
+    def _evaluated_model(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """``_discrete_model`` of a generic model from one ``model.evaluate`` and the closed-form
+        ZOH (10) (``controllers.generic_step``)."""
+        eps = self.config.eps
+        velocities, plan = generic_step.velocity_probes(yd, eps)
+        ev = self._model.evaluate(y, velocities)  # f at every velocity of (7)-(8); g, J, F_g
+        a2 = generic_step.velocity_matrix(yd, ev.f, plan, eps)  # eqs. (7)-(8)
+        jac = self.drives.restrict(ev.drive_jacobian)  # R^T T = J^T (active rows)
+        bg = ev.g if self.config.design == "force" else ev.g @ jac.T  # eq. (5); F = J^T u, eq. (4)
+        a, b = generic_step.zoh_second_order(a2, bg, self._ts)  # (9) -> (10)
+        return a, b, (jac, ev.gravity_force)
 
     def _f(self, y: np.ndarray, yd: np.ndarray) -> np.ndarray:
         return self._model.dynamics(y, yd)[0]
 
     def _extended(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Ã (6, 6), B̃ (6, nu) of the incremental model (14) from A, B of (10)."""
-        ts = self._ts
-        a_t = np.zeros((6, 6))  # eq. (14)
-        a_t[:2, :2] = np.eye(2)
-        a_t[:2, 2:] = a[:2] * ts  # C A Ts
-        a_t[2:, 2:] = a
-        b_t = np.vstack([b[:2], b / ts])  # [C B; B / Ts]
+        """Ã (3k, 3k), B̃ (3k, nu) of the incremental model (14) from A, B of (10)."""
+        ts, k = self._ts, self._k
+        a_t = np.zeros((3 * k, 3 * k))  # eq. (14)
+        a_t[:k, :k] = np.eye(k)
+        a_t[:k, k:] = a[:k] * ts  # C A Ts
+        a_t[k:, k:] = a
+        b_t = np.vstack([b[:k], b / ts])  # [C B; B / Ts]
         return a_t, b_t
 
     def _solve(self, a: np.ndarray, b: np.ndarray, x: np.ndarray, w: np.ndarray, terms: tuple) -> np.ndarray:
         """First move (nu,) of the criterion (17)-(19) on (A, B, C = [I 0]) from state x."""
         cfg = self.config
-        c = np.hstack([np.eye(2), np.zeros((2, self._nx - 2))])
-        f, g = gpc.prediction_matrices(a, b, c, cfg.n)  # eqs. (11)-(12)
+        f, g = gpc.prediction_matrices(a, b, self._c, cfg.n)  # eqs. (11)-(12)
         if self._inequalities:
             return self._solve_constrained(f, g, x, w, terms)
         if cfg.bounds:
             jac, f_g = terms
             u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
-            v = gpc.solve_criterion_bounded(f, g, x, w.reshape(cfg.n, 2), float(cfg.qy), float(cfg.qu), cfg.n_o,
+            v = gpc.solve_criterion_bounded(f, g, x, w.reshape(cfg.n, self._k), float(cfg.qy), float(cfg.qu), cfg.n_o,
                                             cfg.n_u_eff, -self._limit - u_g, self._limit - u_g, tail=cfg.tail)  # box on ũ
             return v[: self._nu]
-        v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, 2, self._nu, cfg.n_o, cfg.n_u_eff,
+        v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, self._k, self._nu, cfg.n_o, cfg.n_u_eff,
                        cfg.tail)
         return v[: self._nu].copy()
 
@@ -422,8 +482,8 @@ class GPC:
         """First move (nu,) of (17)-(19) with the configured inequalities on the stacked system:
         the force box (``bounds``), drive-force increments, predicted positions (``qp``)."""
         cfg, nu, n_u = self.config, self._nu, self.config.n_u_eff
-        stacked, rhs = gpc._stacked_system(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, 2, nu, cfg.n_o, n_u,
-                                           cfg.tail)  # eq. (19)
+        stacked, rhs = gpc._stacked_system(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, self._k, nu, cfg.n_o,
+                                           n_u, cfg.tail)  # eq. (19)
         jac, f_g = terms
         u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g) if cfg.design == "drives" else np.zeros(nu)  # eq. (6), F = 0
         lb = np.tile(-self._limit - u_g, n_u) if cfg.bounds else None
@@ -444,7 +504,7 @@ class GPC:
         return res.x[:nu]
 
     def _to_drives(self, designed: np.ndarray, terms: tuple) -> np.ndarray:
-        """Drive forces (3,) [N]: distribution (6) of F, or gravity compensation + designed u."""
+        """Drive forces (nu,): distribution (6) of F, or gravity compensation + designed u."""
         jac, f_g = terms
         if self.config.design == "force":
             return jac @ np.linalg.solve(jac.T @ jac, designed - f_g)  # eq. (6)

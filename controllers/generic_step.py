@@ -1,0 +1,176 @@
+"""The pieces of the fast GPC step on any robot's generic model (k outputs, nu drives).
+
+Sliding Star's compiled step (``sliding_star._kernels.GPC``) has the model, the prediction and
+the criterion in closed form for k = 2, nu = 3. For any other robot of the family (a
+``GenericModel``: no kernel) the GPC runs the same equations on these pieces:
+
+- the model terms at the measured y from one ``model.evaluate(y, velocities)``: f at every
+  velocity the difference linearization (7)-(8) needs (``velocity_probes``), g, J, F_g;
+- the exact zero-order-hold discretization (10) of the 2k-state model (9)
+  ``X' = [[0, I], [0, A2]] X + [[0], [Bg]] u`` in closed form (``zoh_second_order``): with
+  ``α = A2 Ts``, ``φ1 = Σ α^m/(m+1)!`` and ``φ2 = Σ α^m/(m+2)!``,
+
+      A = [[I, Ts φ1], [0, exp(α)]],   B = [[Ts² φ2 Bg], [Ts φ1 Bg]]                  (10)
+
+  (``controllers.predictor`` states the same); φ2 by a short Horner series while |α|_1 is
+  small (the sampled robot: |α|_1 ~ 1e-3), else from one matrix exponential;
+- the incremental extension (14) (``incremental_model``);
+- criterion (17)-(19) by the square-root Riccati recursion, compiled (``sliding_star._riccati``,
+  the solver ``_riccati.h`` of the Sliding Star kernel) where it is built, else
+  ``controllers.riccati`` in numpy (``first_move``).
+
+Each piece is tested against the reference it replaces: ``difference_linearization``,
+``gpc.zoh_discretize``, ``gpc.prediction_matrices`` with the stacked QR of (19).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+from controllers.riccati import solve_criterion_riccati
+
+try:
+    from sliding_star import _riccati as compiled_riccati
+except ImportError:  # not built: the numpy recursion (the same moves to rounding)
+    compiled_riccati = None
+
+__all__ = ["compiled_riccati", "first_move", "incremental_model", "velocity_matrix", "velocity_probes",
+           "zoh_second_order"]
+
+#: Largest |α|_1 of the Horner series of φ2; the series is cut where its remainder drops below
+#: 1e-18 relative (order <= 16 at this radius: 0.5^17 / 19! < 1e-22).
+SERIES_RADIUS = 0.5
+_SERIES_MAX_ORDER = 16
+
+
+def velocity_probes(yd: np.ndarray, eps: float) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """The velocities at which the difference linearization (7)-(8) evaluates f, in one array.
+
+    The same sequence as ``controllers.linearization.difference_linearization``: row 0 is y'
+    itself; then for each component i the velocity with components 0 ... i zeroed (``lo``) and,
+    where |y'_i| < eps, the probe with component i replaced by eps (``hi``). Rows that are
+    all zero are not listed (f(y, 0) = 0, section 2.1).
+
+    Returns
+    -------
+    velocities : ndarray, shape (m, k)
+        The rows to evaluate f at (m <= 2k + 1).
+    plan : list of (hi, lo), one per component
+        Row indices into ``velocities`` (-1: the zero velocity, f = 0); ``hi`` is -2 where the
+        component's difference starts from the previous ``lo`` (|y'_i| >= eps).
+    """
+    n = yd.size
+    rows = [yd.copy()]
+    plan = []
+    v = yd.copy()
+    for i in range(n):
+        hi = -2
+        if abs(v[i]) < eps:
+            probe = v.copy()
+            probe[i] = eps
+            rows.append(probe)
+            hi = len(rows) - 1
+        v[i] = 0.0
+        lo = -1
+        if v.any():
+            rows.append(v.copy())
+            lo = len(rows) - 1
+        plan.append((hi, lo))
+    return np.array(rows), plan
+
+
+def velocity_matrix(yd: np.ndarray, f: np.ndarray, plan: list[tuple[int, int]], eps: float) -> np.ndarray:
+    """A2 (k, k) of (7)-(8) from f (m, k) at the rows of ``velocity_probes`` (A1 = 0, (8))."""
+    n = yd.size
+    a2 = np.empty((n, n))
+    zero = np.zeros(n)
+    f_hi = f[0]
+    for i, (hi, lo) in enumerate(plan):
+        f_lo = f[lo] if lo >= 0 else zero
+        if hi >= 0:  # zero replaced by eps in its own difference, section 2.2
+            a2[:, i] = (f[hi] - f_lo) / eps
+        else:
+            a2[:, i] = (f_hi - f_lo) / yd[i]  # Δf_2i / y'_i, eq. (8)
+        f_hi = f_lo
+    return a2
+
+
+def _phi2(alpha: np.ndarray) -> np.ndarray | None:
+    """φ2(α) = Σ α^m/(m+2)! by Horner's rule, or None if |α|_1 exceeds ``SERIES_RADIUS``."""
+    norm = float(np.abs(alpha).sum(axis=0).max())
+    if not norm <= SERIES_RADIUS:
+        return None
+    order, term = 0, 0.5  # term ~ norm^m / (m+2)!
+    while order < _SERIES_MAX_ORDER and term * norm / (order + 3) > 1e-18 * 0.5:
+        order += 1
+        term *= norm / (order + 2)
+    eye = np.eye(alpha.shape[0])
+    p = eye / _factorial(order + 2)
+    for m in range(order - 1, -1, -1):
+        p = eye / _factorial(m + 2) + alpha @ p
+    return p
+
+
+def _factorial(m: int) -> float:
+    out = 1.0
+    for j in range(2, m + 1):
+        out *= j
+    return out
+
+
+def zoh_second_order(a2: np.ndarray, bg: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH discretization (10) of ``X' = [[0, I], [0, A2]] X + [[0], [Bg]] u`` (module docstring).
+
+    Parameters
+    ----------
+    a2 : ndarray, shape (k, k)
+        Velocity matrix of (7)-(8) [1/s].
+    bg : ndarray, shape (k, nu)
+        Input matrix of the accelerations (g, or g J^T).
+    ts : float
+        Sampling period [s].
+
+    Returns
+    -------
+    A : ndarray, shape (2k, 2k)
+    B : ndarray, shape (2k, nu)
+    """
+    k = a2.shape[0]
+    alpha = a2 * ts
+    phi2 = _phi2(alpha)
+    eye = np.eye(k)
+    if phi2 is None:  # a fast motion or a large step: exp of [[α, I, 0], [0, 0, I], [0, 0, 0]]
+        m = np.zeros((3 * k, 3 * k))
+        m[:k, :k] = alpha
+        m[:k, k : 2 * k] = eye
+        m[k : 2 * k, 2 * k :] = eye
+        e = sla.expm(m)
+        phi1, phi2 = e[:k, k : 2 * k], e[:k, 2 * k :]
+    else:
+        phi1 = eye + alpha @ phi2
+    a = np.zeros((2 * k, 2 * k))
+    a[:k, :k] = eye
+    a[:k, k:] = ts * phi1
+    a[k:, k:] = eye + alpha @ phi1  # exp(α)
+    b = np.vstack([(ts * ts) * (phi2 @ bg), ts * (phi1 @ bg)])
+    return a, b
+
+
+def incremental_model(a: np.ndarray, b: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Ã (3k, 3k), B̃ (3k, nu) of the incremental model (14) from A (2k, 2k), B (2k, nu) of (10)."""
+    k = a.shape[0] // 2
+    a_t = np.zeros((3 * k, 3 * k))  # eq. (14)
+    a_t[:k, :k] = np.eye(k)
+    a_t[:k, k:] = a[:k] * ts  # C A Ts
+    a_t[k:, k:] = a
+    return a_t, np.vstack([b[:k], b / ts])  # [C B; B / Ts]
+
+
+def first_move(a: np.ndarray, b: np.ndarray, c: np.ndarray, x: np.ndarray, w: np.ndarray, qy: float, qu: float,
+               n_o: int, n_u: int, tail: str) -> np.ndarray:
+    """u(k) (nu,) of criterion (17)-(19) on (A, B, C) from x by the square-root Riccati recursion
+    (compiled where built; arguments as ``controllers.riccati.solve_criterion_riccati``)."""
+    if compiled_riccati is not None:
+        return compiled_riccati.solve(a, b, c, x, w, qy, qu, n_o, n_u, tail, True)
+    return solve_criterion_riccati(a, b, c, x, w, qy, qu, n_o, n_u, tail, first_only=True)
