@@ -57,7 +57,15 @@ class BacklashCompensated:
         self._model: RobotModel | None = None
 
     def reset(self, model: RobotModel, ts: float) -> None:
-        """Reset the inner controller."""
+        """Reset the inner controller.
+
+        Raises
+        ------
+        ParameterError
+            A model other than Sliding Star's (the gap is given for its three prismatic drives).
+        """
+        if not isinstance(model, RobotModel):
+            raise ParameterError(f"backlash-compensated runs on Sliding Star's model only, not on robot '{model.name}'")
         self.inner.reset(model, ts)
         self.horizon = self.inner.horizon
         self._model = model

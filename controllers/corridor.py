@@ -132,7 +132,15 @@ class CorridorGPC:
         self.active = 0
 
     def reset(self, model: RobotModel, ts: float) -> None:
-        """Prepare a run with the nominal model and the sampling period Ts [s]."""
+        """Prepare a run with the nominal model and the sampling period Ts [s].
+
+        Raises
+        ------
+        ParameterError
+            A model other than Sliding Star's (the corridor is written for x, z and three drives).
+        """
+        if not isinstance(model, RobotModel):
+            raise ParameterError(f"gpc-corridor runs on Sliding Star's model only, not on robot '{model.name}'")
         self._model = model
         self._ts = check_ts(ts)
         self._limit = np.asarray(model.geometry.force_limit, dtype=float)

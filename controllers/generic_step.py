@@ -96,27 +96,26 @@ def velocity_matrix(yd: np.ndarray, f: np.ndarray, plan: list[tuple[int, int]], 
     return a2
 
 
-def _phi2(alpha: np.ndarray) -> np.ndarray | None:
+#: 1/(m+2)!, m = 0 ... the largest order: the coefficients of φ2.
+_PHI2_COEFFICIENTS = tuple(1.0 / float(np.prod(np.arange(1, m + 3))) for m in range(_SERIES_MAX_ORDER + 1))
+_EYES = {k: np.eye(k) for k in range(1, 7)}
+
+
+def _phi2(alpha: np.ndarray, eye: np.ndarray) -> np.ndarray | None:
     """φ2(α) = Σ α^m/(m+2)! by Horner's rule, or None if |α|_1 exceeds ``SERIES_RADIUS``."""
     norm = float(np.abs(alpha).sum(axis=0).max())
     if not norm <= SERIES_RADIUS:
         return None
-    order, term = 0, 0.5  # term ~ norm^m / (m+2)!
-    while order < _SERIES_MAX_ORDER and term * norm / (order + 3) > 1e-18 * 0.5:
+    c = _PHI2_COEFFICIENTS
+    order, term = 0, norm * c[1]  # term = norm^(order+1) / (order+3)!: the first term left out
+    while order < _SERIES_MAX_ORDER and term > 0.5e-18:
         order += 1
-        term *= norm / (order + 2)
-    eye = np.eye(alpha.shape[0])
-    p = eye / _factorial(order + 2)
+        term *= norm / (order + 3)
+    p = c[order] * eye
     for m in range(order - 1, -1, -1):
-        p = eye / _factorial(m + 2) + alpha @ p
+        p = alpha @ p
+        p += c[m] * eye
     return p
-
-
-def _factorial(m: int) -> float:
-    out = 1.0
-    for j in range(2, m + 1):
-        out *= j
-    return out
 
 
 def zoh_second_order(a2: np.ndarray, bg: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -138,8 +137,8 @@ def zoh_second_order(a2: np.ndarray, bg: np.ndarray, ts: float) -> tuple[np.ndar
     """
     k = a2.shape[0]
     alpha = a2 * ts
-    phi2 = _phi2(alpha)
-    eye = np.eye(k)
+    eye = _EYES[k] if k in _EYES else np.eye(k)
+    phi2 = _phi2(alpha, eye)
     if phi2 is None:  # a fast motion or a large step: exp of [[α, I, 0], [0, 0, I], [0, 0, 0]]
         m = np.zeros((3 * k, 3 * k))
         m[:k, :k] = alpha

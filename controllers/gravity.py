@@ -7,7 +7,10 @@ the *measured* position, ``u_g = distribute(y, 0)`` from (6) with F = 0, i.e.
 
 Faults: ``GravityCompensated`` forwards ``notify_fault`` to the controller it wraps; if that
 controller acts on it (``fault_aware``), the compensation is redistributed over the remaining
-drives too (``controllers.faults``), otherwise it stays on all three.
+drives too (``controllers.faults``), otherwise it stays on all of them.
+
+Any robot of the family: the same (6) with the model's k platform coordinates and nu drives
+(``model.distribute(y, 0)``, N or N m per drive); the compiled kernel is Sliding Star's only.
 """
 
 from __future__ import annotations
@@ -16,30 +19,28 @@ import math
 
 import numpy as np
 
-from controllers.api import Controller, ReferenceWindow, check_backend, check_ts, notify_fault
+from controllers.api import Controller, NominalModel, ReferenceWindow, check_backend, check_ts, notify_fault
 from controllers.registry import register, register_composition
 from sliding_star.compiled import missing
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
 
 __all__ = ["GravityCompensation", "GravityCompensated", "gravity_compensation"]
 
 
-def gravity_compensation(model: RobotModel, y: np.ndarray, compiled: bool = True) -> np.ndarray:
-    """Minimum-norm drive forces (3,) [N] holding the platform at y (2,) [m], eqs. (4), (6);
+def gravity_compensation(model: NominalModel, y: np.ndarray, compiled: bool = True) -> np.ndarray:
+    """Minimum-norm drive inputs (nu,) [N or N m] holding the platform at y (k,), eqs. (4), (6);
     compiled where ``compiled`` and the model's kernel is built, else the reference."""
     y = np.asarray(y, dtype=float)
-    if y.shape != (2,):
-        raise NumericalError(f"gravity compensation: measured position must be 2 finite numbers, got {y!r}")
-    x, z = y.tolist()
-    if not (math.isfinite(x) and math.isfinite(z)):
-        raise NumericalError(f"gravity compensation: measured position must be 2 finite numbers, got {y!r}")
+    k = int(model.n_outputs)
+    if y.shape != (k,) or not all(map(math.isfinite, y.tolist())):
+        raise NumericalError(f"gravity compensation: measured position must be {k} finite numbers, got {y!r}")
     if compiled and model.kernel is not None:
+        x, z = y.tolist()
         u = model.kernel.gravity(x, z)  # eq. (6) with F = 0, compiled; None: out of reach
         if u is not None:
             return u
-    return model.distribute(y, np.zeros(2))  # eq. (6) with F = 0 (raises what the kernel declines)
+    return model.distribute(y, np.zeros(k))  # eq. (6) with F = 0 (raises what the kernel declines)
 
 
 class GravityCompensation:
@@ -48,31 +49,32 @@ class GravityCompensation:
     Parameters
     ----------
     backend : {"auto", "reference", "compiled"}
-        ``RobotModel.distribute`` or the model's compiled kernel (``"auto"``: where built).
+        ``model.distribute`` or the model's compiled kernel (``"auto"``: where built; Sliding
+        Star only).
     """
 
     horizon = 1
 
     def __init__(self, backend: str = "auto") -> None:
-        self._model: RobotModel | None = None
+        self._model: NominalModel | None = None
         self._backend = check_backend(backend)
         #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
         self.backend = ""
 
-    def reset(self, model: RobotModel, ts: float) -> None:
+    def reset(self, model: NominalModel, ts: float) -> None:
         """Keep the nominal model; Ts [s] is only validated."""
         check_ts(ts)
         self._model = model
         self.backend = _resolve(self._backend, model)
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
-        """Drive forces (3,) [N] that hold the platform at the measured position."""
+        """Drive inputs (nu,) [N or N m] that hold the platform at the measured position."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         return gravity_compensation(self._model, measurement.y, self.backend == "compiled")
 
 
-def _resolve(backend: str, model: RobotModel) -> str:
+def _resolve(backend: str, model: NominalModel) -> str:
     """``"compiled"`` or ``"reference"`` for a requested backend and the model's kernel."""
     if backend == "compiled" and model.kernel is None:
         raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
@@ -97,9 +99,9 @@ class GravityCompensated:
     def __init__(self, inner: Controller) -> None:
         self.inner = inner
         self.horizon = inner.horizon
-        self._model: RobotModel | None = None
+        self._model: NominalModel | None = None
 
-    def reset(self, model: RobotModel, ts: float) -> None:
+    def reset(self, model: NominalModel, ts: float) -> None:
         """Reset the inner controller and keep the nominal model."""
         self.inner.reset(model, ts)
         self.horizon = self.inner.horizon
@@ -108,12 +110,13 @@ class GravityCompensated:
                                   model) == "compiled"
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
-        """Inner drive forces plus gravity compensation (3,) [N]."""
+        """Inner drive forces plus gravity compensation (nu,) [N or N m]."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         u = np.asarray(self.inner.control(k, measurement, reference), dtype=float)
-        if u.shape != (3,) or not all(map(math.isfinite, u.tolist())):
-            raise NumericalError(f"controller output must be 3 finite forces in N, got {u!r} at step {k}")
+        nu = int(self._model.n_drives)
+        if u.shape != (nu,) or not all(map(math.isfinite, u.tolist())):
+            raise NumericalError(f"controller output must be {nu} finite forces in N, got {u!r} at step {k}")
         drives = getattr(self.inner, "drives", None)
         if drives is not None and not drives.all_active:
             y = np.asarray(measurement.y, dtype=float)

@@ -16,7 +16,9 @@ GPC step (``sliding_star._kernels.GPC``) evaluates the series: it reduces the po
 Cayley-Hamilton to ``α^m = p_m α + q_m I`` and gets all N blocks from one small product with
 these coefficients, while ``N |α|_1 <= SERIES_RADIUS`` (the series exact to rounding; beyond
 it the step declines and the reference route, ``zoh_discretize`` + ``prediction_matrices``,
-runs). The reference route is what these closed forms are tested against.
+runs). The reference route is what these closed forms are tested against. The series in α
+are written for Sliding Star's k = 2 (Cayley-Hamilton on 2x2 matrices): they serve its compiled
+kernel only; other robots' GPC uses the general closed form (10) of ``controllers.generic_step``.
 """
 
 from __future__ import annotations

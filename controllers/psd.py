@@ -33,6 +33,15 @@ and q'(k) estimated from the encoders with the drive acceleration ``q'' = J a + 
 model acceleration a under the last drive forces (J' by the difference of J over the last
 period). A wrapper that adds forces (gravity compensation) reports the total through
 ``note_applied``.
+
+Other robots (a generic model: nu drives, prismatic [m, N] or rotary [rad, N m]): the same law
+per drive on the drive coordinates, with the drive references q_ref(k) from the model's inverse
+kinematics (Newton's method on the loop closures, warm-started at the previous step's
+configuration: two or three iterations per step). The pole placement runs on the drive-space
+inertia of each drive's unit (kg for prismatic, kg m² for rotary drives: the mean diagonal of
+``J⁺ᵀ (RᵀMR) J⁺`` at home over the drives of that unit), so the gains are in N/m or N m/rad
+(rotary_platform: 0.0764 kg m², Kp = 2.29e3 N m/rad, Ki = 7.64e4 N m/(rad s), Kd = 22.9 N m s/rad
+at ω = 100 rad/s); ``mass`` and explicit gains apply to every drive. Reference route only.
 """
 
 from __future__ import annotations
@@ -42,23 +51,57 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.api import ReferenceWindow, check_backend, check_ts, window_positions
+from controllers.api import NominalModel, ReferenceWindow, check_backend, check_ts, window_positions
 from controllers.psd_tuning import tune
 from controllers.registry import register
 from controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
 from sliding_star.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model import RobotModel
+from sliding_star.generic_model import GenericModel
 from sliding_star.plant import Measurement
 
-__all__ = ["PSDConfig", "PSD", "drive_space_inertia"]
+__all__ = ["PSDConfig", "PSD", "drive_inertias", "drive_space_inertia"]
 
 
-def drive_space_inertia(model: RobotModel, y: np.ndarray = (0.0, 0.0)) -> float:
-    """Mean diagonal of the drive-space inertia ``J⁺ᵀ (RᵀMR) J⁺`` at y [kg] (1.74 kg at home)."""
-    y = np.asarray(y, dtype=float)
+def drive_inertias(model: NominalModel, y: np.ndarray | None = None) -> np.ndarray:
+    """Diagonal (nu,) of the drive-space inertia ``J⁺ᵀ (RᵀMR) J⁺`` at y (default home, y = 0)
+    [kg for prismatic, kg m² for rotary drives]: the inertia each drive sees when the others move
+    consistently."""
+    y = np.zeros(int(model.n_outputs)) if y is None else np.asarray(y, dtype=float)
     jp = np.linalg.pinv(model.drive_jacobian(y))
-    return float(np.mean(np.diag(jp.T @ model.reduced_mass(y) @ jp)))
+    return np.diag(jp.T @ model.reduced_mass(y) @ jp)
+
+
+def drive_space_inertia(model: NominalModel, y: np.ndarray | None = None) -> float:
+    """Mean diagonal of the drive-space inertia ``J⁺ᵀ (RᵀMR) J⁺`` at y [kg] (1.74 kg at home)."""
+    return float(np.mean(drive_inertias(model, y)))
+
+
+def unit_inertias(model: NominalModel) -> np.ndarray:
+    """Per drive (nu,): the mean of ``drive_inertias`` at home over the drives of the same unit
+    (``model.drive_units``) [kg or kg m²]."""
+    diag = drive_inertias(model)
+    units = np.array(model.drive_units)
+    if np.all(units == units[0]):
+        return np.full(diag.size, float(np.mean(diag)))
+    return np.array([float(np.mean(diag[units == unit])) for unit in units])
+
+
+class DriveReference:
+    """Drive positions q_ref (nu,) of platform positions: the model's inverse kinematics; for a
+    generic model Newton's method warm-started at the configuration of the previous call."""
+
+    def __init__(self, model: NominalModel) -> None:
+        self._model = model
+        self._warm = isinstance(model, GenericModel)
+        self._s: np.ndarray | None = None
+
+    def __call__(self, y: np.ndarray) -> np.ndarray:
+        """q_ref (nu,) [m or rad] of the platform position y (k,)."""
+        if not self._warm:
+            return self._model.inverse_kinematics(y)
+        self._s = self._model.joint_coordinates(y, self._s)
+        return self._s[self._model.drive_index]
 
 
 def _check_nonneg(name: str, v: object, allow_none: bool = True, positive: bool = False) -> None:
@@ -79,9 +122,11 @@ class PSDConfig:
         Triple closed-loop pole at -omega [rad/s], > 0; None: the margin tuning (module
         docstring).
     mass : float or None
-        Drive-space inertia [kg]; None: ``drive_space_inertia(model)`` at reset.
+        Drive-space inertia [kg, or kg m² for rotary drives]; None: ``drive_space_inertia(model)``
+        at reset (per drive unit on a generic model: ``unit_inertias``).
     kp, ki, kd : float or None
-        Explicit gains [N/m], [N/(m s)], [N s/m], >= 0 (override the pole placement).
+        Explicit gains [N/m], [N/(m s)], [N s/m] (N m/rad ... for rotary drives), >= 0 (override
+        the pole placement).
     t_f : float or None
         Derivative filter time constant [s], >= 0; None: Ts/2.
     anti_windup : bool
@@ -122,9 +167,9 @@ class PSD:
 
     Attributes
     ----------
-    kp, ki, kd : float
-        Gains in use after ``reset``.
-    integrator : ndarray, shape (3,)
+    kp, ki, kd : float or ndarray, shape (nu,)
+        Gains in use after ``reset`` (per drive only on a robot whose drives differ in unit).
+    integrator : ndarray, shape (nu,)
         Integrator states I(k) [N] (inspect them to see wind-up); updated in place every step,
         so copy it to keep a history.
     """
@@ -133,32 +178,38 @@ class PSD:
 
     def __init__(self, config: PSDConfig | None = None) -> None:
         self.config = config if config is not None else PSDConfig()
-        self._model: RobotModel | None = None
+        self._model: NominalModel | None = None
         #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
         self.backend = ""
 
-    def reset(self, model: RobotModel, ts: float) -> None:
+    def reset(self, model: NominalModel, ts: float) -> None:
         """Compute the gains for the nominal model and Ts [s]; clear the integrators and filters."""
         cfg = self.config
         self._model = model
         self._ts = check_ts(ts)
-        m = cfg.mass if cfg.mass is not None else drive_space_inertia(model)
-        if cfg.omega is None:
-            gains = tune(float(m), self._ts)[0]  # highest crossover with GM >= 6 dB, PM >= 45 deg
-            kp, ki, kd = gains.kp, gains.ki, gains.kd
-        else:  # triple pole at -omega on m s^3 + Kd s^2 + Kp s + Ki
-            kp, ki, kd = 3.0 * m * cfg.omega**2, m * cfg.omega**3, 3.0 * m * cfg.omega
+        nu = int(model.n_drives)
+        self._nu, self._k = nu, int(model.n_outputs)
+        if cfg.mass is not None:
+            m = cfg.mass
+        elif isinstance(model, GenericModel):
+            per_unit = unit_inertias(model)
+            m = float(per_unit[0]) if np.all(per_unit == per_unit[0]) else per_unit
+        else:
+            m = drive_space_inertia(model)
+        kp, ki, kd = self._pole_placement(m)
         self.kp = cfg.kp if cfg.kp is not None else kp
         self.ki = cfg.ki if cfg.ki is not None else ki
         self.kd = cfg.kd if cfg.kd is not None else kd
         t_f = cfg.t_f if cfg.t_f is not None else self._ts / 2.0
         self._alpha = t_f / (t_f + self._ts)
-        self._limit = np.asarray(model.geometry.force_limit, dtype=float)
-        # The state, updated in place by every route: D (3), I (3), e(k-1) (3), "e(k-1) known".
-        self._state = np.zeros(10)
-        self._d, self.integrator, self._e_prev = self._state[0:3], self._state[3:6], self._state[6:9]
+        self._limit = np.asarray(model.force_limit, dtype=float)
+        # The state, updated in place by every route: D (nu), I (nu), e(k-1) (nu), "e(k-1) known".
+        self._state = np.zeros(3 * nu + 1)
+        self._d, self.integrator, self._e_prev = self._state[0:nu], self._state[nu:2 * nu], self._state[2 * nu:3 * nu]
+        self._known = 3 * nu
         self._kernel = None
-        self._vel = VelocityEstimator(cfg.velocity, self._ts, 3)
+        self._vel = VelocityEstimator(cfg.velocity, self._ts, nu)
+        self._reference = DriveReference(model)
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # y, J(y), u of the last step
         if cfg.backend == "compiled" and model.kernel is None:
             raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
@@ -167,29 +218,41 @@ class PSD:
                                        self._limit.tolist(), bool(cfg.anti_windup), self._state)
         self.backend = "compiled" if self._kernel is not None else "reference"
 
+    def _pole_placement(self, m: float | np.ndarray) -> tuple:
+        """(Kp, Ki, Kd) for the drive-space inertia m (a float, or one per drive)."""
+        omega = self.config.omega
+        if omega is not None:  # triple pole at -omega on m s^3 + Kd s^2 + Kp s + Ki
+            return 3.0 * m * omega**2, m * omega**3, 3.0 * m * omega
+        if np.ndim(m) == 0:
+            gains = tune(float(m), self._ts)[0]  # highest crossover with GM >= 6 dB, PM >= 45 deg
+            return gains.kp, gains.ki, gains.kd
+        tuned = {mi: tune(mi, self._ts)[0] for mi in set(m.tolist())}  # one tuning per drive unit
+        return tuple(np.array([getattr(tuned[mi], name) for mi in m.tolist()]) for name in ("kp", "ki", "kd"))
+
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
-        """Drive forces u(k) (3,) [N] from the encoders and the drive references IK(w(k+1))."""
+        """Drive forces u(k) (nu,) [N or N m] from the encoders and the drive references IK(w(k+1))."""
         return self.control_with_offset(k, measurement, reference, None)
 
     def control_with_offset(self, k: int, measurement: Measurement, reference: ReferenceWindow,
                             offset: np.ndarray | None, target: tuple[np.ndarray, np.ndarray] | None = None
                             ) -> np.ndarray:
-        """``offset`` (3,) [N] (a feedforward, or None) plus the PID law, saturated as one output
+        """``offset`` (nu,) (a feedforward, or None) plus the PID law, saturated as one output
         (the anti-windup sees the sum); offsets run on the reference route. ``target``: the
-        platform position (2,) [m] and velocity (2,) [m/s] the drive references come from
-        instead of w(k+1), w'(k+1)."""
+        platform position (k,) and velocity (k,) the drive references come from instead of
+        w(k+1), w'(k+1)."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         q = np.asarray(measurement.q, dtype=float)
-        if q.shape != (3,) or not all(map(math.isfinite, q.tolist())):
-            raise NumericalError(f"PSD: drive encoders must be 3 finite numbers, got {q!r} at step {k}")
+        nu, dim = self._nu, self._k
+        if q.shape != (nu,) or not all(map(math.isfinite, q.tolist())):
+            raise NumericalError(f"PSD: drive encoders must be {nu} finite numbers, got {q!r} at step {k}")
         w = reference.position
         if target is not None:
             w1 = np.asarray(target[0], dtype=float)
-        elif type(w) is np.ndarray and w.dtype == np.float64 and w.ndim == 2 and w.shape[0] >= 1 and w.shape[1] == 2:
+        elif type(w) is np.ndarray and w.dtype == np.float64 and w.ndim == 2 and w.shape[0] >= 1 and w.shape[1] == dim:
             w1 = w[0]
         else:
-            w1 = window_positions(reference, 1)[0]
+            w1 = window_positions(reference, 1, dim)[0]
         if not np.isfinite(w1).all():
             raise NumericalError(f"PSD: the reference w(k+1) at step {k} is not finite: {w1!r}")
         if self._kernel is not None and offset is None:
@@ -199,9 +262,9 @@ class PSD:
                 if not math.isfinite(sum(u.tolist())):  # |u| <= limit unless NaN
                     raise NumericalError(f"PSD: non-finite drive forces at step {k}")
                 return u
-        q_ref = self._model.inverse_kinematics(w1)
+        q_ref = self._reference(w1)
         e = q_ref - q
-        e_prev = e if not self._state[9] else self._e_prev
+        e_prev = e if not self._state[self._known] else self._e_prev
         ts = self._ts
         if self._vel.uses_model:
             v1 = reference.velocity[0] if target is None else target[1]
@@ -212,14 +275,14 @@ class PSD:
         d = self._alpha * self._d + (1.0 - self._alpha) * self.kd * de  # filtered D
         i_old = self.integrator.copy()
         i_new = i_old + self.ki * ts * e
-        u0 = np.zeros(3) if offset is None else np.asarray(offset, dtype=float)
+        u0 = np.zeros(nu) if offset is None else np.asarray(offset, dtype=float)
         u = u0 + self.kp * e + i_new + d
         if self.config.anti_windup:
             # Clamping: hold the integrator where it would push a saturated output further out.
             windup = (np.abs(u) > self._limit) & (np.sign(u) == np.sign(e))
             i_new = np.where(windup, i_old, i_new)
             u = u0 + self.kp * e + i_new + d
-        self._d[:], self.integrator[:], self._e_prev[:], self._state[9] = d, i_new, e, 1.0
+        self._d[:], self.integrator[:], self._e_prev[:], self._state[self._known] = d, i_new, e, 1.0
         u = np.clip(u, -self._limit, self._limit)
         if not np.all(np.isfinite(u)):
             raise NumericalError(f"PSD: non-finite drive forces at step {k}")
@@ -228,13 +291,13 @@ class PSD:
         return u
 
     def note_applied(self, u: np.ndarray) -> None:
-        """The drive forces (3,) [N] commanded this step in all (a wrapper adding gravity
+        """The drive forces (nu,) commanded this step in all (a wrapper adding gravity
         compensation tells them); the model-based velocity estimates predict with them."""
         if self._last is not None:
             self._last = (self._last[0], self._last[1], np.asarray(u, dtype=float).copy())
 
     def _drive_velocity(self, q: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Model-based drive velocity estimate q'(k) (3,) [m/s] (module docstring)."""
+        """Model-based drive velocity estimate q'(k) (nu,) [m/s or rad/s] (module docstring)."""
         model, ts = self._model, self._ts
         jac = model.drive_jacobian(y)
         accel = None
@@ -243,7 +306,7 @@ class PSD:
             v = (y - y_prev) / ts
             a = model_acceleration(model, y, v, u_prev)  # eqs. (4)-(5) under the last output
             accel = jac @ a + (jac - jac_prev) @ v / ts  # q'' = J y'' + J' y'
-        self._last = (y, jac, np.zeros(3))  # the output is filled in by note_applied
+        self._last = (y, jac, np.zeros(self._nu))  # the output is filled in by note_applied
         return self._vel.update(q, accel)
 
 

@@ -15,28 +15,28 @@ held over (the mean of samples k and k+1),
 
 so on the nominal plant the feedback only corrects what the model and the hold miss. The
 feedforward has no internal (antagonistic) part; the feedback, acting per drive, may have one.
-Reference route only (numpy).
+Reference route only (numpy). Any robot of the family: the same with the model's k platform
+coordinates and nu drives (``model.dynamics`` and ``model.distribute``: two model calls a step).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from controllers.api import ReferenceWindow, check_ts
+from controllers.api import NominalModel, ReferenceWindow, check_ts
 from controllers.psd import PSD, PSDConfig
 from controllers.registry import register
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model import RobotModel
 from sliding_star.plant import Measurement
 
 __all__ = ["PSDFeedforward", "feedforward"]
 
 
-def feedforward(model: RobotModel, w: np.ndarray, wd: np.ndarray, wdd: np.ndarray) -> np.ndarray:
-    """Drive forces (3,) [N] of the inverse dynamics of (w, w', w'') (each (2,)), eqs. (4)-(6).
+def feedforward(model: NominalModel, w: np.ndarray, wd: np.ndarray, wdd: np.ndarray) -> np.ndarray:
+    """Drive forces (nu,) of the inverse dynamics of (w, w', w'') (each (k,)), eqs. (4)-(6).
 
     On the compiled closed form of the model terms where the kernels are built (a few µs),
-    else ``RobotModel.dynamics`` and ``distribute``; the same forces to rounding.
+    else ``model.dynamics`` and ``distribute``; the same forces to rounding.
     """
     terms = model.point_terms(w)
     if terms is None:  # no kernel, or out of reach (the numpy model raises the WorkspaceError)
@@ -64,10 +64,10 @@ class PSDFeedforward:
             raise ParameterError("psd-ff runs on the reference route: backend must be 'auto' or 'reference'")
         self.feedback = PSD(config)
         self.config = config
-        self._model: RobotModel | None = None
+        self._model: NominalModel | None = None
         self.backend = "reference"
 
-    def reset(self, model: RobotModel, ts: float) -> None:
+    def reset(self, model: NominalModel, ts: float) -> None:
         """Reset the feedback; forget the previous reference sample."""
         check_ts(ts)
         self.feedback.reset(model, ts)
@@ -76,11 +76,11 @@ class PSDFeedforward:
 
     @property
     def integrator(self) -> np.ndarray:
-        """The feedback's integrator states (3,) [N]."""
+        """The feedback's integrator states (nu,)."""
         return self.feedback.integrator
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
-        """Drive forces u(k) (3,) [N]: feedforward of the reference over [k Ts, (k+1) Ts) plus PSD."""
+        """Drive forces u(k) (nu,): feedforward of the reference over [k Ts, (k+1) Ts) plus PSD."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
         nxt = tuple(np.asarray(getattr(reference, name)[0], dtype=float)

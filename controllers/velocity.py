@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg
 
 from sliding_star.errors import ParameterError
+from sliding_star.generic_model import GenericModel
 from sliding_star.model import RobotModel
 
 __all__ = ["ESTIMATES", "ObserverNoise", "VelocityEstimator", "check_velocity", "model_acceleration",
@@ -51,11 +52,13 @@ def check_velocity(kind: str) -> str:
     return kind
 
 
-def model_acceleration(model: RobotModel, y: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Platform acceleration (2,) [m/s²] of the nominal model (4)-(5) at (y, v) under drive forces u.
+def model_acceleration(model: RobotModel | GenericModel, y: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Platform acceleration (k,) [m/s², rad/s²] of the nominal model (4)-(5) at (y, v) under
+    drive inputs u (nu,).
 
     ``y'' = f(y, y') + g(y) (Jᵀ u + F_g)``, on the compiled closed form (about 1 µs) where the
-    kernels are built, else ``RobotModel.acceleration`` (the same numbers to rounding).
+    kernels are built, else ``model.acceleration`` (the same numbers to rounding; for a generic
+    model one more model call per step).
     """
     terms = model.point_terms(y)
     if terms is None:  # no kernel, or out of reach (the numpy model raises the WorkspaceError)
