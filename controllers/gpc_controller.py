@@ -131,7 +131,9 @@ class GPCConfig:
     qu : float or None
         Input penalization Q̄_u (square-root weight) on F [1/N] (full actions) or on the
         increments of F (incremental), >= 0; None: 3e-6 (full actions; 3e-7 already
-        limit-cycles on the ideal plant), 3e-5 incremental (1e-6 diverges).
+        limit-cycles on the ideal plant), 3e-5 incremental (1e-6 diverges). On a platform that turns
+        (x, z, phi) the orientation is weighed as the arc length at the platform's radius of
+        gyration (``GPC._weights``).
     design : {"force", "drives"}
         Design the resultant F (k components) and distribute it by (6), or the nu drive forces
         directly.
@@ -273,8 +275,9 @@ class GPC:
         self._k = k
         self._nu = k if cfg.design == "force" else n_drives
         self._nx = 3 * k if cfg.incremental else 2 * k
-        self._qy = np.full(cfg.n * k, float(cfg.qy))
-        self._qu = np.full(cfg.n_u_eff * self._nu, float(cfg.qu))
+        self._qy_c, self._qu_c = self._weights(model)  # per output (k,), per designed input (nu,)
+        self._qy = np.tile(self._qy_c, cfg.n)
+        self._qu = np.tile(self._qu_c, cfg.n_u_eff)
         self._y_hist: list[np.ndarray] = []  # y(k-1), y(k-2) for backward differences
         self._vel = VelocityEstimator(cfg.velocity, self._ts, k)
         self._u_hist: list[np.ndarray] = []  # drive forces of the last MAX_DELAY + 1 steps, newest last
@@ -293,6 +296,28 @@ class GPC:
         self._kernel = self._compiled_step(model)
         self._fast = self._generic_fast(model)
         self.backend = "compiled" if self._kernel is not None or self._fast else "reference"
+
+    def _weights(self, model: NominalModel) -> tuple[np.ndarray, np.ndarray]:
+        """Square-root weights per output (k,) and per designed input (nu,) from qy, qu.
+
+        A rotation (output unit rad) is weighed as the arc length at the platform's radius of
+        gyration l = sqrt(M_phiphi / M_xx) of the reduced mass (3) at home (M_xx: the mean over
+        the translations): qy l on phi and, with ``design="force"``, qu / l on the moment (the
+        force at l). The criterion then treats the rotation like a translation of the same
+        inertia; with qy, qu as given on phi the rotation's loop is far stiffer than the
+        translations' (rotary_platform: l = 0.075 m, 1/l^2 = 176) and the sampled loop
+        oscillates. Translations keep qy, qu as given.
+        """
+        cfg = self.config
+        qy, qu = np.full(self._k, float(cfg.qy)), np.full(self._nu, float(cfg.qu))
+        turns = np.array([unit == "rad" for unit in model.output_units])
+        if turns.any():
+            diag = np.diag(model.reduced_mass(np.zeros(self._k)))
+            radius = np.sqrt(diag[turns] / np.mean(diag[~turns]))  # radius of gyration [m]
+            qy[turns] *= radius
+            if cfg.design == "force":
+                qu[turns] /= radius
+        return qy, qu
 
     def _generic_fast(self, model: NominalModel) -> bool:
         """Whether the fast generic step runs (a generic model, no inequalities, every qu > 0)."""
@@ -395,7 +420,7 @@ class GPC:
         x = self.delay.present_state(a, b, x)  # X(k), predicted if the reading is old
         if fast:
             cfg = self.config
-            designed = generic_step.first_move(a, b, self._c, x, w, float(cfg.qy), float(cfg.qu), cfg.n_o,
+            designed = generic_step.first_move(a, b, self._c, x, w, self._qy_c, self._qu_c, cfg.n_o,
                                                cfg.n_u_eff, cfg.tail)  # (17)-(19), Riccati
         else:
             designed = self._solve(a, b, x, w, terms)
@@ -470,7 +495,7 @@ class GPC:
         if cfg.bounds:
             jac, f_g = terms
             u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
-            v = gpc.solve_criterion_bounded(f, g, x, w.reshape(cfg.n, self._k), float(cfg.qy), float(cfg.qu), cfg.n_o,
+            v = gpc.solve_criterion_bounded(f, g, x, w.reshape(cfg.n, self._k), self._qy_c, self._qu_c, cfg.n_o,
                                             cfg.n_u_eff, -self._limit - u_g, self._limit - u_g, tail=cfg.tail)  # box on ũ
             return v[: self._nu]
         v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, self._k, self._nu, cfg.n_o, cfg.n_u_eff,
