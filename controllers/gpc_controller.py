@@ -295,6 +295,7 @@ class GPC:
                                  f"({', '.join(model.output_names)}), got {cfg.output_bounds!r}")
         self._kernel = self._compiled_step(model)
         self._fast = self._generic_fast(model)
+        self._guess: np.ndarray | None = None  # joint coordinates of the last evaluation (fast generic step)
         self.backend = "compiled" if self._kernel is not None or self._fast else "reference"
 
     def _weights(self, model: NominalModel) -> tuple[np.ndarray, np.ndarray]:
@@ -466,7 +467,8 @@ class GPC:
         ZOH (10) (``controllers.generic_step``)."""
         eps = self.config.eps
         velocities, plan = generic_step.velocity_probes(yd, eps)
-        ev = self._model.evaluate(y, velocities)  # f at every velocity of (7)-(8); g, J, F_g
+        ev = self._model.evaluate(y, velocities, self._guess)  # f at every velocity of (7)-(8); g, J, F_g
+        self._guess = ev.s  # the loop closure of the next step starts here (the assembly mode kept)
         a2 = generic_step.velocity_matrix(yd, ev.f, plan, eps)  # eqs. (7)-(8)
         jac = self.drives.restrict(ev.drive_jacobian)  # R^T T = J^T (active rows)
         bg = ev.g if self.config.design == "force" else ev.g @ jac.T  # eq. (5); F = J^T u, eq. (4)

@@ -261,6 +261,15 @@ def test_psd_tracks_rotary_drives_with_gains_in_newton_metres_per_radian():
     assert np.abs(y - w)[:, :2].max() < 1e-3 and np.abs(y - w)[:, 2].max() < 5e-3
 
 
+@pytest.mark.parametrize("name", ["star4", "rotary_platform"])
+def test_psd_with_feedforward_tracks_with_the_generic_inverse_dynamics(name):
+    """psd-ff: the inverse dynamics (5)-(6) of the reference on the generic model as the
+    feedforward; on its own model it tracks the move within 0.01 mm."""
+    gm = generic(name)
+    y, w, _, _ = simulate(make("psd-ff"), gm, gm, move(TARGETS[name], 0.25), 150)
+    assert np.abs(y - w)[:, :2].max() < 1e-5
+
+
 # ------------------------------------------------------------------------------- the rest
 @pytest.mark.parametrize("name", ["star4", "rotary_platform"])
 def test_gravity_compensation_holds_without_internal_force(name):
