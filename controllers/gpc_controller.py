@@ -88,8 +88,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers import gpc, qp
-from controllers import generic_step
+from controllers import generic_step, gpc, qp
 from controllers.api import NominalModel, ReferenceWindow, check_backend, check_ts, window_positions
 from controllers.delay import MAX_DELAY, DelayCompensation
 from controllers.faults import ActiveDrives
@@ -414,7 +413,7 @@ class GPC:
         v_k = self._velocity([y, *hist], 0)
         a, b, terms = self._evaluated_model(y, v_k) if fast else self._discrete_model(y, v_k)
         if self.config.incremental:
-            a, b = generic_step.incremental_model(a, b, ts) if fast else self._extended(a, b)  # eq. (14)
+            a, b = generic_step.incremental_model(a, b, ts)  # eq. (14)
             x = np.concatenate([y, v_k, (v_k - self._velocity([y, *hist], 1)) / ts])  # extended state (15)
         else:
             x = np.concatenate([y, v_k])
@@ -480,13 +479,7 @@ class GPC:
 
     def _extended(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ã (3k, 3k), B̃ (3k, nu) of the incremental model (14) from A, B of (10)."""
-        ts, k = self._ts, self._k
-        a_t = np.zeros((3 * k, 3 * k))  # eq. (14)
-        a_t[:k, :k] = np.eye(k)
-        a_t[:k, k:] = a[:k] * ts  # C A Ts
-        a_t[k:, k:] = a
-        b_t = np.vstack([b[:k], b / ts])  # [C B; B / Ts]
-        return a_t, b_t
+        return generic_step.incremental_model(a, b, self._ts)
 
     def _solve(self, a: np.ndarray, b: np.ndarray, x: np.ndarray, w: np.ndarray, terms: tuple) -> np.ndarray:
         """First move (nu,) of the criterion (17)-(19) on (A, B, C = [I 0]) from state x."""
