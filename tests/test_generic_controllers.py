@@ -11,6 +11,7 @@ against the model's own null space.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -232,6 +233,36 @@ def test_incremental_gpc_tracks_on_the_reduced_model(name):
     assert np.abs(err[-1]).max() <= 1e-6
     assert internal.max() <= 1e-9
     print(f"\n{name}: RMS {rms * 1e3:.4f} mm, internal force max {internal.max():.2e}")
+
+
+@pytest.mark.parametrize("name", ["star4", "rotary_platform"])
+def test_incremental_gpc_tracks_the_mujoco_robot(name):
+    """The same move on MuJoCo's own simulation of the robot (its MJCF from
+    ``robots.build_model``: soft loop closures, RK4 at 0.5 ms, inputs held over Ts), sensors
+    reading the drive and platform joints: RMS error <= 0.05 mm (orientation <= 0.5 mrad),
+    internal force of u <= 1e-9."""
+    gm, model = generic(name), robots.build_model(name)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    ctrl = make("gpc-incremental")
+    ctrl.reset(gm, TS)
+    traj, errors, internal = move(TARGETS[name], 0.25), [], []
+    for step in range(200):
+        q, y = data.qpos[gm.drive_index].copy(), data.qpos[gm.platform_index].copy()
+        ref = window(traj, step, ctrl.horizon)
+        data.ctrl[:] = ctrl.control(step, Measurement(data.time, q, y), ref)
+        if step % 25 == 0:
+            internal.append(float(np.linalg.norm(gm.internal_force(y, data.ctrl))))
+        for _ in range(round(TS / model.opt.timestep)):
+            mujoco.mj_step(model, data)
+        errors.append(data.qpos[gm.platform_index] - ref.position[0])
+    err = np.array(errors)
+    rms = np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1)))
+    assert rms <= 0.05e-3, rms
+    if gm.n_outputs == 3:
+        assert np.sqrt(np.mean(err[:, 2] ** 2)) <= 0.5e-3
+    assert max(internal) <= 1e-9
+    print(f"\n{name} on MuJoCo: RMS {rms * 1e3:.4f} mm, internal force max {max(internal):.1e}")
 
 
 def test_psd_gravity_fights_a_1_mm_error_where_gpc_does_not():
