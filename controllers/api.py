@@ -209,10 +209,10 @@ def notify_fault(controller: object, drive: int, kind: str, n_drives: int | None
     ParameterError
         If ``drive`` is not a whole number in 1 ... nu or ``kind`` not one of ``FAULT_KINDS``.
     """
-    top = 3 if n_drives is None else int(n_drives)
+    top = None if n_drives is None else int(n_drives)
     if (isinstance(drive, bool) or not isinstance(drive, (int, np.integer)) or drive < 1
-            or (n_drives is not None and drive > top)):
-        span = "1, 2 or 3" if top == 3 else f"a whole number in 1 ... {top}"
+            or (top is not None and drive > top)):
+        span = "a whole number >= 1" if top is None else "1, 2 or 3" if top == 3 else f"a whole number in 1 ... {top}"
         raise ParameterError(f"faulty drive must be {span}, got {drive!r}")
     if kind not in FAULT_KINDS:
         raise ParameterError(f"fault kind must be one of {FAULT_KINDS}, got {kind!r}")
