@@ -1,7 +1,9 @@
 """The PNG figure of a run, after the paper's Figure 10: tracking errors and drive currents.
 
-One column per controller (scenario order). Top row: the tracking error [mm] over time; bottom
-row: the three drive currents [A] over time. Every axis is shared across the columns, so the
+One column per controller (scenario order). Top row: the position tracking error [mm] over time;
+for a robot whose platform turns, a second row with the orientation error e_phi [mrad]; bottom
+row: the drive currents [A] of drives 1..nu over time (the drive torques [N m] for a robot with
+rotary drives, whose currents the testbed does not model). Every axis is shared across the columns, so the
 controllers compare at a glance: while the controllers' peak errors are within
 ``ERROR_SHARE_RATIO`` of each other the error row shows the components e_x, e_z and the magnitude
 |e| on one linear scale; when they differ more (GPC against PSD: about 14x on the default run) it
@@ -25,9 +27,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from sliding_star.plant import FORCE_CONSTANT
-
+from scenarios.recording.run_robot import RobotDescription, describe
 from scenarios.runlog import ControllerRun, RunResult
+from sliding_star.plant import FORCE_CONSTANT
 
 __all__ = ["ERROR_SHARE_RATIO", "EVENT_MERGE", "build_figure", "error_scale", "event_groups", "write_figure"]
 
@@ -41,7 +43,7 @@ _LOG_DECADES = 2.0
 _MAX_EVENT_LINES = 6
 
 # Same colours as the recording: drives in Dark2, error components in a neutral pair.
-_DRIVE_COLORS = ["#1b9e77", "#d95f02", "#7570b3"]
+_DRIVE_COLORS = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02"]
 _EX_COLOR, _EZ_COLOR, _NORM_COLOR = "#4c72b0", "#dd8452", "#222222"
 _STYLE = {
     "font.size": 9,
@@ -110,46 +112,60 @@ def write_figure(result: RunResult, path: Path) -> None:
         fig.savefig(Path(path), format="png", metadata={"Software": None})
 
 
+def _drive_values(robot: RobotDescription, run: ControllerRun) -> np.ndarray:
+    """What the drive row plots: currents [A] of force drives, else the drive inputs [N m, N]."""
+    return run.force / FORCE_CONSTANT if robot.force_drives else run.force
+
+
 def build_figure(result: RunResult) -> Figure:
     """The errors-and-currents figure of ``result`` (a matplotlib ``Figure`` on an Agg canvas)."""
     runs = result.runs
-    ncol = max(1, len(runs))
+    robot = describe(result)
+    phi = robot.output_names.index("phi") if robot.turns else None
+    ncol, nrow = max(1, len(runs)), 3 if robot.turns else 2
     with mpl.rc_context(_STYLE):
-        fig = Figure(figsize=(3.9 * ncol + 0.8, 5.8), dpi=130, layout="constrained")
+        fig = Figure(figsize=(3.9 * ncol + 0.8, 5.8 + 2.4 * (nrow - 2)), dpi=130, layout="constrained")
         FigureCanvasAgg(fig)
-        axes = fig.subplots(2, ncol, sharex=True, sharey="row", squeeze=False)
+        axes = fig.subplots(nrow, ncol, sharex=True, sharey="row", squeeze=False)
         log_range = error_scale(runs)
-        limit = float(np.min(result.geometry.force_limit)) / FORCE_CONSTANT
-        peak_current = max((_peak(r.force) for r in runs if r.steps), default=0.0)
-        peak_current /= FORCE_CONSTANT
+        limits = robot.force_limit / FORCE_CONSTANT if robot.force_drives else robot.force_limit
+        limit = float(np.min(limits)) if limits.size else float("inf")
+        peak = max((_peak(_drive_values(robot, r)) for r in runs if r.steps), default=0.0)
+        shown = limit if np.isfinite(limit) and peak > 0.6 * limit else None
         t_end = max((float(r.t[-1]) for r in runs if r.steps), default=1.0)
         for j, run in enumerate(runs):
-            _draw_column(axes[0, j], axes[1, j], run, limit if peak_current > 0.6 * limit else None, log_range)
-            _mark_events(axes[0, j], axes[1, j], run.events, t_end)
-        _label_axes(axes, log_range, t_end)
-        fig.suptitle(f"{result.scenario} — tracking errors and drive currents "
+            _draw_column(axes[:, j], run, robot, shown, log_range, phi)
+            _mark_events(axes[0, j], axes[-1, j], run.events, t_end)
+        _label_axes(axes, log_range, t_end, robot)
+        what = "drive currents" if robot.force_drives else "drive torques"
+        fig.suptitle(f"{result.scenario} — tracking errors and {what} "
                      f"(seed {result.seed}, Ts = {result.ts * 1e3:g} ms)", fontsize=11)
     return fig
 
 
-def _draw_column(ax_e, ax_i, run: ControllerRun, limit: float | None, log_range: tuple[float, float] | None) -> None:
-    """One controller's column: title, errors (top), currents (bottom) and an early stop.
+def _draw_column(axes, run: ControllerRun, robot: RobotDescription, limit: float | None,
+                 log_range: tuple[float, float] | None, phi: int | None) -> None:
+    """One controller's column: title, position errors (top), the orientation error (if ``phi``,
+    its column in the error), drive currents or torques (bottom) and an early stop.
 
-    ``limit`` is the current limit [A] drawn as dashed lines, or ``None`` to leave it out;
+    ``limit`` is the drive limit [A or N m] drawn as dashed lines, or ``None`` to leave it out;
     ``log_range`` the limits of the logarithmic error scale, or ``None`` for the linear one.
     """
+    ax_e, ax_i = axes[0], axes[-1]
     status = "" if run.status == "ok" else "  (stopped early)"
-    rms = _rms_mm(run.error)
+    rms = _rms_mm(run.error[:, :2])
     rms_text = f"RMS error {rms:.4g} mm" if np.isfinite(rms) else "RMS error not finite"
+    if phi is not None and run.steps:
+        rms_text += f", {float(np.sqrt(np.mean(run.error[:, phi] ** 2))) * 1e3:.4g} mrad"
     name = f" ({run.name})" if run.name != run.label else ""
     ax_e.set_title(f"{run.label}{name}{status}\n{rms_text}", color="#b00000" if status else "black")
     if run.steps == 0:
-        for ax in (ax_e, ax_i):
+        for ax in axes:
             ax.text(0.5, 0.5, "no steps logged", transform=ax.transAxes, ha="center", va="center",
                     color="#b00000")
         return
     t = run.t
-    e = run.error * 1e3
+    e = run.error[:, :2] * 1e3
     norm = np.hypot(e[:, 0], e[:, 1])
     if log_range is None:
         ax_e.plot(t, e[:, 0], color=_EX_COLOR, lw=0.9, label="$e_x$")
@@ -159,15 +175,18 @@ def _draw_column(ax_e, ax_i, run: ControllerRun, limit: float | None, log_range:
         ax_e.plot(t, np.maximum(norm, log_range[0]), color=_NORM_COLOR, lw=1.2, label="$|e|$")
         if np.isfinite(rms) and rms > 0:
             ax_e.axhline(rms, color=_EX_COLOR, lw=1.0, ls="--", label="RMS $|e|$")
-    current = run.force / FORCE_CONSTANT
-    for i in range(current.shape[1]):
-        ax_i.plot(t, current[:, i], color=_DRIVE_COLORS[i % 3], lw=1.0, label=f"drive {i + 1}")
+    if phi is not None:
+        axes[1].plot(t, run.error[:, phi] * 1e3, color=_NORM_COLOR, lw=1.1, label=r"$e_\varphi$")
+    values = _drive_values(robot, run)
+    for i in range(values.shape[1]):
+        ax_i.plot(t, values[:, i], color=_DRIVE_COLORS[i % len(_DRIVE_COLORS)], lw=1.0, label=f"drive {i + 1}")
     if limit is not None:
+        unit = "A" if robot.force_drives else robot.drive_unit
         for sign in (1, -1):
             ax_i.axhline(sign * limit, color="#888888", lw=0.8, ls="--")
-        ax_i.text(t[0], limit, f" ±{limit:g} A limit", va="bottom", ha="left", fontsize=7, color="#666666")
+        ax_i.text(t[0], limit, f" ±{limit:g} {unit} limit", va="bottom", ha="left", fontsize=7, color="#666666")
     if run.status != "ok":
-        for ax in (ax_e, ax_i):
+        for ax in axes:
             ax.axvline(t[-1], color="#b00000", lw=1.0, ls="--")
 
 
@@ -194,14 +213,15 @@ def _mark_events(ax_e, ax_i, events: list[tuple[float, str]], t_end: float) -> N
     ax_i.xaxis.label.set_fontsize(7)
 
 
-def _label_axes(axes: np.ndarray, log_range: tuple[float, float] | None, t_end: float) -> None:
+def _label_axes(axes: np.ndarray, log_range: tuple[float, float] | None, t_end: float,
+                robot: RobotDescription) -> None:
     """Axis labels and scales, zero lines, the time range and the legends right of the last column."""
+    nrow = axes.shape[0]
     for j in range(axes.shape[1]):
-        if log_range is None:
-            axes[0, j].axhline(0.0, color="#999999", lw=0.6)
-        axes[1, j].axhline(0.0, color="#999999", lw=0.6)
-        if j > 0:
-            for row in (0, 1):
+        for row in range(nrow):
+            if row > 0 or log_range is None:
+                axes[row, j].axhline(0.0, color="#999999", lw=0.6)
+            if j > 0:
                 axes[row, j].tick_params(labelleft=False)
     axes[0, 0].set_xlim(0.0, t_end)
     if log_range is None:
@@ -212,8 +232,10 @@ def _label_axes(axes: np.ndarray, log_range: tuple[float, float] | None, t_end: 
         axes[0, 0].set_ylabel("tracking error |e| [mm], log scale")
         axes[0, 0].text(0.99, 0.02, f"below {log_range[0]:.2g} mm drawn at the axis", transform=axes[0, 0].transAxes,
                         ha="right", va="bottom", fontsize=7, color="#666666")
-    axes[1, 0].set_ylabel("drive current [A]")
-    for row in (0, 1):
+    if nrow == 3:
+        axes[1, 0].set_ylabel("orientation error [mrad]")
+    axes[-1, 0].set_ylabel("drive current [A]" if robot.force_drives else f"drive torque [{robot.drive_unit}]")
+    for row in range(nrow):
         handles, labels = axes[row, 0].get_legend_handles_labels()
         if handles:
             axes[row, -1].legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1.0),

@@ -2,9 +2,11 @@
 
 Left: the path in the x–z plane (equal scales), with the start, the end, the direction of motion
 and a dot every ``TIME_MARK`` seconds (dense dots: slow, sparse: fast). Right, over time: the
-speed |v| with v_x and v_z [m/s], the acceleration |a| with a_x and a_z [m/s²] and the nominal
-drive forces u_1..u_3 [N] (the designed forces of a dynamic design, else the inverse dynamics
-(5)–(6) of the nominal model), with the drive limits when a force comes near them.
+speed |v| with v_x and v_z [m/s], the acceleration |a| with a_x and a_z [m/s²], for a reference
+that turns the platform its rotation psi [rad] with its rate omega [rad/s] ((20)–(23)), and the
+nominal drive forces u_1..u_nu [N] (or torques [N m]; the designed forces of a dynamic design,
+else the inverse dynamics (5)–(6) of the nominal model), with the drive limits when a force
+comes near them.
 
 Drawn with matplotlib's Agg canvas (no display, no pyplot state); the same plan gives the same file.
 """
@@ -25,7 +27,7 @@ __all__ = ["TIME_MARK", "build_plan_figure", "write_plan_figure"]
 #: Interval [s] of the time dots along the path.
 TIME_MARK = 0.1
 
-_DRIVE_COLORS = ["#1b9e77", "#d95f02", "#7570b3"]  # as in the run figure and the recording
+_DRIVE_COLORS = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02"]  # as in the run figure
 _X_COLOR, _Z_COLOR, _NORM_COLOR = "#4c72b0", "#dd8452", "#222222"
 _STYLE = {
     "font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8, "xtick.labelsize": 8,
@@ -35,37 +37,44 @@ _STYLE = {
 
 
 def write_plan_figure(traj: Trajectory, drive_force: np.ndarray, force_limit: np.ndarray, title: str,
-                      path: Path) -> None:
+                      path: Path, drive_unit: str = "N") -> None:
     """Write the figure of a planned reference as a PNG at ``path``.
 
     Parameters
     ----------
     traj : Trajectory
         A planar reference (position (n, 2) [m], velocity [m/s], acceleration [m/s²]).
-    drive_force : ndarray, shape (n, 3)
-        Nominal drive forces [N] along the reference.
-    force_limit : ndarray, shape (3,)
-        Drive force limits [N].
+    drive_force : ndarray, shape (n, nu)
+        Nominal drive forces [N] (or torques [N m]) along the reference.
+    force_limit : ndarray, shape (nu,)
+        Drive limits [N or N m].
     title : str
         The figure's title.
     path : Path
         The PNG file to write (overwritten).
+    drive_unit : str
+        Unit of the drive inputs for the axis label: ``"N"``, ``"N m"``.
     """
     with mpl.rc_context(_STYLE):
-        fig = build_plan_figure(traj, drive_force, force_limit, title)
+        fig = build_plan_figure(traj, drive_force, force_limit, title, drive_unit)
         fig.savefig(Path(path), format="png", metadata={"Software": None})
 
 
-def build_plan_figure(traj: Trajectory, drive_force: np.ndarray, force_limit: np.ndarray, title: str) -> Figure:
+def build_plan_figure(traj: Trajectory, drive_force: np.ndarray, force_limit: np.ndarray, title: str,
+                      drive_unit: str = "N") -> Figure:
     """The figure of :func:`write_plan_figure` (a matplotlib ``Figure`` on an Agg canvas)."""
+    turns = traj.psi is not None
     with mpl.rc_context(_STYLE):
-        fig = Figure(figsize=(11.0, 6.4), dpi=130, layout="constrained")
+        fig = Figure(figsize=(11.0, 8.0 if turns else 6.4), dpi=130, layout="constrained")
         FigureCanvasAgg(fig)
-        grid = fig.add_gridspec(3, 2, width_ratios=[1.0, 1.25])
+        rows = 4 if turns else 3
+        grid = fig.add_gridspec(rows, 2, width_ratios=[1.0, 1.25])
         ax_path = fig.add_subplot(grid[:, 0])
         ax_v = fig.add_subplot(grid[0, 1])
         ax_a = fig.add_subplot(grid[1, 1], sharex=ax_v)
-        ax_u = fig.add_subplot(grid[2, 1], sharex=ax_v)
+        ax_u = fig.add_subplot(grid[rows - 1, 1], sharex=ax_v)
+        if turns:
+            _draw_rotation(fig.add_subplot(grid[2, 1], sharex=ax_v), traj)
         _draw_path(ax_path, traj)
         t = traj.t
         for ax, values, name, unit in ((ax_v, traj.velocity, "v", "m/s"), (ax_a, traj.acceleration, "a", "m/s²")):
@@ -77,20 +86,31 @@ def build_plan_figure(traj: Trajectory, drive_force: np.ndarray, force_limit: np
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
             ax.tick_params(labelbottom=False)
         for i in range(drive_force.shape[1]):
-            ax_u.plot(t, drive_force[:, i], color=_DRIVE_COLORS[i % 3], lw=1.0, label=f"$u_{i + 1}$")
+            ax_u.plot(t, drive_force[:, i], color=_DRIVE_COLORS[i % len(_DRIVE_COLORS)], lw=1.0, label=f"$u_{i + 1}$")
         peak = float(np.max(np.abs(drive_force))) if drive_force.size else 0.0
         limit = float(np.min(force_limit))
         if peak > 0.6 * limit:
             for sign in (1, -1):
                 ax_u.axhline(sign * limit, color="#888888", lw=0.8, ls="--")
-            ax_u.text(t[0], limit, f" ±{limit:g} N limit", va="bottom", ha="left", fontsize=7, color="#666666")
+            ax_u.text(t[0], limit, f" ±{limit:g} {drive_unit} limit", va="bottom", ha="left", fontsize=7,
+                      color="#666666")
         ax_u.axhline(0.0, color="#999999", lw=0.6)
-        ax_u.set_ylabel("drive force [N]")
+        ax_u.set_ylabel(f"drive {'force' if drive_unit == 'N' else 'torque'} [{drive_unit}]")
         ax_u.set_xlabel("time [s]")
         ax_u.set_xlim(float(t[0]), float(t[-1]))
         ax_u.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
         fig.suptitle(title, fontsize=11)
     return fig
+
+
+def _draw_rotation(ax, traj: Trajectory) -> None:
+    """The platform's rotation psi [rad] and its rate omega [rad/s] over time (one axis, two units)."""
+    ax.plot(traj.t, traj.psi, color=_NORM_COLOR, lw=1.3, label=r"$\psi$ [rad]")
+    ax.plot(traj.t, traj.psi_rate, color=_X_COLOR, lw=0.9, label=r"$\omega$ [rad/s]")
+    ax.axhline(0.0, color="#999999", lw=0.6)
+    ax.set_ylabel("rotation [rad, rad/s]")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
+    ax.tick_params(labelbottom=False)
 
 
 def _draw_path(ax, traj: Trajectory) -> None:

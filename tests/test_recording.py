@@ -68,12 +68,20 @@ def _rerun_cli() -> str:
     return str(exe) if exe.exists() else (shutil.which("rerun") or pytest.skip("no rerun CLI"))
 
 
-def _documented_paths(labels) -> list[str]:
-    """Every entity path of the recording as docs/recording.md lists them, for these labels."""
+#: The row tags of docs/recording.md (entities of robots that have them) that Sliding Star has.
+STAR_TAGS = ("prismatic drives", "force drives")
+ROW_TAGS = ("prismatic drives", "rotary drives", "force drives", "turning platform")
+
+
+def _documented_paths(labels, tags=STAR_TAGS) -> list[str]:
+    """Every entity path of the recording as docs/recording.md lists them, for these labels, with
+    the rows tagged for robots that have something (``*rotary drives:*``) only for ``tags``."""
     text = DOC.read_text()
     paths = []
     for line in text.splitlines():
         if line.startswith("| `/"):
+            if any(f"*{tag}:*" in line and tag not in tags for tag in ROW_TAGS):
+                continue
             p = line.split("`")[1]
             if "{label}" in p:
                 paths += [p.replace("{label}", lab) for lab in labels]

@@ -164,12 +164,14 @@ class RobotDrawing:
                 np.arctan2(geom_rot[:, 2, 0], geom_rot[:, 0, 0]))
 
     def _outline_sites(self) -> np.ndarray:
-        """Sites on the platform body away from its origin, ordered by angle about it (the anchors)."""
+        """Sites on the platform body away from its origin (the anchors), the first of the model first,
+        the others by their angle about the origin counter-clockwise from it."""
         m = self.model
         sites = [s for s in range(m.nsite) if m.site_bodyid[s] == self.platform_body
                  and np.linalg.norm(m.site_pos[s]) > 1e-9]
         angles = [np.arctan2(m.site_pos[s][2], m.site_pos[s][0]) for s in sites]
-        return np.array([s for _, s in sorted(zip(angles, sites))], dtype=int)
+        turn = [(a - angles[0]) % (2 * np.pi) for a in angles]
+        return np.array([s for _, s in sorted(zip(turn, sites))], dtype=int)
 
     def _static(self, drive_joints: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """Guides (ng, 2, 3) of the limited prismatic drives and bases (nr, 3) of the rotary ones [m]."""
