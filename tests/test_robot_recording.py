@@ -15,12 +15,13 @@ from planners.trajectory import Trajectory
 from scenarios import recording as rec
 from scenarios.figure import build_figure
 from scenarios.plan_figure import build_plan_figure
+from scenarios.recording import run_robot
 from scenarios.recording.robot_drawing import RobotDrawing
 from scenarios.runlog import ControllerRun, RunResult
 from sliding_star import mjcf, robots
 from sliding_star.errors import ModelError
 from sliding_star.generic_model import GenericModel
-from sliding_star.kinematics import Geometry
+from sliding_star.kinematics import Geometry, inverse_kinematics
 from sliding_star.plant import FORCE_CONSTANT
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "recording.md"
@@ -284,3 +285,35 @@ def test_plan_figure_and_recording_of_a_turning_reference(tmp_path):
     np.testing.assert_array_equal(angle, psi)
     _, u = rec.read_scalar_series(path, rec.PLAN_DRIVE_FORCE)
     np.testing.assert_array_equal(u, torque)
+
+
+def test_sliding_star_drawn_from_its_model_as_from_its_geometry():
+    """The generic drawing of Sliding Star (its MuJoCo model and joint coordinates) equals the closed
+    form of its geometry that its recordings use: carriages at p0 + q e (1e-12 m) turned onto their
+    guides (1e-9: the MJCF's rounded numbers; a box turned by 180 deg is the same box), arms from the
+    carriage hinges to the platform point (1e-12 m)."""
+    model = mjcf.load_model()
+    geometry = Geometry.from_model(model)
+    rng = np.random.default_rng(5)
+    position = rng.uniform(-0.1, 0.1, (30, 2))
+    q = np.array([inverse_kinematics(geometry, y) for y in position])
+    hinge = geometry.p0[None] + q[:, :, None] * geometry.e[None]
+    qpos = np.zeros((30, model.nq))
+    qpos[:, geometry.qadr_drive] = q
+    qpos[:, geometry.qadr_platform] = position - geometry.platform_offset
+    d = position[:, None, :] - hinge
+    qpos[:, geometry.qadr_arm] = np.arctan2(d[..., 1], d[..., 0]) - geometry.phi_offset
+    run = ControllerRun(label="c", name="c", t=np.arange(30) * TS, reference=position, position=position,
+                        measured=position, drive_position=q, force_command=np.zeros((30, 3)), force=np.zeros((30, 3)),
+                        internal_force=np.zeros(30), loop_violation=np.zeros(30), controller_time=np.zeros(30))
+    result = RunResult(scenario="s", seed=0, ts=TS, geometry=geometry, reference_t=run.t, reference_position=position,
+                       runs=[run])
+    closed, _ = run_robot._star_frames(result, run)
+    generic = RobotDrawing(model).frames(qpos)
+    np.testing.assert_allclose(generic.box_centers, closed.box_centers, rtol=0, atol=1e-12)
+    for a, b in zip(generic.box_quaternions[0], closed.box_quaternions[0]):  # the same box: axes up to their sign
+        ra, rb = np.zeros(9), np.zeros(9)
+        mujoco.mju_quat2Mat(ra, np.roll(a, 1))
+        mujoco.mju_quat2Mat(rb, np.roll(b, 1))
+        np.testing.assert_allclose(np.abs(ra.reshape(3, 3).T @ rb.reshape(3, 3)), np.eye(3), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.sort(generic.links, axis=2), np.sort(closed.links, axis=2), rtol=0, atol=1e-12)

@@ -227,9 +227,9 @@ class RobotDrawing:
             pos[:, b], rot[:, b] = p, r
         return pos, rot
 
-    def _planar_poses(self, qpos: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """World positions (K, nbody, 3) [m], angles, their cosines and sines (K, nbody) of every
-        body of a planar model: the rotation of body b is the turn by ``angle[:, b]`` [rad] about -y
+    def _planar_poses(self, qpos: np.ndarray) -> tuple[np.ndarray, ...]:
+        """World positions x, y, z [m], angles [rad], their cosines and sines, each (nbody, K), of
+        every body of a planar model: the rotation of body b is the turn by ``angle[b]`` about -y
         (counter-clockwise from +x towards +z). The recursion of :meth:`body_poses` in 2-D."""
         m, k = self.model, qpos.shape[0]
         x, y, z = np.zeros((m.nbody, k)), np.zeros((m.nbody, k)), np.zeros((m.nbody, k))
@@ -254,7 +254,43 @@ class RobotDrawing:
                 c, s = np.cos(angle), np.sin(angle)
                 bx, bz = anchor_x - (c * px - s * pz), anchor_z - (s * px + c * pz)
             x[b], y[b], z[b], psi[b], cos[b], sin[b] = bx, by, bz, angle, c, s
-        return np.stack([x.T, y.T, z.T], axis=-1), psi.T, cos.T, sin.T
+        return x, y, z, psi, cos, sin
+
+    def _link_ends(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bodies (2 nl,) and body-frame end points (2 nl, 3) of the link geoms' centre lines."""
+        m, links = self.model, self._links
+        axis = _quat_matrix(m.geom_quat[links])[:, :, 2] * m.geom_size[links, 1][:, None]  # half length along z
+        ends = np.stack([m.geom_pos[links] - axis, m.geom_pos[links] + axis], axis=1).reshape(-1, 3)
+        return np.repeat(m.geom_bodyid[links], 2), ends
+
+    def _planar_frames(self, qpos: np.ndarray) -> RobotFrames:
+        """:meth:`frames` of a planar model, with the 2-D recursion."""
+        m, k = self.model, qpos.shape[0]
+        x, y, z, psi, cos, sin = self._planar_poses(qpos)
+
+        def place(bodies: np.ndarray, local: np.ndarray) -> np.ndarray:
+            """World points (K, n, 3) of the body-frame points ``local`` (n, 3) of ``bodies`` (n,)."""
+            c, s = cos[bodies], sin[bodies]
+            lx, ly, lz = local[:, 0, None], local[:, 1, None], local[:, 2, None]
+            out = np.empty((k, bodies.size, 3))
+            out[..., 0] = (x[bodies] + c * lx - s * lz).T
+            out[..., 1] = (y[bodies] + ly).T
+            out[..., 2] = (z[bodies] + s * lx + c * lz).T
+            return out
+
+        boxes = self._boxes
+        half = 0.5 * (psi[m.geom_bodyid[boxes]] + self._geom_angle[boxes, None]).T  # (K, nb)
+        if half.size and np.ptp(half, axis=0).max() <= _CONSTANT_ROTATION:
+            half = np.broadcast_to(half[:1], half.shape)  # the same turn at every step: one quaternion each
+        # a turn by psi about -y is the quaternion (x, y, z, w) = (0, -sin(psi/2), 0, cos(psi/2))
+        quat = np.stack([np.zeros_like(half), -np.sin(half), np.zeros_like(half), np.cos(half)], axis=-1)
+        bodies, ends = self._link_ends()
+        outline = None
+        if self.turns:
+            anchors = place(np.full(self._anchors.size, self.platform_body), m.site_pos[self._anchors])
+            outline = np.concatenate([anchors, anchors[:, :1]], axis=1)
+        return RobotFrames(place(m.geom_bodyid[boxes], m.geom_pos[boxes]), quat,
+                           place(bodies, ends).reshape(k, -1, 2, 3), outline)
 
     def frames(self, qpos: np.ndarray) -> RobotFrames:
         """The animated parts at the joint coordinates ``qpos`` (K, nq) [m]."""
@@ -263,36 +299,22 @@ class RobotDrawing:
         if qpos.ndim != 2 or qpos.shape[1] != m.nq:
             raise ModelError(f"joint coordinates must have shape (K, {m.nq}), got {qpos.shape}")
         if self.planar:
-            pos, psi, cos, sin = self._planar_poses(qpos)
-            rot = None
-        else:
-            pos, rot = self.body_poses(qpos)
+            return self._planar_frames(qpos)
+        pos, rot = self.body_poses(qpos)
         k = pos.shape[0]
 
         def place(bodies: np.ndarray, local: np.ndarray) -> np.ndarray:
-            """World points (K, n, 3) of the body-frame points ``local`` (n, 3) of ``bodies`` (n,)."""
-            if rot is not None:
-                return pos[:, bodies] + np.einsum("knij,nj->kni", rot[:, bodies], local)
-            c, s = cos[:, bodies], sin[:, bodies]
-            lx, ly, lz = local[:, 0], local[:, 1], local[:, 2]
-            return pos[:, bodies] + np.stack([c * lx - s * lz, np.broadcast_to(ly, c.shape), s * lx + c * lz], axis=-1)
+            return pos[:, bodies] + np.einsum("knij,nj->kni", rot[:, bodies], local)
 
-        boxes, links = self._boxes, self._links
-        box_centers = place(m.geom_bodyid[boxes], m.geom_pos[boxes])
-        if rot is not None:
-            box_quat = rotation_quaternions(rot[:, m.geom_bodyid[boxes]] @ _quat_matrix(m.geom_quat[boxes]))
-        else:  # a turn by psi about -y is the quaternion (x, y, z, w) = (0, -sin(psi/2), 0, cos(psi/2))
-            half = 0.5 * (psi[:, m.geom_bodyid[boxes]] + self._geom_angle[boxes])
-            box_quat = np.stack([np.zeros_like(half), -np.sin(half), np.zeros_like(half), np.cos(half)], axis=-1)
-        axis = _quat_matrix(m.geom_quat[links])[:, :, 2] * m.geom_size[links, 1][:, None]  # half length along z
-        ends = place(np.repeat(m.geom_bodyid[links], 2), np.stack([m.geom_pos[links] - axis,
-                                                                   m.geom_pos[links] + axis], axis=1).reshape(-1, 3))
+        boxes = self._boxes
+        quat = rotation_quaternions(rot[:, m.geom_bodyid[boxes]] @ _quat_matrix(m.geom_quat[boxes]))
+        bodies, ends = self._link_ends()
         outline = None
         if self.turns:
             anchors = place(np.full(self._anchors.size, self.platform_body), m.site_pos[self._anchors])
             outline = np.concatenate([anchors, anchors[:, :1]], axis=1)
-        return RobotFrames(box_centers.reshape(k, -1, 3), box_quat.reshape(k, -1, 4),
-                           ends.reshape(k, -1, 2, 3), outline)
+        return RobotFrames(place(m.geom_bodyid[boxes], m.geom_pos[boxes]), quat.reshape(k, -1, 4),
+                           place(bodies, ends).reshape(k, -1, 2, 3), outline)
 
     @staticmethod
     def constant_rotations(frames: RobotFrames) -> bool:

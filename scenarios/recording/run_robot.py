@@ -1,10 +1,11 @@
 """The robot of a run as the recording and the figure see it: names, units and the 3-D drawing.
 
-A run of the runner carries the plant's MuJoCo model (``RunResult.plant_model``) and each
-controller's joint coordinates per step (``ControllerRun.qpos``, (K, nq)); from those any robot of
-the family is drawn (:class:`~scenarios.recording.robot_drawing.RobotDrawing`). A result that
-carries only Sliding Star's geometry (``RunResult.geometry``, e.g. built by hand) is drawn from
-that geometry in closed form: carriages at p0 + q e, arms from the carriage hinges to the platform.
+A run carries the plant's MuJoCo model (``RunResult.plant_model``) and each controller's joint
+coordinates per step (``ControllerRun.qpos``, (K, nq)); from those any robot of the family is drawn
+(:class:`~scenarios.recording.robot_drawing.RobotDrawing`). A Sliding Star result, which carries
+its geometry (``RunResult.geometry``), is drawn from it in closed form, the same drawing at a
+quarter of the cost: carriages at p0 + q e, arms from the carriage hinges to the platform point.
+Without either, only the platform and its path are drawn.
 """
 
 from __future__ import annotations
@@ -141,13 +142,14 @@ def log_static_robot(w: Writer, robot: RobotDescription, geometry: Geometry | No
 
 
 def _frames(robot: RobotDescription, result: RunResult, run: ControllerRun) -> tuple[RobotFrames, np.ndarray] | None:
-    """The animated parts of one run and the box half sizes, or None if there is nothing to draw
-    them from (no joint coordinates and no geometry)."""
+    """The animated parts of one run and the box half sizes: Sliding Star's from its geometry in
+    closed form (the same drawing as from its model, at a quarter of the cost), any other robot's
+    from its joint coordinates with the model's drawing; None if there is nothing to draw them from."""
     qpos = getattr(run, "qpos", None)
+    if getattr(result, "geometry", None) is not None:
+        return _star_frames(result, run)
     if robot.drawing is not None and qpos is not None:
         return robot.drawing.frames(qpos), robot.drawing.box_half_sizes
-    if robot.drawing is None and getattr(result, "geometry", None) is not None:
-        return _star_frames(result, run)
     return None
 
 
