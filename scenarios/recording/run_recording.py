@@ -173,7 +173,7 @@ def _summary(result: RunResult, robot: RobotDescription) -> str:
     turns = robot.turns
     phi = robot.output_names.index("phi") if turns else -1
     lines = [
-        f"# Sliding Star run: `{result.scenario}`",
+        f"# Sliding Star testbed run: `{result.scenario}`",
         "",
         f"robot `{robot.name}` (outputs {', '.join(robot.output_names)}; {len(robot.drive_units)} drives), "
         f"seed {result.seed}, Ts = {result.ts * 1e3:g} ms",
