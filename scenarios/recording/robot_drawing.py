@@ -109,7 +109,7 @@ class RobotDrawing:
         joints = _names(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
         bad = [n or f"#{j}" for j, n in enumerate(joints) if int(model.jnt_type[j]) not in (_SLIDE, _HINGE)]
         if bad:
-            raise ModelError(f"cannot draw model {model.nq}-joint model: joints {', '.join(bad)} are neither "
+            raise ModelError(f"cannot draw the model: joints {', '.join(bad)} are neither "
                              "hinges nor slides")
         present = [n for n in PLATFORM_JOINT_NAMES if n in joints]
         if not present:
