@@ -317,3 +317,15 @@ def test_sliding_star_drawn_from_its_model_as_from_its_geometry():
         mujoco.mju_quat2Mat(rb, np.roll(b, 1))
         np.testing.assert_allclose(np.abs(ra.reshape(3, 3).T @ rb.reshape(3, 3)), np.eye(3), rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.sort(generic.links, axis=2), np.sort(closed.links, axis=2), rtol=0, atol=1e-12)
+
+
+def test_drives_through_motor_sites_are_force_drives():
+    """A plant with backlash pushes motor bodies through site transmissions: still three force
+    drives [N], each with its guide (the motor's slide over its gap), none taken for a hinge."""
+    model = mjcf.load_model(perturbation=mjcf.Perturbation(backlash=(0.0005, 0.0005, 0.0005)))
+    assert all(int(t) == int(mujoco.mjtTrn.mjTRN_SITE) for t in model.actuator_trntype)
+    drawing = RobotDrawing(model)
+    assert drawing.drive_units == ("N", "N", "N")
+    assert drawing.guides.shape == (3, 2, 3) and drawing.bases.shape == (0, 3)
+    np.testing.assert_allclose(np.linalg.norm(drawing.guides[:, 1] - drawing.guides[:, 0], axis=1), 0.0005,
+                               rtol=1e-9)

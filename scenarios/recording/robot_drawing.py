@@ -120,9 +120,9 @@ class RobotDrawing:
         #: Names and units of the platform coordinates y ("x", "z"[, "phi"]; "m", "m"[, "rad"]).
         self.output_names = tuple(OUTPUT_NAMES[n][0] for n in present)
         self.output_units = tuple(OUTPUT_NAMES[n][1] for n in present)
-        drive_joints = [int(j) for j in model.actuator_trnid[:, 0]]
+        drive_joints = self._drive_joints()
         #: Unit of each drive input, "N" (slide) or "N m" (hinge), and each drive position, "m" or "rad".
-        self.drive_units = tuple("N m" if int(model.jnt_type[j]) == _HINGE else "N" for j in drive_joints)
+        self.drive_units = tuple("N m" if j >= 0 and int(model.jnt_type[j]) == _HINGE else "N" for j in drive_joints)
         self.drive_position_units = tuple("rad" if u == "N m" else "m" for u in self.drive_units)
         #: Largest drive input magnitude (nu,) [N or N m] (inf where unlimited).
         self.force_limit = np.array([max(abs(lo), abs(hi)) if model.actuator_ctrllimited[a] else np.inf
@@ -173,11 +173,26 @@ class RobotDrawing:
         turn = [(a - angles[0]) % (2 * np.pi) for a in angles]
         return np.array([s for _, s in sorted(zip(turn, sites))], dtype=int)
 
+    def _drive_joints(self) -> list[int]:
+        """The joint each actuator drives: its target joint, or for a site transmission (a motor
+        body pushed along a direction) the first joint of the site's body; -1 where there is none."""
+        m = self.model
+        out = []
+        for a in range(m.nu):
+            target, kind = int(m.actuator_trnid[a, 0]), int(m.actuator_trntype[a])
+            if kind == int(mujoco.mjtTrn.mjTRN_JOINT):
+                out.append(target)
+            elif kind == int(mujoco.mjtTrn.mjTRN_SITE) and m.body_jntnum[m.site_bodyid[target]]:
+                out.append(int(m.body_jntadr[m.site_bodyid[target]]))
+            else:
+                out.append(-1)
+        return out
+
     def _static(self, drive_joints: list[int]) -> tuple[np.ndarray, np.ndarray]:
         """Guides (ng, 2, 3) of the limited prismatic drives and bases (nr, 3) of the rotary ones [m]."""
         m = self.model
         guides, bases = [], []
-        for j in drive_joints:
+        for j in (j for j in drive_joints if j >= 0):
             adr, body = int(m.jnt_qposadr[j]), int(m.jnt_bodyid[j])
             if int(m.jnt_type[j]) == _SLIDE and m.jnt_limited[j]:
                 qpos = np.repeat(m.qpos0[None, :], 2, axis=0)

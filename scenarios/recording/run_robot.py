@@ -123,14 +123,15 @@ def _star_frames(result: RunResult, run: ControllerRun) -> tuple[RobotFrames, np
 
 
 def log_static_robot(w: Writer, robot: RobotDescription, geometry: Geometry | None = None) -> None:
-    """The guides of the prismatic drives and the bases of the rotary drives (*static*), from the
-    robot's drawing, else from Sliding Star's ``geometry``."""
-    if robot.drawing is not None:
-        guides, bases = robot.drawing.guides, robot.drawing.bases
-    elif geometry is not None:
+    """The guides of the prismatic drives and the bases of the rotary drives (*static*), from
+    Sliding Star's ``geometry`` (its drive ranges p0 + q e, also with motor bodies behind a
+    backlash), else from the robot's drawing."""
+    if geometry is not None:
         g = geometry
         guides = np.stack([xyz(g.p0 + g.drive_range[:, :1] * g.e), xyz(g.p0 + g.drive_range[:, 1:] * g.e)], axis=1)
         bases = np.zeros((0, 3))
+    elif robot.drawing is not None:
+        guides, bases = robot.drawing.guides, robot.drawing.bases
     else:
         return
     if guides.shape[0]:
