@@ -94,13 +94,25 @@ def _path_length(ref: dict[str, Any]) -> float:
     if planner == "test_trajectory":
         return ref["laps"] * 4.0 * (ref["a"] + ref["b"])
     if planner == "point_to_point":
-        return math.dist(ref["start"], ref["end"])
+        return math.dist(ref["start"][:2], ref["end"][:2])
     if ref["shape"] == "circle":
         return 2.0 * math.pi * ref["radius"]
     if ref["shape"] == "lemniscate":
         return 4.0 * (ref["a"] + ref["b"])
     pts = ref["points"] or ()
     return sum(math.dist(p, q) for p, q in zip(pts, pts[1:]))
+
+
+def _rotation_duration(ref: dict[str, Any]) -> float:
+    """An estimate of the duration of a 3-DOF platform's planned rotation alone [s] (0: none)."""
+    if ref["planner"] == "point_to_point":
+        turn = abs(ref["end"][2] - ref["start"][2]) if len(ref["start"]) == 3 else 0.0
+    else:
+        turn = abs(ref.get("phi_end", 0.0) - ref.get("phi_start", 0.0))
+    if turn == 0.0:
+        return 0.0
+    w, a = ref["omega_max"], ref["alpha_max"]
+    return turn / w + 2.0 * w / a + 4.0 * math.sqrt(turn / a)
 
 
 def reference_duration(ref: dict[str, Any]) -> float:
@@ -115,7 +127,8 @@ def reference_duration(ref: dict[str, Any]) -> float:
         if ref.get("t_final"):
             return float(ref["t_final"])
         length, v, a = _path_length(ref), ref["v_max"], ref["a_max"]
-        return length / v + 2.0 * v / a + 4.0 * math.sqrt(length / a)
+        translation = length / v + 2.0 * v / a + 4.0 * math.sqrt(length / a)
+        return max(translation, _rotation_duration(ref))
     if planner == "curve_based":
         return float(ref["t_final"])
     if planner == "range_space":

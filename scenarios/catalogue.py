@@ -1,7 +1,9 @@
-"""What this installation has: the versions behind a run, and every controller it can make.
+"""What this installation has: the versions behind a run, every controller it can make and
+every robot it can run.
 
 ``sliding-star --version`` prints ``version_text()``; ``sliding-star controllers`` prints
-``controllers_text()`` (or ``controllers_json()`` with ``--format json``).
+``controllers_text()`` (or ``controllers_json()`` with ``--format json``); ``sliding-star
+robots`` prints ``robots_text()`` (or ``robots_json()``).
 """
 
 from __future__ import annotations
@@ -11,10 +13,12 @@ import json
 from typing import Any
 
 from controllers import plugins
+from scenarios import robot
 from scenarios.config import Scenario
 from sliding_star import compiled
 
-__all__ = ["controllers_json", "controllers_records", "controllers_text", "version_text", "versions"]
+__all__ = ["controllers_json", "controllers_records", "controllers_text", "robots_json", "robots_records",
+           "robots_text", "version_text", "versions"]
 
 
 def _version(dist: str) -> str:
@@ -90,3 +94,31 @@ def controllers_text(scenario: Scenario | None = None) -> str:
     lines.append("Also: 'package.module:factory' (a factory in your own module, imported from sys.path or "
                  "beside the scenario file); 'NAME+gravity' adds gravity compensation.")
     return "\n".join(lines)
+
+
+def robots_records() -> list[dict[str, Any]]:
+    """Every robot a scenario can name (``[plant].robot``) as a JSON-ready dict: name, drives,
+    dof, description, outputs, output_units, drive_units."""
+    out = []
+    for name in robot.robot_names():
+        info = robot.describe(name)
+        out.append({"name": info.name, "drives": info.drives, "dof": info.dof, "description": info.description,
+                    "outputs": list(info.outputs), "output_units": list(info.output_units),
+                    "drive_units": list(info.drive_units)})
+    return out
+
+
+def robots_json() -> str:
+    """``robots_records()`` as JSON text."""
+    return json.dumps(robots_records(), indent=2)
+
+
+def robots_text() -> str:
+    """A table for people: name, drives, DOF, platform coordinates, drive unit, description."""
+    rows = [(r["name"], str(r["drives"]), str(r["dof"]), ", ".join(r["outputs"]), "/".join(sorted(set(r["drive_units"]))),
+             r["description"]) for r in robots_records()]
+    head = ("robot", "drives", "dof", "outputs", "drive", "description")
+    widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(head[:-1])]
+    line = lambda cells: "  ".join(c.ljust(w) for c, w in zip(cells, widths)) + "  " + cells[-1]  # noqa: E731
+    return "\n".join([line(head)] + [line(row) for row in rows]
+                     + ["", "A scenario names one with [plant] robot = \"NAME\" (default sliding_star)."])

@@ -74,6 +74,14 @@ _TEXTS: dict[str, tuple[str, str, str]] = {
         "examples:\n"
         "  sliding-star controllers\n"
         "  sliding-star controllers examples/user_pd.toml --format json"),
+    "robots": (
+        "list the robots a scenario can run: drives, DOF, description",
+        "List the robots of the family a scenario can name with [plant] robot = \"NAME\": the number of "
+        "drives, the platform's degrees of freedom (from MuJoCo's constraint Jacobian), its coordinates, the "
+        "drives' unit and a description.",
+        "examples:\n"
+        "  sliding-star robots\n"
+        "  sliding-star robots --format json"),
     "replay": (
         "open a run's recording in the Rerun viewer",
         "Open the recording of a run folder (or an .rrd file) in the native Rerun viewer, or serve the "
@@ -197,6 +205,11 @@ def cmd_controllers(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_robots(args: argparse.Namespace) -> int:
+    print(catalogue.robots_json() if args.format == "json" else catalogue.robots_text())
+    return EXIT_OK
+
+
 def cmd_plan(args: argparse.Namespace) -> int:
     scn = config.load(args.scenario)
     out = planning.plan(scn, Path(args.out) if args.out else None, force=args.force)
@@ -292,6 +305,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", nargs="?", help="also list the 'module:factory' controllers this scenario names")
     p.add_argument("--format", choices=("text", "json"), default="text", help="text (default) or json")
     p.set_defaults(func=cmd_controllers)
+
+    p = sub.add_parser("robots", **_texts("robots"))
+    p.add_argument("--format", choices=("text", "json"), default="text", help="text (default) or json")
+    p.set_defaults(func=cmd_robots)
 
     p = sub.add_parser("plan", **_texts("plan"))
     p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)

@@ -20,6 +20,7 @@ from typing import Any, Callable
 from controllers.plugins import canonical as canonical_controller
 from controllers.plugins import factory as controller_factory
 from scenarios import references
+from scenarios import robot as robot_mod
 from scenarios.outputs import check_name, safe_name
 from scenarios.schema import Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
 from sliding_star.errors import SlidingStarError
@@ -32,6 +33,8 @@ SCENARIO_DIR = Path(__file__).resolve().parent
 
 #: Largest scenario file read [bytes].
 MAX_FILE_BYTES = 1_000_000
+#: Most drives of a robot (the range of ``[fault].drive``; the robot's own count is checked too).
+MAX_DRIVES = 16
 
 
 def check_params(factory: Callable[..., Any], raw: dict[str, Any], where: str) -> dict[str, Any]:
@@ -62,8 +65,13 @@ SCENARIO = Table("scenario", "What the scenario is.", (
     Key("seed", "int", 0, "", "Random seed (noise, disturbances); `--seed` overrides it.", lo=0, hi=2**32 - 1),
 ))
 
-PLANT = Table("plant", "The simulated robot: which MJCF and how it differs from the nominal model.", (
-    Key("mjcf", "path", "scene.xml", "", "MJCF of the plant: a file in `mjcf/` or a path relative to the scenario file."),
+PLANT = Table("plant", "The simulated robot: which robot, which MJCF and how it differs from the nominal model. "
+              "Only `robot`, `payload` and `platform_mass_scale` apply to every robot; the other keys are Sliding "
+              "Star's (its MJCF, arms, carriages, guides and drive effects) and are refused for the others.", (
+    Key("robot", "str", robot_mod.DEFAULT_ROBOT, "", "The robot (`sliding-star robots` lists them with their drives "
+        "and DOF); its nominal model is the controllers' model, its generated MJCF the plant.",
+        choices=robot_mod.robot_names()),
+    Key("mjcf", "path", "scene.xml", "", "Sliding Star: MJCF of the plant, a file in `mjcf/` or a path relative to the scenario file."),
     Key("payload", "float", 0.0, "kg", "Mass added at the platform, unknown to the controllers' model.", lo=0.0, hi=5.0),
     Key("arm_length_delta", "vec3", (0.0, 0.0, 0.0), "m", "Change of each arm's length in the plant (a calibration error).", lo=-0.02, hi=0.02),
     Key("carriage_mass_scale", "float", 1.0, "", "Factor on the carriage masses.", lo=0.1, hi=10.0),
@@ -104,8 +112,9 @@ SENSORS = Table("sensors", "The drive encoders (ideal by default). Noise is draw
 ))
 
 FAULT = Table("fault", "One drive fails during the run (none by default). Controllers with `fault_aware = true` "
-              "are told (`notify_fault`) and redistribute over the two remaining drives; the others are not.", (
-    Key("drive", "int", 0, "", "The drive that fails, 1..3 (0: no fault).", lo=0, hi=3),
+              "are told (`notify_fault`) and redistribute over the remaining drives; the others are not.", (
+    Key("drive", "int", 0, "", "The drive that fails, 1..nu (nu: the robot's drives, 3 on Sliding Star; 0: no fault).",
+        lo=0, hi=MAX_DRIVES),
     Key("time", "float", 0.0, "s", "When it fails.", lo=0.0, hi=3600.0),
     Key("kind", "str", "zero", "", "`zero`: its force drops to zero; `stuck`: its force stays at its value at the fault.",
         choices=("zero", "stuck")),
@@ -262,8 +271,10 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
     if "payload_change" in raw and payload_change["payload"] < 0:
         raise ScenarioError(f"{where('payload_change')}.payload: missing (the payload from `time` on, 0 to 5 kg)")
     if "fault" in raw and fault["drive"] == 0:
-        raise ScenarioError(f"{where('fault')}.drive: missing (the drive that fails, 1, 2 or 3)")
-    reference = references.check(raw.get("reference"), where("reference"))
+        raise ScenarioError(f"{where('fault')}.drive: missing (the drive that fails, 1..nu)")
+    check_robot_keys(raw, plant, sensors, fault, path)
+    n_outputs = robot_mod.shape(plant["robot"])[0]
+    reference = references.check(raw.get("reference"), where("reference"), n_outputs, plant["robot"])
     ratio = timing["ts"] / timing["dt"]
     if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
         raise ScenarioError(f"{where('timing')}.ts: {timing['ts']:g} s must be a whole multiple of dt = {timing['dt']:g} s")
@@ -304,6 +315,32 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
         fault=fault,
         payload_change=payload_change,
     )
+
+
+def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[str, Any], fault: dict[str, Any],
+                     path: Path) -> None:
+    """Refuse, for a robot other than Sliding Star, the ``[plant]`` and ``[sensors]`` keys only
+    Sliding Star has (given with a value other than the default), and a faulty drive beyond the
+    robot's drives.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file, the key and the robot.
+    """
+    name = plant["robot"]
+    nu = robot_mod.shape(name)[1]
+    if fault["drive"] > nu:
+        raise ScenarioError(f"{path}: [fault].drive: {fault['drive']} is beyond the {nu} drives of robot {name!r} "
+                            f"(1..{nu})")
+    if name == robot_mod.DEFAULT_ROBOT:
+        return
+    for key in raw.get("plant", {}):
+        if key not in robot_mod.GENERIC_PLANT_KEYS and plant[key] != PLANT.key(key).default:
+            raise ScenarioError(f"{path}: [plant].{key}: applies to Sliding Star only, not to robot {name!r} "
+                                f"(keys for every robot: {', '.join(robot_mod.GENERIC_PLANT_KEYS)})")
+    if sensors["encoder"] != SENSORS.key("encoder").default:
+        raise ScenarioError(f"{path}: [sensors].encoder: applies to Sliding Star's backlash only, not to robot {name!r}")
 
 
 def schema_markdown() -> str:

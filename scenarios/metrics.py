@@ -2,6 +2,17 @@
 
 Every metric is computed from the ``ControllerRun`` arrays that also go into the recording, so a
 user can recompute each number from ``run.rrd``.
+
+Any robot of the family: the tracking errors of the position are those of (x, z) [mm, µm], per
+coordinate too (``rms_error_x_mm``, ...); on a 3-DOF platform the orientation error phi has its
+own keys in mrad (``rms_error_phi_mrad``, ``max_error_phi_mrad``, ``final_error_phi_mrad``).
+Drive currents are i = u / k with k the force constant k_F = 25 N/A of a prismatic drive
+(``sliding_star.plant.FORCE_CONSTANT``) or the torque constant k_T = ``TORQUE_CONSTANT`` of a
+rotary one (this project's choice, 5 N m/A: a geared servo motor, so that the 40 N m limit of the
+shipped rotary platform is 8 A, near Sliding Star's 6 A at 150 N); the copper loss is
+sum_i R i_i^2 Ts with the winding resistance R = 2 ohm of every drive. The internal
+(antagonistic) force is computed with the plant's true geometry; with rotary drives it is a
+torque and its key is ``internal_torque_rms_Nm`` instead of ``internal_force_rms_N``.
 """
 
 from __future__ import annotations
@@ -12,8 +23,12 @@ from typing import Any
 
 import numpy as np
 
+from sliding_star.generic_model import GenericModel
 from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE
 from scenarios.runlog import ControllerRun
+
+#: Torque constant k_T of a rotary drive [N m/A]: torque = k_T * current (this project's choice).
+TORQUE_CONSTANT = 5.0
 
 #: Metric name -> (column header, unit, format) for tables.
 COLUMNS: dict[str, tuple[str, str, str]] = {
@@ -31,12 +46,60 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
 }
 #: Column of runs whose reference has a corridor (added to their metrics by the runner).
 CORRIDOR_COLUMN = {"corridor_violation_um": ("corr viol", "µm", "{:.2f}")}
+#: Columns of robots with a 3-DOF platform or rotary drives (their metrics have these keys).
+ROBOT_COLUMNS: dict[str, tuple[str, str, str]] = {
+    "rms_error_phi_mrad": ("RMS φ err", "mrad", "{:.4f}"),
+    "max_error_phi_mrad": ("max φ err", "mrad", "{:.4f}"),
+    "internal_torque_rms_Nm": ("int. τ RMS", "N m", "{:.3f}"),
+}
+
+
+def _position_columns(run: ControllerRun) -> list[int]:
+    """Columns of the platform coordinates in metres (x, z)."""
+    return [i for i, unit in enumerate(run.output_units) if unit == "m"]
 
 
 def rms_error(run: ControllerRun) -> float:
-    """RMS of the tracking error norm ``sqrt(mean |w(k) - y(k)|^2)`` [m]."""
+    """RMS of the position tracking error norm ``sqrt(mean |w(k) - y(k)|^2)`` over (x, z) [m]."""
     e = run.error
+    if len(run.output_units) != 2:
+        e = e[:, _position_columns(run)]
     return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
+
+
+def drive_constants(drive_units: tuple[str, ...]) -> np.ndarray:
+    """Force or torque constant of each drive (nu,) [N/A or N m/A]: k_F for "N", k_T for "N m"."""
+    return np.array([TORQUE_CONSTANT if unit == "N m" else FORCE_CONSTANT for unit in drive_units])
+
+
+def internal_force_series(model: GenericModel, qpos: np.ndarray, force: np.ndarray) -> np.ndarray:
+    """Norm of the internal (antagonistic) part of the drive inputs at each logged configuration.
+
+    With B = R^T T (k, nu) at the plant's configuration s (R of (2) from the plant's own
+    constraint Jacobian, T its transmission), the part of u that moves nothing is its projection
+    on the null space of B, ``u - B^T (B B^T)^-1 B u``.
+
+    Parameters
+    ----------
+    model : GenericModel
+        The plant's own model (its true geometry).
+    qpos : ndarray, shape (K, nq)
+        Logged configurations s(k) [m, rad].
+    force : ndarray, shape (K, nu)
+        Applied drive inputs u(k) [N or N m].
+
+    Returns
+    -------
+    ndarray, shape (K,)
+        |u_internal(k)| [N or N m].
+    """
+    out = np.zeros(force.shape[0])
+    t = model.transmission
+    for k in range(force.shape[0]):
+        b = model.null_space(qpos[k]).T @ t
+        u = force[k]
+        out[k] = np.linalg.norm(u - b.T @ np.linalg.solve(b @ b.T, b @ u))
+    return out
 
 
 def compute(run: ControllerRun, ts: float) -> dict[str, float]:
@@ -51,15 +114,25 @@ def compute(run: ControllerRun, ts: float) -> dict[str, float]:
     Returns
     -------
     dict
-        Keys of ``COLUMNS`` (SI prefixes as in the names) plus ``steps`` and ``status``, and
-        ``diagnostics`` (name -> ``diagnostic_summary``) when the controller reported any.
+        Keys of ``COLUMNS`` (SI prefixes as in the names; with rotary drives
+        ``internal_torque_rms_Nm`` for ``internal_force_rms_N``), the per-coordinate errors
+        (``coordinate_errors``), ``steps`` and ``status``, and ``diagnostics`` (name ->
+        ``diagnostic_summary``) when the controller reported any.
     """
+    torque = all(unit == "N m" for unit in run.drive_units)
     if run.steps == 0:  # failed before its first step: nothing to measure
-        return {**{k: float("nan") for k in COLUMNS}, "steps": 0, "status": run.status,
-                **({"diagnostics": {}} if run.diagnostics else {})}
-    err = np.linalg.norm(run.error, axis=1)
-    current = run.force / FORCE_CONSTANT
+        out = {k: float("nan") for k in COLUMNS}
+        if torque:
+            out["internal_torque_rms_Nm"] = out.pop("internal_force_rms_N")
+        return {**out, "steps": 0, "status": run.status, **({"diagnostics": {}} if run.diagnostics else {})}
+    e = run.error if len(run.output_units) == 2 else run.error[:, _position_columns(run)]
+    err = np.linalg.norm(e, axis=1)
+    if all(unit == "N" for unit in run.drive_units):
+        current = run.force / FORCE_CONSTANT
+    else:
+        current = run.force / drive_constants(run.drive_units)
     sim_time = run.steps * ts
+    internal = float(np.sqrt(np.mean(run.internal_force**2)))
     out: dict[str, float] = {
         "rms_error_mm": rms_error(run) * 1e3,
         "max_error_mm": float(err.max()) * 1e3,
@@ -68,16 +141,32 @@ def compute(run: ControllerRun, ts: float) -> dict[str, float]:
         "peak_current_A": float(np.abs(current).max()),
         # Copper loss sum_i R i_i^2 over time (forces held over each period).
         "copper_loss_J": float(WINDING_RESISTANCE * np.sum(current**2) * ts),
-        "internal_force_rms_N": float(np.sqrt(np.mean(run.internal_force**2))),
+        **({"internal_torque_rms_Nm": internal} if torque else {"internal_force_rms_N": internal}),
         "max_loop_violation_um": float(run.loop_violation.max()) * 1e6,
         "controller_time_median_us": float(np.median(run.controller_time)) * 1e6,
         "controller_time_p99_us": float(np.percentile(run.controller_time, 99)) * 1e6,
         "real_time_factor": sim_time / run.wall_time if run.wall_time > 0 else float("nan"),
+        **coordinate_errors(run),
         "steps": run.steps,
         "status": run.status,
     }
     if run.diagnostics:
         out["diagnostics"] = {name: diagnostic_summary(v) for name, v in run.diagnostics.items()}
+    return out
+
+
+def coordinate_errors(run: ControllerRun) -> dict[str, float]:
+    """RMS and largest tracking error of each platform coordinate: ``rms_error_x_mm``,
+    ``max_error_x_mm`` (the same for z) and on a 3-DOF platform ``rms_error_phi_mrad``,
+    ``max_error_phi_mrad``, ``final_error_phi_mrad`` (m as mm, rad as mrad)."""
+    out: dict[str, float] = {}
+    for i, (name, unit) in enumerate(zip(run.output_names, run.output_units)):
+        e = np.abs(run.error[:, i]) * 1e3  # mm or mrad
+        suffix = "mm" if unit == "m" else "mrad"
+        out[f"rms_error_{name}_{suffix}"] = float(np.sqrt(np.mean(e**2)))
+        out[f"max_error_{name}_{suffix}"] = float(e.max())
+        if unit == "rad":
+            out[f"final_error_{name}_{suffix}"] = float(e[-1])
     return out
 
 

@@ -3,6 +3,11 @@
 Each planner declares its keys (``Key``) and a builder ``(values, model, ts) -> Trajectory``.
 Every reference is checked sample by sample against the workspace of the nominal model before
 anything runs.
+
+Platform positions (``start``, ``end``, ``position``) have as many coordinates as the robot's
+platform: (x, z) [m], or (x, z, phi) with the orientation phi [rad] on a 3-DOF platform. A
+trajectory carries the orientation as its rotation psi (``Trajectory.psi``, planned by (20)-(23)
+with the path); ``platform_columns`` maps it to the controllers' window columns (x, z, phi).
 """
 
 from __future__ import annotations
@@ -22,6 +27,24 @@ from sliding_star.model import RobotModel
 
 Builder = Callable[[dict[str, Any], RobotModel, float], Trajectory]
 
+#: Names of the platform coordinates of a 2-DOF and a 3-DOF platform.
+_COORDINATES = {2: "x, z [m]", 3: "x, z [m], phi [rad]"}
+#: Planners that plan a rotation of a 3-DOF platform (the others plan (x, z) only).
+ROTATING_PLANNERS = ("test_trajectory", "point_to_point", "path", "hold", "file")
+
+_ROTATION_LIMITS = (
+    Key("omega_max", "float", 2.0, "rad/s", "3-DOF platform: limit of the rotation rate (only with a rotation).",
+        lo=0.0, positive=True, hi=50.0),
+    Key("alpha_max", "float", 20.0, "rad/s^2", "3-DOF platform: limit of the rotation's acceleration (only with a "
+        "rotation).", lo=0.0, positive=True, hi=1000.0),
+)
+_ORIENTATION = (
+    Key("phi_start", "float", 0.0, "rad", "3-DOF platform: orientation at the start; the rotation to `phi_end` is "
+        "planned with the path (20)-(23).", lo=-3.141592653589793, hi=3.141592653589793),
+    Key("phi_end", "float", 0.0, "rad", "3-DOF platform: orientation at the end.", lo=-3.141592653589793,
+        hi=3.141592653589793),
+) + _ROTATION_LIMITS
+
 _LIMITS = (
     Key("v_max", "float", 0.5, "m/s", "Speed limit of the kinematic design.", lo=0.0, positive=True, hi=5.0),
     Key("a_max", "float", 5.0, "m/s^2", "Acceleration limit of the kinematic design.", lo=0.0, positive=True, hi=100.0),
@@ -40,16 +63,27 @@ class Planner:
     build: Builder
 
 
-def _kinematic(path: paths.Path, v: dict[str, Any], ts: float) -> Trajectory:
+def _rotation(v: dict[str, Any], model: RobotModel, phi: tuple[float, float] | None = None) -> dict[str, Any]:
+    """The rotation keywords of ``KinematicConfig`` for a 3-DOF platform from phi_start to phi_end
+    [rad] (or ``phi``), none for a 2-DOF one."""
+    if model.n_outputs != 3:
+        return {}
+    start, end = phi if phi is not None else (v["phi_start"], v["phi_end"])
+    return {"psi_initial": start, "psi_final": end, "omega_max": v["omega_max"], "alpha_max": v["alpha_max"]}
+
+
+def _kinematic(path: paths.Path, v: dict[str, Any], ts: float, rotation: dict[str, Any] | None = None) -> Trajectory:
     if v["order"] not in (3, 5):
         raise SlidingStarError(f"order: expected 3 or 5, got {v['order']}")
     cfg = kinematic.KinematicConfig(ts=ts, order=v["order"], v_max=v["v_max"], a_max=v["a_max"],
-                                    t_final=v["t_final"] or None)
+                                    t_final=v["t_final"] or None, **(rotation or {}))
     return kinematic.plan_kinematic(path, cfg)
 
 
 def _point_to_point(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
-    return _kinematic(paths.Line(v["start"], v["end"]), v, ts)
+    start, end = v["start"], v["end"]
+    phi = (start[2], end[2]) if len(start) == 3 else None
+    return _kinematic(paths.Line(start[:2], end[:2]), v, ts, _rotation(v, model, phi))
 
 
 def _path(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
@@ -62,14 +96,18 @@ def _path(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
         if v["points"] is None:
             raise SlidingStarError("points: a polyline needs its corner points [[x, z], ...]")
         path = paths.polyline(np.array(v["points"]), blend_radius=v["blend_radius"])
-    return _kinematic(path, v, ts)
+    return _kinematic(path, v, ts, _rotation(v, model))
 
 
 def _hold(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
     n = int(round(v["duration"] / ts)) + 1
-    pos = np.tile(np.asarray(v["position"], dtype=float), (n, 1))
+    held = np.asarray(v["position"], dtype=float)
+    pos = np.tile(held[:2], (n, 1))
     zeros = np.zeros_like(pos)
-    return Trajectory(t=np.arange(n) * ts, position=pos, velocity=zeros, acceleration=zeros.copy())
+    rotation = {}
+    if held.size == 3:  # the orientation held too
+        rotation = {"psi": np.full(n, held[2]), "psi_rate": np.zeros(n), "psi_acceleration": np.zeros(n)}
+    return Trajectory(t=np.arange(n) * ts, position=pos, velocity=zeros, acceleration=zeros.copy(), **rotation)
 
 
 def _file(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
@@ -84,7 +122,14 @@ def _test_trajectory(v: dict[str, Any], model: RobotModel, ts: float) -> Traject
         raise SlidingStarError(f"order: expected 3 or 5, got {v['order']}")
     cfg = planners.TestTrajectoryConfig(ts=ts, a=v["a"], b=v["b"], laps=v["laps"], v_max=v["v_max"],
                                         a_max=v["a_max"], order=v["order"])
-    return planners.test_trajectory(ts, cfg)
+    rotation = _rotation(v, model)
+    if not rotation:
+        return planners.test_trajectory(ts, cfg)
+    # The same figure-eight, the platform turning from phi_start to phi_end with it (20)-(23).
+    path = paths.Lemniscate((0.0, 0.0), cfg.a, cfg.b, laps=cfg.laps)
+    traj = kinematic.plan_kinematic(path, kinematic.KinematicConfig(ts=ts, order=cfg.order, v_max=cfg.v_max,
+                                                                    a_max=cfg.a_max, **rotation))
+    return traj.with_meta(name="test-trajectory", a=cfg.a, b=cfg.b, laps=cfg.laps)
 
 
 def _curve_based(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
@@ -179,11 +224,11 @@ PLANNERS: dict[str, Planner] = {
             Key("v_max", "float", 0.6, "m/s", "Speed limit (reached: time-optimal).", lo=0.0, positive=True, hi=5.0),
             Key("a_max", "float", 15.0, "m/s^2", "Acceleration limit (normal part included).", lo=0.0, positive=True, hi=100.0),
             Key("order", "int", 5, "", "Order of the acceleration polynomial (22): 3 or 5.", lo=3, hi=5),
-        ), _test_trajectory),
+        ) + _ORIENTATION, _test_trajectory),
         Planner("curve_based", "Dynamic curve-based design (25)-(26): GPC on the nominal model reaches `end` at "
                 "`t_final`, only the last k outputs penalised, the horizon shrinking.", (
-            Key("start", "vec2", (-0.06, -0.05), "m", "Start point (at rest).", lo=-1.0, hi=1.0),
-            Key("end", "vec2", (0.07, 0.06), "m", "End point.", lo=-1.0, hi=1.0),
+            Key("start", "position", (-0.06, -0.05), "m", "Start point (at rest).", lo=-1.0, hi=1.0),
+            Key("end", "position", (0.07, 0.06), "m", "End point.", lo=-1.0, hi=1.0),
             Key("t_final", "float", 1.0, "s", "Time T of the motion.", lo=0.0, positive=True, hi=60.0),
             Key("qy", "float", 1e6, "1/m", "Square-root penalization of the last k outputs.", lo=0.0, positive=True, hi=1e12),
             Key("qu", "float", 1.0, "1/N", "Square-root penalization of the forces.", lo=0.0, positive=True, hi=1e6),
@@ -192,7 +237,7 @@ PLANNERS: dict[str, Planner] = {
         ), _curve_based),
         Planner("range_space", "Dynamic range-space design (27)-(28): GPC on the nominal model keeps inside a "
                 "corridor r_a <= y <= r_b, penalizations changing with the bounds.", (
-            Key("start", "vec2", None, "m", "Start point (at rest); default the centre of the corridor's first box.",
+            Key("start", "position", None, "m", "Start point (at rest); default the centre of the corridor's first box.",
                 lo=-1.0, hi=1.0),
         ) + _CORRIDOR_KEYS + (
             Key("n", "int", 25, "", "Prediction horizon N [design periods].", lo=1, hi=500),
@@ -207,9 +252,11 @@ PLANNERS: dict[str, Planner] = {
                 "reference, kinematically timed (or the middle of a table's bounds), with the bounds r_a, r_b "
                 "carried in every reference window.", _CORRIDOR_KEYS, _corridor_reference),
         Planner("point_to_point", "Kinematic design (20)-(24) along a straight line, rest to rest.", (
-            Key("start", "vec2", (0.0, 0.0), "m", "Start point (x, z).", lo=-1.0, hi=1.0),
-            Key("end", "vec2", (0.05, 0.05), "m", "End point (x, z).", lo=-1.0, hi=1.0),
-        ) + _LIMITS, _point_to_point),
+            Key("start", "position", (0.0, 0.0), "m", "Start position (x, z; and phi on a 3-DOF platform).",
+                lo=-1.0, hi=1.0),
+            Key("end", "position", (0.05, 0.05), "m", "End position (x, z; and phi on a 3-DOF platform).",
+                lo=-1.0, hi=1.0),
+        ) + _LIMITS + _ROTATION_LIMITS, _point_to_point),
         Planner("path", "Kinematic design (20)-(24) along a circle, a figure-eight or a polyline, rest to rest.", (
             Key("shape", "str", "circle", "", "Path shape.", choices=("circle", "lemniscate", "polyline")),
             Key("center", "vec2", (0.0, 0.0), "m", "Centre of the circle or the figure-eight.", lo=-1.0, hi=1.0),
@@ -218,9 +265,10 @@ PLANNERS: dict[str, Planner] = {
             Key("b", "float", 0.05, "m", "Figure-eight half height.", lo=0.0, positive=True, hi=0.2),
             Key("points", "points", None, "m", "Polyline corner points [[x, z], ...].", lo=-1.0, hi=1.0),
             Key("blend_radius", "float", 0.0, "m", "Polyline corner blend radius.", lo=0.0, hi=0.1),
-        ) + _LIMITS, _path),
+        ) + _LIMITS + _ORIENTATION, _path),
         Planner("hold", "Hold one position (for example against gravity).", (
-            Key("position", "vec2", (0.0, 0.0), "m", "Position held (x, z).", lo=-1.0, hi=1.0),
+            Key("position", "position", (0.0, 0.0), "m", "Position held (x, z; and phi on a 3-DOF platform).",
+                lo=-1.0, hi=1.0),
             Key("duration", "float", 2.0, "s", "How long.", lo=0.0, positive=True, hi=3600.0),
         ), _hold),
         Planner("file", "A trajectory saved by `sliding-star plan` or `Trajectory.save` (CSV or NPZ).", (
@@ -244,8 +292,9 @@ REPEAT = Key("repeat", "int", 1, "", "Run the planned reference this many times 
              lo=1, hi=100000)
 
 
-def check(raw: Any, where: str) -> dict[str, Any]:
-    """Validate the ``[reference]`` table: the planner's name, then its keys."""
+def check(raw: Any, where: str, n_outputs: int = 2, robot: str = "sliding_star") -> dict[str, Any]:
+    """Validate the ``[reference]`` table: the planner's name, then its keys, the platform
+    positions against the robot's ``n_outputs`` coordinates (``fit_positions``)."""
     raw = {} if raw is None else raw
     if not isinstance(raw, dict):
         raise ScenarioError(f"{where}: expected a table, got {raw!r}")
@@ -254,7 +303,63 @@ def check(raw: Any, where: str) -> dict[str, Any]:
     planner = PLANNERS[name]
     table = Table("reference", "", (planner_key, REPEAT))
     values = check_table(table, raw, where, extra=planner.keys)
-    return values
+    return fit_positions(values, raw, planner, n_outputs, robot, where)
+
+
+def fit_positions(values: dict[str, Any], raw: dict[str, Any], planner: Planner, n_outputs: int, robot: str,
+                  where: str) -> dict[str, Any]:
+    """The platform positions of a planner's values with the robot's ``n_outputs`` coordinates.
+
+    A position given with another count is refused; a default (x, z) on a 3-DOF platform gets
+    phi = 0. On a 2-DOF platform the orientation keys must stay 0; on a 3-DOF platform only the
+    planners of ``ROTATING_PLANNERS`` apply.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the key, the robot and the coordinates it expects.
+    """
+    out = dict(values)
+    expected = f"{n_outputs} coordinates ({_COORDINATES[n_outputs]})"
+    if n_outputs == 3 and planner.name not in ROTATING_PLANNERS:
+        raise ScenarioError(f"{where}.planner: {planner.name!r} plans (x, z) only; robot {robot!r} has a 3-DOF platform "
+                            f"(use one of {', '.join(ROTATING_PLANNERS)})")
+    for key in planner.keys:
+        value = out.get(key.name)
+        if key.kind == "position" and value is not None and len(value) != n_outputs:
+            if key.name in raw or len(value) > n_outputs:
+                raise ScenarioError(f"{where}.{key.name}: robot {robot!r} has a {n_outputs}-DOF platform: expected "
+                                    f"{expected}, got {len(value)}")
+            out[key.name] = tuple(value) + (0.0,)
+        if n_outputs == 2 and key.name in ("phi_start", "phi_end") and value:
+            raise ScenarioError(f"{where}.{key.name}: robot {robot!r} has a 2-DOF platform (x, z): it does not turn")
+    return out
+
+
+def platform_columns(traj: Trajectory, n_outputs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The reference in the controllers' window columns: position, velocity, acceleration (n, k).
+
+    On a 2-DOF platform the trajectory's (x, z) themselves (the same arrays); on a 3-DOF platform
+    (x, z, phi) with phi, phi', phi'' the trajectory's rotation psi, psi_rate, psi_acceleration.
+
+    Raises
+    ------
+    ScenarioError
+        A trajectory that does not fit the platform: not planar, a rotation on a 2-DOF platform or
+        none on a 3-DOF one.
+    """
+    if traj.dim != 2:
+        raise ScenarioError(f"the reference must be planar (x, z), got positions of shape {traj.position.shape}")
+    if n_outputs == 2:
+        if traj.psi is not None and np.any(traj.psi != traj.psi[0]):
+            raise ScenarioError("the reference turns the platform (psi), but the platform has 2 DOF (x, z)")
+        return traj.position, traj.velocity, traj.acceleration
+    if n_outputs != 3:
+        raise ScenarioError(f"a platform of {n_outputs} coordinates has no reference columns (2: x, z; 3: x, z, phi)")
+    if traj.psi is None:
+        raise ScenarioError("the reference has no orientation (psi) for a 3-DOF platform (x, z, phi)")
+    return tuple(np.column_stack([a, b]) for a, b in ((traj.position, traj.psi), (traj.velocity, traj.psi_rate),
+                                                       (traj.acceleration, traj.psi_acceleration)))  # type: ignore[return-value]
 
 
 def build(values: dict[str, Any], model: RobotModel, ts: float, where: str, base: Path | None = None) -> Trajectory:
@@ -274,9 +379,10 @@ def build(values: dict[str, Any], model: RobotModel, ts: float, where: str, base
         traj = planner.build(vals, model, ts)
     except SlidingStarError as exc:
         raise ScenarioError(f"{where} (planner {planner.name!r}): {exc}") from None
-    pos = np.asarray(traj.position)
-    if pos.ndim != 2 or pos.shape[1] != 2:
-        raise ScenarioError(f"{where}: the reference must be planar (x, z), got shape {pos.shape}")
+    try:
+        pos = platform_columns(traj, model.n_outputs)[0]
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
     for k in range(0, len(pos)):
         try:
             model.check_workspace(pos[k], f"sample {k} (t = {traj.t[k]:.3f} s)")
@@ -303,7 +409,14 @@ def repeat(traj: Trajectory, times: int, where: str = "repeat") -> Trajectory:
     body = slice(0, len(traj) - 1)
     n = (len(traj) - 1) * times + 1
     tile = lambda a: np.vstack([np.tile(a[body], (times, 1)), a[-1:]])  # noqa: E731
-    return Trajectory(t=np.arange(n) * traj.ts, position=tile(pos), velocity=tile(vel), acceleration=tile(acc))
+    rotation = {}
+    if traj.psi is not None:  # the orientation repeats with the path
+        psi = [np.asarray(a, dtype=float)[:, None] for a in (traj.psi, traj.psi_rate, traj.psi_acceleration)]
+        if max(float(abs(a[-1, 0] - a[0, 0])) for a in psi) > 1e-9:
+            raise ScenarioError(f"{where}: the reference must end with the orientation it starts with to be repeated")
+        rotation = dict(zip(("psi", "psi_rate", "psi_acceleration"), (tile(a)[:, 0] for a in psi)))
+    return Trajectory(t=np.arange(n) * traj.ts, position=tile(pos), velocity=tile(vel), acceleration=tile(acc),
+                      **rotation)
 
 
 def schema_markdown_lines() -> list[str]:

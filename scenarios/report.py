@@ -17,7 +17,7 @@ import io
 import textwrap
 from typing import Any
 
-from scenarios.metrics import COLUMNS
+from scenarios.metrics import COLUMNS, ROBOT_COLUMNS
 
 __all__ = ["DEFAULT_COLUMNS", "FORMATS", "LABEL_WIDTH", "TABLE_WIDTH", "csv_text", "table"]
 
@@ -39,6 +39,18 @@ def _short(label: str, width: int) -> str:
     return label if len(label) <= width else label[: width - 1] + "…"
 
 
+def _robot_keys(keys: list[str], metrics: dict[str, dict[str, Any]]) -> list[str]:
+    """The table's keys for the robot of the rows: the orientation errors after the position's
+    on a 3-DOF platform, the internal torque for the internal force with rotary drives."""
+    present = {k for row in metrics.values() for k in row}
+    if "internal_torque_rms_Nm" in present:
+        keys = ["internal_torque_rms_Nm" if k == "internal_force_rms_N" else k for k in keys]
+    if "rms_error_phi_mrad" in present and "final_error_um" in keys:
+        at = keys.index("final_error_um") + 1
+        keys = keys[:at] + ["rms_error_phi_mrad", "max_error_phi_mrad"] + keys[at:]
+    return keys
+
+
 def table(metrics: dict[str, dict[str, Any]], wide: bool = False) -> str:
     """A fixed-width comparison table, one row per controller.
 
@@ -54,16 +66,17 @@ def table(metrics: dict[str, dict[str, Any]], wide: bool = False) -> str:
     str
         Header (names, units), a rule, the rows, and a note per run that stopped early.
     """
-    keys = list(COLUMNS) if wide else [k for k in DEFAULT_COLUMNS if k in COLUMNS]
+    keys = _robot_keys(list(COLUMNS) if wide else [k for k in DEFAULT_COLUMNS if k in COLUMNS], metrics)
+    columns = {**COLUMNS, **ROBOT_COLUMNS}
     labels = [label if wide else _short(label, LABEL_WIDTH) for label in metrics]
     stopped = [row.get("status", "ok") != "ok" for row in metrics.values()]
     names = [label + ("*" if bad else "") for label, bad in zip(labels, stopped)]
     first = max([len("controller")] + [len(n) for n in names])
-    cells = [[COLUMNS[k][2].format(row.get(k, float("nan"))) for k in keys] for row in metrics.values()]
-    widths = [max(len(COLUMNS[k][0]), len(COLUMNS[k][1]) + 2, *(len(c[i]) for c in cells))
+    cells = [[columns[k][2].format(row.get(k, float("nan"))) for k in keys] for row in metrics.values()]
+    widths = [max(len(columns[k][0]), len(columns[k][1]) + 2, *(len(c[i]) for c in cells))
               for i, k in enumerate(keys)]
-    head = "controller".ljust(first) + "".join(_GAP + COLUMNS[k][0].rjust(w) for k, w in zip(keys, widths))
-    unit = " " * first + "".join(_GAP + f"[{COLUMNS[k][1]}]".rjust(w) for k, w in zip(keys, widths))
+    head = "controller".ljust(first) + "".join(_GAP + columns[k][0].rjust(w) for k, w in zip(keys, widths))
+    unit = " " * first + "".join(_GAP + f"[{columns[k][1]}]".rjust(w) for k, w in zip(keys, widths))
     lines = [head, unit, "-" * len(head)]
     for name, row in zip(names, cells):
         lines.append(name.ljust(first) + "".join(_GAP + c.rjust(w) for c, w in zip(row, widths)))

@@ -2,12 +2,15 @@
 
 Row k holds the state measured at t_k = k Ts (before the controller acts), the reference w(k)
 for that instant, and the drive forces applied over [t_k, t_k + Ts). These arrays feed the
-metrics, the Rerun recording and the figure, so all three show the same numbers.
+metrics, the Rerun recording and the figure, so all three show the same numbers. Positions have
+the k platform coordinates of the robot (x, z [m], and phi [rad] on a 3-DOF platform), forces
+its nu drive inputs (N, or N m on rotary drives).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -26,21 +29,22 @@ class ControllerRun:
         Registry name, e.g. ``"psd+gravity"``.
     t : ndarray, shape (K,)
         Sample times [s].
-    reference : ndarray, shape (K, 2)
-        Desired platform position w(k) [m].
-    position : ndarray, shape (K, 2)
-        True platform position y(k) [m].
-    measured : ndarray, shape (K, 2)
-        Platform position as the sensors give it [m].
-    drive_position : ndarray, shape (K, 3)
-        True drive positions q(k) [m].
-    force_command : ndarray, shape (K, 3)
-        Drive forces the controller asked for [N].
-    force : ndarray, shape (K, 3)
-        Drive forces applied (after saturation) [N].
+    reference : ndarray, shape (K, k)
+        Desired platform position w(k) [m, rad].
+    position : ndarray, shape (K, k)
+        True platform position y(k) [m, rad].
+    measured : ndarray, shape (K, k)
+        Platform position as the sensors give it [m, rad].
+    drive_position : ndarray, shape (K, nu)
+        True drive positions q(k) [m or rad].
+    force_command : ndarray, shape (K, nu)
+        Drive forces the controller asked for [N or N m].
+    force : ndarray, shape (K, nu)
+        Drive forces applied (after saturation) [N or N m].
     internal_force : ndarray, shape (K,)
-        Signed internal (antagonistic) part of ``force`` along the null direction of J^T,
-        computed with the plant's true geometry [N].
+        Internal (antagonistic) part of ``force``, computed with the plant's true geometry [N or
+        N m]: on Sliding Star signed, along the null direction of J^T; on the other robots the
+        norm of the projection on the null space of R^T T (``metrics.internal_force_series``).
     loop_violation : ndarray, shape (K,)
         Largest loop-closure distance during the period [m].
     controller_time : ndarray, shape (K,)
@@ -54,6 +58,11 @@ class ControllerRun:
     diagnostics : dict of str to ndarray, shape (K,)
         Named scalars the controller reported per step (``diagnostics()``), NaN at steps where
         a name was not reported; empty for controllers without the method.
+    output_names, output_units : tuple of str
+        Names and units of the platform coordinates (``("x", "z")``, ``("m", "m")`` or with
+        ``"phi"``, ``"rad"``).
+    drive_units : tuple of str
+        Unit of each drive input (``"N"`` or ``"N m"``).
     """
 
     label: str
@@ -72,10 +81,13 @@ class ControllerRun:
     wall_time: float = 0.0
     events: list[tuple[float, str]] = field(default_factory=list)
     diagnostics: dict[str, np.ndarray] = field(default_factory=dict)
+    output_names: tuple[str, ...] = ("x", "z")
+    output_units: tuple[str, ...] = ("m", "m")
+    drive_units: tuple[str, ...] = ("N", "N", "N")
 
     @property
     def error(self) -> np.ndarray:
-        """Tracking error w(k) - y(k), shape (K, 2) [m]."""
+        """Tracking error w(k) - y(k), shape (K, k) [m, rad]."""
         return self.reference - self.position
 
     @property
@@ -100,21 +112,27 @@ class RunResult:
         Random seed of the run.
     ts : float
         Control period [s].
-    geometry : Geometry
-        The plant's true geometry (for drawing guides and arms).
-    reference_t, reference_position : ndarray, shapes (M,), (M, 2)
-        The whole planned reference [s], [m].
+    geometry : Geometry or None
+        The plant's true geometry (for drawing guides and arms); Sliding Star only.
+    reference_t, reference_position : ndarray, shapes (M,), (M, k)
+        The whole planned reference [s], [m, rad].
     runs : list of ControllerRun
         One per controller, in scenario order.
     metrics : dict
         ``{label: {metric: value}}`` as written to ``metrics.json``.
+    robot : str
+        The robot's name (``[plant].robot``).
+    plant_model : mujoco.MjModel or None
+        The plant's (perturbed) model, for drawing any robot.
     """
 
     scenario: str
     seed: int
     ts: float
-    geometry: Geometry
+    geometry: Geometry | None
     reference_t: np.ndarray
     reference_position: np.ndarray
     runs: list[ControllerRun]
     metrics: dict = field(default_factory=dict)
+    robot: str = "sliding_star"
+    plant_model: Any = field(default=None, repr=False)

@@ -30,6 +30,7 @@ from controllers.plugins import canonical as canonical_controller
 from planners.trajectory import Trajectory
 from scenarios import budget, figure, outputs, recording, references, toml_writer
 from scenarios import metrics as metrics_mod
+from scenarios import robot as robot_mod
 from scenarios.config import Scenario, ScenarioError
 from scenarios.runlog import ControllerRun, RunResult
 from sliding_star import effects as effects_mod
@@ -38,7 +39,6 @@ from sliding_star import kinematics as kin
 from sliding_star import mjcf
 from sliding_star.errors import NumericalError, SlidingStarError, WorkspaceError
 from sliding_star.kinematics import Geometry
-from sliding_star.model import RobotModel
 from sliding_star.plant import Plant
 
 Progress = Callable[[str, int, int], None]
@@ -51,12 +51,22 @@ class Prepared:
 
     scenario: Scenario
     plant_model: mujoco.MjModel
-    nominal: RobotModel
+    nominal: Any  # the robot's nominal model: RobotModel (Sliding Star) or GenericModel
     trajectory: Trajectory
     controllers: list[dict]
     steps: int
     seed: int
     built: dict[str, Any] = field(default_factory=dict)  # label -> controller made and reset, not yet run
+
+    @property
+    def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The reference in the controllers' window columns, position, velocity, acceleration (n, k)."""
+        return references.platform_columns(self.trajectory, self.nominal.n_outputs)
+
+    @property
+    def sliding_star(self) -> bool:
+        """Whether the robot is Sliding Star (its closed-form model and geometry)."""
+        return self.scenario.plant["robot"] == robot_mod.DEFAULT_ROBOT
 
 
 def _mjcf_path(scn: Scenario) -> Path:
@@ -69,23 +79,10 @@ def _mjcf_path(scn: Scenario) -> Path:
                         + ", ".join(str(c.parent) for c in candidates) + ")")
 
 
-def build_models(scn: Scenario) -> tuple[mujoco.MjModel, RobotModel]:
-    """The (perturbed) plant model and the nominal controllers' model of a scenario."""
-    path = _mjcf_path(scn)
-    p = scn.plant
-    try:
-        perturbation = mjcf.Perturbation(
-            payload=p["payload"], arm_length_delta=p["arm_length_delta"],
-            carriage_mass_scale=p["carriage_mass_scale"], arm_mass_scale=p["arm_mass_scale"],
-            platform_mass_scale=p["platform_mass_scale"], viscous_friction=p["viscous_friction"],
-            coulomb_friction=p["coulomb_friction"], backlash=p["backlash"], motor_mass=p["motor_mass"],
-        )
-        plant_model = mjcf.load_model(path, perturbation)
-        nominal = RobotModel(Geometry.from_model(mjcf.load_model(path)))
-    except SlidingStarError as exc:
-        raise ScenarioError(f"{scn.where('plant')}: {exc}") from None
-    plant_model.opt.timestep = scn.timing["dt"]
-    return plant_model, nominal
+def build_models(scn: Scenario) -> tuple[mujoco.MjModel, Any]:
+    """The (perturbed) plant model and the nominal controllers' model of a scenario's robot."""
+    sliding_star = scn.plant["robot"] == robot_mod.DEFAULT_ROBOT
+    return robot_mod.load_models(scn, _mjcf_path(scn) if sliding_star else None)
 
 
 def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None = None,
@@ -123,12 +120,17 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
         raise ScenarioError(f"{scn.path}: --duration must be a positive number of seconds, got {total}")
     steps = int(round(total / scn.timing["ts"]))
     budget.check_steps(scn, total, len(trajectory), len(chosen))
-    plant_effects(scn, scn.seed)  # bad plant effects (e.g. LuGre F_c > F_s) fail here, before any run
+    effects = plant_effects(scn, scn.seed)  # bad plant effects (e.g. LuGre F_c > F_s) fail here, before any run
+    if scn.plant["robot"] != robot_mod.DEFAULT_ROBOT:  # a robot's plant that cannot be made fails here too
+        try:
+            robot_mod.make_plant(plant_model, nominal, scn.timing["ts"], effects)
+        except SlidingStarError as exc:
+            raise ScenarioError(f"{scn.where('plant', 'robot')}: the plant of {scn.plant['robot']!r}: {exc}") from None
     return Prepared(scn, plant_model, nominal, trajectory, chosen, max(steps, 1),
                     scn.seed if seed is None else int(seed), built)
 
 
-def make_controller(scn: Scenario, entry: dict, nominal: RobotModel) -> Any:
+def make_controller(scn: Scenario, entry: dict, nominal: Any) -> Any:
     """Make one ``[[controllers]]`` entry and reset it with the nominal model and Ts.
 
     Raises
@@ -189,10 +191,10 @@ class _StepLog:
     ----------
     qpos : ndarray, shape (K, nq)
         The plant's whole qpos row at k (true platform and drive positions).
-    measured : ndarray, shape (K, 2)
-        Measured platform position y(k) [m].
-    command, force : ndarray, shape (K, 3)
-        Commanded and applied drive forces [N].
+    measured : ndarray, shape (K, k)
+        Measured platform position y(k) [m, rad].
+    command, force : ndarray, shape (K, nu)
+        Commanded and applied drive inputs [N or N m].
     violation : ndarray, shape (K,)
         Loop-closure violation over the step [m].
     controller_time : ndarray, shape (K,)
@@ -226,27 +228,27 @@ class _StepLog:
                                      f"got {value!r}") from None
 
     @classmethod
-    def zeros(cls, steps: int, nq: int) -> "_StepLog":
-        """Room for ``steps`` steps of a plant with ``nq`` position coordinates."""
-        return cls(np.zeros((steps, nq)), np.zeros((steps, 2)), np.zeros((steps, 3)), np.zeros((steps, 3)),
-                   np.zeros(steps), np.zeros(steps))
+    def zeros(cls, steps: int, nq: int, n_outputs: int = 2, n_drives: int = 3) -> "_StepLog":
+        """Room for ``steps`` steps of a plant with ``nq`` position coordinates, k platform
+        coordinates and nu drives."""
+        return cls(np.zeros((steps, nq)), np.zeros((steps, n_outputs)), np.zeros((steps, n_drives)),
+                   np.zeros((steps, n_drives)), np.zeros(steps), np.zeros(steps))
 
 
 def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None) -> ControllerRun:
     """Close the loop of one controller on a fresh plant and log every step."""
     scn, traj = prep.scenario, prep.trajectory
     ts = scn.timing["ts"]
-    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry,
-                  effects=plant_effects(scn, prep.seed))
+    plant = robot_mod.make_plant(prep.plant_model, prep.nominal, ts, plant_effects(scn, prep.seed))
     ctrl = prep.built.pop(entry["label"], None)  # made and reset by prepare; a second execute makes anew
     if ctrl is None:
         ctrl = make_controller(scn, entry, prep.nominal)
     plant.reset(traj.position[0])
     t_start = time.perf_counter()  # the wall time includes the loop's own set-up
-    log = _StepLog.zeros(prep.steps, plant.data.qpos.size)
+    log = _StepLog.zeros(prep.steps, plant.data.qpos.size, prep.nominal.n_outputs, prep.nominal.n_drives)
     done, status, events = _close_loop(prep, entry, plant, ctrl, log, progress)
     wall = time.perf_counter() - t_start
-    run = _controller_run(entry, plant, traj, ts, log, done, status, events, wall)
+    run = _controller_run(prep, entry, plant, log, done, status, events, wall)
     run.diagnostics = {name: values[:done].copy() for name, values in log.diagnostics.items()}
     return run
 
@@ -269,13 +271,20 @@ def _apply_plant_events(plant: Plant, ctrl: object, label: str, t: float, events
     return plant.next_event_time()
 
 
-def _read_only_views(traj: Trajectory) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Views of the reference position, velocity and acceleration that cannot be written into
-    (windows are views: a controller must not write into them)."""
-    views = tuple(a.view() for a in (traj.position, traj.velocity, traj.acceleration))
+def _read_only_views(columns: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Views of the reference position, velocity and acceleration (n, k) that cannot be written
+    into (windows are views: a controller must not write into them)."""
+    views = tuple(a.view() for a in columns)
     for a in views:
         a.flags.writeable = False
     return views
+
+
+def _held_window(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, k: int, horizon: int) -> ReferenceWindow:
+    """Samples k+1 ... k+N of the reference columns (n, k), the last held past the end (as
+    ``Trajectory.window``)."""
+    idx = np.clip(np.arange(k + 1, k + 1 + horizon), 0, pos.shape[0] - 1)
+    return ReferenceWindow(pos[idx].copy(), vel[idx].copy(), acc[idx].copy())
 
 
 def _diagnostics_method(ctrl: object) -> Callable[[], dict] | None:
@@ -308,11 +317,13 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
     clock, isfinite = time.perf_counter, math.isfinite
     status, events, done = "ok", [], 0
     last = len(traj.t) - 1
-    pos, vel, acc = _read_only_views(traj)
-    views = traj.dim == 2 and traj.lower is None  # a corridor comes in traj.window
+    pos, vel, acc = _read_only_views(prep.reference)
+    views, planar = traj.lower is None, pos.shape[1] == 2  # a corridor comes in traj.window
+    n_drives = prep.nominal.n_drives
     qpos, data, half_ts = plant.data.qpos, plant.data, 0.5 * ts
-    ix, iz = (int(i) for i in plant.geometry.qadr_platform)
-    off_x, off_z = (float(v) for v in plant.geometry.platform_offset)
+    platform, offset, _ = robot_mod.platform_coordinates(plant)
+    ix, iz = int(platform[0]), int(platform[1])
+    off_x, off_z = float(offset[0]), float(offset[1])
     on_step, off_step = _disturbance_steps(scn)
     next_event = plant.next_event_time()
     log_qpos, log_meas, log_cmd, log_force, log_viol, log_ctime = (
@@ -330,8 +341,10 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
         if views and k + horizon <= last:
             window = ReferenceWindow(pos[k + 1 : k + 1 + horizon], vel[k + 1 : k + 1 + horizon],
                                      acc[k + 1 : k + 1 + horizon])
-        else:
+        elif planar:
             window = traj.window(k, horizon)
+        else:
+            window = _held_window(pos, vel, acc, k, horizon)
         try:
             meas = plant.measure()
             c0 = clock()
@@ -349,18 +362,17 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
         log_meas[k] = meas.y
         try:
             u = np.asarray(u, dtype=float)
-            if u.shape != (3,):
+            if u.shape != (n_drives,):
                 raise NumericalError(f"controller {label!r} returned drive forces of shape {u.shape}, "
-                                     f"not (3,), at t = {t:.3f} s")
+                                     f"not ({n_drives},), at t = {t:.3f} s")
             log_cmd[k] = u
-            u0, u1, u2 = u.tolist()
-            if not (isfinite(u0) and isfinite(u1) and isfinite(u2)):
+            if not all([isfinite(v) for v in u.tolist()]):
                 raise NumericalError(f"controller {label!r} returned non-finite drive forces {u} at t = {t:.3f} s")
             y_x, y_z = qpos[ix] + off_x, qpos[iz] + off_z  # plant.platform_position() at k
             log_force[k] = plant.step(u)
             log_viol[k] = plant.step_loop_violation
             ref_k = pos[k if k < last else last]
-            err = math.hypot(ref_k[0] - y_x, ref_k[1] - y_z)  # |w - y|, as np.linalg.norm
+            err = math.hypot(ref_k[0] - y_x, ref_k[1] - y_z)  # |w - y| of (x, z), as np.linalg.norm
             if err > abort:
                 raise NumericalError(f"controller {label!r} diverged: tracking error {err * 1e3:.1f} mm > "
                                      f"abort_error {abort * 1e3:.1f} mm at t = {t:.3f} s")
@@ -374,21 +386,29 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
     return done, status, events
 
 
-def _controller_run(entry: dict, plant: Plant, traj: Trajectory, ts: float, log: _StepLog, done: int,
+def _controller_run(prep: Prepared, entry: dict, plant: Plant, log: _StepLog, done: int,
                     status: str, events: list, wall: float) -> ControllerRun:
     """The logged samples of a closed loop, with times, reference, true positions and internal
     force derived from what was logged."""
-    geometry, last = plant.geometry, len(traj.t) - 1
+    ts, ref = prep.scenario.timing["ts"], prep.reference[0]
+    last = ref.shape[0] - 1
     ks = np.arange(done)
-    position = log.qpos[:done][:, geometry.qadr_platform] + geometry.platform_offset
-    # Internal force with the plant's true geometry, at the position where u(k) starts acting.
-    internal = np.einsum("ki,ki->k", kin.null_directions(geometry, position), log.force[:done])
+    platform, offset, drive = robot_mod.platform_coordinates(plant)
+    position = log.qpos[:done][:, platform] + offset
+    # Internal force with the plant's true geometry, at the configuration where u(k) starts acting.
+    if prep.sliding_star:
+        internal = np.einsum("ki,ki->k", kin.null_directions(plant.geometry, position), log.force[:done])
+    else:
+        internal = metrics_mod.internal_force_series(robot_mod.true_model(plant.model), log.qpos[:done],
+                                                     log.force[:done])
+    nominal = prep.nominal
     return ControllerRun(
         label=entry["label"], name=entry["name"], internal_force=internal, status=status, wall_time=wall,
-        events=events, t=ks * ts, reference=traj.position[np.minimum(ks, last), :2].copy(), position=position,
-        measured=log.measured[:done], drive_position=log.qpos[:done][:, geometry.qadr_drive],
+        events=events, t=ks * ts, reference=ref[np.minimum(ks, last), :].copy(), position=position,
+        measured=log.measured[:done], drive_position=log.qpos[:done][:, drive],
         force_command=log.command[:done], force=log.force[:done], loop_violation=log.violation[:done],
-        controller_time=log.controller_time[:done])
+        controller_time=log.controller_time[:done], output_names=tuple(nominal.output_names),
+        output_units=tuple(nominal.output_units), drive_units=tuple(nominal.drive_units))
 
 
 def execute(prep: Prepared, progress: Progress | None = None) -> RunResult:
@@ -398,9 +418,9 @@ def execute(prep: Prepared, progress: Progress | None = None) -> RunResult:
     ts = scn.timing["ts"]
     result = RunResult(
         scenario=scn.name, seed=prep.seed, ts=ts,
-        geometry=Geometry.from_model(prep.plant_model),
-        reference_t=prep.trajectory.t.copy(), reference_position=prep.trajectory.position[:, :2].copy(),
-        runs=runs,
+        geometry=Geometry.from_model(prep.plant_model) if prep.sliding_star else None,
+        reference_t=prep.trajectory.t.copy(), reference_position=prep.reference[0].copy(),
+        runs=runs, robot=scn.plant["robot"], plant_model=prep.plant_model,
     )
     result.metrics = {r.label: metrics_mod.compute(r, ts) for r in runs}
     if prep.trajectory.lower is not None:  # a corridor: how far each controller left it
@@ -465,7 +485,7 @@ def resolved_toml(prep: Prepared) -> str:
     scn = prep.scenario
     tables: dict[str, Any] = {
         "scenario": {"name": scn.name, "description": scn.description or None, "seed": prep.seed},
-        "plant": {**scn.plant, "mjcf": _portable_mjcf(scn)},
+        "plant": _portable_plant(scn),
         "sensors": scn.sensors, "timing": {**scn.timing, "duration": prep.steps * scn.timing["ts"]},
         "reference": _portable_reference(scn),
         "disturbance": scn.disturbance, "output": scn.output}
@@ -480,6 +500,14 @@ def resolved_toml(prep: Prepared) -> str:
     if any(":" in c["name"] for c in prep.controllers):  # a module beside the scenario file is not beside this one
         comment += f"; its module:factory controllers import from sys.path or {scn.path.parent.resolve()}"
     return toml_writer.dumps(document, comment)
+
+
+def _portable_plant(scn: Scenario) -> dict[str, Any]:
+    """``[plant]`` as it ran: Sliding Star's keys with its MJCF found from anywhere, or the keys
+    that apply to another robot."""
+    if scn.plant["robot"] != robot_mod.DEFAULT_ROBOT:
+        return {k: scn.plant[k] for k in robot_mod.GENERIC_PLANT_KEYS}
+    return {**scn.plant, "mjcf": _portable_mjcf(scn)}
 
 
 def _portable_mjcf(scn: Scenario) -> str:

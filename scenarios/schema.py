@@ -35,7 +35,10 @@ class Key:
     name : str
     kind : str
         ``"float"``, ``"int"``, ``"bool"``, ``"str"``, ``"vec2"``, ``"vec3"`` (lists of 2 or 3
-        numbers), ``"points"`` (a list of [x, z] pairs) or ``"path"``.
+        numbers), ``"position"`` (a platform position: [x, z] in m, or [x, z, phi] with phi in rad
+        on a 3-DOF platform; ``lo``, ``hi`` bound x and z, phi lies in [-pi, pi]; the count is
+        checked against the robot by ``scenarios.references``), ``"points"`` (a list of [x, z]
+        pairs) or ``"path"``.
     default : Any
         Value when the key is absent; ``None`` for a required key (see ``required``).
     unit : str
@@ -123,6 +126,19 @@ class Key:
             if not isinstance(value, list) or len(value) != n:
                 raise fail(f"a list of {n} numbers{unit}")
             return tuple(number(v, f"a list of {n} numbers{unit}") for v in value)
+        if kind == "position":
+            what = f"a list of 2 numbers (x, z{unit}) or 3 (x, z{unit}, phi [rad])"
+            if not isinstance(value, list) or len(value) not in (2, 3):
+                raise fail(what)
+            xz = tuple(number(v, what) for v in value[:2])
+            if len(value) == 2:
+                return xz
+            phi = value[2]
+            if isinstance(phi, bool) or not isinstance(phi, (int, float)) or not math.isfinite(phi):
+                raise fail(what)
+            if abs(phi) > math.pi:
+                raise ScenarioError(f"{where}: phi = {phi:g} rad is out of range [-pi, pi]")
+            return xz + (float(phi),)
         if kind == "points":
             if not isinstance(value, list) or not 2 <= len(value) <= MAX_POINTS:
                 raise fail(f"a list of 2 to {MAX_POINTS} [x, z] points{unit}")
