@@ -243,7 +243,7 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
     ctrl = prep.built.pop(entry["label"], None)  # made and reset by prepare; a second execute makes anew
     if ctrl is None:
         ctrl = make_controller(scn, entry, prep.nominal)
-    plant.reset(traj.position[0])
+    plant.reset(prep.reference[0][0])
     t_start = time.perf_counter()  # the wall time includes the loop's own set-up
     log = _StepLog.zeros(prep.steps, plant.data.qpos.size, prep.nominal.n_outputs, prep.nominal.n_drives)
     done, status, events = _close_loop(prep, entry, plant, ctrl, log, progress)
@@ -315,15 +315,12 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
     ts, abort, dist = scn.timing["ts"], scn.timing["abort_error"], scn.disturbance
     horizon, diagnose = int(ctrl.horizon), _diagnostics_method(ctrl)
     clock, isfinite = time.perf_counter, math.isfinite
-    status, events, done = "ok", [], 0
-    last = len(traj.t) - 1
+    status, events, done, last, n_drives = "ok", [], 0, len(traj.t) - 1, prep.nominal.n_drives
     pos, vel, acc = _read_only_views(prep.reference)
     views, planar = traj.lower is None, pos.shape[1] == 2  # a corridor comes in traj.window
-    n_drives = prep.nominal.n_drives
     qpos, data, half_ts = plant.data.qpos, plant.data, 0.5 * ts
     platform, offset, _ = robot_mod.platform_coordinates(plant)
-    ix, iz = int(platform[0]), int(platform[1])
-    off_x, off_z = float(offset[0]), float(offset[1])
+    (ix, iz), (off_x, off_z) = (int(i) for i in platform[:2]), (float(v) for v in offset[:2])
     on_step, off_step = _disturbance_steps(scn)
     next_event = plant.next_event_time()
     log_qpos, log_meas, log_cmd, log_force, log_viol, log_ctime = (

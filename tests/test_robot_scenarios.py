@@ -1,0 +1,184 @@
+"""Scenarios of any robot of the family: ``[plant] robot``, positions with the platform's
+coordinates, ``sliding-star robots``, the reference columns (x, z, phi) and the generic runner
+and metrics (against independent computations from the logged series)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planners import kinematic, paths
+from scenarios import api, cli, config, references, robot
+from scenarios import metrics as metrics_mod
+from scenarios.schema import ScenarioError
+from sliding_star.generic_model import GenericModel
+from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE
+from sliding_star.robots import build_model
+
+import robot_plant
+
+CONTROLLER = '[[controllers]]\nname = "robot_plant:make_preload_pd"\n'
+
+
+def _load(tmp_path: Path, text: str) -> config.Scenario:
+    path = tmp_path / "s.toml"
+    path.write_text(text + ("" if "[[controllers]]" in text else CONTROLLER))
+    return config.load(path)
+
+
+def _refused(tmp_path: Path, text: str) -> str:
+    with pytest.raises(ScenarioError) as exc:
+        _load(tmp_path, text)
+    message = str(exc.value)
+    assert "\n" not in message
+    return message
+
+
+# ------------------------------------------------------------------------------ configuration
+def test_robot_defaults_to_sliding_star_and_unknown_names_the_known(tmp_path):
+    assert _load(tmp_path, "").plant["robot"] == "sliding_star"
+    message = _refused(tmp_path, '[plant]\nrobot = "star5"\n')
+    assert "[plant].robot" in message and "sliding_star, star4, rotary_platform" in message
+    assert "did you mean 'star4'" in message
+
+
+def test_sliding_star_keys_are_refused_for_other_robots(tmp_path):
+    message = _refused(tmp_path, '[plant]\nrobot = "star4"\narm_length_delta = [0.001, 0, 0]\n')
+    assert "[plant].arm_length_delta: applies to Sliding Star only, not to robot 'star4'" in message
+    assert "robot, payload, platform_mass_scale" in message
+    assert "[plant].mjcf" in _refused(tmp_path, '[plant]\nrobot = "star4"\nmjcf = "other.xml"\n')
+    assert "[sensors].encoder" in _refused(tmp_path, '[plant]\nrobot = "star4"\n[sensors]\nencoder = "motor"\n')
+    # defaults written out (a resolved scenario) and the keys of every robot are accepted
+    scn = _load(tmp_path, '[plant]\nrobot = "star4"\npayload = 0.5\nplatform_mass_scale = 2.0\nbacklash = [0, 0, 0]\n')
+    assert scn.plant["payload"] == 0.5
+
+
+def test_faulty_drive_is_checked_against_the_robots_drives(tmp_path):
+    assert "beyond the 3 drives of robot 'sliding_star'" in _refused(tmp_path, "[fault]\ndrive = 4\ntime = 1.0\n")
+    scn = _load(tmp_path, '[plant]\nrobot = "star4"\n[fault]\ndrive = 4\ntime = 1.0\n')
+    assert scn.fault["drive"] == 4
+
+
+@pytest.mark.parametrize("text, expected", [
+    ('[plant]\nrobot = "rotary_platform"\n[reference]\nplanner = "point_to_point"\nstart = [0.0, 0.0]\n',
+     "[reference].start: robot 'rotary_platform' has a 3-DOF platform: expected 3 coordinates (x, z [m], phi [rad]), got 2"),
+    ('[reference]\nplanner = "hold"\nposition = [0.0, 0.0, 0.1]\n',
+     "[reference].position: robot 'sliding_star' has a 2-DOF platform: expected 2 coordinates (x, z [m]), got 3"),
+    ('[reference]\nplanner = "curve_based"\nend = [0.05]\n', "[reference].end: expected a list of 2 numbers"),
+    ('[plant]\nrobot = "rotary_platform"\n[reference]\nplanner = "hold"\nposition = [0.0, 0.0, 4.0]\n',
+     "phi = 4 rad is out of range [-pi, pi]"),
+    ('[reference]\nphi_end = 0.3\n', "[reference].phi_end: robot 'sliding_star' has a 2-DOF platform (x, z)"),
+    ('[plant]\nrobot = "rotary_platform"\n[reference]\nplanner = "curve_based"\n',
+     "'curve_based' plans (x, z) only; robot 'rotary_platform' has a 3-DOF platform"),
+])
+def test_position_keys_have_the_platforms_coordinates(tmp_path, text, expected):
+    assert expected in _refused(tmp_path, text)
+
+
+def test_default_positions_get_phi_zero_on_a_3dof_platform(tmp_path):
+    scn = _load(tmp_path, '[plant]\nrobot = "rotary_platform"\n[reference]\nplanner = "point_to_point"\n'
+                'end = [0.03, 0.02, 0.3]\n')
+    assert scn.reference["start"] == (0.0, 0.0, 0.0) and scn.reference["end"] == (0.03, 0.02, 0.3)
+
+
+# ------------------------------------------------------------------------------- robots command
+def test_robots_command_json_and_table(capsys):
+    assert cli.main(["robots", "--format", "json"]) == 0
+    records = json.loads(capsys.readouterr().out)
+    by_name = {r["name"]: r for r in records}
+    assert set(by_name) == {"sliding_star", "star4", "rotary_platform"}
+    for name, r in by_name.items():
+        assert set(r) >= {"name", "drives", "dof", "description", "outputs", "drive_units"}
+        assert (r["dof"], r["drives"]) == robot.shape(name)  # MuJoCo's nv - rank Phi_s = the parameters' count
+        assert len(r["outputs"]) == r["dof"] and len(r["drive_units"]) == r["drives"]
+    assert (by_name["star4"]["drives"], by_name["star4"]["dof"]) == (4, 2)
+    assert by_name["rotary_platform"]["outputs"] == ["x", "z", "phi"]
+    assert set(by_name["rotary_platform"]["drive_units"]) == {"N m"}
+    assert cli.main(["robots"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split()[:3] == ["robot", "drives", "dof"]
+    assert lines[3].split()[:4] == ["rotary_platform", "4", "3", "x,"]
+
+
+# ------------------------------------------------------------------------------- reference columns
+def test_platform_columns_carry_the_orientation():
+    traj = kinematic.plan_kinematic(paths.Line((0.0, 0.0), (0.02, 0.01)), kinematic.KinematicConfig(
+        ts=0.002, v_max=0.2, a_max=2.0, psi_initial=-0.1, psi_final=0.25, omega_max=1.0, alpha_max=10.0))
+    pos, vel, acc = references.platform_columns(traj, 3)
+    assert pos.shape == vel.shape == acc.shape == (len(traj), 3)
+    np.testing.assert_array_equal(pos, np.column_stack([traj.position, traj.psi]))
+    np.testing.assert_array_equal(vel[:, 2], traj.psi_rate)
+    np.testing.assert_array_equal(acc[:, :2], traj.acceleration)
+    np.testing.assert_allclose((pos[0, 2], pos[-1, 2]), (-0.1, 0.25), rtol=0, atol=1e-15)
+    two = references.platform_columns(kinematic.plan_kinematic(paths.Line((0.0, 0.0), (0.02, 0.01)),
+                                                               kinematic.KinematicConfig(v_max=0.2, a_max=2.0)), 2)
+    assert two[0].shape[1] == 2
+    with pytest.raises(ScenarioError, match="turns the platform"):
+        references.platform_columns(traj, 2)
+
+
+def test_rotary_platform_scenario_turns_the_platform_by_0_4_rad():
+    scn = config.load("rotary_platform")
+    nominal = GenericModel(build_model("rotary_platform"))
+    traj = references.build(scn.reference, nominal, scn.timing["ts"], "rotary_platform")
+    phi = references.platform_columns(traj, 3)[0][:, 2]
+    assert phi.max() - phi.min() == pytest.approx(0.4, abs=1e-12)  # at least 0.3 rad
+    assert scn.controllers[0]["name"] == "gpc-full" and {c["name"] for c in scn.controllers} >= {
+        "gpc-full", "gpc-incremental", "psd+gravity"}
+
+
+# ------------------------------------------------------------------------------ runner and metrics
+@pytest.fixture
+def model_plant(monkeypatch):
+    monkeypatch.setattr(robot, "make_plant", robot_plant.ModelPlant)
+
+
+@pytest.mark.parametrize("name, preload", [("star4", 10.0), ("rotary_platform", 1.0)])
+def test_generic_runner_and_metrics(tmp_path, model_plant, name, preload):
+    """Closed loop on each robot: shapes, the internal preload measured with the plant's own model,
+    copper loss, per-coordinate and orientation errors against the logged series."""
+    scn = tmp_path / "s.toml"
+    phi = "phi_start = -0.1\nphi_end = 0.2\n" if name == "rotary_platform" else ""
+    scn.write_text(f'[plant]\nrobot = "{name}"\n[timing]\nduration = 0.2\n[reference]\nplanner = "test_trajectory"\n'
+                   f'a = 0.05\nb = 0.03\nlaps = 1\nv_max = 0.3\na_max = 5.0\n{phi}'
+                   f'[[controllers]]\nname = "robot_plant:make_preload_pd"\nlabel = "pd"\npreload = {preload}\n')
+    result = api.run(scn)
+    k, nu = robot.shape(name)
+    run, m = result.raw.runs[0], result.metrics["pd"]
+    assert run.status == "ok" and run.steps == 100
+    assert run.position.shape == run.reference.shape == (100, k) and run.force.shape == (100, nu)
+    # the preload is the whole internal force: J^T n = 0 with the nominal model, and nominal = true
+    np.testing.assert_allclose(run.internal_force, preload, rtol=1e-6)
+    unit_key = "internal_torque_rms_Nm" if name == "rotary_platform" else "internal_force_rms_N"
+    assert m[unit_key] == pytest.approx(preload, rel=1e-6)
+    constant = 5.0 if name == "rotary_platform" else FORCE_CONSTANT
+    copper = sum(WINDING_RESISTANCE * (ui / constant) ** 2 * 0.002 for row in run.force for ui in row)
+    assert m["copper_loss_J"] == pytest.approx(copper, rel=1e-12)
+    error = run.reference - run.position
+    assert m["rms_error_mm"] == pytest.approx(1e3 * np.sqrt(np.mean(error[:, 0] ** 2 + error[:, 1] ** 2)), rel=1e-12)
+    assert m["max_error_z_mm"] == pytest.approx(1e3 * np.abs(error[:, 1]).max(), rel=1e-12)
+    assert m["rms_error_mm"] < 1.0 and m["max_loop_violation_um"] < 1.0
+    if name == "rotary_platform":
+        assert m["rms_error_phi_mrad"] == pytest.approx(1e3 * np.sqrt(np.mean(error[:, 2] ** 2)), rel=1e-12)
+        assert m["final_error_phi_mrad"] == pytest.approx(1e3 * abs(error[-1, 2]), rel=1e-12)
+        assert run.reference[-1, 2] > run.reference[0, 2]  # the platform turns
+    else:
+        assert "rms_error_phi_mrad" not in m
+
+
+def test_internal_force_series_against_an_explicit_null_space():
+    """The generic internal force on Sliding Star's generated model equals the projection on
+    the null direction of the closed form's J^T (one direction: nu - k = 1)."""
+    model = GenericModel(build_model("sliding_star"))
+    rng = np.random.default_rng(3)
+    ys = rng.uniform(-0.05, 0.05, (5, 2))
+    qpos = np.array([model.joint_coordinates(y) for y in ys])
+    force = rng.uniform(-100.0, 100.0, (5, 3))
+    got = metrics_mod.internal_force_series(model, qpos, force)
+    for y, u, value in zip(ys, force, got):
+        j = model.drive_jacobian(y)
+        n = np.cross(j[:, 0], j[:, 1])
+        assert value == pytest.approx(abs(n @ u) / np.linalg.norm(n), rel=1e-9)
