@@ -359,6 +359,13 @@ def schema_markdown() -> str:
         "`scenarios/references.py` (`python -m scenarios.config > docs/scenarios.md`); a test",
         "checks that it is current.",
         "",
+        "The robot is `[plant].robot` (`sliding-star robots` lists them). A platform position (type",
+        "`position`) has as many coordinates as the robot's platform has degrees of freedom: `[x, z]`",
+        "[m] on a 2-DOF platform (Sliding Star, `star4`), `[x, z, phi]` with the orientation phi [rad]",
+        "on a 3-DOF one (`rotary_platform`); a position with another count is refused, naming the",
+        "robot. The paths' own points (`center`, `points`) stay in the plane (x, z); a 3-DOF",
+        "platform turns from `phi_start` to `phi_end` along them, planned with the path (20)-(23).",
+        "",
     ]
 
     def table_md(table: Table, title: str) -> None:

@@ -237,7 +237,7 @@ class _StepLog:
 
 def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None) -> ControllerRun:
     """Close the loop of one controller on a fresh plant and log every step."""
-    scn, traj = prep.scenario, prep.trajectory
+    scn = prep.scenario
     ts = scn.timing["ts"]
     plant = robot_mod.make_plant(prep.plant_model, prep.nominal, ts, plant_effects(scn, prep.seed))
     ctrl = prep.built.pop(entry["label"], None)  # made and reset by prepare; a second execute makes anew

@@ -78,6 +78,8 @@ class Key:
         left = "(" if self.positive else "["
         if self.min_nonzero is not None:
             return f"0 or [{self.min_nonzero:g}, {hi}]"
+        if self.kind == "position":
+            return f"{left}{lo}, {hi}]; phi [−π, π]"
         return f"{left}{lo}, {hi}]"
 
     def check(self, value: Any, where: str) -> Any:
