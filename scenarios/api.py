@@ -8,7 +8,7 @@
                      duration=1.0)
     result.metrics["gpc-full"]["rms_error_mm"]          # float
     gpc = result["gpc-full"]                             # ControllerSeries
-    gpc.t, gpc.error, gpc.force                          # ndarrays (K,), (K, 2), (K, 3)
+    gpc.t, gpc.error, gpc.force                          # ndarrays (K,), (K, k), (K, nu)
 
 Overrides use the keys of ``sliding-star sweep --param`` (``TABLE.KEY``,
 ``controllers.LABEL.PARAM``, ``controller``), with Python values (lists for vectors), and are
@@ -43,12 +43,13 @@ class ControllerSeries:
         Label, controller name, ``"ok"`` or why the run stopped.
     t : ndarray, shape (K,)
         Sample times [s].
-    reference, position, measured, error : ndarray, shape (K, 2)
-        w(k), true y(k), measured y(k), w(k) - y(k) [m].
-    force_command, force : ndarray, shape (K, 3)
-        Commanded and applied drive forces [N].
+    reference, position, measured, error : ndarray, shape (K, k)
+        w(k), true y(k), measured y(k), w(k) - y(k) in the robot's k platform coordinates
+        (x, z [m]; phi [rad] on a 3-DOF platform).
+    force_command, force : ndarray, shape (K, nu)
+        Commanded and applied drive inputs of the robot's nu drives [N, or N m on rotary drives].
     internal_force, controller_time : ndarray, shape (K,)
-        Internal (antagonistic) force [N]; wall time of each ``control`` call [s].
+        Internal (antagonistic) force [N or N m]; wall time of each ``control`` call [s].
     diagnostics : dict of str to ndarray, shape (K,)
         The controller's own named scalars (``diagnostics()``), if it reports any.
     """

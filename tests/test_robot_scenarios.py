@@ -182,3 +182,27 @@ def test_internal_force_series_against_an_explicit_null_space():
         j = model.drive_jacobian(y)
         n = np.cross(j[:, 0], j[:, 1])
         assert value == pytest.approx(abs(n @ u) / np.linalg.norm(n), rel=1e-9)
+
+
+def test_run_folder_of_another_robot_reruns_to_the_same_metrics(tmp_path, model_plant, capsys):
+    """``sliding-star run`` on the rotary platform: metrics.json with the orientation keys, and the
+    resolved scenario.toml (only the keys of every robot in [plant]) runs again to the same numbers."""
+    scn = tmp_path / "s.toml"
+    scn.write_text('[plant]\nrobot = "rotary_platform"\npayload = 0.2\n[reference]\nplanner = "point_to_point"\n'
+                   'start = [0.0, 0.0, 0.0]\nend = [0.01, 0.01, 0.3]\nv_max = 0.2\na_max = 2.0\n'
+                   '[timing]\nduration = 0.1\n[[controllers]]\nname = "robot_plant:make_preload_pd"\n')
+    runs = [tmp_path / "a", tmp_path / "b"]
+    assert cli.main(["run", str(scn), "--out", str(runs[0]), "--quiet"]) == 0
+    resolved = config.load(runs[0] / "scenario.toml")
+    assert resolved.plant == {**config.defaults(config.PLANT), "robot": "rotary_platform", "payload": 0.2}
+    assert resolved.reference["end"] == (0.01, 0.01, 0.3)
+    assert cli.main(["run", str(runs[0] / "scenario.toml"), "--out", str(runs[1]), "--quiet"]) == 0
+    first, second = (json.loads((r / "metrics.json").read_text())["controllers"] for r in runs)
+    wall = ("controller_time_median_us", "controller_time_p99_us", "real_time_factor")
+    kept = [{k: v for k, v in m["robot_plant:make_preload_pd"].items() if k not in wall} for m in (first, second)]
+    assert kept[0] == kept[1]
+    assert {"rms_error_phi_mrad", "max_error_phi_mrad", "final_error_phi_mrad", "internal_torque_rms_Nm"} <= set(kept[0])
+    assert "internal_force_rms_N" not in kept[0]
+    assert cli.main(["run", str(scn), "--out", str(tmp_path / "c"), "--force"]) == 0
+    table = capsys.readouterr().out
+    assert "RMS φ err" in table and "int. τ RMS" in table and "[mrad]" in table
