@@ -5,7 +5,7 @@ scenario can run them again with ``planner = "file"``), ``plan.png`` (the path, 
 acceleration and the nominal drive forces over time, like the paper's Figures 2, 4 and 6) and
 ``plan.rrd``, the same in a Rerun recording (Sliding Star: the recording draws its geometry).
 The drive forces are the designed ones of a dynamic design, else the inverse dynamics (5)-(6) of
-the nominal model along the reference (``nominal_drive_forces``), on any robot.
+the nominal model along the reference, on any robot.
 """
 
 from __future__ import annotations
@@ -16,25 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from planners import effort, inverse_dynamics
-from planners.trajectory import Trajectory
 from scenarios import budget, outputs, recording, references, runner
 from scenarios import robot as robot_mod
 from scenarios.config import Scenario
 from scenarios.plan_figure import write_plan_figure
 from sliding_star.kinematics import Geometry
-
-
-def nominal_drive_forces(nominal, traj: Trajectory) -> np.ndarray:
-    """Drive inputs (n, nu) [N or N m] of the nominal model along the reference, eqs. (5)-(6):
-    F = g(y)^-1 (y'' - f(y, y')) distributed by (6), in the platform columns (x, z[, phi])."""
-    if isinstance(getattr(nominal, "geometry", None), Geometry):
-        return inverse_dynamics(nominal, traj)[1]
-    pos, vel, acc = references.platform_columns(traj, nominal.n_outputs)
-    out = np.zeros((pos.shape[0], nominal.n_drives))
-    for k in range(pos.shape[0]):
-        f, g = nominal.dynamics(pos[k], vel[k])
-        out[k] = nominal.distribute(pos[k], np.linalg.solve(g, acc[k] - f))  # eqs. (5), (6)
-    return out
 
 
 @dataclass(frozen=True)
@@ -63,7 +49,7 @@ def plan(scn: Scenario, out: Path | None = None, force: bool = False) -> PlanOut
                        what="plan folder") as claim:  # before the design: a bad --out is found at once
         plant_model, nominal = runner.build_models(scn)
         traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
-        drive_force = traj.drive_force if traj.drive_force is not None else nominal_drive_forces(nominal, traj)
+        drive_force = traj.drive_force if traj.drive_force is not None else inverse_dynamics(nominal, traj)[1]
         sliding_star = scn.plant["robot"] == robot_mod.DEFAULT_ROBOT
         geometry = Geometry.from_model(plant_model) if sliding_star else None
         force_limit = geometry.force_limit if geometry is not None else nominal.force_limit

@@ -30,7 +30,7 @@ Builder = Callable[[dict[str, Any], RobotModel, float], Trajectory]
 #: Names of the platform coordinates of a 2-DOF and a 3-DOF platform.
 _COORDINATES = {2: "x, z [m]", 3: "x, z [m], phi [rad]"}
 #: Planners that plan a rotation of a 3-DOF platform (the others plan (x, z) only).
-ROTATING_PLANNERS = ("test_trajectory", "point_to_point", "path", "hold", "file")
+ROTATING_PLANNERS = ("test_trajectory", "curve_based", "point_to_point", "path", "hold", "file")
 
 _ROTATION_LIMITS = (
     Key("omega_max", "float", 2.0, "rad/s", "3-DOF platform: limit of the rotation rate (only with a rotation).",
@@ -336,11 +336,13 @@ def fit_positions(values: dict[str, Any], raw: dict[str, Any], planner: Planner,
     return out
 
 
-def platform_columns(traj: Trajectory, n_outputs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def platform_columns(traj: Trajectory, outputs: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The reference in the controllers' window columns: position, velocity, acceleration (n, k).
 
-    On a 2-DOF platform the trajectory's (x, z) themselves (the same arrays); on a 3-DOF platform
-    (x, z, phi) with phi, phi', phi'' the trajectory's rotation psi, psi_rate, psi_acceleration.
+    ``outputs`` are the robot's platform coordinates (``model.output_names``): on a 2-DOF
+    platform (x, z) the trajectory's position columns; on a 3-DOF platform (x, z, phi) with phi,
+    phi', phi'' the trajectory's rotation psi, psi_rate, psi_acceleration
+    (``Trajectory.platform``).
 
     Raises
     ------
@@ -348,18 +350,10 @@ def platform_columns(traj: Trajectory, n_outputs: int) -> tuple[np.ndarray, np.n
         A trajectory that does not fit the platform: not planar, a rotation on a 2-DOF platform or
         none on a 3-DOF one.
     """
-    if traj.dim != 2:
-        raise ScenarioError(f"the reference must be planar (x, z), got positions of shape {traj.position.shape}")
-    if n_outputs == 2:
-        if traj.psi is not None and np.any(traj.psi != traj.psi[0]):
-            raise ScenarioError("the reference turns the platform (psi), but the platform has 2 DOF (x, z)")
-        return traj.position, traj.velocity, traj.acceleration
-    if n_outputs != 3:
-        raise ScenarioError(f"a platform of {n_outputs} coordinates has no reference columns (2: x, z; 3: x, z, phi)")
-    if traj.psi is None:
-        raise ScenarioError("the reference has no orientation (psi) for a 3-DOF platform (x, z, phi)")
-    return tuple(np.column_stack([a, b]) for a, b in ((traj.position, traj.psi), (traj.velocity, traj.psi_rate),
-                                                       (traj.acceleration, traj.psi_acceleration)))  # type: ignore[return-value]
+    try:
+        return traj.platform(tuple(outputs))
+    except SlidingStarError as exc:
+        raise ScenarioError(f"the reference does not fit the platform: {exc}") from None
 
 
 def build(values: dict[str, Any], model: RobotModel, ts: float, where: str, base: Path | None = None) -> Trajectory:
@@ -380,7 +374,7 @@ def build(values: dict[str, Any], model: RobotModel, ts: float, where: str, base
     except SlidingStarError as exc:
         raise ScenarioError(f"{where} (planner {planner.name!r}): {exc}") from None
     try:
-        pos = platform_columns(traj, model.n_outputs)[0]
+        pos = platform_columns(traj, model.output_names)[0]
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     for k in range(0, len(pos)):

@@ -61,7 +61,7 @@ class Prepared:
     @property
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The reference in the controllers' window columns, position, velocity, acceleration (n, k)."""
-        return references.platform_columns(self.trajectory, self.nominal.n_outputs)
+        return references.platform_columns(self.trajectory, self.nominal.output_names)
 
     @property
     def sliding_star(self) -> bool:
@@ -280,13 +280,6 @@ def _read_only_views(columns: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.nd
     return views
 
 
-def _held_window(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, k: int, horizon: int) -> ReferenceWindow:
-    """Samples k+1 ... k+N of the reference columns (n, k), the last held past the end (as
-    ``Trajectory.window``)."""
-    idx = np.clip(np.arange(k + 1, k + 1 + horizon), 0, pos.shape[0] - 1)
-    return ReferenceWindow(pos[idx].copy(), vel[idx].copy(), acc[idx].copy())
-
-
 def _diagnostics_method(ctrl: object) -> Callable[[], dict] | None:
     """The controller's ``diagnostics`` method, or None if it has none."""
     method = getattr(ctrl, "diagnostics", None)
@@ -317,7 +310,7 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
     clock, isfinite = time.perf_counter, math.isfinite
     status, events, done, last, n_drives = "ok", [], 0, len(traj.t) - 1, prep.nominal.n_drives
     pos, vel, acc = _read_only_views(prep.reference)
-    views, planar = traj.lower is None, pos.shape[1] == 2  # a corridor comes in traj.window
+    views, outputs = traj.lower is None, tuple(prep.nominal.output_names)  # a corridor comes in traj.window
     qpos, data, half_ts = plant.data.qpos, plant.data, 0.5 * ts
     platform, offset, _ = robot_mod.platform_coordinates(plant)
     (ix, iz), (off_x, off_z) = (int(i) for i in platform[:2]), (float(v) for v in offset[:2])
@@ -338,10 +331,8 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
         if views and k + horizon <= last:
             window = ReferenceWindow(pos[k + 1 : k + 1 + horizon], vel[k + 1 : k + 1 + horizon],
                                      acc[k + 1 : k + 1 + horizon])
-        elif planar:
-            window = traj.window(k, horizon)
         else:
-            window = _held_window(pos, vel, acc, k, horizon)
+            window = traj.window(k, horizon, outputs)
         try:
             meas = plant.measure()
             c0 = clock()

@@ -71,8 +71,8 @@ def test_faulty_drive_is_checked_against_the_robots_drives(tmp_path):
     ('[plant]\nrobot = "rotary_platform"\n[reference]\nplanner = "hold"\nposition = [0.0, 0.0, 4.0]\n',
      "phi = 4 rad is out of range [-pi, pi]"),
     ('[reference]\nphi_end = 0.3\n', "[reference].phi_end: robot 'sliding_star' has a 2-DOF platform (x, z)"),
-    ('[plant]\nrobot = "rotary_platform"\n[reference]\nplanner = "curve_based"\n',
-     "'curve_based' plans (x, z) only; robot 'rotary_platform' has a 3-DOF platform"),
+    ('[plant]\nrobot = "rotary_platform"\n[reference]\nplanner = "range_space"\n',
+     "'range_space' plans (x, z) only; robot 'rotary_platform' has a 3-DOF platform"),
 ])
 def test_position_keys_have_the_platforms_coordinates(tmp_path, text, expected):
     assert expected in _refused(tmp_path, text)
@@ -107,24 +107,24 @@ def test_robots_command_json_and_table(capsys):
 def test_platform_columns_carry_the_orientation():
     traj = kinematic.plan_kinematic(paths.Line((0.0, 0.0), (0.02, 0.01)), kinematic.KinematicConfig(
         ts=0.002, v_max=0.2, a_max=2.0, psi_initial=-0.1, psi_final=0.25, omega_max=1.0, alpha_max=10.0))
-    pos, vel, acc = references.platform_columns(traj, 3)
+    pos, vel, acc = references.platform_columns(traj, ("x", "z", "phi"))
     assert pos.shape == vel.shape == acc.shape == (len(traj), 3)
     np.testing.assert_array_equal(pos, np.column_stack([traj.position, traj.psi]))
     np.testing.assert_array_equal(vel[:, 2], traj.psi_rate)
     np.testing.assert_array_equal(acc[:, :2], traj.acceleration)
     np.testing.assert_allclose((pos[0, 2], pos[-1, 2]), (-0.1, 0.25), rtol=0, atol=1e-15)
     two = references.platform_columns(kinematic.plan_kinematic(paths.Line((0.0, 0.0), (0.02, 0.01)),
-                                                               kinematic.KinematicConfig(v_max=0.2, a_max=2.0)), 2)
+                                                               kinematic.KinematicConfig(v_max=0.2, a_max=2.0)), ("x", "z"))
     assert two[0].shape[1] == 2
     with pytest.raises(ScenarioError, match="turns the platform"):
-        references.platform_columns(traj, 2)
+        references.platform_columns(traj, ("x", "z"))
 
 
 def test_rotary_platform_scenario_turns_the_platform_by_0_4_rad():
     scn = config.load("rotary_platform")
     nominal = GenericModel(build_model("rotary_platform"))
     traj = references.build(scn.reference, nominal, scn.timing["ts"], "rotary_platform")
-    phi = references.platform_columns(traj, 3)[0][:, 2]
+    phi = references.platform_columns(traj, ("x", "z", "phi"))[0][:, 2]
     assert phi.max() - phi.min() == pytest.approx(0.4, abs=1e-12)  # at least 0.3 rad
     assert scn.controllers[0]["name"] == "gpc-full" and {c["name"] for c in scn.controllers} >= {
         "gpc-full", "gpc-incremental", "psd+gravity"}
