@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from planners import kinematic, paths
-from scenarios import api, cli, config, references, robot
+from scenarios import api, budget, cli, config, references, robot
 from scenarios import metrics as metrics_mod
 from scenarios.schema import ScenarioError
 from sliding_star.generic_model import GenericModel
@@ -120,14 +120,37 @@ def test_platform_columns_carry_the_orientation():
         references.platform_columns(traj, ("x", "z"))
 
 
-def test_rotary_platform_scenario_turns_the_platform_by_0_4_rad():
+@pytest.fixture(scope="module")
+def rotary_reference():
+    """The shipped rotary_platform scenario and its reference."""
     scn = config.load("rotary_platform")
-    nominal = GenericModel(build_model("rotary_platform"))
-    traj = references.build(scn.reference, nominal, scn.timing["ts"], "rotary_platform")
+    return scn, references.build(scn.reference, GenericModel(build_model("rotary_platform")), scn.timing["ts"], "x")
+
+
+def test_rotary_platform_scenario_turns_the_platform_by_0_4_rad(rotary_reference):
+    scn, traj = rotary_reference
     phi = references.platform_columns(traj, ("x", "z", "phi"))[0][:, 2]
     assert phi.max() - phi.min() == pytest.approx(0.4, abs=1e-12)  # at least 0.3 rad
     assert scn.controllers[0]["name"] == "gpc-full" and {c["name"] for c in scn.controllers} >= {
         "gpc-full", "gpc-incremental", "psd+gravity"}
+
+
+@pytest.mark.parametrize("reference", [
+    "",  # the scenario's figure-eight while turning by 0.4 rad
+    '[reference]\nplanner = "point_to_point"\nstart = [0.0, 0.0, -0.3]\nend = [0.001, 0.0, 0.3]\nomega_max = 0.5\n',
+])
+def test_budget_estimates_a_turning_reference_within_a_factor_2(tmp_path, reference, rotary_reference):
+    """The work budget's duration estimate holds for a rotation (here the point-to-point move is
+    timed by the rotation alone: 0.6 rad at 0.5 rad/s)."""
+    scn, traj = rotary_reference
+    if reference:
+        text = (config.SCENARIO_DIR / "rotary_platform.toml").read_text()
+        scn = _load(tmp_path, text[: text.index("[reference]")] + reference + text[text.index("[[controllers]]"):])
+        traj = references.build(scn.reference, GenericModel(build_model("rotary_platform")), scn.timing["ts"], "x")
+    estimate = budget.reference_duration(scn.reference)
+    assert 0.5 * traj.duration <= estimate <= 2.0 * traj.duration
+    if reference:
+        assert traj.duration > 1.2  # 0.6 rad / 0.5 rad/s, longer than the 1 mm translation
 
 
 # ------------------------------------------------------------------------------ runner and metrics
