@@ -48,8 +48,8 @@ COLUMNS: dict[str, tuple[str, str, str]] = {
 CORRIDOR_COLUMN = {"corridor_violation_um": ("corr viol", "µm", "{:.2f}")}
 #: Columns of robots with a 3-DOF platform or rotary drives (their metrics have these keys).
 ROBOT_COLUMNS: dict[str, tuple[str, str, str]] = {
-    "rms_error_phi_mrad": ("RMS φ err", "mrad", "{:.4f}"),
-    "max_error_phi_mrad": ("max φ err", "mrad", "{:.4f}"),
+    "rms_error_phi_mrad": ("φ RMS", "mrad", "{:.4f}"),
+    "max_error_phi_mrad": ("φ max", "mrad", "{:.4f}"),
     "internal_torque_rms_Nm": ("int. τ RMS", "N m", "{:.3f}"),
 }
 

@@ -39,15 +39,18 @@ def _short(label: str, width: int) -> str:
     return label if len(label) <= width else label[: width - 1] + "…"
 
 
-def _robot_keys(keys: list[str], metrics: dict[str, dict[str, Any]]) -> list[str]:
-    """The table's keys for the robot of the rows: the orientation errors after the position's
-    on a 3-DOF platform, the internal torque for the internal force with rotary drives."""
+def _robot_keys(keys: list[str], metrics: dict[str, dict[str, Any]], wide: bool) -> list[str]:
+    """The table's keys for the robot of the rows: on a 3-DOF platform the orientation error after
+    the position's (its RMS in place of the final error in the default table, to keep its width;
+    RMS and largest in the wide table), and the internal torque for the internal force with rotary
+    drives."""
     present = {k for row in metrics.values() for k in row}
     if "internal_torque_rms_Nm" in present:
         keys = ["internal_torque_rms_Nm" if k == "internal_force_rms_N" else k for k in keys]
     if "rms_error_phi_mrad" in present and "final_error_um" in keys:
-        at = keys.index("final_error_um") + 1
-        keys = keys[:at] + ["rms_error_phi_mrad", "max_error_phi_mrad"] + keys[at:]
+        at = keys.index("final_error_um")
+        phi = ["rms_error_phi_mrad", "max_error_phi_mrad"] if wide else ["rms_error_phi_mrad"]
+        keys = keys[:at + 1] + phi + keys[at + 1:] if wide else keys[:at] + phi + keys[at + 1:]
     return keys
 
 
@@ -66,7 +69,7 @@ def table(metrics: dict[str, dict[str, Any]], wide: bool = False) -> str:
     str
         Header (names, units), a rule, the rows, and a note per run that stopped early.
     """
-    keys = _robot_keys(list(COLUMNS) if wide else [k for k in DEFAULT_COLUMNS if k in COLUMNS], metrics)
+    keys = _robot_keys(list(COLUMNS) if wide else [k for k in DEFAULT_COLUMNS if k in COLUMNS], metrics, wide)
     columns = {**COLUMNS, **ROBOT_COLUMNS}
     labels = [label if wide else _short(label, LABEL_WIDTH) for label in metrics]
     stopped = [row.get("status", "ok") != "ok" for row in metrics.values()]

@@ -227,5 +227,7 @@ def test_run_folder_of_another_robot_reruns_to_the_same_metrics(tmp_path, model_
     assert {"rms_error_phi_mrad", "max_error_phi_mrad", "final_error_phi_mrad", "internal_torque_rms_Nm"} <= set(kept[0])
     assert "internal_force_rms_N" not in kept[0]
     assert cli.main(["run", str(scn), "--out", str(tmp_path / "c"), "--force"]) == 0
-    table = capsys.readouterr().out
-    assert "RMS φ err" in table and "int. τ RMS" in table and "[mrad]" in table
+    lines = capsys.readouterr().out.splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith("controller"))
+    assert "φ RMS" in lines[head] and "int. τ RMS" in lines[head] and "[mrad]" in lines[head + 1]
+    assert max(len(line) for line in lines[head:head + 4]) <= 100
