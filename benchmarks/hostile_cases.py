@@ -131,8 +131,8 @@ def bad_literals(key: Key) -> list[tuple[str, str]]:
         out += [("integer", "3"), ("empty", '""'), ("array", '["a"]')]
         if key.choices:
             out.append(("not a choice", '"nope"'))
-    elif key.kind in ("vec2", "vec3", "position"):
-        n = 2 if key.kind == "position" else int(key.kind[-1])  # a position on Sliding Star: (x, z)
+    elif key.kind in ("vec2", "vec3", "position", "drives"):
+        n = {"position": 2, "drives": 3}.get(key.kind) or int(key.kind[-1])  # on Sliding Star: (x, z), 3 drives
         out += [("short", "[0.0]"), ("string", '"x"'), ("nan element", "[" + ", ".join(["nan"] * n) + "]"),
                 ("long", "[" + ", ".join(["0.0"] * (n + 1)) + "]")]
         if key.hi is not None:

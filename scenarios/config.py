@@ -22,7 +22,7 @@ from controllers.plugins import factory as controller_factory
 from scenarios import references
 from scenarios import robot as robot_mod
 from scenarios.outputs import check_name, safe_name
-from scenarios.schema import Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
+from scenarios.schema import MAX_DRIVES, Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
 from sliding_star.errors import SlidingStarError
 
 __all__ = ["SCENARIO_DIR", "TOP_LEVEL", "Key", "Scenario", "ScenarioError", "Table", "check_params", "check_table",
@@ -33,8 +33,6 @@ SCENARIO_DIR = Path(__file__).resolve().parent
 
 #: Largest scenario file read [bytes].
 MAX_FILE_BYTES = 1_000_000
-#: Most drives of a robot (the range of ``[fault].drive``; the robot's own count is checked too).
-MAX_DRIVES = 16
 
 
 def check_params(factory: Callable[..., Any], raw: dict[str, Any], where: str) -> dict[str, Any]:
@@ -73,12 +71,12 @@ PLANT = Table("plant", "The simulated robot: which robot, which MJCF and how it 
         choices=robot_mod.robot_names()),
     Key("mjcf", "path", "scene.xml", "", "Sliding Star: MJCF of the plant, a file in `mjcf/` or a path relative to the scenario file."),
     Key("payload", "float", 0.0, "kg", "Mass added at the platform, unknown to the controllers' model.", lo=0.0, hi=5.0),
-    Key("arm_length_delta", "vec3", (0.0, 0.0, 0.0), "m", "Change of each arm's length in the plant (a calibration error).", lo=-0.02, hi=0.02),
+    Key("arm_length_delta", "drives", (0.0, 0.0, 0.0), "m", "Change of each arm's length in the plant (a calibration error).", lo=-0.02, hi=0.02),
     Key("carriage_mass_scale", "float", 1.0, "", "Factor on the carriage masses.", lo=0.1, hi=10.0),
     Key("arm_mass_scale", "float", 1.0, "", "Factor on the arm masses.", lo=0.1, hi=10.0),
     Key("platform_mass_scale", "float", 1.0, "", "Factor on the platform mass.", lo=0.1, hi=10.0),
-    Key("viscous_friction", "vec3", (0.0, 0.0, 0.0), "N s/m", "Viscous friction on each guide.", lo=0.0, hi=500.0),
-    Key("coulomb_friction", "vec3", (0.0, 0.0, 0.0), "N", "Coulomb friction on each guide (MuJoCo frictionloss).", lo=0.0, hi=50.0),
+    Key("viscous_friction", "drives", (0.0, 0.0, 0.0), "N s/m", "Viscous friction on each guide.", lo=0.0, hi=500.0),
+    Key("coulomb_friction", "drives", (0.0, 0.0, 0.0), "N", "Coulomb friction on each guide (MuJoCo frictionloss).", lo=0.0, hi=50.0),
     Key("hysteresis_friction", "vec3", (0.0, 0.0, 0.0), "N", "Dahl (hysteretic, presliding) friction level F_c of each drive; "
         "applied on the carriage at every physics step (sliding_star/effects.py).", lo=0.0, hi=50.0),
     Key("hysteresis_stiffness", "float", 1e6, "N/m", "Presliding stiffness sigma of the Dahl friction: the slope after a reversal.",
@@ -321,7 +319,8 @@ def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[s
                      path: Path) -> None:
     """Refuse, for a robot other than Sliding Star, the ``[plant]`` and ``[sensors]`` keys only
     Sliding Star has (given with a value other than the default), and a faulty drive beyond the
-    robot's drives.
+    robot's drives; give the per-drive keys (kind ``drives``) one value per drive (a default
+    repeated, a given list of any other length refused).
 
     Raises
     ------
@@ -333,10 +332,21 @@ def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[s
     if fault["drive"] > nu:
         raise ScenarioError(f"{path}: [fault].drive: {fault['drive']} is beyond the {nu} drives of robot {name!r} "
                             f"(1..{nu})")
+    for key in PLANT.keys:
+        if key.kind != "drives":
+            continue
+        if key.name not in raw.get("plant", {}):
+            plant[key.name] = (key.default[0],) * nu
+        elif len(plant[key.name]) != nu:
+            raise ScenarioError(f"{path}: [plant].{key.name}: robot {name!r} has {nu} drives: expected {nu} numbers "
+                                f"(one per drive), got {len(plant[key.name])}")
     if name == robot_mod.DEFAULT_ROBOT:
         return
     for key in raw.get("plant", {}):
-        if key not in robot_mod.GENERIC_PLANT_KEYS and plant[key] != PLANT.key(key).default:
+        default = PLANT.key(key).default
+        if PLANT.key(key).kind == "drives":
+            default = (default[0],) * nu
+        if key not in robot_mod.GENERIC_PLANT_KEYS and plant[key] != default:
             raise ScenarioError(f"{path}: [plant].{key}: applies to Sliding Star only, not to robot {name!r} "
                                 f"(keys for every robot: {', '.join(robot_mod.GENERIC_PLANT_KEYS)})")
     if sensors["encoder"] != SENSORS.key("encoder").default:

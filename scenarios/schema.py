@@ -20,6 +20,8 @@ from sliding_star.errors import SlidingStarError
 
 #: Most points of a ``points`` key.
 MAX_POINTS = 10_000
+#: Most drives of a robot (the longest ``drives`` list; the robot's own count is checked too).
+MAX_DRIVES = 16
 
 
 class ScenarioError(SlidingStarError, ValueError):
@@ -37,8 +39,9 @@ class Key:
         ``"float"``, ``"int"``, ``"bool"``, ``"str"``, ``"vec2"``, ``"vec3"`` (lists of 2 or 3
         numbers), ``"position"`` (a platform position: [x, z] in m, or [x, z, phi] with phi in rad
         on a 3-DOF platform; ``lo``, ``hi`` bound x and z, phi lies in [-pi, pi]; the count is
-        checked against the robot by ``scenarios.references``), ``"points"`` (a list of [x, z]
-        pairs) or ``"path"``.
+        checked against the robot by ``scenarios.references``), ``"drives"`` (one number per
+        drive of the robot, 3 on Sliding Star; the count is checked by ``scenarios.config``),
+        ``"points"`` (a list of [x, z] pairs) or ``"path"``.
     default : Any
         Value when the key is absent; ``None`` for a required key (see ``required``).
     unit : str
@@ -128,6 +131,11 @@ class Key:
             if not isinstance(value, list) or len(value) != n:
                 raise fail(f"a list of {n} numbers{unit}")
             return tuple(number(v, f"a list of {n} numbers{unit}") for v in value)
+        if kind == "drives":
+            what = f"a list of numbers{unit}, one per drive"
+            if not isinstance(value, list) or not 1 <= len(value) <= MAX_DRIVES:
+                raise fail(what)
+            return tuple(number(v, what) for v in value)
         if kind == "position":
             what = f"a list of 2 numbers (x, z{unit}) or 3 (x, z{unit}, phi [rad])"
             if not isinstance(value, list) or len(value) not in (2, 3):

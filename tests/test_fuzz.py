@@ -57,7 +57,7 @@ def bad_value(key: Key) -> st.SearchStrategy:
         if key.choices:
             options.append(st.text(min_size=1, max_size=10).filter(lambda s: s not in key.choices))
         return st.one_of(*options)
-    n = {"vec2": 2, "vec3": 3}.get(key.kind, 2)
+    n = {"vec2": 2, "vec3": 3, "drives": 3}.get(key.kind, 2)
     shaped = st.lists(st.floats(allow_nan=False, allow_infinity=False), min_size=0, max_size=5).filter(
         lambda v: len(v) != n)
     out_of_range = st.lists(st.floats(min_value=key.hi, exclude_min=True, allow_nan=False, allow_infinity=False),

@@ -54,7 +54,7 @@ def _numeric_keys():
     keys = [(t.name, k) for t in tables for k in t.keys]
     keys += [(f"reference/{p.name}", k) for p in references.PLANNERS.values() for k in p.keys]
     keys.append(("reference", references.REPEAT))
-    return [(t, k) for t, k in keys if k.kind in ("float", "int", "vec2", "vec3", "position", "points")]
+    return [(t, k) for t, k in keys if k.kind in ("float", "int", "vec2", "vec3", "position", "drives", "points")]
 
 
 @pytest.mark.parametrize("table,key", _numeric_keys(), ids=[f"{t}.{k.name}" for t, k in _numeric_keys()])

@@ -46,7 +46,7 @@ def test_robot_defaults_to_sliding_star_and_unknown_names_the_known(tmp_path):
 
 
 def test_sliding_star_keys_are_refused_for_other_robots(tmp_path):
-    message = _refused(tmp_path, '[plant]\nrobot = "star4"\narm_length_delta = [0.001, 0, 0]\n')
+    message = _refused(tmp_path, '[plant]\nrobot = "star4"\narm_length_delta = [0.001, 0, 0, 0]\n')
     assert "[plant].arm_length_delta: applies to Sliding Star only, not to robot 'star4'" in message
     assert "robot, payload, platform_mass_scale" in message
     assert "[plant].mjcf" in _refused(tmp_path, '[plant]\nrobot = "star4"\nmjcf = "other.xml"\n')
@@ -54,6 +54,15 @@ def test_sliding_star_keys_are_refused_for_other_robots(tmp_path):
     # defaults written out (a resolved scenario) and the keys of every robot are accepted
     scn = _load(tmp_path, '[plant]\nrobot = "star4"\npayload = 0.5\nplatform_mass_scale = 2.0\nbacklash = [0, 0, 0]\n')
     assert scn.plant["payload"] == 0.5
+
+
+def test_per_drive_keys_have_one_value_per_drive(tmp_path):
+    assert ("[plant].viscous_friction: robot 'sliding_star' has 3 drives: expected 3 numbers (one per drive), got 2"
+            in _refused(tmp_path, "[plant]\nviscous_friction = [1.0, 2.0]\n"))
+    assert "robot 'star4' has 4 drives: expected 4 numbers" in _refused(
+        tmp_path, '[plant]\nrobot = "star4"\ncoulomb_friction = [0.0, 0.0, 0.0]\n')
+    assert _load(tmp_path, '[plant]\nrobot = "star4"\n').plant["arm_length_delta"] == (0.0,) * 4
+    assert _load(tmp_path, "[plant]\narm_length_delta = [0.001, 0, 0]\n").plant["arm_length_delta"] == (0.001, 0.0, 0.0)
 
 
 def test_faulty_drive_is_checked_against_the_robots_drives(tmp_path):
@@ -217,7 +226,8 @@ def test_run_folder_of_another_robot_reruns_to_the_same_metrics(tmp_path, model_
     runs = [tmp_path / "a", tmp_path / "b"]
     assert cli.main(["run", str(scn), "--out", str(runs[0]), "--quiet"]) == 0
     resolved = config.load(runs[0] / "scenario.toml")
-    assert resolved.plant == {**config.defaults(config.PLANT), "robot": "rotary_platform", "payload": 0.2}
+    per_drive = {k.name: (k.default[0],) * 4 for k in config.PLANT.keys if k.kind == "drives"}
+    assert resolved.plant == {**config.defaults(config.PLANT), **per_drive, "robot": "rotary_platform", "payload": 0.2}
     assert resolved.reference["end"] == (0.01, 0.01, 0.3)
     assert cli.main(["run", str(runs[0] / "scenario.toml"), "--out", str(runs[1]), "--quiet"]) == 0
     first, second = (json.loads((r / "metrics.json").read_text())["controllers"] for r in runs)
