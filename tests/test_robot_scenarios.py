@@ -46,13 +46,14 @@ def test_robot_defaults_to_sliding_star_and_unknown_names_the_known(tmp_path):
 
 
 def test_sliding_star_keys_are_refused_for_other_robots(tmp_path):
-    message = _refused(tmp_path, '[plant]\nrobot = "star4"\narm_length_delta = [0.001, 0, 0, 0]\n')
-    assert "[plant].arm_length_delta: applies to Sliding Star only, not to robot 'star4'" in message
-    assert "robot, payload, platform_mass_scale" in message
+    message = _refused(tmp_path, '[plant]\nrobot = "star4"\nbacklash = [0.001, 0, 0]\n')
+    assert "[plant].backlash: applies to Sliding Star only, not to robot 'star4'" in message
+    assert f"(keys for every robot: {', '.join(robot.GENERIC_PLANT_KEYS)})" in message
     assert "[plant].mjcf" in _refused(tmp_path, '[plant]\nrobot = "star4"\nmjcf = "other.xml"\n')
     assert "[sensors].encoder" in _refused(tmp_path, '[plant]\nrobot = "star4"\n[sensors]\nencoder = "motor"\n')
     # defaults written out (a resolved scenario) and the keys of every robot are accepted
-    scn = _load(tmp_path, '[plant]\nrobot = "star4"\npayload = 0.5\nplatform_mass_scale = 2.0\nbacklash = [0, 0, 0]\n')
+    scn = _load(tmp_path, '[plant]\nrobot = "star4"\npayload = 0.5\nplatform_mass_scale = 2.0\nbacklash = [0, 0, 0]\n'
+                'arm_length_delta = [0, 0, 0, 0]\n')
     assert scn.plant["payload"] == 0.5
 
 
