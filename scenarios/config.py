@@ -20,8 +20,9 @@ from typing import Any, Callable
 from controllers.plugins import canonical as canonical_controller
 from controllers.plugins import factory as controller_factory
 from scenarios import references
+from scenarios import robot as robot_mod
 from scenarios.outputs import check_name, safe_name
-from scenarios.schema import Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
+from scenarios.schema import MAX_DRIVES, Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
 from sliding_star.errors import SlidingStarError
 
 __all__ = ["SCENARIO_DIR", "TOP_LEVEL", "Key", "Scenario", "ScenarioError", "Table", "check_params", "check_table",
@@ -62,15 +63,20 @@ SCENARIO = Table("scenario", "What the scenario is.", (
     Key("seed", "int", 0, "", "Random seed (noise, disturbances); `--seed` overrides it.", lo=0, hi=2**32 - 1),
 ))
 
-PLANT = Table("plant", "The simulated robot: which MJCF and how it differs from the nominal model.", (
-    Key("mjcf", "path", "scene.xml", "", "MJCF of the plant: a file in `mjcf/` or a path relative to the scenario file."),
+PLANT = Table("plant", "The simulated robot: which robot, which MJCF and how it differs from the nominal model. "
+              "Only `robot`, `payload` and `platform_mass_scale` apply to every robot; the other keys are Sliding "
+              "Star's (its MJCF, arms, carriages, guides and drive effects) and are refused for the others.", (
+    Key("robot", "str", robot_mod.DEFAULT_ROBOT, "", "The robot (`sliding-star robots` lists them with their drives "
+        "and DOF); its nominal model is the controllers' model, its generated MJCF the plant.",
+        choices=robot_mod.robot_names()),
+    Key("mjcf", "path", "scene.xml", "", "Sliding Star: MJCF of the plant, a file in `mjcf/` or a path relative to the scenario file."),
     Key("payload", "float", 0.0, "kg", "Mass added at the platform, unknown to the controllers' model.", lo=0.0, hi=5.0),
-    Key("arm_length_delta", "vec3", (0.0, 0.0, 0.0), "m", "Change of each arm's length in the plant (a calibration error).", lo=-0.02, hi=0.02),
+    Key("arm_length_delta", "drives", (0.0, 0.0, 0.0), "m", "Change of each arm's length in the plant (a calibration error).", lo=-0.02, hi=0.02),
     Key("carriage_mass_scale", "float", 1.0, "", "Factor on the carriage masses.", lo=0.1, hi=10.0),
     Key("arm_mass_scale", "float", 1.0, "", "Factor on the arm masses.", lo=0.1, hi=10.0),
     Key("platform_mass_scale", "float", 1.0, "", "Factor on the platform mass.", lo=0.1, hi=10.0),
-    Key("viscous_friction", "vec3", (0.0, 0.0, 0.0), "N s/m", "Viscous friction on each guide.", lo=0.0, hi=500.0),
-    Key("coulomb_friction", "vec3", (0.0, 0.0, 0.0), "N", "Coulomb friction on each guide (MuJoCo frictionloss).", lo=0.0, hi=50.0),
+    Key("viscous_friction", "drives", (0.0, 0.0, 0.0), "N s/m", "Viscous friction on each guide.", lo=0.0, hi=500.0),
+    Key("coulomb_friction", "drives", (0.0, 0.0, 0.0), "N", "Coulomb friction on each guide (MuJoCo frictionloss).", lo=0.0, hi=50.0),
     Key("hysteresis_friction", "vec3", (0.0, 0.0, 0.0), "N", "Dahl (hysteretic, presliding) friction level F_c of each drive; "
         "applied on the carriage at every physics step (sliding_star/effects.py).", lo=0.0, hi=50.0),
     Key("hysteresis_stiffness", "float", 1e6, "N/m", "Presliding stiffness sigma of the Dahl friction: the slope after a reversal.",
@@ -104,8 +110,9 @@ SENSORS = Table("sensors", "The drive encoders (ideal by default). Noise is draw
 ))
 
 FAULT = Table("fault", "One drive fails during the run (none by default). Controllers with `fault_aware = true` "
-              "are told (`notify_fault`) and redistribute over the two remaining drives; the others are not.", (
-    Key("drive", "int", 0, "", "The drive that fails, 1..3 (0: no fault).", lo=0, hi=3),
+              "are told (`notify_fault`) and redistribute over the remaining drives; the others are not.", (
+    Key("drive", "int", 0, "", "The drive that fails, 1..nu (nu: the robot's drives, 3 on Sliding Star; 0: no fault).",
+        lo=0, hi=MAX_DRIVES),
     Key("time", "float", 0.0, "s", "When it fails.", lo=0.0, hi=3600.0),
     Key("kind", "str", "zero", "", "`zero`: its force drops to zero; `stuck`: its force stays at its value at the fault.",
         choices=("zero", "stuck")),
@@ -262,8 +269,10 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
     if "payload_change" in raw and payload_change["payload"] < 0:
         raise ScenarioError(f"{where('payload_change')}.payload: missing (the payload from `time` on, 0 to 5 kg)")
     if "fault" in raw and fault["drive"] == 0:
-        raise ScenarioError(f"{where('fault')}.drive: missing (the drive that fails, 1, 2 or 3)")
-    reference = references.check(raw.get("reference"), where("reference"))
+        raise ScenarioError(f"{where('fault')}.drive: missing (the drive that fails, 1..nu)")
+    check_robot_keys(raw, plant, sensors, fault, path)
+    n_outputs = robot_mod.shape(plant["robot"])[0]
+    reference = references.check(raw.get("reference"), where("reference"), n_outputs, plant["robot"])
     ratio = timing["ts"] / timing["dt"]
     if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
         raise ScenarioError(f"{where('timing')}.ts: {timing['ts']:g} s must be a whole multiple of dt = {timing['dt']:g} s")
@@ -306,6 +315,44 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
     )
 
 
+def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[str, Any], fault: dict[str, Any],
+                     path: Path) -> None:
+    """Refuse, for a robot other than Sliding Star, the ``[plant]`` and ``[sensors]`` keys only
+    Sliding Star has (given with a value other than the default), and a faulty drive beyond the
+    robot's drives; give the per-drive keys (kind ``drives``) one value per drive (a default
+    repeated, a given list of any other length refused).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file, the key and the robot.
+    """
+    name = plant["robot"]
+    nu = robot_mod.shape(name)[1]
+    if fault["drive"] > nu:
+        raise ScenarioError(f"{path}: [fault].drive: {fault['drive']} is beyond the {nu} drives of robot {name!r} "
+                            f"(1..{nu})")
+    for key in PLANT.keys:
+        if key.kind != "drives":
+            continue
+        if key.name not in raw.get("plant", {}):
+            plant[key.name] = (key.default[0],) * nu
+        elif len(plant[key.name]) != nu:
+            raise ScenarioError(f"{path}: [plant].{key.name}: robot {name!r} has {nu} drives: expected {nu} numbers "
+                                f"(one per drive), got {len(plant[key.name])}")
+    if name == robot_mod.DEFAULT_ROBOT:
+        return
+    for key in raw.get("plant", {}):
+        default = PLANT.key(key).default
+        if PLANT.key(key).kind == "drives":
+            default = (default[0],) * nu
+        if key not in robot_mod.GENERIC_PLANT_KEYS and plant[key] != default:
+            raise ScenarioError(f"{path}: [plant].{key}: applies to Sliding Star only, not to robot {name!r} "
+                                f"(keys for every robot: {', '.join(robot_mod.GENERIC_PLANT_KEYS)})")
+    if sensors["encoder"] != SENSORS.key("encoder").default:
+        raise ScenarioError(f"{path}: [sensors].encoder: applies to Sliding Star's backlash only, not to robot {name!r}")
+
+
 def schema_markdown() -> str:
     """The reference of every scenario key, as Markdown (``docs/scenarios.md`` is this text)."""
     lines = [
@@ -321,6 +368,13 @@ def schema_markdown() -> str:
         "This page is generated from the declarations in `scenarios/config.py` and",
         "`scenarios/references.py` (`python -m scenarios.config > docs/scenarios.md`); a test",
         "checks that it is current.",
+        "",
+        "The robot is `[plant].robot` (`sliding-star robots` lists them). A platform position (type",
+        "`position`) has as many coordinates as the robot's platform has degrees of freedom: `[x, z]`",
+        "[m] on a 2-DOF platform (Sliding Star, `star4`), `[x, z, phi]` with the orientation phi [rad]",
+        "on a 3-DOF one (`rotary_platform`); a position with another count is refused, naming the",
+        "robot. The paths' own points (`center`, `points`) stay in the plane (x, z); a 3-DOF",
+        "platform turns from `phi_start` to `phi_end` along them, planned with the path (20)-(23).",
         "",
     ]
 

@@ -20,6 +20,8 @@ from sliding_star.errors import SlidingStarError
 
 #: Most points of a ``points`` key.
 MAX_POINTS = 10_000
+#: Most drives of a robot (the longest ``drives`` list; the robot's own count is checked too).
+MAX_DRIVES = 16
 
 
 class ScenarioError(SlidingStarError, ValueError):
@@ -35,7 +37,11 @@ class Key:
     name : str
     kind : str
         ``"float"``, ``"int"``, ``"bool"``, ``"str"``, ``"vec2"``, ``"vec3"`` (lists of 2 or 3
-        numbers), ``"points"`` (a list of [x, z] pairs) or ``"path"``.
+        numbers), ``"position"`` (a platform position: [x, z] in m, or [x, z, phi] with phi in rad
+        on a 3-DOF platform; ``lo``, ``hi`` bound x and z, phi lies in [-pi, pi]; the count is
+        checked against the robot by ``scenarios.references``), ``"drives"`` (one number per
+        drive of the robot, 3 on Sliding Star; the count is checked by ``scenarios.config``),
+        ``"points"`` (a list of [x, z] pairs) or ``"path"``.
     default : Any
         Value when the key is absent; ``None`` for a required key (see ``required``).
     unit : str
@@ -75,6 +81,8 @@ class Key:
         left = "(" if self.positive else "["
         if self.min_nonzero is not None:
             return f"0 or [{self.min_nonzero:g}, {hi}]"
+        if self.kind == "position":
+            return f"{left}{lo}, {hi}]; phi [−π, π]"
         return f"{left}{lo}, {hi}]"
 
     def check(self, value: Any, where: str) -> Any:
@@ -123,6 +131,24 @@ class Key:
             if not isinstance(value, list) or len(value) != n:
                 raise fail(f"a list of {n} numbers{unit}")
             return tuple(number(v, f"a list of {n} numbers{unit}") for v in value)
+        if kind == "drives":
+            what = f"a list of numbers{unit}, one per drive"
+            if not isinstance(value, list) or not 1 <= len(value) <= MAX_DRIVES:
+                raise fail(what)
+            return tuple(number(v, what) for v in value)
+        if kind == "position":
+            what = f"a list of 2 numbers (x, z{unit}) or 3 (x, z{unit}, phi [rad])"
+            if not isinstance(value, list) or len(value) not in (2, 3):
+                raise fail(what)
+            xz = tuple(number(v, what) for v in value[:2])
+            if len(value) == 2:
+                return xz
+            phi = value[2]
+            if isinstance(phi, bool) or not isinstance(phi, (int, float)) or not math.isfinite(phi):
+                raise fail(what)
+            if abs(phi) > math.pi:
+                raise ScenarioError(f"{where}: phi = {phi:g} rad is out of range [-pi, pi]")
+            return xz + (float(phi),)
         if kind == "points":
             if not isinstance(value, list) or not 2 <= len(value) <= MAX_POINTS:
                 raise fail(f"a list of 2 to {MAX_POINTS} [x, z] points{unit}")
