@@ -27,9 +27,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from scenarios.metrics import drive_constants
 from scenarios.recording.run_robot import RobotDescription, describe
 from scenarios.runlog import ControllerRun, RunResult
-from sliding_star.plant import FORCE_CONSTANT
 
 __all__ = ["ERROR_SHARE_RATIO", "EVENT_MERGE", "build_figure", "error_scale", "event_groups", "write_figure"]
 
@@ -113,8 +113,8 @@ def write_figure(result: RunResult, path: Path) -> None:
 
 
 def _drive_values(robot: RobotDescription, run: ControllerRun) -> np.ndarray:
-    """What the drive row plots: currents [A] of force drives, else the drive inputs [N m, N]."""
-    return run.force / FORCE_CONSTANT if robot.force_drives else run.force
+    """What the drive row plots: the drive currents [A] (force / k_F, torque / k_T)."""
+    return run.force / drive_constants(robot.drive_units)
 
 
 def build_figure(result: RunResult) -> Figure:
@@ -128,7 +128,7 @@ def build_figure(result: RunResult) -> Figure:
         FigureCanvasAgg(fig)
         axes = fig.subplots(nrow, ncol, sharex=True, sharey="row", squeeze=False)
         log_range = error_scale(runs)
-        limits = robot.force_limit / FORCE_CONSTANT if robot.force_drives else robot.force_limit
+        limits = robot.force_limit / drive_constants(robot.drive_units)
         limit = float(np.min(limits)) if limits.size else float("inf")
         peak = max((_peak(_drive_values(robot, r)) for r in runs if r.steps), default=0.0)
         shown = limit if np.isfinite(limit) and peak > 0.6 * limit else None
@@ -137,8 +137,7 @@ def build_figure(result: RunResult) -> Figure:
             _draw_column(axes[:, j], run, robot, shown, log_range, phi)
             _mark_events(axes[0, j], axes[-1, j], run.events, t_end)
         _label_axes(axes, log_range, t_end, robot)
-        what = "drive currents" if robot.force_drives else "drive torques"
-        fig.suptitle(f"{result.scenario} — tracking errors and {what} "
+        fig.suptitle(f"{result.scenario} — tracking errors and drive currents "
                      f"(seed {result.seed}, Ts = {result.ts * 1e3:g} ms)", fontsize=11)
     return fig
 
@@ -181,7 +180,7 @@ def _draw_column(axes, run: ControllerRun, robot: RobotDescription, limit: float
     for i in range(values.shape[1]):
         ax_i.plot(t, values[:, i], color=_DRIVE_COLORS[i % len(_DRIVE_COLORS)], lw=1.0, label=f"drive {i + 1}")
     if limit is not None:
-        unit = "A" if robot.force_drives else robot.drive_unit
+        unit = "A"
         for sign in (1, -1):
             ax_i.axhline(sign * limit, color="#888888", lw=0.8, ls="--")
         ax_i.text(t[0], limit, f" ±{limit:g} {unit} limit", va="bottom", ha="left", fontsize=7, color="#666666")
@@ -234,7 +233,7 @@ def _label_axes(axes: np.ndarray, log_range: tuple[float, float] | None, t_end: 
                         ha="right", va="bottom", fontsize=7, color="#666666")
     if nrow == 3:
         axes[1, 0].set_ylabel("orientation error [mrad]")
-    axes[-1, 0].set_ylabel("drive current [A]" if robot.force_drives else f"drive torque [{robot.drive_unit}]")
+    axes[-1, 0].set_ylabel("drive current [A]")
     for row in range(nrow):
         handles, labels = axes[row, 0].get_legend_handles_labels()
         if handles:

@@ -57,15 +57,15 @@ def plan(scn: Scenario, out: Path | None = None, force: bool = False) -> PlanOut
         tmp = claim.staging
         traj.save(tmp / "trajectory.csv")
         traj.save(tmp / "trajectory.npz")
-        write_plan_figure(traj, drive_force, force_limit, title, tmp / "plan.png")
-        if geometry is not None:  # the plan recording draws Sliding Star's guides and arms
-            recording.write_plan_recording(f"{scn.name}-plan", scn.seed, traj, drive_force, geometry, tmp / "plan.rrd")
+        units = "N m" if set(nominal.drive_units) == {"N m"} else "N"
+        write_plan_figure(traj, drive_force, force_limit, title, tmp / "plan.png", drive_unit=units)
+        recording.write_plan_recording(f"{scn.name}-plan", scn.seed, traj, drive_force,
+                                       geometry if geometry is not None else plant_model, tmp / "plan.rrd")
         out = claim.commit()
     speed = np.linalg.norm(traj.velocity, axis=1)
     acc = np.linalg.norm(traj.acceleration, axis=1)
     summary = (f"{len(traj)} samples, {traj.duration:.3f} s, peak speed {speed.max():.3f} m/s, "
                f"peak acceleration {acc.max():.2f} m/s^2")
-    units = "N m" if set(nominal.drive_units) == {"N m"} else "N"
     summary += f", peak drive force {float(np.max(np.abs(drive_force))):.1f} {units}"
     if traj.force is not None:
         summary += f", effort {effort(traj.force, ts):.3f} N^2 s"

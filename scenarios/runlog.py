@@ -63,6 +63,8 @@ class ControllerRun:
         ``"phi"``, ``"rad"``).
     drive_units : tuple of str
         Unit of each drive input (``"N"`` or ``"N m"``).
+    qpos : ndarray, shape (K, nq), optional
+        The plant's joint coordinates at each step (what the recording draws the robot from).
     """
 
     label: str
@@ -84,6 +86,7 @@ class ControllerRun:
     output_names: tuple[str, ...] = ("x", "z")
     output_units: tuple[str, ...] = ("m", "m")
     drive_units: tuple[str, ...] = ("N", "N", "N")
+    qpos: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def error(self) -> np.ndarray:

@@ -396,7 +396,7 @@ def _controller_run(prep: Prepared, entry: dict, plant: Plant, log: _StepLog, do
         measured=log.measured[:done], drive_position=log.qpos[:done][:, drive],
         force_command=log.command[:done], force=log.force[:done], loop_violation=log.violation[:done],
         controller_time=log.controller_time[:done], output_names=tuple(nominal.output_names),
-        output_units=tuple(nominal.output_units), drive_units=tuple(nominal.drive_units))
+        output_units=tuple(nominal.output_units), drive_units=tuple(nominal.drive_units), qpos=log.qpos[:done])
 
 
 def execute(prep: Prepared, progress: Progress | None = None) -> RunResult:

@@ -69,8 +69,8 @@ def _rerun_cli() -> str:
 
 
 #: The row tags of docs/recording.md (entities of robots that have them) that Sliding Star has.
-STAR_TAGS = ("prismatic drives", "force drives")
-ROW_TAGS = ("prismatic drives", "rotary drives", "force drives", "turning platform")
+STAR_TAGS = ("prismatic drives",)
+ROW_TAGS = ("prismatic drives", "rotary drives", "turning platform")
 
 
 def _documented_paths(labels, tags=STAR_TAGS) -> list[str]:

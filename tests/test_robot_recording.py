@@ -14,6 +14,7 @@ import pytest
 from planners.trajectory import Trajectory
 from scenarios import recording as rec
 from scenarios.figure import build_figure
+from scenarios.metrics import TORQUE_CONSTANT
 from scenarios.plan_figure import build_plan_figure
 from scenarios.recording import run_robot
 from scenarios.recording.robot_drawing import RobotDrawing
@@ -25,9 +26,9 @@ from sliding_star.kinematics import Geometry, inverse_kinematics
 from sliding_star.plant import FORCE_CONSTANT
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "recording.md"
-ROW_TAGS = ("prismatic drives", "rotary drives", "force drives", "turning platform")
+ROW_TAGS = ("prismatic drives", "rotary drives", "turning platform")
 #: The tagged rows of docs/recording.md that each robot has.
-TAGS = {"sliding_star": ("prismatic drives", "force drives"), "star4": ("prismatic drives", "force drives"),
+TAGS = {"sliding_star": ("prismatic drives",), "star4": ("prismatic drives",),
         "rotary_platform": ("rotary drives", "turning platform")}
 TS = 0.002
 STEPS = 120
@@ -214,10 +215,9 @@ def test_series_per_coordinate_and_per_drive(recorded):
         if name == "rotary_platform":
             _, mrad = rec.read_scalar_series(path, rec.controller_path(run.label, rec.ERROR_MRAD, "phi"))
             np.testing.assert_allclose(mrad, 1e3 * run.error[:, 2], rtol=1e-15, atol=0)
-            assert rec.controller_path(run.label, "current") not in rec.entity_paths(path)
-        else:
-            _, current = rec.read_scalar_series(path, rec.controller_path(run.label, "current"))
-            np.testing.assert_allclose(current, run.force / FORCE_CONSTANT, rtol=0, atol=1e-15)
+        constant = TORQUE_CONSTANT if name == "rotary_platform" else FORCE_CONSTANT
+        _, current = rec.read_scalar_series(path, rec.controller_path(run.label, "current"))
+        np.testing.assert_allclose(current, run.force / constant, rtol=0, atol=1e-15)
         _, norm = rec.read_scalar_series(path, rec.controller_path(run.label, "error", "norm"))
         np.testing.assert_array_equal(norm, np.hypot(run.error[:, 0], run.error[:, 1]))
         _, force = rec.read_scalar_series(path, rec.controller_path(run.label, "force"))
@@ -248,10 +248,10 @@ def test_rerun_verifies_a_rotary_recording(tmp_path):
 
 
 @pytest.mark.parametrize("name,rows,unit", [("star4", 2, "drive current [A]"),
-                                            ("rotary_platform", 3, "drive torque [N m]")])
+                                            ("rotary_platform", 3, "drive current [A]")])
 def test_figure_panels_per_robot(name, rows, unit):
     """Star4: errors and four currents; rotary platform: errors, the orientation error in mrad and
-    four drive torques; one column per controller."""
+    four drive currents (torque / k_T); one column per controller."""
     result = robot_result(name, labels=("gpc", "psd", "other"))
     fig = build_figure(result)
     assert len(fig.axes) == rows * 3

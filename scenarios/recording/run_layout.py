@@ -54,10 +54,7 @@ def _errors(labels: list[str], robot: RobotDescription) -> rrb.Tabs:
 
 
 def _drives(labels: list[str], robot: RobotDescription) -> rrb.Tabs:
-    if robot.force_drives:
-        leaf, name = "current", "Drive currents [A]"
-    else:
-        leaf, name = "force", f"Drive {'torques' if robot.drive_unit == 'N m' else 'inputs'} [{robot.drive_unit}]"
+    leaf, name = "current", "Drive currents [A]"
     if not labels:
         return rrb.Tabs(rrb.TimeSeriesView(name=name, origin=CONTROLLERS))
     return rrb.Tabs(rrb.Horizontal(*_per_controller(labels, leaf, ("",)), name=name))

@@ -51,8 +51,8 @@ from scenarios.recording.entities import (
 )
 from scenarios.recording.run_layout import blueprint
 from scenarios.recording.run_robot import RobotDescription, describe, log_robot, log_static_robot
+from scenarios.metrics import drive_constants
 from scenarios.runlog import ControllerRun, RunResult
-from sliding_star.plant import FORCE_CONSTANT
 
 __all__ = [
     "BASES",
@@ -120,14 +120,14 @@ def _log_errors(w: Writer, robot: RobotDescription, run: ControllerRun, index: l
 
 
 def _log_drives(w: Writer, robot: RobotDescription, run: ControllerRun, index: list) -> None:
-    """Drive forces (or torques) applied and commanded, currents of force drives, drive positions."""
+    """Drive forces (or torques) applied and commanded, their currents, drive positions."""
     label, nu = run.label, run.force.shape[1]
     names, colors = [f"drive {i + 1}" for i in range(nu)], drive_colors(nu)
     w.scalars(controller_path(label, "force"), index, run.force, names, colors)
     w.scalars(controller_path(label, "force_command"), index, run.force_command,
               [f"{n} (command)" for n in names], colors, widths=1.0)
-    if robot.force_drives:
-        w.scalars(controller_path(label, "current"), index, np.asarray(run.force) / FORCE_CONSTANT, names, colors)
+    w.scalars(controller_path(label, "current"), index, np.asarray(run.force) / drive_constants(robot.drive_units),
+              names, colors)
     w.scalars(controller_path(label, "drive_position"), index, run.drive_position, names, colors)
 
 
