@@ -25,25 +25,36 @@ with g_r the forces at rest (MuJoCo's qfrc_passive - qfrc_bias at s' = 0: gravit
 springs if any) and g0 the velocity forces (the change of qfrc_passive - qfrc_bias with the
 velocity: Coriolis and centrifugal forces, joint damping), so that f(y, 0) = 0 as in (5).
 M is MuJoCo's joint-space inertia (with joint armature). The R' y' term is s'' at y'' = 0, from the time
-derivative of Phi_s s' = 0: Phi_s (R' y') = -Phi_s' s', with Phi_s' s' the directional
-derivative of Phi_s along s' taken by a fourth-order central difference of MuJoCo's Phi_s
-(truncation ~1e-13 at the step used, rounding ~1e-13).
+derivative of Phi_s s' = 0: Phi_s (R' y') = -Phi_s' s'. For ``<connect>`` loops Phi_s' s' is the
+difference of the two connected points' accelerations at s'' = 0, from MuJoCo's bias
+accelerations (exact); with ``<weld>`` loops it is the directional derivative of MuJoCo's Phi_s
+along s' by a fourth-order central difference (truncation ~1e-13 at the step used, rounding
+~1e-13).
 
 The configuration s of a platform position y (inverse kinematics, drive positions from y) and
 the platform position of drive positions (forward kinematics) come from Newton's method on the
 loop residuals (MuJoCo's ``efc_pos``) with the given coordinates held fixed, started from the
 home configuration ``qpos0`` or a given guess: the assembly mode is the one nearest the guess.
+
+Warm start: without a guess, a platform position within ``WARM_RADIUS`` of the last one solved
+(from qpos0 or by this continuation) starts from the last configuration moved along R and
+iterates with its Jacobian inverse (simplified Newton), falling back to Newton from qpos0 if
+that does not converge quickly. Both stop at the closure tolerance, so the results differ from
+a cold start by rounding (~1e-13), not by history; the assembly mode is the one continued from
+qpos0 along the positions solved, which is qpos0's own wherever the workspace has no singularity
+between them.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
+from sliding_star.generic_terms import (SINGULAR_GAIN, ClosedPoint, ModelTerms, PointEvaluation, cross3,
+                                        small_inverse, solve_checked)
 
 #: Names of the platform joints, in the order of the platform coordinates y.
 PLATFORM_JOINT_NAMES = ("platform_x", "platform_z", "platform_phi")
@@ -51,95 +62,19 @@ PLATFORM_JOINT_NAMES = ("platform_x", "platform_z", "platform_phi")
 CLOSURE_TOLERANCE = 1e-13
 #: Largest number of Newton iterations for a configuration.
 MAX_NEWTON_ITERATIONS = 50
-#: Largest gain of a solve with the loop-closure Jacobian before the configuration counts as singular.
-SINGULAR_GAIN = 1e8
 #: Step of the central difference of Phi_s along s', in coordinate units [m or rad].
 JACOBIAN_STEP = 1e-3
+#: Largest platform step (largest coordinate change) [m or rad] from the last solved position
+#: for which the loop closure starts from the last configuration (module docstring).
+WARM_RADIUS = 0.02
+#: Largest number of simplified-Newton updates of a warm start.
+MAX_CHORD_ITERATIONS = 8
 
 
 #: Names of the platform coordinates y of each platform joint, and their units.
 OUTPUT_NAMES = {"platform_x": ("x", "m"), "platform_z": ("z", "m"), "platform_phi": ("phi", "rad")}
 #: Smallest conditioning (1/cond of the drive Jacobian) of a usable platform position.
 MIN_CONDITIONING = 0.02
-
-
-@dataclass(frozen=True)
-class PointEvaluation:
-    """The reduced model at one platform position y for several velocities, in one pass.
-
-    What a controller needs every step: (5) and its difference linearization (7)-(8) evaluate
-    f at a few velocities and g, R^T T, F_g once at the same y.
-
-    Attributes
-    ----------
-    s : ndarray, shape (nv,)
-        Joint coordinates of y, loops closed [m, rad].
-    reduced_mass : ndarray, shape (k, k)
-        R^T M R, eq. (3).
-    g : ndarray, shape (k, k)
-        g(y) = (R^T M R)^-1, eq. (5).
-    drive_jacobian : ndarray, shape (nu, k)
-        J with R^T T = J^T, eq. (4) (dq/dy times the gear).
-    gravity_force : ndarray, shape (k,)
-        F_g = R^T g_r, eq. (4) [N, N m].
-    f : ndarray, shape (m, k)
-        f(y, y'_j) of (5) for each of the m velocities given.
-    """
-
-    s: np.ndarray
-    reduced_mass: np.ndarray
-    g: np.ndarray
-    drive_jacobian: np.ndarray
-    gravity_force: np.ndarray
-    f: np.ndarray
-
-
-@dataclass(frozen=True)
-class ModelTerms:
-    """The terms of the reduced model (3)-(5) at one state (k platform coordinates, nu drives).
-
-    Attributes
-    ----------
-    s, sd : ndarray, shape (nv,)
-        Joint coordinates (qpos) [m, rad] and velocities s' = R y' [m/s, rad/s].
-    r : ndarray, shape (nv, k)
-        R = ds/dy, eq. (2).
-    rdot_yd : ndarray, shape (nv,)
-        R' y' = s'' at y'' = 0.
-    reduced_mass : ndarray, shape (k, k)
-        R^T M R, eq. (3) [kg, kg m, kg m^2].
-    h : ndarray, shape (k,)
-        R^T (g0 - M R' y') [N, N m].
-    gravity_force : ndarray, shape (k,)
-        F_g = R^T g_r, eq. (4) [N, N m].
-    drive_map : ndarray, shape (k, nu)
-        R^T T: platform force of unit drive inputs.
-    """
-
-    s: np.ndarray
-    sd: np.ndarray
-    r: np.ndarray
-    rdot_yd: np.ndarray
-    reduced_mass: np.ndarray
-    h: np.ndarray
-    gravity_force: np.ndarray
-    drive_map: np.ndarray
-
-
-def _solve(a: np.ndarray, b: np.ndarray, what: str) -> np.ndarray:
-    """a^-1 b for square a (least squares otherwise); a singular or ill-conditioned a is reported."""
-    if a.shape[0] == a.shape[1]:
-        try:
-            x = np.linalg.solve(a, b)
-        except np.linalg.LinAlgError:
-            raise NumericalError(f"{what}: singular configuration") from None
-    else:
-        x, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
-        if rank < a.shape[1]:
-            raise NumericalError(f"{what}: singular configuration")
-    if not np.all(np.isfinite(x)) or np.abs(x).max() > SINGULAR_GAIN:
-        raise NumericalError(f"{what}: singular configuration (gain {np.abs(x).max():.3g})")
-    return x
 
 
 def _named_ids(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[str]:
@@ -164,6 +99,7 @@ class GenericModel:
 
     def __init__(self, model: mujoco.MjModel, source: str = "MJCF") -> None:
         self.model = model
+        self._source = source
         self._data = mujoco.MjData(model)
         self._check(model, source)
         self._ne = self._ne_expected()
@@ -202,6 +138,13 @@ class GenericModel:
                                      for a, (lo, hi) in enumerate(model.actuator_ctrlrange)], dtype=float)
         #: The compiled closed form (none for a generic model; see ``RobotModel``).
         self.kernel = None
+        self._gear = model.actuator_gear[:, 0].copy()
+        self._drive_free = np.setdiff1d(np.arange(model.nv), self.drive_index)
+        self._points = self._connect_points()
+        self._point_roots = None if self._points is None else model.body_rootid[self._points[0]]
+        self._last: ClosedPoint | None = None  # the last configuration solved without a guess
+        self._here: ClosedPoint | None = None  # the terms whose configuration MuJoCo's data holds
+        self._fk_last: tuple | None = None  # forward kinematics: solution, pseudo-inverse, ds/dq
 
     @classmethod
     def from_mjcf(cls, path: str | Path) -> "GenericModel":
@@ -245,11 +188,16 @@ class GenericModel:
             raise ModelError(f"{source}: not a closed-loop model: " + "; ".join(problems))
 
     # --------------------------------------------------------------------------- MuJoCo calls
+    def __reduce__(self):
+        """Pickle as the compiled model and its source name (MuJoCo pickles an MjModel); the
+        working data and the last configuration are made anew."""
+        return (self.__class__, (self.model, self._source))
+
     def _position(self, s: np.ndarray) -> mujoco.MjData:
         """MjData after MuJoCo's position stage at configuration s (kinematics, M, constraints)."""
         d = self._data
+        self._here = None
         d.qpos[:] = s
-        d.qvel[:] = 0.0
         mujoco.mj_fwdPosition(self.model, d)
         if d.ne != self._ne:
             raise NumericalError(f"MuJoCo made {d.ne} equality rows, expected {self._ne}")
@@ -271,6 +219,36 @@ class GenericModel:
             peak = np.maximum(peak, np.abs(self._raw_jacobian(self._position(s))).max(axis=1))
         return np.flatnonzero(peak > 1e-12)
 
+    def _connect_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The connected points of the active loops, two per ``<connect>`` in equality order:
+        their bodies (2c,), sites (2c,, -1 for a body anchor) and body-frame anchors (2c, 3);
+        None when a weld closes a loop (then Phi_s' s' is taken by differences)."""
+        m = self.model
+        bodies, sites, anchors = [], [], []
+        for e in range(m.neq):
+            if not m.eq_active0[e]:
+                continue
+            if int(m.eq_type[e]) != int(mujoco.mjtEq.mjEQ_CONNECT):
+                return None
+            for obj, part in ((m.eq_obj1id[e], slice(0, 3)), (m.eq_obj2id[e], slice(3, 6))):
+                if int(m.eq_objtype[e]) == int(mujoco.mjtObj.mjOBJ_SITE):
+                    bodies.append(m.site_bodyid[obj])
+                    sites.append(obj)
+                    anchors.append(m.site_pos[obj])
+                else:
+                    bodies.append(obj)
+                    sites.append(-1)
+                    anchors.append(m.eq_data[e, part])
+        return np.array(bodies), np.array(sites), np.array(anchors, dtype=float)
+
+    def _point_positions(self, d: mujoco.MjData) -> np.ndarray:
+        """World positions (2c, 3) of the connected points at the current kinematics."""
+        bodies, sites, anchors = self._points
+        if np.all(sites >= 0):
+            return d.site_xpos[sites]
+        xmat = d.xmat[bodies].reshape(-1, 3, 3)
+        return d.xpos[bodies] + np.einsum("pij,pj->pi", xmat, anchors)
+
     def constraint_jacobian(self, s: np.ndarray) -> np.ndarray:
         """Phi_s (m, nv): MuJoCo's loop-closure Jacobian at s without its identically zero rows, eq. (1)."""
         return self._raw_jacobian(self._position(np.asarray(s, dtype=float)))[self._rows].copy()
@@ -286,10 +264,28 @@ class GenericModel:
         return int(self.model.nv - np.linalg.matrix_rank(self.constraint_jacobian(s), tol=1e-9))
 
     # ----------------------------------------------------------------------------- kinematics
+    def _chord(self, s: np.ndarray, free: np.ndarray, inverse: np.ndarray) -> tuple[np.ndarray | None, int]:
+        """Simplified Newton on f(s) = 0 over ``free`` with the fixed (pseudo-)inverse of a nearby
+        Jacobian: s closed (MuJoCo's data left there) and the updates taken, or None if the
+        residual does not halve at every update."""
+        rows, last = self._rows, np.inf
+        for updates in range(MAX_CHORD_ITERATIONS):
+            d = self._position(s)
+            res = d.efc_pos[: d.ne][rows]
+            worst = float(np.abs(res).max())
+            if not worst < 0.5 * last:  # also catches NaN
+                return None, updates
+            if worst <= CLOSURE_TOLERANCE:
+                return s, updates
+            s[free] -= inverse @ res
+            last = worst
+        return None, MAX_CHORD_ITERATIONS
+
     def _close_loops(self, s: np.ndarray, free: np.ndarray, label: str) -> np.ndarray:
         """Newton's method on f(s) = 0 over the coordinates ``free``, the others held fixed at s.
 
         ``label`` names the fixed coordinates in error messages (their values are appended).
+        Leaves MuJoCo's data at the returned configuration.
         """
         s = np.array(s, dtype=float)
         fixed = np.setdiff1d(np.arange(s.size), free)
@@ -302,11 +298,27 @@ class GenericModel:
                 return s
             jac = self._raw_jacobian(d)[self._rows][:, free]
             try:
-                s[free] -= _solve(jac, res, label)
+                s[free] -= solve_checked(jac, res, label)
             except NumericalError:
                 raise NumericalError(f"{label} {s[fixed]}: singular configuration") from None
         raise NumericalError(f"{label} {s[fixed]}: the loops do not close (residual "
                              f"{np.abs(res).max():.3g}) - out of reach or singular")
+
+    def _closed(self, y: np.ndarray, guess: np.ndarray | None) -> tuple[np.ndarray, bool]:
+        """Joint coordinates of y with the loops closed (MuJoCo's data left there), and whether
+        they continue the last configuration (module docstring: warm start)."""
+        last = self._last
+        if guess is None and last is not None:
+            step = y - last.y
+            if float(np.abs(step).max()) <= WARM_RADIUS:
+                s = last.s + last.r @ step  # first-order prediction along R = ds/dy
+                s[self.platform_index] = y
+                s = self._chord(s, self._other_index, last.inverse)[0]
+                if s is not None:
+                    return s, True
+        s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
+        s[self.platform_index] = y
+        return self._close_loops(s, self._other_index, "platform position"), guess is None
 
     def joint_coordinates(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """All joint coordinates s (nv,) of the platform position y (k,) [m, rad], loops closed.
@@ -316,26 +328,50 @@ class GenericModel:
         y : array_like, shape (k,)
             Platform coordinates.
         guess : array_like, shape (nv,), optional
-            Start of Newton's method (default qpos0): picks the assembly mode.
+            Start of Newton's method (default: the home configuration qpos0, or the last
+            configuration near y): picks the assembly mode.
         """
-        s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
-        s[self.platform_index] = np.asarray(y, dtype=float)
-        return self._close_loops(s, self._other_index, "platform position")
+        return self._point(y, guess).s.copy()
 
     def inverse_kinematics(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Drive positions q (nu,) [m or rad] of the platform position y (k,)."""
-        return self.joint_coordinates(y, guess)[self.drive_index]
+        return self._point(y, guess).s[self.drive_index]
 
     def forward_kinematics(self, q: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
-        """Platform position y (k,) of the drive positions q (nu,), loops closed from ``guess``."""
+        """Platform position y (k,) of the drive positions q (nu,), loops closed from ``guess``
+        (default qpos0)."""
+        return self.forward_configuration(q, guess)[self.platform_index]
+
+    def forward_configuration(self, q: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        """Joint coordinates s (nv,) of the drive positions q (nu,), loops closed from ``guess``.
+
+        With a guess near the last solution, Newton's method starts from the last solution
+        moved to q along ds/dq and iterates with a recent Jacobian's pseudo-inverse (a warm
+        start: the same solution to the closure tolerance, far fewer MuJoCo calls).
+        """
+        q = np.asarray(q, dtype=float)
         s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
-        s[self.drive_index] = np.asarray(q, dtype=float)
-        free = np.setdiff1d(np.arange(self.model.nv), self.drive_index)
-        return self._close_loops(s, free, "drive positions")[self.platform_index]
+        s[self.drive_index] = q
+        free, last = self._drive_free, self._fk_last
+        if guess is not None and last is not None and float(np.abs(s - last[0]).max()) <= WARM_RADIUS:
+            start = last[0].copy()
+            start[self.drive_index] = q
+            start[free] += last[2] @ (q - last[0][self.drive_index])  # first-order prediction
+            closed, updates = self._chord(start, free, last[1])
+            if closed is not None:
+                if updates <= 2:  # else refresh the inverse below (one more check of the closure)
+                    self._fk_last = (closed.copy(), last[1], last[2])
+                    return closed
+                s = closed
+        closed = self._close_loops(s, free, "drive positions")
+        phi = self._raw_jacobian(self._data)[self._rows]
+        inverse = np.linalg.pinv(phi[:, free])
+        self._fk_last = (closed.copy(), inverse, -inverse @ phi[:, self.drive_index])
+        return closed
 
     def drive_jacobian(self, y: np.ndarray) -> np.ndarray:
         """J (nu, k) at the platform position y, with R^T T = J^T (dq/dy times each drive's gear)."""
-        return self.terms(y, np.zeros(self.n_outputs)).drive_map.T.copy()
+        return self._point(y, None).drive_map.T.copy()
 
     def conditioning(self, y: np.ndarray) -> float:
         """Singularity measure in [0, 1]: 1/cond of the drive Jacobian at y."""
@@ -371,29 +407,21 @@ class GenericModel:
 
     def null_space(self, s: np.ndarray) -> np.ndarray:
         """R = ds/dy (nv, k) at s: null-space basis of Phi_s with identity platform rows, eq. (2)."""
-        return self._null_space(self.constraint_jacobian(s))[0]
+        self._position(np.asarray(s, dtype=float))
+        return self._point_here(np.array(s, dtype=float), None).r
 
-    def _null_space(self, phi: np.ndarray, extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """R (nv, k), eq. (2), and the solution x (nv,) of Phi_s x = -extra with zero platform rows.
+    def phi_dot_sd(self, s: np.ndarray, sd: np.ndarray) -> np.ndarray:
+        """Phi_s' s' (m,) at a configuration s (nv,) and velocity s' (nv,): for ``<connect>``
+        loops the difference of the connected points' accelerations at s'' = 0 (MuJoCo's
+        bias accelerations, exact); by differences (``phi_dot_sd_difference``) with welds."""
+        s = np.array(s, dtype=float)
+        self._position(s)
+        return self._velocity_pass(self._point_here(s, None), np.atleast_2d(np.asarray(sd, dtype=float)))[1][0]
 
-        Phi_o s_o' + Phi_y y' = 0 gives s_o' = -Phi_o^-1 Phi_y y' (Phi_o: the columns of the other
-        coordinates, of full column rank away from singular configurations).
-        """
-        k = self.platform_index.size
-        rhs = phi[:, self.platform_index]
-        if extra is not None:
-            rhs = np.column_stack([rhs, extra])
-        sol = _solve(phi[:, self._other_index], rhs, "null space of the loop-closure Jacobian")
-        r = np.zeros((self.model.nv, k))
-        r[self._other_index] = -sol[:, :k]
-        r[self.platform_index] = np.eye(k)
-        x = np.zeros(self.model.nv)
-        if extra is not None:
-            x[self._other_index] = -sol[:, k]
-        return r, x
-
-    def _phi_dot_sd(self, s: np.ndarray, sd: np.ndarray) -> np.ndarray:
-        """Phi_s' s' (m,): the derivative of Phi_s along s', by a fourth-order central difference."""
+    def phi_dot_sd_difference(self, s: np.ndarray, sd: np.ndarray) -> np.ndarray:
+        """Phi_s' s' (m,): the derivative of Phi_s along s', by a fourth-order central difference
+        (truncation ~1e-13 at the step used, rounding ~1e-13)."""
+        s, sd = np.asarray(s, dtype=float), np.asarray(sd, dtype=float)
         scale = float(np.abs(sd).max())
         if scale == 0.0:
             return np.zeros(self._rows.size)
@@ -403,6 +431,86 @@ class GenericModel:
         return dphi @ sd
 
     # -------------------------------------------------------------------------------- dynamics
+    def _point(self, y: np.ndarray, guess: np.ndarray | None) -> ClosedPoint:
+        """The velocity-free terms at the platform position y (k,), loops closed (warm start)."""
+        y = np.array(y, dtype=float)
+        last = self._last
+        if guess is None and last is not None and np.array_equal(y, last.y) and self._here is last:
+            return last
+        s, continues = self._closed(y, guess)
+        point = self._point_here(s, y)
+        if continues:
+            self._last = point
+        return point
+
+    def _point_here(self, s: np.ndarray, y: np.ndarray | None) -> ClosedPoint:
+        """The velocity-free terms at the closed configuration s where MuJoCo's data stands:
+        R (2), M, the rest forces g_r, R^T M R (3), F_g (4) and R^T T (4)."""
+        m, d, other = self.model, self._data, self._other_index
+        phi = self._raw_jacobian(d)[self._rows]
+        phi_o = phi[:, other]
+        what = "null space of the loop-closure Jacobian"
+        inverse = small_inverse(phi_o, what) if phi_o.shape[0] == phi_o.shape[1] else np.linalg.pinv(phi_o)
+        r = np.empty((m.nv, self.n_outputs))
+        r[other] = -(inverse @ phi[:, self.platform_index])  # s_o' = -Phi_o^-1 Phi_y y', eq. (2)
+        r[self.platform_index] = np.eye(self.n_outputs)
+        gain = float(np.abs(r).max())
+        if not gain <= SINGULAR_GAIN:
+            raise NumericalError(f"{what}: singular configuration (gain {gain:.3g})")
+        full_m = np.empty((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, full_m)
+        d.qvel[:] = 0.0
+        mujoco.mj_fwdVelocity(m, d)  # at rest: gravity (and springs, if any)
+        g_r = d.qfrc_passive - d.qfrc_bias
+        lever = None
+        if self._points is not None:  # the connected points from their bodies' subtree com
+            lever = self._point_positions(d) - d.subtree_com[self._point_roots]
+        rt = r.T
+        point = ClosedPoint(y=s[self.platform_index] if y is None else y, s=s, inverse=inverse, r=r,
+                       full_m=full_m, g_r=g_r, lever=lever, reduced_mass=rt @ full_m @ r,  # eq. (3)
+                       gravity_force=rt @ g_r,                                           # F_g, eq. (4)
+                       drive_map=(r[self.drive_index] * self._gear[:, None]).T)          # R^T T, eq. (4)
+        self._here = point
+        return point
+
+    def _velocity_pass(self, p: ClosedPoint, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """h = R^T (g0 - M R' y') (n, k) of (5), Phi_s' s' (n, m) and R' y' (n, nv) at the point p
+        for n joint velocities sd (n, nv) (MuJoCo's data at p.s: left at the last velocity).
+
+        g0 is the change of qfrc_passive - qfrc_bias from rest; R' y' = s'' at y'' = 0 solves
+        Phi_s s'' = -Phi_s' s' with zero platform rows, where for connected points Phi_s' s' is
+        the difference of their accelerations at s'' = 0: a = a_o + alpha x r + w x (v_o + w x r)
+        from MuJoCo's com-based bias accelerations (cacc at qacc = 0, its uniform -gravity
+        cancels in the difference) and velocities (cvel) of their bodies.
+        """
+        m, d = self.model, self._data
+        n = sd.shape[0]
+        forces = np.empty((n, m.nv))
+        motion = np.empty((n, 2, m.nbody, 6))  # cacc, cvel: (angular, linear) of every body
+        analytic = self._points is not None
+        d.qacc[:] = 0.0
+        for j in range(n):
+            d.qvel[:] = sd[j]
+            mujoco.mj_fwdVelocity(m, d)
+            np.subtract(d.qfrc_passive, d.qfrc_bias, out=forces[j])
+            if analytic:
+                mujoco.mj_rnePostConstraint(m, d)
+                motion[j, 0] = d.cacc
+                motion[j, 1] = d.cvel
+        if analytic:
+            at = motion[:, :, self._points[0]]                  # (n, 2, 2c, 6) at the points' bodies
+            turn = cross3(at[..., :3], p.lever)                 # alpha x r, w x r
+            v = at[:, 1, :, 3:] + turn[:, 1]                    # point velocities
+            a = at[:, 0, :, 3:] + turn[:, 0] + cross3(at[:, 1, :, :3], v)
+            phi_dot = (a[:, 0::2] - a[:, 1::2]).reshape(n, -1)[:, self._rows]
+        else:
+            phi_dot = np.array([self.phi_dot_sd_difference(p.s, v) for v in sd])
+            self._position(p.s)
+        x = np.zeros((n, m.nv))
+        x[:, self._other_index] = -(phi_dot @ p.inverse.T)
+        h = (forces - p.g_r - x @ p.full_m) @ p.r  # R^T (g0 - M R' y'), eq. (5) (M symmetric)
+        return h, phi_dot, x
+
     def terms(self, y: np.ndarray, yd: np.ndarray, guess: np.ndarray | None = None) -> ModelTerms:
         """The terms of the reduced model at the platform state (y, y').
 
@@ -411,36 +519,25 @@ class GenericModel:
         y, yd : array_like, shape (k,)
             Platform coordinates [m, rad] and velocities [m/s, rad/s].
         guess : array_like, shape (nv,), optional
-            Start of the loop closure (default qpos0).
+            Start of the loop closure (default: qpos0, or the last configuration near y).
         """
-        yd = np.asarray(yd, dtype=float)
-        s = self.joint_coordinates(y, guess)  # leaves MuJoCo's data at s: Phi_s is read from it
-        r = self._null_space(self._raw_jacobian(self._data)[self._rows])[0]
-        return self.terms_at(s, r @ yd)
+        p = self._point(y, guess)
+        return self._terms_of(p, p.r @ np.asarray(yd, dtype=float))
 
     def terms_at(self, s: np.ndarray, sd: np.ndarray) -> ModelTerms:
         """The terms of the reduced model at a closed-loop configuration s (nv,) and velocity s' (nv,)."""
-        m, d = self.model, self._data
-        s, sd = np.asarray(s, dtype=float), np.asarray(sd, dtype=float)
-        phi_dot_sd = self._phi_dot_sd(s, sd)
+        s = np.array(s, dtype=float)
         self._position(s)
-        phi = self._raw_jacobian(d)[self._rows].copy()
-        # R, and R' y' = s'' at y'' = 0 from Phi_s s'' = -Phi_s' s' (platform rows of s'' zero).
-        r, rdot_yd = self._null_space(phi, phi_dot_sd)
-        full_m = np.zeros((m.nv, m.nv))
-        mujoco.mj_fullM(m, d, full_m)
-        mujoco.mj_fwdVelocity(m, d)  # at rest: gravity (and springs, if any)
-        g_r = np.asarray(d.qfrc_passive) - np.asarray(d.qfrc_bias)
-        d.qvel[:] = sd
-        mujoco.mj_fwdVelocity(m, d)
-        g0 = np.asarray(d.qfrc_passive) - np.asarray(d.qfrc_bias) - g_r  # velocity forces of (3)
-        return ModelTerms(
-            s=s, sd=sd, r=r, rdot_yd=rdot_yd,
-            reduced_mass=r.T @ full_m @ r,                     # eq. (3)
-            h=r.T @ (g0 - full_m @ rdot_yd),                   # eq. (5)
-            gravity_force=r.T @ g_r,                           # F_g, eq. (4)
-            drive_map=r.T @ self.transmission,                 # R^T T, eq. (4)
-        )
+        return self._terms_of(self._point_here(s, None), np.asarray(sd, dtype=float))
+
+    def _terms_of(self, p: ClosedPoint, sd: np.ndarray) -> ModelTerms:
+        if np.any(sd):
+            h, _, x = self._velocity_pass(p, sd[None, :])
+            h, x = h[0], x[0]
+        else:
+            h, x = np.zeros(self.n_outputs), np.zeros(self.model.nv)
+        return ModelTerms(s=p.s.copy(), sd=sd, r=p.r.copy(), rdot_yd=x, reduced_mass=p.reduced_mass.copy(),
+                          h=h, gravity_force=p.gravity_force.copy(), drive_map=p.drive_map.copy())
 
     def dynamics(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The reduced model (5): y'' = f(y, y') + g(y) F.
@@ -457,33 +554,38 @@ class GenericModel:
         g : ndarray, shape (k, k)
             (R^T M R)^-1.
         """
-        t = self.terms(y, yd)
-        ginv = np.linalg.inv(t.reduced_mass)
-        return ginv @ t.h, ginv
+        e = self.evaluate(y, np.asarray(yd, dtype=float)[None, :])
+        return e.f[0], e.g
 
     def evaluate(self, y: np.ndarray, velocities: np.ndarray, guess: np.ndarray | None = None) -> PointEvaluation:
-        """The reduced model at y (k,) for m velocities (m, k) in one pass (``PointEvaluation``)."""
+        """The reduced model at y (k,) for m velocities (m, k) in one pass (``PointEvaluation``).
+
+        One loop closure (warm-started from the last configuration near y), the velocity-free
+        terms once, and per velocity one MuJoCo velocity stage; f is exactly zero at y' = 0.
+        """
         vel = np.atleast_2d(np.asarray(velocities, dtype=float))
-        s = self.joint_coordinates(y, guess)
-        r = self._null_space(self._raw_jacobian(self._data)[self._rows])[0]
-        t0 = self.terms_at(s, np.zeros(self.model.nv))
-        g = np.linalg.inv(t0.reduced_mass)
-        f = np.array([g @ self.terms_at(s, r @ v).h if np.any(v) else np.zeros(self.n_outputs) for v in vel])
-        return PointEvaluation(s=s, reduced_mass=t0.reduced_mass, g=g, drive_jacobian=t0.drive_map.T.copy(),
-                               gravity_force=t0.gravity_force, f=f.reshape(vel.shape[0], self.n_outputs))
+        p = self._point(y, guess)
+        g = small_inverse(p.reduced_mass, "reduced mass matrix")
+        f = np.zeros((vel.shape[0], self.n_outputs))
+        moving = vel.any(axis=1)
+        if moving.all():
+            f = self._velocity_pass(p, vel @ p.r.T)[0] @ g.T
+        elif moving.any():
+            f[moving] = self._velocity_pass(p, vel[moving] @ p.r.T)[0] @ g.T
+        return PointEvaluation(s=p.s.copy(), reduced_mass=p.reduced_mass.copy(), g=g,
+                               drive_jacobian=p.drive_map.T.copy(), gravity_force=p.gravity_force.copy(), f=f)
 
     def reduced_mass(self, y: np.ndarray) -> np.ndarray:
         """R^T M R (k, k) at y, eq. (3)."""
-        return self.terms(y, np.zeros(self.n_outputs)).reduced_mass
+        return self._point(y, None).reduced_mass.copy()
 
     def gravity_force(self, y: np.ndarray) -> np.ndarray:
         """F_g = R^T g_r (k,) [N, N m] at the platform position y, eq. (4)."""
-        return self.terms(y, np.zeros(len(self.platform_index))).gravity_force
+        return self._point(y, None).gravity_force.copy()
 
     def acceleration(self, y: np.ndarray, yd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Platform acceleration y'' (k,) under drive inputs u (nu,), eqs. (4)-(5)."""
-        t = self.terms(y, yd)
-        return self.acceleration_of(t, u)
+        return self.acceleration_of(self.terms(y, yd), u)
 
     @staticmethod
     def acceleration_of(t: ModelTerms, u: np.ndarray) -> np.ndarray:
@@ -503,11 +605,10 @@ class GenericModel:
         force : array_like, shape (k,)
             Resultant F of (4) on the platform coordinates [N, N m].
         """
-        t = self.terms(y, np.zeros(len(self.platform_index)))
-        return self.distribute_with(t, force)
+        return self.distribute_with(self._point(y, None), force)
 
     @staticmethod
-    def distribute_with(t: ModelTerms, force: np.ndarray) -> np.ndarray:
+    def distribute_with(t: ModelTerms | ClosedPoint, force: np.ndarray) -> np.ndarray:
         """Eq. (6) from precomputed terms: u (nu,) for the resultant F (k,)."""
         b = t.drive_map
         return b.T @ np.linalg.solve(b @ b.T, np.asarray(force, dtype=float) - t.gravity_force)
@@ -515,6 +616,6 @@ class GenericModel:
     def internal_force(self, y: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The internal (antagonistic) part (nu,) of drive inputs u at y: its projection on the
         null space of R^T T; it moves nothing."""
-        b = self.terms(y, np.zeros(len(self.platform_index))).drive_map
+        b = self._point(y, None).drive_map
         u = np.asarray(u, dtype=float)
         return u - np.linalg.pinv(b) @ (b @ u)

@@ -1,0 +1,145 @@
+"""The data classes of the generic model in independent coordinates and the small linear
+algebra it uses (``sliding_star.generic_model``): terms of the reduced model (3)-(5) of "Predictive
+Control of Redundant Parallel Robots and Trajectory Planning", LAPACK solves with singular
+configurations reported, and a batched cross product."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import lapack
+
+from sliding_star.errors import NumericalError
+
+#: Largest gain of a solve with the loop-closure Jacobian before the configuration counts as singular.
+SINGULAR_GAIN = 1e8
+
+
+def _levi_civita() -> np.ndarray:
+    """The Levi-Civita symbol as a (9, 3) map: a x b = (a outer b).ravel() @ it."""
+    eps = np.zeros((9, 3))
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        eps[3 * j + k, i], eps[3 * k + j, i] = 1.0, -1.0
+    return eps
+
+
+#: The Levi-Civita symbol as a (9, 3) map (``cross3``).
+LEVI_CIVITA = _levi_civita()
+
+
+@dataclass(frozen=True)
+class PointEvaluation:
+    """The reduced model at one platform position y for several velocities, in one pass.
+
+    What a controller needs every step: (5) and its difference linearization (7)-(8) evaluate
+    f at a few velocities and g, R^T T, F_g once at the same y.
+
+    Attributes
+    ----------
+    s : ndarray, shape (nv,)
+        Joint coordinates of y, loops closed [m, rad].
+    reduced_mass : ndarray, shape (k, k)
+        R^T M R, eq. (3).
+    g : ndarray, shape (k, k)
+        g(y) = (R^T M R)^-1, eq. (5).
+    drive_jacobian : ndarray, shape (nu, k)
+        J with R^T T = J^T, eq. (4) (dq/dy times the gear).
+    gravity_force : ndarray, shape (k,)
+        F_g = R^T g_r, eq. (4) [N, N m].
+    f : ndarray, shape (m, k)
+        f(y, y'_j) of (5) for each of the m velocities given.
+    """
+
+    s: np.ndarray
+    reduced_mass: np.ndarray
+    g: np.ndarray
+    drive_jacobian: np.ndarray
+    gravity_force: np.ndarray
+    f: np.ndarray
+
+
+@dataclass(frozen=True)
+class ModelTerms:
+    """The terms of the reduced model (3)-(5) at one state (k platform coordinates, nu drives).
+
+    Attributes
+    ----------
+    s, sd : ndarray, shape (nv,)
+        Joint coordinates (qpos) [m, rad] and velocities s' = R y' [m/s, rad/s].
+    r : ndarray, shape (nv, k)
+        R = ds/dy, eq. (2).
+    rdot_yd : ndarray, shape (nv,)
+        R' y' = s'' at y'' = 0.
+    reduced_mass : ndarray, shape (k, k)
+        R^T M R, eq. (3) [kg, kg m, kg m^2].
+    h : ndarray, shape (k,)
+        R^T (g0 - M R' y') [N, N m].
+    gravity_force : ndarray, shape (k,)
+        F_g = R^T g_r, eq. (4) [N, N m].
+    drive_map : ndarray, shape (k, nu)
+        R^T T: platform force of unit drive inputs.
+    """
+
+    s: np.ndarray
+    sd: np.ndarray
+    r: np.ndarray
+    rdot_yd: np.ndarray
+    reduced_mass: np.ndarray
+    h: np.ndarray
+    gravity_force: np.ndarray
+    drive_map: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
+class ClosedPoint:
+    """The velocity-free terms of the generic model at one closed configuration (what every
+    velocity shares; ``GenericModel`` internal).
+
+    y (k,), s (nv,), inverse (nv - k, m): (pseudo-)inverse of Phi_s's other columns, r (nv, k):
+    R, full_m (nv, nv): M, g_r (nv,): rest forces, lever (2c, 3) or None: connected points from
+    their bodies' subtree com [m], reduced_mass (k, k), gravity_force (k,), drive_map (k, nu).
+    """
+
+    y: np.ndarray
+    s: np.ndarray
+    inverse: np.ndarray
+    r: np.ndarray
+    full_m: np.ndarray
+    g_r: np.ndarray
+    lever: np.ndarray | None
+    reduced_mass: np.ndarray
+    gravity_force: np.ndarray
+    drive_map: np.ndarray
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis (length 3), broadcast (two numpy calls, for small batches)."""
+    outer = a[..., :, None] * b[..., None, :]
+    return outer.reshape(outer.shape[:-2] + (9,)) @ LEVI_CIVITA
+
+
+def small_inverse(a: np.ndarray, what: str) -> np.ndarray:
+    """Inverse of a small square matrix by LAPACK's LU (getrf, getri: a fraction of the call
+    overhead of ``numpy.linalg.inv``); a singular or non-finite one is reported."""
+    lu, piv, info = lapack.dgetrf(a)
+    if info == 0:
+        inv, info = lapack.dgetri(lu, piv)
+    if info != 0 or not np.all(np.isfinite(inv)):
+        raise NumericalError(f"{what}: singular configuration")
+    return inv
+
+
+def solve_checked(a: np.ndarray, b: np.ndarray, what: str) -> np.ndarray:
+    """a^-1 b for square a (least squares otherwise); a singular or ill-conditioned a is reported."""
+    if a.shape[0] == a.shape[1]:
+        x, info = lapack.dgesv(a, b)[2:]
+        if info != 0:
+            raise NumericalError(f"{what}: singular configuration")
+    else:
+        x, _, rank, _ = np.linalg.lstsq(a, b, rcond=None)
+        if rank < a.shape[1]:
+            raise NumericalError(f"{what}: singular configuration")
+    if not np.all(np.isfinite(x)) or np.abs(x).max() > SINGULAR_GAIN:
+        raise NumericalError(f"{what}: singular configuration (gain {np.abs(x).max():.3g})")
+    return x
