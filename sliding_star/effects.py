@@ -189,7 +189,7 @@ class Sensor:
         self._buffer.clear()
 
     def read(self, t: float, q: np.ndarray) -> tuple[float, np.ndarray]:
-        """The reading (time it was taken [s], encoder values (3,) [m]) seen at time t.
+        """The reading (time it was taken [s], encoder values (nu,) [m or rad]) seen at time t.
 
         Raises
         ------
@@ -198,10 +198,10 @@ class Sensor:
         """
         c = self.config
         q = np.array(q, dtype=float)
-        if q.shape != (3,) or not math.isfinite(float(q.sum())):
-            raise NumericalError(f"sensor: encoder positions must be 3 finite numbers, got {q!r}")
+        if q.ndim != 1 or not math.isfinite(float(q.sum())):
+            raise NumericalError(f"sensor: encoder positions must be finite numbers (one per drive), got {q!r}")
         if c.noise > 0.0:
-            q = q + self.rng.normal(0.0, c.noise, 3)
+            q = q + self.rng.normal(0.0, c.noise, q.size)
         if c.resolution > 0.0:
             q = c.resolution * np.round(q / c.resolution)
         self._buffer.append((t, q))

@@ -35,6 +35,8 @@ LOOP_SOLREF = (0.002, 1.0)
 LOOP_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 #: Axis of every hinge (angles counter-clockwise from +x towards +z).
 HINGE_AXIS = (0.0, -1.0, 0.0)
+#: Extent of the written scenes' view (``<statistic extent>``) [m].
+SCENE_EXTENT = 0.8
 
 _SCENE = """<mujoco model="{name}_scene">
   <include file="{name}.xml"/>
@@ -301,13 +303,33 @@ def build_spec(params: PrismaticStar | RotaryPlatform) -> mujoco.MjSpec:
     raise ParameterError(f"unknown robot parameters {type(params).__name__}")
 
 
-def build_model(params: PrismaticStar | RotaryPlatform | str) -> mujoco.MjModel:
-    """The compiled model of a robot of the family, from its parameters or its name in ``ROBOTS``."""
+def add_scene(spec: mujoco.MjSpec, extent: float = SCENE_EXTENT) -> mujoco.MjSpec:
+    """Add to a robot's spec what its written scene ``<name>_scene.xml`` adds: the statistic,
+    the headlight and view, the light ``key`` and the camera ``front`` looking along +y."""
+    spec.stat.center = [0.0, 0.0, 0.0]
+    spec.stat.extent = extent
+    spec.visual.headlight.diffuse = [0.6, 0.6, 0.6]
+    spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    spec.visual.headlight.specular = [0.0, 0.0, 0.0]
+    spec.visual.global_.azimuth, spec.visual.global_.elevation = 90.0, 0.0
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = 1280, 960
+    spec.worldbody.add_light(name="key", pos=[0.0, -1.5, 1.0], dir=[0.0, 1.0, -0.6],
+                             type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    camera = spec.worldbody.add_camera(name="front", pos=[0.0, -1.8, 0.0], fovy=45.0)
+    camera.alt.type = mujoco.mjtOrientation.mjORIENTATION_XYAXES
+    camera.alt.xyaxes = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    return spec
+
+
+def build_model(params: PrismaticStar | RotaryPlatform | str, scene: bool = False) -> mujoco.MjModel:
+    """The compiled model of a robot of the family, from its parameters or its name in ``ROBOTS``;
+    with ``scene`` the scene's light and camera added (``add_scene``), exact like the robot."""
     if isinstance(params, str):
         if params not in ROBOTS:
             raise ModelError(f"unknown robot '{params}', known: {', '.join(ROBOTS)}")
         params = ROBOTS[params]
-    return build_spec(params).compile()
+    spec = build_spec(params)
+    return (add_scene(spec) if scene else spec).compile()
 
 
 def write_mjcf(params: PrismaticStar | RotaryPlatform, folder: str | Path) -> tuple[Path, Path]:
@@ -326,5 +348,5 @@ def write_mjcf(params: PrismaticStar | RotaryPlatform, folder: str | Path) -> tu
     robot = folder / f"{params.name}.xml"
     scene = folder / f"{params.name}_scene.xml"
     robot.write_text(spec.to_xml())
-    scene.write_text(_SCENE.format(name=params.name, extent=0.8))
+    scene.write_text(_SCENE.format(name=params.name, extent=SCENE_EXTENT))
     return robot, scene
