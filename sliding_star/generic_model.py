@@ -53,6 +53,7 @@ import mujoco
 import numpy as np
 
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
+from sliding_star.kinematics import FK_MISS_LIMIT
 from sliding_star.generic_terms import (SINGULAR_GAIN, ClosedPoint, ModelTerms, PointEvaluation, cross3,
                                         small_inverse, solve_checked)
 
@@ -69,6 +70,8 @@ JACOBIAN_STEP = 1e-3
 WARM_RADIUS = 0.02
 #: Largest number of simplified-Newton updates of a warm start.
 MAX_CHORD_ITERATIONS = 8
+#: Step of the forward kinematics' Gauss-Newton iteration at which it stops [m or rad].
+STEP_TOLERANCE = 1e-13
 
 
 #: Names of the platform coordinates y of each platform joint, and their units.
@@ -144,7 +147,7 @@ class GenericModel:
         self._point_roots = None if self._points is None else model.body_rootid[self._points[0]]
         self._last: ClosedPoint | None = None  # the last configuration solved without a guess
         self._here: ClosedPoint | None = None  # the terms whose configuration MuJoCo's data holds
-        self._fk_last: tuple | None = None  # forward kinematics: solution, pseudo-inverse, ds/dq
+        self._fk_last: tuple | None = None  # forward kinematics: the last solution and its ds/dq
 
     @classmethod
     def from_mjcf(cls, path: str | Path) -> "GenericModel":
@@ -345,29 +348,47 @@ class GenericModel:
     def forward_configuration(self, q: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Joint coordinates s (nv,) of the drive positions q (nu,), loops closed from ``guess``.
 
-        With a guess near the last solution, Newton's method starts from the last solution
-        moved to q along ds/dq and iterates with a recent Jacobian's pseudo-inverse (a warm
-        start: the same solution to the closure tolerance, far fewer MuJoCo calls).
+        More drives than platform coordinates over-determine the loops: drive positions that do
+        not quite agree (a soft or perturbed plant) give the least-squares fit of the loop
+        residuals, by Gauss-Newton until the step is below ``STEP_TOLERANCE``. With a guess near
+        the last solution it starts from the last solution moved to q along ds/dq (a warm start:
+        the same solution to the tolerance, fewer iterations).
+
+        Raises
+        ------
+        NumericalError
+            Drive positions that are not nu finite numbers; no convergence.
+        WorkspaceError
+            No configuration fits the drive positions within ``FK_MISS_LIMIT``.
         """
         q = np.asarray(q, dtype=float)
-        s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
-        s[self.drive_index] = q
-        free, last = self._drive_free, self._fk_last
-        if guess is not None and last is not None and float(np.abs(s - last[0]).max()) <= WARM_RADIUS:
-            start = last[0].copy()
-            start[self.drive_index] = q
-            start[free] += last[2] @ (q - last[0][self.drive_index])  # first-order prediction
-            closed, updates = self._chord(start, free, last[1])
-            if closed is not None:
-                if updates <= 2:  # else refresh the inverse below (one more check of the closure)
-                    self._fk_last = (closed.copy(), last[1], last[2])
-                    return closed
-                s = closed
-        closed = self._close_loops(s, free, "drive positions")
-        phi = self._raw_jacobian(self._data)[self._rows]
-        inverse = np.linalg.pinv(phi[:, free])
-        self._fk_last = (closed.copy(), inverse, -inverse @ phi[:, self.drive_index])
-        return closed
+        if q.shape != (self.n_drives,) or not np.all(np.isfinite(q)):
+            raise NumericalError(f"forward kinematics needs {self.n_drives} finite drive positions, got {q!r}")
+        free, drive, last = self._drive_free, self.drive_index, self._fk_last
+        if guess is not None and last is not None and float(np.abs(guess - last[0]).max()) <= WARM_RADIUS:
+            s = last[0].copy()
+            s[free] += last[1] @ (q - s[drive])  # first-order prediction along ds/dq
+        else:
+            s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
+        s[drive] = q
+        for _ in range(MAX_NEWTON_ITERATIONS):
+            d = self._position(s)
+            res = d.efc_pos[: d.ne][self._rows]
+            if not np.all(np.isfinite(res)):
+                raise NumericalError(f"drive positions {q}: non-finite loop residual")
+            phi = self._raw_jacobian(d)[self._rows]
+            jt = phi[:, free].T
+            normal = jt @ jt.T
+            step = solve_checked(normal, jt @ res, f"drive positions {q}")  # Gauss-Newton
+            s[free] -= step
+            if float(np.abs(step).max()) <= STEP_TOLERANCE:
+                miss = float(np.abs(res).max())
+                if miss > FK_MISS_LIMIT:
+                    raise WorkspaceError(f"drive positions {q} are impossible together: the loops miss "
+                                         f"closing by up to {miss * 1e3:.1f} mm")
+                self._fk_last = (s.copy(), -solve_checked(normal, jt @ phi[:, drive], "drive positions"))
+                return s
+        raise NumericalError(f"drive positions {q}: the loops do not close - out of reach or singular")
 
     def drive_jacobian(self, y: np.ndarray) -> np.ndarray:
         """J (nu, k) at the platform position y, with R^T T = J^T (dq/dy times each drive's gear)."""

@@ -150,12 +150,12 @@ def test_rdot_term_against_a_difference_of_r(robot):
 
 def test_generic_model_matches_mujoco_constrained_dynamics(robot):
     """y'' of the model (5) against MuJoCo's mj_forward with the same drive inputs, 1e-6 relative
-    (denominator floored at 1 m/s^2 [or rad/s^2]) at random states."""
+    (denominator floored at 1 m/s^2 [or rad/s^2]) at 200 random states."""
     _, model, gm = robot
     models = [with_impedance(model, d) for d in IMPEDANCES]
     rng = np.random.default_rng(RNG_SEED + 3)
     worst = 0.0
-    for y, yd, u in random_states(gm, rng, 25):
+    for y, yd, u in random_states(gm, rng, 200):
         t = gm.terms(y, yd)
         ydd = gm.acceleration_of(t, u)
         ref = rigid_mujoco_acceleration(models, t.s, t.sd, u, gm.platform_index)
@@ -294,3 +294,35 @@ def test_damping_springs_and_armature_follow_mujoco():
     y = np.array([0.04, -0.03])
     plain = GenericModel(robots.build_model("star4"))
     assert np.linalg.norm(gm.gravity_force(y) - plain.gravity_force(y)) > 0.1
+
+
+def test_phi_dot_from_accelerations_against_the_difference(robot):
+    """Phi_s' s' from the connected points' bias accelerations against the fourth-order
+    difference of MuJoCo's Phi_s (truncation and rounding ~1e-13): 1e-9 relative."""
+    _, _, gm = robot
+    rng = np.random.default_rng(RNG_SEED + 8)
+    for y, yd, _ in random_states(gm, rng, 10):
+        s = gm.joint_coordinates(y)
+        sd = gm.null_space(s) @ (yd * 4.0)
+        ref = gm.phi_dot_sd_difference(s, sd)
+        assert np.abs(gm.phi_dot_sd(s, sd) - ref).max() <= 1e-9 * np.abs(ref).max()
+
+
+def test_evaluate_agrees_with_terms_and_ignores_history(robot):
+    """evaluate (one pass, warm-started) against terms at each velocity on a cold model (1e-12),
+    and the same numbers after a walk through the workspace as on a fresh model."""
+    name, model, gm = robot
+    rng = np.random.default_rng(RNG_SEED + 9)
+    walked = GenericModel(model, name)
+    for y, yd, _ in random_states(gm, rng, 10):
+        for step in range(5):  # a walk to y in small steps (the warm starts of a controller)
+            walked.evaluate(y * (0.8 + 0.05 * step), [yd])
+        velocities = np.array([yd, np.zeros_like(yd), -2.0 * yd])
+        warm, cold = walked.evaluate(y, velocities), GenericModel(model, name).evaluate(y, velocities)
+        for field in ("s", "reduced_mass", "g", "drive_jacobian", "gravity_force", "f"):
+            a, b = getattr(warm, field), getattr(cold, field)
+            assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max()), field
+        assert np.all(warm.f[1] == 0.0)
+        for v, f in zip(velocities, warm.f):
+            t = gm.terms(y, v)
+            np.testing.assert_allclose(f, np.linalg.solve(t.reduced_mass, t.h), rtol=1e-12, atol=1e-12)
