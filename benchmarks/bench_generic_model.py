@@ -1,14 +1,24 @@
-"""Cost of one evaluation of the generic model in independent coordinates, per robot of the family.
+"""Cost of the generic model in independent coordinates and of the plant, per robot of the family.
 
-    python benchmarks/bench_generic_model.py [--rounds R] [--repeats K] [--json PATH]
+    python benchmarks/bench_generic_model.py [--rounds R] [--repeats K] [--long] [--json PATH]
 
-Per robot (``sliding_star.robots.ROBOTS``), at a moving state (y = 0.02 in every coordinate,
-y' = 0.1 per second), the calls timed are ``GenericModel.terms(y, y', guess)`` with the loops
-closed from the previous configuration (the controllers' case), ``terms`` from the home
-configuration (Newton from qpos0) and ``terms_at(s, s')`` at a known configuration; and, on
-Sliding Star, the closed form ``RobotModel.dynamics`` beside them. BLAS is pinned to one
-thread, the calls alternate in ``--rounds`` interleaved rounds of ``--repeats`` calls each, and
-the fastest round counts [us per call].
+Per robot (``sliding_star.family.names()``), at a moving state (y = 0.02 in every coordinate,
+y' = 0.1 per second), the calls timed [us per call] are:
+
+- ``terms(y, y')`` and ``evaluate(y, V)`` with the k + 1 velocities V of a difference
+  linearization (y' and y' + 1e-3 e_i) at the same y as the call before (the terms of y reused);
+- the same with y moving 0.1 mm (and 0.1 mrad) per call, the controllers' case (loop closure
+  warm-started from the last configuration);
+- ``evaluate`` with the loops closed by Newton from the home configuration (a guess of qpos0);
+- ``terms_at(s, s')`` at a known configuration; on Sliding Star the closed form
+  ``RobotModel.dynamics`` beside them;
+- the plant: one control period Ts = 2 ms (4 physics steps with the loop closure measured at
+  each) and one ``measure()`` (forward kinematics of the encoders with the nominal model).
+
+BLAS is pinned to one thread, the calls alternate in ``--rounds`` interleaved rounds of
+``--repeats`` calls each, and the fastest round counts. ``--long`` also runs the checks the
+tests run shortened: the loop closure of 10 s of a fast drive-PD circle on each plant
+(tests/test_generic_plant.py runs 4 s).
 """
 
 from __future__ import annotations
@@ -29,27 +39,72 @@ if __package__ in (None, ""):  # python benchmarks/bench_generic_model.py
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from sliding_star import robots  # noqa: E402
+from sliding_star import family, robots  # noqa: E402
 from sliding_star.generic_model import GenericModel  # noqa: E402
 from sliding_star.model import RobotModel  # noqa: E402
+
+#: Platform step per call of the moving cases [m, rad].
+STEP = 1e-4
 
 
 def calls_of(name: str) -> dict:
     """The timed calls of one robot, as argument-free functions."""
     gm = GenericModel(robots.build_model(name), name)
-    k = gm.platform_index.size
+    k = gm.n_outputs
     y, yd = np.full(k, 0.02), np.full(k, 0.1)
+    velocities = np.vstack([yd, yd + 1e-3 * np.eye(k)])
     s = gm.joint_coordinates(y)
     sd = gm.null_space(s) @ yd
+    path = [y + STEP * np.sin(2 * np.pi * i / 100) * np.arange(1, k + 1) for i in range(100)]  # back and forth
+    count = iter(range(10**12))
+    loaded = family.load(name)
+    plant = family.make_plant(loaded, sensor_model=loaded.nominal)
+    plant.reset(y)
+    hold = loaded.nominal.distribute(y, np.zeros(k))
     calls = {
-        "terms (warm start)": lambda: gm.terms(y, yd, s),
-        "terms (from home)": lambda: gm.terms(y, yd),
+        "terms (same y)": lambda: gm.terms(y, yd),
+        f"evaluate, {k + 1} vel. (same y)": lambda: gm.evaluate(y, velocities),
+        "terms (y moving)": lambda: gm.terms(path[next(count) % 100], yd),
+        f"evaluate, {k + 1} vel. (y moving)": lambda: gm.evaluate(path[next(count) % 100], velocities),
+        f"evaluate, {k + 1} vel. (from home)": lambda: gm.evaluate(y, velocities, gm.model.qpos0),
         "terms_at (s, s' given)": lambda: gm.terms_at(s, sd),
+        "plant step (Ts = 2 ms)": lambda: plant.step(hold),
+        "plant measure": plant.measure,
     }
     if name == "sliding_star":
         closed = RobotModel.from_mjcf()
         calls["closed form dynamics"] = lambda: closed.dynamics(y, yd)
     return calls
+
+
+def loop_closure_of_motion(name: str, duration: float) -> tuple[float, float]:
+    """Largest loop closure [m] and platform speed [m/s] of a drive-PD tracking of a fast circle
+    on the plant (Ts = dt = 0.5 ms, 1 s ramp from home): 0.1 m radius in 0.52 s (14.6 m/s^2)
+    for a 2-DOF robot, 0.05 m in 0.45 s (9.7 m/s^2) with +-0.3 rad of turn for the 3-DOF one."""
+    loaded = family.load(name)
+    gm = GenericModel(loaded.plant_model, name)
+    k, samples = gm.n_outputs, 400
+    radius, period = (0.1, 0.52) if k == 2 else (0.05, 0.45)
+    w, t = 2 * np.pi / period, np.arange(samples) * period / samples
+    q, guess = [], None
+    for i in range(samples):
+        y = np.zeros(k)
+        y[:2] = radius * (np.cos(w * t[i]) - 1), radius * np.sin(w * t[i])
+        if k == 3:
+            y[2] = 0.3 * np.sin(w * t[i])
+        guess = gm.joint_coordinates(y, guess)
+        q.append(guess[gm.drive_index])
+    q = np.array(q)
+    qd = (np.roll(q, -1, 0) - np.roll(q, 1, 0)) / (2 * period / samples)
+    plant = family.make_plant(loaded, ts=0.0005)
+    kp, kd = (2e4, 300.0) if k == 2 else (2e3, 30.0)
+    hold, home, drive, speed = gm.distribute(np.zeros(k), np.zeros(k)), gm.model.qpos0[gm.drive_index], gm.drive_index, 0.0
+    for _ in range(int(round(duration / plant.ts))):
+        ramp, j = min(1.0, plant.time), int(round(plant.time / (period / samples))) % samples
+        u = hold + kp * (home + ramp * (q[j] - home) - plant.data.qpos[drive])
+        plant.step(u + kd * (ramp * qd[j] - plant.data.qvel[drive]))
+        speed = max(speed, float(np.linalg.norm(plant.platform_velocity()[:2])))
+    return plant.max_loop_violation, speed
 
 
 def best_times(calls: dict, rounds: int, repeats: int) -> dict[str, float]:
@@ -68,15 +123,20 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=7)
     parser.add_argument("--repeats", type=int, default=200)
+    parser.add_argument("--long", action="store_true", help="also the 10 s loop closure of a fast motion")
     parser.add_argument("--json", type=Path, default=None, help="write the results to this file")
     args = parser.parse_args(argv)
     results = {}
     with threadpool_limits(limits=1):
-        for name in robots.ROBOTS:
+        for name in family.names():
             results[name] = best_times(calls_of(name), args.rounds, args.repeats)
             print(name)
             for label, us in results[name].items():
-                print(f"  {label:<26s} {us:8.1f} us")
+                print(f"  {label:<34s} {us:8.1f} us")
+            if args.long:
+                closure, speed = loop_closure_of_motion(name, 10.0)
+                results[name]["loop closure 10 s [um]"] = closure * 1e6
+                print(f"  {'loop closure, 10 s fast circle':<34s} {closure * 1e6:8.3f} um (peak speed {speed:.2f} m/s)")
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=2))
     return 0

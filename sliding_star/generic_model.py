@@ -379,7 +379,10 @@ class GenericModel:
             phi = self._raw_jacobian(d)[self._rows]
             jt = phi[:, free].T
             normal = jt @ jt.T
-            step = solve_checked(normal, jt @ res, f"drive positions {q}")  # Gauss-Newton
+            try:
+                step = solve_checked(normal, jt @ res, "drive positions")  # Gauss-Newton
+            except NumericalError:
+                raise NumericalError(f"drive positions {q}: singular configuration") from None
             s[free] -= step
             if float(np.abs(step).max()) <= STEP_TOLERANCE:
                 miss = float(np.abs(res).max())
