@@ -145,6 +145,8 @@ class GenericModel:
         self._drive_free = np.setdiff1d(np.arange(model.nv), self.drive_index)
         self._points = self._connect_points()
         self._point_roots = None if self._points is None else model.body_rootid[self._points[0]]
+        self._site_points = self._points is not None and bool(np.all(self._points[1] >= 0))
+        self._eye = np.eye(self.n_outputs)
         self._last: ClosedPoint | None = None  # the last configuration solved without a guess
         self._here: ClosedPoint | None = None  # the terms whose configuration MuJoCo's data holds
         self._fk_last: tuple | None = None  # forward kinematics: the last solution and its ds/dq
@@ -247,7 +249,7 @@ class GenericModel:
     def _point_positions(self, d: mujoco.MjData) -> np.ndarray:
         """World positions (2c, 3) of the connected points at the current kinematics."""
         bodies, sites, anchors = self._points
-        if np.all(sites >= 0):
+        if self._site_points:
             return d.site_xpos[sites]
         xmat = d.xmat[bodies].reshape(-1, 3, 3)
         return d.xpos[bodies] + np.einsum("pij,pj->pi", xmat, anchors)
@@ -477,7 +479,7 @@ class GenericModel:
         inverse = small_inverse(phi_o, what) if phi_o.shape[0] == phi_o.shape[1] else np.linalg.pinv(phi_o)
         r = np.empty((m.nv, self.n_outputs))
         r[other] = -(inverse @ phi[:, self.platform_index])  # s_o' = -Phi_o^-1 Phi_y y', eq. (2)
-        r[self.platform_index] = np.eye(self.n_outputs)
+        r[self.platform_index] = self._eye
         gain = float(np.abs(r).max())
         if not gain <= SINGULAR_GAIN:
             raise NumericalError(f"{what}: singular configuration (gain {gain:.3g})")

@@ -326,3 +326,19 @@ def test_evaluate_agrees_with_terms_and_ignores_history(robot):
         for v, f in zip(velocities, warm.f):
             t = gm.terms(y, v)
             np.testing.assert_allclose(f, np.linalg.solve(t.reduced_mass, t.h), rtol=1e-12, atol=1e-12)
+
+
+def test_phi_dot_of_body_anchored_connects():
+    """Loops closed by <connect> between body anchors (not sites): the same Phi_s' s' (1e-9)."""
+    spec = robots.build_spec(robots.ROBOTS["star4"])
+    for i in range(1, 5):
+        eq = spec.equality(f"loop{i}")
+        eq.objtype, eq.name1, eq.name2 = mujoco.mjtObj.mjOBJ_BODY, f"arm{i}", "platform"
+        eq.data[:3] = [0.45, 0.0, 0.0]  # the arm tip in the arm's frame
+    gm = GenericModel(spec.compile())
+    rng = np.random.default_rng(RNG_SEED + 10)
+    for y, yd, _ in random_states(gm, rng, 3):
+        s = gm.joint_coordinates(y)
+        sd = gm.null_space(s) @ (yd * 4.0)
+        ref = gm.phi_dot_sd_difference(s, sd)
+        assert np.abs(gm.phi_dot_sd(s, sd) - ref).max() <= 1e-9 * np.abs(ref).max()
