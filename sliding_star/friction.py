@@ -144,31 +144,41 @@ class LuGreFriction:
     config : LuGreConfig
     dt : float
         Physics step h [s] over which each ``update`` holds its force, > 0.
+    drives : int
+        Number of drives (3 on Sliding Star; with another number every parameter of the
+        config must be the same on its three entries, and applies to every drive).
 
     Attributes
     ----------
-    z : list of 3 float
+    z : list of float
         Bristle deflections [m] (0 for an inactive drive).
-    force : list of 3 float
+    force : list of float
         Force on each carriage along its guide over the last step [N] (minus the friction F).
     """
 
-    def __init__(self, config: LuGreConfig, dt: float) -> None:
+    def __init__(self, config: LuGreConfig, dt: float, drives: int = 3) -> None:
         if not (math.isfinite(dt) and dt > 0.0):
             raise ParameterError(f"LuGre friction: the physics step must be a positive number of seconds, got {dt!r}")
         config.check_step(dt)
         self.config = config
         self.dt = float(dt)
+        per_drive = [config.static, config.coulomb, config.stribeck_velocity, config.stiffness, config.damping,
+                     config.viscous]
+        if drives != 3:  # another number of drives: the same values on every drive
+            if any(len(set(values)) > 1 for values in per_drive):
+                raise ParameterError(f"LuGre friction of {drives} drives: give one value per parameter "
+                                     "(the same on every drive)")
+            per_drive = [values[:1] * drives for values in per_drive]
+        self.n_drives = int(drives)
         # per active drive: index, F_s - F_c, F_c, 1 / v_s, sigma0, sigma1, sigma2
-        self._drives = [(i, fs - fc, fc, 1.0 / vs, s0, s1, s2) for i, (fs, fc, vs, s0, s1, s2) in enumerate(zip(
-            config.static, config.coulomb, config.stribeck_velocity, config.stiffness, config.damping,
-            config.viscous)) if fs > 0.0]
+        self._drives = [(i, fs - fc, fc, 1.0 / vs, s0, s1, s2)
+                        for i, (fs, fc, vs, s0, s1, s2) in enumerate(zip(*per_drive)) if fs > 0.0]
         self.reset()
 
     def reset(self) -> None:
         """Relaxed bristles (z = 0): at rest with no friction force."""
-        self.z = [0.0, 0.0, 0.0]
-        self.force = [0.0, 0.0, 0.0]
+        self.z = [0.0] * self.n_drives
+        self.force = [0.0] * self.n_drives
 
     def update(self, v) -> list[float]:
         """Advance the bristles over one physics step with the carriage velocities v (3,) [m/s]

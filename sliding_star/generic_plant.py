@@ -13,8 +13,9 @@ warm-started from its last solution. The loop closure (the largest distance betw
 points) is measured at every physics step.
 
 Effects (``PlantEffects``): encoder resolution, noise and delay, drive faults (drives 1..3 by
-schedule, any drive by ``fail_drive``) and payload changes; Dahl hysteresis and LuGre friction
-are modelled on Sliding Star's carriages only and refused here in one line.
+schedule, any drive by ``fail_drive``), payload changes, and LuGre friction on prismatic drives
+(one value per parameter for all drives, ``LuGreFriction``); Dahl hysteresis is modelled on
+Sliding Star's three carriages only, and it and LuGre on rotary drives are refused in one line.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ import numpy as np
 
 from sliding_star.effects import PlantEffects, Sensor
 from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.friction import LuGreFriction
 from sliding_star.generic_model import GenericModel
 from sliding_star.plant import Measurement, PlantEvent, substeps
 
@@ -84,19 +86,22 @@ class GenericPlant:
         #: qpos (= qvel) addresses of the drive joints and of the platform coordinates.
         self.drive_index, self.platform_index = tm.drive_index.copy(), tm.platform_index.copy()
         self._limit = [float(v) for v in self.force_limit]
+        self._drive_dof = model.jnt_dofadr[model.actuator_trnid[:, 0]].copy()
         self._pairs = _connected_pairs(model)
         self._platform_body = model.body("platform").id
         self._platform_mass = float(model.body_mass[self._platform_body])
         self._payload0 = self.effects.initial_payload
         self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self.effects.lugre.check_step(self.dt)
         self.reset()
 
     def _refuse_effects(self) -> None:
         fx, name = self.effects, _name(self.model)
         if fx.hysteresis.enabled:
             raise ParameterError(f"robot '{name}': drive hysteresis is modelled on Sliding Star's carriages only")
-        if fx.lugre.enabled:
-            raise ParameterError(f"robot '{name}': LuGre friction is modelled on Sliding Star's carriages only")
+        hinge = int(mujoco.mjtJoint.mjJNT_HINGE)
+        if fx.lugre.enabled and any(int(self.model.jnt_type[j]) == hinge for j in self.model.actuator_trnid[:, 0]):
+            raise ParameterError(f"robot '{name}': LuGre friction is modelled on prismatic drives (carriages) only")
         if fx.sensors.encoder != "carriage":
             raise ParameterError(f"robot '{name}': motor encoders need backlash motors (Sliding Star only)")
         for f in fx.faults:
@@ -131,6 +136,7 @@ class GenericPlant:
         self._stuck = np.zeros(self.n_drives)
         self._working = np.ones(self.n_drives)
         self._sensor = None if fx.sensors.ideal else Sensor(fx.sensors, fx.rng())
+        self._lugre = LuGreFriction(fx.lugre, self.dt, self.n_drives) if fx.lugre.enabled else None
         self._sensor_guess = self.sensor_model.joint_coordinates(y0)  # warm start of the sensor's kinematics
 
     @property
@@ -238,7 +244,10 @@ class GenericPlant:
         d.ctrl[:] = applied
         worst = 0.0
         step, kinematics, violation = mujoco.mj_step, mujoco.mj_kinematics, self.loop_violation
+        lugre, dof = self._lugre, self._drive_dof
         for _ in range(self.n_sub):
+            if lugre is not None:  # LuGre friction on each drive, updated every physics step
+                d.qfrc_applied[dof] = lugre.update(d.qvel[dof].tolist())
             step(m, d)
             kinematics(m, d)  # the kinematics at the new state: every physics step's loop closure
             v = violation()

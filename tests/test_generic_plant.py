@@ -157,7 +157,26 @@ def test_generic_plant_effects_faults_payload_and_force():
     rotary = family.make_plant("rotary_platform")
     rotary.set_platform_force((0.0, 0.0, 0.5))
     assert rotary.data.xfrc_applied[rotary._platform_body, 4] == -0.5  # torque along -y
-    for effects, what in ((PlantEffects(hysteresis=HysteresisConfig(level=(1.0, 0.0, 0.0))), "hysteresis"),
-                          (PlantEffects(lugre=LuGreConfig(static=(5.0, 5.0, 5.0), coulomb=(3.0, 3.0, 3.0))), "LuGre")):
-        with pytest.raises(ParameterError, match=f"robot 'star4': .*{what}"):
-            family.make_plant(loaded, effects=effects)
+    with pytest.raises(ParameterError, match="robot 'star4': drive hysteresis"):
+        family.make_plant(loaded, effects=PlantEffects(hysteresis=HysteresisConfig(level=(1.0, 0.0, 0.0))))
+    lugre = PlantEffects(lugre=LuGreConfig(static=30.0, coulomb=20.0))
+    with pytest.raises(ParameterError, match="robot 'rotary_platform': LuGre friction .* prismatic"):
+        family.make_plant("rotary_platform", effects=lugre)
+    with pytest.raises(ParameterError, match="LuGre friction of 4 drives: give one value"):
+        family.make_plant(loaded, effects=PlantEffects(lugre=LuGreConfig(static=(30.0, 20.0, 30.0), coulomb=10.0)))
+
+
+def test_lugre_stiction_holds_the_star4_platform():
+    """A 5 N push on the platform (distributed by (6)) held for 0.2 s: without friction the
+    platform moves (about a t^2 / 2 = 19 mm); LuGre stiction of 30 N per drive holds it within
+    its presliding deflection (< 0.05 mm)."""
+    loaded = family.load("star4")
+    u = loaded.nominal.distribute(np.zeros(2), np.array([5.0, 0.0]))
+    moved = []
+    for effects in (None, PlantEffects(lugre=LuGreConfig(static=30.0, coulomb=20.0))):
+        plant = family.make_plant(loaded, effects=effects)
+        plant.reset()
+        for _ in range(100):
+            plant.step(u)
+        moved.append(float(np.linalg.norm(plant.platform_position())))
+    assert moved[0] > 5e-3 and moved[1] < 0.05e-3, moved
