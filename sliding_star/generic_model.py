@@ -53,9 +53,9 @@ import mujoco
 import numpy as np
 
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
+from sliding_star.generic_terms import (SINGULAR_GAIN, ClosedPoint, ModelTerms, PointEvaluation, PointTransport,
+                                        cross3, small_inverse, solve_checked)
 from sliding_star.kinematics import FK_MISS_LIMIT
-from sliding_star.generic_terms import (SINGULAR_GAIN, ClosedPoint, ModelTerms, PointEvaluation, cross3,
-                                        small_inverse, solve_checked)
 
 #: Names of the platform joints, in the order of the platform coordinates y.
 PLATFORM_JOINT_NAMES = ("platform_x", "platform_z", "platform_phi")
@@ -145,8 +145,12 @@ class GenericModel:
         self._drive_free = np.setdiff1d(np.arange(model.nv), self.drive_index)
         self._points = self._connect_points()
         self._point_roots = None if self._points is None else model.body_rootid[self._points[0]]
+        self._transport = None if self._points is None else PointTransport(self._points[0], model.nbody, self._rows)
         self._site_points = self._points is not None and bool(np.all(self._points[1] >= 0))
-        self._eye = np.eye(self.n_outputs)
+        self._rows_other = np.ix_(self._rows, self._other_index)
+        self._rows_platform = np.ix_(self._rows, self.platform_index)
+        self._r_template = np.zeros((model.nv, self.n_outputs))
+        self._r_template[self.platform_index] = np.eye(self.n_outputs)
         self._last: ClosedPoint | None = None  # the last configuration solved without a guess
         self._here: ClosedPoint | None = None  # the terms whose configuration MuJoCo's data holds
         self._fk_last: tuple | None = None  # forward kinematics: the last solution and its ds/dq
@@ -275,8 +279,7 @@ class GenericModel:
         residual does not halve at every update."""
         rows, last = self._rows, np.inf
         for updates in range(MAX_CHORD_ITERATIONS):
-            d = self._position(s)
-            res = d.efc_pos[: d.ne][rows]
+            res = self._position(s).efc_pos[rows]  # the kept rows lie among the first ne
             worst = float(np.abs(res).max())
             if not worst < 0.5 * last:  # also catches NaN
                 return None, updates
@@ -442,7 +445,8 @@ class GenericModel:
         bias accelerations, exact); by differences (``phi_dot_sd_difference``) with welds."""
         s = np.array(s, dtype=float)
         self._position(s)
-        return self._velocity_pass(self._point_here(s, None), np.atleast_2d(np.asarray(sd, dtype=float)))[1][0]
+        sd = np.atleast_2d(np.asarray(sd, dtype=float))
+        return self._velocity_pass(self._point_here(s, None), sd, with_phi_dot=True)[1][0]
 
     def phi_dot_sd_difference(self, s: np.ndarray, sd: np.ndarray) -> np.ndarray:
         """Phi_s' s' (m,): the derivative of Phi_s along s', by a fourth-order central difference
@@ -473,14 +477,13 @@ class GenericModel:
         """The velocity-free terms at the closed configuration s where MuJoCo's data stands:
         R (2), M, the rest forces g_r, R^T M R (3), F_g (4) and R^T T (4)."""
         m, d, other = self.model, self._data, self._other_index
-        phi = self._raw_jacobian(d)[self._rows]
-        phi_o = phi[:, other]
+        jac = d.efc_J.reshape(-1, m.nv)
+        phi_o = jac[self._rows_other]  # Phi_s's columns of the other coordinates, and of the platform's
         what = "null space of the loop-closure Jacobian"
         inverse = small_inverse(phi_o, what) if phi_o.shape[0] == phi_o.shape[1] else np.linalg.pinv(phi_o)
-        r = np.empty((m.nv, self.n_outputs))
-        r[other] = -(inverse @ phi[:, self.platform_index])  # s_o' = -Phi_o^-1 Phi_y y', eq. (2)
-        r[self.platform_index] = self._eye
-        gain = float(np.abs(r).max())
+        r = self._r_template.copy()  # identity platform rows
+        r[other] = -(inverse @ jac[self._rows_platform])  # s_o' = -Phi_o^-1 Phi_y y', eq. (2)
+        gain = float(np.abs(r).max())  # also catches NaN
         if not gain <= SINGULAR_GAIN:
             raise NumericalError(f"{what}: singular configuration (gain {gain:.3g})")
         full_m = np.empty((m.nv, m.nv))
@@ -488,32 +491,38 @@ class GenericModel:
         d.qvel[:] = 0.0
         mujoco.mj_fwdVelocity(m, d)  # at rest: gravity (and springs, if any)
         g_r = d.qfrc_passive - d.qfrc_bias
-        lever = None
-        if self._points is not None:  # the connected points from their bodies' subtree com
-            lever = self._point_positions(d) - d.subtree_com[self._point_roots]
+        transport = bias_map = None
+        if self._transport is not None:  # the connected points from their bodies' subtree com
+            transport = self._transport.transport(self._point_positions(d) - d.subtree_com[self._point_roots])
         rt = r.T
+        mr = full_m @ r
+        rdot_map = inverse.T @ mr[other]  # Phi_s' s' -> -R^T M R' y' (R' y' = -Phi_o^-1 Phi_s' s' on "other")
+        if transport is not None:
+            bias_map = self._transport.difference @ rdot_map
         point = ClosedPoint(y=s[self.platform_index] if y is None else y, s=s, inverse=inverse, r=r,
-                       full_m=full_m, g_r=g_r, lever=lever, reduced_mass=rt @ full_m @ r,  # eq. (3)
-                       gravity_force=rt @ g_r,                                           # F_g, eq. (4)
-                       drive_map=(r[self.drive_index] * self._gear[:, None]).T)          # R^T T, eq. (4)
+                            full_m=full_m, g_r=g_r, transport=transport, rdot_map=rdot_map, bias_map=bias_map,
+                            reduced_mass=rt @ mr,                                  # eq. (3)
+                            gravity_force=rt @ g_r,                                # F_g, eq. (4)
+                            drive_map=rt @ self.transmission)                      # R^T T, eq. (4)
         self._here = point
         return point
 
-    def _velocity_pass(self, p: ClosedPoint, sd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """h = R^T (g0 - M R' y') (n, k) of (5), Phi_s' s' (n, m) and R' y' (n, nv) at the point p
-        for n joint velocities sd (n, nv) (MuJoCo's data at p.s: left at the last velocity).
+    def _velocity_pass(self, p: ClosedPoint, sd: np.ndarray,
+                       with_phi_dot: bool = False) -> tuple[np.ndarray, np.ndarray | None]:
+        """h = R^T (g0 - M R' y') (n, k) of (5) at the point p for n joint velocities sd (n, nv),
+        and if asked Phi_s' s' (n, m) (MuJoCo's data at p.s: left at the last velocity).
 
         g0 is the change of qfrc_passive - qfrc_bias from rest; R' y' = s'' at y'' = 0 solves
         Phi_s s'' = -Phi_s' s' with zero platform rows, where for connected points Phi_s' s' is
         the difference of their accelerations at s'' = 0: a = a_o + alpha x r + w x (v_o + w x r)
         from MuJoCo's com-based bias accelerations (cacc at qacc = 0, its uniform -gravity
-        cancels in the difference) and velocities (cvel) of their bodies.
+        cancels in the difference) and velocities (cvel) of their bodies (``PointTransport``).
         """
         m, d = self.model, self._data
         n = sd.shape[0]
         forces = np.empty((n, m.nv))
         motion = np.empty((n, 2, m.nbody, 6))  # cacc, cvel: (angular, linear) of every body
-        analytic = self._points is not None
+        analytic = p.transport is not None
         d.qacc[:] = 0.0
         for j in range(n):
             d.qvel[:] = sd[j]
@@ -523,19 +532,21 @@ class GenericModel:
                 mujoco.mj_rnePostConstraint(m, d)
                 motion[j, 0] = d.cacc
                 motion[j, 1] = d.cvel
+        h = (forces - p.g_r) @ p.r
+        phi_dot = None
         if analytic:
-            at = motion[:, :, self._points[0]]                  # (n, 2, 2c, 6) at the points' bodies
-            turn = cross3(at[..., :3], p.lever)                 # alpha x r, w x r
-            v = at[:, 1, :, 3:] + turn[:, 1]                    # point velocities
-            a = at[:, 0, :, 3:] + turn[:, 0] + cross3(at[:, 1, :, :3], v)
-            phi_dot = (a[:, 0::2] - a[:, 1::2]).reshape(n, -1)[:, self._rows]
+            width = 3 * self._transport.n_points
+            at = (motion.reshape(2 * n, -1) @ p.transport).reshape(n, 2, 2 * width)
+            turn = cross3(at[:, 1, width:].reshape(n, -1, 3), at[:, 1, :width].reshape(n, -1, 3))  # w x v
+            a = at[:, 0, :width] + turn.reshape(n, width)  # the points' accelerations at s'' = 0
+            h += a @ p.bias_map                            # - R^T M R' y', eq. (5)
+            if with_phi_dot:
+                phi_dot = a @ self._transport.difference
         else:
             phi_dot = np.array([self.phi_dot_sd_difference(p.s, v) for v in sd])
             self._position(p.s)
-        x = np.zeros((n, m.nv))
-        x[:, self._other_index] = -(phi_dot @ p.inverse.T)
-        h = (forces - p.g_r - x @ p.full_m) @ p.r  # R^T (g0 - M R' y'), eq. (5) (M symmetric)
-        return h, phi_dot, x
+            h += phi_dot @ p.rdot_map
+        return h, phi_dot
 
     def terms(self, y: np.ndarray, yd: np.ndarray, guess: np.ndarray | None = None) -> ModelTerms:
         """The terms of the reduced model at the platform state (y, y').
@@ -558,8 +569,9 @@ class GenericModel:
 
     def _terms_of(self, p: ClosedPoint, sd: np.ndarray) -> ModelTerms:
         if np.any(sd):
-            h, _, x = self._velocity_pass(p, sd[None, :])
-            h, x = h[0], x[0]
+            h, phi_dot = self._velocity_pass(p, sd[None, :], with_phi_dot=True)
+            h, x = h[0], np.zeros(self.model.nv)
+            x[self._other_index] = -(p.inverse @ phi_dot[0])  # R' y' = s'' at y'' = 0
         else:
             h, x = np.zeros(self.n_outputs), np.zeros(self.model.nv)
         return ModelTerms(s=p.s.copy(), sd=sd, r=p.r.copy(), rdot_yd=x, reduced_mass=p.reduced_mass.copy(),

@@ -97,8 +97,10 @@ class ClosedPoint:
     velocity shares; ``GenericModel`` internal).
 
     y (k,), s (nv,), inverse (nv - k, m): (pseudo-)inverse of Phi_s's other columns, r (nv, k):
-    R, full_m (nv, nv): M, g_r (nv,): rest forces, lever (2c, 3) or None: connected points from
-    their bodies' subtree com [m], reduced_mass (k, k), gravity_force (k,), drive_map (k, nu).
+    R, full_m (nv, nv): M, g_r (nv,): rest forces, transport (6 nbody, 6 P) or None: body motion
+    to the P connected points (``PointTransport``), rdot_map (m, k): Phi_s' s' to its share of
+    R^T M R' y', bias_map (3 P, k) or None: the same from the points' accelerations,
+    reduced_mass (k, k), gravity_force (k,), drive_map (k, nu).
     """
 
     y: np.ndarray
@@ -107,7 +109,9 @@ class ClosedPoint:
     r: np.ndarray
     full_m: np.ndarray
     g_r: np.ndarray
-    lever: np.ndarray | None
+    transport: np.ndarray | None
+    rdot_map: np.ndarray
+    bias_map: np.ndarray | None
     reduced_mass: np.ndarray
     gravity_force: np.ndarray
     drive_map: np.ndarray
@@ -125,7 +129,7 @@ def small_inverse(a: np.ndarray, what: str) -> np.ndarray:
     lu, piv, info = lapack.dgetrf(a)
     if info == 0:
         inv, info = lapack.dgetri(lu, piv)
-    if info != 0 or not np.all(np.isfinite(inv)):
+    if info != 0 or not np.isfinite(inv).all():
         raise NumericalError(f"{what}: singular configuration")
     return inv
 
@@ -143,3 +147,51 @@ def solve_checked(a: np.ndarray, b: np.ndarray, what: str) -> np.ndarray:
     if not np.all(np.isfinite(x)) or np.abs(x).max() > SINGULAR_GAIN:
         raise NumericalError(f"{what}: singular configuration (gain {np.abs(x).max():.3g})")
     return x
+
+
+class PointTransport:
+    """Maps of MuJoCo's body motion (cacc or cvel rows (angular, linear) of every body, flattened
+    to 6 nbody) to the P connected points of the loops: ``transport(lever)`` (6 nbody, 6 P) gives
+    in its first 3 P columns o + omega x r (the point's linear acceleration or velocity from its
+    body's com-based spatial vector, r the point from the body's subtree com) and in the last
+    3 P the body's angular part; ``difference`` (3 P, m) takes the two points of each loop apart
+    (first minus second) onto the kept constraint rows.
+
+    Parameters
+    ----------
+    bodies : ndarray of int, shape (P,)
+        The body of each point, two per loop in equality order.
+    nbody : int
+    rows : ndarray of int, shape (m,)
+        The kept rows of the loops' 3 (P / 2) constraint rows.
+    """
+
+    #: (input angular component j, output component i, lever component, sign) of e_j x r.
+    _SKEW = ((0, 1, 2, -1.0), (0, 2, 1, 1.0), (1, 0, 2, 1.0), (1, 2, 0, -1.0), (2, 0, 1, -1.0), (2, 1, 0, 1.0))
+
+    def __init__(self, bodies: np.ndarray, nbody: int, rows: np.ndarray) -> None:
+        n_points = len(bodies)
+        width = 6 * n_points
+        self.base = np.zeros((6 * nbody, width))
+        flat, src, sign = [], [], []
+        for p, b in enumerate(bodies):
+            for j in range(3):
+                self.base[6 * b + 3 + j, 3 * p + j] = 1.0                 # the spatial vector's linear part
+                self.base[6 * b + j, 3 * n_points + 3 * p + j] = 1.0      # its angular part
+            for j, i, k, s in self._SKEW:
+                flat.append((6 * b + j) * width + 3 * p + i)
+                src.append(3 * p + k)
+                sign.append(s)
+        self._flat, self._src, self._sign = np.array(flat), np.array(src), np.array(sign)
+        diff = np.zeros((3 * n_points, 3 * (n_points // 2)))
+        for e in range(n_points // 2):
+            for i in range(3):
+                diff[3 * (2 * e) + i, 3 * e + i], diff[3 * (2 * e + 1) + i, 3 * e + i] = 1.0, -1.0
+        self.difference = diff[:, rows]
+        self.n_points = n_points
+
+    def transport(self, lever: np.ndarray) -> np.ndarray:
+        """The map (6 nbody, 6 P) at the levers (P, 3) [m] of the points (class docstring)."""
+        out = self.base.copy()
+        out.flat[self._flat] = lever.ravel()[self._src] * self._sign  # alpha x r = sum_j alpha_j (e_j x r)
+        return out
