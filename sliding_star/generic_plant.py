@@ -85,6 +85,8 @@ class GenericPlant:
         self.current_constant = RATED_CURRENT / self.force_limit
         #: qpos (= qvel) addresses of the drive joints and of the platform coordinates.
         self.drive_index, self.platform_index = tm.drive_index.copy(), tm.platform_index.copy()
+        #: Platform position minus its joints' qpos (zero: the joints are the coordinates).
+        self.platform_offset = np.zeros(self.n_outputs)
         self._limit = [float(v) for v in self.force_limit]
         self._drive_dof = model.jnt_dofadr[model.actuator_trnid[:, 0]].copy()
         self._pairs = _connected_pairs(model)

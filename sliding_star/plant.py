@@ -30,6 +30,7 @@ from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.friction import LuGreFriction
 from sliding_star.kinematics import Geometry
 from sliding_star.mjcf import Perturbation
+from sliding_star.model import RobotModel
 
 #: Drive force constant k_F [N/A]: force = k_F * current (this project's choice, mjcf/README.md).
 FORCE_CONSTANT = 25.0
@@ -136,6 +137,13 @@ class Plant:
         self.sensor_geometry = sensor_geometry if sensor_geometry is not None else self.geometry
         self.force_limit = self.geometry.force_limit.copy()
         self._act_qadr = self.geometry.qadr_drive
+        # The robot-family interface (as ``GenericPlant``): sizes, qpos addresses, the offset of
+        # the platform position from its joints.
+        self.n_drives, self.n_outputs = 3, 2
+        self.drive_index = np.asarray(self.geometry.qadr_drive).copy()
+        self.platform_index = np.asarray(self.geometry.qadr_platform).copy()
+        self.platform_offset = np.asarray(self.geometry.platform_offset, dtype=float).copy()
+        self._true_model: RobotModel | None = None
         # The encoders' qpos addresses as a slice where they are evenly spaced (reads faster).
         a = [int(i) for i in self._act_qadr]
         gaps = {b - c for b, c in zip(a[1:], a)}
@@ -224,6 +232,13 @@ class Plant:
     def time(self) -> float:
         """Simulated time [s]."""
         return float(self.data.time)
+
+    @property
+    def true_model(self) -> RobotModel:
+        """The closed-form model of the plant's own (true) geometry, for metrics (made once)."""
+        if self._true_model is None:
+            self._true_model = RobotModel(self.geometry)
+        return self._true_model
 
     def loop_violation(self) -> float:
         """Largest distance between connected points (arm tip - platform) [m] at the current

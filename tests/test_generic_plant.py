@@ -180,3 +180,16 @@ def test_lugre_stiction_holds_the_star4_platform():
             plant.step(u)
         moved.append(float(np.linalg.norm(plant.platform_position())))
     assert moved[0] > 5e-3 and moved[1] < 0.05e-3, moved
+
+
+def test_every_plant_has_the_family_interface(loaded):
+    plant = family.make_plant(loaded)
+    info = loaded.info
+    assert (plant.n_drives, plant.n_outputs) == (info.drives, info.dof)
+    y0 = np.array([0.01, -0.02, 0.05][: info.dof])
+    plant.reset(y0)
+    np.testing.assert_allclose(plant.data.qpos[plant.platform_index] + plant.platform_offset, y0, atol=1e-12)
+    np.testing.assert_array_equal(plant.data.qpos[plant.drive_index], plant.encoder_positions())
+    # The true model is the plant's own: its inverse kinematics are the plant's drive positions.
+    np.testing.assert_allclose(plant.true_model.inverse_kinematics(y0), plant.encoder_positions(), atol=1e-9)
+    assert plant.force_limit.shape == (info.drives,) and plant.last_u.shape == (info.drives,)
