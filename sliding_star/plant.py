@@ -91,10 +91,10 @@ class Measurement:
     ----------
     t : float
         Time [s].
-    q : ndarray, shape (3,)
-        Drive encoder readings [m].
-    y : ndarray, shape (2,)
-        Platform position from forward kinematics of q [m] (nominal geometry).
+    q : ndarray, shape (nu,)
+        Drive encoder readings [m or rad] (3 on Sliding Star).
+    y : ndarray, shape (k,)
+        Platform position from forward kinematics of q [m, rad] (the sensor's model).
     """
 
     t: float
