@@ -314,16 +314,19 @@ class GenericModel:
 
     def _closed(self, y: np.ndarray, guess: np.ndarray | None) -> tuple[np.ndarray, bool]:
         """Joint coordinates of y with the loops closed (MuJoCo's data left there), and whether
-        they continue the last configuration (module docstring: warm start)."""
+        they continue the last configuration (module docstring: warm start). A guess near the
+        last configuration is iterated with its Jacobian inverse too (simplified Newton from the
+        guess: the solution nearest the guess), but does not become the last configuration."""
         last = self._last
-        if guess is None and last is not None:
-            step = y - last.y
-            if float(np.abs(step).max()) <= WARM_RADIUS:
-                s = last.s + last.r @ step  # first-order prediction along R = ds/dy
-                s[self.platform_index] = y
-                s = self._chord(s, self._other_index, last.inverse)[0]
-                if s is not None:
-                    return s, True
+        if last is not None and float(np.abs(y - last.y).max()) <= WARM_RADIUS:
+            if guess is None:
+                s = last.s + last.r @ (y - last.y)  # first-order prediction along R = ds/dy
+            else:
+                s = np.array(guess, dtype=float)
+            s[self.platform_index] = y
+            s = self._chord(s, self._other_index, last.inverse)[0]
+            if s is not None:
+                return s, guess is None
         s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
         s[self.platform_index] = y
         return self._close_loops(s, self._other_index, "platform position"), guess is None
