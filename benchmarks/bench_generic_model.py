@@ -17,9 +17,8 @@ y' = 0.1 per second), the calls timed [us per call] are:
   each) and one ``measure()`` (forward kinematics of the encoders with the nominal model).
 
 BLAS is pinned to one thread, the calls alternate in ``--rounds`` interleaved rounds of
-``--repeats`` calls each, and the fastest round counts. ``--long`` also runs the checks the
-tests run shortened: the loop closure of 10 s of a fast drive-PD circle on each plant
-(tests/test_generic_plant.py runs 4 s).
+``--repeats`` calls each, and the fastest round counts. ``--long`` also prints the loop closure
+of 10 s of a fast drive-PD circle on each plant (what tests/test_generic_plant.py asserts).
 """
 
 from __future__ import annotations

@@ -379,7 +379,7 @@ class GenericModel:
         else:
             s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
         s[drive] = q
-        for _ in range(MAX_NEWTON_ITERATIONS):
+        for iteration in range(MAX_NEWTON_ITERATIONS):
             d = self._position(s)
             res = d.efc_pos[: d.ne][self._rows]
             if not np.all(np.isfinite(res)):
@@ -397,7 +397,11 @@ class GenericModel:
                 if miss > FK_MISS_LIMIT:
                     raise WorkspaceError(f"drive positions {q} are impossible together: the loops miss "
                                          f"closing by up to {miss * 1e3:.1f} mm")
-                self._fk_last = (s.copy(), -solve_checked(normal, jt @ phi[:, drive], "drive positions"))
+                if iteration == 0 and last is not None and guess is not None:
+                    gain = last[1]  # the prediction was right: ds/dq serves again (it only steers the start)
+                else:
+                    gain = -solve_checked(normal, jt @ phi[:, drive], "drive positions")
+                self._fk_last = (s.copy(), gain)
                 return s
         raise NumericalError(f"drive positions {q}: the loops do not close - out of reach or singular")
 
@@ -468,7 +472,7 @@ class GenericModel:
         """The velocity-free terms at the platform position y (k,), loops closed (warm start)."""
         y = np.array(y, dtype=float)
         last = self._last
-        if guess is None and last is not None and np.array_equal(y, last.y) and self._here is last:
+        if guess is None and last is not None and self._here is last and y.tolist() == last.y.tolist():
             return last
         s, continues = self._closed(y, guess)
         point = self._point_here(s, y)

@@ -91,10 +91,11 @@ class ModelTerms:
     drive_map: np.ndarray
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class ClosedPoint:
     """The velocity-free terms of the generic model at one closed configuration (what every
-    velocity shares; ``GenericModel`` internal).
+    velocity shares; ``GenericModel`` internal, not frozen: a frozen dataclass costs a call per
+    field on every construction, once per platform position).
 
     y (k,), s (nv,), inverse (nv - k, m): (pseudo-)inverse of Phi_s's other columns, r (nv, k):
     R, full_m (nv, nv): M, g_r (nv,): rest forces, transport (6 nbody, 6 P) or None: body motion

@@ -16,8 +16,8 @@ from sliding_star.mjcf import load_model
 from sliding_star.plant import Plant
 
 NAMES = ("sliding_star", "star4", "rotary_platform")
-#: Duration of the aggressive motion [s] (10 s in benchmarks/bench_generic_model.py).
-MOTION_DURATION = 4.0
+#: Duration of the aggressive motion [s] (also in benchmarks/bench_generic_model.py --long).
+MOTION_DURATION = 10.0
 
 
 @pytest.fixture(scope="module", params=NAMES)
