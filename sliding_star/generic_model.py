@@ -36,13 +36,14 @@ the platform position of drive positions (forward kinematics) come from Newton's
 loop residuals (MuJoCo's ``efc_pos``) with the given coordinates held fixed, started from the
 home configuration ``qpos0`` or a given guess: the assembly mode is the one nearest the guess.
 
-Warm start: without a guess, a platform position within ``WARM_RADIUS`` of the last one solved
-(from qpos0 or by this continuation) starts from the last configuration moved along R and
-iterates with its Jacobian inverse (simplified Newton), falling back to Newton from qpos0 if
-that does not converge quickly. Both stop at the closure tolerance, so the results differ from
-a cold start by rounding (~1e-13), not by history; the assembly mode is the one continued from
-qpos0 along the positions solved, which is qpos0's own wherever the workspace has no singularity
-between them.
+Warm start: without a guess, or with one within ``WARM_RADIUS`` of the last configuration (as a
+controller passing the last evaluation's s), a platform position within ``WARM_RADIUS`` of the
+last one solved (from qpos0 or by this continuation) starts from the last configuration moved
+along R and iterates with its Jacobian inverse (simplified Newton), falling back to Newton from
+qpos0 (or the guess) if that does not converge quickly. Both stop at the closure tolerance, so
+the results differ from a cold start by rounding (~1e-13), not by history; the assembly mode is
+the one continued from qpos0 along the positions solved, which is qpos0's own wherever the
+workspace has no singularity between them.
 """
 
 from __future__ import annotations
@@ -314,19 +315,17 @@ class GenericModel:
 
     def _closed(self, y: np.ndarray, guess: np.ndarray | None) -> tuple[np.ndarray, bool]:
         """Joint coordinates of y with the loops closed (MuJoCo's data left there), and whether
-        they continue the last configuration (module docstring: warm start). A guess near the
-        last configuration is iterated with its Jacobian inverse too (simplified Newton from the
-        guess: the solution nearest the guess), but does not become the last configuration."""
+        they continue the last configuration (module docstring: warm start). A guess within
+        ``WARM_RADIUS`` of the last configuration (such as the ``s`` of the last evaluation) is
+        on its branch: the warm start serves it too."""
         last = self._last
-        if last is not None and float(np.abs(y - last.y).max()) <= WARM_RADIUS:
-            if guess is None:
-                s = last.s + last.r @ (y - last.y)  # first-order prediction along R = ds/dy
-            else:
-                s = np.array(guess, dtype=float)
+        if last is not None and float(np.abs(y - last.y).max()) <= WARM_RADIUS and (
+                guess is None or float(np.abs(np.asarray(guess, dtype=float) - last.s).max()) <= WARM_RADIUS):
+            s = last.s + last.r @ (y - last.y)  # first-order prediction along R = ds/dy
             s[self.platform_index] = y
             s = self._chord(s, self._other_index, last.inverse)[0]
             if s is not None:
-                return s, guess is None
+                return s, True
         s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
         s[self.platform_index] = y
         return self._close_loops(s, self._other_index, "platform position"), guess is None
@@ -472,7 +471,8 @@ class GenericModel:
         """The velocity-free terms at the platform position y (k,), loops closed (warm start)."""
         y = np.array(y, dtype=float)
         last = self._last
-        if guess is None and last is not None and self._here is last and y.tolist() == last.y.tolist():
+        if last is not None and self._here is last and y.tolist() == last.y.tolist() and (
+                guess is None or float(np.abs(np.asarray(guess, dtype=float) - last.s).max()) <= WARM_RADIUS):
             return last
         s, continues = self._closed(y, guess)
         point = self._point_here(s, y)

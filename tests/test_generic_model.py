@@ -310,15 +310,17 @@ def test_phi_dot_from_accelerations_against_the_difference(robot):
 
 def test_evaluate_agrees_with_terms_and_ignores_history(robot):
     """evaluate (one pass, warm-started) against terms at each velocity on a cold model (1e-12),
-    and the same numbers after a walk through the workspace as on a fresh model."""
+    and the same numbers after a walk through the workspace (with and without the last s as the
+    guess, as the controllers pass it) as on a fresh model."""
     name, model, gm = robot
     rng = np.random.default_rng(RNG_SEED + 9)
     walked = GenericModel(model, name)
     for y, yd, _ in random_states(gm, rng, 10):
+        guess = None
         for step in range(5):  # a walk to y in small steps (the warm starts of a controller)
-            walked.evaluate(y * (0.8 + 0.05 * step), [yd])
+            guess = walked.evaluate(y * (0.8 + 0.05 * step), [yd], guess if step % 2 else None).s
         velocities = np.array([yd, np.zeros_like(yd), -2.0 * yd])
-        warm, cold = walked.evaluate(y, velocities), GenericModel(model, name).evaluate(y, velocities)
+        warm, cold = walked.evaluate(y, velocities, guess), GenericModel(model, name).evaluate(y, velocities)
         for field in ("s", "reduced_mass", "g", "drive_jacobian", "gravity_force", "f"):
             a, b = getattr(warm, field), getattr(cold, field)
             assert np.abs(a - b).max() <= 1e-12 * max(1.0, np.abs(b).max()), field
