@@ -36,14 +36,14 @@ the platform position of drive positions (forward kinematics) come from Newton's
 loop residuals (MuJoCo's ``efc_pos``) with the given coordinates held fixed, started from the
 home configuration ``qpos0`` or a given guess: the assembly mode is the one nearest the guess.
 
-Warm start: without a guess, or with one within ``WARM_RADIUS`` of the last configuration (as a
-controller passing the last evaluation's s), a platform position within ``WARM_RADIUS`` of the
-last one solved (from qpos0 or by this continuation) starts from the last configuration moved
-along R and iterates with its Jacobian inverse (simplified Newton), falling back to Newton from
-qpos0 (or the guess) if that does not converge quickly. Both stop at the closure tolerance, so
-the results differ from a cold start by rounding (~1e-13), not by history; the assembly mode is
-the one continued from qpos0 along the positions solved, which is qpos0's own wherever the
-workspace has no singularity between them.
+Warm start: without a guess, or with one within ``WARM_RADIUS`` of a recent configuration (as a
+controller passing the last evaluation's s), a platform position within ``WARM_RADIUS`` of one
+of the last ``WARM_CONFIGURATIONS`` solved (from qpos0 or by this continuation) starts from that
+configuration moved along R (Newton's method then needs one or two updates), falling back to
+Newton from qpos0 (or the guess) if that does not converge quickly. Both stop at the
+closure tolerance, so the results differ from a cold start by rounding (~1e-13), not by
+history; the assembly mode is the one continued from qpos0 along the positions solved, which is
+qpos0's own wherever the workspace has no singularity between them.
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from scipy.linalg import lapack
 
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
 from sliding_star.generic_terms import (SINGULAR_GAIN, ClosedPoint, ModelTerms, PointEvaluation, PointTransport,
@@ -69,8 +70,11 @@ JACOBIAN_STEP = 1e-3
 #: Largest platform step (largest coordinate change) [m or rad] from the last solved position
 #: for which the loop closure starts from the last configuration (module docstring).
 WARM_RADIUS = 0.02
-#: Largest number of simplified-Newton updates of a warm start.
-MAX_CHORD_ITERATIONS = 8
+#: Number of recent configurations kept for warm starts (a controller's measured y and the
+#: reference samples it checks ahead lie apart).
+WARM_CONFIGURATIONS = 4
+#: Largest number of Newton updates of a warm start.
+MAX_WARM_ITERATIONS = 8
 #: Step of the forward kinematics' Gauss-Newton iteration at which it stops [m or rad].
 STEP_TOLERANCE = 1e-13
 
@@ -152,7 +156,7 @@ class GenericModel:
         self._rows_platform = np.ix_(self._rows, self.platform_index)
         self._r_template = np.zeros((model.nv, self.n_outputs))
         self._r_template[self.platform_index] = np.eye(self.n_outputs)
-        self._last: ClosedPoint | None = None  # the last configuration solved without a guess
+        self._recent: list[ClosedPoint] = []  # the last configurations solved (warm starts), newest first
         self._here: ClosedPoint | None = None  # the terms whose configuration MuJoCo's data holds
         self._fk_last: tuple | None = None  # forward kinematics: the last solution and its ds/dq
 
@@ -274,21 +278,31 @@ class GenericModel:
         return int(self.model.nv - np.linalg.matrix_rank(self.constraint_jacobian(s), tol=1e-9))
 
     # ----------------------------------------------------------------------------- kinematics
-    def _chord(self, s: np.ndarray, free: np.ndarray, inverse: np.ndarray) -> tuple[np.ndarray | None, int]:
-        """Simplified Newton on f(s) = 0 over ``free`` with the fixed (pseudo-)inverse of a nearby
-        Jacobian: s closed (MuJoCo's data left there) and the updates taken, or None if the
-        residual does not halve at every update."""
-        rows, last = self._rows, np.inf
-        for updates in range(MAX_CHORD_ITERATIONS):
-            res = self._position(s).efc_pos[rows]  # the kept rows lie among the first ne
+    def _warm_newton(self, s: np.ndarray, inverse: np.ndarray) -> np.ndarray | None:
+        """Newton's method on f(s) = 0 over the non-platform coordinates from a predicted start
+        near a solved configuration: s closed (MuJoCo's data left there), or None if the
+        residual does not halve at every update. The Jacobian is MuJoCo's at each iterate (a
+        square system, the usual case), or else the nearby configuration's pseudo-inverse
+        ``inverse`` (simplified Newton)."""
+        rows, free, last = self._rows, self._other_index, np.inf
+        square = inverse.shape[0] == inverse.shape[1]
+        for _ in range(MAX_WARM_ITERATIONS):
+            d = self._position(s)
+            res = d.efc_pos[rows]  # the kept rows lie among the first ne
             worst = float(np.abs(res).max())
             if not worst < 0.5 * last:  # also catches NaN
-                return None, updates
+                return None
             if worst <= CLOSURE_TOLERANCE:
-                return s, updates
-            s[free] -= inverse @ res
+                return s
+            if square:
+                step, info = lapack.dgesv(d.efc_J.reshape(-1, self.model.nv)[self._rows_other], res)[2:]
+                if info != 0:
+                    return None
+                s[free] -= step
+            else:
+                s[free] -= inverse @ res
             last = worst
-        return None, MAX_CHORD_ITERATIONS
+        return None
 
     def _close_loops(self, s: np.ndarray, free: np.ndarray, label: str) -> np.ndarray:
         """Newton's method on f(s) = 0 over the coordinates ``free``, the others held fixed at s.
@@ -313,17 +327,14 @@ class GenericModel:
         raise NumericalError(f"{label} {s[fixed]}: the loops do not close (residual "
                              f"{np.abs(res).max():.3g}) - out of reach or singular")
 
-    def _closed(self, y: np.ndarray, guess: np.ndarray | None) -> tuple[np.ndarray, bool]:
+    def _closed(self, y: np.ndarray, guess: np.ndarray | None, near: ClosedPoint | None) -> tuple[np.ndarray, bool]:
         """Joint coordinates of y with the loops closed (MuJoCo's data left there), and whether
-        they continue the last configuration (module docstring: warm start). A guess within
-        ``WARM_RADIUS`` of the last configuration (such as the ``s`` of the last evaluation) is
-        on its branch: the warm start serves it too."""
-        last = self._last
-        if last is not None and float(np.abs(y - last.y).max()) <= WARM_RADIUS and (
-                guess is None or float(np.abs(np.asarray(guess, dtype=float) - last.s).max()) <= WARM_RADIUS):
-            s = last.s + last.r @ (y - last.y)  # first-order prediction along R = ds/dy
+        they continue a recent configuration ``near`` (module docstring: warm start); a guess
+        near it (such as the ``s`` of the last evaluation) is on its branch and takes it too."""
+        if near is not None:
+            s = near.s + near.r @ (y - near.y)  # first-order prediction along R = ds/dy
             s[self.platform_index] = y
-            s = self._chord(s, self._other_index, last.inverse)[0]
+            s = self._warm_newton(s, near.inverse)
             if s is not None:
                 return s, True
         s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
@@ -470,15 +481,28 @@ class GenericModel:
     def _point(self, y: np.ndarray, guess: np.ndarray | None) -> ClosedPoint:
         """The velocity-free terms at the platform position y (k,), loops closed (warm start)."""
         y = np.array(y, dtype=float)
-        last = self._last
-        if last is not None and self._here is last and y.tolist() == last.y.tolist() and (
-                guess is None or float(np.abs(np.asarray(guess, dtype=float) - last.s).max()) <= WARM_RADIUS):
-            return last
-        s, continues = self._closed(y, guess)
+        near = self._near(y, guess)
+        if near is not None and y.tolist() == near.y.tolist():
+            if self._here is not near:
+                self._position(near.s)  # MuJoCo's data back at its configuration
+                self._here = near
+            return near
+        s, continues = self._closed(y, guess, near)
         point = self._point_here(s, y)
-        if continues:
-            self._last = point
+        if continues:  # it takes the place of the configuration it continued, at the front
+            self._recent = [point] + [p for p in self._recent if p is not near][: WARM_CONFIGURATIONS - 1]
         return point
+
+    def _near(self, y: np.ndarray, guess: np.ndarray | None) -> ClosedPoint | None:
+        """The nearest in y of the last solved configurations within ``WARM_RADIUS`` of y (and
+        of the guess, if one is given), or None."""
+        best, nearest = WARM_RADIUS, None
+        for p in self._recent:
+            distance = float(np.abs(y - p.y).max())
+            if distance <= best and (
+                    guess is None or float(np.abs(np.asarray(guess, dtype=float) - p.s).max()) <= WARM_RADIUS):
+                best, nearest = distance, p
+        return nearest
 
     def _point_here(self, s: np.ndarray, y: np.ndarray | None) -> ClosedPoint:
         """The velocity-free terms at the closed configuration s where MuJoCo's data stands:
