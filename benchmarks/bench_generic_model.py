@@ -9,8 +9,8 @@ y' = 0.1 per second), the calls timed [us per call] are:
   linearization (y' and y' + 1e-3 e_i) at the same y as the call before (the terms of y reused);
 - the same with y moving 0.1 mm (and 0.1 mrad) per call, the controllers' case (loop closure
   warm-started from the last configuration);
-- ``evaluate`` alternating between y and -y (0.04 apart, beyond ``WARM_RADIUS``): the loops
-  closed by Newton from the home configuration qpos0 every call (a cold start);
+- ``evaluate`` cycling through six positions 0.04 m apart (beyond ``WARM_RADIUS``, more than
+  ``WARM_CONFIGURATIONS``): the loops closed by Newton from qpos0 every call (a cold start);
 - ``terms_at(s, s')`` at a known configuration; on Sliding Star the closed form
   ``RobotModel.dynamics`` beside them;
 - the plant: one control period Ts = 2 ms (4 physics steps with the loop closure measured at
@@ -57,7 +57,9 @@ def calls_of(name: str) -> dict:
     sd = gm.null_space(s) @ yd
     path = [y + STEP * np.sin(2 * np.pi * i / 100) * np.arange(1, k + 1) for i in range(100)]  # back and forth
     count = iter(range(10**12))
-    far = (y, -y)  # 0.04 apart: each closes its loops by Newton from qpos0 (beyond the warm-start radius)
+    # Six positions 0.04 m apart, more than the warm starts keep: each closes its loops by Newton from qpos0.
+    far = [np.concatenate([0.04 * np.array([np.cos(a), np.sin(a)]), np.zeros(k - 2)])
+           for a in np.arange(6) * np.pi / 3]
     loaded = family.load(name)
     plant = family.make_plant(loaded, sensor_model=loaded.nominal)
     plant.reset(y)
@@ -67,7 +69,7 @@ def calls_of(name: str) -> dict:
         f"evaluate, {k + 1} vel. (same y)": lambda: gm.evaluate(y, velocities),
         "terms (y moving)": lambda: gm.terms(path[next(count) % 100], yd),
         f"evaluate, {k + 1} vel. (y moving)": lambda: gm.evaluate(path[next(count) % 100], velocities),
-        f"evaluate, {k + 1} vel. (cold start)": lambda: gm.evaluate(far[next(count) % 2], velocities),
+        f"evaluate, {k + 1} vel. (cold start)": lambda: gm.evaluate(far[next(count) % 6], velocities),
         "terms_at (s, s' given)": lambda: gm.terms_at(s, sd),
         "plant step (Ts = 2 ms)": lambda: plant.step(hold),
         "plant measure": plant.measure,
