@@ -101,7 +101,8 @@ def loop_closure_of_motion(name: str, duration: float) -> tuple[float, float]:
     qd = (np.roll(q, -1, 0) - np.roll(q, 1, 0)) / (2 * period / samples)
     plant = family.make_plant(loaded, ts=0.0005)
     kp, kd = (2e4, 300.0) if k == 2 else (2e3, 30.0)
-    hold, home, drive, speed = gm.distribute(np.zeros(k), np.zeros(k)), gm.model.qpos0[gm.drive_index], gm.drive_index, 0.0
+    hold, drive, speed = gm.distribute(np.zeros(k), np.zeros(k)), gm.drive_index, 0.0
+    home = gm.model.qpos0[drive]
     for _ in range(int(round(duration / plant.ts))):
         ramp, j = min(1.0, plant.time), int(round(plant.time / (period / samples))) % samples
         u = hold + kp * (home + ramp * (q[j] - home) - plant.data.qpos[drive])
