@@ -429,14 +429,13 @@ def write_files(prep: Prepared, result: RunResult, folder: Path, live: str | Non
     the seconds spent on the recording and the figure."""
     scn = prep.scenario
     cost: dict[str, float] = {}
-    drawable = result.geometry is not None  # the recording and the figure draw Sliding Star's geometry
-    if scn.output["record"] and drawable:
+    if scn.output["record"]:
         try:
             cost["record_s"] = recording.write_recording(result, folder / "run.rrd", include_timing=scn.output["timing"],
                                                          stream_to=live)
         except RuntimeError as exc:  # the recording's file writer failed (a full disk, a file size limit)
             raise outputs.OutputError(f"{folder.parent}: run.rrd could not be written: {exc}") from None
-    if scn.output["figure"] and drawable:
+    if scn.output["figure"]:
         t0 = time.perf_counter()
         figure.write_figure(result, folder / "figure.png")
         cost["figure_s"] = time.perf_counter() - t0

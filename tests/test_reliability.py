@@ -230,13 +230,7 @@ def _deterministic(metrics: dict) -> dict:
     return {lab: {k: v for k, v in m.items() if k not in TIMING_METRICS} for lab, m in metrics["controllers"].items()}
 
 
-#: Shipped scenarios of the robots whose plant and controllers come with the robot family.
-_FAMILY = {"star4", "rotary_platform"}
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.skip(reason="the robot's plant and generic "
-                                               "controllers are not on this branch")) if n in _FAMILY else n
-                                  for n in config.shipped_names()])
+@pytest.mark.parametrize("name", config.shipped_names())
 def test_resolved_scenario_reruns_to_identical_metrics(name, tmp_path):
     """Every shipped scenario (0.1 s of it): the resolved scenario.toml, run again from another
     folder, gives the same metrics."""
