@@ -15,7 +15,9 @@ report:
   compiled step (the cost of the box check when no bound is active);
 * the planners' design time against the duration of the motion (``bench_planners``);
 * the ``saturation`` scenario's closed loops: bounded GPC (bounds inside) against the same GPC
-  whose forces the drives clip: real-time factors and their ratio.
+  whose forces the drives clip: real-time factors and their ratio;
+* every robot of the family in closed loop with incremental GPC at N = 20 (``bench_robots``):
+  real-time factor, controller step, generic-model evaluation, plant period.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import Any
 import numpy as np
 
 import controllers
-from benchmarks import bench_planners, bench_qp
+from benchmarks import bench_planners, bench_qp, bench_robots
 from benchmarks.run import capture_state, main as run_main, table
 from controllers import gpc
 from controllers.api import window_positions
@@ -43,6 +45,7 @@ TARGETS = {
     "saturation_rtf_bounded_over_clipped": (">=", 0.6),
     "curve_based_4.8s_over_1.2s": ("<=", 6.0),
     "curve_based_4.8s_seconds": ("<", 1.0),
+    "slowest_robot_rtf": (">=", bench_robots.RTF_GOAL),
 }
 
 
@@ -154,12 +157,22 @@ def saturation_section(report: dict[str, Any]) -> dict[str, float]:
     return {"saturation_rtf_bounded_over_clipped": best["gpc-bounded"] / best["gpc-clipped"]}
 
 
+def robot_section(report: dict[str, Any]) -> dict[str, float]:
+    """Every robot of the family in closed loop (``bench_robots``)."""
+    res = bench_robots.measure(3)
+    print(table("Robots of the family: incremental GPC at N = 20 on each default scenario (fastest of 3 runs)",
+                bench_robots.HEADER, bench_robots.rows(res)))
+    report["robots"] = res
+    return {"slowest_robot_rtf": min(r["rtf"] for r in res.values())}
+
+
 def solver_sections(prep: runner.Prepared, report: dict[str, Any]) -> None:
     """All sections above, then their targets as ratios measured in this run."""
     ratios = horizon_section(prep, report)
     ratios.update(bounded_section(prep, report))
     ratios.update(planner_section(report))
     ratios.update(saturation_section(report))
+    ratios.update(robot_section(report))
     rows, targets = [], {}
     for name, (op, goal) in TARGETS.items():
         value = ratios[name]
