@@ -18,7 +18,6 @@ from sliding_star.generic_model import GenericModel
 from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE
 from sliding_star.robots import build_model
 
-import robot_plant
 
 CONTROLLER = '[[controllers]]\nname = "robot_plant:make_preload_pd"\n'
 
@@ -164,13 +163,8 @@ def test_budget_estimates_a_turning_reference_within_a_factor_2(tmp_path, refere
 
 
 # ------------------------------------------------------------------------------ runner and metrics
-@pytest.fixture
-def model_plant(monkeypatch):
-    monkeypatch.setattr(robot, "make_plant", robot_plant.ModelPlant)
-
-
 @pytest.mark.parametrize("name, preload", [("star4", 10.0), ("rotary_platform", 1.0)])
-def test_generic_runner_and_metrics(tmp_path, model_plant, name, preload):
+def test_generic_runner_and_metrics(tmp_path, name, preload):
     """Closed loop on each robot: shapes, the internal preload measured with the plant's own model,
     copper loss, per-coordinate and orientation errors against the logged series."""
     scn = tmp_path / "s.toml"
@@ -217,7 +211,7 @@ def test_internal_force_series_against_an_explicit_null_space():
         assert value == pytest.approx(abs(n @ u) / np.linalg.norm(n), rel=1e-9)
 
 
-def test_run_folder_of_another_robot_reruns_to_the_same_metrics(tmp_path, model_plant, capsys):
+def test_run_folder_of_another_robot_reruns_to_the_same_metrics(tmp_path, capsys):
     """``sliding-star run`` on the rotary platform: metrics.json with the orientation keys, and the
     resolved scenario.toml (only the keys of every robot in [plant]) runs again to the same numbers."""
     scn = tmp_path / "s.toml"
