@@ -34,6 +34,8 @@ class Case:
         Controllers added to the scenario's own.
     note : str
         How the run differs from the shipped scenario (for the table).
+    only : tuple of str
+        Labels of the controllers that run (default: all of them).
     """
 
     scenario: str
@@ -41,6 +43,7 @@ class Case:
     sensors: dict = field(default_factory=dict)
     extra: tuple = ()
     note: str = ""
+    only: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -89,9 +92,39 @@ CASES: dict[str, Case] = {
     "backlash-carriage": Case("backlash", plant={"backlash": [0.001] * 3}, sensors={"encoder": "carriage"},
                               extra=(_FF, ("gpc-incremental", "gpc-incremental-observer", {"velocity": "observer"})),
                               note="1 mm gap, encoders on the carriages, + psd-ff, incremental GPC with the observer"),
+    "star4": Case("star4", extra=(_FF,), note="+ psd-ff"),
+    "star4-antagonism": Case("star4", plant={"arm_length_delta": [0.001, 0.0, 0.0, 0.0]}, extra=(_FF,),
+                             only=("gpc-incremental", "psd+gravity", "psd-ff"),
+                             note="arm 1 1 mm longer than the model's, + psd-ff"),
+    "rotary": Case("rotary_platform", extra=(_FF,), note="+ psd-ff"),
+    "rotary-antagonism": Case("rotary_platform", plant={"arm_length_delta": [0.001, 0.0, 0.0, 0.0]}, extra=(_FF,),
+                              only=("gpc-incremental", "psd+gravity", "psd-ff"),
+                              note="link 1 1 mm longer than the model's, + psd-ff"),
 }
 
 _T = "Tracking the test trajectory"
+_S, _R = "Four-drive star", "Rotary platform (x, z, phi)"
+#: The same claims on the other robots of the family (their default scenarios).
+ROBOT_CLAIMS: tuple[Claim, ...] = (
+    Claim(f"{_S}: GPC better than decentralised PSD", "star4", "gpc-incremental", "psd+gravity", "rms_error_mm",
+          "at_least", 20.0),
+    Claim(f"{_S}: GPC better than PSD with feedforward (does not hold)", "star4", "gpc-incremental", "psd-ff",
+          "rms_error_mm", "at_most", 0.1),
+    Claim(f"{_S}, 1 mm arm error: PSD's drives fight, GPC's do not", "star4-antagonism", "gpc-incremental",
+          "psd+gravity", "internal_force_rms_N", "at_least", 200.0),
+    Claim(f"{_S}, 1 mm arm error: PSD with feedforward fights too", "star4-antagonism", "gpc-incremental",
+          "psd-ff", "internal_force_rms_N", "at_least", 200.0),
+    Claim(f"{_R}: GPC better than decentralised PSD", "rotary", "gpc-incremental", "psd+gravity", "rms_error_mm",
+          "at_least", 20.0),
+    Claim(f"{_R}: GPC better than decentralised PSD in orientation", "rotary", "gpc-incremental", "psd+gravity",
+          "rms_error_phi_mrad", "at_least", 20.0),
+    Claim(f"{_R}: GPC better than PSD with feedforward (does not hold)", "rotary", "gpc-incremental", "psd-ff",
+          "rms_error_mm", "at_most", 0.1),
+    Claim(f"{_R}, 1 mm link error: PSD's drives fight, GPC's do not", "rotary-antagonism", "gpc-incremental",
+          "psd+gravity", "internal_torque_rms_Nm", "at_least", 200.0),
+    Claim(f"{_R}, 1 mm link error: PSD with feedforward fights too", "rotary-antagonism", "gpc-incremental",
+          "psd-ff", "internal_torque_rms_Nm", "at_least", 200.0),
+)
 CLAIMS: tuple[Claim, ...] = (
     Claim(f"{_T}: GPC better than decentralised PSD", "paper", "gpc-incremental", "psd+gravity", "rms_error_mm",
           "at_least", 20.0),
@@ -131,6 +164,7 @@ CLAIMS: tuple[Claim, ...] = (
           "gpc-incremental-observer", "gpc-incremental", "final_error_um", "at_least", 1e3),
     Claim("Backlash 0.5 mm, motor encoders: a dead band for every controller; the gap-aware correction removes it",
           "backlash-motor", "gpc-incremental-compensated", "psd-ff", "final_error_um", "at_least", 1e3),
+    *ROBOT_CLAIMS,
 )
 
 
@@ -145,6 +179,8 @@ def run_cases(names: list[str] | None = None) -> dict[str, dict[str, dict]]:
         scn.output["record"] = False
         scn.output["figure"] = False
         scn.controllers = list(scn.controllers) + [dict(name=n, label=lab, params=p) for n, lab, p in case.extra]
+        if case.only:
+            scn.controllers = [c for c in scn.controllers if c["label"] in case.only]
         result = runner.execute(runner.prepare(scn))
         if runner.failed(result):
             raise RuntimeError(f"comparison case {name!r} failed: {[r.status for r in result.runs]}")
