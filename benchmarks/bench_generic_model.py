@@ -9,6 +9,9 @@ y' = 0.1 per second), the calls timed [us per call] are:
   linearization (y' and y' + 1e-3 e_i) at the same y as the call before (the terms of y reused);
 - the same with y moving 0.1 mm (and 0.1 mrad) per call, the controllers' case (loop closure
   warm-started from the last configuration);
+- ``check_workspace(y)`` with y moving the same way, alone and after each ``evaluate(y, V, s)`` of a
+  controller step (the evaluation warm-started from the last one's s, the check 20 samples of
+  the path ahead: what a GPC step calls);
 - ``evaluate`` cycling through six positions 0.04 m apart (beyond ``WARM_RADIUS``, more than
   ``WARM_CONFIGURATIONS``): the loops closed by Newton from qpos0 every call (a cold start);
 - ``terms_at(s, s')`` at a known configuration; on Sliding Star the closed form
@@ -60,6 +63,12 @@ def calls_of(name: str) -> dict:
     # Six positions 0.04 m apart, more than the warm starts keep: each closes its loops by Newton from qpos0.
     far = [np.concatenate([0.04 * np.array([np.cos(a), np.sin(a)]), np.zeros(k - 2)])
            for a in np.arange(6) * np.pi / 3]
+    last = [None]
+
+    def controller_step(i: int) -> None:
+        last[0] = gm.evaluate(path[i % 100], velocities, last[0]).s
+        gm.check_workspace(path[(i + 20) % 100], "reference")
+
     loaded = family.load(name)
     plant = family.make_plant(loaded, sensor_model=loaded.nominal)
     plant.reset(y)
@@ -69,6 +78,8 @@ def calls_of(name: str) -> dict:
         f"evaluate, {k + 1} vel. (same y)": lambda: gm.evaluate(y, velocities),
         "terms (y moving)": lambda: gm.terms(path[next(count) % 100], yd),
         f"evaluate, {k + 1} vel. (y moving)": lambda: gm.evaluate(path[next(count) % 100], velocities),
+        "check_workspace (y moving)": lambda: gm.check_workspace(path[next(count) % 100]),
+        f"evaluate {k + 1} vel. + check ahead": lambda: controller_step(next(count)),
         f"evaluate, {k + 1} vel. (cold start)": lambda: gm.evaluate(far[next(count) % 6], velocities),
         "terms_at (s, s' given)": lambda: gm.terms_at(s, sd),
         "plant step (Ts = 2 ms)": lambda: plant.step(hold),

@@ -48,6 +48,7 @@ qpos0's own wherever the workspace has no singularity between them.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import mujoco
@@ -55,34 +56,40 @@ import numpy as np
 from scipy.linalg import lapack
 
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
-from sliding_star.generic_terms import (SINGULAR_GAIN, ClosedPoint, ModelTerms, PointEvaluation, PointTransport,
-                                        cross3, small_inverse, solve_checked)
-from sliding_star.kinematics import FK_MISS_LIMIT
+from sliding_star.generic_closure import (CLOSURE_TOLERANCE, MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS,
+                                          STEP_TOLERANCE, WARM_RADIUS, Closure, LoopClosure)
+from sliding_star.generic_terms import ClosedPoint, ModelTerms, PointEvaluation, PointTransport, cross3, small_inverse
+
+__all__ = ["CLOSURE_TOLERANCE", "JACOBIAN_STEP", "MAX_NEWTON_ITERATIONS", "MAX_WARM_ITERATIONS", "MIN_CONDITIONING",
+           "OUTPUT_NAMES", "PLATFORM_JOINT_NAMES", "STEP_TOLERANCE", "WARM_CONFIGURATIONS", "WARM_RADIUS",
+           "GenericModel"]
 
 #: Names of the platform joints, in the order of the platform coordinates y.
 PLATFORM_JOINT_NAMES = ("platform_x", "platform_z", "platform_phi")
-#: Loop residual below which Newton's method stops [m or rad].
-CLOSURE_TOLERANCE = 1e-13
-#: Largest number of Newton iterations for a configuration.
-MAX_NEWTON_ITERATIONS = 50
 #: Step of the central difference of Phi_s along s', in coordinate units [m or rad].
 JACOBIAN_STEP = 1e-3
-#: Largest platform step (largest coordinate change) [m or rad] from the last solved position
-#: for which the loop closure starts from the last configuration (module docstring).
-WARM_RADIUS = 0.02
 #: Number of recent configurations kept for warm starts (a controller's measured y and the
 #: reference samples it checks ahead lie apart).
 WARM_CONFIGURATIONS = 4
-#: Largest number of Newton updates of a warm start.
-MAX_WARM_ITERATIONS = 8
-#: Step of the forward kinematics' Gauss-Newton iteration at which it stops [m or rad].
-STEP_TOLERANCE = 1e-13
 
 
 #: Names of the platform coordinates y of each platform joint, and their units.
 OUTPUT_NAMES = {"platform_x": ("x", "m"), "platform_z": ("z", "m"), "platform_phi": ("phi", "rad")}
 #: Smallest conditioning (1/cond of the drive Jacobian) of a usable platform position.
 MIN_CONDITIONING = 0.02
+
+
+def _where(what: str, y: np.ndarray) -> str:
+    return f"{what} (" + ", ".join(f"{v:.4f}" for v in y) + ")"
+
+
+def _conditioning(jac: np.ndarray) -> float:
+    """1/cond of a drive Jacobian (nu, k): its smallest over its largest singular value
+    (LAPACK's divide and conquer, values only)."""
+    sv, info = lapack.dgesdd(jac, compute_uv=0)[1::2]
+    if info != 0:
+        raise NumericalError("drive Jacobian: no singular values")
+    return float(sv[-1] / sv[0])
 
 
 def _named_ids(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[str]:
@@ -127,6 +134,14 @@ class GenericModel:
         self.transmission = np.zeros((model.nv, model.nu))
         self.transmission[self.drive_index, np.arange(model.nu)] = model.actuator_gear[:, 0]
         self._rows = self._nonzero_rows()
+        closure = (model, self._rows, self.platform_index, self.drive_index, self._ne)
+        # One MjData each for the evaluations, the workspace check and the forward kinematics:
+        # none moves the data or the warm starts of another.
+        self._closure, self._check_closure, self._fk_closure = (LoopClosure(*closure) for _ in range(3))
+        self._data = self._closure.data
+        d = self._data
+        self._qvel, self._qfrc_passive, self._qfrc_bias = d.qvel, d.qfrc_passive, d.qfrc_bias
+        self._cacc, self._cvel, self._site_xpos, self._subtree_com = d.cacc, d.cvel, d.site_xpos, d.subtree_com
         #: Number of independent loop-closure equations (rows of Phi_s).
         self.n_constraints = int(self._rows.size)
         #: Model name (MuJoCo's ``<mujoco model=...>``).
@@ -146,19 +161,13 @@ class GenericModel:
                                      for a, (lo, hi) in enumerate(model.actuator_ctrlrange)], dtype=float)
         #: The compiled closed form (none for a generic model; see ``RobotModel``).
         self.kernel = None
-        self._gear = model.actuator_gear[:, 0].copy()
-        self._drive_free = np.setdiff1d(np.arange(model.nv), self.drive_index)
+        self._drive_range = [(float(model.jnt_range[j, 0]), float(model.jnt_range[j, 1])) if model.jnt_limited[j]
+                             else None for j in drive_joints]  # [m or rad], None if unlimited
         self._points = self._connect_points()
         self._point_roots = None if self._points is None else model.body_rootid[self._points[0]]
         self._transport = None if self._points is None else PointTransport(self._points[0], model.nbody, self._rows)
         self._site_points = self._points is not None and bool(np.all(self._points[1] >= 0))
-        self._rows_other = np.ix_(self._rows, self._other_index)
-        self._rows_platform = np.ix_(self._rows, self.platform_index)
-        self._r_template = np.zeros((model.nv, self.n_outputs))
-        self._r_template[self.platform_index] = np.eye(self.n_outputs)
-        self._recent: list[ClosedPoint] = []  # the last configurations solved (warm starts), newest first
         self._here: ClosedPoint | None = None  # the terms whose configuration MuJoCo's data holds
-        self._fk_last: tuple | None = None  # forward kinematics: the last solution and its ds/dq
 
     @classmethod
     def from_mjcf(cls, path: str | Path) -> "GenericModel":
@@ -208,14 +217,10 @@ class GenericModel:
         return (self.__class__, (self.model, self._source))
 
     def _position(self, s: np.ndarray) -> mujoco.MjData:
-        """MjData after MuJoCo's position stage at configuration s (kinematics, M, constraints)."""
-        d = self._data
+        """The evaluations' MjData after MuJoCo's position stage at configuration s (kinematics
+        and constraints; ``_point_here`` adds the mass matrix)."""
         self._here = None
-        d.qpos[:] = s
-        mujoco.mj_fwdPosition(self.model, d)
-        if d.ne != self._ne:
-            raise NumericalError(f"MuJoCo made {d.ne} equality rows, expected {self._ne}")
-        return d
+        return self._closure.position(s)
 
     def _ne_expected(self) -> int:
         sizes = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6}
@@ -226,11 +231,12 @@ class GenericModel:
 
     def _nonzero_rows(self) -> np.ndarray:
         """Equality rows of efc_J that are not identically zero (checked at 4 configurations)."""
-        rng = np.random.default_rng(0)
+        rng, d = np.random.default_rng(0), self._data
         peak = np.zeros(self._ne_expected())
         for k in range(4):
-            s = self.model.qpos0 + (0.0 if k == 0 else rng.uniform(-0.3, 0.3, self.model.nq))
-            peak = np.maximum(peak, np.abs(self._raw_jacobian(self._position(s))).max(axis=1))
+            d.qpos[:] = self.model.qpos0 + (0.0 if k == 0 else rng.uniform(-0.3, 0.3, self.model.nq))
+            mujoco.mj_fwdPosition(self.model, d)
+            peak = np.maximum(peak, np.abs(self._raw_jacobian(d)).max(axis=1))
         return np.flatnonzero(peak > 1e-12)
 
     def _connect_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -259,7 +265,7 @@ class GenericModel:
         """World positions (2c, 3) of the connected points at the current kinematics."""
         bodies, sites, anchors = self._points
         if self._site_points:
-            return d.site_xpos[sites]
+            return self._site_xpos[sites]
         xmat = d.xmat[bodies].reshape(-1, 3, 3)
         return d.xpos[bodies] + np.einsum("pij,pj->pi", xmat, anchors)
 
@@ -278,69 +284,6 @@ class GenericModel:
         return int(self.model.nv - np.linalg.matrix_rank(self.constraint_jacobian(s), tol=1e-9))
 
     # ----------------------------------------------------------------------------- kinematics
-    def _warm_newton(self, s: np.ndarray, inverse: np.ndarray) -> np.ndarray | None:
-        """Newton's method on f(s) = 0 over the non-platform coordinates from a predicted start
-        near a solved configuration: s closed (MuJoCo's data left there), or None if the
-        residual does not halve at every update. The Jacobian is MuJoCo's at each iterate (a
-        square system, the usual case), or else the nearby configuration's pseudo-inverse
-        ``inverse`` (simplified Newton)."""
-        rows, free, last = self._rows, self._other_index, np.inf
-        square = inverse.shape[0] == inverse.shape[1]
-        for _ in range(MAX_WARM_ITERATIONS):
-            d = self._position(s)
-            res = d.efc_pos[rows]  # the kept rows lie among the first ne
-            worst = float(np.abs(res).max())
-            if not worst < 0.5 * last:  # also catches NaN
-                return None
-            if worst <= CLOSURE_TOLERANCE:
-                return s
-            if square:
-                step, info = lapack.dgesv(d.efc_J.reshape(-1, self.model.nv)[self._rows_other], res)[2:]
-                if info != 0:
-                    return None
-                s[free] -= step
-            else:
-                s[free] -= inverse @ res
-            last = worst
-        return None
-
-    def _close_loops(self, s: np.ndarray, free: np.ndarray, label: str) -> np.ndarray:
-        """Newton's method on f(s) = 0 over the coordinates ``free``, the others held fixed at s.
-
-        ``label`` names the fixed coordinates in error messages (their values are appended).
-        Leaves MuJoCo's data at the returned configuration.
-        """
-        s = np.array(s, dtype=float)
-        fixed = np.setdiff1d(np.arange(s.size), free)
-        for _ in range(MAX_NEWTON_ITERATIONS):
-            d = self._position(s)
-            res = np.asarray(d.efc_pos[: d.ne])[self._rows]
-            if not np.all(np.isfinite(res)):
-                raise NumericalError(f"{label} {s[fixed]}: non-finite loop residual")
-            if np.abs(res).max() <= CLOSURE_TOLERANCE:
-                return s
-            jac = self._raw_jacobian(d)[self._rows][:, free]
-            try:
-                s[free] -= solve_checked(jac, res, label)
-            except NumericalError:
-                raise NumericalError(f"{label} {s[fixed]}: singular configuration") from None
-        raise NumericalError(f"{label} {s[fixed]}: the loops do not close (residual "
-                             f"{np.abs(res).max():.3g}) - out of reach or singular")
-
-    def _closed(self, y: np.ndarray, guess: np.ndarray | None, near: ClosedPoint | None) -> tuple[np.ndarray, bool]:
-        """Joint coordinates of y with the loops closed (MuJoCo's data left there), and whether
-        they continue a recent configuration ``near`` (module docstring: warm start); a guess
-        near it (such as the ``s`` of the last evaluation) is on its branch and takes it too."""
-        if near is not None:
-            s = near.s + near.r @ (y - near.y)  # first-order prediction along R = ds/dy
-            s[self.platform_index] = y
-            s = self._warm_newton(s, near.inverse)
-            if s is not None:
-                return s, True
-        s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
-        s[self.platform_index] = y
-        return self._close_loops(s, self._other_index, "platform position"), guess is None
-
     def joint_coordinates(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """All joint coordinates s (nv,) of the platform position y (k,) [m, rad], loops closed.
 
@@ -380,71 +323,52 @@ class GenericModel:
             No configuration fits the drive positions within ``FK_MISS_LIMIT``.
         """
         q = np.asarray(q, dtype=float)
-        if q.shape != (self.n_drives,) or not np.all(np.isfinite(q)):
+        if q.shape != (self.n_drives,) or not math.isfinite(float(q.sum())):
             raise NumericalError(f"forward kinematics needs {self.n_drives} finite drive positions, got {q!r}")
-        free, drive, last = self._drive_free, self.drive_index, self._fk_last
-        if guess is not None and last is not None and float(np.abs(guess - last[0]).max()) <= WARM_RADIUS:
-            s = last[0].copy()
-            s[free] += last[1] @ (q - s[drive])  # first-order prediction along ds/dq
-        else:
-            s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
-        s[drive] = q
-        for iteration in range(MAX_NEWTON_ITERATIONS):
-            d = self._position(s)
-            res = d.efc_pos[: d.ne][self._rows]
-            if not np.all(np.isfinite(res)):
-                raise NumericalError(f"drive positions {q}: non-finite loop residual")
-            phi = self._raw_jacobian(d)[self._rows]
-            jt = phi[:, free].T
-            normal = jt @ jt.T
-            try:
-                step = solve_checked(normal, jt @ res, "drive positions")  # Gauss-Newton
-            except NumericalError:
-                raise NumericalError(f"drive positions {q}: singular configuration") from None
-            s[free] -= step
-            if float(np.abs(step).max()) <= STEP_TOLERANCE:
-                miss = float(np.abs(res).max())
-                if miss > FK_MISS_LIMIT:
-                    raise WorkspaceError(f"drive positions {q} are impossible together: the loops miss "
-                                         f"closing by up to {miss * 1e3:.1f} mm")
-                if iteration == 0 and last is not None and guess is not None:
-                    gain = last[1]  # the prediction was right: ds/dq serves again (it only steers the start)
-                else:
-                    gain = -solve_checked(normal, jt @ phi[:, drive], "drive positions")
-                self._fk_last = (s.copy(), gain)
-                return s
-        raise NumericalError(f"drive positions {q}: the loops do not close - out of reach or singular")
+        return self._fk_closure.forward(q, guess)
 
     def drive_jacobian(self, y: np.ndarray) -> np.ndarray:
         """J (nu, k) at the platform position y, with R^T T = J^T (dq/dy times each drive's gear)."""
         return self._point(y, None).drive_map.T.copy()
 
+    def _checked(self, y: np.ndarray) -> Closure:
+        """The loops closed at y for the workspace check: its own data and warm starts (the
+        evaluations' stay where they are), R and J only (no mass matrix, no velocity pass)."""
+        c = self._check_closure
+        near, distance = c.near(y, None)
+        if near is not None and distance == 0.0:
+            return near
+        s, continues = c.closed(y, None, near)
+        inverse = c.inverse_other()
+        r = c.null_space(inverse)
+        point = Closure(y=y.copy(), s=s, r=r, inverse=None if c.square else inverse, jac=c.drive_jacobian(r))
+        if continues:
+            c.remember(point, near, WARM_CONFIGURATIONS)
+        return point
+
     def conditioning(self, y: np.ndarray) -> float:
         """Singularity measure in [0, 1]: 1/cond of the drive Jacobian at y."""
-        sv = np.linalg.svd(self.drive_jacobian(y), compute_uv=False)
-        return float(sv[-1] / sv[0])
+        return _conditioning(self._checked(np.asarray(y, dtype=float)).jac)
 
     def check_workspace(self, y: np.ndarray, what: str = "target") -> None:
         """Raise ``WorkspaceError`` unless the loops close at y (k,), the drive joints stay in
         their ranges and the drive Jacobian is well conditioned (>= ``MIN_CONDITIONING``)."""
         y = np.asarray(y, dtype=float)
-        names = ", ".join(self.output_names)
-        if y.shape != (self.n_outputs,) or not np.all(np.isfinite(y)):
-            raise WorkspaceError(f"{what} must be a finite platform position ({names}), got {y!r}")
-        where = f"{what} (" + ", ".join(f"{v:.4f}" for v in y) + ")"
+        if y.shape != (self.n_outputs,) or not math.isfinite(float(y.sum())):
+            raise WorkspaceError(f"{what} must be a finite platform position ({', '.join(self.output_names)}), "
+                                 f"got {y!r}")
         try:
-            s = self.joint_coordinates(y)
-            c = self.conditioning(y)
+            point = self._checked(y)
+            c = _conditioning(point.jac)
         except NumericalError:
-            raise WorkspaceError(f"{where} is outside the workspace: the loops do not close there") from None
-        m = self.model
-        for i, j in enumerate(m.actuator_trnid[:, 0]):
-            lo, hi = m.jnt_range[j]
-            if m.jnt_limited[j] and not lo <= s[self.drive_index[i]] <= hi:
-                raise WorkspaceError(f"{where} is outside the workspace: drive{i + 1} would be at "
-                                     f"{s[self.drive_index[i]]:.4f}, beyond its range [{lo:.4f}, {hi:.4f}]")
+            raise WorkspaceError(f"{_where(what, y)} is outside the workspace: the loops do not close there") from None
+        for i, (v, limits) in enumerate(zip(point.s[self.drive_index].tolist(), self._drive_range)):
+            if limits is not None and not limits[0] <= v <= limits[1]:
+                lo, hi = limits
+                raise WorkspaceError(f"{_where(what, y)} is outside the workspace: drive{i + 1} would be at "
+                                     f"{v:.4f}, beyond its range [{lo:.4f}, {hi:.4f}]")
         if c < MIN_CONDITIONING:
-            raise WorkspaceError(f"{where} is outside the workspace: too close to a singularity "
+            raise WorkspaceError(f"{_where(what, y)} is outside the workspace: too close to a singularity "
                                  f"(conditioning {c:.3f} < {MIN_CONDITIONING})")
 
     def point_terms(self, y: np.ndarray) -> None:
@@ -481,60 +405,45 @@ class GenericModel:
     def _point(self, y: np.ndarray, guess: np.ndarray | None) -> ClosedPoint:
         """The velocity-free terms at the platform position y (k,), loops closed (warm start)."""
         y = np.array(y, dtype=float)
-        near = self._near(y, guess)
-        if near is not None and y.tolist() == near.y.tolist():
+        c = self._closure
+        near, distance = c.near(y, guess)
+        if near is not None and distance == 0.0:
             if self._here is not near:
                 self._position(near.s)  # MuJoCo's data back at its configuration
+                c.mass_stage()
                 self._here = near
             return near
-        s, continues = self._closed(y, guess, near)
+        s, continues = c.closed(y, guess, near)
         point = self._point_here(s, y)
         if continues:  # it takes the place of the configuration it continued, at the front
-            self._recent = [point] + [p for p in self._recent if p is not near][: WARM_CONFIGURATIONS - 1]
+            c.remember(point, near, WARM_CONFIGURATIONS)
         return point
-
-    def _near(self, y: np.ndarray, guess: np.ndarray | None) -> ClosedPoint | None:
-        """The nearest in y of the last solved configurations within ``WARM_RADIUS`` of y (and
-        of the guess, if one is given), or None."""
-        best, nearest = WARM_RADIUS, None
-        for p in self._recent:
-            distance = float(np.abs(y - p.y).max())
-            if distance <= best and (
-                    guess is None or float(np.abs(np.asarray(guess, dtype=float) - p.s).max()) <= WARM_RADIUS):
-                best, nearest = distance, p
-        return nearest
 
     def _point_here(self, s: np.ndarray, y: np.ndarray | None) -> ClosedPoint:
         """The velocity-free terms at the closed configuration s where MuJoCo's data stands:
         R (2), M, the rest forces g_r, R^T M R (3), F_g (4) and R^T T (4)."""
-        m, d, other = self.model, self._data, self._other_index
-        jac = d.efc_J.reshape(-1, m.nv)
-        phi_o = jac[self._rows_other]  # Phi_s's columns of the other coordinates, and of the platform's
-        what = "null space of the loop-closure Jacobian"
-        inverse = small_inverse(phi_o, what) if phi_o.shape[0] == phi_o.shape[1] else np.linalg.pinv(phi_o)
-        r = self._r_template.copy()  # identity platform rows
-        r[other] = -(inverse @ jac[self._rows_platform])  # s_o' = -Phi_o^-1 Phi_y y', eq. (2)
-        gain = float(np.abs(r).max())  # also catches NaN
-        if not gain <= SINGULAR_GAIN:
-            raise NumericalError(f"{what}: singular configuration (gain {gain:.3g})")
+        m, d, c = self.model, self._data, self._closure
+        inverse = c.inverse_other()  # of Phi_s's columns of the other coordinates
+        r = c.null_space(inverse)  # s_o' = -Phi_o^-1 Phi_y y', eq. (2)
+        c.mass_stage()
         full_m = np.empty((m.nv, m.nv))
         mujoco.mj_fullM(m, d, full_m)
-        d.qvel[:] = 0.0
+        self._qvel.fill(0.0)
         mujoco.mj_fwdVelocity(m, d)  # at rest: gravity (and springs, if any)
-        g_r = d.qfrc_passive - d.qfrc_bias
+        g_r = self._qfrc_passive - self._qfrc_bias
         transport = bias_map = None
         if self._transport is not None:  # the connected points from their bodies' subtree com
-            transport = self._transport.transport(self._point_positions(d) - d.subtree_com[self._point_roots])
+            transport = self._transport.transport(self._point_positions(d) - self._subtree_com[self._point_roots])
         rt = r.T
         mr = full_m @ r
-        rdot_map = inverse.T @ mr[other]  # Phi_s' s' -> -R^T M R' y' (R' y' = -Phi_o^-1 Phi_s' s' on "other")
+        rdot_map = inverse.T @ mr[self._other_index]  # Phi_s' s' -> -R^T M R' y' (R' y' = -Phi_o^-1 Phi_s' s' on "other")
         if transport is not None:
             bias_map = self._transport.difference @ rdot_map
         point = ClosedPoint(y=s[self.platform_index] if y is None else y, s=s, inverse=inverse, r=r,
                             full_m=full_m, g_r=g_r, transport=transport, rdot_map=rdot_map, bias_map=bias_map,
                             reduced_mass=rt @ mr,                                  # eq. (3)
                             gravity_force=rt @ g_r,                                # F_g, eq. (4)
-                            drive_map=rt @ self.transmission)                      # R^T T, eq. (4)
+                            drive_map=c.drive_jacobian(r).T)                       # R^T T, eq. (4)
         self._here = point
         return point
 
@@ -555,14 +464,16 @@ class GenericModel:
         motion = np.empty((n, 2, m.nbody, 6))  # cacc, cvel: (angular, linear) of every body
         analytic = p.transport is not None
         d.qacc[:] = 0.0
+        qvel, passive, bias, cacc, cvel = self._qvel, self._qfrc_passive, self._qfrc_bias, self._cacc, self._cvel
+        fwd_velocity, rne = mujoco.mj_fwdVelocity, mujoco.mj_rnePostConstraint
         for j in range(n):
-            d.qvel[:] = sd[j]
-            mujoco.mj_fwdVelocity(m, d)
-            np.subtract(d.qfrc_passive, d.qfrc_bias, out=forces[j])
+            qvel[:] = sd[j]
+            fwd_velocity(m, d)
+            np.subtract(passive, bias, out=forces[j])
             if analytic:
-                mujoco.mj_rnePostConstraint(m, d)
-                motion[j, 0] = d.cacc
-                motion[j, 1] = d.cvel
+                rne(m, d)
+                motion[j, 0] = cacc
+                motion[j, 1] = cvel
         h = (forces - p.g_r) @ p.r
         phi_dot = None
         if analytic:
