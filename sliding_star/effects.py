@@ -215,7 +215,8 @@ class DriveFault:
     Attributes
     ----------
     drive : int
-        Drive number 1..3.
+        Drive number, >= 1 (the plant refuses a number beyond its drives: 1..3 on Sliding Star,
+        1..nu on a robot of the family).
     time : float
         Time of the fault [s], >= 0.
     kind : {"zero", "stuck"}
@@ -228,8 +229,8 @@ class DriveFault:
     kind: str = "zero"
 
     def __post_init__(self) -> None:
-        if isinstance(self.drive, bool) or self.drive not in (1, 2, 3):
-            raise ParameterError(f"faulty drive must be 1, 2 or 3, got {self.drive!r}")
+        if isinstance(self.drive, bool) or not isinstance(self.drive, (int, np.integer)) or self.drive < 1:
+            raise ParameterError(f"faulty drive must be a drive number >= 1, got {self.drive!r}")
         object.__setattr__(self, "time", _number("fault time", self.time, 0.0, np.inf))
         if self.kind not in FAULT_KINDS:
             raise ParameterError(f"fault kind must be one of {FAULT_KINDS}, got {self.kind!r}")

@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from operator import sub
 
 import mujoco
 import numpy as np
 from scipy.linalg import lapack
 
 from sliding_star.errors import NumericalError, WorkspaceError
-from sliding_star.generic_terms import SINGULAR_GAIN, small_inverse, solve_checked
+from sliding_star.generic_terms import SINGULAR_GAIN, solve_checked
 from sliding_star.kinematics import FK_MISS_LIMIT
 
 #: Loop residual below which Newton's method stops [m or rad].
@@ -92,6 +93,10 @@ class LoopClosure:
         self._drive_other = np.searchsorted(self.other, drive)  # the drive rows among the other coordinates
         self._gear = model.actuator_gear[:, 0].copy()[:, None]
         self._fk_last: tuple | None = None  # forward kinematics: the last solution and its ds/dq
+        self._site_rows = _site_rows(model, rows)
+        self._gain_template = np.zeros((nv, drive.size))
+        self._gain_template[drive, np.arange(drive.size)] = 1.0
+        self._qpos, self._site_xpos = self.data.qpos, self.data.site_xpos
         self.recent: list[Closure] = []
 
     def position(self, s: np.ndarray) -> mujoco.MjData:
@@ -108,6 +113,14 @@ class LoopClosure:
             raise NumericalError(f"MuJoCo made {d.ne} equality rows, expected {self._ne}")
         return d
 
+    def site_residual(self, s: np.ndarray) -> np.ndarray:
+        """The kept loop residuals (m,) at s from MuJoCo's kinematics alone (loops closed by
+        ``<connect>`` between sites: the residual is the difference of the two sites)."""
+        self._qpos[:] = s
+        mujoco.mj_kinematics(self.model, self.data)
+        first, second = self._site_rows
+        return self._site_xpos.take(first) - self._site_xpos.take(second)
+
     def mass_stage(self) -> None:
         """The mass matrix at the data's configuration (a light position stage leaves it out)."""
         if self.light:
@@ -121,10 +134,16 @@ class LoopClosure:
         """Phi_s's platform columns (m, k) at the data's configuration."""
         return self.data.efc_J.take(self._flat_platform)
 
-    def null_space(self, inverse: np.ndarray) -> np.ndarray:
-        """R = ds/dy (nv, k), eq. (2), from the (pseudo-)inverse of Phi_s's other columns:
-        s_o' = -Phi_o^-1 Phi_y y'; a singular configuration is reported."""
-        x = inverse @ self.phi_platform()
+    def null_space(self, inverse: np.ndarray | None) -> np.ndarray:
+        """R = ds/dy (nv, k), eq. (2), from the (pseudo-)inverse of Phi_s's other columns, or
+        (square systems, ``inverse`` None) by one LU solve: s_o' = -Phi_o^-1 Phi_y y'; a
+        singular configuration is reported."""
+        if inverse is None:
+            x, info = lapack.dgesv(self.phi_other(), self.phi_platform())[2:]
+            if info != 0:
+                raise NumericalError("null space of the loop-closure Jacobian: singular configuration")
+        else:
+            x = inverse @ self.phi_platform()
         gain = float(np.abs(x).max())  # also catches NaN
         if not gain <= SINGULAR_GAIN:
             raise NumericalError(f"null space of the loop-closure Jacobian: singular configuration (gain {max(gain, 1.0):.3g})")
@@ -142,8 +161,8 @@ class LoopClosure:
         best, nearest, yl = WARM_RADIUS, None, y.tolist()
         gl = None if guess is None else np.asarray(guess, dtype=float).tolist()
         for p in self.recent:
-            distance = max(abs(a - b) for a, b in zip(yl, p.y.tolist()))
-            if distance <= best and (gl is None or max(abs(a - b) for a, b in zip(gl, p.s.tolist())) <= WARM_RADIUS):
+            distance = max(map(abs, map(sub, yl, p.y.tolist())))
+            if distance <= best and (gl is None or max(map(abs, map(sub, gl, p.s.tolist()))) <= WARM_RADIUS):
                 best, nearest = distance, p
         return nearest, best
 
@@ -210,8 +229,14 @@ class LoopClosure:
 
     def inverse_other(self) -> np.ndarray | None:
         """The inverse of Phi_s's other columns (square systems) or their pseudo-inverse."""
-        what = "null space of the loop-closure Jacobian"
-        return small_inverse(self.phi_other(), what) if self.square else np.linalg.pinv(self.phi_other())
+        if not self.square:
+            return np.linalg.pinv(self.phi_other())
+        lu, piv, info = lapack.dgetrf(self.phi_other())
+        if info == 0:
+            inverse, info = lapack.dgetri(lu, piv)  # non-finite entries: caught by null_space's gain
+        if info != 0:
+            raise NumericalError("null space of the loop-closure Jacobian: singular configuration")
+        return inverse
 
     def forward(self, q: np.ndarray, guess: np.ndarray | None) -> np.ndarray:
         """Joint coordinates s (nv,) of drive positions q (nu,) by Gauss-Newton on the loop
@@ -219,21 +244,27 @@ class LoopClosure:
 
         Long: the warm start, the iteration and its three failure reports in one loop.
         """
-        nu, nf = self._drive.size, self._free.size
+        nf = self._free.size
         free, drive, last = self._free, self._drive, self._fk_last
         if guess is not None and last is not None and \
-                max(abs(a - b) for a, b in zip(np.asarray(guess, dtype=float).tolist(), last[0].tolist())) <= WARM_RADIUS:
-            s = last[0] + last[1] @ (q - last[0][drive])  # first-order prediction along ds/dq
+                max(map(abs, map(sub, np.asarray(guess, dtype=float).tolist(), last[0].tolist()))) <= WARM_RADIUS:
+            s = last[0] + last[1] @ (q - last[2])  # first-order prediction along ds/dq
         else:
             s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
         s[drive] = q
+        factor = None  # the LU of the last full iteration's normal equations, if the next may reuse it
         for iteration in range(MAX_NEWTON_ITERATIONS):
-            d = self.position(s)
-            res = d.efc_pos.take(self._rows)
-            phi = d.efc_J.take(self._flat_fk)  # columns [free | drive]
-            jt = phi[:, :nf].T
-            lhs = jt @ phi  # [J^T J | J^T Phi_q] of the Gauss-Newton normal equations
-            lu, piv, step, info = lapack.dgesv(lhs[:, :nf], jt @ res)
+            if factor is None:
+                d = self.position(s)
+                res = d.efc_pos.take(self._rows)
+                phi = d.efc_J.take(self._flat_fk)  # columns [free | drive]
+                jt = phi[:, :nf].T
+                lhs = jt @ phi  # [J^T J | J^T Phi_q] of the Gauss-Newton normal equations
+                lu, piv, step, info = lapack.dgesv(lhs[:, :nf], jt @ res)
+            else:  # confirm (or go on) with the last Jacobian: the kinematics alone, no new factorization
+                res = self.site_residual(s)
+                step, info = lapack.dgetrs(lu, piv, jt @ res)
+            factor = None if factor is not None or self._site_rows is None else True
             size = float(np.abs(step).max())
             if info != 0 or not size <= SINGULAR_GAIN:
                 if not np.all(np.isfinite(res)):
@@ -248,11 +279,27 @@ class LoopClosure:
                 if iteration == 0 and last is not None and guess is not None:
                     gain = last[1]  # the prediction was right: ds/dq serves again (it only steers the start)
                 else:
-                    gain = np.zeros((s.size, nu))
+                    gain = self._gain_template.copy()  # ds/dq: identity drive rows
                     gain[free] = -lapack.dgetrs(lu, piv, lhs[:, nf:])[0]
-                    gain[drive] = np.eye(nu)
                     if not float(np.abs(gain).max()) <= SINGULAR_GAIN:
                         raise NumericalError(f"drive positions {q}: singular configuration")
-                self._fk_last = (s.copy(), gain)
+                self._fk_last = (s.copy(), gain, q.copy())
                 return s
         raise NumericalError(f"drive positions {q}: the loops do not close - out of reach or singular")
+
+
+def _site_rows(model: mujoco.MjModel, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Flat indices into site_xpos (nsite, 3) of the two sites of each kept residual row, when
+    every active equality is a ``<connect>`` between sites (3 rows each, first minus second);
+    else None."""
+    pairs = []
+    for e in range(model.neq):
+        if not model.eq_active0[e]:
+            continue
+        if int(model.eq_type[e]) != int(mujoco.mjtEq.mjEQ_CONNECT) or \
+                int(model.eq_objtype[e]) != int(mujoco.mjtObj.mjOBJ_SITE):
+            return None
+        pairs.append((int(model.eq_obj1id[e]), int(model.eq_obj2id[e])))
+    sites = np.array(pairs, dtype=int).reshape(-1, 2)
+    equality, axis = rows // 3, rows % 3
+    return 3 * sites[equality, 0] + axis, 3 * sites[equality, 1] + axis

@@ -265,7 +265,7 @@ class GenericModel:
         """World positions (2c, 3) of the connected points at the current kinematics."""
         bodies, sites, anchors = self._points
         if self._site_points:
-            return self._site_xpos[sites]
+            return self._site_xpos.take(sites, 0)
         xmat = d.xmat[bodies].reshape(-1, 3, 3)
         return d.xpos[bodies] + np.einsum("pij,pj->pi", xmat, anchors)
 
@@ -339,9 +339,9 @@ class GenericModel:
         if near is not None and distance == 0.0:
             return near
         s, continues = c.closed(y, None, near)
-        inverse = c.inverse_other()
+        inverse = None if c.square else c.inverse_other()
         r = c.null_space(inverse)
-        point = Closure(y=y.copy(), s=s, r=r, inverse=None if c.square else inverse, jac=c.drive_jacobian(r))
+        point = Closure(y=y.copy(), s=s, r=r, inverse=inverse, jac=c.drive_jacobian(r))
         if continues:
             c.remember(point, near, WARM_CONFIGURATIONS)
         return point
@@ -433,7 +433,7 @@ class GenericModel:
         g_r = self._qfrc_passive - self._qfrc_bias
         transport = bias_map = None
         if self._transport is not None:  # the connected points from their bodies' subtree com
-            transport = self._transport.transport(self._point_positions(d) - self._subtree_com[self._point_roots])
+            transport = self._transport.transport(self._point_positions(d) - self._subtree_com.take(self._point_roots, 0))
         rt = r.T
         mr = full_m @ r
         rdot_map = inverse.T @ mr[self._other_index]  # Phi_s' s' -> -R^T M R' y' (R' y' = -Phi_o^-1 Phi_s' s' on "other")
@@ -543,15 +543,18 @@ class GenericModel:
         One loop closure (warm-started from the last configuration near y), the velocity-free
         terms once, and per velocity one MuJoCo velocity stage; f is exactly zero at y' = 0.
         """
-        vel = np.atleast_2d(np.asarray(velocities, dtype=float))
+        vel = np.asarray(velocities, dtype=float)
+        if vel.ndim != 2:
+            vel = np.atleast_2d(vel)
         p = self._point(y, guess)
         g = small_inverse(p.reduced_mass, "reduced mass matrix")
-        f = np.zeros((vel.shape[0], self.n_outputs))
-        moving = vel.any(axis=1)
-        if moving.all():
+        moving = [any(v) for v in vel.tolist()]
+        if all(moving):
             f = self._velocity_pass(p, vel @ p.r.T)[0] @ g.T
-        elif moving.any():
-            f[moving] = self._velocity_pass(p, vel[moving] @ p.r.T)[0] @ g.T
+        else:
+            f = np.zeros((vel.shape[0], self.n_outputs))
+            if any(moving):
+                f[moving] = self._velocity_pass(p, vel[moving] @ p.r.T)[0] @ g.T
         return PointEvaluation(s=p.s.copy(), reduced_mass=p.reduced_mass.copy(), g=g,
                                drive_jacobian=p.drive_map.T.copy(), gravity_force=p.gravity_force.copy(), f=f)
 

@@ -89,7 +89,10 @@ class GenericPlant:
         self.platform_offset = np.zeros(self.n_outputs)
         self._limit = [float(v) for v in self.force_limit]
         self._drive_dof = model.jnt_dofadr[model.actuator_trnid[:, 0]].copy()
-        self._pairs = _connected_pairs(model)
+        pairs = _connected_pairs(model)
+        #: Flat indices into site_xpos of the connected points, (a x, a y, a z, b x, b y, b z) per loop.
+        self._pair_flat = np.array([3 * site + i for a, b in pairs for site in (a, b) for i in range(3)], dtype=int)
+        self._site_xpos = self.data.site_xpos
         self._platform_body = model.body("platform").id
         self._platform_mass = float(model.body_mass[self._platform_body])
         self._payload0 = self.effects.initial_payload
@@ -149,10 +152,9 @@ class GenericPlant:
     def loop_violation(self) -> float:
         """Largest distance between connected points [m] at the current kinematics (on floats:
         it runs at every physics step)."""
-        d = self.data
-        xpos, worst = d.site_xpos.tolist(), 0.0
-        for a, b in self._pairs:
-            (ax, ay, az), (bx, by, bz) = xpos[a], xpos[b]
+        xpos, worst = self._site_xpos.take(self._pair_flat).tolist(), 0.0
+        for i in range(0, len(xpos), 6):
+            ax, ay, az, bx, by, bz = xpos[i:i + 6]
             dx, dy, dz = ax - bx, ay - by, az - bz
             worst = max(worst, dx * dx + dy * dy + dz * dz)
         return math.sqrt(worst)
@@ -255,7 +257,7 @@ class GenericPlant:
             v = violation()
             if v > worst:
                 worst = v
-        if d.warning[self._bad_qacc].number > 0 or not np.isfinite(d.qpos).all():
+        if d.warning[self._bad_qacc].number > 0 or not math.isfinite(float(d.qpos.sum())):
             raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
         self.step_loop_violation = worst
         self.max_loop_violation = max(self.max_loop_violation, worst)

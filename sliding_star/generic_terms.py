@@ -194,5 +194,5 @@ class PointTransport:
     def transport(self, lever: np.ndarray) -> np.ndarray:
         """The map (6 nbody, 6 P) at the levers (P, 3) [m] of the points (class docstring)."""
         out = self.base.copy()
-        out.flat[self._flat] = lever.ravel()[self._src] * self._sign  # alpha x r = sum_j alpha_j (e_j x r)
+        out.put(self._flat, lever.take(self._src) * self._sign)  # alpha x r = sum_j alpha_j (e_j x r)
         return out

@@ -161,6 +161,9 @@ class Plant:
         self._platform_mass = float(model.body_mass[self._platform_body])
         self._payload0 = self.effects.initial_payload  # payload already in the compiled platform mass
         self.effects.lugre.check_step(self.dt)
+        for f in self.effects.faults:
+            if f.drive > 3:
+                raise ParameterError(f"faulty drive must be 1, 2 or 3, got {f.drive}")
         self.reset()
 
     @classmethod

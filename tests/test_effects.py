@@ -64,8 +64,9 @@ def test_effect_configs_refuse_bad_values():
         SensorConfig(delay=-1)
     with pytest.raises(ParameterError, match="encoder"):
         SensorConfig(encoder="shaft")
-    with pytest.raises(ParameterError, match="drive"):
-        DriveFault(drive=4, time=1.0)
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ParameterError, match="drive"):
+            DriveFault(drive=bad, time=1.0)
     with pytest.raises(ParameterError, match="kind"):
         DriveFault(drive=1, time=1.0, kind="smoke")
     with pytest.raises(ParameterError, match="payload"):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sliding_star import family
-from sliding_star.effects import HysteresisConfig, PayloadChange, PlantEffects, SensorConfig
+from sliding_star.effects import DriveFault, HysteresisConfig, PayloadChange, PlantEffects, SensorConfig
 from sliding_star.errors import ParameterError
 from sliding_star.friction import LuGreConfig
 from sliding_star.generic_model import GenericModel
@@ -164,6 +164,27 @@ def test_generic_plant_effects_faults_payload_and_force():
         family.make_plant("rotary_platform", effects=lugre)
     with pytest.raises(ParameterError, match="LuGre friction of 4 drives: give one value"):
         family.make_plant(loaded, effects=PlantEffects(lugre=LuGreConfig(static=(30.0, 20.0, 30.0), coulomb=10.0)))
+
+
+def test_scheduled_fault_of_a_fourth_drive():
+    """A scheduled fault on drive 4 of the 4-drive star: applied at its time (input zero from
+    then on); drive 5 refused by the plant against its own count, drive 4 by Sliding Star's."""
+    loaded = family.load("star4")
+    plant = family.make_plant(loaded, effects=PlantEffects(faults=(DriveFault(4, 0.004),)))
+    plant.reset()
+    u = loaded.nominal.distribute(np.zeros(2), np.zeros(2)) + 1.0
+    applied = []
+    for _ in range(4):
+        events = plant.apply_events()
+        applied.append(plant.step(u))
+    assert [e.drive for e in plant.events] == [4] and plant.events[0].t == pytest.approx(0.004)
+    assert applied[1][3] == pytest.approx(u[3]) and applied[2][3] == 0.0 and applied[3][3] == 0.0
+    np.testing.assert_array_equal(applied[3][:3], applied[0][:3])
+    assert not events
+    with pytest.raises(ParameterError, match=r"robot 'star4': faulty drive must be 1\.\.4, got 5"):
+        family.make_plant(loaded, effects=PlantEffects(faults=(DriveFault(5, 0.1),)))
+    with pytest.raises(ParameterError, match="faulty drive must be 1, 2 or 3, got 4"):
+        family.make_plant("sliding_star", effects=PlantEffects(faults=(DriveFault(4, 0.1),)))
 
 
 def test_lugre_stiction_holds_the_star4_platform():
