@@ -168,6 +168,12 @@ class GenericModel:
         self._transport = None if self._points is None else PointTransport(self._points[0], model.nbody, self._rows)
         self._site_points = self._points is not None and bool(np.all(self._points[1] >= 0))
         self._here: ClosedPoint | None = None  # the terms whose configuration MuJoCo's data holds
+        damping = ("dof_damping", "dof_dampingpoly", "actuator_damping", "actuator_dampingpoly", "tendon_damping",
+                   "tendon_dampingpoly", "flex_damping", "flex_edgedamping")
+        #: Whether MuJoCo's passive forces change with the velocity (damping, fluid): if not, the
+        #: velocity pass needs MuJoCo's com velocities and bias forces only.
+        self._velocity_passive = bool(any(np.any(getattr(model, f, 0.0)) for f in damping)
+                                      or model.opt.viscosity or model.opt.density)
 
     @classmethod
     def from_mjcf(cls, path: str | Path) -> "GenericModel":
@@ -431,6 +437,7 @@ class GenericModel:
         self._qvel.fill(0.0)
         mujoco.mj_fwdVelocity(m, d)  # at rest: gravity (and springs, if any)
         g_r = self._qfrc_passive - self._qfrc_bias
+        rest_bias = None if self._velocity_passive else self._qfrc_bias.copy()
         transport = bias_map = None
         if self._transport is not None:  # the connected points from their bodies' subtree com
             transport = self._transport.transport(self._point_positions(d) - self._subtree_com.take(self._point_roots, 0))
@@ -440,7 +447,7 @@ class GenericModel:
         if transport is not None:
             bias_map = self._transport.difference @ rdot_map
         point = ClosedPoint(y=s[self.platform_index] if y is None else y, s=s, inverse=inverse, r=r,
-                            full_m=full_m, g_r=g_r, transport=transport, rdot_map=rdot_map, bias_map=bias_map,
+                            full_m=full_m, g_r=g_r, rest_bias=rest_bias, transport=transport, rdot_map=rdot_map, bias_map=bias_map,
                             reduced_mass=rt @ mr,                                  # eq. (3)
                             gravity_force=rt @ g_r,                                # F_g, eq. (4)
                             drive_map=c.drive_jacobian(r).T)                       # R^T T, eq. (4)
@@ -465,16 +472,22 @@ class GenericModel:
         analytic = p.transport is not None
         d.qacc[:] = 0.0
         qvel, passive, bias, cacc, cvel = self._qvel, self._qfrc_passive, self._qfrc_bias, self._cacc, self._cvel
-        fwd_velocity, rne = mujoco.mj_fwdVelocity, mujoco.mj_rnePostConstraint
+        fwd_velocity, com_velocity, rne, rne_post = mujoco.mj_fwdVelocity, mujoco.mj_comVel, mujoco.mj_rne, \
+            mujoco.mj_rnePostConstraint
+        general = self._velocity_passive
         for j in range(n):
             qvel[:] = sd[j]
-            fwd_velocity(m, d)
-            np.subtract(passive, bias, out=forces[j])
+            if general:
+                fwd_velocity(m, d)
+                np.subtract(passive, bias, out=forces[j])
+            else:  # the bias forces alone (as MuJoCo's velocity stage computes them)
+                com_velocity(m, d)
+                rne(m, d, 0, forces[j])
             if analytic:
-                rne(m, d)
+                rne_post(m, d)
                 motion[j, 0] = cacc
                 motion[j, 1] = cvel
-        h = (forces - p.g_r) @ p.r
+        h = ((forces - p.g_r) if general else (p.rest_bias - forces)) @ p.r
         phi_dot = None
         if analytic:
             width = 3 * self._transport.n_points

@@ -98,7 +98,8 @@ class ClosedPoint:
     field on every construction, once per platform position).
 
     y (k,), s (nv,), inverse (nv - k, m): (pseudo-)inverse of Phi_s's other columns, r (nv, k):
-    R, full_m (nv, nv): M, g_r (nv,): rest forces, transport (6 nbody, 6 P) or None: body motion
+    R, full_m (nv, nv): M, g_r (nv,): rest forces, rest_bias (nv,) or None: MuJoCo's bias forces at
+    rest (kept where the passive forces do not change with the velocity), transport (6 nbody, 6 P) or None: body motion
     to the P connected points (``PointTransport``), rdot_map (m, k): Phi_s' s' to its share of
     R^T M R' y', bias_map (3 P, k) or None: the same from the points' accelerations,
     reduced_mass (k, k), gravity_force (k,), drive_map (k, nu).
@@ -110,6 +111,7 @@ class ClosedPoint:
     r: np.ndarray
     full_m: np.ndarray
     g_r: np.ndarray
+    rest_bias: np.ndarray | None
     transport: np.ndarray | None
     rdot_map: np.ndarray
     bias_map: np.ndarray | None

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sliding_star import robots
-from sliding_star.errors import ModelError, NumericalError, ParameterError
+from sliding_star.errors import ModelError, NumericalError, ParameterError, WorkspaceError
 from sliding_star.generic_model import GenericModel
 from sliding_star.mjcf import MJCF_DIR, load_model
 from sliding_star.model import RobotModel
@@ -344,3 +344,93 @@ def test_phi_dot_of_body_anchored_connects():
         sd = gm.null_space(s) @ (yd * 4.0)
         ref = gm.phi_dot_sd_difference(s, sd)
         assert np.abs(gm.phi_dot_sd(s, sd) - ref).max() <= 1e-9 * np.abs(ref).max()
+
+
+def reference_evaluation(model: mujoco.MjModel, s: np.ndarray, platform: np.ndarray, velocities: np.ndarray):
+    """The reduced model (3)-(5) at a closed configuration s, written plainly from MuJoCo's full
+    position and velocity stages: R from Phi_s (2), M, rest forces, and Phi_s' s' from the
+    connected sites' accelerations at s'' = 0 (``mj_objectAcceleration``); f (m, k), g, J, F_g."""
+    d = mujoco.MjData(model)
+    d.qpos[:] = s
+    mujoco.mj_fwdPosition(model, d)
+    jac = d.efc_J.reshape(-1, model.nv)[: d.ne]
+    rows = np.flatnonzero(np.abs(jac).max(axis=1) > 1e-12)
+    other = np.setdiff1d(np.arange(model.nv), platform)
+    phi = jac[rows]
+    r = np.zeros((model.nv, platform.size))
+    r[platform] = np.eye(platform.size)
+    r[other] = -np.linalg.solve(phi[:, other], phi[:, platform])
+    full_m = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, d, full_m)
+    mujoco.mj_fwdVelocity(model, d)
+    g_r = d.qfrc_passive - d.qfrc_bias
+    reduced = r.T @ full_m @ r
+    f = []
+    for v in velocities:
+        d.qvel[:], d.qacc[:] = r @ v, 0.0
+        mujoco.mj_fwdVelocity(model, d)
+        mujoco.mj_rnePostConstraint(model, d)
+        acc = np.zeros(6)
+        points = []
+        for e in range(model.neq):
+            pair = []
+            for site in (model.eq_obj1id[e], model.eq_obj2id[e]):
+                mujoco.mj_objectAcceleration(model, d, mujoco.mjtObj.mjOBJ_SITE, site, acc, 0)
+                pair.append(acc[3:].copy())
+            points.append(pair[0] - pair[1])
+        phi_dot = np.concatenate(points)[rows]
+        rdot = np.zeros(model.nv)
+        rdot[other] = -np.linalg.solve(phi[:, other], phi_dot)  # R' y' = s'' at y'' = 0
+        f.append(np.linalg.solve(reduced, r.T @ (d.qfrc_passive - d.qfrc_bias - g_r - full_m @ rdot)))
+    transmission = np.zeros((model.nv, model.nu))
+    drives = model.jnt_dofadr[model.actuator_trnid[:, 0]]
+    transmission[drives, np.arange(model.nu)] = model.actuator_gear[:, 0]
+    return np.array(f), np.linalg.inv(reduced), (r.T @ transmission).T, r.T @ g_r
+
+
+def test_evaluate_with_y_moving_against_a_plain_reference(robot):
+    """evaluate along a path in 0.1 mm steps (warm starts, the controllers' guess) against the
+    plain computation from MuJoCo's stages at the same s (1e-12 relative), and the loops closed."""
+    name, model, gm = robot
+    k = gm.n_outputs
+    rng = np.random.default_rng(RNG_SEED + 11)
+    guess = None
+    for i in range(40):
+        y = 0.02 + 1e-4 * i * np.arange(1, k + 1)
+        yd = rng.uniform(-0.5, 0.5, k)
+        velocities = np.vstack([yd, yd + 1e-3 * np.eye(k)])
+        ev = gm.evaluate(y, velocities, guess)
+        guess = ev.s
+        if i % 8:
+            continue
+        assert np.abs(gm.loop_residual(ev.s)).max() <= 1e-13
+        f, g, jac, f_g = reference_evaluation(model, ev.s, gm.platform_index, velocities)
+        for got, ref in ((ev.f, f), (ev.g, g), (ev.drive_jacobian, jac), (ev.gravity_force, f_g)):
+            assert np.abs(got - ref).max() <= 1e-12 * max(1.0, np.abs(ref).max())
+
+
+def test_workspace_check_leaves_the_evaluations_alone(robot):
+    """The same evaluations and forward kinematics, to the last bit, with workspace checks of
+    positions ahead in between; the check's conditioning is that of the evaluation's J (1e-12)
+    and its refusals name the position."""
+    name, model, _ = robot
+    k = DOF[name]
+    plain, checked = GenericModel(model, name), GenericModel(model, name)
+    guesses = [None, None]
+    for i in range(30):
+        y = 0.01 + 2e-4 * i * np.arange(1, k + 1)
+        velocities = np.vstack([np.full(k, 0.1), np.full(k, 0.1) + 1e-3 * np.eye(k)])
+        a = plain.evaluate(y, velocities, guesses[0])
+        checked.check_workspace(y + 0.004, "reference")
+        b = checked.evaluate(y, velocities, guesses[1])
+        guesses = [a.s, b.s]
+        for field in ("s", "reduced_mass", "g", "drive_jacobian", "gravity_force", "f"):
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+        q = a.s[plain.drive_index]
+        np.testing.assert_array_equal(plain.forward_configuration(q, a.s), checked.forward_configuration(q, b.s))
+        sv = np.linalg.svd(a.drive_jacobian, compute_uv=False)
+        assert abs(checked.conditioning(y) - sv[-1] / sv[0]) <= 1e-12
+    far = np.zeros(k)
+    far[0] = 2.0
+    with pytest.raises(WorkspaceError, match=r"reference \(2\.0000, .*the loops do not close"):
+        checked.check_workspace(far, "reference")
