@@ -384,7 +384,8 @@ class GenericModel:
     def null_space(self, s: np.ndarray) -> np.ndarray:
         """R = ds/dy (nv, k) at s: null-space basis of Phi_s with identity platform rows, eq. (2)."""
         self._position(np.asarray(s, dtype=float))
-        return self._point_here(np.array(s, dtype=float), None).r
+        c = self._closure
+        return c.null_space(None if c.square else c.inverse_other())
 
     def phi_dot_sd(self, s: np.ndarray, sd: np.ndarray) -> np.ndarray:
         """Phi_s' s' (m,) at a configuration s (nv,) and velocity s' (nv,): for ``<connect>``
