@@ -44,6 +44,11 @@ Newton from qpos0 (or the guess) if that does not converge quickly. Both stop at
 closure tolerance, so the results differ from a cold start by rounding (~1e-13), not by
 history; the assembly mode is the one continued from qpos0 along the positions solved, which is
 qpos0's own wherever the workspace has no singularity between them.
+
+The evaluations, the workspace check (``check_workspace``, ``conditioning``: the loops closed,
+R and the drive Jacobian only) and the forward kinematics each close the loops with their own
+MjData and warm starts (``sliding_star.generic_closure``): a check of reference samples ahead
+moves neither the configurations the evaluations start from nor MuJoCo's data they reuse.
 """
 
 from __future__ import annotations

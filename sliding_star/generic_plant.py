@@ -12,8 +12,8 @@ forward kinematics runs with a ``GenericModel`` (the plant's own, or a controlle
 warm-started from its last solution. The loop closure (the largest distance between connected
 points) is measured at every physics step.
 
-Effects (``PlantEffects``): encoder resolution, noise and delay, drive faults (drives 1..3 by
-schedule, any drive by ``fail_drive``), payload changes, and LuGre friction on prismatic drives
+Effects (``PlantEffects``): encoder resolution, noise and delay, drive faults (any drive 1..nu,
+by schedule or by ``fail_drive``), payload changes, and LuGre friction on prismatic drives
 (one value per parameter for all drives, ``LuGreFriction``); Dahl hysteresis is modelled on
 Sliding Star's three carriages only, and it and LuGre on rotary drives are refused in one line.
 """
