@@ -7,9 +7,9 @@ Any robot of the family: the tracking errors of the position are those of (x, z)
 coordinate too (``rms_error_x_mm``, ...); on a 3-DOF platform the orientation error phi has its
 own keys in mrad (``rms_error_phi_mrad``, ``max_error_phi_mrad``, ``final_error_phi_mrad``).
 Drive currents are i = u / k with k the force constant k_F = 25 N/A of a prismatic drive
-(``sliding_star.plant.FORCE_CONSTANT``) or the torque constant k_T = ``TORQUE_CONSTANT`` of a
-rotary one (this project's choice, 5 N m/A: a geared servo motor, so that the 40 N m limit of the
-shipped rotary platform is 8 A, near Sliding Star's 6 A at 150 N); the copper loss is
+(``sliding_star.plant.FORCE_CONSTANT``) or the torque constant k_T = 5 N m/A of a rotary one
+(``sliding_star.plant.TORQUE_CONSTANT``: a geared servo motor, so that the 40 N m limit of the
+generated rotary platform is 8 A, near Sliding Star's 6 A at 150 N); the copper loss is
 sum_i R i_i^2 Ts with the winding resistance R = 2 ohm of every drive. The internal
 (antagonistic) force is computed with the plant's true geometry; with rotary drives it is a
 torque and its key is ``internal_torque_rms_Nm`` instead of ``internal_force_rms_N``.
@@ -23,12 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from sliding_star.generic_model import GenericModel
-from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE
 from scenarios.runlog import ControllerRun
-
-#: Torque constant k_T of a rotary drive [N m/A]: torque = k_T * current (this project's choice).
-TORQUE_CONSTANT = 5.0
+from sliding_star.generic_model import GenericModel
+from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE, drive_constants
 
 #: Metric name -> (column header, unit, format) for tables.
 COLUMNS: dict[str, tuple[str, str, str]] = {
@@ -65,11 +62,6 @@ def rms_error(run: ControllerRun) -> float:
     if len(run.output_units) != 2:
         e = e[:, _position_columns(run)]
     return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
-
-
-def drive_constants(drive_units: tuple[str, ...]) -> np.ndarray:
-    """Force or torque constant of each drive (nu,) [N/A or N m/A]: k_F for "N", k_T for "N m"."""
-    return np.array([TORQUE_CONSTANT if unit == "N m" else FORCE_CONSTANT for unit in drive_units])
 
 
 def internal_force_series(model: GenericModel, qpos: np.ndarray, force: np.ndarray) -> np.ndarray:

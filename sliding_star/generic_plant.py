@@ -30,11 +30,8 @@ from sliding_star.effects import PlantEffects, Sensor
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.friction import LuGreFriction
 from sliding_star.generic_model import GenericModel
-from sliding_star.plant import Measurement, PlantEvent, substeps
+from sliding_star.plant import Measurement, PlantEvent, drive_constants, substeps
 
-#: Drive current at the force (torque) limit [A]: current = u / (force_limit / RATED_CURRENT),
-#: as on Sliding Star (150 N at 6 A, k_F = 25 N/A).
-RATED_CURRENT = 6.0
 
 
 class GenericPlant:
@@ -81,8 +78,9 @@ class GenericPlant:
         self.n_drives, self.n_outputs = tm.n_drives, tm.n_outputs
         self.output_names, self.drive_units = tm.output_names, tm.drive_units
         self.force_limit = tm.force_limit.copy()
-        #: Drive current per unit input [A/N or A/(N m)] (``RATED_CURRENT`` at the limit).
-        self.current_constant = RATED_CURRENT / self.force_limit
+        #: Drive current per unit input [A/N or A/(N m)]: 1 / k_F of a prismatic drive, 1 / k_T of
+        #: a rotary one (``sliding_star.plant.drive_constants``).
+        self.current_constant = 1.0 / drive_constants(self.true_model.drive_units)
         #: qpos (= qvel) addresses of the drive joints and of the platform coordinates.
         self.drive_index, self.platform_index = tm.drive_index.copy(), tm.platform_index.copy()
         #: Platform position minus its joints' qpos (zero: the joints are the coordinates).
@@ -277,7 +275,7 @@ class GenericPlant:
             wrench[4] = -f[2]  # torque along -y
 
     def current(self, u: np.ndarray) -> np.ndarray:
-        """Drive currents [A] of drive inputs u (nu,): u / (force_limit / RATED_CURRENT)."""
+        """Drive currents [A] of drive inputs u (nu,) [N or N m]: u / k_F or u / k_T."""
         return np.asarray(u) * self.current_constant
 
 

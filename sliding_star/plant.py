@@ -34,8 +34,16 @@ from sliding_star.model import RobotModel
 
 #: Drive force constant k_F [N/A]: force = k_F * current (this project's choice, mjcf/README.md).
 FORCE_CONSTANT = 25.0
+#: Torque constant k_T [N m/A] of a rotary drive: torque = k_T * current (this project's choice, a
+#: geared servo motor: the 40 N m limit of the generated rotary platform is 8 A; mjcf/README.md).
+TORQUE_CONSTANT = 5.0
 #: Winding resistance [ohm], for the copper-loss energy sum(R i^2 dt).
 WINDING_RESISTANCE = 2.0
+
+
+def drive_constants(drive_units: tuple[str, ...]) -> np.ndarray:
+    """k_F [N/A] or k_T [N m/A] of each drive (nu,) from its unit ("N" or "N m"): i = u / k."""
+    return np.array([TORQUE_CONSTANT if unit == "N m" else FORCE_CONSTANT for unit in drive_units])
 
 
 def substeps(ts: float, dt: float) -> int:

@@ -14,7 +14,7 @@ import pytest
 from planners.trajectory import Trajectory
 from scenarios import recording as rec
 from scenarios.figure import build_figure
-from scenarios.metrics import TORQUE_CONSTANT
+from sliding_star.plant import TORQUE_CONSTANT
 from scenarios.plan_figure import build_plan_figure
 from scenarios.recording import run_robot
 from scenarios.recording.robot_drawing import RobotDrawing

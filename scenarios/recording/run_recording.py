@@ -51,8 +51,8 @@ from scenarios.recording.entities import (
 )
 from scenarios.recording.run_layout import blueprint
 from scenarios.recording.run_robot import RobotDescription, describe, log_robot, log_static_robot
-from scenarios.metrics import drive_constants
 from scenarios.runlog import ControllerRun, RunResult
+from sliding_star.plant import drive_constants
 
 __all__ = [
     "BASES",
