@@ -380,7 +380,7 @@ class GenericModel:
                                      f"{v:.4f}, beyond its range [{lo:.4f}, {hi:.4f}]")
         if c < MIN_CONDITIONING:
             raise WorkspaceError(f"{_where(what, y)} is outside the workspace: too close to a singularity "
-                                 f"(conditioning {c:.3f} < {MIN_CONDITIONING})")
+                                 f"(conditioning {c:.3g} < {MIN_CONDITIONING})")
 
     def point_terms(self, y: np.ndarray) -> None:
         """No compiled one-pass terms for a generic model (``RobotModel.point_terms`` has them)."""
