@@ -25,18 +25,22 @@ Each piece is tested against the reference it replaces: ``difference_linearizati
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg as sla
+from scipy.linalg import lapack
 
 from controllers.riccati import solve_criterion_riccati
+from sliding_star.errors import NumericalError
 
 try:
     from sliding_star import _riccati as compiled_riccati
 except ImportError:  # not built: the numpy recursion (the same moves to rounding)
     compiled_riccati = None
 
-__all__ = ["compiled_riccati", "first_move", "incremental_model", "velocity_matrix", "velocity_probes",
-           "zoh_second_order"]
+__all__ = ["GenericStep", "compiled_riccati", "first_move", "incremental_model", "solve_normal",
+           "velocity_matrix", "velocity_probes", "zoh_second_order"]
 
 #: Largest |α|_1 of the Horner series of φ2; the series is cut where its remainder drops below
 #: 1e-18 relative (order <= 16 at this radius: 0.5^17 / 19! < 1e-22).
@@ -173,3 +177,123 @@ def first_move(a: np.ndarray, b: np.ndarray, c: np.ndarray, x: np.ndarray, w: np
     if compiled_riccati is not None:
         return compiled_riccati.solve(a, b, c, x, w, qy, qu, n_o, n_u, tail, True)
     return solve_criterion_riccati(a, b, c, x, w, qy, qu, n_o, n_u, tail, first_only=True)
+
+
+def _series_order(norm: float) -> int:
+    """The order of φ2's Horner series at |α|_1 = ``norm`` (the rule of ``_phi2``)."""
+    c = _PHI2_COEFFICIENTS
+    order, term = 0, norm * c[1]
+    while order < _SERIES_MAX_ORDER and term > 0.5e-18:
+        order += 1
+        term *= norm / (order + 3)
+    return order
+
+
+class GenericStep:
+    """The fast generic GPC step's model part for one configuration, on buffers built once.
+
+    The same numbers as ``velocity_probes``, ``velocity_matrix``, ``zoh_second_order`` and
+    ``incremental_model`` to rounding, with the constant blocks of A (10) or Ã (14) written once
+    and per step only what changes. Within the series radius φ2, φ1 and exp(α) are the power
+    series Σ c_m α^m cut at the order of ``_phi2``'s Horner series (the remainder of exp(α)
+    then below 1e-16 relative, at most (order + 2)(order + 3) times φ2's), all blocks of (10)
+    or (14) from one product of a coefficient table with the powers I, α, ..., α^order.
+
+    Parameters
+    ----------
+    k, nu : int
+        Platform coordinates and designed inputs.
+    ts : float
+        Sampling period [s].
+    eps : float
+        Replacement of zero velocity components in (7)-(8) [m/s].
+    incremental : bool
+        The extended model (14) instead of (10).
+    """
+
+    def __init__(self, k: int, nu: int, ts: float, eps: float, incremental: bool) -> None:
+        self.k, self.nu, self.ts, self.eps, self.incremental = k, nu, ts, eps, incremental
+        nx = 3 * k if incremental else 2 * k
+        self._a = np.zeros((nx, nx))
+        self._a[: 2 * k, : 2 * k] = np.eye(2 * k)  # [[I, Ts I], [0, I]] of (14) or the I of (10)
+        if incremental:
+            self._a[:k, k : 2 * k] = ts * np.eye(k)
+        self._powers = np.empty((_SERIES_MAX_ORDER + 1, k, k))
+        self._powers[0] = np.eye(k)
+        self._flat = self._powers.reshape(_SERIES_MAX_ORDER + 1, k * k)
+        self._tables = [self._table(order) for order in range(_SERIES_MAX_ORDER + 1)]
+        self._staircase = np.triu(np.ones((k, k)))  # row i: y' with components 0 ... i-1 zeroed
+        self._zero_row = np.zeros((1, k))
+
+    def _table(self, order: int) -> np.ndarray:
+        """Coefficients (blocks, order + 1) of the blocks of (10) or (14) in α^0 ... α^order:
+        the input blocks (B = blocks @ Bg) first, then A's changing blocks."""
+        phi2, phi1, expo = (np.array([1.0 / math.factorial(m + j) for m in range(order + 1)]) for j in (2, 1, 0))
+        ts = self.ts
+        if self.incremental:  # B̃ = [Ts² φ2; Ts φ2; φ1] Bg; Ã: Ts² φ1, Ts φ1, exp(α)
+            return np.array([ts * ts * phi2, ts * phi2, phi1, ts * ts * phi1, ts * phi1, expo])
+        return np.array([ts * ts * phi2, ts * phi1, ts * phi1, expo])  # B = [Ts² φ2; Ts φ1] Bg; A: Ts φ1, exp(α)
+
+    def velocity_matrix(self, yd: np.ndarray, evaluate) -> tuple[np.ndarray, object]:
+        """A2 (k, k) of (7)-(8) and the evaluation ``evaluate(velocities)`` (f (m, k) at the rows
+        of ``velocity_probes`` in its attribute ``f``)."""
+        eps, v = self.eps, yd.tolist()
+        if min(map(abs, v)) >= eps:  # every component moves: rows y', then components zeroed one by one
+            ev = evaluate(yd * self._staircase)
+            f = ev.f
+            return (f - np.concatenate((f[1:], self._zero_row))).T / yd, ev  # Δf_2i / y'_i, eq. (8)
+        rows, hi_rows, lo_rows, den = [list(v)], [], [], []
+        prev = 0  # the row of the previous lo (row 0: y' itself)
+        for i in range(self.k):
+            if abs(v[i]) < eps:  # zero replaced by eps in its own difference, section 2.2
+                probe = list(v)
+                probe[i] = eps
+                rows.append(probe)
+                hi_rows.append(len(rows) - 1)
+                den.append(eps)
+            else:
+                hi_rows.append(prev)
+                den.append(v[i])
+            v[i] = 0.0
+            if any(v):
+                rows.append(list(v))
+                prev = len(rows) - 1
+            else:
+                prev = -1  # the zero velocity: f = 0 (the row appended below)
+            lo_rows.append(prev)
+        ev = evaluate(np.array(rows))
+        f = np.concatenate((ev.f, self._zero_row))
+        return (f[hi_rows] - f[lo_rows]).T / np.array(den), ev  # eqs. (7)-(8)
+
+    def discrete_model(self, a2: np.ndarray, bg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A, B of (10), or Ã, B̃ of (14), from A2 (k, k) and Bg (k, nu). A is a buffer of this
+        object, overwritten by the next call."""
+        k, ts = self.k, self.ts
+        alpha = a2 * ts
+        norm = max(map(sum, zip(*np.abs(alpha).tolist())))  # |α|_1
+        if not norm <= SERIES_RADIUS:  # a fast motion or a large step: the exponential route
+            a, b = zoh_second_order(a2, bg, ts)
+            return incremental_model(a, b, ts) if self.incremental else (a, b)
+        order = _series_order(norm)
+        powers = self._powers
+        powers[1] = alpha
+        for m in range(2, order + 1):
+            np.matmul(powers[m - 1], alpha, out=powers[m])
+        blocks = (self._tables[order] @ self._flat[: order + 1]).reshape(-1, k, k)
+        a = self._a
+        if self.incremental:
+            a[:k, 2 * k :] = blocks[3]
+            a[k : 2 * k, 2 * k :] = blocks[4]
+            a[2 * k :, 2 * k :] = blocks[5]
+            return a, blocks[:3].reshape(3 * k, k) @ bg
+        a[:k, k:] = blocks[2]
+        a[k:, k:] = blocks[3]
+        return a, blocks[:2].reshape(2 * k, k) @ bg
+
+
+def solve_normal(jac: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """(J^T J)^-1 rhs for J (nu, k) and rhs (k,) or (k, r) (LAPACK's dgesv, as ``np.linalg.solve``)."""
+    x, info = lapack.dgesv(jac.T @ jac, rhs)[2:]
+    if info != 0 or not np.all(np.isfinite(x)):
+        raise NumericalError("GPC: singular drive Jacobian (J^T J not invertible)")
+    return x

@@ -294,6 +294,7 @@ class GPC:
                                  f"({', '.join(model.output_names)}), got {cfg.output_bounds!r}")
         self._kernel = self._compiled_step(model)
         self._fast = self._generic_fast(model)
+        self._step = generic_step.GenericStep(k, self._nu, self._ts, float(cfg.eps), cfg.incremental)
         self._guess: np.ndarray | None = None  # joint coordinates of the last evaluation (fast generic step)
         self.backend = "compiled" if self._kernel is not None or self._fast else "reference"
 
@@ -380,7 +381,7 @@ class GPC:
                 self.delay.record(designed)
                 self._last_u = u
                 return self._applied(u)
-        u = self._reference_step(y, hist, w, self._fast)
+        u = self._fast_step(y, hist, w) if self._fast else self._reference_step(y, hist, w)
         if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
             raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
         self._last_u = u
@@ -406,24 +407,18 @@ class GPC:
         return [p1] if len(hist) < 2 else [p1, p1 - ts * v_prev]
 
     # ----------------------------------------------------------------------- reference route
-    def _reference_step(self, y: np.ndarray, hist: list[np.ndarray], w: np.ndarray, fast: bool = False) -> np.ndarray:
-        """One step as the module docstring states it: (5), (7)-(12) or (14), (17)-(19), (6);
-        ``fast``: the generic model's step on ``controllers.generic_step``."""
+    def _reference_step(self, y: np.ndarray, hist: list[np.ndarray], w: np.ndarray) -> np.ndarray:
+        """One step as the module docstring states it: (5), (7)-(12) or (14), (17)-(19), (6)."""
         ts = self._ts
         v_k = self._velocity([y, *hist], 0)
-        a, b, terms = self._evaluated_model(y, v_k) if fast else self._discrete_model(y, v_k)
+        a, b, terms = self._discrete_model(y, v_k)
         if self.config.incremental:
             a, b = generic_step.incremental_model(a, b, ts)  # eq. (14)
             x = np.concatenate([y, v_k, (v_k - self._velocity([y, *hist], 1)) / ts])  # extended state (15)
         else:
             x = np.concatenate([y, v_k])
         x = self.delay.present_state(a, b, x)  # X(k), predicted if the reading is old
-        if fast:
-            cfg = self.config
-            designed = generic_step.first_move(a, b, self._c, x, w, self._qy_c, self._qu_c, cfg.n_o,
-                                               cfg.n_u_eff, cfg.tail)  # (17)-(19), Riccati
-        else:
-            designed = self._solve(a, b, x, w, terms)
+        designed = self._solve(a, b, x, w, terms)
         self.delay.record(designed)
         if not self.config.incremental:
             return self._to_drives(designed, terms)
@@ -434,6 +429,40 @@ class GPC:
             jac = terms[0]
             self._action = jac @ np.linalg.solve(jac.T @ jac, jac.T @ self._action)
         return self._to_drives(self._action, terms)
+
+    def _fast_step(self, y: np.ndarray, hist: list[np.ndarray], w: np.ndarray) -> np.ndarray:
+        """``_reference_step`` on a generic model by ``controllers.generic_step``: one
+        ``model.evaluate`` (f at every velocity of (7)-(8), g, J, F_g), (10) or (14) on
+        prebuilt buffers, (17)-(19) by the compiled Riccati recursion; the same forces to 1e-9."""
+        ts, cfg, step = self._ts, self.config, self._step
+        v_k = (y - hist[0]) / ts if hist else np.zeros(self._k)
+        a2, ev = step.velocity_matrix(v_k, lambda velocities: self._model.evaluate(y, velocities, self._guess))
+        self._guess = ev.s  # the loop closure of the next step starts here (the assembly mode kept)
+        jac = self.drives.restrict(ev.drive_jacobian)  # R^T T = J^T (active rows)
+        a, b = step.discrete_model(a2, ev.g if cfg.design == "force" else ev.g @ jac.T)  # (9) -> (10) or (14)
+        if cfg.incremental:  # extended state (15)
+            v_1 = (hist[0] - hist[1]) / ts if len(hist) > 1 else np.zeros(self._k)
+            x = np.concatenate((y, v_k, (v_k - v_1) / ts))
+        else:
+            x = np.concatenate((y, v_k))
+        if self.delay.age:
+            x = self.delay.present_state(a, b, x)  # X(k), predicted from an old reading
+        designed = generic_step.first_move(a, b, self._c, x, w, self._qy_c, self._qu_c, cfg.n_o, cfg.n_u_eff,
+                                           cfg.tail)  # (17)-(19), Riccati
+        self.delay.record(designed)
+        f_g = ev.gravity_force
+        if not cfg.incremental:
+            moved = designed
+        else:
+            self._action = moved = self._action + designed  # u(k) = u(k-1) + ũ(k), eq. (16)
+        if cfg.design == "force":
+            return jac @ generic_step.solve_normal(jac, moved - f_g)  # eq. (6)
+        if not cfg.incremental:
+            return jac @ generic_step.solve_normal(jac, -f_g) + moved  # eq. (6) with F = 0, plus ũ
+        # Re-projection on range(J(y)) (``_reference_step``) and the gravity compensation in one solve.
+        z = jac @ generic_step.solve_normal(jac, np.column_stack((jac.T @ moved, -f_g)))
+        self._action = z[:, 0].copy()
+        return z[:, 0] + z[:, 1]
 
     def _velocity(self, hist: list[np.ndarray], back: int) -> np.ndarray:
         """Backward-difference velocity at k - back [m/s] from [y(k), y(k-1), y(k-2)] (zero
@@ -460,19 +489,6 @@ class GPC:
             b_c[k:] = g_y @ jac.T  # drive forces beyond gravity compensation: F = J^T u, eq. (4)
         a, b = gpc.zoh_discretize(lin.a_c, b_c, self._ts)  # (9) -> (10)
         return a, b, (jac, f_g)
-
-    def _evaluated_model(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
-        """``_discrete_model`` of a generic model from one ``model.evaluate`` and the closed-form
-        ZOH (10) (``controllers.generic_step``)."""
-        eps = self.config.eps
-        velocities, plan = generic_step.velocity_probes(yd, eps)
-        ev = self._model.evaluate(y, velocities, self._guess)  # f at every velocity of (7)-(8); g, J, F_g
-        self._guess = ev.s  # the loop closure of the next step starts here (the assembly mode kept)
-        a2 = generic_step.velocity_matrix(yd, ev.f, plan, eps)  # eqs. (7)-(8)
-        jac = self.drives.restrict(ev.drive_jacobian)  # R^T T = J^T (active rows)
-        bg = ev.g if self.config.design == "force" else ev.g @ jac.T  # eq. (5); F = J^T u, eq. (4)
-        a, b = generic_step.zoh_second_order(a2, bg, self._ts)  # (9) -> (10)
-        return a, b, (jac, ev.gravity_force)
 
     def _f(self, y: np.ndarray, yd: np.ndarray) -> np.ndarray:
         return self._model.dynamics(y, yd)[0]
