@@ -278,22 +278,19 @@ class GenericStep:
         powers = self._powers
         powers[1] = alpha
         for m in range(2, order + 1):
-            np.matmul(powers[m - 1], alpha, out=powers[m])
-        blocks = (self._tables[order] @ self._flat[: order + 1]).reshape(-1, k, k)
+            np.dot(powers[m - 1], alpha, out=powers[m])
+        blocks = np.dot(self._tables[order], self._flat[: order + 1])  # rows: B's blocks, then A's changing column
         a = self._a
         if self.incremental:
-            a[:k, 2 * k :] = blocks[3]
-            a[k : 2 * k, 2 * k :] = blocks[4]
-            a[2 * k :, 2 * k :] = blocks[5]
-            return a, blocks[:3].reshape(3 * k, k) @ bg
-        a[:k, k:] = blocks[2]
-        a[k:, k:] = blocks[3]
-        return a, blocks[:2].reshape(2 * k, k) @ bg
+            a[:, 2 * k :] = blocks[3:].reshape(3 * k, k)  # [Ts² φ1; Ts φ1; exp(α)] of (14)
+            return a, np.dot(blocks[:3].reshape(3 * k, k), bg)
+        a[:, k:] = blocks[2:].reshape(2 * k, k)  # [Ts φ1; exp(α)] of (10)
+        return a, np.dot(blocks[:2].reshape(2 * k, k), bg)
 
 
 def solve_normal(jac: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """(J^T J)^-1 rhs for J (nu, k) and rhs (k,) or (k, r) (LAPACK's dgesv, as ``np.linalg.solve``)."""
-    x, info = lapack.dgesv(jac.T @ jac, rhs)[2:]
-    if info != 0 or not np.all(np.isfinite(x)):
+    x, info = lapack.dgesv(np.dot(jac.T, jac), rhs)[2:]
+    if info != 0:
         raise NumericalError("GPC: singular drive Jacobian (J^T J not invertible)")
     return x
