@@ -234,11 +234,12 @@ class GenericStep:
             return np.array([ts * ts * phi2, ts * phi2, phi1, ts * ts * phi1, ts * phi1, expo])
         return np.array([ts * ts * phi2, ts * phi1, ts * phi1, expo])  # B = [Ts² φ2; Ts φ1] Bg; A: Ts φ1, exp(α)
 
-    def velocity_matrix(self, yd: np.ndarray, evaluate) -> tuple[np.ndarray, object]:
-        """A2 (k, k) of (7)-(8) and the evaluation ``evaluate(velocities)`` (f (m, k) at the rows
-        of ``velocity_probes`` in its attribute ``f``)."""
-        eps, v = self.eps, yd.tolist()
+    def velocity_matrix(self, yd: list[float], evaluate) -> tuple[np.ndarray, object]:
+        """A2 (k, k) of (7)-(8) at the velocity y' (k floats) and the evaluation
+        ``evaluate(velocities)`` (f (m, k) at the rows of ``velocity_probes`` in its attribute ``f``)."""
+        eps, v = self.eps, list(yd)
         if min(map(abs, v)) >= eps:  # every component moves: rows y', then components zeroed one by one
+            yd = np.array(v)
             ev = evaluate(yd * self._staircase)
             f = ev.f
             return (f - np.concatenate((f[1:], self._zero_row))).T / yd, ev  # Δf_2i / y'_i, eq. (8)

@@ -435,16 +435,18 @@ class GPC:
         ``model.evaluate`` (f at every velocity of (7)-(8), g, J, F_g), (10) or (14) on
         prebuilt buffers, (17)-(19) by the compiled Riccati recursion; the same forces to 1e-9."""
         ts, cfg, step = self._ts, self.config, self._step
-        v_k = (y - hist[0]) / ts if hist else np.zeros(self._k)
+        now = y.tolist()  # the backward differences of (15) on floats (as numpy computes them)
+        past = [p.tolist() for p in hist]
+        v_k = [(a - b) / ts for a, b in zip(now, past[0])] if past else [0.0] * self._k
         a2, ev = step.velocity_matrix(v_k, lambda velocities: self._model.evaluate(y, velocities, self._guess))
         self._guess = ev.s  # the loop closure of the next step starts here (the assembly mode kept)
         jac = self.drives.restrict(ev.drive_jacobian)  # R^T T = J^T (active rows)
         a, b = step.discrete_model(a2, ev.g if cfg.design == "force" else ev.g @ jac.T)  # (9) -> (10) or (14)
         if cfg.incremental:  # extended state (15)
-            v_1 = (hist[0] - hist[1]) / ts if len(hist) > 1 else np.zeros(self._k)
-            x = np.concatenate((y, v_k, (v_k - v_1) / ts))
+            v_1 = [(a - b) / ts for a, b in zip(past[0], past[1])] if len(past) > 1 else [0.0] * self._k
+            x = np.array(now + v_k + [(a - b) / ts for a, b in zip(v_k, v_1)])
         else:
-            x = np.concatenate((y, v_k))
+            x = np.array(now + v_k)
         if self.delay.age:
             x = self.delay.present_state(a, b, x)  # X(k), predicted from an old reading
         designed = generic_step.first_move(a, b, self._c, x, w, self._qy_c, self._qu_c, cfg.n_o, cfg.n_u_eff,

@@ -102,7 +102,7 @@ class DriveReference:
         if not self._warm:
             return self._model.inverse_kinematics(y)
         key = y.tolist()
-        if self._last is not None and key == self._last[0]:  # a held reference: Newton would stay at s
+        if self._last is not None and key == self._last[0]:  # a held reference: its configuration serves again
             return self._last[1].copy()
         self._s = self._model.joint_coordinates(y, self._s)
         q_ref = self._s[self._model.drive_index]
@@ -223,9 +223,6 @@ class PSD:
             self._kernel = kernels.PSD(model.kernel, self.kp, self.ki, self.kd, self._ts, self._alpha,
                                        self._limit.tolist(), bool(cfg.anti_windup), self._state)
         self.backend = "compiled" if self._kernel is not None else "reference"
-        # Per-drive gains and limits as floats for the law (``_law``).
-        self._kp, self._ki, self._kd, self._lim = (np.broadcast_to(np.asarray(v, dtype=float), (nu,)).tolist()
-                                                   for v in (self.kp, self.ki, self.kd, self._limit))
 
     def _pole_placement(self, m: float | np.ndarray) -> tuple:
         """(Kp, Ki, Kd) for the drive-space inertia m (a float, or one per drive)."""
@@ -272,42 +269,31 @@ class PSD:
                     raise NumericalError(f"PSD: non-finite drive forces at step {k}")
                 return u
         q_ref = self._reference(w1)
-        de = None
+        e = q_ref - q
+        e_prev = e if not self._state[self._known] else self._e_prev
+        ts = self._ts
         if self._vel.uses_model:
             v1 = reference.velocity[0] if target is None else target[1]
-            de = (self._model.drive_jacobian(w1) @ np.asarray(v1, dtype=float) - self._drive_velocity(
-                q, np.asarray(measurement.y, dtype=float))).tolist()
-        u = np.array(self._law((q_ref - q).tolist(), de, None if offset is None else np.asarray(offset, dtype=float)))
-        if not math.isfinite(sum(u.tolist())):
+            de = self._model.drive_jacobian(w1) @ np.asarray(v1, dtype=float) - self._drive_velocity(
+                q, np.asarray(measurement.y, dtype=float))
+        else:
+            de = (e - e_prev) / ts  # backward difference
+        d = self._alpha * self._d + (1.0 - self._alpha) * self.kd * de  # filtered D
+        i_old = self.integrator.copy()
+        i_new = i_old + self.ki * ts * e
+        u0 = np.zeros(nu) if offset is None else np.asarray(offset, dtype=float)
+        u = u0 + self.kp * e + i_new + d
+        if self.config.anti_windup:
+            # Clamping: hold the integrator where it would push a saturated output further out.
+            windup = (np.abs(u) > self._limit) & (np.sign(u) == np.sign(e))
+            i_new = np.where(windup, i_old, i_new)
+            u = u0 + self.kp * e + i_new + d
+        self._d[:], self.integrator[:], self._e_prev[:], self._state[self._known] = d, i_new, e, 1.0
+        u = np.clip(u, -self._limit, self._limit)
+        if not np.all(np.isfinite(u)):
             raise NumericalError(f"PSD: non-finite drive forces at step {k}")
         if self._vel.uses_model:
             self.note_applied(u)
-        return u
-
-    def _law(self, e: list[float], de: list[float] | None, offset: np.ndarray | None) -> list[float]:
-        """The PID law of the module docstring per drive on floats: u (nu,) from the errors e(k)
-        and their derivative (None: the backward difference); updates D, I, e(k-1) in place."""
-        ts, alpha, state = self._ts, self._alpha, self._state
-        nu = self._nu
-        d_old, i_old = state[:nu].tolist(), state[nu:2 * nu].tolist()
-        e_prev = state[2 * nu:3 * nu].tolist() if state[self._known] else e
-        if de is None:
-            de = [(ei - pi) / ts for ei, pi in zip(e, e_prev)]  # backward difference
-        u0 = [0.0] * nu if offset is None else offset.tolist()
-        d, i_new, u = [], [], []
-        for j in range(nu):
-            kp, ki, kd, lim, ej = self._kp[j], self._ki[j], self._kd[j], self._lim[j], e[j]
-            dj = alpha * d_old[j] + (1.0 - alpha) * kd * de[j]  # filtered D
-            ij = i_old[j] + ki * ts * ej
-            uj = u0[j] + kp * ej + ij + dj
-            # Clamping: hold the integrator where it would push a saturated output further out.
-            if self.config.anti_windup and abs(uj) > lim and (uj > 0) == (ej > 0) and (uj < 0) == (ej < 0):
-                ij = i_old[j]
-                uj = u0[j] + kp * ej + ij + dj
-            d.append(dj)
-            i_new.append(ij)
-            u.append(min(max(uj, -lim), lim))
-        state[:] = d + i_new + e + [1.0]
         return u
 
     def note_applied(self, u: np.ndarray) -> None:
