@@ -224,6 +224,7 @@ class GenericStep:
         self._tables = [self._table(order) for order in range(_SERIES_MAX_ORDER + 1)]
         self._staircase = np.triu(np.ones((k, k)))  # row i: y' with components 0 ... i-1 zeroed
         self._zero_row = np.zeros((1, k))
+        self._shifted = np.zeros((k, k))
 
     def _table(self, order: int) -> np.ndarray:
         """Coefficients (blocks, order + 1) of the blocks of (10) or (14) in α^0 ... α^order:
@@ -241,8 +242,9 @@ class GenericStep:
         if min(map(abs, v)) >= eps:  # every component moves: rows y', then components zeroed one by one
             yd = np.array(v)
             ev = evaluate(yd * self._staircase)
-            f = ev.f
-            return (f - np.concatenate((f[1:], self._zero_row))).T / yd, ev  # Δf_2i / y'_i, eq. (8)
+            f, shifted = ev.f, self._shifted  # shifted: f of the next row (zero velocity after the last)
+            shifted[:-1] = f[1:]
+            return (f - shifted).T / yd, ev  # Δf_2i / y'_i, eq. (8)
         rows, hi_rows, lo_rows, den = [list(v)], [], [], []
         prev = 0  # the row of the previous lo (row 0: y' itself)
         for i in range(self.k):
@@ -271,7 +273,7 @@ class GenericStep:
         object, overwritten by the next call."""
         k, ts = self.k, self.ts
         alpha = a2 * ts
-        norm = max(map(sum, zip(*np.abs(alpha).tolist())))  # |α|_1
+        norm = max([sum(map(abs, column)) for column in zip(*alpha.tolist())])  # |α|_1
         if not norm <= SERIES_RADIUS:  # a fast motion or a large step: the exponential route
             a, b = zoh_second_order(a2, bg, ts)
             return incremental_model(a, b, ts) if self.incremental else (a, b)
@@ -291,7 +293,7 @@ class GenericStep:
 
 def solve_normal(jac: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """(J^T J)^-1 rhs for J (nu, k) and rhs (k,) or (k, r) (LAPACK's dgesv, as ``np.linalg.solve``)."""
-    x, info = lapack.dgesv(np.dot(jac.T, jac), rhs)[2:]
+    x, info = lapack.dgesv(np.dot(jac.T, jac), rhs)[2:]  # as np.linalg.solve, without its checks
     if info != 0:
         raise NumericalError("GPC: singular drive Jacobian (J^T J not invertible)")
     return x

@@ -458,7 +458,7 @@ class GPC:
         else:
             self._action = moved = self._action + designed  # u(k) = u(k-1) + ũ(k), eq. (16)
         if cfg.design == "force":
-            return jac @ generic_step.solve_normal(jac, moved - f_g)  # eq. (6)
+            return np.dot(jac, generic_step.solve_normal(jac, moved - f_g))  # eq. (6)
         if not cfg.incremental:
             return jac @ generic_step.solve_normal(jac, -f_g) + moved  # eq. (6) with F = 0, plus ũ
         # Re-projection on range(J(y)) (``_reference_step``) and the gravity compensation in one solve.

@@ -152,6 +152,46 @@ def test_one_evaluation_gives_the_difference_linearization(yd):
     np.testing.assert_allclose(a2, expected, rtol=0, atol=1e-15)
 
 
+@pytest.mark.parametrize("k", [2, 3])
+@pytest.mark.parametrize("incremental", [True, False])
+@pytest.mark.parametrize("scale", [1e-3, 1.0, 30.0, 400.0])
+def test_step_buffers_equal_the_closed_form_pieces(k, incremental, scale):
+    """``GenericStep.discrete_model`` (power series on prebuilt buffers; the exponential beyond
+    the radius) against ``zoh_second_order`` (+ ``incremental_model``): 1e-14 relative, twice in
+    a row (the buffers are overwritten, not accumulated)."""
+    rng = np.random.default_rng(int(scale * 10) + k)
+    step = generic_step.GenericStep(k, 4, TS, 1e-8, incremental)
+    for _ in range(2):
+        a2, bg = scale * rng.standard_normal((k, k)), rng.standard_normal((k, 4))
+        a, b = step.discrete_model(a2, bg)
+        a_ref, b_ref = generic_step.zoh_second_order(a2, bg, TS)
+        if incremental:
+            a_ref, b_ref = generic_step.incremental_model(a_ref, b_ref, TS)
+        assert a.shape == a_ref.shape and b.shape == b_ref.shape
+        assert np.abs(a - a_ref).max() <= 1e-14 * np.abs(a_ref).max()
+        assert np.abs(b - b_ref).max() <= 1e-14 * np.abs(b_ref).max()
+
+
+@pytest.mark.parametrize("yd", [(0.3, -0.2, 0.5), (0.0, 0.4, 1e-10), (0.0, 0.0, 0.0), (0.2, 0.0, 0.0), (-0.1, 0.3, 0.0)])
+def test_step_velocity_matrix_equals_the_probes(yd):
+    """``GenericStep.velocity_matrix`` (one evaluation; the rows of a staircase when every
+    component moves) gives the A2 of ``velocity_probes`` + ``velocity_matrix``: identical."""
+    mix = np.array([[1.0, 0.3, -0.2], [0.1, -0.7, 0.4], [0.5, 0.2, 0.9]])
+
+    def f(v):
+        return mix @ (v * np.abs(v)) + np.array([v[0] * v[1], v[1] * v[2], v[2] * v[0]])
+
+    class Evaluation:
+        def __init__(self, velocities):
+            self.f = np.array([f(v) for v in velocities])
+
+    yd = np.array(yd, dtype=float)
+    a2, ev = generic_step.GenericStep(3, 3, TS, 1e-8, True).velocity_matrix(yd.tolist(), Evaluation)
+    velocities, plan = generic_step.velocity_probes(yd, 1e-8)
+    assert ev.f.shape[0] == velocities.shape[0]
+    np.testing.assert_array_equal(a2, generic_step.velocity_matrix(yd, Evaluation(velocities).f, plan, 1e-8))
+
+
 # ------------------------------------------------------------------------------ GPC, two routes
 def test_generic_sliding_star_gives_the_closed_form_forces():
     """GPC on the generic model of mjcf/robots/sliding_star.xml (fast generic route) gives the
