@@ -14,13 +14,17 @@ the criterion in closed form for k = 2, nu = 3. For any other robot of the famil
 
   (``controllers.predictor`` states the same); φ2 by a short Horner series while |α|_1 is
   small (the sampled robot: |α|_1 ~ 1e-3), else from one matrix exponential;
+  ``GenericStep`` runs the controller's step on buffers built once per run: all blocks of (10)
+  or (14) from one product of a coefficient table with the powers of α, the constant blocks
+  written once;
 - the incremental extension (14) (``incremental_model``);
 - criterion (17)-(19) by the square-root Riccati recursion, compiled (``sliding_star._riccati``,
   the solver ``_riccati.h`` of the Sliding Star kernel) where it is built, else
   ``controllers.riccati`` in numpy (``first_move``).
 
 Each piece is tested against the reference it replaces: ``difference_linearization``,
-``gpc.zoh_discretize``, ``gpc.prediction_matrices`` with the stacked QR of (19).
+``gpc.zoh_discretize``, ``gpc.prediction_matrices`` with the stacked QR of (19); ``GenericStep``
+against the functions here.
 """
 
 from __future__ import annotations
