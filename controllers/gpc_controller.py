@@ -437,14 +437,14 @@ class GPC:
         ts, cfg, step = self._ts, self.config, self._step
         now = y.tolist()  # the backward differences of (15) on floats (as numpy computes them)
         past = [p.tolist() for p in hist]
-        v_k = [(a - b) / ts for a, b in zip(now, past[0])] if past else [0.0] * self._k
+        v_k = [(yi - pi) / ts for yi, pi in zip(now, past[0])] if past else [0.0] * self._k
         a2, ev = step.velocity_matrix(v_k, lambda velocities: self._model.evaluate(y, velocities, self._guess))
         self._guess = ev.s  # the loop closure of the next step starts here (the assembly mode kept)
         jac = self.drives.restrict(ev.drive_jacobian)  # R^T T = J^T (active rows)
         a, b = step.discrete_model(a2, ev.g if cfg.design == "force" else ev.g @ jac.T)  # (9) -> (10) or (14)
         if cfg.incremental:  # extended state (15)
-            v_1 = [(a - b) / ts for a, b in zip(past[0], past[1])] if len(past) > 1 else [0.0] * self._k
-            x = np.array(now + v_k + [(a - b) / ts for a, b in zip(v_k, v_1)])
+            v_1 = [(pi - qi) / ts for pi, qi in zip(past[0], past[1])] if len(past) > 1 else [0.0] * self._k
+            x = np.array(now + v_k + [(vi - wi) / ts for vi, wi in zip(v_k, v_1)])
         else:
             x = np.array(now + v_k)
         if self.delay.age:
