@@ -294,7 +294,8 @@ class GPC:
                                  f"({', '.join(model.output_names)}), got {cfg.output_bounds!r}")
         self._kernel = self._compiled_step(model)
         self._fast = self._generic_fast(model)
-        self._step = generic_step.GenericStep(k, self._nu, self._ts, float(cfg.eps), cfg.incremental)
+        self._step = generic_step.GenericStep(k, self._nu, self._ts, float(cfg.eps), cfg.incremental) \
+            if self._fast else None  # the buffers of the fast generic step
         self._guess: np.ndarray | None = None  # joint coordinates of the last evaluation (fast generic step)
         self.backend = "compiled" if self._kernel is not None or self._fast else "reference"
 
