@@ -95,13 +95,19 @@ class DriveReference:
         self._model = model
         self._warm = isinstance(model, GenericModel)
         self._s: np.ndarray | None = None
+        self._last: tuple[list[float], np.ndarray] | None = None  # y and q_ref of the last call
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
         """q_ref (nu,) [m or rad] of the platform position y (k,)."""
         if not self._warm:
             return self._model.inverse_kinematics(y)
+        key = y.tolist()
+        if self._last is not None and key == self._last[0]:  # a held reference: its configuration serves again
+            return self._last[1].copy()
         self._s = self._model.joint_coordinates(y, self._s)
-        return self._s[self._model.drive_index]
+        q_ref = self._s[self._model.drive_index]
+        self._last = (key, q_ref)
+        return q_ref.copy()
 
 
 def _check_nonneg(name: str, v: object, allow_none: bool = True, positive: bool = False) -> None:
