@@ -25,7 +25,10 @@ The contract a run keeps (``scenarios.runner``):
 - ``control`` is called for k = 0, 1, ..., K-1 in order. The window holds w(k+1) ... w(k+N):
   ``reference.position[0]`` is w(k+1), the sample *after* the one the measurement is taken at
   (``ReferenceWindow.sample``); past the end of the reference its last sample is held. The
-  window's arrays are read-only views: copy before changing them.
+  window's arrays are read-only views: copy before changing them. The runner checks every
+  reference sample against the nominal workspace before the run and marks its windows
+  ``checked``; a controller may skip its own check of such a window (the GPC does: on a robot
+  without a closed form the check is a loop closure per step).
 - Any exception ``control`` raises stops that controller's run only, marked failed with a one-line
   reason (``"failed: controller 'x' raised RuntimeError at t = ... s: ..."``); the other
   controllers run and are written, and the command exits with status 1.
@@ -80,6 +83,10 @@ class ReferenceWindow:
     lower, upper : ndarray, shape (N, k), optional
         A corridor r_a <= y <= r_b around the desired positions over the same samples [m]
         (None: no corridor; a corridor controller keeps its predictions inside).
+    checked : bool
+        Every position sample is known to be finite and inside the nominal model's workspace:
+        the runner checks the whole reference so before a run and sets it, and a controller may
+        then skip its own per-step check of the window. Default False: check.
     """
 
     position: np.ndarray
@@ -87,6 +94,7 @@ class ReferenceWindow:
     acceleration: np.ndarray
     lower: np.ndarray | None = None
     upper: np.ndarray | None = None
+    checked: bool = False
 
     def __len__(self) -> int:
         return int(self.position.shape[0])

@@ -365,7 +365,8 @@ class GPC:
         w = reference.position
         if not (type(w) is np.ndarray and w.dtype == np.float64 and w.shape == (self.horizon, dim)):
             w = window_positions(reference, self.config.n, dim)
-        self._reach(w, k)  # finite, and within reach of the arms: else a clear error, not 1e6 N
+        if not reference.checked:  # the runner checked every sample before the run
+            self._reach(w, k)  # finite, and within reach of the arms: else a clear error, not 1e6 N
         age = self.delay.update(k, float(measurement.t))
         hist = self._y_hist
         self._y_hist = [y, hist[0]] if hist else [y]

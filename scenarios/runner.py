@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -330,9 +330,9 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
             next_event = _apply_plant_events(plant, ctrl, label, t, events)
         if views and k + horizon <= last:
             window = ReferenceWindow(pos[k + 1 : k + 1 + horizon], vel[k + 1 : k + 1 + horizon],
-                                     acc[k + 1 : k + 1 + horizon])
+                                     acc[k + 1 : k + 1 + horizon], checked=True)  # every sample checked in prepare
         else:
-            window = traj.window(k, horizon, outputs)
+            window = replace(traj.window(k, horizon, outputs), checked=True)
         try:
             meas = plant.measure()
             c0 = clock()

@@ -23,11 +23,13 @@ class PreloadPD:
 
     def reset(self, model: GenericModel, ts: float) -> None:
         self.model, self.ts, self.previous = model, ts, None
+        self.unchecked = 0  # windows not marked checked (the runner marks every one)
 
     def control(self, k: int, measurement: Measurement, reference) -> np.ndarray:
         y = measurement.y
         yd = np.zeros_like(y) if self.previous is None else (y - self.previous) / self.ts
         self.previous = y.copy()
+        self.unchecked += not reference.checked
         w, wd, wdd = reference.sample(1)
         ev = self.model.evaluate(y, yd[None, :])
         accel = wdd + self.kp * (w - y) + self.kd * (wd - yd)

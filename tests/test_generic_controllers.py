@@ -389,3 +389,26 @@ def test_reference_outside_the_workspace_is_refused():
     far[-1] = (0.6, 0.0, 0.0)
     with pytest.raises(WorkspaceError, match="GPC: reference at step 0"):
         ctrl.control(0, Measurement(0.0, np.zeros(4), np.zeros(3)), ReferenceWindow(far, far, far))
+
+
+def test_unchecked_windows_are_checked_and_the_runners_are_marked_checked():
+    """A window not known to be inside the workspace is checked every step (a sample out of
+    reach stops the GPC with WorkspaceError); the runner's windows carry ``checked=True`` (every
+    reference sample was checked before the run) and the same run gives the same forces with
+    the per-step check skipped."""
+    model = GenericModel(robots.build_model("rotary_platform"), "rotary_platform")
+    y0 = np.zeros(3)
+    meas = Measurement(0.0, model.inverse_kinematics(y0), y0)
+    zeros = np.zeros((20, 3))
+    far = np.tile([0.4, 0.0, 0.0], (20, 1))  # beyond the legs' reach
+    ctrl = make("gpc-incremental")
+    ctrl.reset(model, 0.002)
+    with pytest.raises(WorkspaceError, match="GPC"):
+        ctrl.control(0, meas, ReferenceWindow(far, zeros, zeros))
+    near = np.tile([0.01, 0.0, 0.05], (20, 1))
+    forces = []
+    for checked in (False, True):
+        ctrl = make("gpc-incremental")
+        ctrl.reset(model, 0.002)
+        forces.append(ctrl.control(0, meas, ReferenceWindow(near, zeros, zeros, checked=checked)))
+    np.testing.assert_array_equal(forces[0], forces[1])

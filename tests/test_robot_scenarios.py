@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from planners import kinematic, paths
-from scenarios import api, budget, cli, config, references, robot
+from scenarios import api, budget, cli, config, references, robot, runner
 from scenarios import metrics as metrics_mod
 from scenarios.schema import ScenarioError
 from sliding_star.generic_model import GenericModel
@@ -172,6 +172,10 @@ def test_generic_runner_and_metrics(tmp_path, name, preload):
     scn.write_text(f'[plant]\nrobot = "{name}"\n[timing]\nduration = 0.2\n[reference]\nplanner = "test_trajectory"\n'
                    f'a = 0.05\nb = 0.03\nlaps = 1\nv_max = 0.3\na_max = 5.0\n{phi}'
                    f'[[controllers]]\nname = "robot_plant:make_preload_pd"\nlabel = "pd"\npreload = {preload}\n')
+    prep = runner.prepare(config.load(scn))
+    pd = prep.built["pd"]
+    runner.execute(prep)
+    assert pd.unchecked == 0  # every window the runner gives is marked checked
     result = api.run(scn)
     k, nu = robot.shape(name)
     run, m = result.raw.runs[0], result.metrics["pd"]
