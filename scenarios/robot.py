@@ -73,43 +73,26 @@ class RobotInfo:
 
 def robot_names() -> tuple[str, ...]:
     """Names of the robots a scenario can run, the default first."""
-    return tuple(robots_mod.ROBOTS)
+    return family.names()
 
 
-def _params(name: str) -> Any:
-    if name not in robots_mod.ROBOTS:
+def _info(name: str) -> family.RobotInfo:
+    if name not in family.names():
         raise ScenarioError(f"unknown robot {name!r}; known: {', '.join(robot_names())}")
-    return robots_mod.ROBOTS[name]
+    return family.info(name)
 
 
 def shape(name: str) -> tuple[int, int]:
     """(k, nu): platform coordinates and drives of a robot, from its parameters (no model built)."""
-    p = _params(name)
-    if isinstance(p, robots_mod.RotaryPlatform):
-        return 3, len(p.leg_angles)
-    return 2, len(p.guide_angles)
-
-
-def _redundant(extra: int) -> str:
-    return {1: "one drive", 2: "two drives"}.get(extra, f"{extra} drives") + " more than the platform needs"
-
-
-def _description(p: Any) -> str:
-    if isinstance(p, robots_mod.RotaryPlatform):
-        return (f"a platform that moves and turns (x, z, phi) on {len(p.leg_angles)} legs of two links "
-                f"({p.upper_length:g} m, {p.lower_length:g} m), rotary drives at the base; "
-                f"{_redundant(len(p.leg_angles) - 3)}")
-    angles = ", ".join(f"{a:g}" for a in p.guide_angles)
-    what = "the paper's robot, " if p.name == "sliding_star" else ""
-    return (f"{what}{len(p.guide_angles)} prismatic drives (guides at {angles} deg), arms of {p.arm_length:g} m to "
-            f"a platform point (x, z); {_redundant(len(p.guide_angles) - 2)}")
+    info = _info(name)
+    return info.dof, info.drives
 
 
 def describe(name: str) -> RobotInfo:
     """The robot's drives, platform DOF (from MuJoCo's constraint Jacobian), units and description."""
-    p = _params(name)
-    model = GenericModel(robots_mod.build_model(p), name)
-    return RobotInfo(name=name, drives=model.n_drives, dof=model.degrees_of_freedom(), description=_description(p),
+    info = _info(name)
+    model = GenericModel(robots_mod.build_model(info.parameters), name)
+    return RobotInfo(name=name, drives=model.n_drives, dof=model.degrees_of_freedom(), description=info.description,
                      outputs=tuple(model.output_names), output_units=tuple(model.output_units),
                      drive_units=tuple(model.drive_units))
 

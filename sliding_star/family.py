@@ -33,15 +33,6 @@ from sliding_star.kinematics import Geometry
 from sliding_star.model import RobotModel
 from sliding_star.plant import Plant
 
-#: One-sentence descriptions of the robots, by name.
-DESCRIPTIONS = {
-    "sliding_star": "Sliding Star: three prismatic drives on guides at 90, 210 and 330 deg move a "
-                    "2-DOF platform point through three arms (one drive redundant).",
-    "star4": "Four prismatic drives on guides at 45, 135, 225 and 315 deg move a 2-DOF platform point "
-             "through four arms (two drives redundant).",
-    "rotary_platform": "A platform with position and orientation (x, z, phi) on four two-link legs "
-                       "turned by rotary drives at the base (one drive redundant).",
-}
 #: Perturbations that exist only on the shipped Sliding Star (``mjcf.Perturbation``).
 SLIDING_STAR_ONLY = ("backlash", "motor_mass")
 
@@ -170,12 +161,29 @@ def names() -> tuple[str, ...]:
     return tuple(robots.ROBOTS)
 
 
+def _redundant(extra: int) -> str:
+    return {1: "one drive", 2: "two drives"}.get(extra, f"{extra} drives") + " more than the platform needs"
+
+
+def description(params: robots.PrismaticStar | robots.RotaryPlatform) -> str:
+    """One sentence on a robot, from its generator parameters (what ``sliding-star robots`` lists)."""
+    if isinstance(params, robots.RotaryPlatform):
+        return (f"a platform that moves and turns (x, z, phi) on {len(params.leg_angles)} legs of two links "
+                f"({params.upper_length:g} m, {params.lower_length:g} m), rotary drives at the base; "
+                f"{_redundant(len(params.leg_angles) - 3)}.")
+    angles = ", ".join(f"{a:g}" for a in params.guide_angles)
+    what = "the paper's robot, " if params.name == "sliding_star" else ""
+    return (f"{what}{len(params.guide_angles)} prismatic drives (guides at {angles} deg), arms of "
+            f"{params.arm_length:g} m to a platform point (x, z); {_redundant(len(params.guide_angles) - 2)}.")
+
+
 def info(name: str) -> RobotInfo:
-    """What the robot ``name`` is (``RobotInfo``); ``ModelError`` for an unknown name."""
+    """What the robot ``name`` is (``RobotInfo``, from its parameters: no model is built);
+    ``ModelError`` for an unknown name."""
     params = _parameters(name)
     star = isinstance(params, robots.PrismaticStar)
     legs = len(params.guide_angles if star else params.leg_angles)
-    return RobotInfo(name=name, description=DESCRIPTIONS[name], drives=legs, dof=2 if star else 3,
+    return RobotInfo(name=name, description=description(params), drives=legs, dof=2 if star else 3,
                      drive_kind="prismatic" if star else "rotary",
                      output_names=("x", "z") if star else ("x", "z", "phi"), parameters=params)
 
