@@ -64,19 +64,21 @@ SCENARIO = Table("scenario", "What the scenario is.", (
 ))
 
 PLANT = Table("plant", "The simulated robot: which robot, which MJCF and how it differs from the nominal model. "
-              "Only `robot`, `payload` and `platform_mass_scale` apply to every robot; the other keys are Sliding "
-              "Star's (its MJCF, arms, carriages, guides and drive effects) and are refused for the others.", (
+              "The keys " + ", ".join(f"`{k}`" for k in robot_mod.GENERIC_PLANT_KEYS) + " apply to every robot "
+              "(a per-drive key has one value per drive: on a rotary drive a friction is a torque); the others are "
+              "Sliding Star's (its MJCF, hysteresis, backlash, motors, LuGre) and are refused for the others.", (
     Key("robot", "str", robot_mod.DEFAULT_ROBOT, "", "The robot (`sliding-star robots` lists them with their drives "
         "and DOF); its nominal model is the controllers' model, its generated MJCF the plant.",
         choices=robot_mod.robot_names()),
     Key("mjcf", "path", "scene.xml", "", "Sliding Star: MJCF of the plant, a file in `mjcf/` or a path relative to the scenario file."),
     Key("payload", "float", 0.0, "kg", "Mass added at the platform, unknown to the controllers' model.", lo=0.0, hi=5.0),
-    Key("arm_length_delta", "drives", (0.0, 0.0, 0.0), "m", "Change of each arm's length in the plant (a calibration error).", lo=-0.02, hi=0.02),
-    Key("carriage_mass_scale", "float", 1.0, "", "Factor on the carriage masses.", lo=0.1, hi=10.0),
-    Key("arm_mass_scale", "float", 1.0, "", "Factor on the arm masses.", lo=0.1, hi=10.0),
+    Key("arm_length_delta", "drives", (0.0, 0.0, 0.0), "m", "Change of each arm's length in the plant (a calibration error; on the rotary platform the "
+        "link to the platform).", lo=-0.02, hi=0.02),
+    Key("carriage_mass_scale", "float", 1.0, "", "Factor on the carriage masses (prismatic drives).", lo=0.1, hi=10.0),
+    Key("arm_mass_scale", "float", 1.0, "", "Factor on the arm masses (both links of a rotary leg).", lo=0.1, hi=10.0),
     Key("platform_mass_scale", "float", 1.0, "", "Factor on the platform mass.", lo=0.1, hi=10.0),
-    Key("viscous_friction", "drives", (0.0, 0.0, 0.0), "N s/m", "Viscous friction on each guide.", lo=0.0, hi=500.0),
-    Key("coulomb_friction", "drives", (0.0, 0.0, 0.0), "N", "Coulomb friction on each guide (MuJoCo frictionloss).", lo=0.0, hi=50.0),
+    Key("viscous_friction", "drives", (0.0, 0.0, 0.0), "N s/m", "Viscous friction on each drive (N m s/rad on a rotary drive).", lo=0.0, hi=500.0),
+    Key("coulomb_friction", "drives", (0.0, 0.0, 0.0), "N", "Coulomb friction on each drive (MuJoCo frictionloss; N m on a rotary drive).", lo=0.0, hi=50.0),
     Key("hysteresis_friction", "vec3", (0.0, 0.0, 0.0), "N", "Dahl (hysteretic, presliding) friction level F_c of each drive; "
         "applied on the carriage at every physics step (sliding_star/effects.py).", lo=0.0, hi=50.0),
     Key("hysteresis_stiffness", "float", 1e6, "N/m", "Presliding stiffness sigma of the Dahl friction: the slope after a reversal.",
