@@ -32,14 +32,15 @@ def gravity_compensation(model: NominalModel, y: np.ndarray, compiled: bool = Tr
     """Minimum-norm drive inputs (nu,) [N or N m] holding the platform at y (k,), eqs. (4), (6);
     compiled where ``compiled`` and the model's kernel is built, else the reference."""
     y = np.asarray(y, dtype=float)
+    if compiled and model.kernel is not None and y.shape == (2,):  # Sliding Star's kernel, every step
+        x, z = y.tolist()
+        if math.isfinite(x) and math.isfinite(z):
+            u = model.kernel.gravity(x, z)  # eq. (6) with F = 0, compiled; None: out of reach
+            if u is not None:
+                return u
     k = int(model.n_outputs)
     if y.shape != (k,) or not all(map(math.isfinite, y.tolist())):
         raise NumericalError(f"gravity compensation: measured position must be {k} finite numbers, got {y!r}")
-    if compiled and model.kernel is not None:
-        x, z = y.tolist()
-        u = model.kernel.gravity(x, z)  # eq. (6) with F = 0, compiled; None: out of reach
-        if u is not None:
-            return u
     return model.distribute(y, np.zeros(k))  # eq. (6) with F = 0 (raises what the kernel declines)
 
 
