@@ -354,7 +354,8 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
                 raise NumericalError(f"controller {label!r} returned drive forces of shape {u.shape}, "
                                      f"not ({n_drives},), at t = {t:.3f} s")
             log_cmd[k] = u
-            if not all([isfinite(v) for v in u.tolist()]):
+            values = u.tolist()
+            if not isfinite(sum(values)) and not all(map(isfinite, values)):  # the sum alone may overflow
                 raise NumericalError(f"controller {label!r} returned non-finite drive forces {u} at t = {t:.3f} s")
             y_x, y_z = qpos[ix] + off_x, qpos[iz] + off_z  # plant.platform_position() at k
             log_force[k] = plant.step(u)
