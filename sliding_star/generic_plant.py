@@ -30,11 +30,11 @@ from sliding_star.effects import PlantEffects, Sensor
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.friction import LuGreFriction
 from sliding_star.generic_model import GenericModel
-from sliding_star.plant import Measurement, PlantEvent, drive_constants, substeps
+from sliding_star.plant import DriveEvents, Measurement, drive_constants, substeps
 
 
 
-class GenericPlant:
+class GenericPlant(DriveEvents):
     """MuJoCo simulation of a closed-loop robot with zero-order-hold drives and sensors.
 
     Parameters
@@ -131,13 +131,7 @@ class GenericPlant:
         self.step_loop_violation = self.max_loop_violation
         self.last_u = np.zeros(self.n_drives)
         fx = self.effects
-        self.model.body_mass[self._platform_body] = self._platform_mass
-        self._pending = sorted([(f.time, 0, f) for f in fx.faults] + [(c.time, 1, c) for c in fx.payload_changes],
-                               key=lambda e: (e[0], e[1]))
-        self.events: list[PlantEvent] = []
-        self.failed: dict[int, str] = {}  # drive number -> fault kind
-        self._stuck = np.zeros(self.n_drives)
-        self._working = np.ones(self.n_drives)
+        self._schedule_events(fx)
         self._sensor = None if fx.sensors.ideal else Sensor(fx.sensors, fx.rng())
         self._lugre = LuGreFriction(fx.lugre, self.dt, self.n_drives) if fx.lugre.enabled else None
         self._sensor_guess = self.sensor_model.joint_coordinates(y0)  # warm start of the sensor's kinematics
@@ -179,47 +173,6 @@ class GenericPlant:
         s = self.sensor_model.forward_configuration(q, self._sensor_guess)
         self._sensor_guess = s
         return Measurement(t=t, q=q, y=s[self.platform_index])
-
-    # -------------------------------------------------------------------------------- events
-    def apply_events(self) -> list[PlantEvent]:
-        """Apply the faults and payload changes due by now (time >= their time - Ts/2); return
-        them (also appended to ``events``)."""
-        now, out = float(self.data.time), []
-        while self._pending and self._pending[0][0] <= now + 0.5 * self.ts:
-            _, order, ev = self._pending.pop(0)
-            out.append(self.fail_drive(ev.drive, ev.kind) if order == 0 else self.set_payload(ev.payload))
-        return out
-
-    def next_event_time(self) -> float:
-        """Time [s] of the next pending fault or payload change (inf if none)."""
-        return self._pending[0][0] if self._pending else math.inf
-
-    def fail_drive(self, drive: int, kind: str = "zero") -> PlantEvent:
-        """Drive ``drive`` (1..nu) fails now: its input becomes zero (``"zero"``) or stays at the
-        value last applied (``"stuck"``) from the next ``step`` on."""
-        if isinstance(drive, bool) or not isinstance(drive, (int, np.integer)) or not 1 <= drive <= self.n_drives:
-            raise ParameterError(f"faulty drive must be 1..{self.n_drives}, got {drive!r}")
-        if kind not in ("zero", "stuck"):
-            raise ParameterError(f"fault kind must be 'zero' or 'stuck', got {kind!r}")
-        i = int(drive) - 1
-        self.failed[int(drive)] = kind
-        self._working[i] = 0.0
-        self._stuck[i] = self.last_u[i] if kind == "stuck" else 0.0
-        unit = self.drive_units[i]
-        what = "input drops to zero" if kind == "zero" else f"input stuck at {self._stuck[i]:.2f} {unit}"
-        ev = PlantEvent(self.time, "fault", f"fault: drive{drive} fails ({kind}): {what}", drive=int(drive), fault=kind)
-        self.events.append(ev)
-        return ev
-
-    def set_payload(self, payload: float) -> PlantEvent:
-        """The payload at the platform becomes ``payload`` [kg] (replacing the compiled one)."""
-        payload = float(payload)
-        if not (np.isfinite(payload) and payload >= 0.0):
-            raise ParameterError(f"payload must be a mass >= 0 kg, got {payload!r}")
-        self.model.body_mass[self._platform_body] = self._platform_mass - self._payload0 + payload
-        ev = PlantEvent(self.time, "payload", f"payload becomes {payload:g} kg")
-        self.events.append(ev)
-        return ev
 
     # ---------------------------------------------------------------------------------- step
     def saturate(self, u: np.ndarray) -> np.ndarray:
