@@ -132,7 +132,7 @@ class Controller(Protocol):
 
 
 __all__ = ["BACKENDS", "BackwardDifference", "Controller", "FAULT_KINDS", "ModelTerms", "NominalModel",
-           "ReferenceWindow", "check_backend", "check_ts", "notify_fault", "window_positions"]
+           "ReferenceWindow", "check_backend", "check_drive", "check_ts", "notify_fault", "window_positions"]
 
 class BackwardDifference:
     """The velocity estimate of the built-in controllers: y'(k) = (y(k) - y(k-1)) / Ts, zero at
@@ -199,6 +199,16 @@ class ModelTerms:
 FAULT_KINDS = ("zero", "stuck")
 
 
+def check_drive(drive: int, n_drives: int | None = None) -> None:
+    """Raise ``ParameterError`` unless ``drive`` is a whole number in 1 ... n_drives (>= 1 if
+    ``n_drives`` is None)."""
+    top = None if n_drives is None else int(n_drives)
+    if (isinstance(drive, bool) or not isinstance(drive, (int, np.integer)) or drive < 1
+            or (top is not None and drive > top)):
+        span = "a whole number >= 1" if top is None else "1, 2 or 3" if top == 3 else f"a whole number in 1 ... {top}"
+        raise ParameterError(f"faulty drive must be {span}, got {drive!r}")
+
+
 def notify_fault(controller: object, drive: int, kind: str, n_drives: int | None = None) -> bool:
     """Tell ``controller`` of a drive fault if it has ``notify_fault``; return whether it had.
 
@@ -217,11 +227,7 @@ def notify_fault(controller: object, drive: int, kind: str, n_drives: int | None
     ParameterError
         If ``drive`` is not a whole number in 1 ... nu or ``kind`` not one of ``FAULT_KINDS``.
     """
-    top = None if n_drives is None else int(n_drives)
-    if (isinstance(drive, bool) or not isinstance(drive, (int, np.integer)) or drive < 1
-            or (top is not None and drive > top)):
-        span = "a whole number >= 1" if top is None else "1, 2 or 3" if top == 3 else f"a whole number in 1 ... {top}"
-        raise ParameterError(f"faulty drive must be {span}, got {drive!r}")
+    check_drive(drive, n_drives)
     if kind not in FAULT_KINDS:
         raise ParameterError(f"fault kind must be one of {FAULT_KINDS}, got {kind!r}")
     method = getattr(controller, "notify_fault", None)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers.api import check_drive
 from sliding_star.errors import ParameterError
 
 __all__ = ["ActiveDrives"]
@@ -61,9 +62,7 @@ class ActiveDrives:
             On a bad drive number, or when the notification would leave fewer than k drives.
         """
         nu, k = self.n_drives, self.n_outputs
-        if isinstance(drive, bool) or not isinstance(drive, (int, np.integer)) or not 1 <= drive <= nu:
-            span = "1, 2 or 3" if nu == 3 else f"a whole number in 1 ... {nu}"
-            raise ParameterError(f"faulty drive must be {span}, got {drive!r}")
+        check_drive(drive, nu)
         self.faults.append((drive, kind))
         if not self.enabled:
             return
