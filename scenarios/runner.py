@@ -388,7 +388,7 @@ def _controller_run(prep: Prepared, entry: dict, plant: Plant, log: _StepLog, do
     if prep.sliding_star:
         internal = np.einsum("ki,ki->k", kin.null_directions(plant.geometry, position), log.force[:done])
     else:
-        internal = metrics_mod.internal_force_series(robot_mod.true_model(plant.model), log.qpos[:done],
+        internal = metrics_mod.internal_force_series(plant.true_model, log.qpos[:done],
                                                      log.force[:done])
     nominal = prep.nominal
     return ControllerRun(
