@@ -13,6 +13,23 @@ generated rotary platform is 8 A, near Sliding Star's 6 A at 150 N); the copper 
 sum_i R i_i^2 Ts with the winding resistance R = 2 ohm of every drive. The internal
 (antagonistic) force is computed with the plant's true geometry; with rotary drives it is a
 torque and its key is ``internal_torque_rms_Nm`` instead of ``internal_force_rms_N``.
+
+Where the error does not settle, its last sample (``final_error_um``, the figure the paper
+reports) is one sample of a swinging signal and can change with the floating-point rounding of
+the BLAS kernel or with the noise seed. The tail statistics summarise the norm |e| of the
+position error over the last :data:`TAIL_WINDOW` = 0.5 s of the run (the whole run if it is
+shorter): ``tail_mean_error_um``, ``tail_rms_error_um``, ``tail_max_error_um`` and its standard
+deviation ``tail_std_error_um``, the spread. A run is *settled* (``"settled": true``) when that
+spread is at most :data:`SETTLED_SPREAD` = 0.1 of the tail mean, or when |e| stays within
+:data:`SETTLED_FLOOR` = 1 µm over the whole tail (an error still decaying at nanometres is
+settled for every purpose of the tables). Measured on the comparison cases and the shipped
+scenarios: settled errors above 1 µm spread by at most 0.033 of their mean (incremental GPC in
+``backlash`` with motor encoders 4e-13, PSD there 0.005, full-action GPC under an unknown payload
+and 1 µm encoder noise 0.033), the swinging ones by 0.23 or more (incremental GPC in ``backlash``
+with a 1 mm gap and carriage encoders, a limit cycle, 0.54; the PSD and the incremental GPC under
+1 µm encoder noise 0.5; in ``curve_based_planning`` 3 and 5: the error there still decays
+from the end of the motion, 20 and 107 µm, through the 0.5 s hold). Claims and golden values use a run's final error only where the run
+is settled, and the tail statistics otherwise.
 """
 
 from __future__ import annotations
@@ -27,27 +44,41 @@ from scenarios.runlog import ControllerRun
 from sliding_star.generic_model import GenericModel
 from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE, drive_constants
 
+#: Length [s] of the window at the end of a run the tail statistics cover.
+TAIL_WINDOW = 0.5
+#: Largest spread (standard deviation of |e| over the tail) / tail mean of a settled run.
+SETTLED_SPREAD = 0.1
+#: A run whose |e| stays within this over the whole tail is settled whatever its spread [µm].
+SETTLED_FLOOR = 1.0
+#: Format of the small quantities (errors, forces, loop closure): four significant figures, as the
+#: figure's captions (the run table writes them with ``scenarios.report.significant``).
+SIGNIFICANT = "{:.4g}"
+
 #: Metric name -> (column header, unit, format) for tables.
 COLUMNS: dict[str, tuple[str, str, str]] = {
-    "rms_error_mm": ("RMS err", "mm", "{:.4f}"),
-    "max_error_mm": ("max err", "mm", "{:.4f}"),
-    "final_error_um": ("final err", "µm", "{:.2f}"),
+    "rms_error_mm": ("RMS err", "mm", SIGNIFICANT),
+    "max_error_mm": ("max err", "mm", SIGNIFICANT),
+    "final_error_um": ("final err", "µm", SIGNIFICANT),
+    "tail_mean_error_um": ("tail mean", "µm", SIGNIFICANT),
+    "tail_rms_error_um": ("tail RMS", "µm", SIGNIFICANT),
+    "tail_max_error_um": ("tail max", "µm", SIGNIFICANT),
+    "tail_std_error_um": ("tail std", "µm", SIGNIFICANT),
     "rms_current_A": ("RMS I", "A", "{:.3f}"),
     "peak_current_A": ("peak I", "A", "{:.3f}"),
     "copper_loss_J": ("Cu loss", "J", "{:.2f}"),
-    "internal_force_rms_N": ("int. F RMS", "N", "{:.3f}"),
-    "max_loop_violation_um": ("loop viol", "µm", "{:.3f}"),
+    "internal_force_rms_N": ("int. F RMS", "N", SIGNIFICANT),
+    "max_loop_violation_um": ("loop viol", "µm", SIGNIFICANT),
     "controller_time_median_us": ("ctrl med", "µs", "{:.0f}"),
     "controller_time_p99_us": ("ctrl p99", "µs", "{:.0f}"),
     "real_time_factor": ("RT factor", "×", "{:.1f}"),
 }
 #: Column of runs whose reference has a corridor (added to their metrics by the runner).
-CORRIDOR_COLUMN = {"corridor_violation_um": ("corr viol", "µm", "{:.2f}")}
+CORRIDOR_COLUMN = {"corridor_violation_um": ("corr viol", "µm", SIGNIFICANT)}
 #: Columns of robots with a 3-DOF platform or rotary drives (their metrics have these keys).
 ROBOT_COLUMNS: dict[str, tuple[str, str, str]] = {
-    "rms_error_phi_mrad": ("φ RMS", "mrad", "{:.4f}"),
-    "max_error_phi_mrad": ("φ max", "mrad", "{:.4f}"),
-    "internal_torque_rms_Nm": ("int. τ RMS", "N m", "{:.3f}"),
+    "rms_error_phi_mrad": ("φ RMS", "mrad", SIGNIFICANT),
+    "max_error_phi_mrad": ("φ max", "mrad", SIGNIFICANT),
+    "internal_torque_rms_Nm": ("int. τ RMS", "N m", SIGNIFICANT),
 }
 
 
@@ -107,8 +138,9 @@ def compute(run: ControllerRun, ts: float) -> dict[str, float]:
     -------
     dict
         Keys of ``COLUMNS`` (SI prefixes as in the names; with rotary drives
-        ``internal_torque_rms_Nm`` for ``internal_force_rms_N``), the per-coordinate errors
-        (``coordinate_errors``), ``steps`` and ``status``, and ``diagnostics`` (name ->
+        ``internal_torque_rms_Nm`` for ``internal_force_rms_N``), ``settled``
+        (``tail_statistics``), the per-coordinate errors (``coordinate_errors``), ``steps`` and
+        ``status``, and ``diagnostics`` (name ->
         ``diagnostic_summary``) when the controller reported any.
     """
     torque = all(unit == "N m" for unit in run.drive_units)
@@ -116,7 +148,8 @@ def compute(run: ControllerRun, ts: float) -> dict[str, float]:
         out = {k: float("nan") for k in COLUMNS}
         if torque:
             out["internal_torque_rms_Nm"] = out.pop("internal_force_rms_N")
-        return {**out, "steps": 0, "status": run.status, **({"diagnostics": {}} if run.diagnostics else {})}
+        return {**out, "settled": False, "steps": 0, "status": run.status,
+                **({"diagnostics": {}} if run.diagnostics else {})}
     e = run.error if len(run.output_units) == 2 else run.error[:, _position_columns(run)]
     err = np.linalg.norm(e, axis=1)
     if all(unit == "N" for unit in run.drive_units):
@@ -129,6 +162,7 @@ def compute(run: ControllerRun, ts: float) -> dict[str, float]:
         "rms_error_mm": rms_error(run) * 1e3,
         "max_error_mm": float(err.max()) * 1e3,
         "final_error_um": float(err[-1]) * 1e6,
+        **tail_statistics(err, ts),
         "rms_current_A": float(np.sqrt(np.mean(current**2))),
         "peak_current_A": float(np.abs(current).max()),
         # Copper loss sum_i R i_i^2 over time (forces held over each period).
@@ -145,6 +179,35 @@ def compute(run: ControllerRun, ts: float) -> dict[str, float]:
     if run.diagnostics:
         out["diagnostics"] = {name: diagnostic_summary(v) for name, v in run.diagnostics.items()}
     return out
+
+
+def tail_statistics(err: np.ndarray, ts: float) -> dict[str, Any]:
+    """Statistics of the error norm over the last ``TAIL_WINDOW`` seconds, and whether it settled.
+
+    Parameters
+    ----------
+    err : ndarray, shape (K,)
+        |e(k)| = |w(k) - y(k)| of the position (x, z) at every logged step [m], K >= 1.
+    ts : float
+        Control period [s].
+
+    Returns
+    -------
+    dict
+        ``tail_mean_error_um``, ``tail_rms_error_um``, ``tail_max_error_um`` and
+        ``tail_std_error_um`` (the standard deviation, the spread) of |e| over the last
+        ``round(TAIL_WINDOW / ts)`` samples (all K if fewer) [µm]; ``settled``: the spread is at
+        most ``SETTLED_SPREAD`` times the mean, or the largest |e| at most ``SETTLED_FLOOR``.
+    """
+    tail = err[-max(1, round(TAIL_WINDOW / ts)):] * 1e6
+    mean, std, largest = float(tail.mean()), float(tail.std()), float(tail.max())
+    return {
+        "tail_mean_error_um": mean,
+        "tail_rms_error_um": float(np.sqrt(np.mean(tail**2))),
+        "tail_max_error_um": largest,
+        "tail_std_error_um": std,
+        "settled": bool(std <= SETTLED_SPREAD * mean or largest <= SETTLED_FLOOR),
+    }
 
 
 def coordinate_errors(run: ControllerRun) -> dict[str, float]:
