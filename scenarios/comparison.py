@@ -7,15 +7,23 @@ GPC figure with a baseline figure of one metric; ``margin`` is the ratio baselin
 the row asserts (``at_least``: the ratio is at least ``margin``, the GPC better by that factor;
 ``at_most``: the ratio is at most ``margin``, the baseline is as good or better: the claim does
 not hold against that baseline).
+
+A claim states the final error (``final_error_um``) only of runs that settle
+(``scenarios.metrics.tail_statistics``); where a run does not settle, its last sample is one
+sample of a swing that the BLAS kernel's rounding or the noise seed can move by a factor of ten,
+and the claim states the mean of |e| over the tail (``tail_mean_error_um``), which moves by about
+1 %. The table marks the figures of a run that did not settle with ``~``.
 """
 
 from __future__ import annotations
 
 import argparse
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from scenarios import config, runner
+from scenarios.metrics import SETTLED_FLOOR, SETTLED_SPREAD, TAIL_WINDOW
 
 __all__ = ["CASES", "CLAIMS", "Case", "Claim", "Row", "evaluate", "render", "run_cases"]
 
@@ -61,11 +69,13 @@ class Claim:
 
 @dataclass(frozen=True)
 class Row:
-    """A claim with its measured figures."""
+    """A claim with its measured figures and whether each run settled."""
 
     claim: Claim
     gpc_value: float
     baseline_value: float
+    gpc_settled: bool = True
+    baseline_settled: bool = True
 
     @property
     def ratio(self) -> float:
@@ -158,12 +168,12 @@ CLAIMS: tuple[Claim, ...] = (
           "offset_free", "gpc-incremental", "gpc-full", "final_error_um", "at_least", 5.0),
     Claim("Offset-free: PSD with feedforward removes the offsets too (no advantage, does not hold)",
           "offset_free", "gpc-incremental", "psd-ff", "final_error_um", "at_most", 2.0),
-    Claim("Backlash 1 mm, carriage encoders: incremental GPC removes it (does not hold at the defaults)",
-          "backlash-carriage", "gpc-incremental", "psd-ff", "final_error_um", "at_most", 0.01),
+    Claim("Backlash 1 mm, carriage encoders: incremental GPC removes it (does not hold at the defaults: a limit "
+          "cycle)", "backlash-carriage", "gpc-incremental", "psd-ff", "tail_mean_error_um", "at_most", 0.01),
     Claim("Backlash 1 mm, carriage encoders: incremental GPC with the observer velocity settles", "backlash-carriage",
-          "gpc-incremental-observer", "gpc-incremental", "final_error_um", "at_least", 1e3),
+          "gpc-incremental-observer", "gpc-incremental", "tail_mean_error_um", "at_least", 1e3),
     Claim("Backlash 0.5 mm, motor encoders: a dead band for every controller; the gap-aware correction removes it",
-          "backlash-motor", "gpc-incremental-compensated", "psd-ff", "final_error_um", "at_least", 1e3),
+          "backlash-motor", "gpc-incremental-compensated", "psd-ff", "tail_mean_error_um", "at_least", 1e3),
     *ROBOT_CLAIMS,
 )
 
@@ -190,12 +200,25 @@ def run_cases(names: list[str] | None = None) -> dict[str, dict[str, dict]]:
 
 def evaluate(metrics: dict[str, dict[str, dict]]) -> list[Row]:
     """Every claim whose case is in ``metrics``, with its figures."""
-    return [Row(c, float(metrics[c.case][c.gpc][c.metric]), float(metrics[c.case][c.baseline][c.metric]))
-            for c in CLAIMS if c.case in metrics]
+    rows = []
+    for c in CLAIMS:
+        if c.case in metrics:
+            gpc, base = metrics[c.case][c.gpc], metrics[c.case][c.baseline]
+            rows.append(Row(c, float(gpc[c.metric]), float(base[c.metric]), bool(gpc.get("settled", True)),
+                            bool(base.get("settled", True))))
+    return rows
 
 
 def _fmt(v: float) -> str:
     return f"{v:.3g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.2e}"
+
+
+#: Marks the figure of a run that did not settle.
+UNSETTLED = "~"
+
+
+def _figure(v: float, settled: bool) -> str:
+    return _fmt(v) + ("" if settled else f" {UNSETTLED}")
 
 
 def render(rows: list[Row]) -> str:
@@ -219,10 +242,16 @@ def render(rows: list[Row]) -> str:
         case = CASES[c.case]
         where = f"`{case.scenario}`" + (f" {case.note}" if case.note else "")
         sign = ">=" if c.relation == "at_least" else "<="
-        lines.append(f"| {c.claim} | {where} | {c.metric} | {c.gpc} | {_fmt(r.gpc_value)} | {c.baseline} | "
-                     f"{_fmt(r.baseline_value)} | {_fmt(r.ratio)} | {sign} {_fmt(c.margin)} |")
-    lines += ["", "Metrics as in the README's run table (errors against the true platform position;",
-              "internal force with the plant's true geometry; copper loss Σ 2 Ω i² Ts).", ""]
+        lines.append(f"| {c.claim} | {where} | {c.metric} | {c.gpc} | {_figure(r.gpc_value, r.gpc_settled)} | "
+                     f"{c.baseline} | {_figure(r.baseline_value, r.baseline_settled)} | {_fmt(r.ratio)} | "
+                     f"{sign} {_fmt(c.margin)} |")
+    notes = ("Metrics as in the README's run table (errors against the true platform position; internal force "
+             "with the plant's true geometry; copper loss Σ 2 Ω i² Ts). `tail_mean_error_um`: the mean of the "
+             f"error |e| over the last {TAIL_WINDOW:g} s of the run. {UNSETTLED}: the run did not settle (over that "
+             f"tail the spread of |e| is more than {SETTLED_SPREAD:g} of its mean and |e| exceeds "
+             f"{SETTLED_FLOOR:g} µm, `scenarios/metrics.py`): its final error is one sample of a swing, so the "
+             "claims state its tail mean.")
+    lines += ["", *textwrap.wrap(notes, width=98), ""]
     return "\n".join(lines)
 
 

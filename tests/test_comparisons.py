@@ -38,17 +38,56 @@ def test_claim_margin(measured, claim):
     assert row.holds, (claim.claim, row.gpc_value, row.baseline_value, row.ratio, claim.relation, claim.margin)
 
 
+#: Relative spread a stored figure may have against one measured now, beyond the rounding of its
+#: printed digits. Measured across OpenBLAS kernels (default, OPENBLAS_CORETYPE=Prescott,
+#: =Haswell): every figure of a settled run agrees to 2.3e-9 relative (1.2e-7 on other machines);
+#: the tail mean of the run that does not settle (incremental GPC in the 1 mm carriage-encoder
+#: backlash case) is 283.19, 283.34 and 283.19 µm (283-286 µm on other machines, 1.1 %) and
+#: 280.6-284.5 µm over five seeds of 0.1 µm encoder noise (1.4 %), while its final error is 59.7,
+#: 56.0 and 59.7 µm and 25.0-161.9 µm.
+SETTLED_SPREAD, UNSETTLED_SPREAD = 1e-6, 0.03
+
+
+def _stored_figure(text: str) -> tuple[float, bool, float]:
+    """A figure of docs/comparison.md: its value, whether it is marked settled, and half a unit of
+    its last printed digit (the rounding of ``comparison._fmt``)."""
+    settled = not text.endswith(comparison.UNSETTLED)
+    number = text.removesuffix(comparison.UNSETTLED).strip()
+    mantissa, _, exponent = number.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    return float(number), settled, 0.5 * 10.0 ** (int(exponent or 0) - decimals)
+
+
 def test_comparison_table_is_current(measured):
     """docs/comparison.md holds the rows the script writes from these runs: the same claims in the
-    same order, and figures within 5 % (or 1e-4 of the unit) of the ones measured now."""
+    same order, the same runs marked as not settled, and each figure equal to the one measured now
+    within the rounding of its printed digits plus the spread the BLAS kernels give it
+    (``SETTLED_SPREAD`` relative for a settled run, ``UNSETTLED_SPREAD`` for the tail statistics of
+    one that does not settle)."""
     table = (Path(__file__).resolve().parents[1] / "docs" / "comparison.md").read_text(encoding="utf-8")
     stored = [line.split(" | ") for line in table.splitlines() if line.startswith("| ") and " | >= " in line
               or line.startswith("| ") and " | <= " in line]
     rows = comparison.evaluate(measured)
     assert [cells[0][2:] for cells in stored] == [r.claim.claim for r in rows]
     for cells, row in zip(stored, rows):
-        for text, value in ((cells[4], row.gpc_value), (cells[6], row.baseline_value)):
-            assert float(text) == pytest.approx(value, rel=0.05, abs=1e-4), (row.claim.claim, text, value)
+        for text, value, settled in ((cells[4], row.gpc_value, row.gpc_settled),
+                                     (cells[6], row.baseline_value, row.baseline_settled)):
+            figure, marked_settled, rounding = _stored_figure(text)
+            assert marked_settled == settled, (row.claim.claim, text, settled)
+            spread = SETTLED_SPREAD if settled else UNSETTLED_SPREAD
+            assert abs(figure - value) <= rounding + spread * abs(value), (row.claim.claim, text, value)
+
+
+def test_claims_state_the_final_error_of_settled_runs_only(measured):
+    """A run that does not settle ends on one sample of a swing (measured: incremental GPC in the
+    1 mm carriage-encoder backlash case ends 59.7, 56.0 and 59.7 µm from the goal under the
+    default, Prescott and Haswell kernels, 25.0-161.9 µm over five seeds of 0.1 µm encoder
+    noise): no claim states its final error, and the flag sees that run."""
+    for row in comparison.evaluate(measured):
+        if row.claim.metric == "final_error_um":
+            assert row.gpc_settled and row.baseline_settled, row.claim.claim
+    assert not measured["backlash-carriage"]["gpc-incremental"]["settled"]
+    assert measured["backlash-carriage"]["gpc-incremental-observer"]["settled"]
 
 
 def test_paper_experiment_absolute_figures(measured):
