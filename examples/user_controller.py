@@ -12,7 +12,12 @@ runs it, and a sweep varies its parameters::
 ``distribute(y, F)`` of (6) already compensates gravity (F is the total resultant: F = 0 holds
 the platform), so this controller is *not* composed with ``+gravity`` (that would compensate
 gravity twice). ``ModelTerms`` computes the model terms with the compiled kernel (about 6 µs a
-call against 130 µs for the ``RobotModel`` methods). Run it alone::
+call against 130 µs for the ``RobotModel`` methods).
+
+The window at step k holds w(k+1) ... w(k+N), not w(k) (docs/controllers.md, "The reference
+window"): the PD compares y(k) with w(k), the window's first row of the step before. Compared
+with w(k+1) instead, it reads one period of the reference's motion as an error and tracks the
+test trajectory 0.76 mm RMS instead of 0.16 mm (``tests/test_reference_window.py``). Run it alone::
 
     python examples/user_controller.py
 """
@@ -27,20 +32,30 @@ from sliding_star.plant import Measurement, Plant
 
 
 class TaskPD:
-    """F = M_y (w'' + kp (w - y) + kd (w' - y')), u = distribute(y, F): no internal preload."""
+    """F = M_y (w'' + kp (w - y) + kd (w' - y')) at sample k, u = distribute(y, F): no internal
+    preload."""
 
-    horizon = 1  # uses w(k+1) only
+    horizon = 1  # the window's first row, w(k+1), kept for the next step
 
     def __init__(self, kp: float = 2500.0, kd: float = 100.0) -> None:
         self.kp, self.kd = kp, kd  # [1/s^2], [1/s]: a critically damped pair at 50 rad/s
 
     def reset(self, model: RobotModel, ts: float) -> None:
         self.terms, self.velocity = ModelTerms(model), BackwardDifference(check_ts(ts))
+        self.upcoming: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def present(self, reference: ReferenceWindow) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """w(k), w'(k), w''(k): the row w(k+1) of the previous step's window (at k = 0 this
+        window's, since runs start at rest on the reference)."""
+        upcoming = tuple(np.array(a) for a in reference.sample(1))  # copies: windows are views
+        now = self.upcoming if self.upcoming is not None else upcoming
+        self.upcoming = upcoming
+        return now
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         y = measurement.y
         yd = self.velocity.update(y)  # backward difference, zero at k = 0
-        w, wd, wdd = reference.sample(1)  # w(k+1): the window starts one sample ahead
+        w, wd, wdd = self.present(reference)  # w(k), the sample of the measurement's instant
         acc = wdd + self.kp * (w - y) + self.kd * (wd - yd)
         force = self.terms.reduced_mass(y) @ acc  # resultant F on the platform, eq. (4)
         return self.terms.distribute(y, force)  # eq. (6), includes gravity compensation
