@@ -17,7 +17,8 @@ call against 130 µs for the ``RobotModel`` methods).
 The window at step k holds w(k+1) ... w(k+N), not w(k) (docs/controllers.md, "The reference
 window"): the PD compares y(k) with w(k), the window's first row of the step before. Compared
 with w(k+1) instead, it reads one period of the reference's motion as an error and tracks the
-test trajectory 0.76 mm RMS instead of 0.16 mm (``tests/test_reference_window.py``). Run it alone::
+test trajectory 0.76 mm RMS instead of 0.16 mm (``tests/test_reference_window.py``). Run it
+alone::
 
     python examples/user_controller.py
 """

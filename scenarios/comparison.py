@@ -10,9 +10,9 @@ not hold against that baseline).
 
 A claim states the final error (``final_error_um``) only of runs that settle
 (``scenarios.metrics.tail_statistics``); where a run does not settle, its last sample is one
-sample of a swing that the BLAS kernel's rounding or the noise seed can move by a factor of ten,
-and the claim states the mean of |e| over the tail (``tail_mean_error_um``), which moves by about
-1 %. The table marks the figures of a run that did not settle with ``~``.
+sample of a swing that the BLAS kernel's rounding or the noise seed moves by several times, and
+the claim states the mean of |e| over the tail (``tail_mean_error_um``), which they move by
+1-1.5 %. The table marks the figures of a run that did not settle with ``~``.
 """
 
 from __future__ import annotations

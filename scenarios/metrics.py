@@ -25,11 +25,11 @@ spread is at most :data:`SETTLED_SPREAD` = 0.1 of the tail mean, or when |e| sta
 settled for every purpose of the tables). Measured on the comparison cases and the shipped
 scenarios: settled errors above 1 µm spread by at most 0.033 of their mean (incremental GPC in
 ``backlash`` with motor encoders 4e-13, PSD there 0.005, full-action GPC under an unknown payload
-and 1 µm encoder noise 0.033), the swinging ones by 0.23 or more (incremental GPC in ``backlash``
-with a 1 mm gap and carriage encoders, a limit cycle, 0.54; the PSD and the incremental GPC under
-1 µm encoder noise 0.5; in ``curve_based_planning`` 3 and 5: the error there still decays
-from the end of the motion, 20 and 107 µm, through the 0.5 s hold). Claims and golden values use a run's final error only where the run
-is settled, and the tail statistics otherwise.
+and 1 µm encoder noise 0.033), the others by 0.23 or more (incremental GPC in ``backlash`` with a
+1 mm gap and carriage encoders, a limit cycle, 0.54; the PSD and the incremental GPC under 1 µm
+encoder noise 0.5; both runs of ``curve_based_planning`` 3 and 5, their errors still decaying
+from 20 and 107 µm at the end of the motion through the 0.5 s hold). Claims and golden values
+use a run's final error only where the run is settled, and the tail statistics otherwise.
 """
 
 from __future__ import annotations

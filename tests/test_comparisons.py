@@ -83,8 +83,9 @@ def test_claims_state_the_final_error_of_settled_runs_only(measured):
     1 mm carriage-encoder backlash case ends 59.7, 56.0 and 59.7 µm from the goal under the
     default, Prescott and Haswell kernels, 25.0-161.9 µm over five seeds of 0.1 µm encoder
     noise): no claim states its final error. The flag on runs of the PSD with feedforward:
-    under 1 µm encoder noise its |e| over the tail spreads by 0.52 of its mean, 0.71 µm (not
-    settled); in the backlash case with carriage encoders by 1.5e-7 (settled)."""
+    under 1 µm encoder noise its |e| over the tail spreads by 0.52 of its mean of 0.71 µm and
+    reaches 1.8 µm (not settled); in the backlash case with carriage encoders it spreads by
+    1.5e-7 of its mean (settled)."""
     for row in comparison.evaluate(measured):
         if row.claim.metric == "final_error_um":
             assert row.gpc_settled and row.baseline_settled, row.claim.claim
