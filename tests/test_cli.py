@@ -242,7 +242,7 @@ def test_resolved_scenario_outside_the_bmp_runs_again_to_the_same_metrics(tmp_pa
     for label in first:
         kept = {k: v for k, v in first[label].items() if k not in wall_clock}
         assert kept == {k: v for k, v in second[label].items() if k not in wall_clock}
-        assert len(kept) == 14  # every deterministic metric (per-coordinate errors too), compared exactly
+        assert len(kept) == 19  # every deterministic metric (per-coordinate errors, tail statistics, settled)
 
 
 # ----------------------------------------------------------------------------------- bad input
