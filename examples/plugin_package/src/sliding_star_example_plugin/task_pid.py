@@ -2,6 +2,8 @@
 
 F = M_y (w'' + kp (w - y) + ki int(w - y) dt + kd (w' - y')), u = distribute(y, F); the
 distribution includes gravity compensation, so the controller is not composed with ``+gravity``.
+The window at step k starts at w(k+1); the PID compares y(k) with w(k), the first row of the
+previous step's window (at k = 0 the current window's: runs start at rest on the reference).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from sliding_star.plant import Measurement
 class TaskPID:
     """The controller (protocol of ``controllers.api``); see ``make_task_pid``."""
 
-    horizon = 1
+    horizon = 1  # the window's first row, w(k+1), kept for the next step
 
     def __init__(self, kp: float, ki: float, kd: float) -> None:
         for name, value in (("kp", kp), ("ki", ki), ("kd", kd)):
@@ -30,11 +32,14 @@ class TaskPID:
         self.ts = check_ts(ts)
         self.terms, self.velocity = ModelTerms(model), BackwardDifference(self.ts)
         self.integral = np.zeros(2)
+        self.upcoming: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         y = measurement.y
         yd = self.velocity.update(y)
-        w, wd, wdd = reference.sample(1)  # w(k+1)
+        upcoming = tuple(np.array(a) for a in reference.sample(1))  # w(k+1); copies: windows are views
+        w, wd, wdd = self.upcoming if self.upcoming is not None else upcoming  # w(k)
+        self.upcoming = upcoming
         e = w - y
         self.integral += e * self.ts
         acc = wdd + self.kp * e + self.ki * self.integral + self.kd * (wd - yd)
