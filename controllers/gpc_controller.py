@@ -2,9 +2,12 @@
 
 At every sampling instant k:
 
-1. the state X(k) = [y(k), y'(k)] is formed from the measured platform position and the
-   backward difference y'(k) = (y(k) - y(k-1)) / Ts (zero at the first step: runs start at rest),
-   or another velocity estimate (``velocity``, ``controllers.velocity``);
+1. the state X(k) = [y(k), y'(k)] is formed from the measured platform position and a velocity
+   estimate (``velocity``, ``controllers.velocity``; zero at the first step: runs start at rest):
+   by default ``"disturbance"``, the backward difference advanced by half a sample with the
+   acceleration over the last period (the model's under the forces applied over it, corrected
+   by what the encoders' second difference says it missed); ``"difference"`` is the backward
+   difference y'(k) = (y(k) - y(k-1)) / Ts of (15), the velocity of half a sample ago;
 2. the nominal model (5) ``y'' = f(y, y') + g(y) F`` is linearized by differences (7)-(9) into
    ``X' = A_c(X) X + B_c F``, ``B_c = [0; g(y)]``;
 3. it is discretized exactly (zero-order hold) into (10);
@@ -55,8 +58,15 @@ designed since (``controllers.delay``).
 Velocity (``velocity``): the model-based estimates of ``controllers.velocity`` use the model
 acceleration (4)-(5) at y(k) under the drive forces applied over the last period. Both routes
 compute the backward differences of (15) from y(k), y(k-1), y(k-2); with an estimate v̂ they
-are given the virtual past positions p1 = y(k) - Ts v̂(k), p2 = p1 - Ts v̂(k-1), whose
-differences are v̂(k) and v̂(k-1) (to rounding).
+are given virtual past positions whose differences are the estimate (to rounding). Full
+actions: p1 = y(k) - Ts v̂(k), p2 = p1 - Ts v̂(k-1), so X(k) = [y(k), v̂(k)]. Increments: the
+state (15) is [y(k), Δy(k)/Ts, Δy'(k)/Ts] with the position difference Δy(k) = y(k) - y(k-1)
+measured exactly; only the velocity increment Δy'(k) over the last period is estimated
+(``VelocityEstimator.increment``): p1 = y(k-1), p2 = p1 - Δy(k) + Ts Δy'(k). With
+``"difference"`` Δy'(k)/Ts is the second difference of the encoders, the acceleration half a
+sample late (one-step prediction error about Ts³/2 times the jerk); with ``"disturbance"`` it
+is the acceleration over the last period, and at rest under constant forces it is zero
+whatever the model's error, so the integrator of (13) still removes offsets.
 
 Backends (``backend``, resolved once in ``reset``): ``"reference"`` runs the steps above as
 written (public model methods, ``zoh_discretize``, ``prediction_matrices``, ``solve_criterion``'s
@@ -106,11 +116,11 @@ __all__ = ["GPC", "GPCConfig", "FULL_ACTION_QU", "INCREMENTAL_QU"]
 
 DESIGNS = ("force", "drives")
 #: Default penalizations [1/N] of F (full actions) and of its increments (docs/controllers.md).
-FULL_ACTION_QU = 3e-6
-INCREMENTAL_QU = 3e-5
+FULL_ACTION_QU = 3e-7
+INCREMENTAL_QU = 7e-7
 #: Default velocity estimates (``controllers.velocity``; measured in docs/controllers.md).
-FULL_ACTION_VELOCITY = "difference"
-INCREMENTAL_VELOCITY = "difference"
+FULL_ACTION_VELOCITY = "disturbance"
+INCREMENTAL_VELOCITY = "disturbance"
 
 
 @dataclass(frozen=True)
@@ -129,8 +139,8 @@ class GPCConfig:
         Output penalization Q̄_y (square-root weight) [1/m], > 0.
     qu : float or None
         Input penalization Q̄_u (square-root weight) on F [1/N] (full actions) or on the
-        increments of F (incremental), >= 0; None: 3e-6 (full actions; 3e-7 already
-        limit-cycles on the ideal plant), 3e-5 incremental (1e-6 diverges). On a platform that turns
+        increments of F (incremental), >= 0; None: 3e-7 for both (with the default velocity
+        estimate; the stability margin and the measurements in docs/controllers.md). On a platform that turns
         (x, z, phi) the orientation is weighed as the arc length at the platform's radius of
         gyration (``GPC._weights``).
     design : {"force", "drives"}
@@ -160,9 +170,9 @@ class GPCConfig:
     tail : {"hold", "zero"}
         The designed quantity (F, the drive forces, or their increments) beyond the control
         horizon N_u: held at its value at k+N_u-1, or zero (docs/controllers.md compares them).
-    velocity : {"difference", "half-step", "observer"} or None
+    velocity : {"difference", "half-step", "observer", "disturbance"} or None
         Velocity estimate in the state (``controllers.velocity``); None: the default of each
-        (``"difference"`` for both; docs/controllers.md has the measurements).
+        (``"disturbance"`` for both; docs/controllers.md has the measurements).
     backend : {"auto", "reference", "compiled"}
         Implementation of the step (module docstring).
     """
@@ -405,6 +415,9 @@ class GPC:
         v = self._vel.update(y, accel)
         if not hist:
             return []
+        if self.config.incremental:  # Δy(k)/Ts of (15) stays the measured difference; Δv(k) = v̂(k) - v̂(k-1)
+            p1 = hist[0]
+            return [p1] if len(hist) < 2 else [p1, p1 - (y - p1) + ts * self._vel.increment]
         p1 = y - ts * v
         return [p1] if len(hist) < 2 else [p1, p1 - ts * v_prev]
 

@@ -137,7 +137,7 @@ class PSDConfig:
         Derivative filter time constant [s], >= 0; None: Ts/2.
     anti_windup : bool
         Clamp the integrators while the output saturates (default True).
-    velocity : {"difference", "half-step", "observer"}
+    velocity : {"difference", "half-step", "observer", "disturbance"}
         Drive velocity estimate in the derivative (module docstring).
     backend : {"auto", "reference", "compiled"}
         ``"reference"``: the law below in numpy; ``"compiled"``: ``sliding_star._kernels.PSD``

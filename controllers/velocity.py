@@ -1,6 +1,6 @@
 """Velocity estimates from sampled positions: the choice every controller here makes.
 
-The encoders give positions only. Three estimates of the velocity v(k) at the sampling instant
+The encoders give positions only. Four estimates of the velocity v(k) at the sampling instant
 k from positions p(k), p(k-1), ... (platform coordinates for GPC, drive coordinates for PSD),
 option ``velocity`` of every controller:
 
@@ -24,8 +24,27 @@ option ``velocity`` of every controller:
     position noise ``sigma_p`` (the encoders). It filters noise that the differences amplify
     (by sqrt(2)/Ts), but follows a model error only through L.
 
+``"disturbance"``
+    The half-step estimate with the model's acceleration corrected by the acceleration it
+    misses, measured by the encoders (a disturbance observer without a filter). On a plant held
+    by a zero-order hold the acceleration is nearly constant over each period, ā(j) over
+    [j Ts, (j+1) Ts]; the encoders then give ``d2(k) = (p(k) - 2 p(k-1) + p(k-2)) / Ts² =
+    (ā(k-1) + ā(k-2)) / 2`` (the mean of the last two periods: half a sample late). With the
+    model's accelerations a(k-1), a(k-2) over the same periods::
+
+        d(k)    = d2(k) - (a(k-1) + a(k-2)) / 2      (the acceleration the model misses)
+        â(k-1)  = a(k-1) + d(k)                      (the acceleration over the last period)
+        v(k)    = (p(k) - p(k-1)) / Ts + (Ts/2) â(k-1)
+
+    Exact where the model's error is constant over two periods; at rest under constant forces
+    â = d2 = 0 whatever the model's error (a payload, friction), so it adds no offset. The
+    velocity increment over the last period, ``increment = Ts â(k-1)``, is the state of the
+    incremental GPC (15) (``(v(k) - v(k-1)) / Ts`` of the backward differences is d2(k), half
+    a sample late).
+
 Every estimate is zero at the first sample (runs start at rest); the observer starts there at
-rest at the first reading.
+rest at the first reading. ``VelocityEstimator.increment`` is v(k) - v(k-1) of the estimate
+(``Ts â(k-1)`` for ``"disturbance"``).
 """
 
 from __future__ import annotations
@@ -42,7 +61,7 @@ from sliding_star.model import RobotModel
 __all__ = ["ESTIMATES", "ObserverNoise", "VelocityEstimator", "check_velocity", "model_acceleration",
            "observer_gain"]
 
-ESTIMATES = ("difference", "half-step", "observer")
+ESTIMATES = ("difference", "half-step", "observer", "disturbance")
 
 
 def check_velocity(kind: str) -> str:
@@ -108,7 +127,7 @@ class VelocityEstimator:
 
     Parameters
     ----------
-    kind : {"difference", "half-step", "observer"}
+    kind : {"difference", "half-step", "observer", "disturbance"}
     ts : float
         Sampling period [s].
     n : int
@@ -127,12 +146,19 @@ class VelocityEstimator:
     def reset(self) -> None:
         """Forget the past samples (the next one is the first)."""
         self._p_prev: np.ndarray | None = None
+        self._p_prev2: np.ndarray | None = None
+        self._a_prev: np.ndarray | None = None  # model acceleration over the period before last
         self._x: np.ndarray | None = None  # observer state [p (n), v (n)]
+        #: ``"disturbance"``: the acceleration the model misses, d(k) (n,) [m/s²].
+        self.disturbance = np.zeros(self.n)
+        #: The last estimate v(k) (n,) [m/s].
         self.velocity = np.zeros(self.n)
+        #: The velocity increment over the last period (n,) [m/s] (module docstring).
+        self.increment = np.zeros(self.n)
 
     @property
     def uses_model(self) -> bool:
-        """Whether ``update`` needs the model acceleration (``"half-step"``, ``"observer"``)."""
+        """Whether ``update`` needs the model acceleration (every estimate but ``"difference"``)."""
         return self.kind != "difference"
 
     def update(self, p: np.ndarray, accel: np.ndarray | None = None) -> np.ndarray:
@@ -151,12 +177,24 @@ class VelocityEstimator:
             v = (p - self._p_prev) / ts  # eq. (15)
         elif self.kind == "half-step":
             v = (p - self._p_prev) / ts + 0.5 * ts * a
+        elif self.kind == "disturbance":
+            if self._p_prev2 is not None:  # d(k) from the second difference (module docstring)
+                d2 = (p - 2.0 * self._p_prev + self._p_prev2) / (ts * ts)
+                self.disturbance = d2 - 0.5 * (a + self._a_prev)
+            acc = a + self.disturbance  # â(k-1)
+            v = (p - self._p_prev) / ts + 0.5 * ts * acc
+            inc = ts * acc
         else:
             x_p = self._x[: self.n] + ts * self._x[self.n :] + 0.5 * ts * ts * a  # prediction
             v_p = self._x[self.n :] + ts * a
             innovation = p - x_p
             self._x = np.concatenate([x_p + self._gain[0] * innovation, v_p + self._gain[1] * innovation])
             v = self._x[self.n :].copy()
+        if self.kind != "disturbance" or self._p_prev is None:
+            inc = v - self.velocity
+        self._p_prev2 = self._p_prev
         self._p_prev = p.copy()
+        self._a_prev = a.copy()
         self.velocity = v
+        self.increment = inc
         return v

@@ -4,7 +4,8 @@ The reference file ``tests/data/fast_path_reference.npz`` was written by
 ``python tests/fast_path_cases.py`` with the reference implementation, before any compiled or
 closed-form route existed: for every case the drive forces commanded at each step and the
 measured platform positions. The test reruns the cases on each backend and compares to 1e-9.
-(Rerunning the script rewrites the file with the default backend: do that only on purpose.) An
+(Rerunning the script rewrites the file, on the reference backend: do that only on purpose, when the
+controllers' defaults change the logged forces.) An
 unstable closed loop (qu = 0 with the drive design) amplifies rounding exponentially, so it is
 compared step by step in lockstep instead.
 """
@@ -115,7 +116,7 @@ def main(path: Path = REFERENCE) -> None:
     """Write the reference file (run only with the reference implementation)."""
     out = {}
     for label in CASES:
-        r = run_case(label)
+        r = run_case(label, backend="reference")
         out[f"{label}/u"], out[f"{label}/y"] = r["u"], r["y"]
         print(label, float(np.abs(r["u"]).max()))
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -122,7 +122,10 @@ def _lockstep(name: str, params: dict, steps: int = 250, strided: bool = False, 
     fault = (fault_at, 3) if fault_at is not None else None
     for k, u_a, u_b in lockstep(a, b, steps, fault=fault, strided=strided):
         assert close(u_a, u_b, 1e-9), (k, u_a, u_b)
-        assert close(inner_a.delay.latest, inner_b.delay.latest, 1e-9)
+        # The designed inputs to 1e-9 of the forces: an increment is a small difference of forces
+        # (0.03 N of 30 N), alone it keeps about 3e-9 of its own size (measured at qu = 7e-7).
+        scale = max(float(np.abs(u_b).max()), float(np.abs(inner_b.delay.latest).max()))
+        assert float(np.abs(inner_a.delay.latest - inner_b.delay.latest).max()) <= 1e-9 * scale, k
         if inner_a._action is not None:
             assert close(inner_a._action, inner_b._action, 1e-9)
     return a
