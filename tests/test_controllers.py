@@ -2,7 +2,7 @@
 
 Stated tolerances:
 * ideal plant, figure-eight (|y| <= 0.12 m, rest to rest, peak speed >= 0.5 m/s): both GPC
-  variants RMS error <= 0.03 mm and max <= 0.1 mm with default penalizations; PSD+gravity is
+  variants RMS error <= 0.2 µm and max <= 0.5 µm with the defaults; PSD+gravity is
   reported beside them (asserted only inside a broad band so the documented figure stays true);
 * offset-free: Coulomb friction 3 N per guide + payload unknown to the model, 0.5 s move, 1 s
   hold: incremental GPC (qu = 3e-5: at the default it hunts around the goal) final error <= 2 um;
@@ -78,21 +78,23 @@ def fig8():
         plant = Plant.from_mjcf(ts=TS)
         results[(name, tuple(kw.items()))] = run(controllers.make(name, **kw), plant, MODEL, figure_eight(FIG8_T), FIG8_STEPS)
     for key, r in results.items():
-        report(f"figure-eight {key}", f"RMS {r.rms * 1e3:.4f} mm, max {r.max * 1e3:.4f} mm, "
+        report(f"figure-eight {key}", f"RMS {r.rms * 1e6:.3g} µm, max {r.max * 1e6:.3g} µm, "
                f"internal RMS {r.internal_rms:.2e} N, copper {r.copper_energy:.2f} J")
     return results
 
 
 @pytest.mark.parametrize("name", ["gpc", "gpc-incremental"])
 def test_gpc_tracks_figure_eight(fig8, name):
+    """Measured: RMS / max 0.0127 / 0.036 µm (full), 0.054 / 0.178 µm (incremental)."""
     r = fig8[(name, ())]
-    assert r.rms <= 0.03e-3
-    assert r.max <= 0.1e-3
+    assert r.rms <= 0.2e-6
+    assert r.max <= 0.5e-6
 
 
 def test_gpc_direct_drive_design_tracks_figure_eight(fig8):
+    """Measured: RMS / max 0.0113 / 0.029 µm."""
     r = fig8[("gpc", (("design", "drives"),))]
-    assert r.rms <= 0.03e-3 and r.max <= 0.1e-3
+    assert r.rms <= 0.2e-6 and r.max <= 0.5e-6
     assert r.internal_rms <= 1e-3  # minimum-norm solution of the rank-deficient system
 
 
