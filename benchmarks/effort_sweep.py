@@ -18,7 +18,8 @@ of the experiment stay below 0.04 N, ringing ones reach 80-200 N). With encoder 
 measure is the noise the loop passes into the forces (psd-ff 0.76 N, the GPCs 1-300 N): reported,
 not judged (``rings`` empty).
 
-About three minutes on 2 workers (162 closed loops of 2007 steps). BLAS pinned to one thread.
+About 3.5 minutes on 2 workers of a loaded 2-core machine (162 closed loops of 2007 steps). BLAS
+pinned to one thread.
 """
 
 from __future__ import annotations

@@ -139,8 +139,9 @@ class GPCConfig:
         Output penalization Q̄_y (square-root weight) [1/m], > 0.
     qu : float or None
         Input penalization Q̄_u (square-root weight) on F [1/N] (full actions) or on the
-        increments of F (incremental), >= 0; None: 3e-7 for both (with the default velocity
-        estimate; the stability margin and the measurements in docs/controllers.md). On a platform that turns
+        increments of F (incremental), >= 0; None: 3e-7 (full actions), 7e-7 (incremental), with
+        the default velocity estimate (the stability margins and the measurements in
+        docs/controllers.md). On a platform that turns
         (x, z, phi) the orientation is weighed as the arc length at the platform's radius of
         gyration (``GPC._weights``).
     design : {"force", "drives"}
@@ -415,7 +416,7 @@ class GPC:
         v = self._vel.update(y, accel)
         if not hist:
             return []
-        if self.config.incremental:  # Δy(k)/Ts of (15) stays the measured difference; Δv(k) = v̂(k) - v̂(k-1)
+        if self.config.incremental:  # Δy(k)/Ts of (15) stays the measured difference; Δv(k) estimated
             p1 = hist[0]
             return [p1] if len(hist) < 2 else [p1, p1 - (y - p1) + ts * self._vel.increment]
         p1 = y - ts * v

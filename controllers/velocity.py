@@ -170,6 +170,7 @@ class VelocityEstimator:
         p = np.asarray(p, dtype=float)
         ts = self.ts
         a = np.zeros(self.n) if accel is None else np.asarray(accel, dtype=float)
+        inc = None  # the velocity increment, where the estimate gives it apart from v(k) - v(k-1)
         if self._p_prev is None:
             v = np.zeros(self.n)
             self._x = np.concatenate([p, v])
@@ -190,11 +191,9 @@ class VelocityEstimator:
             innovation = p - x_p
             self._x = np.concatenate([x_p + self._gain[0] * innovation, v_p + self._gain[1] * innovation])
             v = self._x[self.n :].copy()
-        if self.kind != "disturbance" or self._p_prev is None:
-            inc = v - self.velocity
+        self.increment = v - self.velocity if inc is None else inc
         self._p_prev2 = self._p_prev
         self._p_prev = p.copy()
         self._a_prev = a.copy()
         self.velocity = v
-        self.increment = inc
         return v
