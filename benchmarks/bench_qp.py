@@ -67,7 +67,7 @@ def saturation_problem(prep: runner.Prepared, state: tuple, n: int, shift: float
     """The stacked system (19) and box of the bounded full-action GPC (drives) at a captured state."""
     inc, meas, window = state
     y = np.asarray(meas.y, dtype=float)
-    ctrl = controllers.make("gpc", n=n, n_u=n, design="drives")
+    ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", qu=3e-6)  # the problems of benchmarks/README
     ctrl.reset(prep.nominal, inc._ts)
     hist = [y, *inc._y_hist]
     yd = inc._velocity(hist, 0)
@@ -147,7 +147,7 @@ def warm_start_loop(prep: runner.Prepared, k0: int, steps: int, n: int = 20) -> 
     shifted one step on (``qp.shifted_active_set``); iterations and best-of-3 times."""
     ts = prep.scenario.timing["ts"]
     plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
-    ctrl = controllers.make("gpc", n=n, n_u=n, design="drives")
+    ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", qu=3e-6)  # the problems of benchmarks/README
     ctrl.reset(prep.nominal, ts)
     plant.reset(prep.trajectory.position[k0])
     y_prev, warm = None, (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool))

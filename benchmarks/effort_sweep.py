@@ -38,6 +38,8 @@ if __package__ in (None, ""):  # python benchmarks/effort_sweep.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
 
 from controllers.velocity import ESTIMATES  # noqa: E402
 from scenarios import config, runner  # noqa: E402
@@ -98,12 +100,9 @@ def sweep(workers: int) -> list[dict]:
 
 def figure(rows: list[dict], path: Path) -> None:
     """RMS error against qu per plant (rows) and GPC (columns), psd-ff across."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(len(PLANTS), len(GPCS), figsize=(10, 7.5), sharex=True, squeeze=False)
+    fig = Figure(figsize=(10, 7.5))
+    FigureCanvasAgg(fig)  # no display, no pyplot state
+    axes = fig.subplots(len(PLANTS), len(GPCS), sharex=True, squeeze=False)
     colors = dict(zip(ESTIMATES, ("tab:gray", "tab:blue", "tab:green", "tab:red")))
     for i, plant in enumerate(PLANTS):
         ff = next(r for r in rows if r["plant"] == plant and r["controller"] == "psd-ff")
@@ -133,7 +132,6 @@ def figure(rows: list[dict], path: Path) -> None:
                  "ideal plant; at the top: diverged)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def read_csv(path: Path) -> list[dict]:

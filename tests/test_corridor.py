@@ -51,7 +51,7 @@ def test_without_bounds_it_is_the_incremental_gpc(design):
     traj = centre_line()
     corridor = with_corridor(traj, Corridor.around(traj, 0.01))
     free = controllers.make("gpc-corridor", qu=3e-5, keep_corridor=False, force_limits=False, design=design)
-    inc = controllers.make("gpc-incremental", qu=3e-5, backend="reference", design=design)
+    inc = controllers.make("gpc-incremental", qu=3e-5, backend="reference", design=design, velocity="difference")
     for c in (free, inc):
         c.reset(MODEL, TS)
     rng = np.random.default_rng(3)

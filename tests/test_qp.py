@@ -49,7 +49,7 @@ def saturation_problem(n: int, shift: float = 0.005, y=(0.03, -0.02), yd=(0.3, 0
     """The bounded full-action GPC with the drive design at one state: (f, g, x, w, lo, hi) of
     ``solve_criterion_bounded`` (box on the drive forces beyond gravity compensation, +-150 N in
     total) and the stacked system (19) with its box."""
-    ctrl = controllers.make("gpc", n=n, n_u=n, design="drives")
+    ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", qu=3e-6)
     ctrl.reset(MODEL, TS)
     y, yd = np.array(y), np.array(yd)
     a, b, _ = ctrl._discrete_model(y, yd)
