@@ -44,6 +44,8 @@ class Case:
         How the run differs from the shipped scenario (for the table).
     only : tuple of str
         Labels of the controllers that run (default: all of them).
+    params : dict
+        Label -> parameters changed from the scenario file's for that controller.
     """
 
     scenario: str
@@ -52,6 +54,7 @@ class Case:
     extra: tuple = ()
     note: str = ""
     only: tuple = ()
+    params: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -92,24 +95,29 @@ class Row:
 
 _FF = ("psd-ff", "psd-ff", {})
 _OBS = ("gpc", "gpc-full-observer", {"velocity": "observer"})
+#: Antagonism runs are holds: the GPCs run with qu = 3e-6 (scenarios/antagonism.toml says why).
+_HOLD_QU = {"gpc-incremental": {"qu": 3e-6}}
 CASES: dict[str, Case] = {
     "paper": Case("paper_experiment", extra=(_OBS,), note="+ full-action GPC with the observer velocity"),
     "paper-perturbed": Case("paper_experiment", plant={"payload": 0.5}, sensors={"noise": 1e-6}, extra=(_OBS,),
                             note="+ 0.5 kg payload unknown to the model, 1 µm encoder noise, + gpc-full-observer"),
-    "antagonism": Case("antagonism"),
+    "antagonism": Case("antagonism", extra=(("gpc-incremental", "gpc-incremental-qu7e-7", {"qu": 7e-7}),),
+                       note="(GPCs at qu = 3e-6), + incremental GPC at its tracking default qu = 7e-7"),
     "offset_free": Case("offset_free", extra=(_FF,), note="+ psd-ff"),
     "backlash-motor": Case("backlash"),
     "backlash-carriage": Case("backlash", plant={"backlash": [0.001] * 3}, sensors={"encoder": "carriage"},
-                              extra=(_FF, ("gpc-incremental", "gpc-incremental-observer", {"velocity": "observer"})),
-                              note="1 mm gap, encoders on the carriages, + psd-ff, incremental GPC with the observer"),
+                              extra=(_FF, ("gpc-incremental", "gpc-incremental-difference",
+                                           {"velocity": "difference", "qu": 3e-5})),
+                              note="1 mm gap, encoders on the carriages, + psd-ff, incremental GPC on the backward "
+                                   "difference"),
     "star4": Case("star4", extra=(_FF,), note="+ psd-ff"),
     "star4-antagonism": Case("star4", plant={"arm_length_delta": [0.001, 0.0, 0.0, 0.0]}, extra=(_FF,),
-                             only=("gpc-incremental", "psd+gravity", "psd-ff"),
-                             note="arm 1 1 mm longer than the model's, + psd-ff"),
+                             only=("gpc-incremental", "psd+gravity", "psd-ff"), params=_HOLD_QU,
+                             note="arm 1 1 mm longer than the model's, GPC at qu = 3e-6, + psd-ff"),
     "rotary": Case("rotary_platform", extra=(_FF,), note="+ psd-ff"),
     "rotary-antagonism": Case("rotary_platform", plant={"arm_length_delta": [0.001, 0.0, 0.0, 0.0]}, extra=(_FF,),
-                              only=("gpc-incremental", "psd+gravity", "psd-ff"),
-                              note="link 1 1 mm longer than the model's, + psd-ff"),
+                              only=("gpc-incremental", "psd+gravity", "psd-ff"), params=_HOLD_QU,
+                              note="link 1 1 mm longer than the model's, GPC at qu = 3e-6, + psd-ff"),
 }
 
 _T = "Tracking the test trajectory"
@@ -118,8 +126,8 @@ _S, _R = "Four-drive star", "Rotary platform (x, z, phi)"
 ROBOT_CLAIMS: tuple[Claim, ...] = (
     Claim(f"{_S}: GPC better than decentralised PSD", "star4", "gpc-incremental", "psd+gravity", "rms_error_mm",
           "at_least", 20.0),
-    Claim(f"{_S}: GPC better than PSD with feedforward (does not hold)", "star4", "gpc-incremental", "psd-ff",
-          "rms_error_mm", "at_most", 0.1),
+    Claim(f"{_S}: GPC better than PSD with feedforward", "star4", "gpc-incremental", "psd-ff",
+          "rms_error_mm", "at_least", 3.0),
     Claim(f"{_S}, 1 mm arm error: PSD's drives fight, GPC's do not", "star4-antagonism", "gpc-incremental",
           "psd+gravity", "internal_force_rms_N", "at_least", 200.0),
     Claim(f"{_S}, 1 mm arm error: PSD with feedforward fights too", "star4-antagonism", "gpc-incremental",
@@ -128,8 +136,8 @@ ROBOT_CLAIMS: tuple[Claim, ...] = (
           "at_least", 20.0),
     Claim(f"{_R}: GPC better than decentralised PSD in orientation", "rotary", "gpc-incremental", "psd+gravity",
           "rms_error_phi_mrad", "at_least", 20.0),
-    Claim(f"{_R}: GPC better than PSD with feedforward (does not hold)", "rotary", "gpc-incremental", "psd-ff",
-          "rms_error_mm", "at_most", 0.1),
+    Claim(f"{_R}: GPC better than PSD with feedforward", "rotary", "gpc-incremental", "psd-ff",
+          "rms_error_mm", "at_least", 3.0),
     Claim(f"{_R}, 1 mm link error: PSD's drives fight, GPC's do not", "rotary-antagonism", "gpc-incremental",
           "psd+gravity", "internal_torque_rms_Nm", "at_least", 200.0),
     Claim(f"{_R}, 1 mm link error: PSD with feedforward fights too", "rotary-antagonism", "gpc-incremental",
@@ -140,18 +148,18 @@ CLAIMS: tuple[Claim, ...] = (
           "at_least", 20.0),
     Claim(f"{_T}: full-action GPC better than decentralised PSD", "paper", "gpc-full", "psd+gravity",
           "rms_error_mm", "at_least", 20.0),
-    Claim(f"{_T}: full-action GPC better than PSD with model feedforward (does not hold)", "paper", "gpc-full",
-          "psd-ff", "rms_error_mm", "at_most", 0.1),
-    Claim(f"{_T}: full-action GPC with the observer velocity better than PSD with feedforward (does not hold)",
-          "paper", "gpc-full-observer", "psd-ff", "rms_error_mm", "at_most", 0.5),
-    Claim(f"{_T}: incremental GPC better than PSD with feedforward (does not hold)", "paper", "gpc-incremental",
-          "psd-ff", "rms_error_mm", "at_most", 0.1),
+    Claim(f"{_T}: full-action GPC better than PSD with model feedforward", "paper", "gpc-full",
+          "psd-ff", "rms_error_mm", "at_least", 4.0),
+    Claim(f"{_T}: full-action GPC with the observer velocity better than PSD with feedforward",
+          "paper", "gpc-full-observer", "psd-ff", "rms_error_mm", "at_least", 4.0),
+    Claim(f"{_T}: incremental GPC at least as good as PSD with feedforward", "paper", "gpc-incremental",
+          "psd-ff", "rms_error_mm", "at_least", 1.0),
     Claim(f"{_T}, payload and noise: incremental GPC better than PSD with feedforward", "paper-perturbed",
-          "gpc-incremental", "psd-ff", "rms_error_mm", "at_least", 1.2),
-    Claim(f"{_T}, payload and noise: full-action GPC better than PSD with feedforward (does not hold)",
-          "paper-perturbed", "gpc-full", "psd-ff", "rms_error_mm", "at_most", 0.8),
-    Claim(f"{_T}, payload and noise: full-action GPC with the observer better than PSD with feedforward "
-          "(does not hold)", "paper-perturbed", "gpc-full-observer", "psd-ff", "rms_error_mm", "at_most", 0.8),
+          "gpc-incremental", "psd-ff", "rms_error_mm", "at_least", 4.0),
+    Claim(f"{_T}, payload and noise: full-action GPC better than PSD with feedforward",
+          "paper-perturbed", "gpc-full", "psd-ff", "rms_error_mm", "at_least", 1.5),
+    Claim(f"{_T}, payload and noise: full-action GPC with the observer better than PSD with feedforward",
+          "paper-perturbed", "gpc-full-observer", "psd-ff", "rms_error_mm", "at_least", 1.5),
     Claim("Same drive effort as PSD (copper loss within 10 %)", "paper", "gpc-incremental", "psd-ff",
           "copper_loss_J", "at_most", 1.1),
     Claim("No internal force from the distribution (6); decentralised PSD preloads", "paper", "gpc-incremental",
@@ -164,14 +172,18 @@ CLAIMS: tuple[Claim, ...] = (
           "psd-ff", "internal_force_rms_N", "at_least", 200.0),
     Claim("Antagonism: the fight costs energy", "antagonism", "gpc-incremental", "psd-ff", "copper_loss_J",
           "at_least", 10.0),
+    Claim("Antagonism at the tracking default qu: the 0.6 mm step read at the start saturates the drives for a few "
+          "ms, still far from a fight", "antagonism", "gpc-incremental-qu7e-7", "psd-ff", "internal_force_rms_N",
+          "at_least", 30.0),
     Claim("Offset-free: incremental GPC removes friction and payload offsets; full-action GPC keeps one",
           "offset_free", "gpc-incremental", "gpc-full", "final_error_um", "at_least", 5.0),
     Claim("Offset-free: PSD with feedforward removes the offsets too (no advantage, does not hold)",
           "offset_free", "gpc-incremental", "psd-ff", "final_error_um", "at_most", 2.0),
-    Claim("Backlash 1 mm, carriage encoders: incremental GPC removes it (does not hold at the defaults: a limit "
-          "cycle)", "backlash-carriage", "gpc-incremental", "psd-ff", "tail_mean_error_um", "at_most", 0.01),
-    Claim("Backlash 1 mm, carriage encoders: incremental GPC with the observer velocity settles", "backlash-carriage",
-          "gpc-incremental-observer", "gpc-incremental", "tail_mean_error_um", "at_least", 1e3),
+    Claim("Backlash 1 mm, carriage encoders: incremental GPC removes it, as PSD with feedforward does (no "
+          "advantage)", "backlash-carriage", "gpc-incremental", "psd-ff", "tail_mean_error_um", "at_most", 2.0),
+    Claim("Backlash 1 mm, carriage encoders: the state estimate removes the backward difference's limit cycle",
+          "backlash-carriage", "gpc-incremental", "gpc-incremental-difference", "tail_mean_error_um", "at_least",
+          1e3),
     Claim("Backlash 0.5 mm, motor encoders: a dead band for every controller; the gap-aware correction removes it",
           "backlash-motor", "gpc-incremental-compensated", "psd-ff", "tail_mean_error_um", "at_least", 1e3),
     *ROBOT_CLAIMS,
@@ -191,6 +203,8 @@ def run_cases(names: list[str] | None = None) -> dict[str, dict[str, dict]]:
         scn.controllers = list(scn.controllers) + [dict(name=n, label=lab, params=p) for n, lab, p in case.extra]
         if case.only:
             scn.controllers = [c for c in scn.controllers if c["label"] in case.only]
+        scn.controllers = [{**c, "params": {**c["params"], **case.params.get(c["label"], {})}}
+                           for c in scn.controllers]
         result = runner.execute(runner.prepare(scn))
         if runner.failed(result):
             raise RuntimeError(f"comparison case {name!r} failed: {[r.status for r in result.runs]}")

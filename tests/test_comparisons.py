@@ -94,12 +94,12 @@ def test_claims_state_the_final_error_of_settled_runs_only(measured):
 
 
 def test_paper_experiment_absolute_figures(measured):
-    """Measured: RMS gpc-full 0.0257 mm (0.00112 mm with the observer velocity), gpc-incremental
-    0.0116 mm, psd+gravity 0.713 mm, psd-ff 0.000161 mm; internal force GPC 5e-7 N, psd-ff
-    0.013 N, psd+gravity 7.1 N."""
+    """Measured: RMS gpc-full 0.0242 µm (0.0238 µm with the observer velocity), gpc-incremental
+    0.137 µm, psd+gravity 713 µm, psd-ff 0.161 µm; internal force GPC 5e-7 N, psd-ff 0.013 N,
+    psd+gravity 7.1 N."""
     m = measured["paper"]
     for label in ("gpc-full", "gpc-incremental", "psd-ff"):
-        assert m[label]["rms_error_mm"] <= 0.03, (label, m[label]["rms_error_mm"])
+        assert m[label]["rms_error_mm"] <= 0.0002, (label, m[label]["rms_error_mm"])
         assert m[label]["internal_force_rms_N"] <= 0.05, (label, m[label]["internal_force_rms_N"])
     assert m["psd+gravity"]["internal_force_rms_N"] >= 1.0
     cu = [m[label]["copper_loss_J"] for label in m]
@@ -120,15 +120,16 @@ def test_antagonism_psd_ff_fights_gpc_does_not(measured):
 
 def test_offset_free_incremental_against_full_action(measured):
     """Stiction and an unknown payload: the incremental GPC removes the offset, the full-action
-    GPC keeps one that grows with the payload (measured: 0.007 um against 33.1 um at 0.5 kg,
-    48.1 um at 1.0 kg); psd-ff's integrators remove it too (0.007 um)."""
+    GPC keeps one proportional to the unknown payload (measured: 0.0067 um against 4.47 um at
+    0.5 kg, 0.0073 um against 8.82 um at 1.0 kg, a ratio of 1.97; with the backward-difference
+    state and qu = 3e-6 it was 33.1 and 48.1 um); psd-ff's integrators remove it too (0.0068 um)."""
     half = measured["offset_free"]
     one = run("offset_free", payload=1.0)["metrics"]
     assert half["gpc-incremental"]["final_error_um"] <= 2.0
     assert half["psd-ff"]["final_error_um"] <= 2.0
     assert one["gpc-incremental"]["final_error_um"] <= 2.0
-    assert half["gpc-full"]["final_error_um"] >= 5.0 * max(half["gpc-incremental"]["final_error_um"], 1.0)
-    assert one["gpc-full"]["final_error_um"] >= half["gpc-full"]["final_error_um"] + 5.0
+    assert half["gpc-full"]["final_error_um"] >= 3.0 * max(half["gpc-incremental"]["final_error_um"], 1.0)
+    assert one["gpc-full"]["final_error_um"] / half["gpc-full"]["final_error_um"] == pytest.approx(2.0, rel=0.15)
 
 
 def test_gravity_compensation_holds_the_platform():
