@@ -3,9 +3,10 @@
 The reference file ``tests/data/fast_path_reference.npz`` was written by
 ``python tests/fast_path_cases.py`` with the reference implementation, before any compiled or
 closed-form route existed: for every case the drive forces commanded at each step and the
-measured platform positions. The test reruns the cases on each backend and compares to 1e-9.
-(Rerunning the script rewrites the file with the default backend: do that only on purpose.) An
-unstable closed loop (qu = 0 with the drive design) amplifies rounding exponentially, so it is
+measured platform positions. The test reruns the cases on each backend and compares within
+the tolerance measured across BLAS kernels (``golden.py``; tests/data/README.md). (Rerunning
+the script rewrites the file with the default backend: do that only on purpose.) An unstable
+closed loop (qu = 0 with the drive design) amplifies rounding exponentially, so it is
 compared step by step in lockstep instead.
 """
 

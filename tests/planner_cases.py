@@ -7,8 +7,9 @@ design step built the full prediction matrices (11)-(12) and solved the whole st
 were restructured to solve only the penalised rows and to simulate on the compiled model. For
 every case it holds the designed forces F at the design period and the positions, velocities
 and accelerations at the output period. ``tests/test_planners.py`` reruns the cases and compares
-to 1e-9 of the trajectory's scale. (Rerunning the script now would rewrite the file with the
-current implementation: do that only on purpose.)
+within each field's tolerance, measured across BLAS kernels (``golden.py``,
+tests/data/README.md). (Rerunning the script now would rewrite the file with the current
+implementation: do that only on purpose.)
 
 The cases are the shipped planning scenarios (``scenarios/curve_based_planning.toml``,
 ``scenarios/range_space_planning.toml``, with their defaults written out), the L-shaped corridor,

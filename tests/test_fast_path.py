@@ -5,9 +5,10 @@ numpy/SciPy as the paper states them; ``"compiled"``: ``sliding_star._kernels``)
 compiled controllers run in lockstep with their reference on the same measurements (also with
 a sensor delay and after a drive fault), and both backends are held to the stored closed-loop
 logs of the reference implementation (``tests/data/fast_path_reference.npz``, see
-``fast_path_cases.py``). Tolerance 1e-9 relative everywhere (measured: about 5e-12 on the
-closed loops). Also the plant's loop-violation measurement against numpy, and the bounded
-solver core against ``scipy.optimize.lsq_linear``. The kernels one by one:
+``fast_path_cases.py``) within the tolerance set from the spread measured across BLAS kernels
+(``golden.py``, tests/data/README.md); in lockstep to 1e-9 relative. Also the plant's
+loop-violation measurement against numpy, and the bounded solver core against
+``scipy.optimize.lsq_linear``. The kernels one by one:
 ``tests/test_kernels.py``. No timing here: speed is measured by ``python -m benchmarks``.
 """
 
@@ -19,6 +20,7 @@ from scipy.optimize import lsq_linear
 
 import controllers
 from controllers import gpc
+import golden
 from fast_path_cases import CASES, REFERENCE, TS, lockstep, random_positions, run_case
 from sliding_star import compiled
 from sliding_star.effects import PlantEffects, SensorConfig
@@ -72,9 +74,13 @@ def _lockstep(name: str, params: dict, steps: int, plant: Plant | None = None, f
     ref.reset(MODEL, TS)
     assert _inner(ref).backend == "reference"
     fault = (fault_at, 2) if fault_at is not None else None
+    worst = 0.0
     for k, u_fast, u_ref in lockstep(fast, ref, steps, plant, fault):
+        worst = max(worst, golden.relative_deviation(u_fast, u_ref))
         assert close(u_fast, u_ref), (k, u_fast, u_ref)
         yield k, fast, ref, u_fast
+    delayed = "" if plant is None else f" delay {plant.effects.sensors.delay}"
+    golden.record(f"lockstep/{name} {params}{delayed}" + ("" if fault_at is None else f" fault at {fault_at}"), worst)
 
 
 @pytest.mark.parametrize("name, params", LOCKSTEP)
@@ -109,10 +115,9 @@ def test_fault_aware_controller_in_lockstep_with_its_reference(name, params):
 @pytest.mark.parametrize("label", list(CASES))
 def test_closed_loop_equals_stored_reference(label, backend):
     """The closed loop on each backend against the stored logs of the reference."""
-    stored = np.load(REFERENCE)
-    run = run_case(label, backend=backend)
-    assert close(run["u"], stored[f"{label}/u"]), label
-    assert close(run["y"], stored[f"{label}/y"]), label
+    with np.load(REFERENCE) as stored:
+        want = {field: stored[f"{label}/{field}"] for field in ("u", "y")}
+    golden.check(REFERENCE.name, f"{label}/{backend}", run_case(label, backend=backend), want)
 
 
 # ---------------------------------------------------------------------- bounded criterion

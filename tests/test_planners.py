@@ -9,6 +9,7 @@ import pytest
 
 import planners
 from controllers.gpc import prediction_matrices, solve_criterion
+import golden
 from planner_cases import CASES, FIELDS, REFERENCE, record
 from planners.design_criterion import output_markov, penalised_rows, solve_penalised
 from planners.dynamic import C_OUT, design_step, linear_model, model_terms, simulate
@@ -248,13 +249,11 @@ def reference() -> dict[str, np.ndarray]:
 def test_dynamic_designs_equal_the_stored_reference(model, reference, label):
     # The first implementation (full G, QR of the whole stacked system (19), numpy model) stored
     # these designs; solving only the penalised rows on the compiled model must give the same
-    # trajectory to 1e-9 of each field's scale (measured: 2e-11 and below).
+    # trajectory within each field's tolerance relative to its scale, set from the spread measured
+    # across BLAS kernels (golden.py, tests/data/README.md).
     got = record(CASES[label](model))
-    for field in FIELDS:
-        want = reference[f"{label}/{field}"]
-        assert got[field].shape == want.shape, field
-        scale = np.abs(want).max()
-        assert np.abs(got[field] - want).max() <= 1e-9 * scale, field
+    assert set(got) == set(FIELDS)
+    golden.check(REFERENCE.name, label, got, {field: reference[f"{label}/{field}"] for field in FIELDS})
 
 
 def _linear_model_at(model, y, yd, ts=0.01):
