@@ -25,6 +25,7 @@ from scenarios import robot as robot_mod
 from scenarios import runner
 from scenarios.schema import ScenarioError
 from sliding_star import kinematics as kin
+from sliding_star.errors import ParameterError
 
 __all__ = ["FloorConfig", "settled_floor"]
 
@@ -51,9 +52,10 @@ class FloorConfig:
     def __post_init__(self) -> None:
         for name in ("hold", "kp", "kd"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0.0) or (name == "hold" and v == 0.0):
-                raise ValueError(f"FloorConfig.{name} must be a finite number {'> 0' if name == 'hold' else '>= 0'}, "
-                                 f"got {v!r}")
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v >= 0.0
+            if not ok or (name == "hold" and v == 0.0):
+                raise ParameterError(f"FloorConfig.{name} must be a finite number {'> 0' if name == 'hold' else '>= 0'}"
+                                     f", got {v!r}")
 
 
 def settled_floor(prep: runner.Prepared, config: FloorConfig = FloorConfig()) -> float:

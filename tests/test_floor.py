@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from scenarios import config, floor, runner
+from sliding_star.errors import ParameterError
 
 
 def _prep(name: str, only: list[str] | None = None, **timing) -> runner.Prepared:
@@ -67,7 +68,7 @@ def test_floor_needs_sliding_star():
 
 
 def test_floor_config_is_checked():
-    with pytest.raises(ValueError, match="hold"):
+    with pytest.raises(ParameterError, match="hold"):
         floor.FloorConfig(hold=0.0)
-    with pytest.raises(ValueError, match="kp"):
+    with pytest.raises(ParameterError, match="kp"):
         floor.FloorConfig(kp=float("nan"))
