@@ -45,11 +45,13 @@ _MACHINE_TIMES = re.compile(r"time|real_time|wall")
 
 # ------------------------------------------------------------------------ the pytest plugin
 def _append(record: dict) -> None:
+    """One JSON line onto the dump file."""
     with open(os.environ[DUMP_VARIABLE], "a", encoding="utf-8") as f:
         f.write(json.dumps(record) + "\n")
 
 
 def _dumping_run_cases(run_cases):
+    """``run_cases`` that also dumps every numeric metric it measured (wall times left out)."""
     def wrapped(names=None):
         metrics = run_cases(names)
         for case, labels in metrics.items():
