@@ -22,10 +22,10 @@ import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from scenarios import config, runner
+from scenarios import config, floor, runner
 from scenarios.metrics import SETTLED_FLOOR, SETTLED_SPREAD, TAIL_WINDOW
 
-__all__ = ["CASES", "CLAIMS", "Case", "Claim", "Row", "evaluate", "render", "run_cases"]
+__all__ = ["CASES", "CLAIMS", "SETTLED_METRICS", "Case", "Claim", "Row", "evaluate", "floors", "render", "run_cases"]
 
 
 @dataclass(frozen=True)
@@ -195,9 +195,7 @@ def run_cases(names: list[str] | None = None) -> dict[str, dict[str, dict]]:
     out = {}
     for name in names if names is not None else list(CASES):
         case = CASES[name]
-        scn = config.load(case.scenario)
-        scn.plant.update(case.plant)
-        scn.sensors.update(case.sensors)
+        scn = _scenario(case)
         scn.output["record"] = False
         scn.output["figure"] = False
         scn.controllers = list(scn.controllers) + [dict(name=n, label=lab, params=p) for n, lab, p in case.extra]
@@ -210,6 +208,26 @@ def run_cases(names: list[str] | None = None) -> dict[str, dict[str, dict]]:
             raise RuntimeError(f"comparison case {name!r} failed: {[r.status for r in result.runs]}")
         out[name] = result.metrics
     return out
+
+
+#: Metrics of settled errors: their claims are also stated against the settled floor.
+SETTLED_METRICS = ("final_error_um", "tail_mean_error_um")
+
+
+def _scenario(case: Case) -> config.Scenario:
+    """The case's scenario with its plant and sensor changes."""
+    scn = config.load(case.scenario)
+    scn.plant.update(case.plant)
+    scn.sensors.update(case.sensors)
+    return scn
+
+
+def floors(names: list[str] | None = None) -> dict[str, float]:
+    """The settled floor [µm] (``scenarios.floor.settled_floor``) of every case (all, or ``names``)
+    that a claim on settled errors uses."""
+    wanted = {c.case for c in CLAIMS if c.metric in SETTLED_METRICS}
+    return {name: floor.settled_floor(runner.prepare(_scenario(CASES[name]))) * 1e6
+            for name in (names if names is not None else list(CASES)) if name in wanted}
 
 
 def evaluate(metrics: dict[str, dict[str, dict]]) -> list[Row]:
@@ -235,8 +253,9 @@ def _figure(v: float, settled: bool) -> str:
     return _fmt(v) + ("" if settled else f" {UNSETTLED}")
 
 
-def render(rows: list[Row]) -> str:
-    """docs/comparison.md from the rows."""
+def render(rows: list[Row], floor_um: dict[str, float] | None = None) -> str:
+    """docs/comparison.md from the rows, and the settled floor [µm] per case (``floors``) for the
+    claims on settled errors."""
     lines = [
         "# The paper's claims against the baselines",
         "",
@@ -266,6 +285,23 @@ def render(rows: list[Row]) -> str:
              f"{SETTLED_FLOOR:g} µm, `scenarios/metrics.py`): its final error is one sample of a swing, so the "
              "claims state its tail mean.")
     lines += ["", *textwrap.wrap(notes, width=98), ""]
+    settled = [r for r in rows if r.claim.metric in SETTLED_METRICS and r.claim.case in (floor_um or {})]
+    if settled:
+        text = ("Settled errors are measured against the true platform, which under gravity rests a few "
+                "nanometres from where the drives' kinematics put it: the soft loop closures stretch "
+                "(docs/realism.md, \"The settled floor\"; `scenarios.floor.settled_floor`). No controller that "
+                "sees the drives ends materially closer than that floor (the floor is measured in a hold at the "
+                "goal with the plant's own gravity compensation; a run that ends on it reads 0.98-1.01, the "
+                "loads at its end differ a little). Each claim on settled errors, with both sides as multiples "
+                "of the floor of its case (1.0: on the floor):")
+        lines += ["## Settled errors against the floor", "", *textwrap.wrap(text, width=98), "",
+                  "| claim | floor [nm] | GPC | GPC / floor | baseline | baseline / floor |",
+                  "|---|---|---|---|---|---|"]
+        for r in settled:
+            f = floor_um[r.claim.case]
+            lines.append(f"| {r.claim.claim} | {1e3 * f:.3g} | {r.claim.gpc} | {_fmt(r.gpc_value / f)} | "
+                         f"{r.claim.baseline} | {_fmt(r.baseline_value / f)} |")
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -275,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "comparison.md")
     args = parser.parse_args(argv)
     rows = evaluate(run_cases())
-    args.out.write_text(render(rows), encoding="utf-8")
+    args.out.write_text(render(rows, floors()), encoding="utf-8")
     for r in rows:
         print(f"{'ok  ' if r.holds else 'FAIL'} {r.claim.claim}: {_fmt(r.gpc_value)} vs {_fmt(r.baseline_value)}")
     return 0 if all(r.holds for r in rows) else 1

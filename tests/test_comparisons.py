@@ -160,3 +160,20 @@ def test_range_space_design_is_tracked_inside_its_corridor():
     inside = np.all((run_.position >= lower) & (run_.position <= upper))
     assert inside
     assert r["metrics"]["gpc-incremental"]["rms_error_mm"] <= 0.03
+
+
+def test_floor_table_is_current(measured):
+    """docs/comparison.md's settled-floor table: one row per claim on settled errors, its floor as
+    ``floors()`` measures it now (printed to 3 significant figures) and both sides' multiples of it
+    (printed to 3 significant figures; the settled runs agree across BLAS kernels to 1e-6)."""
+    table = (Path(__file__).resolve().parents[1] / "docs" / "comparison.md").read_text(encoding="utf-8")
+    part = table.split("## Settled errors against the floor", 1)[1]
+    stored = [line.split(" | ") for line in part.splitlines() if line.startswith("| ") and not line.startswith("| claim")]
+    floor_um = comparison.floors()
+    rows = [r for r in comparison.evaluate(measured) if r.claim.metric in comparison.SETTLED_METRICS]
+    assert [cells[0][2:] for cells in stored] == [r.claim.claim for r in rows]
+    for cells, row in zip(stored, rows):
+        f = floor_um[row.claim.case]
+        assert 5.0 <= 1e3 * f <= 8.0  # nanometres: the loops' stretch under gravity (docs/realism.md)
+        for text, value in ((cells[1], 1e3 * f), (cells[3], row.gpc_value / f), (cells[5], row.baseline_value / f)):
+            assert float(text.rstrip(" |")) == pytest.approx(value, rel=6e-3), (row.claim.claim, text, value)
