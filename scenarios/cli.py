@@ -223,20 +223,34 @@ def cmd_replay(args: argparse.Namespace) -> int:
     rrd = path / "run.rrd" if path.is_dir() else path
     if not rrd.is_file():
         raise ScenarioError(f"{path}: no recording found (expected a run folder with run.rrd, or an .rrd file)")
-    cmd = [viewer.rerun_executable(), str(rrd)] + (["--serve-web"] if args.web else [])
+    if not args.web and (args.bind is not None or args.port is not None):
+        raise ScenarioError(f"{'--bind' if args.bind is not None else '--port'}: only with --web")
+    if args.web:
+        web = viewer.web_viewer(rrd, viewer.DEFAULT_BIND if args.bind is None else args.bind,
+                                viewer.DEFAULT_WEB_PORT if args.port is None else args.port)
+        cmd = web.command
+    else:
+        cmd = [viewer.rerun_executable(), str(rrd)]
     if args.dry_run:
         print(" ".join(cmd))
         return EXIT_OK
     if not args.web and not viewer.display_available():
         raise ScenarioError(f"no display to open the viewer on (DISPLAY and WAYLAND_DISPLAY are unset): "
                             f"use sliding-star replay {args.run} --web")
-    return _viewer(cmd)
+    if args.web:
+        print(f"web viewer of {rrd} (Ctrl-C ends it); open:", web.url, sep="\n", flush=True)
+    code = _viewer(cmd, quiet=args.web)
+    if code != EXIT_OK:  # the port taken meanwhile, or the viewer failed: the system refused
+        raise outputs.OutputError(f"{cmd[0]}: the viewer ended with status {code}")
+    return EXIT_OK
 
 
-def _viewer(cmd: list[str]) -> int:
+def _viewer(cmd: list[str], quiet: bool = False) -> int:
     """Run the viewer in a process group of its own, tied to this process: on SIGINT, SIGTERM or
-    any error here the whole group ends (its web server's ports are freed)."""
-    proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=signals.die_with_parent)
+    any error here the whole group ends (its web server's ports are freed). ``quiet``: Rerun's
+    information lines are left out (its warnings and errors still show)."""
+    env = {**os.environ, "RUST_LOG": "warn"} if quiet else None
+    proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=signals.die_with_parent, env=env)
     try:
         return proc.wait()
     finally:
@@ -319,7 +333,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("replay", **_texts("replay"))
     p.add_argument("run", help="a run folder (or an .rrd file)")
-    p.add_argument("--web", action="store_true", help="serve the web viewer instead (no display needed)")
+    p.add_argument("--web", action="store_true", help="serve the web viewer instead (no display needed); "
+                   "prints the address to open")
+    p.add_argument("--bind", metavar="ADDR", help="--web: IP address to listen on (default 127.0.0.1: this machine "
+                   "only; 0.0.0.0 for every network interface)")
+    p.add_argument("--port", type=int, metavar="N", help="--web: HTTP port of the web viewer (default 9090; 0: a "
+                   "free one); its gRPC server takes a free port of the same address")
     p.add_argument("--dry-run", action="store_true", help="print the viewer command instead of running it")
     p.set_defaults(func=cmd_replay)
     return parser
