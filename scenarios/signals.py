@@ -1,4 +1,4 @@
-"""SIGINT and SIGTERM handled alike: either one stops the command by raising
+"""SIGINT, SIGTERM and SIGHUP handled alike: each one stops the command by raising
 :class:`Interrupted` in the main thread, so that every ``finally`` and ``with`` block runs
 (staging folders removed, folder locks released, worker processes and the viewer ended).
 
@@ -18,14 +18,14 @@ import signal
 import sys
 from typing import Iterator
 
-#: The signals handled, and the exit status of each (128 + signal number).
-HANDLED = (signal.SIGINT, signal.SIGTERM)
+#: The signals handled (SIGHUP: the terminal closed), and the exit status of each (128 + signal number).
+HANDLED = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 _PR_SET_PDEATHSIG = 1
 
 
 class Interrupted(KeyboardInterrupt):
-    """The command was stopped by SIGINT or SIGTERM.
+    """The command was stopped by SIGINT, SIGTERM or SIGHUP.
 
     Attributes
     ----------
@@ -39,7 +39,7 @@ class Interrupted(KeyboardInterrupt):
 
     @property
     def exit_status(self) -> int:
-        """128 + the signal number: 130 for SIGINT, 143 for SIGTERM."""
+        """128 + the signal number: 130 for SIGINT, 143 for SIGTERM, 129 for SIGHUP."""
         return 128 + self.signum
 
 
@@ -59,7 +59,7 @@ class _Handler:
 
 @contextlib.contextmanager
 def handled() -> Iterator[_Handler]:
-    """Handle SIGINT and SIGTERM inside the block (main thread only), restore the previous
+    """Handle SIGINT, SIGTERM and SIGHUP inside the block (main thread only), restore the previous
     handlers afterwards."""
     handler = _Handler()
     saved = {s: signal.getsignal(s) for s in HANDLED}
@@ -82,9 +82,10 @@ def die_with_parent(signum: int = signal.SIGTERM) -> None:
 
 
 def worker_signals() -> None:
-    """In a worker process: ignore SIGINT (the parent handles a Ctrl-C and ends its workers),
-    end on SIGTERM, and end with the parent."""
+    """In a worker process: ignore SIGINT and SIGHUP (the parent handles a Ctrl-C or a closed
+    terminal and ends its workers), end on SIGTERM, and end with the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     die_with_parent(signal.SIGTERM)
     parent = multiprocessing.parent_process()
