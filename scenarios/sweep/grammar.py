@@ -82,7 +82,9 @@ def parse_value(text: str, where: str) -> Any:
         raise ScenarioError(f"{where}: empty value")
     try:
         value = tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+    except ValueError as exc:  # an integer of more digits than Python converts (4300)
+        if not isinstance(exc, tomllib.TOMLDecodeError):
+            raise ScenarioError(f"{where}: cannot read the value: {str(exc).split(':')[0]}") from None
         if not _BARE_WORD.match(text):
             raise ScenarioError(f"{where}: cannot read {text!r} as a TOML value "
                                 "(numbers, true/false, \"strings\", [lists])") from None
