@@ -148,7 +148,7 @@ def make_controller(scn: Scenario, entry: dict, nominal: Any) -> Any:
         raise  # names the entry already
     except SlidingStarError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
-    except Exception as exc:  # a plug-in's own error type: still one line, naming the controller
+    except (Exception, SystemExit) as exc:  # a plug-in's own error type (or sys.exit): one line, naming it
         raise ScenarioError(f"{where}: set-up raised {type(exc).__name__}: {exc}") from None
     horizon = getattr(ctrl, "horizon", None)
     if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
@@ -286,7 +286,7 @@ def _diagnostics_method(ctrl: object) -> Callable[[], dict] | None:
     return method if callable(method) else None
 
 
-def _stop_status(exc: Exception, label: str, t: float) -> str:
+def _stop_status(exc: BaseException, label: str, t: float) -> str:
     """The one-line status of a run stopped by ``exc`` at time t [s]: ``"stopped: ..."`` for the
     project's numerical and workspace errors, ``"failed: ... raised TYPE ..."`` for any other."""
     if isinstance(exc, (NumericalError, WorkspaceError)):
@@ -340,7 +340,7 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
             log_ctime[k] = clock() - c0
             if diagnose is not None:
                 log.diagnose(k, diagnose(), label)
-        except Exception as exc:  # a sensor or controller failure stops this run only
+        except (Exception, SystemExit) as exc:  # a sensor or controller failure (sys.exit too) stops this run only
             if k == 0 and isinstance(exc, (NumericalError, WorkspaceError)):
                 raise  # nothing logged yet: the set-up itself is wrong
             status = _stop_status(exc, label, t)
@@ -349,7 +349,13 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
         log_qpos[k] = qpos  # true platform and drive positions at k (derived afterwards)
         log_meas[k] = meas.y
         try:
-            u = np.asarray(u, dtype=float)
+            try:
+                u = np.asarray(u, dtype=float)
+            except (TypeError, ValueError) as exc:  # strings, ragged lists, None ...: this run fails
+                status = (f"failed: controller {label!r} returned a {type(u).__name__} that is not drive forces "
+                          f"at t = {t:.3f} s: {(str(exc).splitlines() or [''])[0]}")
+                events.append((t, status))
+                return k + 1, status, events
             if u.shape != (n_drives,):
                 raise NumericalError(f"controller {label!r} returned drive forces of shape {u.shape}, "
                                      f"not ({n_drives},), at t = {t:.3f} s")
