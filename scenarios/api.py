@@ -19,13 +19,15 @@ why and ``Result.failed`` lists it; bad input raises ``ScenarioError`` before an
 
 from __future__ import annotations
 
+import argparse
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from scenarios import runner, sweep
+from scenarios import boundary, outputs, runner, sweep
 from scenarios.config import Scenario
 from scenarios.runlog import ControllerRun, RunResult
 from scenarios.schema import ScenarioError
@@ -143,6 +145,26 @@ def scenario_with(scenario: str | Path, overrides: Mapping[str, Any] | None = No
         raise ScenarioError(str(exc).replace("--param ", "override ").replace("this sweep has", "the scenario has")) from None
 
 
+def _check_arguments(scenario: Any, controllers: Any, duration: Any, seed: Any, out: Any) -> None:
+    """Refuse the arguments of :func:`run` that the command line refuses, with its wording (the
+    flag's name without ``--``)."""
+    if not isinstance(scenario, (str, Path)) or str(scenario).strip() == "":
+        raise ScenarioError(f"scenario {scenario!r}: expected a shipped scenario name or a path to a .toml file")
+    if controllers is not None and (isinstance(controllers, str) or not isinstance(controllers, (list, tuple))
+                                    or not all(isinstance(c, str) for c in controllers)):
+        raise ScenarioError(f"controllers {controllers!r}: expected a list of labels or names")
+    if duration is not None and (isinstance(duration, bool) or not isinstance(duration, numbers.Real)):
+        raise ScenarioError(f"duration {duration!r}: expected a number of seconds")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral)):
+        raise ScenarioError(f"seed {seed!r}: expected an integer")
+    if out is not None and not isinstance(out, (str, Path)):
+        raise ScenarioError(f"out {out!r}: expected a folder (str or Path)")
+    try:  # the ranges of the command's flags
+        boundary.check_flags(argparse.Namespace(duration=duration, seed=seed))
+    except ScenarioError as exc:
+        raise ScenarioError(str(exc).removeprefix("--")) from None
+
+
 def run(scenario: str | Path, overrides: Mapping[str, Any] | None = None, *, controllers: list[str] | None = None,
         duration: float | None = None, seed: int | None = None, out: str | Path | None = None) -> Result:
     """Run a scenario (shipped name or path) with overrides; return metrics and time series.
@@ -166,9 +188,14 @@ def run(scenario: str | Path, overrides: Mapping[str, Any] | None = None, *, con
     Raises
     ------
     ScenarioError
-        Bad input, before anything runs.
+        Bad input, before anything runs: a bad argument (with the wording of the command line's
+        flags: ``duration -1: out of range (0, 3600] (seconds)``), scenario or override, or an
+        ``out`` that ``sliding-star run --out`` refuses.
     """
+    _check_arguments(scenario, controllers, duration, seed, out)
     scn = scenario_with(scenario, overrides)
+    if out is not None:
+        outputs.check_out(out, scn.path, "run folder", flag="out")
     prep = runner.prepare(scn, only=controllers, duration=duration, seed=seed)
     result = runner.execute(prep)
     folder = None

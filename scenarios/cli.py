@@ -109,13 +109,20 @@ def _live_url(args: argparse.Namespace) -> str | None:
     return viewer.spawn_viewer() if args.live else None
 
 
+def _out(args: argparse.Namespace, scenario: Path, what: str) -> Path | None:
+    """``--out`` as a Path (None: a default folder), refused when it is empty, the working folder,
+    the scenario file's folder, one of their parents, the home folder or the root."""
+    return None if args.out is None else outputs.check_out(args.out, scenario, what)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     scn = config.load(args.scenario)
     live = _live_url(args)
     only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
+    out = _out(args, scn.path, "run folder")
     prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
-    with outputs.claim(Path(args.out) if args.out else None, parent=Path(scn.output["dir"]), stem=scn.name,
-                       force=args.force, what="run folder") as claim:  # before the run, not after it
+    with outputs.claim(out, parent=Path(scn.output["dir"]), stem=scn.name, force=args.force, what="run folder",
+                       scenario=scn.path) as claim:  # before the run, not after it
         return _run_into(args, scn, prep, claim, live)
 
 
@@ -167,8 +174,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     where = f"{engine.engine}" + (f" at {engine.address}" if engine.address else "")
     _say(args.quiet, f"sweep {grid.base.name}: {len(grid.runs)} runs ({grid.shape}), engine {where}")
     bar = ProgressBar(not args.quiet, unit="run")
-    result = sweep.run(grid, engine, out=Path(args.out) if args.out else None, record=args.record,
-                       progress=lambda k, n: bar("sweep", k, n), force=args.force, default_out=not args.out)
+    result = sweep.run(grid, engine, out=_out(args, grid.base.path, "sweep folder"), record=args.record,
+                       progress=lambda k, n: bar("sweep", k, n), force=args.force, default_out=args.out is None)
     out = result.out
     bar.close()
     if not args.quiet:
@@ -212,7 +219,7 @@ def cmd_robots(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     scn = config.load(args.scenario)
-    out = planning.plan(scn, Path(args.out) if args.out else None, force=args.force)
+    out = planning.plan(scn, _out(args, scn.path, "plan folder"), force=args.force)
     _say(args.quiet, f"planned reference of {scn.name}: {out.summary}", f"written to {out.folder}:",
          *[f"  {p.name}" for p in out.files])
     return EXIT_OK

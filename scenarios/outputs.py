@@ -69,6 +69,61 @@ def safe_name(text: str) -> str:
     return name.replace("..", "_")
 
 
+def _protected(scenario: Path | None) -> dict[Path, str]:
+    """The folders no output folder may be, with what each is: the working folder and its
+    parents, the scenario file's folder and its parents, the home folder and the root."""
+    found: dict[Path, str] = {}
+    cwd = Path.cwd().resolve()
+    found[cwd] = "the working folder"
+    for p in cwd.parents:
+        found.setdefault(p, "a parent of the working folder")
+    if scenario is not None:
+        folder = Path(scenario).resolve().parent
+        found.setdefault(folder, "the scenario file's folder")
+        for p in folder.parents:
+            found.setdefault(p, "a parent of the scenario file's folder")
+    with contextlib.suppress(RuntimeError, KeyError):  # no home folder known
+        found[Path.home().resolve()] = "the home folder"
+    found[Path(Path.cwd().anchor or "/")] = "the root folder"
+    return found
+
+
+def check_out(path: Path | str, scenario: Path | None = None, what: str = "output folder",
+              flag: str = "--out") -> Path:
+    """An output folder that may be written (and, with ``--force``, replaced): not empty, not the
+    working folder, the scenario file's folder, one of their parents, the home folder or the root.
+
+    Parameters
+    ----------
+    path : Path or str
+        The folder (``--out``), as given.
+    scenario : Path, optional
+        The scenario file being run.
+    what, flag : str
+        What the folder is and where it was given, for messages.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the folder and what it is.
+    """
+    if str(path).strip() == "":
+        raise ScenarioError(f"{flag} {str(path)!r}: an empty name; give the {what} a name")
+    try:
+        target = Path(path).resolve()
+    except (OSError, RuntimeError) as exc:  # a symlink loop
+        raise ScenarioError(f"{path}: cannot resolve the {what}: {exc}") from None
+    what_it_is = _protected(scenario).get(target)
+    if what_it_is is not None:
+        raise ScenarioError(f"{path}: is {what_it_is} ({target}); refused as the {what}, which would replace "
+                            "it: choose a new folder")
+    return Path(path)
+
+
 @dataclass
 class Claim:
     """A claimed output folder: the lock held, a staging folder ready.
@@ -246,7 +301,7 @@ def _try_claim(path: Path, force: bool, what: str, default: bool) -> Claim | Non
 
 @contextlib.contextmanager
 def claim(path: Path | None = None, *, parent: Path | None = None, stem: str | None = None,
-          force: bool = False, what: str = "output folder") -> Iterator[Claim]:
+          force: bool = False, what: str = "output folder", scenario: Path | None = None) -> Iterator[Claim]:
     """Claim an output folder for the ``with`` block (see the module's text).
 
     Parameters
@@ -260,16 +315,19 @@ def claim(path: Path | None = None, *, parent: Path | None = None, stem: str | N
         Replace a non-empty ``path`` (on commit).
     what : str
         What the folder is, for messages (``"run folder"``).
+    scenario : Path, optional
+        The scenario file being run: ``path`` may not be its folder or a parent (see :func:`check_out`).
 
     Raises
     ------
     ScenarioError
-        The folder exists and is not empty (without ``force``), or another process writes it.
+        The folder exists and is not empty (without ``force``), another process writes it, or it
+        is a folder :func:`check_out` refuses.
     OutputError
         It cannot be written: a file in the way, no permission, a read-only file system.
     """
     if path is not None:
-        path = Path(path)
+        path = check_out(path, scenario, what)
         if path.name in ("", ".", ".."):
             path = path.resolve()
     folder = path.parent if path is not None else Path(parent if parent is not None else ".")

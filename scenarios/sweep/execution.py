@@ -100,7 +100,8 @@ def run(grid: Grid, engine: EngineConfig = EngineConfig(), *, out: Path | None =
         claim = None
         if out is not None or default_out:  # after the engine started, before any run
             claim = stack.enter_context(outputs.claim(out, parent=Path(grid.base.output["dir"]),
-                                                      stem=f"{grid.base.name}-sweep", force=force, what="sweep folder"))
+                                                      stem=f"{grid.base.name}-sweep", force=force, what="sweep folder",
+                                                      scenario=grid.base.path))
             out = claim.path
         stage = claim.staging if claim is not None else None
         t0 = time.perf_counter()
