@@ -8,6 +8,7 @@ Exit status: 0 success; 1 a run stopped on a numerical failure (outputs kept); 2
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import subprocess
@@ -115,24 +116,32 @@ def _out(args: argparse.Namespace, scenario: Path, what: str) -> Path | None:
     return None if args.out is None else outputs.check_out(args.out, scenario, what)
 
 
+def _plugin_output() -> contextlib.AbstractContextManager:
+    """While scenario files are read and controllers are made and run: what they print goes to
+    stderr, so that stdout holds the command's result alone (``--format json``)."""
+    return contextlib.redirect_stdout(sys.stderr)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    scn = config.load(args.scenario)
-    live = _live_url(args)
-    only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
-    out = _out(args, scn.path, "run folder")
-    prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
+    stdout = sys.stdout
+    with _plugin_output():
+        scn = config.load(args.scenario)
+        live = _live_url(args)
+        only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
+        out = _out(args, scn.path, "run folder")
+        prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
     with outputs.claim(out, parent=Path(scn.output["dir"]), stem=scn.name, force=args.force, what="run folder",
                        scenario=scn.path) as claim:  # before the run, not after it
-        return _run_into(args, scn, prep, claim, live)
+        return _run_into(args, scn, prep, claim, live, stdout)
 
 
 def _run_into(args: argparse.Namespace, scn: config.Scenario, prep: runner.Prepared, claim: outputs.Claim,
-              live: str | None) -> int:
-    """Run a prepared scenario, write it into the claimed folder and print the table."""
+              live: str | None, stdout) -> int:
+    """Run a prepared scenario, write it into the claimed folder and print the table on ``stdout``."""
     out = claim.path
     claim.require_space(runner.output_bytes(prep))
     # The table goes to stdout with the messages; JSON and CSV alone on stdout, messages on stderr.
-    info = sys.stdout if args.format == "table" else sys.stderr
+    info = stdout if args.format == "table" else sys.stderr
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
          f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)",
          file=info)
@@ -140,18 +149,19 @@ def _run_into(args: argparse.Namespace, scn: config.Scenario, prep: runner.Prepa
         print(f"sliding-star: {compiled.status_line()}", file=sys.stderr)
     bar = ProgressBar(not args.quiet)
     t0 = time.perf_counter()
-    result = runner.execute(prep, progress=bar)
-    bar.close()
-    loop_s = time.perf_counter() - t0
-    cost = runner.write_files(prep, result, claim.staging, live)
+    with _plugin_output():
+        result = runner.execute(prep, progress=bar)
+        bar.close()
+        loop_s = time.perf_counter() - t0
+        cost = runner.write_files(prep, result, claim.staging, live)
     claim.commit()
     if args.format == "json":
-        sys.stdout.write((out / "metrics.json").read_text(encoding="utf-8"))  # the file, byte for byte
+        stdout.write((out / "metrics.json").read_text(encoding="utf-8"))  # the file, byte for byte
     elif args.format == "csv":
-        sys.stdout.write(report.csv_text(result.metrics))
+        stdout.write(report.csv_text(result.metrics))
     if not args.quiet:
         if args.format == "table":
-            print("\n" + report.table(result.metrics, wide=args.wide) + "\n")
+            print("\n" + report.table(result.metrics, wide=args.wide) + "\n", file=stdout)
         share = cost.get("record_s", 0.0) / loop_s if loop_s > 0 else 0.0
         _say(False, f"closed loops {loop_s:.2f} s wall; recording {cost.get('record_s', 0.0):.2f} s "
              f"({100 * share:.1f}% of the loops); figure {cost.get('figure_s', 0.0):.2f} s", f"run folder: {out}",
@@ -170,7 +180,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                            seeds=args.seeds, duration=args.duration)
     engine = sweep.EngineConfig(engine=args.engine, workers=args.workers, address=args.address)
     engine.check()
-    grid = sweep.expand(spec)
+    with _plugin_output():  # the runs print in their workers, to stderr too (sweep.execute_run)
+        grid = sweep.expand(spec)
     where = f"{engine.engine}" + (f" at {engine.address}" if engine.address else "")
     _say(args.quiet, f"sweep {grid.base.name}: {len(grid.runs)} runs ({grid.shape}), engine {where}")
     bar = ProgressBar(not args.quiet, unit="run")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -70,13 +71,14 @@ class EngineConfig:
 
 
 def worker_init() -> None:
-    """Initializer of every worker process: one BLAS/OpenMP thread.
+    """Initializer of every worker process: one BLAS/OpenMP thread; prints go to stderr.
 
     The variables of :data:`BLAS_ENV` are already in the worker's environment when it starts
     (see :func:`_worker_environment`); here they are set again for libraries loaded later, and
     threadpoolctl, where installed, limits the libraries already loaded.
     """
     os.environ.update(BLAS_ENV)
+    sys.stdout = sys.stderr  # a plug-in that prints, even on import, leaves the sweep's table on stdout alone
     signals.worker_signals()
     if threadpool_limits is not None:
         threadpool_limits(limits=1)

@@ -11,6 +11,7 @@ import contextlib
 import dataclasses
 import os
 import socket
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -31,7 +32,13 @@ Progress = Callable[[int, int], None]
 
 
 def execute_run(run: Run) -> RunOutcome:
-    """Prepare and execute one run (in a worker); return its metrics and, to record, its files."""
+    """Prepare and execute one run (in a worker); return its metrics and, to record, its files.
+    What the controllers print goes to stderr (stdout holds the sweep's table)."""
+    with contextlib.redirect_stdout(sys.stderr):
+        return _execute_run(run)
+
+
+def _execute_run(run: Run) -> RunOutcome:
     t0 = time.perf_counter()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     try:
