@@ -2,13 +2,15 @@
 
 Exit status: 0 success; 1 a run stopped on a numerical failure (outputs kept); 2 bad input
 (one line on stderr naming the file and key; nothing written); 3 the system refused; 4 a bug;
-130/143 SIGINT/SIGTERM (see ``scenarios.boundary`` and docs/reliability.md).
+130/143/129 SIGINT/SIGTERM/SIGHUP (see ``scenarios.boundary`` and docs/reliability.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
+import io
 import os
 import signal
 import subprocess
@@ -362,15 +364,44 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _ClosedStdout(io.TextIOBase):
+    """Standard output of a process started with it closed (``>&-``): every write fails with the
+    OS error (status 3, one line), as a closed pipe does."""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        raise OSError(errno.EBADF, "standard output is closed (>&-): nothing can be printed")
+
+
+def _check_stdout() -> None:
+    """A closed standard output: /dev/null on file descriptor 1 (so that no file opened later
+    takes it, nor the children's stdout) and :class:`_ClosedStdout` as ``sys.stdout``."""
+    if sys.stdout is not None:
+        return
+    with contextlib.suppress(OSError):
+        fd = os.open(os.devnull, os.O_WRONLY)
+        if fd != 1:
+            os.dup2(fd, 1)
+            os.close(fd)
+    sys.stdout = _ClosedStdout()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sliding-star`` console script."""
+    _check_stdout()
     boundary.tolerant_streams()
     parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command is None:  # a bare call: the usage and the commands
-        parser.print_help()
-        return EXIT_OK
-    with signals.handled():  # SIGINT and SIGTERM alike; every error class to its exit status
+    try:
+        args = parser.parse_args(argv)  # --help and --version print here
+        if args.command is None:  # a bare call: the usage and the commands
+            parser.print_help()
+            return EXIT_OK
+    except OSError as exc:  # stdout closed or full
+        print(f"sliding-star: standard output: {outputs.os_message(exc)}", file=sys.stderr)
+        return boundary.EXIT_OS
+    with signals.handled():  # SIGINT, SIGTERM and SIGHUP alike; every error class to its exit status
         return boundary.guarded(args.func, args)
 
 
