@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -248,6 +249,26 @@ def load(name_or_path: str | Path) -> Scenario:
     return from_raw(raw, path)
 
 
+#: What a controller label may not hold: it names metrics keys, table rows, figure lines and the
+#: recording's entity paths (``/`` separates entity path parts).
+_LABEL_FORBIDDEN = re.compile(r"[/\\\x00-\x1f\x7f]|\.\.")
+
+
+def check_label(label: str, where: str) -> str:
+    """A controller label: at most 100 characters, no ``/``, ``\\``, ``..`` or control character
+    (a newline, a tab), not empty or blank.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the entry and the label.
+    """
+    if not label.strip() or len(label) > 100 or _LABEL_FORBIDDEN.search(label):
+        raise ScenarioError(f"{where}: {label!r} is not a label (at most 100 characters; no '/', '\\', '..' "
+                            "or control characters such as a newline)")
+    return label
+
+
 def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
     """Validate the tables of a scenario (``tomllib`` output, or a dict of the same shape) as if
     they had been read from ``path`` (errors name it; relative file references resolve from it).
@@ -296,7 +317,7 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
             raise ScenarioError(f"{w}.name: {exc}") from None
         params = check_params(factory, {k: v for k, v in entry.items() if k not in ("name", "label")}, w)
         name = canonical_controller(head["name"])
-        label = head["label"] or name
+        label = check_label(head["label"] or name, f"{w}.label")
         if label in labels:
             raise ScenarioError(f"{w}.label: {label!r} is used twice; give each controller its own label")
         labels.add(label)
