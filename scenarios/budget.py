@@ -45,6 +45,10 @@ class Limits:
         Control steps summed over every run and controller of a sweep (2e8).
     file_bytes : int
         Size of a trajectory file read by ``planner = "file"`` (256 MB).
+    design_work : int
+        Work of a range-space design (27)-(28): its design steps, each weighted by
+        ``1 + (N / 32)^2`` (the planning GPC's cost per step grows as N^2 beyond N of about 32)
+        (100 000: 60 to 140 times the shipped designs').
     """
 
     reference_samples: int = 2_000_000
@@ -55,6 +59,7 @@ class Limits:
     sweep_runs: int = 10_000
     sweep_steps: int = 200_000_000
     file_bytes: int = 256 * 2**20
+    design_work: int = 100_000
 
 
 LIMITS = Limits()
@@ -148,6 +153,13 @@ def check_horizon(n: Any, where: str, limits: Limits = LIMITS) -> None:
         raise _refuse(f"{where}: horizon N", n, limits.horizon, "a predictive controller's memory grows as N^2")
 
 
+def design_work(ref: dict[str, Any]) -> float:
+    """The work of a range-space design: design steps (duration over ``ts_design``), each
+    weighted by ``1 + (N / 32)^2`` (the cost per step of the planning GPC, measured over
+    N = 25..200, is about constant up to N = 32 and then grows as N^2)."""
+    return reference_duration(ref) / ref["ts_design"] * (1.0 + (ref["n"] / 32.0) ** 2)
+
+
 def check_reference(scn: Any, limits: Limits = LIMITS) -> int:
     """Refuse a reference that would have too many samples; return the estimate."""
     ref, ts = scn.reference, scn.timing["ts"]
@@ -161,6 +173,13 @@ def check_reference(scn: Any, limits: Limits = LIMITS) -> int:
         return 0
     if ref["planner"] == "curve_based":
         check_horizon(ref["t_final"] / ref["ts_design"], f"{where} (curve_based t_final / ts_design)", limits)
+    if ref["planner"] == "range_space":
+        work = design_work(ref)
+        if work > limits.design_work:
+            steps = reference_duration(ref) / ref["ts_design"]
+            raise _refuse(f"{where}: range-space design work ({steps:.3g} design steps at ts_design = "
+                          f"{ref['ts_design']:g} s, horizon n = {ref['n']})", work, limits.design_work,
+                          "raise ts_design or v_max, or lower n")
     samples = (reference_duration(ref) / ts + 1.0) * ref.get("repeat", 1)
     if samples > limits.reference_samples:
         raise _refuse(f"{where}: reference samples (about {reference_duration(ref):.3g} s at ts = {ts:g} s"
