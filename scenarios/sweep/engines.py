@@ -7,11 +7,14 @@ installed, limits the libraries already loaded. Ray is the optional extra ``ray`
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import multiprocessing
 import os
+import signal
 import sys
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
@@ -128,8 +131,25 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
             p.join(1.0)
 
 
+def _death(procs: Sequence[multiprocessing.process.BaseProcess]) -> str:
+    """How a broken pool's worker died: its exit status, or the signal that killed it (the
+    other workers are then ended by the pool with SIGTERM)."""
+    codes = [p.exitcode for p in procs if p.exitcode is not None]
+    code = next((c for c in codes if c != -signal.SIGTERM), codes[0] if codes else None)
+    if code is None:
+        return "its worker process died"
+    if code < 0:
+        return f"its worker process was killed by {signal.Signals(-code).name}"
+    return f"its worker process ended with status {code}"
+
+
 class PoolEngine:
     """Runs on a local :class:`~concurrent.futures.ProcessPoolExecutor` (spawn context).
+
+    A worker process that dies (a plug-in calling ``os._exit``, SIGKILL, the OOM killer) breaks
+    the pool: the runs not yet started go on in a new pool; the runs that were in flight are
+    run again one at a time, each in a pool of its own, and a run whose worker dies alone is
+    given to ``crashed`` (with one run in flight it is known at once).
 
     Parameters
     ----------
@@ -142,23 +162,60 @@ class PoolEngine:
     def __init__(self, workers: int) -> None:
         self.workers = workers
 
-    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
-        """``fn(item)`` for every item, yielded as they complete."""
-        ctx = multiprocessing.get_context("spawn")
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any],
+            crashed: Callable[[Any, str], Any] | None = None) -> Iterator[Any]:
+        """``fn(item)`` for every item, yielded as they complete.
+
+        Parameters
+        ----------
+        crashed : callable, optional
+            ``crashed(item, reason)``: what to yield for an item whose worker process died
+            (``reason``: one line). Without it, a dead worker raises ``BrokenProcessPool``.
+        """
+        todo = collections.deque(items)
         n = max(1, min(self.workers, len(items)))
+        while todo:
+            suspects, reason = yield from self._pool(fn, todo, n)
+            if not suspects:
+                continue
+            if crashed is None:
+                raise BrokenProcessPool(reason)
+            if len(suspects) == 1:
+                yield crashed(suspects[0], reason)
+                continue
+            for item in suspects:  # which of them ended its worker: each alone
+                alone, reason = yield from self._pool(fn, collections.deque([item]), 1)
+                if alone:
+                    yield crashed(item, reason)
+
+    @staticmethod
+    def _pool(fn: Callable[[Any], Any], todo: collections.deque, n: int):
+        """Run the items of ``todo`` (taken from its left) on a pool of ``n`` workers, at most
+        ``n`` in flight, yielding results; return ``([], "")`` when ``todo`` is done, or the
+        items in flight and how the worker died when a worker process died."""
+        ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=worker_init) as pool:
-            # Every worker is spawned inside submit(), so inside this block.
-            with _worker_environment(BLAS_ENV):
-                futures = [pool.submit(fn, item) for item in items]
+            flight: dict[Any, Any] = {}
+            procs: dict[int, Any] = {}
             try:
-                pending = set(futures)
-                while pending:
-                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                while todo or flight:
+                    while todo and len(flight) < n:
+                        item = todo.popleft()
+                        with _worker_environment(BLAS_ENV):  # workers are spawned inside submit()
+                            flight[pool.submit(fn, item)] = item
+                        procs.update(getattr(pool, "_processes", None) or {})
+                    done, _ = wait(flight, return_when=FIRST_COMPLETED)
                     for f in done:
-                        yield f.result()
+                        try:
+                            result = f.result()
+                        except BrokenProcessPool:
+                            return list(flight.values()), _death(list(procs.values()))
+                        del flight[f]
+                        yield result
             except BaseException:  # an error, SIGINT, SIGTERM or closed early: the workers end now
                 _terminate(pool)  # (the pool then fails every pending run; none is cancelled before)
                 raise
+        return [], ""
 
 
 class RayEngine:
@@ -214,19 +271,29 @@ class RayEngine:
             if owned:
                 ray.shutdown()
 
-    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
-        """``fn(item)`` as Ray tasks, yielded as they complete (call within :meth:`session`)."""
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any],
+            crashed: Callable[[Any, str], Any] | None = None) -> Iterator[Any]:
+        """``fn(item)`` as Ray tasks, yielded as they complete (call within :meth:`session`);
+        ``crashed(item, reason)`` for a task whose worker died (as :meth:`PoolEngine.map`)."""
         remote = ray.remote(fn).options(num_cpus=1, max_retries=0, runtime_env={"env_vars": dict(BLAS_ENV)})
         limit = self.workers if (self.workers and self.address is not None) else len(items)
         queue = list(items)
         in_flight: list[Any] = []
+        item_of: dict[Any, Any] = {}
         try:
             while queue or in_flight:
                 while queue and len(in_flight) < limit:
-                    in_flight.append(remote.remote(queue.pop(0)))
+                    ref = remote.remote(queue[0])
+                    item_of[ref] = queue.pop(0)
+                    in_flight.append(ref)
                 done, in_flight = ray.wait(in_flight, num_returns=1)
                 for ref in done:
-                    yield ray.get(ref)
+                    try:
+                        yield ray.get(ref)
+                    except (ray.exceptions.WorkerCrashedError, ray.exceptions.OutOfMemoryError) as exc:
+                        if crashed is None:
+                            raise
+                        yield crashed(item_of[ref], f"its Ray worker died ({type(exc).__name__})")
         finally:
             for ref in in_flight:
                 ray.cancel(ref, force=True)

@@ -63,6 +63,15 @@ def _execute_run(run: Run) -> RunOutcome:
     )
 
 
+def crashed_run(run: Run, reason: str) -> RunOutcome:
+    """The outcome of a run whose worker process died: each of its controllers failed, no
+    metrics (NaN in the tables)."""
+    status = f"failed: {reason} during this run"
+    ctrls = run.scenario.controllers
+    return RunOutcome(index=run.index, labels=[c["label"] for c in ctrls], names=[c["name"] for c in ctrls],
+                      metrics={c["label"]: {"status": status, "steps": 0} for c in ctrls})
+
+
 def run_folder_name(grid: Grid, index: int) -> str:
     """Folder of run ``index`` under ``runs/`` (zero-padded, so that they sort in grid order)."""
     width = max(4, len(str(len(grid.runs) - 1)))
@@ -112,7 +121,7 @@ def run(grid: Grid, engine: EngineConfig = EngineConfig(), *, out: Path | None =
             out = claim.path
         stage = claim.staging if claim is not None else None
         t0 = time.perf_counter()
-        outcomes = _collect(grid, eng.map(execute_run, runs), stage, progress)
+        outcomes = _collect(grid, eng.map(execute_run, runs, crashed=crashed_run), stage, progress)
         wall = time.perf_counter() - t0
         result = SweepResult(grid, outcomes, wall, engine, workers, out)
         if claim is not None and stage is not None:
