@@ -2,7 +2,7 @@
 class (cases, behaved as documented, slowest). See docs/reliability.md for the promises.
 
 In-process cases come from :mod:`benchmarks.hostile_cases`; the classes ``streams``,
-``signals`` and ``concurrency`` need processes of their own and are run here::
+``viewer``, ``signals`` and ``concurrency`` need processes of their own and are run here::
 
     python -m benchmarks.hostile            # everything (a few minutes on 2 cores)
     python -m benchmarks.hostile --quick    # in-process cases only (seconds)
@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
+import csv
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -65,6 +68,12 @@ def stream_cases(tmp: Path) -> list[Outcome]:
         p.wait()
         problems = _one_error(subprocess.CompletedProcess(cmd, p.returncode, "", err), 3)
         out.append(_judge("streams", f"closed stdout: {cmd[0]}", t0, problems))
+    for cmd in (["list"], ["run", str(scn), "--out", str(tmp / "closed")]):
+        t0 = time.perf_counter()  # started with stdout closed (>&-): no stream at all
+        proc = subprocess.run(EXE + cmd, stdout=None, stderr=subprocess.PIPE, text=True, env=_env(), cwd=tmp,
+                              preexec_fn=lambda: os.close(1))
+        problems = _one_error(proc, 3) + (["wrote the run folder"] if (tmp / "closed").exists() else [])
+        out.append(_judge("streams", f"stdout closed (>&-): {cmd[0]}", t0, problems))
     for cmd in (["list"], ["run", str(scn), "--out", str(tmp / "full")]):
         t0 = time.perf_counter()
         with open("/dev/full", "w") as full:
@@ -162,8 +171,40 @@ def signal_case(name: str, cmd: list[str], cwd: Path, wait_s: float, sig: int = 
     return _judge("signals", name, t0, problems), facts
 
 
+def worker_kill_case(tmp: Path) -> tuple[Outcome, dict]:
+    """SIGKILL to the worker process of a sweep on one worker, during its first run: that run
+    fails, the other runs, the tables are written, exit 1."""
+    t0 = time.perf_counter()
+    (tmp / "kw.toml").write_text(SLOW_TOML.replace("duration = 2.0", "duration = 8.0").replace(
+        "record = true", "record = false"))
+    p = subprocess.Popen(EXE + ["sweep", "kw.toml", "--seeds", "2", "--workers", "1", "--out", "kw", "--quiet"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env(), cwd=tmp)
+    _wait_for_handler(p.pid)
+    worker = None
+    t_end = time.monotonic() + 120.0
+    while worker is None and time.monotonic() < t_end:  # the pool's worker (not the resource tracker)
+        time.sleep(0.5)
+        for pid in _descendants(p.pid):
+            with contextlib.suppress(OSError):
+                if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                    worker = pid
+    time.sleep(3.0)  # importing and running its first run
+    if worker is not None:
+        os.kill(worker, signal.SIGKILL)
+    err = p.stderr.read().decode()
+    code = p.wait()
+    rows = list(csv.DictReader((tmp / "kw" / "sweep.csv").open())) if (tmp / "kw" / "sweep.csv").exists() else []
+    status = [r["status"] for r in rows]
+    problems = [] if worker is not None else ["no worker process found"]
+    problems += _one_error(subprocess.CompletedProcess([], code, "", err), 1)
+    problems += [] if len(status) == 2 and status[1] == "ok" and "SIGKILL" in status[0] else [f"statuses {status}"]
+    return _judge("signals", "SIGKILL to a sweep's worker", t0, problems), {"case": "SIGKILL to a sweep's worker",
+                                                                         "exit": code, "statuses": status}
+
+
 def signal_cases(tmp: Path) -> tuple[list[Outcome], list[dict]]:
-    """SIGTERM during a run, a plan, a sweep on 2 workers and ``replay --web``; SIGINT during a run."""
+    """SIGTERM during a run, a plan, a sweep on 2 workers and ``replay --web``; SIGINT and SIGHUP
+    during a run; SIGKILL to a sweep's worker."""
     (tmp / "s.toml").write_text(SLOW_TOML)
     (tmp / "long.toml").write_text(SLOW_TOML.replace("duration = 2.0", "duration = 60.0"))
     (tmp / "plan.toml").write_text(SLOW_TOML.replace("duration = 2.0", "duration = 3000.0"))
@@ -171,6 +212,9 @@ def signal_cases(tmp: Path) -> tuple[list[Outcome], list[dict]]:
     assert ok.returncode == 0, ok.stderr
     rows = [("SIGTERM run", ["run", "long.toml", "--out", "r"], 2.0, signal.SIGTERM),
             ("SIGINT run", ["run", "long.toml", "--out", "r"], 2.0, signal.SIGINT),
+            ("SIGHUP run", ["run", "long.toml", "--out", "r"], 2.0, signal.SIGHUP),
+            ("SIGHUP sweep, 2 workers", ["sweep", "long.toml", "--seeds", "4", "--workers", "2", "--out", "sw"], 5.0,
+             signal.SIGHUP),
             ("SIGTERM plan", ["plan", "plan.toml", "--out", "p"], 1.0, signal.SIGTERM),
             ("SIGTERM sweep, 2 workers", ["sweep", "long.toml", "--seeds", "4", "--workers", "2", "--out", "sw"], 5.0,
              signal.SIGTERM),  # runs of 60 s simulated: the workers are busy when the signal comes
@@ -180,7 +224,63 @@ def signal_cases(tmp: Path) -> tuple[list[Outcome], list[dict]]:
         o, f = signal_case(name, cmd, tmp, wait_s, sig)
         outs.append(o)
         facts.append(f)
-    return outs, facts
+    o, f = worker_kill_case(tmp)
+    return outs + [o], facts + [f]
+
+
+def viewer_cases(tmp: Path) -> list[Outcome]:
+    """``replay --web``: the address printed on its own line, served on 127.0.0.1 only; a port
+    held by another server refused with one line and the OS-error status."""
+    (tmp / "s.toml").write_text(SLOW_TOML.replace("duration = 2.0", "duration = 0.1"))
+    ok = subprocess.run(EXE + ["run", "s.toml", "--out", "done", "--quiet"], cwd=tmp, env=_env(), capture_output=True)
+    assert ok.returncode == 0, ok.stderr
+    out = []
+    t0 = time.perf_counter()
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        proc = subprocess.run(EXE + ["replay", "done", "--web", "--port", str(port)], cwd=tmp, env=_env(),
+                              capture_output=True, text=True, timeout=120)
+    out.append(_judge("viewer", "replay --web on a port in use", t0, _one_error(proc, 3)))
+    t0 = time.perf_counter()
+    p = subprocess.Popen(EXE + ["replay", "done", "--web", "--port", "0"], cwd=tmp, env=_env(), text=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    problems = []
+    try:
+        lines = [p.stdout.readline().strip() for _ in range(2)]
+        url = lines[-1]
+        if not url.startswith("http://127.0.0.1:"):
+            problems.append(f"no address of 127.0.0.1 on a line of its own: {lines}")
+        else:
+            http_port = int(url.removeprefix("http://127.0.0.1:").split("?")[0])
+            with socket.socket() as probe:
+                probe.settimeout(30.0)
+                for _ in range(60):  # until the viewer listens
+                    if probe.connect_ex(("127.0.0.1", http_port)) == 0:
+                        break
+                    time.sleep(0.5)
+                else:
+                    problems.append(f"nothing listens at {url}")
+            listening = _listening_ports()
+            wide = [a for a, port_ in listening if port_ == http_port and a != "127.0.0.1"]
+            problems += [f"also listening on {wide}"] if wide else []
+    finally:
+        p.send_signal(signal.SIGTERM)
+        p.wait(30)
+    out.append(_judge("viewer", "replay --web prints its address, on 127.0.0.1 only", t0, problems))
+    return out
+
+
+def _listening_ports() -> list[tuple[str, int]]:
+    """(IPv4 address, port) of every listening TCP socket of this machine (``/proc/net/tcp``)."""
+    found = []
+    for line in Path("/proc/net/tcp").read_text().splitlines()[1:]:
+        local, state = line.split()[1], line.split()[3]
+        if state == "0A":  # LISTEN
+            addr, port = local.split(":")
+            found.append((socket.inet_ntoa(bytes.fromhex(addr)[::-1]), int(port, 16)))
+    return found
 
 
 def _folder_state(folder: Path) -> str:
@@ -256,9 +356,10 @@ def main(argv: list[str] | None = None) -> int:
     outcomes += [run_api_case(n, chk) for n, chk in api_cases()]
     facts: dict = {}
     if not args.quick:
-        for name in ("streams", "signals", "concurrency"):
+        for name in ("streams", "signals", "concurrency", "viewer"):
             (root / name).mkdir()
         outcomes += stream_cases(root / "streams")
+        outcomes += viewer_cases(root / "viewer")
         sig, facts["signals"] = signal_cases(root / "signals")
         conc, facts["concurrency"] = concurrency_cases(root / "concurrency", args.pairs)
         outcomes += sig + conc

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import math
 import os
 import time
@@ -69,7 +70,11 @@ class CliCase:
     needle : str
         Text the error line must hold ("" for none).
     written : bool
-        The command may write into the folder (a success).
+        The command may write into the folder (a success, or a run that stopped).
+    creates : tuple of str
+        Files the command must have written (paths under the case's folder).
+    stdout : callable, optional
+        ``stdout(text)``: what is wrong with the command's standard output ("" if nothing).
     """
 
     klass: str
@@ -79,6 +84,8 @@ class CliCase:
     code: int = 2
     needle: str = ""
     written: bool = False
+    creates: tuple[str, ...] = ()
+    stdout: Callable[[str], str] | None = None
 
 
 @dataclass
@@ -271,7 +278,7 @@ def _path_cases() -> list[CliCase]:
         ("--out in /proc", ["--out", "/proc/sliding-star-run"], 3, "/proc"),
         ("--out in /sys", ["--out", "/sys/sliding-star-run"], 3, "/sys"),
         ("--out not empty", ["--out", "{tmp}/full"], 2, "not empty"),
-        ("--out the working folder", ["--out", "{tmp}"], 2, "not empty"),
+        ("--out the working folder", ["--out", "{tmp}"], 2, "working folder"),
         ("output.dir under a file", ["--out", "{tmp}/afile/x/y"], 3, "file"),
     ]
     cases += [CliCase("paths", n, ["run", "{tmp}/s.toml", *a], ok, code=c, needle=nd) for n, a, c, nd in rows]
@@ -284,6 +291,136 @@ def _path_cases() -> list[CliCase]:
     cases.append(CliCase("paths", "default folder", ["run", "{tmp}/s.toml", "--quiet"],
                          {"s.toml": BASE_TOML.replace("record = false", 'record = false\ndir = "{tmp}/runs"').encode()},
                          code=0, written=True))
+    return cases
+
+
+def _out_cases() -> list[CliCase]:
+    """Output folders that would replace the folders a user works in (refused even with --force)."""
+    files = {"s.toml": BASE_TOML.encode(), "keep.txt": b"x", "a/b/s.toml": BASE_TOML.encode()}
+    rows = [
+        ("--out . --force", ["{tmp}/s.toml", "--out", ".", "--force"], "the working folder"),
+        ("--out .. --force", ["{tmp}/s.toml", "--out", "..", "--force"], "a parent of the working folder"),
+        ("--out / --force", ["{tmp}/s.toml", "--out", "/", "--force"], "the root folder"),
+        ("--out ''", ["{tmp}/s.toml", "--out", ""], "empty name"),
+        ("--out the home folder --force", ["{tmp}/s.toml", "--out", str(Path.home()), "--force"], "home folder"),
+        ("--out the scenario file's folder --force", ["{tmp}/a/b/s.toml", "--out", "{tmp}/a/b", "--force"],
+         "the scenario file's folder"),
+        ("--out a parent of the scenario file's folder --force", ["{tmp}/a/b/s.toml", "--out", "{tmp}/a", "--force"],
+         "a parent of the scenario file's folder"),
+    ]
+    cases = [CliCase("paths", f"{cmd} {n}", [cmd, *a] + (["--workers", "1"] if cmd == "sweep" else []), files,
+                     needle=nd) for cmd in ("run", "plan", "sweep") for n, a, nd in rows]
+    return cases
+
+
+#: A plug-in controller (a module beside the scenario file): gravity compensation that does
+#: ``{action}`` at step ``at``.
+_PLUGIN = """import os
+import sys
+
+from controllers.gravity import GravityCompensation
+{module_code}
+
+class Plug(GravityCompensation):
+    def __init__(self, at):
+        super().__init__()
+        self.at = at
+
+    def control(self, k, meas, window):
+        u = super().control(k, meas, window)
+        if k == self.at:
+            {action}
+        return u
+
+
+def make(at: int = 3):
+    {factory_code}
+    return Plug(at)
+"""
+
+
+def _plugin_files(module: str, action: str = "pass", module_code: str = "", factory_code: str = "pass",
+                  extra: str = "") -> dict[str, bytes]:
+    """A scenario with gravity compensation and the plug-in ``module`` (label ``plug``)."""
+    code = _PLUGIN.format(action=action, module_code=module_code, factory_code=factory_code)
+    scn = BASE_TOML + f'\n[[controllers]]\nname = "{module}:make"\nlabel = "plug"\n{extra}'
+    return {"s.toml": scn.encode(), f"{module}.py": code.encode()}
+
+
+def _json_alone(text: str) -> str:
+    try:
+        json.loads(text)
+    except ValueError as exc:
+        return f"stdout is not JSON alone ({exc}): {text[:80]!r}"
+    return ""
+
+
+def _csv_alone(text: str) -> str:
+    widths = {ln.count(",") for ln in text.splitlines()}
+    return "" if text and len(widths) == 1 and "says" not in text else f"stdout is not CSV alone: {text[:80]!r}"
+
+
+def _plugin_cases() -> list[CliCase]:
+    """Plug-in controllers that exit, return nonsense, print or end their worker process: each
+    is that controller's failure (or nothing at all), never the command's."""
+    run = ["run", "{tmp}/s.toml", "--out", "{tmp}/r", "--quiet"]
+    sweep = ["sweep", "{tmp}/s.toml", "--workers", "1", "--out", "{tmp}/sw", "--quiet"]
+    made = ("r/metrics.json", "r/scenario.toml")
+    talk = 'print("plug-in says hello")'
+    return [
+        CliCase("plugins", "sys.exit(0) in control()", run, _plugin_files("hx_exit0", "sys.exit(0)"), code=1,
+                needle="SystemExit", written=True, creates=made),
+        CliCase("plugins", "sys.exit(5) in control()", run, _plugin_files("hx_exit5", "sys.exit(5)"), code=1,
+                needle="SystemExit", written=True, creates=made),
+        CliCase("plugins", "control() returns a list of strings", run,
+                _plugin_files("hx_strings", "return ['a', 'b', 'c']"), code=1, needle="not drive forces",
+                written=True, creates=made),
+        CliCase("plugins", "sys.exit(3) in the factory", run, _plugin_files("hx_factory", factory_code="sys.exit(3)"),
+                needle="SystemExit"),
+        CliCase("plugins", "sys.exit(5) in control(), sweep", sweep, _plugin_files("hx_sweep_exit", "sys.exit(5)"),
+                code=1, needle="SystemExit", written=True, creates=("sw/sweep.csv", "sw/sweep.json")),
+        CliCase("plugins", "os._exit(5) in a sweep worker", sweep + ["--param", "controllers.plug.at=3,1000000"],
+                _plugin_files("hx_os_exit", "os._exit(5)"), code=1, needle="worker process ended with status 5",
+                written=True, creates=("sw/sweep.csv", "sw/timing.csv")),
+        CliCase("plugins", "prints, --format json", ["run", "{tmp}/s.toml", "--out", "{tmp}/r", "--format", "json"],
+                _plugin_files("hx_print_json", talk, module_code=talk, factory_code=talk), code=0, written=True,
+                stdout=_json_alone),
+        CliCase("plugins", "prints, --format csv", ["run", "{tmp}/s.toml", "--out", "{tmp}/r", "--format", "csv"],
+                _plugin_files("hx_print_csv", talk, module_code=talk, factory_code=talk), code=0, written=True,
+                stdout=_csv_alone),
+    ]
+
+
+def _hardening_input_cases() -> list[CliCase]:
+    """Integers beyond Python's conversion limit, labels that are paths or hold newlines, a
+    range-space design beyond the budget, ``replay --web`` flags."""
+    digits = "1" * 5000
+    base, ctrl = BASE_TOML, BASE_TOML.replace('[[controllers]]\nname = "gravity"\n', "")
+    label = lambda text: {"s.toml": (ctrl + f'\n[[controllers]]\nname = "gravity"\nlabel = {text}\n').encode()}  # noqa: E731
+    rs = base.replace('planner = "hold"\nposition = [0.0, 0.0]\nduration = 0.05',
+                      'planner = "range_space"\nn = 500\nts_design = 0.0001').replace(
+        "hold = 0.0", "hold = 0.0\nts = 0.0001\ndt = 0.0001")
+    rrd = {"r/run.rrd": b"x", "s.toml": base.encode()}
+    cases = [
+        CliCase("input", "5000-digit integer in a float key", ["run", "{tmp}/s.toml"],
+                {"s.toml": (base + f"\n[plant]\npayload = {digits}\n").encode()}, needle="malformed"),
+        CliCase("input", "5000-digit integer in --param", ["sweep", "{tmp}/s.toml", "--param", f"plant.payload={digits}"],
+                {"s.toml": base.encode()}, needle="plant.payload"),
+    ]
+    cases += [CliCase("input", f"label {what}", ["run", "{tmp}/s.toml"], label(text), needle="not a label")
+              for what, text in (("with /", '"a/b"'), ("..", '".."'), ("with a newline", '"a\\nb"'),
+                                 ("with a tab", '"a\\tb"'), ("blank", '" "'))]
+    cases += [CliCase("resources", f"range_space n = 500 at ts = dt = ts_design = 1e-4 ({cmd})", [cmd, "{tmp}/s.toml"],
+                      {"s.toml": rs.encode()}, needle="design work") for cmd in ("run", "plan")]
+    cases += [
+        CliCase("flags", "replay --web --bind not-an-address", ["replay", "{tmp}/r", "--web", "--bind", "x"], rrd,
+                needle="--bind"),
+        CliCase("flags", "replay --web --port 70000", ["replay", "{tmp}/r", "--web", "--port", "70000"], rrd,
+                needle="--port"),
+        CliCase("flags", "replay --port without --web", ["replay", "{tmp}/r", "--port", "9000"], rrd, needle="--web"),
+        CliCase("flags", "replay --web binds 127.0.0.1 by default", ["replay", "{tmp}/r", "--web", "--dry-run"], rrd,
+                code=0, stdout=lambda t: "" if "--bind 127.0.0.1" in t else f"not bound to 127.0.0.1: {t!r}"),
+    ]
     return cases
 
 
@@ -317,7 +454,8 @@ def _flag_cases() -> list[CliCase]:
 
 def cli_cases() -> list[CliCase]:
     """Every in-process command-line case, by class."""
-    return _schema_cases() + _structure_cases() + _resource_cases() + _encoding_cases() + _path_cases() + _flag_cases()
+    return (_schema_cases() + _structure_cases() + _resource_cases() + _encoding_cases() + _path_cases()
+            + _out_cases() + _flag_cases() + _hardening_input_cases() + _plugin_cases())
 
 
 def _listing(folder: Path) -> set[str]:
@@ -359,6 +497,9 @@ def run_cli_case(case: CliCase, tmp: Path) -> Outcome:
         problems.append(f"stderr lacks {case.needle!r}")
     if not case.written and _listing(tmp) != before:
         problems.append(f"wrote {sorted(_listing(tmp) - before)[:3]}")
+    problems += [f"did not write {name}" for name in case.creates if not (tmp / name).is_file()]
+    if case.stdout is not None and case.stdout(out.getvalue()):
+        problems.append(case.stdout(out.getvalue()))
     if case.klass == "resources" and seconds > 1.0:
         problems.append(f"refused after {seconds:.2f} s")
     detail = "; ".join(problems) + (f" | {lines[0][:160]}" if lines else "")
@@ -376,6 +517,42 @@ def _expect(exc_type: type[BaseException], fn: Callable[[], Any]) -> Callable[[]
             return f"raised {type(exc).__name__}: {exc}"
         return f"returned {value!r}"
     return check
+
+
+def _expect_text(fn: Callable[[], Any], text: str) -> Callable[[], str]:
+    """A check that ``fn`` raises the project's one-line error holding ``text``."""
+    def check() -> str:
+        problem = _expect(SlidingStarError, fn)()
+        if problem:
+            return problem
+        try:
+            fn()
+        except SlidingStarError as exc:
+            return "" if text in str(exc) else f"message {str(exc)!r} lacks {text!r}"
+        return "raised nothing the second time"
+    return check
+
+
+def _api_run_cases() -> list[tuple[str, Callable[[], str]]]:
+    """``scenarios.api.run`` with bad arguments: the command line's error type and wording."""
+    from scenarios import api  # noqa: PLC0415 (imports the sweep machinery; only for these cases)
+    rows = [
+        ("api.run(None)", lambda: api.run(None), "scenario None"),
+        ("api.run(3)", lambda: api.run(3), "scenario 3"),
+        ("api.run duration=-1", lambda: api.run("gravity_hold", duration=-1), "duration -1: out of range (0, 3600]"),
+        ("api.run duration=nan", lambda: api.run("gravity_hold", duration=float("nan")),
+         "duration nan: out of range (0, 3600]"),
+        ("api.run duration=inf", lambda: api.run("gravity_hold", duration=float("inf")), "duration inf: out of range"),
+        ("api.run duration=0", lambda: api.run("gravity_hold", duration=0), "duration 0: out of range"),
+        ("api.run duration='1'", lambda: api.run("gravity_hold", duration="1"), "duration '1'"),
+        ("api.run seed=-1", lambda: api.run("gravity_hold", seed=-1), "seed -1: out of range"),
+        ("api.run seed=1.5", lambda: api.run("gravity_hold", seed=1.5), "seed 1.5"),
+        ("api.run controllers='gpc'", lambda: api.run("gravity_hold", controllers="gpc"), "controllers 'gpc'"),
+        ("api.run out=''", lambda: api.run("gravity_hold", out=""), "empty name"),
+        ("api.run out='.'", lambda: api.run("gravity_hold", out="."), "the working folder"),
+        ("api.run out='/'", lambda: api.run("gravity_hold", out="/"), "the root folder"),
+    ]
+    return [(n, _expect_text(fn, text)) for n, fn, text in rows]
 
 
 def api_cases() -> list[tuple[str, Callable[[], str]]]:
@@ -420,7 +597,7 @@ def api_cases() -> list[tuple[str, Callable[[], str]]]:
             (f"{name} reference inf", _expect(err, control(name, np.array([np.inf, 0.0])))),
             (f"{name} measurement NaN", _expect(err, control(name, np.zeros(2), nan_meas))),
         ]
-    return cases
+    return cases + _api_run_cases()
 
 
 def run_api_case(name: str, check: Callable[[], str]) -> Outcome:

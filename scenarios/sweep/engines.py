@@ -134,6 +134,8 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
 def _death(procs: Sequence[multiprocessing.process.BaseProcess]) -> str:
     """How a broken pool's worker died: its exit status, or the signal that killed it (the
     other workers are then ended by the pool with SIGTERM)."""
+    for p in procs:
+        p.join(2.0)  # the pool ends the others meanwhile
     codes = [p.exitcode for p in procs if p.exitcode is not None]
     code = next((c for c in codes if c != -signal.SIGTERM), codes[0] if codes else None)
     if code is None:

@@ -111,5 +111,10 @@ class SweepResult:
         return rows
 
     def failed(self) -> list[str]:
-        """``"run 3 gpc: stopped: ..."`` for every controller run that stopped early."""
-        return [f"run {r['run']} {r['controller']}: {r['status']}" for r in self.rows() if r["status"] != "ok"]
+        """``"run 3 gpc: stopped: ..."`` for every controller run that stopped early; one line for
+        the controllers of a run that failed alike (``"run 3 gpc, psd: failed: its worker ..."``)."""
+        grouped: dict[tuple[int, str], list[str]] = {}
+        for r in self.rows():
+            if r["status"] != "ok":
+                grouped.setdefault((r["run"], r["status"]), []).append(r["controller"])
+        return [f"run {run} {', '.join(labels)}: {status}" for (run, status), labels in grouped.items()]
