@@ -52,3 +52,22 @@ def test_bad_overrides_are_one_line_errors(overrides, expected):
     with pytest.raises(ScenarioError) as exc:
         api.run("paper_experiment", overrides, duration=0.1)
     assert expected in str(exc.value) and "\n" not in str(exc.value) and "--param" not in str(exc.value)
+
+
+@pytest.mark.parametrize("kwargs,flag", [({"duration": -1}, ["--duration", "-1"]),
+                                         ({"duration": float("nan")}, ["--duration", "nan"]),
+                                         ({"seed": -1}, ["--seed", "-1"])])
+def test_bad_arguments_refused_with_the_command_lines_wording(kwargs, flag, capsys):
+    """api.run refuses what ``sliding-star run`` refuses, with the same type and message (the
+    flag's name without ``--``), before anything runs."""
+    assert cli.main(["run", "gravity_hold", *flag]) == 2
+    cli_line = capsys.readouterr().err.strip().removeprefix("sliding-star: --")
+    with pytest.raises(ScenarioError) as info:
+        api.run("gravity_hold", **kwargs)
+    assert str(info.value) == cli_line
+
+
+@pytest.mark.parametrize("scenario", [None, 3, "", ["gravity_hold"]])
+def test_a_scenario_that_is_not_a_name_or_path(scenario):
+    with pytest.raises(ScenarioError, match="expected a shipped scenario name or a path to a .toml file"):
+        api.run(scenario)

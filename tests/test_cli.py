@@ -357,9 +357,42 @@ def test_list_and_plan(tmp_path, capsys):
 def test_replay_command(default_run, capsys):
     code, out, _ = run_cli(["replay", str(default_run), "--web", "--dry-run"], capsys)
     assert code == 0
-    assert out.strip().endswith(f"{default_run / 'run.rrd'} --serve-web")
+    cmd = out.split()
+    assert cmd[1:3] == [str(default_run / "run.rrd"), "--serve-web"]
+    # This machine only, on the web viewer's default port; the gRPC port a free one, not the HTTP one.
+    assert cmd[cmd.index("--bind") + 1] == "127.0.0.1" and cmd[cmd.index("--web-viewer-port") + 1] == "9090"
+    assert 0 < int(cmd[cmd.index("--port") + 1]) < 65536 and cmd[cmd.index("--port") + 1] != "9090"
+    code, out, _ = run_cli(["replay", str(default_run), "--web", "--bind", "0.0.0.0", "--port", "0", "--dry-run"],
+                           capsys)
+    cmd = out.split()
+    assert code == 0 and cmd[cmd.index("--bind") + 1] == "0.0.0.0" and cmd[cmd.index("--web-viewer-port") + 1] != "0"
     code, _, err = run_cli(["replay", str(default_run / "nothing")], capsys)
     assert code == 2 and "no recording found" in err
+
+
+def test_replay_web_on_a_port_in_use_is_one_line_exit_3(default_run, capsys):
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        code, out, err = run_cli(["replay", str(default_run), "--web", "--port", str(port)], capsys)
+    assert code == 3 and out == "" and err.count("\n") == 1
+    assert f"--bind 127.0.0.1 --port {port}: cannot serve the web viewer there: in use" in err
+
+
+@pytest.mark.parametrize("args,needle", [(["--bind", "localhost"], "--bind 'localhost': not an IP address"),
+                                         (["--port", "-1"], "--port -1: a port must be in 0..65535")])
+def test_replay_web_bad_address(default_run, capsys, args, needle):
+    code, _, err = run_cli(["replay", str(default_run), "--web", *args], capsys)
+    assert code == 2 and needle in err and err.count("\n") == 1
+
+
+def test_stdout_closed_is_the_os_error_exit(tmp_path):
+    """Started with stdout closed (``>&-``): the first print fails with status 3 and one line."""
+    proc = subprocess.run([sys.executable, "-m", "scenarios", "list"], stderr=subprocess.PIPE, text=True,
+                          preexec_fn=lambda: os.close(1), cwd=tmp_path)
+    assert proc.returncode == 3, proc.stderr
+    assert proc.stderr == "sliding-star: standard output is closed (>&-): nothing can be printed\n"
 
 
 def test_replay_without_a_display_points_to_web(default_run, capsys, monkeypatch):

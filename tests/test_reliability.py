@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 import warnings
+from pathlib import Path
 
 import mujoco
 import pytest
@@ -44,7 +45,7 @@ def test_hostile_python_api(name, check):
 
 def test_hostile_cases_cover_every_class():
     klasses = {c.klass for c in CLI_CASES}
-    assert klasses == {"input", "resources", "encoding", "paths", "flags"}
+    assert klasses == {"input", "resources", "encoding", "paths", "flags", "plugins"}
     assert len(CLI_CASES) + len(API_CASES) >= 300
 
 
@@ -282,3 +283,72 @@ def test_metrics_json_is_strict_json_where_a_number_does_not_exist():
         raise ValueError(name)
 
     assert json.loads(from_metrics, parse_constant=refuse) == {"a": None, "b": [1.0, None], "c": {"d": 2}}
+
+
+def test_output_folder_refused_where_it_would_replace_a_users_folder(tmp_path, monkeypatch):
+    """``check_out`` refuses the working folder, the scenario file's folder, their parents, the
+    home folder, the root and an empty name; a new folder beside them is fine."""
+    work, scn = tmp_path / "work", tmp_path / "scn" / "deep" / "s.toml"
+    work.mkdir()
+    scn.parent.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    refused = {".": "the working folder", str(work) + "/../work": "the working folder",
+               "..": "a parent of the working folder", "/": "the root folder", "": "an empty name",
+               str(tmp_path / "home"): "the home folder", str(scn.parent): "the scenario file's folder",
+               str(tmp_path / "scn"): "a parent of the scenario file's folder"}
+    for out, what in refused.items():
+        with pytest.raises(ScenarioError, match=what):
+            outputs.check_out(out, scn, "run folder")
+    for out in ("new", str(scn.parent / "new"), str(tmp_path / "elsewhere")):
+        assert outputs.check_out(out, scn) == Path(out)
+
+
+@pytest.mark.parametrize("label", ["a/b", "..", "x..y", "a\nb", "a\tb", "a\\b", " ", "x" * 101])
+def test_labels_that_are_paths_or_hold_control_characters_are_refused(label):
+    with pytest.raises(ScenarioError, match="is not a label"):
+        config.check_label(label, "w")
+
+
+@pytest.mark.parametrize("label", ["gpc-full", "psd+gravity", "my pd", "\u00b5-ctrl", "x" * 100])
+def test_ordinary_labels_pass(label):
+    assert config.check_label(label, "w") == label
+
+
+def test_range_space_design_work_against_its_definition():
+    """The design work of the shipped range-space design: (1 / v_max + 2 v_max / a_max) / ts_design
+    design steps (corridor length 1 m) weighted by 1 + (N / 32)^2; and the hostile plan refused."""
+    ref = config.load("range_space_planning").reference
+    steps = (1.0 / 0.25 + 2 * 0.25 / 1.5) / 0.01
+    assert budget.design_work(ref) == pytest.approx(steps * (1 + (25 / 32) ** 2), rel=1e-12)
+    hostile = {**ref, "n": 500, "ts_design": 1e-4}
+    assert budget.design_work(hostile) == pytest.approx(steps * 100 * (1 + (500 / 32) ** 2), rel=1e-12)
+    assert budget.design_work(hostile) > budget.LIMITS.design_work > 50 * budget.design_work(ref)
+
+
+def test_sighup_is_handled_like_sigterm():
+    """SIGHUP raises Interrupted in the main thread (exit 129), so every cleanup runs."""
+    assert signal.SIGHUP in signals.HANDLED
+    with pytest.raises(signals.Interrupted) as info:
+        with signals.handled():
+            os.kill(os.getpid(), signal.SIGHUP)
+            time.sleep(5.0)  # the handler raises before this ends
+    assert info.value.exit_status == 129 and str(info.value) == "SIGHUP"
+
+
+def test_a_controller_that_exits_fails_alone(tmp_path, capsys):
+    """sys.exit(4) in control(): that controller's run failed at the step, the other one ran, both
+    written, exit 1 with one line."""
+    (tmp_path / "hx_sysexit.py").write_text(
+        "import sys\nfrom controllers.gravity import GravityCompensation\n\n\n"
+        "class Exits(GravityCompensation):\n    def control(self, k, meas, window):\n        if k == 5:\n"
+        "            sys.exit(4)\n        return super().control(k, meas, window)\n\n\n"
+        "def make():\n    return Exits()\n")
+    scn = tmp_path / "s.toml"
+    scn.write_text(hostile_cases.BASE_TOML + '\n[[controllers]]\nname = "hx_sysexit:make"\nlabel = "exits"\n')
+    out = tmp_path / "r"
+    assert cli.main(["run", str(scn), "--out", str(out), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert err == "sliding-star: exits: failed: controller 'exits' raised SystemExit at t = 0.010 s: 4\n"
+    m = json.loads((out / "metrics.json").read_text())["controllers"]
+    assert m["exits"]["steps"] == 5 and m["gravity"]["steps"] == 25 and m["gravity"]["status"] == "ok"

@@ -11,6 +11,7 @@ import csv
 import dataclasses
 import io
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -288,3 +289,44 @@ def test_ray_gives_the_same_table_as_the_pool(pool_1):
     pytest.importorskip("ray", reason="Ray is not installed (optional extra: pip install -e '.[ray]')")
     result = sweep.run(sweep.expand(_spec()), sweep.EngineConfig(engine="ray", workers=2))
     assert sweep.csv_text(result.rows()) == sweep.csv_text(pool_1.rows())
+
+
+def _ends_its_worker_on_1(i: int) -> int:
+    """A task of the pool tests: ``10 i``, except that item 1 ends its worker process (status 7)."""
+    if i == 1:
+        os._exit(7)
+    return 10 * i
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_dead_worker_fails_its_item_only(workers):
+    """The item whose worker process dies is given to ``crashed`` with the worker's status, once;
+    every other item's result comes back (those in flight with it are run again alone)."""
+    eng = engines.PoolEngine(workers)
+    got = list(eng.map(_ends_its_worker_on_1, [0, 1, 2, 3], crashed=lambda i, why: (i, why)))
+    assert sorted(g for g in got if isinstance(g, int)) == [0, 20, 30]
+    assert [g for g in got if not isinstance(g, int)] == [(1, "its worker process ended with status 7")]
+    with pytest.raises(engines.BrokenProcessPool):  # without ``crashed``, as a plain pool
+        list(engines.PoolEngine(1).map(_ends_its_worker_on_1, [1]))
+
+
+def test_sweep_worker_dies_the_others_finish_exit_1(tmp_path, capsys):
+    """A plug-in that calls os._exit at one grid point: that point's row failed, the other
+    point's row as in a sweep without it, the tables written, exit 1 and one line."""
+    (tmp_path / "hx_dies.py").write_text(
+        "import os\nfrom controllers.gravity import GravityCompensation\n\n\n"
+        "class Dies(GravityCompensation):\n    def __init__(self, at):\n        super().__init__()\n"
+        "        self.at = at\n\n    def control(self, k, meas, window):\n        if k == self.at:\n"
+        "            os._exit(9)\n        return super().control(k, meas, window)\n\n\n"
+        "def make(at: int = 3):\n    return Dies(at)\n")
+    scn = tmp_path / "s.toml"
+    scn.write_text('[reference]\nplanner = "hold"\nposition = [0.0, 0.0]\nduration = 0.05\n[timing]\nhold = 0.0\n'
+                   '[[controllers]]\nname = "hx_dies:make"\nlabel = "dies"\n')
+    out = tmp_path / "sw"
+    code = cli.main(["sweep", str(scn), "--param", "controllers.dies.at=2,1000000", "--workers", "1", "--out",
+                     str(out), "--quiet"])
+    _, err = capsys.readouterr()
+    assert code == 1 and err == "sliding-star: run 0 dies: failed: its worker process ended with status 9 during this run\n"
+    rows = _rows((out / "sweep.csv").read_text())
+    assert [r["status"] for r in rows] == ["failed: its worker process ended with status 9 during this run", "ok"]
+    assert rows[0]["rms_error_mm"] == "nan" and int(rows[1]["steps"]) == 25
