@@ -172,12 +172,12 @@ def signal_case(name: str, cmd: list[str], cwd: Path, wait_s: float, sig: int = 
 
 
 def worker_kill_case(tmp: Path) -> tuple[Outcome, dict]:
-    """SIGKILL to the worker process of a sweep on one worker, during its first run: that run
-    fails, the other runs, the tables are written, exit 1."""
+    """SIGKILL to one worker process of a sweep on two workers, during the first runs: that
+    worker's run fails, the other runs, the tables are written, exit 1."""
     t0 = time.perf_counter()
     (tmp / "kw.toml").write_text(SLOW_TOML.replace("duration = 2.0", "duration = 8.0").replace(
         "record = true", "record = false"))
-    p = subprocess.Popen(EXE + ["sweep", "kw.toml", "--seeds", "2", "--workers", "1", "--out", "kw", "--quiet"],
+    p = subprocess.Popen(EXE + ["sweep", "kw.toml", "--seeds", "2", "--workers", "2", "--out", "kw", "--quiet"],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env(), cwd=tmp)
     _wait_for_handler(p.pid)
     worker = None
@@ -197,7 +197,8 @@ def worker_kill_case(tmp: Path) -> tuple[Outcome, dict]:
     status = [r["status"] for r in rows]
     problems = [] if worker is not None else ["no worker process found"]
     problems += _one_error(subprocess.CompletedProcess([], code, "", err), 1)
-    problems += [] if len(status) == 2 and status[1] == "ok" and "SIGKILL" in status[0] else [f"statuses {status}"]
+    killed = [st for st in status if "killed by SIGKILL" in st]
+    problems += [] if len(status) == 2 and len(killed) == 1 and "ok" in status else [f"statuses {status}"]
     return _judge("signals", "SIGKILL to a sweep's worker", t0, problems), {"case": "SIGKILL to a sweep's worker",
                                                                          "exit": code, "statuses": status}
 

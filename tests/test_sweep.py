@@ -300,8 +300,8 @@ def _ends_its_worker_on_1(i: int) -> int:
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_a_dead_worker_fails_its_item_only(workers):
-    """The item whose worker process dies is given to ``crashed`` with the worker's status, once;
-    every other item's result comes back (those in flight with it are run again alone)."""
+    """The item whose worker process dies is given to ``crashed`` with the worker's status, once,
+    whatever the number of workers; every other item's result comes back."""
     eng = engines.PoolEngine(workers)
     got = list(eng.map(_ends_its_worker_on_1, [0, 1, 2, 3], crashed=lambda i, why: (i, why)))
     assert sorted(g for g in got if isinstance(g, int)) == [0, 20, 30]

@@ -13,6 +13,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import tempfile
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -131,27 +132,39 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
             p.join(1.0)
 
 
-def _death(procs: Sequence[multiprocessing.process.BaseProcess]) -> str:
-    """How a broken pool's worker died: its exit status, or the signal that killed it (the
-    other workers are then ended by the pool with SIGTERM)."""
+def _tracked(fn: Callable[[Any], Any], folder: str, key: int, item: Any) -> Any:
+    """``fn(item)`` in a pool worker, after writing ``key`` into ``folder/<pid>`` (so that the
+    parent knows which item a worker that dies was running)."""
+    Path(folder, str(os.getpid())).write_text(str(key))
+    return fn(item)
+
+
+def _culprit(procs: Sequence[multiprocessing.process.BaseProcess], folder: Path) -> tuple[int | None, str]:
+    """The key of the item whose worker ended a broken pool, and how it ended (its exit status,
+    or the signal that killed it); the pool ends the other workers with SIGTERM. ``None`` if
+    that worker is not known (it was ended by SIGTERM too, or before it took its item)."""
     for p in procs:
         p.join(2.0)  # the pool ends the others meanwhile
-    codes = [p.exitcode for p in procs if p.exitcode is not None]
-    code = next((c for c in codes if c != -signal.SIGTERM), codes[0] if codes else None)
-    if code is None:
-        return "its worker process died"
-    if code < 0:
-        return f"its worker process was killed by {signal.Signals(-code).name}"
-    return f"its worker process ended with status {code}"
+    dead = [p for p in procs if p.exitcode is not None and p.exitcode != -signal.SIGTERM]
+    if len(dead) != 1:
+        return None, "its worker process died"
+    code = dead[0].exitcode
+    how = (f"its worker process was killed by {signal.Signals(-code).name}" if code < 0
+           else f"its worker process ended with status {code}")
+    try:
+        return int((folder / str(dead[0].pid)).read_text()), how
+    except (OSError, ValueError):
+        return None, how
 
 
 class PoolEngine:
     """Runs on a local :class:`~concurrent.futures.ProcessPoolExecutor` (spawn context).
 
     A worker process that dies (a plug-in calling ``os._exit``, SIGKILL, the OOM killer) breaks
-    the pool: the runs not yet started go on in a new pool; the runs that were in flight are
-    run again one at a time, each in a pool of its own, and a run whose worker dies alone is
-    given to ``crashed`` (with one run in flight it is known at once).
+    the pool: the item that worker was running is given to ``crashed``, whatever the number of
+    workers; the other items in flight and those not yet started go on in a new pool. (Where the
+    dead worker's item is not known, a worker ended by SIGTERM, the items that were in flight
+    run again one at a time, each in a pool of its own.)
 
     Parameters
     ----------
@@ -174,50 +187,58 @@ class PoolEngine:
             ``crashed(item, reason)``: what to yield for an item whose worker process died
             (``reason``: one line). Without it, a dead worker raises ``BrokenProcessPool``.
         """
-        todo = collections.deque(items)
+        todo = collections.deque(enumerate(items))
         n = max(1, min(self.workers, len(items)))
         while todo:
-            suspects, reason = yield from self._pool(fn, todo, n)
-            if not suspects:
+            culprit, others, reason = yield from self._pool(fn, todo, n)
+            if culprit is None and not others:
                 continue
             if crashed is None:
                 raise BrokenProcessPool(reason)
-            if len(suspects) == 1:
-                yield crashed(suspects[0], reason)
+            if culprit is not None:
+                yield crashed(culprit[1], reason)
+                todo.extendleft(reversed(others))
                 continue
-            for item in suspects:  # which of them ended its worker: each alone
-                alone, reason = yield from self._pool(fn, collections.deque([item]), 1)
-                if alone:
+            for key, item in others:  # which of them ended its worker: each alone
+                lone, _, reason = yield from self._pool(fn, collections.deque([(key, item)]), 1)
+                if lone is not None:
                     yield crashed(item, reason)
 
     @staticmethod
     def _pool(fn: Callable[[Any], Any], todo: collections.deque, n: int):
-        """Run the items of ``todo`` (taken from its left) on a pool of ``n`` workers, at most
-        ``n`` in flight, yielding results; return ``([], "")`` when ``todo`` is done, or the
-        items in flight and how the worker died when a worker process died."""
+        """Run the ``(key, item)`` pairs of ``todo`` (taken from its left) on a pool of ``n``
+        workers, at most ``n`` in flight, yielding results. Return ``(None, [], "")`` when
+        ``todo`` is done; when a worker died, the pair it ran (None if not known), the other pairs
+        in flight and how it died."""
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=worker_init) as pool:
-            flight: dict[Any, Any] = {}
+        with tempfile.TemporaryDirectory(prefix="sliding-star-pool-") as folder, \
+                ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=worker_init) as pool:
+            flight: dict[Any, tuple[int, Any]] = {}
             procs: dict[int, Any] = {}
             try:
                 while todo or flight:
                     while todo and len(flight) < n:
-                        item = todo.popleft()
+                        key, item = todo.popleft()
                         with _worker_environment(BLAS_ENV):  # workers are spawned inside submit()
-                            flight[pool.submit(fn, item)] = item
+                            flight[pool.submit(_tracked, fn, folder, key, item)] = (key, item)
                         procs.update(getattr(pool, "_processes", None) or {})
                     done, _ = wait(flight, return_when=FIRST_COMPLETED)
                     for f in done:
                         try:
                             result = f.result()
                         except BrokenProcessPool:
-                            return list(flight.values()), _death(list(procs.values()))
+                            key, how = _culprit(list(procs.values()), Path(folder))
+                            pairs = sorted(flight.values(), key=lambda kv: kv[0])
+                            if len(pairs) == 1:
+                                key = pairs[0][0]  # the only one in flight
+                            culprit = next((kv for kv in pairs if kv[0] == key), None)
+                            return culprit, [kv for kv in pairs if kv is not culprit], how
                         del flight[f]
                         yield result
             except BaseException:  # an error, SIGINT, SIGTERM or closed early: the workers end now
                 _terminate(pool)  # (the pool then fails every pending run; none is cancelled before)
                 raise
-        return [], ""
+        return None, [], ""
 
 
 class RayEngine:
