@@ -151,8 +151,10 @@ CONTROLLER = Table("controllers", "An array of tables `[[controllers]]`, one per
                    "every other key is a parameter of that controller (see docs/controllers.md).", (
     Key("name", "str", None, "", "Controller: a registered name (`gpc-full`, `gpc-incremental`, `psd+gravity`; "
         "`sliding-star controllers` lists all), an installed plug-in's, or `package.module:factory` (the module "
-        "from sys.path or beside the scenario file; the factory gets the other keys as keywords).", required=True),
-    Key("label", "str", None, "", "Label in tables, plots and entity paths (default: the name)."),
+        "from sys.path or beside the scenario file; the factory gets the other keys as keywords; importing it "
+        "runs that module's code).", required=True),
+    Key("label", "str", None, "", "Label in tables, plots and entity paths (default: the name); at most 100 "
+        "characters, no `/`, `\\`, `..` or control character (a newline)."),
 ))
 
 

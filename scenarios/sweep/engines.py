@@ -313,7 +313,8 @@ class RayEngine:
                 for ref in done:
                     try:
                         yield ray.get(ref)
-                    except (ray.exceptions.WorkerCrashedError, ray.exceptions.OutOfMemoryError) as exc:
+                    except tuple(getattr(ray.exceptions, name) for name in ("WorkerCrashedError", "OutOfMemoryError")
+                                 if hasattr(ray.exceptions, name)) as exc:  # the names of Ray 2
                         if crashed is None:
                             raise
                         yield crashed(item_of[ref], f"its Ray worker died ({type(exc).__name__})")
