@@ -24,7 +24,7 @@ import numpy as np
 import controllers
 from controllers.api import ReferenceWindow
 from planners import test_trajectory
-from scenarios import cli, config, references
+from scenarios import api, cli, config, references
 from scenarios.schema import Key, Table
 from sliding_star import kinematics as kin
 from sliding_star.errors import SlidingStarError
@@ -535,7 +535,6 @@ def _expect_text(fn: Callable[[], Any], text: str) -> Callable[[], str]:
 
 def _api_run_cases() -> list[tuple[str, Callable[[], str]]]:
     """``scenarios.api.run`` with bad arguments: the command line's error type and wording."""
-    from scenarios import api  # noqa: PLC0415 (imports the sweep machinery; only for these cases)
     rows = [
         ("api.run(None)", lambda: api.run(None), "scenario None"),
         ("api.run(3)", lambda: api.run(3), "scenario 3"),

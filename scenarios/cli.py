@@ -18,6 +18,7 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from typing import TextIO
 
 from scenarios import boundary, catalogue, config, outputs, planning, report, runner, signals, sweep
 from scenarios.boundary import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_OK
@@ -138,7 +139,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def _run_into(args: argparse.Namespace, scn: config.Scenario, prep: runner.Prepared, claim: outputs.Claim,
-              live: str | None, stdout) -> int:
+              live: str | None, stdout: TextIO) -> int:
     """Run a prepared scenario, write it into the claimed folder and print the table on ``stdout``."""
     out = claim.path
     claim.require_space(runner.output_bytes(prep))
@@ -393,14 +394,10 @@ def main(argv: list[str] | None = None) -> int:
     _check_stdout()
     boundary.tolerant_streams()
     parser = build_parser()
-    try:
-        args = parser.parse_args(argv)  # --help and --version print here
-        if args.command is None:  # a bare call: the usage and the commands
-            parser.print_help()
-            return EXIT_OK
-    except OSError as exc:  # stdout closed or full
-        print(f"sliding-star: standard output: {outputs.os_message(exc)}", file=sys.stderr)
-        return boundary.EXIT_OS
+    args = parser.parse_args(argv)
+    if args.command is None:  # a bare call: the usage and the commands
+        parser.print_help()
+        return EXIT_OK
     with signals.handled():  # SIGINT, SIGTERM and SIGHUP alike; every error class to its exit status
         return boundary.guarded(args.func, args)
 

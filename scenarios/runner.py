@@ -286,11 +286,27 @@ def _diagnostics_method(ctrl: object) -> Callable[[], dict] | None:
     return method if callable(method) else None
 
 
+class _NotDriveForces(TypeError):
+    """What a controller's ``control`` returned is not an array of numbers."""
+
+
+def _drive_forces(u: Any, label: str) -> np.ndarray:
+    """``u`` as a float array; raise :class:`_NotDriveForces` if it is not numbers (strings, None)."""
+    try:
+        return np.asarray(u, dtype=float)
+    except (TypeError, ValueError) as exc:
+        reason = (str(exc).splitlines() or [""])[0]
+        raise _NotDriveForces(f"controller {label!r} returned a {type(u).__name__} that is not drive forces "
+                              f"({reason})") from None
+
+
 def _stop_status(exc: BaseException, label: str, t: float) -> str:
     """The one-line status of a run stopped by ``exc`` at time t [s]: ``"stopped: ..."`` for the
     project's numerical and workspace errors, ``"failed: ... raised TYPE ..."`` for any other."""
     if isinstance(exc, (NumericalError, WorkspaceError)):
         return f"stopped: controller {label!r} at t = {t:.3f} s: {exc}"
+    if isinstance(exc, _NotDriveForces):
+        return f"failed: {exc} at t = {t:.3f} s"
     reason = (str(exc).strip().splitlines() or [""])[0]
     return f"failed: controller {label!r} raised {type(exc).__name__} at t = {t:.3f} s: {reason}"
 
@@ -338,6 +354,7 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
             c0 = clock()
             u = ctrl.control(k, meas, window)
             log_ctime[k] = clock() - c0
+            u = _drive_forces(u, label)
             if diagnose is not None:
                 log.diagnose(k, diagnose(), label)
         except (Exception, SystemExit) as exc:  # a sensor or controller failure (sys.exit too) stops this run only
@@ -349,13 +366,6 @@ def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _S
         log_qpos[k] = qpos  # true platform and drive positions at k (derived afterwards)
         log_meas[k] = meas.y
         try:
-            try:
-                u = np.asarray(u, dtype=float)
-            except (TypeError, ValueError) as exc:  # strings, ragged lists, None ...: this run fails
-                status = (f"failed: controller {label!r} returned a {type(u).__name__} that is not drive forces "
-                          f"at t = {t:.3f} s: {(str(exc).splitlines() or [''])[0]}")
-                events.append((t, status))
-                return k + 1, status, events
             if u.shape != (n_drives,):
                 raise NumericalError(f"controller {label!r} returned drive forces of shape {u.shape}, "
                                      f"not ({n_drives},), at t = {t:.3f} s")

@@ -120,7 +120,8 @@ def _bound(bind: str, port: int) -> socket.socket:
         sock.bind((bind, port))
     except OSError as exc:
         sock.close()
-        reason = "in use (another viewer or server holds it)" if exc.errno == errno.EADDRINUSE else (exc.strerror or str(exc))
+        in_use = exc.errno == errno.EADDRINUSE
+        reason = "in use (another viewer or server holds it)" if in_use else (exc.strerror or str(exc))
         raise OutputError(f"--bind {bind} --port {port}: cannot serve the web viewer there: {reason}") from None
     return sock
 

@@ -19,7 +19,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Generator, Iterator, Mapping, Sequence
 
 import numpy  # noqa: F401  (numpy's and scipy's BLAS loaded before threadpoolctl limits them)
 import scipy.linalg  # noqa: F401
@@ -205,7 +205,8 @@ class PoolEngine:
                     yield crashed(item, reason)
 
     @staticmethod
-    def _pool(fn: Callable[[Any], Any], todo: collections.deque, n: int):
+    def _pool(fn: Callable[[Any], Any], todo: collections.deque, n: int) -> Generator[
+            Any, None, tuple[tuple[int, Any] | None, list[tuple[int, Any]], str]]:
         """Run the ``(key, item)`` pairs of ``todo`` (taken from its left) on a pool of ``n``
         workers, at most ``n`` in flight, yielding results. Return ``(None, [], "")`` when
         ``todo`` is done; when a worker died, the pair it ran (None if not known), the other pairs
