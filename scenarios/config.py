@@ -242,6 +242,8 @@ def load(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}); a scenario file is UTF-8 TOML") from None
+    except ScenarioError:
+        raise  # too large (a ValueError too)
     except ValueError as exc:  # an integer of more digits than Python converts (4300)
         raise ScenarioError(f"{path}: malformed TOML: {str(exc).split(':')[0]}") from None
     except RecursionError:
