@@ -14,6 +14,7 @@ import os
 import signal
 import sys
 import tempfile
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -143,8 +144,10 @@ def _culprit(procs: Sequence[multiprocessing.process.BaseProcess], folder: Path)
     """The key of the item whose worker ended a broken pool, and how it ended (its exit status,
     or the signal that killed it); the pool ends the other workers with SIGTERM. ``None`` if
     that worker is not known (it was ended by SIGTERM too, or before it took its item)."""
-    for p in procs:
-        p.join(2.0)  # the pool ends the others meanwhile
+    t_end = time.monotonic() + 5.0  # the pool ends the others meanwhile; its thread may reap them first
+    while any(p.exitcode is None for p in procs) and time.monotonic() < t_end:
+        for p in procs:
+            p.join(0.05)
     dead = [p for p in procs if p.exitcode is not None and p.exitcode != -signal.SIGTERM]
     if len(dead) != 1:
         return None, "its worker process died"
