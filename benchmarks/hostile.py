@@ -175,20 +175,19 @@ def worker_kill_case(tmp: Path) -> tuple[Outcome, dict]:
     """SIGKILL to one worker process of a sweep on two workers, during the first runs: that
     worker's run fails, the other runs, the tables are written, exit 1."""
     t0 = time.perf_counter()
-    (tmp / "kw.toml").write_text(SLOW_TOML.replace("duration = 2.0", "duration = 8.0").replace(
+    (tmp / "kw.toml").write_text(SLOW_TOML.replace("duration = 2.0", "duration = 120.0").replace(
         "record = true", "record = false"))
     p = subprocess.Popen(EXE + ["sweep", "kw.toml", "--seeds", "2", "--workers", "2", "--out", "kw", "--quiet"],
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_env(), cwd=tmp)
     _wait_for_handler(p.pid)
     worker = None
     t_end = time.monotonic() + 120.0
-    while worker is None and time.monotonic() < t_end:  # the pool's worker (not the resource tracker)
-        time.sleep(0.5)
+    while worker is None and time.monotonic() < t_end:  # a pool worker that has started its run
+        time.sleep(0.2)
         for pid in _descendants(p.pid):
-            with contextlib.suppress(OSError):
-                if b"spawn_main" in Path(f"/proc/{pid}/cmdline").read_bytes():
-                    worker = pid
-    time.sleep(3.0)  # importing and running its first run
+            if any(Path(tempfile.gettempdir()).glob(f"sliding-star-pool-*/{pid}")):  # it notes its pid first
+                worker = pid
+    time.sleep(1.0)
     if worker is not None:
         os.kill(worker, signal.SIGKILL)
     err = p.stderr.read().decode()

@@ -1,10 +1,13 @@
 """Hostile cases against the ``sliding-star`` command and the Python API, by class, each with
 the behaviour docs/reliability.md promises: the exit status, at most one line on stderr for an
-error (no traceback), nothing written, and a refusal within a second.
+error (no traceback), nothing written (or, for a run that stopped, everything written), and a
+refusal within a second.
 
-:func:`cli_cases` lists cases run in-process (``scenarios.cli.main``); :func:`api_cases` the
-Python API's; ``benchmarks/hostile.py`` adds the cases that need a process of their own (closed
-or full output streams, an ASCII terminal, a file size limit, signals, concurrent runs).
+:func:`cli_cases` lists cases run in-process (``scenarios.cli.main``), plug-in controllers that
+exit, print or end their sweep worker among them; :func:`api_cases` the Python API's;
+``benchmarks/hostile.py`` adds the cases that need a process of their own (closed or full
+output streams, an ASCII terminal, a file size limit, ``replay --web``'s ports, signals, a
+killed sweep worker, concurrent runs).
 """
 
 from __future__ import annotations
