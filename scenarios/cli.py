@@ -2,12 +2,15 @@
 
 Exit status: 0 success; 1 a run stopped on a numerical failure (outputs kept); 2 bad input
 (one line on stderr naming the file and key; nothing written); 3 the system refused; 4 a bug;
-130/143 SIGINT/SIGTERM (see ``scenarios.boundary`` and docs/reliability.md).
+130/143/129 SIGINT/SIGTERM/SIGHUP (see ``scenarios.boundary`` and docs/reliability.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
+import io
 import os
 import signal
 import subprocess
@@ -15,6 +18,7 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from typing import TextIO
 
 from scenarios import boundary, catalogue, config, outputs, planning, report, runner, signals, sweep
 from scenarios.boundary import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_OK
@@ -109,23 +113,38 @@ def _live_url(args: argparse.Namespace) -> str | None:
     return viewer.spawn_viewer() if args.live else None
 
 
+def _out(args: argparse.Namespace, scenario: Path, what: str) -> Path | None:
+    """``--out`` as a Path (None: a default folder), refused when it is empty, the working folder,
+    the scenario file's folder, one of their parents, the home folder or the root."""
+    return None if args.out is None else outputs.check_out(args.out, scenario, what)
+
+
+def _plugin_output() -> contextlib.AbstractContextManager:
+    """While scenario files are read and controllers are made and run: what they print goes to
+    stderr, so that stdout holds the command's result alone (``--format json``)."""
+    return contextlib.redirect_stdout(sys.stderr)
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    scn = config.load(args.scenario)
-    live = _live_url(args)
-    only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
-    prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
-    with outputs.claim(Path(args.out) if args.out else None, parent=Path(scn.output["dir"]), stem=scn.name,
-                       force=args.force, what="run folder") as claim:  # before the run, not after it
-        return _run_into(args, scn, prep, claim, live)
+    stdout = sys.stdout
+    with _plugin_output():
+        scn = config.load(args.scenario)
+        live = _live_url(args)
+        only = [c.strip() for c in ",".join(args.controller).split(",") if c.strip()] if args.controller else None
+        out = _out(args, scn.path, "run folder")
+        prep = runner.prepare(scn, only=only, duration=args.duration, seed=args.seed)
+    with outputs.claim(out, parent=Path(scn.output["dir"]), stem=scn.name, force=args.force, what="run folder",
+                       scenario=scn.path) as claim:  # before the run, not after it
+        return _run_into(args, scn, prep, claim, live, stdout)
 
 
 def _run_into(args: argparse.Namespace, scn: config.Scenario, prep: runner.Prepared, claim: outputs.Claim,
-              live: str | None) -> int:
-    """Run a prepared scenario, write it into the claimed folder and print the table."""
+              live: str | None, stdout: TextIO) -> int:
+    """Run a prepared scenario, write it into the claimed folder and print the table on ``stdout``."""
     out = claim.path
     claim.require_space(runner.output_bytes(prep))
     # The table goes to stdout with the messages; JSON and CSV alone on stdout, messages on stderr.
-    info = sys.stdout if args.format == "table" else sys.stderr
+    info = stdout if args.format == "table" else sys.stderr
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
          f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)",
          file=info)
@@ -133,18 +152,19 @@ def _run_into(args: argparse.Namespace, scn: config.Scenario, prep: runner.Prepa
         print(f"sliding-star: {compiled.status_line()}", file=sys.stderr)
     bar = ProgressBar(not args.quiet)
     t0 = time.perf_counter()
-    result = runner.execute(prep, progress=bar)
-    bar.close()
-    loop_s = time.perf_counter() - t0
-    cost = runner.write_files(prep, result, claim.staging, live)
+    with _plugin_output():
+        result = runner.execute(prep, progress=bar)
+        bar.close()
+        loop_s = time.perf_counter() - t0
+        cost = runner.write_files(prep, result, claim.staging, live)
     claim.commit()
     if args.format == "json":
-        sys.stdout.write((out / "metrics.json").read_text(encoding="utf-8"))  # the file, byte for byte
+        stdout.write((out / "metrics.json").read_text(encoding="utf-8"))  # the file, byte for byte
     elif args.format == "csv":
-        sys.stdout.write(report.csv_text(result.metrics))
+        stdout.write(report.csv_text(result.metrics))
     if not args.quiet:
         if args.format == "table":
-            print("\n" + report.table(result.metrics, wide=args.wide) + "\n")
+            print("\n" + report.table(result.metrics, wide=args.wide) + "\n", file=stdout)
         share = cost.get("record_s", 0.0) / loop_s if loop_s > 0 else 0.0
         _say(False, f"closed loops {loop_s:.2f} s wall; recording {cost.get('record_s', 0.0):.2f} s "
              f"({100 * share:.1f}% of the loops); figure {cost.get('figure_s', 0.0):.2f} s", f"run folder: {out}",
@@ -163,12 +183,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                            seeds=args.seeds, duration=args.duration)
     engine = sweep.EngineConfig(engine=args.engine, workers=args.workers, address=args.address)
     engine.check()
-    grid = sweep.expand(spec)
+    with _plugin_output():  # the runs print in their workers, to stderr too (sweep.execute_run)
+        grid = sweep.expand(spec)
     where = f"{engine.engine}" + (f" at {engine.address}" if engine.address else "")
     _say(args.quiet, f"sweep {grid.base.name}: {len(grid.runs)} runs ({grid.shape}), engine {where}")
     bar = ProgressBar(not args.quiet, unit="run")
-    result = sweep.run(grid, engine, out=Path(args.out) if args.out else None, record=args.record,
-                       progress=lambda k, n: bar("sweep", k, n), force=args.force, default_out=not args.out)
+    result = sweep.run(grid, engine, out=_out(args, grid.base.path, "sweep folder"), record=args.record,
+                       progress=lambda k, n: bar("sweep", k, n), force=args.force, default_out=args.out is None)
     out = result.out
     bar.close()
     if not args.quiet:
@@ -212,7 +233,7 @@ def cmd_robots(args: argparse.Namespace) -> int:
 
 def cmd_plan(args: argparse.Namespace) -> int:
     scn = config.load(args.scenario)
-    out = planning.plan(scn, Path(args.out) if args.out else None, force=args.force)
+    out = planning.plan(scn, _out(args, scn.path, "plan folder"), force=args.force)
     _say(args.quiet, f"planned reference of {scn.name}: {out.summary}", f"written to {out.folder}:",
          *[f"  {p.name}" for p in out.files])
     return EXIT_OK
@@ -223,20 +244,34 @@ def cmd_replay(args: argparse.Namespace) -> int:
     rrd = path / "run.rrd" if path.is_dir() else path
     if not rrd.is_file():
         raise ScenarioError(f"{path}: no recording found (expected a run folder with run.rrd, or an .rrd file)")
-    cmd = [viewer.rerun_executable(), str(rrd)] + (["--serve-web"] if args.web else [])
+    if not args.web and (args.bind is not None or args.port is not None):
+        raise ScenarioError(f"{'--bind' if args.bind is not None else '--port'}: only with --web")
+    if args.web:
+        web = viewer.web_viewer(rrd, viewer.DEFAULT_BIND if args.bind is None else args.bind,
+                                viewer.DEFAULT_WEB_PORT if args.port is None else args.port)
+        cmd = web.command
+    else:
+        cmd = [viewer.rerun_executable(), str(rrd)]
     if args.dry_run:
         print(" ".join(cmd))
         return EXIT_OK
     if not args.web and not viewer.display_available():
         raise ScenarioError(f"no display to open the viewer on (DISPLAY and WAYLAND_DISPLAY are unset): "
                             f"use sliding-star replay {args.run} --web")
-    return _viewer(cmd)
+    if args.web:
+        print(f"web viewer of {rrd} (Ctrl-C ends it); open:", web.url, sep="\n", flush=True)
+    code = _viewer(cmd, quiet=args.web)
+    if code != EXIT_OK:  # the port taken meanwhile, or the viewer failed: the system refused
+        raise outputs.OutputError(f"{cmd[0]}: the viewer ended with status {code}")
+    return EXIT_OK
 
 
-def _viewer(cmd: list[str]) -> int:
+def _viewer(cmd: list[str], quiet: bool = False) -> int:
     """Run the viewer in a process group of its own, tied to this process: on SIGINT, SIGTERM or
-    any error here the whole group ends (its web server's ports are freed)."""
-    proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=signals.die_with_parent)
+    any error here the whole group ends (its web server's ports are freed). ``quiet``: Rerun's
+    information lines are left out (its warnings and errors still show)."""
+    env = {**os.environ, "RUST_LOG": "warn"} if quiet else None
+    proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=signals.die_with_parent, env=env)
     try:
         return proc.wait()
     finally:
@@ -319,21 +354,51 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("replay", **_texts("replay"))
     p.add_argument("run", help="a run folder (or an .rrd file)")
-    p.add_argument("--web", action="store_true", help="serve the web viewer instead (no display needed)")
+    p.add_argument("--web", action="store_true", help="serve the web viewer instead (no display needed); "
+                   "prints the address to open")
+    p.add_argument("--bind", metavar="ADDR", help="--web: IP address to listen on (default 127.0.0.1: this machine "
+                   "only; 0.0.0.0 for every network interface)")
+    p.add_argument("--port", type=int, metavar="N", help="--web: HTTP port of the web viewer (default 9090; 0: a "
+                   "free one); its gRPC server takes a free port of the same address")
     p.add_argument("--dry-run", action="store_true", help="print the viewer command instead of running it")
     p.set_defaults(func=cmd_replay)
     return parser
 
 
+class _ClosedStdout(io.TextIOBase):
+    """Standard output of a process started with it closed (``>&-``): every write fails with the
+    OS error (status 3, one line), as a closed pipe does."""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        raise OSError(errno.EBADF, "standard output is closed (>&-): nothing can be printed")
+
+
+def _check_stdout() -> None:
+    """A closed standard output: /dev/null on file descriptor 1 (so that no file opened later
+    takes it, nor the children's stdout) and :class:`_ClosedStdout` as ``sys.stdout``."""
+    if sys.stdout is not None:
+        return
+    with contextlib.suppress(OSError):
+        fd = os.open(os.devnull, os.O_WRONLY)
+        if fd != 1:
+            os.dup2(fd, 1)
+            os.close(fd)
+    sys.stdout = _ClosedStdout()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``sliding-star`` console script."""
+    _check_stdout()
     boundary.tolerant_streams()
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:  # a bare call: the usage and the commands
         parser.print_help()
         return EXIT_OK
-    with signals.handled():  # SIGINT and SIGTERM alike; every error class to its exit status
+    with signals.handled():  # SIGINT, SIGTERM and SIGHUP alike; every error class to its exit status
         return boundary.guarded(args.func, args)
 
 

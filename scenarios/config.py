@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -150,8 +151,10 @@ CONTROLLER = Table("controllers", "An array of tables `[[controllers]]`, one per
                    "every other key is a parameter of that controller (see docs/controllers.md).", (
     Key("name", "str", None, "", "Controller: a registered name (`gpc-full`, `gpc-incremental`, `psd+gravity`; "
         "`sliding-star controllers` lists all), an installed plug-in's, or `package.module:factory` (the module "
-        "from sys.path or beside the scenario file; the factory gets the other keys as keywords).", required=True),
-    Key("label", "str", None, "", "Label in tables, plots and entity paths (default: the name)."),
+        "from sys.path or beside the scenario file; the factory gets the other keys as keywords; importing it "
+        "runs that module's code).", required=True),
+    Key("label", "str", None, "", "Label in tables, plots and entity paths (default: the name); at most 100 "
+        "characters, no `/`, `\\`, `..` or control character (a newline)."),
 ))
 
 
@@ -239,11 +242,35 @@ def load(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: malformed TOML: {exc}") from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not UTF-8 text (byte {exc.start}); a scenario file is UTF-8 TOML") from None
+    except ScenarioError:
+        raise  # too large (a ValueError too)
+    except ValueError as exc:  # an integer of more digits than Python converts (4300)
+        raise ScenarioError(f"{path}: malformed TOML: {str(exc).split(':')[0]}") from None
     except RecursionError:
         raise ScenarioError(f"{path}: malformed TOML: nested too deeply") from None
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}") from None
     return from_raw(raw, path)
+
+
+#: What a controller label may not hold: it names metrics keys, table rows, figure lines and the
+#: recording's entity paths (``/`` separates entity path parts).
+_LABEL_FORBIDDEN = re.compile(r"[/\\\x00-\x1f\x7f]|\.\.")
+
+
+def check_label(label: str, where: str) -> str:
+    """A controller label: at most 100 characters, no ``/``, ``\\``, ``..`` or control character
+    (a newline, a tab), not empty or blank.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the entry and the label.
+    """
+    if not label.strip() or len(label) > 100 or _LABEL_FORBIDDEN.search(label):
+        raise ScenarioError(f"{where}: {label!r} is not a label (at most 100 characters; no '/', '\\', '..' "
+                            "or control characters such as a newline)")
+    return label
 
 
 def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
@@ -294,7 +321,7 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
             raise ScenarioError(f"{w}.name: {exc}") from None
         params = check_params(factory, {k: v for k, v in entry.items() if k not in ("name", "label")}, w)
         name = canonical_controller(head["name"])
-        label = head["label"] or name
+        label = check_label(head["label"] or name, f"{w}.label")
         if label in labels:
             raise ScenarioError(f"{w}.label: {label!r} is used twice; give each controller its own label")
         labels.add(label)

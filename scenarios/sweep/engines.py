@@ -7,14 +7,20 @@ installed, limits the libraries already loaded. Ray is the optional extra ``ray`
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import multiprocessing
 import os
+import signal
+import sys
+import tempfile
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Callable, Iterator, Mapping, Sequence
+from typing import Any, Callable, Generator, Iterator, Mapping, Sequence
 
 import numpy  # noqa: F401  (numpy's and scipy's BLAS loaded before threadpoolctl limits them)
 import scipy.linalg  # noqa: F401
@@ -70,13 +76,14 @@ class EngineConfig:
 
 
 def worker_init() -> None:
-    """Initializer of every worker process: one BLAS/OpenMP thread.
+    """Initializer of every worker process: one BLAS/OpenMP thread; prints go to stderr.
 
     The variables of :data:`BLAS_ENV` are already in the worker's environment when it starts
     (see :func:`_worker_environment`); here they are set again for libraries loaded later, and
     threadpoolctl, where installed, limits the libraries already loaded.
     """
     os.environ.update(BLAS_ENV)
+    sys.stdout = sys.stderr  # a plug-in that prints, even on import, leaves the sweep's table on stdout alone
     signals.worker_signals()
     if threadpool_limits is not None:
         threadpool_limits(limits=1)
@@ -126,8 +133,41 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
             p.join(1.0)
 
 
+def _tracked(fn: Callable[[Any], Any], folder: str, key: int, item: Any) -> Any:
+    """``fn(item)`` in a pool worker, after writing ``key`` into ``folder/<pid>`` (so that the
+    parent knows which item a worker that dies was running)."""
+    Path(folder, str(os.getpid())).write_text(str(key))
+    return fn(item)
+
+
+def _culprit(procs: Sequence[multiprocessing.process.BaseProcess], folder: Path) -> tuple[int | None, str]:
+    """The key of the item whose worker ended a broken pool, and how it ended (its exit status,
+    or the signal that killed it); the pool ends the other workers with SIGTERM. ``None`` if
+    that worker is not known (it was ended by SIGTERM too, or before it took its item)."""
+    t_end = time.monotonic() + 5.0  # the pool ends the others meanwhile; its thread may reap them first
+    while any(p.exitcode is None for p in procs) and time.monotonic() < t_end:
+        for p in procs:
+            p.join(0.05)
+    dead = [p for p in procs if p.exitcode is not None and p.exitcode != -signal.SIGTERM]
+    if len(dead) != 1:
+        return None, "its worker process died"
+    code = dead[0].exitcode
+    how = (f"its worker process was killed by {signal.Signals(-code).name}" if code < 0
+           else f"its worker process ended with status {code}")
+    try:
+        return int((folder / str(dead[0].pid)).read_text()), how
+    except (OSError, ValueError):
+        return None, how
+
+
 class PoolEngine:
     """Runs on a local :class:`~concurrent.futures.ProcessPoolExecutor` (spawn context).
+
+    A worker process that dies (a plug-in calling ``os._exit``, SIGKILL, the OOM killer) breaks
+    the pool: the item that worker was running is given to ``crashed``, whatever the number of
+    workers; the other items in flight and those not yet started go on in a new pool. (Where the
+    dead worker's item is not known, a worker ended by SIGTERM, the items that were in flight
+    run again one at a time, each in a pool of its own.)
 
     Parameters
     ----------
@@ -140,23 +180,69 @@ class PoolEngine:
     def __init__(self, workers: int) -> None:
         self.workers = workers
 
-    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
-        """``fn(item)`` for every item, yielded as they complete."""
-        ctx = multiprocessing.get_context("spawn")
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any],
+            crashed: Callable[[Any, str], Any] | None = None) -> Iterator[Any]:
+        """``fn(item)`` for every item, yielded as they complete.
+
+        Parameters
+        ----------
+        crashed : callable, optional
+            ``crashed(item, reason)``: what to yield for an item whose worker process died
+            (``reason``: one line). Without it, a dead worker raises ``BrokenProcessPool``.
+        """
+        todo = collections.deque(enumerate(items))
         n = max(1, min(self.workers, len(items)))
-        with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=worker_init) as pool:
-            # Every worker is spawned inside submit(), so inside this block.
-            with _worker_environment(BLAS_ENV):
-                futures = [pool.submit(fn, item) for item in items]
+        while todo:
+            culprit, others, reason = yield from self._pool(fn, todo, n)
+            if culprit is None and not others:
+                continue
+            if crashed is None:
+                raise BrokenProcessPool(reason)
+            if culprit is not None:
+                yield crashed(culprit[1], reason)
+                todo.extendleft(reversed(others))
+                continue
+            for key, item in others:  # which of them ended its worker: each alone
+                lone, _, reason = yield from self._pool(fn, collections.deque([(key, item)]), 1)
+                if lone is not None:
+                    yield crashed(item, reason)
+
+    @staticmethod
+    def _pool(fn: Callable[[Any], Any], todo: collections.deque, n: int) -> Generator[
+            Any, None, tuple[tuple[int, Any] | None, list[tuple[int, Any]], str]]:
+        """Run the ``(key, item)`` pairs of ``todo`` (taken from its left) on a pool of ``n``
+        workers, at most ``n`` in flight, yielding results. Return ``(None, [], "")`` when
+        ``todo`` is done; when a worker died, the pair it ran (None if not known), the other pairs
+        in flight and how it died."""
+        ctx = multiprocessing.get_context("spawn")
+        with tempfile.TemporaryDirectory(prefix="sliding-star-pool-") as folder, \
+                ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=worker_init) as pool:
+            flight: dict[Any, tuple[int, Any]] = {}
+            procs: dict[int, Any] = {}
             try:
-                pending = set(futures)
-                while pending:
-                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                while todo or flight:
+                    while todo and len(flight) < n:
+                        key, item = todo.popleft()
+                        with _worker_environment(BLAS_ENV):  # workers are spawned inside submit()
+                            flight[pool.submit(_tracked, fn, folder, key, item)] = (key, item)
+                        procs.update(getattr(pool, "_processes", None) or {})
+                    done, _ = wait(flight, return_when=FIRST_COMPLETED)
                     for f in done:
-                        yield f.result()
+                        try:
+                            result = f.result()
+                        except BrokenProcessPool:
+                            key, how = _culprit(list(procs.values()), Path(folder))
+                            pairs = sorted(flight.values(), key=lambda kv: kv[0])
+                            if len(pairs) == 1:
+                                key = pairs[0][0]  # the only one in flight
+                            culprit = next((kv for kv in pairs if kv[0] == key), None)
+                            return culprit, [kv for kv in pairs if kv is not culprit], how
+                        del flight[f]
+                        yield result
             except BaseException:  # an error, SIGINT, SIGTERM or closed early: the workers end now
                 _terminate(pool)  # (the pool then fails every pending run; none is cancelled before)
                 raise
+        return None, [], ""
 
 
 class RayEngine:
@@ -212,19 +298,30 @@ class RayEngine:
             if owned:
                 ray.shutdown()
 
-    def map(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
-        """``fn(item)`` as Ray tasks, yielded as they complete (call within :meth:`session`)."""
+    def map(self, fn: Callable[[Any], Any], items: Sequence[Any],
+            crashed: Callable[[Any, str], Any] | None = None) -> Iterator[Any]:
+        """``fn(item)`` as Ray tasks, yielded as they complete (call within :meth:`session`);
+        ``crashed(item, reason)`` for a task whose worker died (as :meth:`PoolEngine.map`)."""
         remote = ray.remote(fn).options(num_cpus=1, max_retries=0, runtime_env={"env_vars": dict(BLAS_ENV)})
         limit = self.workers if (self.workers and self.address is not None) else len(items)
         queue = list(items)
         in_flight: list[Any] = []
+        item_of: dict[Any, Any] = {}
         try:
             while queue or in_flight:
                 while queue and len(in_flight) < limit:
-                    in_flight.append(remote.remote(queue.pop(0)))
+                    ref = remote.remote(queue[0])
+                    item_of[ref] = queue.pop(0)
+                    in_flight.append(ref)
                 done, in_flight = ray.wait(in_flight, num_returns=1)
                 for ref in done:
-                    yield ray.get(ref)
+                    try:
+                        yield ray.get(ref)
+                    except tuple(getattr(ray.exceptions, name) for name in ("WorkerCrashedError", "OutOfMemoryError")
+                                 if hasattr(ray.exceptions, name)) as exc:  # the names of Ray 2
+                        if crashed is None:
+                            raise
+                        yield crashed(item_of[ref], f"its Ray worker died ({type(exc).__name__})")
         finally:
             for ref in in_flight:
                 ray.cancel(ref, force=True)

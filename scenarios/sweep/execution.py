@@ -11,6 +11,7 @@ import contextlib
 import dataclasses
 import os
 import socket
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -31,7 +32,13 @@ Progress = Callable[[int, int], None]
 
 
 def execute_run(run: Run) -> RunOutcome:
-    """Prepare and execute one run (in a worker); return its metrics and, to record, its files."""
+    """Prepare and execute one run (in a worker); return its metrics and, to record, its files.
+    What the controllers print goes to stderr (stdout holds the sweep's table)."""
+    with contextlib.redirect_stdout(sys.stderr):
+        return _execute_run(run)
+
+
+def _execute_run(run: Run) -> RunOutcome:
     t0 = time.perf_counter()
     worker = f"{socket.gethostname()}:{os.getpid()}"
     try:
@@ -54,6 +61,15 @@ def execute_run(run: Run) -> RunOutcome:
         wall_s=time.perf_counter() - t0,
         worker=worker,
     )
+
+
+def crashed_run(run: Run, reason: str) -> RunOutcome:
+    """The outcome of a run whose worker process died: each of its controllers failed, no
+    metrics (NaN in the tables)."""
+    status = f"failed: {reason} during this run"
+    ctrls = run.scenario.controllers
+    return RunOutcome(index=run.index, labels=[c["label"] for c in ctrls], names=[c["name"] for c in ctrls],
+                      metrics={c["label"]: {"status": status, "steps": 0} for c in ctrls})
 
 
 def run_folder_name(grid: Grid, index: int) -> str:
@@ -100,11 +116,12 @@ def run(grid: Grid, engine: EngineConfig = EngineConfig(), *, out: Path | None =
         claim = None
         if out is not None or default_out:  # after the engine started, before any run
             claim = stack.enter_context(outputs.claim(out, parent=Path(grid.base.output["dir"]),
-                                                      stem=f"{grid.base.name}-sweep", force=force, what="sweep folder"))
+                                                      stem=f"{grid.base.name}-sweep", force=force, what="sweep folder",
+                                                      scenario=grid.base.path))
             out = claim.path
         stage = claim.staging if claim is not None else None
         t0 = time.perf_counter()
-        outcomes = _collect(grid, eng.map(execute_run, runs), stage, progress)
+        outcomes = _collect(grid, eng.map(execute_run, runs, crashed=crashed_run), stage, progress)
         wall = time.perf_counter() - t0
         result = SweepResult(grid, outcomes, wall, engine, workers, out)
         if claim is not None and stage is not None:
