@@ -242,7 +242,7 @@ def viewer_cases(tmp: Path) -> list[Outcome]:
         port = held.getsockname()[1]
         proc = subprocess.run(EXE + ["replay", "done", "--web", "--port", str(port)], cwd=tmp, env=_env(),
                               capture_output=True, text=True, timeout=120)
-    out.append(_judge("viewer", "replay --web on a port in use", t0, _one_error(proc, 3)))
+    out.append(_judge("viewer", "replay --web --port N on a port in use", t0, _one_error(proc, 2)))
     t0 = time.perf_counter()
     p = subprocess.Popen(EXE + ["replay", "done", "--web", "--port", "0"], cwd=tmp, env=_env(), text=True,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -247,8 +247,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if not args.web and (args.bind is not None or args.port is not None):
         raise ScenarioError(f"{'--bind' if args.bind is not None else '--port'}: only with --web")
     if args.web:
-        web = viewer.web_viewer(rrd, viewer.DEFAULT_BIND if args.bind is None else args.bind,
-                                viewer.DEFAULT_WEB_PORT if args.port is None else args.port)
+        web = viewer.web_viewer(rrd, viewer.DEFAULT_BIND if args.bind is None else args.bind, args.port)
         cmd = web.command
     else:
         cmd = [viewer.rerun_executable(), str(rrd)]

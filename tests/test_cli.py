@@ -370,12 +370,27 @@ def test_replay_command(default_run, capsys):
     assert code == 2 and "no recording found" in err
 
 
-def test_replay_web_on_a_port_in_use_is_one_line_exit_3(default_run, capsys):
+def test_replay_web_on_a_chosen_port_in_use_is_one_line_exit_2(default_run, capsys):
+    """--port N that another server holds: the value given is unusable, bad input."""
     with socket.socket() as held:
         held.bind(("127.0.0.1", 0))
         held.listen()
         port = held.getsockname()[1]
         code, out, err = run_cli(["replay", str(default_run), "--web", "--port", str(port)], capsys)
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert f"--bind 127.0.0.1 --port {port}: cannot serve the web viewer there: in use" in err
+    assert "choose another --port" in err
+
+
+def test_replay_web_on_the_default_port_held_by_another_viewer_is_the_os_error_exit(default_run, capsys,
+                                                                                       monkeypatch):
+    """No --port, and another viewer holds the default one: one line, the OS-error exit 3."""
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        monkeypatch.setattr(viewer, "DEFAULT_WEB_PORT", port)
+        code, out, err = run_cli(["replay", str(default_run), "--web"], capsys)
     assert code == 3 and out == "" and err.count("\n") == 1
     assert f"--bind 127.0.0.1 --port {port}: cannot serve the web viewer there: in use" in err
 

@@ -106,13 +106,17 @@ class WebViewer:
     url: str
 
 
-def _bound(bind: str, port: int) -> socket.socket:
+def _bound(bind: str, port: int, chosen: bool = False) -> socket.socket:
     """A TCP socket bound to (bind, port), not listening.
 
     Raises
     ------
+    ParameterError
+        If ``chosen`` (the user asked for this port with ``--port``) and the port is in use: pick
+        another one.
     OutputError
-        If the operating system refuses the address or the port (in use, no permission).
+        If the operating system refuses the address or the port otherwise (the default port in use,
+        no permission).
     """
     family = socket.AF_INET6 if ipaddress.ip_address(bind).version == 6 else socket.AF_INET
     sock = socket.socket(family, socket.SOCK_STREAM)
@@ -122,11 +126,14 @@ def _bound(bind: str, port: int) -> socket.socket:
         sock.close()
         in_use = exc.errno == errno.EADDRINUSE
         reason = "in use (another viewer or server holds it)" if in_use else (exc.strerror or str(exc))
-        raise OutputError(f"--bind {bind} --port {port}: cannot serve the web viewer there: {reason}") from None
+        message = f"--bind {bind} --port {port}: cannot serve the web viewer there: {reason}"
+        if in_use and chosen:
+            raise ParameterError(message + "; choose another --port (0: a free one)") from None
+        raise OutputError(message) from None
     return sock
 
 
-def web_viewer(rrd: Path, bind: str = DEFAULT_BIND, port: int = DEFAULT_WEB_PORT) -> WebViewer:
+def web_viewer(rrd: Path, bind: str = DEFAULT_BIND, port: int | None = None) -> WebViewer:
     """The command serving ``rrd`` in the web viewer on ``bind:port`` and the address to open.
 
     The gRPC server the page reads from gets a free port of the same address. Both ports are
@@ -139,16 +146,20 @@ def web_viewer(rrd: Path, bind: str = DEFAULT_BIND, port: int = DEFAULT_WEB_PORT
     bind : str
         IP address to listen on (``127.0.0.1``: this machine only; ``0.0.0.0`` or ``::``: every
         network interface).
-    port : int
-        HTTP port of the web viewer, 0..65535 (0: a free one).
+    port : int or None
+        HTTP port of the web viewer, 0..65535 (0: a free one); None: ``DEFAULT_WEB_PORT``.
 
     Raises
     ------
     ParameterError
-        If ``bind`` is not an IP address or ``port`` is out of range.
+        If ``bind`` is not an IP address, ``port`` is out of range, or the port asked for is in use
+        (bad input: exit 2).
     OutputError
-        If a port is in use or the address cannot be bound.
+        If the default port is in use (another viewer holds it) or the address cannot be bound
+        (the OS-error exit).
     """
+    chosen = port is not None
+    port = DEFAULT_WEB_PORT if port is None else port
     try:
         address = ipaddress.ip_address(bind)
     except ValueError:
@@ -156,7 +167,7 @@ def web_viewer(rrd: Path, bind: str = DEFAULT_BIND, port: int = DEFAULT_WEB_PORT
                              "interface)") from None
     if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
         raise ParameterError(f"--port {port!r}: a port must be in 0..65535 (0: a free one)")
-    with _bound(bind, port) as web, _bound(bind, 0) as grpc:  # free now; released for the viewer to take
+    with _bound(bind, port, chosen) as web, _bound(bind, 0) as grpc:  # free now; released for the viewer to take
         web_port, grpc_port = web.getsockname()[1], grpc.getsockname()[1]
     host = socket.gethostname() if address.is_unspecified else (f"[{bind}]" if address.version == 6 else bind)
     command = [rerun_executable(), str(rrd), "--serve-web", "--bind", bind, "--web-viewer-port", str(web_port),
