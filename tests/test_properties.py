@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import controllers
+from controllers import qp
 from controllers.api import ReferenceWindow, notify_fault
 from scenarios import config, runner
 from sliding_star import RobotModel
@@ -113,4 +114,6 @@ def test_controller_outputs_are_finite_or_a_documented_error(which, ys, window, 
             return  # documented errors only (NumericalError, WorkspaceError, ParameterError)
         assert np.shape(u) == (3,) and np.isfinite(u).all()
         if params.get("bounds"):
-            assert np.all(np.abs(u) <= 150.0 + 1e-9)
+            # The QP holds each bound on ũ = u - u_g to its feasibility tolerance, relative to
+            # 1 + |bound| (|bound| <= 300 N): 3e-8 N (measured up to 4.6e-9 N beyond 150 N).
+            assert np.all(np.abs(u) <= 150.0 + qp.FEASIBILITY_TOL * (1.0 + 300.0))
