@@ -279,7 +279,8 @@ def test_stiction_alone_offsets_full_action_gpc_not_incremental_and_nothing_ring
     e = tail["gpc-incremental"]
     amplitude = float(np.linalg.norm(e - e.mean(axis=0), axis=1).max())
     # No growing oscillation: the stiff default loop (qu = 7e-7) keeps 0.70 µm of motion on the
-    # damped presliding spring (measured; below 0.1 µm at qu = 3e-5).
+    # damped presliding spring, the error alternating every sample about the goal (measured;
+    # below 0.1 µm at qu = 3e-5).
     assert amplitude <= 1e-6
 
 

@@ -53,13 +53,14 @@ label = "gpc-full"
     assert any("payload becomes 1 kg" in text for _, text in full.events)
     # The offset is the mean error vector over the last 0.5 s. What remains around it is not an
     # offset but the presliding resonance of the Dahl friction, a spring of stiffness sigma on
-    # each carriage: sqrt(sigma / m) / 2 pi ~ 120 Hz for m ~ 1.7 kg, measured 116 Hz, about
-    # 1 µm RMS, within the presliding range F_c / sigma = 3 µm. It does not decay with a longer
-    # hold (1.16 µm mean |e| over the last second of a 3 s hold), so the bound on |e| is the offset-free
-    # bound of the controller tests (<= 2 µm), and the offset itself is asserted separately.
+    # each carriage: sqrt(sigma / m) / 2 pi ~ 120 Hz for m ~ 1.7 kg; measured 160 Hz with the
+    # default loop, 1.25 µm RMS, within the presliding range F_c / sigma = 3 µm. It does not decay
+    # with a longer hold (1.25 µm mean |e| over the last second of a 3 s hold), so the bound on |e|
+    # is the offset-free bound of the controller tests (<= 2 µm), and the offset itself is
+    # asserted separately.
     offset = lambda r: float(np.linalg.norm((r.reference - r.position)[-250:].mean(axis=0)))  # noqa: E731
-    assert offset(inc) < 0.1e-6  # offset-free: measured 0.006 µm
-    assert _err(inc)[-250:].max() <= 2e-6  # measured 1.73 µm (the ~120 Hz presliding oscillation)
+    assert offset(inc) < 0.1e-6  # offset-free: measured 0.007 µm
+    assert _err(inc)[-250:].max() <= 2e-6  # measured 1.35 µm (the presliding oscillation)
     assert offset(full) > 5e-6  # full-action GPC keeps the offset of the unknown load: 8.9 µm (42.4 µm at qu = 3e-6)
     assert offset(full) > 50 * offset(inc)
 
@@ -147,11 +148,12 @@ name = "gpc-incremental"
 
 
 def test_one_sample_delay_is_handled_at_the_defaults(tmp_path):
-    """Measured (test trajectory, delay 1): RMS / final error gpc-full 0.033 mm / 0.006 µm,
-    gpc-incremental 0.014 mm / 0.006 µm (no delay: 0.026 and 0.012 mm), psd+gravity 1.37 mm /
+    """Measured (test trajectory, delay 1): RMS / final error gpc-full 0.087 µm / 0.006 µm,
+    gpc-incremental 0.40 µm / 0.006 µm (no delay: 0.024 and 0.137 µm), psd+gravity 1.37 mm /
     0.006 µm. Both GPC predict the present state from the old reading with the controls they
     designed since (``delay`` = None, the default: the age from the time stamps). Without that
-    (``delay = 0``) both ring at ~0.7 mm with the drives saturated (final 843 / 675 µm)."""
+    (``delay = 0``) both diverge at their defaults (the full-action run stops at the 50 mm abort
+    error at 2.39 s)."""
     runs = _run(tmp_path, '''
 [reference]
 planner = "test_trajectory"
