@@ -290,10 +290,11 @@ class GPC:
         self._qu = np.tile(self._qu_c, cfg.n_u_eff)
         self._y_hist: list[np.ndarray] = []  # y(k-1), y(k-2) for backward differences
         self._vel = VelocityEstimator(cfg.velocity, self._ts, k)
-        self._u_hist: list[np.ndarray] = []  # drive forces of the last MAX_DELAY + 1 steps, newest last
+        self._u_hist: list[list[float]] = []  # drive forces applied over the last MAX_DELAY + 1 steps, newest last
         self.drives = ActiveDrives(cfg.fault_aware, n_drives, k)
         self.delay = DelayCompensation(cfg.delay, self._ts, self._nu)
         self._limit = np.asarray(model.force_limit, dtype=float)
+        self._limit_list = self._limit.tolist()
         self._reach = reference_check(model, "GPC")
         # u(k-1) of the incremental GPC (F = 0: at rest, gravity held), updated in place by the kernel.
         self._action = np.zeros(self._nu) if cfg.incremental else None
@@ -402,8 +403,9 @@ class GPC:
 
     def _applied(self, u: np.ndarray) -> np.ndarray:
         """Keep u (for the model-based velocity estimates) and return it."""
-        if self._vel.uses_model:
-            self._u_hist = [*self._u_hist[-MAX_DELAY:], np.clip(u, -self._limit, self._limit)]  # as the drives apply it
+        if self._vel.uses_model:  # as the drives apply it: clipped to their limits (floats: np.clip's numbers)
+            applied = [min(max(x, -lim), lim) for x, lim in zip(u.tolist(), self._limit_list)]
+            self._u_hist = [*self._u_hist[-MAX_DELAY:], applied]
         return u
 
     def _virtual_history(self, y: np.ndarray, hist: list[np.ndarray], age: int) -> list[np.ndarray]:
@@ -411,7 +413,13 @@ class GPC:
         ts = self._ts
         accel = None
         if hist and len(self._u_hist) > age:  # the forces applied over the period before the reading
-            accel = model_acceleration(self._model, y, (y - hist[0]) / ts, self._u_hist[-1 - age])  # (4)-(5)
+            u_applied = self._u_hist[-1 - age]
+            v_diff = [(a - b) / ts for a, b in zip(y.tolist(), hist[0].tolist())]
+            terms = self._model.point_terms(y)  # the compiled closed form, or None
+            if terms is not None:  # (4)-(5), about 1 µs
+                accel = terms.acceleration(v_diff[0], v_diff[1], u_applied)
+            else:
+                accel = model_acceleration(self._model, y, np.array(v_diff), np.array(u_applied))  # (4)-(5)
         v_prev = self._vel.velocity
         v = self._vel.update(y, accel)
         if not hist:

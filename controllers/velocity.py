@@ -145,12 +145,12 @@ class VelocityEstimator:
 
     def reset(self) -> None:
         """Forget the past samples (the next one is the first)."""
-        self._p_prev: np.ndarray | None = None
-        self._p_prev2: np.ndarray | None = None
-        self._a_prev: np.ndarray | None = None  # model acceleration over the period before last
+        self._p_prev: list[float] | None = None  # p(k-1), p(k-2) [m]
+        self._p_prev2: list[float] | None = None
+        self._a_prev: list[float] | None = None  # model acceleration over the period before last
+        self._d = [0.0] * self.n  # d(k) of "disturbance" [m/s²]
+        self._v = [0.0] * self.n  # the last estimate v(k) as floats
         self._x: np.ndarray | None = None  # observer state [p (n), v (n)]
-        #: ``"disturbance"``: the acceleration the model misses, d(k) (n,) [m/s²].
-        self.disturbance = np.zeros(self.n)
         #: The last estimate v(k) (n,) [m/s].
         self.velocity = np.zeros(self.n)
         #: The velocity increment over the last period (n,) [m/s] (module docstring).
@@ -167,33 +167,50 @@ class VelocityEstimator:
         ``accel`` is the acceleration over the last period predicted by the model under the
         last applied input (ignored by ``"difference"``; None counts as zero).
         """
-        p = np.asarray(p, dtype=float)
+        if self.kind == "observer":
+            return self._update_observer(np.asarray(p, dtype=float), accel)
+        # The differences on Python floats: the same operations in the same order as numpy's
+        # elementwise ones (the same numbers), without the call overhead on 2-3 coordinates.
+        now = np.asarray(p, dtype=float).tolist()
+        ts = self.ts
+        a = [0.0] * self.n if accel is None else [float(x) for x in accel]
+        prev, prev2, inc = self._p_prev, self._p_prev2, None
+        if prev is None:
+            v = [0.0] * self.n
+        elif self.kind == "difference":
+            v = [(x - y) / ts for x, y in zip(now, prev)]  # eq. (15)
+        elif self.kind == "half-step":
+            v = [(x - y) / ts + 0.5 * ts * ai for x, y, ai in zip(now, prev, a)]
+        else:  # "disturbance"
+            if prev2 is not None:  # d(k) from the second difference (module docstring)
+                self._d = [(x - 2.0 * y + z) / (ts * ts) - 0.5 * (ai + bi)
+                           for x, y, z, ai, bi in zip(now, prev, prev2, a, self._a_prev)]
+            acc = [ai + di for ai, di in zip(a, self._d)]  # â(k-1)
+            v = [(x - y) / ts + 0.5 * ts * ci for x, y, ci in zip(now, prev, acc)]
+            inc = [ts * ci for ci in acc]
+        self.increment = np.array([vi - wi for vi, wi in zip(v, self._v)] if inc is None else inc)
+        self._p_prev2, self._p_prev, self._a_prev, self._v = prev, now, a, v
+        self.velocity = np.array(v)
+        return self.velocity
+
+    def _update_observer(self, p: np.ndarray, accel: np.ndarray | None) -> np.ndarray:
+        """``update`` of the ``"observer"`` estimate (module docstring)."""
         ts = self.ts
         a = np.zeros(self.n) if accel is None else np.asarray(accel, dtype=float)
-        inc = None  # the velocity increment, where the estimate gives it apart from v(k) - v(k-1)
-        if self._p_prev is None:
+        if self._x is None:
             v = np.zeros(self.n)
             self._x = np.concatenate([p, v])
-        elif self.kind == "difference":
-            v = (p - self._p_prev) / ts  # eq. (15)
-        elif self.kind == "half-step":
-            v = (p - self._p_prev) / ts + 0.5 * ts * a
-        elif self.kind == "disturbance":
-            if self._p_prev2 is not None:  # d(k) from the second difference (module docstring)
-                d2 = (p - 2.0 * self._p_prev + self._p_prev2) / (ts * ts)
-                self.disturbance = d2 - 0.5 * (a + self._a_prev)
-            acc = a + self.disturbance  # â(k-1)
-            v = (p - self._p_prev) / ts + 0.5 * ts * acc
-            inc = ts * acc
         else:
             x_p = self._x[: self.n] + ts * self._x[self.n :] + 0.5 * ts * ts * a  # prediction
             v_p = self._x[self.n :] + ts * a
             innovation = p - x_p
             self._x = np.concatenate([x_p + self._gain[0] * innovation, v_p + self._gain[1] * innovation])
             v = self._x[self.n :].copy()
-        self.increment = v - self.velocity if inc is None else inc
-        self._p_prev2 = self._p_prev
-        self._p_prev = p.copy()
-        self._a_prev = a.copy()
+        self.increment = v - self.velocity
         self.velocity = v
         return v
+
+    @property
+    def disturbance(self) -> np.ndarray:
+        """``"disturbance"``: the acceleration the model misses, d(k) (n,) [m/s²] (zeros else)."""
+        return np.array(self._d)
