@@ -80,7 +80,8 @@ def saturation_problem(prep: runner.Prepared, state: tuple, n: int, shift: float
     s, r = gpc._stacked_system(f, g, x, w.reshape(-1), ctrl._qy, ctrl._qu, n, 2, 3, 0, n)
     steps = {}  # the whole compiled GPC step on the same state and window, bounded and not
     for label, bounds in (("bounded", True), ("unbounded", False)):
-        g_ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", bounds=bounds, backend="compiled")
+        g_ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", bounds=bounds, backend="compiled",
+                                  qu=3e-6)  # the same weights as the QP above
         g_ctrl.reset(prep.nominal, inc._ts)
         steps[label] = (g_ctrl._kernel, (y, hist[1], hist[2] if len(hist) > 2 else hist[1], np.ascontiguousarray(w), None))
     return {"s": s, "r": r, "lb": np.tile(-FORCE_BOUND - u_g, n), "ub": np.tile(FORCE_BOUND - u_g, n), "steps": steps}
