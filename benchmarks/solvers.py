@@ -70,8 +70,9 @@ def horizon_section(prep: runner.Prepared, report: dict[str, Any]) -> dict[str, 
     p, pp = ctrl20._y_hist[0], ctrl20._y_hist[1]
     rows, out, fns, bare = [], {}, {}, {}
     for n in HORIZONS:
-        ctrl = controllers.make("gpc-incremental", n=n, backend="compiled")
-        ref = controllers.make("gpc-incremental", n=n, backend="reference")
+        # The backward-difference state on both: the kernel is handed the encoder history itself.
+        ctrl = controllers.make("gpc-incremental", n=n, backend="compiled", velocity="difference")
+        ref = controllers.make("gpc-incremental", n=n, backend="reference", velocity="difference")
         ctrl.reset(prep.nominal, ctrl20._ts)
         ref.reset(prep.nominal, ctrl20._ts)
         w = np.ascontiguousarray(window_positions(prep.trajectory.window(k, n), n))
