@@ -413,13 +413,8 @@ class GPC:
         ts = self._ts
         accel = None
         if hist and len(self._u_hist) > age:  # the forces applied over the period before the reading
-            u_applied = self._u_hist[-1 - age]
             v_diff = [(a - b) / ts for a, b in zip(y.tolist(), hist[0].tolist())]
-            terms = self._model.point_terms(y)  # the compiled closed form, or None
-            if terms is not None:  # (4)-(5), about 1 µs
-                accel = terms.acceleration(v_diff[0], v_diff[1], u_applied)
-            else:
-                accel = model_acceleration(self._model, y, np.array(v_diff), np.array(u_applied))  # (4)-(5)
+            accel = model_acceleration(self._model, y, v_diff, self._u_hist[-1 - age])  # (4)-(5)
         v_prev = self._vel.velocity
         v = self._vel.update(y, accel)
         if not hist:

@@ -49,6 +49,7 @@ rest at the first reading. ``VelocityEstimator.increment`` is v(k) - v(k-1) of t
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,9 +72,10 @@ def check_velocity(kind: str) -> str:
     return kind
 
 
-def model_acceleration(model: RobotModel | GenericModel, y: np.ndarray, v: np.ndarray, u: np.ndarray) -> np.ndarray:
+def model_acceleration(model: RobotModel | GenericModel, y: np.ndarray, v: Sequence[float],
+                       u: Sequence[float]) -> np.ndarray:
     """Platform acceleration (k,) [m/s², rad/s²] of the nominal model (4)-(5) at (y, v) under
-    drive inputs u (nu,).
+    drive inputs u (nu,) (arrays or lists of floats).
 
     ``y'' = f(y, y') + g(y) (Jᵀ u + F_g)``, on the compiled closed form (about 1 µs) where the
     kernels are built, else ``model.acceleration`` (the same numbers to rounding; for a generic
@@ -81,8 +83,8 @@ def model_acceleration(model: RobotModel | GenericModel, y: np.ndarray, v: np.nd
     """
     terms = model.point_terms(y)
     if terms is None:  # no kernel, or out of reach (the numpy model raises the WorkspaceError)
-        return model.acceleration(y, v, u)
-    return np.array(terms.acceleration(float(v[0]), float(v[1]), u.tolist()))
+        return model.acceleration(y, np.asarray(v, dtype=float), np.asarray(u, dtype=float))
+    return np.array(terms.acceleration(float(v[0]), float(v[1]), [float(x) for x in u]))
 
 
 @dataclass(frozen=True)
