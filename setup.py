@@ -1,14 +1,20 @@
 """Build of the compiled extensions; everything else is in pyproject.toml.
 
-- ``sliding_star._kernels``: the compiled controllers and model;
-- ``sliding_star._riccati``: the square-root Riccati solver of the GPC criterion (tests, benchmarks);
-- ``sliding_star._qp``: the dual active-set QP of bounded GPC (tests, benchmarks).
+- ``sliding_star.model._kernels`` (``sliding_star/model/``): Sliding Star's model in closed form and
+  its platform sensor;
+- ``sliding_star.controllers._kernels`` (``controllers/c/``): the PSD and the whole GPC step (it
+  includes the model's ``_model_terms.h`` and takes the model kernel's objects);
+- ``sliding_star.controllers._riccati``: the square-root Riccati solver of the GPC criterion;
+- ``sliding_star.controllers._qp``: the dual active-set QP of bounded GPC.
 
 They need only numpy's headers and a C compiler: LAPACK is taken from SciPy at import.
 The build is optional: if it fails (no C compiler), the install goes on without the extensions
-and the package runs on its Python reference implementation (``sliding_star/compiled.py``).
+and the package runs on its Python reference implementation (``controllers/compiled.py``).
+``SLIDING_STAR_NO_EXTENSIONS=1`` in the environment skips the build on purpose (what an install
+without a C compiler gets; the tests use it to check that path).
 """
 
+import os
 import sys
 
 import numpy
@@ -17,16 +23,21 @@ from setuptools.command.build_ext import build_ext
 from setuptools.errors import CCompilerError, CompileError, ExecError, LinkError, PlatformError
 
 FLAGS = ["-O3", "-std=c11", "-fno-fast-math"]
-#: The parts _kernels.c includes (one translation unit), and the two solvers it shares.
-KERNEL_PARTS = [f"sliding_star/_kernels_{part}.h" for part in
-                ("arrays", "model", "psd", "gpc_object", "prediction", "criterion", "gpc_step")]
-KERNEL_PARTS += ["sliding_star/_riccati.h", "sliding_star/_qp.h", "sliding_star/_scipy_lapack.h"]
+MODEL_C = "sliding_star/model"
+CONTROLLERS_C = "controllers/c"
+#: The parts of the model kernel (one translation unit).
+MODEL_PARTS = [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_model_terms.h", f"{MODEL_C}/_model_types.h"]
+#: The parts the controllers' _kernels.c includes (one translation unit), with the model's terms.
+KERNEL_PARTS = [f"{CONTROLLERS_C}/_kernels_{part}.h" for part in ("psd", "gpc_object", "prediction", "criterion",
+                                                                  "gpc_step")]
+KERNEL_PARTS += [f"{CONTROLLERS_C}/{h}" for h in ("_riccati.h", "_qp.h", "_scipy_lapack.h", "_lapack_qr.h")]
+KERNEL_PARTS += [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_model_terms.h"]
 
 
 def extension(name: str, source: str, depends: list[str]) -> Extension:
     """One C extension of the package, built with the project's flags."""
-    return Extension(name, sources=[source], depends=depends, include_dirs=[numpy.get_include()],
-                     extra_compile_args=FLAGS)
+    return Extension(name, sources=[source], depends=depends,
+                     include_dirs=[numpy.get_include(), MODEL_C, CONTROLLERS_C], extra_compile_args=FLAGS)
 
 
 BUILD_ERRORS = (CCompilerError, CompileError, ExecError, LinkError, PlatformError, OSError)
@@ -36,6 +47,9 @@ class OptionalBuildExt(build_ext):
     """``build_ext`` that skips an extension it cannot build instead of failing the install."""
 
     def run(self) -> None:
+        if os.environ.get("SLIDING_STAR_NO_EXTENSIONS") == "1":
+            self._skip("the C extensions", "SLIDING_STAR_NO_EXTENSIONS=1")
+            return
         try:
             super().run()
         except BUILD_ERRORS as exc:  # no compiler at all
@@ -48,7 +62,7 @@ class OptionalBuildExt(build_ext):
             self._skip(ext.name, exc)
 
     @staticmethod
-    def _skip(what: str, exc: Exception) -> None:
+    def _skip(what: str, exc: Exception | str) -> None:
         print(f"WARNING: building {what} failed ({exc}); installing without the compiled kernels: "
               "the package runs on its Python reference implementation (slower; see "
               "docs/controllers.md, Backends)", file=sys.stderr)
@@ -57,9 +71,11 @@ class OptionalBuildExt(build_ext):
 setup(
     cmdclass={"build_ext": OptionalBuildExt},
     ext_modules=[
-        extension("sliding_star._kernels", "sliding_star/_kernels.c", KERNEL_PARTS),
-        extension("sliding_star._riccati", "sliding_star/_riccati_ext.c",
-                  ["sliding_star/_riccati.h", "sliding_star/_scipy_lapack.h"]),
-        extension("sliding_star._qp", "sliding_star/_qp_ext.c", ["sliding_star/_qp.h", "sliding_star/_scipy_lapack.h"]),
+        extension("sliding_star.model._kernels", f"{MODEL_C}/_kernels.c", MODEL_PARTS),
+        extension("sliding_star.controllers._kernels", f"{CONTROLLERS_C}/_kernels.c", KERNEL_PARTS),
+        extension("sliding_star.controllers._riccati", f"{CONTROLLERS_C}/_riccati_ext.c",
+                  [f"{CONTROLLERS_C}/_riccati.h", f"{CONTROLLERS_C}/_scipy_lapack.h"]),
+        extension("sliding_star.controllers._qp", f"{CONTROLLERS_C}/_qp_ext.c",
+                  [f"{CONTROLLERS_C}/_qp.h", f"{CONTROLLERS_C}/_scipy_lapack.h"]),
     ]
 )

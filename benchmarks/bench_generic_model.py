@@ -2,7 +2,7 @@
 
     python benchmarks/bench_generic_model.py [--rounds R] [--repeats K] [--long] [--json PATH]
 
-Per robot (``sliding_star.family.names()``), at a moving state (y = 0.02 in every coordinate,
+Per robot (``sliding_star.robots.registry.names()``), at a moving state (y = 0.02 in every coordinate,
 y' = 0.1 per second), the calls timed [us per call] are:
 
 - ``terms(y, y')`` and ``evaluate(y, V)`` with the k + 1 velocities V of a difference
@@ -42,9 +42,10 @@ if __package__ in (None, ""):  # python benchmarks/bench_generic_model.py
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from sliding_star import family, robots  # noqa: E402
-from sliding_star.generic_model import GenericModel  # noqa: E402
-from sliding_star.model import RobotModel  # noqa: E402
+from sliding_star.robots import registry as family  # noqa: E402
+from sliding_star.builders import generators as robots  # noqa: E402
+from sliding_star.model.mjcf_model import GenericModel  # noqa: E402
+from sliding_star.model.closed_form import RobotModel  # noqa: E402
 
 #: Platform step per call of the moving cases [m, rad].
 STEP = 1e-4

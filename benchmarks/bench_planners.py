@@ -35,8 +35,8 @@ if __package__ in (None, ""):  # python benchmarks/bench_planners.py
 
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from planners import CurveBasedConfig, RangeSpaceConfig, bending_corridor, plan_curve_based, plan_range_space  # noqa: E402
-from sliding_star.model import RobotModel  # noqa: E402
+from sliding_star.planners import CurveBasedConfig, RangeSpaceConfig, bending_corridor, plan_curve_based, plan_range_space  # noqa: E402
+from sliding_star.model.closed_form import RobotModel  # noqa: E402
 
 CURVE_TIMES = (0.6, 1.2, 2.4, 4.8)
 CURVE_START, CURVE_END = (-0.06, -0.04), (0.06, 0.05)

@@ -1,4 +1,4 @@
-"""The dual active-set QP (``controllers.qp``, compiled as ``sliding_star._qp``) against peer QP solvers.
+"""The dual active-set QP (``controllers.qp``, compiled as ``sliding_star.controllers._qp``) against peer QP solvers.
 
 ``python -m benchmarks.bench_qp`` builds the real saturation problems of the bounded GPC: the
 full-action GPC with ``design="drives"`` (N = N_u = 20, 60 unknowns; and N = 40) at a state of
@@ -12,7 +12,7 @@ On the identical QPs it times, in interleaved rounds (best of the rounds, BLAS o
 * DAQP (``daqp.solve``: H = S^T S and f = -S^T r already formed, scaled to max |H| = 1),
   quadprog and proxsuite (if installed) on the same H and f;
 * the Python reference;
-* the whole compiled GPC step (``sliding_star._kernels.GPC``, bounds inside, as the controller
+* the whole compiled GPC step (``sliding_star.controllers._kernels.GPC``, bounds inside, as the controller
   runs it: model, Riccati moves, box check, and if a bound is violated the stacked system and
   the QP warm-started from its previous call's active set) and the unbounded compiled step on
   the same state and window: the step against DAQP's bare solve, and the no-bound overhead.
@@ -44,13 +44,13 @@ import numpy as np
 import quadprog
 from threadpoolctl import threadpool_limits
 
-import controllers
+from sliding_star import controllers
 from benchmarks.run import FORCE_BOUND, SCENARIO, capture_state, machine, table
-from controllers import gpc, qp
-from controllers.gravity import gravity_compensation
-from scenarios import config, runner
-from sliding_star import _qp
-from sliding_star.plant import Plant
+from sliding_star.controllers import gpc, qp
+from sliding_star.controllers.gravity import gravity_compensation
+from sliding_star.scenarios import config, runner
+from sliding_star.controllers import _qp
+from sliding_star.plant.plant import Plant
 
 #: C of the model (10): the platform position from the state [y, y'].
 C_OUT = np.hstack([np.eye(2), np.zeros((2, 2))])

@@ -6,7 +6,7 @@ The problem is the incremental GPC's (``controllers.gpc_incremental``): model (1
 ny = 2, nu = 2: the resultant force designed, or with ``--nu 3`` the three drive forces,
 ``design="drives"``; qy = 1 and the registered controller's default qu on the increments)
 linearized and sampled (Ts = 2 ms) at one moving state of the robot, for N = N_u = 10, 20, 40,
-80, 160 (N_o = 0). Per horizon, timed in C around the call alone (``sliding_star._riccati``):
+80, 160 (N_o = 0). Per horizon, timed in C around the call alone (``sliding_star.controllers._riccati``):
 
 * ``riccati``: ``ric_solve`` for the first move, stages by the header's own Householder loop;
 * ``riccati-lapack``: the same with LAPACK dgeqrf for the stages (why the loop is the default);
@@ -43,11 +43,11 @@ if __package__ in (None, ""):  # python benchmarks/bench_riccati.py
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-import controllers  # noqa: E402
-from controllers import gpc  # noqa: E402
-from controllers.linearization import difference_linearization  # noqa: E402
-from sliding_star import _riccati  # noqa: E402
-from sliding_star.model import RobotModel  # noqa: E402
+from sliding_star import controllers  # noqa: E402
+from sliding_star.controllers import gpc  # noqa: E402
+from sliding_star.controllers.linearization import difference_linearization  # noqa: E402
+from sliding_star.controllers import _riccati  # noqa: E402
+from sliding_star.model.closed_form import RobotModel  # noqa: E402
 
 HORIZONS = (10, 20, 40, 80, 160)
 TS = 2e-3  # sampling period [s], the paper's experiment

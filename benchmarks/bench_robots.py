@@ -2,7 +2,7 @@
 
     python -m benchmarks.bench_robots [--rounds R] [--json PATH]
 
-Per robot (``sliding_star.family``), its default scenario (Sliding Star: ``paper_experiment``;
+Per robot (``sliding_star.robots.registry``), its default scenario (Sliding Star: ``paper_experiment``;
 the others: the scenario named after the robot) with ``gpc-incremental`` at N = 20, as the runner
 runs it (plant, sensors, controller, logging; recording and figure off): the simulated time over
 the wall time of the fastest of ``--rounds`` runs, the controller's median step, the tracking
@@ -31,9 +31,9 @@ if __package__ in (None, ""):  # python benchmarks/bench_robots.py
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from scenarios import config, metrics as metrics_mod, runner  # noqa: E402
-from sliding_star import family  # noqa: E402
-from sliding_star.generic_model import GenericModel  # noqa: E402
+from sliding_star.scenarios import config, metrics as metrics_mod, runner  # noqa: E402
+from sliding_star.robots import registry as family  # noqa: E402
+from sliding_star.model.mjcf_model import GenericModel  # noqa: E402
 
 #: The default scenario of each robot.
 SCENARIOS = {"sliding_star": "paper_experiment", "star4": "star4", "rotary_platform": "rotary_platform"}

@@ -32,7 +32,7 @@ import mujoco  # noqa: E402
 import numpy  # noqa: E402
 import scipy  # noqa: E402
 
-from scenarios import sweep  # noqa: E402
+from sliding_star.scenarios import sweep  # noqa: E402
 
 TARGET = 1.7
 SCENARIO = "paper_experiment"

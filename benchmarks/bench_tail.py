@@ -18,7 +18,7 @@ import argparse
 import json
 from pathlib import Path
 
-from scenarios import config, metrics, runner
+from sliding_star.scenarios import config, metrics, runner
 
 N_U = (1, 5, 10, 20)
 NAMES = ("gpc", "gpc-incremental")

@@ -41,8 +41,8 @@ import numpy as np  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from controllers.velocity import ESTIMATES  # noqa: E402
-from scenarios import config, runner  # noqa: E402
+from sliding_star.controllers.velocity import ESTIMATES  # noqa: E402
+from sliding_star.scenarios import config, runner  # noqa: E402
 
 #: The effort weights swept [1/N] (square-root weight on F or its increments).
 QU = (1e-8, 3e-8, 1e-7, 3e-7, 7e-7, 1e-6, 3e-6, 1e-5, 3e-5, 1e-4)

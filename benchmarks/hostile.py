@@ -27,7 +27,7 @@ from pathlib import Path
 
 from benchmarks.hostile_cases import BASE_TOML, Outcome, api_cases, cli_cases, run_api_case, run_cli_case
 
-EXE = [sys.executable, "-m", "scenarios"]
+EXE = [sys.executable, "-m", "sliding_star.scenarios"]
 RUN_FILES = {"figure.png", "metrics.json", "run.rrd", "scenario.toml"}
 #: A run of about 2 s of wall time (recorded), to be interrupted or raced.
 SLOW_TOML = BASE_TOML.replace("duration = 0.05", "duration = 2.0").replace("record = false", "record = true")

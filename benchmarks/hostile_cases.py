@@ -24,15 +24,15 @@ from typing import Any, Callable
 
 import numpy as np
 
-import controllers
-from controllers.api import ReferenceWindow
-from planners import test_trajectory
-from scenarios import api, cli, config, references
-from scenarios.schema import Key, Table
-from sliding_star import kinematics as kin
+from sliding_star import controllers
+from sliding_star.controllers.api import ReferenceWindow
+from sliding_star.planners import test_trajectory
+from sliding_star.scenarios import api, cli, config, references
+from sliding_star.scenarios.schema import Key, Table
+from sliding_star.model import kinematics as kin
 from sliding_star.errors import SlidingStarError
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 #: A small valid scenario (gravity compensation holding a point for 0.05 s).
 BASE_TOML = """[scenario]
@@ -321,7 +321,7 @@ def _out_cases() -> list[CliCase]:
 _PLUGIN = """import os
 import sys
 
-from controllers.gravity import GravityCompensation
+from sliding_star.controllers.gravity import GravityCompensation
 {module_code}
 
 class Plug(GravityCompensation):

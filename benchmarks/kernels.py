@@ -26,7 +26,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from scenarios import comparison
+from sliding_star.scenarios import comparison
 
 ROOT = Path(__file__).resolve().parents[1]
 TEST_FILES = ("tests/test_comparisons.py", "tests/test_fast_path.py", "tests/test_planners.py")

@@ -29,10 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-import controllers
-from controllers.api import notify_fault
-from scenarios import config, runner
-from sliding_star.plant import Plant
+from sliding_star import controllers
+from sliding_star.controllers.api import notify_fault
+from sliding_star.scenarios import config, runner
+from sliding_star.plant.plant import Plant
 
 
 def rss_mb() -> float:

@@ -39,15 +39,15 @@ try:  # the peers need the bench extra (pip install -e '.[bench]')
 except ImportError:
     osqp = None
 
-import controllers
-from controllers import gpc, qp
-from controllers.api import ReferenceWindow, window_positions
-from controllers.gravity import gravity_compensation
-from scenarios import config, metrics as metrics_mod, recording, runner
-from scenarios.runlog import RunResult
-from sliding_star import _riccati, compiled
-from sliding_star import kinematics as kin
-from sliding_star.plant import Plant
+from sliding_star import controllers
+from sliding_star.controllers import gpc, qp
+from sliding_star.controllers.api import ReferenceWindow, window_positions
+from sliding_star.controllers.gravity import gravity_compensation
+from sliding_star.scenarios import config, metrics as metrics_mod, recording, runner
+from sliding_star.scenarios.runlog import RunResult
+from sliding_star.controllers import _riccati, compiled
+from sliding_star.model import kinematics as kin
+from sliding_star.plant.plant import Plant
 
 SCENARIO = "paper_experiment"  # Ts = 2 ms, dt = 0.5 ms, figure-eight at up to 0.6 m/s
 FORCE_BOUND = 150.0  # drive-force bounds of the bounded case [N]
@@ -520,7 +520,7 @@ def print_header(info: dict[str, Any]) -> None:
     """The machine, the versions and a warning if the machine is loaded."""
     print(f"machine: {info['cpu']}, {info['cores_logical']} logical cores ({info['cores_usable']} usable); {info['platform']}")
     print(f"python {info['python']}, numpy {info['numpy']}, scipy {info['scipy']}, mujoco {info['mujoco']}, osqp {info['osqp']}")
-    print("compiled kernels: " + ("sliding_star._kernels" if compiled.kernels is not None else f"NOT BUILT: {compiled.missing}"))
+    print("compiled kernels: " + ("sliding_star.controllers._kernels" if compiled.kernels is not None else f"NOT BUILT: {compiled.missing}"))
     load = info["load_average_at_start"]
     if load and load[0] > 0.5:
         print(f"WARNING: load average {load[0]:.2f} at start: other processes share the CPU, timings are disturbed")

@@ -3,11 +3,11 @@
 Run after the sections of ``benchmarks/run.py`` (same process, BLAS on one thread), into the same
 report:
 
-* horizon table: the whole compiled incremental GPC step (``sliding_star._kernels.GPC``: model,
+* horizon table: the whole compiled incremental GPC step (``sliding_star.controllers._kernels.GPC``: model,
   linearization, ZOH, Riccati recursion of (17)-(19), distribution) at N = N_u = 10 ... 160 at
   one state of the paper's experiment, its first move against the reference route's (stacked QR
   of (19)), the fitted exponent p of time ~ N^p (N = 20 ... 160), and the bare Riccati solve
-  (``sliding_star._riccati``, timed in C) and the bare stacked QR of (19) on the same problem:
+  (``sliding_star.controllers._riccati``, timed in C) and the bare stacked QR of (19) on the same problem:
   the step's share that is not the criterion, and what the QR it replaced would cost;
 * bounded GPC against DAQP, quadprog and proxsuite on the identical QPs (``bench_qp``: drive
   design, N = N_u = 20 and 40, +-150 N, the reference as it is and shifted by 5 mm): the whole
@@ -27,14 +27,13 @@ from typing import Any
 
 import numpy as np
 
-import controllers
+from sliding_star import controllers
 from benchmarks import bench_planners, bench_qp, bench_robots
 from benchmarks.run import capture_state, main as run_main, table
-from controllers import gpc
-from controllers.api import window_positions
-from scenarios import config, runner
-from sliding_star import _riccati
-
+from sliding_star.controllers import gpc
+from sliding_star.controllers.api import window_positions
+from sliding_star.scenarios import config, runner
+from sliding_star.controllers import _riccati
 HORIZONS = (10, 20, 40, 80, 160)
 ROUNDS = 7
 TARGETS = {

@@ -5,10 +5,10 @@ The bottom module of ``controllers``: it imports nothing from the package.
 A controller is reset with the nominal model and the sampling period Ts, then maps (step index
 k, measurement at k, reference window w(k+1 ... k+N)) to the nu drive inputs u(k) [N or N m],
 held by the plant over [k Ts, (k+1) Ts). The nominal model is Sliding Star's closed form
-(``sliding_star.model.RobotModel``: k = 2 platform coordinates, nu = 3 drives) or the model of
-any robot of the family (``sliding_star.generic_model.GenericModel``: k platform coordinates
+(``sliding_star.model.closed_form.RobotModel``: k = 2 platform coordinates, nu = 3 drives) or the model of
+any robot of the family (``sliding_star.model.mjcf_model.GenericModel``: k platform coordinates
 (x, z) or (x, z, phi), nu drives); both have the same interface (``NominalModel``). Controllers see only what the sensors give
-(``sliding_star.plant.Measurement``: drive encoders and the platform position computed from
+(``sliding_star.plant.plant.Measurement``: drive encoders and the platform position computed from
 them), never the plant's internal state.
 
 A user's controller plugs in by implementing ``reset`` and ``control`` (and ``horizon``) and
@@ -59,9 +59,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from sliding_star.errors import ParameterError
-from sliding_star.generic_model import GenericModel
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 #: The nominal models a controller is reset with: Sliding Star's closed form or any robot's
 #: generic model (the same interface: ``n_outputs`` k, ``n_drives`` nu, ``distribute``, ...).
@@ -256,7 +256,7 @@ def window_positions(reference: ReferenceWindow, n: int, k: int = 2) -> np.ndarr
 
 
 #: Implementations a built-in controller can run on: ``"reference"`` (the equations as the paper
-#: states them, in numpy/SciPy), ``"compiled"`` (``sliding_star._kernels``, the same forces to
+#: states them, in numpy/SciPy), ``"compiled"`` (``sliding_star.controllers._kernels``, the same forces to
 #: 1e-9) and ``"auto"`` (compiled where the kernels are built and the configuration allows it).
 BACKENDS = ("auto", "reference", "compiled")
 

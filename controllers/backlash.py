@@ -23,12 +23,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.api import Controller, ReferenceWindow, notify_fault
-from controllers.psd_ff import feedforward
-from controllers.registry import make, register
+from sliding_star.controllers.api import Controller, ReferenceWindow, notify_fault
+from sliding_star.controllers.psd_ff import feedforward
+from sliding_star.controllers.registry import make, register
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 __all__ = ["BacklashCompensated"]
 

@@ -43,14 +43,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers import gpc
-from controllers.api import ReferenceWindow, check_ts, window_positions
-from controllers.linearization import DEFAULT_EPSILON, difference_linearization
-from controllers.qp import Constraints, QPStatus, output_constraints, solve_least_squares_qp
-from controllers.registry import register
+from sliding_star.controllers import gpc
+from sliding_star.controllers.api import ReferenceWindow, check_ts, window_positions
+from sliding_star.controllers.linearization import DEFAULT_EPSILON, difference_linearization
+from sliding_star.controllers.qp import Constraints, QPStatus, output_constraints, solve_least_squares_qp
+from sliding_star.controllers.registry import register
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 __all__ = ["CorridorConfig", "CorridorGPC"]
 

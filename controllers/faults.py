@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.api import check_drive
+from sliding_star.controllers.api import check_drive
 from sliding_star.errors import ParameterError
 
 __all__ = ["ActiveDrives"]

@@ -1,6 +1,6 @@
 """The pieces of the fast GPC step on any robot's generic model (k outputs, nu drives).
 
-Sliding Star's compiled step (``sliding_star._kernels.GPC``) has the model, the prediction and
+Sliding Star's compiled step (``sliding_star.controllers._kernels.GPC``) has the model, the prediction and
 the criterion in closed form for k = 2, nu = 3. For any other robot of the family (a
 ``GenericModel``: no kernel) the GPC runs the same equations on these pieces:
 
@@ -18,7 +18,7 @@ the criterion in closed form for k = 2, nu = 3. For any other robot of the famil
   or (14) from one product of a coefficient table with the powers of α, the constant blocks
   written once;
 - the incremental extension (14) (``incremental_model``);
-- criterion (17)-(19) by the square-root Riccati recursion, compiled (``sliding_star._riccati``,
+- criterion (17)-(19) by the square-root Riccati recursion, compiled (``sliding_star.controllers._riccati``,
   the solver ``_riccati.h`` of the Sliding Star kernel) where it is built, else
   ``controllers.riccati`` in numpy (``first_move``).
 
@@ -35,11 +35,11 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.linalg import lapack
 
-from controllers.riccati import solve_criterion_riccati
+from sliding_star.controllers.riccati import solve_criterion_riccati
 from sliding_star.errors import NumericalError
 
 try:
-    from sliding_star import _riccati as compiled_riccati
+    from sliding_star.controllers import _riccati as compiled_riccati
 except ImportError:  # not built: the numpy recursion (the same moves to rounding)
     compiled_riccati = None
 

@@ -23,7 +23,7 @@ import numbers
 import numpy as np
 import scipy.linalg as sla
 
-from controllers import qp
+from sliding_star.controllers import qp
 from sliding_star.errors import NumericalError, ParameterError
 
 __all__ = [

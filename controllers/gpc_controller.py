@@ -70,7 +70,7 @@ whatever the model's error, so the integrator of (13) still removes offsets.
 
 Backends (``backend``, resolved once in ``reset``): ``"reference"`` runs the steps above as
 written (public model methods, ``zoh_discretize``, ``prediction_matrices``, ``solve_criterion``'s
-core); ``"compiled"`` runs the whole step in ``sliding_star._kernels.GPC`` (the model in closed
+core); ``"compiled"`` runs the whole step in ``sliding_star.controllers._kernels.GPC`` (the model in closed
 form, criterion (17)-(19) by the square-root Riccati recursion of ``controllers.riccati``;
 with bounds, the box checked on its moves first, and only if a bound is violated the stacked
 system (19) with ``controllers.predictor``'s series and the dual active-set QP of
@@ -80,7 +80,7 @@ configuration allows it (every qu > 0), else the reference. A step the kernel
 declines (the series radius exceeded, a possibly rank-deficient stacked system, a QP without
 optimum, a point out of reach) runs on the reference.
 
-Other robots (a generic model, ``sliding_star.generic_model.GenericModel``: k platform
+Other robots (a generic model, ``sliding_star.model.mjcf_model.GenericModel``: k platform
 coordinates, nu drives, no kernel): the same equations with 2 -> k, 3 -> nu (``design =
 "force"`` designs the k components of F; ``"drives"`` the nu drive inputs, N or N m). The
 reference route is the one above; ``"compiled"`` and ``"auto"`` run the fast generic step of
@@ -98,19 +98,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers import generic_step, gpc, qp
-from controllers.api import NominalModel, ReferenceWindow, check_backend, check_ts, window_positions
-from controllers.delay import MAX_DELAY, DelayCompensation
-from controllers.faults import ActiveDrives
-from controllers.linearization import DEFAULT_EPSILON, difference_linearization
-from controllers.predictor import SecondOrderPredictor
-from controllers.reference_check import reference_check
-from controllers.registry import register
-from controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
-from sliding_star.compiled import kernels, missing
+from sliding_star.controllers import generic_step, gpc, qp
+from sliding_star.controllers.api import NominalModel, ReferenceWindow, check_backend, check_ts, window_positions
+from sliding_star.controllers.delay import MAX_DELAY, DelayCompensation
+from sliding_star.controllers.faults import ActiveDrives
+from sliding_star.controllers.linearization import DEFAULT_EPSILON, difference_linearization
+from sliding_star.controllers.predictor import SecondOrderPredictor
+from sliding_star.controllers.reference_check import reference_check
+from sliding_star.controllers.registry import register
+from sliding_star.controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
+from sliding_star.controllers.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 __all__ = ["GPC", "GPCConfig", "FULL_ACTION_QU", "INCREMENTAL_QU"]
 

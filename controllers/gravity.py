@@ -19,11 +19,11 @@ import math
 
 import numpy as np
 
-from controllers.api import Controller, NominalModel, ReferenceWindow, check_backend, check_ts, notify_fault
-from controllers.registry import register, register_composition
-from sliding_star.compiled import missing
+from sliding_star.controllers.api import Controller, NominalModel, ReferenceWindow, check_backend, check_ts, notify_fault
+from sliding_star.controllers.registry import register, register_composition
+from sliding_star.controllers.compiled import missing
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.plant import Measurement
+from sliding_star.plant.plant import Measurement
 
 __all__ = ["GravityCompensation", "GravityCompensated", "gravity_compensation"]
 

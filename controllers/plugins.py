@@ -35,8 +35,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from controllers.api import Controller
-from controllers import registry
+from sliding_star.controllers.api import Controller
+from sliding_star.controllers import registry
 from sliding_star.errors import ParameterError
 
 __all__ = ["ENTRY_POINT_GROUP", "ControllerInfo", "ParameterInfo", "catalogue", "canonical", "describe",
@@ -286,7 +286,7 @@ def catalogue() -> list[ControllerInfo]:
     for name in registry.available():
         make_one = registry.factory(name)
         module = getattr(make_one, "__module__", "?")
-        kind = "built-in" if module.startswith("controllers.") else "registered"
+        kind = "built-in" if module.startswith("sliding_star.controllers.") else "registered"
         out.append(_info(name, make_one, f"{kind} ({module})", registry.aliases_of(name)))
     for name, ep in sorted(entry_points().items()):
         if registry.is_registered(name):

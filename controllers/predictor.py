@@ -12,7 +12,7 @@ and for the incremental model (14) (state [y, ΔX/Ts], input increments), with
 ``T_j = S_1 + ... + S_j``: ``C̃ Ã^j = [I, j Ts I, Ts² φ1 T_j]`` and
 ``H̃_j = Ts² (j φ2 + φ1 T_(j-1) φ1) Bg``. Every block is a power series in the 2x2 matrix α
 whose coefficients depend only on N: ``SecondOrderPredictor`` computes them once. The compiled
-GPC step (``sliding_star._kernels.GPC``) evaluates the series: it reduces the powers of α by
+GPC step (``sliding_star.controllers._kernels.GPC``) evaluates the series: it reduces the powers of α by
 Cayley-Hamilton to ``α^m = p_m α + q_m I`` and gets all N blocks from one small product with
 these coefficients, while ``N |α|_1 <= SERIES_RADIUS`` (the series exact to rounding; beyond
 it the step declines and the reference route, ``zoh_discretize`` + ``prediction_matrices``,

@@ -51,14 +51,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.api import NominalModel, ReferenceWindow, check_backend, check_ts, window_positions
-from controllers.psd_tuning import tune
-from controllers.registry import register
-from controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
-from sliding_star.compiled import kernels, missing
+from sliding_star.controllers.api import NominalModel, ReferenceWindow, check_backend, check_ts, window_positions
+from sliding_star.controllers.psd_tuning import tune
+from sliding_star.controllers.registry import register
+from sliding_star.controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
+from sliding_star.controllers.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.generic_model import GenericModel
-from sliding_star.plant import Measurement
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.plant.plant import Measurement
 
 __all__ = ["PSDConfig", "PSD", "drive_inertias", "drive_space_inertia"]
 
@@ -140,7 +140,7 @@ class PSDConfig:
     velocity : {"difference", "half-step", "observer", "disturbance"}
         Drive velocity estimate in the derivative (module docstring).
     backend : {"auto", "reference", "compiled"}
-        ``"reference"``: the law below in numpy; ``"compiled"``: ``sliding_star._kernels.PSD``
+        ``"reference"``: the law below in numpy; ``"compiled"``: ``sliding_star.controllers._kernels.PSD``
         (the same forces to 1e-9; backward difference only); ``"auto"``: compiled where the
         kernels are built and the velocity is the backward difference.
     """

@@ -23,11 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.api import NominalModel, ReferenceWindow, check_ts
-from controllers.psd import PSD, PSDConfig
-from controllers.registry import register
+from sliding_star.controllers.api import NominalModel, ReferenceWindow, check_ts
+from sliding_star.controllers.psd import PSD, PSDConfig
+from sliding_star.controllers.registry import register
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.plant import Measurement
+from sliding_star.plant.plant import Measurement
 
 __all__ = ["PSDFeedforward", "feedforward"]
 

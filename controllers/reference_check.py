@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from sliding_star.errors import NumericalError, WorkspaceError
-from sliding_star.kinematics import Geometry
+from sliding_star.model.kinematics import Geometry
 
 __all__ = ["ReachCheck", "WorkspaceCheck", "reference_check"]
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import difflib
 from typing import Any, Callable
 
-from controllers.api import Controller
+from sliding_star.controllers.api import Controller
 from sliding_star.errors import ParameterError
 
 __all__ = ["Factory", "aliases", "aliases_of", "available", "canonical", "factory", "is_registered", "make", "register",

@@ -30,7 +30,7 @@ with qu > 0 the pivots |R_uu[i, i]| are >= min qu_j and the recursion never divi
 number; it requires qu > 0. With qu = 0 and redundant inputs the problem is rank deficient; its
 minimum-norm solution comes from the stacked QR of (19) (``solve_criterion``).
 
-``sliding_star/_riccati.h`` is the same algorithm in C (wrapped as ``sliding_star._riccati``).
+``sliding_star/_riccati.h`` is the same algorithm in C (wrapped as ``sliding_star.controllers._riccati``).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from controllers.gpc import TAILS, validate_horizons, validate_penalization
+from sliding_star.controllers.gpc import TAILS, validate_horizons, validate_penalization
 from sliding_star.errors import NumericalError, ParameterError
 
 __all__ = ["TAILS", "solve_criterion_riccati"]

@@ -56,8 +56,8 @@ import numpy as np
 import scipy.linalg
 
 from sliding_star.errors import ParameterError
-from sliding_star.generic_model import GenericModel
-from sliding_star.model import RobotModel
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.model.closed_form import RobotModel
 
 __all__ = ["ESTIMATES", "ObserverNoise", "VelocityEstimator", "check_velocity", "model_acceleration",
            "observer_gain"]

@@ -22,11 +22,11 @@ import warnings
 import casadi as ca
 import numpy as np
 
-from controllers.api import BackwardDifference, ModelTerms, ReferenceWindow, check_ts, window_positions
-from sliding_star.casadi_model import CasadiModel
+from sliding_star.controllers.api import BackwardDifference, ModelTerms, ReferenceWindow, check_ts, window_positions
+from sliding_star.model.casadi_model import CasadiModel
 from sliding_star.errors import ParameterError
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 with warnings.catch_warnings():  # do-mpc warns at import about optional features (ONNX, OPC UA, torch)
     warnings.simplefilter("ignore")

@@ -27,9 +27,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.api import BackwardDifference, ModelTerms, ReferenceWindow, check_ts
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement, Plant
+from sliding_star.controllers.api import BackwardDifference, ModelTerms, ReferenceWindow, check_ts
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement, Plant
 
 
 class TaskPD:

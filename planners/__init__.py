@@ -15,10 +15,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from planners.curve_based import CurveBasedConfig, plan_curve_based
-from planners.dynamic import inverse_dynamics
-from planners.kinematic import KinematicConfig, TimeLaw, final_time, plan_kinematic
-from planners.paths import (
+from sliding_star.planners.curve_based import CurveBasedConfig, plan_curve_based
+from sliding_star.planners.dynamic import inverse_dynamics
+from sliding_star.planners.kinematic import KinematicConfig, TimeLaw, final_time, plan_kinematic
+from sliding_star.planners.paths import (
     Arc,
     Circle,
     CompositePath,
@@ -30,14 +30,14 @@ from planners.paths import (
     TablePath,
     polyline,
 )
-from planners.range_space import (
+from sliding_star.planners.range_space import (
     Corridor,
     RangeSpaceConfig,
     bending_corridor,
     l_shaped_corridor,
     plan_range_space,
 )
-from planners.trajectory import Trajectory, effort
+from sliding_star.planners.trajectory import Trajectory, effort
 
 
 @dataclass(frozen=True)

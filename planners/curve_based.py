@@ -21,8 +21,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from planners.design_criterion import output_markov, solve_penalised
-from planners.dynamic import (
+from sliding_star.planners.design_criterion import output_markov, solve_penalised
+from sliding_star.planners.dynamic import (
     NominalModel,
     check_design_period,
     check_drive_limits,
@@ -33,7 +33,7 @@ from planners.dynamic import (
     output_matrix,
     resample_design,
 )
-from planners.trajectory import Trajectory
+from sliding_star.planners.trajectory import Trajectory
 from sliding_star.errors import ParameterError
 
 

@@ -8,7 +8,7 @@ are then applied to the *nonlinear* nominal model (RK4), and the resulting motio
 trajectory. Model, linearization and simulation evaluate the model through ``model_terms``: on
 Sliding Star (``RobotModel``) the compiled closed form when it is built (``RobotModel.kernel``),
 else the Python one, the same values to rounding, on plain floats; on any other nominal model
-with k platform coordinates and nu drives (``sliding_star.generic_model.GenericModel``, whose
+with k platform coordinates and nu drives (``sliding_star.model.mjcf_model.GenericModel``, whose
 ``point_terms`` is None) the one-pass ``evaluate`` (f at every velocity the linearization needs,
 g, the drive Jacobian J and F_g at one y), on arrays: inputs F (k,), drive inputs (nu,) by (6),
 limits ``model.force_limit``.
@@ -20,12 +20,12 @@ import math
 
 import numpy as np
 
-from controllers.gpc import zoh_discretize
-from controllers.linearization import DEFAULT_EPSILON, difference_linearization
-from planners.trajectory import Trajectory
+from sliding_star.controllers.gpc import zoh_discretize
+from sliding_star.controllers.linearization import DEFAULT_EPSILON, difference_linearization
+from sliding_star.planners.trajectory import Trajectory
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.generic_model import GenericModel
-from sliding_star.model import PointTerms, RobotModel
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.model.closed_form import PointTerms, RobotModel
 
 #: The nominal models the designs run on: Sliding Star's closed form or any robot's generic model.
 NominalModel = RobotModel | GenericModel
@@ -86,7 +86,7 @@ def linearization_velocities(yd: np.ndarray, eps: float = DEFAULT_EPSILON) -> np
 
 class GenericTerms:
     """The terms of a nominal model with k outputs and nu drives at one position y, from one
-    ``model.evaluate(y, velocities)`` pass (``sliding_star.generic_model.PointEvaluation``).
+    ``model.evaluate(y, velocities)`` pass (``sliding_star.model.mjcf_model.PointEvaluation``).
 
     Attributes
     ----------

@@ -26,8 +26,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from planners.paths import Path, TablePath
-from planners.trajectory import Trajectory
+from sliding_star.planners.paths import Path, TablePath
+from sliding_star.planners.trajectory import Trajectory
 from sliding_star.errors import ParameterError
 
 #: Relative slack allowed on the limits (rounding).

@@ -27,8 +27,8 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from planners.design_criterion import output_markov, solve_penalised
-from planners.dynamic import (
+from sliding_star.planners.design_criterion import output_markov, solve_penalised
+from sliding_star.planners.dynamic import (
     NominalModel,
     check_design_period,
     check_drive_limits,
@@ -39,9 +39,9 @@ from planners.dynamic import (
     output_matrix,
     resample_design,
 )
-from planners.kinematic import KinematicConfig, plan_kinematic
-from planners.paths import Arc, Line, Path, polyline
-from planners.trajectory import Trajectory
+from sliding_star.planners.kinematic import KinematicConfig, plan_kinematic
+from sliding_star.planners.paths import Arc, Line, Path, polyline
+from sliding_star.planners.trajectory import Trajectory
 from sliding_star.errors import ParameterError
 
 

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.api import ReferenceWindow
+from sliding_star.controllers.api import ReferenceWindow
 from sliding_star.errors import ParameterError
 
 #: Relative tolerance on the uniformity of the sampling times.

@@ -1,5 +1,5 @@
 import sys
 
-from scenarios.cli import main
+from sliding_star.scenarios.cli import main
 
 sys.exit(main())

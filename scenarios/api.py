@@ -2,7 +2,7 @@
 
 ::
 
-    from scenarios import api
+    from sliding_star.scenarios import api
 
     result = api.run("paper_experiment", overrides={"plant.payload": 0.5, "controllers.gpc-full.n": 10},
                      duration=1.0)
@@ -27,10 +27,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from scenarios import boundary, outputs, runner, sweep
-from scenarios.config import Scenario
-from scenarios.runlog import ControllerRun, RunResult
-from scenarios.schema import ScenarioError
+from sliding_star.scenarios import boundary, outputs, runner, sweep
+from sliding_star.scenarios.config import Scenario
+from sliding_star.scenarios.runlog import ControllerRun, RunResult
+from sliding_star.scenarios.schema import ScenarioError
 
 __all__ = ["ControllerSeries", "Result", "run", "scenario_with"]
 

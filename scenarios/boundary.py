@@ -25,11 +25,11 @@ import traceback
 import warnings
 from typing import Callable
 
-from scenarios import config
-from scenarios.budget import LIMITS
-from scenarios.outputs import OutputError, os_message
-from scenarios.schema import ScenarioError
-from scenarios.signals import Interrupted
+from sliding_star.scenarios import config
+from sliding_star.scenarios.budget import LIMITS
+from sliding_star.scenarios.outputs import OutputError, os_message
+from sliding_star.scenarios.schema import ScenarioError
+from sliding_star.scenarios.signals import Interrupted
 from sliding_star.errors import SlidingStarError
 
 EXIT_OK, EXIT_FAILED_RUN, EXIT_BAD_INPUT, EXIT_OS, EXIT_BUG = 0, 1, 2, 3, 4

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from scenarios.schema import ScenarioError
+from sliding_star.scenarios.schema import ScenarioError
 
 
 class BudgetError(ScenarioError):

@@ -12,11 +12,10 @@ import importlib.metadata
 import json
 from typing import Any
 
-from controllers import plugins
-from scenarios import robot
-from scenarios.config import Scenario
-from sliding_star import compiled
-
+from sliding_star.controllers import plugins
+from sliding_star.scenarios import robot
+from sliding_star.scenarios.config import Scenario
+from sliding_star.controllers import compiled
 __all__ = ["controllers_json", "controllers_records", "controllers_text", "robots_json", "robots_records",
            "robots_text", "version_text", "versions"]
 

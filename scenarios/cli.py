@@ -20,14 +20,12 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from scenarios import boundary, catalogue, config, outputs, planning, report, runner, signals, sweep
-from scenarios.boundary import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_OK
-from scenarios.progress import ProgressBar
-from scenarios.recording import viewer
-from scenarios.schema import ScenarioError
-from sliding_star import compiled
-
-
+from sliding_star.scenarios import boundary, catalogue, config, outputs, planning, report, runner, signals, sweep
+from sliding_star.scenarios.boundary import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_OK
+from sliding_star.scenarios.progress import ProgressBar
+from sliding_star.scenarios.recording import viewer
+from sliding_star.scenarios.schema import ScenarioError
+from sliding_star.controllers import compiled
 class _Parser(argparse.ArgumentParser):
     def __init__(self, *args, **kwargs) -> None:  # keep the examples' line breaks
         kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)

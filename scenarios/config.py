@@ -18,12 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from controllers.plugins import canonical as canonical_controller
-from controllers.plugins import factory as controller_factory
-from scenarios import references
-from scenarios import robot as robot_mod
-from scenarios.outputs import check_name, safe_name
-from scenarios.schema import MAX_DRIVES, Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
+from sliding_star.controllers.plugins import canonical as canonical_controller
+from sliding_star.controllers.plugins import factory as controller_factory
+from sliding_star.scenarios import references
+from sliding_star.scenarios import robot as robot_mod
+from sliding_star.scenarios.outputs import check_name, safe_name
+from sliding_star.scenarios.schema import MAX_DRIVES, Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
 from sliding_star.errors import SlidingStarError
 
 __all__ = ["SCENARIO_DIR", "TOP_LEVEL", "Key", "Scenario", "ScenarioError", "Table", "check_params", "check_table",
@@ -395,7 +395,7 @@ def schema_markdown() -> str:
         "status 2 before anything is written.",
         "",
         "This page is generated from the declarations in `scenarios/config.py` and",
-        "`scenarios/references.py` (`python -m scenarios.config > docs/scenarios.md`); a test",
+        "`scenarios/references.py` (`python -m sliding_star.scenarios.config > docs/scenarios.md`); a test",
         "checks that it is current.",
         "",
         "The robot is `[plant].robot` (`sliding-star robots` lists them). A platform position (type",

@@ -27,9 +27,9 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from scenarios.recording.run_robot import RobotDescription, describe
-from scenarios.runlog import ControllerRun, RunResult
-from sliding_star.plant import drive_constants
+from sliding_star.scenarios.recording.run_robot import RobotDescription, describe
+from sliding_star.scenarios.runlog import ControllerRun, RunResult
+from sliding_star.plant.plant import drive_constants
 
 __all__ = ["ERROR_SHARE_RATIO", "EVENT_MERGE", "build_figure", "error_scale", "event_groups", "write_figure"]
 

@@ -21,10 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scenarios import robot as robot_mod
-from scenarios import runner
-from scenarios.schema import ScenarioError
-from sliding_star import kinematics as kin
+from sliding_star.scenarios import robot as robot_mod
+from sliding_star.scenarios import runner
+from sliding_star.scenarios.schema import ScenarioError
+from sliding_star.model import kinematics as kin
 from sliding_star.errors import ParameterError
 
 __all__ = ["FloorConfig", "settled_floor"]

@@ -7,8 +7,8 @@ Any robot of the family: the tracking errors of the position are those of (x, z)
 coordinate too (``rms_error_x_mm``, ...); on a 3-DOF platform the orientation error phi has its
 own keys in mrad (``rms_error_phi_mrad``, ``max_error_phi_mrad``, ``final_error_phi_mrad``).
 Drive currents are i = u / k with k the force constant k_F = 25 N/A of a prismatic drive
-(``sliding_star.plant.FORCE_CONSTANT``) or the torque constant k_T = 5 N m/A of a rotary one
-(``sliding_star.plant.TORQUE_CONSTANT``: a geared servo motor, so that the 40 N m limit of the
+(``sliding_star.plant.plant.FORCE_CONSTANT``) or the torque constant k_T = 5 N m/A of a rotary one
+(``sliding_star.plant.plant.TORQUE_CONSTANT``: a geared servo motor, so that the 40 N m limit of the
 generated rotary platform is 8 A, near Sliding Star's 6 A at 150 N); the copper loss is
 sum_i R i_i^2 Ts with the winding resistance R = 2 ohm of every drive. The internal
 (antagonistic) force is computed with the plant's true geometry; with rotary drives it is a
@@ -40,9 +40,9 @@ from typing import Any
 
 import numpy as np
 
-from scenarios.runlog import ControllerRun
-from sliding_star.generic_model import GenericModel
-from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE, drive_constants
+from sliding_star.scenarios.runlog import ControllerRun
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.plant.plant import FORCE_CONSTANT, WINDING_RESISTANCE, drive_constants
 
 #: Length [s] of the window at the end of a run the tail statistics cover.
 TAIL_WINDOW = 0.5

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
-from scenarios.schema import ScenarioError
+from sliding_star.scenarios.schema import ScenarioError
 from sliding_star.errors import SlidingStarError
 
 #: A scenario name: letters, digits, ``.``, ``_``, ``+``, ``-``; not starting with a dot; at most 100.

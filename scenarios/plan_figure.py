@@ -20,7 +20,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from planners.trajectory import Trajectory
+from sliding_star.planners.trajectory import Trajectory
 
 __all__ = ["TIME_MARK", "build_plan_figure", "write_plan_figure"]
 

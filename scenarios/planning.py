@@ -15,12 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from planners import effort, inverse_dynamics
-from scenarios import budget, outputs, recording, references, runner
-from scenarios import robot as robot_mod
-from scenarios.config import Scenario
-from scenarios.plan_figure import write_plan_figure
-from sliding_star.kinematics import Geometry
+from sliding_star.planners import effort, inverse_dynamics
+from sliding_star.scenarios import budget, outputs, recording, references, runner
+from sliding_star.scenarios import robot as robot_mod
+from sliding_star.scenarios.config import Scenario
+from sliding_star.scenarios.plan_figure import write_plan_figure
+from sliding_star.model.kinematics import Geometry
 
 
 @dataclass(frozen=True)

@@ -18,12 +18,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-import planners
-from planners import kinematic, paths, range_space
-from planners.trajectory import Trajectory
-from scenarios.schema import Key, ScenarioError, Table, check_table, markdown_rows
+from sliding_star import planners
+from sliding_star.planners import kinematic, paths, range_space
+from sliding_star.planners.trajectory import Trajectory
+from sliding_star.scenarios.schema import Key, ScenarioError, Table, check_table, markdown_rows
 from sliding_star.errors import SlidingStarError
-from sliding_star.model import RobotModel
+from sliding_star.model.closed_form import RobotModel
 
 Builder = Callable[[dict[str, Any], RobotModel, float], Trajectory]
 

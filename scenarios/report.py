@@ -23,7 +23,7 @@ import math
 import textwrap
 from typing import Any
 
-from scenarios.metrics import COLUMNS, ROBOT_COLUMNS, SETTLED_FLOOR, SETTLED_SPREAD, SIGNIFICANT, TAIL_WINDOW
+from sliding_star.scenarios.metrics import COLUMNS, ROBOT_COLUMNS, SETTLED_FLOOR, SETTLED_SPREAD, SIGNIFICANT, TAIL_WINDOW
 
 __all__ = ["DEFAULT_COLUMNS", "FORMATS", "LABEL_WIDTH", "TABLE_WIDTH", "csv_text", "significant", "table"]
 

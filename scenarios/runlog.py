@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from sliding_star.kinematics import Geometry
+from sliding_star.model.kinematics import Geometry
 
 
 @dataclass

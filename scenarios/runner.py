@@ -24,22 +24,22 @@ from typing import Any, Callable
 import mujoco
 import numpy as np
 
-import controllers
-from controllers.api import ReferenceWindow, notify_fault
-from controllers.plugins import canonical as canonical_controller
-from planners.trajectory import Trajectory
-from scenarios import budget, figure, outputs, recording, references, toml_writer
-from scenarios import metrics as metrics_mod
-from scenarios import robot as robot_mod
-from scenarios.config import Scenario, ScenarioError
-from scenarios.runlog import ControllerRun, RunResult
-from sliding_star import effects as effects_mod
-from sliding_star import friction
-from sliding_star import kinematics as kin
-from sliding_star import mjcf
+from sliding_star import controllers
+from sliding_star.controllers.api import ReferenceWindow, notify_fault
+from sliding_star.controllers.plugins import canonical as canonical_controller
+from sliding_star.planners.trajectory import Trajectory
+from sliding_star.scenarios import budget, figure, outputs, recording, references, toml_writer
+from sliding_star.scenarios import metrics as metrics_mod
+from sliding_star.scenarios import robot as robot_mod
+from sliding_star.scenarios.config import Scenario, ScenarioError
+from sliding_star.scenarios.runlog import ControllerRun, RunResult
+from sliding_star.plant import effects as effects_mod
+from sliding_star.plant import friction
+from sliding_star.model import kinematics as kin
+from sliding_star.builders import sliding_star_mjcf as mjcf
 from sliding_star.errors import NumericalError, SlidingStarError, WorkspaceError
-from sliding_star.kinematics import Geometry
-from sliding_star.plant import Plant
+from sliding_star.model.kinematics import Geometry
+from sliding_star.plant.plant import Plant
 
 Progress = Callable[[str, int, int], None]
 _DIAGNOSTIC_NAME = re.compile(r"[A-Za-z0-9_.-]+")

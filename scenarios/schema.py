@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from scenarios import toml_writer
+from sliding_star.scenarios import toml_writer
 from sliding_star.errors import SlidingStarError
 
 

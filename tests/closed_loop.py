@@ -14,9 +14,9 @@ from typing import Callable
 
 import numpy as np
 
-from controllers.api import ReferenceWindow
-from sliding_star.model import RobotModel
-from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE, Plant
+from sliding_star.controllers.api import ReferenceWindow
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import FORCE_CONSTANT, WINDING_RESISTANCE, Plant
 
 Trajectory = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 

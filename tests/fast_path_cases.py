@@ -19,12 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-import controllers
-from controllers.api import ReferenceWindow
+from sliding_star import controllers
+from sliding_star.controllers.api import ReferenceWindow
 from sliding_star.errors import WorkspaceError
-from sliding_star.mjcf import Perturbation
-from sliding_star.model import RobotModel
-from sliding_star.plant import Plant
+from sliding_star.builders.sliding_star_mjcf import Perturbation
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Plant
 
 REFERENCE = Path(__file__).with_name("data") / "fast_path_reference.npz"
 TS = 0.002

@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from planners import (
+from sliding_star.planners import (
     CurveBasedConfig,
     RangeSpaceConfig,
     Trajectory,
@@ -33,7 +33,7 @@ from planners import (
     plan_curve_based,
     plan_range_space,
 )
-from sliding_star.model import RobotModel
+from sliding_star.model.closed_form import RobotModel
 
 REFERENCE = Path(__file__).with_name("data") / "planners_reference.npz"
 

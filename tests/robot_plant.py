@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from sliding_star.generic_model import GenericModel
-from sliding_star.plant import Measurement
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.plant.plant import Measurement
 
 class PreloadPD:
     """u = J (J^T J)^-1 (M (a_ref + kp e + kd e') - M f - F_g) + preload * n, n a unit vector of

@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from scenarios import api, cli
-from scenarios.schema import ScenarioError
+from sliding_star.scenarios import api, cli
+from sliding_star.scenarios.schema import ScenarioError
 
 OVERRIDES = {"plant.payload": 0.5, "controllers.gpc-full.n": 10, "plant.viscous_friction": [1.0, 1.0, 1.0]}
 

@@ -1,8 +1,12 @@
 """The house rules, checked on the source: the import graph, module and function sizes, words.
 
+- The project installs one import name, ``sliding_star``: the repository's top-level folders
+  ``controllers/``, ``planners/``, ``scenarios/`` and ``mjcf/`` are ``sliding_star.controllers``
+  and so on, and nothing imports them by a top-level name.
 - The project's modules import each other without a cycle, counting imports inside functions,
-  and only downward through the layers sliding_star -> controllers -> planners -> scenarios ->
-  benchmarks (examples and tests may import anything).
+  and only downward through the layers (``LAYERS``): errors -> builders -> model -> plant ->
+  robots -> controllers -> planners -> scenarios -> benchmarks (examples and tests may import
+  anything).
 - Every import is at the top of its module (module level, possibly inside ``try`` or
   ``if TYPE_CHECKING``), never inside a function or a class.
 - No module of the product is over 700 lines; no function (Python or C) is over 80 lines unless
@@ -20,8 +24,17 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-LAYERS = ["sliding_star", "controllers", "planners", "scenarios", "benchmarks"]
+#: Folders of the repository installed under another name (pyproject.toml's package-dir).
+MAPPED = {"controllers": "sliding_star.controllers", "planners": "sliding_star.planners",
+          "scenarios": "sliding_star.scenarios", "mjcf": "sliding_star.mjcf"}
+#: The layers, bottom first: a module imports only from its own layer and those before it.
+LAYERS = ["sliding_star.errors", "sliding_star.mjcf", "sliding_star.builders", "sliding_star.model", "sliding_star",
+          "sliding_star.plant", "sliding_star.robots", "sliding_star.controllers", "sliding_star.planners",
+          "sliding_star.scenarios", "benchmarks"]
+PRODUCT = ["sliding_star", "controllers", "planners", "scenarios", "mjcf", "benchmarks"]  # folders
 FREE = ["examples", "tests"]  # may import any layer
+#: Folders holding the project's C sources.
+C_FOLDERS = [ROOT / "sliding_star", ROOT / "controllers" / "c"]
 MAX_MODULE_LINES = 700
 MAX_FUNCTION_LINES = 80
 LONG_REASON = re.compile(r"^\s*(\*\s*|//\s*)?Long: \S", re.MULTILINE)
@@ -31,20 +44,23 @@ def _python_files(packages: list[str]) -> list[Path]:
     return sorted(p for pkg in packages for p in (ROOT / pkg).rglob("*.py") if ".venv" not in p.parts)
 
 
+def _c_files() -> list[Path]:
+    return sorted(p for folder in C_FOLDERS for p in folder.rglob("*.[ch]"))
+
+
 def _module_name(path: Path) -> str:
+    """The installed name of a source file (``controllers/gpc.py`` is ``sliding_star.controllers.gpc``)."""
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts.pop()
+    if parts[0] in MAPPED:
+        parts = MAPPED[parts[0]].split(".") + parts[1:]
     return ".".join(parts)
 
 
-MODULES = {_module_name(p): p for p in _python_files(LAYERS + FREE)}
-#: Compiled extension modules (leaves of the graph), from the ``PyInit_<name>`` of each C source.
-EXTENSIONS = {
-    f"{c.parent.name}.{m}"
-    for c in (ROOT / "sliding_star").glob("*.c")
-    for m in re.findall(r"PyInit_(\w+)", c.read_text(encoding="utf-8"))
-}
+MODULES = {_module_name(p): p for p in _python_files(PRODUCT + FREE)}
+#: Compiled extension modules (leaves of the graph), as setup.py names them.
+EXTENSIONS = set(re.findall(r'extension\("([\w.]+)"', (ROOT / "setup.py").read_text(encoding="utf-8")))
 
 
 def _resolve(importer: str, node: ast.ImportFrom | ast.Import) -> list[str]:
@@ -137,15 +153,34 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 
 def _layer(module: str) -> int | None:
-    top = module.split(".")[0]
-    return LAYERS.index(top) if top in LAYERS else None
+    """Index in LAYERS of the longest layer name that is the module or a package above it."""
+    best = None
+    for i, layer in enumerate(LAYERS):
+        if (module == layer or module.startswith(layer + ".")) and (best is None or len(layer) > len(LAYERS[best])):
+            best = i
+    return best
 
 
 def test_the_graph_is_found():
     graph = _graph()
-    assert {"controllers", "scenarios.cli", "sliding_star.model"} <= set(graph)
-    assert "sliding_star.model" in graph["controllers.gpc_controller"]
-    assert "controllers.api" in graph["scenarios.runner"]
+    assert {"sliding_star.controllers", "sliding_star.scenarios.cli", "sliding_star.model.closed_form"} <= set(graph)
+    assert "sliding_star.model.closed_form" in graph["sliding_star.controllers.gpc_controller"]
+    assert "sliding_star.controllers.api" in graph["sliding_star.scenarios.runner"]
+    assert EXTENSIONS >= {"sliding_star.model._kernels", "sliding_star.controllers._kernels"}
+    assert _layer("sliding_star.model.mjcf_model") < _layer("sliding_star.plant.plant") < _layer("sliding_star.robots")
+    assert _layer("sliding_star") == LAYERS.index("sliding_star")
+
+
+TOP_LEVEL_IMPORT = re.compile(r"^\s*(?:from|import)\s+(controllers|planners|scenarios|mjcf)\b", re.MULTILINE)
+
+
+def test_one_import_name():
+    """Nothing imports the project's folders by a top-level name (they install as sliding_star.*),
+    in code or in the docs' examples."""
+    texts = _python_files(PRODUCT + FREE) + sorted((ROOT / "docs").rglob("*.md")) + [ROOT / "README.md"]
+    hits = [f"{p.relative_to(ROOT)}: {m.group(0).strip()}" for p in texts if p != Path(__file__).resolve()
+            for m in TOP_LEVEL_IMPORT.finditer(p.read_text(encoding="utf-8"))]
+    assert hits == []
 
 
 def test_no_import_cycle():
@@ -174,7 +209,7 @@ def test_every_import_at_module_top():
 def test_modules_are_small():
     big = {
         str(p.relative_to(ROOT)): n
-        for p in _python_files(LAYERS + ["examples"]) + sorted((ROOT / "sliding_star").glob("*.c"))
+        for p in _python_files(PRODUCT + ["examples"]) + [c for c in _c_files() if c.suffix == ".c"]
         if (n := len(p.read_text(encoding="utf-8").splitlines())) > MAX_MODULE_LINES
     }
     assert big == {}
@@ -182,7 +217,7 @@ def test_modules_are_small():
 
 def test_python_functions_are_short_or_say_why():
     long = []
-    for path in _python_files(LAYERS + ["examples"]):
+    for path in _python_files(PRODUCT + ["examples"]):
         tree = _imports(path)[1]
         for node in ast.walk(tree):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
@@ -217,7 +252,7 @@ def _c_functions(text: str) -> list[tuple[str, int, int]]:
 
 def test_c_functions_are_short_or_say_why():
     long = []
-    for path in sorted((ROOT / "sliding_star").glob("*.[ch]")):
+    for path in _c_files():
         text = path.read_text(encoding="utf-8")
         lines = text.splitlines()
         for name, first, length in _c_functions(text):
@@ -235,7 +270,7 @@ def test_c_function_finder_finds_functions():
 def _product_texts() -> list[Path]:
     exts = ("*.py", "*.md", "*.toml", "*.c", "*.h", "*.xml", "*.cfg", "*.txt")
     files = [ROOT / "README.md", ROOT / "pyproject.toml", ROOT / "setup.py", ROOT / ".ci" / "run"]
-    for pkg in LAYERS + FREE + ["mjcf", "docs"]:
+    for pkg in PRODUCT + FREE + ["docs"]:
         for ext in exts:
             files += [p for p in (ROOT / pkg).rglob(ext) if ".venv" not in p.parts]
     return sorted(set(p for p in files if p.exists() and p != Path(__file__).resolve()))

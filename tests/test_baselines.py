@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from scipy import optimize, signal
 
-import controllers
-from controllers import psd_tuning
-from controllers.backlash import BacklashCompensated
-from controllers.psd import drive_space_inertia
-from controllers.psd_ff import feedforward
+from sliding_star import controllers
+from sliding_star.controllers import psd_tuning
+from sliding_star.controllers.backlash import BacklashCompensated
+from sliding_star.controllers.psd import drive_space_inertia
+from sliding_star.controllers.psd_ff import feedforward
 from sliding_star.errors import ParameterError
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 MODEL = RobotModel.from_mjcf()
 TS = 0.002

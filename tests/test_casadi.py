@@ -10,10 +10,10 @@ import pytest
 
 casadi = pytest.importorskip("casadi", reason="optional extra: pip install -e '.[casadi]'")
 
-from scenarios import api  # noqa: E402
-from sliding_star.casadi_model import CasadiModel  # noqa: E402  (after the skip: needs casadi)
+from sliding_star.scenarios import api  # noqa: E402
+from sliding_star.model.casadi_model import CasadiModel  # noqa: E402  (after the skip: needs casadi)
 from sliding_star.errors import WorkspaceError  # noqa: E402
-from sliding_star.model import RobotModel  # noqa: E402
+from sliding_star.model.closed_form import RobotModel  # noqa: E402
 
 TOL = 1e-12  # relative, on each function's largest entry
 

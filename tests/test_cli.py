@@ -23,9 +23,9 @@ import numpy as np
 import pytest
 import rerun.chunk as rrc
 
-from planners.trajectory import Trajectory
-from scenarios import cli, config, recording
-from scenarios.recording import viewer
+from sliding_star.planners.trajectory import Trajectory
+from sliding_star.scenarios import cli, config, recording
+from sliding_star.scenarios.recording import viewer
 
 SCENARIOS = config.SCENARIO_DIR
 RERUN = str(Path(sys.executable).with_name("rerun"))
@@ -404,7 +404,7 @@ def test_replay_web_bad_address(default_run, capsys, args, needle):
 
 def test_stdout_closed_is_the_os_error_exit(tmp_path):
     """Started with stdout closed (``>&-``): the first print fails with status 3 and one line."""
-    proc = subprocess.run([sys.executable, "-m", "scenarios", "list"], stderr=subprocess.PIPE, text=True,
+    proc = subprocess.run([sys.executable, "-m", "sliding_star.scenarios", "list"], stderr=subprocess.PIPE, text=True,
                           preexec_fn=lambda: os.close(1), cwd=tmp_path)
     assert proc.returncode == 3, proc.stderr
     assert proc.stderr == "sliding-star: standard output is closed (>&-): nothing can be printed\n"
@@ -420,7 +420,7 @@ def test_replay_without_a_display_points_to_web(default_run, capsys, monkeypatch
 
 
 def test_python_dash_m_scenarios_help():
-    proc = subprocess.run([sys.executable, "-m", "scenarios", "run", "--help"], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-m", "sliding_star.scenarios", "run", "--help"], capture_output=True, text=True,
                           env={**os.environ})
     assert proc.returncode == 0 and "--controller" in proc.stdout and "--seed" in proc.stdout
 
@@ -430,7 +430,7 @@ def test_every_shipped_scenario_loads_and_the_docs_are_current():
         scn = config.load(name)
         assert scn.description, name
     docs = Path(__file__).resolve().parent.parent / "docs" / "scenarios.md"
-    assert docs.read_text() == config.schema_markdown(), "regenerate: python -m scenarios.config > docs/scenarios.md"
+    assert docs.read_text() == config.schema_markdown(), "regenerate: python -m sliding_star.scenarios.config > docs/scenarios.md"
 
 
 def _run_in_pty(args: list[str]) -> str:

@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planners import bending_corridor
-from scenarios import comparison, config, runner
+from sliding_star.planners import bending_corridor
+from sliding_star.scenarios import comparison, config, runner
 
 
 def run(name: str, **plant) -> dict:
@@ -27,7 +27,7 @@ def run(name: str, **plant) -> dict:
 
 @pytest.fixture(scope="module")
 def measured():
-    """Every case of ``scenarios.comparison`` run once (as ``python -m scenarios.comparison``)."""
+    """Every case of ``scenarios.comparison`` run once (as ``python -m sliding_star.scenarios.comparison``)."""
     return comparison.run_cases()
 
 

@@ -23,14 +23,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import controllers
+from sliding_star import controllers
 from closed_loop import figure_eight, point_to_point, run
-from controllers.api import ReferenceWindow
-from controllers.gravity import GravityCompensated
+from sliding_star.controllers.api import ReferenceWindow
+from sliding_star.controllers.gravity import GravityCompensated
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.mjcf import Perturbation
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement, Plant
+from sliding_star.builders.sliding_star_mjcf import Perturbation
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement, Plant
 
 TS = 0.002
 MODEL = RobotModel.from_mjcf()

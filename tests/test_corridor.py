@@ -16,15 +16,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import controllers
-from controllers.api import ReferenceWindow
-from controllers.corridor import CorridorConfig
-from planners import KinematicConfig, Trajectory, plan_kinematic, polyline
-from planners.range_space import Corridor, with_corridor
-from scenarios import config, runner
+from sliding_star import controllers
+from sliding_star.controllers.api import ReferenceWindow
+from sliding_star.controllers.corridor import CorridorConfig
+from sliding_star.planners import KinematicConfig, Trajectory, plan_kinematic, polyline
+from sliding_star.planners.range_space import Corridor, with_corridor
+from sliding_star.scenarios import config, runner
 from sliding_star.errors import ParameterError
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 TS = 0.002
 MODEL = RobotModel.from_mjcf()

@@ -6,13 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import planners
-from scenarios import config, references
-from sliding_star import Geometry, mjcf
-from sliding_star.effects import (DahlFriction, DriveFault, HysteresisConfig, PayloadChange, PlantEffects, Sensor,
+from sliding_star import planners
+from sliding_star.scenarios import config, references
+from sliding_star import Geometry
+from sliding_star.builders import sliding_star_mjcf as mjcf
+from sliding_star.plant.effects import (DahlFriction, DriveFault, HysteresisConfig, PayloadChange, PlantEffects, Sensor,
                                   SensorConfig)
 from sliding_star.errors import ModelError, ParameterError
-from sliding_star.mjcf import Perturbation
+from sliding_star.builders.sliding_star_mjcf import Perturbation
 
 
 def test_backlash_adds_motor_joints_and_keeps_the_contract():

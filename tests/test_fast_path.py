@@ -1,7 +1,7 @@
 """The compiled controllers against the reference implementations, in closed loops.
 
 Every built-in controller runs on two backends (``backend="reference"``: the equations in
-numpy/SciPy as the paper states them; ``"compiled"``: ``sliding_star._kernels``). Here the
+numpy/SciPy as the paper states them; ``"compiled"``: ``sliding_star.controllers._kernels``). Here the
 compiled controllers run in lockstep with their reference on the same measurements (also with
 a sensor delay and after a drive fault), and both backends are held to the stored closed-loop
 logs of the reference implementation (``tests/data/fast_path_reference.npz``, see
@@ -18,14 +18,14 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-import controllers
-from controllers import gpc
+from sliding_star import controllers
+from sliding_star.controllers import gpc
 import golden
 from fast_path_cases import CASES, REFERENCE, TS, lockstep, random_positions, run_case
-from sliding_star import compiled
-from sliding_star.effects import PlantEffects, SensorConfig
-from sliding_star.model import RobotModel
-from sliding_star.plant import Plant
+from sliding_star.controllers import compiled
+from sliding_star.plant.effects import PlantEffects, SensorConfig
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Plant
 
 MODEL = RobotModel.from_mjcf()
 RTOL = 1e-9

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import sliding_star
-from scenarios.figure import build_figure, error_scale, event_groups, write_figure
-from scenarios.runlog import ControllerRun, RunResult
-from sliding_star.kinematics import inverse_kinematics
+from sliding_star.scenarios.figure import build_figure, error_scale, event_groups, write_figure
+from sliding_star.scenarios.runlog import ControllerRun, RunResult
+from sliding_star.model.kinematics import inverse_kinematics
 
 
 def synthetic_result(steps: int = 500, labels=("gpc", "psd"), ts: float = 0.002,

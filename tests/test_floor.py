@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scenarios import config, floor, runner
+from sliding_star.scenarios import config, floor, runner
 from sliding_star.errors import ParameterError
 
 

@@ -11,13 +11,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from scenarios import config, runner
+from sliding_star.scenarios import config, runner
 from sliding_star import RobotModel
-from sliding_star.effects import HysteresisConfig, PlantEffects
+from sliding_star.plant.effects import HysteresisConfig, PlantEffects
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.friction import DRIVE_MASS, LuGreConfig, LuGreFriction, critical_damping
-from sliding_star.mjcf import Perturbation
-from sliding_star.plant import Plant
+from sliding_star.plant.friction import DRIVE_MASS, LuGreConfig, LuGreFriction, critical_damping
+from sliding_star.builders.sliding_star_mjcf import Perturbation
+from sliding_star.plant.plant import Plant
 
 H = 0.0005  # the plant's physics step [s]
 FS, FC, VS, S0, S2 = 3.0, 2.0, 1e-3, 1e6, 5.0

@@ -17,8 +17,8 @@ import tomli_w
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from scenarios import cli, config, references
-from scenarios.schema import Key
+from sliding_star.scenarios import cli, config, references
+from sliding_star.scenarios.schema import Key
 
 #: Examples per property (CI runs FUZZ_EXAMPLES x the number of properties).
 FUZZ_EXAMPLES = 120

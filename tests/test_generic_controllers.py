@@ -15,17 +15,17 @@ import mujoco
 import numpy as np
 import pytest
 
-from controllers import generic_step, gpc, make
-from controllers.api import ReferenceWindow, notify_fault
-from controllers.gpc_controller import GPC, GPCConfig
-from controllers.gravity import gravity_compensation
-from controllers.linearization import difference_linearization
-from sliding_star import robots
+from sliding_star.controllers import generic_step, gpc, make
+from sliding_star.controllers.api import ReferenceWindow, notify_fault
+from sliding_star.controllers.gpc_controller import GPC, GPCConfig
+from sliding_star.controllers.gravity import gravity_compensation
+from sliding_star.controllers.linearization import difference_linearization
+from sliding_star.builders import generators as robots
 from sliding_star.errors import ParameterError, WorkspaceError
-from sliding_star.generic_model import GenericModel
-from sliding_star.mjcf import MJCF_DIR
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.builders.sliding_star_mjcf import MJCF_DIR
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 TS = 0.002
 #: Generic models of the family, built once (each build compiles an MjSpec).

@@ -9,11 +9,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from sliding_star import robots
+from sliding_star.builders import generators as robots
 from sliding_star.errors import ModelError, NumericalError, ParameterError, WorkspaceError
-from sliding_star.generic_model import GenericModel
-from sliding_star.mjcf import MJCF_DIR, load_model
-from sliding_star.model import RobotModel
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.builders.sliding_star_mjcf import MJCF_DIR, load_model
+from sliding_star.model.closed_form import RobotModel
 
 RNG_SEED = 16
 #: Platform coordinates of each robot.

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planners import (
+from sliding_star.planners import (
     Corridor,
     CurveBasedConfig,
     KinematicConfig,
@@ -32,10 +32,10 @@ from planners import (
     plan_kinematic,
     plan_range_space,
 )
-from planners.dynamic import check_point, linear_model, model_terms
+from sliding_star.planners.dynamic import check_point, linear_model, model_terms
 from sliding_star import ParameterError
-from sliding_star.generic_model import GenericModel
-from sliding_star.model import RobotModel
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.model.closed_form import RobotModel
 
 ROBOTS = Path(__file__).resolve().parents[1] / "mjcf" / "robots"
 

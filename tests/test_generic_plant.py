@@ -6,14 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sliding_star import family
-from sliding_star.effects import DriveFault, HysteresisConfig, PayloadChange, PlantEffects, SensorConfig
+from sliding_star.robots import registry as family
+from sliding_star.plant.effects import DriveFault, HysteresisConfig, PayloadChange, PlantEffects, SensorConfig
 from sliding_star.errors import ParameterError
-from sliding_star.friction import LuGreConfig
-from sliding_star.generic_model import GenericModel
-from sliding_star.generic_plant import GenericPlant
-from sliding_star.mjcf import load_model
-from sliding_star.plant import Plant
+from sliding_star.plant.friction import LuGreConfig
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.plant.generic_plant import GenericPlant
+from sliding_star.builders.sliding_star_mjcf import load_model
+from sliding_star.plant.plant import Plant
 
 NAMES = ("sliding_star", "star4", "rotary_platform")
 #: Duration of the aggressive motion [s] (also in benchmarks/bench_generic_model.py --long).

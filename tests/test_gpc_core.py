@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from controllers.gpc import prediction_matrices, solve_criterion, zoh_discretize
+from sliding_star.controllers.gpc import prediction_matrices, solve_criterion, zoh_discretize
 from sliding_star.errors import ParameterError
 
 

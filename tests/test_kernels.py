@@ -1,4 +1,4 @@
-"""The compiled kernels (``sliding_star._kernels``) against the reference implementations.
+"""The compiled kernels (``sliding_star.controllers._kernels``) against the reference implementations.
 
 Each kernel must give what its reference gives (tolerance 1e-12 relative per evaluation, 1e-9
 over closed loops in lockstep), decline (return None, state untouched) where it cannot, and
@@ -14,17 +14,17 @@ import pickle
 import numpy as np
 import pytest
 
-import controllers
-from controllers.api import ReferenceWindow
-from controllers.gravity import gravity_compensation
-from controllers.predictor import SecondOrderPredictor
+from sliding_star import controllers
+from sliding_star.controllers.api import ReferenceWindow
+from sliding_star.controllers.gravity import gravity_compensation
+from sliding_star.controllers.predictor import SecondOrderPredictor
 from fast_path_cases import TS, lockstep, random_positions, reference_motion
-from sliding_star import compiled
-from sliding_star import kinematics as kin
+from sliding_star.controllers import compiled
+from sliding_star.model import kinematics as kin
 from sliding_star.errors import NumericalError, ParameterError, WorkspaceError
-from sliding_star.mjcf import Perturbation
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement, Plant
+from sliding_star.builders.sliding_star_mjcf import Perturbation
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement, Plant
 
 MODEL = RobotModel.from_mjcf()
 kernels = compiled.kernels

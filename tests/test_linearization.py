@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controllers.linearization import difference_linearization
-from sliding_star.model import RobotModel
+from sliding_star.controllers.linearization import difference_linearization
+from sliding_star.model.closed_form import RobotModel
 
 MODEL = RobotModel.from_mjcf()
 

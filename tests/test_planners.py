@@ -7,15 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import planners
-from controllers.gpc import prediction_matrices, solve_criterion
+from sliding_star import planners
+from sliding_star.controllers.gpc import prediction_matrices, solve_criterion
 import golden
 from planner_cases import CASES, FIELDS, REFERENCE, record
-from planners.design_criterion import output_markov, penalised_rows, solve_penalised
-from planners.dynamic import C_OUT, design_step, linear_model, model_terms, simulate
-from planners import range_space
-from planners.range_space import bound_weights, merged_bounds
-from planners import (
+from sliding_star.planners.design_criterion import output_markov, penalised_rows, solve_penalised
+from sliding_star.planners.dynamic import C_OUT, design_step, linear_model, model_terms, simulate
+from sliding_star.planners import range_space
+from sliding_star.planners.range_space import bound_weights, merged_bounds
+from sliding_star.planners import (
     Circle,
     CurveBasedConfig,
     Corridor,

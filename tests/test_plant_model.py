@@ -11,9 +11,9 @@ import pytest
 
 from sliding_star import Geometry, ModelError, Perturbation, RobotModel, WorkspaceError, load_model
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.kinematics import leg_state, null_directions
-from sliding_star.mjcf import DEFAULT_MJCF, MJCF_DIR
-from sliding_star.plant import Plant
+from sliding_star.model.kinematics import leg_state, null_directions
+from sliding_star.builders.sliding_star_mjcf import DEFAULT_MJCF, MJCF_DIR
+from sliding_star.plant.plant import Plant
 
 RNG_SEED = 20261212
 

@@ -18,16 +18,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import controllers
-from controllers import plugins
-from controllers.api import BackwardDifference, ModelTerms, ReferenceWindow
-from controllers.gravity import GravityCompensated, GravityCompensation
-from scenarios import api, catalogue, cli, config, recording, runner, sweep
-from scenarios.schema import ScenarioError
-from sliding_star import compiled
+from sliding_star import controllers
+from sliding_star.controllers import plugins
+from sliding_star.controllers.api import BackwardDifference, ModelTerms, ReferenceWindow
+from sliding_star.controllers.gravity import GravityCompensated, GravityCompensation
+from sliding_star.scenarios import api, catalogue, cli, config, recording, runner, sweep
+from sliding_star.scenarios.schema import ScenarioError
+from sliding_star.controllers import compiled
 from sliding_star.errors import ParameterError
-from sliding_star.model import RobotModel
-from sliding_star.plant import Plant
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Plant
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -37,7 +37,7 @@ PLUGIN = EXAMPLES / "plugin_package"
 # raises a plain RuntimeError at a given step, and counters of factory and reset calls.
 USER_MODULE = '''
 import numpy as np
-from controllers.gravity import GravityCompensation
+from sliding_star.controllers.gravity import GravityCompensation
 
 CALLS = {"factory": 0, "reset": 0}
 
@@ -293,7 +293,7 @@ def test_listing_and_version(tmp_path, capsys):
     assert code == 0
     listed = {c["name"]: c for c in json.loads(out)}
     gpc = listed["gpc-full"]
-    assert gpc["aliases"] == ["gpc"] and gpc["source"] == "built-in (controllers.gpc_controller)"
+    assert gpc["aliases"] == ["gpc"] and gpc["source"] == "built-in (sliding_star.controllers.gpc_controller)"
     n = next(p for p in gpc["parameters"] if p["name"] == "n")
     assert n["default"] == 20 and "[samples]" in n["doc"]
     path = _scenario(tmp_path, '[[controllers]]\nname = "MODULE:make_scaled"\n', module="user_ctrl_g")

@@ -9,13 +9,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import controllers
-from controllers import qp
-from controllers.api import ReferenceWindow, notify_fault
-from scenarios import config, runner
+from sliding_star import controllers
+from sliding_star.controllers import qp
+from sliding_star.controllers.api import ReferenceWindow, notify_fault
+from sliding_star.scenarios import config, runner
 from sliding_star import RobotModel
 from sliding_star.errors import SlidingStarError
-from sliding_star.plant import Measurement
+from sliding_star.plant.plant import Measurement
 
 
 

@@ -1,4 +1,4 @@
-"""The dual active-set QP (``controllers.qp``) and its C transcription (``sliding_star._qp``).
+"""The dual active-set QP (``controllers.qp``) and its C transcription (``sliding_star.controllers._qp``).
 
 Every answer is held to conditions computed here independently from S and r: the KKT
 conditions (primal feasibility to 1e-9, multipliers >= 0, active constraints holding with
@@ -18,14 +18,14 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
-import controllers
-from controllers import gpc, qp
-from controllers.qp import Constraints, QPStatus
+from sliding_star import controllers
+from sliding_star.controllers import gpc, qp
+from sliding_star.controllers.qp import Constraints, QPStatus
 from fast_path_cases import TS, random_positions
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model import RobotModel
+from sliding_star.model.closed_form import RobotModel
 
-_qp = pytest.importorskip("sliding_star._qp", reason="the C extension is built by pip install -e .")
+_qp = pytest.importorskip("sliding_star.controllers._qp", reason="the C extension is built by pip install -e .")
 MODEL = RobotModel.from_mjcf()
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scenarios import config, runner
+from sliding_star.scenarios import config, runner
 
 HOLD_REF = '''
 [reference]

@@ -12,11 +12,11 @@ import pytest
 import rerun.chunk as rrc
 
 import sliding_star
-from scenarios import recording as rec
-from scenarios.recording import run_recording
-from scenarios.runlog import ControllerRun, RunResult
-from sliding_star.kinematics import inverse_kinematics
-from sliding_star.plant import FORCE_CONSTANT
+from sliding_star.scenarios import recording as rec
+from sliding_star.scenarios.recording import run_recording
+from sliding_star.scenarios.runlog import ControllerRun, RunResult
+from sliding_star.model.kinematics import inverse_kinematics
+from sliding_star.plant.plant import FORCE_CONSTANT
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "recording.md"
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from scenarios import api
+from sliding_star.scenarios import api
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "user_controller.py"
 

@@ -18,15 +18,15 @@ import mujoco
 import pytest
 
 from benchmarks import hostile_cases
-from scenarios import boundary, budget, cli, config, metrics, outputs, references, runner, signals
-from scenarios.schema import ScenarioError
-from scenarios.sweep import TIMING_METRICS, engines
-from sliding_star.mjcf import MuJoCoWarning
-from sliding_star.model import RobotModel
+from sliding_star.scenarios import boundary, budget, cli, config, metrics, outputs, references, runner, signals
+from sliding_star.scenarios.schema import ScenarioError
+from sliding_star.scenarios.sweep import TIMING_METRICS, engines
+from sliding_star.builders.sliding_star_mjcf import MuJoCoWarning
+from sliding_star.model.closed_form import RobotModel
 
 CLI_CASES = hostile_cases.cli_cases()
 API_CASES = hostile_cases.api_cases()
-EXE = [sys.executable, "-m", "scenarios"]
+EXE = [sys.executable, "-m", "sliding_star.scenarios"]
 
 
 @pytest.mark.parametrize("case", CLI_CASES, ids=[f"{c.klass}:{c.name}" for c in CLI_CASES])

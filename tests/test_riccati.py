@@ -1,6 +1,6 @@
 """The square-root Riccati solver of criterion (17)-(19) against the stacked QR of (19).
 
-``controllers.riccati.solve_criterion_riccati`` (Python reference) and ``sliding_star._riccati``
+``controllers.riccati.solve_criterion_riccati`` (Python reference) and ``sliding_star.controllers._riccati``
 (the C header ``_riccati.h``, with its own Householder stages and with LAPACK dgeqrf) on 220
 seeded random problems: nx 2..6, nu 1..3, ny 1..3, N 1..60, N_o in [0, N-1], N_u in [1, N],
 stable and unstable A (spectral radius 0.5 ... 1.15), per-step weights (qy may be 0), and every
@@ -29,11 +29,11 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from controllers.gpc import prediction_matrices, solve_criterion, zoh_discretize
-from controllers.riccati import solve_criterion_riccati
+from sliding_star.controllers.gpc import prediction_matrices, solve_criterion, zoh_discretize
+from sliding_star.controllers.riccati import solve_criterion_riccati
 from sliding_star.errors import NumericalError, ParameterError
 
-_riccati = pytest.importorskip("sliding_star._riccati", reason="the C extension is not built (pip install -e .)")
+_riccati = pytest.importorskip("sliding_star.controllers._riccati", reason="the C extension is not built (pip install -e .)")
 
 PROBLEMS = 220
 TOL = 1e-9

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from scenarios import api
+from sliding_star.scenarios import api
 
 #: Each robot's default scenario and its internal-force metric (N, or N m for rotary drives).
 ROBOTS = {"star4": "internal_force_rms_N", "rotary_platform": "internal_torque_rms_Nm"}

@@ -11,19 +11,20 @@ import mujoco
 import numpy as np
 import pytest
 
-from planners.trajectory import Trajectory
-from scenarios import recording as rec
-from scenarios.figure import build_figure
-from sliding_star.plant import TORQUE_CONSTANT
-from scenarios.plan_figure import build_plan_figure
-from scenarios.recording import run_robot
-from scenarios.recording.robot_drawing import RobotDrawing
-from scenarios.runlog import ControllerRun, RunResult
-from sliding_star import mjcf, robots
+from sliding_star.planners.trajectory import Trajectory
+from sliding_star.scenarios import recording as rec
+from sliding_star.scenarios.figure import build_figure
+from sliding_star.plant.plant import TORQUE_CONSTANT
+from sliding_star.scenarios.plan_figure import build_plan_figure
+from sliding_star.scenarios.recording import run_robot
+from sliding_star.scenarios.recording.robot_drawing import RobotDrawing
+from sliding_star.scenarios.runlog import ControllerRun, RunResult
+from sliding_star.builders import sliding_star_mjcf as mjcf
+from sliding_star.builders import generators as robots
 from sliding_star.errors import ModelError
-from sliding_star.generic_model import GenericModel
-from sliding_star.kinematics import Geometry, inverse_kinematics
-from sliding_star.plant import FORCE_CONSTANT
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.model.kinematics import Geometry, inverse_kinematics
+from sliding_star.plant.plant import FORCE_CONSTANT
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "recording.md"
 ROW_TAGS = ("prismatic drives", "rotary drives", "turning platform")

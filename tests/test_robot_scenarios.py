@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from planners import kinematic, paths
-from scenarios import api, budget, cli, config, references, robot, runner
-from scenarios import metrics as metrics_mod
-from scenarios.schema import ScenarioError
-from sliding_star.generic_model import GenericModel
-from sliding_star.plant import FORCE_CONSTANT, WINDING_RESISTANCE
-from sliding_star.robots import build_model
+from sliding_star.planners import kinematic, paths
+from sliding_star.scenarios import api, budget, cli, config, references, robot, runner
+from sliding_star.scenarios import metrics as metrics_mod
+from sliding_star.scenarios.schema import ScenarioError
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.plant.plant import FORCE_CONSTANT, WINDING_RESISTANCE
+from sliding_star.builders.generators import build_model
 
 
 CONTROLLER = '[[controllers]]\nname = "robot_plant:make_preload_pd"\n'

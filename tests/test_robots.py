@@ -7,11 +7,13 @@ import pickle
 import numpy as np
 import pytest
 
-from sliding_star import family, mjcf, robots
+from sliding_star.robots import registry as family
+from sliding_star.builders import sliding_star_mjcf as mjcf
+from sliding_star.builders import generators as robots
 from sliding_star.errors import ModelError, ParameterError
-from sliding_star.generic_model import GenericModel
-from sliding_star.mjcf import MJCF_DIR
-from sliding_star.model import RobotModel
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.builders.sliding_star_mjcf import MJCF_DIR
+from sliding_star.model.closed_form import RobotModel
 
 EXPECTED = {"sliding_star": (3, 2, "prismatic"), "star4": (4, 2, "prismatic"), "rotary_platform": (4, 3, "rotary")}
 

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import pytest
 
-from scenarios import cli, config, recording, runner, sweep
-from scenarios.config import ScenarioError
-from scenarios.sweep import engines
+from sliding_star.scenarios import cli, config, recording, runner, sweep
+from sliding_star.scenarios.config import ScenarioError
+from sliding_star.scenarios.sweep import engines
 
 RERUN = str(Path(sys.executable).with_name("rerun"))
 DURATION = 0.1  # s: 50 control steps per run

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from scenarios import metrics, report
+from sliding_star.scenarios import metrics, report
 
 TS = 0.002
 N_TAIL = round(metrics.TAIL_WINDOW / TS)  # 250 samples

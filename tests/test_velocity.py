@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import controllers
-from controllers.velocity import ObserverNoise, VelocityEstimator, model_acceleration, observer_gain
-from scenarios import config, runner
+from sliding_star import controllers
+from sliding_star.controllers.velocity import ObserverNoise, VelocityEstimator, model_acceleration, observer_gain
+from sliding_star.scenarios import config, runner
 from sliding_star.errors import ParameterError
-from sliding_star.model import RobotModel
+from sliding_star.model.closed_form import RobotModel
 
 MODEL = RobotModel.from_mjcf()
 TS = 0.002

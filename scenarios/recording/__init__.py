@@ -8,7 +8,7 @@ These modules are the single source of the entity paths documented in ``docs/rec
 and ``docs/sweeps.md``.
 """
 
-from scenarios.recording.entities import (
+from sliding_star.scenarios.recording.entities import (
     BASES,
     CONTROLLER_COLORS,
     CONTROLLERS,
@@ -25,7 +25,7 @@ from scenarios.recording.entities import (
     controller_path,
     recording_id,
 )
-from scenarios.recording.plan_recording import (
+from sliding_star.scenarios.recording.plan_recording import (
     PLAN,
     PLAN_ACCELERATION,
     PLAN_ACCELERATION_NORM,
@@ -37,11 +37,11 @@ from scenarios.recording.plan_recording import (
     PLAN_VELOCITY,
     write_plan_recording,
 )
-from scenarios.recording.reading import entity_paths, read_component, read_properties, read_scalar_series
-from scenarios.recording.robot_drawing import RobotDrawing
-from scenarios.recording.run_recording import write_recording
-from scenarios.recording.run_robot import RobotDescription, describe
-from scenarios.recording.sweep_summary import (
+from sliding_star.scenarios.recording.reading import entity_paths, read_component, read_properties, read_scalar_series
+from sliding_star.scenarios.recording.robot_drawing import RobotDrawing
+from sliding_star.scenarios.recording.run_recording import write_recording
+from sliding_star.scenarios.recording.run_robot import RobotDescription, describe
+from sliding_star.scenarios.recording.sweep_summary import (
     SWEEP_DOC,
     SWEEP_METRICS,
     SWEEP_PARAMS,

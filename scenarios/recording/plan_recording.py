@@ -19,8 +19,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from planners.trajectory import Trajectory
-from scenarios.recording.entities import (
+from sliding_star.planners.trajectory import Trajectory
+from sliding_star.scenarios.recording.entities import (
     REFERENCE_PATH,
     REFERENCE_POINT,
     TIMELINE_TIME,
@@ -30,8 +30,8 @@ from scenarios.recording.entities import (
     recording_id,
     xyz,
 )
-from scenarios.recording.run_robot import RobotDescription, describe_model, log_static_robot
-from sliding_star.kinematics import Geometry
+from sliding_star.scenarios.recording.run_robot import RobotDescription, describe_model, log_static_robot
+from sliding_star.model.kinematics import Geometry
 
 __all__ = ["PLAN", "PLAN_ACCELERATION", "PLAN_ACCELERATION_NORM", "PLAN_ANGLE", "PLAN_ANGULAR_ACCELERATION",
            "PLAN_ANGULAR_VELOCITY", "PLAN_DRIVE_FORCE", "PLAN_SPEED", "PLAN_VELOCITY", "write_plan_recording"]

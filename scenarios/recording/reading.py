@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import rerun.chunk as rrc
 
-from scenarios.recording.entities import TIMELINE_TIME
+from sliding_star.scenarios.recording.entities import TIMELINE_TIME
 
 __all__ = ["entity_paths", "read_component", "read_properties", "read_scalar_series"]
 

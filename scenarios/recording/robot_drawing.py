@@ -1,6 +1,6 @@
 """What a recording draws of a robot of the family, from its MuJoCo model and its joint coordinates.
 
-Any model of the naming contract of :mod:`sliding_star.generic_model` (hinge and slide joints in a
+Any model of the naming contract of :mod:`sliding_star.model.mjcf_model` (hinge and slide joints in a
 tree, loops closed by equalities, platform joints ``platform_x``, ``platform_z`` and optionally
 ``platform_phi``, drives = the actuated joints) is drawn the same way:
 
@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from sliding_star.errors import ModelError
-from sliding_star.generic_model import OUTPUT_NAMES, PLATFORM_JOINT_NAMES
+from sliding_star.model.mjcf_model import OUTPUT_NAMES, PLATFORM_JOINT_NAMES
 
 __all__ = ["RobotDrawing", "RobotFrames", "rotation_quaternions"]
 
@@ -97,7 +97,7 @@ class RobotDrawing:
     Parameters
     ----------
     model : mujoco.MjModel
-        The plant's model (naming contract of :mod:`sliding_star.generic_model`).
+        The plant's model (naming contract of :mod:`sliding_star.model.mjcf_model`).
 
     Raises
     ------

@@ -13,11 +13,11 @@ from __future__ import annotations
 import rerun as rr
 import rerun.blueprint as rrb
 
-from scenarios.recording.entities import (
+from sliding_star.scenarios.recording.entities import (
     CONTROLLERS, ERROR_MM, ERROR_MRAD, REFERENCE, SUMMARY, TIMELINE_TIME, controller_path,
 )
-from scenarios.recording.run_robot import RobotDescription
-from scenarios.runlog import RunResult
+from sliding_star.scenarios.recording.run_robot import RobotDescription
+from sliding_star.scenarios.runlog import RunResult
 
 __all__ = ["blueprint"]
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from scenarios.recording.entities import (
+from sliding_star.scenarios.recording.entities import (
     BASES,
     CONTROLLER_COLORS,
     CONTROLLERS,
@@ -49,10 +49,10 @@ from scenarios.recording.entities import (
     recording_id,
     xyz,
 )
-from scenarios.recording.run_layout import blueprint
-from scenarios.recording.run_robot import RobotDescription, describe, log_robot, log_static_robot
-from scenarios.runlog import ControllerRun, RunResult
-from sliding_star.plant import drive_constants
+from sliding_star.scenarios.recording.run_layout import blueprint
+from sliding_star.scenarios.recording.run_robot import RobotDescription, describe, log_robot, log_static_robot
+from sliding_star.scenarios.runlog import ControllerRun, RunResult
+from sliding_star.plant.plant import drive_constants
 
 __all__ = [
     "BASES",

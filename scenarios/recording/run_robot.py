@@ -16,10 +16,10 @@ import mujoco
 import numpy as np
 import rerun as rr
 
-from scenarios.recording.entities import BASES, GUIDES, Writer, controller_path, strips, xyz
-from scenarios.recording.robot_drawing import RobotDrawing, RobotFrames
-from scenarios.runlog import ControllerRun, RunResult
-from sliding_star.kinematics import Geometry
+from sliding_star.scenarios.recording.entities import BASES, GUIDES, Writer, controller_path, strips, xyz
+from sliding_star.scenarios.recording.robot_drawing import RobotDrawing, RobotFrames
+from sliding_star.scenarios.runlog import ControllerRun, RunResult
+from sliding_star.model.kinematics import Geometry
 
 __all__ = ["RobotDescription", "describe", "describe_model", "log_robot", "log_static_robot"]
 

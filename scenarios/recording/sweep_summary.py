@@ -19,7 +19,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from scenarios.recording.entities import CONTROLLER_COLORS
+from sliding_star.scenarios.recording.entities import CONTROLLER_COLORS
 
 __all__ = ["SWEEP_DOC", "SWEEP_METRICS", "SWEEP_PARAMS", "SWEEP_RUNS", "SWEEP_TIMING", "TIMELINE_RUN",
            "RunSeries", "SweepSummary", "sweep_path", "write_sweep_summary"]

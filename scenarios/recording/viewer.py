@@ -26,7 +26,7 @@ from urllib.parse import quote, urlparse
 
 import rerun as rr
 
-from scenarios.outputs import OutputError
+from sliding_star.scenarios.outputs import OutputError
 from sliding_star.errors import ParameterError
 
 __all__ = ["DEFAULT_BIND", "DEFAULT_PORT", "DEFAULT_WEB_PORT", "WebViewer", "display_available", "rerun_executable",

@@ -19,12 +19,12 @@ One module per job:
 * :mod:`~scenarios.sweep.execution`: running a grid and writing its folder.
 """
 
-from scenarios.sweep.engines import BLAS_ENV, ENGINES, EngineConfig, default_workers, probe_workers
-from scenarios.sweep.execution import RECORD_MODES, execute_run, run, run_folder_name
-from scenarios.sweep.grammar import CONTROLLER_AXIS, SWEEPABLE_TABLES, Axis, parse_param, parse_value, split_values
-from scenarios.sweep.grid import Grid, Run, SweepSpec, expand
-from scenarios.sweep.outputs import csv_text, summary_table, write_outputs, write_summary_recording
-from scenarios.sweep.results import TIMING_METRICS, RunOutcome, SweepResult, table_metrics
+from sliding_star.scenarios.sweep.engines import BLAS_ENV, ENGINES, EngineConfig, default_workers, probe_workers
+from sliding_star.scenarios.sweep.execution import RECORD_MODES, execute_run, run, run_folder_name
+from sliding_star.scenarios.sweep.grammar import CONTROLLER_AXIS, SWEEPABLE_TABLES, Axis, parse_param, parse_value, split_values
+from sliding_star.scenarios.sweep.grid import Grid, Run, SweepSpec, expand
+from sliding_star.scenarios.sweep.outputs import csv_text, summary_table, write_outputs, write_summary_recording
+from sliding_star.scenarios.sweep.results import TIMING_METRICS, RunOutcome, SweepResult, table_metrics
 
 __all__ = [
     "BLAS_ENV", "CONTROLLER_AXIS", "ENGINES", "RECORD_MODES", "SWEEPABLE_TABLES", "TIMING_METRICS", "Axis",

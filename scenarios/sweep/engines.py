@@ -25,8 +25,8 @@ from typing import Any, Callable, Generator, Iterator, Mapping, Sequence
 import numpy  # noqa: F401  (numpy's and scipy's BLAS loaded before threadpoolctl limits them)
 import scipy.linalg  # noqa: F401
 
-from scenarios import signals
-from scenarios.schema import ScenarioError
+from sliding_star.scenarios import signals
+from sliding_star.scenarios.schema import ScenarioError
 
 try:  # the optional extra "bench"
     from threadpoolctl import threadpool_info, threadpool_limits

@@ -17,12 +17,12 @@ import time
 from pathlib import Path
 from typing import Callable
 
-from scenarios import outputs, runner
-from scenarios.schema import ScenarioError
-from scenarios.sweep.engines import EngineConfig, open_engine
-from scenarios.sweep.grid import Grid, Run
-from scenarios.sweep.outputs import write_outputs
-from scenarios.sweep.results import RunOutcome, SweepResult
+from sliding_star.scenarios import outputs, runner
+from sliding_star.scenarios.schema import ScenarioError
+from sliding_star.scenarios.sweep.engines import EngineConfig, open_engine
+from sliding_star.scenarios.sweep.grid import Grid, Run
+from sliding_star.scenarios.sweep.outputs import write_outputs
+from sliding_star.scenarios.sweep.results import RunOutcome, SweepResult
 from sliding_star.errors import SlidingStarError
 
 #: Recording modes: nothing, a run folder per run, or one summary recording.

@@ -17,8 +17,8 @@ import tomllib
 from dataclasses import dataclass
 from typing import Any
 
-from scenarios import config, toml_writer
-from scenarios.schema import ScenarioError, Table, did_you_mean
+from sliding_star.scenarios import config, toml_writer
+from sliding_star.scenarios.schema import ScenarioError, Table, did_you_mean
 
 #: Tables whose keys a sweep may vary as ``TABLE.KEY``: every table of a scenario file but
 #: ``[scenario]`` (the seed is ``--seeds``), ``[[controllers]]`` (``controller`` and

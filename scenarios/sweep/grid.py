@@ -16,12 +16,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from controllers import available as available_controllers
-from controllers import factory as controller_factory
-from scenarios import budget, config
-from scenarios.config import Scenario
-from scenarios.schema import ScenarioError, did_you_mean
-from scenarios.sweep.grammar import CONTROLLER_AXIS, Axis, same_value, thaw, value_text
+from sliding_star.controllers import available as available_controllers
+from sliding_star.controllers import factory as controller_factory
+from sliding_star.scenarios import budget, config
+from sliding_star.scenarios.config import Scenario
+from sliding_star.scenarios.schema import ScenarioError, did_you_mean
+from sliding_star.scenarios.sweep.grammar import CONTROLLER_AXIS, Axis, same_value, thaw, value_text
 from sliding_star.errors import SlidingStarError
 
 

@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from scenarios import metrics, recording
-from scenarios.sweep.grammar import value_text
-from scenarios.sweep.grid import Grid
-from scenarios.sweep.results import TIMING_METRICS, SweepResult, table_metrics
+from sliding_star.scenarios import metrics, recording
+from sliding_star.scenarios.sweep.grammar import value_text
+from sliding_star.scenarios.sweep.grid import Grid
+from sliding_star.scenarios.sweep.results import TIMING_METRICS, SweepResult, table_metrics
 
 
 def cell(value: Any) -> str:

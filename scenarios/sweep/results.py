@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from scenarios import metrics
-from scenarios.sweep.engines import EngineConfig
-from scenarios.sweep.grid import Grid
+from sliding_star.scenarios import metrics
+from sliding_star.scenarios.sweep.engines import EngineConfig
+from sliding_star.scenarios.sweep.grid import Grid
 
 #: Metrics that are wall-clock measurements: written to ``timing.csv``, never to ``sweep.csv``.
 TIMING_METRICS = ("controller_time_median_us", "controller_time_p99_us", "real_time_factor")

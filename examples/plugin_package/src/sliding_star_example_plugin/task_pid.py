@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.api import BackwardDifference, ModelTerms, ReferenceWindow, check_ts
+from sliding_star.controllers.api import BackwardDifference, ModelTerms, ReferenceWindow, check_ts
 from sliding_star.errors import ParameterError
-from sliding_star.model import RobotModel
-from sliding_star.plant import Measurement
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Measurement
 
 
 class TaskPID:

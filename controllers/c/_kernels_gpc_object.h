@@ -1,5 +1,5 @@
 /* The GPC kernel's object: horizons, weights, series coefficients and workspaces.
- * Part of sliding_star._kernels: included once by _kernels.c, after the parts before it. */
+ * Part of sliding_star.controllers._kernels: included once by _kernels.c, after the parts before it. */
 /* =================================================================================== GPC */
 #define SERIES_ORDER 24   /* controllers.predictor.SERIES_ORDER */
 #define SERIES_RADIUS 2.0 /* controllers.predictor.SERIES_RADIUS */

@@ -1,5 +1,5 @@
 /* The PSD law of controllers.psd (PSD).
- * Part of sliding_star._kernels: included once by _kernels.c, after the parts before it. */
+ * Part of sliding_star.controllers._kernels: included once by _kernels.c, after the parts before it. */
 /* =================================================================================== PSD */
 typedef struct {
     PyObject_HEAD
@@ -77,7 +77,7 @@ static PyMethodDef PSD_methods[] = {
 };
 
 static PyTypeObject PSDType = {
-    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.PSD",
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star.controllers._kernels.PSD",
     .tp_doc = PyDoc_STR("PSD(model, kp, ki, kd, ts, alpha, limit, anti_windup, state): the PSD law of "
                         "controllers.psd, compiled; it updates the state array (10,) in place."),
     .tp_basicsize = sizeof(PSDObject),

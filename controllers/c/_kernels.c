@@ -1,12 +1,11 @@
 /*
- * sliding_star._kernels: the compiled implementations of the robot model, the platform sensor,
- * the PSD and the GPC step.
+ * sliding_star.controllers._kernels: the compiled implementations of the PSD and the GPC step (the
+ * model they evaluate is the model's own C, sliding_star/model/_model_terms.h, and the GPC takes
+ * a compiled model of sliding_star.model._kernels).
  *
  * Each kernel computes, in closed form and on fixed structures, what a readable reference in
  * the Python package computes with numpy and SciPy:
  *
- *   Model.evaluate / gravity / inverse_kinematics <- sliding_star.model.RobotModel (eqs. (1)-(6))
- *   ForwardKinematics                             <- sliding_star.kinematics.forward_kinematics
  *   PSD.step                                      <- controllers.psd.PSD (backend "reference")
  *   GPC.step                                      <- controllers.gpc_controller.GPC (backend
  *                                                    "reference"): the difference linearization
@@ -47,8 +46,13 @@
 #include "_riccati.h"
 #include "_qp.h"
 #include "_scipy_lapack.h"
-#include "_kernels_arrays.h"
-#include "_kernels_model.h"
+#include "_lapack_qr.h"
+#include "_arrays.h"      /* sliding_star/model/ */
+#include "_model_terms.h" /* sliding_star/model/ */
+/* The compiled model's type (sliding_star.model._kernels.Model), taken at import: the GPC takes
+ * one of its objects, whose layout is _model_terms.h's ModelObject. */
+static PyTypeObject *ModelTypePtr = NULL;
+#define ModelType (*ModelTypePtr)
 #include "_kernels_psd.h"
 #include "_kernels_gpc_object.h"
 #include "_kernels_prediction.h"
@@ -57,20 +61,31 @@
 
 /* ================================================================================ module */
 static struct PyModuleDef kernels_module = {
-    PyModuleDef_HEAD_INIT, "sliding_star._kernels",
-    "Compiled implementations of the robot model, the platform sensor, the PSD and the GPC step.", -1, NULL,
+    PyModuleDef_HEAD_INIT, "sliding_star.controllers._kernels",
+    "Compiled implementations of the PSD and the GPC step.", -1, NULL,
 };
 
 PyMODINIT_FUNC PyInit__kernels(void) {
     import_array();
     if (load_lapack() < 0) return NULL;
-    PyTypeObject *types[] = {&ModelType, &FKType, &PSDType, &GPCType};
-    const char *names[] = {"Model", "ForwardKinematics", "PSD", "GPC"};
-    for (int i = 0; i < 4; i++)
+    PyObject *model_module = PyImport_ImportModule("sliding_star.model._kernels");
+    if (model_module == NULL) return NULL;
+    PyObject *model_type = PyObject_GetAttrString(model_module, "Model");
+    Py_DECREF(model_module);
+    if (model_type == NULL) return NULL;
+    if (!PyType_Check(model_type)) {
+        Py_DECREF(model_type);
+        PyErr_SetString(PyExc_ImportError, "sliding_star.model._kernels.Model is not a type");
+        return NULL;
+    }
+    ModelTypePtr = (PyTypeObject *)model_type; /* kept for the module's lifetime */
+    PyTypeObject *types[] = {&PSDType, &GPCType};
+    const char *names[] = {"PSD", "GPC"};
+    for (int i = 0; i < 2; i++)
         if (PyType_Ready(types[i]) < 0) return NULL;
     PyObject *mod = PyModule_Create(&kernels_module);
     if (mod == NULL) return NULL;
-    for (int i = 0; i < 4; i++) {
+    for (int i = 0; i < 2; i++) {
         Py_INCREF(types[i]);
         if (PyModule_AddObject(mod, names[i], (PyObject *)types[i]) < 0) {
             Py_DECREF(types[i]);

@@ -1,6 +1,6 @@
 """A family of redundantly actuated planar parallel robots generated from parameters with MjSpec.
 
-Every robot follows the naming contract of ``sliding_star.generic_model``: the loops are cut at
+Every robot follows the naming contract of ``sliding_star.model.mjcf_model``: the loops are cut at
 the platform and closed by ``<connect>`` equalities ``loop{i}``; the platform body ``platform``
 sits on the slide joints ``platform_x``, ``platform_z`` (and the hinge ``platform_phi`` when it
 also turns); the drives are the actuated joints ``drive{i}`` with motors ``drive{i}`` (gear 1).

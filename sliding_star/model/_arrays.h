@@ -1,14 +1,5 @@
-/* LAPACK (dgeqrf from SciPy) and the conversions between numpy arrays and C arrays.
- * Part of sliding_star._kernels: included once by _kernels.c, after the parts before it. */
-/* ------------------------------------------------------------------------------- LAPACK */
-typedef void (*geqrf_t)(int *m, int *n, double *a, int *lda, double *tau, double *work, int *lwork, int *info);
-static geqrf_t dgeqrf_ = NULL;
-
-static int load_lapack(void) {
-    dgeqrf_ = (geqrf_t)scipy_lapack_function("dgeqrf");
-    return dgeqrf_ != NULL ? 0 : -1;
-}
-
+/* Conversions between numpy arrays and C arrays, shared by the model's and the controllers'
+ * compiled kernels (each includes it once). */
 /* ------------------------------------------------------------------------ array helpers */
 /* Read n doubles from a 1-D float64 array of any stride (or any object numpy converts). */
 static int read_vector(PyObject *obj, double *out, npy_intp n, const char *what) {

@@ -1,9 +1,9 @@
 """The robot family by name: what each robot is, its plant model (perturbed) and its nominal model.
 
 ``load(name, perturbation)`` gives the plant's MjModel and the controllers' nominal model of a
-robot of ``sliding_star.robots.ROBOTS``:
+robot of ``sliding_star.builders.generators.ROBOTS``:
 
-- ``"sliding_star"``: the shipped ``mjcf/scene.xml`` (perturbed by ``sliding_star.mjcf.Perturbation``,
+- ``"sliding_star"``: the shipped ``mjcf/scene.xml`` (perturbed by ``sliding_star.builders.sliding_star_mjcf.Perturbation``,
   backlash included) and Sliding Star's closed form ``RobotModel``, exactly as the scenarios have
   always loaded them;
 - a generated robot: its spec from the generator parameters with the scene's light and camera
@@ -24,14 +24,15 @@ from typing import Union
 import mujoco
 import numpy as np
 
-from sliding_star import mjcf, robots
-from sliding_star.effects import PlantEffects
+from sliding_star.builders import sliding_star_mjcf as mjcf
+from sliding_star.builders import generators as robots
+from sliding_star.plant.effects import PlantEffects
 from sliding_star.errors import ModelError, ParameterError
-from sliding_star.generic_model import GenericModel
-from sliding_star.generic_plant import GenericPlant
-from sliding_star.kinematics import Geometry
-from sliding_star.model import RobotModel
-from sliding_star.plant import Plant
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.plant.generic_plant import GenericPlant
+from sliding_star.model.kinematics import Geometry
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.plant import Plant
 
 #: Perturbations that exist only on the shipped Sliding Star (``mjcf.Perturbation``).
 SLIDING_STAR_ONLY = ("backlash", "motor_mass")
@@ -225,7 +226,7 @@ def load(name: str, perturbation: mjcf.Perturbation | RobotPerturbation | Mappin
         if isinstance(perturbation, Mapping):
             perturbation = mjcf.Perturbation(**dict(perturbation))
         if perturbation is not None and not isinstance(perturbation, mjcf.Perturbation):
-            raise ParameterError(f"robot 'sliding_star': perturbation must be a sliding_star.mjcf.Perturbation, "
+            raise ParameterError(f"robot 'sliding_star': perturbation must be a sliding_star.builders.sliding_star_mjcf.Perturbation, "
                                  f"got {type(perturbation).__name__}")
         plant_model = mjcf.load_model(None, perturbation)
         nominal = RobotModel(Geometry.from_model(mjcf.load_model()))

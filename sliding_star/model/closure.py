@@ -1,4 +1,4 @@
-"""Closing the loops of the generic model (``sliding_star.generic_model``): Newton's method on
+"""Closing the loops of the generic model (``sliding_star.model.mjcf_model``): Newton's method on
 MuJoCo's loop residuals f(s) = 0 (``efc_pos``) and Jacobian Phi_s (``efc_J``), eq. (1) of
 "Predictive Control of Redundant Parallel Robots and Trajectory Planning".
 
@@ -21,8 +21,8 @@ import numpy as np
 from scipy.linalg import lapack
 
 from sliding_star.errors import NumericalError, WorkspaceError
-from sliding_star.generic_terms import SINGULAR_GAIN, solve_checked
-from sliding_star.kinematics import FK_MISS_LIMIT
+from sliding_star.model.terms import SINGULAR_GAIN, solve_checked
+from sliding_star.model.kinematics import FK_MISS_LIMIT
 
 #: Loop residual below which Newton's method stops [m or rad].
 CLOSURE_TOLERANCE = 1e-13
@@ -33,7 +33,7 @@ MAX_WARM_ITERATIONS = 8
 #: Step of the forward kinematics' Gauss-Newton iteration at which it stops [m or rad].
 STEP_TOLERANCE = 1e-13
 #: Largest coordinate change [m or rad] from a solved configuration for which the loop closure
-#: starts from it (``sliding_star.generic_model``: warm start).
+#: starts from it (``sliding_star.model.mjcf_model``: warm start).
 WARM_RADIUS = 0.02
 
 

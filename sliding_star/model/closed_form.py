@@ -23,10 +23,10 @@ from pathlib import Path
 
 import numpy as np
 
-from sliding_star import kinematics as kin
-from sliding_star.compiled import kernels
-from sliding_star.kinematics import Geometry, LegState
-from sliding_star.mjcf import load_model
+from sliding_star.model import kinematics as kin
+from sliding_star.model.compiled import kernels
+from sliding_star.model.kinematics import Geometry, LegState
+from sliding_star.builders.sliding_star_mjcf import load_model
 
 
 @dataclass(frozen=True)
@@ -136,7 +136,7 @@ class RobotModel:
         Kinematic and inertial parameters, usually ``Geometry.from_model`` of the nominal MJCF.
     """
 
-    #: The common interface of the nominal models (``sliding_star.generic_model.GenericModel``
+    #: The common interface of the nominal models (``sliding_star.model.mjcf_model.GenericModel``
     #: has the same): k platform coordinates y, nu drives, their names and units.
     name = "sliding_star"
     n_outputs = 2
@@ -158,7 +158,7 @@ class RobotModel:
         self.platform_inertia = g.m_platform + g.armature_platform
         #: Gravity on each drive coordinate, (m_carriage + m_arm) e . gravity [N] (3,), eq. (4).
         self.drive_gravity = np.array([(g.m_carriage[i] + g.m_arm[i]) * (g.e[i] @ g.gravity) for i in range(3)])
-        #: The model in closed form compiled (``sliding_star._kernels.Model``: the terms of (2)-(6)
+        #: The model in closed form compiled (``sliding_star.controllers._kernels.Model``: the terms of (2)-(6)
         #: at one y in one pass, for the compiled controllers), or None if the kernels are not built.
         self.kernel = None
         if kernels is not None:

@@ -1,10 +1,10 @@
 /*
- * sliding_star._riccati: a thin CPython wrapper of _riccati.h (the square-root Riccati solver of
+ * sliding_star.controllers._riccati: a thin CPython wrapper of _riccati.h (the square-root Riccati solver of
  * criterion (17)-(19)) for the tests and the benchmark. Python signature and checks as
  * controllers.riccati.solve_criterion_riccati; the header itself has no Python API.
  *
  * LAPACK's dgeqrf is taken from scipy.linalg.cython_lapack at import (the module's static state:
- * that function pointer and the project's two error types, set once), as sliding_star._kernels
+ * that function pointer and the project's two error types, set once), as sliding_star.controllers._kernels
  * does; no library is linked at build time.
  */
 #define PY_SSIZE_T_CLEAN
@@ -256,7 +256,7 @@ static PyMethodDef methods[] = {
 };
 
 static struct PyModuleDef riccati_module = {
-    PyModuleDef_HEAD_INIT, "sliding_star._riccati",
+    PyModuleDef_HEAD_INIT, "sliding_star.controllers._riccati",
     "Square-root Riccati solver of criterion (17)-(19) (sliding_star/_riccati.h), wrapped for tests and "
     "benchmarks.", -1, methods,
 };

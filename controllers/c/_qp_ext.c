@@ -1,5 +1,5 @@
 /*
- * sliding_star._qp: the C dual active-set QP of _qp.h, wrapped for tests and benchmarks.
+ * sliding_star.controllers._qp: the C dual active-set QP of _qp.h, wrapped for tests and benchmarks.
  *
  *   solve_least_squares(a, b, lb, ub, d=None, lo=None, hi=None, active=None, upper=None, max_iter=-1)
  *   solve_triangular(r, v0, lb, ub, d=None, lo=None, hi=None, active=None, upper=None, max_iter=-1)
@@ -326,7 +326,7 @@ static PyMethodDef qp_methods[] = {
 };
 
 static struct PyModuleDef qp_module = {
-    PyModuleDef_HEAD_INIT, "sliding_star._qp",
+    PyModuleDef_HEAD_INIT, "sliding_star.controllers._qp",
     "The dual active-set QP of _qp.h (controllers.qp in C), wrapped for tests and benchmarks.", -1, qp_methods,
 };
 

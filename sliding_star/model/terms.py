@@ -1,5 +1,5 @@
 """The data classes of the generic model in independent coordinates and the small linear
-algebra it uses (``sliding_star.generic_model``): terms of the reduced model (3)-(5) of "Predictive
+algebra it uses (``sliding_star.model.mjcf_model``): terms of the reduced model (3)-(5) of "Predictive
 Control of Redundant Parallel Robots and Trajectory Planning", LAPACK solves with singular
 configurations reported, and a batched cross product."""
 

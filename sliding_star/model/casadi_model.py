@@ -1,14 +1,14 @@
 """The reduced model (5) and the force distribution (6) as CasADi functions, for other tools.
 
 Optional: needs the extra ``casadi`` (``pip install -e '.[casadi]'``). The expressions are the
-closed forms of ``sliding_star.model.RobotModel`` (the same per-leg terms, written once more in
+closed forms of ``sliding_star.model.closed_form.RobotModel`` (the same per-leg terms, written once more in
 CasADi's symbolic types), built from a ``RobotModel``'s geometry and inertias, so an optimiser
 (IPOPT through CasADi, do-mpc, acados) gets exact derivatives. ``tests/test_casadi.py`` holds
 them to the numeric model to 1e-12 relative at random states.
 
 ::
 
-    from sliding_star.casadi_model import CasadiModel
+    from sliding_star.model.casadi_model import CasadiModel
     cm = CasadiModel(RobotModel.from_mjcf())
     f, g = cm.reduced(y, yd)        # (5): y'' = f(y, y') + g(y) F
     ydd = cm.acceleration(y, yd, u) # (4), (5) with F = F_g + J^T u
@@ -23,7 +23,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from sliding_star.model import RobotModel
+from sliding_star.model.closed_form import RobotModel
 
 __all__ = ["CasadiModel"]
 

@@ -6,7 +6,7 @@ limits. What a controller may see is ``measure()``: the drive encoders and the p
 computed from them by forward kinematics. The true state (``platform_position`` and friends)
 is there for metrics and recordings only.
 
-Effects beyond the MJCF physics (``sliding_star.effects.PlantEffects``, all off by default):
+Effects beyond the MJCF physics (``sliding_star.plant.effects.PlantEffects``, all off by default):
 Dahl and LuGre friction of the drives (a force on each carriage updated at every physics step), encoder
 resolution, seeded noise and delay, drive faults and payload changes at given times. Timed
 events are applied by ``apply_events()`` at the start of the sampling instant they fall in;
@@ -23,14 +23,14 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from sliding_star import kinematics as kin
-from sliding_star import mjcf
-from sliding_star.effects import DahlFriction, PlantEffects, Sensor
+from sliding_star.model import kinematics as kin
+from sliding_star.builders import sliding_star_mjcf as mjcf
+from sliding_star.plant.effects import DahlFriction, PlantEffects, Sensor
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.friction import LuGreFriction
-from sliding_star.kinematics import Geometry
-from sliding_star.mjcf import Perturbation
-from sliding_star.model import RobotModel
+from sliding_star.plant.friction import LuGreFriction
+from sliding_star.model.kinematics import Geometry
+from sliding_star.builders.sliding_star_mjcf import Perturbation
+from sliding_star.model.closed_form import RobotModel
 
 #: Drive force constant k_F [N/A]: force = k_F * current (this project's choice, mjcf/README.md).
 FORCE_CONSTANT = 25.0

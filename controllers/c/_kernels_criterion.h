@@ -1,6 +1,6 @@
 /* The GPC criterion (17)-(19): the square-root Riccati recursion (unbounded), the stacked system
  * (19) and the dual active-set QP on its factor (bounded).
- * Part of sliding_star._kernels: included once by _kernels.c, after the parts before it. */
+ * Part of sliding_star.controllers._kernels: included once by _kernels.c, after the parts before it. */
 
 /* Whether the stacked system (19) certainly has full numerical rank, so that the reference
  * (controllers.gpc._solve_full_rank: min |R_ii| <= tol max |R_ii| falls back to minimum norm)

@@ -2,7 +2,7 @@
 
 This is the paper's model of "Predictive Control of Redundant Parallel Robots and Trajectory
 Planning", eqs. (1)-(6), for a mechanism given only as an MJCF file; Sliding Star's closed form
-(``sliding_star.model.RobotModel``) is its fast special case.
+(``sliding_star.model.closed_form.RobotModel``) is its fast special case.
 
 Naming contract (checked by ``GenericModel``, refused in one message):
 
@@ -47,7 +47,7 @@ qpos0's own wherever the workspace has no singularity between them.
 
 The evaluations, the workspace check (``check_workspace``, ``conditioning``: the loops closed,
 R and the drive Jacobian only) and the forward kinematics each close the loops with their own
-MjData and warm starts (``sliding_star.generic_closure``): a check of reference samples ahead
+MjData and warm starts (``sliding_star.model.closure``): a check of reference samples ahead
 moves neither the configurations the evaluations start from nor MuJoCo's data they reuse.
 """
 
@@ -61,9 +61,9 @@ import numpy as np
 from scipy.linalg import lapack
 
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
-from sliding_star.generic_closure import (CLOSURE_TOLERANCE, MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS,
+from sliding_star.model.closure import (CLOSURE_TOLERANCE, MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS,
                                           STEP_TOLERANCE, WARM_RADIUS, Closure, LoopClosure)
-from sliding_star.generic_terms import ClosedPoint, ModelTerms, PointEvaluation, PointTransport, cross3, small_inverse
+from sliding_star.model.terms import ClosedPoint, ModelTerms, PointEvaluation, PointTransport, cross3, small_inverse
 
 __all__ = ["CLOSURE_TOLERANCE", "JACOBIAN_STEP", "MAX_NEWTON_ITERATIONS", "MAX_WARM_ITERATIONS", "MIN_CONDITIONING",
            "OUTPUT_NAMES", "PLATFORM_JOINT_NAMES", "STEP_TOLERANCE", "WARM_CONFIGURATIONS", "WARM_RADIUS",

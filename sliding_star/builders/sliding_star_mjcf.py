@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from importlib.resources import files
 from pathlib import Path
 
 import mujoco
@@ -43,8 +44,8 @@ def _mujoco_warning(text: str) -> None:
 # one warning handler per process; this module installs it once, when first imported.
 mujoco.set_mju_user_warning(_mujoco_warning)
 
-#: Folder of the shipped MJCF files (``mjcf/`` beside the packages, in a checkout and installed).
-MJCF_DIR = Path(__file__).resolve().parent.parent / "mjcf"
+#: Folder of the shipped MJCF files: the package ``sliding_star.mjcf`` (the repository's ``mjcf/``).
+MJCF_DIR = Path(str(files("sliding_star.mjcf")))
 #: The default plant: the scene that includes the robot.
 DEFAULT_MJCF = MJCF_DIR / "scene.xml"
 

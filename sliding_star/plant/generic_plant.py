@@ -1,9 +1,9 @@
 """The simulated plant of any robot of the family: MuJoCo physics behind drives and sensors.
 
-The same public interface as Sliding Star's ``sliding_star.plant.Plant`` (zero-order hold over
+The same public interface as Sliding Star's ``sliding_star.plant.plant.Plant`` (zero-order hold over
 the control period Ts, saturation at the drive limits, ``measure()`` with the drive encoders
 and the platform position y by forward kinematics, the true state for metrics), for any model
-that follows ``sliding_star.generic_model``'s naming contract: nu drives (forces [N] or torques
+that follows ``sliding_star.model.mjcf_model``'s naming contract: nu drives (forces [N] or torques
 [N m]) and k platform coordinates (x, z [m] and phi [rad] if the platform turns).
 
 The plant starts from joint coordinates (``GenericModel.joint_coordinates`` of y0 with the
@@ -26,11 +26,11 @@ import math
 import mujoco
 import numpy as np
 
-from sliding_star.effects import PlantEffects, Sensor
+from sliding_star.plant.effects import PlantEffects, Sensor
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.friction import LuGreFriction
-from sliding_star.generic_model import GenericModel
-from sliding_star.plant import DriveEvents, Measurement, drive_constants, substeps
+from sliding_star.plant.friction import LuGreFriction
+from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.plant.plant import DriveEvents, Measurement, drive_constants, substeps
 
 
 
@@ -79,7 +79,7 @@ class GenericPlant(DriveEvents):
         self.output_names, self.drive_units = tm.output_names, tm.drive_units
         self.force_limit = tm.force_limit.copy()
         #: Drive current per unit input [A/N or A/(N m)]: 1 / k_F of a prismatic drive, 1 / k_T of
-        #: a rotary one (``sliding_star.plant.drive_constants``).
+        #: a rotary one (``sliding_star.plant.plant.drive_constants``).
         self.current_constant = 1.0 / drive_constants(self.true_model.drive_units)
         #: qpos (= qvel) addresses of the drive joints and of the platform coordinates.
         self.drive_index, self.platform_index = tm.drive_index.copy(), tm.platform_index.copy()

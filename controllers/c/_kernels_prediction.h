@@ -1,5 +1,5 @@
 /* The GPC's linearized model: the differences (7)-(9), its series, the prediction (10)-(12), (14), the delayed state.
- * Part of sliding_star._kernels: included once by _kernels.c, after the parts before it. */
+ * Part of sliding_star.controllers._kernels: included once by _kernels.c, after the parts before it. */
 /* a2 of (7)-(8) at y' = (v0, v1), row-major, from f_x = f(y, y'): the differences of
  * linearization.difference_linearization for two velocities, zeros treated the same way. */
 static void velocity_matrix_2(const Terms *t, double v0, double v1, const double f_x[2], double eps, double a2[4]) {

@@ -4,7 +4,7 @@ imperfections, drive faults and a payload that changes during a run.
 Everything here is off by default (``PlantEffects()`` is the ideal plant) and deterministic: the
 measurement noise comes from a ``numpy.random.Generator`` seeded by the caller (the scenario
 seed), so the same scenario and seed give bit-identical runs. Guide friction (viscous, Coulomb),
-backlash, masses and arm lengths are model edits: see ``sliding_star.mjcf.Perturbation``.
+backlash, masses and arm lengths are model edits: see ``sliding_star.builders.sliding_star_mjcf.Perturbation``.
 
 Drive-friction hysteresis is the Dahl model (presliding friction with memory of the motion's
 direction): per drive, with displacement x along the guide,
@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.friction import LuGreConfig
+from sliding_star.plant.friction import LuGreConfig
 
 FAULT_KINDS = ("zero", "stuck")
 #: Finest encoder resolution accepted [m] (1 nm; 0 means exact readings).
@@ -256,7 +256,7 @@ class PlantEffects:
     ----------
     hysteresis : HysteresisConfig
     lugre : LuGreConfig
-        LuGre friction of the drives (stiction, presliding; ``sliding_star.friction``).
+        LuGre friction of the drives (stiction, presliding; ``sliding_star.plant.friction``).
     sensors : SensorConfig
     faults : tuple of DriveFault
     payload_changes : tuple of PayloadChange

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from sliding_star import mjcf
-from sliding_star.compiled import kernels
+from sliding_star.builders import sliding_star_mjcf as mjcf
+from sliding_star.model.compiled import kernels
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
 
 #: Smallest inverse condition number of the drive Jacobian accepted by the workspace check.
@@ -407,7 +407,7 @@ class ForwardKinematics:
     """``forward_kinematics`` for one geometry, compiled where the kernels are built (the plant's
     platform sensor).
 
-    ``sliding_star._kernels.ForwardKinematics`` runs the same method (the radical centre of the
+    ``sliding_star.controllers._kernels.ForwardKinematics`` runs the same method (the radical centre of the
     three circles as the start, then Gauss-Newton on the residuals ``|y - c_i| - L_i`` with the
     2x2 normal equations solved in closed form, until the step is below ``tol``);
     ``forward_kinematics`` is its reference and runs where the kernel is missing or declines.

@@ -1,5 +1,5 @@
 /* One GPC step (GPC.step) and the GPC type.
- * Part of sliding_star._kernels: included once by _kernels.c, after the parts before it. */
+ * Part of sliding_star.controllers._kernels: included once by _kernels.c, after the parts before it. */
 /* The inputs of one step, parsed from GPC.step's arguments. */
 typedef struct {
     double y[2], p[2], pp[2]; /* y(k), y(k-1), y(k-2) [m] */
@@ -197,7 +197,7 @@ static PyMethodDef GPC_methods[] = {
 };
 
 static PyTypeObject GPCType = {
-    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star._kernels.GPC",
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "sliding_star.controllers._kernels.GPC",
     .tp_doc = PyDoc_STR("GPC(model, n, n_o, n_u, nu, incremental, ts, eps, coef, qy, qu[, tail, limit, "
                         "increment_limit, output_bounds]): one step of "
                         "controllers.gpc_controller.GPC, compiled (coef: SecondOrderPredictor.coefficients, "
