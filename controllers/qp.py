@@ -29,7 +29,7 @@ convex quadratic programs", Math. Programming 27, 1983):
 
 Constraints are numbered ``0 ... n-1`` for the box on v and ``n ... n+p-1`` for the rows of D; an
 active constraint is at its lower side (``v_k = lb_k``, ``D_j v = lo_j``) or its upper side.
-``sliding_star/_qp.h`` is the same algorithm in C (wrapped for tests as ``sliding_star.controllers._qp``).
+``controllers/c/_qp.h`` is the same algorithm in C (wrapped for tests as ``sliding_star.controllers._qp``).
 """
 
 from __future__ import annotations

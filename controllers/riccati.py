@@ -30,7 +30,7 @@ with qu > 0 the pivots |R_uu[i, i]| are >= min qu_j and the recursion never divi
 number; it requires qu > 0. With qu = 0 and redundant inputs the problem is rank deficient; its
 minimum-norm solution comes from the stacked QR of (19) (``solve_criterion``).
 
-``sliding_star/_riccati.h`` is the same algorithm in C (wrapped as ``sliding_star.controllers._riccati``).
+``controllers/c/_riccati.h`` is the same algorithm in C (wrapped as ``sliding_star.controllers._riccati``).
 """
 
 from __future__ import annotations

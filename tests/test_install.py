@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -71,7 +72,11 @@ def test_installs_beside_a_top_level_planners(tmp_path):
     (fake / "planners" / "__init__.py").write_text('"""Someone else\'s planners."""\nOWNER = "someone else"\n')
     site = tmp_path / "site"
     env = {**os.environ, "SLIDING_STAR_NO_EXTENSIONS": "1", "PIP_NO_INDEX": "1", "PIP_DISABLE_PIP_VERSION_CHECK": "1"}
-    for source in (fake, ROOT):
+    # A copy of the sources (the build writes its build/ folder beside them, not in the checkout).
+    source_tree = tmp_path / "source"
+    shutil.copytree(ROOT, source_tree, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "dist", "runs", "*.so", "__pycache__", "*.egg-info", ".pytest_cache", ".hypothesis"))
+    for source in (fake, source_tree):
         _pip("install", "--quiet", "--no-deps", "--no-build-isolation", "--target", str(site), str(source), env=env)
     # A fresh interpreter (-S: no site-packages, no editable install of this checkout) that sees
     # the new folder first, then the test environment's dependencies (numpy, mujoco, ...).
