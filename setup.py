@@ -2,20 +2,26 @@
 
 - ``sliding_star.model._kernels`` (``sliding_star/model/``): Sliding Star's model in closed form and
   its platform sensor;
+- ``sliding_star.model._mjcf_kernels`` (``sliding_star/model/``): the generic model of any closed-loop
+  MJCF on MuJoCo's C functions, compiled against the headers of the mujoco wheel (``mujoco`` is a
+  build requirement) and linked against nothing: it takes MuJoCo's functions from the library the
+  mujoco package loads, and refuses one of another version at import (POSIX only: dlopen);
 - ``sliding_star.controllers._kernels`` (``controllers/c/``): the PSD and the whole GPC step (it
   includes the model's ``_model_terms.h`` and takes the model kernel's objects);
 - ``sliding_star.controllers._riccati``: the square-root Riccati solver of the GPC criterion;
 - ``sliding_star.controllers._qp``: the dual active-set QP of bounded GPC.
 
-They need only numpy's headers and a C compiler: LAPACK is taken from SciPy at import.
+They need only numpy's (and mujoco's) headers and a C compiler: LAPACK is taken from SciPy at import.
 The build is optional: if it fails (no C compiler), the install goes on without the extensions
 and the package runs on its Python reference implementation (``controllers/compiled.py``).
 ``SLIDING_STAR_NO_EXTENSIONS=1`` in the environment skips the build on purpose (what an install
 without a C compiler gets; the tests use it to check that path).
 """
 
+import importlib.util
 import os
 import sys
+from pathlib import Path
 
 import numpy
 from setuptools import Extension, setup
@@ -34,10 +40,34 @@ KERNEL_PARTS += [f"{CONTROLLERS_C}/{h}" for h in ("_riccati.h", "_qp.h", "_scipy
 KERNEL_PARTS += [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_model_terms.h"]
 
 
-def extension(name: str, source: str, depends: list[str]) -> Extension:
+#: The parts of the generic model's kernel (one translation unit).
+MJCF_PARTS = [f"{MODEL_C}/_arrays.h"] + [f"{MODEL_C}/_mjcf_{part}.h" for part in ("api", "closure", "terms", "methods")]
+
+
+def extension(name: str, source: str, depends: list[str], include: tuple[str, ...] = ()) -> Extension:
     """One C extension of the package, built with the project's flags."""
     return Extension(name, sources=[source], depends=depends,
-                     include_dirs=[numpy.get_include(), MODEL_C, CONTROLLERS_C], extra_compile_args=FLAGS)
+                     include_dirs=[numpy.get_include(), MODEL_C, CONTROLLERS_C, *include], extra_compile_args=FLAGS)
+
+
+def mujoco_include() -> str | None:
+    """The headers in the installed mujoco wheel (``mujoco/include``), without importing mujoco."""
+    spec = importlib.util.find_spec("mujoco")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    folder = Path(list(spec.submodule_search_locations)[0]) / "include"
+    return str(folder) if (folder / "mujoco" / "mujoco.h").is_file() else None
+
+
+def mjcf_extensions() -> list[Extension]:
+    """The generic model's kernel, where it can be built: mujoco's headers found, a POSIX system."""
+    include = mujoco_include()
+    if include is None or os.name != "posix":
+        print("WARNING: not building sliding_star.model._mjcf_kernels (" +
+              ("no mujoco headers found" if include is None else "not a POSIX system") +
+              "): the generic model runs on its Python reference", file=sys.stderr)
+        return []
+    return [extension("sliding_star.model._mjcf_kernels", f"{MODEL_C}/_mjcf_kernels.c", MJCF_PARTS, (include,))]
 
 
 BUILD_ERRORS = (CCompilerError, CompileError, ExecError, LinkError, PlatformError, OSError)
@@ -72,6 +102,7 @@ setup(
     cmdclass={"build_ext": OptionalBuildExt},
     ext_modules=[
         extension("sliding_star.model._kernels", f"{MODEL_C}/_kernels.c", MODEL_PARTS),
+        *mjcf_extensions(),
         extension("sliding_star.controllers._kernels", f"{CONTROLLERS_C}/_kernels.c", KERNEL_PARTS),
         extension("sliding_star.controllers._riccati", f"{CONTROLLERS_C}/_riccati_ext.c",
                   [f"{CONTROLLERS_C}/_riccati.h", f"{CONTROLLERS_C}/_scipy_lapack.h"]),

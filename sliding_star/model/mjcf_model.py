@@ -63,6 +63,7 @@ from scipy.linalg import lapack
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
 from sliding_star.model.closure import (CLOSURE_TOLERANCE, MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS,
                                           STEP_TOLERANCE, WARM_RADIUS, Closure, LoopClosure)
+from sliding_star.model.mjcf_compiled import compiled_model
 from sliding_star.model.terms import ClosedPoint, ModelTerms, PointEvaluation, PointTransport, cross3, small_inverse
 
 __all__ = ["CLOSURE_TOLERANCE", "JACOBIAN_STEP", "MAX_NEWTON_ITERATIONS", "MAX_WARM_ITERATIONS", "MIN_CONDITIONING",
@@ -179,6 +180,9 @@ class GenericModel:
         #: velocity pass needs MuJoCo's com velocities and bias forces only.
         self._velocity_passive = bool(any(np.any(getattr(model, f, 0.0)) for f in damping)
                                       or model.opt.viscosity or model.opt.density)
+        #: The compiled evaluate, acceleration and forward kinematics (``mjcf_compiled``); None: the reference.
+        self._compiled = compiled_model(model, self._rows, self.platform_index, self.drive_index, self._ne,
+                                        self._points, self._velocity_passive, WARM_CONFIGURATIONS)
 
     @classmethod
     def from_mjcf(cls, path: str | Path) -> "GenericModel":
@@ -333,6 +337,8 @@ class GenericModel:
         WorkspaceError
             No configuration fits the drive positions within ``FK_MISS_LIMIT``.
         """
+        if self._compiled is not None and (s := self._compiled.forward(q, guess)) is not None:
+            return s
         q = np.asarray(q, dtype=float)
         if q.shape != (self.n_drives,) or not math.isfinite(float(q.sum())):
             raise NumericalError(f"forward kinematics needs {self.n_drives} finite drive positions, got {q!r}")
@@ -444,16 +450,14 @@ class GenericModel:
         mujoco.mj_fwdVelocity(m, d)  # at rest: gravity (and springs, if any)
         g_r = self._qfrc_passive - self._qfrc_bias
         rest_bias = None if self._velocity_passive else self._qfrc_bias.copy()
-        transport = bias_map = None
+        transport = None
         if self._transport is not None:  # the connected points from their bodies' subtree com
             transport = self._transport.transport(self._point_positions(d) - self._subtree_com.take(self._point_roots, 0))
         rt = r.T
         mr = full_m @ r
         rdot_map = inverse.T @ mr[self._other_index]  # Phi_s' s' -> -R^T M R' y' (R' y' = -Phi_o^-1 Phi_s' s' on "other")
-        if transport is not None:
-            bias_map = self._transport.difference @ rdot_map
         point = ClosedPoint(y=s[self.platform_index] if y is None else y, s=s, inverse=inverse, r=r,
-                            full_m=full_m, g_r=g_r, rest_bias=rest_bias, transport=transport, rdot_map=rdot_map, bias_map=bias_map,
+                            full_m=full_m, g_r=g_r, rest_bias=rest_bias, transport=transport, rdot_map=rdot_map,
                             reduced_mass=rt @ mr,                                  # eq. (3)
                             gravity_force=rt @ g_r,                                # F_g, eq. (4)
                             drive_map=c.drive_jacobian(r).T)                       # R^T T, eq. (4)
@@ -500,9 +504,8 @@ class GenericModel:
             at = (motion.reshape(2 * n, -1) @ p.transport).reshape(n, 2, 2 * width)
             turn = cross3(at[:, 1, width:].reshape(n, -1, 3), at[:, 1, :width].reshape(n, -1, 3))  # w x v
             a = at[:, 0, :width] + turn.reshape(n, width)  # the points' accelerations at s'' = 0
-            h += a @ p.bias_map                            # - R^T M R' y', eq. (5)
-            if with_phi_dot:
-                phi_dot = a @ self._transport.difference
+            phi_dot = a @ self._transport.difference       # Phi_s' s' (their uniform -gravity cancels here)
+            h += phi_dot @ p.rdot_map                      # - R^T M R' y', eq. (5)
         else:
             phi_dot = np.array([self.phi_dot_sd_difference(p.s, v) for v in sd])
             self._position(p.s)
@@ -562,6 +565,8 @@ class GenericModel:
         One loop closure (warm-started from the last configuration near y), the velocity-free
         terms once, and per velocity one MuJoCo velocity stage; f is exactly zero at y' = 0.
         """
+        if self._compiled is not None and (e := self._compiled.evaluate(y, velocities, guess)) is not None:
+            return e
         vel = np.asarray(velocities, dtype=float)
         if vel.ndim != 2:
             vel = np.atleast_2d(vel)
@@ -587,6 +592,8 @@ class GenericModel:
 
     def acceleration(self, y: np.ndarray, yd: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Platform acceleration y'' (k,) under drive inputs u (nu,), eqs. (4)-(5)."""
+        if self._compiled is not None and (a := self._compiled.acceleration(y, yd, u)) is not None:
+            return a
         return self.acceleration_of(self.terms(y, yd), u)
 
     @staticmethod

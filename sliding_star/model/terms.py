@@ -101,8 +101,7 @@ class ClosedPoint:
     R, full_m (nv, nv): M, g_r (nv,): rest forces, rest_bias (nv,) or None: MuJoCo's bias forces at
     rest (kept where the passive forces do not change with the velocity), transport (6 nbody, 6 P) or None: body motion
     to the P connected points (``PointTransport``), rdot_map (m, k): Phi_s' s' to its share of
-    R^T M R' y', bias_map (3 P, k) or None: the same from the points' accelerations,
-    reduced_mass (k, k), gravity_force (k,), drive_map (k, nu).
+    R^T M R' y', reduced_mass (k, k), gravity_force (k,), drive_map (k, nu).
     """
 
     y: np.ndarray
@@ -114,7 +113,6 @@ class ClosedPoint:
     rest_bias: np.ndarray | None
     transport: np.ndarray | None
     rdot_map: np.ndarray
-    bias_map: np.ndarray | None
     reduced_mass: np.ndarray
     gravity_force: np.ndarray
     drive_map: np.ndarray
