@@ -43,7 +43,7 @@ packages = ["planners"]
 CHECK = textwrap.dedent("""\
     import json, sys
     from pathlib import Path
-    import planners
+    planners = __import__("planners")  # the other package's top-level planners
     import sliding_star, sliding_star.planners, sliding_star.controllers, sliding_star.scenarios
     from sliding_star.controllers import compiled
     from sliding_star.scenarios import api
