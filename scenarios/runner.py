@@ -14,10 +14,8 @@ each ``control`` and its named scalars are logged per step (``ControllerRun.diag
 
 from __future__ import annotations
 
-import math
-import re
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -25,10 +23,9 @@ import mujoco
 import numpy as np
 
 from sliding_star import controllers
-from sliding_star.controllers.api import ReferenceWindow, notify_fault
 from sliding_star.controllers.plugins import canonical as canonical_controller
 from sliding_star.planners.trajectory import Trajectory
-from sliding_star.scenarios import budget, figure, outputs, recording, references, toml_writer
+from sliding_star.scenarios import budget, closed_loop, figure, outputs, recording, references, toml_writer
 from sliding_star.scenarios import metrics as metrics_mod
 from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.config import Scenario, ScenarioError
@@ -37,12 +34,11 @@ from sliding_star.plant import effects as effects_mod
 from sliding_star.plant import friction
 from sliding_star.model import kinematics as kin
 from sliding_star.builders import sliding_star_mjcf as mjcf
-from sliding_star.errors import NumericalError, SlidingStarError, WorkspaceError
+from sliding_star.errors import SlidingStarError
 from sliding_star.model.kinematics import Geometry
 from sliding_star.plant.plant import Plant
 
 Progress = Callable[[str, int, int], None]
-_DIAGNOSTIC_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
 
 @dataclass
@@ -183,56 +179,17 @@ def plant_effects(scn: Scenario, seed: int) -> effects_mod.PlantEffects:
         raise ScenarioError(f"{scn.path}: {exc}") from None
 
 
-@dataclass
-class _StepLog:
-    """What one closed loop logs per step k (the rest is derived afterwards, ``_controller_run``).
-
-    Attributes
-    ----------
-    qpos : ndarray, shape (K, nq)
-        The plant's whole qpos row at k (true platform and drive positions).
-    measured : ndarray, shape (K, k)
-        Measured platform position y(k) [m, rad].
-    command, force : ndarray, shape (K, nu)
-        Commanded and applied drive inputs [N or N m].
-    violation : ndarray, shape (K,)
-        Loop-closure violation over the step [m].
-    controller_time : ndarray, shape (K,)
-        Wall-clock time of ``control`` [s].
-    """
-
-    qpos: np.ndarray
-    measured: np.ndarray
-    command: np.ndarray
-    force: np.ndarray
-    violation: np.ndarray
-    controller_time: np.ndarray
-    diagnostics: dict[str, np.ndarray] = field(default_factory=dict)  # name -> (K,), NaN where not reported
-
-    def diagnose(self, k: int, values: Any, label: str) -> None:
-        """Log the controller's ``diagnostics()`` of step k (a dict of named finite scalars)."""
-        if not isinstance(values, dict):
-            raise NumericalError(f"controller {label!r}: diagnostics() must return a dict of named numbers, "
-                                 f"got {type(values).__name__}")
-        for name, value in values.items():
-            series = self.diagnostics.get(name)
-            if series is None and not (isinstance(name, str) and _DIAGNOSTIC_NAME.fullmatch(name)):
-                raise NumericalError(f"controller {label!r}: diagnostic name {name!r} must be letters, digits, "
-                                     "'_', '-' or '.'")
-            if series is None:
-                series = self.diagnostics[name] = np.full(self.controller_time.shape[0], np.nan)
-            try:
-                series[k] = value
-            except (TypeError, ValueError):
-                raise NumericalError(f"controller {label!r}: diagnostic {name!r} must be a number, "
-                                     f"got {value!r}") from None
-
-    @classmethod
-    def zeros(cls, steps: int, nq: int, n_outputs: int = 2, n_drives: int = 3) -> "_StepLog":
-        """Room for ``steps`` steps of a plant with ``nq`` position coordinates, k platform
-        coordinates and nu drives."""
-        return cls(np.zeros((steps, nq)), np.zeros((steps, n_outputs)), np.zeros((steps, n_drives)),
-                   np.zeros((steps, n_drives)), np.zeros(steps), np.zeros(steps))
+def loop_options(prep: Prepared, label: str, progress: Progress | None = None) -> closed_loop.LoopOptions:
+    """How the runner closes a loop of the prepared scenario: its abort error, disturbance pulse,
+    plant events and corridor, windows checked (``prepare`` checked every reference sample), the
+    nominal model's platform coordinates named in the abort message."""
+    scn, nominal = prep.scenario, prep.nominal
+    on_step, off_step = _disturbance_steps(scn)
+    pulse = closed_loop.Disturbance(scn.disturbance["force"], on_step, off_step) if on_step >= 0 else None
+    return closed_loop.LoopOptions(
+        label=label, abort_error=scn.timing["abort_error"], disturbance=pulse, events=True,
+        corridor=_corridor_columns(prep.trajectory, tuple(nominal.output_names)), checked=True, progress=progress,
+        outputs=tuple(nominal.output_names), units=tuple(nominal.output_units))
 
 
 def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None) -> ControllerRun:
@@ -245,11 +202,10 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
         ctrl = make_controller(scn, entry, prep.nominal)
     plant.reset(prep.reference[0][0])
     t_start = time.perf_counter()  # the wall time includes the loop's own set-up
-    log = _StepLog.zeros(prep.steps, plant.data.qpos.size, prep.nominal.n_outputs, prep.nominal.n_drives)
-    done, status, events = _close_loop(prep, entry, plant, ctrl, log, progress)
+    log = closed_loop.close_loop(plant, ctrl, prep.reference, prep.steps, loop_options(prep, entry["label"], progress))
     wall = time.perf_counter() - t_start
-    run = _controller_run(prep, entry, plant, log, done, status, events, wall)
-    run.diagnostics = {name: values[:done].copy() for name, values in log.diagnostics.items()}
+    run = _controller_run(prep, entry, plant, log, wall)
+    run.diagnostics = {name: values.copy() for name, values in log.diagnostics.items()}
     return run
 
 
@@ -261,159 +217,38 @@ def _disturbance_steps(scn: Scenario) -> tuple[int, int]:
     return int(round(dist["start"] / ts)), int(round((dist["start"] + dist["length"]) / ts))
 
 
-def _apply_plant_events(plant: Plant, ctrl: object, label: str, t: float, events: list) -> float:
-    """Apply the faults and payload changes due now, tell a fault-aware controller of a fault,
-    log them in ``events``; return the time of the next event [s]."""
-    for ev in plant.apply_events():
-        events.append((t, ev.text))
-        if ev.kind == "fault" and notify_fault(ctrl, ev.drive, ev.fault):
-            events.append((t, f"controller {label!r} notified of the fault of drive{ev.drive}"))
-    return plant.next_event_time()
+def _corridor_columns(traj: Trajectory, outputs: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The trajectory's corridor bounds (n, k) in the platform coordinates ``outputs``, or None."""
+    if traj.lower is None:
+        return None
+    if "phi" in outputs:
+        raise ScenarioError(f"the reference's corridor bounds x and z only, not the outputs ({', '.join(outputs)})")
+    cols = ["xz".index(name) for name in outputs]
+    return traj.lower[:, cols], traj.upper[:, cols]
 
 
-def _read_only_views(columns: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Views of the reference position, velocity and acceleration (n, k) that cannot be written
-    into (windows are views: a controller must not write into them)."""
-    views = tuple(a.view() for a in columns)
-    for a in views:
-        a.flags.writeable = False
-    return views
-
-
-def _diagnostics_method(ctrl: object) -> Callable[[], dict] | None:
-    """The controller's ``diagnostics`` method, or None if it has none."""
-    method = getattr(ctrl, "diagnostics", None)
-    return method if callable(method) else None
-
-
-class _NotDriveForces(TypeError):
-    """What a controller's ``control`` returned is not an array of numbers."""
-
-
-def _drive_forces(u: Any, label: str) -> np.ndarray:
-    """``u`` as a float array; raise :class:`_NotDriveForces` if it is not numbers (strings, None)."""
-    try:
-        return np.asarray(u, dtype=float)
-    except (TypeError, ValueError) as exc:
-        reason = (str(exc).splitlines() or [""])[0]
-        raise _NotDriveForces(f"controller {label!r} returned a {type(u).__name__} that is not drive forces "
-                              f"({reason})") from None
-
-
-def _stop_status(exc: BaseException, label: str, t: float) -> str:
-    """The one-line status of a run stopped by ``exc`` at time t [s]: ``"stopped: ..."`` for the
-    project's numerical and workspace errors, ``"failed: ... raised TYPE ..."`` for any other."""
-    if isinstance(exc, (NumericalError, WorkspaceError)):
-        return f"stopped: controller {label!r} at t = {t:.3f} s: {exc}"
-    if isinstance(exc, _NotDriveForces):
-        return f"failed: {exc} at t = {t:.3f} s"
-    reason = (str(exc).strip().splitlines() or [""])[0]
-    return f"failed: controller {label!r} raised {type(exc).__name__} at t = {t:.3f} s: {reason}"
-
-
-def _close_loop(prep: Prepared, entry: dict, plant: Plant, ctrl: object, log: _StepLog,
-                progress: Progress | None) -> tuple[int, str, list]:
-    """The control loop: every step measure, control, step the plant and log into ``log``; return
-    the steps logged (fewer than ``prep.steps`` if the run stopped), the status (``"ok"`` or
-    ``"stopped: ..."``) and the events (time [s], text).
-
-    Lean loop: windows are views where they lie inside the trajectory (the same samples as
-    ``traj.window``); per step only what changes is logged (``_StepLog``).
-    """
-    scn, traj, steps, label = prep.scenario, prep.trajectory, prep.steps, entry["label"]
-    ts, abort, dist = scn.timing["ts"], scn.timing["abort_error"], scn.disturbance
-    horizon, diagnose = int(ctrl.horizon), _diagnostics_method(ctrl)
-    clock, isfinite = time.perf_counter, math.isfinite
-    status, events, done, last, n_drives = "ok", [], 0, len(traj.t) - 1, prep.nominal.n_drives
-    pos, vel, acc = _read_only_views(prep.reference)
-    views, outputs = traj.lower is None, tuple(prep.nominal.output_names)  # a corridor comes in traj.window
-    qpos, data, half_ts = plant.data.qpos, plant.data, 0.5 * ts
-    platform, offset, _ = robot_mod.platform_coordinates(plant)
-    (ix, iz), (off_x, off_z) = (int(i) for i in platform[:2]), (float(v) for v in offset[:2])
-    on_step, off_step = _disturbance_steps(scn)
-    next_event = plant.next_event_time()
-    log_qpos, log_meas, log_cmd, log_force, log_viol, log_ctime = (
-        log.qpos, log.measured, log.command, log.force, log.violation, log.controller_time)
-    for k in range(steps):
-        t = k * ts
-        if k == on_step:
-            plant.set_platform_force(dist["force"])
-            events.append((t, f"disturbance on: force {dist['force']} N"))
-        elif k == off_step:
-            plant.set_platform_force((0.0, 0.0))
-            events.append((t, "disturbance off"))
-        if data.time + half_ts >= next_event:  # faults and payload changes due now (as apply_events)
-            next_event = _apply_plant_events(plant, ctrl, label, t, events)
-        if views and k + horizon <= last:
-            window = ReferenceWindow(pos[k + 1 : k + 1 + horizon], vel[k + 1 : k + 1 + horizon],
-                                     acc[k + 1 : k + 1 + horizon], checked=True)  # every sample checked in prepare
-        else:
-            window = replace(traj.window(k, horizon, outputs), checked=True)
-        try:
-            meas = plant.measure()
-            c0 = clock()
-            u = ctrl.control(k, meas, window)
-            log_ctime[k] = clock() - c0
-            u = _drive_forces(u, label)
-            if diagnose is not None:
-                log.diagnose(k, diagnose(), label)
-        except (Exception, SystemExit) as exc:  # a sensor or controller failure (sys.exit too) stops this run only
-            if k == 0 and isinstance(exc, (NumericalError, WorkspaceError)):
-                raise  # nothing logged yet: the set-up itself is wrong
-            status = _stop_status(exc, label, t)
-            events.append((t, status))
-            return k, status, events
-        log_qpos[k] = qpos  # true platform and drive positions at k (derived afterwards)
-        log_meas[k] = meas.y
-        try:
-            if u.shape != (n_drives,):
-                raise NumericalError(f"controller {label!r} returned drive forces of shape {u.shape}, "
-                                     f"not ({n_drives},), at t = {t:.3f} s")
-            log_cmd[k] = u
-            values = u.tolist()
-            if not isfinite(sum(values)) and not all(map(isfinite, values)):  # the sum alone may overflow
-                raise NumericalError(f"controller {label!r} returned non-finite drive forces {u} at t = {t:.3f} s")
-            y_x, y_z = qpos[ix] + off_x, qpos[iz] + off_z  # plant.platform_position() at k
-            log_force[k] = plant.step(u)
-            log_viol[k] = plant.step_loop_violation
-            ref_k = pos[k if k < last else last]
-            err = math.hypot(ref_k[0] - y_x, ref_k[1] - y_z)  # |w - y| of (x, z), as np.linalg.norm
-            if err > abort:
-                raise NumericalError(f"controller {label!r} diverged: tracking error {err * 1e3:.1f} mm > "
-                                     f"abort_error {abort * 1e3:.1f} mm at t = {t:.3f} s")
-        except NumericalError as exc:
-            status = f"stopped: {exc}"
-            events.append((t, status))
-            return k + 1, status, events
-        done = k + 1
-        if progress is not None and (k % 50 == 0 or k == steps - 1):
-            progress(label, k + 1, steps)
-    return done, status, events
-
-
-def _controller_run(prep: Prepared, entry: dict, plant: Plant, log: _StepLog, done: int,
-                    status: str, events: list, wall: float) -> ControllerRun:
+def _controller_run(prep: Prepared, entry: dict, plant: Plant, log: closed_loop.LoopLog,
+                    wall: float) -> ControllerRun:
     """The logged samples of a closed loop, with times, reference, true positions and internal
     force derived from what was logged."""
     ts, ref = prep.scenario.timing["ts"], prep.reference[0]
     last = ref.shape[0] - 1
-    ks = np.arange(done)
+    ks = np.arange(log.done)
     platform, offset, drive = robot_mod.platform_coordinates(plant)
-    position = log.qpos[:done][:, platform] + offset
+    position = log.qpos[:, platform] + offset
     # Internal force with the plant's true geometry, at the configuration where u(k) starts acting.
     if prep.sliding_star:
-        internal = np.einsum("ki,ki->k", kin.null_directions(plant.geometry, position), log.force[:done])
+        internal = np.einsum("ki,ki->k", kin.null_directions(plant.geometry, position), log.force)
     else:
-        internal = metrics_mod.internal_force_series(plant.true_model, log.qpos[:done],
-                                                     log.force[:done])
+        internal = metrics_mod.internal_force_series(plant.true_model, log.qpos, log.force)
     nominal = prep.nominal
     return ControllerRun(
-        label=entry["label"], name=entry["name"], internal_force=internal, status=status, wall_time=wall,
-        events=events, t=ks * ts, reference=ref[np.minimum(ks, last), :].copy(), position=position,
-        measured=log.measured[:done], drive_position=log.qpos[:done][:, drive],
-        force_command=log.command[:done], force=log.force[:done], loop_violation=log.violation[:done],
-        controller_time=log.controller_time[:done], output_names=tuple(nominal.output_names),
-        output_units=tuple(nominal.output_units), drive_units=tuple(nominal.drive_units), qpos=log.qpos[:done])
+        label=entry["label"], name=entry["name"], internal_force=internal, status=log.status, wall_time=wall,
+        events=log.events, t=ks * ts, reference=ref[np.minimum(ks, last), :].copy(), position=position,
+        measured=log.measured, drive_position=log.qpos[:, drive],
+        force_command=log.command, force=log.force, loop_violation=log.violation,
+        controller_time=log.controller_time, output_names=tuple(nominal.output_names),
+        output_units=tuple(nominal.output_units), drive_units=tuple(nominal.drive_units), qpos=log.qpos)
 
 
 def execute(prep: Prepared, progress: Progress | None = None) -> RunResult:
