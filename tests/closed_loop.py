@@ -1,10 +1,10 @@
-"""Small closed-loop harness for the controller tests (independent of planners/ and scenarios/).
+"""Small closed-loop harness for the controller tests: reference motions and ``run``.
 
-``run(controller, plant, model, traj, steps)`` resets plant and controller, then for k = 0 ...
-steps-1 measures, asks the controller for u(k) with the window w(k+1 ... k+N), steps the plant,
-and records the true platform position at (k+1) Ts against w(k+1), the applied forces and the
-internal force measured with the plant's true geometry at the true
-position where u(k) starts acting.
+``run(controller, plant, model, traj, steps)`` resets plant and controller, then closes the loop
+the runner closes (``scenarios.closed_loop.close_loop``: for k = 0 ... steps-1 measure, ask the
+controller for u(k) with the window w(k+1 ... k+N), step the plant) and derives from its log
+the true platform position at (k+1) Ts against w(k+1), the applied forces and the internal
+force measured with the plant's true geometry at the true position where u(k) starts acting.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from typing import Callable
 
 import numpy as np
 
-from sliding_star.controllers.api import ReferenceWindow
 from sliding_star.model.closed_form import RobotModel
 from sliding_star.plant.plant import FORCE_CONSTANT, WINDING_RESISTANCE, Plant
+from sliding_star.scenarios.closed_loop import LoopOptions, close_loop
 
 Trajectory = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -92,24 +92,20 @@ class Result:
 
 
 def run(controller, plant: Plant, model: RobotModel, traj: Trajectory, steps: int) -> Result:
+    """Reset plant (at w(0), w'(0)) and controller, close the loop (the runner's,
+    ``scenarios.closed_loop``) and derive the errors and the internal force from its log."""
     ts = plant.ts
     n = controller.horizon
     times = np.arange(steps + n + 1) * ts
     w_all, v_all, a_all = traj(times)
     plant.reset(w_all[0], v_all[0])
     controller.reset(model, ts)
+    log = close_loop(plant, controller, (w_all, v_all, a_all), steps, LoopOptions(diagnostics=False))
+    assert log.status == "ok", log.status
+    g = plant.geometry
+    y_start = log.qpos[:, g.qadr_platform] + g.platform_offset  # true position where u(k) starts acting
+    ys = np.vstack([y_start[1:], plant.platform_position()])  # the true position at (k+1) Ts
     true_model = RobotModel(plant.geometry)
-    err, us, internal, ys = [], [], [], []
-    for k in range(steps):
-        m = plant.measure()
-        win = ReferenceWindow(w_all[k + 1 : k + 1 + n], v_all[k + 1 : k + 1 + n], a_all[k + 1 : k + 1 + n])
-        y_start = plant.platform_position()  # true position where u(k) starts acting
-        u = controller.control(k, m, win)
-        assert u.shape == (3,) and np.all(np.isfinite(u)), f"non-finite control at step {k}"
-        applied = plant.step(u)
-        y = plant.platform_position()
-        err.append(np.linalg.norm(y - w_all[k + 1]))
-        us.append(applied)
-        internal.append(np.linalg.norm(true_model.internal_force(y_start, applied)))
-        ys.append(y)
-    return Result(np.array(err), np.array(us), np.array(internal), np.array(ys), ts)
+    err = [np.linalg.norm(ys[k] - w_all[k + 1]) for k in range(steps)]
+    internal = [np.linalg.norm(true_model.internal_force(y_start[k], log.force[k])) for k in range(steps)]
+    return Result(np.array(err), log.force.copy(), np.array(internal), ys, ts)

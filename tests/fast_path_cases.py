@@ -16,15 +16,17 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from sliding_star import controllers
-from sliding_star.controllers.api import ReferenceWindow
 from sliding_star.errors import WorkspaceError
 from sliding_star.builders.sliding_star_mjcf import Perturbation
 from sliding_star.model.closed_form import RobotModel
+from sliding_star.plant.effects import DriveFault, PlantEffects
 from sliding_star.plant.plant import Plant
+from sliding_star.scenarios.closed_loop import LoopOptions, close_loop
 
 REFERENCE = Path(__file__).with_name("data") / "fast_path_reference.npz"
 TS = 0.002
@@ -67,30 +69,46 @@ def reference_motion(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def lockstep(first, second, steps: int, plant: Plant | None = None, fault: tuple[int, int] | None = None,
-             strided: bool = False):
+             strided: bool = False, check: Callable[[int, np.ndarray, np.ndarray], None] | None = None
+             ) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """Two reset controllers on the same measurements, the plant driven by the first.
 
-    Yields ``(k, u_first, u_second)`` at every step before the plant steps; the caller compares.
-    ``fault = (k, drive)``: that drive fails then (force zero) and both are told. ``strided``:
-    the reference positions come as a non-contiguous view (as a user's trajectory may give them).
+    The runner's loop (``scenarios.closed_loop``) closes the loop with the first; the second
+    observes the same measurements and windows through the loop's observer, before the plant
+    steps, where ``check(k, u_first, u_second)`` is called (the controllers' state is that of
+    step k then). Returns ``(k, u_first, u_second)`` of every step. ``fault = (k, drive)``: that
+    drive fails then (force zero, a fault of the plant's effects) and both are told.
+    ``strided``: the reference positions come as a non-contiguous view (as a user's trajectory
+    may give them).
     """
-    plant = plant if plant is not None else Plant.from_mjcf(ts=TS)  # the nominal robot: sensor = own geometry
+    if fault is not None and plant is not None:
+        raise ValueError("lockstep: give the fault in the plant's effects (DriveFault) when passing a plant")
+    if plant is None:  # the nominal robot: sensor = own geometry
+        faults = () if fault is None else (DriveFault(fault[1], fault[0] * TS, "zero"),)
+        plant = Plant.from_mjcf(ts=TS, effects=PlantEffects(faults=faults))
     n = first.horizon
     w, v, a = reference_motion(np.arange(steps + n + 1) * TS)
     if strided:
         w = np.column_stack([w[:, 0], np.zeros(len(w)), w[:, 1]])[:, ::2]
         assert not w.flags.c_contiguous
     plant.reset(w[0])
-    for k in range(steps):
-        if fault is not None and k == fault[0]:
-            plant.fail_drive(fault[1], "zero")
-            first.notify_fault(fault[1], "zero")
-            second.notify_fault(fault[1], "zero")
-        m = plant.measure()
-        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
-        u_first, u_second = first.control(k, m, win), second.control(k, m, win)
-        yield k, u_first, u_second
-        plant.step(u_first)
+    seen = []
+
+    class Second:
+        """The second controller as the loop's observer (told of faults as the first is)."""
+
+        def __call__(self, k, measurement, window, u_first):
+            u_second = second.control(k, measurement, window)
+            seen.append((k, np.array(u_first, dtype=float), np.array(u_second, dtype=float)))
+            if check is not None:
+                check(k, u_first, u_second)
+
+        def notify_fault(self, drive, kind):
+            second.notify_fault(drive, kind)
+
+    log = close_loop(plant, first, (w, v, a), steps, LoopOptions(observer=Second(), diagnostics=False))
+    assert log.status == "ok", log.status
+    return seen
 
 
 def run_case(label: str, steps: int = STEPS, backend: str = "auto") -> dict[str, np.ndarray]:
@@ -104,14 +122,9 @@ def run_case(label: str, steps: int = STEPS, backend: str = "auto") -> dict[str,
     n = ctrl.horizon
     w, v, a = reference_motion(np.arange(steps + n + 1) * TS)
     plant.reset(w[0])
-    u_log, y_log = np.zeros((steps, 3)), np.zeros((steps, 2))
-    for k in range(steps):
-        m = plant.measure()
-        win = ReferenceWindow(w[k + 1 : k + 1 + n], v[k + 1 : k + 1 + n], a[k + 1 : k + 1 + n])
-        u = ctrl.control(k, m, win)
-        u_log[k], y_log[k] = u, m.y
-        plant.step(u)
-    return {"u": u_log, "y": y_log}
+    log = close_loop(plant, ctrl, (w, v, a), steps, LoopOptions(diagnostics=False))
+    assert log.status == "ok", log.status
+    return {"u": log.command.copy(), "y": log.measured.copy()}
 
 
 def main(path: Path = REFERENCE) -> None:

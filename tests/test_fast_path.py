@@ -65,29 +65,34 @@ def _inner(ctrl):
     return getattr(ctrl, "inner", ctrl)
 
 
-def _lockstep(name: str, params: dict, steps: int, plant: Plant | None = None, fault_at: int | None = None):
+def _lockstep(name: str, params: dict, steps: int, plant: Plant | None = None, fault_at: int | None = None,
+              each=None):
     """The default backend ("auto": compiled) and the reference of one controller in lockstep
-    (``lockstep``), compared at every step; with ``fault_at`` drive 2 fails then.
-    Yields (k, fast, ref, u_fast)."""
+    (``lockstep``), compared at every step; with ``fault_at`` drive 2 fails then;
+    ``each(k, fast, ref, u_fast)`` at every step too. Returns the fast controller."""
     fast, ref = controllers.make(name, **params), controllers.make(name, **params, backend="reference")
     fast.reset(MODEL, TS)
     ref.reset(MODEL, TS)
     assert _inner(ref).backend == "reference"
     fault = (fault_at, 2) if fault_at is not None else None
-    worst = 0.0
-    for k, u_fast, u_ref in lockstep(fast, ref, steps, plant, fault):
-        worst = max(worst, golden.relative_deviation(u_fast, u_ref))
+    worst = [0.0]
+
+    def check(k, u_fast, u_ref):
+        worst[0] = max(worst[0], golden.relative_deviation(u_fast, u_ref))
         assert close(u_fast, u_ref), (k, u_fast, u_ref)
-        yield k, fast, ref, u_fast
+        if each is not None:
+            each(k, fast, ref, u_fast)
+
+    lockstep(fast, ref, steps, plant, fault, check=check)
     delayed = "" if plant is None else f" delay {plant.effects.sensors.delay}"
-    golden.record(f"lockstep/{name} {params}{delayed}" + ("" if fault_at is None else f" fault at {fault_at}"), worst)
+    golden.record(f"lockstep/{name} {params}{delayed}" + ("" if fault_at is None else f" fault at {fault_at}"), worst[0])
+    return fast
 
 
 @pytest.mark.parametrize("name, params", LOCKSTEP)
 def test_fast_controller_in_lockstep_with_its_reference(name, params):
     """Both routes see the same measurements (the plant driven by the fast one), per step."""
-    for _ in _lockstep(name, params, 300):
-        pass
+    _lockstep(name, params, 300)
 
 
 @pytest.mark.parametrize("name, params", [("gpc", {}), ("gpc-incremental", {}), ("gpc", {"design": "drives"}),
@@ -101,8 +106,10 @@ def test_fast_controller_in_lockstep_with_its_reference_under_a_sensor_delay(nam
     incremental one still at 3e-6 (measured), while the closed loop through the plant is stable
     (both track the test trajectory under a 2-sample delay to 0.3 and 0.9 µm RMS)."""
     plant = Plant.from_mjcf(ts=TS, sensor_geometry=MODEL.geometry, effects=PlantEffects(sensors=SensorConfig(delay=2)))
-    for k, fast, ref, _ in _lockstep(name, {"qu": 3e-5, **params}, 200, plant):
+    def same_age(k, fast, ref, _):
         assert fast.delay.age == ref.delay.age == min(k, 2)
+
+    _lockstep(name, {"qu": 3e-5, **params}, 200, plant, each=same_age)
 
 
 @pytest.mark.parametrize("name, params", [("gpc", {}), ("gpc", {"design": "drives"}), ("gpc-incremental", {}),
@@ -110,9 +117,11 @@ def test_fast_controller_in_lockstep_with_its_reference_under_a_sensor_delay(nam
 def test_fault_aware_controller_in_lockstep_with_its_reference(name, params):
     """Drive 2 fails (force zero) at step 80 and both are told: the rows of J of the lost drive
     zeroed in the kernel and on the reference (``ActiveDrives.restrict``)."""
-    for k, fast, _, u_fast in _lockstep(name, {"fault_aware": True, **params}, 200, fault_at=80):
+    def lost_drive_idle(k, fast, ref, u_fast):
         if k >= 80:
             assert abs(u_fast[1]) < 1e-9  # nothing asked of the lost drive
+
+    fast = _lockstep(name, {"fault_aware": True, **params}, 200, fault_at=80, each=lost_drive_idle)
     assert not fast.drives.all_active
 
 

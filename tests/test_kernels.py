@@ -120,7 +120,8 @@ def _lockstep(name: str, params: dict, steps: int = 250, strided: bool = False, 
     inner_a, inner_b = getattr(a, "inner", a), getattr(b, "inner", b)
     assert inner_a.backend == "compiled" and inner_b.backend == "reference"
     fault = (fault_at, 3) if fault_at is not None else None
-    for k, u_a, u_b in lockstep(a, b, steps, fault=fault, strided=strided):
+
+    def check(k, u_a, u_b):
         assert close(u_a, u_b, 1e-9), (k, u_a, u_b)
         # The designed inputs to 1e-9 of the forces: an increment is a small difference of forces
         # (0.03 N of 30 N), alone it keeps about 3e-9 of its own size (measured at qu = 7e-7).
@@ -128,6 +129,8 @@ def _lockstep(name: str, params: dict, steps: int = 250, strided: bool = False, 
         assert float(np.abs(inner_a.delay.latest - inner_b.delay.latest).max()) <= 1e-9 * scale, k
         if inner_a._action is not None:
             assert close(inner_a._action, inner_b._action, 1e-9)
+
+    lockstep(a, b, steps, fault=fault, strided=strided, check=check)
     return a
 
 
@@ -188,15 +191,19 @@ def test_gpc_kernel_with_inequalities_in_lockstep(params):
     a, b = _pair("gpc", params)
     assert a.backend == "compiled" and b.backend == "reference"
     plant = Plant.from_mjcf(ts=TS)
-    active, previous = 0, None
-    for k, u_a, u_b in lockstep(a, b, 150, plant=plant):
+    at_bound = []
+
+    def check(k, u_a, u_b):
         assert close(u_a, u_b, 1e-9), (k, u_a, u_b)
-        y = plant.measure().y
-        if "increment_limit" in params:  # a slew at its limit
-            active += previous is not None and bool(np.abs(u_b - previous).max() > 0.01 - 1e-7)
-        else:  # the platform at the box
-            active += bool(y[0] > 0.03 - 2e-4 or y[1] < -0.02 + 2e-4)
-        previous = u_b
+        y = plant.measure().y  # at step k: the plant steps after the check
+        at_bound.append(bool(y[0] > 0.03 - 2e-4 or y[1] < -0.02 + 2e-4))
+
+    steps = lockstep(a, b, 150, plant=plant, check=check)
+    if "increment_limit" in params:  # a slew at its limit
+        u_ref = np.array([u_b for _, _, u_b in steps])
+        active = int(np.sum(np.abs(np.diff(u_ref, axis=0)).max(axis=1) > 0.01 - 1e-7))
+    else:  # the platform at the box
+        active = sum(at_bound)
     assert active >= 10, active
 
 
