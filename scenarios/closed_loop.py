@@ -284,7 +284,7 @@ class _Platform:
 def _scaled(value: float, unit: str) -> str:
     """A coordinate's error for a message: metres in mm, radians in mrad, any other unit as it is."""
     if unit in ("m", "rad"):
-        return f"{value * 1e3:.1f} m{unit}"
+        return f"{value * 1e3:.3g} m{unit}"
     return f"{value:.4g} {unit}"
 
 

@@ -10,7 +10,8 @@ brings its measured position exactly onto the goal still ends that far from it: 
 ``settled_floor(prep)`` measures it on a fresh plant of the prepared scenario: the platform is
 put at rest at the last reference sample and held there by the plant's *true* gravity
 compensation (6) with a small PD on the carriages' forward kinematics (which settles the motors
-of a plant with backlash against their end stops); after ``hold`` seconds the floor is the
+of a plant with backlash against their end stops), in the runner's loop (``closed_loop``: the
+hold is its controller; no faults or payload changes); after ``hold`` seconds the floor is the
 distance between that forward kinematics and the true platform position. docs/realism.md
 ("The settled floor") shows how it moves with the equalities' time constant and with gravity.
 """
@@ -18,14 +19,15 @@ distance between that forward kinematics and the true platform position. docs/re
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from sliding_star.scenarios import closed_loop, runner
 from sliding_star.scenarios import robot as robot_mod
-from sliding_star.scenarios import runner
 from sliding_star.scenarios.schema import ScenarioError
 from sliding_star.model import kinematics as kin
-from sliding_star.errors import ParameterError
+from sliding_star.errors import NumericalError, ParameterError
 
 __all__ = ["FloorConfig", "settled_floor"]
 
@@ -87,13 +89,35 @@ def settled_floor(prep: runner.Prepared, config: FloorConfig = FloorConfig()) ->
     plant = robot_mod.make_plant(prep.plant_model, prep.nominal, ts, runner.plant_effects(prep.scenario, prep.seed))
     goal = np.array(prep.reference[0][-1], dtype=float)
     plant.reset(goal)
-    true, geom = plant.true_model, plant.sensor_geometry
-    fk = kin.ForwardKinematics(geom)
-    y_prev = fk(plant.data.qpos[plant.geometry.qadr_drive])
-    for _ in range(max(1, int(round(config.hold / ts)))):
-        y = fk(plant.data.qpos[plant.geometry.qadr_drive])
-        pd = config.kp * (goal - y) - config.kd * (y - y_prev) / ts
-        plant.step(true.distribute(y, pd))  # eq. (6) with the plant's own gravity force (4)
-        y_prev = y
-    y = fk(plant.data.qpos[plant.geometry.qadr_drive])
+    hold = _GoalHold(plant, goal, config)
+    at_goal = (goal[None, :], np.zeros((1, goal.size)), np.zeros((1, goal.size)))
+    options = closed_loop.LoopOptions(label="settled-floor hold", events=False, diagnostics=False)
+    log = closed_loop.close_loop(plant, hold, at_goal, max(1, int(round(config.hold / ts))), options)
+    if log.status != "ok":
+        raise NumericalError(f"settled_floor of {prep.scenario.path}: the hold at the goal {log.status}")
+    y = hold.fk(plant.data.qpos[plant.geometry.qadr_drive])
     return float(np.linalg.norm(y - plant.platform_position()))
+
+
+class _GoalHold:
+    """The hold as a controller of the runner's loop: the plant's *true* gravity compensation
+    (6) with a PD on the forward kinematics of the carriage positions (the plant's state, not
+    its sensors) through the controllers' geometry; the window is not used."""
+
+    horizon = 1
+
+    def __init__(self, plant: Any, goal: np.ndarray, config: FloorConfig) -> None:
+        self.plant, self.goal, self.config, self.ts = plant, goal, config, plant.ts
+        self.true, self.fk = plant.true_model, kin.ForwardKinematics(plant.sensor_geometry)
+        self.y_prev = self.fk(plant.data.qpos[plant.geometry.qadr_drive])
+
+    def reset(self, model: Any, ts: float) -> None:
+        """Made ready in ``__init__`` (at the plant's state after its reset)."""
+
+    def control(self, k: int, measurement: Any, window: Any) -> np.ndarray:
+        """The drive forces of step k [N]: eq. (6) with the plant's own gravity force (4) and the PD force."""
+        c = self.config
+        y = self.fk(self.plant.data.qpos[self.plant.geometry.qadr_drive])
+        pd = c.kp * (self.goal - y) - c.kd * (y - self.y_prev) / self.ts
+        self.y_prev = y
+        return self.true.distribute(y, pd)
