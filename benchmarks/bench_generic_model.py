@@ -35,6 +35,7 @@ import json  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import Any  # noqa: E402
 
 if __package__ in (None, ""):  # python benchmarks/bench_generic_model.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -43,6 +44,7 @@ import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
 from sliding_star.robots import registry as family  # noqa: E402
+from sliding_star.scenarios import closed_loop  # noqa: E402
 from sliding_star.builders import generators as robots  # noqa: E402
 from sliding_star.model.mjcf_model import GenericModel  # noqa: E402
 from sliding_star.model.closed_form import RobotModel  # noqa: E402
@@ -92,10 +94,42 @@ def calls_of(name: str) -> dict:
     return calls
 
 
+class _DrivePD:
+    """A PD on the drive joints' true positions and velocities (the plant's state, not its
+    sensors) along the drive path ``q`` (samples, nu) of a circle, ramped in over the first
+    second, on top of the gravity-holding inputs: a controller of the runner's loop whose
+    observer also keeps the platform's peak speed."""
+
+    horizon = 1
+
+    def __init__(self, plant: Any, model: GenericModel, q: np.ndarray, period: float, gains: tuple[float, float]) -> None:
+        k, samples = model.n_outputs, len(q)
+        self.plant, self.q, self.sample, (self.kp, self.kd) = plant, q, period / samples, gains
+        self.qd = (np.roll(q, -1, 0) - np.roll(q, 1, 0)) / (2 * period / samples)
+        self.hold, self.drive = model.distribute(np.zeros(k), np.zeros(k)), model.drive_index
+        self.home = model.model.qpos0[self.drive]
+        self.speed = 0.0
+
+    def reset(self, model: Any, ts: float) -> None:
+        """Made ready in ``__init__``."""
+
+    def control(self, k: int, measurement: Any, window: Any) -> np.ndarray:
+        plant, drive, home = self.plant, self.drive, self.home
+        ramp, j = min(1.0, plant.time), int(round(plant.time / self.sample)) % len(self.q)
+        u = self.hold + self.kp * (home + ramp * (self.q[j] - home) - plant.data.qpos[drive])
+        return u + self.kd * (ramp * self.qd[j] - plant.data.qvel[drive])
+
+    def observe(self, k: int, measurement: Any, window: Any, u: np.ndarray) -> None:
+        """Before step k: the platform's speed after step k-1."""
+        if k > 0:
+            self.speed = max(self.speed, float(np.linalg.norm(self.plant.platform_velocity()[:2])))
+
+
 def loop_closure_of_motion(name: str, duration: float) -> tuple[float, float]:
     """Largest loop closure [m] and platform speed [m/s] of a drive-PD tracking of a fast circle
     on the plant (Ts = dt = 0.5 ms, 1 s ramp from home): 0.1 m radius in 0.52 s (14.6 m/s^2)
-    for a 2-DOF robot, 0.05 m in 0.45 s (9.7 m/s^2) with +-0.3 rad of turn for the 3-DOF one."""
+    for a 2-DOF robot, 0.05 m in 0.45 s (9.7 m/s^2) with +-0.3 rad of turn for the 3-DOF one.
+    The runner's loop (``scenarios.closed_loop``) closes it."""
     loaded = family.load(name)
     gm = GenericModel(loaded.plant_model, name)
     k, samples = gm.n_outputs, 400
@@ -109,18 +143,15 @@ def loop_closure_of_motion(name: str, duration: float) -> tuple[float, float]:
             y[2] = 0.3 * np.sin(w * t[i])
         guess = gm.joint_coordinates(y, guess)
         q.append(guess[gm.drive_index])
-    q = np.array(q)
-    qd = (np.roll(q, -1, 0) - np.roll(q, 1, 0)) / (2 * period / samples)
     plant = family.make_plant(loaded, ts=0.0005)
-    kp, kd = (2e4, 300.0) if k == 2 else (2e3, 30.0)
-    hold, drive, speed = gm.distribute(np.zeros(k), np.zeros(k)), gm.drive_index, 0.0
-    home = gm.model.qpos0[drive]
-    for _ in range(int(round(duration / plant.ts))):
-        ramp, j = min(1.0, plant.time), int(round(plant.time / (period / samples))) % samples
-        u = hold + kp * (home + ramp * (q[j] - home) - plant.data.qpos[drive])
-        plant.step(u + kd * (ramp * qd[j] - plant.data.qvel[drive]))
-        speed = max(speed, float(np.linalg.norm(plant.platform_velocity()[:2])))
-    return plant.max_loop_violation, speed
+    pd = _DrivePD(plant, gm, np.array(q), period, (2e4, 300.0) if k == 2 else (2e3, 30.0))
+    home = (np.zeros((1, k)),) * 3  # the window is not used
+    log = closed_loop.close_loop(plant, pd, home, int(round(duration / plant.ts)),
+                                 closed_loop.LoopOptions(label="drive PD", observer=pd.observe, diagnostics=False))
+    if log.status != "ok":
+        raise RuntimeError(log.status)
+    pd.observe(log.done, None, None, None)
+    return plant.max_loop_violation, pd.speed
 
 
 def best_times(calls: dict, rounds: int, repeats: int) -> dict[str, float]:

@@ -48,7 +48,7 @@ from sliding_star import controllers
 from benchmarks.run import FORCE_BOUND, SCENARIO, capture_state, machine, table
 from sliding_star.controllers import gpc, qp
 from sliding_star.controllers.gravity import gravity_compensation
-from sliding_star.scenarios import config, runner
+from sliding_star.scenarios import closed_loop, config, runner
 from sliding_star.controllers import _qp
 from sliding_star.plant.plant import Plant
 
@@ -142,24 +142,32 @@ def peers(prob: dict[str, Any], rounds: int) -> dict[str, Any]:
             "shape": list(s.shape)}
 
 
-def warm_start_loop(prep: runner.Prepared, k0: int, steps: int, n: int = 20) -> dict[str, Any]:
-    """A bounded GPC loop (ours, drives design) from step k0 with the reference shifted by SHIFT:
-    each step solved cold, warm from the previous step's active set, and warm from that set
-    shifted one step on (``qp.shifted_active_set``); iterations and best-of-3 times."""
-    ts = prep.scenario.timing["ts"]
-    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
-    ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", qu=3e-6)  # the problems of benchmarks/README
-    ctrl.reset(prep.nominal, ts)
-    plant.reset(prep.trajectory.position[k0])
-    y_prev, warm = None, (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool))
-    rows = []
-    for k in range(k0, k0 + steps):
-        y = np.asarray(plant.measure().y, dtype=float)
-        yd = np.zeros(2) if y_prev is None else (y - y_prev) / ts
-        y_prev = y
+class _WarmStartProbe:
+    """The bounded GPC step of ``warm_start_loop`` as a controller of the runner's loop: at step
+    k0 + k it builds the saturation problem from the measurement, solves it cold, warm and
+    shifted-warm (checked equal), times the three and logs a row; it applies the cold answer
+    with the gravity compensation."""
+
+    horizon = 1  # the window is its own (the reference shifted by SHIFT, ``gpc_window``)
+
+    def __init__(self, prep: runner.Prepared, k0: int, n: int) -> None:
+        self.prep, self.k0, self.n, self.ts = prep, k0, n, prep.scenario.timing["ts"]
+        self.ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", qu=3e-6)  # the problems of benchmarks/README
+        self.ctrl.reset(prep.nominal, self.ts)
+        self.y_prev, self.warm = None, (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool))
+        self.rows: list[dict[str, Any]] = []
+
+    def reset(self, model: Any, ts: float) -> None:
+        """Made ready in ``__init__``."""
+
+    def control(self, step: int, meas: Any, window: Any) -> np.ndarray:
+        k, n, ctrl, ts, warm = self.k0 + step, self.n, self.ctrl, self.ts, self.warm
+        y = np.asarray(meas.y, dtype=float)
+        yd = np.zeros(2) if self.y_prev is None else (y - self.y_prev) / ts
+        self.y_prev = y
         a, b, (jac, f_g) = ctrl._discrete_model(y, yd)
         f, g = gpc.prediction_matrices(a, b, C_OUT, n)
-        w = gpc_window(prep, k, n) + np.array([0.0, SHIFT])
+        w = gpc_window(self.prep, k, n) + np.array([0.0, SHIFT])
         s, r = gpc._stacked_system(f, g, np.concatenate([y, yd]), w.reshape(-1), ctrl._qy, ctrl._qu, n, 2, 3, 0, n)
         u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
         lb, ub = np.tile(-FORCE_BOUND - u_g, n), np.tile(FORCE_BOUND - u_g, n)
@@ -176,9 +184,24 @@ def warm_start_loop(prep: runner.Prepared, k0: int, steps: int, n: int = 20) -> 
         row = {"k": k, "active": int(cold[1].size)}
         for name in fns:
             row[f"iter_{name}"], row[f"us_{name}"] = out[name][4], t[name]
-        rows.append(row)
-        warm = (cold[1], cold[2])
-        plant.step(u_g + cold[0][:3])
+        self.rows.append(row)
+        self.warm = (cold[1], cold[2])
+        return u_g + cold[0][:3]
+
+
+def warm_start_loop(prep: runner.Prepared, k0: int, steps: int, n: int = 20) -> dict[str, Any]:
+    """A bounded GPC loop (ours, drives design) from step k0 with the reference shifted by SHIFT:
+    each step solved cold, warm from the previous step's active set, and warm from that set
+    shifted one step on (``qp.shifted_active_set``); iterations and best-of-3 times. The
+    runner's loop (``scenarios.closed_loop``) closes it."""
+    plant = Plant(prep.plant_model, ts=prep.scenario.timing["ts"], sensor_geometry=prep.nominal.geometry)
+    probe = _WarmStartProbe(prep, k0, n)
+    plant.reset(prep.trajectory.position[k0])
+    log = closed_loop.close_loop(plant, probe, prep.reference, steps,
+                                 closed_loop.LoopOptions(label="warm-start probe", diagnostics=False))
+    if log.status != "ok":
+        raise RuntimeError(log.status)
+    rows = probe.rows
     sat = [row for row in rows if row["active"] > 0]
     summary = {key: float(np.mean([row[key] for row in sat])) for key in (sat[0] if sat else {}) if key != "k"}
     return {"steps": rows, "saturated_steps": len(sat), "mean_over_saturated": summary}

@@ -1,9 +1,10 @@
 """Long run: continuous figure-eights for 10 simulated minutes (``scenarios/long_run.toml``).
 
-Closes the loop like ``scenarios.runner.run_controller`` (the same plant, effects, events and
-controller calls) but keeps no per-step log, so that what it measures is the plant and the
-controller, not the size of the log (a 10-minute log is 300 000 rows, about 45 MB by itself).
-It reports and checks:
+Closes the runner's loop (``scenarios.closed_loop``, with the options of
+``scenarios.runner.run_controller``: the same plant effects, events, abort error and windows) but
+keeps no per-step log, so that what it measures is the plant and the controller, not the size of
+the log (a 10-minute log is 300 000 rows, about 45 MB by itself); what it measures per step, the
+loop's observer measures. It reports and checks:
 
 - loop-closure violation: the largest in the first second and in the last second [m]; the
   last must not exceed the first (no drift of the closed loops);
@@ -21,17 +22,15 @@ Run: ``python benchmarks/long_run.py [--minutes 10] [--controller gpc-incrementa
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from sliding_star import controllers
-from sliding_star.controllers.api import notify_fault
-from sliding_star.scenarios import config, runner
+from sliding_star.scenarios import closed_loop, config, runner
 from sliding_star.plant.plant import Plant
 
 
@@ -43,6 +42,47 @@ def rss_mb() -> float:
     return float("nan")
 
 
+class _Meter:
+    """What the long run measures after every step, without a per-step log: the loop's observer
+    (at step k the plant is where step k-1 left it), and once more after the last step."""
+
+    def __init__(self, plant, traj, ts: float, steps: int) -> None:
+        self.plant, self.position, self.steps = plant, traj.position, steps
+        self.last = len(traj.t) - 1
+        self.per_s, self.per_min = int(round(1.0 / ts)), int(round(60.0 / ts))
+        self.first_second = self.last_second = self.err_sq = 0.0
+        self.rss_1s = float("nan")
+        self.rms_per_minute: list[float] = []
+        self.nonfinite = 0
+        self.digest = hashlib.sha256()
+
+    def __call__(self, k: int, meas, window, u) -> None:
+        if not np.isfinite(meas.y).all():
+            self.nonfinite += 1
+        if k > 0:
+            self.after_step(k - 1)
+
+    def after_step(self, k: int) -> None:
+        """Step k done: its applied forces and the physics state into the digest, the loop
+        closure, the tracking error against w(k+1), the memory after the first second."""
+        plant = self.plant
+        self.digest.update(plant.last_u.tobytes())
+        self.digest.update(plant.data.qpos.tobytes())
+        self.digest.update(plant.data.qvel.tobytes())
+        v = plant.step_loop_violation
+        if k < self.per_s:
+            self.first_second = max(self.first_second, v)
+        if k >= self.steps - self.per_s:
+            self.last_second = max(self.last_second, v)
+        e = self.position[min(k + 1, self.last)] - plant.platform_position()
+        self.err_sq += float(e @ e)
+        if (k + 1) % self.per_min == 0:
+            self.rms_per_minute.append(float(np.sqrt(self.err_sq / self.per_min)))
+            self.err_sq = 0.0
+        if k + 1 == self.per_s:
+            self.rss_1s = rss_mb()
+
+
 def long_run(minutes: float = 10.0, controller: str | None = None, scenario: str = "long_run") -> dict:
     """Run the long scenario for ``minutes`` simulated minutes; return the measurements."""
     scn = config.load(scenario)
@@ -51,56 +91,28 @@ def long_run(minutes: float = 10.0, controller: str | None = None, scenario: str
     ts, steps, traj = scn.timing["ts"], prep.steps, prep.trajectory
     plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry,
                   effects=runner.plant_effects(scn, prep.seed))
-    ctrl = controllers.make(entry["name"], **entry["params"])
-    ctrl.reset(prep.nominal, ts)
+    ctrl = prep.built.pop(entry["label"])
     plant.reset(traj.position[0])
-    horizon = int(ctrl.horizon)
-    last = len(traj.t) - 1
-    per_s = int(round(1.0 / ts))
-    per_min = int(round(60.0 / ts))
-    first_second = last_second = 0.0
-    rss_1s = rss_end = float("nan")
-    err_sq = 0.0
-    rms_per_minute = []
-    nonfinite = 0
-    digest = hashlib.sha256()
+    meter = _Meter(plant, traj, ts, steps)
+    options = dataclasses.replace(runner.loop_options(prep, entry["label"]), observer=meter, log=False,
+                                  diagnostics=False)
     t0 = time.perf_counter()
-    for k in range(steps):
-        for ev in plant.apply_events():
-            if ev.kind == "fault":
-                notify_fault(ctrl, ev.drive, ev.fault)
-        meas = plant.measure()
-        u = np.asarray(ctrl.control(k, meas, traj.window(k, horizon)), dtype=float)
-        if not (np.isfinite(u).all() and np.isfinite(meas.y).all()):
-            nonfinite += 1
-            break
-        digest.update(plant.step(u).tobytes())
-        digest.update(plant.data.qpos.tobytes())
-        digest.update(plant.data.qvel.tobytes())
-        v = plant.step_loop_violation
-        if k < per_s:
-            first_second = max(first_second, v)
-        if k >= steps - per_s:
-            last_second = max(last_second, v)
-        e = traj.position[min(k + 1, last)] - plant.platform_position()
-        err_sq += float(e @ e)
-        if (k + 1) % per_min == 0:
-            rms_per_minute.append(float(np.sqrt(err_sq / per_min)))
-            err_sq = 0.0
-        if k + 1 == per_s:
-            rss_1s = rss_mb()
+    log = closed_loop.close_loop(plant, ctrl, prep.reference, steps, options)
+    if log.done > 0:
+        meter.after_step(log.done - 1)
+    nonfinite = meter.nonfinite + (log.status != "ok")
     if not (np.isfinite(plant.data.qpos).all() and np.isfinite(plant.data.qvel).all()):
         nonfinite += 1
     rss_end = rss_mb()
     wall = time.perf_counter() - t0
     out = {
-        "controller": entry["label"], "simulated_s": steps * ts, "steps": steps, "wall_s": wall,
-        "loop_violation_first_second_m": first_second, "loop_violation_last_second_m": last_second,
-        "rss_after_1s_MB": rss_1s, "rss_end_MB": rss_end, "rss_growth_MB": rss_end - rss_1s,
-        "nonfinite": nonfinite, "rms_error_per_minute_m": rms_per_minute,
-        "max_loop_violation_m": plant.max_loop_violation, "digest": digest.hexdigest(),
+        "controller": entry["label"], "simulated_s": steps * ts, "steps": steps, "wall_s": wall, "status": log.status,
+        "loop_violation_first_second_m": meter.first_second, "loop_violation_last_second_m": meter.last_second,
+        "rss_after_1s_MB": meter.rss_1s, "rss_end_MB": rss_end, "rss_growth_MB": rss_end - meter.rss_1s,
+        "nonfinite": nonfinite, "rms_error_per_minute_m": meter.rms_per_minute,
+        "max_loop_violation_m": plant.max_loop_violation, "digest": meter.digest.hexdigest(),
     }
-    out["ok"] = bool(last_second <= first_second and out["rss_growth_MB"] <= 50.0 and nonfinite == 0)
+    out["ok"] = bool(meter.last_second <= meter.first_second and out["rss_growth_MB"] <= 50.0 and nonfinite == 0)
     return out
 
 

@@ -43,7 +43,7 @@ from sliding_star import controllers
 from sliding_star.controllers import gpc, qp
 from sliding_star.controllers.api import ReferenceWindow, window_positions
 from sliding_star.controllers.gravity import gravity_compensation
-from sliding_star.scenarios import config, metrics as metrics_mod, recording, runner
+from sliding_star.scenarios import closed_loop, config, metrics as metrics_mod, recording, runner
 from sliding_star.scenarios.runlog import RunResult
 from sliding_star.controllers import _riccati, compiled
 from sliding_star.model import kinematics as kin
@@ -259,11 +259,11 @@ def capture_state(prep: runner.Prepared, k_stop: int, n_u: int = 20) -> tuple[An
     ctrl.reset(prep.nominal, ts)
     ref.reset(prep.nominal, ts)
     plant.reset(prep.trajectory.position[0])
-    for k in range(k_stop):
-        meas, window = plant.measure(), prep.trajectory.window(k, 20)
-        u = ctrl.control(k, meas, window)
-        ref.control(k, meas, window)
-        plant.step(u)
+    twin = closed_loop.LoopOptions(label="gpc-incremental", observer=lambda k, meas, window, u: ref.control(k, meas, window),
+                                   log=False, diagnostics=False)
+    log = closed_loop.close_loop(plant, ctrl, prep.reference, k_stop, twin)  # the runner's loop, the twin observing
+    if log.status != "ok":
+        raise RuntimeError(f"capturing the state at step {k_stop}: {log.status}")
     return ctrl, ref, plant, k_stop
 
 
