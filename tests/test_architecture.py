@@ -165,7 +165,8 @@ def test_the_graph_is_found():
     graph = _graph()
     assert {"sliding_star.controllers", "sliding_star.scenarios.cli", "sliding_star.model.closed_form"} <= set(graph)
     assert "sliding_star.model.closed_form" in graph["sliding_star.controllers.gpc_controller"]
-    assert "sliding_star.controllers.api" in graph["sliding_star.scenarios.runner"]
+    assert "sliding_star.controllers.api" in graph["sliding_star.scenarios.closed_loop"]
+    assert "sliding_star.scenarios.closed_loop" in graph["sliding_star.scenarios.runner"]
     assert EXTENSIONS >= {"sliding_star.model._kernels", "sliding_star.controllers._kernels"}
     assert _layer("sliding_star.model.mjcf_model") < _layer("sliding_star.plant.plant") < _layer("sliding_star.robots")
     assert _layer("sliding_star") == LAYERS.index("sliding_star")
