@@ -52,7 +52,8 @@ class Disturbance:
         The force [N] in x, z (``Plant.set_platform_force``), kept as given (the event text
         shows it so).
     start, stop : int
-        The steps at which it switches on and off (``stop`` <= ``start``: it stays on).
+        The steps at which it switches on and off, start < stop (stop = start: it switches on
+        and stays on).
     """
 
     force: Sequence[float]
@@ -300,7 +301,7 @@ def _window(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, corridor: tuple[n
     return ReferenceWindow(pos[rows], vel[rows], acc[rows], lower, upper, checked=checked)
 
 
-def _check(plant: Any, ctrl: object, reference: Sequence[np.ndarray], steps: int) -> int:
+def _check(ctrl: object, reference: Sequence[np.ndarray], steps: int) -> int:
     """The controller's horizon N, after checking the arguments (one-line errors)."""
     if len(reference) != 3:
         raise ParameterError(f"the reference must be (position, velocity, acceleration), got {len(reference)} arrays")
@@ -349,7 +350,7 @@ def close_loop(plant: Any, ctrl: object, reference: Sequence[np.ndarray], steps:
     Long: the loop is one body on purpose (per-step cost: locals, no calls but the plant's and
     the controller's).
     """
-    horizon = _check(plant, ctrl, reference, steps)
+    horizon = _check(ctrl, reference, steps)
     label, ts, abort = options.label, plant.ts, float(options.abort_error)
     pos, vel, acc = _read_only_views(reference)
     corridor = None if options.corridor is None else _read_only_views(options.corridor)
