@@ -58,7 +58,7 @@ def calls_of(name: str) -> dict:
     y, yd = np.full(k, 0.02), np.full(k, 0.1)
     velocities = np.vstack([yd, yd + 1e-3 * np.eye(k)])
     s = gm.joint_coordinates(y)
-    sd = gm.null_space(s) @ yd
+    sd = gm.null_space_at(s) @ yd
     path = [y + STEP * np.sin(2 * np.pi * i / 100) * np.arange(1, k + 1) for i in range(100)]  # back and forth
     count = iter(range(10**12))
     # Six positions 0.04 m apart, more than the warm starts keep: each closes its loops by Newton from qpos0.

@@ -57,7 +57,7 @@ def model_and_plant(name: str, rounds: int) -> dict[str, float]:
     """One generic-model evaluation (y moving 0.1 mm per call, k + 1 velocities) and one plant
     period under gravity-holding inputs [us]."""
     loaded = family.load(name)
-    gm = loaded.nominal if isinstance(loaded.nominal, GenericModel) else GenericModel(loaded.plant_model, name)
+    gm = GenericModel(loaded.plant_model, name)  # the generic model of every robot, Sliding Star's too
     k = gm.n_outputs
     path = [np.full(k, 1e-4 * i) for i in range(100)]
     velocities = np.vstack([np.full(k, 0.1), np.tril(np.full((k, k), 0.1), -1)])

@@ -4,10 +4,11 @@ The bottom module of ``controllers``: it imports nothing from the package.
 
 A controller is reset with the nominal model and the sampling period Ts, then maps (step index
 k, measurement at k, reference window w(k+1 ... k+N)) to the nu drive inputs u(k) [N or N m],
-held by the plant over [k Ts, (k+1) Ts). The nominal model is Sliding Star's closed form
-(``sliding_star.model.closed_form.RobotModel``: k = 2 platform coordinates, nu = 3 drives) or the model of
-any robot of the family (``sliding_star.model.mjcf_model.GenericModel``: k platform coordinates
-(x, z) or (x, z, phi), nu drives); both have the same interface (``NominalModel``). Controllers see only what the sensors give
+held by the plant over [k Ts, (k+1) Ts). The nominal model is a ``sliding_star.model.protocol.Model``:
+Sliding Star's closed form (``sliding_star.model.closed_form.RobotModel``: k = 2 platform
+coordinates, nu = 3 drives) or the model of any robot of the family
+(``sliding_star.model.mjcf_model.GenericModel``: k platform coordinates (x, z) or (x, z, phi),
+nu drives); a controller uses the protocol only. Controllers see only what the sensors give
 (``sliding_star.plant.plant.Measurement``: drive encoders and the platform position computed from
 them), never the plant's internal state.
 
@@ -41,9 +42,10 @@ The contract a run keeps (``scenarios.runner``):
 - Velocities are not measured: the built-in controllers use the backward difference of the
   measured position, y'(k) = (y(k) - y(k-1)) / Ts, zero at k = 0 (runs start at rest);
   ``BackwardDifference`` below is that estimate.
-- ``ModelTerms`` gives the model terms a controller needs every step (the reduced mass (3), the
-  distribution (6)) from the compiled kernel where it is built: about 20 times cheaper than
-  the ``RobotModel`` methods, which stay the readable reference.
+- ``model.at(y)`` gives the model terms a controller needs every step (``ModelPoint``: f, g,
+  the distribution (6), the acceleration, the inverse dynamics) from one evaluation, Sliding
+  Star's compiled kernel where it is built: about 20 times cheaper than the ``RobotModel``
+  methods, which stay the readable reference. ``ModelTerms`` below asks for two of them.
 
 Drive faults (optional): a controller that also has ``notify_fault(drive, kind)`` is told by the
 runner, at the sampling instant a drive fails, which drive (1..nu) and how (``"zero"``: its force
@@ -59,13 +61,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from sliding_star.errors import ParameterError
-from sliding_star.model.mjcf_model import GenericModel
-from sliding_star.model.closed_form import RobotModel
+from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
-
-#: The nominal models a controller is reset with: Sliding Star's closed form or any robot's
-#: generic model (the same interface: ``n_outputs`` k, ``n_drives`` nu, ``distribute``, ...).
-NominalModel = RobotModel | GenericModel
 
 
 @dataclass(frozen=True, slots=True)
@@ -124,15 +121,14 @@ class Controller(Protocol):
 
     horizon: int
 
-    def reset(self, model: NominalModel, ts: float) -> None:
+    def reset(self, model: Model, ts: float) -> None:
         """Prepare a run with the nominal model and the sampling period Ts [s]."""
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Drive inputs u(k) (nu,) [N or N m] from the measurement at step k and w(k+1 ... k+N)."""
 
 
-__all__ = ["BACKENDS", "BackwardDifference", "Controller", "FAULT_KINDS", "ModelTerms", "NominalModel",
-           "ReferenceWindow", "check_backend", "check_drive", "check_ts", "notify_fault", "window_positions"]
+__all__ = ["BACKENDS", "BackwardDifference", "Controller", "FAULT_KINDS", "ModelTerms", "ReferenceWindow", "check_backend", "check_drive", "check_ts", "notify_fault", "window_positions"]
 
 class BackwardDifference:
     """The velocity estimate of the built-in controllers: y'(k) = (y(k) - y(k-1)) / Ts, zero at
@@ -161,38 +157,30 @@ class BackwardDifference:
 
 
 class ModelTerms:
-    """The model terms a controller needs every step, from the compiled kernel where it is built.
+    """The model terms a controller needs every step, from one evaluation of the model at y.
 
     ``RobotModel.reduced_mass`` and ``RobotModel.distribute`` are the readable reference (about
-    130 µs a call); here the same numbers (to rounding) come from one pass of the model's
-    compiled kernel (``RobotModel.point_terms``, a few µs). Without the kernels, out of
-    reach of the kernel, or for a generic model (no kernel), the model's methods are used (and
-    raise ``WorkspaceError``).
+    130 µs a call); here the same numbers (to rounding) come from ``model.at(y)``: on Sliding
+    Star one pass of its compiled kernel (a few µs), without the kernels or on any other robot
+    the model's own evaluation (which raises ``WorkspaceError`` out of reach).
 
     Parameters
     ----------
-    model : NominalModel
+    model : Model
         The nominal model given to ``reset``.
     """
 
-    def __init__(self, model: NominalModel) -> None:
+    def __init__(self, model: Model) -> None:
         self.model = model
 
     def reduced_mass(self, y: np.ndarray) -> np.ndarray:
         """R^T M R (k, k) at y (k,), eq. (3)."""
-        terms = self.model.point_terms(y)
-        if terms is None:
-            return self.model.reduced_mass(y)
-        m11, m12, m22 = terms.mass
-        return np.array([[m11, m12], [m12, m22]])
+        return self.model.at(y).reduced_mass
 
     def distribute(self, y: np.ndarray, force: np.ndarray) -> np.ndarray:
         """Minimum-norm drive inputs u (nu,) for the resultant F (k,) at y, eq. (6):
         u = J (J^T J)^-1 (F - F_g), which includes the gravity compensation (F = 0 holds)."""
-        terms = self.model.point_terms(y)
-        if terms is None:
-            return self.model.distribute(y, force)
-        return np.array(terms.distribute(float(force[0]), float(force[1])))
+        return np.array(self.model.at(y).distribute(np.asarray(force, dtype=float).tolist()))
 
 
 #: Kinds of drive fault a controller can be told about.

@@ -27,7 +27,7 @@ from sliding_star.controllers.api import Controller, ReferenceWindow, notify_fau
 from sliding_star.controllers.psd_ff import feedforward
 from sliding_star.controllers.registry import make, register
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model.closed_form import RobotModel
+from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
 
 __all__ = ["BacklashCompensated"]
@@ -54,9 +54,9 @@ class BacklashCompensated:
             raise ParameterError(f"backlash u0 must be a number in (0, inf) N, got {u0!r}")
         self.inner, self.gap, self.u0 = inner, gap, float(u0)
         self.horizon = inner.horizon
-        self._model: RobotModel | None = None
+        self._model: Model | None = None
 
-    def reset(self, model: RobotModel, ts: float) -> None:
+    def reset(self, model: Model, ts: float) -> None:
         """Reset the inner controller.
 
         Raises
@@ -64,8 +64,9 @@ class BacklashCompensated:
         ParameterError
             A model other than Sliding Star's (the gap is given for its three prismatic drives).
         """
-        if not isinstance(model, RobotModel):
-            raise ParameterError(f"backlash-compensated runs on Sliding Star's model only, not on robot '{model.name}'")
+        if model.output_names != ("x", "z") or model.drive_units != ("N", "N", "N"):
+            raise ParameterError(f"backlash-compensated runs on Sliding Star's model only (platform x, z and three "
+                                 f"prismatic drives), not on robot '{model.name}'")
         self.inner.reset(model, ts)
         self.horizon = self.inner.horizon
         self._model = model

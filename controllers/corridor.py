@@ -49,7 +49,7 @@ from sliding_star.controllers.linearization import DEFAULT_EPSILON, difference_l
 from sliding_star.controllers.qp import Constraints, QPStatus, output_constraints, solve_least_squares_qp
 from sliding_star.controllers.registry import register
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model.closed_form import RobotModel
+from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
 
 __all__ = ["CorridorConfig", "CorridorGPC"]
@@ -127,11 +127,11 @@ class CorridorGPC:
     def __init__(self, config: CorridorConfig | None = None) -> None:
         self.config = config if config is not None else CorridorConfig()
         self.horizon = self.config.n
-        self._model: RobotModel | None = None
+        self._model: Model | None = None
         self.released = 0
         self.active = 0
 
-    def reset(self, model: RobotModel, ts: float) -> None:
+    def reset(self, model: Model, ts: float) -> None:
         """Prepare a run with the nominal model and the sampling period Ts [s].
 
         Raises
@@ -139,11 +139,12 @@ class CorridorGPC:
         ParameterError
             A model other than Sliding Star's (the corridor is written for x, z and three drives).
         """
-        if not isinstance(model, RobotModel):
-            raise ParameterError(f"gpc-corridor runs on Sliding Star's model only, not on robot '{model.name}'")
+        if model.output_names != ("x", "z") or model.drive_units != ("N", "N", "N"):
+            raise ParameterError(f"gpc-corridor runs on Sliding Star's model only (platform x, z and three prismatic "
+                                 f"drives), not on robot '{model.name}'")
         self._model = model
         self._ts = check_ts(ts)
-        self._limit = np.asarray(model.geometry.force_limit, dtype=float)
+        self._limit = np.asarray(model.force_limit, dtype=float)
         self._y_hist: list[np.ndarray] = []
         self._nu = 3 if self.config.design == "drives" else 2
         # u(k-1) of (16): the drive forces beyond gravity compensation, or F (F = 0 holds the platform at rest).

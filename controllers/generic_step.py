@@ -1,10 +1,10 @@
 """The pieces of the fast GPC step on any robot's generic model (k outputs, nu drives).
 
 Sliding Star's compiled step (``sliding_star.controllers._kernels.GPC``) has the model, the prediction and
-the criterion in closed form for k = 2, nu = 3. For any other robot of the family (a
-``GenericModel``: no kernel) the GPC runs the same equations on these pieces:
+the criterion in closed form for k = 2, nu = 3. For a model without that kernel (any other
+robot of the family: ``model.kernel`` is None) the GPC runs the same equations on these pieces:
 
-- the model terms at the measured y from one ``model.evaluate(y, velocities)``: f at every
+- the model terms at the measured y from one ``model.at(y, velocities)``: f at every
   velocity the difference linearization (7)-(8) needs (``velocity_probes``), g, J, F_g;
 - the exact zero-order-hold discretization (10) of the 2k-state model (9)
   ``X' = [[0, I], [0, A2]] X + [[0], [Bg]] u`` in closed form (``zoh_second_order``): with

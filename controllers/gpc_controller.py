@@ -80,11 +80,12 @@ configuration allows it (every qu > 0), else the reference. A step the kernel
 declines (the series radius exceeded, a possibly rank-deficient stacked system, a QP without
 optimum, a point out of reach) runs on the reference.
 
-Other robots (a generic model, ``sliding_star.model.mjcf_model.GenericModel``: k platform
-coordinates, nu drives, no kernel): the same equations with 2 -> k, 3 -> nu (``design =
-"force"`` designs the k components of F; ``"drives"`` the nu drive inputs, N or N m). The
-reference route is the one above; ``"compiled"`` and ``"auto"`` run the fast generic step of
-``controllers.generic_step``: the model terms from one ``model.evaluate`` per step, the closed-form
+A model without a compiled kernel (``model.kernel`` None: any other robot's generic model,
+``sliding_star.model.mjcf_model.GenericModel``, k platform coordinates, nu drives): the same
+equations with 2 -> k, 3 -> nu (``design = "force"`` designs the k components of F;
+``"drives"`` the nu drive inputs, N or N m). The reference route is the one above;
+``"compiled"`` and ``"auto"`` run the fast generic step of ``controllers.generic_step``: the
+model terms from one ``model.at(y, velocities)`` per step, the closed-form
 ZOH discretization (10), the extension (14) and the criterion by the compiled square-root Riccati
 recursion (the same forces as the reference to 1e-9). The inequalities (``bounds``,
 ``increment_limit``, ``output_bounds``: a box ((lo ...), (hi ...)) over the k coordinates) run
@@ -99,7 +100,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sliding_star.controllers import generic_step, gpc, qp
-from sliding_star.controllers.api import NominalModel, ReferenceWindow, check_backend, check_ts, window_positions
+from sliding_star.controllers.api import ReferenceWindow, check_backend, check_ts, window_positions
 from sliding_star.controllers.delay import MAX_DELAY, DelayCompensation
 from sliding_star.controllers.faults import ActiveDrives
 from sliding_star.controllers.linearization import DEFAULT_EPSILON, difference_linearization
@@ -107,9 +108,9 @@ from sliding_star.controllers.predictor import SecondOrderPredictor
 from sliding_star.controllers.reference_check import reference_check
 from sliding_star.controllers.registry import register
 from sliding_star.controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
-from sliding_star.controllers.compiled import kernels, missing
+from sliding_star.controllers.compiled import kernels
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model.closed_form import RobotModel
+from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
 
 __all__ = ["GPC", "GPCConfig", "FULL_ACTION_QU", "INCREMENTAL_QU"]
@@ -263,13 +264,13 @@ class GPC:
     def __init__(self, config: GPCConfig | None = None) -> None:
         self.config = config if config is not None else GPCConfig()
         self.horizon = self.config.n
-        self._model: NominalModel | None = None
+        self._model: Model | None = None
         self._ts = 0.0
         #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
         self.backend = ""
 
     # ----------------------------------------------------------------------------- protocol
-    def reset(self, model: NominalModel, ts: float) -> None:
+    def reset(self, model: Model, ts: float) -> None:
         """Prepare a run with the nominal model and the sampling period Ts [s].
 
         Raises
@@ -305,13 +306,13 @@ class GPC:
             raise ParameterError(f"output_bounds must bound the {k} platform coordinates "
                                  f"({', '.join(model.output_names)}), got {cfg.output_bounds!r}")
         self._kernel = self._compiled_step(model)
-        self._fast = self._generic_fast(model)
+        self._fast = self._fast_step_runs(model)
         self._step = generic_step.GenericStep(k, self._nu, self._ts, float(cfg.eps), cfg.incremental) \
             if self._fast else None  # the buffers of the fast generic step
-        self._guess: np.ndarray | None = None  # joint coordinates of the last evaluation (fast generic step)
+        self._near = None  # the model at the last step's y (fast generic step)
         self.backend = "compiled" if self._kernel is not None or self._fast else "reference"
 
-    def _weights(self, model: NominalModel) -> tuple[np.ndarray, np.ndarray]:
+    def _weights(self, model: Model) -> tuple[np.ndarray, np.ndarray]:
         """Square-root weights per output (k,) and per designed input (nu,) from qy, qu.
 
         A rotation (output unit rad) is weighed as the arc length at the platform's radius of
@@ -333,10 +334,11 @@ class GPC:
                 qu[turns] /= radius
         return qy, qu
 
-    def _generic_fast(self, model: NominalModel) -> bool:
-        """Whether the fast generic step runs (a generic model, no inequalities, every qu > 0)."""
+    def _fast_step_runs(self, model: Model) -> bool:
+        """Whether the fast generic step runs (a model without a compiled kernel, no
+        inequalities, every qu > 0)."""
         cfg = self.config
-        if isinstance(model, RobotModel):  # Sliding Star: its compiled step or the reference
+        if model.kernel is not None:  # Sliding Star: its compiled step or the reference
             return False
         constrained = cfg.bounds or self._inequalities
         if cfg.backend == "compiled" and constrained:
@@ -344,14 +346,12 @@ class GPC:
                                  "generic model: use backend 'auto' or 'reference'")
         return cfg.backend != "reference" and not constrained and cfg.qu > 0
 
-    def _compiled_step(self, model: NominalModel):
+    def _compiled_step(self, model: Model):
         """The compiled step for this configuration, or None where the reference runs."""
         cfg = self.config
-        if not isinstance(model, RobotModel):
-            return None  # a generic model: the fast generic step (``_generic_fast``) or the reference
-        if cfg.backend == "compiled" and model.kernel is None:
-            raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
-        if cfg.backend == "reference" or model.kernel is None or cfg.qu == 0:
+        if model.kernel is None:
+            return None  # no compiled closed form: the fast generic step (``_fast_step_runs``) or the reference
+        if cfg.backend == "reference" or cfg.qu == 0:
             return None
         rows_g = (cfg.n - cfg.n_o) * 2
         coefficients = SecondOrderPredictor(cfg.n, cfg.incremental).coefficients
@@ -451,14 +451,14 @@ class GPC:
 
     def _fast_step(self, y: np.ndarray, hist: list[np.ndarray], w: np.ndarray) -> np.ndarray:
         """``_reference_step`` on a generic model by ``controllers.generic_step``: one
-        ``model.evaluate`` (f at every velocity of (7)-(8), g, J, F_g), (10) or (14) on
+        ``model.at(y, velocities)`` (f at every velocity of (7)-(8), g, J, F_g), (10) or (14) on
         prebuilt buffers, (17)-(19) by the compiled Riccati recursion; the same forces to 1e-9."""
         ts, cfg, step = self._ts, self.config, self._step
         now = y.tolist()  # the backward differences of (15) on floats (as numpy computes them)
         past = [p.tolist() for p in hist]
         v_k = [(yi - pi) / ts for yi, pi in zip(now, past[0])] if past else [0.0] * self._k
-        a2, ev = step.velocity_matrix(v_k, lambda velocities: self._model.evaluate(y, velocities, self._guess))
-        self._guess = ev.s  # the loop closure of the next step starts here (the assembly mode kept)
+        a2, ev = step.velocity_matrix(v_k, lambda velocities: self._model.at(y, velocities, self._near))
+        self._near = ev  # the loop closure of the next step starts here (the assembly mode kept)
         jac = self.drives.restrict(ev.drive_jacobian)  # R^T T = J^T (active rows)
         a, b = step.discrete_model(a2, ev.g if cfg.design == "force" else ev.g @ jac.T)  # (9) -> (10) or (14)
         if cfg.incremental:  # extended state (15)

@@ -19,16 +19,17 @@ import math
 
 import numpy as np
 
-from sliding_star.controllers.api import Controller, NominalModel, ReferenceWindow, check_backend, check_ts, notify_fault
+from sliding_star.controllers.api import Controller, ReferenceWindow, check_backend, check_ts, notify_fault
 from sliding_star.controllers.registry import register, register_composition
 from sliding_star.controllers.compiled import missing
 from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
 
 __all__ = ["GravityCompensation", "GravityCompensated", "gravity_compensation"]
 
 
-def gravity_compensation(model: NominalModel, y: np.ndarray, compiled: bool = True) -> np.ndarray:
+def gravity_compensation(model: Model, y: np.ndarray, compiled: bool = True) -> np.ndarray:
     """Minimum-norm drive inputs (nu,) [N or N m] holding the platform at y (k,), eqs. (4), (6);
     compiled where ``compiled`` and the model's kernel is built, else the reference."""
     y = np.asarray(y, dtype=float)
@@ -57,12 +58,12 @@ class GravityCompensation:
     horizon = 1
 
     def __init__(self, backend: str = "auto") -> None:
-        self._model: NominalModel | None = None
+        self._model: Model | None = None
         self._backend = check_backend(backend)
         #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
         self.backend = ""
 
-    def reset(self, model: NominalModel, ts: float) -> None:
+    def reset(self, model: Model, ts: float) -> None:
         """Keep the nominal model; Ts [s] is only validated."""
         check_ts(ts)
         self._model = model
@@ -75,7 +76,7 @@ class GravityCompensation:
         return gravity_compensation(self._model, measurement.y, self.backend == "compiled")
 
 
-def _resolve(backend: str, model: NominalModel) -> str:
+def _resolve(backend: str, model: Model) -> str:
     """``"compiled"`` or ``"reference"`` for a requested backend and the model's kernel."""
     if backend == "compiled" and model.kernel is None:
         raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
@@ -100,9 +101,9 @@ class GravityCompensated:
     def __init__(self, inner: Controller) -> None:
         self.inner = inner
         self.horizon = inner.horizon
-        self._model: NominalModel | None = None
+        self._model: Model | None = None
 
-    def reset(self, model: NominalModel, ts: float) -> None:
+    def reset(self, model: Model, ts: float) -> None:
         """Reset the inner controller and keep the nominal model."""
         self.inner.reset(model, ts)
         self.horizon = self.inner.horizon

@@ -51,19 +51,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sliding_star.controllers.api import NominalModel, ReferenceWindow, check_backend, check_ts, window_positions
+from sliding_star.controllers.api import ReferenceWindow, check_backend, check_ts, window_positions
 from sliding_star.controllers.psd_tuning import tune
 from sliding_star.controllers.registry import register
 from sliding_star.controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
 from sliding_star.controllers.compiled import kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
 
 __all__ = ["PSDConfig", "PSD", "drive_inertias", "drive_space_inertia"]
 
 
-def drive_inertias(model: NominalModel, y: np.ndarray | None = None) -> np.ndarray:
+def drive_inertias(model: Model, y: np.ndarray | None = None) -> np.ndarray:
     """Diagonal (nu,) of the drive-space inertia ``J⁺ᵀ (RᵀMR) J⁺`` at y (default home, y = 0)
     [kg for prismatic, kg m² for rotary drives]: the inertia each drive sees when the others move
     consistently."""
@@ -72,12 +72,12 @@ def drive_inertias(model: NominalModel, y: np.ndarray | None = None) -> np.ndarr
     return np.diag(jp.T @ model.reduced_mass(y) @ jp)
 
 
-def drive_space_inertia(model: NominalModel, y: np.ndarray | None = None) -> float:
+def drive_space_inertia(model: Model, y: np.ndarray | None = None) -> float:
     """Mean diagonal of the drive-space inertia ``J⁺ᵀ (RᵀMR) J⁺`` at y [kg] (1.74 kg at home)."""
     return float(np.mean(drive_inertias(model, y)))
 
 
-def unit_inertias(model: NominalModel) -> np.ndarray:
+def unit_inertias(model: Model) -> np.ndarray:
     """Per drive (nu,): the mean of ``drive_inertias`` at home over the drives of the same unit
     (``model.drive_units``) [kg or kg m²]."""
     diag = drive_inertias(model)
@@ -88,19 +88,17 @@ def unit_inertias(model: NominalModel) -> np.ndarray:
 
 
 class DriveReference:
-    """Drive positions q_ref (nu,) of platform positions: the model's inverse kinematics; for a
-    generic model Newton's method warm-started at the configuration of the previous call."""
+    """Drive positions q_ref (nu,) of platform positions: the drive coordinates of the model's
+    joint coordinates, the loop closure (where a model needs one) started at the configuration
+    of the previous call; a held reference is answered from the last call."""
 
-    def __init__(self, model: NominalModel) -> None:
+    def __init__(self, model: Model) -> None:
         self._model = model
-        self._warm = isinstance(model, GenericModel)
         self._s: np.ndarray | None = None
         self._last: tuple[list[float], np.ndarray] | None = None  # y and q_ref of the last call
 
     def __call__(self, y: np.ndarray) -> np.ndarray:
         """q_ref (nu,) [m or rad] of the platform position y (k,)."""
-        if not self._warm:
-            return self._model.inverse_kinematics(y)
         key = y.tolist()
         if self._last is not None and key == self._last[0]:  # a held reference: its configuration serves again
             return self._last[1].copy()
@@ -128,8 +126,8 @@ class PSDConfig:
         Triple closed-loop pole at -omega [rad/s], > 0; None: the margin tuning (module
         docstring).
     mass : float or None
-        Drive-space inertia [kg, or kg m² for rotary drives]; None: ``drive_space_inertia(model)``
-        at reset (per drive unit on a generic model: ``unit_inertias``).
+        Drive-space inertia [kg, or kg m² for rotary drives]; None: ``unit_inertias(model)`` at
+        reset (one per drive unit; ``drive_space_inertia(model)`` where the drives are alike).
     kp, ki, kd : float or None
         Explicit gains [N/m], [N/(m s)], [N s/m] (N m/rad ... for rotary drives), >= 0 (override
         the pole placement).
@@ -184,11 +182,11 @@ class PSD:
 
     def __init__(self, config: PSDConfig | None = None) -> None:
         self.config = config if config is not None else PSDConfig()
-        self._model: NominalModel | None = None
+        self._model: Model | None = None
         #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
         self.backend = ""
 
-    def reset(self, model: NominalModel, ts: float) -> None:
+    def reset(self, model: Model, ts: float) -> None:
         """Compute the gains for the nominal model and Ts [s]; clear the integrators and filters."""
         cfg = self.config
         self._model = model
@@ -197,11 +195,9 @@ class PSD:
         self._nu, self._k = nu, int(model.n_outputs)
         if cfg.mass is not None:
             m = cfg.mass
-        elif isinstance(model, GenericModel):
+        else:  # one inertia per drive unit (one for all where the drives are alike)
             per_unit = unit_inertias(model)
             m = float(per_unit[0]) if np.all(per_unit == per_unit[0]) else per_unit
-        else:
-            m = drive_space_inertia(model)
         kp, ki, kd = self._pole_placement(m)
         self.kp = cfg.kp if cfg.kp is not None else kp
         self.ki = cfg.ki if cfg.ki is not None else ki

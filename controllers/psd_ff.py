@@ -23,28 +23,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from sliding_star.controllers.api import NominalModel, ReferenceWindow, check_ts
+from sliding_star.controllers.api import ReferenceWindow, check_ts
 from sliding_star.controllers.psd import PSD, PSDConfig
 from sliding_star.controllers.registry import register
 from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
 
 __all__ = ["PSDFeedforward", "feedforward"]
 
 
-def feedforward(model: NominalModel, w: np.ndarray, wd: np.ndarray, wdd: np.ndarray) -> np.ndarray:
+def feedforward(model: Model, w: np.ndarray, wd: np.ndarray, wdd: np.ndarray) -> np.ndarray:
     """Drive forces (nu,) of the inverse dynamics of (w, w', w'') (each (k,)), eqs. (4)-(6).
 
-    On the compiled closed form of the model terms where the kernels are built (a few µs),
-    else ``model.dynamics`` and ``distribute``; the same forces to rounding.
+    From ``model.at(w, [w'])``: on the compiled closed form of the model terms where the kernels
+    are built (a few µs), else the model's own evaluation; the same forces to rounding.
     """
-    terms = model.point_terms(w)
-    if terms is None:  # no kernel, or out of reach (the numpy model raises the WorkspaceError)
-        f, g = model.dynamics(w, wd)  # eq. (5)
-        force = np.linalg.solve(g, np.asarray(wdd, dtype=float) - f)  # F = g^-1 (y'' - f)
-        return model.distribute(w, force)  # eq. (6), gravity included
-    force = terms.inverse_dynamics(float(wd[0]), float(wd[1]), float(wdd[0]), float(wdd[1]))  # eq. (5)
-    return np.array(terms.distribute(*force))  # eq. (6), gravity included
+    point = model.at(w, [wd])
+    force = point.inverse_dynamics(wd, wdd)  # eq. (5): F = g^-1 (y'' - f)
+    return np.array(point.distribute(force), dtype=float)  # eq. (6), gravity included
 
 
 class PSDFeedforward:
@@ -64,10 +61,10 @@ class PSDFeedforward:
             raise ParameterError("psd-ff runs on the reference route: backend must be 'auto' or 'reference'")
         self.feedback = PSD(config)
         self.config = config
-        self._model: NominalModel | None = None
+        self._model: Model | None = None
         self.backend = "reference"
 
-    def reset(self, model: NominalModel, ts: float) -> None:
+    def reset(self, model: Model, ts: float) -> None:
         """Reset the feedback; forget the previous reference sample."""
         check_ts(ts)
         self.feedback.reset(model, ts)

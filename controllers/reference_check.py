@@ -82,7 +82,7 @@ class WorkspaceCheck:
 
     Parameters
     ----------
-    model : NominalModel
+    model : Model
         The nominal model (``check_workspace(y, what)`` raises ``WorkspaceError``).
     who : str
         The controller, for messages.

@@ -56,8 +56,7 @@ import numpy as np
 import scipy.linalg
 
 from sliding_star.errors import ParameterError
-from sliding_star.model.mjcf_model import GenericModel
-from sliding_star.model.closed_form import RobotModel
+from sliding_star.model.protocol import Model
 
 __all__ = ["ESTIMATES", "ObserverNoise", "VelocityEstimator", "check_velocity", "model_acceleration",
            "observer_gain"]
@@ -72,19 +71,15 @@ def check_velocity(kind: str) -> str:
     return kind
 
 
-def model_acceleration(model: RobotModel | GenericModel, y: np.ndarray, v: Sequence[float],
-                       u: Sequence[float]) -> np.ndarray:
+def model_acceleration(model: Model, y: np.ndarray, v: Sequence[float], u: Sequence[float]) -> np.ndarray:
     """Platform acceleration (k,) [m/s², rad/s²] of the nominal model (4)-(5) at (y, v) under
     drive inputs u (nu,) (arrays or lists of floats).
 
-    ``y'' = f(y, y') + g(y) (Jᵀ u + F_g)``, on the compiled closed form (about 1 µs) where the
-    kernels are built, else ``model.acceleration`` (the same numbers to rounding; for a generic
-    model one more model call per step).
+    ``y'' = f(y, y') + g(y) (Jᵀ u + F_g)`` from ``model.at(y)``: on Sliding Star's compiled
+    closed form (about 1 µs) where the kernels are built, else the model's own evaluation (the
+    same numbers to rounding; for a generic model one more model call per step).
     """
-    terms = model.point_terms(y)
-    if terms is None:  # no kernel, or out of reach (the numpy model raises the WorkspaceError)
-        return model.acceleration(y, np.asarray(v, dtype=float), np.asarray(u, dtype=float))
-    return np.array(terms.acceleration(float(v[0]), float(v[1]), [float(x) for x in u]))
+    return np.array(model.at(y).acceleration(v, u), dtype=float)
 
 
 @dataclass(frozen=True)

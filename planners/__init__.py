@@ -5,7 +5,8 @@
 * ``planners.paths`` — lines, arcs, circles, blended polylines, lemniscates, helices, tables.
 * ``plan_kinematic`` — kinematically optimal time parameterisation, eqs. (20)-(24).
 * ``plan_curve_based`` — dynamic design between two points in time T, eqs. (25)-(26), on any
-  nominal model (Sliding Star's closed form or a robot's ``GenericModel``).
+  nominal model (a ``sliding_star.model.protocol.Model``: Sliding Star's closed form or a
+  robot's generic model).
 * ``plan_range_space`` — dynamic design through a corridor r_a <= y <= r_b, eqs. (27)-(28).
 * ``planners.design_criterion`` — their GPC criterion built and solved on its penalised rows only.
 * ``test_trajectory`` — the default figure-eight reference for experiments.

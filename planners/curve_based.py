@@ -23,7 +23,6 @@ import numpy as np
 
 from sliding_star.planners.design_criterion import output_markov, solve_penalised
 from sliding_star.planners.dynamic import (
-    NominalModel,
     check_design_period,
     check_drive_limits,
     check_point,
@@ -35,6 +34,7 @@ from sliding_star.planners.dynamic import (
 )
 from sliding_star.planners.trajectory import Trajectory
 from sliding_star.errors import ParameterError
+from sliding_star.model.protocol import Model
 
 
 @dataclass(frozen=True)
@@ -93,12 +93,12 @@ class CurveBasedConfig:
         return int(self.n_min if self.n_min is not None else self.k + 1)
 
 
-def plan_curve_based(model: NominalModel, start: object, end: object, config: CurveBasedConfig | None = None) -> Trajectory:
+def plan_curve_based(model: Model, start: object, end: object, config: CurveBasedConfig | None = None) -> Trajectory:
     """Design a trajectory from ``start`` to ``end`` in time T by GPC, eqs. (25)-(26).
 
     Parameters
     ----------
-    model : RobotModel or GenericModel
+    model : Model
         The nominal model (any robot with the common model interface: k platform coordinates,
         nu drives).
     start, end : array_like, shape (k,)

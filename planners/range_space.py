@@ -29,7 +29,6 @@ import numpy as np
 
 from sliding_star.planners.design_criterion import output_markov, solve_penalised
 from sliding_star.planners.dynamic import (
-    NominalModel,
     check_design_period,
     check_drive_limits,
     check_point,
@@ -43,6 +42,7 @@ from sliding_star.planners.kinematic import KinematicConfig, plan_kinematic
 from sliding_star.planners.paths import Arc, Line, Path, polyline
 from sliding_star.planners.trajectory import Trajectory
 from sliding_star.errors import ParameterError
+from sliding_star.model.protocol import Model
 
 
 @dataclass(frozen=True)
@@ -335,7 +335,7 @@ def merged_bounds(r_a: np.ndarray, r_b: np.ndarray, q_a: np.ndarray, q_b: np.nda
     return (qa2 * r_a + qb2 * r_b) / q2, np.sqrt(q2)
 
 
-def plan_range_space(model: NominalModel, start: object, corridor: Corridor, config: RangeSpaceConfig | None = None) -> Trajectory:
+def plan_range_space(model: Model, start: object, corridor: Corridor, config: RangeSpaceConfig | None = None) -> Trajectory:
     """Design a trajectory through a corridor by range-space GPC, eqs. (27)-(28).
 
     If the design with ``qy`` leaves the corridor while the drives stay within their limits,
@@ -345,7 +345,7 @@ def plan_range_space(model: NominalModel, start: object, corridor: Corridor, con
 
     Parameters
     ----------
-    model : RobotModel or GenericModel
+    model : Model
         The nominal model, with the platform coordinates (x, z) of the corridor (any number
         of drives).
     start : array_like, shape (2,)
@@ -404,7 +404,7 @@ def plan_range_space(model: NominalModel, start: object, corridor: Corridor, con
 QY_SEARCH = 4096.0
 
 
-def _search_qy(model: NominalModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig
+def _search_qy(model: Model, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig
                ) -> tuple[Trajectory | None, float | None]:
     """The design with the smallest qy * 2^i (i = 1 ... 12) inside the corridor within the drive
     limits (or None), and the first qy tried that needed more than the drive limits (or None)."""
@@ -418,7 +418,7 @@ def _search_qy(model: NominalModel, y0: np.ndarray, corridor: Corridor, c: Range
     return None, None
 
 
-def _design(model: NominalModel, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig) -> Trajectory:
+def _design(model: Model, y0: np.ndarray, corridor: Corridor, c: RangeSpaceConfig) -> Trajectory:
     """The range-space design (27)-(28) from rest at y0 with the configuration c (no limits checked)."""
     n_steps = int(np.ceil((corridor.duration + c.settle) / c.ts_design - 1e-9))
     tq = np.arange(n_steps + c.n + 1) * c.ts_design

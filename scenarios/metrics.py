@@ -119,7 +119,7 @@ def internal_force_series(model: GenericModel, qpos: np.ndarray, force: np.ndarr
     out = np.zeros(force.shape[0])
     t = model.transmission
     for k in range(force.shape[0]):
-        b = model.null_space(qpos[k]).T @ t
+        b = model.null_space_at(qpos[k]).T @ t
         u = force[k]
         out[k] = np.linalg.norm(u - b.T @ np.linalg.solve(b @ b.T, b @ u))
     return out

@@ -82,8 +82,8 @@ def test_degrees_of_freedom_from_mujoco_equal_the_platform_coordinates(robot):
         s = gm.joint_coordinates(y)
         assert np.abs(gm.loop_residual(s)).max() <= 1e-13
         assert gm.degrees_of_freedom(s) == DOF[name]  # nv - rank Phi_s
-        r = gm.null_space(s)
-        assert np.abs(gm.constraint_jacobian(s) @ r).max() <= 1e-12
+        r = gm.null_space_at(s)
+        assert np.abs(gm.constraint_jacobian_at(s) @ r).max() <= 1e-12
         np.testing.assert_array_equal(r[gm.platform_index], np.eye(DOF[name]))
         # Redundancy: the drives span the platform's forces (rank R^T T = DOF < nu).
         assert np.linalg.matrix_rank(gm.terms_at(s, np.zeros(model.nv)).drive_map, tol=1e-6) == DOF[name]
@@ -142,8 +142,8 @@ def test_rdot_term_against_a_difference_of_r(robot):
     h = 1e-5
     for y, yd, _ in random_states(gm, rng, 3):
         t = gm.terms(y, yd)
-        r_plus = gm.null_space(gm.joint_coordinates(y + h * yd, t.s))
-        r_minus = gm.null_space(gm.joint_coordinates(y - h * yd, t.s))
+        r_plus = gm.null_space_at(gm.joint_coordinates(y + h * yd, t.s))
+        r_minus = gm.null_space_at(gm.joint_coordinates(y - h * yd, t.s))
         ref = (r_plus - r_minus) / (2 * h) @ yd
         assert np.abs(t.rdot_yd - ref).max() <= 1e-6 * max(1.0, np.abs(ref).max())
 
@@ -303,7 +303,7 @@ def test_phi_dot_from_accelerations_against_the_difference(robot):
     rng = np.random.default_rng(RNG_SEED + 8)
     for y, yd, _ in random_states(gm, rng, 10):
         s = gm.joint_coordinates(y)
-        sd = gm.null_space(s) @ (yd * 4.0)
+        sd = gm.null_space_at(s) @ (yd * 4.0)
         ref = gm.phi_dot_sd_difference(s, sd)
         assert np.abs(gm.phi_dot_sd(s, sd) - ref).max() <= 1e-9 * np.abs(ref).max()
 
@@ -341,7 +341,7 @@ def test_phi_dot_of_body_anchored_connects():
     rng = np.random.default_rng(RNG_SEED + 10)
     for y, yd, _ in random_states(gm, rng, 3):
         s = gm.joint_coordinates(y)
-        sd = gm.null_space(s) @ (yd * 4.0)
+        sd = gm.null_space_at(s) @ (yd * 4.0)
         ref = gm.phi_dot_sd_difference(s, sd)
         assert np.abs(gm.phi_dot_sd(s, sd) - ref).max() <= 1e-9 * np.abs(ref).max()
 

@@ -18,6 +18,7 @@ never sees the plant's state. ``R^T T`` is the transposed drive Jacobian J^T = (
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -47,13 +48,29 @@ class LegTerms:
     jphi: np.ndarray
 
 
+def _symmetric(entries: tuple) -> np.ndarray:
+    """The symmetric 2 x 2 matrix of its entries (11, 12, 22)."""
+    a11, a12, a22 = entries
+    return np.array([[a11, a12], [a12, a22]])
+
+
+def _force_acceleration(drift: tuple, g: tuple, force: Sequence[float]) -> tuple[float, float]:
+    """y'' = f + g F of (5) on plain floats: f (2 floats), g entries (11, 12, 22), F (2 floats)."""
+    a0, a1 = drift
+    f0, f1 = force
+    g11, g12, g22 = g
+    return a0 + (g11 * f0 + g12 * f1), a1 + (g12 * f0 + g22 * f1)
+
+
 @dataclass(frozen=True, slots=True)
 class PointTerms:
-    """The reduced model (3)-(6) at one platform position y, as plain floats.
+    """The reduced model (3)-(6) at one platform position y, as plain floats: the ``ModelPoint``
+    of Sliding Star's compiled closed form (``RobotModel.at``).
 
-    What the compiled kernel evaluates in one pass (``RobotModel.point_terms``); the per-step
-    arithmetic of controllers and planners that need a few terms fast (a few µs against about
-    100 µs for the numpy methods of ``RobotModel``, which stay the readable reference).
+    What the compiled kernel evaluates in one pass; the per-step arithmetic of controllers and
+    planners that need a few terms fast (a few µs against about 100 µs for the numpy methods of
+    ``RobotModel``, which stay the readable reference). Vectors come out as tuples of floats;
+    the matrices of ``ModelPoint`` are built from the entries when asked for.
 
     Attributes
     ----------
@@ -63,21 +80,49 @@ class PointTerms:
         Rows of R for the drives (J = dq/dy) [-] and the arms [rad/m], eq. (2).
     kv : tuple of 3 (float, float)
         ``R^T (g0 - M R' y') = sum_i kv_i (jphi_i . y')^2`` [kg m]: the velocity term of (3).
-    mass : (float, float, float)
+    mass_entries : (float, float, float)
         R^T M R entries (11, 12, 22) [kg], eq. (3).
-    g : (float, float, float)
+    g_entries : (float, float, float)
         g(y) = (R^T M R)^-1 entries (11, 12, 22) [1/kg], eq. (5).
     fg : (float, float)
         F_g = R^T g_r [N], eq. (4).
+    velocities : sequence of (float, float) or None
+        The velocities ``f`` is evaluated at.
     """
 
     q: tuple
     jq: tuple
     jphi: tuple
     kv: tuple
-    mass: tuple
-    g: tuple
+    mass_entries: tuple
+    g_entries: tuple
     fg: tuple
+    velocities: Sequence | None = None
+
+    @property
+    def reduced_mass(self) -> np.ndarray:
+        """R^T M R (2, 2) [kg], eq. (3)."""
+        return _symmetric(self.mass_entries)
+
+    @property
+    def g(self) -> np.ndarray:
+        """g(y) = (R^T M R)^-1 (2, 2) [1/kg], eq. (5)."""
+        return _symmetric(self.g_entries)
+
+    @property
+    def gravity_force(self) -> np.ndarray:
+        """F_g (2,) [N], eq. (4)."""
+        return np.array(self.fg)
+
+    @property
+    def drive_jacobian(self) -> np.ndarray:
+        """J = dq/dy (3, 2), eq. (4)."""
+        return np.array(self.jq)
+
+    @property
+    def f(self) -> np.ndarray:
+        """f(y, y'_j) (m, 2) of (5) at the velocities given [m/s^2]."""
+        return np.array([self.drift(v) for v in (self.velocities if self.velocities is not None else ())]).reshape(-1, 2)
 
     def velocity_term(self, v0: float, v1: float) -> tuple[float, float]:
         """h = R^T (g0 - M R' y') [N] at y' = (v0, v1) [m/s], eq. (3)."""
@@ -89,15 +134,20 @@ class PointTerms:
             h1 += k1 * p
         return h0, h1
 
-    def f(self, v0: float, v1: float) -> tuple[float, float]:
-        """f(y, y') = g(y) h of (5) at y' = (v0, v1) [m/s^2]."""
-        h0, h1 = self.velocity_term(v0, v1)
-        g11, g12, g22 = self.g
+    def drift(self, v: Sequence[float]) -> tuple[float, float]:
+        """f(y, y') = g(y) h of (5) at y' = v (2 floats) [m/s^2]."""
+        h0, h1 = self.velocity_term(*v)
+        g11, g12, g22 = self.g_entries
         return g11 * h0 + g12 * h1, g12 * h0 + g22 * h1
 
-    def distribute(self, f0: float, f1: float) -> tuple[float, float, float]:
-        """Minimum-norm drive forces (3 floats) [N] for the resultant F [N], eq. (6):
+    def force_acceleration(self, v: Sequence[float], force: Sequence[float]) -> tuple[float, float]:
+        """y'' = f(y, y') + g(y) F of (5) at y' = v under the resultant F (2 floats) [m/s^2]."""
+        return _force_acceleration(self.drift(v), self.g_entries, force)
+
+    def distribute(self, force: Sequence[float]) -> tuple[float, float, float]:
+        """Minimum-norm drive forces (3 floats) [N] for the resultant F (2 floats) [N], eq. (6):
         u = J (J^T J)^-1 (F - F_g), gravity compensation included."""
+        f0, f1 = force
         (a0, a1), (b0, b1), (c0, c1) = self.jq
         s11 = a0 * a0 + b0 * b0 + c0 * c0
         s12 = a0 * a1 + b0 * b1 + c0 * c1
@@ -108,27 +158,94 @@ class PointTerms:
         l1 = (s11 * d1 - s12 * d0) / det
         return a0 * l0 + a1 * l1, b0 * l0 + b1 * l1, c0 * l0 + c1 * l1
 
-    def acceleration(self, v0: float, v1: float, u: tuple) -> tuple[float, float]:
-        """y'' [m/s^2] at y' = (v0, v1) under drive forces u (3 floats) [N], eqs. (4)-(5):
+    def acceleration(self, v: Sequence[float], u: Sequence[float]) -> tuple[float, float]:
+        """y'' [m/s^2] at y' = v (2 floats) under drive forces u (3 floats) [N], eqs. (4)-(5):
         y'' = g(y) (h + J^T u + F_g)."""
-        h0, h1 = self.velocity_term(v0, v1)
+        h0, h1 = self.velocity_term(*v)
         f0, f1 = self.fg
         for (j0, j1), ui in zip(self.jq, u):
             f0 += j0 * ui  # J^T u + F_g, eq. (4)
             f1 += j1 * ui
-        g11, g12, g22 = self.g
+        g11, g12, g22 = self.g_entries
         return g11 * (h0 + f0) + g12 * (h1 + f1), g12 * (h0 + f0) + g22 * (h1 + f1)
 
-    def inverse_dynamics(self, v0: float, v1: float, a0: float, a1: float) -> tuple[float, float]:
-        """The resultant F [N] that gives y'' = (a0, a1) at y' = (v0, v1), from (5):
+    def inverse_dynamics(self, v: Sequence[float], a: Sequence[float]) -> tuple[float, float]:
+        """The resultant F [N] that gives y'' = a at y' = v (2 floats each), from (5):
         F = g(y)^-1 (y'' - f) = R^T M R y'' - h."""
-        h0, h1 = self.velocity_term(v0, v1)
-        m11, m12, m22 = self.mass
+        h0, h1 = self.velocity_term(*v)
+        a0, a1 = a
+        m11, m12, m22 = self.mass_entries
         return m11 * a0 + m12 * a1 - h0, m12 * a0 + m22 * a1 - h1
 
 
+class ClosedFormPoint:
+    """The ``ModelPoint`` of the numpy closed form (``RobotModel`` methods), where the compiled
+    kernel is not built or declines y: the numbers of ``PointTerms`` to rounding.
+
+    Raises
+    ------
+    WorkspaceError
+        If an arm cannot reach y.
+    """
+
+    __slots__ = ("g_entries", "_model", "_y", "_velocities")
+
+    def __init__(self, model: "RobotModel", y: Sequence[float], velocities: Sequence | None = None) -> None:
+        self._model, self._y, self._velocities = model, np.array(y, dtype=float), velocities
+        _f, g = model.dynamics(self._y, np.zeros(2))  # eq. (5); raises WorkspaceError out of reach
+        self.g_entries = (float(g[0, 0]), float(g[0, 1]), float(g[1, 1]))
+
+    @property
+    def reduced_mass(self) -> np.ndarray:
+        """R^T M R (2, 2) [kg], eq. (3)."""
+        return self._model.reduced_mass(self._y)
+
+    @property
+    def g(self) -> np.ndarray:
+        """g(y) = (R^T M R)^-1 (2, 2) [1/kg], eq. (5)."""
+        return _symmetric(self.g_entries)
+
+    @property
+    def gravity_force(self) -> np.ndarray:
+        """F_g (2,) [N], eq. (4)."""
+        return self._model.gravity_force(self._y)
+
+    @property
+    def drive_jacobian(self) -> np.ndarray:
+        """J = dq/dy (3, 2), eq. (4)."""
+        return self._model.drive_jacobian(self._y)
+
+    @property
+    def f(self) -> np.ndarray:
+        """f(y, y'_j) (m, 2) of (5) at the velocities given [m/s^2]."""
+        return np.array([self.drift(v) for v in (self._velocities if self._velocities is not None else ())]).reshape(-1, 2)
+
+    def drift(self, v: Sequence[float]) -> tuple[float, float]:
+        """f(y, y') of (5) at y' = v [m/s^2]."""
+        f, _g = self._model.dynamics(self._y, np.array(v, dtype=float))
+        return float(f[0]), float(f[1])
+
+    def force_acceleration(self, v: Sequence[float], force: Sequence[float]) -> tuple[float, float]:
+        """y'' = f(y, y') + g(y) F of (5) at y' = v under the resultant F [m/s^2]."""
+        return _force_acceleration(self.drift(v), self.g_entries, force)
+
+    def distribute(self, force: Sequence[float]) -> np.ndarray:
+        """Minimum-norm drive forces (3,) [N] for the resultant F [N], eq. (6)."""
+        return self._model.distribute(self._y, np.array(force, dtype=float))
+
+    def acceleration(self, v: Sequence[float], u: Sequence[float]) -> np.ndarray:
+        """y'' (2,) [m/s^2] at y' = v under drive forces u (3,) [N], eqs. (4)-(5)."""
+        return self._model.acceleration(self._y, np.array(v, dtype=float), np.array(u, dtype=float))
+
+    def inverse_dynamics(self, v: Sequence[float], a: Sequence[float]) -> np.ndarray:
+        """The resultant F (2,) [N] that gives y'' = a at y' = v, from (5): F = g^-1 (y'' - f)."""
+        f, g = self._model.dynamics(self._y, np.array(v, dtype=float))
+        return np.linalg.solve(g, np.array(a, dtype=float) - f)
+
+
 class RobotModel:
-    """Dynamics of the Sliding Star in the platform coordinates y = (x, z).
+    """Dynamics of the Sliding Star in the platform coordinates y = (x, z): a
+    ``sliding_star.model.protocol.Model``.
 
     Parameters
     ----------
@@ -136,7 +253,7 @@ class RobotModel:
         Kinematic and inertial parameters, usually ``Geometry.from_model`` of the nominal MJCF.
     """
 
-    #: The common interface of the nominal models (``sliding_star.model.mjcf_model.GenericModel``
+    #: The attributes of the model protocol (``sliding_star.model.mjcf_model.GenericModel``
     #: has the same): k platform coordinates y, nu drives, their names and units.
     name = "sliding_star"
     n_outputs = 2
@@ -150,6 +267,8 @@ class RobotModel:
         g = geometry
         #: Largest drive force magnitude (3,) [N] (the actuators' ctrlrange).
         self.force_limit = np.asarray(g.force_limit, dtype=float)
+        #: Positions of the drive coordinates in the joint coordinates s (3,).
+        self.drive_index = np.asarray(g.qadr_drive)
         rx, rz = g.arm_com[:, 0], g.arm_com[:, 1]
         #: Per-leg inertia in the leg coordinates (q, phi), eq. (1): M_qq [kg] and M_phiphi
         #: [kg m^2] (3,), and the platform's (x, z) [kg] (2,).
@@ -158,8 +277,8 @@ class RobotModel:
         self.platform_inertia = g.m_platform + g.armature_platform
         #: Gravity on each drive coordinate, (m_carriage + m_arm) e . gravity [N] (3,), eq. (4).
         self.drive_gravity = np.array([(g.m_carriage[i] + g.m_arm[i]) * (g.e[i] @ g.gravity) for i in range(3)])
-        #: The model in closed form compiled (``sliding_star.controllers._kernels.Model``: the terms of (2)-(6)
-        #: at one y in one pass, for the compiled controllers), or None if the kernels are not built.
+        #: The model in closed form compiled (``sliding_star.model._kernels.Model``: the terms of (2)-(6)
+        #: at one y in one pass, for ``at`` and the compiled controllers), or None if the kernels are not built.
         self.kernel = None
         if kernels is not None:
             self.kernel = kernels.Model(
@@ -176,22 +295,26 @@ class RobotModel:
         """The nominal model of an MJCF file (default: the shipped robot)."""
         return cls(Geometry.from_model(load_model(path)))
 
-    def point_terms(self, y: np.ndarray) -> PointTerms | None:
-        """The model terms at y (2,) [m] in one pass of the compiled kernel (``PointTerms``), or
-        None where the kernels are not built or an arm cannot reach y (the numpy methods then
-        give the same numbers, or raise the WorkspaceError)."""
-        if self.kernel is None:
-            return None
-        fields = self.kernel.evaluate(float(y[0]), float(y[1]))
-        return PointTerms(*fields) if fields is not None else None
+    def at(self, y: Sequence[float], velocities: Sequence | None = None,
+           near: object = None) -> "PointTerms | ClosedFormPoint":
+        """The model at the platform position y (2,) [m] (``ModelPoint``): one pass of the
+        compiled kernel (``PointTerms``), or the numpy closed form (``ClosedFormPoint``) where
+        the kernels are not built or an arm cannot reach y (which then raises WorkspaceError).
+        ``velocities``: where ``f`` is evaluated; ``near`` is not needed (one assembly mode)."""
+        if self.kernel is not None:
+            fields = self.kernel.evaluate(float(y[0]), float(y[1]))
+            if fields is not None:
+                return PointTerms(*fields, velocities)
+        return ClosedFormPoint(self, y, velocities)
 
     # ----------------------------------------------------------------------------- kinematics
     def inverse_kinematics(self, y: np.ndarray) -> np.ndarray:
         """Drive positions q (3,) [m] for the platform position y (2,) [m]."""
         return kin.inverse_kinematics(self.geometry, y)
 
-    def joint_coordinates(self, y: np.ndarray) -> np.ndarray:
-        """All joint coordinates s (nq,) in MuJoCo's qpos order for the platform position y."""
+    def joint_coordinates(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+        """All joint coordinates s (nq,) in MuJoCo's qpos order for the platform position y
+        (in closed form: ``guess`` is not needed)."""
         return kin.joint_coordinates(self.geometry, y)
 
     def forward_kinematics(self, q: np.ndarray) -> np.ndarray:

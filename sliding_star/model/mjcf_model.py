@@ -54,6 +54,7 @@ moves neither the configurations the evaluations start from nor MuJoCo's data th
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import mujoco
@@ -102,7 +103,9 @@ def _named_ids(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[st
 
 
 class GenericModel:
-    """Dynamics of a closed-loop mechanism in its platform coordinates y, from its MJCF.
+    """Dynamics of a closed-loop mechanism in its platform coordinates y, from its MJCF: a
+    ``sliding_star.model.protocol.Model`` (its methods take y; the ``*_at`` variants and
+    ``terms_at`` take joint coordinates s).
 
     Parameters
     ----------
@@ -280,8 +283,14 @@ class GenericModel:
         xmat = d.xmat[bodies].reshape(-1, 3, 3)
         return d.xpos[bodies] + np.einsum("pij,pj->pi", xmat, anchors)
 
-    def constraint_jacobian(self, s: np.ndarray) -> np.ndarray:
-        """Phi_s (m, nv): MuJoCo's loop-closure Jacobian at s without its identically zero rows, eq. (1)."""
+    def constraint_jacobian(self, y: np.ndarray) -> np.ndarray:
+        """Phi_s (m, nv) at the platform position y (k,), loops closed: ``constraint_jacobian_at``
+        of its joint coordinates, eq. (1)."""
+        return self.constraint_jacobian_at(self._point(y, None).s)
+
+    def constraint_jacobian_at(self, s: np.ndarray) -> np.ndarray:
+        """Phi_s (m, nv): MuJoCo's loop-closure Jacobian at the joint coordinates s (nv,) without
+        its identically zero rows, eq. (1)."""
         return self._raw_jacobian(self._position(np.asarray(s, dtype=float)))[self._rows].copy()
 
     def loop_residual(self, s: np.ndarray) -> np.ndarray:
@@ -292,7 +301,7 @@ class GenericModel:
     def degrees_of_freedom(self, s: np.ndarray | None = None) -> int:
         """nv - rank Phi_s at s (default: the home configuration qpos0)."""
         s = self.model.qpos0 if s is None else s
-        return int(self.model.nv - np.linalg.matrix_rank(self.constraint_jacobian(s), tol=1e-9))
+        return int(self.model.nv - np.linalg.matrix_rank(self.constraint_jacobian_at(s), tol=1e-9))
 
     # ----------------------------------------------------------------------------- kinematics
     def joint_coordinates(self, y: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
@@ -382,12 +391,14 @@ class GenericModel:
             raise WorkspaceError(f"{_where(what, y)} is outside the workspace: too close to a singularity "
                                  f"(conditioning {c:.3g} < {MIN_CONDITIONING})")
 
-    def point_terms(self, y: np.ndarray) -> None:
-        """No compiled one-pass terms for a generic model (``RobotModel.point_terms`` has them)."""
-        return None
+    def null_space(self, y: np.ndarray) -> np.ndarray:
+        """R = ds/dy (nv, k) at the platform position y (k,), loops closed: null-space basis of
+        Phi_s with identity platform rows, eq. (2)."""
+        return self._point(y, None).r.copy()
 
-    def null_space(self, s: np.ndarray) -> np.ndarray:
-        """R = ds/dy (nv, k) at s: null-space basis of Phi_s with identity platform rows, eq. (2)."""
+    def null_space_at(self, s: np.ndarray) -> np.ndarray:
+        """R = ds/dy (nv, k) at the joint coordinates s (nv,) (a configuration with the loops
+        closed, such as a plant's logged qpos), eq. (2)."""
         self._position(np.asarray(s, dtype=float))
         c = self._closure
         return c.null_space(None if c.square else c.inverse_other())
@@ -409,7 +420,7 @@ class GenericModel:
         if scale == 0.0:
             return np.zeros(self._rows.size)
         h = JACOBIAN_STEP / scale
-        jac = {k: self.constraint_jacobian(s + k * h * sd) for k in (-2, -1, 1, 2)}
+        jac = {k: self.constraint_jacobian_at(s + k * h * sd) for k in (-2, -1, 1, 2)}
         dphi = (8.0 * (jac[1] - jac[-1]) - (jac[2] - jac[-2])) / (12.0 * h)
         return dphi @ sd
 
@@ -575,7 +586,17 @@ class GenericModel:
             if any(moving):
                 f[moving] = self._velocity_pass(p, vel[moving] @ p.r.T)[0] @ g.T
         return PointEvaluation(s=p.s.copy(), reduced_mass=p.reduced_mass.copy(), g=g,
-                               drive_jacobian=p.drive_map.T.copy(), gravity_force=p.gravity_force.copy(), f=f)
+                               drive_jacobian=p.drive_map.T.copy(), gravity_force=p.gravity_force.copy(), f=f,
+                               y=np.array(y, dtype=float), velocities=vel.copy(), evaluate=self.evaluate,
+                               accelerate=self.acceleration)
+
+    def at(self, y: Sequence[float], velocities: Sequence | None = None,
+           near: PointEvaluation | None = None) -> PointEvaluation:
+        """The model at the platform position y (k,) (``ModelPoint``): ``evaluate`` at the
+        velocities (m, k) (default: y' = 0), the loop closure started from the point ``near``
+        (a point of this model nearby: its assembly mode) if given."""
+        vel = np.zeros((1, self.n_outputs)) if velocities is None else velocities
+        return self.evaluate(y, vel, None if near is None else near.s)
 
     def reduced_mass(self, y: np.ndarray) -> np.ndarray:
         """R^T M R (k, k) at y, eq. (3)."""

@@ -5,7 +5,8 @@ configurations reported, and a batched cross product."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import lapack
@@ -30,10 +31,12 @@ LEVI_CIVITA = _levi_civita()
 
 @dataclass(frozen=True)
 class PointEvaluation:
-    """The reduced model at one platform position y for several velocities, in one pass.
+    """The reduced model at one platform position y for several velocities, in one pass: the
+    ``ModelPoint`` of a generic model (``GenericModel.at``, ``GenericModel.evaluate``).
 
     What a controller needs every step: (5) and its difference linearization (7)-(8) evaluate
-    f at a few velocities and g, R^T T, F_g once at the same y.
+    f at a few velocities and g, R^T T, F_g once at the same y. ``drift`` at a velocity not
+    evaluated evaluates the model again at y (warm-started at s) and keeps the result.
 
     Attributes
     ----------
@@ -49,6 +52,14 @@ class PointEvaluation:
         F_g = R^T g_r, eq. (4) [N, N m].
     f : ndarray, shape (m, k)
         f(y, y'_j) of (5) for each of the m velocities given.
+    y : ndarray, shape (k,) or None
+        The platform position [m, rad].
+    velocities : ndarray, shape (m, k) or None
+        The velocities of ``f``.
+    evaluate : callable or None
+        ``evaluate(y, velocities, guess)`` of the model, for ``drift`` at other velocities.
+    accelerate : callable or None
+        ``acceleration(y, y', u)`` of the model, for ``acceleration``.
     """
 
     s: np.ndarray
@@ -57,6 +68,42 @@ class PointEvaluation:
     drive_jacobian: np.ndarray
     gravity_force: np.ndarray
     f: np.ndarray
+    y: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+    evaluate: Callable | None = field(default=None, repr=False, compare=False)
+    accelerate: Callable | None = field(default=None, repr=False, compare=False)
+    _drift: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def drift(self, v: Sequence[float]) -> np.ndarray:
+        """f(y, v) (k,) of (5) at the velocity v (k,) [m/s^2, rad/s^2]."""
+        key = tuple(np.asarray(v, dtype=float).tolist())
+        cache = self._drift
+        if not cache and self.velocities is not None:
+            cache.update((tuple(row), fj) for row, fj in zip(self.velocities.tolist(), self.f))
+        if key not in cache:
+            if self.evaluate is None:
+                raise NumericalError(f"f at the velocity {key} was not evaluated")
+            cache[key] = self.evaluate(self.y, np.array([key]), self.s).f[0]
+        return cache[key]
+
+    def force_acceleration(self, v: Sequence[float], force: Sequence[float]) -> np.ndarray:
+        """y'' = f(y, v) + g(y) F (k,) of (5) under the resultant F (k,)."""
+        return self.drift(v) + self.g @ np.asarray(force, dtype=float)
+
+    def acceleration(self, v: Sequence[float], u: Sequence[float]) -> np.ndarray:
+        """y'' (k,) under the drive inputs u (nu,), eqs. (4)-(5): the model's ``acceleration``
+        at (y, v), R^T M R y'' = h + F_g + J^T u, on the loops closed here (one velocity pass)."""
+        return self.accelerate(self.y, np.asarray(v, dtype=float), np.asarray(u, dtype=float))
+
+    def distribute(self, force: Sequence[float]) -> np.ndarray:
+        """Minimum-norm drive inputs u (nu,) [N or N m] for the resultant F (k,), eq. (6):
+        u = J (J^T J)^-1 (F - F_g), gravity compensation included."""
+        jac = self.drive_jacobian
+        return jac @ np.linalg.solve(jac.T @ jac, np.asarray(force, dtype=float) - self.gravity_force)
+
+    def inverse_dynamics(self, v: Sequence[float], a: Sequence[float]) -> np.ndarray:
+        """The resultant F (k,) giving y'' = a at y' = v, from (5): F = R^T M R (y'' - f)."""
+        return self.reduced_mass @ (np.asarray(a, dtype=float) - self.drift(v))
 
 
 @dataclass(frozen=True)

@@ -125,7 +125,7 @@ class GenericPlant(DriveEvents):
         self.true_model.check_workspace(y0, "initial platform position")
         s = self.true_model.joint_coordinates(y0)
         self.data.qpos[:] = s
-        self.data.qvel[:] = self.true_model.null_space(s) @ yd0  # s' = R y'
+        self.data.qvel[:] = self.true_model.null_space_at(s) @ yd0  # s' = R y'
         mujoco.mj_forward(self.model, self.data)
         self.max_loop_violation = self.loop_violation()
         self.step_loop_violation = self.max_loop_violation
