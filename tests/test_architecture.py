@@ -13,6 +13,9 @@
   its docstring (or the comment above a C function) has a line ``Long: <reason>``.
 - The product is self-contained: it names no tracker item and links to no file outside the
   repository.
+- Controllers, planners, scenarios and benchmarks use a robot model through its protocol
+  (``sliding_star.model.protocol.Model``): no ``isinstance`` on a model's concrete class
+  (``RobotModel``, ``GenericModel``), no union of the two, no ``*_generic`` twin of a function.
 """
 
 from __future__ import annotations
@@ -164,7 +167,7 @@ def _layer(module: str) -> int | None:
 def test_the_graph_is_found():
     graph = _graph()
     assert {"sliding_star.controllers", "sliding_star.scenarios.cli", "sliding_star.model.closed_form"} <= set(graph)
-    assert "sliding_star.model.closed_form" in graph["sliding_star.controllers.gpc_controller"]
+    assert "sliding_star.model.protocol" in graph["sliding_star.controllers.gpc_controller"]
     assert "sliding_star.controllers.api" in graph["sliding_star.scenarios.runner"]
     assert EXTENSIONS >= {"sliding_star.model._kernels", "sliding_star.controllers._kernels"}
     assert _layer("sliding_star.model.mjcf_model") < _layer("sliding_star.plant.plant") < _layer("sliding_star.robots")
@@ -293,3 +296,39 @@ def test_no_tracker_words():
             if TRACKER_WORDS.search(line):
                 hits.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()[:80]}")
     assert hits == []
+
+
+#: Folders that see a robot model only through its protocol.
+MODEL_USERS = ["controllers", "planners", "scenarios", "benchmarks"]
+MODEL_CLASSES = r"(?:RobotModel|GenericModel)"
+#: A switch on a model's concrete class, a union of the two, a twin of a function for one of them.
+MODEL_SWITCHES = {
+    "isinstance on a model class": re.compile(r"isinstance\([^)]*\b" + MODEL_CLASSES + r"\b"),
+    "union of the model classes": re.compile(r"\b" + MODEL_CLASSES + r"\s*\|\s*" + MODEL_CLASSES + r"\b|Union\[\s*"
+                                             + MODEL_CLASSES + r"\s*,"),
+    "generic twin": re.compile(r"^\s*def\s+(?:_\w*_generic|\w*_generic\b)", re.MULTILINE),
+}
+
+
+def test_models_are_used_through_their_protocol():
+    hits = []
+    for path in _python_files(MODEL_USERS):
+        text = path.read_text(encoding="utf-8")
+        for what, pattern in MODEL_SWITCHES.items():
+            for m in pattern.finditer(text):
+                line = text.count("\n", 0, m.start()) + 1
+                hits.append(f"{path.relative_to(ROOT)}:{line}: {what}: {m.group(0).strip()}")
+    assert hits == []
+
+
+@pytest.mark.parametrize("line, what", [
+    ("    if isinstance(model, RobotModel):", "isinstance on a model class"),
+    ("if not isinstance(m, (GenericModel, Plant)):", "isinstance on a model class"),
+    ("NominalModel = RobotModel | GenericModel", "union of the model classes"),
+    ("Either = Union[RobotModel, GenericModel]", "union of the model classes"),
+    ("def _rk4_generic(model, y):", "generic twin"),
+    ("    def simulate_generic(self):", "generic twin"),
+])
+def test_model_switch_finder_finds_switches(line, what):
+    assert MODEL_SWITCHES[what].search(line)
+    assert not any(p.search("def _fast_step_runs(self, model: Model) -> bool:") for p in MODEL_SWITCHES.values())
