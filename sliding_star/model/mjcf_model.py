@@ -571,24 +571,23 @@ class GenericModel:
         """The reduced model at y (k,) for m velocities (m, k) in one pass (``PointEvaluation``).
 
         One loop closure (warm-started from the last configuration near y), the velocity-free
-        terms once, and per velocity one MuJoCo velocity stage; f is exactly zero at y' = 0.
+        terms once, and per velocity one MuJoCo velocity stage; f is exactly zero at y' = 0
+        (with every velocity at rest g is inverted only when asked for).
         """
         vel = np.asarray(velocities, dtype=float)
         if vel.ndim != 2:
             vel = np.atleast_2d(vel)
         p = self._point(y, guess)
-        g = small_inverse(p.reduced_mass, "reduced mass matrix")
         moving = [any(v) for v in vel.tolist()]
+        g = small_inverse(p.reduced_mass, "reduced mass matrix") if any(moving) else None
         if all(moving):
             f = self._velocity_pass(p, vel @ p.r.T)[0] @ g.T
         else:
             f = np.zeros((vel.shape[0], self.n_outputs))
-            if any(moving):
+            if g is not None:
                 f[moving] = self._velocity_pass(p, vel[moving] @ p.r.T)[0] @ g.T
-        return PointEvaluation(s=p.s.copy(), reduced_mass=p.reduced_mass.copy(), g=g,
-                               drive_jacobian=p.drive_map.T.copy(), gravity_force=p.gravity_force.copy(), f=f,
-                               y=np.array(y, dtype=float), velocities=vel.copy(), evaluate=self.evaluate,
-                               accelerate=self.acceleration)
+        return PointEvaluation(p.s.copy(), p.reduced_mass.copy(), g, p.drive_map.T.copy(), p.gravity_force.copy(), f,
+                               np.array(y, dtype=float), vel.copy(), self.evaluate, self.acceleration)
 
     def at(self, y: Sequence[float], velocities: Sequence | None = None,
            near: PointEvaluation | None = None) -> PointEvaluation:

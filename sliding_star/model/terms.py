@@ -6,7 +6,7 @@ configurations reported, and a batched cross product."""
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lapack
@@ -29,14 +29,14 @@ def _levi_civita() -> np.ndarray:
 LEVI_CIVITA = _levi_civita()
 
 
-@dataclass(frozen=True)
 class PointEvaluation:
     """The reduced model at one platform position y for several velocities, in one pass: the
     ``ModelPoint`` of a generic model (``GenericModel.at``, ``GenericModel.evaluate``).
 
     What a controller needs every step: (5) and its difference linearization (7)-(8) evaluate
     f at a few velocities and g, R^T T, F_g once at the same y. ``drift`` at a velocity not
-    evaluated evaluates the model again at y (warm-started at s) and keeps the result.
+    evaluated evaluates the model again at y (warm-started at s) and keeps the result; g is
+    inverted when first needed (every velocity at rest needs none).
 
     Attributes
     ----------
@@ -56,34 +56,47 @@ class PointEvaluation:
         The platform position [m, rad].
     velocities : ndarray, shape (m, k) or None
         The velocities of ``f``.
+
+    Parameters
+    ----------
+    g : ndarray or None
+        g(y) if the evaluation has it (else inverted from ``reduced_mass`` when asked for).
     evaluate : callable or None
         ``evaluate(y, velocities, guess)`` of the model, for ``drift`` at other velocities.
     accelerate : callable or None
         ``acceleration(y, y', u)`` of the model, for ``acceleration``.
     """
 
-    s: np.ndarray
-    reduced_mass: np.ndarray
-    g: np.ndarray
-    drive_jacobian: np.ndarray
-    gravity_force: np.ndarray
-    f: np.ndarray
-    y: np.ndarray | None = None
-    velocities: np.ndarray | None = None
-    evaluate: Callable | None = field(default=None, repr=False, compare=False)
-    accelerate: Callable | None = field(default=None, repr=False, compare=False)
-    _drift: dict = field(default_factory=dict, repr=False, compare=False)
+    __slots__ = ("s", "reduced_mass", "drive_jacobian", "gravity_force", "f", "y", "velocities", "_g", "_evaluate",
+                 "_accelerate", "_drift")
+
+    def __init__(self, s: np.ndarray, reduced_mass: np.ndarray, g: np.ndarray | None, drive_jacobian: np.ndarray,
+                 gravity_force: np.ndarray, f: np.ndarray, y: np.ndarray | None = None,
+                 velocities: np.ndarray | None = None, evaluate: Callable | None = None,
+                 accelerate: Callable | None = None) -> None:
+        self.s, self.reduced_mass, self._g, self.drive_jacobian = s, reduced_mass, g, drive_jacobian
+        self.gravity_force, self.f, self.y, self.velocities = gravity_force, f, y, velocities
+        self._evaluate, self._accelerate, self._drift = evaluate, accelerate, None
+
+    @property
+    def g(self) -> np.ndarray:
+        """g(y) = (R^T M R)^-1 (k, k), eq. (5)."""
+        if self._g is None:
+            self._g = small_inverse(self.reduced_mass, "reduced mass matrix")
+        return self._g
 
     def drift(self, v: Sequence[float]) -> np.ndarray:
         """f(y, v) (k,) of (5) at the velocity v (k,) [m/s^2, rad/s^2]."""
         key = tuple(np.asarray(v, dtype=float).tolist())
         cache = self._drift
-        if not cache and self.velocities is not None:
-            cache.update((tuple(row), fj) for row, fj in zip(self.velocities.tolist(), self.f))
+        if cache is None:
+            cache = self._drift = {}
+            if self.velocities is not None:
+                cache.update((tuple(row), fj) for row, fj in zip(self.velocities.tolist(), self.f))
         if key not in cache:
-            if self.evaluate is None:
+            if self._evaluate is None:
                 raise NumericalError(f"f at the velocity {key} was not evaluated")
-            cache[key] = self.evaluate(self.y, np.array([key]), self.s).f[0]
+            cache[key] = self._evaluate(self.y, np.array([key]), self.s).f[0]
         return cache[key]
 
     def force_acceleration(self, v: Sequence[float], force: Sequence[float]) -> np.ndarray:
@@ -93,7 +106,9 @@ class PointEvaluation:
     def acceleration(self, v: Sequence[float], u: Sequence[float]) -> np.ndarray:
         """y'' (k,) under the drive inputs u (nu,), eqs. (4)-(5): the model's ``acceleration``
         at (y, v), R^T M R y'' = h + F_g + J^T u, on the loops closed here (one velocity pass)."""
-        return self.accelerate(self.y, np.asarray(v, dtype=float), np.asarray(u, dtype=float))
+        if self._accelerate is None:
+            raise NumericalError("the acceleration needs the model this point was evaluated on")
+        return self._accelerate(self.y, np.asarray(v, dtype=float), np.asarray(u, dtype=float))
 
     def distribute(self, force: Sequence[float]) -> np.ndarray:
         """Minimum-norm drive inputs u (nu,) [N or N m] for the resultant F (k,), eq. (6):
