@@ -34,21 +34,21 @@ def output_matrix(k: int) -> np.ndarray:
     return np.hstack([np.eye(k), np.zeros((k, k))])
 
 
-def linearization_velocities(yd: np.ndarray, eps: float = DEFAULT_EPSILON) -> np.ndarray:
-    """The velocities (m, k) at which ``difference_linearization`` evaluates f at the state
-    (y, y'): y' itself, then y' with its components zeroed one by one (8) (and the probe eps
-    for a zero component), f(y, 0) = 0 left out. Evaluated in one pass beforehand."""
-    v = np.array(yd, dtype=float)
-    out = [v.copy()]
-    for i in range(v.size):
+def linearization_velocities(yd: np.ndarray, eps: float = DEFAULT_EPSILON) -> list[list[float]]:
+    """The velocities (m lists of k floats) at which ``difference_linearization`` evaluates f at
+    the state (y, y'): y' itself, then y' with its components zeroed one by one (8) (and the
+    probe eps for a zero component), f(y, 0) = 0 left out. Evaluated in one pass beforehand."""
+    v = np.asarray(yd, dtype=float).tolist()
+    out = [list(v)]
+    for i in range(len(v)):
         if abs(v[i]) < eps:
-            probe = v.copy()
+            probe = list(v)
             probe[i] = eps
             out.append(probe)
         v[i] = 0.0
-        if np.any(v):
-            out.append(v.copy())
-    return np.array(out)
+        if any(v):
+            out.append(list(v))
+    return out
 
 
 def model_terms(model: Model, y: np.ndarray, yd: np.ndarray | None = None,
@@ -74,34 +74,35 @@ def linear_model(model: Model, y: np.ndarray, yd: np.ndarray, ts: float,
     ``model_terms(model, y, yd)`` if the caller has it.
     """
     t = terms if terms is not None else model_terms(model, y, yd)
+    lin = difference_linearization(lambda _y, v: t.drift(v), y, yd)  # eqs. (7)-(9)
     g = t.g
     k = g.shape[0]
-    lin = difference_linearization(lambda _y, v: t.drift(v), y, yd)  # eqs. (7)-(9)
-    return zoh_discretize(lin.a_c, np.vstack([np.zeros((k, k)), g]), ts)
+    b_c = np.zeros((2 * k, k))
+    b_c[k:] = g  # eq. (5)
+    return zoh_discretize(lin.a_c, b_c, ts)
 
 
-def rk4_step(model: Model, y: list[float], yd: list[float], force: list[float], h: float,
-             start: ModelPoint | None = None, near: ModelPoint | None = None
-             ) -> tuple[list[float], list[float], ModelPoint]:
+def rk4_step(model: Model, state: list[float], force: list[float], h: float, start: ModelPoint | None = None,
+             near: ModelPoint | None = None) -> tuple[list[float], ModelPoint]:
     """One classical Runge-Kutta step of model (5) under a constant F, on plain floats.
 
     Parameters
     ----------
-    y, yd : list of k float
-        Position [m, rad] and velocity [m/s, rad/s] at the start of the step.
+    state : list of 2k float
+        [y, y'] at the start of the step: position [m, rad], velocity [m/s, rad/s].
     force : list of k float
         Resultant F [N, N m], held over the step.
     h : float
         Step [s].
     start : ModelPoint, optional
-        ``model.at(y, [yd])`` if the caller has it.
+        ``model.at(y, [y'])`` if the caller has it.
     near : ModelPoint, optional
         Without ``start``: a point nearby whose loop closure starts the one at y.
 
     Returns
     -------
-    y, yd : list of k float
-        The state one step later.
+    state : list of 2k float
+        [y, y'] one step later.
     start : ModelPoint
         The model at the start of the step (its loop closure starts the stages' and the next
         step's).
@@ -111,24 +112,25 @@ def rk4_step(model: Model, y: list[float], yd: list[float], force: list[float], 
     NumericalError
         A non-finite state.
     """
-    t1 = start if start is not None else model.at(y, [yd], near)
-    a1 = t1.force_acceleration(yd, force)
+    k = len(state) // 2
+    yd = state[k:]
+    t1 = start if start is not None else model.at(state[:k], [yd], near)
+    d1 = yd + list(t1.force_acceleration(yd, force))  # [y', y''] at the start
     hh = 0.5 * h
-    y2 = [p + hh * v for p, v in zip(y, yd)]
-    v2 = [v + hh * a for v, a in zip(yd, a1)]
-    a2 = model.at(y2, [v2], t1).force_acceleration(v2, force)
-    y3 = [p + hh * v for p, v in zip(y, v2)]
-    v3 = [v + hh * a for v, a in zip(yd, a2)]
-    a3 = model.at(y3, [v3], t1).force_acceleration(v3, force)
-    y4 = [p + h * v for p, v in zip(y, v3)]
-    v4 = [v + h * a for v, a in zip(yd, a3)]
-    a4 = model.at(y4, [v4], t1).force_acceleration(v4, force)
+    x2 = [p + hh * d for p, d in zip(state, d1)]
+    v2 = x2[k:]
+    d2 = v2 + list(model.at(x2[:k], [v2], t1).force_acceleration(v2, force))
+    x3 = [p + hh * d for p, d in zip(state, d2)]
+    v3 = x3[k:]
+    d3 = v3 + list(model.at(x3[:k], [v3], t1).force_acceleration(v3, force))
+    x4 = [p + h * d for p, d in zip(state, d3)]
+    v4 = x4[k:]
+    d4 = v4 + list(model.at(x4[:k], [v4], t1).force_acceleration(v4, force))
     s = h / 6.0
-    y_new = [p + s * (v + 2.0 * b + 2.0 * c + d) for p, v, b, c, d in zip(y, yd, v2, v3, v4)]
-    yd_new = [v + s * (a + 2.0 * b + 2.0 * c + d) for v, a, b, c, d in zip(yd, a1, a2, a3, a4)]
-    if not all(map(math.isfinite, y_new + yd_new)):
+    new = [p + s * (a + 2.0 * b + 2.0 * c + d) for p, a, b, c, d in zip(state, d1, d2, d3, d4)]
+    if not all(map(math.isfinite, new)):
         raise NumericalError("design simulation became non-finite")
-    return y_new, yd_new, t1
+    return new, t1
 
 
 def simulate(model: Model, y0: np.ndarray, yd0: np.ndarray, forces: np.ndarray, ts: float,
@@ -160,29 +162,29 @@ def simulate(model: Model, y0: np.ndarray, yd0: np.ndarray, forces: np.ndarray, 
         A state out of reach of an arm.
     """
     n, k = forces.shape
-    ys, yds, acc = np.empty((n + 1, k)), np.empty((n + 1, k)), np.empty((n + 1, k))
+    xs, acc = np.empty((n + 1, 2 * k)), np.empty((n + 1, k))
     drive = np.empty((n + 1, model.n_drives)) if drives else None
-    y, yd = np.asarray(y0, dtype=float).tolist(), np.asarray(yd0, dtype=float).tolist()
-    ys[0], yds[0] = y, yd
+    state = np.asarray(y0, dtype=float).tolist() + np.asarray(yd0, dtype=float).tolist()
+    xs[0] = state
     h = ts / substeps
     point = None
     for j, fj in enumerate(forces.tolist()):
-        point = model.at(y, [yd], point)
+        yd = state[k:]
+        start = point = model.at(state[:k], [yd], point)
         acc[j] = point.force_acceleration(yd, fj)  # eq. (5)
         if drive is not None:
             drive[j] = point.distribute(fj)  # eq. (6)
-        start = point
         for _ in range(substeps):
-            y, yd, point = rk4_step(model, y, yd, fj, h, start, point)
+            state, point = rk4_step(model, state, fj, h, start, point)
             start = None
-        ys[j + 1], yds[j + 1] = y, yd
-    last = model.at(y, [yd], point)
-    zero = [0.0] * k
+        xs[j + 1] = state
+    yd, zero = state[k:], [0.0] * k
+    last = model.at(state[:k], [yd], point)
     acc[n] = last.force_acceleration(yd, zero)
-    if drive is not None:
-        drive[n] = last.distribute(zero)
-        return ys, yds, acc, drive
-    return ys, yds, acc
+    if drive is None:
+        return xs[:, :k], xs[:, k:], acc
+    drive[n] = last.distribute(zero)
+    return xs[:, :k], xs[:, k:], acc, drive
 
 
 def design_step(model: Model, y: np.ndarray, yd: np.ndarray, force: np.ndarray, ts: float, substeps: int,
@@ -191,13 +193,14 @@ def design_step(model: Model, y: np.ndarray, yd: np.ndarray, force: np.ndarray, 
 
     ``terms`` is ``model_terms(model, y, yd)`` if the caller has it.
     """
-    y1, yd1 = np.asarray(y, dtype=float).tolist(), np.asarray(yd, dtype=float).tolist()
+    k = len(y)
+    state = np.asarray(y, dtype=float).tolist() + np.asarray(yd, dtype=float).tolist()
     f = np.asarray(force, dtype=float).tolist()
     start, near = terms, None
     for _ in range(substeps):
-        y1, yd1, near = rk4_step(model, y1, yd1, f, ts / substeps, start, near)
+        state, near = rk4_step(model, state, f, ts / substeps, start, near)
         start = None
-    return np.array(y1), np.array(yd1)
+    return np.array(state[:k]), np.array(state[k:])
 
 
 def resample_design(model: Model, y0: np.ndarray, forces: np.ndarray, ts_design: float, ts: float,

@@ -62,7 +62,7 @@ def _force_acceleration(drift: tuple, g: tuple, force: Sequence[float]) -> tuple
     return a0 + (g11 * f0 + g12 * f1), a1 + (g12 * f0 + g22 * f1)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class PointTerms:
     """The reduced model (3)-(6) at one platform position y, as plain floats: the ``ModelPoint``
     of Sliding Star's compiled closed form (``RobotModel.at``).
@@ -70,7 +70,8 @@ class PointTerms:
     What the compiled kernel evaluates in one pass; the per-step arithmetic of controllers and
     planners that need a few terms fast (a few µs against about 100 µs for the numpy methods of
     ``RobotModel``, which stay the readable reference). Vectors come out as tuples of floats;
-    the matrices of ``ModelPoint`` are built from the entries when asked for.
+    the matrices of ``ModelPoint`` are built from the entries when asked for. (Not frozen: a
+    frozen dataclass costs a call per field on every construction, four per RK4 step.)
 
     Attributes
     ----------
@@ -142,7 +143,10 @@ class PointTerms:
 
     def force_acceleration(self, v: Sequence[float], force: Sequence[float]) -> tuple[float, float]:
         """y'' = f(y, y') + g(y) F of (5) at y' = v under the resultant F (2 floats) [m/s^2]."""
-        return _force_acceleration(self.drift(v), self.g_entries, force)
+        h0, h1 = self.velocity_term(*v)
+        f0, f1 = force
+        g11, g12, g22 = self.g_entries
+        return (g11 * h0 + g12 * h1) + (g11 * f0 + g12 * f1), (g12 * h0 + g22 * h1) + (g12 * f0 + g22 * f1)
 
     def distribute(self, force: Sequence[float]) -> tuple[float, float, float]:
         """Minimum-norm drive forces (3 floats) [N] for the resultant F (2 floats) [N], eq. (6):
