@@ -128,7 +128,8 @@ class Controller(Protocol):
         """Drive inputs u(k) (nu,) [N or N m] from the measurement at step k and w(k+1 ... k+N)."""
 
 
-__all__ = ["BACKENDS", "BackwardDifference", "Controller", "FAULT_KINDS", "ModelTerms", "ReferenceWindow", "check_backend", "check_drive", "check_ts", "notify_fault", "window_positions"]
+__all__ = ["BACKENDS", "BackwardDifference", "Controller", "FAULT_KINDS", "ModelTerms", "ReferenceWindow",
+           "check_backend", "check_drive", "check_ts", "notify_fault", "window_positions"]
 
 class BackwardDifference:
     """The velocity estimate of the built-in controllers: y'(k) = (y(k) - y(k-1)) / Ts, zero at
