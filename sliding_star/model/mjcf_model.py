@@ -578,7 +578,7 @@ class GenericModel:
         (with every velocity at rest g is inverted only when asked for).
         """
         if self._compiled is not None and (e := self._compiled.evaluate(y, velocities, guess)) is not None:
-            return e
+            return e.attach(y, velocities, self.evaluate, self.acceleration)
         vel = np.asarray(velocities, dtype=float)
         if vel.ndim != 2:
             vel = np.atleast_2d(vel)

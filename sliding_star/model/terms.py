@@ -78,6 +78,16 @@ class PointEvaluation:
         self.gravity_force, self.f, self.y, self.velocities = gravity_force, f, y, velocities
         self._evaluate, self._accelerate, self._drift = evaluate, accelerate, None
 
+    def attach(self, y: Sequence[float], velocities: np.ndarray, evaluate: Callable,
+               accelerate: Callable) -> "PointEvaluation":
+        """This evaluation with the point y (k,), its velocities (m, k) and the model's
+        ``evaluate`` and ``acceleration`` (for an evaluation made without them: the compiled
+        model's); returns itself."""
+        self.y = np.array(y, dtype=float)
+        self.velocities = np.atleast_2d(np.array(velocities, dtype=float))
+        self._evaluate, self._accelerate = evaluate, accelerate
+        return self
+
     @property
     def g(self) -> np.ndarray:
         """g(y) = (R^T M R)^-1 (k, k), eq. (5)."""
