@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import TextIO
 
 from sliding_star.scenarios import boundary, catalogue, config, outputs, planning, report, runner, signals, sweep
+from sliding_star.scenarios.identify import command as identify_command
 from sliding_star.scenarios.boundary import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_OK
 from sliding_star.scenarios.progress import ProgressBar
 from sliding_star.scenarios.recording import viewer
@@ -57,6 +58,17 @@ _TEXTS: dict[str, tuple[str, str, str]] = {
         "  sliding-star sweep offset_free --param plant.payload=0,0.5,1\n"
         "  sliding-star sweep offset_free --param controller=gpc-full,gpc-incremental --seeds 3\n"
         "  sliding-star sweep offset_free --param plant.coulomb_friction=[1,1,1],[3,3,3] --record summary"),
+    "identify": (
+        "identify the plant's parameters by an experiment: write identified.toml",
+        "Run an identification experiment on the scenario's plant (an exciting trajectory designed for it, tracked "
+        "by the scenario's first controller), estimate the [plant] parameters from the drive forces and encoder "
+        "readings alone, and write a new folder: identified.toml (a scenario uses it with [model] identified = "
+        "\"DIR/identified.toml\"), metrics.json, figure.png (measured against predicted drive forces on the "
+        "held-out end of the experiment) and run.rrd (the experiment). docs/identification.md has the method.",
+        "examples:\n"
+        "  sliding-star identify gravity_hold --out /tmp/id\n"
+        "  sliding-star identify star4 --parameters payload,viscous_friction --controller psd+gravity\n"
+        "  sliding-star identify gravity_hold --format json --quiet | python -m json.tool"),
     "list": ("list the shipped scenarios", "List the scenarios shipped with the package, with their descriptions.",
              "example:\n  sliding-star list"),
     "plan": (
@@ -209,6 +221,17 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_FAILED_RUN if bad else EXIT_OK
 
 
+def cmd_identify(args: argparse.Namespace) -> int:
+    stdout = sys.stdout
+    with _plugin_output():
+        scn = config.load(args.scenario)
+        keys = identify_command.parse_keys(scn, args.parameters)
+        out = _out(args, scn.path, "identification folder")
+        identify_command.run(scn, out, keys=keys, controller=args.controller, duration=args.duration, seed=args.seed,
+                             quiet=args.quiet, force=args.force, fmt=args.format, stdout=stdout)
+    return EXIT_OK
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     names = config.shipped_names()
     width = max(len(n) for n in names)
@@ -329,6 +352,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help=quiet_help)
     p.add_argument("--force", action="store_true", help="replace a sweep folder --out that holds files")
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("identify", **_texts("identify"))
+    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
+    p.add_argument("--out", metavar="DIR", help="identification folder (default: <output.dir>/<scenario>-identify-<time>)")
+    p.add_argument("--parameters", metavar="KEYS", help="the [plant] keys to estimate, comma-separated (default: "
+                   "payload, carriage_mass_scale or arm_mass_scale, viscous_friction, coulomb_friction, arm_length_delta)")
+    p.add_argument("--controller", metavar="NAME", help="the tracking controller: a label of the scenario or a "
+                   "registered name (default: the scenario's first)")
+    p.add_argument("--duration", type=float, metavar="S", help="length of the experiment [s] (default 6)")
+    p.add_argument("--seed", type=int, help="random seed of the plant (default: the scenario's)")
+    p.add_argument("--format", choices=("table", "json"), default="table",
+                   help="table (default); json: metrics.json on stdout (messages then go to stderr)")
+    p.add_argument("--quiet", action="store_true", help=quiet_help)
+    p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
+    p.set_defaults(func=cmd_identify)
 
     p = sub.add_parser("list", **_texts("list"))
     p.set_defaults(func=cmd_list)

@@ -1,0 +1,166 @@
+"""Identified plant parameters: the file ``identified.toml`` and the controllers' model made from it.
+
+``sliding-star identify`` writes ``identified.toml`` (``scenarios.identify``); a scenario's
+``[model] identified = "DIR/identified.toml"`` gives every controller and planner the robot's
+nominal MJCF with those parameters applied (``identified_model``), while the plant stays what
+``[plant]`` says. The file has three tables:
+
+- ``[parameters]``: the estimates, each key named exactly as the ``[plant]`` key it estimates
+  (``payload = 0.8``, ``viscous_friction = [6.0, 6.0, 6.0]``);
+- ``[std]``: their standard deviations, the same keys;
+- ``[excitation]``: what was run (``robot``, ``scenario``, ``controller``, ``trajectory``,
+  ``duration``, ``condition_number``, ...).
+
+A file with an unknown table or key, a value outside the ``[plant]`` key's range, the wrong count
+of per-drive values, or made for another robot is refused when the scenario is read, in one line
+naming the file and the key (``ScenarioError``, exit status 2).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from sliding_star.builders import sliding_star_mjcf as mjcf
+from sliding_star.errors import SlidingStarError
+from sliding_star.model.closed_form import RobotModel
+from sliding_star.model.kinematics import Geometry
+from sliding_star.robots import registry
+from sliding_star.scenarios.schema import ScenarioError, Table, did_you_mean
+
+__all__ = ["IDENTIFIABLE", "TABLES", "allowed_keys", "candidate", "identified_model", "read"]
+
+#: The ``[plant]`` keys an identification can estimate (the plant keys of every robot but ``robot``).
+IDENTIFIABLE = ("payload", "platform_mass_scale", "arm_length_delta", "carriage_mass_scale", "arm_mass_scale",
+                "viscous_friction", "coulomb_friction")
+#: The tables of ``identified.toml``.
+TABLES = ("parameters", "std", "excitation")
+#: Largest identified.toml read [bytes].
+MAX_FILE_BYTES = 100_000
+
+
+def allowed_keys(robot: str) -> tuple[str, ...]:
+    """The ``[plant]`` keys that describe robot ``robot``'s plant and can be identified
+    (``carriage_mass_scale`` only where the drives are prismatic)."""
+    rotary = registry.info(robot).drive_kind == "rotary"
+    return tuple(k for k in IDENTIFIABLE if not (rotary and k == "carriage_mass_scale"))
+
+
+def _load_toml(path: Path, where: str) -> dict[str, Any]:
+    try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise ScenarioError(f"{where}: {path} is too large for an identified.toml (at most {MAX_FILE_BYTES} bytes)")
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(f"{where}: {path}: file not found (written by sliding-star identify --out DIR)") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: {path}: malformed TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{where}: {path}: not UTF-8 text") from None
+    except OSError as exc:
+        raise ScenarioError(f"{where}: {path}: cannot read: {exc.strerror or exc}") from None
+
+
+def read(path: Path, robot: str, plant: Table, drives: int, where: str) -> dict[str, Any]:
+    """The identified parameters of ``path``, checked against robot ``robot`` and the ``[plant]`` keys.
+
+    Parameters
+    ----------
+    path : Path
+        The identified.toml file.
+    robot : str
+        The scenario's ``[plant].robot``.
+    plant : Table
+        The ``[plant]`` table (its keys give the types and ranges of the values).
+    drives : int
+        The robot's number of drives (per-drive keys have that many values).
+    where : str
+        ``"file: [model].identified"`` prefix of messages.
+
+    Returns
+    -------
+    dict
+        ``{"parameters": {key: value}, "std": {key: value}, "excitation": {...}}``, values as
+        ``[plant]`` holds them (tuples for per-drive keys).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file and the key.
+    """
+    raw = _load_toml(path, where)
+    for name in raw:
+        if name not in TABLES:
+            raise ScenarioError(f"{path}: [{name}]: unknown table{did_you_mean(name, list(TABLES))}; "
+                                f"an identified.toml has {', '.join(TABLES)}")
+    excitation = raw.get("excitation", {})
+    made_for = excitation.get("robot") if isinstance(excitation, dict) else None
+    if made_for != robot:
+        raise ScenarioError(f"{path}: [excitation].robot: made for robot {made_for!r}, not for this scenario's "
+                            f"robot {robot!r}")
+    params = raw.get("parameters")
+    if not isinstance(params, dict) or not params:
+        raise ScenarioError(f"{path}: [parameters]: missing (the identified values, keyed as [plant])")
+    allowed = allowed_keys(robot)
+    out: dict[str, Any] = {"parameters": {}, "std": {}, "excitation": dict(excitation)}
+    for table in ("parameters", "std"):
+        values = raw.get(table, {})
+        if not isinstance(values, dict):
+            raise ScenarioError(f"{path}: [{table}]: expected a table, got {values!r}")
+        for key, value in values.items():
+            if key not in allowed:
+                raise ScenarioError(f"{path}: [{table}].{key}: unknown key{did_you_mean(key, list(allowed))}; "
+                                    f"robot {robot!r} has {', '.join(allowed)}")
+            if table == "std":
+                out[table][key] = value
+                continue
+            checked = plant.key(key).check(value, f"{path}: [{table}].{key}")
+            if isinstance(checked, tuple) and len(checked) != drives:
+                raise ScenarioError(f"{path}: [{table}].{key}: robot {robot!r} has {drives} drives: expected "
+                                    f"{drives} numbers, got {len(checked)}")
+            out[table][key] = checked
+    return out
+
+
+def candidate(robot: str, parameters: dict[str, Any], mjcf_path: Path | None = None) -> tuple[mujoco.MjModel, Any]:
+    """Robot ``robot``'s nominal MJCF with ``parameters`` applied: its compiled model and the
+    controllers' model of it.
+
+    Through ``sliding_star.robots.registry.load(robot, perturbation)``: its plant model and
+    ``true_model`` (the closed form ``RobotModel`` of Sliding Star's perturbed MJCF, the
+    ``GenericModel`` of another robot's). Sliding Star's MJCF other than the shipped one
+    (``[plant].mjcf``) is perturbed the same way (``sliding_star_mjcf.Perturbation``).
+
+    Parameters
+    ----------
+    robot : str
+    parameters : dict
+        ``[plant]`` keys and values (``read(...)["parameters"]``); the others stay nominal.
+    mjcf_path : Path, optional
+        Sliding Star's MJCF (default the shipped scene).
+
+    Raises
+    ------
+    ScenarioError
+        If the model refuses the values (one line naming them).
+    """
+    values = {k: (tuple(float(x) for x in v) if isinstance(v, (list, tuple, np.ndarray)) else float(v))
+              for k, v in parameters.items()}
+    try:
+        shipped = mjcf_path is None or Path(mjcf_path).resolve() == mjcf.DEFAULT_MJCF.resolve()
+        if robot == "sliding_star" and not shipped:
+            model = mjcf.load_model(mjcf_path, mjcf.Perturbation(**values))
+            return model, RobotModel(Geometry.from_model(model))
+        loaded = registry.load(robot, values)
+        return loaded.plant_model, loaded.true_model
+    except SlidingStarError as exc:
+        raise ScenarioError(f"identified parameters {values}: {exc}") from None
+
+
+def identified_model(robot: str, parameters: dict[str, Any], mjcf_path: Path | None = None) -> Any:
+    """The controllers' model of robot ``robot`` with the identified ``parameters`` (``candidate``)."""
+    return candidate(robot, parameters, mjcf_path)[1]
