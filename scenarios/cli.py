@@ -157,7 +157,7 @@ def _run_into(args: argparse.Namespace, scn: config.Scenario, prep: runner.Prepa
     info = stdout if args.format == "table" else sys.stderr
     _say(args.quiet, f"scenario {scn.name}: {len(prep.controllers)} controller(s), "
          f"{prep.steps} steps of {scn.timing['ts'] * 1e3:g} ms ({prep.steps * scn.timing['ts']:.2f} s simulated)",
-         file=info)
+         runner.model_line(scn, [c["label"] for c in prep.controllers]), file=info)
     if compiled.status_line():
         print(f"sliding-star: {compiled.status_line()}", file=sys.stderr)
     bar = ProgressBar(not args.quiet)
@@ -304,6 +304,24 @@ def _viewer(cmd: list[str], quiet: bool = False) -> int:
                 proc.wait()
 
 
+def _add_identify(sub: argparse._SubParsersAction, scenario_help: str, quiet_help: str) -> None:
+    """The ``identify`` subcommand's options (those of ``run`` where they mean the same)."""
+    p = sub.add_parser("identify", **_texts("identify"))
+    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
+    p.add_argument("--out", metavar="DIR", help="identification folder (default: <output.dir>/<scenario>-identify-<time>)")
+    p.add_argument("--parameters", metavar="KEYS", help="the [plant] keys to estimate, comma-separated (default: "
+                   "payload, carriage_mass_scale or arm_mass_scale, viscous_friction, coulomb_friction, arm_length_delta)")
+    p.add_argument("--controller", metavar="NAME", help="the tracking controller: a label of the scenario or a "
+                   "registered name (default: the scenario's first)")
+    p.add_argument("--duration", type=float, metavar="S", help="length of the experiment [s] (default 6)")
+    p.add_argument("--seed", type=int, help="random seed of the plant (default: the scenario's)")
+    p.add_argument("--format", choices=("table", "json"), default="table",
+                   help="table (default); json: metrics.json on stdout (messages then go to stderr)")
+    p.add_argument("--quiet", action="store_true", help=quiet_help)
+    p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
+    p.set_defaults(func=cmd_identify)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="sliding-star", description="Sliding Star testbed: run, compare and replay predictive "
                      "control\nof a redundantly actuated parallel robot.",
@@ -353,21 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace a sweep folder --out that holds files")
     p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("identify", **_texts("identify"))
-    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
-    p.add_argument("--out", metavar="DIR", help="identification folder (default: <output.dir>/<scenario>-identify-<time>)")
-    p.add_argument("--parameters", metavar="KEYS", help="the [plant] keys to estimate, comma-separated (default: "
-                   "payload, carriage_mass_scale or arm_mass_scale, viscous_friction, coulomb_friction, arm_length_delta)")
-    p.add_argument("--controller", metavar="NAME", help="the tracking controller: a label of the scenario or a "
-                   "registered name (default: the scenario's first)")
-    p.add_argument("--duration", type=float, metavar="S", help="length of the experiment [s] (default 6)")
-    p.add_argument("--seed", type=int, help="random seed of the plant (default: the scenario's)")
-    p.add_argument("--format", choices=("table", "json"), default="table",
-                   help="table (default); json: metrics.json on stdout (messages then go to stderr)")
-    p.add_argument("--quiet", action="store_true", help=quiet_help)
-    p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
-    p.set_defaults(func=cmd_identify)
-
+    _add_identify(sub, scenario_help, quiet_help)
     p = sub.add_parser("list", **_texts("list"))
     p.set_defaults(func=cmd_list)
 

@@ -2,7 +2,7 @@
 
 A scenario is a TOML file with the tables ``[scenario]``, ``[plant]``, ``[sensors]``,
 ``[timing]``, ``[reference]``, ``[[controllers]]``, ``[disturbance]``, ``[fault]``,
-``[payload_change]`` and ``[output]``. Every key is declared
+``[payload_change]``, ``[output]`` and ``[model]``. Every key is declared
 once below with its type, unit, default, range and meaning; validation and
 ``docs/scenarios.md`` are both derived from these declarations, so they cannot drift apart.
 A wrong file is refused with one line naming the file, the key and what was expected.
@@ -20,6 +20,7 @@ from typing import Any, Callable
 
 from sliding_star.controllers.plugins import canonical as canonical_controller
 from sliding_star.controllers.plugins import factory as controller_factory
+from sliding_star.scenarios import identified as identified_mod
 from sliding_star.scenarios import references
 from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.outputs import check_name, safe_name
@@ -158,6 +159,42 @@ CONTROLLER = Table("controllers", "An array of tables `[[controllers]]`, one per
 ))
 
 
+# ------------------------------------------------------------------- [model]: the controllers' model
+MODEL = Table("model", "The model the controllers and the planners use (the plant stays what `[plant]` says): the "
+              "robot's nominal MJCF, or with the parameters an identification estimated applied "
+              "(`sliding-star identify`, docs/identification.md).", (
+    Key("identified", "path", None, "", "An `identified.toml` written by `sliding-star identify` (relative to the "
+        "scenario file): its `[parameters]` are applied to the nominal MJCF. A file with unknown keys, values "
+        "outside the `[plant]` ranges or made for another robot is refused. Default: the nominal model."),
+))
+
+
+def check_model(raw: Any, plant: dict[str, Any], path: Path) -> dict[str, Any]:
+    """The ``[model]`` table with its ``identified.toml`` read and checked against the robot.
+
+    Returns
+    -------
+    dict
+        ``identified`` (the file's absolute path, or None) and ``parameters`` (the file's tables,
+        ``scenarios.identified.read``; None for the nominal model).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file and the key (an unknown key, a value out of range, another robot).
+    """
+    where = f"{path}: [model]"
+    model = check_table(MODEL, raw, where)
+    model["parameters"] = None
+    if model["identified"] is not None:
+        file = Path(model["identified"])
+        file = (file if file.is_absolute() else path.parent / file).resolve()
+        model["identified"] = str(file)
+        model["parameters"] = identified_mod.read(file, plant["robot"], PLANT, robot_mod.shape(plant["robot"])[1],
+                                                  f"{where}.identified")
+    return model
+
+
 @dataclass
 class Scenario:
     """A validated scenario.
@@ -188,6 +225,7 @@ class Scenario:
     sensors: dict[str, Any] = field(default_factory=lambda: defaults(SENSORS))
     fault: dict[str, Any] = field(default_factory=lambda: defaults(FAULT))
     payload_change: dict[str, Any] = field(default_factory=lambda: defaults(PAYLOAD_CHANGE))
+    model: dict[str, Any] = field(default_factory=lambda: {**defaults(MODEL), "parameters": None})
 
     def where(self, table: str, key: str | None = None) -> str:
         """``"file: [table].key"`` for messages."""
@@ -195,7 +233,7 @@ class Scenario:
 
 
 TOP_LEVEL = ("scenario", "plant", "sensors", "timing", "reference", "controllers", "disturbance", "fault",
-             "payload_change", "output")
+             "payload_change", "output", "model")
 
 
 def defaults(table: Table) -> dict[str, Any]:
@@ -300,6 +338,7 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
     if "fault" in raw and fault["drive"] == 0:
         raise ScenarioError(f"{where('fault')}.drive: missing (the drive that fails, 1..nu)")
     check_robot_keys(raw, plant, sensors, fault, path)
+    model = check_model(raw.get("model", {}), plant, path)
     n_outputs = robot_mod.shape(plant["robot"])[0]
     reference = references.check(raw.get("reference"), where("reference"), n_outputs, plant["robot"])
     ratio = timing["ts"] / timing["dt"]
@@ -341,6 +380,7 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
         sensors=sensors,
         fault=fault,
         payload_change=payload_change,
+        model=model,
     )
 
 
@@ -420,6 +460,7 @@ def schema_markdown() -> str:
     table_md(FAULT, "[fault]")
     table_md(PAYLOAD_CHANGE, "[payload_change]")
     table_md(OUTPUT, "[output]")
+    table_md(MODEL, "[model]")
     return "\n".join(lines).rstrip() + "\n"
 
 

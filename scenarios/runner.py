@@ -28,7 +28,7 @@ from sliding_star import controllers
 from sliding_star.controllers.api import ReferenceWindow, notify_fault
 from sliding_star.controllers.plugins import canonical as canonical_controller
 from sliding_star.planners.trajectory import Trajectory
-from sliding_star.scenarios import budget, figure, outputs, recording, references, toml_writer
+from sliding_star.scenarios import budget, figure, identified, outputs, recording, references, toml_writer
 from sliding_star.scenarios import metrics as metrics_mod
 from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.config import Scenario, ScenarioError
@@ -80,9 +80,23 @@ def _mjcf_path(scn: Scenario) -> Path:
 
 
 def build_models(scn: Scenario) -> tuple[mujoco.MjModel, Any]:
-    """The (perturbed) plant model and the nominal controllers' model of a scenario's robot."""
+    """The (perturbed) plant model and the controllers' model of a scenario's robot: the nominal
+    one, or with ``[model] identified`` the nominal MJCF with the identified parameters applied."""
     sliding_star = scn.plant["robot"] == robot_mod.DEFAULT_ROBOT
-    return robot_mod.load_models(scn, _mjcf_path(scn) if sliding_star else None)
+    plant_model, nominal = robot_mod.load_models(scn, _mjcf_path(scn) if sliding_star else None)
+    if scn.model["parameters"] is not None:
+        nominal = identified.identified_model(scn.plant["robot"], scn.model["parameters"]["parameters"],
+                                              _mjcf_path(scn) if sliding_star else None)
+    return plant_model, nominal
+
+
+def model_line(scn: Scenario, labels: list[str]) -> str:
+    """One line: which model the controllers (``labels``) and the planners use."""
+    if scn.model["parameters"] is None:
+        return f"model: nominal {scn.plant['robot']} for {', '.join(labels)}"
+    short = lambda v: "[" + ", ".join(f"{x:.4g}" for x in v) + "]" if isinstance(v, tuple) else f"{v:.4g}"  # noqa: E731
+    values = ", ".join(f"{k} {short(v)}" for k, v in scn.model["parameters"]["parameters"].items())
+    return f"model: identified ({scn.model['identified']}: {values}) for {', '.join(labels)}"
 
 
 def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None = None,
@@ -498,6 +512,8 @@ def resolved_toml(prep: Prepared) -> str:
         tables["fault"] = scn.fault
     if scn.payload_change["payload"] >= 0:
         tables["payload_change"] = scn.payload_change
+    if scn.model["identified"] is not None:
+        tables["model"] = {"identified": scn.model["identified"]}
     document: dict[str, Any] = {name: {k: v for k, v in table.items() if v is not None}
                                 for name, table in tables.items()}
     document["controllers"] = [{"name": c["name"], "label": c["label"], **c["params"]} for c in prep.controllers]
