@@ -106,7 +106,7 @@ def equations(dyn: model_mod.JointDynamics, exp: experiment.Experiment, friction
         force.append(fk)
         dist.append(dyn.distribution(s[k]))
     eq = estimate.Equations(np.array(b), np.array(w), np.array(force), u[idx], np.array(dist), exp.t[idx])
-    speed = np.min(np.abs(sd[idx][:, dyn.drive_dofs]), axis=1)
+    speed = np.array([np.min(np.abs(dyn.slip(sd[k], sdd[k]))) for k in idx])
     usable = speed >= cfg.min_speed if friction[1] else np.ones(idx.size, dtype=bool)
     return eq, usable
 

@@ -11,8 +11,10 @@ From the recorded encoder readings q(k) and drive forces u(k) (``experiment.Expe
 3. the equations (3)-(5) of ``model.JointDynamics`` at every ``decimation``-th sample (the
    filter leaves little between them: their errors are close to independent, as in the
    base-parameter method), leaving out the samples where a drive moves slower than
-   ``min_speed`` when Coulomb friction is identified (its sign is undefined there, and MuJoCo's
-   frictionloss is soft about zero speed);
+   ``min_speed`` when Coulomb friction is identified (its sign is undefined there). MuJoCo's
+   frictionloss is a soft constraint that opposes q' + q''/b (``model.JointDynamics.slip``, b =
+   105/s at the default ``solreffriction``), not q' alone: the Coulomb columns and the speed
+   test use that;
 4. weighted least squares within the ``[plant]`` keys' ranges (``scipy.optimize.lsq_linear``),
    each platform coordinate's rows weighted by the inverse of its residual's standard deviation
    (a first unweighted pass gives it), the covariance sigma^2 (W^T W)^-1 from the residuals.
@@ -67,7 +69,7 @@ class FilterConfig:
     cutoff: float = 20.0
     order: int = 4
     decimation: int = 5
-    min_speed: float = 0.01
+    min_speed: float = 0.03
     edge: float = 0.2
     validation: float = 0.25
 

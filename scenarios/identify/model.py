@@ -135,6 +135,8 @@ class JointDynamics:
         self.transmission[self.drive_dofs, np.arange(self.model.nu)] = self.model.actuator_gear[:, 0]
         self.other_dofs = np.setdiff1d(np.arange(self.nv), self.platform_dofs)
         self.closure_rows, ne = closure_rows(self.model)
+        #: b (nu,) [1/s] of each drive's frictionloss: it opposes q' + q''/b, not q' alone (Coulomb column).
+        self.friction_rate = friction_rate(self.model, self.drive_dofs)
         self.closure = LoopClosure(self.model, self.closure_rows, self.platform_dofs, self.drive_dofs, ne)
         variants = [values] + [{**values, k: values.get(k, NOMINAL[k]) + 1.0} for k in inertial]
         self._inverse = []
@@ -209,9 +211,15 @@ class JointDynamics:
         if friction[0]:
             cols.extend(rd[i] * v[i] for i in range(v.size))
         if friction[1]:
-            cols.extend(rd[i] * np.sign(v[i]) for i in range(v.size))
+            slip = self.slip(sd, sdd)
+            cols.extend(rd[i] * np.sign(slip[i]) for i in range(v.size))
         w = np.stack(cols, axis=1) if cols else np.zeros((r.shape[1], 0))
         return b, w, force
+
+    def slip(self, sd: np.ndarray, sdd: np.ndarray) -> np.ndarray:
+        """q' + q''/b (nu,) of each drive [m/s or rad/s]: what MuJoCo's frictionloss opposes (the
+        soft constraint's reference acceleration is -b q'), the sign of its Coulomb force."""
+        return sd[self.drive_dofs] + sdd[self.drive_dofs] / self.friction_rate
 
     def distribution(self, s: np.ndarray) -> np.ndarray:
         """pinv(R^T T) (nu, k): the minimum-norm drive inputs of a platform force, eq. (6)."""
@@ -238,3 +246,11 @@ def closure_rows(model: mujoco.MjModel) -> tuple[np.ndarray, int]:
         jac = np.abs(np.asarray(data.efc_J).reshape(-1, model.nv)[: data.ne]).max(axis=1)
         peak = jac if peak is None else np.maximum(peak, jac)
     return np.flatnonzero(peak > 1e-12), int(data.ne)
+
+
+def friction_rate(model: mujoco.MjModel, dofs: np.ndarray) -> np.ndarray:
+    """b = 2 / (d_max timeconst) [1/s] of the frictionloss of each dof in ``dofs``: MuJoCo's soft
+    constraint drives the dof's acceleration to -b q' (its ``solreffriction`` (timeconst, damping
+    ratio) and ``solimpfriction`` d_max; timeconst at least 2 dt)."""
+    timeconst = np.maximum(model.dof_solref[dofs, 0], 2.0 * model.opt.timestep)
+    return 2.0 / (model.dof_solimp[dofs, 1] * timeconst)
