@@ -66,7 +66,7 @@ _TEXTS: dict[str, tuple[str, str, str]] = {
         "\"DIR/identified.toml\"), metrics.json, figure.png (measured against predicted drive forces on the "
         "held-out end of the experiment) and run.rrd (the experiment). docs/identification.md has the method.",
         "examples:\n"
-        "  sliding-star identify gravity_hold --out /tmp/id\n"
+        "  sliding-star identify offset_free --out /tmp/id       # then [model] identified = \"/tmp/id/identified.toml\"\n"
         "  sliding-star identify star4 --parameters payload,viscous_friction --controller psd+gravity\n"
         "  sliding-star identify gravity_hold --format json --quiet | python -m json.tool"),
     "list": ("list the shipped scenarios", "List the scenarios shipped with the package, with their descriptions.",

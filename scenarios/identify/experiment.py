@@ -85,10 +85,17 @@ class Experiment:
     result: RunResult
 
 
+#: Controllers that do not track a reference (gravity compensation alone): PSD + gravity instead.
+NOT_TRACKING = ("gravity",)
+
+
 def controller_entry(scn: Scenario, name: str | None) -> dict:
-    """The tracking controller: the scenario's first (default), one of its labels, or a registered name."""
+    """The tracking controller: the scenario's first (default; PSD + gravity where that one does not
+    track, as gravity compensation alone), one of its labels, or a registered name."""
     if name is None:
-        return scn.controllers[0]
+        first = scn.controllers[0]
+        return first if first["name"] not in NOT_TRACKING else \
+            {"name": FALLBACK_CONTROLLER, "label": FALLBACK_CONTROLLER, "params": {}}
     for c in scn.controllers:
         if name in (c["label"], c["name"]):
             return c
