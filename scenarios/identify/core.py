@@ -98,15 +98,17 @@ def equations(dyn: model_mod.JointDynamics, exp: experiment.Experiment, friction
     sdd[1:-1] = (s[2:] - 2.0 * s[1:-1] + s[:-2]) / ts**2
     edge = int(np.ceil(cfg.edge / ts))
     idx = np.arange(edge, n - edge, cfg.decimation)
+    slip = sd[:, dyn.drive_dofs] + sdd[:, dyn.drive_dofs] / dyn.friction_rate
+    sign = estimate.lowpass(np.sign(slip), ts, cfg)  # the Coulomb force's sign, filtered as the forces are
     b, w, force, dist = [], [], [], []
     for k in idx:
-        bk, wk, fk = dyn.rows(s[k], sd[k], sdd[k], u[k], friction)
+        bk, wk, fk = dyn.rows(s[k], sd[k], sdd[k], u[k], friction, sign[k])
         b.append(bk)
         w.append(wk)
         force.append(fk)
         dist.append(dyn.distribution(s[k]))
     eq = estimate.Equations(np.array(b), np.array(w), np.array(force), u[idx], np.array(dist), exp.t[idx])
-    speed = np.array([np.min(np.abs(dyn.slip(sd[k], sdd[k]))) for k in idx])
+    speed = np.min(np.abs(slip[idx]), axis=1)
     usable = speed >= cfg.min_speed if friction[1] else np.ones(idx.size, dtype=bool)
     return eq, usable
 
@@ -193,7 +195,11 @@ def identify(scn: Scenario, keys: tuple[str, ...], controller: str | None = None
     eq, usable = equations(dyn, exp, friction, filt)
     split = exp.t[0] + (1.0 - filt.validation) * (exp.t[-1] - exp.t[0])
     fit, held = eq.select(usable & (eq.t < split)), eq.select(usable & (eq.t >= split))
-    est = estimate.solve(fit, columns, bounds(columns))
+    if columns:
+        est = estimate.solve(fit, columns, bounds(columns))
+    else:  # the arm lengths alone: nothing linear to solve for
+        est = estimate.Estimate(np.zeros(0), np.zeros(0), cal.condition_number if cal else float("nan"),
+                                np.zeros(nominal.n_outputs), 0, ())
     timing["estimate_s"] = time.perf_counter() - t0
     parameters = _as_keys(columns, est.theta, nominal=True)
     std = _as_keys(columns, est.std, nominal=False)

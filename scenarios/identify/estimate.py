@@ -14,7 +14,9 @@ From the recorded encoder readings q(k) and drive forces u(k) (``experiment.Expe
    ``min_speed`` when Coulomb friction is identified (its sign is undefined there). MuJoCo's
    frictionloss is a soft constraint that opposes q' + q''/b (``model.JointDynamics.slip``, b =
    105/s at the default ``solreffriction``), not q' alone: the Coulomb columns and the speed
-   test use that;
+   test use that. The Coulomb force steps at every reversal, and the filter smooths the step in
+   the measured forces: the Coulomb columns' sign is filtered by the same filter (parallel
+   filtering: the equations are linear in the parameters, so filtering both sides keeps them);
 4. weighted least squares within the ``[plant]`` keys' ranges (``scipy.optimize.lsq_linear``),
    each platform coordinate's rows weighted by the inverse of its residual's standard deviation
    (a first unweighted pass gives it), the covariance sigma^2 (W^T W)^-1 from the residuals.
@@ -69,7 +71,7 @@ class FilterConfig:
     cutoff: float = 20.0
     order: int = 4
     decimation: int = 5
-    min_speed: float = 0.03
+    min_speed: float = 0.01
     edge: float = 0.2
     validation: float = 0.25
 

@@ -180,7 +180,7 @@ class JointDynamics:
         return out
 
     def rows(self, s: np.ndarray, sd: np.ndarray, sdd: np.ndarray, u: np.ndarray,
-             friction: tuple[bool, bool]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             friction: tuple[bool, bool], sign: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One sample's equations (3)-(5) in the platform coordinates.
 
         Parameters
@@ -191,6 +191,9 @@ class JointDynamics:
             Drive inputs [N or N m].
         friction : (bool, bool)
             Whether to add the viscous and the Coulomb friction columns (nu each).
+        sign : ndarray, shape (nu,), optional
+            The Coulomb columns' sign of each drive (default sign(``slip``); the estimate gives
+            it low-pass filtered as the forces are).
 
         Returns
         -------
@@ -211,8 +214,8 @@ class JointDynamics:
         if friction[0]:
             cols.extend(rd[i] * v[i] for i in range(v.size))
         if friction[1]:
-            slip = self.slip(sd, sdd)
-            cols.extend(rd[i] * np.sign(slip[i]) for i in range(v.size))
+            sign = np.sign(self.slip(sd, sdd)) if sign is None else sign
+            cols.extend(rd[i] * sign[i] for i in range(v.size))
         w = np.stack(cols, axis=1) if cols else np.zeros((r.shape[1], 0))
         return b, w, force
 
