@@ -116,6 +116,11 @@ def read(path: Path, robot: str, plant: Table, drives: int, where: str) -> dict[
                 raise ScenarioError(f"{path}: [{table}].{key}: unknown key{did_you_mean(key, list(allowed))}; "
                                     f"robot {robot!r} has {', '.join(allowed)}")
             if table == "std":
+                numbers = value if isinstance(value, list) else [value]
+                if not numbers or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0
+                                          for v in numbers):
+                    raise ScenarioError(f"{path}: [std].{key}: expected standard deviations (numbers >= 0), "
+                                        f"got {value!r}")
                 out[table][key] = value
                 continue
             checked = plant.key(key).check(value, f"{path}: [{table}].{key}")

@@ -110,8 +110,8 @@ def test_star4_is_identified_with_its_four_drives(tmp_path):
     ident = core.identify(scn, model_mod.default_keys("star4"), cfg=excitation.ExcitationConfig(duration=3.0))
     p = ident.parameters
     assert abs(p["payload"] - 0.5) < 0.02 and abs(p["carriage_mass_scale"] - 1.3) < 0.01
-    assert np.max(np.abs(np.array(p["viscous_friction"]) - 5.0)) < 0.4
-    assert np.max(np.abs(np.array(p["coulomb_friction"]) - 1.0)) < 0.15  # MuJoCo's soft frictionloss
+    assert np.max(np.abs(np.array(p["viscous_friction"]) - 5.0)) < 0.2  # measured: 0.02 N s/m
+    assert np.max(np.abs(np.array(p["coulomb_friction"]) - 1.0)) < 0.05  # measured: 0.01 N
     assert np.max(np.abs(np.array(p["arm_length_delta"]) - plant["arm_length_delta"])) < 1e-6
     assert ident.validation["rms_identified"] < 0.05 * ident.validation["rms_nominal"]
     model = identified.identified_model("star4", p)

@@ -172,7 +172,7 @@ def identifiability(w: np.ndarray, columns: list[Unknown], max_condition: float 
         return cond
     _, r, piv = scipy.linalg.qr(ws, mode="economic", pivoting=True)
     diag = np.abs(np.diag(r))
-    rank = max(1, int(np.sum(diag > diag[0] / max_condition)))
+    rank = min(max(1, int(np.sum(diag > diag[0] / max_condition))), len(columns) - 1)
     base, j = piv[:rank], piv[rank]
     beta = scipy.linalg.solve_triangular(r[:rank, :rank], r[:rank, rank])  # ws_j ~ ws_base beta
     gamma = beta * norms[j] / norms[base]  # w_j ~ sum_b gamma_b w_b: the data fix theta_b + gamma_b theta_j
