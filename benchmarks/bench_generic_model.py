@@ -21,7 +21,7 @@ y' = 0.1 per second), the calls timed [us per call] are:
 
 BLAS is pinned to one thread, the calls alternate in ``--rounds`` interleaved rounds of
 ``--repeats`` calls each, and the fastest round counts. ``--long`` also prints the loop closure
-of 10 s of a fast drive-PD circle on each plant (what tests/test_generic_plant.py asserts).
+of 10 s of a fast drive-PD circle on each plant (what tests/test_robot_plants.py asserts).
 """
 
 from __future__ import annotations

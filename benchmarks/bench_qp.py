@@ -147,7 +147,7 @@ def warm_start_loop(prep: runner.Prepared, k0: int, steps: int, n: int = 20) -> 
     each step solved cold, warm from the previous step's active set, and warm from that set
     shifted one step on (``qp.shifted_active_set``); iterations and best-of-3 times."""
     ts = prep.scenario.timing["ts"]
-    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
+    plant = Plant(prep.plant_model, ts=ts, sensor_model=prep.nominal, true_model=prep.true_model)
     ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", qu=3e-6)  # the problems of benchmarks/README
     ctrl.reset(prep.nominal, ts)
     plant.reset(prep.trajectory.position[k0])

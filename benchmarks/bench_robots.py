@@ -2,8 +2,8 @@
 
     python -m benchmarks.bench_robots [--rounds R] [--json PATH]
 
-Per robot (``sliding_star.robots.registry``), its default scenario (Sliding Star: ``paper_experiment``;
-the others: the scenario named after the robot) with ``gpc-incremental`` at N = 20, as the runner
+Per robot (``sliding_star.robots.registry``), its default scenario (``Robot.default_scenario``;
+Sliding Star: ``paper_experiment``) with ``gpc-incremental`` at N = 20, as the runner
 runs it (plant, sensors, controller, logging; recording and figure off): the simulated time over
 the wall time of the fastest of ``--rounds`` runs, the controller's median step, the tracking
 errors and the internal force of the run. Beside it, on the same robot: the plant stepped alone
@@ -35,8 +35,6 @@ from sliding_star.scenarios import config, metrics as metrics_mod, runner  # noq
 from sliding_star.robots import registry as family  # noqa: E402
 from sliding_star.model.mjcf_model import GenericModel  # noqa: E402
 
-#: The default scenario of each robot.
-SCENARIOS = {"sliding_star": "paper_experiment", "star4": "star4", "rotary_platform": "rotary_platform"}
 CONTROLLER = "gpc-incremental"
 #: Goal: every robot's closed loop at least this many times faster than real time.
 RTF_GOAL = 5.0
@@ -74,7 +72,7 @@ def model_and_plant(name: str, rounds: int) -> dict[str, float]:
 
 def closed_loop(name: str, rounds: int) -> dict[str, Any]:
     """The robot's default scenario with incremental GPC (N = 20): the fastest of ``rounds`` runs."""
-    scn = config.load(SCENARIOS[name])
+    scn = config.load(family.info(name).default_scenario)
     prep = runner.prepare(scn, only=[CONTROLLER])
     entry = prep.controllers[0]
     runs = [runner.run_controller(prep, entry) for _ in range(rounds)]

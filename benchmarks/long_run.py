@@ -32,7 +32,6 @@ import numpy as np
 from sliding_star import controllers
 from sliding_star.controllers.api import notify_fault
 from sliding_star.scenarios import config, runner
-from sliding_star.plant.plant import Plant
 
 
 def rss_mb() -> float:
@@ -49,8 +48,7 @@ def long_run(minutes: float = 10.0, controller: str | None = None, scenario: str
     prep = runner.prepare(scn, only=[controller] if controller else None, duration=minutes * 60.0)
     entry = prep.controllers[0]
     ts, steps, traj = scn.timing["ts"], prep.steps, prep.trajectory
-    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry,
-                  effects=runner.plant_effects(scn, prep.seed))
+    plant = runner.new_plant(prep)
     ctrl = controllers.make(entry["name"], **entry["params"])
     ctrl.reset(prep.nominal, ts)
     plant.reset(traj.position[0])

@@ -190,7 +190,7 @@ def closed_loops(prep: runner.Prepared, tmp: Path, repeats: int) -> list[dict[st
 def plant_alone(prep: runner.Prepared, steps: int, repeats: int) -> dict[str, Any]:
     """The plant stepped alone with gravity-holding forces (the floor of any closed loop)."""
     ts = prep.scenario.timing["ts"]
-    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
+    plant = Plant(prep.plant_model, ts=ts, sensor_model=prep.nominal, true_model=prep.true_model)
     y0 = prep.trajectory.position[0]
     u_g = gravity_compensation(prep.nominal, y0)
     best = None
@@ -253,7 +253,7 @@ def capture_state(prep: runner.Prepared, k_stop: int, n_u: int = 20) -> tuple[An
     """Run incremental GPC (N = 20) compiled, with its reference twin on the same measurements,
     to step k_stop; return both controllers, the plant and k_stop."""
     ts = prep.scenario.timing["ts"]
-    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
+    plant = Plant(prep.plant_model, ts=ts, sensor_model=prep.nominal, true_model=prep.true_model)
     ctrl = controllers.make("gpc-incremental", n=20, n_u=n_u)
     ref = controllers.make("gpc-incremental", n=20, n_u=n_u, backend="reference")
     ctrl.reset(prep.nominal, ts)
@@ -430,7 +430,7 @@ def bounded_problems(ctrl_state, prep: runner.Prepared) -> dict[str, Any]:
 def round_trips(prep: runner.Prepared) -> dict[str, Any]:
     """MuJoCo round trips against closed form: loop violation, forward kinematics, the model."""
     ts = prep.scenario.timing["ts"]
-    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry)
+    plant = Plant(prep.plant_model, ts=ts, sensor_model=prep.nominal, true_model=prep.true_model)
     plant.reset((0.03, -0.02))
     m, d = plant.model, plant.data
     geom = plant.geometry

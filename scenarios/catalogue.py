@@ -13,7 +13,7 @@ import json
 from typing import Any
 
 from sliding_star.controllers import plugins
-from sliding_star.scenarios import robot
+from sliding_star.robots import registry
 from sliding_star.scenarios.config import Scenario
 from sliding_star.controllers import compiled
 __all__ = ["controllers_json", "controllers_records", "controllers_text", "robots_json", "robots_records",
@@ -96,15 +96,10 @@ def controllers_text(scenario: Scenario | None = None) -> str:
 
 
 def robots_records() -> list[dict[str, Any]]:
-    """Every robot a scenario can name (``[plant].robot``) as a JSON-ready dict: name, drives,
-    dof, description, outputs, output_units, drive_units."""
-    out = []
-    for name in robot.robot_names():
-        info = robot.describe(name)
-        out.append({"name": info.name, "drives": info.drives, "dof": info.dof, "description": info.description,
-                    "outputs": list(info.outputs), "output_units": list(info.output_units),
-                    "drive_units": list(info.drive_units)})
-    return out
+    """Every robot a scenario can name (``[plant].robot``), from the robot registry, as a
+    JSON-ready dict: name, drives, dof, description, outputs, output_units, drive_units, drive_kind,
+    default_scenario and the ``[plant]`` keys it takes."""
+    return [{k: v for k, v in r.as_dict().items() if k != "output_names"} for r in registry.robots()]
 
 
 def robots_json() -> str:
@@ -113,11 +108,16 @@ def robots_json() -> str:
 
 
 def robots_text() -> str:
-    """A table for people: name, drives, DOF, platform coordinates, drive unit, description."""
+    """A table for people: name, drives, DOF, platform coordinates, drive unit, default scenario,
+    description; then the ``[plant]`` keys only some robots take."""
+    records = robots_records()
     rows = [(r["name"], str(r["drives"]), str(r["dof"]), ", ".join(r["outputs"]), "/".join(sorted(set(r["drive_units"]))),
-             r["description"]) for r in robots_records()]
-    head = ("robot", "drives", "dof", "outputs", "drive", "description")
+             r["default_scenario"], r["description"]) for r in records]
+    head = ("robot", "drives", "dof", "outputs", "drive", "scenario", "description")
     widths = [max(len(h), *(len(row[i]) for row in rows)) for i, h in enumerate(head[:-1])]
     line = lambda cells: "  ".join(c.ljust(w) for c, w in zip(cells, widths)) + "  " + cells[-1]  # noqa: E731
+    every = set.intersection(*(set(r["plant_keys"]) for r in records))
+    own = [f"  {r['name']}: " + ", ".join(k for k in r["plant_keys"] if k not in every) for r in records]
     return "\n".join([line(head)] + [line(row) for row in rows]
-                     + ["", "A scenario names one with [plant] robot = \"NAME\" (default sliding_star)."])
+                     + ["", "A scenario names one with [plant] robot = \"NAME\" (default sliding_star). Every [plant] key "
+                        "applies to every robot, in its units (N m and rad on rotary drives), but these:"] + own)

@@ -21,6 +21,7 @@ from typing import Any, Callable
 from sliding_star.controllers.plugins import canonical as canonical_controller
 from sliding_star.controllers.plugins import factory as controller_factory
 from sliding_star.scenarios import references
+from sliding_star.robots import registry
 from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.outputs import check_name, safe_name
 from sliding_star.scenarios.schema import MAX_DRIVES, Key, ScenarioError, Table, check_table, did_you_mean, markdown_rows
@@ -64,10 +65,22 @@ SCENARIO = Table("scenario", "What the scenario is.", (
     Key("seed", "int", 0, "", "Random seed (noise, disturbances); `--seed` overrides it.", lo=0, hi=2**32 - 1),
 ))
 
-PLANT = Table("plant", "The simulated robot: which robot, which MJCF and how it differs from the nominal model. "
-              "The keys " + ", ".join(f"`{k}`" for k in robot_mod.GENERIC_PLANT_KEYS) + " apply to every robot "
-              "(a per-drive key has one value per drive: on a rotary drive a friction is a torque); the others are "
-              "Sliding Star's (its MJCF, hysteresis, backlash, motors, LuGre) and are refused for the others.", (
+def _plant_doc() -> str:
+    """``[plant]``'s description, with the keys only some robots take (from the robot registry)."""
+    some = {}
+    for r in registry.robots():
+        for key in r.plant_keys:
+            some.setdefault(key, []).append(r.name)
+    every = set(registry.names())
+    only = [f"`{k}` ({', '.join(n)})" for k, n in some.items() if set(n) != every]
+    return ("The simulated robot: which robot, which MJCF and how it differs from the nominal model, and the "
+            "drives' friction. Every key applies to every robot but " + ", ".join(only) + " (`sliding-star robots` "
+            "lists each robot's keys; another robot's key with a value other than its default is refused). A "
+            "per-drive key (type `drives`) has one value per drive of the robot, in the robot's units: on a rotary "
+            "drive a force is a torque [N m], a displacement an angle [rad], a stiffness N m/rad.")
+
+
+PLANT = Table("plant", _plant_doc(), (
     Key("robot", "str", robot_mod.DEFAULT_ROBOT, "", "The robot (`sliding-star robots` lists them with their drives "
         "and DOF); its nominal model is the controllers' model, its generated MJCF the plant.",
         choices=robot_mod.robot_names()),
@@ -80,35 +93,41 @@ PLANT = Table("plant", "The simulated robot: which robot, which MJCF and how it 
     Key("platform_mass_scale", "float", 1.0, "", "Factor on the platform mass.", lo=0.1, hi=10.0),
     Key("viscous_friction", "drives", (0.0, 0.0, 0.0), "N s/m", "Viscous friction on each drive (N m s/rad on a rotary drive).", lo=0.0, hi=500.0),
     Key("coulomb_friction", "drives", (0.0, 0.0, 0.0), "N", "Coulomb friction on each drive (MuJoCo frictionloss; N m on a rotary drive).", lo=0.0, hi=50.0),
-    Key("hysteresis_friction", "vec3", (0.0, 0.0, 0.0), "N", "Dahl (hysteretic, presliding) friction level F_c of each drive; "
-        "applied on the carriage at every physics step (sliding_star/effects.py).", lo=0.0, hi=50.0),
-    Key("hysteresis_stiffness", "float", 1e6, "N/m", "Presliding stiffness sigma of the Dahl friction: the slope after a reversal.",
-        lo=1e3, hi=1e8),
-    Key("lugre_static", "vec3", (0.0, 0.0, 0.0), "N", "LuGre breakaway (static) friction force F_s of each drive; 0: no LuGre "
-        "friction on that drive. Applied on the carriage at every physics step (sliding_star/friction.py).", lo=0.0, hi=50.0),
-    Key("lugre_coulomb", "vec3", (0.0, 0.0, 0.0), "N", "LuGre Coulomb (sliding) force F_c of each drive, in (0, F_s] where F_s > 0.",
+    Key("hysteresis_friction", "drives", (0.0, 0.0, 0.0), "N", "Dahl (hysteretic, presliding) friction level F_c of each drive (N m on a "
+        "rotary drive); applied on the drive joint at every physics step (sliding_star/plant/effects.py).", lo=0.0, hi=50.0),
+    Key("hysteresis_stiffness", "float", 1e6, "N/m", "Presliding stiffness sigma of the Dahl friction: the slope after a reversal "
+        "(N m/rad on rotary drives; their drive inertia is about 0.1 kg m^2, so 1e4 to 1e5 N m/rad).", lo=1e3, hi=1e8),
+    Key("lugre_static", "drives", (0.0, 0.0, 0.0), "N", "LuGre breakaway (static) friction force F_s of each drive (N m on a rotary "
+        "drive); 0: no LuGre friction on that drive. Applied on the drive joint at every physics step "
+        "(sliding_star/plant/friction.py).", lo=0.0, hi=50.0),
+    Key("lugre_coulomb", "drives", (0.0, 0.0, 0.0), "N", "LuGre Coulomb (sliding) force F_c of each drive, in (0, F_s] where F_s > 0.",
         lo=0.0, hi=50.0),
-    Key("lugre_stribeck_velocity", "vec3", (1e-3, 1e-3, 1e-3), "m/s", "LuGre Stribeck velocity v_s: the friction falls from F_s "
-        "to F_c over about v_s.", lo=1e-5, hi=0.1),
-    Key("lugre_stiffness", "vec3", (1e6, 1e6, 1e6), "N/m", "LuGre presliding (bristle) stiffness sigma0.", lo=1e4, hi=1e7),
-    Key("lugre_damping_ratio", "vec3", (1.0, 1.0, 1.0), "", "Damping ratio of the LuGre presliding spring on the drive-space mass 2.6 kg: "
-        "micro-damping sigma1 = ratio * 2 sqrt(sigma0 * 2.6 kg); stiffness and damping too large for the physics step are refused.",
-        lo=0.0, hi=2.0),
-    Key("lugre_viscous", "vec3", (0.0, 0.0, 0.0), "N s/m", "LuGre viscous coefficient sigma2 (only on drives with F_s > 0).",
-        lo=0.0, hi=500.0),
-    Key("backlash", "vec3", (0.0, 0.0, 0.0), "m", "Total gap in each drive's transmission: a motor body coupled to the carriage "
-        "through a dead zone of +-gap/2 (mjcf/README.md).", lo=0.0, hi=0.005),
-    Key("motor_mass", "float", 0.5, "kg", "Reflected motor mass on the motor side of the gap (taken from the carriage; "
-        "only with backlash).", lo=0.01, hi=1.0),
+    Key("lugre_stribeck_velocity", "drives", (1e-3, 1e-3, 1e-3), "m/s", "LuGre Stribeck velocity v_s (rad/s on a rotary drive): the "
+        "friction falls from F_s to F_c over about v_s.", lo=1e-5, hi=0.1),
+    Key("lugre_stiffness", "drives", (1e6, 1e6, 1e6), "N/m", "LuGre presliding (bristle) stiffness sigma0 (N m/rad on a rotary drive: "
+        "at its 0.1 kg m^2 drive inertia at most about 1e5 at the default damping).", lo=1e4, hi=1e7),
+    Key("lugre_damping_ratio", "drives", (1.0, 1.0, 1.0), "", "Damping ratio of the LuGre presliding spring on the robot's drive-space "
+        "mass m (Sliding Star 2.6 kg, star4 2.5 kg, the rotary platform 0.1 kg m^2): micro-damping sigma1 = ratio * 2 sqrt(sigma0 m); "
+        "stiffness and damping too large for the physics step are refused.", lo=0.0, hi=2.0),
+    Key("lugre_viscous", "drives", (0.0, 0.0, 0.0), "N s/m", "LuGre viscous coefficient sigma2 (N m s/rad on a rotary drive; only on "
+        "drives with F_s > 0).", lo=0.0, hi=500.0),
+    Key("backlash", "drives", (0.0, 0.0, 0.0), "m", "Total gap in each drive's transmission (rad on a rotary drive): a motor body "
+        "coupled to the carriage (the driven link) through a dead zone of +-gap/2 (mjcf/README.md).", lo=0.0, hi=0.005),
+    Key("motor_mass", "float", 0.5, "kg", "Prismatic drives: reflected motor mass on the motor side of the gap (taken from the "
+        "carriage; only with backlash).", lo=0.01, hi=1.0),
+    Key("motor_inertia", "float", 0.002, "kg m^2", "Rotary drives: reflected rotor inertia on the motor side of the gap (taken "
+        "from the driven link's inertia about its centre, 0.00375 kg m^2; only with backlash).", lo=1e-5, hi=0.003),
 ))
 
 SENSORS = Table("sensors", "The drive encoders (ideal by default). Noise is drawn from a generator seeded by "
                 "[scenario].seed: the same seed gives the same run.", (
-    Key("resolution", "float", 0.0, "m", "Encoder resolution: readings are rounded to multiples of it (0: exact; "
-        "at least 1 nm otherwise, finer than any linear encoder).", lo=0.0, hi=1e-3, min_nonzero=1e-9),
-    Key("noise", "float", 0.0, "m", "Standard deviation of white Gaussian noise on each encoder reading.", lo=0.0, hi=1e-3),
+    Key("resolution", "float", 0.0, "m", "Encoder resolution: readings are rounded to multiples of it (rad on a rotary "
+        "drive; 0: exact; at least 1 nm otherwise, finer than any linear encoder).", lo=0.0, hi=1e-3, min_nonzero=1e-9),
+    Key("noise", "float", 0.0, "m", "Standard deviation of white Gaussian noise on each encoder reading (rad on a rotary "
+        "drive).", lo=0.0, hi=1e-3),
     Key("delay", "int", 0, "samples", "Measurement delay: the controller at step k sees the encoders of step k - delay.", lo=0, hi=20),
-    Key("encoder", "str", "carriage", "", "With backlash: encoders on the carriage (linear scale) or on the motor.",
+    Key("encoder", "str", "carriage", "", "With backlash: encoders on the carriage or driven link (inside the gap: a linear "
+        "scale, a joint encoder) or on the motor.",
         choices=("carriage", "motor")),
 ))
 
@@ -300,7 +319,7 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
     if "fault" in raw and fault["drive"] == 0:
         raise ScenarioError(f"{where('fault')}.drive: missing (the drive that fails, 1..nu)")
     check_robot_keys(raw, plant, sensors, fault, path)
-    n_outputs = robot_mod.shape(plant["robot"])[0]
+    n_outputs = robot_mod.robot(plant["robot"]).dof
     reference = references.check(raw.get("reference"), where("reference"), n_outputs, plant["robot"])
     ratio = timing["ts"] / timing["dt"]
     if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
@@ -346,10 +365,10 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
 
 def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[str, Any], fault: dict[str, Any],
                      path: Path) -> None:
-    """Refuse, for a robot other than Sliding Star, the ``[plant]`` and ``[sensors]`` keys only
-    Sliding Star has (given with a value other than the default), and a faulty drive beyond the
-    robot's drives; give the per-drive keys (kind ``drives``) one value per drive (a default
-    repeated, a given list of any other length refused).
+    """Refuse the ``[plant]`` keys the robot does not take (``Robot.plant_keys``, given with a
+    value other than the default) and a faulty drive beyond the robot's drives; give the
+    per-drive keys (kind ``drives``) one value per drive (a default repeated, a given list of any
+    other length refused).
 
     Raises
     ------
@@ -357,7 +376,8 @@ def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[s
         One line naming the file, the key and the robot.
     """
     name = plant["robot"]
-    nu = robot_mod.shape(name)[1]
+    robot = robot_mod.robot(name)
+    nu = robot.drives
     if fault["drive"] > nu:
         raise ScenarioError(f"{path}: [fault].drive: {fault['drive']} is beyond the {nu} drives of robot {name!r} "
                             f"(1..{nu})")
@@ -367,19 +387,14 @@ def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[s
         if key.name not in raw.get("plant", {}):
             plant[key.name] = (key.default[0],) * nu
         elif len(plant[key.name]) != nu:
-            raise ScenarioError(f"{path}: [plant].{key.name}: robot {name!r} has {nu} drives: expected {nu} numbers "
-                                f"(one per drive), got {len(plant[key.name])}")
-    if name == robot_mod.DEFAULT_ROBOT:
-        return
-    for key in raw.get("plant", {}):
-        default = PLANT.key(key).default
-        if PLANT.key(key).kind == "drives":
-            default = (default[0],) * nu
-        if key not in robot_mod.GENERIC_PLANT_KEYS and plant[key] != default:
-            raise ScenarioError(f"{path}: [plant].{key}: applies to Sliding Star only, not to robot {name!r} "
-                                f"(keys for every robot: {', '.join(robot_mod.GENERIC_PLANT_KEYS)})")
-    if sensors["encoder"] != SENSORS.key("encoder").default:
-        raise ScenarioError(f"{path}: [sensors].encoder: applies to Sliding Star's backlash only, not to robot {name!r}")
+            raise ScenarioError(f"{path}: [plant].{key.name}: robot {name!r} has {nu} drives, got "
+                                f"{len(plant[key.name])} values")
+    given = {k: plant[k] for k in raw.get("plant", {})}
+    defaults = {k.name: k.default[0] if k.kind == "drives" else k.default for k in PLANT.keys}
+    for key in robot.refused_keys(given, defaults):
+        others = [r.name for r in registry.robots() if key in r.plant_keys]
+        raise ScenarioError(f"{path}: [plant].{key}: applies to robot {', '.join(map(repr, others))} only, not to "
+                            f"robot {name!r} (its keys: {', '.join(robot.plant_keys)})")
 
 
 def schema_markdown() -> str:

@@ -21,10 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios import runner
 from sliding_star.scenarios.schema import ScenarioError
-from sliding_star.model import kinematics as kin
 from sliding_star.errors import ParameterError
 
 __all__ = ["FloorConfig", "settled_floor"]
@@ -80,20 +78,19 @@ def settled_floor(prep: runner.Prepared, config: FloorConfig = FloorConfig()) ->
     ScenarioError
         If the scenario's robot is not Sliding Star (the closed-form kinematics are its own).
     """
-    if not prep.sliding_star:
-        raise ScenarioError(f"{prep.scenario.path}: settled_floor needs Sliding Star, not robot "
-                            f"{prep.scenario.plant['robot']!r}")
+    plant = runner.new_plant(prep)
+    if plant.geometry is None:
+        raise ScenarioError(f"{prep.scenario.path}: settled_floor needs Sliding Star's closed-form kinematics, not "
+                            f"robot {prep.scenario.plant['robot']!r}")
     ts = prep.scenario.timing["ts"]
-    plant = robot_mod.make_plant(prep.plant_model, prep.nominal, ts, runner.plant_effects(prep.scenario, prep.seed))
     goal = np.array(prep.reference[0][-1], dtype=float)
     plant.reset(goal)
-    true, geom = plant.true_model, plant.sensor_geometry
-    fk = kin.ForwardKinematics(geom)
-    y_prev = fk(plant.data.qpos[plant.geometry.qadr_drive])
+    true, fk, drives = plant.true_model, plant.sensor_position, plant.drive_index
+    y_prev = fk(plant.data.qpos[drives])
     for _ in range(max(1, int(round(config.hold / ts)))):
-        y = fk(plant.data.qpos[plant.geometry.qadr_drive])
+        y = fk(plant.data.qpos[drives])
         pd = config.kp * (goal - y) - config.kd * (y - y_prev) / ts
         plant.step(true.distribute(y, pd))  # eq. (6) with the plant's own gravity force (4)
         y_prev = y
-    y = fk(plant.data.qpos[plant.geometry.qadr_drive])
+    y = fk(plant.data.qpos[drives])
     return float(np.linalg.norm(y - plant.platform_position()))

@@ -20,7 +20,7 @@ from sliding_star.scenarios import budget, outputs, recording, references, runne
 from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.config import Scenario
 from sliding_star.scenarios.plan_figure import write_plan_figure
-from sliding_star.model.kinematics import Geometry
+from sliding_star.plant.plant import closed_form
 
 
 @dataclass(frozen=True)
@@ -47,11 +47,10 @@ def plan(scn: Scenario, out: Path | None = None, force: bool = False) -> PlanOut
     ts = scn.timing["ts"]
     with outputs.claim(out, parent=Path(scn.output["dir"]), stem=f"{scn.name}-plan", force=force,
                        what="plan folder") as claim:  # before the design: a bad --out is found at once
-        plant_model, nominal = runner.build_models(scn)
+        plant_model, own_model, nominal = runner.build_models(scn)
         traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
         drive_force = traj.drive_force if traj.drive_force is not None else inverse_dynamics(nominal, traj)[1]
-        sliding_star = scn.plant["robot"] == robot_mod.DEFAULT_ROBOT
-        geometry = Geometry.from_model(plant_model) if sliding_star else None
+        geometry = closed_form(robot_mod.robot(scn.plant["robot"]).true_model(own_model))  # Sliding Star: the recording draws it
         force_limit = geometry.force_limit if geometry is not None else nominal.force_limit
         title = f"{scn.name} — planned reference ({scn.reference['planner']}), Ts = {ts * 1e3:g} ms"
         tmp = claim.staging

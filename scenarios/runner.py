@@ -38,8 +38,8 @@ from sliding_star.plant import friction
 from sliding_star.model import kinematics as kin
 from sliding_star.builders import sliding_star_mjcf as mjcf
 from sliding_star.errors import NumericalError, SlidingStarError, WorkspaceError
-from sliding_star.model.kinematics import Geometry
-from sliding_star.plant.plant import Plant
+from sliding_star.plant.plant import Plant, closed_form
+from sliding_star.robots import registry
 
 Progress = Callable[[str, int, int], None]
 _DIAGNOSTIC_NAME = re.compile(r"[A-Za-z0-9_.-]+")
@@ -47,7 +47,13 @@ _DIAGNOSTIC_NAME = re.compile(r"[A-Za-z0-9_.-]+")
 
 @dataclass
 class Prepared:
-    """A scenario made ready to run: everything built and checked, nothing written yet."""
+    """A scenario made ready to run: everything built and checked, nothing written yet.
+
+    ``plant`` is the plant ``prepare`` made and checked (the effects included): the first
+    controller's run steps it, every later run a fresh one (``new_plant``, with a fresh true
+    model of ``own_model``), so each starts from the same state. A change to ``plant_model``
+    after ``prepare`` reaches the fresh plants only.
+    """
 
     scenario: Scenario
     plant_model: mujoco.MjModel
@@ -57,6 +63,11 @@ class Prepared:
     steps: int
     seed: int
     built: dict[str, Any] = field(default_factory=dict)  # label -> controller made and reset, not yet run
+    robot: registry.Robot | None = None  # the robot's record
+    own_model: mujoco.MjModel | None = None  # the MJCF of the plant's own geometry (Robot.plant_models)
+    true_model: Any = None  # the plant's own model of prepare's plant (its true geometry in its coordinates)
+    effects: effects_mod.PlantEffects = field(default_factory=effects_mod.PlantEffects)
+    plant: Plant | None = None  # made and checked by prepare, not yet run
 
     @property
     def reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -65,8 +76,9 @@ class Prepared:
 
     @property
     def sliding_star(self) -> bool:
-        """Whether the robot is Sliding Star (its closed-form model and geometry)."""
-        return self.scenario.plant["robot"] == robot_mod.DEFAULT_ROBOT
+        """Whether the plant's true model is a closed form (Sliding Star's): the closed loop then
+        takes its internal force from the closed-form null directions."""
+        return closed_form(self.true_model) is not None
 
 
 def _mjcf_path(scn: Scenario) -> Path:
@@ -79,10 +91,32 @@ def _mjcf_path(scn: Scenario) -> Path:
                         + ", ".join(str(c.parent) for c in candidates) + ")")
 
 
-def build_models(scn: Scenario) -> tuple[mujoco.MjModel, Any]:
-    """The (perturbed) plant model and the nominal controllers' model of a scenario's robot."""
-    sliding_star = scn.plant["robot"] == robot_mod.DEFAULT_ROBOT
-    return robot_mod.load_models(scn, _mjcf_path(scn) if sliding_star else None)
+def build_models(scn: Scenario) -> tuple[mujoco.MjModel, mujoco.MjModel, Any]:
+    """The (perturbed) plant model, the MJCF of its own geometry (``Robot.plant_models``: the plant
+    model itself but for a generated robot's backlash) and the nominal controllers' model of a
+    scenario's robot.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``[plant]`` and what the model refused.
+    """
+    robot = robot_mod.robot(scn.plant["robot"])
+    path = _mjcf_path(scn) if "mjcf" in robot.plant_keys else None
+    try:
+        plant_model, own_model = robot.plant_models(scn.plant, path)
+        nominal = robot.nominal_model(path)
+    except SlidingStarError as exc:
+        raise ScenarioError(f"{scn.where('plant')}: {exc}") from None
+    plant_model.opt.timestep = own_model.opt.timestep = scn.timing["dt"]
+    return plant_model, own_model, nominal
+
+
+def new_plant(prep: Prepared) -> Plant:
+    """A fresh plant of a prepared scenario: its drives held over Ts, its sensors reading the
+    drives through the nominal model's forward kinematics, its effects, its own true model."""
+    return Plant(prep.plant_model, ts=prep.scenario.timing["ts"], sensor_model=prep.nominal, effects=prep.effects,
+                 true_model=prep.robot.true_model(prep.own_model))
 
 
 def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None = None,
@@ -100,7 +134,8 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
         Random seed, overriding the scenario's.
     """
     budget.check_run(scn, duration, 1 if only else None)  # exactly again below, once planned
-    plant_model, nominal = build_models(scn)
+    robot = robot_mod.robot(scn.plant["robot"])
+    plant_model, own_model, nominal = build_models(scn)
     trajectory = references.build(scn.reference, nominal, scn.timing["ts"], scn.where("reference"),
                                   base=scn.path.parent)
     chosen = scn.controllers
@@ -120,14 +155,15 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
         raise ScenarioError(f"{scn.path}: --duration must be a positive number of seconds, got {total}")
     steps = int(round(total / scn.timing["ts"]))
     budget.check_steps(scn, total, len(trajectory), len(chosen))
-    effects = plant_effects(scn, scn.seed)  # bad plant effects (e.g. LuGre F_c > F_s) fail here, before any run
-    if scn.plant["robot"] != robot_mod.DEFAULT_ROBOT:  # a robot's plant that cannot be made fails here too
-        try:
-            robot_mod.make_plant(plant_model, nominal, scn.timing["ts"], effects)
-        except SlidingStarError as exc:
-            raise ScenarioError(f"{scn.where('plant', 'robot')}: the plant of {scn.plant['robot']!r}: {exc}") from None
-    return Prepared(scn, plant_model, nominal, trajectory, chosen, max(steps, 1),
-                    scn.seed if seed is None else int(seed), built)
+    seed = scn.seed if seed is None else int(seed)
+    prep = Prepared(scn, plant_model, nominal, trajectory, chosen, max(steps, 1), seed, built, robot=robot,
+                    own_model=own_model, effects=plant_effects(scn, seed))  # bad effects (LuGre F_c > F_s) fail here
+    try:  # the plant of the robot with its effects, checked once before any run and kept for the first
+        prep.plant = new_plant(prep)
+    except SlidingStarError as exc:
+        raise ScenarioError(f"{scn.where('plant', 'robot')}: the plant of {robot.name!r}: {exc}") from None
+    prep.true_model = prep.plant.true_model
+    return prep
 
 
 def make_controller(scn: Scenario, entry: dict, nominal: Any) -> Any:
@@ -157,7 +193,8 @@ def make_controller(scn: Scenario, entry: dict, nominal: Any) -> Any:
 
 
 def plant_effects(scn: Scenario, seed: int) -> effects_mod.PlantEffects:
-    """The plant effects of a scenario ([plant] hysteresis and LuGre friction, [sensors], [fault], [payload_change]).
+    """The plant effects of a scenario ([plant] hysteresis and LuGre friction, [sensors], [fault],
+    [payload_change]) in its robot's units (the LuGre spring on its drive-space mass).
 
     Raises
     ------
@@ -168,7 +205,8 @@ def plant_effects(scn: Scenario, seed: int) -> effects_mod.PlantEffects:
     try:
         lugre = friction.LuGreConfig(static=p["lugre_static"], coulomb=p["lugre_coulomb"],
                                      stribeck_velocity=p["lugre_stribeck_velocity"], stiffness=p["lugre_stiffness"],
-                                     damping_ratio=p["lugre_damping_ratio"], viscous=p["lugre_viscous"])
+                                     damping_ratio=p["lugre_damping_ratio"], viscous=p["lugre_viscous"],
+                                     drive_mass=robot_mod.robot(p["robot"]).drive_mass)
         lugre.check_step(scn.timing["dt"])
         return effects_mod.PlantEffects(
             hysteresis=effects_mod.HysteresisConfig(level=p["hysteresis_friction"], stiffness=p["hysteresis_stiffness"]),
@@ -239,7 +277,7 @@ def run_controller(prep: Prepared, entry: dict, progress: Progress | None = None
     """Close the loop of one controller on a fresh plant and log every step."""
     scn = prep.scenario
     ts = scn.timing["ts"]
-    plant = robot_mod.make_plant(prep.plant_model, prep.nominal, ts, plant_effects(scn, prep.seed))
+    plant, prep.plant = prep.plant or new_plant(prep), None  # prepare's plant first; a later run's fresh
     ctrl = prep.built.pop(entry["label"], None)  # made and reset by prepare; a second execute makes anew
     if ctrl is None:
         ctrl = make_controller(scn, entry, prep.nominal)
@@ -423,7 +461,7 @@ def execute(prep: Prepared, progress: Progress | None = None) -> RunResult:
     ts = scn.timing["ts"]
     result = RunResult(
         scenario=scn.name, seed=prep.seed, ts=ts,
-        geometry=Geometry.from_model(prep.plant_model) if prep.sliding_star else None,
+        geometry=closed_form(prep.true_model),
         reference_t=prep.trajectory.t.copy(), reference_position=prep.reference[0].copy(),
         runs=runs, robot=scn.plant["robot"], plant_model=prep.plant_model,
     )
@@ -508,11 +546,10 @@ def resolved_toml(prep: Prepared) -> str:
 
 
 def _portable_plant(scn: Scenario) -> dict[str, Any]:
-    """``[plant]`` as it ran: Sliding Star's keys with its MJCF found from anywhere, or the keys
-    that apply to another robot."""
-    if scn.plant["robot"] != robot_mod.DEFAULT_ROBOT:
-        return {k: scn.plant[k] for k in robot_mod.GENERIC_PLANT_KEYS}
-    return {**scn.plant, "mjcf": _portable_mjcf(scn)}
+    """``[plant]`` as it ran: the keys the robot takes, an MJCF as found from anywhere."""
+    keys = robot_mod.robot(scn.plant["robot"]).plant_keys
+    plant = {k: v for k, v in scn.plant.items() if k in keys}
+    return {**plant, "mjcf": _portable_mjcf(scn)} if "mjcf" in plant else plant
 
 
 def _portable_mjcf(scn: Scenario) -> str:

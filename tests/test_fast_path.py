@@ -26,6 +26,7 @@ from sliding_star.controllers import compiled
 from sliding_star.plant.effects import PlantEffects, SensorConfig
 from sliding_star.model.closed_form import RobotModel
 from sliding_star.plant.plant import Plant
+from sliding_star.builders.sliding_star_mjcf import TIP_SITES
 
 MODEL = RobotModel.from_mjcf()
 RTOL = 1e-9
@@ -43,8 +44,8 @@ def test_loop_violation_measurement_equals_reference():
     rng = np.random.default_rng(7)
     for _ in range(30):
         plant.step(MODEL.distribute(plant.platform_position(), np.zeros(2)) + rng.normal(0.0, 20.0, 3))
-        xpos = plant.data.site_xpos
-        ref = max(np.linalg.norm(xpos[i] - xpos[plant._platform_site]) for i in plant._tip_sites)
+        xpos, site = plant.data.site_xpos, plant.model.site
+        ref = max(np.linalg.norm(xpos[site(tip).id] - xpos[site("platform").id]) for tip in TIP_SITES)
         v = plant.loop_violation()
         assert abs(v - ref) <= 1e-15 + 1e-12 * ref
 

@@ -166,7 +166,7 @@ def test_config_refuses_inconsistent_levels_with_one_clear_line():
         LuGreConfig(static=(3.0, 2.0, 3.0), coulomb=(2.0, 2.5, 2.0))
     with pytest.raises(ParameterError, match="drive 1 has no static level"):
         LuGreConfig(static=(0.0, 2.0, 3.0), coulomb=(1.0, 1.0, 1.0))
-    with pytest.raises(ParameterError, match="stiffness must be 3 numbers in"):
+    with pytest.raises(ParameterError, match="stiffness must be numbers in"):
         LuGreConfig(static=3.0, coulomb=2.0, stiffness=-1.0)
     with pytest.raises(NumericalError, match="velocity must be finite"):
         _lugre().update([0.0, math.nan, 0.0])

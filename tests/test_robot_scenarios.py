@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from sliding_star.planners import kinematic, paths
-from sliding_star.scenarios import api, budget, cli, config, references, robot, runner
+from sliding_star.robots import registry
+from sliding_star.scenarios import api, budget, cli, config, references, runner
 from sliding_star.scenarios import metrics as metrics_mod
 from sliding_star.scenarios.schema import ScenarioError
 from sliding_star.model.mjcf_model import GenericModel
@@ -44,23 +45,30 @@ def test_robot_defaults_to_sliding_star_and_unknown_names_the_known(tmp_path):
     assert "did you mean 'star4'" in message
 
 
-def test_sliding_star_keys_are_refused_for_other_robots(tmp_path):
-    message = _refused(tmp_path, '[plant]\nrobot = "star4"\nbacklash = [0.001, 0, 0]\n')
-    assert "[plant].backlash: applies to Sliding Star only, not to robot 'star4'" in message
-    assert f"(keys for every robot: {', '.join(robot.GENERIC_PLANT_KEYS)})" in message
-    assert "[plant].mjcf" in _refused(tmp_path, '[plant]\nrobot = "star4"\nmjcf = "other.xml"\n')
-    assert "[sensors].encoder" in _refused(tmp_path, '[plant]\nrobot = "star4"\n[sensors]\nencoder = "motor"\n')
+def test_keys_of_other_robots_are_refused(tmp_path):
+    message = _refused(tmp_path, '[plant]\nrobot = "star4"\nmjcf = "other.xml"\n')
+    star4 = registry.info("star4")
+    assert f"[plant].mjcf: applies to robot 'sliding_star' only, not to robot 'star4' (its keys: " \
+           f"{', '.join(star4.plant_keys)})" in message
+    assert "[plant].carriage_mass_scale: applies to robot 'sliding_star', 'star4' only, not to robot " \
+           "'rotary_platform'" in _refused(tmp_path, '[plant]\nrobot = "rotary_platform"\ncarriage_mass_scale = 2.0\n')
+    assert "[plant].motor_inertia" in _refused(tmp_path, '[plant]\nmotor_inertia = 0.001\n')
     # defaults written out (a resolved scenario) and the keys of every robot are accepted
-    scn = _load(tmp_path, '[plant]\nrobot = "star4"\npayload = 0.5\nplatform_mass_scale = 2.0\nbacklash = [0, 0, 0]\n'
-                'arm_length_delta = [0, 0, 0, 0]\n')
-    assert scn.plant["payload"] == 0.5
+    scn = _load(tmp_path, '[plant]\nrobot = "star4"\npayload = 0.5\nplatform_mass_scale = 2.0\nmotor_inertia = 0.002\n'
+                'arm_length_delta = [0, 0, 0, 0]\nbacklash = [0.001, 0, 0, 0.001]\nlugre_static = [3, 3, 3, 3]\n'
+                'lugre_coulomb = [2, 2, 2, 2]\n[sensors]\nencoder = "motor"\n')
+    assert scn.plant["payload"] == 0.5 and scn.plant["backlash"] == (0.001, 0.0, 0.0, 0.001)
 
 
 def test_per_drive_keys_have_one_value_per_drive(tmp_path):
-    assert ("[plant].viscous_friction: robot 'sliding_star' has 3 drives: expected 3 numbers (one per drive), got 2"
+    assert ("[plant].viscous_friction: robot 'sliding_star' has 3 drives, got 2 values"
             in _refused(tmp_path, "[plant]\nviscous_friction = [1.0, 2.0]\n"))
-    assert "robot 'star4' has 4 drives: expected 4 numbers" in _refused(
-        tmp_path, '[plant]\nrobot = "star4"\ncoulomb_friction = [0.0, 0.0, 0.0]\n')
+    for key in ("coulomb_friction", "hysteresis_friction", "lugre_static", "lugre_stiffness", "backlash"):
+        value = config.PLANT.key(key).default[0]
+        assert f"[plant].{key}: robot 'star4' has 4 drives, got 3 values" in _refused(
+            tmp_path, f'[plant]\nrobot = "star4"\n{key} = [{value}, {value}, {value}]\n')
+    assert "[plant].lugre_coulomb: robot 'rotary_platform' has 4 drives, got 5 values" in _refused(
+        tmp_path, '[plant]\nrobot = "rotary_platform"\nlugre_coulomb = [0.0, 0.0, 0.0, 0.0, 0.0]\n')
     assert _load(tmp_path, '[plant]\nrobot = "star4"\n').plant["arm_length_delta"] == (0.0,) * 4
     assert _load(tmp_path, "[plant]\narm_length_delta = [0.001, 0, 0]\n").plant["arm_length_delta"] == (0.001, 0.0, 0.0)
 
@@ -101,7 +109,9 @@ def test_robots_command_json_and_table(capsys):
     assert set(by_name) == {"sliding_star", "star4", "rotary_platform"}
     for name, r in by_name.items():
         assert set(r) >= {"name", "drives", "dof", "description", "outputs", "drive_units"}
-        assert (r["dof"], r["drives"]) == robot.shape(name)  # MuJoCo's nv - rank Phi_s = the parameters' count
+        gm = GenericModel(build_model(name), name)  # MuJoCo's nv - rank Phi_s = the record's count
+        assert (r["dof"], r["drives"]) == (gm.degrees_of_freedom(), gm.n_drives)
+        assert r["default_scenario"] in config.shipped_names() and "robot" in r["plant_keys"]
         assert len(r["outputs"]) == r["dof"] and len(r["drive_units"]) == r["drives"]
     assert (by_name["star4"]["drives"], by_name["star4"]["dof"]) == (4, 2)
     assert by_name["rotary_platform"]["outputs"] == ["x", "z", "phi"]
@@ -177,7 +187,7 @@ def test_generic_runner_and_metrics(tmp_path, name, preload):
     runner.execute(prep)
     assert pd.unchecked == 0  # every window the runner gives is marked checked
     result = api.run(scn)
-    k, nu = robot.shape(name)
+    k, nu = registry.info(name).dof, registry.info(name).drives
     run, m = result.raw.runs[0], result.metrics["pd"]
     assert run.status == "ok" and run.steps == 100
     assert run.position.shape == run.reference.shape == (100, k) and run.force.shape == (100, nu)

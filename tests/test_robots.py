@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pickle
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -79,8 +80,12 @@ def test_perturbations_of_generated_robots():
 
 
 def test_refusals_name_the_robot():
-    with pytest.raises(ParameterError, match="robot 'star4': perturbation backlash exists on Sliding Star only"):
+    with pytest.raises(ParameterError, match="robot 'star4': perturbation backlash needs 1 or 4 values"):
         family.load("star4", {"backlash": [0.001, 0.0, 0.0]})
+    with pytest.raises(ParameterError, match="robot 'rotary_platform': perturbation motor_mass does not apply"):
+        family.load("rotary_platform", {"motor_mass": 0.3})
+    with pytest.raises(ParameterError, match="robot 'rotary_platform': perturbation motor_inertia 0.01 kg m\\^2 must be below"):
+        family.load("rotary_platform", {"backlash": 0.001, "motor_inertia": 0.01})
     with pytest.raises(ParameterError, match="robot 'rotary_platform'.*carriage_mass_scale"):
         family.load("rotary_platform", family.RobotPerturbation(carriage_mass_scale=1.1))
     with pytest.raises(ParameterError, match="robot 'star4'.*1 or 4 values"):
@@ -98,6 +103,45 @@ def test_written_mjcf_files_are_the_generator_output(tmp_path):
         robot, scene = robots.write_mjcf(params, tmp_path)
         for path in (robot, scene):
             assert path.read_text() == (MJCF_DIR / "robots" / path.name).read_text(), path.name
+
+
+@pytest.mark.parametrize("name", list(EXPECTED))
+def test_record_drive_mass_is_the_drive_space_mass_at_home(name):
+    """``Robot.drive_mass`` (the LuGre spring's mass) against the generalized eigenvalues of the
+    reduced mass (3) and J_q^T J_q at home: within 5 % of each (measured: Sliding Star 2.609 kg,
+    star4 2.502 kg, the rotary platform 0.095 and 0.106 kg m^2)."""
+    robot, nominal = family.info(name), family.load(name).nominal
+    y, j = np.zeros(robot.dof), nominal.drive_jacobian(np.zeros(robot.dof))
+    values = np.linalg.eigvals(np.linalg.solve(j.T @ j, nominal.reduced_mass(y))).real
+    assert np.all(np.abs(values / robot.drive_mass - 1.0) <= 0.06), values
+    assert robot.drive_units == tuple(nominal.drive_units) and robot.output_units == tuple(nominal.output_units)
+
+
+@pytest.mark.parametrize("name", ["star4", "rotary_platform"])
+def test_backlash_of_a_generated_robot(name):
+    """A motor body per drive with a gap, as on Sliding Star: the motor joint's range is the
+    gap, the actuator acts on the motor's site, the mass (inertia) on the drive stays the same;
+    the true model (the rigid twin) has the plant's coordinates and the nominal drive Jacobian."""
+    gaps = (0.001, 0.0, 0.002, 0.0)
+    loaded = family.load(name, {"backlash": gaps})
+    m, nominal, true = loaded.plant_model, loaded.nominal, loaded.true_model
+    assert m.nq == nominal.model.nq + 2 and true.model.nq == m.nq
+    np.testing.assert_allclose(m.joint("motor1").range, [-0.0005, 0.0005])
+    np.testing.assert_allclose(m.joint("motor3").range, [-0.001, 0.001])
+    assert int(m.actuator("drive1").trntype[0]) == int(mujoco.mjtTrn.mjTRN_SITE)
+    assert int(m.actuator("drive2").trntype[0]) == int(mujoco.mjtTrn.mjTRN_JOINT)
+    base = family.load(name).plant_model
+    if name == "star4":
+        assert m.body("carriage1").mass[0] + m.body("motor1").mass[0] == pytest.approx(base.body("carriage1").mass[0])
+    else:  # the rotor inertia about the axis moves from the link to the motor body
+        axis = 1  # body y = the hinge axis
+        total = m.body("upper1").inertia[axis] + m.body("motor1").inertia[axis]
+        assert total == pytest.approx(base.body("upper1").inertia[axis], rel=1e-12)
+    y = np.full(nominal.n_outputs, 0.01)
+    np.testing.assert_allclose(true.drive_jacobian(y), nominal.drive_jacobian(y), atol=1e-12)
+    np.testing.assert_allclose(true.reduced_mass(y), nominal.reduced_mass(y), rtol=1e-9, atol=1e-12)
+    s = true.joint_coordinates(y)
+    assert s[m.joint("motor1").qposadr[0]] == 0.0 and s.size == m.nq
 
 
 @pytest.mark.parametrize("name", list(EXPECTED))

@@ -4,10 +4,13 @@ imperfections, drive faults and a payload that changes during a run.
 Everything here is off by default (``PlantEffects()`` is the ideal plant) and deterministic: the
 measurement noise comes from a ``numpy.random.Generator`` seeded by the caller (the scenario
 seed), so the same scenario and seed give bit-identical runs. Guide friction (viscous, Coulomb),
-backlash, masses and arm lengths are model edits: see ``sliding_star.builders.sliding_star_mjcf.Perturbation``.
+backlash, masses and arm lengths are model edits: see ``sliding_star.builders.sliding_star_mjcf.Perturbation``
+and ``sliding_star.builders.robot_perturbation.RobotPerturbation``. Every effect applies to any
+robot, in its drives' units (N and m on a prismatic drive, N m and rad on a rotary one); a
+per-drive value is one number (every drive alike) or one per drive (``PlantEffects.check_drives``).
 
 Drive-friction hysteresis is the Dahl model (presliding friction with memory of the motion's
-direction): per drive, with displacement x along the guide,
+direction): per drive, with displacement x along the guide (or the angle of a rotary drive),
 
     dF/dx = sigma (1 - F / F_c sgn(x')),     integrated exactly over each physics step:
     F(x + dx) = s F_c + (F - s F_c) exp(-sigma |dx| / F_c),   s = sgn(dx)
@@ -26,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.plant.friction import LuGreConfig
+from sliding_star.plant.friction import LuGreConfig, broadcast, per_drive
 
 FAULT_KINDS = ("zero", "stuck")
 #: Finest encoder resolution accepted [m] (1 nm; 0 means exact readings).
@@ -34,16 +37,6 @@ MIN_RESOLUTION = 1e-9
 #: exp(-x) is 0 to double rounding for x beyond this (exp(-746) underflows to 0).
 _EXP_ZERO = 746.0
 ENCODER_SITES = ("carriage", "motor")
-
-
-def _vec3(name: str, value, lo: float, hi: float) -> tuple[float, float, float]:
-    try:
-        v = tuple(float(x) for x in np.broadcast_to(np.asarray(value, dtype=float), (3,)))
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be 3 numbers, got {value!r}") from None
-    if not all(np.isfinite(v)) or min(v) < lo or max(v) > hi:
-        raise ParameterError(f"{name} must be 3 numbers in [{lo:g}, {hi:g}], got {value!r}")
-    return v
 
 
 def _number(name: str, value, lo: float, hi: float) -> float:
@@ -61,17 +54,18 @@ class HysteresisConfig:
 
     Attributes
     ----------
-    level : tuple of 3 float
-        Friction force F_c reached in steady sliding, per drive [N], in [0, 50].
+    level : tuple of float
+        Friction force F_c reached in steady sliding [N or N m], in [0, 50]: one value (every
+        drive) or one per drive.
     stiffness : float
-        Presliding stiffness sigma [N/m], in [1e3, 1e8] (the slope right after a reversal).
+        Presliding stiffness sigma [N/m or N m/rad], in [1e3, 1e8] (the slope right after a reversal).
     """
 
-    level: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    level: tuple[float, ...] = (0.0,)
     stiffness: float = 1e6
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "level", _vec3("hysteresis level", self.level, 0.0, 50.0))
+        object.__setattr__(self, "level", per_drive("hysteresis level", self.level, 0.0, 50.0))
         object.__setattr__(self, "stiffness", _number("hysteresis stiffness", self.stiffness, 1e3, 1e8))
 
     @property
@@ -80,30 +74,36 @@ class HysteresisConfig:
 
 
 class DahlFriction:
-    """State of the Dahl friction of the three drives (module docstring).
+    """State of the Dahl friction of the drives (module docstring).
 
     Parameters
     ----------
     config : HysteresisConfig
+    drives : int, optional
+        Number of drives (default: the number of levels); one level applies to every drive.
+    robot : str
+        The robot's name, for messages.
     """
 
-    def __init__(self, config: HysteresisConfig) -> None:
+    def __init__(self, config: HysteresisConfig, drives: int | None = None, robot: str = "") -> None:
         self.config = config
-        self._fc = np.asarray(config.level, dtype=float)
+        n = len(config.level) if drives is None else int(drives)
+        self._fc = np.asarray(broadcast(config.level, n, "hysteresis level", robot), dtype=float)
         self._active = self._fc > 0
         self._fc_safe = np.where(self._active, self._fc, 1.0)  # F_c, 1 where inactive (no 0/0)
         self._sigma = float(config.stiffness)
-        self.force = np.zeros(3)
+        self.force = np.zeros(n)
         self._x: np.ndarray | None = None
 
     def reset(self, x: np.ndarray) -> None:
-        """Start at rest at drive positions x (3,) [m] with no friction force."""
-        self.force = np.zeros(3)
+        """Start at rest at drive positions x (nu,) [m or rad] with no friction force."""
+        self.force = np.zeros(self._fc.size)
         self._x = np.array(x, dtype=float)
 
     def update(self, x: np.ndarray) -> np.ndarray:
-        """Move to drive positions x (3,) [m]; return the friction forces (3,) [N] (opposing
-        the motion, along each guide), exact for the displacement since the last call.
+        """Move to drive positions x (nu,) [m or rad]; return the friction forces (nu,) [N or N m]
+        (opposing the motion, along each guide or about each axis), exact for the displacement
+        since the last call.
 
         Raises
         ------
@@ -137,16 +137,17 @@ class SensorConfig:
     Attributes
     ----------
     resolution : float
-        Encoder resolution (quantization step) [m]: 0 (exact) or in [1e-9, 1e-3] (finer steps
-        mean nothing physical; near the float limit the division by the step overflows).
+        Encoder resolution (quantization step) [m or rad]: 0 (exact) or in [1e-9, 1e-3] (finer
+        steps mean nothing physical; near the float limit the division by the step overflows).
     noise : float
-        Standard deviation of white Gaussian noise on each encoder reading [m], in [0, 1e-3].
+        Standard deviation of white Gaussian noise on each encoder reading [m or rad], in [0, 1e-3].
     delay : int
         Measurement delay in whole samples, in [0, 20]: the controller at step k sees the
         encoders of step k - delay (the first reading repeated before that).
     encoder : {"carriage", "motor"}
-        Where the encoders sit when a drive has backlash: on the carriage (a linear scale, the
-        gap inside the loop) or on the motor (the gap outside the loop).
+        Where the encoders sit when a drive has backlash: on the carriage or driven link (a
+        linear scale or a joint encoder: the gap inside the loop) or on the motor (the gap
+        outside the loop).
     """
 
     resolution: float = 0.0
@@ -215,12 +216,11 @@ class DriveFault:
     Attributes
     ----------
     drive : int
-        Drive number, >= 1 (the plant refuses a number beyond its drives: 1..3 on Sliding Star,
-        1..nu on a robot of the family).
+        Drive number, >= 1 (the plant refuses a number beyond its drives, 1..nu).
     time : float
         Time of the fault [s], >= 0.
     kind : {"zero", "stuck"}
-        ``"zero"``: its force drops to zero (amplifier off, the carriage runs free);
+        ``"zero"``: its force (torque) drops to zero (amplifier off, the drive runs free);
         ``"stuck"``: its force stays at the value it had at the fault (a frozen amplifier).
     """
 
@@ -286,6 +286,23 @@ class PlantEffects:
             raise ParameterError(f"each drive can fail only once, got faults on drives {drives}")
         if len(self.faults) > 1:
             raise ParameterError("at most one drive may fail (two remaining drives are needed for the 2-DOF platform)")
+
+    def check_drives(self, drives: int, robot: str = "") -> None:
+        """Refuse per-drive values that are neither one value nor one per drive, and a faulty
+        drive beyond the robot's ``drives``.
+
+        Raises
+        ------
+        ParameterError
+            One line naming the value, the robot and its number of drives.
+        """
+        broadcast(self.hysteresis.level, drives, "hysteresis level", robot)
+        self.lugre.for_drives(drives, robot)
+        who = f"robot {robot!r}" if robot else "the plant"
+        for f in self.faults:
+            if f.drive > drives:
+                span = "1, 2 or 3" if drives == 3 else f"1..{drives}"
+                raise ParameterError(f"faulty drive must be {span} ({who} has {drives} drives), got {f.drive}")
 
     def rng(self) -> np.random.Generator:
         """A fresh noise generator from the seed (each run starts the same sequence)."""

@@ -1,16 +1,29 @@
-"""The simulated plant: MuJoCo physics of the Sliding Star behind drives and sensors.
+"""The simulated plant of any robot of the family: MuJoCo physics behind drives and sensors.
 
-The plant steps MuJoCo at its physics timestep dt and holds the drive forces over the control
-period Ts (zero-order hold, Ts a whole multiple of dt). Forces are saturated at the drive
-limits. What a controller may see is ``measure()``: the drive encoders and the platform position
-computed from them by forward kinematics. The true state (``platform_position`` and friends)
+The plant steps MuJoCo at its physics timestep dt and holds the drive inputs over the control
+period Ts (zero-order hold, Ts a whole multiple of dt). Inputs are saturated at the drive
+limits: nu drives, forces [N] on prismatic drives, torques [N m] on rotary ones. What a
+controller may see is ``measure()``: the drive encoders and the platform position y (k,)
+[m, rad] computed from them by the forward kinematics of a *sensor model* (the controllers'
+nominal calibration, or the plant's own). The true state (``platform_position`` and friends)
 is there for metrics and recordings only.
 
-Effects beyond the MJCF physics (``sliding_star.plant.effects.PlantEffects``, all off by default):
-Dahl and LuGre friction of the drives (a force on each carriage updated at every physics step), encoder
-resolution, seeded noise and delay, drive faults and payload changes at given times. Timed
-events are applied by ``apply_events()`` at the start of the sampling instant they fall in;
-it returns them so that a runner can log them and tell the controller of a fault.
+The plant works from two models of the model protocol (``sliding_star.model.protocol``): its
+own *true model* (the plant's geometry in the plant's own coordinates), whose
+``joint_coordinates`` and null space put the platform at y0 with its loops closed at ``reset``,
+and the sensor model, whose ``forward_kinematics`` turns encoder readings into y. Sliding Star's
+closed form is a fast path of its model, not a second plant: its compiled forward kinematics
+(``sliding_star.model.kinematics.ForwardKinematics``) serve the sensor, and its platform
+position is the platform site's. The loop closure (the largest distance between the two points
+of a ``<connect>`` loop) is measured at every physics step, on floats.
+
+Effects beyond the MJCF physics (``sliding_star.plant.effects.PlantEffects``, all off by default),
+on every robot in its drives' units: Dahl and LuGre friction of the drives (a force or torque on
+each drive joint updated at every physics step), encoder resolution, seeded noise and delay,
+drive faults and payload changes at given times. Backlash is in the MJCF (a motor body per drive
+with a gap); encoders read the drive joints or, with ``encoder = "motor"``, the motors. Timed
+events are applied by ``apply_events()`` at the start of the sampling instant they fall in; it
+returns them so that a runner can log them and tell the controller of a fault.
 """
 
 from __future__ import annotations
@@ -19,18 +32,25 @@ import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 
-from sliding_star.model import kinematics as kin
 from sliding_star.builders import sliding_star_mjcf as mjcf
-from sliding_star.plant.effects import DahlFriction, PlantEffects, Sensor
-from sliding_star.errors import NumericalError, ParameterError
-from sliding_star.plant.friction import LuGreFriction
-from sliding_star.model.kinematics import Geometry
 from sliding_star.builders.sliding_star_mjcf import Perturbation
+from sliding_star.errors import NumericalError, ParameterError
+from sliding_star.model import kinematics as kin
 from sliding_star.model.closed_form import RobotModel
+from sliding_star.model.kinematics import Geometry
+from sliding_star.model.mjcf_model import PLATFORM_JOINT_NAMES, GenericModel
+from sliding_star.model.protocol import Model
+from sliding_star.plant.effects import DahlFriction, PlantEffects, Sensor
+from sliding_star.plant.events import DriveEvents, PlantEvent
+from sliding_star.plant.friction import LuGreFriction
+
+__all__ = ["FORCE_CONSTANT", "TORQUE_CONSTANT", "WINDING_RESISTANCE", "Measurement", "Plant", "PlantEvent",
+           "SensorKinematics", "drive_constants", "substeps"]
 
 #: Drive force constant k_F [N/A]: force = k_F * current (this project's choice, mjcf/README.md).
 FORCE_CONSTANT = 25.0
@@ -66,31 +86,6 @@ def substeps(ts: float, dt: float) -> int:
     return n
 
 
-@dataclass(frozen=True)
-class PlantEvent:
-    """Something that happened to the plant at a sampling instant.
-
-    Attributes
-    ----------
-    t : float
-        Time [s].
-    kind : str
-        ``"fault"`` or ``"payload"``.
-    text : str
-        One line for logs and recordings.
-    drive : int
-        The failed drive (1..3) of a fault, else 0.
-    fault : str
-        ``"zero"`` or ``"stuck"`` for a fault, else ``""``.
-    """
-
-    t: float
-    kind: str
-    text: str
-    drive: int = 0
-    fault: str = ""
-
-
 @dataclass(frozen=True, slots=True)
 class Measurement:
     """What the sensors give at one sampling instant.
@@ -100,7 +95,7 @@ class Measurement:
     t : float
         Time [s].
     q : ndarray, shape (nu,)
-        Drive encoder readings [m or rad] (3 on Sliding Star).
+        Drive encoder readings [m or rad].
     y : ndarray, shape (k,)
         Platform position from forward kinematics of q [m, rad] (the sensor's model).
     """
@@ -110,145 +105,183 @@ class Measurement:
     y: np.ndarray
 
 
-class DriveEvents:
-    """Timed drive faults and payload changes of a plant (Sliding Star's and ``GenericPlant``).
+def closed_form(model: Any) -> Geometry | None:
+    """The closed-form geometry of a model (Sliding Star's ``RobotModel``), or None."""
+    geometry = getattr(model, "geometry", None)
+    return geometry if isinstance(geometry, Geometry) else None
 
-    The plant sets ``model``, ``data``, ``ts``, ``n_drives``, ``drive_units``, ``last_u``,
-    ``_platform_body``, ``_platform_mass`` (the compiled platform mass) and ``_payload0`` (the
-    payload already in it), calls ``_schedule_events`` in ``reset`` and applies ``failed``,
-    ``_working`` and ``_stuck`` to the drive inputs in ``step``.
+
+class SensorKinematics:
+    """The platform position y (k,) from encoder readings q (nu,) with a sensor model.
+
+    The model's fastest path: Sliding Star's compiled forward kinematics of its geometry; a
+    ``GenericModel``'s loop closure warm-started from its last solution (``reset`` starts it at
+    the configuration of y0); else the protocol's ``forward_kinematics``.
+
+    Parameters
+    ----------
+    model : Model
     """
 
-    def _schedule_events(self, effects: PlantEffects) -> None:
-        """Restore the compiled platform mass and schedule the effects' faults and payload changes."""
-        self.model.body_mass[self._platform_body] = self._platform_mass
-        timed = [(f.time, 0, f) for f in effects.faults] + [(c.time, 1, c) for c in effects.payload_changes]
-        self._pending = sorted(timed, key=lambda e: (e[0], e[1]))
-        self.events: list[PlantEvent] = []
-        self.failed: dict[int, str] = {}  # drive number -> fault kind
-        self._stuck = np.zeros(self.n_drives)
-        self._working = np.ones(self.n_drives)
+    def __init__(self, model: Model) -> None:
+        self.model = model
+        geometry = closed_form(model)
+        self._closed = kin.ForwardKinematics(geometry) if geometry is not None else None
+        self._warm = isinstance(model, GenericModel)
+        self._guess: np.ndarray | None = None
 
-    def apply_events(self) -> list[PlantEvent]:
-        """Apply the faults and payload changes due by now (time >= their time - Ts/2).
+    def reset(self, y0: np.ndarray) -> None:
+        """Start a warm-started closure at the configuration of y0 (k,)."""
+        if self._warm:
+            self._guess = self.model.joint_coordinates(y0)
 
-        Returns
-        -------
-        list of PlantEvent
-            The events applied in this call (also appended to ``events``).
-        """
-        now = float(self.data.time)
-        out = []
-        while self._pending and self._pending[0][0] <= now + 0.5 * self.ts:
-            _, order, ev = self._pending.pop(0)
-            if order == 0:
-                out.append(self.fail_drive(ev.drive, ev.kind))
-            else:
-                out.append(self.set_payload(ev.payload))
-        return out
+    def __call__(self, q: np.ndarray) -> np.ndarray:
+        """y (k,) [m, rad] of drive positions q (nu,) [m or rad]."""
+        if self._closed is not None:
+            return self._closed(q)
+        if self._warm:
+            s = self.model.forward_configuration(q, self._guess)
+            self._guess = s
+            return s[self.model.platform_index]
+        return self.model.forward_kinematics(q)
 
-    def next_event_time(self) -> float:
-        """Time [s] of the next pending fault or payload change (inf if none): ``apply_events``
-        applies it once ``time + Ts/2`` reaches it."""
-        return self._pending[0][0] if self._pending else math.inf
 
-    def fail_drive(self, drive: int, kind: str = "zero") -> PlantEvent:
-        """Drive ``drive`` (1..nu) fails now: its force (torque) becomes zero (``"zero"``) or stays
-        at the value last applied (``"stuck"``) from the next ``step`` on."""
-        n = self.n_drives
-        if isinstance(drive, bool) or drive not in range(1, n + 1):
-            span = "1, 2 or 3" if n == 3 else f"1..{n}"
-            raise ParameterError(f"faulty drive must be {span}, got {drive!r}")
-        if kind not in ("zero", "stuck"):
-            raise ParameterError(f"fault kind must be 'zero' or 'stuck', got {kind!r}")
-        drive = int(drive)
-        i = drive - 1
-        self.failed[drive] = kind
-        self._working[i] = 0.0
-        self._stuck[i] = self.last_u[i] if kind == "stuck" else 0.0
-        unit = self.drive_units[i]
-        word = "force" if unit == "N" else "torque"
-        what = f"{word} drops to zero" if kind == "zero" else f"{word} stuck at {self._stuck[i]:.2f} {unit}"
-        ev = PlantEvent(self.time, "fault", f"fault: drive{drive} fails ({kind}): {what}", drive=drive, fault=kind)
-        self.events.append(ev)
-        return ev
+def _name(model: mujoco.MjModel) -> str:
+    return model.names[: model.names.index(b"\0")].decode() or "MJCF"
 
-    def set_payload(self, payload: float) -> PlantEvent:
-        """The payload at the platform becomes ``payload`` [kg] (replacing the compiled one)."""
-        payload = float(payload)
-        if not (np.isfinite(payload) and payload >= 0.0):
-            raise ParameterError(f"payload must be a mass >= 0 kg, got {payload!r}")
-        base = self._platform_mass - self._payload0
-        self.model.body_mass[self._platform_body] = base + payload
-        ev = PlantEvent(self.time, "payload", f"payload becomes {payload:g} kg")
-        self.events.append(ev)
-        return ev
+
+def _connected_pairs(model: mujoco.MjModel) -> list[tuple[int, int]]:
+    """Site ids of the two points of every active ``<connect>`` loop (``ParameterError`` for any
+    other equality)."""
+    pairs = []
+    for e in range(model.neq):
+        if not model.eq_active0[e]:
+            continue
+        if int(model.eq_type[e]) != int(mujoco.mjtEq.mjEQ_CONNECT) or \
+                int(model.eq_objtype[e]) != int(mujoco.mjtObj.mjOBJ_SITE):
+            raise ParameterError(f"{_name(model)}: the plant measures loops closed by <connect> equalities "
+                                 "between sites only")
+        pairs.append((int(model.eq_obj1id[e]), int(model.eq_obj2id[e])))
+    return pairs
+
+
+def _drive_joints(model: mujoco.MjModel) -> tuple[list[int], dict[int, int]]:
+    """The drive joint of each actuator (nu,) and the backlash motor joints {drive number: joint}.
+
+    An actuator on a joint drives that joint; one on a site (backlash) drives the site's motor
+    body, whose parent (the carriage, the first link) holds the drive joint.
+    """
+    joints, motors = [], {}
+    for a in range(model.nu):
+        target = int(model.actuator_trnid[a, 0])
+        if int(model.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT):
+            joints.append(target)
+            continue
+        if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_SITE):
+            raise ParameterError(f"{_name(model)}: actuator {a + 1} must act on a joint or a backlash motor's site")
+        motor = int(model.site_bodyid[target])
+        parent = int(model.body_parentid[motor])
+        if model.body_jntnum[motor] != 1 or model.body_jntnum[parent] < 1:
+            raise ParameterError(f"{_name(model)}: actuator {a + 1} acts on a site whose body is not a backlash motor "
+                                 "(one joint, on a body with a joint)")
+        joints.append(int(model.body_jntadr[parent]))
+        motors[a + 1] = int(model.body_jntadr[motor])
+    return joints, motors
+
+
+def _evenly_spaced(index: np.ndarray) -> slice | np.ndarray:
+    """A slice for qpos addresses that are evenly spaced and increasing (reads faster), else the index."""
+    a = [int(i) for i in index]
+    gaps = {b - c for b, c in zip(a[1:], a)}
+    return slice(a[0], a[-1] + 1, a[1] - a[0]) if len(a) > 1 and len(gaps) == 1 and a[1] > a[0] else index
 
 
 class Plant(DriveEvents):
-    """MuJoCo simulation of the Sliding Star with zero-order-hold drives and sensors.
+    """MuJoCo simulation of a closed-loop robot with zero-order-hold drives and sensors.
 
     Parameters
     ----------
     model : mujoco.MjModel
-        The compiled plant model (possibly perturbed).
+        The compiled plant model (possibly perturbed): loops closed by ``<connect>`` equalities
+        between sites, the platform on the joints ``platform_x``, ``platform_z`` (and
+        ``platform_phi``), one actuator per drive on its joint (or on a backlash motor's site).
     ts : float
         Control period [s]; a whole multiple of ``model.opt.timestep``.
-    sensor_geometry : Geometry, optional
-        Geometry used by the forward kinematics of the platform sensor; by default the plant's
-        own. Pass the nominal geometry to model a controller that computes y from encoders with
-        its own (possibly wrong) calibration.
+    sensor_model : Model, optional
+        Model of the sensor's forward kinematics (default: ``true_model``). Pass the nominal
+        model to model a controller that computes y from encoders with its own calibration.
     effects : PlantEffects, optional
-        Friction hysteresis, sensor imperfections, faults, payload changes (default: none).
-        With payload changes the plant works on its own copy of ``model``.
+        Friction, sensor imperfections, faults, payload changes (default: none). With payload
+        changes the plant works on its own copy of ``model``.
+    true_model : Model, optional
+        The model of the plant's own geometry in its own coordinates (its ``joint_coordinates``
+        are this model's qpos), for the reset and the metrics; default ``GenericModel(model)``.
+        ``sliding_star.robots.registry`` passes each robot's (Sliding Star: its closed form).
+
+    Raises
+    ------
+    ParameterError
+        A sensor model with other drives or outputs, per-drive effects of the wrong count, a
+        faulty drive beyond the drives, a Ts that is not a multiple of dt (one line each).
     """
 
-    def __init__(self, model: mujoco.MjModel, ts: float = 0.002, sensor_geometry: Geometry | None = None,
-                 effects: PlantEffects | None = None) -> None:
-        mjcf.check_contract(model)
+    def __init__(self, model: mujoco.MjModel, ts: float = 0.002, sensor_model: Model | None = None,
+                 effects: PlantEffects | None = None, true_model: Model | None = None) -> None:
         self.effects = effects if effects is not None else PlantEffects()
         if not isinstance(self.effects, PlantEffects):
             raise ParameterError(f"effects must be a PlantEffects, got {type(self.effects).__name__}")
         if self.effects.payload_changes:
             model = copy.copy(model)  # payload changes edit body_mass: never touch the caller's model
-        self.model = model
-        self.data = mujoco.MjData(model)
-        self.ts = float(ts)
-        self.dt = float(model.opt.timestep)
+        self.model, self.data = model, mujoco.MjData(model)
+        #: The plant's own model (its true geometry): the reset and the metrics.
+        self.true_model = true_model if true_model is not None else GenericModel(model, f"{_name(model)} plant")
+        self.sensor_model = sensor_model if sensor_model is not None else self.true_model
+        tm, sm = self.true_model, self.sensor_model
+        if (sm.n_drives, sm.n_outputs) != (tm.n_drives, tm.n_outputs) or tm.n_drives != model.nu:
+            raise ParameterError(f"sensor model '{sm.name}' has {sm.n_drives} drives and {sm.n_outputs} outputs, "
+                                 f"the plant {tm.n_drives} ({model.nu} actuators) and {tm.n_outputs}")
+        self.ts, self.dt = float(ts), float(model.opt.timestep)
         self.n_sub = substeps(self.ts, self.dt)
-        self.geometry = Geometry.from_model(model)
-        self.sensor_geometry = sensor_geometry if sensor_geometry is not None else self.geometry
-        self.force_limit = self.geometry.force_limit.copy()
-        self._act_qadr = self.geometry.qadr_drive
-        # The robot-family interface (as ``GenericPlant``): sizes, qpos addresses, the offset of
-        # the platform position from its joints.
-        self.n_drives, self.n_outputs = 3, 2
-        self.drive_units = ("N", "N", "N")
-        self.drive_index = np.asarray(self.geometry.qadr_drive).copy()
-        self.platform_index = np.asarray(self.geometry.qadr_platform).copy()
-        self.platform_offset = np.asarray(self.geometry.platform_offset, dtype=float).copy()
-        self._true_model: RobotModel | None = None
-        # The encoders' qpos addresses as a slice where they are evenly spaced (reads faster).
-        a = [int(i) for i in self._act_qadr]
-        gaps = {b - c for b, c in zip(a[1:], a)}
-        self._encoders = slice(a[0], a[-1] + 1, a[1] - a[0]) if len(gaps) == 1 and a[1] > a[0] else self._act_qadr
-        self._tip_sites = [model.site(n).id for n in mjcf.TIP_SITES]
-        self._platform_site = model.site(mjcf.PLATFORM).id
-        self._platform_body = model.body(mjcf.PLATFORM).id
-        self.max_loop_violation = 0.0
+        self.n_drives, self.n_outputs = int(tm.n_drives), int(tm.n_outputs)
+        self.output_names, self.drive_units = tuple(tm.output_names), tuple(tm.drive_units)
+        self.force_limit = np.asarray(tm.force_limit, dtype=float).copy()
         self._limit = [float(v) for v in self.force_limit]
-        self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
-        self._sensor_fk = kin.ForwardKinematics(self.sensor_geometry)
-        motors = mjcf.motor_joint_ids(model)
-        self._motor_qadr = {i: int(model.jnt_qposadr[j]) for i, j in motors.items()}
-        self._drive_dof = [int(model.jnt_dofadr[model.joint(n).id]) for n in mjcf.DRIVE_JOINTS]
+        #: Drive constant k_F [N/A] or k_T [N m/A] of each drive (``current``).
+        self.drive_constant = drive_constants(self.drive_units)
+        self._layout(model)
+        self._sensor_fk = SensorKinematics(sm)
+        self._platform_body = model.body("platform").id
         self._platform_mass = float(model.body_mass[self._platform_body])
         self._payload0 = self.effects.initial_payload  # payload already in the compiled platform mass
+        self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
+        self.effects.check_drives(self.n_drives, tm.name)
         self.effects.lugre.check_step(self.dt)
-        for f in self.effects.faults:
-            if f.drive > 3:
-                raise ParameterError(f"faulty drive must be 1, 2 or 3, got {f.drive}")
+        self.max_loop_violation = 0.0
         self.reset()
+
+    def _layout(self, model: mujoco.MjModel) -> None:
+        """Where the drives, motors, platform and loops sit in the model's qpos and sites."""
+        joints, motors = _drive_joints(model)
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
+        platform = [names.index(n) for n in PLATFORM_JOINT_NAMES if n in names]
+        if len(platform) != self.n_outputs:
+            raise ParameterError(f"{_name(model)}: the plant needs {self.n_outputs} platform joints "
+                                 f"({', '.join(PLATFORM_JOINT_NAMES[:self.n_outputs])}), found {len(platform)}")
+        #: qpos (= qvel) addresses of the drive joints (in actuator order) and of the platform coordinates.
+        self.drive_index = np.array([model.jnt_qposadr[j] for j in joints])
+        self.platform_index = np.array([model.jnt_qposadr[j] for j in platform])
+        geometry = closed_form(self.true_model)
+        #: y = qpos[platform_index] + platform_offset (Sliding Star: its platform site; else zero).
+        self.platform_offset = (np.asarray(geometry.platform_offset, dtype=float).copy() if geometry is not None
+                                else np.zeros(self.n_outputs))
+        self._drive_qadr = self.drive_index
+        self._encoders = _evenly_spaced(self.drive_index)
+        self._drive_dof = [int(model.jnt_dofadr[j]) for j in joints]
+        self._motor_qadr = {i: int(model.jnt_qposadr[j]) for i, j in motors.items()}
+        #: Flat indices into site_xpos of the connected points, (a x, a y, a z, b x, b y, b z) per loop.
+        self._pair_flat = np.array([3 * site + i for a, b in _connected_pairs(model) for site in (a, b)
+                                    for i in range(3)], dtype=int)
+        self._site_xpos = self.data.site_xpos
 
     @classmethod
     def from_mjcf(
@@ -260,7 +293,8 @@ class Plant(DriveEvents):
         sensor_geometry: Geometry | None = None,
         effects: PlantEffects | None = None,
     ) -> "Plant":
-        """Load (and perturb) an MJCF and make a plant of it.
+        """Load (and perturb) a Sliding Star MJCF and make its plant, with the closed form of its
+        own geometry as the true model.
 
         Parameters
         ----------
@@ -272,42 +306,45 @@ class Plant(DriveEvents):
             Control period [s].
         dt : float, optional
             Physics timestep [s] (default: the MJCF's, 0.5 ms).
-        sensor_geometry, effects
+        sensor_geometry : Geometry, optional
+            Geometry of the sensor's forward kinematics (default: the plant's own).
+        effects : PlantEffects, optional
             As in ``Plant``.
         """
         model = mjcf.load_model(path, perturbation)
         if dt is not None:
             model.opt.timestep = float(dt)
-        return cls(model, ts=ts, sensor_geometry=sensor_geometry, effects=effects)
+        sensor = RobotModel(sensor_geometry) if sensor_geometry is not None else None
+        return cls(model, ts=ts, sensor_model=sensor, effects=effects, true_model=RobotModel(Geometry.from_model(model)))
 
     # --------------------------------------------------------------------------------- state
-    def reset(self, y0: np.ndarray = (0.0, 0.0), yd0: np.ndarray = (0.0, 0.0)) -> None:
-        """Put the platform at y0 [m] with velocity yd0 [m/s], loops closed exactly.
-
-        Uses the plant's own (true) geometry, so a perturbed plant starts consistent.
-        """
+    def reset(self, y0: np.ndarray | None = None, yd0: np.ndarray | None = None) -> None:
+        """Put the platform at y0 (k,) [m, rad] with velocity yd0 (k,), loops closed exactly
+        (the plant's own model, so a perturbed plant starts consistent; default: home at rest)."""
+        k, tm = self.n_outputs, self.true_model
+        y0 = np.zeros(k) if y0 is None else np.asarray(y0, dtype=float)
+        yd0 = np.zeros(k) if yd0 is None else np.asarray(yd0, dtype=float)
+        if yd0.shape != (k,) or not np.all(np.isfinite(yd0)):
+            raise ParameterError(f"initial platform velocity must be {k} finite numbers, got {yd0!r}")
         mujoco.mj_resetData(self.model, self.data)
-        y0 = np.asarray(y0, dtype=float)
-        kin.check_workspace(self.geometry, y0, "initial platform position")
-        self.data.qpos[:] = kin.joint_coordinates(self.geometry, y0)
-        jq, jphi = kin.leg_jacobians(self.geometry, kin.leg_state(self.geometry, y0))
-        qvel = np.zeros(self.model.nv)
-        yd0 = np.asarray(yd0, dtype=float)
-        qvel[self.geometry.qadr_drive] = jq @ yd0
-        qvel[self.geometry.qadr_arm] = jphi @ yd0
-        qvel[self.geometry.qadr_platform] = yd0
-        self.data.qvel[:] = qvel
+        tm.check_workspace(y0, "initial platform position")
+        s = tm.joint_coordinates(y0)
+        self.data.qpos[:] = s
+        r = tm.null_space(s if isinstance(tm, GenericModel) else y0)  # GenericModel's takes s, the protocol's y
+        self.data.qvel[:] = r @ yd0  # s' = R y', eq. (2)
         mujoco.mj_forward(self.model, self.data)
         self.max_loop_violation = self.loop_violation()
         self.step_loop_violation = self.max_loop_violation
-        self.last_u = np.zeros(3)
-        fx = self.effects
+        self.last_u = np.zeros(self.n_drives)
+        fx, n, robot = self.effects, self.n_drives, tm.name
         self._schedule_events(fx)
-        self._dahl = DahlFriction(fx.hysteresis) if fx.hysteresis.enabled else None
+        self._dahl = DahlFriction(fx.hysteresis, n, robot) if fx.hysteresis.enabled else None
         if self._dahl is not None:
-            self._dahl.reset(self.data.qpos[self._act_qadr])
-        self._lugre = LuGreFriction(fx.lugre, self.dt) if fx.lugre.enabled else None
+            self._dahl.reset(self.data.qpos[self._drive_qadr])
+        self._lugre = LuGreFriction(fx.lugre, self.dt, n, robot) if fx.lugre.enabled else None
         self._sensor = None if fx.sensors.ideal else Sensor(fx.sensors, fx.rng())
+        self._motor_encoders = list(self._motor_qadr.items()) if fx.sensors.encoder == "motor" else []
+        self._sensor_fk.reset(y0)
 
     @property
     def time(self) -> float:
@@ -315,79 +352,67 @@ class Plant(DriveEvents):
         return float(self.data.time)
 
     @property
-    def true_model(self) -> RobotModel:
-        """The closed-form model of the plant's own (true) geometry, for metrics (made once)."""
-        if self._true_model is None:
-            self._true_model = RobotModel(self.geometry)
-        return self._true_model
+    def geometry(self) -> Geometry | None:
+        """The closed-form geometry of the plant's true model (Sliding Star), else None."""
+        return closed_form(self.true_model)
 
     def loop_violation(self) -> float:
-        """Largest distance between connected points (arm tip - platform) [m] at the current
-        state (the kinematics are kept current by ``reset`` and ``step``); one read of the site
-        positions, on floats (it runs at every physics step)."""
-        xpos = self.data.site_xpos.tolist()
-        px, py, pz = xpos[self._platform_site]
-        worst = 0.0
-        for i in self._tip_sites:
-            tx, ty, tz = xpos[i]
-            dx, dy, dz = tx - px, ty - py, tz - pz
+        """Largest distance between connected points [m] at the current kinematics (kept current
+        by ``reset`` and ``step``); on floats: it runs at every physics step."""
+        xpos, worst = self._site_xpos.take(self._pair_flat).tolist(), 0.0
+        for i in range(0, len(xpos), 6):
+            ax, ay, az, bx, by, bz = xpos[i:i + 6]
+            dx, dy, dz = ax - bx, ay - by, az - bz
             worst = max(worst, dx * dx + dy * dy + dz * dz)
         return math.sqrt(worst)
 
     def platform_position(self) -> np.ndarray:
-        """True platform position (2,) [m] from the platform joints (for metrics, not control)."""
-        g = self.geometry
-        return self.data.qpos[g.qadr_platform] + g.platform_offset
+        """True platform coordinates (k,) [m, rad] (for metrics, not control)."""
+        return self.data.qpos[self.platform_index] + self.platform_offset
 
     def platform_velocity(self) -> np.ndarray:
-        """True platform velocity (2,) [m/s] (for metrics, not control)."""
-        return self.data.qvel[self.geometry.qadr_platform].copy()
+        """True platform velocity (k,) [m/s, rad/s] (for metrics, not control)."""
+        return self.data.qvel[self.platform_index]
 
     def encoder_positions(self) -> np.ndarray:
-        """What ideal encoders read (3,) [m]: the carriages, or with backlash and
-        ``encoder = "motor"`` the motors (carriage + motor displacement in the gap)."""
-        q = self.data.qpos[self._act_qadr].copy()
-        if self._motor_qadr and self.effects.sensors.encoder == "motor":
-            for i, adr in self._motor_qadr.items():
-                q[i - 1] += self.data.qpos[adr]
+        """What ideal encoders read (nu,) [m or rad]: the drive joints, or with backlash and
+        ``encoder = "motor"`` the motors (drive joint + motor displacement in the gap)."""
+        q = self.data.qpos[self._encoders].copy()
+        for i, adr in self._motor_encoders:
+            q[i - 1] += self.data.qpos[adr]
         return q
 
     def measure(self) -> Measurement:
-        """Sensor readings at the current time: drive encoders (with resolution, noise and delay
-        if configured) and the platform by forward kinematics of the encoders. ``t`` is the time
-        the readings were taken (earlier than now with a delay)."""
-        if self._sensor is None and not self._motor_qadr:
-            q = self.data.qpos[self._encoders].copy()  # = qpos[qadr_drive]
-            return Measurement(float(self.data.time), q, self._sensor_fk(q))
-        q = self.encoder_positions()
-        t = float(self.data.time)
+        """Sensor readings now: drive encoders (resolution, noise and delay if configured) and
+        the platform by forward kinematics of the encoders with the sensor model (``t`` is the
+        time the readings were taken: earlier than now with a delay)."""
+        q, t = self.encoder_positions(), float(self.data.time)
         if self._sensor is not None:
             t, q = self._sensor.read(t, q)
-        return Measurement(t=t, q=q, y=self._sensor_fk(q))
+        return Measurement(t, q, self._sensor_fk(q))
+
+    def sensor_position(self, q: np.ndarray) -> np.ndarray:
+        """The sensor model's platform position y (k,) of encoder readings q (nu,) (``measure``'s y)."""
+        return self._sensor_fk(q)
 
     # ---------------------------------------------------------------------------------- step
     def saturate(self, u: np.ndarray) -> np.ndarray:
-        """Clip drive forces u (3,) [N] to the drive limits [-limit, limit] (on floats)."""
-        u0, u1, u2 = np.asarray(u, dtype=float).tolist()
-        l0, l1, l2 = self._limit
-        return np.array([min(max(u0, -l0), l0), min(max(u1, -l1), l1), min(max(u2, -l2), l2)])
+        """Clip drive inputs u (nu,) to the limits [-limit, limit] (on floats)."""
+        return np.array([min(max(v, -lim), lim) for v, lim in zip(np.asarray(u, dtype=float).tolist(), self._limit)])
 
     def step(self, u: np.ndarray) -> np.ndarray:
-        """Hold drive forces u (3,) [N] over one control period Ts.
-
-        Returns
-        -------
-        ndarray, shape (3,)
-            The forces actually applied (after saturation) [N].
+        """Hold drive inputs u (nu,) [N or N m] over one control period Ts; return those applied
+        (after saturation and faults).
 
         Raises
         ------
         NumericalError
-            If u is not finite or the physics becomes unstable.
+            If u is not nu finite numbers or the physics becomes unstable.
         """
         u = np.asarray(u, dtype=float)
-        if u.shape != (3,) or not np.isfinite(u).all():
-            raise NumericalError(f"drive forces must be 3 finite numbers in N, got {u!r} at t = {self.time:.4f} s")
+        if u.shape != (self.n_drives,) or not np.isfinite(u).all():
+            raise NumericalError(f"drive inputs must be {self.n_drives} finite numbers, got {u!r} "
+                                 f"at t = {self.time:.4f} s")
         applied = self.saturate(u)
         if self.failed:
             applied = applied * self._working + self._stuck
@@ -395,14 +420,14 @@ class Plant(DriveEvents):
         d.ctrl[:] = applied
         worst = 0.0
         step, kinematics, violation = mujoco.mj_step, mujoco.mj_kinematics, self.loop_violation
-        dahl, lugre, dof = self._dahl, self._lugre, self._drive_dof
+        dahl, lugre, dof, drive = self._dahl, self._lugre, self._drive_dof, self._drive_qadr
         for _ in range(self.n_sub):
-            # Dahl and LuGre friction forces on each carriage, updated every physics step
+            # Dahl and LuGre friction forces (torques) on each drive, updated every physics step
             if lugre is not None:
                 f = lugre.update(d.qvel[dof].tolist())
-                d.qfrc_applied[dof] = f if dahl is None else dahl.update(d.qpos[self._act_qadr]) + f
+                d.qfrc_applied[dof] = f if dahl is None else dahl.update(d.qpos[drive]) + f
             elif dahl is not None:
-                d.qfrc_applied[dof] = dahl.update(d.qpos[self._act_qadr])
+                d.qfrc_applied[dof] = dahl.update(d.qpos[drive])
             step(m, d)
             # After mj_step the kinematics describe an earlier stage: recompute them at the new
             # state so that every physics step's loop closure is measured.
@@ -410,7 +435,7 @@ class Plant(DriveEvents):
             v = violation()
             if v > worst:
                 worst = v
-        if d.warning[self._bad_qacc].number > 0 or not np.isfinite(d.qpos).all():
+        if d.warning[self._bad_qacc].number > 0 or not math.isfinite(float(d.qpos.sum())):
             raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
         self.step_loop_violation = worst
         self.max_loop_violation = max(self.max_loop_violation, worst)
@@ -418,12 +443,17 @@ class Plant(DriveEvents):
         return applied
 
     def set_platform_force(self, force: np.ndarray) -> None:
-        """Apply an external force (2,) [N] in x, z at the platform (a disturbance), held until
-        changed."""
+        """Apply an external force at the platform, held until changed: (fx, fz) [N], and with a
+        turning platform optionally a torque [N m] about its hinge axis -y (counter-clockwise)."""
         f = np.asarray(force, dtype=float)
-        self.data.xfrc_applied[self._platform_body, :] = 0.0
-        self.data.xfrc_applied[self._platform_body, [0, 2]] = f
+        if f.shape not in ((2,), (self.n_outputs,)) or not np.all(np.isfinite(f)):
+            raise ParameterError(f"platform force must be 2 or {self.n_outputs} finite numbers, got {force!r}")
+        wrench = self.data.xfrc_applied[self._platform_body]
+        wrench[:] = 0.0
+        wrench[[0, 2]] = f[:2]
+        if f.size == 3:
+            wrench[4] = -f[2]  # torque along -y
 
     def current(self, u: np.ndarray) -> np.ndarray:
-        """Drive currents [A] for drive forces u [N]: i = u / k_F."""
-        return np.asarray(u) / FORCE_CONSTANT
+        """Drive currents [A] of drive inputs u (nu,) [N or N m]: u / k_F or u / k_T."""
+        return np.asarray(u) / self.drive_constant

@@ -1,5 +1,6 @@
-"""The plant of every robot of the family (``family.make_plant``): loop closure of an aggressive
-motion, gravity hold, sensors, faults and payload, and Sliding Star's plant unchanged."""
+"""The plant of every robot of the family (``family.make_plant``, one ``Plant``): loop closure of
+an aggressive motion, gravity hold, sensors, faults and payload, and Sliding Star's plant the same
+as the one its MJCF makes."""
 
 from __future__ import annotations
 
@@ -11,8 +12,6 @@ from sliding_star.plant.effects import DriveFault, HysteresisConfig, PayloadChan
 from sliding_star.errors import ParameterError
 from sliding_star.plant.friction import LuGreConfig
 from sliding_star.model.mjcf_model import GenericModel
-from sliding_star.plant.generic_plant import GenericPlant
-from sliding_star.builders.sliding_star_mjcf import load_model
 from sliding_star.plant.plant import Plant
 
 NAMES = ("sliding_star", "star4", "rotary_platform")
@@ -117,10 +116,11 @@ def test_measurement_and_reset_from_a_moving_state(loaded):
 
 
 def test_sliding_star_plant_is_unchanged():
-    """make_plant("sliding_star") is Sliding Star's Plant: the same trajectory, bit for bit."""
+    """make_plant("sliding_star") is the plant of Sliding Star's MJCF with its closed form: the
+    same trajectory, bit for bit."""
     a = family.make_plant("sliding_star")
-    b = Plant(load_model())
-    assert type(a) is Plant
+    b = Plant.from_mjcf()
+    assert type(a) is Plant and a.geometry is not None
     for plant in (a, b):
         plant.reset((0.02, 0.01))
     for k in range(100):
@@ -130,12 +130,12 @@ def test_sliding_star_plant_is_unchanged():
     np.testing.assert_array_equal(a.data.qpos, b.data.qpos)
 
 
-def test_generic_plant_effects_faults_payload_and_force():
+def test_generated_plant_effects_faults_payload_and_force():
     loaded = family.load("star4")
     fx = PlantEffects(sensors=SensorConfig(noise=1e-6, resolution=1e-6, delay=2),
                       payload_changes=(PayloadChange(0.01, 0.5),))
     plant = family.make_plant(loaded, effects=fx, sensor_model=loaded.nominal)
-    assert isinstance(plant, GenericPlant)
+    assert isinstance(plant, Plant) and plant.geometry is None
     plant.reset()
     mass = plant.model.body("platform").mass[0]
     u = loaded.nominal.distribute(np.zeros(2), np.zeros(2))
@@ -157,12 +157,9 @@ def test_generic_plant_effects_faults_payload_and_force():
     rotary = family.make_plant("rotary_platform")
     rotary.set_platform_force((0.0, 0.0, 0.5))
     assert rotary.data.xfrc_applied[rotary._platform_body, 4] == -0.5  # torque along -y
-    with pytest.raises(ParameterError, match="robot 'star4': drive hysteresis"):
+    with pytest.raises(ParameterError, match="hysteresis level: robot 'star4' has 4 drives, got 3 values"):
         family.make_plant(loaded, effects=PlantEffects(hysteresis=HysteresisConfig(level=(1.0, 0.0, 0.0))))
-    lugre = PlantEffects(lugre=LuGreConfig(static=30.0, coulomb=20.0))
-    with pytest.raises(ParameterError, match="robot 'rotary_platform': LuGre friction .* prismatic"):
-        family.make_plant("rotary_platform", effects=lugre)
-    with pytest.raises(ParameterError, match="LuGre friction of 4 drives: give one value"):
+    with pytest.raises(ParameterError, match="LuGre static: robot 'star4' has 4 drives, got 3 values"):
         family.make_plant(loaded, effects=PlantEffects(lugre=LuGreConfig(static=(30.0, 20.0, 30.0), coulomb=10.0)))
 
 
@@ -181,9 +178,9 @@ def test_scheduled_fault_of_a_fourth_drive():
     assert applied[1][3] == pytest.approx(u[3]) and applied[2][3] == 0.0 and applied[3][3] == 0.0
     np.testing.assert_array_equal(applied[3][:3], applied[0][:3])
     assert not events
-    with pytest.raises(ParameterError, match=r"robot 'star4': faulty drive must be 1\.\.4, got 5"):
+    with pytest.raises(ParameterError, match=r"faulty drive must be 1\.\.4 \(robot 'star4' has 4 drives\), got 5"):
         family.make_plant(loaded, effects=PlantEffects(faults=(DriveFault(5, 0.1),)))
-    with pytest.raises(ParameterError, match="faulty drive must be 1, 2 or 3, got 4"):
+    with pytest.raises(ParameterError, match=r"faulty drive must be 1, 2 or 3 \(robot 'sliding_star' has 3 drives\), got 4"):
         family.make_plant("sliding_star", effects=PlantEffects(faults=(DriveFault(4, 0.1),)))
 
 
