@@ -129,6 +129,8 @@ class SensorKinematics:
         self._closed = kin.ForwardKinematics(geometry) if geometry is not None else None
         self._warm = isinstance(model, GenericModel)
         self._guess: np.ndarray | None = None
+        #: The callable q -> y to use (the compiled closed form itself where there is one).
+        self.function = self._closed if self._closed is not None else self
 
     def reset(self, y0: np.ndarray) -> None:
         """Start a warm-started closure at the configuration of y0 (k,)."""
@@ -250,6 +252,7 @@ class Plant(DriveEvents):
         self.drive_constant = drive_constants(self.drive_units)
         self._layout(model)
         self._sensor_fk = SensorKinematics(sm)
+        self._fk = self._sensor_fk.function
         self._platform_body = model.body("platform").id
         self._platform_mass = float(model.body_mass[self._platform_body])
         self._payload0 = self.effects.initial_payload  # payload already in the compiled platform mass
@@ -278,9 +281,8 @@ class Plant(DriveEvents):
         self._encoders = _evenly_spaced(self.drive_index)
         self._drive_dof = [int(model.jnt_dofadr[j]) for j in joints]
         self._motor_qadr = {i: int(model.jnt_qposadr[j]) for i, j in motors.items()}
-        #: Flat indices into site_xpos of the connected points, (a x, a y, a z, b x, b y, b z) per loop.
-        self._pair_flat = np.array([3 * site + i for a, b in _connected_pairs(model) for site in (a, b)
-                                    for i in range(3)], dtype=int)
+        #: Site ids of the two connected points of each loop.
+        self._pairs = _connected_pairs(model)
         self._site_xpos = self.data.site_xpos
 
     @classmethod
@@ -344,6 +346,7 @@ class Plant(DriveEvents):
         self._lugre = LuGreFriction(fx.lugre, self.dt, n, robot) if fx.lugre.enabled else None
         self._sensor = None if fx.sensors.ideal else Sensor(fx.sensors, fx.rng())
         self._motor_encoders = list(self._motor_qadr.items()) if fx.sensors.encoder == "motor" else []
+        self._plain_encoders = self._sensor is None and not self._motor_encoders
         self._sensor_fk.reset(y0)
 
     @property
@@ -358,12 +361,16 @@ class Plant(DriveEvents):
 
     def loop_violation(self) -> float:
         """Largest distance between connected points [m] at the current kinematics (kept current
-        by ``reset`` and ``step``); on floats: it runs at every physics step."""
-        xpos, worst = self._site_xpos.take(self._pair_flat).tolist(), 0.0
-        for i in range(0, len(xpos), 6):
-            ax, ay, az, bx, by, bz = xpos[i:i + 6]
+        by ``reset`` and ``step``); one read of the site positions, on floats: it runs at every
+        physics step."""
+        xpos, worst = self._site_xpos.tolist(), 0.0
+        for a, b in self._pairs:
+            ax, ay, az = xpos[a]
+            bx, by, bz = xpos[b]
             dx, dy, dz = ax - bx, ay - by, az - bz
-            worst = max(worst, dx * dx + dy * dy + dz * dz)
+            d = dx * dx + dy * dy + dz * dz
+            if d > worst:
+                worst = d
         return math.sqrt(worst)
 
     def platform_position(self) -> np.ndarray:
@@ -386,14 +393,17 @@ class Plant(DriveEvents):
         """Sensor readings now: drive encoders (resolution, noise and delay if configured) and
         the platform by forward kinematics of the encoders with the sensor model (``t`` is the
         time the readings were taken: earlier than now with a delay)."""
+        if self._plain_encoders:  # ideal encoders on the drive joints (the common case, kept lean)
+            q = self.data.qpos[self._encoders].copy()
+            return Measurement(float(self.data.time), q, self._fk(q))
         q, t = self.encoder_positions(), float(self.data.time)
         if self._sensor is not None:
             t, q = self._sensor.read(t, q)
-        return Measurement(t, q, self._sensor_fk(q))
+        return Measurement(t, q, self._fk(q))
 
     def sensor_position(self, q: np.ndarray) -> np.ndarray:
         """The sensor model's platform position y (k,) of encoder readings q (nu,) (``measure``'s y)."""
-        return self._sensor_fk(q)
+        return self._fk(q)
 
     # ---------------------------------------------------------------------------------- step
     def saturate(self, u: np.ndarray) -> np.ndarray:
