@@ -55,7 +55,8 @@ class Effect:
         Those of the run without it (default: ``params``; a delay compensation, say, only where
         there is a delay).
     note : str
-        What the row's settings are, for the table.
+        The settings, for the table: the prismatic drives' and, after ``" | "``, the rotary
+        drives' (one text: both alike).
     """
 
     name: str
@@ -68,6 +69,11 @@ class Effect:
     @property
     def baseline_params(self) -> dict[str, Any]:
         return self.params if self.baseline is None else self.baseline
+
+    def settings(self, robot: registry.Robot) -> str:
+        """The row's settings on ``robot`` (its kind of drive's half of ``note``)."""
+        prismatic, _, rotary = self.note.partition(" | ")
+        return prismatic if robot.prismatic or not rotary else rotary
 
     def tables(self, robot: registry.Robot) -> dict[str, dict[str, Any]]:
         """The effect's tables for ``robot``, per-drive values as lists of its drives."""
@@ -92,35 +98,38 @@ def first_drive(value: float) -> Any:
 EFFECTS: tuple[Effect, ...] = (
     Effect("LuGre friction",
            {"plant": {"lugre_static": per_drive(3.0), "lugre_coulomb": per_drive(2.0)}},
-           {"plant": {"lugre_static": per_drive(1.0), "lugre_coulomb": per_drive(0.7), "lugre_stiffness": per_drive(1e5)}},
-           note="F_s, F_c = 3, 2 N (1, 0.7 N m and σ0 = 1e5 N m/rad rotary)"),
+           {"plant": {"lugre_static": per_drive(1.0), "lugre_coulomb": per_drive(0.7), "lugre_stiffness": per_drive(1e4)}},
+           note="F_s, F_c = 3, 2 N, σ0 = 1e6 N/m | F_s, F_c = 1, 0.7 N m, σ0 = 1e4 N m/rad"),
     Effect("Dahl hysteresis",
            {"plant": {"hysteresis_friction": per_drive(3.0)}},
            {"plant": {"hysteresis_friction": per_drive(1.0), "hysteresis_stiffness": 1e5}},
-           note="F_c = 3 N, σ = 1e6 N/m (1 N m, 1e5 N m/rad)"),
+           note="F_c = 3 N, σ = 1e6 N/m | F_c = 1 N m, σ = 1e5 N m/rad"),
     Effect("backlash, motor encoders",
            {"plant": {"backlash": per_drive(0.0005)}, "sensors": {"encoder": "motor"}},
-           {"plant": {"backlash": per_drive(0.002)}, "sensors": {"encoder": "motor"}},
-           params={"qu": 3e-5}, note="gap 0.5 mm (2 mrad); qu = 3e-5"),
+           {"plant": {"backlash": per_drive(0.0005)}, "sensors": {"encoder": "motor"}},
+           params={"qu": 3e-5}, note="gap 0.5 mm | gap 0.5 mrad"),
     Effect("backlash, carriage/link encoders",
            {"plant": {"backlash": per_drive(0.0005)}},
-           {"plant": {"backlash": per_drive(0.002)}},
-           params={"qu": 3e-5}, note="gap 0.5 mm (2 mrad); qu = 3e-5"),
+           {"plant": {"backlash": per_drive(0.0005)}},
+           params={"qu": 3e-5}, note="gap 0.5 mm | gap 0.5 mrad"),
     Effect("encoder resolution",
            {"sensors": {"resolution": 1e-5}}, {"sensors": {"resolution": 3e-5}},
-           note="10 µm (30 µrad)"),
+           note="10 µm | 30 µrad"),
     Effect("encoder noise",
            {"sensors": {"noise": 1e-6}}, {"sensors": {"noise": 3e-6}},
-           note="σ = 1 µm (3 µrad), seed 7"),
+           note="σ = 1 µm, seed 7 | σ = 3 µrad, seed 7"),
     Effect("measurement delay",
-           {"sensors": {"delay": 1}}, {"sensors": {"delay": 1}},
-           params={"delay": 1}, baseline={}, note="1 sample, compensated (delay = 1; without: no compensation)"),
+           {"sensors": {"delay": 3}}, {"sensors": {"delay": 3}},
+           params={"delay": 3}, baseline={}, note="3 samples, compensated (without: no delay, no compensation)"),
     Effect("payload change",
            {"payload_change": {"time": 0.5, "payload": 1.0}}, {"payload_change": {"time": 0.5, "payload": 0.5}},
-           note="0 → 1 kg (0.5 kg) at 0.5 s"),
+           note="0 → 1 kg at 0.5 s | 0 → 0.5 kg at 0.5 s"),
     Effect("drive fault",
-           {"fault": {"drive": 1, "time": 0.5, "kind": "zero"}}, {"fault": {"drive": 1, "time": 0.5, "kind": "zero"}},
-           params={"fault_aware": True}, note="drive 1 to zero at 0.5 s; fault_aware"),
+           {"fault": {"drive": 1, "time": 0.2, "kind": "zero"}}, {"fault": {"drive": 1, "time": 0.2, "kind": "zero"}},
+           note="drive 1 to zero at 0.2 s, the controller not told"),
+    Effect("drive fault, controller notified",
+           {"fault": {"drive": 1, "time": 0.2, "kind": "zero"}}, {"fault": {"drive": 1, "time": 0.2, "kind": "zero"}},
+           params={"fault_aware": True}, note="drive 1 to zero at 0.2 s"),
     Effect("arm/link length error",
            {"plant": {"arm_length_delta": first_drive(0.001)}}, {"plant": {"arm_length_delta": first_drive(0.001)}},
            note="+1 mm on leg 1"),
@@ -161,7 +170,7 @@ def measure(robots: tuple[str, ...], hold: float = 1.0) -> list[dict[str, Any]]:
     rows = []
     for robot in robots:
         for fx in EFFECTS:
-            rows.append({"effect": fx.name, "robot": robot, "note": fx.note, "params": fx.params,
+            rows.append({"effect": fx.name, "robot": robot, "note": fx.settings(registry.info(robot)), "params": fx.params,
                          "without": run(robot, None, hold, fx.baseline_params), "with": run(robot, fx, hold)})
             print(f"{robot:16s} {fx.name:34s} {rows[-1]['without']['rms_um']:10.3f} {rows[-1]['with']['rms_um']:10.3f} "
                   f"{rows[-1]['without']['tail_mean_um']:10.4f} {rows[-1]['with']['tail_mean_um']:10.4f}", flush=True)
