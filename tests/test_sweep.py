@@ -130,7 +130,7 @@ BAD_GRIDS = {
     "out of range": (["plant.payload=0,-1"], "offset_free.toml: [plant].payload: -1 is out of range [0, 5] "
                      "(--param plant.payload=-1)"),
     "wrong length": (["plant.coulomb_friction=[1,1,1],[3,3]"],
-                     "[plant].coulomb_friction: robot 'sliding_star' has 3 drives: expected 3 numbers"),
+                     "[plant].coulomb_friction: robot 'sliding_star' has 3 drives, got 2 values"),
     "wrong type": (["reference.v_max=fast"], "[reference].v_max: expected a number [m/s], got 'fast'"),
     "unknown planner key": (["reference.radius=0.1"], "[reference].radius: unknown key"),
     "ts not multiple": (["timing.ts=0.0012"], "[timing].ts: 0.0012 s must be a whole multiple"),
