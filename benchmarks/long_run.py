@@ -31,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 from sliding_star.scenarios import closed_loop, config, runner
-from sliding_star.plant.plant import Plant
 
 
 def rss_mb() -> float:
@@ -89,8 +88,7 @@ def long_run(minutes: float = 10.0, controller: str | None = None, scenario: str
     prep = runner.prepare(scn, only=[controller] if controller else None, duration=minutes * 60.0)
     entry = prep.controllers[0]
     ts, steps, traj = scn.timing["ts"], prep.steps, prep.trajectory
-    plant = Plant(prep.plant_model, ts=ts, sensor_geometry=prep.nominal.geometry,
-                  effects=runner.plant_effects(scn, prep.seed))
+    plant = runner.new_plant(prep)
     ctrl = prep.built.pop(entry["label"])
     plant.reset(traj.position[0])
     meter = _Meter(plant, traj, ts, steps)

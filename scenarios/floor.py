@@ -24,9 +24,7 @@ from typing import Any
 import numpy as np
 
 from sliding_star.scenarios import closed_loop, runner
-from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.schema import ScenarioError
-from sliding_star.model import kinematics as kin
 from sliding_star.errors import NumericalError, ParameterError
 
 __all__ = ["FloorConfig", "settled_floor"]
@@ -82,11 +80,11 @@ def settled_floor(prep: runner.Prepared, config: FloorConfig = FloorConfig()) ->
     ScenarioError
         If the scenario's robot is not Sliding Star (the closed-form kinematics are its own).
     """
-    if not prep.sliding_star:
-        raise ScenarioError(f"{prep.scenario.path}: settled_floor needs Sliding Star, not robot "
-                            f"{prep.scenario.plant['robot']!r}")
+    plant = runner.new_plant(prep)
+    if plant.geometry is None:
+        raise ScenarioError(f"{prep.scenario.path}: settled_floor needs Sliding Star's closed-form kinematics, not "
+                            f"robot {prep.scenario.plant['robot']!r}")
     ts = prep.scenario.timing["ts"]
-    plant = robot_mod.make_plant(prep.plant_model, prep.nominal, ts, runner.plant_effects(prep.scenario, prep.seed))
     goal = np.array(prep.reference[0][-1], dtype=float)
     plant.reset(goal)
     hold = _GoalHold(plant, goal, config)
@@ -95,21 +93,21 @@ def settled_floor(prep: runner.Prepared, config: FloorConfig = FloorConfig()) ->
     log = closed_loop.close_loop(plant, hold, at_goal, max(1, int(round(config.hold / ts))), options)
     if log.status != "ok":
         raise NumericalError(f"settled_floor of {prep.scenario.path}: the hold at the goal {log.status}")
-    y = hold.fk(plant.data.qpos[plant.geometry.qadr_drive])
+    y = hold.fk(plant.data.qpos[plant.drive_index])
     return float(np.linalg.norm(y - plant.platform_position()))
 
 
 class _GoalHold:
     """The hold as a controller of the runner's loop: the plant's *true* gravity compensation
     (6) with a PD on the forward kinematics of the carriage positions (the plant's state, not
-    its sensors) through the controllers' geometry; the window is not used."""
+    its sensors) through the sensor model (the controllers' geometry); the window is not used."""
 
     horizon = 1
 
     def __init__(self, plant: Any, goal: np.ndarray, config: FloorConfig) -> None:
         self.plant, self.goal, self.config, self.ts = plant, goal, config, plant.ts
-        self.true, self.fk = plant.true_model, kin.ForwardKinematics(plant.sensor_geometry)
-        self.y_prev = self.fk(plant.data.qpos[plant.geometry.qadr_drive])
+        self.true, self.fk, self.drives = plant.true_model, plant.sensor_position, plant.drive_index
+        self.y_prev = self.fk(plant.data.qpos[self.drives])
 
     def reset(self, model: Any, ts: float) -> None:
         """Made ready in ``__init__`` (at the plant's state after its reset)."""
@@ -117,7 +115,7 @@ class _GoalHold:
     def control(self, k: int, measurement: Any, window: Any) -> np.ndarray:
         """The drive forces of step k [N]: eq. (6) with the plant's own gravity force (4) and the PD force."""
         c = self.config
-        y = self.fk(self.plant.data.qpos[self.plant.geometry.qadr_drive])
+        y = self.fk(self.plant.data.qpos[self.drives])
         pd = c.kp * (self.goal - y) - c.kd * (y - self.y_prev) / self.ts
         self.y_prev = y
         return self.true.distribute(y, pd)

@@ -300,7 +300,7 @@ def test_no_tracker_words():
 
 
 #: Folders that see a robot model only through its protocol.
-MODEL_USERS = ["controllers", "planners", "scenarios", "benchmarks"]
+MODEL_USERS = ["sliding_star/plant", "sliding_star/robots", "controllers", "planners", "scenarios", "benchmarks"]
 MODEL_CLASSES = r"(?:RobotModel|GenericModel)"
 #: A switch on a model's concrete class, a union of the two, a twin of a function for one of them.
 MODEL_SWITCHES = {

@@ -169,8 +169,8 @@ def test_the_identified_model_is_the_nominal_mjcf_with_the_parameters(tmp_path):
     path = _scenario(tmp_path, "uses", {}, '\n[model]\nidentified = "identified.toml"\n',
                      reference='planner = "hold"\nduration = 0.1')
     scn = config.load(path)
-    plant_model, model = runner.build_models(scn)
-    _, nominal = runner.build_models(config.load(_scenario(tmp_path, "plain", {}, reference='planner = "hold"\n'
+    plant_model, _, model = runner.build_models(scn)
+    _, _, nominal = runner.build_models(config.load(_scenario(tmp_path, "plain", {}, reference='planner = "hold"\n'
                                                            'duration = 0.1')))
     assert model.geometry.m_platform == pytest.approx(nominal.geometry.m_platform + 0.8, abs=1e-12)
     assert model.geometry.length[0] == pytest.approx(nominal.geometry.length[0] + 0.001, abs=1e-12)

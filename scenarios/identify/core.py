@@ -131,7 +131,7 @@ def prepare_design(scn: Scenario, keys: tuple[str, ...], cfg: excitation.Excitat
     identifiability before anything runs (``IdentificationError`` naming a parameter it cannot
     identify)."""
     robot = scn.plant["robot"]
-    plant_model, nominal = runner.build_models(scn)
+    plant_model, _, nominal = runner.build_models(scn)
     mjcf_path = mjcf_of(scn)
     columns, inertial, friction = linear_columns(robot, keys)
     dyn = model_mod.JointDynamics(robot, model_mod.nominal_values(robot, keys), inertial, mjcf_path)

@@ -9,7 +9,8 @@ forces the plant applied.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
@@ -114,7 +115,11 @@ def run(scn: Scenario, plant_model: Any, nominal: Any, trajectory: Trajectory, e
     steps = len(trajectory)
     log = EncoderLog(runner.make_controller(scn, entry, nominal), steps, nominal.n_drives)
     label = entry["label"]
-    prep = runner.Prepared(scn, plant_model, nominal, trajectory, [entry], steps, seed, {label: log})
+    # The scenario prepared as a run would be (robot record, effects, true model), then given the
+    # excitation, the tracking controller and the models built for the experiment.
+    base = runner.prepare(scn, seed=seed)
+    prep = replace(base, plant_model=plant_model, nominal=nominal, trajectory=trajectory, controllers=[entry],
+                               steps=steps, built={label: log}, plant=None)
     result = runner.execute(prep, progress=progress)
     run_ = result.runs[0]
     if run_.status != "ok":
