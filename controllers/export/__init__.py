@@ -1,0 +1,88 @@
+"""The controller step exported as standalone C99 (``sliding-star export-c``).
+
+``sources(ctrl, name, ts)`` gives the files of a folder that builds with
+``cc -std=c99 -O2 -Wall -Wextra -Werror -pedantic DIR/*.c -lm``: the C templates of ``c/`` beside
+this module (the model in closed form, the controller's step, a plain-C Householder QR, the
+square-root Riccati recursion and the dual active-set QP where bounds are set, the lockstep
+harness ``lockstep.c``) and the generated parameters (``generator``), for a built-in controller
+made and reset by the runner:
+
+- ``gpc-full`` and ``gpc-incremental`` (``controllers.gpc_controller.GPC``): the velocity estimate
+  in front of the step, the linearization (7)-(9), the ZOH model (10) / (14), criterion
+  (17)-(19), bounds on the drive forces (``bounds = true``), the distribution (6);
+- ``psd-ff`` (``controllers.psd_ff.PSDFeedforward``): the inverse dynamics (4)-(6) of the reference
+  plus the decentralised PID.
+
+The step allocates nothing (every array is in its ``ssc_controller`` struct, of a size fixed at
+compile time), needs libm only and no Python, MuJoCo or NumPy header. Anything else (a plug-in,
+a composition ``NAME+gravity``, another robot than Sliding Star, options the templates do not
+implement) is refused with one line naming it (``ParameterError``).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from typing import Any
+
+from sliding_star.controllers.export import generator, readme
+from sliding_star.controllers.export.generator import ExportSpec
+from sliding_star.controllers.gpc_controller import GPC
+from sliding_star.controllers.psd_ff import PSDFeedforward
+from sliding_star.controllers.registry import canonical
+from sliding_star.errors import ParameterError
+
+__all__ = ["EXPORTABLE", "ExportSpec", "check_exportable", "sources", "spec_of"]
+
+#: The controllers ``export-c`` writes C for (registered names).
+EXPORTABLE = ("gpc-full", "gpc-incremental", "psd-ff")
+#: The compiler command the exported folder is checked with (``DIR`` the folder).
+CC_FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic")
+
+
+def check_exportable(name: str) -> str:
+    """The registered name of ``name`` if its step can be exported, else a one-line ParameterError."""
+    base = canonical(name) if isinstance(name, str) else name
+    if base not in EXPORTABLE:
+        why = ("a composition" if isinstance(name, str) and "+" in name
+               else "a plug-in" if isinstance(name, str) and ":" in name else "not one of them")
+        raise ParameterError(f"controller {name!r} cannot be exported as C ({why}); the C export covers "
+                             f"{', '.join(EXPORTABLE)}")
+    return base
+
+
+def spec_of(ctrl: Any, name: str) -> ExportSpec:
+    """The generator's description of a controller made by ``name`` and reset."""
+    base = check_exportable(name)
+    if base == "psd-ff" and isinstance(ctrl, PSDFeedforward):
+        return generator.psd_ff_spec(ctrl, base)
+    if base in ("gpc-full", "gpc-incremental") and isinstance(ctrl, GPC):
+        return generator.gpc_spec(ctrl, base)
+    raise ParameterError(f"controller {name!r}: made as a {type(ctrl).__name__}, which the C export does not know")
+
+
+def template(name: str) -> str:
+    """The text of one C template of ``c/``."""
+    return resources.files(__package__).joinpath("c", name).read_text(encoding="utf-8")
+
+
+def sources(ctrl: Any, name: str, ts: float, lockstep_note: str = "") -> dict[str, str]:
+    """Every file of the exported folder but the lockstep data: file name -> text.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        The controller as the runner made and reset it (its nominal model inside).
+    name : str
+        Its registered name (or an alias).
+    ts : float
+        Sampling period [s].
+    lockstep_note : str
+        What README.md says of inputs.csv and expected.csv (the caller writes them).
+    """
+    spec = spec_of(ctrl, name)
+    model = ctrl._model if spec.kind == "gpc" else ctrl.feedback._model
+    files = generator.params_files(spec, model, ts)
+    for fname in generator.TEMPLATES["common"] + spec.templates:
+        files[fname] = template(fname)
+    files["README.md"] = readme.text(spec, ts, sorted(files), " ".join(CC_FLAGS), lockstep_note)
+    return files

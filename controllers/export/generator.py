@@ -1,0 +1,234 @@
+"""The generated part of an exported controller: its parameters as C (``ssc_params.h``, ``ssc_params.c``).
+
+A controller made and reset by the runner is read once (its configuration, weights, gains, the
+nominal model's constants) and every number it steps with is written out as a C literal that
+reads back to the same double (``repr`` of a Python float is the shortest such decimal). The C
+templates beside this module (``c/``) compute the step from these constants alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sliding_star.controllers.gpc import TAILS
+from sliding_star.controllers.gpc_controller import GPC
+from sliding_star.controllers.predictor import SERIES_ORDER, SERIES_RADIUS, SecondOrderPredictor
+from sliding_star.controllers.psd_ff import PSDFeedforward
+from sliding_star.errors import ParameterError
+from sliding_star.model.closed_form import RobotModel
+
+__all__ = ["ExportSpec", "gpc_spec", "psd_ff_spec", "params_files"]
+
+#: The C templates each kind of controller needs (besides ssc.h, ssc_model.*, ssc_errors.c, lockstep.c).
+TEMPLATES = {
+    "gpc": ["ssc_gpc.c", "ssc_riccati.c", "ssc_riccati.h", "ssc_qr.c", "ssc_qr.h"],
+    "gpc_bounded": ["ssc_qp.c", "ssc_qp.h"],
+    "psd_ff": ["ssc_psd_ff.c"],
+    "common": ["ssc.h", "ssc_model.c", "ssc_model.h", "ssc_errors.c", "lockstep.c"],
+}
+#: Velocity estimates of the GPC the export implements (``controllers.velocity``).
+EXPORTED_VELOCITIES = ("disturbance", "difference")
+#: Stopping rule of the platform sensor's forward kinematics (``kinematics.ForwardKinematics``).
+FK_TOL, FK_MAX_ITER = 1e-13, 20
+
+
+@dataclass
+class ExportSpec:
+    """What the C of one controller is generated from.
+
+    Attributes
+    ----------
+    kind : {"gpc", "psd_ff"}
+    name : str
+        The controller's name (``gpc-full``, ``gpc-incremental``, ``psd-ff``).
+    macros : dict
+        ``#define`` name -> value (ints, floats) of ``ssc_params.h``.
+    arrays : dict
+        Name -> flat float array of ``ssc_params.c`` (``const double NAME[]``).
+    scalars : dict
+        Name -> float or int constant of ``ssc_params.c``.
+    summary : list of (str, str)
+        Parameter, value: the README's table.
+    templates : list of str
+        The template files this controller needs.
+    """
+
+    kind: str
+    name: str
+    macros: dict = field(default_factory=dict)
+    arrays: dict = field(default_factory=dict)
+    scalars: dict = field(default_factory=dict)
+    summary: list = field(default_factory=list)
+    templates: list = field(default_factory=list)
+
+
+def c_double(x: float) -> str:
+    """A C literal of the double x that reads back to x exactly."""
+    x = float(x)
+    if not math.isfinite(x):
+        raise ParameterError(f"a parameter of the exported controller is not finite: {x!r}")
+    text = repr(x)
+    return text if any(ch in text for ch in ".en") else text + ".0"
+
+
+def _model_constants(model: RobotModel) -> tuple[list[list[float]], dict]:
+    """Per leg (p0x, p0z, ex, ez, L, rx, rz, m_arm, M_qq, M_phiphi, g_q) and the platform's arrays."""
+    g = model.geometry
+    legs = [[float(g.p0[i, 0]), float(g.p0[i, 1]), float(g.e[i, 0]), float(g.e[i, 1]), float(g.length[i]),
+             float(g.arm_com[i, 0]), float(g.arm_com[i, 1]), float(g.m_arm[i]), float(model.m_qq[i]),
+             float(model.m_pp[i]), float(model.drive_gravity[i])] for i in range(3)]
+    arrays = {"ssc_platform_inertia": np.asarray(model.platform_inertia, dtype=float),
+              "ssc_platform_weight": np.asarray(g.m_platform * g.gravity, dtype=float),
+              "ssc_gravity": np.asarray(g.gravity, dtype=float),
+              "ssc_force_limit": np.asarray(model.force_limit, dtype=float)}
+    return legs, arrays
+
+
+def _check_model(model: object, name: str) -> RobotModel:
+    if not isinstance(model, RobotModel):
+        raise ParameterError(f"controller {name!r}: the C export covers Sliding Star's closed-form model only, "
+                             f"not {getattr(model, 'name', type(model).__name__)!r} (a model computed from its "
+                             "MJCF has no standalone C model yet)")
+    return model
+
+
+def gpc_spec(ctrl: GPC, name: str) -> ExportSpec:
+    """The constants of a GPC (``gpc-full`` or ``gpc-incremental``) after ``reset``.
+
+    Raises
+    ------
+    ParameterError
+        A configuration the export does not implement (named).
+    """
+    cfg = ctrl.config
+    _check_model(ctrl._model, name)
+    refused = [("qu = 0", cfg.qu == 0), ("fault_aware", cfg.fault_aware),
+               (f"delay = {cfg.delay}", cfg.delay not in (None, 0)),
+               ("increment_limit", cfg.increment_limit is not None), ("output_bounds", cfg.output_bounds is not None),
+               (f"velocity = {cfg.velocity!r}", cfg.velocity not in EXPORTED_VELOCITIES)]
+    for what, bad in refused:
+        if bad:
+            raise ParameterError(f"controller {name!r}: {what} is not in the C export (it exports the GPC with "
+                                 f"velocity {' or '.join(EXPORTED_VELOCITIES)}, bounds on the drive forces, no delay)")
+    n, n_o, n_u, nu = cfg.n, cfg.n_o, cfg.n_u_eff, ctrl._nu
+    rows_g, cols = (n - n_o) * 2, n_u * nu
+    qy = np.asarray(ctrl._qy[:rows_g], dtype=float)  # the weights the controller steps with (per output row)
+    qu = np.asarray(ctrl._qu, dtype=float)
+    ric_qy = np.concatenate([np.zeros(2 * n_o), qy])
+    qu_sq = 0.0
+    for v in qu.tolist():  # the kernel's order of summation
+        qu_sq += v * v
+    spec = ExportSpec("gpc", name)
+    spec.macros = {"SSC_N": n, "SSC_NO": n_o, "SSC_NUC": n_u, "SSC_NV": nu, "SSC_INCREMENTAL": int(cfg.incremental),
+                   "SSC_BOUNDED": int(cfg.bounds), "SSC_TAIL": TAILS.index(cfg.tail),
+                   "SSC_VELOCITY_MODEL": int(cfg.velocity == "disturbance"), "SSC_EPS": float(cfg.eps),
+                   "SSC_ROWS_G": rows_g, "SSC_COLS": cols, "SSC_M": rows_g + cols,
+                   "SSC_SERIES_ORDER": SERIES_ORDER, "SSC_SERIES_RADIUS": float(SERIES_RADIUS),
+                   "SSC_RIC_WORK": riccati_workspace(n, n_u, nu, cfg.incremental, cfg.tail),
+                   "SSC_QP_DOUBLES": 2 * cols * cols + 7 * cols}
+    spec.arrays = {"ssc_coef": SecondOrderPredictor(n, cfg.incremental).coefficients.ravel(), "ssc_qy": qy,
+                   "ssc_ric_qy": ric_qy, "ssc_qu": qu}
+    common = bool(np.all(qy == qy[0]))
+    spec.scalars = {"ssc_qy_is_common": int(common), "ssc_qy_common": float(qy[0]) if common else 0.0,
+                    "ssc_qu_min": float(qu.min()), "ssc_qu_sq": qu_sq,
+                    "ssc_tol": float(max(rows_g + cols, cols) * 2.220446049250313e-16)}
+    spec.summary = [("horizons N, N_o, N_u", f"{n}, {n_o}, {n_u}"), ("incremental", str(cfg.incremental).lower()),
+                    ("designed", "drive forces (3)" if nu == 3 else "resultant F (2), distributed by (6)"),
+                    ("qy [1/m], qu [1/N]", f"{cfg.qy!r}, {cfg.qu!r}"), ("tail", cfg.tail),
+                    ("bounds on the drive forces", str(cfg.bounds).lower()), ("velocity estimate", cfg.velocity),
+                    ("eps [m/s]", repr(float(cfg.eps)))]
+    spec.templates = TEMPLATES["gpc"] + (TEMPLATES["gpc_bounded"] if cfg.bounds else [])
+    return spec
+
+
+def riccati_workspace(n: int, n_u: int, nu: int, incremental: bool, tail: str) -> int:
+    """Doubles of the Riccati recursion's workspace (the layout of ``ssc_riccati.c``)."""
+    nx = 6 if incremental else 4
+    held = tail == "hold" and n_u < n
+    nz = nx + (nu if held else 0)
+    mmax, ncol = nz + nu + 2, nu + nx + 1
+    return mmax * ncol + nz * (nz + 1) + ncol + n_u * nu * ncol + 2 * nx
+
+
+def psd_ff_spec(ctrl: PSDFeedforward, name: str) -> ExportSpec:
+    """The constants of the PSD with model feedforward after ``reset``.
+
+    Raises
+    ------
+    ParameterError
+        A configuration the export does not implement (named).
+    """
+    fb = ctrl.feedback
+    _check_model(fb._model, name)
+    if fb.config.velocity != "difference":
+        raise ParameterError(f"controller {name!r}: velocity = {fb.config.velocity!r} is not in the C export "
+                             "(it exports the backward difference)")
+    gains = [np.ndim(g) for g in (fb.kp, fb.ki, fb.kd)]
+    if any(gains):
+        raise ParameterError(f"controller {name!r}: per-drive gains are not in the C export")
+    spec = ExportSpec("psd_ff", name)
+    spec.macros = {"SSC_N": 1, "SSC_KP": float(fb.kp), "SSC_KI": float(fb.ki), "SSC_KD": float(fb.kd),
+                   "SSC_ALPHA": float(fb._alpha), "SSC_ANTI_WINDUP": int(fb.config.anti_windup)}
+    spec.summary = [("Kp [N/m], Ki [N/(m s)], Kd [N s/m]", f"{float(fb.kp)!r}, {float(fb.ki)!r}, {float(fb.kd)!r}"),
+                    ("derivative filter a = T_f / (T_f + Ts)", repr(float(fb._alpha))),
+                    ("anti-windup (clamping)", str(fb.config.anti_windup).lower())]
+    spec.templates = list(TEMPLATES["psd_ff"])
+    return spec
+
+
+def _header(spec: ExportSpec, ts: float) -> str:
+    """``ssc_params.h``: sizes and scalar parameters as macros, the constants' declarations."""
+    lines = ["/* The parameters of the exported controller step, generated by sliding-star export-c: do not edit.",
+             f" * Controller {spec.name} on Sliding Star's nominal model. */",
+             "#ifndef SSC_PARAMS_H", "#define SSC_PARAMS_H", "",
+             f'#define SSC_CONTROLLER "{spec.name}"',
+             f"#define SSC_KIND_GPC {int(spec.kind == 'gpc')}",
+             "#define SSC_NQ 3 /* encoder readings (drive positions) [m] */",
+             "#define SSC_NY 2 /* platform coordinates (x, z) [m] */",
+             "#define SSC_NU 3 /* drive forces [N] */",
+             f"#define SSC_TS {c_double(ts)} /* sampling period [s] */",
+             f"#define SSC_FK_TOL {c_double(FK_TOL)} /* forward kinematics: step size at which it stops [m] */",
+             f"#define SSC_FK_MAX_ITER {FK_MAX_ITER}"]
+    for key, value in spec.macros.items():
+        lines.append(f"#define {key} {c_double(value) if isinstance(value, float) else int(value)}")
+    lines += ["", "/* One leg: guide point p0, guide direction e, arm length L, arm com offset (rx, rz), arm mass,",
+              " * M_qq, M_phiphi of eq. (1), gravity on the drive coordinate g_q (SI units). */",
+              "typedef struct {", "    double p0x, p0z, ex, ez, length, rx, rz, m_a, m_qq, m_pp, gq;", "} ssc_leg;", "",
+              "extern const ssc_leg ssc_legs[3];        /* the nominal model's legs */",
+              "extern const ssc_leg ssc_sensor_legs[3]; /* the legs the platform sensor computes y with */",
+              "extern const double ssc_platform_inertia[2], ssc_platform_weight[2], ssc_gravity[2];",
+              "extern const double ssc_force_limit[3]; /* drive force limits [N] */"]
+    for key, values in spec.arrays.items():
+        lines.append(f"extern const double {key}[{len(values)}];")
+    for key, value in spec.scalars.items():
+        lines.append(f"extern const {'int' if isinstance(value, int) else 'double'} {key};")
+    return "\n".join(lines + ["", "#endif /* SSC_PARAMS_H */", ""])
+
+
+def _array(name: str, values: np.ndarray, per_line: int = 4) -> str:
+    items = [c_double(v) for v in np.asarray(values, dtype=float).ravel().tolist()]
+    rows = [", ".join(items[i:i + per_line]) for i in range(0, len(items), per_line)]
+    return f"const double {name}[{len(items)}] = {{\n    " + ",\n    ".join(rows) + "};"
+
+
+def _source(spec: ExportSpec, legs: list[list[float]], model_arrays: dict) -> str:
+    """``ssc_params.c``: the constants' values."""
+    leg_rows = ",\n    ".join("{" + ", ".join(c_double(v) for v in leg) + "}" for leg in legs)
+    parts = ["/* The constants of the exported controller step, generated by sliding-star export-c: do not edit. */",
+             '#include "ssc_params.h"', "",
+             f"const ssc_leg ssc_legs[3] = {{\n    {leg_rows}}};",
+             f"const ssc_leg ssc_sensor_legs[3] = {{\n    {leg_rows}}};"]
+    parts += [_array(k, v) for k, v in model_arrays.items()]
+    parts += [_array(k, v) for k, v in spec.arrays.items()]
+    for key, value in spec.scalars.items():
+        parts.append(f"const int {key} = {value};" if isinstance(value, int) else f"const double {key} = {c_double(value)};")
+    return "\n".join(parts) + "\n"
+
+
+def params_files(spec: ExportSpec, model: RobotModel, ts: float) -> dict[str, str]:
+    """``ssc_params.h`` and ``ssc_params.c`` of a controller on the nominal model at Ts [s]."""
+    legs, model_arrays = _model_constants(model)
+    return {"ssc_params.h": _header(spec, ts), "ssc_params.c": _source(spec, legs, model_arrays)}
