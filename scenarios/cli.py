@@ -11,6 +11,7 @@ import argparse
 import contextlib
 import errno
 import io
+import json
 import os
 import signal
 import subprocess
@@ -21,6 +22,7 @@ from pathlib import Path
 from typing import TextIO
 
 from sliding_star.scenarios import boundary, catalogue, config, outputs, planning, report, runner, signals, sweep
+from sliding_star.scenarios import export_c
 from sliding_star.scenarios.boundary import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_OK
 from sliding_star.scenarios.progress import ProgressBar
 from sliding_star.scenarios.recording import viewer
@@ -67,6 +69,17 @@ _TEXTS: dict[str, tuple[str, str, str]] = {
         "examples:\n"
         "  sliding-star plan curve_based_planning\n"
         "  sliding-star plan range_space_planning --out /tmp/plan"),
+    "export-c": (
+        "write a scenario's controller step as standalone C, with lockstep data",
+        "Write the step of one controller of a scenario (gpc-full, gpc-incremental or psd-ff, with its bounds "
+        "if set) for the scenario's robot as standalone C99 sources into a new folder: every parameter in a "
+        "generated header, no allocation in the step, libm only; with lockstep.c, a harness, inputs.csv (what "
+        "the controller received per step in a Python run of the scenario) and expected.csv (the forces the "
+        "Python controller returned). --check builds it and compares.",
+        "examples:\n"
+        "  sliding-star export-c paper_experiment --controller gpc-full --out /tmp/gpc\n"
+        "  sliding-star export-c saturation --controller gpc-bounded --out /tmp/bounded --check\n"
+        "  cc -std=c99 -O2 -Wall -Wextra -Werror -pedantic /tmp/gpc/*.c -lm -o lockstep && ./lockstep /tmp/gpc/inputs.csv"),
     "controllers": (
         "list every controller a scenario can name, with its source and parameters",
         "List every controller a scenario file can name: built-in, registered, and installed plug-ins "
@@ -237,6 +250,31 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_export_c(args: argparse.Namespace) -> int:
+    with _plugin_output():
+        scn = config.load(args.scenario)
+        out = _out(args, scn.path, "export folder")
+        done = export_c.export(scn, args.controller, out, force=args.force, steps=args.steps)
+    checked = export_c.check(done.folder, repeats=args.repeats) if args.check else None
+    summary = {"folder": str(done.folder), "controller": done.controller, "label": done.label, "steps": done.steps,
+               "status": done.status, "files": done.files}
+    if checked is not None:
+        summary.update(deviation=checked.deviation, c_step_us=checked.step_us)
+    if args.format == "json":
+        print(json.dumps(summary, indent=2))
+    else:
+        lines = [f"exported {done.label} ({done.controller}) of {scn.name}: {done.steps} steps of lockstep data",
+                 f"folder: {done.folder}", *[f"  {name}" for name in done.files]]
+        if checked is not None:
+            timing = f"; {checked.step_us:.2f} us per C step" if checked.step_us is not None else ""
+            lines.append(f"check: built, C against Python {checked.deviation:.3g} of the largest force{timing}")
+        _say(args.quiet, *lines)
+    if done.status != "ok":
+        print(f"sliding-star: {done.label}: the Python run {done.status}; the lockstep data stop there", file=sys.stderr)
+        return EXIT_FAILED_RUN
+    return EXIT_OK
+
+
 def cmd_replay(args: argparse.Namespace) -> int:
     path = Path(args.run)
     rrd = path / "run.rrd" if path.is_dir() else path
@@ -348,6 +386,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help=quiet_help)
     p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
     p.set_defaults(func=cmd_plan)
+
+    p = sub.add_parser("export-c", **_texts("export-c"))
+    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
+    p.add_argument("--controller", required=True, metavar="NAME",
+                   help="the controller to export: a label or name of the scenario's, or gpc-full, gpc-incremental, "
+                   "psd-ff with their defaults")
+    p.add_argument("--out", metavar="DIR", help="export folder (default: <output.dir>/<scenario>-<label>-c-<time>)")
+    p.add_argument("--steps", type=int, metavar="K", help="steps of lockstep data (default: the scenario's run, at "
+                   f"least {export_c.MIN_STEPS})")
+    p.add_argument("--check", action="store_true", help="build the folder with cc and compare the C step's forces "
+                   "with expected.csv")
+    p.add_argument("--repeats", type=int, default=0, metavar="R", help="with --check: time the C step over R passes")
+    p.add_argument("--format", choices=("text", "json"), default="text", help="text (default) or json: a summary "
+                   "on stdout")
+    p.add_argument("--quiet", action="store_true", help=quiet_help)
+    p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
+    p.set_defaults(func=cmd_export_c)
 
     p = sub.add_parser("replay", **_texts("replay"))
     p.add_argument("run", help="a run folder (or an .rrd file)")

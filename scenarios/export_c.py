@@ -176,15 +176,15 @@ def export(scn: Scenario, controller: str, out: Path | None, force: bool = False
     ScenarioError, ParameterError
         Bad input, one line (nothing written).
     """
+    if steps is not None and (isinstance(steps, bool) or not isinstance(steps, int) or steps < 1):
+        raise ScenarioError(f"--steps {steps!r}: must be a whole number of steps >= 1")
     entry = find_entry(scn, controller)
     _checks(scn, entry)
     ts = scn.timing["ts"]
     scn1 = dataclasses.replace(scn, controllers=[entry])
-    prep = runner.prepare(scn1)
-    if steps is None:
-        steps = max(prep.steps, MIN_STEPS)
-    if steps != prep.steps:
-        prep = runner.prepare(scn1, duration=steps * ts)
+    prep = runner.prepare(scn1, duration=None if steps is None else steps * ts)
+    if prep.steps < MIN_STEPS and steps is None:  # a short scenario: its reference held at its end
+        prep = runner.prepare(scn1, duration=MIN_STEPS * ts)
     ctrl = prep.built[entry["label"]]
     try:
         files = cexport.sources(ctrl, entry["name"], ts, _note(scn, entry["label"], prep.steps))
@@ -237,6 +237,8 @@ def check(folder: Path, repeats: int = 0, cc: str | None = None) -> Check:
     ScenarioError
         No compiler, a build that fails (its first line), or a harness that fails.
     """
+    if isinstance(repeats, bool) or not isinstance(repeats, int) or repeats < 0:
+        raise ScenarioError(f"--repeats {repeats!r}: must be a whole number >= 0")
     cc = cc or compiler()
     if cc is None:
         raise ScenarioError("no C compiler (cc, gcc or clang) on PATH to build the exported folder with")

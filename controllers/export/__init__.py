@@ -28,7 +28,7 @@ from sliding_star.controllers.export import generator, readme
 from sliding_star.controllers.export.generator import ExportSpec
 from sliding_star.controllers.gpc_controller import GPC
 from sliding_star.controllers.psd_ff import PSDFeedforward
-from sliding_star.controllers.registry import canonical
+from sliding_star.controllers.registry import canonical, is_registered
 from sliding_star.errors import ParameterError
 
 __all__ = ["EXPORTABLE", "ExportSpec", "check_exportable", "sources", "spec_of"]
@@ -43,8 +43,9 @@ def check_exportable(name: str) -> str:
     """The registered name of ``name`` if its step can be exported, else a one-line ParameterError."""
     base = canonical(name) if isinstance(name, str) else name
     if base not in EXPORTABLE:
-        why = ("a composition" if isinstance(name, str) and "+" in name
-               else "a plug-in" if isinstance(name, str) and ":" in name else "not one of them")
+        text = name if isinstance(name, str) else ""
+        why = ("a composition" if "+" in text else "a plug-in" if ":" in text
+               else "a built-in without a C template" if is_registered(text) else "a plug-in or an unknown name")
         raise ParameterError(f"controller {name!r} cannot be exported as C ({why}); the C export covers "
                              f"{', '.join(EXPORTABLE)}")
     return base
