@@ -19,6 +19,7 @@ import dataclasses
 import shutil
 import subprocess
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -41,7 +42,8 @@ MIN_STEPS = 1000
 
 @dataclass(frozen=True)
 class Exported:
-    """What ``export`` wrote."""
+    """What ``export`` wrote (``python_step_us``: the Python controller's median time per step [µs]
+    in the recorded run)."""
 
     folder: Path
     controller: str
@@ -49,6 +51,7 @@ class Exported:
     steps: int
     files: list[str]
     status: str
+    python_step_us: float
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,7 @@ class _Recorder:
         self.horizon = inner.horizon
         self.rows: list[list[float]] = []
         self.forces: list[list[float]] = []
+        self.seconds: list[float] = []  # the wrapped controller's own time per step
 
     def reset(self, model: Any, ts: float) -> None:  # the runner reset it already in prepare
         self.inner.reset(model, ts)
@@ -93,7 +97,9 @@ class _Recorder:
         if self.horizon == 1:  # the PSD with feedforward reads the window's velocity and acceleration
             row += np.asarray(reference.velocity, dtype=float).ravel().tolist()
             row += np.asarray(reference.acceleration, dtype=float).ravel().tolist()
+        t0 = time.perf_counter()
         u = self.inner.control(k, measurement, reference)
+        self.seconds.append(time.perf_counter() - t0)
         self.rows.append(row)
         self.forces.append([float(k), *np.asarray(u, dtype=float).tolist()])
         return u
@@ -203,8 +209,9 @@ def export(scn: Scenario, controller: str, out: Path | None, force: bool = False
         for name, text in files.items():
             (claim.staging / name).write_text(text, encoding="utf-8")
         folder = claim.commit()
+    step_us = float(np.median(recorder.seconds)) * 1e6 if recorder.seconds else float("nan")
     return Exported(folder, cexport.check_exportable(entry["name"]), entry["label"], len(recorder.rows),
-                    sorted(files), result.status)
+                    sorted(files), result.status, step_us)
 
 
 def compiler() -> str | None:
