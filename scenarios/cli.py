@@ -319,6 +319,26 @@ def _viewer(cmd: list[str], quiet: bool = False) -> int:
                 proc.wait()
 
 
+def _add_export_c(sub: argparse._SubParsersAction, scenario_help: str, quiet_help: str) -> None:
+    """The ``export-c`` subcommand's parser."""
+    p = sub.add_parser("export-c", **_texts("export-c"))
+    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
+    p.add_argument("--controller", required=True, metavar="NAME",
+                   help="the controller to export: a label or name of the scenario's, or gpc-full, gpc-incremental, "
+                   "psd-ff with their defaults")
+    p.add_argument("--out", metavar="DIR", help="export folder (default: <output.dir>/<scenario>-<label>-c-<time>)")
+    p.add_argument("--steps", type=int, metavar="K", help="steps of lockstep data (default: the scenario's run, at "
+                   f"least {export_c.MIN_STEPS})")
+    p.add_argument("--check", action="store_true", help="build the folder with cc and compare the C step's forces "
+                   "with expected.csv")
+    p.add_argument("--repeats", type=int, default=0, metavar="R", help="with --check: time the C step over R passes")
+    p.add_argument("--format", choices=("text", "json"), default="text", help="text (default) or json: a summary "
+                   "on stdout")
+    p.add_argument("--quiet", action="store_true", help=quiet_help)
+    p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
+    p.set_defaults(func=cmd_export_c)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="sliding-star", description="Sliding Star testbed: run, compare and replay predictive "
                      "control\nof a redundantly actuated parallel robot.",
@@ -386,23 +406,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help=quiet_help)
     p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
     p.set_defaults(func=cmd_plan)
-
-    p = sub.add_parser("export-c", **_texts("export-c"))
-    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
-    p.add_argument("--controller", required=True, metavar="NAME",
-                   help="the controller to export: a label or name of the scenario's, or gpc-full, gpc-incremental, "
-                   "psd-ff with their defaults")
-    p.add_argument("--out", metavar="DIR", help="export folder (default: <output.dir>/<scenario>-<label>-c-<time>)")
-    p.add_argument("--steps", type=int, metavar="K", help="steps of lockstep data (default: the scenario's run, at "
-                   f"least {export_c.MIN_STEPS})")
-    p.add_argument("--check", action="store_true", help="build the folder with cc and compare the C step's forces "
-                   "with expected.csv")
-    p.add_argument("--repeats", type=int, default=0, metavar="R", help="with --check: time the C step over R passes")
-    p.add_argument("--format", choices=("text", "json"), default="text", help="text (default) or json: a summary "
-                   "on stdout")
-    p.add_argument("--quiet", action="store_true", help=quiet_help)
-    p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
-    p.set_defaults(func=cmd_export_c)
+    _add_export_c(sub, scenario_help, quiet_help)
 
     p = sub.add_parser("replay", **_texts("replay"))
     p.add_argument("run", help="a run folder (or an .rrd file)")
