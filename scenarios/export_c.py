@@ -29,7 +29,6 @@ import numpy as np
 from sliding_star.controllers import export as cexport
 from sliding_star.controllers.plugins import canonical as canonical_controller
 from sliding_star.scenarios import outputs, runner
-from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.config import Scenario
 from sliding_star.scenarios.schema import ScenarioError
 from sliding_star.errors import SlidingStarError
@@ -127,11 +126,7 @@ def find_entry(scn: Scenario, controller: str) -> dict:
 
 
 def _checks(scn: Scenario, entry: dict) -> None:
-    """What the C step cannot reproduce: another robot, a measurement delay the GPC compensates."""
-    if scn.plant["robot"] != robot_mod.DEFAULT_ROBOT:
-        raise ScenarioError(f"{scn.where('plant', 'robot')}: the C export covers Sliding Star only, not "
-                            f"{scn.plant['robot']!r} (its model is computed from its MJCF by MuJoCo; no standalone "
-                            "C model of it is generated yet)")
+    """What the C step cannot reproduce: a measurement delay the GPC compensates."""
     if scn.sensors["delay"] and cexport.check_exportable(entry["name"]) != "psd-ff":
         raise ScenarioError(f"{scn.where('sensors', 'delay')}: a measurement delay: the exported GPC takes every "
                             "reading as fresh (no delay compensation in the C step)")
@@ -193,7 +188,8 @@ def export(scn: Scenario, controller: str, out: Path | None, force: bool = False
         prep = runner.prepare(scn1, duration=MIN_STEPS * ts)
     ctrl = prep.built[entry["label"]]
     try:
-        files = cexport.sources(ctrl, entry["name"], ts, _note(scn, entry["label"], prep.steps))
+        files = cexport.sources(ctrl, entry["name"], ts, _note(scn, entry["label"], prep.steps),
+                                start=prep.reference[0][0])
     except SlidingStarError as exc:
         raise ScenarioError(f"{scn.path}: [[controllers]] {entry['label']!r}: {exc}") from None
     with outputs.claim(out, parent=Path(scn.output["dir"]), stem=f"{scn.name}-{entry['label']}-c", force=force,

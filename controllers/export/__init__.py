@@ -66,7 +66,7 @@ def template(name: str) -> str:
     return resources.files(__package__).joinpath("c", name).read_text(encoding="utf-8")
 
 
-def sources(ctrl: Any, name: str, ts: float, lockstep_note: str = "") -> dict[str, str]:
+def sources(ctrl: Any, name: str, ts: float, lockstep_note: str = "", start: Any = None) -> dict[str, str]:
     """Every file of the exported folder but the lockstep data: file name -> text.
 
     Parameters
@@ -79,10 +79,13 @@ def sources(ctrl: Any, name: str, ts: float, lockstep_note: str = "") -> dict[st
         Sampling period [s].
     lockstep_note : str
         What README.md says of inputs.csv and expected.csv (the caller writes them).
+    start : array_like, optional
+        The platform position a run starts at (k,): a generic model's loop closures are warm-started
+        from it and from home, as the Python model's are in a run (default home).
     """
     spec = spec_of(ctrl, name)
     model = ctrl._model if spec.kind == "gpc" else ctrl.feedback._model
-    files = generator.params_files(spec, model, ts)
+    files = generator.params_files(spec, model, ts, start)
     for fname in generator.TEMPLATES["common"] + spec.templates:
         files[fname] = template(fname)
     files["README.md"] = readme.text(spec, ts, sorted(files), " ".join(CC_FLAGS), lockstep_note)

@@ -26,10 +26,13 @@ __all__ = ["ExportSpec", "gpc_spec", "psd_ff_spec", "params_files"]
 
 #: The C templates each kind of controller needs (besides ssc.h, ssc_model.*, ssc_errors.c, lockstep.c).
 TEMPLATES = {
-    "gpc": ["ssc_gpc.c", "ssc_riccati.c", "ssc_riccati.h", "ssc_qr.c", "ssc_qr.h"],
+    "gpc": ["ssc_gpc.c", "ssc_model.c", "ssc_model.h", "ssc_riccati.c", "ssc_riccati.h", "ssc_qr.c", "ssc_qr.h"],
     "gpc_bounded": ["ssc_qp.c", "ssc_qp.h"],
-    "psd_ff": ["ssc_psd_ff.c"],
-    "common": ["ssc.h", "ssc_model.c", "ssc_model.h", "ssc_errors.c", "lockstep.c"],
+    "psd_ff": ["ssc_psd_ff.c", "ssc_model.c", "ssc_model.h"],
+    "generic_gpc": ["ssc_ggpc.c", "ssc_gmodel.c", "ssc_gmodel.h", "ssc_riccati.c", "ssc_riccati.h", "ssc_qr.c",
+                    "ssc_qr.h"],
+    "generic_psd_ff": ["ssc_gpsd_ff.c", "ssc_gmodel.c", "ssc_gmodel.h"],
+    "common": ["ssc.h", "ssc_errors.c", "lockstep.c"],
 }
 #: Velocity estimates of the GPC the export implements (``controllers.velocity``).
 EXPORTED_VELOCITIES = ("disturbance", "difference")
@@ -89,11 +92,10 @@ def _model_constants(model: RobotModel) -> tuple[list[list[float]], dict]:
     return legs, arrays
 
 
-def _check_model(model: object, name: str) -> RobotModel:
-    if not isinstance(model, RobotModel):
-        raise ParameterError(f"controller {name!r}: the C export covers Sliding Star's closed-form model only, "
-                             f"not {getattr(model, 'name', type(model).__name__)!r} (a model computed from its "
-                             "MJCF has no standalone C model yet)")
+def _check_model(model: object, name: str) -> RobotModel | GenericModel:
+    if not isinstance(model, (RobotModel, GenericModel)):
+        raise ParameterError(f"controller {name!r}: the C export covers Sliding Star's closed-form model and the "
+                             f"models of the family's MJCF robots, not a {type(model).__name__}")
     return model
 
 
@@ -106,52 +108,64 @@ def gpc_spec(ctrl: GPC, name: str) -> ExportSpec:
         A configuration the export does not implement (named).
     """
     cfg = ctrl.config
-    _check_model(ctrl._model, name)
+    model = _check_model(ctrl._model, name)
+    generic = isinstance(model, GenericModel)
     refused = [("qu = 0", cfg.qu == 0), ("fault_aware", cfg.fault_aware),
                (f"delay = {cfg.delay}", cfg.delay not in (None, 0)),
                ("increment_limit", cfg.increment_limit is not None), ("output_bounds", cfg.output_bounds is not None),
-               (f"velocity = {cfg.velocity!r}", cfg.velocity not in EXPORTED_VELOCITIES)]
+               (f"velocity = {cfg.velocity!r}", cfg.velocity not in EXPORTED_VELOCITIES),
+               ("bounds on a robot other than Sliding Star", generic and cfg.bounds)]
     for what, bad in refused:
         if bad:
             raise ParameterError(f"controller {name!r}: {what} is not in the C export (it exports the GPC with "
-                                 f"velocity {' or '.join(EXPORTED_VELOCITIES)}, bounds on the drive forces, no delay)")
+                                 f"velocity {' or '.join(EXPORTED_VELOCITIES)}, bounds on Sliding Star's drive forces, "
+                                 "no delay)")
+    k = int(model.n_outputs)
     n, n_o, n_u, nu = cfg.n, cfg.n_o, cfg.n_u_eff, ctrl._nu
-    rows_g, cols = (n - n_o) * 2, n_u * nu
+    rows_g, cols = (n - n_o) * k, n_u * nu
     qy = np.asarray(ctrl._qy[:rows_g], dtype=float)  # the weights the controller steps with (per output row)
     qu = np.asarray(ctrl._qu, dtype=float)
-    ric_qy = np.concatenate([np.zeros(2 * n_o), qy])
+    ric_qy = np.concatenate([np.zeros(k * n_o), qy])
     qu_sq = 0.0
     for v in qu.tolist():  # the kernel's order of summation
         qu_sq += v * v
     spec = ExportSpec("gpc", name)
-    spec.macros = {"SSC_N": n, "SSC_NO": n_o, "SSC_NUC": n_u, "SSC_NV": nu, "SSC_INCREMENTAL": int(cfg.incremental),
+    spec.macros = {"SSC_N": n, "SSC_NO": n_o, "SSC_NUC": n_u, "SSC_NDESIGN": nu, "SSC_INCREMENTAL": int(cfg.incremental),
                    "SSC_BOUNDED": int(cfg.bounds), "SSC_TAIL": TAILS.index(cfg.tail),
+                   "SSC_DESIGN_FORCE": int(cfg.design == "force"),
                    "SSC_VELOCITY_MODEL": int(cfg.velocity == "disturbance"), "SSC_EPS": float(cfg.eps),
                    "SSC_ROWS_G": rows_g, "SSC_COLS": cols, "SSC_M": rows_g + cols,
                    "SSC_SERIES_ORDER": SERIES_ORDER, "SSC_SERIES_RADIUS": float(SERIES_RADIUS),
-                   "SSC_RIC_WORK": riccati_workspace(n, n_u, nu, cfg.incremental, cfg.tail),
+                   "SSC_RIC_WORK": riccati_workspace(n, n_u, nu, k, cfg.incremental, cfg.tail),
                    "SSC_QP_DOUBLES": 2 * cols * cols + 7 * cols}
-    spec.arrays = {"ssc_coef": SecondOrderPredictor(n, cfg.incremental).coefficients.ravel(), "ssc_qy": qy,
-                   "ssc_ric_qy": ric_qy, "ssc_qu": qu}
+    spec.arrays = {"ssc_qy": qy, "ssc_ric_qy": ric_qy, "ssc_qu": qu}
+    if not generic:  # the closed-form prediction's series (k = 2)
+        spec.arrays["ssc_coef"] = SecondOrderPredictor(n, cfg.incremental).coefficients.ravel()
     common = bool(np.all(qy == qy[0]))
     spec.scalars = {"ssc_qy_is_common": int(common), "ssc_qy_common": float(qy[0]) if common else 0.0,
                     "ssc_qu_min": float(qu.min()), "ssc_qu_sq": qu_sq,
                     "ssc_tol": float(max(rows_g + cols, cols) * 2.220446049250313e-16)}
+    designed = f"drive inputs ({nu})" if cfg.design == "drives" else f"resultant F ({k}), distributed by (6)"
     spec.summary = [("horizons N, N_o, N_u", f"{n}, {n_o}, {n_u}"), ("incremental", str(cfg.incremental).lower()),
-                    ("designed", "drive forces (3)" if nu == 3 else "resultant F (2), distributed by (6)"),
-                    ("qy [1/m], qu [1/N]", f"{cfg.qy!r}, {cfg.qu!r}"), ("tail", cfg.tail),
+                    ("designed", designed), ("qy [1/m], qu [1/N]", f"{cfg.qy!r}, {cfg.qu!r}"), ("tail", cfg.tail),
                     ("bounds on the drive forces", str(cfg.bounds).lower()), ("velocity estimate", cfg.velocity),
                     ("eps [m/s]", repr(float(cfg.eps)))]
-    spec.templates = TEMPLATES["gpc"] + (TEMPLATES["gpc_bounded"] if cfg.bounds else [])
+    if generic:
+        spec.summary.append(("weights per output (qy) and designed input (qu)",
+                             ", ".join(repr(float(v)) for v in ctrl._qy_c) + "; "
+                             + ", ".join(repr(float(v)) for v in ctrl._qu_c)))
+        spec.templates = TEMPLATES["generic_gpc"]
+    else:
+        spec.templates = TEMPLATES["gpc"] + (TEMPLATES["gpc_bounded"] if cfg.bounds else [])
     return spec
 
 
-def riccati_workspace(n: int, n_u: int, nu: int, incremental: bool, tail: str) -> int:
-    """Doubles of the Riccati recursion's workspace (the layout of ``ssc_riccati.c``)."""
-    nx = 6 if incremental else 4
+def riccati_workspace(n: int, n_u: int, nu: int, k: int, incremental: bool, tail: str) -> int:
+    """Doubles of the Riccati recursion's workspace (the layout of ``ssc_riccati.c``; k outputs)."""
+    nx = 3 * k if incremental else 2 * k
     held = tail == "hold" and n_u < n
     nz = nx + (nu if held else 0)
-    mmax, ncol = nz + nu + 2, nu + nx + 1
+    mmax, ncol = nz + nu + k, nu + nx + 1
     return mmax * ncol + nz * (nz + 1) + ncol + n_u * nu * ncol + 2 * nx
 
 
@@ -164,7 +178,7 @@ def psd_ff_spec(ctrl: PSDFeedforward, name: str) -> ExportSpec:
         A configuration the export does not implement (named).
     """
     fb = ctrl.feedback
-    _check_model(fb._model, name)
+    model = _check_model(fb._model, name)
     if fb.config.velocity != "difference":
         raise ParameterError(f"controller {name!r}: velocity = {fb.config.velocity!r} is not in the C export "
                              "(it exports the backward difference)")
@@ -177,7 +191,7 @@ def psd_ff_spec(ctrl: PSDFeedforward, name: str) -> ExportSpec:
     spec.summary = [("Kp [N/m], Ki [N/(m s)], Kd [N s/m]", f"{float(fb.kp)!r}, {float(fb.ki)!r}, {float(fb.kd)!r}"),
                     ("derivative filter a = T_f / (T_f + Ts)", repr(float(fb._alpha))),
                     ("anti-windup (clamping)", str(fb.config.anti_windup).lower())]
-    spec.templates = list(TEMPLATES["psd_ff"])
+    spec.templates = list(TEMPLATES["generic_psd_ff" if isinstance(model, GenericModel) else "psd_ff"])
     return spec
 
 
@@ -251,7 +265,9 @@ def _source(spec: ExportSpec, model: object, tables: ModelTables | None) -> str:
     return "\n".join(parts) + "\n"
 
 
-def params_files(spec: ExportSpec, model: RobotModel | GenericModel, ts: float) -> dict[str, str]:
-    """``ssc_params.h`` and ``ssc_params.c`` of a controller on its nominal model at Ts [s]."""
-    tables = generic_tables(model) if isinstance(model, GenericModel) else None
+def params_files(spec: ExportSpec, model: RobotModel | GenericModel, ts: float,
+                 start: np.ndarray | None = None) -> dict[str, str]:
+    """``ssc_params.h`` and ``ssc_params.c`` of a controller on its nominal model at Ts [s] (``start``: the
+    platform position a run starts at, for a generic model's warm starts)."""
+    tables = generic_tables(model, start) if isinstance(model, GenericModel) else None
     return {"ssc_params.h": _header(spec, ts, model, tables), "ssc_params.c": _source(spec, model, tables)}

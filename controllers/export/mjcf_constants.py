@@ -76,8 +76,9 @@ def _chains(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     return chain, length, dof_body, dof_pos
 
 
-def generic_tables(model: GenericModel) -> ModelTables:
-    """The C tables of a generic model (refusing what the C model does not implement)."""
+def generic_tables(model: GenericModel, start: np.ndarray | None = None) -> ModelTables:
+    """The C tables of a generic model (refusing what the C model does not implement); ``start``: the
+    platform position a run starts at (default home), where the loop closures' warm starts begin."""
     m = _check(model)
     chain, length, dof_body, dof_pos = _chains(m)
     sites = np.array([[int(m.eq_obj1id[e]), int(m.eq_obj2id[e])] for e in range(m.neq)], dtype=int).ravel()
@@ -97,5 +98,6 @@ def generic_tables(model: GenericModel) -> ModelTables:
                  "ssc_body_mass": m.body_mass, "ssc_body_inertia": m.body_inertia.ravel(),
                  "ssc_jnt_axis": m.jnt_axis.ravel(), "ssc_jnt_pos": m.jnt_pos.ravel(), "ssc_qpos0": m.qpos0,
                  "ssc_armature": m.dof_armature, "ssc_gravity": m.opt.gravity, "ssc_site_pos": m.site_pos[sites].ravel(),
-                 "ssc_gear": m.actuator_gear[:, 0], "ssc_force_limit": model.force_limit}
+                 "ssc_gear": m.actuator_gear[:, 0], "ssc_force_limit": model.force_limit,
+                 "ssc_start": np.zeros(model.n_outputs) if start is None else np.asarray(start, dtype=float)}
     return t

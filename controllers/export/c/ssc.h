@@ -14,6 +14,9 @@
 #define SSC_H
 
 #include "ssc_params.h"
+#if SSC_GENERIC
+#include "ssc_gmodel.h"
+#endif
 
 /* Return codes of ssc_step (0: u holds the forces; otherwise u is not written and the state is
  * that of the step before, except the measured positions). */
@@ -30,24 +33,31 @@ enum {
 #if SSC_KIND_GPC
 typedef struct {
     int n_hist;                          /* platform positions measured so far (up to 2) */
-    double y1[2], y2[2];                 /* y(k-1), y(k-2) [m] */
+    double y1[SSC_NY], y2[SSC_NY];       /* y(k-1), y(k-2) [m, rad] */
     int n_vel;                           /* velocity estimates so far (up to 2) */
-    double p1[2], p2[2];                 /* the estimator's p(k-1), p(k-2) [m] */
-    double a_prev[2], dist[2];           /* model acceleration over the period before; d(k) [m/s^2] */
-    double vel[2], increment[2];         /* the estimate v(k) [m/s] and v(k) - v(k-1) [m/s] */
-    int has_applied;                     /* 1 once a force was commanded */
-    double applied[3];                   /* u(k-1) as the drives apply it (clipped) [N] */
-    double action[SSC_NV];               /* incremental GPC: the accumulated designed quantity u(k-1) */
-    double w[SSC_N * 2];                 /* the reference window of this step [m] */
+    double p1[SSC_NY], p2[SSC_NY];       /* the estimator's p(k-1), p(k-2) */
+    double a_prev[SSC_NY], dist[SSC_NY]; /* model acceleration over the period before; d(k) */
+    double vel[SSC_NY], increment[SSC_NY]; /* the estimate v(k) and v(k) - v(k-1) */
+    int has_applied;                     /* 1 once an input was commanded */
+    double applied[SSC_NU];              /* u(k-1) as the drives apply it (clipped) */
+    double action[SSC_NDESIGN];          /* incremental GPC: the accumulated designed quantity u(k-1) */
+    double w[SSC_N * SSC_NY];            /* the reference window of this step */
     double v[SSC_COLS];                  /* designed moves of this step */
     double ric_work[SSC_RIC_WORK];       /* Riccati recursion's workspace */
+#if SSC_GENERIC
+    ssc_warm warm;                       /* the model's recent closed configurations (warm starts) */
+    int has_model;                       /* 1 once the model was evaluated */
+    double s_model[SSC_NV];              /* joint coordinates of the last model evaluation */
+    double s_sensor[SSC_NV];             /* joint coordinates of the last reading */
+    ssc_sensor sensor;                   /* the platform sensor's warm start */
+#endif
 #if SSC_BOUNDED
     int n_active;                        /* the active set kept between steps (warm start) */
     int active[SSC_COLS], upper[SSC_COLS];
-    double lb[SSC_COLS], ub[SSC_COLS];   /* the box on the designed drive forces [N] */
-    double z[2 * SSC_N * 2 * SSC_NV];    /* Markov parameters and their running sums */
+    double lb[SSC_COLS], ub[SSC_COLS];   /* the box on the designed drive forces */
+    double z[2 * SSC_N * 2 * SSC_NDESIGN]; /* Markov parameters and their running sums */
     double free_resp[2 * SSC_N];         /* free response [m] */
-    double scratch[(SSC_SERIES_ORDER + 3) * (2 + 2 * SSC_NV)];
+    double scratch[(SSC_SERIES_ORDER + 3) * (2 + 2 * SSC_NDESIGN)];
     double aug[SSC_M * (SSC_COLS + 1)];  /* the stacked system (19), then its QR */
     double qp_work[SSC_QP_DOUBLES];
     double qp_x[SSC_COLS], qp_mult[SSC_COLS];
@@ -59,7 +69,13 @@ typedef struct {
     int has_prev;                        /* 1 once a reference sample was seen */
     double prev[3][SSC_NY];              /* w(k), w'(k), w''(k): the previous window's first sample */
     int known;                           /* 1 once e(k-1) is known */
-    double d[SSC_NU], integ[SSC_NU], e_prev[SSC_NU]; /* filtered D, integrator I [N], e(k-1) [m] */
+    double d[SSC_NU], integ[SSC_NU], e_prev[SSC_NU]; /* filtered D, integrator I, e(k-1) */
+#if SSC_GENERIC
+    ssc_warm warm;                       /* the model's recent closed configurations (warm starts) */
+    double s_ref[SSC_NV];                /* joint coordinates of the last drive reference (warm start) */
+    int has_ref;                         /* 1 once s_ref holds a reference's configuration */
+    double last_ref[SSC_NY], q_ref[SSC_NU]; /* the last reference position and its drive positions */
+#endif
 } ssc_controller;
 #endif
 

@@ -75,10 +75,16 @@ static void quat_mul(const double a[4], const double b[4], double out[4]) {
 }
 
 static void quat_to_mat(const double q[4], double m[9]) {
-    const double w = q[0], x = q[1], y = q[2], z = q[3];
-    m[0] = w * w + x * x - y * y - z * z, m[1] = 2 * (x * y - w * z), m[2] = 2 * (x * z + w * y);
-    m[3] = 2 * (x * y + w * z), m[4] = w * w - x * x + y * y - z * z, m[5] = 2 * (y * z - w * x);
-    m[6] = 2 * (x * z - w * y), m[7] = 2 * (y * z + w * x), m[8] = w * w - x * x - y * y + z * z;
+    const double q00 = q[0] * q[0], q01 = q[0] * q[1], q02 = q[0] * q[2], q03 = q[0] * q[3];
+    const double q11 = q[1] * q[1], q12 = q[1] * q[2], q13 = q[1] * q[3];
+    const double q22 = q[2] * q[2], q23 = q[2] * q[3], q33 = q[3] * q[3];
+    if (q[0] == 1.0 && q[1] == 0.0 && q[2] == 0.0 && q[3] == 0.0) {
+        m[0] = m[4] = m[8] = 1.0, m[1] = m[2] = m[3] = m[5] = m[6] = m[7] = 0.0;
+        return;
+    }
+    m[0] = q00 + q11 - q22 - q33, m[4] = q00 - q11 + q22 - q33, m[8] = q00 - q11 - q22 + q33;
+    m[1] = 2 * (q12 - q03), m[2] = 2 * (q13 + q02), m[3] = 2 * (q12 + q03);
+    m[5] = 2 * (q23 - q01), m[6] = 2 * (q13 - q02), m[7] = 2 * (q23 + q01);
 }
 
 static void mat_vec(const double m[9], const double v[3], double out[3]) {
@@ -87,9 +93,26 @@ static void mat_vec(const double m[9], const double v[3], double out[3]) {
     out[0] = x, out[1] = y, out[2] = z;
 }
 
-/* Body frames, joint axes and anchors, coms, world inertias and sites at s (MuJoCo's kinematics:
- * a slide moves by s - qpos0 along its axis, a hinge turns by s - qpos0 about its axis through
- * its anchor). */
+/* v rotated by the quaternion q (MuJoCo's formula: t = q_w v + q_xyz x v, v + 2 q_xyz x t). */
+static void rot_vec_quat(const double v[3], const double q[4], double out[3]) {
+    double t[3];
+    if (q[0] == 1.0 && q[1] == 0.0 && q[2] == 0.0 && q[3] == 0.0) {
+        out[0] = v[0], out[1] = v[1], out[2] = v[2];
+        return;
+    }
+    t[0] = q[0] * v[0] + q[2] * v[2] - q[3] * v[1];
+    t[1] = q[0] * v[1] + q[3] * v[0] - q[1] * v[2];
+    t[2] = q[0] * v[2] + q[1] * v[1] - q[2] * v[0];
+    out[0] = v[0] + 2 * (q[2] * t[2] - q[3] * t[1]);
+    out[1] = v[1] + 2 * (q[3] * t[0] - q[1] * t[2]);
+    out[2] = v[2] + 2 * (q[1] * t[1] - q[2] * t[0]);
+}
+
+/* Body frames, joint axes and anchors, coms, world inertias and sites at s, as MuJoCo's kinematics
+ * computes them (a slide moves by s - qpos0 along its axis, a hinge turns by s - qpos0 about its
+ * axis through its anchor; the orientation renormalised where it drifted beyond 1e-15).
+ *
+ * Long: one pass over the tree, each body's frame, joints, com and inertia in MuJoCo's order. */
 static void kinematics(const double *s, ssc_gpoint *p) {
     double quat[SSC_NB][4];
     int b, j, i, k;
@@ -98,32 +121,36 @@ static void kinematics(const double *s, ssc_gpoint *p) {
     quat_to_mat(quat[0], p->xmat[0]);
     for (b = 1; b < SSC_NB; b++) {
         const int par = ssc_body_parent[b];
-        double xq[4], xp[3], m[9], norm;
+        double xq[4], xp[3], norm;
         mat_vec(p->xmat[par], &ssc_body_pos[3 * b], xp);
         for (i = 0; i < 3; i++) xp[i] += p->xpos[par][i];
         quat_mul(quat[par], &ssc_body_quat[4 * b], xq);
         for (k = 0; k < ssc_body_jntnum[b]; k++) {
             const int jid = ssc_body_jntadr[b] + k;
             const double angle = s[jid] - ssc_qpos0[jid];
-            quat_to_mat(xq, m);
-            mat_vec(m, &ssc_jnt_axis[3 * jid], p->xaxis[jid]);
-            mat_vec(m, &ssc_jnt_pos[3 * jid], p->xanchor[jid]);
+            rot_vec_quat(&ssc_jnt_axis[3 * jid], xq, p->xaxis[jid]);
+            rot_vec_quat(&ssc_jnt_pos[3 * jid], xq, p->xanchor[jid]);
             for (i = 0; i < 3; i++) p->xanchor[jid][i] += xp[i];
             if (ssc_jnt_hinge[jid] == 0) {
                 for (i = 0; i < 3; i++) xp[i] += p->xaxis[jid][i] * angle;
             } else {
-                double ql[4], v[3];
-                const double sn = sin(0.5 * angle);
-                ql[0] = cos(0.5 * angle);
-                for (i = 0; i < 3; i++) ql[1 + i] = ssc_jnt_axis[3 * jid + i] * sn;
+                double ql[4] = {1.0, 0.0, 0.0, 0.0}, v[3];
+                if (angle != 0.0) {
+                    const double sn = sin(angle * 0.5);
+                    ql[0] = cos(angle * 0.5);
+                    for (i = 0; i < 3; i++) ql[1 + i] = ssc_jnt_axis[3 * jid + i] * sn;
+                }
                 quat_mul(xq, ql, xq);
-                quat_to_mat(xq, m);
-                mat_vec(m, &ssc_jnt_pos[3 * jid], v);
+                rot_vec_quat(&ssc_jnt_pos[3 * jid], xq, v);
                 for (i = 0; i < 3; i++) xp[i] = p->xanchor[jid][i] - v[i];
             }
         }
         norm = sqrt(xq[0] * xq[0] + xq[1] * xq[1] + xq[2] * xq[2] + xq[3] * xq[3]);
-        for (i = 0; i < 4; i++) quat[b][i] = xq[i] / norm;
+        if (fabs(norm - 1.0) > 1e-15) {
+            const double inv = 1.0 / norm;
+            for (i = 0; i < 4; i++) xq[i] *= inv;
+        }
+        memcpy(quat[b], xq, sizeof(xq));
         memcpy(p->xpos[b], xp, sizeof(xp));
         quat_to_mat(quat[b], p->xmat[b]);
         { /* com and inertia in the world frame: R_i diag(I) R_i^T, R_i = xmat iquat */
@@ -232,12 +259,11 @@ static void mass_matrix(const ssc_gpoint *p, double m[SSC_NV][SSC_NV]) {
     for (i = 0; i < SSC_NV; i++) m[i][i] += ssc_armature[i];
 }
 
-int ssc_gmodel_point(const double y[SSC_NY], const double guess[SSC_NV], ssc_gpoint *p) {
+/* The velocity-free terms at the closed configuration p->s (p's kinematics and LU of Phi_o set). */
+static int point_terms(ssc_gpoint *p) {
     double phi[SSC_NC][SSC_NV], m[SSC_NV][SSC_NV];
     double g_r[SSC_NV], a[SSC_NY * SSC_NY];
     int i, j, c, b;
-    memcpy(p->s, guess, sizeof(p->s));
-    if (close_loops(y, p) != 0) return -1;
     constraint_jacobian(p, phi);
     /* R: identity platform rows, s_o' = -Phi_o^-1 Phi_y y', eq. (2). */
     memset(p->r, 0, sizeof(p->r));
@@ -281,6 +307,104 @@ int ssc_gmodel_point(const double y[SSC_NY], const double guess[SSC_NV], ssc_gpo
         for (c = 0; c < SSC_NY; c++) p->g[i][c] = i == c ? 1.0 : 0.0;
     if (ssc_solve_small(SSC_NY, a, &p->g[0][0], SSC_NY) != 0) return -1; /* g = (R^T M R)^-1, eq. (5) */
     return 0;
+}
+
+int ssc_gmodel_point(const double y[SSC_NY], const double guess[SSC_NV], ssc_gpoint *p) {
+    memcpy(p->s, guess, sizeof(p->s));
+    if (close_loops(y, p) != 0) return -1;
+    return point_terms(p);
+}
+
+/* Newton's method from a predicted start near a solved configuration: 0 (closed, p's kinematics and
+ * LU there), or -1 if the residual does not halve at every update (at most 8). */
+static int warm_newton(ssc_gpoint *p) {
+    double phi[SSC_NC][SSC_NV], res[SSC_NC], last = INFINITY;
+    int it, i, j;
+    for (it = 0; it < 8; it++) {
+        double worst = 0.0;
+        kinematics(p->s, p);
+        residual(p, res);
+        for (i = 0; i < SSC_NC; i++) worst = fmax(worst, fabs(res[i]));
+        if (!(worst < 0.5 * last)) return -1;
+        constraint_jacobian(p, phi);
+        for (i = 0; i < SSC_NOTHER; i++)
+            for (j = 0; j < SSC_NOTHER; j++) p->lu[i][j] = phi[i][ssc_other[j]];
+        if (lu_factor(SSC_NOTHER, &p->lu[0][0], p->piv) != 0) return -1;
+        if (worst <= CLOSURE_TOLERANCE) return 0;
+        lu_solve(SSC_NOTHER, &p->lu[0][0], p->piv, res);
+        for (i = 0; i < SSC_NOTHER; i++) p->s[ssc_other[i]] -= res[i];
+        last = worst;
+    }
+    return -1;
+}
+
+/* The nearest recent configuration within the radius of y (and of the guess), or -1; its distance. */
+static int nearest(const ssc_warm *w, const double y[SSC_NY], const double *guess, double *distance) {
+    double best = SSC_WARM_RADIUS;
+    int e, i, found = -1;
+    for (e = 0; e < w->n; e++) {
+        double d = 0.0, dg = 0.0;
+        for (i = 0; i < SSC_NY; i++) d = fmax(d, fabs(y[i] - w->y[e][i]));
+        if (guess != NULL)
+            for (i = 0; i < SSC_NV; i++) dg = fmax(dg, fabs(guess[i] - w->s[e][i]));
+        if (d <= best && (guess == NULL || dg <= SSC_WARM_RADIUS)) best = d, found = e;
+    }
+    *distance = best;
+    return found;
+}
+
+/* Put the configuration of p at the front of the recent ones, in the place of entry `replaces`. */
+static void remember(ssc_warm *w, const double y[SSC_NY], const ssc_gpoint *p, int replaces) {
+    ssc_warm old = *w;
+    int e, n = 1;
+    memcpy(w->y[0], y, sizeof(w->y[0]));
+    memcpy(w->s[0], p->s, sizeof(w->s[0]));
+    memcpy(w->r[0], p->r, sizeof(w->r[0]));
+    for (e = 0; e < old.n && n < SSC_WARM; e++) {
+        if (e == replaces) continue;
+        memcpy(w->y[n], old.y[e], sizeof(w->y[0]));
+        memcpy(w->s[n], old.s[e], sizeof(w->s[0]));
+        memcpy(w->r[n], old.r[e], sizeof(w->r[0]));
+        n++;
+    }
+    w->n = n;
+}
+
+int ssc_gmodel_point_warm(ssc_warm *w, const double y[SSC_NY], const double *guess, ssc_gpoint *p) {
+    double distance;
+    const int near = nearest(w, y, guess, &distance);
+    int i, j, continues;
+    if (near >= 0 && distance == 0.0) { /* the same position: its configuration as it was closed */
+        memcpy(p->s, w->s[near], sizeof(p->s));
+        kinematics(p->s, p);
+        return close_loops(y, p) == 0 ? point_terms(p) : -1;
+    }
+    if (near >= 0) { /* moved to y along its R = ds/dy, then Newton's method */
+        for (i = 0; i < SSC_NV; i++) {
+            double acc = 0.0;
+            for (j = 0; j < SSC_NY; j++) acc += w->r[near][i][j] * (y[j] - w->y[near][j]);
+            p->s[i] = w->s[near][i] + acc;
+        }
+        for (i = 0; i < SSC_NY; i++) p->s[ssc_platform[i]] = y[i];
+        if (warm_newton(p) == 0) {
+            if (point_terms(p) != 0) return -1;
+            remember(w, y, p, near);
+            return 0;
+        }
+    }
+    memcpy(p->s, guess != NULL ? guess : ssc_qpos0, sizeof(p->s));
+    if (close_loops(y, p) != 0 || point_terms(p) != 0) return -1;
+    continues = guess == NULL;
+    if (continues) remember(w, y, p, near);
+    return 0;
+}
+
+void ssc_warm_init(ssc_warm *w) {
+    const double home[SSC_NY] = {0.0};
+    ssc_gpoint p;
+    w->n = 0;
+    ssc_gmodel_point_warm(w, home, NULL, &p);
+    ssc_gmodel_point_warm(w, ssc_start, NULL, &p);
 }
 
 /* The acceleration at s'' = 0 of a point P moving with body b at the joint velocities sd, and its
@@ -438,34 +562,80 @@ void ssc_gmodel_distribute(const ssc_gpoint *p, const double force[SSC_NY], doub
     }
 }
 
-int ssc_gmodel_forward(const double q[SSC_NU], double s[SSC_NV]) {
-    ssc_gpoint p;
+
+void ssc_sensor_init(ssc_sensor *f, const ssc_warm *w) {
+    memset(f, 0, sizeof(*f));
+    memcpy(f->s, w->n > 0 ? w->s[0] : ssc_qpos0, sizeof(f->s)); /* ssc_warm_init leaves the start's in front */
+}
+
+/* The normal equations of the sensor's Gauss-Newton at p: lhs = Phi_f^T [Phi_f | Phi_q] (nf x nv) and
+ * the transposed Jacobian jt = Phi_f^T (nf x nc). */
+static void sensor_normal(const ssc_gpoint *p, double lhs[SSC_NFREE][SSC_NV], double jt[SSC_NFREE][SSC_NC]) {
     double phi[SSC_NC][SSC_NV];
-    double res[SSC_NC], a[SSC_NFREE * SSC_NFREE], step[SSC_NFREE];
-    int it, i, j, r;
+    int i, j, r;
+    constraint_jacobian(p, phi);
+    for (i = 0; i < SSC_NFREE; i++) {
+        for (r = 0; r < SSC_NC; r++) jt[i][r] = phi[r][ssc_free[i]];
+        for (j = 0; j < SSC_NV; j++) { /* columns in the order [free | drive] */
+            const int col = j < SSC_NFREE ? ssc_free[j] : ssc_drive[j - SSC_NFREE];
+            double acc = 0.0;
+            for (r = 0; r < SSC_NC; r++) acc += jt[i][r] * phi[r][col];
+            lhs[i][j] = acc;
+        }
+    }
+}
+
+/* Long: the warm start, the alternating iteration and ds/dq at the solution in one loop, as the
+ * Python model's forward kinematics runs them. */
+int ssc_sensor_read(ssc_sensor *f, const double q[SSC_NU], double s[SSC_NV]) {
+    ssc_gpoint p;
+    double lhs[SSC_NFREE][SSC_NV], jt[SSC_NFREE][SSC_NC], lu[SSC_NFREE * SSC_NFREE], res[SSC_NC], step[SSC_NFREE];
+    int piv[SSC_NFREE], it, i, j, r, fresh = 1;
+    if (f->has_last) /* first-order prediction along ds/dq */
+        for (i = 0; i < SSC_NV; i++) {
+            double acc = 0.0;
+            for (j = 0; j < SSC_NU; j++) acc += f->gain[i][j] * (q[j] - f->q[j]);
+            s[i] = f->s[i] + acc;
+        }
+    else
+        memcpy(s, f->s, sizeof(double) * SSC_NV);
     for (i = 0; i < SSC_NU; i++) s[ssc_drive[i]] = q[i];
-    for (it = 0; it < MAX_NEWTON; it++) { /* Gauss-Newton: (Phi_f^T Phi_f) step = Phi_f^T res */
+    for (it = 0; it < MAX_NEWTON; it++) {
         double size = 0.0;
         kinematics(s, &p);
         residual(&p, res);
-        constraint_jacobian(&p, phi);
+        if (fresh) { /* a new Jacobian and its normal equations; else the last ones confirm */
+            sensor_normal(&p, lhs, jt);
+            for (i = 0; i < SSC_NFREE; i++)
+                for (j = 0; j < SSC_NFREE; j++) lu[i * SSC_NFREE + j] = lhs[i][j];
+            if (lu_factor(SSC_NFREE, lu, piv) != 0) return -1;
+        }
         for (i = 0; i < SSC_NFREE; i++) {
             double acc = 0.0;
-            for (r = 0; r < SSC_NC; r++) acc += phi[r][ssc_free[i]] * res[r];
+            for (r = 0; r < SSC_NC; r++) acc += jt[i][r] * res[r];
             step[i] = acc;
-            for (j = 0; j < SSC_NFREE; j++) {
-                acc = 0.0;
-                for (r = 0; r < SSC_NC; r++) acc += phi[r][ssc_free[i]] * phi[r][ssc_free[j]];
-                a[i * SSC_NFREE + j] = acc;
+        }
+        lu_solve(SSC_NFREE, lu, piv, step);
+        fresh = !fresh;
+        for (i = 0; i < SSC_NFREE; i++) size = fmax(size, fabs(step[i]));
+        if (!(size <= 1e8)) return -1;
+        for (i = 0; i < SSC_NFREE; i++) s[ssc_free[i]] -= step[i];
+        if (size <= STEP_TOLERANCE) {
+            if (!(it == 0 && f->has_last)) { /* ds/dq at the solution: identity drive rows */
+                memset(f->gain, 0, sizeof(f->gain));
+                for (j = 0; j < SSC_NU; j++) {
+                    double col[SSC_NFREE];
+                    for (i = 0; i < SSC_NFREE; i++) col[i] = lhs[i][SSC_NFREE + j];
+                    lu_solve(SSC_NFREE, lu, piv, col);
+                    for (i = 0; i < SSC_NFREE; i++) f->gain[ssc_free[i]][j] = -col[i];
+                    f->gain[ssc_drive[j]][j] = 1.0;
+                }
             }
+            memcpy(f->s, s, sizeof(f->s));
+            memcpy(f->q, q, sizeof(f->q));
+            f->has_last = 1;
+            return 0;
         }
-        if (ssc_solve_small(SSC_NFREE, a, step, 1) != 0) return -1;
-        for (i = 0; i < SSC_NFREE; i++) {
-            s[ssc_free[i]] -= step[i];
-            size = fmax(size, fabs(step[i]));
-        }
-        if (!isfinite(size)) return -1;
-        if (size <= STEP_TOLERANCE) return 0;
     }
     return -1;
 }

@@ -28,9 +28,23 @@ typedef struct {
     double jac[SSC_NU][SSC_NY];             /* J with R^T T = J^T, eq. (4) */
 } ssc_gpoint;
 
+/* The recent closed configurations the loop closures start from (warm starts), newest first. */
+#define SSC_WARM 4            /* configurations kept */
+#define SSC_WARM_RADIUS 0.02  /* largest coordinate change [m, rad] a warm start bridges */
+typedef struct {
+    int n;
+    double y[SSC_WARM][SSC_NY], s[SSC_WARM][SSC_NV], r[SSC_WARM][SSC_NV][SSC_NY];
+} ssc_warm;
+
 /* The terms at the platform position y, the loops closed by Newton's method from `guess` (nv; its
  * platform coordinates replaced by y). 0, or -1 (no closure: out of reach or singular). */
 int ssc_gmodel_point(const double y[SSC_NY], const double guess[SSC_NV], ssc_gpoint *p);
+/* The terms at y with the warm starts of the Python model: the nearest recent configuration
+ * within SSC_WARM_RADIUS (and of `guess`, if not NULL) moved along its R, then Newton's method
+ * while the residual halves; else Newton's method from `guess` (or qpos0). 0, or -1. */
+int ssc_gmodel_point_warm(ssc_warm *w, const double y[SSC_NY], const double *guess, ssc_gpoint *p);
+/* The warm starts a run begins with: home (y = 0) and the run's first platform position ssc_start. */
+void ssc_warm_init(ssc_warm *w);
 /* h = R^T (g0 - M R' y') (k) [N, N m] at the platform velocity yd (k), eqs. (3), (5). */
 void ssc_gmodel_h(const ssc_gpoint *p, const double yd[SSC_NY], double h[SSC_NY]);
 /* f(y, y') = g h of (5) [m/s^2, rad/s^2]; zero at y' = 0. */
@@ -42,9 +56,19 @@ void ssc_gmodel_acceleration(const ssc_gpoint *p, const double yd[SSC_NY], const
 void ssc_gmodel_solve_normal(const ssc_gpoint *p, const double b[SSC_NY], double x[SSC_NY]);
 /* Minimum-norm drive inputs u (nu) for the resultant F (k), eq. (6): J (J^T J)^-1 (F - F_g). */
 void ssc_gmodel_distribute(const ssc_gpoint *p, const double force[SSC_NY], double u[SSC_NU]);
-/* The configuration s (nv) of the drive positions q (nu) by Gauss-Newton on the loop residuals
- * (least squares where drives over-determine them), from s as given (in place); 0 or -1. */
-int ssc_gmodel_forward(const double q[SSC_NU], double s[SSC_NV]);
+/* The platform sensor's state between readings: the last configuration, its ds/dq and drive positions. */
+typedef struct {
+    int has_last;
+    double s[SSC_NV], gain[SSC_NV][SSC_NU], q[SSC_NU];
+} ssc_sensor;
+
+/* The sensor's first guess: the loops closed at the run's first platform position (from w). */
+void ssc_sensor_init(ssc_sensor *f, const ssc_warm *w);
+/* The configuration s (nv) of the drive positions q (nu) as the Python model's forward kinematics
+ * computes it: from the last solution moved along ds/dq, Gauss-Newton steps alternately with a new
+ * Jacobian and with the last one (the kinematics alone), until the step is below 1e-13. 0 or -1. */
+int ssc_sensor_read(ssc_sensor *f, const double q[SSC_NU], double s[SSC_NV]);
+
 /* Solve a (n x n, row-major, overwritten by its LU) x = b in place by Gaussian elimination with
  * partial pivoting; 0, or -1 if singular. */
 int ssc_solve_small(int n, double *a, double *b, int nrhs);

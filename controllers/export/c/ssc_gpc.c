@@ -24,7 +24,7 @@
 #endif
 
 #define NX (SSC_INCREMENTAL ? 6 : 4)
-#define NV SSC_NV
+#define NV SSC_NDESIGN
 
 void ssc_reset(ssc_controller *c) { memset(c, 0, sizeof(*c)); }
 
