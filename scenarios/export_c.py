@@ -146,14 +146,15 @@ def _headers(nq: int, ny: int, n: int, nu: int, derivatives: bool) -> tuple[list
     return inputs, ["k"] + [f"u{i + 1}" for i in range(nu)]
 
 
-def _note(scn: Scenario, label: str, steps: int) -> str:
+def _note(scn: Scenario, label: str, steps: int, nominal: object) -> str:
+    nu, names = int(nominal.n_drives), ", ".join(nominal.output_names)
     return (f"`inputs.csv` holds, per step k of a Python run of scenario `{scn.name}` (controller `{label}`, "
             f"{steps} steps of Ts on the MuJoCo plant, seed {scn.seed}), what the controller received: k, the "
-            "time stamp t [s], the encoder readings q1 ... q3 [m] and the reference window (w1_x, w1_z = "
-            "w(k+1), ... [m]; for the PSD also wd [m/s] and wdd [m/s^2]). `expected.csv` holds the drive forces "
-            "the Python controller returned (k, u1 ... u3 [N]). `lockstep inputs.csv` writes the C step's "
-            "forces in the same layout: they agree to 1e-9 of the largest force (what the test of the "
-            "export asserts).")
+            f"time stamp t [s], the encoder readings q1 ... q{nu} and the reference window (w1_* = w(k+1), ... "
+            f"over the platform coordinates {names}; for the PSD also its velocities wd and accelerations wdd). "
+            f"`expected.csv` holds the drive inputs the Python controller returned (k, u1 ... u{nu}). `lockstep "
+            "inputs.csv` writes the C step's in the same layout: they agree to 1e-9 of the largest input (what "
+            "the test of the export asserts).")
 
 
 def export(scn: Scenario, controller: str, out: Path | None, force: bool = False,
@@ -188,7 +189,7 @@ def export(scn: Scenario, controller: str, out: Path | None, force: bool = False
         prep = runner.prepare(scn1, duration=MIN_STEPS * ts)
     ctrl = prep.built[entry["label"]]
     try:
-        files = cexport.sources(ctrl, entry["name"], ts, _note(scn, entry["label"], prep.steps),
+        files = cexport.sources(ctrl, entry["name"], ts, _note(scn, entry["label"], prep.steps, prep.nominal),
                                 start=prep.reference[0][0])
     except SlidingStarError as exc:
         raise ScenarioError(f"{scn.path}: [[controllers]] {entry['label']!r}: {exc}") from None

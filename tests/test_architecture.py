@@ -34,7 +34,7 @@ LAYERS = ["sliding_star.errors", "sliding_star.mjcf", "sliding_star.builders", "
 PRODUCT = ["sliding_star", "controllers", "planners", "scenarios", "mjcf", "benchmarks"]  # folders
 FREE = ["examples", "tests"]  # may import any layer
 #: Folders holding the project's C sources.
-C_FOLDERS = [ROOT / "sliding_star", ROOT / "controllers" / "c"]
+C_FOLDERS = [ROOT / "sliding_star", ROOT / "controllers" / "c", ROOT / "controllers" / "export" / "c"]
 MAX_MODULE_LINES = 700
 MAX_FUNCTION_LINES = 80
 LONG_REASON = re.compile(r"^\s*(\*\s*|//\s*)?Long: \S", re.MULTILINE)

@@ -1,11 +1,12 @@
 """``sliding-star export-c``: the exported C step builds with strict C99 flags and, in lockstep on
-the inputs a Python run recorded, gives the Python controller's drive forces to 1e-9 of the
-largest force; what cannot be exported is refused by name (exit 2), nothing written.
+the inputs a Python run recorded, gives the Python controller's drive inputs to 1e-9 of the
+largest input; what cannot be exported is refused by name (exit 2), nothing written.
 
-Each case records 1000 steps (a Python closed loop on the MuJoCo plant, about a second) and
-builds once (``cc``, about half a second); the deviations measured are 0 (bit for bit) for the
-unbounded GPCs and the PSD with feedforward, about 1e-13 for the bounded GPC (its QR is plain C,
-not LAPACK's blocked dgeqrf).
+Each case records 1000 steps (a Python closed loop on the MuJoCo plant, one to three seconds) and
+builds once (``cc``, about half a second). The deviations measured: 0 (bit for bit) for the
+unbounded GPCs and the PSD with feedforward on Sliding Star, 1.2e-13 for its bounded GPC (its QR
+is plain C, not LAPACK's blocked dgeqrf); on star4 and rotary_platform, whose C model is computed
+from the MJCF's tables (MuJoCo's kinematics bit for bit, its dynamics to rounding), 1e-13 to 1e-11.
 """
 
 from __future__ import annotations
@@ -23,36 +24,68 @@ STEPS = 1000
 TOLERANCE = 1e-9
 needs_cc = pytest.mark.skipif(export_c.compiler() is None, reason="no C compiler (cc, gcc or clang) on PATH")
 
-CASES = [  # scenario, --controller, the forces reach the drive limit (the bounded QP active)
+#: A star4 run that saturates the drives (150 N) with the bounds inside the optimisation.
+STAR4_BOUNDED = """[scenario]
+description = "star4: a fast figure-eight with a payload the model does not know, bounded GPC"
+[plant]
+robot = "star4"
+payload = 2.0
+[reference]
+planner = "test_trajectory"
+v_max = 1.2
+a_max = 40.0
+laps = 1
+[[controllers]]
+name = "gpc-full"
+label = "gpc-bounded"
+design = "drives"
+bounds = true
+"""
+
+CASES = [  # scenario, --controller, the inputs reach the drive limit (the bounded QP active)
     ("paper_experiment", "gpc-full", False),
     ("paper_experiment", "gpc-incremental", False),
     ("paper_experiment", "psd-ff", False),
     ("saturation", "gpc-bounded", True),
+    ("star4", "gpc-incremental", False),
+    ("star4_bounded", "gpc-bounded", True),
+    ("rotary_platform", "gpc-full", False),
+    ("rotary_platform", "psd-ff", False),
 ]
+
+
+def _key(scenario: str, label: str) -> str:
+    return f"{scenario}-{label}"
 
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> dict[str, export_c.Exported]:
     root = tmp_path_factory.mktemp("export")
-    return {label: export_c.export(config.load(scn), label, root / label, steps=STEPS) for scn, label, _ in CASES}
+    (root / "star4_bounded.toml").write_text(STAR4_BOUNDED, encoding="utf-8")
+    out = {}
+    for scn, label, _ in CASES:
+        source = root / f"{scn}.toml" if scn == "star4_bounded" else scn
+        out[_key(scn, label)] = export_c.export(config.load(source), label, root / _key(scn, label), steps=STEPS)
+    return out
 
 
 @needs_cc
 @pytest.mark.parametrize("scenario, label, saturates", CASES)
 def test_c_step_matches_python_in_lockstep(exported, scenario, label, saturates):
-    done = exported[label]
+    done = exported[_key(scenario, label)]
     assert done.status == "ok" and done.steps == STEPS
     result = export_c.check(done.folder)
     assert result.steps == STEPS
     assert result.deviation <= TOLERANCE, f"{label}: C against Python {result.deviation:.3g}"
     forces = np.loadtxt(done.folder / "expected.csv", delimiter=",", skiprows=1)[:, 1:]
-    assert (np.abs(forces).max() >= 150.0 - 1e-6) == saturates  # the bounded case runs its QP
+    limit = 40.0 if scenario == "rotary_platform" else 150.0  # [N m], [N]
+    assert (np.abs(forces).max() >= limit - 1e-6) == saturates  # the bounded cases run their QP
 
 
-@pytest.mark.parametrize("scenario, label, saturates", CASES[:2] + CASES[3:])
+@pytest.mark.parametrize("scenario, label, saturates", CASES)
 def test_exported_sources_are_standalone(exported, scenario, label, saturates):
     """No allocation in the step, libm and the C library's headers only, no Python, MuJoCo or NumPy."""
-    folder = exported[label].folder
+    folder = exported[_key(scenario, label)].folder
     allowed = {"math.h", "string.h", "stddef.h", "float.h"}
     for path in folder.glob("*.[ch]"):
         text = path.read_text(encoding="utf-8")
@@ -62,7 +95,9 @@ def test_exported_sources_are_standalone(exported, scenario, label, saturates):
             continue
         assert system <= allowed, (path.name, system)
         assert not re.search(r"\b(malloc|calloc|realloc|free|alloca)\s*\(", text), path.name
-        assert not re.search(r"Python\.h|numpy|mujoco", text, re.IGNORECASE), path.name
+        unguarded = re.sub(r'#if SSC_\w+\n#include "\w+\.h"\n#endif', "", text)  # the QP or generic model where used
+        local = set(re.findall(r'#include "([^"]+)"', unguarded))  # the folder's own headers only
+        assert local <= {p.name for p in folder.glob("*.h")}, (path.name, local)
     header = (folder / "ssc_params.h").read_text(encoding="utf-8")
     assert "#define SSC_TS 0.002" in header
     readme = (folder / "README.md").read_text(encoding="utf-8")
@@ -72,7 +107,7 @@ def test_exported_sources_are_standalone(exported, scenario, label, saturates):
 
 def test_inputs_hold_what_the_controller_received(exported):
     """inputs.csv: k, t, the encoders and the window w(k+1) ... w(k+N) of each step, N = 20 for the GPC."""
-    folder = exported["gpc-full"].folder
+    folder = exported["paper_experiment-gpc-full"].folder
     lines = (folder / "inputs.csv").read_text(encoding="utf-8").splitlines()
     head = lines[0].split(",")
     assert head[:5] == ["k", "t", "q1", "q2", "q3"] and head[-1] == "w20_z" and len(head) == 5 + 40
@@ -80,8 +115,10 @@ def test_inputs_hold_what_the_controller_received(exported):
     rows = np.array([line.split(",") for line in lines[1:]], dtype=float)
     assert np.array_equal(rows[:, 0], np.arange(STEPS))
     assert np.allclose(rows[:, 1], np.arange(STEPS) * 0.002, rtol=0, atol=1e-12)
-    psd = (exported["psd-ff"].folder / "inputs.csv").read_text(encoding="utf-8").splitlines()[0].split(",")
-    assert psd == ["k", "t", "q1", "q2", "q3", "w1_x", "w1_z", "wd1_x", "wd1_z", "wdd1_x", "wdd1_z"]
+    psd = (exported["paper_experiment-psd-ff"].folder / "inputs.csv").read_text(encoding="utf-8").splitlines()[0]
+    assert psd.split(",") == ["k", "t", "q1", "q2", "q3", "w1_x", "w1_z", "wd1_x", "wd1_z", "wdd1_x", "wdd1_z"]
+    rotary = (exported["rotary_platform-psd-ff"].folder / "inputs.csv").read_text(encoding="utf-8").splitlines()[0]
+    assert rotary.split(",")[:9] == ["k", "t", "q1", "q2", "q3", "q4", "w1_x", "w1_z", "w1_phi"]
 
 
 def run_cli(args: list[str], capsys) -> tuple[int, str, str]:
@@ -104,16 +141,19 @@ def test_what_cannot_be_exported_is_refused_by_name(tmp_path, capsys, controller
     assert not out.exists()
 
 
-def test_other_robots_and_unsupported_options_are_refused(tmp_path, capsys):
-    code, _, err = run_cli(["export-c", "star4", "--controller", "gpc-full", "--out", str(tmp_path / "s")], capsys)
-    assert code == 2 and "covers Sliding Star only, not 'star4'" in err and err.count("\n") == 1
-    scenario = tmp_path / "observer.toml"
-    scenario.write_text('[reference]\nplanner = "test_trajectory"\n[[controllers]]\nname = "gpc-full"\n'
-                        'velocity = "observer"\n', encoding="utf-8")
+@pytest.mark.parametrize("options, message", [
+    ('velocity = "observer"', "velocity = 'observer' is not in the C export"),
+    ("fault_aware = true", "fault_aware is not in the C export"),
+    ("increment_limit = 5.0\ndesign = \"drives\"", "increment_limit is not in the C export"),
+])
+def test_unsupported_options_are_refused(tmp_path, capsys, options, message):
+    scenario = tmp_path / "options.toml"
+    scenario.write_text(f'[plant]\nrobot = "star4"\n[reference]\nplanner = "test_trajectory"\n[[controllers]]\n'
+                        f'name = "gpc-full"\n{options}\n', encoding="utf-8")
     code, _, err = run_cli(["export-c", str(scenario), "--controller", "gpc-full", "--out", str(tmp_path / "o")],
                            capsys)
-    assert code == 2 and "velocity = 'observer' is not in the C export" in err
-    assert not (tmp_path / "s").exists() and not (tmp_path / "o").exists()
+    assert code == 2 and message in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()
 
 
 def test_an_existing_folder_is_refused_unless_force(tmp_path, capsys):

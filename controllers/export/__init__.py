@@ -88,5 +88,5 @@ def sources(ctrl: Any, name: str, ts: float, lockstep_note: str = "", start: Any
     files = generator.params_files(spec, model, ts, start)
     for fname in generator.TEMPLATES["common"] + spec.templates:
         files[fname] = template(fname)
-    files["README.md"] = readme.text(spec, ts, sorted(files), " ".join(CC_FLAGS), lockstep_note)
+    files["README.md"] = readme.text(spec, ts, sorted(files), " ".join(CC_FLAGS), lockstep_note, model)
     return files

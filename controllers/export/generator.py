@@ -113,13 +113,11 @@ def gpc_spec(ctrl: GPC, name: str) -> ExportSpec:
     refused = [("qu = 0", cfg.qu == 0), ("fault_aware", cfg.fault_aware),
                (f"delay = {cfg.delay}", cfg.delay not in (None, 0)),
                ("increment_limit", cfg.increment_limit is not None), ("output_bounds", cfg.output_bounds is not None),
-               (f"velocity = {cfg.velocity!r}", cfg.velocity not in EXPORTED_VELOCITIES),
-               ("bounds on a robot other than Sliding Star", generic and cfg.bounds)]
+               (f"velocity = {cfg.velocity!r}", cfg.velocity not in EXPORTED_VELOCITIES)]
     for what, bad in refused:
         if bad:
             raise ParameterError(f"controller {name!r}: {what} is not in the C export (it exports the GPC with "
-                                 f"velocity {' or '.join(EXPORTED_VELOCITIES)}, bounds on Sliding Star's drive forces, "
-                                 "no delay)")
+                                 f"velocity {' or '.join(EXPORTED_VELOCITIES)}, bounds on the drive inputs, no delay)")
     k = int(model.n_outputs)
     n, n_o, n_u, nu = cfg.n, cfg.n_o, cfg.n_u_eff, ctrl._nu
     rows_g, cols = (n - n_o) * k, n_u * nu
@@ -154,7 +152,7 @@ def gpc_spec(ctrl: GPC, name: str) -> ExportSpec:
         spec.summary.append(("weights per output (qy) and designed input (qu)",
                              ", ".join(repr(float(v)) for v in ctrl._qy_c) + "; "
                              + ", ".join(repr(float(v)) for v in ctrl._qu_c)))
-        spec.templates = TEMPLATES["generic_gpc"]
+        spec.templates = TEMPLATES["generic_gpc"] + (TEMPLATES["gpc_bounded"] if cfg.bounds else [])
     else:
         spec.templates = TEMPLATES["gpc"] + (TEMPLATES["gpc_bounded"] if cfg.bounds else [])
     return spec

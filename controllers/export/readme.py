@@ -7,19 +7,19 @@ from sliding_star.controllers.export.generator import ExportSpec
 __all__ = ["text"]
 
 _GPC = """\
-The GPC of *Predictive Control of Redundant Parallel Robots and Trajectory Planning* for Sliding Star,
+The GPC of *Predictive Control of Redundant Parallel Robots and Trajectory Planning* for {robot},
 one step per call: the platform position y(k) from the encoders (forward kinematics of the nominal
-geometry), the velocity estimate, the difference linearization (7)-(9) of the nominal model (5) at
+model), the velocity estimate, the difference linearization (7)-(9) of the nominal model (5) at
 X(k), the exact zero-order-hold model (10) (incremental: (13)-(16) with the extended state (15) and
 model (14)), criterion (17)-(19) by a square-root Riccati recursion{bounded}, and the minimum-norm
-distribution (6) to the three drives."""
+distribution (6) to the {nu} drives."""
 
 _BOUNDED = (", with the drive-force bounds inside the optimisation: if the recursion's moves leave the box, "
             "the stacked system (19) from the prediction (11)-(12) and a dual active-set QP on its QR "
             "(warm-started from the previous step's active set)")
 
 _PSD_FF = """\
-The PSD with model feedforward for Sliding Star, one step per call:
+The PSD with model feedforward for {robot}, one step per call:
 u(k) = sat(u_ff(k) + PID(e(k))), e(k) = IK(w(k)) - q(k) per drive; u_ff is the nominal model's inverse
 dynamics (4)-(6) of the reference at the middle of the period the force is held over (the mean of
 w(k) and w(k+1), of their velocities and accelerations); the PID has a filtered derivative and
@@ -39,10 +39,10 @@ if (rc != SSC_OK) ... ssc_error_text(rc) ...
 
 | argument | shape | unit | what |
 |---|---|---|---|
-| `q` | `SSC_NQ` = 3 | m | drive encoder readings q(k) at the sampling instant k |
-| `w` | `SSC_N` x `SSC_NY` = {n} x 2, row-major | m | reference positions w(k+1) ... w(k+N) (x, z) |
-| `wd`, `wdd` | the same | m/s, m/s^2 | their velocities and accelerations ({derivs}) |
-| `u` | `SSC_NU` = 3 | N | drive forces u(k), held by the drives over [k Ts, (k+1) Ts) |
+| `q` | `SSC_NQ` = {nu} | {q_units} | drive encoder readings q(k) at the sampling instant k |
+| `w` | `SSC_N` x `SSC_NY` = {n} x {k}, row-major | {y_units} | reference positions w(k+1) ... w(k+N) ({y_names}) |
+| `wd`, `wdd` | the same | /s, /s^2 | their velocities and accelerations ({derivs}) |
+| `u` | `SSC_NU` = {nu} | {u_units} | drive inputs u(k), held by the drives over [k Ts, (k+1) Ts) |
 
 Sample conventions: at step k the controller receives the encoder readings taken at k and the
 reference window of the *next* N samples, w(k+1) first (past the end of a reference its last
@@ -62,16 +62,27 @@ by side.
 """
 
 
-def text(spec: ExportSpec, ts: float, files: list[str], flags: str, lockstep_note: str) -> str:
-    """The README.md of one exported folder."""
+def text(spec: ExportSpec, ts: float, files: list[str], flags: str, lockstep_note: str, model: object) -> str:
+    """The README.md of one exported folder (``model``: the nominal model it was generated from)."""
     gpc = spec.kind == "gpc"
     bounded = bool(spec.macros.get("SSC_BOUNDED"))
-    what = _GPC.format(bounded=_BOUNDED if bounded else "") if gpc else _PSD_FF
+    robot = "Sliding Star" if model.name == "sliding_star" else f"the robot {model.name!r} (its model generated from its MJCF)"
+    nu, k = int(model.n_drives), int(model.n_outputs)
+    what = (_GPC.format(bounded=_BOUNDED if bounded else "", robot=robot, nu=nu) if gpc
+            else _PSD_FF.format(robot=robot))
     table = "\n".join(f"| {k} | {v} |" for k, v in spec.summary)
-    api = _API.format(n=spec.macros["SSC_N"], ts=repr(float(ts)),
+    api = _API.format(n=spec.macros["SSC_N"], ts=repr(float(ts)), nu=nu, k=k, y_names=", ".join(model.output_names),
+                      y_units=", ".join(dict.fromkeys(model.output_units)),
+                      q_units=", ".join(dict.fromkeys("rad" if u == "N m" else "m" for u in model.drive_units)),
+                      u_units=", ".join(dict.fromkeys(model.drive_units)),
                       derivs="not read by the GPC: pass NULL" if gpc else "w(k+1), w'(k+1), w''(k+1): the PSD reads row 0",
                       gpc_y=" (the platform position y is computed from q inside the step)" if gpc else "")
     listing = "\n".join(f"- `{f}`" for f in files + ["inputs.csv", "expected.csv"])
+    if model.name != "sliding_star":
+        api += ("\nThe model's loop closures are warm-started as the Python model's are: from home, from the run's "
+                "first platform position `ssc_start` (`ssc_params.c`: the scenario's reference start) and then from "
+                "the configurations of the last steps; a run that starts elsewhere works too (its first closure then "
+                "starts from the home configuration `ssc_qpos0`).\n")
     return f"""# Exported controller: {spec.name}
 
 {what}

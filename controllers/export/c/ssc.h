@@ -55,8 +55,8 @@ typedef struct {
     int n_active;                        /* the active set kept between steps (warm start) */
     int active[SSC_COLS], upper[SSC_COLS];
     double lb[SSC_COLS], ub[SSC_COLS];   /* the box on the designed drive forces */
-    double z[2 * SSC_N * 2 * SSC_NDESIGN]; /* Markov parameters and their running sums */
-    double free_resp[2 * SSC_N];         /* free response [m] */
+    double z[2 * SSC_N * SSC_NY * SSC_NDESIGN]; /* Markov parameters and their running sums */
+    double free_resp[SSC_NY * SSC_N];    /* free response */
     double scratch[(SSC_SERIES_ORDER + 3) * (2 + 2 * SSC_NDESIGN)];
     double aug[SSC_M * (SSC_COLS + 1)];  /* the stacked system (19), then its QR */
     double qp_work[SSC_QP_DOUBLES];

@@ -16,6 +16,9 @@
 #include "ssc.h"
 #include "ssc_gmodel.h"
 #include "ssc_riccati.h"
+#if SSC_BOUNDED
+#include "ssc_qp.h"
+#endif
 
 #define K SSC_NY
 #define ND SSC_NDESIGN
@@ -129,6 +132,92 @@ static int discrete_model(const double a2[K * K], const double *bg, double *ap, 
     return 0;
 }
 
+#if SSC_BOUNDED
+/* The prediction (11)-(12) on the packed model (ap, bp), C = [I 0]: the free response C A^j x,
+ * j = 1 ... N, into fr (N K), the Markov parameters H_j = C A^(j-1) B by input column into h
+ * (h[c K N + K (j-1) + r] = H_j[r][c], the columns of G) and their running sums into hs. */
+static void prediction(const double *ap, const double *bp, const double *x, double *fr, double *h, double *hs) {
+    double xa[NX], xn[NX], pb[NX][ND], pn[NX][ND], sum[K][ND];
+    int j, r, c, l;
+    memcpy(xa, x, sizeof(xa));
+    for (r = 0; r < NX; r++)
+        for (c = 0; c < ND; c++) pb[r][c] = bp[r * ND + c];
+    for (r = 0; r < K; r++)
+        for (c = 0; c < ND; c++) sum[r][c] = 0.0;
+    for (j = 1; j <= SSC_N; j++) {
+        for (r = 0; r < K; r++)
+            for (c = 0; c < ND; c++) {
+                sum[r][c] += pb[r][c];
+                h[c * K * SSC_N + K * (j - 1) + r] = pb[r][c];
+                hs[c * K * SSC_N + K * (j - 1) + r] = sum[r][c];
+            }
+        for (r = 0; r < NX; r++) { /* x_j = A x_(j-1); P_(j+1) = A P_j */
+            double acc = 0.0;
+            for (l = 0; l < NX; l++) acc += ap[r * NX + l] * xa[l];
+            xn[r] = acc;
+            for (c = 0; c < ND; c++) {
+                acc = 0.0;
+                for (l = 0; l < NX; l++) acc += ap[r * NX + l] * pb[l][c];
+                pn[r][c] = acc;
+            }
+        }
+        memcpy(xa, xn, sizeof(xa));
+        memcpy(pb, pn, sizeof(pb));
+        for (r = 0; r < K; r++) fr[K * (j - 1) + r] = xa[r];
+    }
+}
+
+/* The stacked system (19) [Qy G M | Qy (w - f); Qu | 0] into c->aug (column-major, M x (COLS + 1)):
+ * column (l, ci) of G M is input ci's column of H shifted down by l blocks (the running sums in
+ * the last column when the moves are held beyond N_u), from output block N_o on, eqs. (12), (17). */
+static void stacked_system(ssc_controller *c, const double *fr, const double *w) {
+    const int rg = SSC_ROWS_G, cols = SSC_COLS, m = SSC_M, r0 = SSC_NO * K, n = SSC_N;
+    const int held = SSC_NUC < SSC_N && SSC_TAIL == RIC_TAIL_HOLD;
+    double *rhs = c->aug + (size_t)cols * m;
+    int col, r;
+    for (col = 0; col < cols; col++) {
+        const int l = col / ND, ci = col % ND;
+        const double *src = c->z + ((l == SSC_NUC - 1 && held) ? n * K * ND : 0) + ci * K * n;
+        double *dst = c->aug + (size_t)col * m;
+        for (r = 0; r < rg; r++) { /* output row r0 + r: block i, component r % K */
+            const int i = (r0 + r) / K;
+            dst[r] = i >= l ? ssc_qy[r] * src[r0 + r - K * l] : 0.0;
+        }
+        for (r = 0; r < cols; r++) dst[rg + r] = 0.0; /* [Qu | 0] below, eq. (19) */
+        dst[rg + col] = ssc_qu[col];
+    }
+    for (r = 0; r < rg; r++) rhs[r] = ssc_qy[r] * (w[r0 + r] - fr[r0 + r]); /* Qy (w - f), eq. (19) */
+    for (r = 0; r < cols; r++) rhs[rg + r] = 0.0;
+}
+
+/* (17)-(19) with the drive inputs in their box, -limit - u_g <= v <= limit - u_g (u_g the gravity
+ * compensation, eq. (6) with F = 0), by the dual active-set QP on the QR of the stacked system,
+ * warm-started from the previous step's active bounds moved one step on. */
+static int criterion_bounded(ssc_controller *c, const ssc_gpoint *pt, const double *ap, const double *bp,
+                             const double *x, double *v) {
+    const qp_constraints con = {SSC_COLS, 0, c->lb, c->ub, NULL, NULL, NULL};
+    double ug[SSC_NU], zero[K];
+    qp_info info;
+    int i, status;
+    for (i = 0; i < K; i++) zero[i] = 0.0;
+    ssc_gmodel_distribute(pt, zero, ug);
+    for (i = 0; i < SSC_COLS; i++) {
+        c->lb[i] = -ssc_force_limit[i % ND] - ug[i % ND];
+        c->ub[i] = ssc_force_limit[i % ND] - ug[i % ND];
+    }
+    prediction(ap, bp, x, c->free_resp, c->z, c->z + SSC_N * K * ND); /* eqs. (11)-(12) */
+    stacked_system(c, c->free_resp, c->w);
+    info.status = 0, info.iterations = 0;
+    info.n_active = ssc_qp_shift_active(c->active, c->upper, c->n_active, ND, SSC_COLS);
+    status = ssc_qp_solve_least_squares(SSC_M, SSC_COLS, c->aug, SSC_M, &con, 10 * SSC_COLS + 10, c->qp_x,
+                                        c->active, c->upper, c->qp_mult, &info, c->qp_work, c->qp_iwork);
+    c->n_active = status == QP_OPTIMAL ? info.n_active : 0;
+    if (status != QP_OPTIMAL) return SSC_ERR_QP;
+    memcpy(v, c->qp_x, sizeof(double) * ND);
+    return SSC_OK;
+}
+#endif /* SSC_BOUNDED */
+
 /* The estimator's update with p(k) = y and the model acceleration a(k-1) (zeros if none): the
  * "disturbance" estimate v(k) and its increment over the last period. */
 static void velocity_update(ssc_controller *c, const double y[K], const double accel[K]) {
@@ -235,7 +324,7 @@ int ssc_step(ssc_controller *c, const double q[SSC_NQ], const double *w, const d
     for (i = 0; i < K; i++) y[i] = c->s_sensor[ssc_platform[i]];
     { /* the model at y(k), eqs. (2)-(5): warm-started as the estimate's model call (no guess) or the
        * step's (the last evaluation's configuration) */
-        const int estimate = SSC_VELOCITY_MODEL && c->n_hist > 0 && c->has_applied;
+        const int estimate = SSC_BOUNDED || (SSC_VELOCITY_MODEL && c->n_hist > 0 && c->has_applied);
         if (ssc_gmodel_point_warm(&c->warm, y, estimate || !c->has_model ? NULL : c->s_model, &pt) != 0)
             return SSC_ERR_REACH;
     }
@@ -261,9 +350,14 @@ int ssc_step(ssc_controller *c, const double q[SSC_NQ], const double *w, const d
             bg[i * ND + j] = acc;
         }
     if (discrete_model(a2, bg, ap, bp) != 0) return SSC_ERR_SERIES; /* eq. (10) or (14) */
+#if SSC_BOUNDED
+    (void)cm, (void)dims;
+    if ((i = criterion_bounded(c, &pt, ap, bp, x, c->v)) != SSC_OK) return i; /* eqs. (11)-(19), bounded */
+#else
     for (i = 0; i < K * NX; i++) cm[i] = (i % (NX + 1)) == 0 ? 1.0 : 0.0; /* C = [I 0] */
     if (ssc_ric_solve(&dims, ap, bp, cm, x, c->w, ssc_ric_qy, ssc_qu, 1, c->v, c->ric_work) != RIC_OK)
         return SSC_ERR_NONFINITE; /* eqs. (17)-(19) */
+#endif
     drive_inputs(c, &pt, c->v, u);
     for (i = 0; i < SSC_NU; i++)
         if (!isfinite(u[i])) return SSC_ERR_NONFINITE;
