@@ -1,8 +1,9 @@
 """The exported C step (``sliding-star export-c``) against the in-process step and a peer's generated solver.
 
 ``python -m benchmarks.bench_export`` exports, in one run, gpc-full, gpc-incremental and psd-ff of
-``paper_experiment`` and the bounded gpc-full of ``saturation`` (``--steps`` steps of lockstep
-data each, default 1000), and for each prints:
+``paper_experiment``, the bounded gpc-full of ``saturation``, gpc-incremental of ``star4`` and
+gpc-full and psd-ff of ``rotary_platform`` (the last three on the model generated from their MJCF;
+``--steps`` steps of lockstep data each, default 1000), and for each prints:
 
 * the C-against-Python deviation over the whole run (largest |u_C - u_Python| over the largest
   |u_Python|: the lockstep harness on ``inputs.csv`` against ``expected.csv``);
@@ -67,7 +68,8 @@ except ImportError:  # optional peer: pip install --no-deps tinympc (its metadat
     tinympc = None
 
 CASES = [("paper_experiment", "gpc-full"), ("paper_experiment", "gpc-incremental"), ("paper_experiment", "psd-ff"),
-         ("saturation", "gpc-bounded")]
+         ("saturation", "gpc-bounded"), ("star4", "gpc-incremental"), ("rotary_platform", "gpc-full"),
+         ("rotary_platform", "psd-ff")]
 #: The peer's problem: N moves, the force box [N], the weights of the bounded GPC of ``saturation``.
 PEER_N, PEER_LIMIT, PEER_QY, PEER_QU = 20, 150.0, 1.0, 3e-7
 
@@ -255,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     rows, saturation_inputs = [], None
     with tempfile.TemporaryDirectory(prefix="bench-export-") as tmp:
         for scenario, label in CASES:
-            done = export_c.export(config.load(scenario), label, Path(tmp) / label, steps=args.steps)
+            done = export_c.export(config.load(scenario), label, Path(tmp) / f"{scenario}-{label}", steps=args.steps)
             chk = export_c.check(done.folder, repeats=args.repeats)
             rows.append({"scenario": scenario, "controller": label, "steps": chk.steps, "deviation": chk.deviation,
                          "c_step_us": chk.step_us, "python_step_us": done.python_step_us})

@@ -5,7 +5,7 @@
  * instant k receives the drive encoder readings q(k) and the reference window w(k+1) ... w(k+N)
  * (N = SSC_N rows of SSC_NY platform coordinates, row-major; past the end of a reference its
  * last sample repeated) and returns the drive forces u(k) (SSC_NU) [N], to be held by the drives
- * over [k Ts, (k+1) Ts). Velocities are not measured: the first step after init or reset is
+ * over [k Ts, (k+1) Ts) (N or N m). Velocities are not measured: the first step after init or reset is
  * taken at rest. Every parameter is in ssc_params.h / ssc_params.c (generated); the controller
  * keeps every array it needs in ssc_controller (no allocation): declare one (static storage or on
  * the stack, sizeof(ssc_controller) bytes) per controller.
@@ -18,12 +18,12 @@
 #include "ssc_gmodel.h"
 #endif
 
-/* Return codes of ssc_step (0: u holds the forces; otherwise u is not written and the state is
- * that of the step before, except the measured positions). */
+/* Return codes of ssc_step (0: u holds the drive inputs; otherwise u is not written: stop the run
+ * or reset the controller). */
 enum {
     SSC_OK = 0,
     SSC_ERR_READING = -1,   /* encoder readings not finite, or no platform position from them */
-    SSC_ERR_REACH = -2,     /* a position out of reach of an arm */
+    SSC_ERR_REACH = -2,     /* a position out of reach of an arm (the loops do not close) */
     SSC_ERR_SERIES = -3,    /* the linearized model beyond the radius of the closed-form prediction */
     SSC_ERR_RANK = -4,      /* the criterion's stacked system possibly rank deficient */
     SSC_ERR_QP = -5,        /* the bounded criterion has no optimum */
