@@ -186,7 +186,9 @@ def psd_ff_spec(ctrl: PSDFeedforward, name: str) -> ExportSpec:
     spec = ExportSpec("psd_ff", name)
     spec.macros = {"SSC_N": 1, "SSC_KP": float(fb.kp), "SSC_KI": float(fb.ki), "SSC_KD": float(fb.kd),
                    "SSC_ALPHA": float(fb._alpha), "SSC_ANTI_WINDUP": int(fb.config.anti_windup)}
-    spec.summary = [("Kp [N/m], Ki [N/(m s)], Kd [N s/m]", f"{float(fb.kp)!r}, {float(fb.ki)!r}, {float(fb.kd)!r}"),
+    rotary = set(model.drive_units) == {"N m"}
+    units = "Kp [N m/rad], Ki [N m/(rad s)], Kd [N m s/rad]" if rotary else "Kp [N/m], Ki [N/(m s)], Kd [N s/m]"
+    spec.summary = [(units, f"{float(fb.kp)!r}, {float(fb.ki)!r}, {float(fb.kd)!r}"),
                     ("derivative filter a = T_f / (T_f + Ts)", repr(float(fb._alpha))),
                     ("anti-windup (clamping)", str(fb.config.anti_windup).lower())]
     spec.templates = list(TEMPLATES["generic_psd_ff" if isinstance(model, GenericModel) else "psd_ff"])
