@@ -74,7 +74,7 @@ _TEXTS: dict[str, tuple[str, str, str]] = {
         "Write the step of one controller of a scenario (gpc-full, gpc-incremental or psd-ff, with its bounds "
         "if set) for the scenario's robot as standalone C99 sources into a new folder: every parameter in a "
         "generated header, no allocation in the step, libm only; with lockstep.c, a harness, inputs.csv (what "
-        "the controller received per step in a Python run of the scenario) and expected.csv (the forces the "
+        "the controller received per step in a Python run of the scenario) and expected.csv (the drive inputs the "
         "Python controller returned). --check builds it and compares.",
         "examples:\n"
         "  sliding-star export-c paper_experiment --controller gpc-full --out /tmp/gpc\n"
@@ -267,7 +267,7 @@ def cmd_export_c(args: argparse.Namespace) -> int:
                  f"folder: {done.folder}", *[f"  {name}" for name in done.files]]
         if checked is not None:
             timing = f"; {checked.step_us:.2f} us per C step" if checked.step_us is not None else ""
-            lines.append(f"check: built, C against Python {checked.deviation:.3g} of the largest force{timing}")
+            lines.append(f"check: built, C against Python {checked.deviation:.3g} of the largest input{timing}")
         _say(args.quiet, *lines)
     if done.status != "ok":
         print(f"sliding-star: {done.label}: the Python run {done.status}; the lockstep data stop there", file=sys.stderr)
