@@ -380,6 +380,29 @@ def _add_export_c(sub: argparse._SubParsersAction, scenario_help: str, quiet_hel
     p.set_defaults(func=cmd_export_c)
 
 
+def _add_sweep(sub: argparse._SubParsersAction, scenario_help: str, quiet_help: str) -> None:
+    """The ``sweep`` subcommand's options."""
+    p = sub.add_parser("sweep", **_texts("sweep"))
+    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
+    p.add_argument("--param", action="append", metavar="KEY=VALUES",
+                   help="an axis of the grid (repeat): TABLE.KEY=V1,V2,... (TABLE: plant, timing, reference, "
+                   "disturbance, ...), controllers.LABEL.PARAM=..., or controller=LABEL1,LABEL2; each value a TOML "
+                   "literal, commas inside [lists] do not separate: plant.coulomb_friction=[1,1,1],[3,3,3]")
+    p.add_argument("--seeds", type=int, metavar="K", help="run seeds 0..K-1 at every point (default: the scenario's seed)")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: every core)")
+    p.add_argument("--engine", choices=("pool", "ray"), default="pool",
+                   help="pool: a local process pool (default); ray: a Ray cluster (optional extra 'ray')")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start a local instance)")
+    p.add_argument("--out", metavar="DIR", help="sweep folder (default: <output.dir>/<scenario>-sweep-<time>)")
+    p.add_argument("--record", choices=("none", "each", "summary"), default="none",
+                   help="none (default); each: a run folder with run.rrd per run; summary: summary.rrd, "
+                   "the metrics over the run index")
+    p.add_argument("--duration", type=float, metavar="S", help="simulated time of every run [s]")
+    p.add_argument("--quiet", action="store_true", help=quiet_help)
+    p.add_argument("--force", action="store_true", help="replace a sweep folder --out that holds files")
+    p.set_defaults(func=cmd_sweep)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="sliding-star", description="Sliding Star testbed: run, compare and replay predictive "
                      "control\nof a redundantly actuated parallel robot.",
@@ -409,27 +432,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace a run folder --out that holds files")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("sweep", **_texts("sweep"))
-    p.add_argument("scenario", nargs="?", default="paper_experiment", help=scenario_help)
-    p.add_argument("--param", action="append", metavar="KEY=VALUES",
-                   help="an axis of the grid (repeat): TABLE.KEY=V1,V2,... (TABLE: plant, timing, reference, "
-                   "disturbance, ...), controllers.LABEL.PARAM=..., or controller=LABEL1,LABEL2; each value a TOML "
-                   "literal, commas inside [lists] do not separate: plant.coulomb_friction=[1,1,1],[3,3,3]")
-    p.add_argument("--seeds", type=int, metavar="K", help="run seeds 0..K-1 at every point (default: the scenario's seed)")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: every core)")
-    p.add_argument("--engine", choices=("pool", "ray"), default="pool",
-                   help="pool: a local process pool (default); ray: a Ray cluster (optional extra 'ray')")
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start a local instance)")
-    p.add_argument("--out", metavar="DIR", help="sweep folder (default: <output.dir>/<scenario>-sweep-<time>)")
-    p.add_argument("--record", choices=("none", "each", "summary"), default="none",
-                   help="none (default); each: a run folder with run.rrd per run; summary: summary.rrd, "
-                   "the metrics over the run index")
-    p.add_argument("--duration", type=float, metavar="S", help="simulated time of every run [s]")
-    p.add_argument("--quiet", action="store_true", help=quiet_help)
-    p.add_argument("--force", action="store_true", help="replace a sweep folder --out that holds files")
-    p.set_defaults(func=cmd_sweep)
+    _add_sweep(sub, scenario_help, quiet_help)
 
     _add_identify(sub, scenario_help, quiet_help)
+    _add_export_c(sub, scenario_help, quiet_help)
+
     p = sub.add_parser("list", **_texts("list"))
     p.set_defaults(func=cmd_list)
 
@@ -448,7 +455,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help=quiet_help)
     p.add_argument("--force", action="store_true", help="replace a folder --out that holds files")
     p.set_defaults(func=cmd_plan)
-    _add_export_c(sub, scenario_help, quiet_help)
 
     p = sub.add_parser("replay", **_texts("replay"))
     p.add_argument("run", help="a run folder (or an .rrd file)")

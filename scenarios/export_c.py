@@ -188,6 +188,11 @@ def export(scn: Scenario, controller: str, out: Path | None, force: bool = False
     if prep.steps < MIN_STEPS and steps is None:  # a short scenario: its reference held at its end
         prep = runner.prepare(scn1, duration=MIN_STEPS * ts)
     ctrl = prep.built[entry["label"]]
+    if getattr(prep.nominal, "compiled", False):
+        # The exported C transcribes the model's Python reference (its loop closures' warm starts
+        # included): record the run on it, not on its compiled twin, whose rounding the closure's
+        # tolerance lets differ by ~1e-13 m (amplified by the controller's derivative terms).
+        prep.nominal.use_reference()
     try:
         files = cexport.sources(ctrl, entry["name"], ts, _note(scn, entry["label"], prep.steps, prep.nominal),
                                 start=prep.reference[0][0])

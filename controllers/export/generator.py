@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 from sliding_star.controllers.gpc import TAILS
@@ -19,7 +20,7 @@ from sliding_star.controllers.predictor import SERIES_ORDER, SERIES_RADIUS, Seco
 from sliding_star.controllers.psd_ff import PSDFeedforward
 from sliding_star.errors import ParameterError
 from sliding_star.model.closed_form import RobotModel
-from sliding_star.model.mjcf_model import GenericModel
+from sliding_star.model.protocol import Model
 from sliding_star.controllers.export.mjcf_constants import ModelTables, generic_tables
 
 __all__ = ["ExportSpec", "gpc_spec", "psd_ff_spec", "params_files"]
@@ -92,8 +93,15 @@ def _model_constants(model: RobotModel) -> tuple[list[list[float]], dict]:
     return legs, arrays
 
 
-def _check_model(model: object, name: str) -> RobotModel | GenericModel:
-    if not isinstance(model, (RobotModel, GenericModel)):
+def _mjcf_model(model: object) -> bool:
+    """Whether a model is the model of an MJCF (its MjModel ``model``: the export's tables)."""
+    return isinstance(getattr(model, "model", None), mujoco.MjModel)
+
+
+def _check_model(model: object, name: str) -> Model:
+    """The model, if the export covers it: Sliding Star's closed form (its ``geometry``) or the
+    model of an MJCF."""
+    if getattr(model, "geometry", None) is None and not _mjcf_model(model):
         raise ParameterError(f"controller {name!r}: the C export covers Sliding Star's closed-form model and the "
                              f"models of the family's MJCF robots, not a {type(model).__name__}")
     return model
@@ -109,7 +117,7 @@ def gpc_spec(ctrl: GPC, name: str) -> ExportSpec:
     """
     cfg = ctrl.config
     model = _check_model(ctrl._model, name)
-    generic = isinstance(model, GenericModel)
+    generic = _mjcf_model(model)
     refused = [("qu = 0", cfg.qu == 0), ("fault_aware", cfg.fault_aware),
                (f"delay = {cfg.delay}", cfg.delay not in (None, 0)),
                ("increment_limit", cfg.increment_limit is not None), ("output_bounds", cfg.output_bounds is not None),
@@ -191,7 +199,7 @@ def psd_ff_spec(ctrl: PSDFeedforward, name: str) -> ExportSpec:
     spec.summary = [(units, f"{float(fb.kp)!r}, {float(fb.ki)!r}, {float(fb.kd)!r}"),
                     ("derivative filter a = T_f / (T_f + Ts)", repr(float(fb._alpha))),
                     ("anti-windup (clamping)", str(fb.config.anti_windup).lower())]
-    spec.templates = list(TEMPLATES["generic_psd_ff" if isinstance(model, GenericModel) else "psd_ff"])
+    spec.templates = list(TEMPLATES["generic_psd_ff" if _mjcf_model(model) else "psd_ff"])
     return spec
 
 
@@ -265,9 +273,9 @@ def _source(spec: ExportSpec, model: object, tables: ModelTables | None) -> str:
     return "\n".join(parts) + "\n"
 
 
-def params_files(spec: ExportSpec, model: RobotModel | GenericModel, ts: float,
+def params_files(spec: ExportSpec, model: Model, ts: float,
                  start: np.ndarray | None = None) -> dict[str, str]:
     """``ssc_params.h`` and ``ssc_params.c`` of a controller on its nominal model at Ts [s] (``start``: the
     platform position a run starts at, for a generic model's warm starts)."""
-    tables = generic_tables(model, start) if isinstance(model, GenericModel) else None
+    tables = generic_tables(model, start) if _mjcf_model(model) else None
     return {"ssc_params.h": _header(spec, ts, model, tables), "ssc_params.c": _source(spec, model, tables)}

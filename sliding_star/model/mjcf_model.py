@@ -187,6 +187,17 @@ class GenericModel:
         self._compiled = compiled_model(model, self._rows, self.platform_index, self.drive_index, self._ne,
                                         self._points, self._velocity_passive, WARM_CONFIGURATIONS)
 
+    @property
+    def compiled(self) -> bool:
+        """Whether the compiled evaluations (``mjcf_compiled``) run, rather than the reference."""
+        return self._compiled is not None
+
+    def use_reference(self) -> None:
+        """Run the Python reference from now on, without the compiled evaluations (the same
+        numbers to rounding): what a transcription of the reference (the exported C) reproduces
+        bit for bit."""
+        self._compiled = None
+
     @classmethod
     def from_mjcf(cls, path: str | Path) -> "GenericModel":
         """The generic model of an MJCF file."""
