@@ -1,0 +1,3 @@
+"""The MuJoCo plant of every robot behind drives and sensors (``plant``), its timed events
+(``events``: faults, payload changes) and its effects (``effects``: hysteresis, sensors, backlash
+encoders; ``friction``: LuGre)."""
