@@ -13,6 +13,11 @@
 5. the plant steps with u(k), and the run stops if the tracking error |w(k) - y(k)| of the
    platform's coordinates in metres exceeds the abort error.
 
+The body of a step is ``LoopStepper``'s: ``begin`` (1-2), ``measure`` (y(k) of 3), then, with
+u(k) from whatever computes it, ``advance`` (4-5 and the log); ``close_loop`` drives it with a
+controller, and anything else that closes the loop one step at a time (a learning environment,
+``scenarios.gym_env``) drives the same stepper, so that both run the same steps.
+
 Per step only what changes is logged (``LoopLog``); everything else (times, true positions,
 internal force) is derived from the log afterwards. A failure of the sensors or the controller
 (any exception, ``sys.exit`` too), drive forces of the wrong shape or not finite, and a
@@ -34,7 +39,7 @@ from sliding_star.controllers.api import ReferenceWindow, notify_fault
 from sliding_star.errors import NumericalError, ParameterError, WorkspaceError
 from sliding_star.scenarios import robot as robot_mod
 
-__all__ = ["Disturbance", "LoopLog", "LoopOptions", "close_loop"]
+__all__ = ["Disturbance", "LoopLog", "LoopOptions", "LoopStepper", "close_loop"]
 
 Progress = Callable[[str, int, int], None]
 #: ``observer(k, measurement, window, u)``, called before the plant steps with u(k).
@@ -301,8 +306,8 @@ def _window(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, corridor: tuple[n
     return ReferenceWindow(pos[rows], vel[rows], acc[rows], lower, upper, checked=checked)
 
 
-def _check(ctrl: object, reference: Sequence[np.ndarray], steps: int) -> int:
-    """The controller's horizon N, after checking the arguments (one-line errors)."""
+def _check(reference: Sequence[np.ndarray], steps: int) -> None:
+    """Check the reference and the number of steps (one-line errors)."""
     if len(reference) != 3:
         raise ParameterError(f"the reference must be (position, velocity, acceleration), got {len(reference)} arrays")
     shapes = {np.shape(a) for a in reference}
@@ -311,10 +316,188 @@ def _check(ctrl: object, reference: Sequence[np.ndarray], steps: int) -> int:
                              f"{[np.shape(a) for a in reference]}")
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
         raise ParameterError(f"steps must be a whole number >= 0, got {steps!r}")
-    horizon = getattr(ctrl, "horizon", None)
+
+
+def _horizon(horizon: Any) -> int:
+    """A controller's horizon N as an int, after checking it (one-line error)."""
     if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
         raise ParameterError(f"the controller's horizon must be an integer >= 1, got {horizon!r}")
     return int(horizon)
+
+
+class LoopStepper:
+    """The closed loop's per-step body, one step at a time: what ``close_loop`` drives, and
+    what drives anything else that closes the loop step by step (a learning environment).
+
+    Step k is::
+
+        window = stepper.begin()          # disturbance, plant events due at k; w(k+1 ... k+N)
+        meas = stepper.measure()          # y(k)
+        u = ...                           # the drive inputs u(k) (nu,), from meas and window
+        going = stepper.advance(u)        # log, checks, observer, plant step, abort check
+
+    until ``advance`` returns False (the run stopped: ``status`` says why) or ``k`` reaches
+    ``steps``; then ``finish()`` is the log. A failure of the sensors or of what computed u(k)
+    is recorded with ``stop(exc)``.
+
+    Parameters
+    ----------
+    plant : Plant or GenericPlant
+        Reset at its initial state (``reset``).
+    reference : (position, velocity, acceleration)
+        The reference in the controllers' window columns, each (n, k) [m, rad, per s, per s^2]
+        (as ``close_loop``).
+    steps : int
+        Steps K of the run, >= 0.
+    options : LoopOptions
+        Abort error, disturbance, events, corridor, observer, logging.
+    horizon : int
+        Rows N of every window, >= 1.
+    controller : object, optional
+        Told of drive faults (``notify_fault``) when they happen.
+
+    Attributes
+    ----------
+    k : int
+        The step the next ``begin`` starts (steps done so far).
+    log : LoopLog
+        The rows logged (all of them, or only the last without ``LoopOptions.log``).
+    status : str
+        ``"ok"`` while the run goes on, else why it stopped (``LoopLog.status``).
+    events : list of (float, str)
+        Time [s] and text of the disturbance, faults, payload changes and the stop, so far.
+    window : ReferenceWindow
+        The window of the step begun.
+    measurement : Measurement
+        The measurement of the step begun.
+    """
+
+    def __init__(self, plant: Any, reference: Sequence[np.ndarray], steps: int,
+                 options: LoopOptions = LoopOptions(), horizon: int = 1, controller: object = None) -> None:
+        _check(reference, steps)
+        self.plant, self.options, self.steps, self.horizon = plant, options, int(steps), _horizon(horizon)
+        self.controller = controller
+        self.label, self.ts, self.abort = options.label, plant.ts, float(options.abort_error)
+        self._pos, self._vel, self._acc = _read_only_views(reference)
+        self._corridor = None if options.corridor is None else _read_only_views(options.corridor)
+        where = self._where = _Platform.of(plant, options, self._pos.shape[1])
+        self.keep, self._last = options.log, self._pos.shape[0] - 1
+        self.log = LoopLog.zeros(steps if self.keep else 1, plant.data.qpos.size, self._pos.shape[1], plant.n_drives)
+        self._qpos, self._data, self._half_ts = plant.data.qpos, plant.data, 0.5 * self.ts
+        self._pair = len(where.metre) == 2  # (x, z): every robot of the family; any other count below
+        i0, i1 = self._first = (where.metre + (0, 0))[:2]
+        self._address = tuple(int(where.address[j]) for j in (i0, i1))
+        self._offset = tuple(float(where.offset[j]) for j in (i0, i1))
+        self._coords = [(i, int(where.address[i]), float(where.offset[i])) for i in where.metre]
+        dist = options.disturbance
+        self._on, self._off = (dist.start, dist.stop) if dist is not None else (-1, -1)
+        self._next_event = plant.next_event_time() if options.events else math.inf
+        self.k, self.done, self.status, self.events = 0, 0, "ok", []
+        self.window: ReferenceWindow | None = None
+        self.measurement: Any = None
+
+    def reference_window(self, k: int) -> ReferenceWindow:
+        """w(k+1 ... k+N) of step k, with the corridor's bounds; the last sample held past the
+        end of the reference (nothing is applied: the window alone)."""
+        return _window(self._pos, self._vel, self._acc, self._corridor, k, self.horizon, self.options.checked)
+
+    def begin(self) -> ReferenceWindow:
+        """Start step k: switch the disturbance on or off when due, apply the plant's faults and
+        payload changes due now (telling the controller and the observer of a fault), and return
+        the window w(k+1 ... k+N)."""
+        k, plant = self.k, self.plant
+        if k == self._on:
+            dist = self.options.disturbance
+            plant.set_platform_force(dist.force)
+            self.events.append((k * self.ts, f"disturbance on: force {dist.force} N"))
+        elif k == self._off:
+            plant.set_platform_force((0.0, 0.0))
+            self.events.append((k * self.ts, "disturbance off"))
+        if self._data.time + self._half_ts >= self._next_event:  # faults and payload changes due now (as apply_events)
+            self._next_event = _apply_plant_events(plant, self.controller, self.options.observer, self.label,
+                                                   k * self.ts, self.events)
+        n, pos = self.horizon, self._pos
+        if k + n <= self._last and self._corridor is None:
+            window = ReferenceWindow(pos[k + 1 : k + 1 + n], self._vel[k + 1 : k + 1 + n],
+                                     self._acc[k + 1 : k + 1 + n], checked=self.options.checked)
+        else:
+            window = self.reference_window(k)
+        self.window = window
+        return window
+
+    def measure(self) -> Any:
+        """y(k): the plant's sensors at step k (``plant.measure()``), kept for ``advance``."""
+        self.measurement = meas = self.plant.measure()
+        return meas
+
+    def advance(self, u: np.ndarray) -> bool:
+        """Finish step k with the drive inputs u(k) (nu,) [N or N m], a float array: log the row,
+        check u, show the observer, step the plant, stop at the abort error.
+
+        Returns
+        -------
+        bool
+            True if the run goes on; False if it stopped here (u of the wrong shape or not finite,
+            the physics unstable, the tracking error above the abort error): ``status`` says why.
+        """
+        k, plant, label = self.k, self.plant, self.label
+        t, i, qpos, log = k * self.ts, k if self.keep else 0, self._qpos, self.log
+        log.qpos[i] = qpos  # true platform and drive positions at k (derived afterwards)
+        log.measured[i] = self.measurement.y
+        try:
+            if u.shape != (plant.n_drives,):
+                raise NumericalError(f"controller {label!r} returned drive forces of shape {u.shape}, "
+                                     f"not ({plant.n_drives},), at t = {t:.3f} s")
+            log.command[i] = u
+            values = u.tolist()
+            if not math.isfinite(sum(values)) and not all(map(math.isfinite, values)):  # the sum alone may overflow
+                raise NumericalError(f"controller {label!r} returned non-finite drive forces {u} at t = {t:.3f} s")
+        except NumericalError as exc:
+            return self._stop(k + 1, f"stopped: {exc}", t)
+        if self.options.observer is not None:
+            self.options.observer(k, self.measurement, self.window, u)
+        try:
+            if self._pair:
+                (a0, a1), (o0, o1) = self._address, self._offset
+                y_a, y_b = qpos[a0] + o0, qpos[a1] + o1  # the true position at k, as plant.platform_position()
+            else:
+                y_all = [qpos[a] + o for _, a, o in self._coords]
+            log.force[i] = plant.step(u)
+            log.violation[i] = plant.step_loop_violation
+            ref_k = self._pos[k if k < self._last else self._last]
+            if self._pair:
+                i0, i1 = self._first
+                err = math.hypot(ref_k[i0] - y_a, ref_k[i1] - y_b)  # |w - y| of (x, z), as np.linalg.norm
+            else:
+                err = math.hypot(*[ref_k[j] - y for (j, _, _), y in zip(self._coords, y_all)])
+            if err > self.abort:
+                raise NumericalError(self._where.divergence(label, err, self.abort, t, log.qpos[i], ref_k))
+        except NumericalError as exc:
+            return self._stop(k + 1, f"stopped: {exc}", t)
+        self.done = self.k = k + 1
+        progress = self.options.progress
+        if progress is not None and (k % 50 == 0 or k == self.steps - 1):
+            progress(label, k + 1, self.steps)
+        return True
+
+    def stop(self, exc: BaseException) -> LoopLog:
+        """Stop the run at step k for a failure of the sensors or of what computed u(k) (row k
+        is not kept): ``"stopped: ..."`` for a numerical or workspace error, ``"failed: ..."``
+        for any other exception."""
+        self._stop(self.k, _stop_status(exc, self.label, self.k * self.ts), self.k * self.ts)
+        return self.log
+
+    def _stop(self, done: int, status: str, t: float) -> bool:
+        self.status, self.done = status, done
+        self.events.append((t, status))
+        self.log._end(done, status, self.events, self.keep)
+        return False
+
+    def finish(self) -> LoopLog:
+        """The log of the steps done, with the status and the events."""
+        if self.status != "ok":
+            return self.log  # ended when it stopped
+        return self.log._end(self.done, self.status, self.events, self.keep)
 
 
 def close_loop(plant: Any, ctrl: object, reference: Sequence[np.ndarray], steps: int,
@@ -346,96 +529,26 @@ def close_loop(plant: Any, ctrl: object, reference: Sequence[np.ndarray], steps:
         Arguments that do not fit (one line).
     NumericalError, WorkspaceError
         From the sensors or the controller at k = 0 (the set-up itself is wrong).
-
-    Long: the loop is one body on purpose (per-step cost: locals, no calls but the plant's and
-    the controller's).
     """
-    horizon = _check(ctrl, reference, steps)
-    label, ts, abort = options.label, plant.ts, float(options.abort_error)
-    pos, vel, acc = _read_only_views(reference)
-    corridor = None if options.corridor is None else _read_only_views(options.corridor)
-    where = _Platform.of(plant, options, pos.shape[1])
-    keep, checked, observer, progress = options.log, options.checked, options.observer, options.progress
+    stepper = LoopStepper(plant, reference, steps, options, getattr(ctrl, "horizon", None), ctrl)
+    label, keep, log = options.label, options.log, stepper.log
     diagnose = _diagnostics_method(ctrl) if options.diagnostics else None
-    clock, isfinite, hypot = time.perf_counter, math.isfinite, math.hypot
-    status, events, done, last, n_drives = "ok", [], 0, pos.shape[0] - 1, plant.n_drives
-    log = LoopLog.zeros(steps if keep else 1, plant.data.qpos.size, pos.shape[1], n_drives)
-    qpos, data, half_ts = plant.data.qpos, plant.data, 0.5 * ts
-    pair = len(where.metre) == 2  # (x, z): every robot of the family; any other count below
-    first_two = (where.metre + (0, 0))[:2]
-    i0, i1 = first_two
-    a0, a1 = (int(where.address[j]) for j in first_two)
-    o0, o1 = (float(where.offset[j]) for j in first_two)
-    coords = [(i, int(where.address[i]), float(where.offset[i])) for i in where.metre]
-    dist = options.disturbance
-    on_step, off_step = (dist.start, dist.stop) if dist is not None else (-1, -1)
-    next_event = plant.next_event_time() if options.events else math.inf
-    log_qpos, log_meas, log_cmd, log_force, log_viol, log_ctime = (
-        log.qpos, log.measured, log.command, log.force, log.violation, log.controller_time)
+    clock, control, ctime = time.perf_counter, ctrl.control, log.controller_time
+    begin, measure, advance = stepper.begin, stepper.measure, stepper.advance
     for k in range(steps):
-        t, i = k * ts, k if keep else 0
-        if k == on_step:
-            plant.set_platform_force(dist.force)
-            events.append((t, f"disturbance on: force {dist.force} N"))
-        elif k == off_step:
-            plant.set_platform_force((0.0, 0.0))
-            events.append((t, "disturbance off"))
-        if data.time + half_ts >= next_event:  # faults and payload changes due now (as apply_events)
-            next_event = _apply_plant_events(plant, ctrl, observer, label, t, events)
-        if k + horizon <= last and corridor is None:
-            window = ReferenceWindow(pos[k + 1 : k + 1 + horizon], vel[k + 1 : k + 1 + horizon],
-                                     acc[k + 1 : k + 1 + horizon], checked=checked)
-        else:
-            window = _window(pos, vel, acc, corridor, k, horizon, checked)
+        window = begin()
         try:
-            meas = plant.measure()
+            meas = measure()
             c0 = clock()
-            u = ctrl.control(k, meas, window)
-            log_ctime[i] = clock() - c0
+            u = control(k, meas, window)
+            ctime[k if keep else 0] = clock() - c0
             u = _drive_forces(u, label)
             if diagnose is not None:
-                log.diagnose(i, diagnose(), label)
+                log.diagnose(k if keep else 0, diagnose(), label)
         except (Exception, SystemExit) as exc:  # a sensor or controller failure (sys.exit too) stops this run only
             if k == 0 and isinstance(exc, (NumericalError, WorkspaceError)):
                 raise  # nothing logged yet: the set-up itself is wrong
-            status = _stop_status(exc, label, t)
-            events.append((t, status))
-            return log._end(k, status, events, keep)
-        log_qpos[i] = qpos  # true platform and drive positions at k (derived afterwards)
-        log_meas[i] = meas.y
-        try:
-            if u.shape != (n_drives,):
-                raise NumericalError(f"controller {label!r} returned drive forces of shape {u.shape}, "
-                                     f"not ({n_drives},), at t = {t:.3f} s")
-            log_cmd[i] = u
-            values = u.tolist()
-            if not isfinite(sum(values)) and not all(map(isfinite, values)):  # the sum alone may overflow
-                raise NumericalError(f"controller {label!r} returned non-finite drive forces {u} at t = {t:.3f} s")
-        except NumericalError as exc:
-            status = f"stopped: {exc}"
-            events.append((t, status))
-            return log._end(k + 1, status, events, keep)
-        if observer is not None:
-            observer(k, meas, window, u)
-        try:
-            if pair:
-                y_a, y_b = qpos[a0] + o0, qpos[a1] + o1  # the true position at k, as plant.platform_position()
-            else:
-                y_all = [qpos[a] + o for _, a, o in coords]
-            log_force[i] = plant.step(u)
-            log_viol[i] = plant.step_loop_violation
-            ref_k = pos[k if k < last else last]
-            if pair:
-                err = hypot(ref_k[i0] - y_a, ref_k[i1] - y_b)  # |w - y| of (x, z), as np.linalg.norm
-            else:
-                err = hypot(*[ref_k[j] - y for (j, _, _), y in zip(coords, y_all)])
-            if err > abort:
-                raise NumericalError(where.divergence(label, err, abort, t, log_qpos[i], ref_k))
-        except NumericalError as exc:
-            status = f"stopped: {exc}"
-            events.append((t, status))
-            return log._end(k + 1, status, events, keep)
-        done = k + 1
-        if progress is not None and (k % 50 == 0 or k == steps - 1):
-            progress(label, k + 1, steps)
-    return log._end(done, status, events, keep)
+            return stepper.stop(exc)
+        if not advance(u):
+            return log
+    return stepper.finish()
