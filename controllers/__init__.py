@@ -11,6 +11,6 @@ composition ``NAME+gravity``). ``make`` and ``factory`` also resolve installed p
 from sliding_star.controllers.api import Controller, ReferenceWindow
 from sliding_star.controllers.plugins import factory, make
 from sliding_star.controllers.registry import available, register
-from sliding_star.controllers import backlash, corridor, gpc_controller, gravity, psd, psd_ff  # noqa: F401  (register the controllers)
+from sliding_star.controllers import backlash, corridor, gpc_controller, gravity, policy, psd, psd_ff  # noqa: F401  (register the controllers)
 
 __all__ = ["Controller", "ReferenceWindow", "available", "factory", "make", "register"]
