@@ -15,6 +15,8 @@ The package's layers, each importing only from those before it:
 The names below are the model's public entry points.
 """
 
+from gymnasium.envs.registration import register as register_env
+
 from sliding_star.builders.sliding_star_mjcf import DEFAULT_MJCF, Perturbation, load_model
 from sliding_star.errors import (
     ModelError,
@@ -25,6 +27,8 @@ from sliding_star.errors import (
 )
 from sliding_star.model.closed_form import RobotModel
 from sliding_star.model.kinematics import Geometry
+
+register_env(id="SlidingStar-v0", entry_point="sliding_star.scenarios.gym_env:SlidingStarEnv")
 
 __all__ = [
     "DEFAULT_MJCF",
