@@ -273,3 +273,12 @@ def test_the_observation_layout():
     assert layout.size == 2 * 4 + 2 * 3 + 3 * 5 * 3 and s["y"] == slice(8, 11) and s["w_ddot"].stop == layout.size
     units = layout.units(("N m",) * 4, ("m", "m", "rad"))
     assert units["q"] == "rad" and units["w"] == "m, rad" and units["w_ddot"] == "m/s^2, rad/s^2"
+
+
+def test_the_examples_linear_policy_tracks_as_documented():
+    """examples/linear_policy.toml with its stored weights: docs/learning.md's row, to 1 %."""
+    path = Path(__file__).resolve().parents[1] / "examples" / "linear_policy.toml"
+    m = api.run(path, controllers=["linear-policy"]).metrics["linear-policy"]
+    assert m["status"] == "ok"
+    assert m["rms_error_mm"] == pytest.approx(0.004785, rel=0.01)
+    assert m["internal_force_rms_N"] == pytest.approx(0.6559, rel=0.01)
