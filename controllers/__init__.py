@@ -1,10 +1,11 @@
-"""Controllers: the API (``controllers.api``) and registry (``controllers.registry``), the GPC
-core (``controllers.gpc``), full-action and incremental GPC, the on-line corridor GPC, the PSD
-baselines (with and without model feedforward) and gravity compensation.
+"""Controllers: the API (``api``) and registry (``registry``), the GPC core (``gpc``), full-action
+and incremental GPC, the on-line corridor GPC, the PSD baselines (with and without model
+feedforward), gravity compensation and a policy (any callable from observation to action) as a
+controller; their compiled C in ``c/`` (``compiled``) and its standalone export (``export``).
 
-Importing the package registers ``gpc-full`` (alias ``gpc``), ``gpc-incremental``,
-``gpc-corridor``, ``psd``, ``psd-ff``, ``backlash-compensated`` and ``gravity`` (and the
-composition ``NAME+gravity``). ``make`` and ``factory`` also resolve installed plug-ins and
+Importing the package (``sliding_star.controllers``) registers ``gpc-full`` (alias ``gpc``),
+``gpc-incremental``, ``gpc-corridor``, ``psd``, ``psd-ff``, ``backlash-compensated``, ``gravity``
+and ``policy`` (and the composition ``NAME+gravity``). ``make`` and ``factory`` also resolve installed plug-ins and
 ``"package.module:factory"`` names (``controllers.plugins``).
 """
 
