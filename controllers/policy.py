@@ -32,9 +32,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from sliding_star.controllers.api import BackwardDifference, NominalModel, ReferenceWindow, notify_fault
+from sliding_star.controllers.api import BackwardDifference, ReferenceWindow, notify_fault
 from sliding_star.controllers import plugins
 from sliding_star.controllers.registry import register
+from sliding_star.model.protocol import Model
 from sliding_star.errors import ParameterError
 from sliding_star.plant.plant import Measurement
 
@@ -229,7 +230,7 @@ class PolicyController:
         self.layout: ObservationLayout | None = None
         self._observation: Observation | None = None
 
-    def reset(self, model: NominalModel, ts: float) -> None:
+    def reset(self, model: Model, ts: float) -> None:
         """Start a run with the nominal model and Ts [s]: the observation's layout, the base
         controller, the policy's own ``reset`` if it has one."""
         self.layout = ObservationLayout(int(model.n_drives), int(model.n_outputs), self.window)

@@ -342,7 +342,7 @@ class LoopStepper:
 
     Parameters
     ----------
-    plant : Plant or GenericPlant
+    plant : Plant
         Reset at its initial state (``reset``).
     reference : (position, velocity, acceleration)
         The reference in the controllers' window columns, each (n, k) [m, rad, per s, per s^2]
@@ -506,7 +506,7 @@ def close_loop(plant: Any, ctrl: object, reference: Sequence[np.ndarray], steps:
 
     Parameters
     ----------
-    plant : Plant or GenericPlant
+    plant : Plant
         Reset at its initial state (``reset``); stepped ``steps`` times (fewer if the run stops).
     ctrl : Controller
         Reset with the nominal model and Ts (``controllers.api.Controller``).

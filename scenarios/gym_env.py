@@ -53,18 +53,16 @@ from sliding_star.scenarios import metrics as metrics_mod
 from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.schema import ScenarioError
 
-__all__ = ["DEFAULT_SCENARIOS", "ENV_ID", "SlidingStarEnv", "default_scenario"]
+__all__ = ["ENV_ID", "SlidingStarEnv", "default_scenario"]
 
 #: The id ``import sliding_star`` registers.
 ENV_ID = "SlidingStar-v0"
-#: A robot's default scenario where it is not the shipped scenario of the robot's own name.
-DEFAULT_SCENARIOS = {"sliding_star": "paper_experiment"}
 
 
 def default_scenario(robot: str) -> str:
-    """The shipped scenario an environment of ``robot`` runs by default: ``paper_experiment`` for
-    Sliding Star, the scenario of the robot's name for the others (``star4``, ``rotary_platform``)."""
-    return DEFAULT_SCENARIOS.get(robot, robot)
+    """The shipped scenario an environment of ``robot`` runs by default: the robot's own (its
+    registry record's ``default_scenario``: ``paper_experiment`` for Sliding Star)."""
+    return robot_mod.robot(robot).default_scenario
 
 
 def _weight(name: str, value: Any, unit: str) -> float:
@@ -163,7 +161,7 @@ class SlidingStarEnv(gymnasium.Env):
         self._base = self.prepared.built.get(label) if self._entry else None
         self.horizon = max(self.layout.window, int(getattr(self._base, "horizon", 1)))
         prep = self.prepared
-        self._plant = robot_mod.make_plant(prep.plant_model, prep.nominal, self.ts, runner.plant_effects(scn, prep.seed))
+        self._plant = runner.new_plant(prep)
         self._where = robot_mod.platform_coordinates(self._plant)[:2]
         units = tuple(self.nominal.output_units)
         self._metre = [i for i, u in enumerate(units) if u == "m"]
@@ -186,8 +184,10 @@ class SlidingStarEnv(gymnasium.Env):
         noise_seed = int(seed) if seed is not None else int(self.np_random.integers(0, 2**31 - 1))
         prep = self.prepared
         # Fresh models each episode: a generic model's warm starts keep no trace of the episodes before.
-        plant_model, nominal = runner.build_models(prep.scenario)
-        self._plant = robot_mod.make_plant(plant_model, nominal, self.ts, runner.plant_effects(prep.scenario, noise_seed))
+        plant_model, own_model, nominal = runner.build_models(prep.scenario)
+        fresh = dataclasses.replace(prep, plant_model=plant_model, own_model=own_model, nominal=nominal, plant=None,
+                                    effects=runner.plant_effects(prep.scenario, noise_seed))
+        self._plant = runner.new_plant(fresh)
         self._plant.reset(prep.reference[0][0])
         if self._entry is not None:
             self._base = runner.make_controller(prep.scenario, self._entry, nominal)
