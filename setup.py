@@ -38,6 +38,9 @@ KERNEL_PARTS = [f"{CONTROLLERS_C}/_kernels_{part}.h" for part in ("psd", "gpc_ob
                                                                   "gpc_step")]
 KERNEL_PARTS += [f"{CONTROLLERS_C}/{h}" for h in ("_riccati.h", "_qp.h", "_scipy_lapack.h", "_lapack_qr.h")]
 KERNEL_PARTS += [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_model_terms.h"]
+#: The plain-C Householder QR the Riccati recursion and the QP include (and the exported C copies).
+HOUSEHOLDER = f"{CONTROLLERS_C}/_householder.h"
+KERNEL_PARTS += [HOUSEHOLDER]
 
 
 #: The parts of the generic model's kernel (one translation unit).
@@ -105,8 +108,8 @@ setup(
         *mjcf_extensions(),
         extension("sliding_star.controllers._kernels", f"{CONTROLLERS_C}/_kernels.c", KERNEL_PARTS),
         extension("sliding_star.controllers._riccati", f"{CONTROLLERS_C}/_riccati_ext.c",
-                  [f"{CONTROLLERS_C}/_riccati.h", f"{CONTROLLERS_C}/_scipy_lapack.h"]),
+                  [f"{CONTROLLERS_C}/_riccati.h", f"{CONTROLLERS_C}/_scipy_lapack.h", HOUSEHOLDER]),
         extension("sliding_star.controllers._qp", f"{CONTROLLERS_C}/_qp_ext.c",
-                  [f"{CONTROLLERS_C}/_qp.h", f"{CONTROLLERS_C}/_scipy_lapack.h"]),
+                  [f"{CONTROLLERS_C}/_qp.h", f"{CONTROLLERS_C}/_scipy_lapack.h", HOUSEHOLDER]),
     ]
 )

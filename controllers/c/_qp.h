@@ -8,17 +8,19 @@
  * drive forces (box), on their increments or on the predicted outputs (rows of D).
  *
  * Header only, every function static, no Python API, no allocation: the caller provides the
- * workspace (qp_work_doubles / qp_work_ints) and LAPACK's dgeqrf as a function pointer (the one
- * SciPy ships, from scipy.linalg.cython_lapack). Everything else is plain loops on column-major
- * arrays. The algorithm, its order of operations, tolerances and status codes are those of the
- * Python reference controllers/qp.py (solve_triangular_qp, solve_least_squares_qp); the tests
+ * workspace (qp_work_doubles / qp_work_ints) and, optionally, LAPACK's dgeqrf as a function
+ * pointer (the one SciPy ships, from scipy.linalg.cython_lapack; NULL: the plain Householder QR of
+ * _householder.h). Everything else is plain loops on column-major arrays, C99 and libm only:
+ * sliding-star export-c copies this file into the exported C (ssc_qp.h; its QR: geqrf NULL).
+ * The algorithm, its order of operations, tolerances and status codes are those of the Python
+ * reference controllers/qp.py (solve_triangular_qp, solve_least_squares_qp); the tests
  * compare the two. Constraint k in 0 ... n-1 is the box on v_k, k in n ... n+p-1 row k-n of D;
  * an active constraint sits at its lower side (upper[i] = 0) or its upper side (upper[i] = 1).
  *
  * Entry points:
  *   qp_solve_triangular  from R (upper triangular) and the unconstrained minimiser v0
  *                        (what the unbounded GPC solve already has);
- *   qp_solve_least_squares  from [S | r]: one dgeqrf, one back substitution, then the above.
+ *   qp_solve_least_squares  from [S | r]: one QR, one back substitution, then the above.
  */
 #ifndef SLIDING_STAR_QP_H
 #define SLIDING_STAR_QP_H
@@ -27,6 +29,8 @@
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
+
+#include "_householder.h"
 
 enum {
     QP_OPTIMAL = 0,
@@ -58,9 +62,12 @@ typedef struct {
 } qp_info;
 
 /* Workspace sizes (doubles, ints) of qp_solve_triangular; qp_solve_least_squares needs n
- * doubles more (qp_work_doubles(n, p) + n). */
-static size_t qp_work_doubles(int n, int p) { return (size_t)2 * n * n + (size_t)6 * n + (size_t)2 * p; }
-static size_t qp_work_ints(int n, int p) { return (size_t)n + (size_t)p; }
+ * doubles more (qp_work_doubles(n, p) + n). Inline: a caller whose sizes are fixed at compile
+ * time (the exported C) leaves them unused. */
+static inline size_t qp_work_doubles(int n, int p) {
+    return (size_t)2 * n * n + (size_t)6 * n + (size_t)2 * p;
+}
+static inline size_t qp_work_ints(int n, int p) { return (size_t)n + (size_t)p; }
 
 /* ------------------------------------------------------------------------ the state of a solve */
 /* The thin factor R^-T N = Q_a R_a of the active normals N (J_1 = R^-1 Q_a of Goldfarb and
@@ -400,8 +407,9 @@ static int qp_shift_active(int *active, int *upper, int count, int nu, int n) {
     return kept;
 }
 
-/* LAPACK workspace (doubles) dgeqrf wants for an m x cols matrix (a workspace query). */
-static int qp_geqrf_lwork(qp_geqrf_fn geqrf, int m, int cols) {
+/* LAPACK workspace (doubles) dgeqrf wants for an m x cols matrix (a workspace query; inline:
+ * unused where there is no LAPACK). */
+static inline int qp_geqrf_lwork(qp_geqrf_fn geqrf, int m, int cols) {
     double best = 0.0, dummy = 0.0;
     int query = -1, info = 0, lda = m > 1 ? m : 1;
     geqrf(&m, &cols, &dummy, &lda, &dummy, &best, &query, &info);
@@ -409,14 +417,18 @@ static int qp_geqrf_lwork(qp_geqrf_fn geqrf, int m, int cols) {
 }
 
 /* min 1/2 ||S v - rhs||^2 subject to con. aug (m x (n+1), column-major, leading dimension
- * lda >= m, m >= n): [S | rhs] on entry, its QR (geqrf) on exit. tau (n+1), lapack_work
- * (lwork >= qp_geqrf_lwork(geqrf, m, n+1)). The rest as qp_solve_triangular; status
- * QP_SINGULAR without iterations if min |R_ii| <= max(m, n) eps max |R_ii|. */
+ * lda >= m, m >= n): [S | rhs] on entry, its QR on exit: by geqrf with tau (n+1) and lapack_work
+ * (lwork >= qp_geqrf_lwork(geqrf, m, n+1)), or, with geqrf NULL (tau, lapack_work unused), by
+ * householder_qr. The rest as qp_solve_triangular; status QP_SINGULAR without iterations if
+ * min |R_ii| <= max(m, n) eps max |R_ii|. */
 static int qp_solve_least_squares(int m, int n, double *aug, int lda, const qp_constraints *con, int max_iter,
                                   qp_geqrf_fn geqrf, double *tau, double *lapack_work, int lwork, double *x,
                                   int *active, int *upper, double *u, qp_info *info, double *work, int *iwork) {
     int cols = n + 1, lapack_info = 0, mm = m, ld = lda;
-    geqrf(&mm, &cols, aug, &ld, tau, lapack_work, &lwork, &lapack_info);
+    if (geqrf != NULL)
+        geqrf(&mm, &cols, aug, &ld, tau, lapack_work, &lwork, &lapack_info);
+    else
+        householder_qr(m, cols, aug, lda);
     double dmin = INFINITY, dmax = 0.0;
     for (int i = 0; i < n; i++) {
         dmin = fmin(dmin, fabs(aug[(size_t)i * lda + i]));

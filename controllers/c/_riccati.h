@@ -24,12 +24,15 @@
  *
  * Stage factorisations: each stage matrix is small ((nx+2nu+ny) x (nx+nu+1) at most, 10 x 9 for
  * the incremental robot model), where LAPACK's per-call overhead dominates (dgeqrf takes about
- * 1.1 us on 10 x 9, the plain Householder loop below about 0.35 us). So with geqrf == NULL
- * the stages use ric_householder (the algorithm of LAPACK dgeqr2: reflectors H = I - tau v v^T
- * with v(0) = 1, beta = -sign(alpha) ||x||); a caller may pass LAPACK's dgeqrf instead (as
- * scipy.linalg.cython_lapack exports it), e.g. to cross-check: both give the same moves to
- * rounding. No scaling against overflow in the norms: a model whose cost-to-go overflows
- * (entries beyond 1e150) ends in RIC_NONFINITE, never in silent NaN.
+ * 1.1 us on 10 x 9, the plain Householder loop about 0.35 us). So with geqrf == NULL the
+ * stages use householder_qr (_householder.h: the algorithm of LAPACK dgeqr2, reflectors
+ * H = I - tau v v^T with v(0) = 1, beta = -sign(alpha) ||x||); a caller may pass LAPACK's
+ * dgeqrf instead (as scipy.linalg.cython_lapack exports it), e.g. to cross-check: both give the
+ * same moves to rounding. No scaling against overflow in the norms: a model whose cost-to-go
+ * overflows (entries beyond 1e150) ends in RIC_NONFINITE, never in silent NaN.
+ *
+ * Plain C99 and libm only (the LAPACK routine is an optional function pointer): sliding-star
+ * export-c copies this file into the exported C (ssc_riccati.h) and calls ric_solve with geqrf NULL.
  */
 #ifndef SLIDING_STAR_RICCATI_H
 #define SLIDING_STAR_RICCATI_H
@@ -37,6 +40,8 @@
 #include <math.h>
 #include <stddef.h>
 #include <string.h>
+
+#include "_householder.h"
 
 /* LAPACK dgeqrf, Fortran calling convention (32-bit integers, as scipy.linalg.cython_lapack). */
 typedef void (*ric_geqrf_t)(int *m, int *n, double *a, int *lda, double *tau, double *work, int *lwork, int *info);
@@ -85,40 +90,14 @@ static int ric_check_dims(const ric_dims *d) {
     return RIC_OK;
 }
 
-/* Doubles of workspace ric_solve needs for these dims (independent of `moves`). */
-static size_t ric_workspace_size(const ric_dims *d) { return ric_layout_of(d).total; }
-
-/* In-place Householder QR of the column-major m x n matrix a (leading dimension lda), the
- * algorithm of LAPACK dgeqr2 (the reflectors are left below the diagonal, tau discarded): the
- * upper triangle of the first min(m, n) rows becomes R. */
-static void ric_householder(int m, int n, double *a, int lda) {
-    const int k = m < n ? m : n;
-    for (int j = 0; j < k; j++) {
-        double *v = a + (size_t)j * lda;
-        double s = 0.0;
-        for (int i = j + 1; i < m; i++) s += v[i] * v[i];
-        if (s == 0.0) continue; /* column already triangular: H = I */
-        const double alpha = v[j];
-        const double beta = -copysign(sqrt(alpha * alpha + s), alpha);
-        const double tau = (beta - alpha) / beta;
-        const double scale = 1.0 / (alpha - beta);
-        for (int i = j + 1; i < m; i++) v[i] *= scale; /* v = [1; x / (alpha - beta)] */
-        v[j] = beta;
-        for (int c = j + 1; c < n; c++) { /* a_c -= tau v (v^T a_c) */
-            double *ac = a + (size_t)c * lda;
-            double dot = ac[j];
-            for (int i = j + 1; i < m; i++) dot += v[i] * ac[i];
-            dot *= tau;
-            ac[j] -= dot;
-            for (int i = j + 1; i < m; i++) ac[i] -= dot * v[i];
-        }
-    }
-}
+/* Doubles of workspace ric_solve needs for these dims (independent of `moves`); inline: a caller
+ * whose sizes are fixed at compile time (the exported C) leaves it unused. */
+static inline size_t ric_workspace_size(const ric_dims *d) { return ric_layout_of(d).total; }
 
 /* Orthogonal-triangular decomposition of one stage matrix, by LAPACK if given. */
 static int ric_qr(int m, int n, double *a, int lda, double *work, const ric_layout *l, ric_geqrf_t geqrf) {
     if (geqrf == NULL) {
-        ric_householder(m, n, a, lda);
+        householder_qr(m, n, a, lda);
         return RIC_OK;
     }
     int mm = m, nn = n, ld = lda, lwork = l->lwork, info = 0;
