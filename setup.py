@@ -32,15 +32,16 @@ FLAGS = ["-O3", "-std=c11", "-fno-fast-math"]
 MODEL_C = "sliding_star/model"
 CONTROLLERS_C = "controllers/c"
 #: The parts of the model kernel (one translation unit).
-MODEL_PARTS = [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_model_terms.h", f"{MODEL_C}/_model_types.h"]
+MODEL_PARTS = [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_closed_form.h", f"{MODEL_C}/_model_terms.h",
+               f"{MODEL_C}/_model_types.h"]
 #: The parts the controllers' _kernels.c includes (one translation unit), with the model's terms.
 KERNEL_PARTS = [f"{CONTROLLERS_C}/_kernels_{part}.h" for part in ("psd", "gpc_object", "prediction", "criterion",
                                                                   "gpc_step")]
 KERNEL_PARTS += [f"{CONTROLLERS_C}/{h}" for h in ("_riccati.h", "_qp.h", "_scipy_lapack.h", "_lapack_qr.h")]
-KERNEL_PARTS += [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_model_terms.h"]
+KERNEL_PARTS += [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_closed_form.h", f"{MODEL_C}/_model_terms.h"]
 #: The plain-C Householder QR the Riccati recursion and the QP include (and the exported C copies).
 HOUSEHOLDER = f"{CONTROLLERS_C}/_householder.h"
-KERNEL_PARTS += [HOUSEHOLDER]
+KERNEL_PARTS += [HOUSEHOLDER, f"{CONTROLLERS_C}/_linearization.h"]
 
 
 #: The parts of the generic model's kernel (one translation unit).

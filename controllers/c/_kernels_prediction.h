@@ -1,25 +1,6 @@
 /* The GPC's linearized model: the differences (7)-(9), its series, the prediction (10)-(12), (14), the delayed state.
  * Part of sliding_star.controllers._kernels: included once by _kernels.c, after the parts before it. */
-/* a2 of (7)-(8) at y' = (v0, v1), row-major, from f_x = f(y, y'): the differences of
- * linearization.difference_linearization for two velocities, zeros treated the same way. */
-static void velocity_matrix_2(const Terms *t, double v0, double v1, const double f_x[2], double eps, double a2[4]) {
-    double lo[2] = {0.0, 0.0}, hi[2];
-    /* Column 0: f(y, y'_0, y'_1) - f(y, 0, y'_1), divided by y'_0 (or eps), eq. (8). */
-    if (v1 != 0.0) terms_f(t, 0.0, v1, lo); /* f(y, 0) = 0 */
-    if (fabs(v0) < eps) {
-        terms_f(t, eps, v1, hi);
-        a2[0] = (hi[0] - lo[0]) / eps, a2[2] = (hi[1] - lo[1]) / eps;
-    } else {
-        a2[0] = (f_x[0] - lo[0]) / v0, a2[2] = (f_x[1] - lo[1]) / v0;
-    }
-    /* Column 1: f(y, 0, y'_1) - f(y, 0, 0), divided by y'_1 (or eps), eq. (8). */
-    if (fabs(v1) < eps) {
-        terms_f(t, 0.0, eps, hi);
-        a2[1] = hi[0] / eps, a2[3] = hi[1] / eps;
-    } else {
-        a2[1] = lo[0] / v1, a2[3] = lo[1] / v1;
-    }
-}
+#include "_linearization.h" /* velocity_matrix_2: a2 of (7)-(8), shared with the exported C */
 
 /* The series of controllers.predictor: alpha = A2 Ts (row-major), its trace and determinant, and the
  * series order; 0, or -1 if N |alpha| > SERIES_RADIUS. Shared by markov and discrete_model. */

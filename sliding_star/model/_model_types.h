@@ -16,13 +16,14 @@ static int Model_init(ModelObject *self, PyObject *args, PyObject *kwds) {
         read_flat(o[10], grav, 2, "gravity (2,)") < 0)
         return -1;
     for (int i = 0; i < 3; i++) {
-        LegConst *c = &self->leg[i];
+        LegConst *c = &self->c.leg[i];
         c->p0x = p0[2 * i], c->p0z = p0[2 * i + 1], c->ex = e[2 * i], c->ez = e[2 * i + 1], c->length = length[i];
         c->rx = com[2 * i], c->rz = com[2 * i + 1], c->m_a = m_a[i], c->m_qq = m_qq[i], c->m_pp = m_pp[i];
         c->gq = g_q[i];
     }
-    self->mp0 = m_plat[0], self->mp1 = m_plat[1], self->gp0 = f_plat[0], self->gp1 = f_plat[1];
-    self->grav_x = grav[0], self->grav_z = grav[1];
+    ModelConst *mc = &self->c;
+    mc->mp0 = m_plat[0], mc->mp1 = m_plat[1], mc->gp0 = f_plat[0], mc->gp1 = f_plat[1];
+    mc->grav_x = grav[0], mc->grav_z = grav[1];
     return 0;
 }
 
@@ -125,8 +126,9 @@ static int FK_init(FKObject *self, PyObject *args, PyObject *kwds) {
     return 0;
 }
 
-/* ForwardKinematics(q): platform position (2,) [m] from drive positions q (3,) [m], or None
- * (q not finite, or no finite result: the Python reference then raises). */
+/* ForwardKinematics(q): platform position (2,) [m] from drive positions q (3,) [m]
+ * (forward_kinematics of _closed_form.h), or None (q not finite, or no finite result: the Python
+ * reference then raises). */
 static PyObject *FK_call(FKObject *self, PyObject *args, PyObject *kwds) {
     PyObject *qobj;
     if (kwds != NULL || PyTuple_GET_SIZE(args) != 1) {
@@ -134,42 +136,9 @@ static PyObject *FK_call(FKObject *self, PyObject *args, PyObject *kwds) {
         return NULL;
     }
     qobj = PyTuple_GET_ITEM(args, 0);
-    double q[3];
+    double q[3], y[2];
     if (read_vector(qobj, q, 3, "drive positions q") < 0) return NULL;
-    if (!(isfinite(q[0]) && isfinite(q[1]) && isfinite(q[2]))) Py_RETURN_NONE;
-    double c[3][4]; /* centre x, z, L, |c|^2 - L^2 */
-    for (int i = 0; i < 3; i++) {
-        const double *l = self->legs[i];
-        const double cx = l[0] + q[i] * l[2], cz = l[1] + q[i] * l[3];
-        c[i][0] = cx, c[i][1] = cz, c[i][2] = l[4], c[i][3] = cx * cx + cz * cz - l[4] * l[4];
-    }
-    /* Radical centre: 2 (c_i - c_0) . y = |c_i|^2 - L_i^2 - (|c_0|^2 - L_0^2), i = 1, 2. */
-    const double a11 = 2.0 * (c[1][0] - c[0][0]), a12 = 2.0 * (c[1][1] - c[0][1]);
-    const double a21 = 2.0 * (c[2][0] - c[0][0]), a22 = 2.0 * (c[2][1] - c[0][1]);
-    const double b1 = c[1][3] - c[0][3], b2 = c[2][3] - c[0][3];
-    double det = a11 * a22 - a12 * a21;
-    double y[2] = {(a22 * b1 - a12 * b2) / det, (a11 * b2 - a21 * b1) / det};
-    /* Gauss-Newton on |y - c_i| - L_i with the 2x2 normal equations in closed form. */
-    for (int it = 0; it < self->max_iter; it++) {
-        double n11 = 0.0, n12 = 0.0, n22 = 0.0, g0 = 0.0, g1 = 0.0;
-        for (int i = 0; i < 3; i++) {
-            const double dx = y[0] - c[i][0], dz = y[1] - c[i][1];
-            const double dist = sqrt(dx * dx + dz * dz);
-            const double r = dist - c[i][2];
-            const double jx = dx / dist, jz = dz / dist;
-            n11 += jx * jx;
-            n12 += jx * jz;
-            n22 += jz * jz;
-            g0 += jx * r;
-            g1 += jz * r;
-        }
-        det = n11 * n22 - n12 * n12;
-        const double sx = -(n22 * g0 - n12 * g1) / det, sz = -(n11 * g1 - n12 * g0) / det;
-        y[0] += sx;
-        y[1] += sz;
-        if (sqrt(sx * sx + sz * sz) < self->tol) break;
-    }
-    if (!(isfinite(y[0]) && isfinite(y[1]))) Py_RETURN_NONE;
+    if (forward_kinematics(&self->legs[0][0], self->tol, self->max_iter, q, y) != 0) Py_RETURN_NONE;
     return new_vector(y, 2);
 }
 
