@@ -23,6 +23,7 @@ from pathlib import Path
 
 import pytest
 
+from sliding_star.controllers import export
 from sliding_star.scenarios import api
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,7 +46,7 @@ CHECK = textwrap.dedent("""\
     from pathlib import Path
     planners = __import__("planners")  # the other package's top-level planners
     import sliding_star, sliding_star.planners, sliding_star.controllers, sliding_star.scenarios
-    from sliding_star.controllers import compiled
+    from sliding_star.controllers import compiled, export
     from sliding_star.scenarios import api
     result = api.run("paper_experiment", controllers=["psd+gravity"], duration=0.05)
     print(json.dumps({
@@ -56,6 +57,7 @@ CHECK = textwrap.dedent("""\
         "mjcf": str(Path(sliding_star.mjcf.__file__).parent / "scene.xml"),
         "compiled": compiled.available(),
         "rms_mm": result.metrics["psd+gravity"]["rms_error_mm"],
+        "kernel_headers": {name: export.template(name) for name in export.generator.KERNEL_HEADERS},
     }))
 """)
 
@@ -92,6 +94,11 @@ def test_installs_beside_a_top_level_planners(tmp_path):
     assert Path(got["project"]).parent == site / "sliding_star"
     assert Path(got["mjcf"]).is_file()
     assert got["compiled"] is False  # built without the extensions: the Python reference runs
+    # The compiled kernels' plain-C headers are package data: export-c copies them from the install.
+    for name, text in got["kernel_headers"].items():
+        package, path = export.generator.KERNEL_HEADERS[name]
+        source = ROOT / ("controllers" if package == "sliding_star.controllers" else "sliding_star/model") / path
+        assert text == export.generator.exported_header(source.read_text(encoding="utf-8")), name
     # The same run here, on the compiled kernels: the reference gives the same tracking.
     here = api.run("paper_experiment", controllers=["psd+gravity"], duration=0.05)
     assert got["rms_mm"] == pytest.approx(here.metrics["psd+gravity"]["rms_error_mm"], rel=1e-9)

@@ -2,9 +2,11 @@
 
 ``sources(ctrl, name, ts)`` gives the files of a folder that builds with
 ``cc -std=c99 -O2 -Wall -Wextra -Werror -pedantic DIR/*.c -lm``: the C templates of ``c/`` beside
-this module (the model in closed form, the controller's step, a plain-C Householder QR, the
-square-root Riccati recursion and the dual active-set QP where bounds are set, the lockstep
-harness ``lockstep.c``) and the generated parameters (``generator``), for a built-in controller
+this module (the controller's step, the lockstep harness ``lockstep.c``), copies of the compiled
+kernels' own plain-C headers (``generator.KERNEL_HEADERS``, ``_qp.h`` as ``ssc_qp.h``: Sliding
+Star's model in closed form, the velocity part of the GPC's linearization, the Householder QR, the
+square-root Riccati recursion, and the dual active-set QP where bounds are set; one source for the
+kernels and the export) and the generated parameters (``generator``), for a built-in controller
 made and reset by the runner:
 
 - ``gpc-full`` and ``gpc-incremental`` (``controllers.gpc_controller.GPC``): the velocity estimate
@@ -62,8 +64,13 @@ def spec_of(ctrl: Any, name: str) -> ExportSpec:
 
 
 def template(name: str) -> str:
-    """The text of one C template of ``c/``."""
-    return resources.files(__package__).joinpath("c", name).read_text(encoding="utf-8")
+    """The text of one C file of the export: a template of ``c/``, or the copy of a kernel header
+    (``generator.KERNEL_HEADERS``) read from the installed package that holds it."""
+    if name not in generator.KERNEL_HEADERS:
+        return resources.files(__package__).joinpath("c", name).read_text(encoding="utf-8")
+    package, path = generator.KERNEL_HEADERS[name]
+    text = resources.files(package).joinpath(*path.split("/")).read_text(encoding="utf-8")
+    return generator.exported_header(text)
 
 
 def sources(ctrl: Any, name: str, ts: float, lockstep_note: str = "", start: Any = None) -> dict[str, str]:

@@ -3,12 +3,16 @@
 A controller made and reset by the runner is read once (its configuration, weights, gains, the
 nominal model's constants) and every number it steps with is written out as a C literal that
 reads back to the same double (``repr`` of a Python float is the shortest such decimal). The C
-templates beside this module (``c/``) compute the step from these constants alone.
+templates beside this module (``c/``) compute the step from these constants alone, with the
+compiled kernels' own plain-C headers (``KERNEL_HEADERS``: the model in closed form, the velocity
+part of its linearization, the Householder QR, the Riccati recursion, the QP), which the export
+copies into the folder (``_qp.h`` as ``ssc_qp.h``).
 """
 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 
 import mujoco
@@ -25,16 +29,30 @@ from sliding_star.controllers.export.mjcf_constants import ModelTables, generic_
 
 __all__ = ["ExportSpec", "gpc_spec", "psd_ff_spec", "params_files"]
 
-#: The C templates each kind of controller needs (besides ssc.h, ssc_model.*, ssc_errors.c, lockstep.c).
+#: The C files each kind of controller needs (besides the common ones): templates of ``c/`` and
+#: kernel headers (``KERNEL_HEADERS``).
 TEMPLATES = {
-    "gpc": ["ssc_gpc.c", "ssc_model.c", "ssc_model.h", "ssc_riccati.c", "ssc_riccati.h", "ssc_qr.c", "ssc_qr.h"],
-    "gpc_bounded": ["ssc_qp.c", "ssc_qp.h"],
-    "psd_ff": ["ssc_psd_ff.c", "ssc_model.c", "ssc_model.h"],
-    "generic_gpc": ["ssc_ggpc.c", "ssc_gmodel.c", "ssc_gmodel.h", "ssc_riccati.c", "ssc_riccati.h", "ssc_qr.c",
-                    "ssc_qr.h"],
+    "gpc": ["ssc_gpc.c", "ssc_closed_form.h", "ssc_linearization.h", "ssc_householder.h"],
+    "gpc_riccati": ["ssc_riccati.h"],
+    "gpc_bounded": ["ssc_qp.h"],
+    "psd_ff": ["ssc_psd_ff.c", "ssc_closed_form.h"],
+    "generic_gpc": ["ssc_ggpc.c", "ssc_gmodel.c", "ssc_gmodel.h", "ssc_householder.h"],
     "generic_psd_ff": ["ssc_gpsd_ff.c", "ssc_gmodel.c", "ssc_gmodel.h"],
     "common": ["ssc.h", "ssc_errors.c", "lockstep.c"],
 }
+#: The compiled kernels' headers that are plain C (no Python, NumPy or LAPACK needed): the exported
+#: folder holds copies of these very files, named with its prefix (``_qp.h`` as ``ssc_qp.h``).
+#: Name in the folder -> (package, path inside it).
+KERNEL_HEADERS = {
+    "ssc_closed_form.h": ("sliding_star.model", "_closed_form.h"),          # Sliding Star's model (2)-(6)
+    "ssc_linearization.h": ("sliding_star.controllers", "c/_linearization.h"),  # the velocity part of (7)-(8)
+    "ssc_householder.h": ("sliding_star.controllers", "c/_householder.h"),  # the plain-C QR (LAPACK's dgeqr2)
+    "ssc_riccati.h": ("sliding_star.controllers", "c/_riccati.h"),          # criterion (17)-(19) by Riccati
+    "ssc_qp.h": ("sliding_star.controllers", "c/_qp.h"),                    # the dual active-set QP
+}
+#: Doubles of LAPACK's workspace in the Riccati recursion's layout (``ric_layout_of``: 64 per
+#: column of a stage), unused by the export (its QR is householder_qr) but part of the layout.
+RIC_LAPACK_BLOCK = 64
 #: Velocity estimates of the GPC the export implements (``controllers.velocity``).
 EXPORTED_VELOCITIES = ("disturbance", "difference")
 #: Stopping rule of the platform sensor's forward kinematics (``kinematics.ForwardKinematics``).
@@ -71,6 +89,14 @@ class ExportSpec:
     templates: list = field(default_factory=list)
 
 
+def exported_header(text: str) -> str:
+    """A kernel header's text as the exported folder holds it: its includes of the other kernel
+    headers name them as the folder does (``#include "_householder.h"`` as ``"ssc_householder.h"``);
+    nothing else changes."""
+    names = {path.rsplit("/", 1)[-1]: name for name, (_, path) in KERNEL_HEADERS.items()}
+    return re.sub(r'#include "(\w+\.h)"', lambda m: f'#include "{names.get(m.group(1), m.group(1))}"', text)
+
+
 def c_double(x: float) -> str:
     """A C literal of the double x that reads back to x exactly."""
     x = float(x)
@@ -80,17 +106,25 @@ def c_double(x: float) -> str:
     return text if any(ch in text for ch in ".en") else text + ".0"
 
 
-def _model_constants(model: RobotModel) -> tuple[list[list[float]], dict]:
-    """Per leg (p0x, p0z, ex, ez, L, rx, rz, m_arm, M_qq, M_phiphi, g_q) and the platform's arrays."""
+def _model_const(model: RobotModel) -> str:
+    """The initializer of ``ssc_model`` (``ModelConst`` of ``_closed_form.h``): per leg (p0x, p0z, ex,
+    ez, L, rx, rz, m_arm, M_qq, M_phiphi, g_q), the platform's inertia and weight, gravity; the
+    values the compiled model kernel is made with (``RobotModel``)."""
     g = model.geometry
-    legs = [[float(g.p0[i, 0]), float(g.p0[i, 1]), float(g.e[i, 0]), float(g.e[i, 1]), float(g.length[i]),
-             float(g.arm_com[i, 0]), float(g.arm_com[i, 1]), float(g.m_arm[i]), float(model.m_qq[i]),
-             float(model.m_pp[i]), float(model.drive_gravity[i])] for i in range(3)]
-    arrays = {"ssc_platform_inertia": np.asarray(model.platform_inertia, dtype=float),
-              "ssc_platform_weight": np.asarray(g.m_platform * g.gravity, dtype=float),
-              "ssc_gravity": np.asarray(g.gravity, dtype=float),
-              "ssc_force_limit": np.asarray(model.force_limit, dtype=float)}
-    return legs, arrays
+    legs = [[g.p0[i, 0], g.p0[i, 1], g.e[i, 0], g.e[i, 1], g.length[i], g.arm_com[i, 0], g.arm_com[i, 1],
+             g.m_arm[i], model.m_qq[i], model.m_pp[i], model.drive_gravity[i]] for i in range(3)]
+    rows = ",\n        ".join("{" + ", ".join(c_double(v) for v in leg) + "}" for leg in legs)
+    inertia, weight, gravity = model.platform_inertia, g.m_platform * g.gravity, g.gravity
+    platform = {"mp0": inertia[0], "mp1": inertia[1], "gp0": weight[0], "gp1": weight[1],
+                "grav_x": gravity[0], "grav_z": gravity[1]}
+    fields = ", ".join(f".{key} = {c_double(value)}" for key, value in platform.items())
+    return f"const ModelConst ssc_model = {{\n    .leg = {{\n        {rows}}},\n    {fields}}};"
+
+
+def _sensor_legs(model: RobotModel) -> np.ndarray:
+    """The legs the platform sensor computes y with, (3, 5): p0x, p0z, ex, ez, L per leg."""
+    g = model.geometry
+    return np.column_stack([g.p0, g.e, g.length]).astype(float)
 
 
 def _mjcf_model(model: object) -> bool:
@@ -135,15 +169,17 @@ def gpc_spec(ctrl: GPC, name: str) -> ExportSpec:
     qu_sq = 0.0
     for v in qu.tolist():  # the kernel's order of summation
         qu_sq += v * v
+    riccati = not (generic and cfg.bounds)  # the generic model's bounded GPC solves the QP alone
     spec = ExportSpec("gpc", name)
     spec.macros = {"SSC_N": n, "SSC_NO": n_o, "SSC_NUC": n_u, "SSC_NDESIGN": nu, "SSC_INCREMENTAL": int(cfg.incremental),
-                   "SSC_BOUNDED": int(cfg.bounds), "SSC_TAIL": TAILS.index(cfg.tail),
+                   "SSC_BOUNDED": int(cfg.bounds), "SSC_RICCATI": int(riccati),
+                   "SSC_TAIL": TAILS.index(cfg.tail), "SSC_TAIL_HOLD": int(cfg.tail == "hold"),
                    "SSC_DESIGN_FORCE": int(cfg.design == "force"),
                    "SSC_VELOCITY_MODEL": int(cfg.velocity == "disturbance"), "SSC_EPS": float(cfg.eps),
                    "SSC_ROWS_G": rows_g, "SSC_COLS": cols, "SSC_M": rows_g + cols,
                    "SSC_SERIES_ORDER": SERIES_ORDER, "SSC_SERIES_RADIUS": float(SERIES_RADIUS),
                    "SSC_RIC_WORK": riccati_workspace(n, n_u, nu, k, cfg.incremental, cfg.tail),
-                   "SSC_QP_DOUBLES": 2 * cols * cols + 7 * cols}
+                   "SSC_QP_DOUBLES": qp_workspace(cols)}
     spec.arrays = {"ssc_qy": qy, "ssc_ric_qy": ric_qy, "ssc_qu": qu}
     if not generic:  # the closed-form prediction's series (k = 2)
         spec.arrays["ssc_coef"] = SecondOrderPredictor(n, cfg.incremental).coefficients.ravel()
@@ -160,19 +196,25 @@ def gpc_spec(ctrl: GPC, name: str) -> ExportSpec:
         spec.summary.append(("weights per output (qy) and designed input (qu)",
                              ", ".join(repr(float(v)) for v in ctrl._qy_c) + "; "
                              + ", ".join(repr(float(v)) for v in ctrl._qu_c)))
-        spec.templates = TEMPLATES["generic_gpc"] + (TEMPLATES["gpc_bounded"] if cfg.bounds else [])
-    else:
-        spec.templates = TEMPLATES["gpc"] + (TEMPLATES["gpc_bounded"] if cfg.bounds else [])
+    spec.templates = (TEMPLATES["generic_gpc" if generic else "gpc"] + (TEMPLATES["gpc_riccati"] if riccati else [])
+                      + (TEMPLATES["gpc_bounded"] if cfg.bounds else []))
     return spec
 
 
 def riccati_workspace(n: int, n_u: int, nu: int, k: int, incremental: bool, tail: str) -> int:
-    """Doubles of the Riccati recursion's workspace (the layout of ``ssc_riccati.c``; k outputs)."""
+    """Doubles of the Riccati recursion's workspace: ``ric_workspace_size`` of ``_riccati.h`` (its
+    ``ric_layout_of``) for k outputs."""
     nx = 3 * k if incremental else 2 * k
     held = tail == "hold" and n_u < n
     nz = nx + (nu if held else 0)
     mmax, ncol = nz + nu + k, nu + nx + 1
-    return mmax * ncol + nz * (nz + 1) + ncol + n_u * nu * ncol + 2 * nx
+    return mmax * ncol + nz * (nz + 1) + ncol + RIC_LAPACK_BLOCK * ncol + n_u * nu * ncol + 2 * nx
+
+
+def qp_workspace(cols: int) -> int:
+    """Doubles of the QP's workspace for ``cols`` designed moves in a box (no rows of D):
+    ``qp_work_doubles(cols, 0) + cols`` of ``_qp.h`` (``qp_solve_least_squares``)."""
+    return 2 * cols * cols + 6 * cols + cols
 
 
 def psd_ff_spec(ctrl: PSDFeedforward, name: str) -> ExportSpec:
@@ -224,13 +266,11 @@ def _header(spec: ExportSpec, ts: float, model: object, tables: ModelTables | No
     for key, value in macros.items():
         lines.append(f"#define {key} {c_double(value) if isinstance(value, float) else int(value)}")
     if tables is None:
-        lines += ["", "/* One leg: guide point p0, guide direction e, arm length L, arm com offset (rx, rz), arm mass,",
-                  " * M_qq, M_phiphi of eq. (1), gravity on the drive coordinate g_q (SI units). */",
-                  "typedef struct {", "    double p0x, p0z, ex, ez, length, rx, rz, m_a, m_qq, m_pp, gq;", "} ssc_leg;", "",
-                  "extern const ssc_leg ssc_legs[3];        /* the nominal model's legs */",
-                  "extern const ssc_leg ssc_sensor_legs[3]; /* the legs the platform sensor computes y with */",
-                  "extern const double ssc_platform_inertia[2], ssc_platform_weight[2], ssc_gravity[2];",
-                  "extern const double ssc_force_limit[3]; /* drive force limits [N] */"]
+        lines += ["", "/* Sliding Star's model in closed form (the compiled kernels' own C) and its constants. */",
+                  '#include "ssc_closed_form.h"',
+                  "extern const ModelConst ssc_model;      /* the nominal model: legs, platform, gravity (SI units) */",
+                  "extern const double ssc_sensor_legs[15]; /* the platform sensor's legs: p0x, p0z, ex, ez, L each */",
+                  "extern const double ssc_force_limit[3];  /* drive force limits [N] */"]
     else:
         lines += ["", "/* The model's tables (generated from the compiled MJCF; SI units, MuJoCo's conventions). */"]
         lines += [f"extern const int {key}[{np.size(v)}];" for key, v in tables.ints.items()]
@@ -259,11 +299,8 @@ def _source(spec: ExportSpec, model: object, tables: ModelTables | None) -> str:
     parts = ["/* The constants of the exported controller step, generated by sliding-star export-c: do not edit. */",
              '#include "ssc_params.h"', ""]
     if tables is None:
-        legs, model_arrays = _model_constants(model)
-        leg_rows = ",\n    ".join("{" + ", ".join(c_double(v) for v in leg) + "}" for leg in legs)
-        parts += [f"const ssc_leg ssc_legs[3] = {{\n    {leg_rows}}};",
-                  f"const ssc_leg ssc_sensor_legs[3] = {{\n    {leg_rows}}};"]
-        parts += [_array(k, v) for k, v in model_arrays.items()]
+        parts += [_model_const(model), _array("ssc_sensor_legs", _sensor_legs(model), per_line=5),
+                  _array("ssc_force_limit", np.asarray(model.force_limit, dtype=float))]
     else:
         parts += [_int_array(k, v) for k, v in tables.ints.items()]
         parts += [_array(k, v) for k, v in tables.doubles.items()]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sliding_star.controllers.export.generator import ExportSpec
+from sliding_star.controllers.export.generator import KERNEL_HEADERS, ExportSpec
 
 __all__ = ["text"]
 
@@ -78,6 +78,11 @@ def text(spec: ExportSpec, ts: float, files: list[str], flags: str, lockstep_not
                       derivs="not read by the GPC: pass NULL" if gpc else "w(k+1), w'(k+1), w''(k+1): the PSD reads row 0",
                       gpc_y=" (the platform position y is computed from q inside the step)" if gpc else "")
     listing = "\n".join(f"- `{f}`" for f in files + ["inputs.csv", "expected.csv"])
+    shared = [f"`{f}` (`{KERNEL_HEADERS[f][1].rsplit('/', 1)[-1]}`)" for f in files if f in KERNEL_HEADERS]
+    if shared:
+        listing += (f"\n\n{', '.join(shared)}: the package's compiled kernels' own plain C, copied as they are "
+                    "(their includes of one another by the names here); the package's compiled model and "
+                    "controllers run the same code.")
     if model.name != "sliding_star":
         api += ("\nThe model's loop closures are warm-started as the Python model's are: from home, from the run's "
                 "first platform position `ssc_start` (`ssc_params.c`: the scenario's reference start) and then from "

@@ -15,7 +15,9 @@
 
 #include "ssc.h"
 #include "ssc_gmodel.h"
+#if SSC_RICCATI
 #include "ssc_riccati.h"
+#endif
 #if SSC_BOUNDED
 #include "ssc_qp.h"
 #endif
@@ -172,7 +174,7 @@ static void prediction(const double *ap, const double *bp, const double *x, doub
  * the last column when the moves are held beyond N_u), from output block N_o on, eqs. (12), (17). */
 static void stacked_system(ssc_controller *c, const double *fr, const double *w) {
     const int rg = SSC_ROWS_G, cols = SSC_COLS, m = SSC_M, r0 = SSC_NO * K, n = SSC_N;
-    const int held = SSC_NUC < SSC_N && SSC_TAIL == RIC_TAIL_HOLD;
+    const int held = SSC_NUC < SSC_N && SSC_TAIL_HOLD;
     double *rhs = c->aug + (size_t)cols * m;
     int col, r;
     for (col = 0; col < cols; col++) {
@@ -208,12 +210,24 @@ static int criterion_bounded(ssc_controller *c, const ssc_gpoint *pt, const doub
     prediction(ap, bp, x, c->free_resp, c->z, c->z + SSC_N * K * ND); /* eqs. (11)-(12) */
     stacked_system(c, c->free_resp, c->w);
     info.status = 0, info.iterations = 0;
-    info.n_active = ssc_qp_shift_active(c->active, c->upper, c->n_active, ND, SSC_COLS);
-    status = ssc_qp_solve_least_squares(SSC_M, SSC_COLS, c->aug, SSC_M, &con, 10 * SSC_COLS + 10, c->qp_x,
-                                        c->active, c->upper, c->qp_mult, &info, c->qp_work, c->qp_iwork);
+    info.n_active = qp_shift_active(c->active, c->upper, c->n_active, ND, SSC_COLS);
+    status = qp_solve_least_squares(SSC_M, SSC_COLS, c->aug, SSC_M, &con, 10 * SSC_COLS + 10, NULL, NULL, NULL, 0,
+                                    c->qp_x, c->active, c->upper, c->qp_mult, &info, c->qp_work, c->qp_iwork);
     c->n_active = status == QP_OPTIMAL ? info.n_active : 0;
     if (status != QP_OPTIMAL) return SSC_ERR_QP;
     memcpy(v, c->qp_x, sizeof(double) * ND);
+    return SSC_OK;
+}
+#else
+/* (17)-(19) by the square-root Riccati recursion (SSC_RICCATI: the unbounded GPC; the bounded one
+ * solves the QP alone): the first move into c->v. */
+static int criterion_riccati(ssc_controller *c, const double *ap, const double *bp, const double *x) {
+    static const ric_dims dims = {NX, ND, K, SSC_N, SSC_NO, SSC_NUC, SSC_TAIL};
+    double cm[K * NX];
+    int i;
+    for (i = 0; i < K * NX; i++) cm[i] = (i % (NX + 1)) == 0 ? 1.0 : 0.0; /* C = [I 0] */
+    if (ric_solve(&dims, ap, bp, cm, x, c->w, ssc_ric_qy, ssc_qu, 1, c->v, c->ric_work, NULL) != RIC_OK)
+        return SSC_ERR_NONFINITE; /* geqrf NULL: householder_qr */
     return SSC_OK;
 }
 #endif /* SSC_BOUNDED */
@@ -311,9 +325,8 @@ static void drive_inputs(ssc_controller *c, const ssc_gpoint *pt, const double *
 
 int ssc_step(ssc_controller *c, const double q[SSC_NQ], const double *w, const double *wd, const double *wdd,
              double u[SSC_NU]) {
-    static const ric_dims dims = {NX, ND, K, SSC_N, SSC_NO, SSC_NUC, SSC_TAIL};
     const double ts = SSC_TS;
-    double y[K], p[K], pp[K], vk[K], a2[K * K], bg[K * ND], x[3 * K], ap[NX * NX], bp[NX * ND], cm[K * NX];
+    double y[K], p[K], pp[K], vk[K], a2[K * K], bg[K * ND], x[3 * K], ap[NX * NX], bp[NX * ND];
     ssc_gpoint pt;
     int i, j, l;
     (void)wd;
@@ -351,12 +364,9 @@ int ssc_step(ssc_controller *c, const double q[SSC_NQ], const double *w, const d
         }
     if (discrete_model(a2, bg, ap, bp) != 0) return SSC_ERR_SERIES; /* eq. (10) or (14) */
 #if SSC_BOUNDED
-    (void)cm, (void)dims;
     if ((i = criterion_bounded(c, &pt, ap, bp, x, c->v)) != SSC_OK) return i; /* eqs. (11)-(19), bounded */
 #else
-    for (i = 0; i < K * NX; i++) cm[i] = (i % (NX + 1)) == 0 ? 1.0 : 0.0; /* C = [I 0] */
-    if (ssc_ric_solve(&dims, ap, bp, cm, x, c->w, ssc_ric_qy, ssc_qu, 1, c->v, c->ric_work) != RIC_OK)
-        return SSC_ERR_NONFINITE; /* eqs. (17)-(19) */
+    if ((i = criterion_riccati(c, ap, bp, x)) != SSC_OK) return i; /* eqs. (17)-(19) */
 #endif
     drive_inputs(c, &pt, c->v, u);
     for (i = 0; i < SSC_NU; i++)

@@ -11,13 +11,17 @@
  *   recursion; with bounds, if its moves leave the box, the stacked system (19) from the
  *   prediction (11)-(12) and the dual active-set QP on its QR; the distribution (6).
  *
+ * The model, the velocity part of the linearization, the recursion and the QP are the compiled
+ * kernels' own C, copied (ssc_closed_form.h, ssc_linearization.h, ssc_riccati.h, ssc_qp.h, with the
+ * plain Householder QR of ssc_householder.h in place of LAPACK).
  * No allocation: every array is in ssc_controller (sizes from ssc_params.h).
  */
 #include <math.h>
 #include <string.h>
 
 #include "ssc.h"
-#include "ssc_model.h"
+#include "ssc_closed_form.h"
+#include "ssc_linearization.h"
 #include "ssc_riccati.h"
 #if SSC_BOUNDED
 #include "ssc_qp.h"
@@ -34,34 +38,12 @@ int ssc_init(ssc_controller *c) {
 }
 
 /* ------------------------------------------------------------------ linearized model */
-/* a2 of (7)-(8) at y' = (v0, v1), row-major, from f_x = f(y, y'): the differences of the
- * difference linearization for two velocities (zero components replaced by eps). */
-static void velocity_matrix_2(const ssc_terms *t, double v0, double v1, const double f_x[2], double a2[4]) {
-    const double eps = SSC_EPS;
-    double lo[2] = {0.0, 0.0}, hi[2];
-    /* Column 0: f(y, y'_0, y'_1) - f(y, 0, y'_1), divided by y'_0 (or eps), eq. (8). */
-    if (v1 != 0.0) ssc_model_f(t, 0.0, v1, lo); /* f(y, 0) = 0 */
-    if (fabs(v0) < eps) {
-        ssc_model_f(t, eps, v1, hi);
-        a2[0] = (hi[0] - lo[0]) / eps, a2[2] = (hi[1] - lo[1]) / eps;
-    } else {
-        a2[0] = (f_x[0] - lo[0]) / v0, a2[2] = (f_x[1] - lo[1]) / v0;
-    }
-    /* Column 1: f(y, 0, y'_1) - f(y, 0, 0), divided by y'_1 (or eps), eq. (8). */
-    if (fabs(v1) < eps) {
-        ssc_model_f(t, 0.0, eps, hi);
-        a2[1] = hi[0] / eps, a2[3] = hi[1] / eps;
-    } else {
-        a2[1] = lo[0] / v1, a2[3] = lo[1] / v1;
-    }
-}
-
 /* The model at y(k) and its linearization: A2 of (7)-(9) and the input block Bg (2, NV) of B_c. */
-static void linearized_model(const ssc_terms *t, double v0, double v1, double a2[4], double bg[2][3]) {
+static void linearized_model(const Terms *t, double v0, double v1, double a2[4], double bg[2][3]) {
     double f_x[2];
     int i;
-    ssc_model_f(t, v0, v1, f_x);          /* eq. (5) */
-    velocity_matrix_2(t, v0, v1, f_x, a2); /* eqs. (7)-(9) */
+    terms_f(t, v0, v1, f_x);                        /* eq. (5) */
+    velocity_matrix_2(t, v0, v1, f_x, SSC_EPS, a2); /* eqs. (7)-(9) */
     if (NV == 2) { /* B_c = [0; g(y)], eq. (5) */
         bg[0][0] = t->g11, bg[0][1] = t->g12, bg[1][0] = t->g12, bg[1][1] = t->g22;
         bg[0][2] = bg[1][2] = 0.0;
@@ -191,8 +173,8 @@ static int criterion_riccati(ssc_controller *c, const double *ap, const double *
     static const double c6[12] = {1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0}, c4[8] = {1, 0, 0, 0, 0, 1, 0, 0};
     const ric_dims d = {NX, NV, 2, SSC_N, SSC_NO, SSC_NUC, SSC_TAIL};
     if (!rank_certain(ap, bp)) return SSC_ERR_RANK;
-    if (ssc_ric_solve(&d, ap, bp, SSC_INCREMENTAL ? c6 : c4, x, c->w, ssc_ric_qy, ssc_qu, count, v,
-                      c->ric_work) != RIC_OK)
+    if (ric_solve(&d, ap, bp, SSC_INCREMENTAL ? c6 : c4, x, c->w, ssc_ric_qy, ssc_qu, count, v, c->ric_work,
+                  NULL) != RIC_OK) /* geqrf NULL: householder_qr */
         return SSC_ERR_NONFINITE;
     return SSC_OK;
 }
@@ -302,10 +284,10 @@ static int inside_box(const ssc_controller *c, const double *v) {
 
 /* The box on the designed drive forces: -limit - u_g <= v <= limit - u_g at every free move,
  * u_g = distribute(y, 0) the gravity compensation, eq. (6) with F = 0. */
-static void force_box(ssc_controller *c, const ssc_terms *t) {
+static void force_box(ssc_controller *c, const Terms *t) {
     double ug[3];
     int i;
-    ssc_model_distribute(t, 0.0, 0.0, ug);
+    terms_distribute(t, 0.0, 0.0, ug);
     for (i = 0; i < SSC_COLS; i++) {
         const int col = i % 3;
         c->lb[i] = -ssc_force_limit[col] - ug[col];
@@ -321,9 +303,9 @@ static int criterion_bounded(ssc_controller *c, const double *free_resp, const d
     int status;
     stacked_system(c, free_resp, w);
     info.status = 0, info.iterations = 0;
-    info.n_active = ssc_qp_shift_active(c->active, c->upper, c->n_active, NV, SSC_COLS);
-    status = ssc_qp_solve_least_squares(SSC_M, SSC_COLS, c->aug, SSC_M, &con, 10 * SSC_COLS + 10, c->qp_x,
-                                        c->active, c->upper, c->qp_mult, &info, c->qp_work, c->qp_iwork);
+    info.n_active = qp_shift_active(c->active, c->upper, c->n_active, NV, SSC_COLS);
+    status = qp_solve_least_squares(SSC_M, SSC_COLS, c->aug, SSC_M, &con, 10 * SSC_COLS + 10, NULL, NULL, NULL, 0,
+                                    c->qp_x, c->active, c->upper, c->qp_mult, &info, c->qp_work, c->qp_iwork);
     c->n_active = status == QP_OPTIMAL ? info.n_active : 0;
     if (status != QP_OPTIMAL) return SSC_ERR_QP;
     memcpy(v, c->qp_x, (size_t)SSC_COLS * sizeof(double));
@@ -332,7 +314,7 @@ static int criterion_bounded(ssc_controller *c, const double *free_resp, const d
 #endif /* SSC_BOUNDED */
 
 /* The designed moves of one step into v: the ZOH model (10) (or (14)) and criterion (17)-(19). */
-static int design_moves(ssc_controller *c, const ssc_terms *t, const double a2[4], double bg[2][3],
+static int design_moves(ssc_controller *c, const Terms *t, const double a2[4], double bg[2][3],
                         const double *x, double *v) {
     double a[4][4], b[4][3], ap[36], bp[18];
     int rc;
@@ -359,18 +341,18 @@ static int design_moves(ssc_controller *c, const ssc_terms *t, const double a2[4
 
 /* Drive forces u (3) from the designed moves: u(k) = u(k-1) + du(k) (16) for the incremental GPC
  * (into action), then the distribution (6) or gravity compensation plus the drive forces. */
-static void drive_forces(const ssc_terms *t, const double designed[3], double action[3], double u[3]) {
+static void drive_forces(const Terms *t, const double designed[3], double action[3], double u[3]) {
     const double *act = designed;
     int i;
     if (SSC_INCREMENTAL) {
         for (i = 0; i < NV; i++) action[i] = action[i] + designed[i]; /* eq. (16) */
-        if (NV == 3) ssc_model_project_range(t, action); /* drop the null-space part of the summed increments */
+        if (NV == 3) terms_project_range(t, action); /* drop the null-space part of the summed increments */
         act = action;
     }
     if (NV == 2) {
-        ssc_model_distribute(t, act[0], act[1], u); /* eq. (6) */
+        terms_distribute(t, act[0], act[1], u); /* eq. (6) */
     } else {
-        ssc_model_distribute(t, 0.0, 0.0, u); /* eq. (6) with F = 0, plus the designed drive forces */
+        terms_distribute(t, 0.0, 0.0, u); /* eq. (6) with F = 0, plus the designed drive forces */
         for (i = 0; i < 3; i++) u[i] = u[i] + act[i];
     }
 }
@@ -415,10 +397,10 @@ static int past_positions(ssc_controller *c, const double y[2], double p[2], dou
     if (SSC_VELOCITY_MODEL) {
         double accel[2] = {0.0, 0.0}, v_prev[2];
         if (nh > 0 && c->has_applied) { /* the model acceleration (4)-(5) under the forces applied */
-            ssc_terms t;
+            Terms t;
             const double vd0 = (y[0] - h0[0]) / SSC_TS, vd1 = (y[1] - h0[1]) / SSC_TS;
-            if (ssc_model_terms(y[0], y[1], &t) != 0) return SSC_ERR_REACH;
-            ssc_model_acceleration(&t, vd0, vd1, c->applied, accel);
+            if (model_terms(&ssc_model, y[0], y[1], &t) != 0) return SSC_ERR_REACH;
+            terms_acceleration(&t, vd0, vd1, c->applied, accel);
         }
         memcpy(v_prev, c->vel, sizeof(v_prev));
         velocity_update(c, y, accel);
@@ -448,11 +430,12 @@ int ssc_step(ssc_controller *c, const double q[SSC_NQ], const double *w, const d
              double u[SSC_NU]) {
     const double ts = SSC_TS;
     double y[2], p[2], pp[2], v0, v1, a2[4], bg[2][3], x[6], designed[3], action[3] = {0.0, 0.0, 0.0};
-    ssc_terms t;
+    Terms t;
     int i, rc;
     (void)wd;
     (void)wdd;
-    if (ssc_forward_kinematics(q, y) != 0) return SSC_ERR_READING; /* the platform sensor */
+    if (forward_kinematics(ssc_sensor_legs, SSC_FK_TOL, SSC_FK_MAX_ITER, q, y) != 0) /* the platform sensor */
+        return SSC_ERR_READING;
     memcpy(c->w, w, sizeof(c->w));
     if ((rc = past_positions(c, y, p, pp)) != SSC_OK) return rc;
     /* Backward differences: y'(k), and d2 of (15). */
@@ -462,7 +445,7 @@ int ssc_step(ssc_controller *c, const double q[SSC_NQ], const double *w, const d
         x[4] = (v0 - (p[0] - pp[0]) / ts) / ts;
         x[5] = (v1 - (p[1] - pp[1]) / ts) / ts;
     }
-    if (ssc_model_terms(y[0], y[1], &t) != 0) return SSC_ERR_REACH; /* eqs. (2)-(5) */
+    if (model_terms(&ssc_model, y[0], y[1], &t) != 0) return SSC_ERR_REACH; /* eqs. (2)-(5) */
     linearized_model(&t, v0, v1, a2, bg);
     if ((rc = design_moves(c, &t, a2, bg, x, c->v)) != SSC_OK) return rc; /* eqs. (10)-(19) */
     designed[0] = c->v[0], designed[1] = c->v[1], designed[2] = NV == 3 ? c->v[2] : 0.0;

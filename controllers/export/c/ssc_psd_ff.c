@@ -15,7 +15,7 @@
 #include <string.h>
 
 #include "ssc.h"
-#include "ssc_model.h"
+#include "ssc_closed_form.h" /* the model in closed form: the compiled kernels' own C */
 
 void ssc_reset(ssc_controller *c) { memset(c, 0, sizeof(*c)); }
 
@@ -31,7 +31,7 @@ int ssc_step(ssc_controller *c, const double q[SSC_NQ], const double *w, const d
     const double ts = SSC_TS, alpha = SSC_ALPHA, kp = SSC_KP, ki = SSC_KI, kd = SSC_KD;
     const double *nxt[3];
     double mid[3][SSC_NY], force[2], u_ff[3], q_ref[3], e[3], d[3], i_new[3], uu[3];
-    ssc_terms t;
+    Terms t;
     int i, j;
     nxt[0] = w, nxt[1] = wd, nxt[2] = wdd; /* w(k+1), w'(k+1), w''(k+1) */
     for (i = 0; i < 3; i++)
@@ -41,12 +41,12 @@ int ssc_step(ssc_controller *c, const double q[SSC_NQ], const double *w, const d
     for (j = 0; j < 3; j++)
         for (i = 0; i < SSC_NY; i++) mid[j][i] = 0.5 * (c->prev[j][i] + nxt[j][i]);
     /* Feedforward: the inverse dynamics of the reference at the middle of the period, eqs. (4)-(6). */
-    if (ssc_model_terms(mid[0][0], mid[0][1], &t) != 0) return SSC_ERR_REACH;
-    ssc_model_inverse_dynamics(&t, mid[1][0], mid[1][1], mid[2][0], mid[2][1], force); /* eq. (5) */
-    ssc_model_distribute(&t, force[0], force[1], u_ff);                                  /* eq. (6) */
+    if (model_terms(&ssc_model, mid[0][0], mid[0][1], &t) != 0) return SSC_ERR_REACH;
+    terms_inverse_dynamics(&t, mid[1][0], mid[1][1], mid[2][0], mid[2][1], force); /* eq. (5) */
+    terms_distribute(&t, force[0], force[1], u_ff);                                  /* eq. (6) */
     if (!isfinite(u_ff[0] + u_ff[1] + u_ff[2])) return SSC_ERR_NONFINITE;
     /* Feedback on the drive references of the present sample w(k). */
-    if (ssc_inverse_kinematics(c->prev[0][0], c->prev[0][1], q_ref) != 0) return SSC_ERR_REACH;
+    if (model_inverse_kinematics(&ssc_model, c->prev[0][0], c->prev[0][1], q_ref) != 0) return SSC_ERR_REACH;
     for (i = 0; i < 3; i++) {
         const double ei = q_ref[i] - q[i], epi = c->known ? c->e_prev[i] : ei;
         const double de = (ei - epi) / ts; /* backward difference */
