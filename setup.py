@@ -36,7 +36,8 @@ MODEL_PARTS = [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_model_terms.h", f"{MODEL_C}/
 #: The parts the controllers' _kernels.c includes (one translation unit), with the model's terms.
 KERNEL_PARTS = [f"{CONTROLLERS_C}/_kernels_{part}.h" for part in ("psd", "gpc_object", "prediction", "criterion",
                                                                   "gpc_step")]
-KERNEL_PARTS += [f"{CONTROLLERS_C}/{h}" for h in ("_riccati.h", "_qp.h", "_scipy_lapack.h", "_lapack_qr.h")]
+KERNEL_PARTS += [f"{CONTROLLERS_C}/{h}" for h in ("_riccati.h", "_qp.h", "_scipy_lapack.h", "_lapack_qr.h",
+                                                   "_estimate.h")]
 KERNEL_PARTS += [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_model_terms.h"]
 
 

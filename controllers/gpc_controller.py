@@ -107,7 +107,7 @@ from sliding_star.controllers.linearization import DEFAULT_EPSILON, difference_l
 from sliding_star.controllers.predictor import SecondOrderPredictor
 from sliding_star.controllers.reference_check import reference_check
 from sliding_star.controllers.registry import register
-from sliding_star.controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
+from sliding_star.controllers.velocity import ESTIMATES, VelocityEstimator, check_velocity, model_acceleration
 from sliding_star.controllers.compiled import kernels
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model.protocol import Model
@@ -358,7 +358,8 @@ class GPC:
         return kernels.GPC(model.kernel, cfg.n, cfg.n_o, cfg.n_u_eff, self._nu, cfg.incremental, self._ts,
                            float(cfg.eps), coefficients, self._qy[:rows_g].copy(), self._qu.copy(),
                            gpc.TAILS.index(cfg.tail), self._limit.copy() if cfg.bounds else None,
-                           float(cfg.increment_limit or 0.0), cfg.output_bounds)
+                           float(cfg.increment_limit or 0.0), cfg.output_bounds, ESTIMATES.index(cfg.velocity),
+                           self._vel.gain, self._limit.copy())
 
     def notify_fault(self, drive: int, kind: str) -> None:
         """Drive ``drive`` (1..nu) has failed (``kind``: ``"zero"`` or ``"stuck"``). With
@@ -380,26 +381,44 @@ class GPC:
         if not reference.checked:  # the runner checked every sample before the run
             self._reach(w, k)  # finite, and within reach of the arms: else a clear error, not 1e6 N
         age = self.delay.update(k, float(measurement.t))
+        if self._kernel is not None:
+            return self._compiled_control(k, y, w, age, float(measurement.t))
         hist = self._y_hist
         self._y_hist = [y, hist[0]] if hist else [y]
         if self._vel.uses_model:
             hist = self._virtual_history(y, hist, age)
-        if self._kernel is not None:
-            p = hist[0] if hist else y
-            past = self.delay.inputs_since() if age else None  # a delayed reading, eqs. (10)-(11)
-            mask = None if self.drives.all_active else self.drives.mask  # fault_aware, drives lost
-            action = self._action if self.config.incremental else self._last_u  # u(k-1): increments, increment_limit
-            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, action, past, mask)
-            if out is not None:  # None: the kernel declines this step, the reference runs it
-                u, designed = out
-                self.delay.record(designed)
-                self._last_u = u
-                return self._applied(u)
         u = self._fast_step(y, hist, w) if self._fast else self._reference_step(y, hist, w)
-        if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
-            raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
-        self._last_u = u
+        self._last_u = self._finite(u, k, float(measurement.t))
         return self._applied(u)
+
+    def _compiled_control(self, k: int, y: np.ndarray, w: np.ndarray, age: int, t: float) -> np.ndarray:
+        """The step on the compiled kernel: the state estimate and (7)-(19), (6) in one call; a
+        step it declines after the estimate runs on the Python route (the reference, or the fast
+        generic step) from the kernel's past positions."""
+        past = self.delay.inputs_since() if age else None  # a delayed reading, eqs. (10)-(11)
+        mask = None if self.drives.all_active else self.drives.mask  # fault_aware, drives lost
+        action = self._action if self.config.incremental else self._last_u  # u(k-1): increments, increment_limit
+        out = self._kernel.control(y, w, action, age, past, mask)
+        if out.__class__ is tuple:
+            u, designed = out
+            self.delay.record(designed)
+            self._last_u = u
+            return u
+        if out is False:  # the model cannot be evaluated at y: its own evaluation says why
+            self._model.at(y)
+            raise NumericalError(f"GPC: the model cannot be evaluated at the measured position {y!r} at step {k}")
+        hist = self._kernel.history()
+        u = self._fast_step(y, hist, w) if self._fast else self._reference_step(y, hist, w)
+        self._last_u = self._finite(u, k, t)
+        self._kernel.applied(u)
+        return u
+
+    @staticmethod
+    def _finite(u: np.ndarray, k: int, t: float) -> np.ndarray:
+        """u if every component is finite, else NumericalError naming the step (at time t [s])."""
+        if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
+            raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {t:.4f} s)")
+        return u
 
     def _applied(self, u: np.ndarray) -> np.ndarray:
         """Keep u (for the model-based velocity estimates) and return it."""

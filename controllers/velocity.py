@@ -154,6 +154,11 @@ class VelocityEstimator:
         self.increment = np.zeros(self.n)
 
     @property
+    def gain(self) -> np.ndarray | None:
+        """The observer's gain L (2,) (``observer_gain``), None for the other estimates."""
+        return self._gain
+
+    @property
     def uses_model(self) -> bool:
         """Whether ``update`` needs the model acceleration (every estimate but ``"difference"``)."""
         return self.kind != "difference"

@@ -47,6 +47,7 @@
 #include "_qp.h"
 #include "_scipy_lapack.h"
 #include "_lapack_qr.h"
+#include "_estimate.h"
 #include "_arrays.h"      /* sliding_star/model/ */
 #include "_model_terms.h" /* sliding_star/model/ */
 /* The compiled model's type (sliding_star.model._kernels.Model), taken at import: the GPC takes

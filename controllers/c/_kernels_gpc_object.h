@@ -30,6 +30,8 @@ typedef struct {
     double *qp_work, *qp_x, *qp_mult, *lb, *ub; /* the bounded QP: workspace, minimiser, multipliers, box */
     int *qp_iwork, *active, *upper;        /* its index workspace; the active set kept between steps */
     int n_active;                          /* size of the kept active set (warm start) */
+    int estimating;                        /* 1: control() runs the state estimate (est) */
+    Estimate est;                          /* the readings, the velocity estimate, the forces applied */
 } GPCObject;
 
 static void GPC_free_solvers(GPCObject *self) {
@@ -154,18 +156,37 @@ static int GPC_init_inequalities(GPCObject *self, PyObject *outb) {
     return 0;
 }
 
+/* The state estimate of control(): velocity (an index of controllers.velocity.ESTIMATES, -1: none),
+ * the observer gain (2,) (or None) and the drive limits (3,) [N] (or None: unlimited). */
+static int GPC_init_estimate(GPCObject *self, int velocity, PyObject *gain, PyObject *flimit) {
+    double g[2] = {0.0, 0.0}, lim[3] = {INFINITY, INFINITY, INFINITY};
+    self->estimating = velocity >= 0;
+    if (!self->estimating) return 0;
+    if ((gain != Py_None && read_vector(gain, g, 2, "gain") < 0) ||
+        (flimit != Py_None && read_vector(flimit, lim, 3, "force_limit") < 0))
+        return -1;
+    if (est_init(&self->est, velocity, 2, 3, self->ts, g, lim) < 0) {
+        PyErr_SetString(PyExc_ValueError, "GPC kernel: velocity must be an index of controllers.velocity.ESTIMATES");
+        return -1;
+    }
+    return 0;
+}
+
 static int GPC_init(GPCObject *self, PyObject *args, PyObject *kwds) {
     static char *kwlist[] = {"model", "n", "n_o", "n_u", "nu", "incremental", "ts", "eps",
-                             "coef", "qy", "qu", "tail", "limit", "increment_limit", "output_bounds", NULL};
-    PyObject *model, *coef, *qy, *qu, *limit = Py_None, *outb = Py_None;
+                             "coef", "qy", "qu", "tail", "limit", "increment_limit", "output_bounds",
+                             "velocity", "gain", "force_limit", NULL};
+    PyObject *model, *coef, *qy, *qu, *limit = Py_None, *outb = Py_None, *gain = Py_None, *flimit = Py_None;
+    int velocity = -1;
     self->inc_limit = 0.0;
     self->ready = 0;
     self->tail = RIC_TAIL_HOLD;
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOO|iOdO", kwlist, &ModelType, &model, &self->n,
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "O!iiiipddOOO|iOdOiOO", kwlist, &ModelType, &model, &self->n,
                                      &self->n_o, &self->n_u, &self->nu, &self->incremental, &self->ts, &self->eps,
-                                     &coef, &qy, &qu, &self->tail, &limit, &self->inc_limit, &outb))
+                                     &coef, &qy, &qu, &self->tail, &limit, &self->inc_limit, &outb, &velocity,
+                                     &gain, &flimit))
         return -1;
-    if (GPC_init_inequalities(self, outb) < 0) return -1;
+    if (GPC_init_inequalities(self, outb) < 0 || GPC_init_estimate(self, velocity, gain, flimit) < 0) return -1;
     self->bounded = limit != Py_None;
     if (self->bounded && (read_vector(limit, self->limit, 3, "limit") < 0)) return -1;
     if (self->bounded && (self->nu != 3 || self->incremental)) {
