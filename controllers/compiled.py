@@ -1,7 +1,9 @@
 """The compiled kernels of the controllers, if they were built.
 
 ``controllers/c/`` holds the C of the controllers, beside the Python it mirrors: ``_kernels.c``
-is compiled into ``sliding_star.controllers._kernels`` (the PSD and the whole GPC step) and
+is compiled into ``sliding_star.controllers._kernels`` (the PSD and the whole GPC step),
+``_generic_kernels.c`` into ``sliding_star.controllers._generic_kernels`` (the whole GPC step of
+a generic model, on the compiled generic model's C) and
 ``_riccati_ext.c`` / ``_qp_ext.c`` into ``sliding_star.controllers._riccati`` (the Riccati
 recursion of ``riccati.py``) and ``sliding_star.controllers._qp`` (the QP of ``qp.py``) when the
 package is installed (``pip install -e .``; see ``setup.py``). The model's kernels are
@@ -20,6 +22,10 @@ kernels : module or None
     ``sliding_star.controllers._kernels``, or None if it is not built (``missing`` then says why).
 riccati_kernel, qp_kernel : module or None
     ``sliding_star.controllers._riccati`` and ``sliding_star.controllers._qp``, or None.
+generic_kernels : module or None
+    ``sliding_star.controllers._generic_kernels`` (the GPC step of any robot's generic model, on
+    the compiled generic model), or None if it is not built or the compiled generic model is not
+    available.
 missing : str
     Empty if the kernels (the controllers' and the model's) are available, else the import error.
 """
@@ -39,12 +45,17 @@ try:
     from sliding_star.controllers import _riccati as riccati_kernel
 except ImportError:
     riccati_kernel = None
+try:  # built where the generic model's kernel is; refuses to import where that is not available
+    from sliding_star.controllers import _generic_kernels as generic_kernels
+except ImportError:
+    generic_kernels = None
 try:
     from sliding_star.controllers import _qp as qp_kernel
 except ImportError:
     qp_kernel = None
 
-__all__ = ["COST", "available", "kernels", "missing", "qp_kernel", "riccati_kernel", "status_line"]
+__all__ = ["COST", "available", "generic_kernels", "kernels", "missing", "qp_kernel", "riccati_kernel",
+           "status_line"]
 
 #: What running without the kernels costs, measured on the paper experiment (same machine, side
 #: by side, best of 3, BLAS on one thread): real-time factor of the closed loops with GPC 1.3-1.5

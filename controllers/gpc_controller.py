@@ -108,7 +108,7 @@ from sliding_star.controllers.predictor import SecondOrderPredictor
 from sliding_star.controllers.reference_check import reference_check
 from sliding_star.controllers.registry import register
 from sliding_star.controllers.velocity import ESTIMATES, VelocityEstimator, check_velocity, model_acceleration
-from sliding_star.controllers.compiled import kernels
+from sliding_star.controllers.compiled import generic_kernels, kernels
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
@@ -305,8 +305,8 @@ class GPC:
         if cfg.output_bounds is not None and np.shape(cfg.output_bounds)[1] != k:
             raise ParameterError(f"output_bounds must bound the {k} platform coordinates "
                                  f"({', '.join(model.output_names)}), got {cfg.output_bounds!r}")
-        self._kernel = self._compiled_step(model)
         self._fast = self._fast_step_runs(model)
+        self._kernel = self._compiled_step(model)
         self._step = generic_step.GenericStep(k, self._nu, self._ts, float(cfg.eps), cfg.incremental) \
             if self._fast else None  # the buffers of the fast generic step
         self._near = None  # the model at the last step's y (fast generic step)
@@ -349,8 +349,14 @@ class GPC:
     def _compiled_step(self, model: Model):
         """The compiled step for this configuration, or None where the reference runs."""
         cfg = self.config
-        if model.kernel is None:
-            return None  # no compiled closed form: the fast generic step (``_fast_step_runs``) or the reference
+        if model.kernel is None:  # no compiled closed form: the compiled generic step, the fast one or the reference
+            compiled = getattr(model, "compiled", None)
+            if not self._fast or generic_kernels is None or compiled is None:
+                return None
+            return generic_kernels.GenericGPC(compiled, self._nu, cfg.incremental, cfg.design == "drives", cfg.n,
+                                              cfg.n_o, cfg.n_u_eff, gpc.TAILS.index(cfg.tail), self._ts, float(cfg.eps),
+                                              self._qy_c, self._qu_c, ESTIMATES.index(cfg.velocity), self._vel.gain,
+                                              self._limit.copy())
         if cfg.backend == "reference" or cfg.qu == 0:
             return None
         rows_g = (cfg.n - cfg.n_o) * 2
@@ -408,9 +414,12 @@ class GPC:
             self._model.at(y)
             raise NumericalError(f"GPC: the model cannot be evaluated at the measured position {y!r} at step {k}")
         hist = self._kernel.history()
-        u = self._fast_step(y, hist, w) if self._fast else self._reference_step(y, hist, w)
-        self._last_u = self._finite(u, k, t)
-        self._kernel.applied(u)
+        if self._fast:  # the generic kernel: the Python step, its loop closure the next one's start
+            self._last_u = u = self._finite(self._fast_step(y, hist, w), k, t)
+            self._kernel.applied(u, self._near.s)
+        else:
+            self._last_u = u = self._finite(self._reference_step(y, hist, w), k, t)
+            self._kernel.applied(u)
         return u
 
     @staticmethod

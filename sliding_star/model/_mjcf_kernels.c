@@ -215,35 +215,6 @@ static void Model_dealloc(MjcfModel *o) {
     Py_TYPE(o)->tp_free((PyObject *)o);
 }
 
-/* The inverse (k, k) of a small row-major matrix by dgetrf and dgetri (terms.small_inverse): 0 or -1. */
-static int small_inverse(MjcfModel *o, const double *a, double *inv) {
-    int n = o->k, info = 0, lwork = 64 * o->nv;
-    double lu[64];
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j < n; j++) lu[j * n + i] = a[i * n + j];
-    api.dgetrf(&n, &n, lu, &n, o->piv, &info);
-    if (info == 0) api.dgetri(&n, lu, &n, o->piv, o->work, &lwork, &info);
-    if (info != 0) return -1;
-    for (int i = 0; i < n; i++)
-        for (int j = 0; j < n; j++) {
-            inv[i * n + j] = lu[j * n + i];
-            if (!isfinite(inv[i * n + j])) return -1;
-        }
-    return 0;
-}
-
-/* s' = R y' (nv,) into o->sd; whether any entry is non-zero. */
-static int joint_velocity(MjcfModel *o, const Point *p, const double *yd) {
-    int moving = 0;
-    for (int i = 0; i < o->nv; i++) {
-        double acc = 0.0;
-        for (int c = 0; c < o->k; c++) acc += p->r[i * o->k + c] * yd[c];
-        o->sd[i] = acc;
-        moving |= acc != 0.0;
-    }
-    return moving;
-}
-
 #include "_mjcf_methods.h"
 
 static PyMethodDef Model_methods[] = {

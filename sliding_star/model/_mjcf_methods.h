@@ -47,7 +47,7 @@ static PyObject *Model_evaluate(MjcfModel *o, PyObject *const *args, Py_ssize_t 
         return NULL;
     }
     const int k = o->k;
-    double y[MAX_OUTPUTS], h[MAX_OUTPUTS], g[MAX_OUTPUTS * MAX_OUTPUTS];
+    double y[MAX_OUTPUTS], g[MAX_OUTPUTS * MAX_OUTPUTS];
     int bad;
     const double *guess = optional_guess(o, args, nargs, 2, &bad);
     if (bad || input_vector(args[0], y, k) < 0) Py_RETURN_NONE;
@@ -72,15 +72,7 @@ static PyObject *Model_evaluate(MjcfModel *o, PyObject *const *args, Py_ssize_t 
     }
     const double *v = PyArray_DATA(vel);
     double *fo = PyArray_DATA((PyArrayObject *)f);
-    for (npy_intp j = 0; j < n; j++) {
-        if (!joint_velocity(o, p, v + j * k)) continue; /* f(y, 0) = 0 exactly, section 2.1 */
-        velocity_terms(o, p, o->sd, h);
-        for (int i = 0; i < k; i++) {
-            double acc = 0.0;
-            for (int c = 0; c < k; c++) acc += h[c] * g[i * k + c];
-            fo[j * k + i] = acc; /* f = g h, eq. (5) */
-        }
-    }
+    for (npy_intp j = 0; j < n; j++) point_drift(o, p, g, v + j * k, fo + j * k); /* eq. (5) */
     Py_DECREF(vel);
     return point_evaluation(o, p, g, f);
 }
@@ -93,26 +85,12 @@ static PyObject *Model_acceleration(MjcfModel *o, PyObject *const *args, Py_ssiz
         return NULL;
     }
     const int k = o->k, nu = o->nu;
-    double y[MAX_OUTPUTS], yd[MAX_OUTPUTS], h[MAX_OUTPUTS], lu[MAX_OUTPUTS * MAX_OUTPUTS];
+    double y[MAX_OUTPUTS], yd[MAX_OUTPUTS], h[MAX_OUTPUTS];
     double *u = o->guess; /* nu <= nv */
     if (input_vector(args[0], y, k) < 0 || input_vector(args[1], yd, k) < 0 || input_vector(args[2], u, nu) < 0)
         Py_RETURN_NONE;
     int slot = closed_point(o, y, NULL);
-    if (slot < 0) Py_RETURN_NONE;
-    const Point *p = &o->pool[slot];
-    if (joint_velocity(o, p, yd))
-        velocity_terms(o, p, o->sd, h);
-    else
-        memset(h, 0, sizeof(h));
-    for (int a = 0; a < k; a++) {
-        double acc = 0.0;
-        for (int c = 0; c < nu; c++) acc += p->drive_map[a * nu + c] * u[c];
-        h[a] += p->gravity[a] + acc; /* h + F, F = F_g + R^T T u, eq. (4) */
-        for (int c = 0; c < k; c++) lu[c * k + a] = p->reduced_mass[a * k + c];
-    }
-    int n = k, one = 1, info = 0;
-    api.dgesv(&n, &one, lu, &n, o->piv, h, &n, &info);
-    if (info != 0) Py_RETURN_NONE;
+    if (slot < 0 || point_acceleration(o, &o->pool[slot], yd, u, h) < 0) Py_RETURN_NONE; /* eqs. (4)-(5) */
     return new_vector(h, k);
 }
 

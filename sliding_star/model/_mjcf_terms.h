@@ -137,6 +137,89 @@ static void velocity_terms(MjcfModel *o, const Point *p, const double *sd, doubl
     }
 }
 
+/* The inverse (k, k) of a small row-major matrix by dgetrf and dgetri (terms.small_inverse): 0 or -1. */
+static int small_inverse(MjcfModel *o, const double *a, double *inv) {
+    int n = o->k, info = 0, lwork = 64 * o->nv;
+    double lu[64];
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) lu[j * n + i] = a[i * n + j];
+    api.dgetrf(&n, &n, lu, &n, o->piv, &info);
+    if (info == 0) api.dgetri(&n, lu, &n, o->piv, o->work, &lwork, &info);
+    if (info != 0) return -1;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) {
+            inv[i * n + j] = lu[j * n + i];
+            if (!isfinite(inv[i * n + j])) return -1;
+        }
+    return 0;
+}
+
+/* s' = R y' (nv,) into o->sd; whether any entry is non-zero. */
+static int joint_velocity(MjcfModel *o, const Point *p, const double *yd) {
+    int moving = 0;
+    for (int i = 0; i < o->nv; i++) {
+        double acc = 0.0;
+        for (int c = 0; c < o->k; c++) acc += p->r[i * o->k + c] * yd[c];
+        o->sd[i] = acc;
+        moving |= acc != 0.0;
+    }
+    return moving;
+}
+
+/* h = R^T (g0 - M R' y') (k,) of (5) at point p (MuJoCo's data at p->s) for the platform velocity
+ * yd (k,): zeros at rest (f(y, 0) = 0 exactly, section 2.1). Whether yd moves the joints. */
+static int velocity_force(MjcfModel *o, const Point *p, const double *yd, double *h) {
+    if (joint_velocity(o, p, yd)) {
+        velocity_terms(o, p, o->sd, h);
+        return 1;
+    }
+    memset(h, 0, (size_t)o->k * sizeof(double));
+    return 0;
+}
+
+/* f = g h (k,) of (5) from g = (R^T M R)^-1 (k, k) and h of velocity_force. */
+static void drift_of(const MjcfModel *o, const double *g, const double *h, double *f) {
+    const int k = o->k;
+    for (int i = 0; i < k; i++) {
+        double acc = 0.0;
+        for (int c = 0; c < k; c++) acc += h[c] * g[i * k + c];
+        f[i] = acc; /* f = g h, eq. (5) */
+    }
+}
+
+/* f (k,) of (5) at point p for the platform velocity yd (k,) (velocity_force, drift_of). */
+static void point_drift(MjcfModel *o, const Point *p, const double *g, const double *yd, double *f) {
+    double h[MAX_OUTPUTS];
+    if (velocity_force(o, p, yd, h))
+        drift_of(o, g, h, f);
+    else
+        memset(f, 0, (size_t)o->k * sizeof(double));
+}
+
+/* y'' = (R^T M R)^-1 (h + F_g + R^T T u) (k,) of (4)-(5) at point p from h of velocity_force under
+ * the drive inputs u (nu,) into out: 0, or -1 if R^T M R is singular. */
+static int acceleration_of(MjcfModel *o, const Point *p, const double *h, const double *u, double *out) {
+    const int k = o->k, nu = o->nu;
+    double lu[MAX_OUTPUTS * MAX_OUTPUTS];
+    for (int a = 0; a < k; a++) {
+        double acc = 0.0;
+        for (int c = 0; c < nu; c++) acc += p->drive_map[a * nu + c] * u[c];
+        out[a] = h[a] + (p->gravity[a] + acc); /* h + F, F = F_g + R^T T u, eq. (4) */
+        for (int c = 0; c < k; c++) lu[c * k + a] = p->reduced_mass[a * k + c];
+    }
+    int n = k, one = 1, info = 0;
+    api.dgesv(&n, &one, lu, &n, o->piv, out, &n, &info);
+    return info == 0 ? 0 : -1;
+}
+
+/* y'' (k,) of (4)-(5) at point p for the platform velocity yd (k,) under the drive inputs u (nu,)
+ * (velocity_force, acceleration_of): 0, or -1 if R^T M R is singular. */
+static int point_acceleration(MjcfModel *o, const Point *p, const double *yd, const double *u, double *out) {
+    double h[MAX_OUTPUTS];
+    velocity_force(o, p, yd, h);
+    return acceleration_of(o, p, h, u, out);
+}
+
 /* Put pool point `slot` at the front of the recent ones, in the place of `replaces` (or -1). */
 static void remember(MjcfModel *o, int slot, int replaces) {
     int kept[64], n = 0;

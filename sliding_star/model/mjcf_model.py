@@ -187,6 +187,13 @@ class GenericModel:
         self._compiled = compiled_model(model, self._rows, self.platform_index, self.drive_index, self._ne,
                                         self._points, self._velocity_passive, WARM_CONFIGURATIONS)
 
+    @property
+    def compiled(self) -> object | None:
+        """The compiled generic model (``sliding_star.model._mjcf_kernels.Model``: ``evaluate``,
+        ``acceleration`` and the forward kinematics in C, the object the compiled generic GPC
+        step takes), or None where the reference runs."""
+        return self._compiled
+
     @classmethod
     def from_mjcf(cls, path: str | Path) -> "GenericModel":
         """The generic model of an MJCF file."""
