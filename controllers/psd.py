@@ -292,6 +292,21 @@ class PSD:
             self.note_applied(u)
         return u
 
+    def feedforward_step(self, k: int, measurement: Measurement, previous: tuple, following: tuple) -> np.ndarray | None:
+        """The compiled step of the PSD with model feedforward (``controllers.psd_ff``): drive
+        forces (3,) [N] from the reference samples k (``previous``) and k+1 (``following``), each
+        (position, velocity, acceleration) (2,); None where the kernel is not in use or declines
+        (the caller runs the reference: ``control_with_offset``)."""
+        if self._kernel is None:
+            return None
+        q = np.asarray(measurement.q, dtype=float)
+        if q.shape != (self._nu,) or not all(map(math.isfinite, q.tolist())):
+            return None  # the reference names what is wrong
+        u = self._kernel.step_feedforward(q, *previous, *following)
+        if u is not None and not math.isfinite(sum(u.tolist())):
+            raise NumericalError(f"PSD: non-finite drive forces at step {k}")
+        return u
+
     def note_applied(self, u: np.ndarray) -> None:
         """The drive forces (nu,) commanded this step in all (a wrapper adding gravity
         compensation tells them); the model-based velocity estimates predict with them."""

@@ -15,8 +15,12 @@ held over (the mean of samples k and k+1),
 
 so on the nominal plant the feedback only corrects what the model and the hold miss. The
 feedforward has no internal (antagonistic) part; the feedback, acting per drive, may have one.
-Reference route only (numpy). Any robot of the family: the same with the model's k platform
-coordinates and nu drives (``model.dynamics`` and ``model.distribute``: two model calls a step).
+Backends: on Sliding Star's compiled kernel (``backend`` "auto" or "compiled", with the
+feedback's default ``velocity="difference"``) the whole step is one call of
+``sliding_star.controllers._kernels.PSD.step_feedforward`` (the same forces as the reference to
+rounding); else, and where the kernel declines a step, the reference route below in numpy. Any
+robot of the family: the same with the model's k platform coordinates and nu drives
+(``model.at`` once per step), on the reference route.
 """
 
 from __future__ import annotations
@@ -57,17 +61,17 @@ class PSDFeedforward:
 
     def __init__(self, config: PSDConfig | None = None) -> None:
         config = config if config is not None else PSDConfig()
-        if config.backend == "compiled":
-            raise ParameterError("psd-ff runs on the reference route: backend must be 'auto' or 'reference'")
         self.feedback = PSD(config)
         self.config = config
         self._model: Model | None = None
-        self.backend = "reference"
+        #: The backend in use after ``reset`` (the feedback's): ``"reference"`` or ``"compiled"``.
+        self.backend = ""
 
     def reset(self, model: Model, ts: float) -> None:
         """Reset the feedback; forget the previous reference sample."""
         check_ts(ts)
         self.feedback.reset(model, ts)
+        self.backend = self.feedback.backend
         self._model = model
         self._prev: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
@@ -83,8 +87,12 @@ class PSDFeedforward:
         nxt = tuple(np.asarray(getattr(reference, name)[0], dtype=float)
                     for name in ("position", "velocity", "acceleration"))
         prev = self._prev if self._prev is not None else nxt  # runs start at rest on the reference
-        mid = [0.5 * (a + b) for a, b in zip(prev, nxt)]
         self._prev = nxt
+        if self.backend == "compiled":
+            u = self.feedback.feedforward_step(k, measurement, prev, nxt)  # None: the reference decides
+            if u is not None:
+                return u
+        mid = [0.5 * (a + b) for a, b in zip(prev, nxt)]
         u_ff = feedforward(self._model, *mid)
         if not np.all(np.isfinite(u_ff)):
             raise NumericalError(f"psd-ff: non-finite feedforward at step {k}")

@@ -114,10 +114,16 @@ def test_feedforward_is_the_inverse_dynamics_of_the_model():
     assert np.allclose(feedforward(MODEL, w, np.zeros(2), np.zeros(2)), MODEL.distribute(w, np.zeros(2)), atol=1e-12)
 
 
-def test_psd_ff_registered_and_rejects_the_compiled_backend():
+def test_psd_ff_registered_and_its_backends():
+    """psd-ff runs on Sliding Star's compiled kernel ("auto", "compiled") or the reference; the
+    model-based velocity estimates only on the reference (as the PSD's)."""
     assert "psd-ff" in controllers.available() and "backlash-compensated" in controllers.available()
-    with pytest.raises(ParameterError, match="reference route"):
-        controllers.make("psd-ff", backend="compiled")
+    for backend, expected in (("auto", "compiled"), ("compiled", "compiled"), ("reference", "reference")):
+        ctrl = controllers.make("psd-ff", backend=backend)
+        ctrl.reset(MODEL, TS)
+        assert ctrl.backend == expected
+    with pytest.raises(ParameterError, match="velocity = 'difference'"):
+        controllers.make("psd-ff", backend="compiled", velocity="observer")
 
 
 def test_psd_margin_tuning_option():

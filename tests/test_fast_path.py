@@ -54,7 +54,7 @@ LOCKSTEP = [
     ("gpc", {}), ("gpc", {"design": "drives"}), ("gpc", {"n": 10, "n_u": 4, "n_o": 1}),
     ("gpc", {"design": "drives", "qu": 0.0}), ("gpc-incremental", {}), ("gpc-incremental", {"design": "drives"}),
     ("gpc-incremental", {"n": 40, "n_u": 10}), ("psd", {}), ("psd", {"anti_windup": False, "omega": 300.0}),
-    ("psd+gravity", {}), ("gpc+gravity", {"n": 5}),
+    ("psd+gravity", {}), ("gpc+gravity", {"n": 5}), ("psd-ff", {}), ("psd-ff", {"omega": 300.0, "anti_windup": False}),
     # A fixed delay d: the present state predicted from the designed inputs, (A, B) in closed form.
     ("gpc", {"delay": 1}), ("gpc", {"delay": 3, "design": "drives"}), ("gpc-incremental", {"delay": 2}),
     ("gpc-incremental", {"delay": 4, "design": "drives", "n_u": 5}),

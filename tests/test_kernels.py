@@ -293,3 +293,35 @@ def test_psd_kernel_declines_out_of_reach_and_keeps_its_state():
     assert np.array_equal(a._state, before)
     with pytest.raises(WorkspaceError):
         a.control(1, Measurement(TS, MODEL.inverse_kinematics(y), y), _window(np.array([0.0, 0.6]), 1))
+
+
+def test_psd_feedforward_kernel_in_lockstep_with_reference():
+    """psd-ff on the kernel (one call: the inverse dynamics at the middle of the period and the
+    PSD law on IK(w(k))) against its numpy reference on the same measurements, a perturbed
+    plant (the feedback works): 1e-12 relative per step, the PSD state too."""
+    a, b = _pair("psd-ff", {})
+    assert (a.backend, b.backend) == ("compiled", "reference")
+    plant = Plant.from_mjcf(perturbation=Perturbation(arm_length_delta=(0.001, 0.0, 0.0)), ts=TS,
+                            sensor_geometry=MODEL.geometry)
+    w, v, acc = reference_motion(np.arange(302) * TS)
+    plant.reset(w[0])
+    for k in range(300):
+        m = plant.measure()
+        win = ReferenceWindow(w[k + 1 : k + 2], v[k + 1 : k + 2], acc[k + 1 : k + 2])
+        u_a, u_b = a.control(k, m, win), b.control(k, m, win)
+        assert close(u_a, u_b, 1e-12), (k, u_a, u_b)
+        assert close(a.feedback._state, b.feedback._state, 1e-12)
+        plant.step(u_a)
+    assert np.abs(a.feedback._state[:6]).max() > 0.0
+
+
+def test_psd_feedforward_kernel_declines_out_of_reach_and_keeps_its_state():
+    a, _ = _pair("psd-ff", {})
+    y, zero = np.array([0.0, 0.0]), np.zeros(2)
+    a.control(0, Measurement(0.0, MODEL.inverse_kinematics(y), y), _window(y, 1))
+    before = a.feedback._state.copy()
+    assert a.feedback._kernel.step_feedforward(MODEL.inverse_kinematics(y), y, zero, zero, np.array([0.0, 0.6]),
+                                               zero, zero) is None
+    assert np.array_equal(a.feedback._state, before)
+    with pytest.raises(WorkspaceError):
+        a.control(1, Measurement(TS, MODEL.inverse_kinematics(y), y), _window(np.array([0.0, 0.6]), 1))

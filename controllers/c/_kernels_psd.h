@@ -34,6 +34,33 @@ static void PSD_dealloc(PSDObject *self) {
 
 static double sign(double v) { return (double)((v > 0.0) - (v < 0.0)); }
 
+/* The PSD law on the drive references q_ref (3,) [m] from the encoders q (3,), plus the offset
+ * (3,) [N] (a feedforward; NULL: none) inside the saturation, into u (3,). The state is updated in place. */
+static void psd_law(PSDObject *self, const double q[3], const double q_ref[3], const double *offset, double u[3]) {
+    double *d = self->state, *integ = self->state + 3, *e_prev = self->state + 6;
+    const int known = self->state[9] != 0.0;
+    for (int i = 0; i < 3; i++) {
+        const double ei = q_ref[i] - q[i];
+        const double epi = known ? e_prev[i] : ei;
+        const double di = self->alpha * d[i] + (1.0 - self->alpha) * self->kd * (ei - epi) / self->ts; /* filtered D */
+        double i_new = integ[i] + self->ki * self->ts * ei;
+        const double base = offset != NULL ? offset[i] + self->kp * ei : self->kp * ei;
+        double ui = base + i_new + di;
+        /* Clamping: hold the integrator where it would push a saturated output further out. */
+        if (self->clamp && fabs(ui) > self->limit[i] && sign(ui) == sign(ei)) {
+            i_new = integ[i];
+            ui = base + i_new + di;
+        }
+        d[i] = di;
+        integ[i] = i_new;
+        e_prev[i] = ei;
+        const double lim = self->limit[i];
+        u[i] = fmin(fmax(ui, -lim), lim);
+        if (isnan(ui)) u[i] = ui;
+    }
+    self->state[9] = 1.0;
+}
+
 /* PSD.step(q, wx, wz): drive forces (3,) [N] from encoders q and the reference w(k+1), or None
  * if w(k+1) is out of reach (the state is then untouched). The state is updated in place. */
 static PyObject *PSD_step(PSDObject *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -46,33 +73,50 @@ static PyObject *PSD_step(PSDObject *self, PyObject *const *args, Py_ssize_t nar
     const double wx = PyFloat_AsDouble(args[1]), wz = PyFloat_AsDouble(args[2]);
     if (PyErr_Occurred()) return NULL;
     if (inverse_kinematics(self->model, wx, wz, q_ref) != 0) Py_RETURN_NONE;
-    double *d = self->state, *integ = self->state + 3, *e_prev = self->state + 6;
-    const int known = self->state[9] != 0.0;
-    for (int i = 0; i < 3; i++) {
-        const double ei = q_ref[i] - q[i];
-        const double epi = known ? e_prev[i] : ei;
-        const double di = self->alpha * d[i] + (1.0 - self->alpha) * self->kd * (ei - epi) / self->ts; /* filtered D */
-        double i_new = integ[i] + self->ki * self->ts * ei;
-        double ui = self->kp * ei + i_new + di;
-        /* Clamping: hold the integrator where it would push a saturated output further out. */
-        if (self->clamp && fabs(ui) > self->limit[i] && sign(ui) == sign(ei)) {
-            i_new = integ[i];
-            ui = self->kp * ei + i_new + di;
-        }
-        d[i] = di;
-        integ[i] = i_new;
-        e_prev[i] = ei;
-        const double lim = self->limit[i];
-        u[i] = fmin(fmax(ui, -lim), lim);
-        if (isnan(ui)) u[i] = ui;
-    }
-    self->state[9] = 1.0;
+    psd_law(self, q, q_ref, NULL, u);
     return new_vector(u, 3); /* NaN only if a gain or the state is NaN: the caller checks */
+}
+
+/* PSD.step_feedforward(q, w0, v0, a0, w1, v1, a1): the PSD with model feedforward of
+ * controllers.psd_ff (PSDFeedforward.control): the inverse dynamics (5)-(6) of the reference
+ * at the middle of the period, (w, w', w'') = the means of samples k (w0, v0, a0) and k+1 (w1, v1,
+ * a1) (2,) each, as the offset of the PSD law on the drive references IK(w0). Drive forces (3,)
+ * [N], or None (a point out of reach, a non-finite feedforward: the state is then untouched). */
+static PyObject *PSD_step_feedforward(PSDObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "step_feedforward(q, w0, v0, a0, w1, v1, a1) takes 7 arguments");
+        return NULL;
+    }
+    double q[3], ref[6][2], mid[3][2], q_ref[3], u_ff[3], u[3];
+    if (read_vector(args[0], q, 3, "drive positions q") < 0) return NULL;
+    for (int i = 0; i < 6; i++)
+        if (read_vector(args[1 + i], ref[i], 2, "reference sample") < 0) return NULL;
+    for (int i = 0; i < 3; i++)
+        for (int c = 0; c < 2; c++) mid[i][c] = 0.5 * (ref[i][c] + ref[3 + i][c]);
+    Terms t;
+    if (evaluate_terms(self->model, mid[0][0], mid[0][1], &t) != 0) Py_RETURN_NONE; /* eqs. (2)-(5) */
+    double h0 = 0.0, h1 = 0.0;
+    for (int i = 0; i < 3; i++) { /* h = R^T (g0 - M R' y') at w', eq. (3) */
+        double p = t.jphi[i][0] * mid[1][0] + t.jphi[i][1] * mid[1][1];
+        p *= p;
+        h0 += t.kv[i][0] * p;
+        h1 += t.kv[i][1] * p;
+    }
+    const double a0 = mid[2][0], a1 = mid[2][1];
+    const double f0 = t.m11 * a0 + t.m12 * a1 - h0, f1 = t.m12 * a0 + t.m22 * a1 - h1; /* F = g^-1 (w'' - f), (5) */
+    terms_distribute(&t, f0, f1, u_ff); /* eq. (6), gravity included */
+    if (!isfinite(u_ff[0] + u_ff[1] + u_ff[2])) Py_RETURN_NONE;
+    if (inverse_kinematics(self->model, ref[0][0], ref[0][1], q_ref) != 0) Py_RETURN_NONE;
+    psd_law(self, q, q_ref, u_ff, u);
+    return new_vector(u, 3);
 }
 
 static PyMethodDef PSD_methods[] = {
     {"step", (PyCFunction)(void (*)(void))PSD_step, METH_FASTCALL,
      "step(q, wx, wz) -> ndarray (3,) [N] or None: one PSD step (controllers.psd)."},
+    {"step_feedforward", (PyCFunction)(void (*)(void))PSD_step_feedforward, METH_FASTCALL,
+     "step_feedforward(q, w0, v0, a0, w1, v1, a1) -> ndarray (3,) [N] or None: one step of the PSD with "
+     "model feedforward (controllers.psd_ff)."},
     {NULL, NULL, 0, NULL},
 };
 
