@@ -87,7 +87,9 @@ class GravityCompensated:
     """Wrap a controller and add gravity compensation at the measured position.
 
     ``u(k) = inner.control(k, measurement, reference) + distribute(y(k), 0)``. An inner
-    controller with ``note_applied(u)`` is told the total u(k).
+    controller with ``note_applied(u)`` is told the total u(k); one with
+    ``gravity_compensated(k, measurement, reference)`` (the compiled PSD) is asked for the total
+    in one call first (None: it does not run it, and the sum is formed here).
 
     The compensation runs on the inner controller's ``backend`` (compiled unless it says
     ``"reference"``).
@@ -110,11 +112,14 @@ class GravityCompensated:
         self._model = model
         self._compiled = _resolve("reference" if getattr(self.inner, "backend", "") == "reference" else "auto",
                                   model) == "compiled"
+        self._fused = getattr(self.inner, "gravity_compensated", None) if self._compiled else None
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Inner drive forces plus gravity compensation (nu,) [N or N m]."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
+        if self._fused is not None and (u := self._fused(k, measurement, reference)) is not None:
+            return u
         u = np.asarray(self.inner.control(k, measurement, reference), dtype=float)
         nu = int(self._model.n_drives)
         if u.shape != (nu,) or not all(map(math.isfinite, u.tolist())):

@@ -183,6 +183,7 @@ class PSD:
     def __init__(self, config: PSDConfig | None = None) -> None:
         self.config = config if config is not None else PSDConfig()
         self._model: Model | None = None
+        self._kernel = None
         #: The backend in use after ``reset``: ``"reference"`` or ``"compiled"``.
         self.backend = ""
 
@@ -233,7 +234,19 @@ class PSD:
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Drive forces u(k) (nu,) [N or N m] from the encoders and the drive references IK(w(k+1))."""
+        if self._kernel is not None:  # the whole step in one call; None: the reference decides (and says why)
+            u = self._kernel.control(measurement.q, reference.position)
+            if u is not None:
+                return u
         return self.control_with_offset(k, measurement, reference, None)
+
+    def gravity_compensated(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray | None:
+        """``control`` plus the gravity compensation distribute(y, 0) (6) at the measured
+        position, as ``GravityCompensated`` adds it, in one call of the compiled kernel (the
+        total is the PSD's own: nothing to note); None where the kernel does not run it."""
+        if self._kernel is None:
+            return None
+        return self._kernel.control(measurement.q, reference.position, measurement.y)
 
     def control_with_offset(self, k: int, measurement: Measurement, reference: ReferenceWindow,
                             offset: np.ndarray | None, target: tuple[np.ndarray, np.ndarray] | None = None
@@ -292,20 +305,14 @@ class PSD:
             self.note_applied(u)
         return u
 
-    def feedforward_step(self, k: int, measurement: Measurement, previous: tuple, following: tuple) -> np.ndarray | None:
+    def feedforward_step(self, measurement: Measurement, previous: tuple, following: tuple) -> np.ndarray | None:
         """The compiled step of the PSD with model feedforward (``controllers.psd_ff``): drive
         forces (3,) [N] from the reference samples k (``previous``) and k+1 (``following``), each
         (position, velocity, acceleration) (2,); None where the kernel is not in use or declines
-        (the caller runs the reference: ``control_with_offset``)."""
+        (the caller runs the reference, ``control_with_offset``, which says what is wrong)."""
         if self._kernel is None:
             return None
-        q = np.asarray(measurement.q, dtype=float)
-        if q.shape != (self._nu,) or not all(map(math.isfinite, q.tolist())):
-            return None  # the reference names what is wrong
-        u = self._kernel.step_feedforward(q, *previous, *following)
-        if u is not None and not math.isfinite(sum(u.tolist())):
-            raise NumericalError(f"PSD: non-finite drive forces at step {k}")
-        return u
+        return self._kernel.step_feedforward(measurement.q, *previous, *following)
 
     def note_applied(self, u: np.ndarray) -> None:
         """The drive forces (nu,) commanded this step in all (a wrapper adding gravity

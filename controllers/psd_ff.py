@@ -84,14 +84,12 @@ class PSDFeedforward:
         """Drive forces u(k) (nu,): feedforward of the reference over [k Ts, (k+1) Ts) plus PSD."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
-        nxt = tuple(np.asarray(getattr(reference, name)[0], dtype=float)
-                    for name in ("position", "velocity", "acceleration"))
+        nxt = (reference.position[0], reference.velocity[0], reference.acceleration[0])
         prev = self._prev if self._prev is not None else nxt  # runs start at rest on the reference
         self._prev = nxt
-        if self.backend == "compiled":
-            u = self.feedback.feedforward_step(k, measurement, prev, nxt)  # None: the reference decides
-            if u is not None:
-                return u
+        if self.backend == "compiled" and (u := self.feedback.feedforward_step(measurement, prev, nxt)) is not None:
+            return u
+        prev, nxt = ([np.asarray(a, dtype=float) for a in sample] for sample in (prev, nxt))
         mid = [0.5 * (a + b) for a, b in zip(prev, nxt)]
         u_ff = feedforward(self._model, *mid)
         if not np.all(np.isfinite(u_ff)):
