@@ -18,12 +18,14 @@ Conventions
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
 import scipy.linalg as sla
 
 from sliding_star.controllers import qp
+from sliding_star.controllers.compiled import qp_kernel
 from sliding_star.errors import NumericalError, ParameterError
 
 __all__ = [
@@ -43,7 +45,7 @@ TAILS = ("hold", "zero")
 
 # --------------------------------------------------------------------------------- validation
 def _is_int(v: object) -> bool:
-    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+    return type(v) is int or (isinstance(v, numbers.Integral) and not isinstance(v, bool))
 
 
 def validate_horizons(n: int, n_o: int = 0, n_u: int | None = None) -> tuple[int, int, int]:
@@ -92,6 +94,13 @@ def validate_penalization(name: str, value: object, rows: int, width: int) -> np
     ParameterError
         Non-finite, negative or wrongly shaped penalization.
     """
+    arr = checked_penalization(name, value, rows, width)
+    return arr if arr.shape == (rows, width) else np.full((rows, width), arr)
+
+
+def checked_penalization(name: str, value: object, rows: int, width: int) -> np.ndarray:
+    """``validate_penalization`` without the broadcast: the penalization as a float array of
+    shape (), (width,) or (rows, width), checked finite and >= 0."""
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -100,9 +109,10 @@ def validate_penalization(name: str, value: object, rows: int, width: int) -> np
         raise ParameterError(
             f"penalization {name} must be a scalar, shape ({width},) or ({rows}, {width}), got shape {arr.shape}"
         )
-    if not np.all(np.isfinite(arr)) or np.any(arr < 0.0):
+    flat = arr.ravel().tolist()  # the checks on floats: a few weights, no numpy call overhead
+    if not all(map(math.isfinite, flat)) or min(flat, default=0.0) < 0.0:
         raise ParameterError(f"penalization {name} must be finite and >= 0 (allowed range [0, inf)), got {value!r}")
-    return np.broadcast_to(arr, (rows, width))
+    return arr
 
 
 # ----------------------------------------------------------------------------- discretization
@@ -421,6 +431,7 @@ def solve_criterion_bounded(
     *,
     max_iter: int | None = None,
     tail: str = "hold",
+    backend: str = "auto",
 ) -> np.ndarray:
     """Minimise criterion (17)-(18) in square-root form (19) with bounds on the inputs.
 
@@ -443,6 +454,9 @@ def solve_criterion_bounded(
         Cap on the bounds added and dropped (default 10 * N_u * nu + 10).
     tail : {"hold", "zero"}
         Inputs beyond N_u, as in ``solve_criterion``.
+    backend : {"auto", "reference", "compiled"}
+        The QP: compiled (``sliding_star.controllers._qp``; ``"auto"``: where it is built) or
+        the Python reference of ``controllers.qp``; the same minimiser to rounding.
 
     Returns
     -------
@@ -468,28 +482,53 @@ def solve_criterion_bounded(
     n, n_o, n_u = validate_horizons(n, n_o, n_u)
     if f.shape != (n * ny, x.size) or w_arr.size != n * ny:
         raise ParameterError(f"solve_criterion_bounded: F {f.shape}, x {x.shape}, w {w_arr.shape} do not fit N = {n}, ny = {ny}")
+    check_tail(tail)
+    if qp.compiled_backend(backend):  # the stacked system (19) formed and solved in one call of the compiled QP
+        return _bounded_on_kernel(f, g, x, w_arr, (qy_arr, qu_arr), (n, ny, nu, n_o, n_u), (lower, upper), max_iter,
+                                  tail)
     qy_b = validate_penalization("qy", qy_arr, n, ny).reshape(-1)
     qu_b = validate_penalization("qu", qu_arr, n_u, nu).reshape(-1)
     lo = _bounds("lower", lower, n_u, nu)
     hi = _bounds("upper", upper, n_u, nu)
-    if np.any(lo > hi):
+    if (lo > hi).any():
         raise ParameterError("solve_criterion_bounded: lower bound above upper bound")
-    check_tail(tail)
     stacked, rhs = _stacked_system(f, g, x, w_arr.reshape(-1), qy_b, qu_b, n, ny, nu, n_o, n_u, tail)
-    v = qp.bounded_least_squares(stacked, rhs, lo, hi, max_iter=max_iter)
+    v = qp.bounded_least_squares(stacked, rhs, lo, hi, max_iter=max_iter, backend=backend)
+    return hold_inputs(v, n, nu, tail)
+
+
+def _bounded_on_kernel(f: np.ndarray, g: np.ndarray, x: np.ndarray, w: np.ndarray, weights: tuple, dims: tuple,
+                       box: tuple, max_iter: int | None, tail: str) -> np.ndarray:
+    """``solve_criterion_bounded`` on the compiled QP (``sliding_star.controllers._qp.criterion_bounded``,
+    which broadcasts the weights and bounds checked here)."""
+    n, ny, nu, n_o, n_u = dims
+    qy = checked_penalization("qy", weights[0], n, ny).reshape(-1)
+    qu = checked_penalization("qu", weights[1], n_u, nu).reshape(-1)
+    lo, hi = (_checked_bounds(name, v, n_u, nu).reshape(-1) for name, v in (("lower", box[0]), ("upper", box[1])))
+    try:
+        v, iterations, status = qp_kernel.criterion_bounded(f, g, x, w.reshape(-1), qy, qu, n, ny, nu, n_o, n_u,
+                                                            tail == "hold", lo, hi, -1 if max_iter is None else int(max_iter))
+    except ValueError:  # the box's check: every other shape was checked above
+        raise ParameterError("solve_criterion_bounded: lower bound above upper bound") from None
+    if status != qp.QPStatus.OPTIMAL:
+        raise NumericalError(qp.failure(qp.QPStatus(status), iterations))
     return hold_inputs(v, n, nu, tail)
 
 
 def _bounds(name: str, value: float | np.ndarray, n_u: int, nu: int) -> np.ndarray:
+    return np.full((n_u, nu), _checked_bounds(name, value, n_u, nu)).reshape(-1)
+
+
+def _checked_bounds(name: str, value: float | np.ndarray, n_u: int, nu: int) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ParameterError(f"bound {name} must be a number or an array of them, got {value!r}") from None
     if arr.ndim > 2 or (arr.ndim >= 1 and arr.shape[-1] != nu) or (arr.ndim == 2 and arr.shape[0] != n_u):
         raise ParameterError(f"bound {name} must be a scalar, shape ({nu},) or ({n_u}, {nu}), got shape {arr.shape}")
-    if np.any(np.isnan(arr)):
+    if any(map(math.isnan, arr.ravel().tolist())):
         raise ParameterError(f"bound {name} must not be NaN")
-    return np.broadcast_to(arr, (n_u, nu)).reshape(-1).copy()
+    return arr
 
 
 def _stacked_system(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u, tail="hold") -> tuple[np.ndarray, np.ndarray]:

@@ -310,6 +310,10 @@ class GPC:
         self._step = generic_step.GenericStep(k, self._nu, self._ts, float(cfg.eps), cfg.incremental) \
             if self._fast else None  # the buffers of the fast generic step
         self._near = None  # the model at the last step's y (fast generic step)
+        # The QP of the inequalities on the reference route: its Python reference with backend
+        # "reference", else the compiled QP where built (a generic model's bounded GPC, a step the
+        # kernel declined).
+        self._qp_backend = "reference" if cfg.backend == "reference" else "auto"
         self.backend = "compiled" if self._kernel is not None or self._fast else "reference"
 
     def _weights(self, model: Model) -> tuple[np.ndarray, np.ndarray]:
@@ -556,7 +560,8 @@ class GPC:
             jac, f_g = terms
             u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
             v = gpc.solve_criterion_bounded(f, g, x, w.reshape(cfg.n, self._k), self._qy_c, self._qu_c, cfg.n_o,
-                                            cfg.n_u_eff, -self._limit - u_g, self._limit - u_g, tail=cfg.tail)  # box on ũ
+                                            cfg.n_u_eff, -self._limit - u_g, self._limit - u_g, tail=cfg.tail,
+                                            backend=self._qp_backend)  # box on ũ
             return v[: self._nu]
         v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, self._k, self._nu, cfg.n_o, cfg.n_u_eff,
                        cfg.tail)
@@ -582,7 +587,8 @@ class GPC:
             parts.append(qp.output_constraints(f, g, x, n_u, nu, box[0], box[1], cfg.tail))
         d, lo, hi = (np.vstack([p[i] for p in parts]) if i == 0 else np.concatenate([p[i] for p in parts])
                      for i in range(3))
-        res = qp.solve_least_squares_qp(stacked, rhs, qp.Constraints.make(n_u * nu, lb, ub, d, lo, hi))
+        res = qp.solve_least_squares_qp(stacked, rhs, qp.Constraints.make(n_u * nu, lb, ub, d, lo, hi),
+                                        backend=self._qp_backend)
         if res.status != qp.QPStatus.OPTIMAL:
             raise NumericalError(f"GPC: the constrained criterion has no optimum (status {res.status.name}: "
                                  "bounds, increment_limit and output_bounds cannot all hold)")

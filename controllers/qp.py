@@ -29,7 +29,11 @@ convex quadratic programs", Math. Programming 27, 1983):
 
 Constraints are numbered ``0 ... n-1`` for the box on v and ``n ... n+p-1`` for the rows of D; an
 active constraint is at its lower side (``v_k = lb_k``, ``D_j v = lo_j``) or its upper side.
-``controllers/c/_qp.h`` is the same algorithm in C (wrapped for tests as ``sliding_star.controllers._qp``).
+``controllers/c/_qp.h`` is the same algorithm in C (``sliding_star.controllers._qp``): the public
+solves (``solve_least_squares_qp``, ``solve_triangular_qp``, ``bounded_least_squares``, and
+``gpc.solve_criterion_bounded`` through them) run on it with ``backend="auto"`` (the default)
+where it is built, the same active sets, iterations and minimisers to rounding; this module's
+Python (``backend="reference"``) is the readable reference it is tested against.
 """
 
 from __future__ import annotations
@@ -41,6 +45,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from sliding_star.controllers.api import check_backend
+from sliding_star.controllers.compiled import qp_kernel
 from sliding_star.errors import NumericalError, ParameterError
 
 __all__ = [
@@ -48,6 +54,8 @@ __all__ = [
     "QPResult",
     "QPStatus",
     "bounded_least_squares",
+    "compiled_backend",
+    "failure",
     "increment_constraints",
     "output_constraints",
     "shifted_active_set",
@@ -117,8 +125,10 @@ class Constraints:
         vals = [_vector(name, v, size, default)
                 for name, v, size, default in (("lb", lb, n, -np.inf), ("ub", ub, n, np.inf),
                                                ("lo", lo, p, -np.inf), ("hi", hi, p, np.inf))]
-        if np.any(vals[0] > vals[1]) or np.any(vals[2] > vals[3]):
+        if (vals[0] > vals[1]).any() or (p and (vals[2] > vals[3]).any()):
             raise ParameterError("a lower bound is above its upper bound (lb > ub or lo > hi): no feasible point")
+        if not p:  # no rows: nothing more to check
+            return cls(*vals[:2], d_arr, *vals[2:], np.zeros(0))
         if not np.all(np.isfinite(d_arr)):
             raise ParameterError("constraint matrix D must be finite")
         norms = np.sqrt((d_arr * d_arr).sum(axis=1))
@@ -170,9 +180,9 @@ def _vector(name: str, value, size: int, default: float) -> np.ndarray:
         raise ParameterError(f"bound {name} must be a number or an array of numbers, got {value!r}") from None
     if arr.ndim > 1 or (arr.ndim == 1 and arr.size != size):
         raise ParameterError(f"bound {name} must be a scalar or have shape ({size},), got shape {arr.shape}")
-    if np.any(np.isnan(arr)):
+    if any(map(math.isnan, arr.ravel().tolist())):  # on floats: no numpy call overhead
         raise ParameterError(f"bound {name} must not be NaN")
-    return np.broadcast_to(arr, (size,)).copy()
+    return np.full(size, arr)
 
 
 @dataclass(frozen=True)
@@ -201,6 +211,31 @@ class QPResult:
     multipliers: np.ndarray
     iterations: int
     status: QPStatus
+
+
+def compiled_backend(backend: str) -> bool:
+    """Whether a solve runs on the compiled QP (``sliding_star.controllers._qp``): ``backend``
+    ``"auto"`` where it is built, ``"compiled"`` (a ParameterError where it is not), never with
+    ``"reference"``."""
+    check_backend(backend)
+    if backend == "compiled" and qp_kernel is None:
+        raise ParameterError("backend 'compiled': sliding_star.controllers._qp is not built (pip install -e . "
+                             "with a C compiler)")
+    return backend != "reference" and qp_kernel is not None
+
+
+def _kernel_solve(solve, first: np.ndarray, second: np.ndarray, cons: Constraints,
+                  warm_start: tuple[np.ndarray, np.ndarray] | None, max_iter: int | None) -> QPResult:
+    """One call of the compiled QP (``_qp.solve_least_squares`` or ``solve_triangular``) as a QPResult."""
+    rows = cons.lo.size > 0
+    active, upper = (None, None) if warm_start is None else warm_start
+    try:
+        x, act, up, mult, iters, status = solve(first, second, cons.lb, cons.ub, cons.d if rows else None,
+                                                cons.lo if rows else None, cons.hi if rows else None, active, upper,
+                                                -1 if max_iter is None else int(max_iter))
+    except ValueError as exc:  # a warm start out of range: the reference's message and class
+        raise ParameterError(str(exc)) from None
+    return QPResult(x, act.astype(np.intp, copy=False), up, mult, iters, QPStatus(status))
 
 
 class _ActiveFactor:
@@ -376,6 +411,7 @@ def solve_triangular_qp(
     *,
     warm_start: tuple[np.ndarray, np.ndarray] | None = None,
     max_iter: int | None = None,
+    backend: str = "auto",
 ) -> QPResult:
     """``min 1/2 ||R (v - v0)||^2`` subject to ``constraints``, by the dual active-set method.
 
@@ -390,6 +426,8 @@ def solve_triangular_qp(
         An initial active set, e.g. ``(res.active, res.upper)`` of the previous control step.
     max_iter : int, optional
         Cap on constraints added and dropped (default 10 (n + p) + 10).
+    backend : {"auto", "reference", "compiled"}
+        The compiled QP (``"auto"``: where it is built) or this module's Python.
 
     Returns
     -------
@@ -399,6 +437,12 @@ def solve_triangular_qp(
         reason.
     """
     v0 = np.asarray(v0, dtype=float)
+    if compiled_backend(backend):
+        r = np.asarray(r, dtype=float)
+        if r.ndim != 2 or r.shape != (v0.size, v0.size) or constraints.lb.size != v0.size:
+            raise ParameterError(f"triangular QP: need r (n, n), v0 (n,) and {v0.size} variables; got r {r.shape}, "
+                                 f"v0 {v0.shape}, {constraints.lb.size} variables")
+        return _kernel_solve(qp_kernel.solve_triangular, r, v0, constraints, warm_start, max_iter)
     max_iter = 10 * constraints.count + 10 if max_iter is None else int(max_iter)
     if constraints.most_violated(v0, set()) is None:  # the unconstrained minimiser is feasible
         status = QPStatus.OPTIMAL if np.all(np.isfinite(v0)) else QPStatus.SINGULAR
@@ -421,6 +465,7 @@ def solve_least_squares_qp(
     *,
     warm_start: tuple[np.ndarray, np.ndarray] | None = None,
     max_iter: int | None = None,
+    backend: str = "auto",
 ) -> QPResult:
     """``min 1/2 ||a v - b||^2`` subject to ``constraints`` (a: full column rank).
 
@@ -432,15 +477,19 @@ def solve_least_squares_qp(
     ----------
     a : ndarray, shape (m, n), m >= n
     b : ndarray, shape (m,)
-    constraints, warm_start, max_iter
+    constraints, warm_start, max_iter, backend
         As in ``solve_triangular_qp``.
     """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float).reshape(-1)
+    if a.ndim != 2:
+        raise ParameterError(f"least-squares QP: a must be 2-dimensional, got shape {a.shape}")
     m, n = a.shape
-    if m < n or b.size != m or constraints.lb.size != n:
+    if m < n or n < 1 or b.size != m or constraints.lb.size != n:
         raise ParameterError(f"least-squares QP: need a (m, n) with m >= n, b (m,), {n} variables; got a {a.shape}, "
                              f"b {b.shape}, {constraints.lb.size} variables")
+    if compiled_backend(backend):  # the same steps in C: geqrf of [a | b], back substitution, the dual active set
+        return _kernel_solve(qp_kernel.solve_least_squares, a, b, constraints, warm_start, max_iter)
     aug = np.empty((m, n + 1), order="F")
     aug[:, :n] = a
     aug[:, n] = b
@@ -540,11 +589,12 @@ def output_constraints(f: np.ndarray, g: np.ndarray, x: np.ndarray, n_u: int, nu
 
 # ------------------------------------------------------------- drop-ins for the bounded GPC
 def bounded_least_squares(
-    a: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray, *, max_iter: int | None = None
+    a: np.ndarray, b: np.ndarray, lower: np.ndarray, upper: np.ndarray, *, max_iter: int | None = None,
+    backend: str = "auto",
 ) -> np.ndarray:
     """``min ||a v - b||`` subject to ``lower <= v <= upper``, a of full column rank.
 
-    ``solve_least_squares_qp`` on a box.
+    ``solve_least_squares_qp`` on a box (``backend`` as there: the compiled QP where built).
 
     Raises
     ------
@@ -554,11 +604,32 @@ def bounded_least_squares(
         a numerically rank deficient, or no optimum within max_iter (one line, with the status).
     """
     a = np.asarray(a, dtype=float)
-    res = solve_least_squares_qp(a, b, Constraints.make(a.shape[1], lower, upper), max_iter=max_iter)
+    if a.ndim != 2:
+        raise ParameterError(f"bounded least squares: a must be 2-dimensional, got shape {a.shape}")
+    if compiled_backend(backend):  # the box checked as Constraints.make checks it, one call of the compiled QP
+        b = np.asarray(b, dtype=float).reshape(-1)
+        (m, n), lb, ub = a.shape, _vector("lb", lower, a.shape[1], -np.inf), _vector("ub", upper, a.shape[1], np.inf)
+        if m < n or n < 1 or b.size != m:
+            raise ParameterError(f"least-squares QP: need a (m, n) with m >= n, b (m,); got a {a.shape}, b {b.shape}")
+        try:
+            x, _, _, _, iterations, status = qp_kernel.solve_least_squares(a, b, lb, ub, None, None, None, None, None,
+                                                                           -1 if max_iter is None else int(max_iter))
+        except ValueError:  # the box's check (every shape was checked above)
+            raise ParameterError("a lower bound is above its upper bound (lb > ub or lo > hi): no feasible point") \
+                from None
+        if status != QPStatus.OPTIMAL:
+            raise NumericalError(failure(QPStatus(status), iterations))
+        return x
+    res = solve_least_squares_qp(a, b, Constraints.make(a.shape[1], lower, upper), max_iter=max_iter, backend=backend)
     if res.status != QPStatus.OPTIMAL:
-        why = {QPStatus.INFEASIBLE: "the constraints have no common point",
-               QPStatus.ITERATION_LIMIT: f"no optimum within max_iter = {res.iterations} iterations",
-               QPStatus.SINGULAR: "the stacked matrix is numerically rank deficient (a zero qu?) or a value "
-                                  "turned non-finite"}[res.status]
-        raise NumericalError(f"bounded least squares: status {res.status.name}: {why}")
+        raise NumericalError(failure(res.status, res.iterations))
     return res.x
+
+
+def failure(status: QPStatus, iterations: int) -> str:
+    """The one-line message of a bounded least-squares solve that ended without an optimum."""
+    why = {QPStatus.INFEASIBLE: "the constraints have no common point",
+           QPStatus.ITERATION_LIMIT: f"no optimum within max_iter = {iterations} iterations",
+           QPStatus.SINGULAR: "the stacked matrix is numerically rank deficient (a zero qu?) or a value "
+                              "turned non-finite"}[status]
+    return f"bounded least squares: status {status.name}: {why}"

@@ -38,6 +38,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from sliding_star.controllers.api import check_backend
+from sliding_star.controllers.compiled import riccati_kernel
 from sliding_star.controllers.gpc import TAILS, validate_horizons, validate_penalization
 from sliding_star.errors import NumericalError, ParameterError
 
@@ -57,6 +59,7 @@ def solve_criterion_riccati(
     n_u: int,
     tail: str = "hold",
     first_only: bool = False,
+    backend: str = "auto",
 ) -> np.ndarray:
     """Minimise criterion (17)-(18) by a square-root Riccati recursion (one small QR per stage).
 
@@ -87,6 +90,10 @@ def solve_criterion_riccati(
         Moves beyond N_u: held at u(k+N_u-1) (as ``solve_criterion``) or zero.
     first_only : bool
         Return only the first move u(k) (nu,) (skips the forward pass).
+    backend : {"auto", "reference", "compiled"}
+        The recursion in C (``sliding_star.controllers._riccati``, ``_riccati.h``; ``"auto"``:
+        where it is built) or this module's numpy, its reference: the same moves to rounding, the
+        same errors.
 
     Returns
     -------
@@ -101,6 +108,12 @@ def solve_criterion_riccati(
     NumericalError
         The recursion produced a non-finite value (an overflowing model).
     """
+    check_backend(backend)
+    if backend == "compiled" and riccati_kernel is None:
+        raise ParameterError("backend 'compiled': sliding_star.controllers._riccati is not built (pip install -e . "
+                             "with a C compiler)")
+    if backend != "reference" and riccati_kernel is not None:  # it checks its arguments as below
+        return riccati_kernel.solve(a, b, c, x, w, qy, qu, n_o, n_u, tail, first_only)
     a, b, c, x, w = _model_arrays(a, b, c, x, w)
     nx, nu, ny = a.shape[0], b.shape[1], c.shape[0]
     n, n_o, n_u = validate_horizons(w.size // ny, n_o, n_u)

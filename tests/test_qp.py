@@ -97,6 +97,16 @@ def assert_kkt(s, r, cons: Constraints, res: qp.QPResult) -> None:
         assert float(np.abs(u_ls - u).max()) <= 1e-6 * max(1.0, float(np.abs(u).max()))
 
 
+def py_qp(*args, **kw) -> qp.QPResult:
+    """``qp.solve_least_squares_qp`` on its Python reference (the public function runs the C)."""
+    return qp.solve_least_squares_qp(*args, **kw, backend="reference")
+
+
+def py_tri(*args, **kw) -> qp.QPResult:
+    """``qp.solve_triangular_qp`` on its Python reference."""
+    return qp.solve_triangular_qp(*args, **kw, backend="reference")
+
+
 def c_solve(s, r, cons: Constraints, **kw):
     return _qp.solve_least_squares(s, r, cons.lb, cons.ub, cons.d if cons.lo.size else None,
                                    cons.lo if cons.lo.size else None, cons.hi if cons.lo.size else None, **kw)
@@ -106,7 +116,7 @@ def c_solve(s, r, cons: Constraints, **kw):
 @pytest.mark.parametrize("seed", range(40))
 def test_random_problems_kkt_and_c_equals_python(seed):
     s, r, cons = random_problem(seed, rows=seed % 5)
-    res = qp.solve_least_squares_qp(s, r, cons)
+    res = py_qp(s, r, cons)
     assert res.status == QPStatus.OPTIMAL
     assert_kkt(s, r, cons, res)
     x, active, upper, u, iters, status = c_solve(s, r, cons)
@@ -119,17 +129,17 @@ def test_random_problems_kkt_and_c_equals_python(seed):
 @pytest.mark.parametrize("seed", range(10))
 def test_box_problems_equal_lsq_linear(seed):
     s, r, cons = random_problem(100 + seed)
-    res = qp.solve_least_squares_qp(s, r, cons)
+    res = py_qp(s, r, cons)
     ref = lsq_linear(s, r, bounds=(cons.lb, cons.ub), method="bvls", tol=1e-14, lsmr_tol=None)
     assert float(np.abs(res.x - ref.x).max()) <= 1e-6 * max(1.0, float(np.abs(ref.x).max()))
-    assert np.array_equal(qp.bounded_least_squares(s, r, cons.lb, cons.ub), res.x)
+    assert np.array_equal(qp.bounded_least_squares(s, r, cons.lb, cons.ub, backend="reference"), res.x)
 
 
 @pytest.mark.parametrize("n", [20, 40])
 def test_gpc_saturation_problems(n):
     """About 10 bounds active: KKT, gpc.solve_criterion_bounded, C."""
     args, (s, r, cons) = saturation_problem(n)
-    res = qp.solve_least_squares_qp(s, r, cons)
+    res = py_qp(s, r, cons)
     assert res.status == QPStatus.OPTIMAL and 8 <= res.active.size <= 20
     assert_kkt(s, r, cons, res)
     scale = float(np.abs(res.x).max())
@@ -165,13 +175,13 @@ def test_general_constraints_against_quadprog():
                        cons.d.T, -cons.d.T])
         b = np.concatenate([cons.lb[fin(cons.lb)], -cons.ub[fin(cons.ub)], cons.lo, -cons.hi])
         xq = quadprog.solve_qp(s.T @ s, s.T @ r, c, b)[0]
-        x = qp.solve_least_squares_qp(s, r, cons).x
+        x = py_qp(s, r, cons).x
         assert float(np.abs(x - xq).max()) <= 1e-6 * max(1.0, float(np.abs(xq).max()))
 
 
 def test_unconstrained_minimiser_feasible_is_returned_at_once():
     _, (s, r, cons) = saturation_problem(20, shift=0.0)
-    res = qp.solve_least_squares_qp(s, r, cons)
+    res = py_qp(s, r, cons)
     assert res.iterations == 0 and res.active.size == 0
     assert float(np.abs(res.x - np.linalg.lstsq(s, r, rcond=None)[0]).max()) <= 1e-9 * float(np.abs(res.x).max())
 
@@ -180,8 +190,8 @@ def test_triangular_entry_equals_least_squares_entry():
     _, (s, r, cons) = saturation_problem(20)
     rr = np.linalg.qr(s, mode="r")
     v0 = np.linalg.lstsq(s, r, rcond=None)[0]
-    a = qp.solve_least_squares_qp(s, r, cons)
-    b = qp.solve_triangular_qp(rr, v0, cons)
+    a = py_qp(s, r, cons)
+    b = py_tri(rr, v0, cons)
     c = _qp.solve_triangular(rr, v0, cons.lb, cons.ub)
     scale = float(np.abs(a.x).max())
     assert float(np.abs(a.x - b.x).max()) <= 1e-9 * scale and float(np.abs(c[0] - b.x).max()) <= 1e-12 * scale
@@ -192,11 +202,11 @@ def test_triangular_entry_equals_least_squares_entry():
 @pytest.mark.parametrize("seed", range(15))
 def test_warm_start_any_set_reaches_the_same_minimiser(seed):
     s, r, cons = random_problem(300 + seed, rows=seed % 4)
-    cold = qp.solve_least_squares_qp(s, r, cons)
+    cold = py_qp(s, r, cons)
     rng = np.random.default_rng(seed)
     k = rng.choice(cons.count, size=min(cons.lb.size, int(rng.integers(0, cons.count + 1))), replace=False)
     up = rng.random(k.size) < 0.5
-    warm = qp.solve_least_squares_qp(s, r, cons, warm_start=(k, up))
+    warm = py_qp(s, r, cons, warm_start=(k, up))
     assert warm.status == QPStatus.OPTIMAL
     assert_kkt(s, r, cons, warm)
     assert float(np.abs(warm.x - cold.x).max()) <= 1e-9 * max(1.0, float(np.abs(cold.x).max()))
@@ -207,8 +217,8 @@ def test_warm_start_any_set_reaches_the_same_minimiser(seed):
 
 def test_warm_start_with_the_optimal_set_adds_only_it():
     _, (s, r, cons) = saturation_problem(20)
-    cold = qp.solve_least_squares_qp(s, r, cons)
-    warm = qp.solve_least_squares_qp(s, r, cons, warm_start=(cold.active, cold.upper))
+    cold = py_qp(s, r, cons)
+    warm = py_qp(s, r, cons, warm_start=(cold.active, cold.upper))
     assert warm.iterations == cold.active.size
     assert sorted(warm.active.tolist()) == sorted(cold.active.tolist())
     assert float(np.abs(warm.x - cold.x).max()) <= 1e-9 * float(np.abs(cold.x).max())
@@ -225,14 +235,14 @@ def test_shifted_active_set():
 def test_infeasible_rows_are_reported():
     s, r = np.eye(2), np.array([0.0, 0.0])
     cons = Constraints.make(2, [0.0, 0.0], [1.0, 1.0], [[1.0, 1.0]], [3.0], [4.0])  # v1 + v2 <= 2 < 3
-    res = qp.solve_least_squares_qp(s, r, cons)
+    res = py_qp(s, r, cons)
     assert res.status == QPStatus.INFEASIBLE
     assert c_solve(s, r, cons)[5] == QPStatus.INFEASIBLE
 
 
 def test_iteration_limit_is_reported_and_raised():
     args, (s, r, cons) = saturation_problem(20)
-    res = qp.solve_least_squares_qp(s, r, cons, max_iter=3)
+    res = py_qp(s, r, cons, max_iter=3)
     assert res.status == QPStatus.ITERATION_LIMIT and res.iterations == 3
     assert c_solve(s, r, cons, max_iter=3)[5] == QPStatus.ITERATION_LIMIT
     with pytest.raises(NumericalError, match="ITERATION_LIMIT"):
@@ -241,14 +251,14 @@ def test_iteration_limit_is_reported_and_raised():
 
 def test_rank_deficient_system_is_reported_and_raised():
     s = np.ones((5, 2))
-    res = qp.solve_least_squares_qp(s, np.ones(5), Constraints.make(2, -1.0, 1.0))
+    res = py_qp(s, np.ones(5), Constraints.make(2, -1.0, 1.0))
     assert res.status == QPStatus.SINGULAR
     assert _qp.solve_least_squares(s, np.ones(5), -np.ones(2), np.ones(2))[5] == QPStatus.SINGULAR
     with pytest.raises(NumericalError, match="SINGULAR"):
         qp.bounded_least_squares(s, np.ones(5), -1.0, 1.0)
     r_singular = np.array([[1.0, 1.0], [0.0, 0.0]])
     v0 = np.array([2.0, 2.0])  # outside the box: the solver needs R
-    assert qp.solve_triangular_qp(r_singular, v0, Constraints.make(2, -1.0, 1.0)).status == QPStatus.SINGULAR
+    assert py_tri(r_singular, v0, Constraints.make(2, -1.0, 1.0)).status == QPStatus.SINGULAR
     assert _qp.solve_triangular(r_singular, v0, -np.ones(2), np.ones(2))[5] == QPStatus.SINGULAR
 
 
@@ -263,7 +273,7 @@ def test_bad_input():
         Constraints.make(2, d=[[0.0, 0.0]], lo=[0.0], hi=[1.0])
     s, r, cons = random_problem(0)
     with pytest.raises(ParameterError, match="warm start"):
-        qp.solve_least_squares_qp(s, r, cons, warm_start=([0, 0], [False, True]))
+        py_qp(s, r, cons, warm_start=([0, 0], [False, True]))
     with pytest.raises(ValueError, match="warm start"):
         c_solve(s, r, cons, active=[0, 0], upper=[0, 1])
     with pytest.raises(ValueError, match="box"):
@@ -315,3 +325,47 @@ def test_increment_and_output_constraints():
     y_pred = f @ x + g @ gpc.hold_inputs(v, n, nu)  # eq. (12) with the held inputs
     assert float(np.abs((d @ v - lo) - (y_pred - np.tile([-0.1, -0.2], n))).max()) <= 1e-12
     assert float(np.abs((hi - d @ v) - (np.tile([0.1, 0.2], n) - y_pred)).max()) <= 1e-12
+
+
+# ------------------------------------------------------------------------ the public solvers
+@pytest.mark.parametrize("seed", range(12))
+def test_public_solvers_run_the_compiled_qp_and_equal_the_reference(seed):
+    """``solve_least_squares_qp``, ``solve_triangular_qp`` (also warm-started),
+    ``bounded_least_squares`` and ``gpc.solve_criterion_bounded`` run the compiled QP by default:
+    the reference's active sets and iterations, its minimisers to 1e-12 (random problems with
+    general rows, the GPC's saturation problems)."""
+    if seed < 10:
+        s, r, cons = random_problem(500 + seed, rows=seed % 4)
+    else:
+        args, (s, r, cons) = saturation_problem((20, 40)[seed - 10])
+    scale = lambda x: max(1.0, float(np.abs(x).max()))  # noqa: E731
+    rr = np.linalg.qr(s, mode="r")
+    v0 = np.linalg.lstsq(s, r, rcond=None)[0]
+    pairs = [(qp.solve_least_squares_qp(s, r, cons), py_qp(s, r, cons)),
+             (qp.solve_triangular_qp(rr, v0, cons), py_tri(rr, v0, cons))]
+    warm = (pairs[0][1].active[: len(pairs[0][1].active) // 2], pairs[0][1].upper[: len(pairs[0][1].active) // 2])
+    pairs.append((qp.solve_least_squares_qp(s, r, cons, warm_start=warm), py_qp(s, r, cons, warm_start=warm)))
+    for fast, ref in pairs:
+        assert fast.status == ref.status == QPStatus.OPTIMAL and fast.iterations == ref.iterations
+        assert fast.active.tolist() == ref.active.tolist() and fast.upper.tolist() == ref.upper.tolist()
+        assert float(np.abs(fast.x - ref.x).max()) <= 1e-12 * scale(ref.x)
+    if seed >= 10:
+        n = (20, 40)[seed - 10]
+        fast = gpc.solve_criterion_bounded(*args[:4], 1.0, 3e-6, 0, n, *args[4:])
+        ref = gpc.solve_criterion_bounded(*args[:4], 1.0, 3e-6, 0, n, *args[4:], backend="reference")
+        assert float(np.abs(fast - ref).max()) <= 1e-12 * scale(ref)
+        lb, ub = cons.lb, cons.ub
+        assert float(np.abs(qp.bounded_least_squares(s, r, lb, ub) - qp.bounded_least_squares(
+            s, r, lb, ub, backend="reference")).max()) <= 1e-12 * scale(ref)
+
+
+def test_public_solvers_name_a_bad_backend_and_bad_warm_start():
+    s, r, cons = random_problem(0)
+    with pytest.raises(ParameterError, match="above its upper bound"):
+        qp.bounded_least_squares(s, r, 1.0, -1.0)
+    with pytest.raises(ParameterError, match="backend must be one of"):
+        qp.solve_least_squares_qp(s, r, cons, backend="fast")
+    with pytest.raises(ParameterError, match="warm start"):
+        qp.solve_least_squares_qp(s, r, cons, warm_start=([0, 0], [False, True]))
+    with pytest.raises(ParameterError, match="need r"):
+        qp.solve_triangular_qp(np.eye(3), np.zeros(2), Constraints.make(2))

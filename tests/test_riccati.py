@@ -30,10 +30,15 @@ import pytest
 import scipy.linalg as sla
 
 from sliding_star.controllers.gpc import prediction_matrices, solve_criterion, zoh_discretize
-from sliding_star.controllers.riccati import solve_criterion_riccati
+from sliding_star.controllers import riccati
 from sliding_star.errors import NumericalError, ParameterError
 
 _riccati = pytest.importorskip("sliding_star.controllers._riccati", reason="the C extension is not built (pip install -e .)")
+
+def solve_criterion_riccati(*args, **kw):
+    """The numpy recursion (``backend="reference"``; the public function runs the C by default)."""
+    return riccati.solve_criterion_riccati(*args, **kw, backend="reference")
+
 
 PROBLEMS = 220
 TOL = 1e-9
@@ -258,3 +263,19 @@ def test_rank_deficient_case_stays_with_the_stacked_qr():
         solve_criterion_riccati(a, b, c, np.zeros(2), w, 1.0, 0.0, 0, 8)
     u = solve_criterion(*prediction_matrices(a, b, c, 8), np.zeros(2), w, 1.0, 0.0, 0, 8).reshape(8, 2)
     np.testing.assert_allclose(u[:, 0], u[:, 1], rtol=1e-9, atol=1e-9 * abs(u).max())
+
+
+def test_public_solver_runs_the_compiled_recursion():
+    """``solve_criterion_riccati`` with the default backend is the C recursion (``_riccati.solve``):
+    bit for bit; ``backend="reference"`` the numpy one, equal to 1e-12 on a robot-like problem."""
+    rng = np.random.default_rng(11)
+    a = np.eye(4) + 0.01 * rng.standard_normal((4, 4))
+    b, c = 0.01 * rng.standard_normal((4, 2)), np.hstack([np.eye(2), np.zeros((2, 2))])
+    x, w = rng.standard_normal(4), rng.standard_normal((20, 2))
+    args = (a, b, c, x, w, 1.0, 1e-3, 0, 8)
+    fast = riccati.solve_criterion_riccati(*args)
+    np.testing.assert_array_equal(fast, _riccati.solve(*args))
+    ref = riccati.solve_criterion_riccati(*args, backend="reference")
+    assert np.abs(fast - ref).max() <= 1e-12 * np.abs(ref).max()
+    with pytest.raises(ParameterError, match="backend must be one of"):
+        riccati.solve_criterion_riccati(*args, backend="numba")

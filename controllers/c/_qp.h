@@ -408,21 +408,19 @@ static int qp_geqrf_lwork(qp_geqrf_fn geqrf, int m, int cols) {
     return info == 0 && best >= 1.0 ? (int)best : cols;
 }
 
-/* min 1/2 ||S v - rhs||^2 subject to con. aug (m x (n+1), column-major, leading dimension
- * lda >= m, m >= n): [S | rhs] on entry, its QR (geqrf) on exit. tau (n+1), lapack_work
- * (lwork >= qp_geqrf_lwork(geqrf, m, n+1)). The rest as qp_solve_triangular; status
- * QP_SINGULAR without iterations if min |R_ii| <= max(m, n) eps max |R_ii|. */
-static int qp_solve_least_squares(int m, int n, double *aug, int lda, const qp_constraints *con, int max_iter,
-                                  qp_geqrf_fn geqrf, double *tau, double *lapack_work, int lwork, double *x,
-                                  int *active, int *upper, double *u, qp_info *info, double *work, int *iwork) {
-    int cols = n + 1, lapack_info = 0, mm = m, ld = lda;
-    geqrf(&mm, &cols, aug, &ld, tau, lapack_work, &lwork, &lapack_info);
+/* min 1/2 ||S v - rhs||^2 subject to con from the triangular factor of [S | rhs]: aug (column-major,
+ * leading dimension lda) holds R (n x n) and (Q^T rhs)[:n] in its first n rows, m the rows of S (the
+ * rank test). The rest as qp_solve_triangular; status QP_SINGULAR without iterations if
+ * min |R_ii| <= max(m, n) eps max |R_ii| (or the factorisation failed: factor_info != 0). */
+static int qp_solve_factored(int m, int n, const double *aug, int lda, int factor_info, const qp_constraints *con,
+                             int max_iter, double *x, int *active, int *upper, double *u, qp_info *info, double *work,
+                             int *iwork) {
     double dmin = INFINITY, dmax = 0.0;
     for (int i = 0; i < n; i++) {
         dmin = fmin(dmin, fabs(aug[(size_t)i * lda + i]));
         dmax = fmax(dmax, fabs(aug[(size_t)i * lda + i]));
     }
-    if (lapack_info != 0 || !(dmin > (m > n ? m : n) * DBL_EPSILON * dmax)) {
+    if (factor_info != 0 || !(dmin > (m > n ? m : n) * DBL_EPSILON * dmax)) {
         info->iterations = 0, info->n_active = 0;
         for (int i = 0; i < n; i++) x[i] = NAN;
         return info->status = QP_SINGULAR;
@@ -435,6 +433,17 @@ static int qp_solve_least_squares(int m, int n, double *aug, int lda, const qp_c
         for (int i = 0; i < c; i++) v0[i] -= v0[c] * rc[i];
     }
     return qp_solve_triangular(n, aug, lda, v0, con, max_iter, x, active, upper, u, info, work + n, iwork);
+}
+
+/* min 1/2 ||S v - rhs||^2 subject to con. aug (m x (n+1), column-major, leading dimension
+ * lda >= m, m >= n): [S | rhs] on entry, its QR (geqrf) on exit. tau (n+1), lapack_work
+ * (lwork >= qp_geqrf_lwork(geqrf, m, n+1)). The rest as qp_solve_factored. */
+static int qp_solve_least_squares(int m, int n, double *aug, int lda, const qp_constraints *con, int max_iter,
+                                  qp_geqrf_fn geqrf, double *tau, double *lapack_work, int lwork, double *x,
+                                  int *active, int *upper, double *u, qp_info *info, double *work, int *iwork) {
+    int cols = n + 1, lapack_info = 0, mm = m, ld = lda;
+    geqrf(&mm, &cols, aug, &ld, tau, lapack_work, &lwork, &lapack_info);
+    return qp_solve_factored(m, n, aug, lda, lapack_info, con, max_iter, x, active, upper, u, info, work, iwork);
 }
 
 #endif /* SLIDING_STAR_QP_H */

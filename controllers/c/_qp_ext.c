@@ -1,5 +1,6 @@
 /*
- * sliding_star.controllers._qp: the C dual active-set QP of _qp.h, wrapped for tests and benchmarks.
+ * sliding_star.controllers._qp: the C dual active-set QP of _qp.h, the solver behind the public
+ * bounded solves of controllers.qp and gpc.solve_criterion_bounded (backend "auto").
  *
  *   solve_least_squares(a, b, lb, ub, d=None, lo=None, hi=None, active=None, upper=None, max_iter=-1)
  *   solve_triangular(r, v0, lb, ub, d=None, lo=None, hi=None, active=None, upper=None, max_iter=-1)
@@ -7,6 +8,9 @@
  *   lstsq(a, b) -> x (n,): the unbounded solve (dgeqrf of [a | b], back substitution), the
  *       baseline a bounded solve with no active bound is measured against.
  *   shift_active(active, upper, nu, n) -> (active, upper): qp_shift_active (warm starts).
+ *   criterion_bounded(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u, hold, lb, ub, max_iter) -> (v, iterations,
+ *       status): gpc.solve_criterion_bounded on the compiled QP, the stacked system (19) formed and
+ *       factored here (its Qu block taken as the triangle it is, LAPACK's dtpqrt).
  *
  * The arguments and results are those of controllers.qp.solve_least_squares_qp /
  * solve_triangular_qp (status: 0 optimal, 1 infeasible, 2 iteration limit, 3 singular); a warm
@@ -23,10 +27,15 @@
 #include "_scipy_lapack.h"
 
 static qp_geqrf_fn qp_dgeqrf = NULL;
+/* LAPACK dtpqrt: the QR of [A; B], A upper triangular (the Qu block of (19) is diagonal). */
+typedef void (*tpqrt_fn)(int *m, int *n, int *l, int *nb, double *a, int *lda, double *b, int *ldb, double *t,
+                         int *ldt, double *work, int *info);
+static tpqrt_fn qp_dtpqrt = NULL;
 
 static int load_dgeqrf(void) {
     qp_dgeqrf = (qp_geqrf_fn)scipy_lapack_function("dgeqrf");
-    return qp_dgeqrf != NULL ? 0 : -1;
+    qp_dtpqrt = qp_dgeqrf != NULL ? (tpqrt_fn)scipy_lapack_function("dtpqrt") : NULL;
+    return qp_dtpqrt != NULL ? 0 : -1;
 }
 
 /* A C-contiguous float64 array of ndim dimensions (new reference), or NULL with an error. */
@@ -283,6 +292,114 @@ done:
     return out;
 }
 
+/* The stacked system (19) of gpc._stacked_system, [Qy G M | Qy (w - F x); Qu | 0], in the two
+ * blocks of LAPACK's triangular-pentagonal QR, column-major: tri ((cols + 1) x (cols + 1), upper
+ * triangular) = [Qu 0; 0 0] and top (rows x (cols + 1), rows = (N - N_o) ny, cols = N_u nu) =
+ * [Qy G M | Qy (w - F x)]: G's first N_u nu columns, the last free move's summed with the held
+ * ones beyond N_u (held), the rows from N_o ny on. */
+static void criterion_stack(const double *f, const double *g, const double *x, const double *w, const double *qy,
+                            const double *qu, int n, int ny, int nu, int nx, int n_o, int n_u, int held, double *tri,
+                            double *top) {
+    const int r0 = n_o * ny, rows = (n - n_o) * ny, cols = n_u * nu, gcols = n * nu;
+    memset(tri, 0, sizeof(double) * (size_t)(cols + 1) * (cols + 1));
+    for (int c = 0; c < cols; c++) {
+        double *dst = top + (size_t)c * rows;
+        const int last = held && c >= (n_u - 1) * nu, ci = c % nu;
+        for (int i = 0; i < rows; i++) {
+            const double *grow = g + (size_t)(r0 + i) * gcols;
+            double v = grow[c];
+            if (last) /* the moves beyond N_u equal the last free one: their columns summed into it */
+                for (int l = n_u; l < n; l++) v += grow[l * nu + ci];
+            dst[i] = qy[r0 + i] * v; /* Qy G M, eq. (19) */
+        }
+        tri[(size_t)c * (cols + 1) + c] = qu[c]; /* Qu, eq. (19) */
+    }
+    double *rhs = top + (size_t)cols * rows;
+    for (int i = 0; i < rows; i++) { /* Qy (w - F x), eq. (19) */
+        const double *frow = f + (size_t)(r0 + i) * nx;
+        double fx = 0.0;
+        for (int k = 0; k < nx; k++) fx += frow[k] * x[k];
+        rhs[i] = qy[r0 + i] * (w[r0 + i] - fx);
+    }
+}
+
+/* A vector of `size` entries from a 1-D array of 1, `width` or `size` entries (a scalar, one per
+ * component, or all), into out: 0, or -1 with ValueError set. */
+static int broadcast(PyArrayObject *a, int size, int width, double *out, const char *name) {
+    const npy_intp k = PyArray_DIM(a, 0);
+    if (k != 1 && k != width && k != size) {
+        PyErr_Format(PyExc_ValueError, "%s must have 1, %d or %d entries, got %zd", name, width, size, (Py_ssize_t)k);
+        return -1;
+    }
+    const double *v = PyArray_DATA(a);
+    for (int i = 0; i < size; i++) out[i] = v[k == size ? i : (k == 1 ? 0 : i % width)];
+    return 0;
+}
+
+/* criterion_bounded(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u, hold, lb, ub, max_iter) -> (v, iterations,
+ * status): gpc.solve_criterion_bounded's minimiser V (N_u nu,) of (17)-(19) within lb <= V <= ub.
+ * The stacked system is formed here (criterion_stack) and factored by LAPACK's dtpqrt, which
+ * takes the diagonal Qu block as the triangle it is; then the QP of solve_least_squares on the
+ * factor. f (N ny, nx), g (N ny, N nu), x (nx,), w (N ny,): float arrays the caller has checked
+ * (gpc.solve_criterion_bounded); qy (1, ny or N ny entries), qu, lb, ub (1, nu or N_u nu) as
+ * checked there, broadcast here (ValueError if lb > ub somewhere); hold: the moves beyond N_u
+ * held (else zero). */
+static PyObject *py_criterion_bounded(PyObject *self, PyObject *args) {
+    PyObject *obj[8];
+    int n, ny, nu, n_o, n_u, hold, max_iter;
+    if (!PyArg_ParseTuple(args, "OOOOOOiiiiipOOi", &obj[0], &obj[1], &obj[2], &obj[3], &obj[4], &obj[5], &n, &ny, &nu,
+                          &n_o, &n_u, &hold, &obj[6], &obj[7], &max_iter))
+        return NULL;
+    static const char *names[8] = {"f", "g", "x", "w", "qy", "qu", "lb", "ub"};
+    static const int dims[8] = {2, 2, 1, 1, 1, 1, 1, 1};
+    call_t c = {0};
+    PyObject *out = NULL;
+    double *buf = NULL;
+    for (int i = 0; i < 8; i++)
+        if ((c.arrays[i] = as_array(obj[i], dims[i], names[i])) == NULL) goto done;
+    PyArrayObject *fa = c.arrays[0], *ga = c.arrays[1], *xa = c.arrays[2], *wa = c.arrays[3];
+    const int nx = (int)PyArray_DIM(xa, 0), cols = n_u * nu, rows = (n - n_o) * ny, nc = cols + 1;
+    if (n < 1 || ny < 1 || nu < 1 || n_o < 0 || n_o >= n || n_u < 1 || n_u > n || PyArray_DIM(fa, 0) != n * ny ||
+        PyArray_DIM(fa, 1) != nx || PyArray_DIM(ga, 0) != n * ny || PyArray_DIM(ga, 1) != n * nu ||
+        PyArray_DIM(wa, 0) != n * ny) {
+        PyErr_SetString(PyExc_ValueError, "criterion_bounded: shapes do not fit N, ny, nu, N_o, N_u");
+        goto done;
+    }
+    /* The workspace of a box-only QP (the box is set below; no rows of D, no warm start). */
+    if (call_setup(&c, cols, NULL, NULL, NULL, NULL, NULL, NULL, NULL, max_iter) < 0) goto done;
+    int nb = nc < 8 ? nc : 8, l = 0, m = rows, lda = nc, ldb = rows, ldt = nb, info_f = 0; /* nb: measured */
+    const size_t need = (size_t)nc * nc + (size_t)rows * nc + (size_t)nb * nc * 2 + (size_t)5 * cols + (size_t)n * ny;
+    if ((buf = PyMem_Malloc(sizeof(double) * need)) == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    double *tri = buf, *top = tri + (size_t)nc * nc, *t = top + (size_t)rows * nc, *work = t + (size_t)nb * nc;
+    double *xs = work + (size_t)nb * nc, *u = xs + cols, *qu = u + cols, *lb = qu + cols, *ub = lb + cols;
+    double *qy = ub + cols;
+    if (broadcast(c.arrays[4], n * ny, ny, qy, "qy") < 0 || broadcast(c.arrays[5], cols, nu, qu, "qu") < 0 ||
+        broadcast(c.arrays[6], cols, nu, lb, "lb") < 0 || broadcast(c.arrays[7], cols, nu, ub, "ub") < 0 ||
+        check_bounds(lb, ub, cols, "box") < 0)
+        goto done;
+    c.con.lb = lb, c.con.ub = ub;
+    criterion_stack(PyArray_DATA(fa), PyArray_DATA(ga), PyArray_DATA(xa), PyArray_DATA(wa), qy, qu, n, ny, nu, nx,
+                    n_o, n_u, hold && n_u < n, tri, top);
+    int ncol = nc;
+    qp_dtpqrt(&m, &ncol, &l, &nb, tri, &lda, top, &ldb, t, &ldt, work, &info_f); /* R of [Qu 0; Qy G M r] */
+    qp_info info = {.n_active = 0};
+    qp_solve_factored(rows + cols, cols, tri, lda, info_f, &c.con, c.max_iter, xs, c.active, c.upper, u, &info, c.work,
+                      c.iwork);
+    const npy_intp nv = cols;
+    PyObject *v = PyArray_SimpleNew(1, &nv, NPY_DOUBLE);
+    if (v != NULL) {
+        memcpy(PyArray_DATA((PyArrayObject *)v), xs, sizeof(double) * (size_t)cols);
+        out = Py_BuildValue("(Nii)", v, info.iterations, info.status);
+    }
+done:
+    PyMem_Free(buf);
+    call_free(&c);
+    return out;
+}
+
 static PyObject *py_shift_active(PyObject *self, PyObject *args) {
     PyObject *act, *up;
     int nu, n;
@@ -320,6 +437,9 @@ static PyMethodDef qp_methods[] = {
      "solve_triangular(r, v0, lb, ub, d=None, ...) -> as solve_least_squares: min 1/2 ||r (v - v0)||^2."},
     {"lstsq", (PyCFunction)py_lstsq, METH_VARARGS,
      "lstsq(a, b) -> x: the unbounded least-squares solution (dgeqrf of [a | b], back substitution)."},
+    {"criterion_bounded", (PyCFunction)py_criterion_bounded, METH_VARARGS,
+     "criterion_bounded(f, g, x, w, qy, qu, n, ny, nu, n_o, n_u, hold, lb, ub, max_iter) -> (v, iterations, "
+     "status): gpc.solve_criterion_bounded's free moves, the stacked system (19) formed in C."},
     {"shift_active", (PyCFunction)py_shift_active, METH_VARARGS,
      "shift_active(active, upper, nu, n) -> (active, upper): the active box bounds moved one step on."},
     {NULL, NULL, 0, NULL},
