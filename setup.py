@@ -8,9 +8,9 @@
   mujoco package loads, and refuses one of another version at import (POSIX only: dlopen);
 - ``sliding_star.controllers._kernels`` (``controllers/c/``): the PSD and the whole GPC step (it
   includes the model's ``_model_terms.h`` and takes the model kernel's objects);
-- ``sliding_star.controllers._generic_kernels`` (``controllers/c/``): the whole GPC step of any
-  robot's generic model (it includes the generic model's ``_mjcf_*.h`` and takes its objects),
-  built where the generic model's kernel is;
+- ``sliding_star.controllers._generic_kernels`` (``controllers/c/``): the whole GPC and PSD steps
+  of any robot's generic model (it includes the generic model's ``_mjcf_*.h`` and takes its
+  objects), built where the generic model's kernel is;
 - ``sliding_star.controllers._riccati``: the square-root Riccati solver of the GPC criterion;
 - ``sliding_star.controllers._qp``: the dual active-set QP of bounded GPC.
 
@@ -48,7 +48,7 @@ KERNEL_PARTS += [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_model_terms.h"]
 MJCF_PARTS = [f"{MODEL_C}/_arrays.h"] + [f"{MODEL_C}/_mjcf_{part}.h" for part in ("api", "closure", "terms", "methods")]
 #: The parts of the generic GPC step's kernel: the generic model's C and the controllers' (one translation unit).
 GENERIC_PARTS = MJCF_PARTS[:-1] + [f"{CONTROLLERS_C}/{h}" for h in ("_riccati.h", "_estimate.h", "_generic_step.h",
-                                                                     "_generic_control.h")]
+                                                                     "_generic_control.h", "_generic_psd.h")]
 
 
 def extension(name: str, source: str, depends: list[str], include: tuple[str, ...] = ()) -> Extension:

@@ -1,15 +1,25 @@
-"""Every robot of the family in closed loop: real-time factor of incremental GPC at N = 20.
+"""Every robot of the family in closed loop: incremental GPC at N = 20 against Sliding Star's, and
+against the plant alone.
 
-    python -m benchmarks.bench_robots [--rounds R] [--json PATH]
+    python -m benchmarks.bench_robots [--rounds R] [--json PATH] [--mjcf FILE]
 
 Per robot (``sliding_star.robots.registry``), its default scenario (Sliding Star: ``paper_experiment``;
-the others: the scenario named after the robot) with ``gpc-incremental`` at N = 20, as the runner
-runs it (plant, sensors, controller, logging; recording and figure off): the simulated time over
-the wall time of the fastest of ``--rounds`` runs, the controller's median step, the tracking
-errors and the internal force of the run. Beside it, on the same robot: the plant stepped alone
-under gravity-holding drive inputs (the floor of any closed loop) and one ``GenericModel.evaluate``
-with k + 1 velocities while y moves (the model call of a generic GPC step). BLAS is pinned to one
-thread. Part of ``python -m benchmarks`` (target: every robot at >= 5x real time).
+the others: the scenario named after the robot), as the runner runs it (plant, sensors,
+controller, logging; recording and figure off): ``gpc-incremental`` at N = 20 (its median
+control step, the loop's time per step, the real-time factor, the tracking errors) and
+``psd-ff`` on the same scenario (its median step); beside them, on the same robot, the plant
+stepped alone under gravity-holding drive inputs (the floor of any closed loop) and one
+``GenericModel.evaluate`` with k + 1 velocities while y moves (the model call of a generic GPC
+step). ``--mjcf FILE`` adds a robot of the user's: a scenario around the file built by the
+scenario loader (``[plant] mjcf = FILE``, the test trajectory, the same two controllers), so
+it runs whatever MJCF a scenario's ``[plant] mjcf`` accepts. The rounds are interleaved over
+the robots and the fastest of each number kept, so that the ratios compare numbers taken
+minutes apart only if the machine was as calm then. BLAS is pinned to one thread.
+
+Targets, each a ratio of two numbers of this run (absolute times are printed, never a target):
+every robot's GPC step at most ``STEP_RATIO_GOAL`` times Sliding Star's at the same horizon;
+psd-ff's step no slower than the GPC's on the same robot; the GPC loop at least
+``LOOP_OVER_PLANT_GOAL`` as fast as the plant alone. Part of ``python -m benchmarks``.
 """
 
 from __future__ import annotations
@@ -31,15 +41,22 @@ if __package__ in (None, ""):  # python benchmarks/bench_robots.py
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
-from sliding_star.scenarios import config, metrics as metrics_mod, runner  # noqa: E402
-from sliding_star.robots import registry as family  # noqa: E402
+from sliding_star.controllers.gravity import gravity_compensation  # noqa: E402
+from sliding_star.errors import SlidingStarError  # noqa: E402
 from sliding_star.model.mjcf_model import GenericModel  # noqa: E402
+from sliding_star.robots import registry as family  # noqa: E402
+from sliding_star.scenarios import config, metrics as metrics_mod, robot as robot_mod, runner  # noqa: E402
 
 #: The default scenario of each robot.
 SCENARIOS = {"sliding_star": "paper_experiment", "star4": "star4", "rotary_platform": "rotary_platform"}
-CONTROLLER = "gpc-incremental"
-#: Goal: every robot's closed loop at least this many times faster than real time.
-RTF_GOAL = 5.0
+#: The robot every other one is measured against.
+YARDSTICK = "sliding_star"
+CONTROLLER = {"name": "gpc-incremental", "label": "gpc-incremental", "params": {"n": 20, "n_u": 20}}
+FEEDFORWARD = {"name": "psd-ff", "label": "psd-ff", "params": {}}
+#: Goals (ratios of this run): GPC step / Sliding Star's, psd-ff step / GPC step, plant step / loop step.
+STEP_RATIO_GOAL = 2.5
+FEEDFORWARD_GOAL = 1.0
+LOOP_OVER_PLANT_GOAL = 0.4
 
 
 def _best_us(fn, number: int, rounds: int) -> float:
@@ -53,35 +70,50 @@ def _best_us(fn, number: int, rounds: int) -> float:
     return float(best)
 
 
-def model_and_plant(name: str, rounds: int) -> dict[str, float]:
-    """One generic-model evaluation (y moving 0.1 mm per call, k + 1 velocities) and one plant
-    period under gravity-holding inputs [us]."""
-    loaded = family.load(name)
-    gm = GenericModel(loaded.plant_model, name)  # the generic model of every robot, Sliding Star's too
+def user_scenario(mjcf: Path) -> config.Scenario:
+    """A scenario around a user's MJCF, through the scenario loader (``[plant] mjcf``): the test
+    trajectory, incremental GPC and psd-ff (a one-line ScenarioError where the loader refuses it)."""
+    raw = {"scenario": {"description": f"bench_robots on {mjcf.name}"},
+           "plant": {"mjcf": str(mjcf.resolve())}, "reference": {"planner": "test_trajectory"},
+           "controllers": [{"name": CONTROLLER["name"]}, {"name": FEEDFORWARD["name"]}]}
+    return config.from_raw(raw, mjcf.resolve().with_suffix(".toml"))
+
+
+def prepared(scenarios: dict[str, config.Scenario | str]) -> dict[str, runner.Prepared]:
+    """Each robot's scenario made ready to run (the two controllers built on demand)."""
+    out = {}
+    for name, scn in scenarios.items():
+        scn = config.load(scn) if isinstance(scn, str) else scn
+        scn.output["record"] = scn.output["figure"] = False
+        out[name] = runner.prepare(scn, only=[scn.controllers[0]["label"]])
+    return out
+
+
+def model_and_plant(prep: runner.Prepared, number: int = 300) -> dict[str, Any]:
+    """One generic-model evaluation of the plant's MJCF (y moving 0.1 mm per call, k + 1
+    velocities) and the plant period under gravity-holding inputs [us], one batch each."""
+    gm = GenericModel(prep.plant_model, prep.scenario.name)
     k = gm.n_outputs
     path = [np.full(k, 1e-4 * i) for i in range(100)]
     velocities = np.vstack([np.full(k, 0.1), np.tril(np.full((k, k), 0.1), -1)])
     count = iter(range(10**9))
-    evaluate = _best_us(lambda: gm.evaluate(path[next(count) % 100], velocities), 300, rounds)
-    plant = family.make_plant(loaded, sensor_model=loaded.nominal)
-    y0 = np.zeros(k)
+    evaluate = _best_us(lambda: gm.evaluate(path[next(count) % 100], velocities), number, 1)
+    scn = prep.scenario
+    plant = robot_mod.make_plant(prep.plant_model, prep.nominal, scn.timing["ts"], runner.plant_effects(scn, prep.seed))
+    y0 = prep.reference[0][0]
     plant.reset(y0)
-    hold = loaded.nominal.distribute(y0, np.zeros(k))
-    step = _best_us(lambda: plant.step(hold), 300, rounds)
-    measure = _best_us(plant.measure, 300, rounds)
-    return {"evaluate_us": evaluate, "plant_step_us": step, "plant_measure_us": measure}
+    hold = gravity_compensation(prep.nominal, y0)
+    step = _best_us(lambda: plant.step(hold), number, 1)
+    return {"evaluate_us": evaluate, "plant_step_us": step, "plant_measure_us": _best_us(plant.measure, number, 1)}
 
 
-def closed_loop(name: str, rounds: int) -> dict[str, Any]:
-    """The robot's default scenario with incremental GPC (N = 20): the fastest of ``rounds`` runs."""
-    scn = config.load(SCENARIOS[name])
-    prep = runner.prepare(scn, only=[CONTROLLER])
-    entry = prep.controllers[0]
-    runs = [runner.run_controller(prep, entry) for _ in range(rounds)]
-    run = min(runs, key=lambda r: r.wall_time)
-    m = metrics_mod.compute(run, scn.timing["ts"])
-    sim = run.t[-1] + scn.timing["ts"]
-    out = {"scenario": scn.name, "status": run.status, "steps": int(run.t.size), "rtf": sim / run.wall_time,
+def closed_loop(prep: runner.Prepared, entry: dict) -> dict[str, Any]:
+    """One run of a controller on the robot's scenario: its median step, the loop per step, the
+    real-time factor and the tracking errors."""
+    run = runner.run_controller(prep, entry)
+    ts = prep.scenario.timing["ts"]
+    m = metrics_mod.compute(run, ts)
+    out = {"status": run.status, "steps": int(run.t.size), "rtf": (run.t[-1] + ts) / run.wall_time,
            "controller_median_us": float(np.median(run.controller_time) * 1e6),
            "loop_per_step_us": run.wall_time / run.t.size * 1e6, "rms_error_mm": m["rms_error_mm"]}
     for key in ("rms_error_phi_mrad", "internal_force_rms_N", "internal_torque_rms_Nm"):
@@ -90,41 +122,76 @@ def closed_loop(name: str, rounds: int) -> dict[str, Any]:
     return out
 
 
-def measure(rounds: int = 3) -> dict[str, dict[str, Any]]:
-    """Every robot: its closed loop and its model and plant costs."""
-    results = {}
+def measure(rounds: int = 3, mjcf: Path | None = None) -> dict[str, dict[str, Any]]:
+    """Every robot (and the user's MJCF): the GPC loop, psd-ff's step, the model and the plant,
+    in interleaved rounds, the fastest of each kept; then the ratios."""
+    scenarios: dict[str, Any] = {name: SCENARIOS.get(name, name) for name in family.names()}
+    if mjcf is not None:
+        scenarios[f"{mjcf.name} (--mjcf)"] = user_scenario(mjcf)
+    preps = prepared(scenarios)
+    best: dict[str, dict[str, Any]] = {name: {} for name in preps}
     with threadpool_limits(limits=1):
-        for name in family.names():
-            info = family.info(name)
-            row = {"drives": info.drives, "dof": info.dof}
-            row.update(closed_loop(name, rounds))
-            row.update(model_and_plant(name, 5))
-            results[name] = row
-    return results
+        for _ in range(rounds):
+            for name, prep in preps.items():
+                gpc, ff = closed_loop(prep, CONTROLLER), closed_loop(prep, FEEDFORWARD)
+                parts = model_and_plant(prep)
+                row = best[name]
+                if "loop_per_step_us" not in row or gpc["loop_per_step_us"] < row["loop_per_step_us"]:
+                    row.update(gpc)
+                row["psd_ff_median_us"] = min(row.get("psd_ff_median_us", np.inf), ff["controller_median_us"])
+                row["psd_ff_rms_error_mm"] = ff["rms_error_mm"]
+                for key, value in parts.items():
+                    row[key] = min(row.get(key, np.inf), value)
+    yard = best[YARDSTICK]["controller_median_us"]
+    for name, row in best.items():
+        nominal = preps[name].nominal
+        row.update(scenario=preps[name].scenario.name, drives=int(nominal.n_drives), dof=int(nominal.n_outputs),
+                   step_over_sliding_star=row["controller_median_us"] / yard,
+                   psd_ff_over_gpc=row["psd_ff_median_us"] / row["controller_median_us"],
+                   loop_over_plant=row["plant_step_us"] / row["loop_per_step_us"])
+    return best
+
+
+def targets(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The goals as ratios of this run, over the robots: the worst of each, met or not."""
+    worst = {"step_over_sliding_star": (max(r["step_over_sliding_star"] for r in results.values()), "<=", STEP_RATIO_GOAL),
+             "psd_ff_over_gpc": (max(r["psd_ff_over_gpc"] for r in results.values()), "<=", FEEDFORWARD_GOAL),
+             "loop_over_plant": (min(r["loop_over_plant"] for r in results.values()), ">=", LOOP_OVER_PLANT_GOAL)}
+    return {name: {"value": v, "target": f"{op} {goal}", "met": bool(v <= goal if op == "<=" else v >= goal)}
+            for name, (v, op, goal) in worst.items()}
 
 
 def rows(results: dict[str, dict[str, Any]]) -> list[list[Any]]:
-    """Table rows: robot, drives, DOF, RTF, controller median, evaluate, plant step, RMS error."""
-    return [[name, r["drives"], r["dof"], r["rtf"], r["controller_median_us"], r["evaluate_us"], r["plant_step_us"],
-             r["rms_error_mm"], r.get("rms_error_phi_mrad", float("nan"))] for name, r in results.items()]
+    """Table rows (``HEADER``)."""
+    return [[name, r["drives"], r["dof"], r["controller_median_us"], r["step_over_sliding_star"], r["psd_ff_median_us"],
+             r["psd_ff_over_gpc"], r["plant_step_us"], r["loop_per_step_us"], r["loop_over_plant"], r["rtf"],
+             r["evaluate_us"], r["rms_error_mm"], r.get("rms_error_phi_mrad", float("nan"))] for name, r in results.items()]
 
 
-HEADER = ["robot", "drives", "DOF", "RTF", "ctrl med [us]", "evaluate [us]", "plant step [us]", "RMS [mm]",
-          "phi RMS [mrad]"]
+HEADER = ["robot", "drives", "DOF", "GPC step [us]", "/ Sliding Star", "psd-ff [us]", "psd-ff / GPC",
+          "plant step [us]", "loop/step [us]", "plant / loop", "RTF", "evaluate [us]", "RMS [mm]", "phi RMS [mrad]"]
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--json", type=Path, default=None, help="write the results to this file")
+    parser.add_argument("--mjcf", type=Path, default=None, help="also a robot of this MJCF (as a scenario's [plant] mjcf)")
     args = parser.parse_args(argv)
-    results = measure(args.rounds)
+    try:
+        results = measure(max(1, args.rounds), args.mjcf)
+    except SlidingStarError as exc:  # the loader's one-line refusal of a user's MJCF
+        print(f"bench_robots: {exc}", file=sys.stderr)
+        return 2
     print("  ".join(f"{h:>15s}" for h in HEADER))
     for row in rows(results):
         print("  ".join(f"{v:>15.4g}" if isinstance(v, float) else f"{v!s:>15s}" for v in row))
+    goals = targets(results)
+    for name, t in goals.items():
+        print(f"target {name} {t['target']}: {t['value']:.3g} {'met' if t['met'] else 'MISSED'}")
     if args.json is not None:
-        args.json.write_text(json.dumps(results, indent=2))
-    return 0 if all(r["rtf"] >= RTF_GOAL for r in results.values()) else 1
+        args.json.write_text(json.dumps({"robots": results, "targets": goals}, indent=2, default=float))
+    return 0 if all(t["met"] for t in goals.values()) else 1
 
 
 if __name__ == "__main__":

@@ -112,7 +112,8 @@ class GravityCompensated:
         self._model = model
         self._compiled = _resolve("reference" if getattr(self.inner, "backend", "") == "reference" else "auto",
                                   model) == "compiled"
-        self._fused = getattr(self.inner, "gravity_compensated", None) if self._compiled else None
+        compiled_inner = getattr(self.inner, "backend", "") == "compiled"  # its kernel adds the compensation itself
+        self._fused = getattr(self.inner, "gravity_compensated", None) if compiled_inner else None
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
         """Inner drive forces plus gravity compensation (nu,) [N or N m]."""

@@ -41,7 +41,10 @@ configuration: two or three iterations per step). The pole placement runs on the
 inertia of each drive's unit (kg for prismatic, kg m² for rotary drives: the mean diagonal of
 ``J⁺ᵀ (RᵀMR) J⁺`` at home over the drives of that unit), so the gains are in N/m or N m/rad
 (rotary_platform: 0.0764 kg m², Kp = 2.29e3 N m/rad, Ki = 7.64e4 N m/(rad s), Kd = 22.9 N m s/rad
-at ω = 100 rad/s); ``mass`` and explicit gains apply to every drive. Reference route only.
+at ω = 100 rad/s); ``mass`` and explicit gains apply to every drive. Compiled (backward
+difference) on the compiled generic model's loop closure (``sliding_star.controllers._generic_kernels.GenericPSD``,
+the drive references from the loops closed at w(k+1), started at the last reference's
+configuration): the reference's forces to the closure's tolerance.
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ from sliding_star.controllers.api import ReferenceWindow, check_backend, check_t
 from sliding_star.controllers.psd_tuning import tune
 from sliding_star.controllers.registry import register
 from sliding_star.controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
-from sliding_star.controllers.compiled import kernels, missing
+from sliding_star.controllers.compiled import generic_kernels, kernels, missing
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
@@ -139,6 +142,7 @@ class PSDConfig:
         Drive velocity estimate in the derivative (module docstring).
     backend : {"auto", "reference", "compiled"}
         ``"reference"``: the law below in numpy; ``"compiled"``: ``sliding_star.controllers._kernels.PSD``
+        on Sliding Star, ``sliding_star.controllers._generic_kernels.GenericPSD`` on any other robot
         (the same forces to 1e-9; backward difference only); ``"auto"``: compiled where the
         kernels are built and the velocity is the backward difference.
     """
@@ -214,11 +218,18 @@ class PSD:
         self._vel = VelocityEstimator(cfg.velocity, self._ts, nu)
         self._reference = DriveReference(model)
         self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # y, J(y), u of the last step
-        if cfg.backend == "compiled" and model.kernel is None:
+        generic = getattr(model, "compiled", None) if model.kernel is None and generic_kernels is not None else None
+        if cfg.backend == "compiled" and model.kernel is None and generic is None:
             raise ParameterError(f"backend 'compiled': {missing or 'the model has no compiled kernel'}")
-        if cfg.backend != "reference" and model.kernel is not None and cfg.velocity == "difference":  # compiled, on the same state array
-            self._kernel = kernels.PSD(model.kernel, self.kp, self.ki, self.kd, self._ts, self._alpha,
-                                       self._limit.tolist(), bool(cfg.anti_windup), self._state)
+        if cfg.backend != "reference" and cfg.velocity == "difference":  # compiled, on the same state array
+            if model.kernel is not None:
+                self._kernel = kernels.PSD(model.kernel, self.kp, self.ki, self.kd, self._ts, self._alpha,
+                                           self._limit.tolist(), bool(cfg.anti_windup), self._state)
+            elif generic is not None:  # any other robot: the compiled generic model's loop closure
+                self._kernel = generic_kernels.GenericPSD(generic, *(np.broadcast_to(np.asarray(g, dtype=float), (nu,))
+                                                                     for g in (self.kp, self.ki, self.kd)),
+                                                          self._ts, self._alpha, self._limit, bool(cfg.anti_windup),
+                                                          self._state)
         self.backend = "compiled" if self._kernel is not None else "reference"
 
     def _pole_placement(self, m: float | np.ndarray) -> tuple:
@@ -270,12 +281,9 @@ class PSD:
             w1 = window_positions(reference, 1, dim)[0]
         if not np.isfinite(w1).all():
             raise NumericalError(f"PSD: the reference w(k+1) at step {k} is not finite: {w1!r}")
-        if self._kernel is not None and offset is None:
-            wx, wz = w1.tolist()
-            u = self._kernel.step(q, wx, wz)  # None: w(k+1) out of reach (the reference raises)
+        if self._kernel is not None and offset is None:  # the window converted above (floats, N >= 1)
+            u = self._kernel.control(q, w1[None, :])  # None: w(k+1) out of reach, forces not finite (the reference says)
             if u is not None:
-                if not math.isfinite(sum(u.tolist())):  # |u| <= limit unless NaN
-                    raise NumericalError(f"PSD: non-finite drive forces at step {k}")
                 return u
         q_ref = self._reference(w1)
         e = q_ref - q

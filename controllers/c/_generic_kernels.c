@@ -1,9 +1,12 @@
 /*
- * sliding_star.controllers._generic_kernels: the compiled GPC step of any robot's generic model
+ * sliding_star.controllers._generic_kernels: the compiled GPC and PSD steps of any robot's generic model
  * (k platform coordinates, nu drives), on the compiled generic model's C
  * (sliding_star/model/_mjcf_*.h: its loop closure, terms and MuJoCo calls; the GPC takes a
  * sliding_star.model._mjcf_kernels.Model object).
  *
+ *   GenericPSD.control, .step_feedforward
+ *                       <- controllers.psd.PSD (backward difference), with the gravity compensation
+ *                          of controllers.gravity or the feedforward of controllers.psd_ff
  *   GenericGPC.control  <- controllers.gpc_controller.GPC._fast_step with the state estimate of
  *                          controllers.velocity (GPC._virtual_history): the model acceleration
  *                          of the estimate (4)-(5), the difference linearization (7)-(9) from one
@@ -207,6 +210,7 @@ static int parse_control(GenericGPCObject *self, PyObject *const *args, Py_ssize
 }
 
 #include "_generic_control.h"
+#include "_generic_psd.h"
 
 static PyMethodDef GenericGPC_methods[] = {
     {"control", (PyCFunction)(void (*)(void))GenericGPC_control, METH_FASTCALL,
@@ -269,20 +273,25 @@ static int load_model_kernels(void) {
 
 static struct PyModuleDef generic_kernels_module = {
     PyModuleDef_HEAD_INIT, "sliding_star.controllers._generic_kernels",
-    "The compiled GPC step of any robot's generic model.", -1, NULL,
+    "The compiled GPC and PSD steps of any robot's generic model.", -1, NULL,
 };
 
 PyMODINIT_FUNC PyInit__generic_kernels(void) {
     import_array();
     if (load_model_kernels() < 0) return NULL;
-    if (PyType_Ready(&GenericGPCType) < 0) return NULL;
+    PyTypeObject *types[] = {&GenericGPCType, &GenericPSDType};
+    const char *names[] = {"GenericGPC", "GenericPSD"};
+    for (int i = 0; i < 2; i++)
+        if (PyType_Ready(types[i]) < 0) return NULL;
     PyObject *mod = PyModule_Create(&generic_kernels_module);
     if (mod == NULL) return NULL;
-    Py_INCREF(&GenericGPCType);
-    if (PyModule_AddObject(mod, "GenericGPC", (PyObject *)&GenericGPCType) < 0) {
-        Py_DECREF(&GenericGPCType);
-        Py_DECREF(mod);
-        return NULL;
+    for (int i = 0; i < 2; i++) {
+        Py_INCREF(types[i]);
+        if (PyModule_AddObject(mod, names[i], (PyObject *)types[i]) < 0) {
+            Py_DECREF(types[i]);
+            Py_DECREF(mod);
+            return NULL;
+        }
     }
     return mod;
 }
