@@ -12,6 +12,8 @@ On the identical QPs it times, in interleaved rounds (best of the rounds, BLAS o
 * DAQP (``daqp.solve``: H = S^T S and f = -S^T r already formed, scaled to max |H| = 1),
   quadprog and proxsuite (if installed) on the same H and f;
 * the Python reference;
+* the public bounded solver ``gpc.solve_criterion_bounded`` from F and G (the stacked system formed
+  and solved in C, ``backend="auto"``) and its Python reference;
 * the whole compiled GPC step (``sliding_star.controllers._kernels.GPC``, bounds inside, as the controller
   runs it: model, Riccati moves, box check, and if a bound is violated the stacked system and
   the QP warm-started from its previous call's active set) and the unbounded compiled step on
@@ -61,6 +63,8 @@ except ImportError:  # optional peer
     proxsuite = None
 
 SHIFT = 0.005  # reference shift of the saturating case [m]
+#: The public bounded solver's row of ``peers`` (F, G in: the stacked system formed and solved in C).
+PUBLIC_SOLVER = "gpc.solve_criterion_bounded (C), F and G in"
 
 
 def saturation_problem(prep: runner.Prepared, state: tuple, n: int, shift: float) -> dict[str, Any]:
@@ -78,13 +82,15 @@ def saturation_problem(prep: runner.Prepared, state: tuple, n: int, shift: float
     w = np.asarray(window.position, dtype=float)[:n]
     w = np.vstack([w, np.repeat(w[-1:], n - w.shape[0], axis=0)]) + np.array([0.0, shift])
     s, r = gpc._stacked_system(f, g, x, w.reshape(-1), ctrl._qy, ctrl._qu, n, 2, 3, 0, n)
+    criterion = (f, g, x, w, ctrl._qy_c, ctrl._qu_c, 0, n, -FORCE_BOUND - u_g, FORCE_BOUND - u_g)
     steps = {}  # the whole compiled GPC step on the same state and window, bounded and not
     for label, bounds in (("bounded", True), ("unbounded", False)):
         g_ctrl = controllers.make("gpc", n=n, n_u=n, design="drives", bounds=bounds, backend="compiled",
                                   qu=3e-6)  # the same weights as the QP above
         g_ctrl.reset(prep.nominal, inc._ts)
         steps[label] = (g_ctrl._kernel, (y, hist[1], hist[2] if len(hist) > 2 else hist[1], np.ascontiguousarray(w), None))
-    return {"s": s, "r": r, "lb": np.tile(-FORCE_BOUND - u_g, n), "ub": np.tile(FORCE_BOUND - u_g, n), "steps": steps}
+    return {"s": s, "r": r, "lb": np.tile(-FORCE_BOUND - u_g, n), "ub": np.tile(FORCE_BOUND - u_g, n), "steps": steps,
+            "criterion": criterion}
 
 
 def best_per_call(fns: dict[str, tuple[Callable[[], Any], int]], rounds: int) -> dict[str, float]:
@@ -124,7 +130,10 @@ def peers(prob: dict[str, Any], rounds: int) -> dict[str, Any]:
         "unbounded solve (C geqrf + trtrs)": (lambda: _qp.lstsq(s, r), 200),
         "DAQP, H and f given": (lambda: daqp.solve(h, f, empty, ub, lb)[0], 200),
         "quadprog, H and f given": (lambda: quadprog.solve_qp(h, -f, c_qp, b_qp)[0], 100),
-        "ours, Python reference": (lambda: solve_py(s, r, cons).x, 10),
+        "ours, Python reference": (lambda: solve_py(s, r, cons, backend="reference").x, 10),
+        PUBLIC_SOLVER: (lambda: gpc.solve_criterion_bounded(*prob["criterion"])[:nv], 200),
+        "gpc.solve_criterion_bounded, Python reference": (
+            lambda: gpc.solve_criterion_bounded(*prob["criterion"], backend="reference")[:nv], 10),
     }
     for label, (kernel, step_args) in prob["steps"].items():  # answer: the first move (and the rest, if bounded)
         fns[f"{label} GPC step (compiled, whole step)"] = (lambda kernel=kernel, a=step_args: kernel.step(*a), 200)

@@ -8,9 +8,10 @@ the others: the scenario named after the robot), as the runner runs it (plant, s
 controller, logging; recording and figure off): ``gpc-incremental`` at N = 20 (its median
 control step, the loop's time per step, the real-time factor, the tracking errors) and
 ``psd-ff`` on the same scenario (its median step); beside them, on the same robot, the plant
-stepped alone under gravity-holding drive inputs (the floor of any closed loop) and one
+stepped alone under gravity-holding drive inputs (the floor of any closed loop), one
 ``GenericModel.evaluate`` with k + 1 velocities while y moves (the model call of a generic GPC
-step). ``--mjcf FILE`` adds a robot of the user's: a scenario around the file built by the
+step) and the bare Riccati solve of a criterion of the robot's size (3k states, k inputs: what
+no implementation of the step can go below; its ratio to Sliding Star's explains the step's). ``--mjcf FILE`` adds a robot of the user's: a scenario around the file built by the
 scenario loader (``[plant] mjcf = FILE``, the test trajectory, the same two controllers), so
 it runs whatever MJCF a scenario's ``[plant] mjcf`` accepts. The rounds are interleaved over
 the robots and the fastest of each number kept, so that the ratios compare numbers taken
@@ -41,6 +42,7 @@ if __package__ in (None, ""):  # python benchmarks/bench_robots.py
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
+from sliding_star.controllers.compiled import riccati_kernel  # noqa: E402
 from sliding_star.controllers.gravity import gravity_compensation  # noqa: E402
 from sliding_star.errors import SlidingStarError  # noqa: E402
 from sliding_star.model.mjcf_model import GenericModel  # noqa: E402
@@ -107,6 +109,23 @@ def model_and_plant(prep: runner.Prepared, number: int = 300) -> dict[str, Any]:
     return {"evaluate_us": evaluate, "plant_step_us": step, "plant_measure_us": _best_us(plant.measure, number, 1)}
 
 
+def bare_riccati_us(k: int, n: int = 20) -> float:
+    """The bare Riccati solve of an incremental GPC criterion (14) of k outputs and k designed
+    inputs at N = N_u = n (the robot's size: 3k states), timed in C around the call [us, median
+    of 200]; NaN where the solver is not built. A model of the robot's structure (A of (14) with
+    the blocks of a sampled double integrator): the cost depends on the sizes only."""
+    if riccati_kernel is None:
+        return float("nan")
+    rng, ts, nx = np.random.default_rng(k), 0.002, 3 * k
+    a = np.eye(nx)
+    a[:k, k:2 * k] = ts * np.eye(k)
+    a[:, 2 * k:] = np.vstack([ts * ts * np.eye(k), ts * np.eye(k), np.eye(k)]) + rng.normal(0.0, 1e-4, (nx, k))
+    b = rng.normal(0.0, 1e-5, (nx, k))
+    c = np.hstack([np.eye(k), np.zeros((k, nx - k))])
+    args = (a, b, c, rng.normal(size=nx), rng.normal(size=(n, k)), np.ones(k), np.full(k, 7e-7), 0, n)
+    return float(np.median(riccati_kernel.time_solve(*args, first_only=True, repeats=200)) * 1e6)
+
+
 def closed_loop(prep: runner.Prepared, entry: dict) -> dict[str, Any]:
     """One run of a controller on the robot's scenario: its median step, the loop per step, the
     real-time factor and the tracking errors."""
@@ -140,13 +159,15 @@ def measure(rounds: int = 3, mjcf: Path | None = None) -> dict[str, dict[str, An
                     row.update(gpc)
                 row["psd_ff_median_us"] = min(row.get("psd_ff_median_us", np.inf), ff["controller_median_us"])
                 row["psd_ff_rms_error_mm"] = ff["rms_error_mm"]
+                parts["riccati_us"] = bare_riccati_us(int(prep.nominal.n_outputs))
                 for key, value in parts.items():
                     row[key] = min(row.get(key, np.inf), value)
-    yard = best[YARDSTICK]["controller_median_us"]
+    yard, yard_riccati = best[YARDSTICK]["controller_median_us"], best[YARDSTICK]["riccati_us"]
     for name, row in best.items():
         nominal = preps[name].nominal
         row.update(scenario=preps[name].scenario.name, drives=int(nominal.n_drives), dof=int(nominal.n_outputs),
                    step_over_sliding_star=row["controller_median_us"] / yard,
+                   riccati_over_sliding_star=row["riccati_us"] / yard_riccati,
                    psd_ff_over_gpc=row["psd_ff_median_us"] / row["controller_median_us"],
                    loop_over_plant=row["plant_step_us"] / row["loop_per_step_us"])
     return best
@@ -163,12 +184,14 @@ def targets(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
 
 def rows(results: dict[str, dict[str, Any]]) -> list[list[Any]]:
     """Table rows (``HEADER``)."""
-    return [[name, r["drives"], r["dof"], r["controller_median_us"], r["step_over_sliding_star"], r["psd_ff_median_us"],
+    return [[name, r["drives"], r["dof"], r["controller_median_us"], r["step_over_sliding_star"], r["riccati_us"],
+             r["riccati_over_sliding_star"], r["psd_ff_median_us"],
              r["psd_ff_over_gpc"], r["plant_step_us"], r["loop_per_step_us"], r["loop_over_plant"], r["rtf"],
              r["evaluate_us"], r["rms_error_mm"], r.get("rms_error_phi_mrad", float("nan"))] for name, r in results.items()]
 
 
-HEADER = ["robot", "drives", "DOF", "GPC step [us]", "/ Sliding Star", "psd-ff [us]", "psd-ff / GPC",
+HEADER = ["robot", "drives", "DOF", "GPC step [us]", "/ Sliding Star", "its Riccati [us]", "/ Sliding Star's",
+          "psd-ff [us]", "psd-ff / GPC",
           "plant step [us]", "loop/step [us]", "plant / loop", "RTF", "evaluate [us]", "RMS [mm]", "phi RMS [mrad]"]
 
 

@@ -247,6 +247,7 @@ def step_parts(name: str) -> dict[str, float]:
         return call
 
     parts = ((ctrl, "control", "GPC control() (whole step)"),
+             (ctrl, "_compiled_control", "  the compiled step (estimate, (7)-(19), (6): one call)"),
              (ctrl, "_virtual_history", "  velocity estimate (incl. model acceleration)"),
              (ctrl._model, "acceleration", "    model.acceleration"),
              (ctrl, "_fast_step", "  _fast_step (the step after the estimate)"),

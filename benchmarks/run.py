@@ -55,7 +55,7 @@ TARGETS = {
     "step_over_solve": 1.5,  # incremental GPC step at N = N_u = 20 <= 1.5 x its bare Riccati solve
     "rest_over_solve": 0.5,  # everything but the criterion's solve <= 0.5 x the solve
     "osqp_over_step": 2.0,  # OSQP solve >= 2 x the GPC step
-    "rtf_gpc_recording": 15.0,  # closed loop, recording on, >= 15x real time
+    "gpc_recording_over_plant": 0.35,  # closed loop with its recording >= 35 % as fast as the plant alone
     "gpc_loop_over_plant": 0.4,  # closed loop >= 40 % as fast as the plant alone
     "psd_loop_over_plant": 0.8,  # PSD loop >= 80 % as fast as the plant alone
 }
@@ -244,6 +244,7 @@ def target_loops(prep: runner.Prepared, tmp: Path, rounds: int) -> dict[str, Any
     period_us = ts * 1e6
     return {"rounds": per_round, "best_us": best,
             "rtf_gpc_recording": period_us / (best["gpc"] + best["recording"]),
+            "gpc_recording_over_plant": best["plant"] / (best["gpc"] + best["recording"]),
             "gpc_loop_over_plant": best["plant"] / best["gpc"], "psd_loop_over_plant": best["plant"] / best["psd"],
             "simulated_s": sim}
 
@@ -626,7 +627,7 @@ def target_section(comp: dict[str, Any], peer: dict[str, Any], tl: dict[str, Any
         "step_over_solve": (step_us / qr_us, "<="),
         "rest_over_solve": ((step_us - qr_us) / qr_us, "<="),
         "osqp_over_step": (peer["osqp_unbounded"].get("ratio_osqp_over_gpc_step", float("nan")), ">="),
-        "rtf_gpc_recording": (tl["rtf_gpc_recording"], ">="),
+        "gpc_recording_over_plant": (tl["gpc_recording_over_plant"], ">="),
         "gpc_loop_over_plant": (tl["gpc_loop_over_plant"], ">="),
         "psd_loop_over_plant": (tl["psd_loop_over_plant"], ">="),
     }
@@ -663,7 +664,8 @@ def profile_section(prep: runner.Prepared, targets: dict, step: tuple, report: d
         txt = "\n".join(ln for ln in buf.getvalue().splitlines()[4:] if ln.strip())
         profiles["gpc_step_cprofile"] = txt
         print(txt)
-    for key, name, params in (("gpc_loop_over_plant", "gpc-incremental", {"n": 20}), ("rtf_gpc_recording", "gpc-incremental", {"n": 20}),
+    for key, name, params in (("gpc_loop_over_plant", "gpc-incremental", {"n": 20}),
+                              ("gpc_recording_over_plant", "gpc-incremental", {"n": 20}),
                               ("psd_loop_over_plant", "psd+gravity", {})):
         if not targets[key]["met"] and f"loop_{name}" not in profiles:
             profiles[f"loop_{name}"] = profile_loop(prep, name, params)

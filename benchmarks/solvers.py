@@ -13,11 +13,16 @@ report:
   design, N = N_u = 20 and 40, +-150 N, the reference as it is and shifted by 5 mm): the whole
   compiled bounded step against DAQP's bare solve (H and f given), and against the unbounded
   compiled step (the cost of the box check when no bound is active);
+* the public bounded solver (``gpc.solve_criterion_bounded``, compiled) against DAQP on the same
+  problems;
 * the planners' design time against the duration of the motion (``bench_planners``);
 * the ``saturation`` scenario's closed loops: bounded GPC (bounds inside) against the same GPC
   whose forces the drives clip: real-time factors and their ratio;
-* every robot of the family in closed loop with incremental GPC at N = 20 (``bench_robots``):
-  real-time factor, controller step, generic-model evaluation, plant period.
+* every robot of the family in closed loop with incremental GPC at N = 20 and psd-ff
+  (``bench_robots``): the steps against Sliding Star's and each other, the loop against the
+  plant alone, the generic-model evaluation.
+
+Every target is a ratio of two numbers of this run; absolute times are printed, never a target.
 """
 
 from __future__ import annotations
@@ -42,9 +47,12 @@ TARGETS = {
     "bounded_step_over_daqp_N40": ("<=", 2.0),
     "no_bound_step_over_unbounded_step": ("<=", 1.2),
     "saturation_rtf_bounded_over_clipped": (">=", 0.6),
-    "curve_based_4.8s_over_1.2s": ("<=", 6.0),
-    "curve_based_4.8s_seconds": ("<", 1.0),
-    "slowest_robot_rtf": (">=", bench_robots.RTF_GOAL),
+    "bounded_solver_over_daqp_N20": ("<=", 1.5),
+    "bounded_solver_over_daqp_N40": ("<=", 1.5),
+    "curve_based_4.8s_over_1.2s": ("<=", bench_planners.RATIO_TARGET),
+    "robot_step_over_sliding_star": ("<=", bench_robots.STEP_RATIO_GOAL),
+    "robot_psd_ff_over_gpc": ("<=", bench_robots.FEEDFORWARD_GOAL),
+    "robot_loop_over_plant": (">=", bench_robots.LOOP_OVER_PLANT_GOAL),
 }
 
 
@@ -121,6 +129,7 @@ def bounded_section(prep: runner.Prepared, report: dict[str, Any]) -> dict[str, 
                 rows.append([f"N = {n}, {case} ({res['active']} active)", name, us, res["rel_diff"].get(name, "-"), us / daqp_us])
             if shift:
                 ratios[f"bounded_step_over_daqp_N{n}"] = t["bounded GPC step (compiled, whole step)"] / daqp_us
+                ratios[f"bounded_solver_over_daqp_N{n}"] = t[bench_qp.PUBLIC_SOLVER] / daqp_us
             elif n == 20:
                 ratios["no_bound_step_over_unbounded_step"] = (t["bounded GPC step (compiled, whole step)"]
                                                                / t["unbounded GPC step (compiled, whole step)"])
@@ -138,7 +147,7 @@ def planner_section(report: dict[str, Any]) -> dict[str, float]:
                 [[label, r["duration_s"], r["design_s"], r["design_s"] / r["duration_s"]] for label, r in res.items()]))
     report["planners"] = res
     t48, t12 = res["curve-based T=4.8s"]["design_s"], res["curve-based T=1.2s"]["design_s"]
-    return {"curve_based_4.8s_over_1.2s": t48 / t12, "curve_based_4.8s_seconds": t48}
+    return {"curve_based_4.8s_over_1.2s": t48 / t12}
 
 
 def saturation_section(report: dict[str, Any]) -> dict[str, float]:
@@ -158,12 +167,15 @@ def saturation_section(report: dict[str, Any]) -> dict[str, float]:
 
 
 def robot_section(report: dict[str, Any]) -> dict[str, float]:
-    """Every robot of the family in closed loop (``bench_robots``)."""
+    """Every robot of the family in closed loop (``bench_robots``): the worst robot of each ratio."""
     res = bench_robots.measure(3)
-    print(table("Robots of the family: incremental GPC at N = 20 on each default scenario (fastest of 3 runs)",
-                bench_robots.HEADER, bench_robots.rows(res)))
+    print(table("Robots of the family: incremental GPC at N = 20 and psd-ff on each default scenario, the plant "
+                "alone (fastest of 3 interleaved rounds)", bench_robots.HEADER, bench_robots.rows(res)))
     report["robots"] = res
-    return {"slowest_robot_rtf": min(r["rtf"] for r in res.values())}
+    goals = bench_robots.targets(res)
+    return {"robot_step_over_sliding_star": goals["step_over_sliding_star"]["value"],
+            "robot_psd_ff_over_gpc": goals["psd_ff_over_gpc"]["value"],
+            "robot_loop_over_plant": goals["loop_over_plant"]["value"]}
 
 
 def solver_sections(prep: runner.Prepared, report: dict[str, Any]) -> None:

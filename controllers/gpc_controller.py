@@ -391,10 +391,10 @@ class GPC:
         if not reference.checked:  # the runner checked every sample before the run
             self._reach(w, k)  # finite, and within reach of the arms: else a clear error, not 1e6 N
         age = self.delay.update(k, float(measurement.t))
+        hist = self._y_hist  # the readings y(k-1), y(k-2) (the compiled step keeps its own as well)
+        self._y_hist = [y, hist[0]] if hist else [y]
         if self._kernel is not None:
             return self._compiled_control(k, y, w, age, float(measurement.t))
-        hist = self._y_hist
-        self._y_hist = [y, hist[0]] if hist else [y]
         if self._vel.uses_model:
             hist = self._virtual_history(y, hist, age)
         u = self._fast_step(y, hist, w) if self._fast else self._reference_step(y, hist, w)

@@ -152,12 +152,13 @@ static PyObject *GenericPSD_control(GenericPSDObject *self, PyObject *const *arg
         w[i] = *(const double *)(PyArray_BYTES(wa) + i * PyArray_STRIDE(wa, 1));
         if (!isfinite(w[i])) Py_RETURN_NONE;
     }
-    if (nargs == 3) { /* eq. (6) with F = 0 at the measured y (the model's own loop closure there) */
+    if (nargs == 3 && finite_input(args[2], y, k) < 0) Py_RETURN_NONE;
+    if (drive_reference(self, w, q_ref) < 0) Py_RETURN_NONE; /* first, as the wrapper asks the PSD first */
+    if (nargs == 3) { /* eq. (6) with F = 0 at the measured y (the loops closed there as model.distribute closes them) */
         MjcfModel *o = self->model;
-        const int slot = finite_input(args[2], y, k) == 0 ? closed_point(o, y, NULL) : -1;
+        const int slot = closed_point(o, y, NULL);
         if (slot < 0 || point_distribute(o, &o->pool[slot], zero, ug) < 0) Py_RETURN_NONE;
     }
-    if (drive_reference(self, w, q_ref) < 0) Py_RETURN_NONE;
     memcpy(kept, self->state, (size_t)(3 * nd + 1) * sizeof(double));
     generic_psd_law(self, q, q_ref, NULL, u);
     if (nargs == 3)
