@@ -241,9 +241,8 @@ def target_loops(prep: runner.Prepared, tmp: Path, rounds: int) -> dict[str, Any
         per_round.append(row)
         best = {"plant": min(best["plant"], row["plant_us"]), "psd": min(best["psd"], row["psd_us"]),
                 "gpc": min(best["gpc"], row["gpc_us"]), "recording": min(best["recording"], rec)}
-    period_us = ts * 1e6
     return {"rounds": per_round, "best_us": best,
-            "rtf_gpc_recording": period_us / (best["gpc"] + best["recording"]),
+            "rtf_gpc_recording": ts * 1e6 / (best["gpc"] + best["recording"]),  # printed, not a target
             "gpc_recording_over_plant": best["plant"] / (best["gpc"] + best["recording"]),
             "gpc_loop_over_plant": best["plant"] / best["gpc"], "psd_loop_over_plant": best["plant"] / best["psd"],
             "simulated_s": sim}
@@ -664,9 +663,8 @@ def profile_section(prep: runner.Prepared, targets: dict, step: tuple, report: d
         txt = "\n".join(ln for ln in buf.getvalue().splitlines()[4:] if ln.strip())
         profiles["gpc_step_cprofile"] = txt
         print(txt)
-    for key, name, params in (("gpc_loop_over_plant", "gpc-incremental", {"n": 20}),
-                              ("gpc_recording_over_plant", "gpc-incremental", {"n": 20}),
-                              ("psd_loop_over_plant", "psd+gravity", {})):
+    for key, name, params in (("gpc_loop_over_plant", "gpc-incremental", {"n": 20}), ("gpc_recording_over_plant",
+                              "gpc-incremental", {"n": 20}), ("psd_loop_over_plant", "psd+gravity", {})):
         if not targets[key]["met"] and f"loop_{name}" not in profiles:
             profiles[f"loop_{name}"] = profile_loop(prep, name, params)
             print(f"\nProfile, closed loop {name} (runner loop, own time):\n" + profiles[f"loop_{name}"])

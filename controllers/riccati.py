@@ -48,11 +48,7 @@ __all__ = ["TAILS", "solve_criterion_riccati"]
 
 
 def solve_criterion_riccati(
-    a: np.ndarray,
-    b: np.ndarray,
-    c: np.ndarray,
-    x: np.ndarray,
-    w: np.ndarray,
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, x: np.ndarray, w: np.ndarray,
     qy: float | np.ndarray,
     qu: float | np.ndarray,
     n_o: int,
@@ -91,9 +87,8 @@ def solve_criterion_riccati(
     first_only : bool
         Return only the first move u(k) (nu,) (skips the forward pass).
     backend : {"auto", "reference", "compiled"}
-        The recursion in C (``sliding_star.controllers._riccati``, ``_riccati.h``; ``"auto"``:
-        where it is built) or this module's numpy, its reference: the same moves to rounding, the
-        same errors.
+        The recursion in C (``_riccati.h``; ``"auto"``: where built) or this module's numpy, its
+        reference: the same moves to rounding, the same errors.
 
     Returns
     -------
@@ -108,11 +103,7 @@ def solve_criterion_riccati(
     NumericalError
         The recursion produced a non-finite value (an overflowing model).
     """
-    check_backend(backend)
-    if backend == "compiled" and riccati_kernel is None:
-        raise ParameterError("backend 'compiled': sliding_star.controllers._riccati is not built (pip install -e . "
-                             "with a C compiler)")
-    if backend != "reference" and riccati_kernel is not None:  # it checks its arguments as below
+    if _compiled(backend):  # the C checks its arguments as below
         return riccati_kernel.solve(a, b, c, x, w, qy, qu, n_o, n_u, tail, first_only)
     a, b, c, x, w = _model_arrays(a, b, c, x, w)
     nx, nu, ny = a.shape[0], b.shape[1], c.shape[0]
@@ -133,6 +124,15 @@ def solve_criterion_riccati(
     if not np.all(np.isfinite(u)):
         raise NumericalError("solve_criterion_riccati: the recursion overflowed (non-finite moves)")
     return u
+
+
+def _compiled(backend: str) -> bool:
+    """Whether the recursion runs in C (``backend`` "auto" where built, "compiled"), else numpy."""
+    check_backend(backend)
+    if backend == "compiled" and riccati_kernel is None:
+        raise ParameterError("backend 'compiled': sliding_star.controllers._riccati is not built (pip install -e . "
+                             "with a C compiler)")
+    return backend != "reference" and riccati_kernel is not None
 
 
 def _model_arrays(a, b, c, x, w) -> tuple[np.ndarray, ...]:
