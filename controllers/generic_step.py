@@ -24,7 +24,9 @@ robot of the family: ``model.kernel`` is None) the GPC runs the same equations o
 
 Each piece is tested against the reference it replaces: ``difference_linearization``,
 ``gpc.zoh_discretize``, ``gpc.prediction_matrices`` with the stacked QR of (19); ``GenericStep``
-against the functions here.
+against the functions here. ``controllers/c/_generic_step.h`` is ``GenericStep`` in C, the
+compiled generic GPC step's (``sliding_star.controllers._generic_kernels``): this module is its
+readable reference and the step that runs where that kernel is not built or declines.
 """
 
 from __future__ import annotations

@@ -70,7 +70,9 @@ whatever the model's error, so the integrator of (13) still removes offsets.
 
 Backends (``backend``, resolved once in ``reset``): ``"reference"`` runs the steps above as
 written (public model methods, ``zoh_discretize``, ``prediction_matrices``, ``solve_criterion``'s
-core); ``"compiled"`` runs the whole step in ``sliding_star.controllers._kernels.GPC`` (the model in closed
+core); ``"compiled"`` runs the whole step, the velocity estimate included (``controllers/c/_estimate.h``,
+the kernel keeping the readings, the estimate and the forces applied), in one call of
+``sliding_star.controllers._kernels.GPC.control`` (the model in closed
 form, criterion (17)-(19) by the square-root Riccati recursion of ``controllers.riccati``;
 with bounds, the box checked on its moves first, and only if a bound is violated the stacked
 system (19) with ``controllers.predictor``'s series and the dual active-set QP of
@@ -84,10 +86,14 @@ A model without a compiled kernel (``model.kernel`` None: any other robot's gene
 ``sliding_star.model.mjcf_model.GenericModel``, k platform coordinates, nu drives): the same
 equations with 2 -> k, 3 -> nu (``design = "force"`` designs the k components of F;
 ``"drives"`` the nu drive inputs, N or N m). The reference route is the one above;
-``"compiled"`` and ``"auto"`` run the fast generic step of ``controllers.generic_step``: the
-model terms from one ``model.at(y, velocities)`` per step, the closed-form
-ZOH discretization (10), the extension (14) and the criterion by the compiled square-root Riccati
-recursion (the same forces as the reference to 1e-9). The inequalities (``bounds``,
+``"compiled"`` and ``"auto"`` run the compiled generic step
+(``sliding_star.controllers._generic_kernels.GenericGPC``: the estimate and the pieces of
+``controllers.generic_step`` in one call on the compiled generic model's C) where it is built and
+the model has its compiled form (``model.compiled``), else, and for a step it declines, the fast
+generic step of ``controllers.generic_step`` in Python: the model terms from one
+``model.at(y, velocities)`` per step, the closed-form ZOH discretization (10), the extension (14)
+and the criterion by the compiled square-root Riccati recursion (the same forces as the
+reference to 1e-9). The inequalities (``bounds``,
 ``increment_limit``, ``output_bounds``: a box ((lo ...), (hi ...)) over the k coordinates) run
 on the reference route for a generic model (``"auto"`` resolves to it; ``"compiled"`` is refused).
 """

@@ -10,7 +10,9 @@ controller acts on it (``fault_aware``), the compensation is redistributed over 
 drives too (``controllers.faults``), otherwise it stays on all of them.
 
 Any robot of the family: the same (6) with the model's k platform coordinates and nu drives
-(``model.distribute(y, 0)``, N or N m per drive); the compiled kernel is Sliding Star's only.
+(``model.distribute(y, 0)``, N or N m per drive); ``gravity_compensation`` runs on Sliding Star's
+compiled kernel only, but a compiled PSD inside ``GravityCompensated`` (``psd+gravity``, on any
+robot) adds the compensation in its own kernel call.
 """
 
 from __future__ import annotations

@@ -45,6 +45,10 @@ option ``velocity`` of every controller:
 Every estimate is zero at the first sample (runs start at rest); the observer starts there at
 rest at the first reading. ``VelocityEstimator.increment`` is v(k) - v(k-1) of the estimate
 (``Ts â(k-1)`` for ``"disturbance"``).
+
+``controllers/c/_estimate.h`` is this module's estimate in C, run by the compiled GPC steps in
+front of their step (the same operations in the same order); ``VelocityEstimator`` is its
+reference and the reference route's estimate.
 """
 
 from __future__ import annotations
