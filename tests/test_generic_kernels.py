@@ -129,3 +129,4 @@ def test_generic_psd_kernel_declines_out_of_the_workspace():
     assert np.array_equal(ctrl._state, before)
     with pytest.raises(SlidingStarError):
         ctrl.control(0, Measurement(0.0, q, np.zeros(2)), ReferenceWindow(far, np.zeros_like(far), np.zeros_like(far)))
+
