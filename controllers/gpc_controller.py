@@ -70,7 +70,9 @@ whatever the model's error, so the integrator of (13) still removes offsets.
 
 Backends (``backend``, resolved once in ``reset``): ``"reference"`` runs the steps above as
 written (public model methods, ``zoh_discretize``, ``prediction_matrices``, ``solve_criterion``'s
-core); ``"compiled"`` runs the whole step in ``sliding_star.controllers._kernels.GPC`` (the model in closed
+core); ``"compiled"`` runs the whole step, the velocity estimate included (``controllers/c/_estimate.h``,
+the kernel keeping the readings, the estimate and the forces applied), in one call of
+``sliding_star.controllers._kernels.GPC.control`` (the model in closed
 form, criterion (17)-(19) by the square-root Riccati recursion of ``controllers.riccati``;
 with bounds, the box checked on its moves first, and only if a bound is violated the stacked
 system (19) with ``controllers.predictor``'s series and the dual active-set QP of
@@ -84,10 +86,14 @@ A model without a compiled kernel (``model.kernel`` None: any other robot's gene
 ``sliding_star.model.mjcf_model.GenericModel``, k platform coordinates, nu drives): the same
 equations with 2 -> k, 3 -> nu (``design = "force"`` designs the k components of F;
 ``"drives"`` the nu drive inputs, N or N m). The reference route is the one above;
-``"compiled"`` and ``"auto"`` run the fast generic step of ``controllers.generic_step``: the
-model terms from one ``model.at(y, velocities)`` per step, the closed-form
-ZOH discretization (10), the extension (14) and the criterion by the compiled square-root Riccati
-recursion (the same forces as the reference to 1e-9). The inequalities (``bounds``,
+``"compiled"`` and ``"auto"`` run the compiled generic step
+(``sliding_star.controllers._generic_kernels.GenericGPC``: the estimate and the pieces of
+``controllers.generic_step`` in one call on the compiled generic model's C) where it is built and
+the model has its compiled form (``model.compiled``), else, and for a step it declines, the fast
+generic step of ``controllers.generic_step`` in Python: the model terms from one
+``model.at(y, velocities)`` per step, the closed-form ZOH discretization (10), the extension (14)
+and the criterion by the compiled square-root Riccati recursion (the same forces as the
+reference to 1e-9). The inequalities (``bounds``,
 ``increment_limit``, ``output_bounds``: a box ((lo ...), (hi ...)) over the k coordinates) run
 on the reference route for a generic model (``"auto"`` resolves to it; ``"compiled"`` is refused).
 """
@@ -107,8 +113,8 @@ from sliding_star.controllers.linearization import DEFAULT_EPSILON, difference_l
 from sliding_star.controllers.predictor import SecondOrderPredictor
 from sliding_star.controllers.reference_check import reference_check
 from sliding_star.controllers.registry import register
-from sliding_star.controllers.velocity import VelocityEstimator, check_velocity, model_acceleration
-from sliding_star.controllers.compiled import kernels
+from sliding_star.controllers.velocity import ESTIMATES, VelocityEstimator, check_velocity, model_acceleration
+from sliding_star.controllers.compiled import generic_kernels, kernels
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
@@ -305,11 +311,15 @@ class GPC:
         if cfg.output_bounds is not None and np.shape(cfg.output_bounds)[1] != k:
             raise ParameterError(f"output_bounds must bound the {k} platform coordinates "
                                  f"({', '.join(model.output_names)}), got {cfg.output_bounds!r}")
-        self._kernel = self._compiled_step(model)
         self._fast = self._fast_step_runs(model)
+        self._kernel = self._compiled_step(model)
         self._step = generic_step.GenericStep(k, self._nu, self._ts, float(cfg.eps), cfg.incremental) \
             if self._fast else None  # the buffers of the fast generic step
         self._near = None  # the model at the last step's y (fast generic step)
+        # The QP of the inequalities on the reference route: its Python reference with backend
+        # "reference", else the compiled QP where built (a generic model's bounded GPC, a step the
+        # kernel declined).
+        self._qp_backend = "reference" if cfg.backend == "reference" else "auto"
         self.backend = "compiled" if self._kernel is not None or self._fast else "reference"
 
     def _weights(self, model: Model) -> tuple[np.ndarray, np.ndarray]:
@@ -349,8 +359,14 @@ class GPC:
     def _compiled_step(self, model: Model):
         """The compiled step for this configuration, or None where the reference runs."""
         cfg = self.config
-        if model.kernel is None:
-            return None  # no compiled closed form: the fast generic step (``_fast_step_runs``) or the reference
+        if model.kernel is None:  # no compiled closed form: the compiled generic step, the fast one or the reference
+            compiled = getattr(model, "compiled", None)
+            if not self._fast or generic_kernels is None or compiled is None:
+                return None
+            return generic_kernels.GenericGPC(compiled, self._nu, cfg.incremental, cfg.design == "drives", cfg.n,
+                                              cfg.n_o, cfg.n_u_eff, gpc.TAILS.index(cfg.tail), self._ts, float(cfg.eps),
+                                              self._qy_c, self._qu_c, ESTIMATES.index(cfg.velocity), self._vel.gain,
+                                              self._limit.copy())
         if cfg.backend == "reference" or cfg.qu == 0:
             return None
         rows_g = (cfg.n - cfg.n_o) * 2
@@ -358,7 +374,8 @@ class GPC:
         return kernels.GPC(model.kernel, cfg.n, cfg.n_o, cfg.n_u_eff, self._nu, cfg.incremental, self._ts,
                            float(cfg.eps), coefficients, self._qy[:rows_g].copy(), self._qu.copy(),
                            gpc.TAILS.index(cfg.tail), self._limit.copy() if cfg.bounds else None,
-                           float(cfg.increment_limit or 0.0), cfg.output_bounds)
+                           float(cfg.increment_limit or 0.0), cfg.output_bounds, ESTIMATES.index(cfg.velocity),
+                           self._vel.gain, self._limit.copy())
 
     def notify_fault(self, drive: int, kind: str) -> None:
         """Drive ``drive`` (1..nu) has failed (``kind``: ``"zero"`` or ``"stuck"``). With
@@ -380,26 +397,47 @@ class GPC:
         if not reference.checked:  # the runner checked every sample before the run
             self._reach(w, k)  # finite, and within reach of the arms: else a clear error, not 1e6 N
         age = self.delay.update(k, float(measurement.t))
-        hist = self._y_hist
+        hist = self._y_hist  # the readings y(k-1), y(k-2) (the compiled step keeps its own as well)
         self._y_hist = [y, hist[0]] if hist else [y]
+        if self._kernel is not None:
+            return self._compiled_control(k, y, w, age, float(measurement.t))
         if self._vel.uses_model:
             hist = self._virtual_history(y, hist, age)
-        if self._kernel is not None:
-            p = hist[0] if hist else y
-            past = self.delay.inputs_since() if age else None  # a delayed reading, eqs. (10)-(11)
-            mask = None if self.drives.all_active else self.drives.mask  # fault_aware, drives lost
-            action = self._action if self.config.incremental else self._last_u  # u(k-1): increments, increment_limit
-            out = self._kernel.step(y, p, hist[1] if len(hist) > 1 else p, w, action, past, mask)
-            if out is not None:  # None: the kernel declines this step, the reference runs it
-                u, designed = out
-                self.delay.record(designed)
-                self._last_u = u
-                return self._applied(u)
         u = self._fast_step(y, hist, w) if self._fast else self._reference_step(y, hist, w)
-        if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
-            raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {measurement.t:.4f} s)")
-        self._last_u = u
+        self._last_u = self._finite(u, k, float(measurement.t))
         return self._applied(u)
+
+    def _compiled_control(self, k: int, y: np.ndarray, w: np.ndarray, age: int, t: float) -> np.ndarray:
+        """The step on the compiled kernel: the state estimate and (7)-(19), (6) in one call; a
+        step it declines after the estimate runs on the Python route (the reference, or the fast
+        generic step) from the kernel's past positions."""
+        past = self.delay.inputs_since() if age else None  # a delayed reading, eqs. (10)-(11)
+        mask = None if self.drives.all_active else self.drives.mask  # fault_aware, drives lost
+        action = self._action if self.config.incremental else self._last_u  # u(k-1): increments, increment_limit
+        out = self._kernel.control(y, w, action, age, past, mask)
+        if out.__class__ is tuple:
+            u, designed = out
+            self.delay.record(designed)
+            self._last_u = u
+            return u
+        if out is False:  # the model cannot be evaluated at y: its own evaluation says why
+            self._model.at(y)
+            raise NumericalError(f"GPC: the model cannot be evaluated at the measured position {y!r} at step {k}")
+        hist = self._kernel.history()
+        if self._fast:  # the generic kernel: the Python step, its loop closure the next one's start
+            self._last_u = u = self._finite(self._fast_step(y, hist, w), k, t)
+            self._kernel.applied(u, self._near.s)
+        else:
+            self._last_u = u = self._finite(self._reference_step(y, hist, w), k, t)
+            self._kernel.applied(u)
+        return u
+
+    @staticmethod
+    def _finite(u: np.ndarray, k: int, t: float) -> np.ndarray:
+        """u if every component is finite, else NumericalError naming the step (at time t [s])."""
+        if not math.isfinite(sum(u.tolist())):  # NaN or inf in any component
+            raise NumericalError(f"GPC: non-finite drive forces at step {k} (t = {t:.4f} s)")
+        return u
 
     def _applied(self, u: np.ndarray) -> np.ndarray:
         """Keep u (for the model-based velocity estimates) and return it."""
@@ -528,7 +566,8 @@ class GPC:
             jac, f_g = terms
             u_g = jac @ np.linalg.solve(jac.T @ jac, -f_g)  # gravity compensation, eq. (6) with F = 0
             v = gpc.solve_criterion_bounded(f, g, x, w.reshape(cfg.n, self._k), self._qy_c, self._qu_c, cfg.n_o,
-                                            cfg.n_u_eff, -self._limit - u_g, self._limit - u_g, tail=cfg.tail)  # box on ũ
+                                            cfg.n_u_eff, -self._limit - u_g, self._limit - u_g, tail=cfg.tail,
+                                            backend=self._qp_backend)  # box on ũ
             return v[: self._nu]
         v = gpc._solve(f, g, x, w.reshape(-1), self._qy, self._qu, cfg.n, self._k, self._nu, cfg.n_o, cfg.n_u_eff,
                        cfg.tail)
@@ -554,7 +593,8 @@ class GPC:
             parts.append(qp.output_constraints(f, g, x, n_u, nu, box[0], box[1], cfg.tail))
         d, lo, hi = (np.vstack([p[i] for p in parts]) if i == 0 else np.concatenate([p[i] for p in parts])
                      for i in range(3))
-        res = qp.solve_least_squares_qp(stacked, rhs, qp.Constraints.make(n_u * nu, lb, ub, d, lo, hi))
+        res = qp.solve_least_squares_qp(stacked, rhs, qp.Constraints.make(n_u * nu, lb, ub, d, lo, hi),
+                                        backend=self._qp_backend)
         if res.status != qp.QPStatus.OPTIMAL:
             raise NumericalError(f"GPC: the constrained criterion has no optimum (status {res.status.name}: "
                                  "bounds, increment_limit and output_bounds cannot all hold)")

@@ -188,9 +188,11 @@ class GenericModel:
                                         self._points, self._velocity_passive, WARM_CONFIGURATIONS)
 
     @property
-    def compiled(self) -> bool:
-        """Whether the compiled evaluations (``mjcf_compiled``) run, rather than the reference."""
-        return self._compiled is not None
+    def compiled(self) -> object | None:
+        """The compiled generic model (``sliding_star.model._mjcf_kernels.Model``: ``evaluate``,
+        ``acceleration`` and the forward kinematics in C, the object the compiled generic GPC
+        step takes), or None where the reference runs."""
+        return self._compiled
 
     def use_reference(self) -> None:
         """Run the Python reference from now on, without the compiled evaluations (the same
