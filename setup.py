@@ -103,6 +103,19 @@ class OptionalBuildExt(build_ext):
             super().build_extension(ext)
         except BUILD_ERRORS as exc:
             self._skip(ext.name, exc)
+            self._failed = getattr(self, "_failed", set()) | {ext.name}
+
+    def _built(self) -> list[Extension]:
+        return [e for e in self.extensions if e.name not in getattr(self, "_failed", set())]
+
+    def copy_extensions_to_source(self) -> None:
+        # An editable install copies the built extensions beside the sources: not the skipped ones.
+        self.extensions = self._built()
+        super().copy_extensions_to_source()
+
+    def get_outputs(self) -> list[str]:
+        built = {self.get_ext_fullpath(e.name) for e in self._built()}
+        return [o for o in super().get_outputs() if not o.endswith((".so", ".pyd")) or o in built]
 
     @staticmethod
     def _skip(what: str, exc: Exception | str) -> None:

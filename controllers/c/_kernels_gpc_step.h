@@ -97,25 +97,6 @@ static void linearized_model(const GPCObject *self, const StepInput *in, double 
     }
 }
 
-/* y'' (2,) of (4)-(5) at y' = v under the drive forces u (3,) from the terms t:
- * g(y) (h + J^T u + F_g), in the order of closed_form.PointTerms.acceleration. */
-static void terms_acceleration(const Terms *t, const double v[2], const double u[3], double out[2]) {
-    double h0 = 0.0, h1 = 0.0;
-    for (int i = 0; i < 3; i++) { /* h = R^T (g0 - M R' y'), eq. (3) */
-        double p = t->jphi[i][0] * v[0] + t->jphi[i][1] * v[1];
-        p *= p;
-        h0 += t->kv[i][0] * p;
-        h1 += t->kv[i][1] * p;
-    }
-    double f0 = t->fg0, f1 = t->fg1;
-    for (int i = 0; i < 3; i++) { /* J^T u + F_g, eq. (4) */
-        f0 += t->jq[i][0] * u[i];
-        f1 += t->jq[i][1] * u[i];
-    }
-    out[0] = t->g11 * (h0 + f0) + t->g12 * (h1 + f1);
-    out[1] = t->g12 * (h0 + f0) + t->g22 * (h1 + f1);
-}
-
 /* The box of the bounded GPC on the designed drive forces: -limit - u_g <= v <= limit - u_g at
  * every free move, u_g = distribute(y, 0) the gravity compensation, eq. (6) with F = 0; and
  * du0 = u(k-1) - u_g, the previous command seen from the designed forces (0 without one). */
@@ -259,7 +240,7 @@ static PyObject *GPC_control(GPCObject *self, PyObject *const *args, Py_ssize_t 
     double vd[2], accel[2], u[3];
     if (applied != NULL) { /* eqs. (4)-(5) under the forces of the period before the reading */
         est_difference(e, in.y, vd);
-        terms_acceleration(&t, vd, applied, accel);
+        terms_acceleration(&t, vd[0], vd[1], applied, accel); /* _closed_form.h */
     }
     est_update(e, in.y, applied != NULL ? accel : NULL, self->incremental);
     for (int i = 0; i < 2; i++) {
