@@ -99,7 +99,7 @@ def model_and_plant(prep: runner.Prepared, number: int = 300) -> dict[str, Any]:
     count = iter(range(10**9))
     evaluate = _best_us(lambda: gm.evaluate(path[next(count) % 100], velocities), number, 1)
     scn = prep.scenario
-    plant = robot_mod.make_plant(prep.plant_model, prep.nominal, scn.timing["ts"], runner.plant_effects(scn, prep.seed))
+    plant = runner.new_plant(prep)
     y0 = prep.reference[0][0]
     plant.reset(y0)
     hold = gravity_compensation(prep.nominal, y0)

@@ -52,7 +52,7 @@ from sliding_star.model.closed_form import RobotModel  # noqa: E402
 from sliding_star.model.mjcf_model import GenericModel  # noqa: E402
 from sliding_star.model.terms import cross3, small_inverse  # noqa: E402
 from sliding_star.controllers import generic_step  # noqa: E402
-from sliding_star.plant.generic_plant import GenericPlant  # noqa: E402
+from sliding_star.plant.plant import Plant  # noqa: E402
 from sliding_star.robots import registry as family  # noqa: E402
 from sliding_star.scenarios import config, runner  # noqa: E402
 
@@ -257,7 +257,7 @@ def step_parts(name: str) -> dict[str, float]:
     for obj, attr, label in parts:
         setattr(obj, attr, timed(label, getattr(obj, attr)))
     patched = [(generic_step, "first_move", "    first_move (17)-(19), compiled Riccati"),
-               (GenericPlant, "measure", "plant.measure (forward kinematics)"), (GenericPlant, "step", "plant.step")]
+               (Plant, "measure", "plant.measure (forward kinematics)"), (Plant, "step", "plant.step")]
     originals = [getattr(owner, attr) for owner, attr, _ in patched]
     try:
         for owner, attr, label in patched:

@@ -285,7 +285,7 @@ class SlidingStarEnv(gymnasium.Env):
         acting [N or N m], with the plant's true geometry (as ``runner``'s metrics)."""
         if not np.isfinite(qpos).all():
             return 0.0
-        if self.prepared.sliding_star:
+        if self._plant.geometry is not None:  # a closed-form true model
             address, offset = self._where
             y = (qpos[address] + offset)[None, :]
             return float(kin.null_directions(self._plant.geometry, y)[0] @ force)

@@ -70,12 +70,6 @@ class Prepared:
         """The reference in the controllers' window columns, position, velocity, acceleration (n, k)."""
         return references.platform_columns(self.trajectory, self.nominal.output_names)
 
-    @property
-    def sliding_star(self) -> bool:
-        """Whether the plant's true model is a closed form (Sliding Star's): the closed loop then
-        takes its internal force from the closed-form null directions."""
-        return closed_form(self.true_model) is not None
-
 
 def _mjcf_path(scn: Scenario) -> Path:
     name = Path(scn.plant["mjcf"])
@@ -286,8 +280,9 @@ def _controller_run(prep: Prepared, entry: dict, plant: Plant, log: closed_loop.
     ks = np.arange(log.done)
     platform, offset, drive = robot_mod.platform_coordinates(plant)
     position = log.qpos[:, platform] + offset
-    # Internal force with the plant's true geometry, at the configuration where u(k) starts acting.
-    if prep.sliding_star:
+    # Internal force with the plant's true geometry, at the configuration where u(k) starts acting
+    # (a closed-form true model: its null directions in closed form).
+    if plant.geometry is not None:
         internal = np.einsum("ki,ki->k", kin.null_directions(plant.geometry, position), log.force)
     else:
         internal = metrics_mod.internal_force_series(plant.true_model, log.qpos, log.force)
