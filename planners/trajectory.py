@@ -6,11 +6,12 @@ are planned for other robots or projected later), with an optional rotation psi 
 derivatives, and optional forces from the dynamic designs. ``window(k, N)`` gives a predictive
 controller what it needs at step k: the samples k+1 ... k+N, holding the last sample past the end.
 
-Platform coordinates: a robot's outputs y are named (``output_names`` of its model: ("x", "z")
-or ("x", "z", "phi")). In a 2-D trajectory x and z are the two position columns and phi is the
-rotation psi; ``platform(outputs)`` and ``window(k, N, outputs)`` give them as (n, k) / (N, k)
-arrays in the robot's order, ``Trajectory.from_platform`` builds a trajectory from such arrays.
-A 3-D trajectory (x, y, z) is a path in space, not platform coordinates: it has neither.
+Platform coordinates: a robot's outputs y are named (``output_names`` of its model: ("x", "z"),
+("x", "z", "phi"), ("x", "y", "z"), ...). In a 2-D trajectory x and z are the two position
+columns, in a 3-D one x, y and z, and phi is the rotation psi; ``platform(outputs)`` and
+``window(k, N, outputs)`` give them as (n, k) / (N, k) arrays in the robot's order,
+``Trajectory.from_platform`` builds a trajectory from such arrays. A 3-D trajectory is a path in
+space: the coordinates of a robot that moves in space (outputs with y), not of a planar one.
 """
 
 from __future__ import annotations
@@ -29,12 +30,12 @@ from sliding_star.errors import ParameterError
 UNIFORM_RTOL = 1e-6
 #: Format tag written into saved files.
 FORMAT = "sliding-star-trajectory-1"
-#: The platform coordinates a 2-D trajectory holds: x, z (the position columns) and phi (psi).
-PLATFORM_COORDINATES = ("x", "z", "phi")
+#: The platform coordinates a trajectory holds: x, z (2-D) or x, y, z (3-D) the position columns, phi psi.
+PLATFORM_COORDINATES = ("x", "y", "z", "phi")
 #: Units of the platform coordinates and of their generalised forces.
-COORDINATE_UNITS = {"x": "m", "z": "m", "phi": "rad"}
-FORCE_NAMES = {"x": "Fx", "z": "Fz", "phi": "Mphi"}
-FORCE_UNITS = {"x": "N", "z": "N", "phi": "N m"}
+COORDINATE_UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad"}
+FORCE_NAMES = {"x": "Fx", "y": "Fy", "z": "Fz", "phi": "Mphi"}
+FORCE_UNITS = {"x": "N", "y": "N", "z": "N", "phi": "N m"}
 
 
 def _joined_units(units: list[str] | tuple[str, ...]) -> str:
@@ -48,7 +49,7 @@ def check_outputs(outputs: object) -> tuple[str, ...]:
     Raises
     ------
     ParameterError
-        Not a sequence of distinct names among x, z, phi.
+        Not a sequence of distinct names among x, y, z, phi.
     """
     names = (outputs,) if isinstance(outputs, str) else outputs
     try:
@@ -90,9 +91,9 @@ class Trajectory:
         Accelerations [m/s^2].
     psi, psi_rate, psi_acceleration : ndarray, shape (n,), optional
         Rotation [rad], its rate [rad/s] and acceleration [rad/s^2] (all three or none).
-    force : ndarray, shape (n, 2) or (n, 3), optional
+    force : ndarray, shape (n, 2) to (n, 4), optional
         Resultant force F of model (5) designed by a dynamic planner, held over each sample, on
-        the platform coordinates (x, z) [N] or (x, z, phi) [N, N, N m] (the last needs psi).
+        the platform coordinates: the position columns [N] then phi [N m] (which needs psi).
     drive_force : ndarray, shape (n, nu), optional
         Drive inputs u = distribute(y, F), eq. (6) [N or N m; ``meta["drive_units"]`` if given].
     lower, upper : ndarray, shape (n, 2), optional
@@ -142,9 +143,9 @@ class Trajectory:
                 object.__setattr__(self, name, _as_array(name, getattr(self, name), (n,)))
         if self.force is not None:
             force = _as_array("force", self.force)
-            k = 3 if self.psi is not None else 2
+            k = d + (1 if self.psi is not None else 0)
             if force.ndim != 2 or force.shape[0] != n or not 2 <= force.shape[1] <= k:
-                shapes = f"({n}, 2) or ({n}, 3)" if k == 3 else f"({n}, 2) (({n}, 3) needs psi)"
+                shapes = f"({n}, 2) to ({n}, {k})" if k > 2 else f"({n}, 2) (({n}, 3) needs psi)"
                 raise ParameterError(f"trajectory force must have shape {shapes}, got {force.shape}")
             object.__setattr__(self, "force", force)
         if self.drive_force is not None:
@@ -185,6 +186,23 @@ class Trajectory:
         return float(self.t[-1] - self.t[0])
 
     @property
+    def axes(self) -> tuple[str, ...]:
+        """Names of the position columns: ("x", "z") or ("x", "y", "z")."""
+        return ("x", "z") if self.dim == 2 else ("x", "y", "z")
+
+    def _force_axes(self) -> tuple[str, ...]:
+        return (self.axes + (("phi",) if self.psi is not None else ()))[: self.force.shape[1]]
+
+    def in_space(self) -> "Trajectory":
+        """The 2-D trajectory as a 3-D one in the plane y = 0 (itself if it is 3-D)."""
+        if self.dim == 3:
+            return self
+        lift = lambda a: None if a is None else np.insert(np.asarray(a), 1, 0.0, axis=1)  # noqa: E731
+        return replace(self, position=lift(self.position), velocity=lift(self.velocity),
+                       acceleration=lift(self.acceleration),
+                       force=None if self.force is None else np.insert(self.force, 1, 0.0, axis=1))
+
+    @property
     def speed(self) -> np.ndarray:
         """Speed |v| (n,) [m/s]."""
         return np.linalg.norm(self.velocity, axis=1)
@@ -196,8 +214,9 @@ class Trajectory:
         Parameters
         ----------
         outputs : tuple of str
-            The robot's output names in order (``model.output_names``): ("x", "z") or
-            ("x", "z", "phi"); x and z are the position columns, phi the rotation psi.
+            The robot's output names in order (``model.output_names``): ("x", "z"),
+            ("x", "z", "phi"), ("x", "y", "z"), ...; x, (y,) z the position columns, phi the
+            rotation psi.
 
         Returns
         -------
@@ -207,16 +226,20 @@ class Trajectory:
         Raises
         ------
         ParameterError
-            A 3-D trajectory (x, y, z), outputs with phi but no psi, or a trajectory that turns
-            the platform (nonzero psi) for outputs without phi.
+            A 3-D trajectory for outputs without y (or a 2-D one for outputs with y), outputs
+            with phi but no psi, or a trajectory that turns the platform (nonzero psi) for
+            outputs without phi.
         """
         return self._platform_rows(slice(None), check_outputs(outputs))
 
     def _platform_rows(self, idx: slice | np.ndarray, outputs: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         names = ", ".join(outputs)
-        if self.dim != 2:
+        if self.dim != 2 and "y" not in outputs:
             raise ParameterError(f"a 3-D trajectory (x, y, z) is a path in space, not platform coordinates ({names}): "
                                  "plan a 2-D path in (x, z)")
+        if self.dim == 2 and "y" in outputs:
+            raise ParameterError(f"a 2-D trajectory (x, z) lies in a plane, the platform coordinates ({names}) are in "
+                                 "space: plan a 3-D path (x, y, z)")
         if "phi" in outputs and self.psi is None:
             raise ParameterError(f"the platform coordinates ({names}) include the orientation phi, but the trajectory "
                                  "has no rotation psi (plan one with psi_final)")
@@ -225,18 +248,19 @@ class Trajectory:
                                  f"the platform coordinates ({names}) have no orientation phi")
         if outputs == ("x", "z"):
             return self.position[idx].copy(), self.velocity[idx].copy(), self.acceleration[idx].copy()
-        cols = []
+        cols, axes = [], self.axes
         for array, rot in ((self.position, self.psi), (self.velocity, self.psi_rate),
                            (self.acceleration, self.psi_acceleration)):
-            cols.append(np.column_stack([rot[idx] if name == "phi" else array[idx, "xz".index(name)]
+            cols.append(np.column_stack([rot[idx] if name == "phi" else array[idx, axes.index(name)]
                                          for name in outputs]))
         return cols[0], cols[1], cols[2]
 
     @classmethod
     def from_platform(cls, t: np.ndarray, outputs: tuple[str, ...], position: np.ndarray, velocity: np.ndarray,
                       acceleration: np.ndarray, **fields: Any) -> "Trajectory":
-        """A 2-D trajectory from arrays (n, k) in platform coordinates ``outputs`` (the inverse of
-        ``platform``): x and z become the position columns, phi the rotation psi.
+        """A trajectory from arrays (n, k) in platform coordinates ``outputs`` (the inverse of
+        ``platform``): x and z (2-D; with y: x, y, z, 3-D) become the position columns, phi the
+        rotation psi.
 
         ``fields`` are the other attributes (force, drive_force, lower, upper, meta).
 
@@ -248,13 +272,13 @@ class Trajectory:
         outputs = check_outputs(outputs)
         if "x" not in outputs or "z" not in outputs:
             raise ParameterError(f"a trajectory needs the platform coordinates x and z, got ({', '.join(outputs)})")
+        axes = ("x", "y", "z") if "y" in outputs else ("x", "z")
         arrays = [np.asarray(a, dtype=float) for a in (position, velocity, acceleration)]
         for name, a in zip(("position", "velocity", "acceleration"), arrays):
             if a.ndim != 2 or a.shape[1] != len(outputs):
                 raise ParameterError(f"trajectory {name} in ({', '.join(outputs)}) must have shape (n, {len(outputs)}), "
                                      f"got {a.shape}")
-        ix, iz = outputs.index("x"), outputs.index("z")
-        xz = [a[:, [ix, iz]] for a in arrays]
+        xz = [a[:, [outputs.index(n) for n in axes]] for a in arrays]
         if "phi" in outputs:
             ip = outputs.index("phi")
             fields.update(psi=arrays[0][:, ip], psi_rate=arrays[1][:, ip], psi_acceleration=arrays[2][:, ip])
@@ -265,7 +289,7 @@ class Trajectory:
         """Reference for a predictive controller at step k: samples k+1 ... k+N.
 
         Indices past the last sample hold the last sample (position, velocity and acceleration
-        alike). Only 2-D trajectories have windows.
+        alike). A 3-D trajectory has windows for outputs with y.
 
         Parameters
         ----------
@@ -283,7 +307,7 @@ class Trajectory:
             bounds if the trajectory has them; a corridor bounds x and z only).
         """
         outputs = check_outputs(outputs)
-        if self.dim != 2:
+        if self.dim != 2 and "y" not in outputs:
             raise ParameterError(f"window() needs a 2-D trajectory in platform coordinates (x, z), this one is {self.dim}-D")
         if int(n) != n or n < 1:
             raise ParameterError(f"window horizon N must be an integer >= 1, got {n!r}")
@@ -310,7 +334,7 @@ class Trajectory:
 
     # ---------------------------------------------------------------------------------- files
     def _columns(self) -> list[tuple[str, str, np.ndarray]]:
-        axes = ("x", "z") if self.dim == 2 else ("x", "y", "z")
+        axes = self.axes
         cols: list[tuple[str, str, np.ndarray]] = [("t", "s", self.t)]
         for j, a in enumerate(axes):
             cols.append((a, "m", self.position[:, j]))
@@ -322,7 +346,7 @@ class Trajectory:
             cols += [("psi", "rad", self.psi), ("psi_rate", "rad/s", self.psi_rate),
                      ("psi_acceleration", "rad/s^2", self.psi_acceleration)]
         if self.force is not None:
-            cols += [(FORCE_NAMES[a], FORCE_UNITS[a], self.force[:, j]) for j, a in enumerate(PLATFORM_COORDINATES[:self.force.shape[1]])]
+            cols += [(FORCE_NAMES[a], FORCE_UNITS[a], self.force[:, j]) for j, a in enumerate(self._force_axes())]
         if self.drive_force is not None:
             units = self.meta.get("drive_units") or ("N",) * self.drive_force.shape[1]
             cols += [(f"u{i + 1}", str(units[i]), self.drive_force[:, i]) for i in range(self.drive_force.shape[1])]
@@ -357,7 +381,7 @@ class Trajectory:
                       if getattr(self, f) is not None}
             units = {"t": "s", "position": "m", "velocity": "m/s", "acceleration": "m/s^2", "psi": "rad",
                      "psi_rate": "rad/s", "psi_acceleration": "rad/s^2", "force": _joined_units(
-                         [FORCE_UNITS[a] for a in PLATFORM_COORDINATES[:self.force.shape[1]]] if self.force is not None else []),
+                         [FORCE_UNITS[a] for a in self._force_axes()] if self.force is not None else []),
                      "drive_force": _joined_units(self.meta.get("drive_units") or ["N"]), "lower": "m", "upper": "m"}
             np.savez(path, format=FORMAT, units=json.dumps({k: units[k] for k in arrays}),
                      meta=json.dumps(self.meta, default=str), **arrays)

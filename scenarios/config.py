@@ -77,6 +77,8 @@ def _plant_doc() -> str:
     return ("The simulated robot: which robot, which MJCF and how it differs from the nominal model, and the "
             "drives' friction. Every key applies to every robot but " + ", ".join(only) + " (`sliding-star robots` "
             "lists each robot's keys; another robot's key with a value other than its default is refused). A "
+            "user's own MJCF file (`mjcf` without `robot`, not a Sliding Star file) takes the keys "
+            + ", ".join(f"`{k}`" for k in registry.FILE_KEYS) + ". A "
             "per-drive key (type `drives`) has one value per drive of the robot, in the robot's units: on a rotary "
             "drive a force is a torque [N m], a displacement an angle [rad], a stiffness N m/rad.")
 
@@ -85,7 +87,14 @@ PLANT = Table("plant", _plant_doc(), (
     Key("robot", "str", robot_mod.DEFAULT_ROBOT, "", "The robot (`sliding-star robots` lists them with their drives "
         "and DOF); its nominal model is the controllers' model, its generated MJCF the plant.",
         choices=robot_mod.robot_names()),
-    Key("mjcf", "path", "scene.xml", "", "Sliding Star: MJCF of the plant, a file in `mjcf/` or a path relative to the scenario file."),
+    Key("mjcf", "path", "scene.xml", "", "MJCF of the plant, a file in `mjcf/` or a path relative to the scenario file: "
+        "a Sliding Star MJCF, or any closed-loop MJCF (loops closed by connect, weld or joint equalities, drives its "
+        "actuators; without `robot`), the user's own robot and from the same file the controllers' model "
+        "(docs/own_robot.md; `sliding-star robots check FILE` first)."),
+    Key("output_site", "str", None, "", "A user's MJCF: the site whose coordinates are the outputs (default: the "
+        "file's platform joints platform_x, platform_y, platform_z, platform_phi)."),
+    Key("outputs", "names", None, "", "A user's MJCF: the outputs, as many as its degrees of freedom: the site's "
+        "(or platform's) x, y, z [m] and phi [rad], its turn about -y from home.", choices=("x", "y", "z", "phi")),
     Key("payload", "float", 0.0, "kg", "Mass added at the platform, unknown to the controllers' model.", lo=0.0, hi=5.0),
     Key("arm_length_delta", "drives", (0.0, 0.0, 0.0), "m", "Change of each arm's length in the plant (a calibration error; on the rotary platform the "
         "link to the platform).", lo=-0.02, hi=0.02),
@@ -188,7 +197,7 @@ MODEL = Table("model", "The model the controllers and the planners use (the plan
 ))
 
 
-def check_model(raw: Any, plant: dict[str, Any], path: Path) -> dict[str, Any]:
+def check_model(raw: Any, plant: dict[str, Any], path: Path, robot: registry.Robot) -> dict[str, Any]:
     """The ``[model]`` table with its ``identified.toml`` read and checked against the robot.
 
     Returns
@@ -205,12 +214,14 @@ def check_model(raw: Any, plant: dict[str, Any], path: Path) -> dict[str, Any]:
     where = f"{path}: [model]"
     model = check_table(MODEL, raw, where)
     model["parameters"] = None
+    if model["identified"] is not None and robot.source is not None:
+        raise ScenarioError(f"{where}.identified: identification runs on the family's robots, not on a file "
+                            f"({robot.source.name})")
     if model["identified"] is not None:
         file = Path(model["identified"])
         file = (file if file.is_absolute() else path.parent / file).resolve()
         model["identified"] = str(file)
-        model["parameters"] = identified_mod.read(file, plant["robot"], PLANT, robot_mod.robot(plant["robot"]).drives,
-                                                  f"{where}.identified")
+        model["parameters"] = identified_mod.read(file, plant["robot"], PLANT, robot.drives, f"{where}.identified")
     return model
 
 
@@ -228,6 +239,8 @@ class Scenario:
         Validated tables with defaults filled in.
     controllers : list of dict
         Each with ``name``, ``label`` and ``params``.
+    robot : registry.Robot
+        The record of its robot (a user's file's own, ``scenarios.robot.resolve``).
     """
 
     path: Path
@@ -245,6 +258,11 @@ class Scenario:
     fault: dict[str, Any] = field(default_factory=lambda: defaults(FAULT))
     payload_change: dict[str, Any] = field(default_factory=lambda: defaults(PAYLOAD_CHANGE))
     model: dict[str, Any] = field(default_factory=lambda: {**defaults(MODEL), "parameters": None})
+    robot: registry.Robot | None = None
+
+    def __post_init__(self) -> None:
+        if self.robot is None:
+            self.robot = robot_mod.robot(self.plant["robot"])
 
     def where(self, table: str, key: str | None = None) -> str:
         """``"file: [table].key"`` for messages."""
@@ -356,10 +374,12 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
         raise ScenarioError(f"{where('payload_change')}.payload: missing (the payload from `time` on, 0 to 5 kg)")
     if "fault" in raw and fault["drive"] == 0:
         raise ScenarioError(f"{where('fault')}.drive: missing (the drive that fails, 1..nu)")
-    check_robot_keys(raw, plant, sensors, fault, path)
-    model = check_model(raw.get("model", {}), plant, path)
-    n_outputs = robot_mod.robot(plant["robot"]).dof
-    reference = references.check(raw.get("reference"), where("reference"), n_outputs, plant["robot"])
+    record = robot_mod.resolve(plant, raw.get("plant", {}), path.parent, where("plant"))
+    if record.source is not None:
+        plant["robot"] = record.name
+    check_robot_keys(raw, plant, sensors, fault, path, record)
+    model = check_model(raw.get("model", {}), plant, path, record)
+    reference = references.check(raw.get("reference"), where("reference"), record.output_names, plant["robot"])
     ratio = timing["ts"] / timing["dt"]
     if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
         raise ScenarioError(f"{where('timing')}.ts: {timing['ts']:g} s must be a whole multiple of dt = {timing['dt']:g} s")
@@ -400,11 +420,12 @@ def from_raw(raw: dict[str, Any], path: Path) -> Scenario:
         fault=fault,
         payload_change=payload_change,
         model=model,
+        robot=record,
     )
 
 
 def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[str, Any], fault: dict[str, Any],
-                     path: Path) -> None:
+                     path: Path, robot: registry.Robot | None = None) -> None:
     """Refuse the ``[plant]`` keys the robot does not take (``Robot.plant_keys``, given with a
     value other than the default) and a faulty drive beyond the robot's drives; give the
     per-drive keys (kind ``drives``) one value per drive (a default repeated, a given list of any
@@ -416,7 +437,7 @@ def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[s
         One line naming the file, the key and the robot.
     """
     name = plant["robot"]
-    robot = robot_mod.robot(name)
+    robot = robot if robot is not None else robot_mod.robot(name)
     nu = robot.drives
     if fault["drive"] > nu:
         raise ScenarioError(f"{path}: [fault].drive: {fault['drive']} is beyond the {nu} drives of robot {name!r} "
@@ -432,8 +453,10 @@ def check_robot_keys(raw: dict[str, Any], plant: dict[str, Any], sensors: dict[s
     given = {k: plant[k] for k in raw.get("plant", {})}
     defaults = {k.name: k.default[0] if k.kind == "drives" else k.default for k in PLANT.keys}
     for key in robot.refused_keys(given, defaults):
-        others = [r.name for r in registry.robots() if key in r.plant_keys]
-        raise ScenarioError(f"{path}: [plant].{key}: applies to robot {', '.join(map(repr, others))} only, not to "
+        others = [repr(r.name) for r in registry.robots() if key in r.plant_keys]
+        if key in registry.FILE_KEYS:
+            others.append("a user's MJCF file")
+        raise ScenarioError(f"{path}: [plant].{key}: applies to robot {', '.join(others)} only, not to "
                             f"robot {name!r} (its keys: {', '.join(robot.plant_keys)})")
 
 

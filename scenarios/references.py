@@ -5,9 +5,12 @@ Every reference is checked sample by sample against the workspace of the nominal
 anything runs.
 
 Platform positions (``start``, ``end``, ``position``) have as many coordinates as the robot's
-platform: (x, z) [m], or (x, z, phi) with the orientation phi [rad] on a 3-DOF platform. A
-trajectory carries the orientation as its rotation psi (``Trajectory.psi``, planned by (20)-(23)
-with the path); ``platform_columns`` maps it to the controllers' window columns (x, z, phi).
+platform, in the order of its outputs: (x, z) [m], (x, z, phi) with the orientation phi [rad]
+on a 3-DOF planar platform, (x, y, z) [m] on a platform that moves in space. A trajectory
+carries the orientation as its rotation psi (``Trajectory.psi``, planned by (20)-(23) with the
+path); ``platform_columns`` maps it to the controllers' window columns (x, z, phi). The planar
+paths lie in the plane x-z; on a robot that moves in space they run at y = 0 (``helix`` and
+``point_to_point`` plan in space).
 """
 
 from __future__ import annotations
@@ -27,10 +30,30 @@ from sliding_star.model.closed_form import RobotModel
 
 Builder = Callable[[dict[str, Any], RobotModel, float], Trajectory]
 
-#: Names of the platform coordinates of a 2-DOF and a 3-DOF platform.
-_COORDINATES = {2: "x, z [m]", 3: "x, z [m], phi [rad]"}
 #: Planners that plan a rotation of a 3-DOF platform (the others plan (x, z) only).
 ROTATING_PLANNERS = ("test_trajectory", "curve_based", "point_to_point", "path", "hold", "file")
+#: Planners that plan for a platform that moves in space (outputs with y).
+SPATIAL_PLANNERS = ("test_trajectory", "point_to_point", "path", "hold", "file", "helix")
+_UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad"}
+
+
+def coordinates(outputs: tuple[str, ...]) -> str:
+    """The outputs with their units, grouped: ``x, z [m], phi [rad]``."""
+    groups: list[list[str]] = []
+    for name in outputs:
+        if groups and _UNITS[groups[-1][-1]] == _UNITS[name]:
+            groups[-1].append(name)
+        else:
+            groups.append([name])
+    return ", ".join(f"{', '.join(g)} [{_UNITS[g[0]]}]" for g in groups)
+
+
+def _point(position: tuple[float, ...], model: RobotModel) -> tuple[tuple[float, ...], float | None]:
+    """A platform position in the robot's outputs as a path point ((x, z), or (x, y, z) in space)
+    and its orientation phi (None without phi)."""
+    named = dict(zip(model.output_names, position))
+    axes = ("x", "y", "z") if "y" in named else ("x", "z")
+    return tuple(float(named.get(a, 0.0)) for a in axes), named.get("phi")
 
 _ROTATION_LIMITS = (
     Key("omega_max", "float", 2.0, "rad/s", "3-DOF platform: limit of the rotation rate (only with a rotation).",
@@ -64,9 +87,9 @@ class Planner:
 
 
 def _rotation(v: dict[str, Any], model: RobotModel, phi: tuple[float, float] | None = None) -> dict[str, Any]:
-    """The rotation keywords of ``KinematicConfig`` for a 3-DOF platform from phi_start to phi_end
-    [rad] (or ``phi``), none for a 2-DOF one."""
-    if model.n_outputs != 3:
+    """The rotation keywords of ``KinematicConfig`` for a turning platform from phi_start to
+    phi_end [rad] (or ``phi``), none for one without the orientation phi."""
+    if "phi" not in model.output_names:
         return {}
     start, end = phi if phi is not None else (v["phi_start"], v["phi_end"])
     return {"psi_initial": start, "psi_final": end, "omega_max": v["omega_max"], "alpha_max": v["alpha_max"]}
@@ -81,9 +104,14 @@ def _kinematic(path: paths.Path, v: dict[str, Any], ts: float, rotation: dict[st
 
 
 def _point_to_point(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
-    start, end = v["start"], v["end"]
-    phi = (start[2], end[2]) if len(start) == 3 else None
-    return _kinematic(paths.Line(start[:2], end[:2]), v, ts, _rotation(v, model, phi))
+    (start, phi0), (end, phi1) = _point(v["start"], model), _point(v["end"], model)
+    phi = (phi0, phi1) if phi0 is not None else None
+    return _kinematic(paths.Line(start, end), v, ts, _rotation(v, model, phi))
+
+
+def _helix(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    path = paths.Helix(v["center"], v["radius"], v["pitch"], v["turns"])
+    return _kinematic(path, v, ts)
 
 
 def _path(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
@@ -101,12 +129,12 @@ def _path(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
 
 def _hold(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
     n = int(round(v["duration"] / ts)) + 1
-    held = np.asarray(v["position"], dtype=float)
-    pos = np.tile(held[:2], (n, 1))
+    point, phi = _point(v["position"], model)
+    pos = np.tile(np.asarray(point, dtype=float), (n, 1))
     zeros = np.zeros_like(pos)
     rotation = {}
-    if held.size == 3:  # the orientation held too
-        rotation = {"psi": np.full(n, held[2]), "psi_rate": np.zeros(n), "psi_acceleration": np.zeros(n)}
+    if phi is not None:  # the orientation held too
+        rotation = {"psi": np.full(n, float(phi)), "psi_rate": np.zeros(n), "psi_acceleration": np.zeros(n)}
     return Trajectory(t=np.arange(n) * ts, position=pos, velocity=zeros, acceleration=zeros.copy(), **rotation)
 
 
@@ -266,6 +294,14 @@ PLANNERS: dict[str, Planner] = {
             Key("points", "points", None, "m", "Polyline corner points [[x, z], ...].", lo=-1.0, hi=1.0),
             Key("blend_radius", "float", 0.0, "m", "Polyline corner blend radius.", lo=0.0, hi=0.1),
         ) + _LIMITS + _ORIENTATION, _path),
+        Planner("helix", "Kinematic design (20)-(24) along a helix about the vertical through `center` (a path in "
+                "space, for a platform that moves in x, y, z), rest to rest, from its point at angle 0 (centre + "
+                "(radius, 0, 0)) up by `pitch` per turn.", (
+            Key("center", "vec3", (0.0, 0.0, -0.04), "m", "Centre (x, y, z) of the helix's first turn.", lo=-1.0, hi=1.0),
+            Key("radius", "float", 0.04, "m", "Helix radius.", lo=0.0, positive=True, hi=0.2),
+            Key("pitch", "float", 0.03, "m", "Rise per turn (negative: down).", lo=-0.2, hi=0.2),
+            Key("turns", "float", 2.0, "", "Number of turns.", lo=0.0, positive=True, hi=50.0),
+        ) + _LIMITS, _helix),
         Planner("hold", "Hold one position (for example against gravity).", (
             Key("position", "position", (0.0, 0.0), "m", "Position held (x, z; and phi on a 3-DOF platform).",
                 lo=-1.0, hi=1.0),
@@ -292,9 +328,13 @@ REPEAT = Key("repeat", "int", 1, "", "Run the planned reference this many times 
              lo=1, hi=100000)
 
 
-def check(raw: Any, where: str, n_outputs: int = 2, robot: str = "sliding_star") -> dict[str, Any]:
+def check(raw: Any, where: str, outputs: tuple[str, ...] | int = ("x", "z"), robot: str = "sliding_star"
+          ) -> dict[str, Any]:
     """Validate the ``[reference]`` table: the planner's name, then its keys, the platform
-    positions against the robot's ``n_outputs`` coordinates (``fit_positions``)."""
+    positions against the robot's outputs (``fit_positions``; an int k: the family's k-DOF planar
+    outputs)."""
+    if isinstance(outputs, int):
+        outputs = ("x", "z", "phi")[:outputs]
     raw = {} if raw is None else raw
     if not isinstance(raw, dict):
         raise ScenarioError(f"{where}: expected a table, got {raw!r}")
@@ -303,36 +343,46 @@ def check(raw: Any, where: str, n_outputs: int = 2, robot: str = "sliding_star")
     planner = PLANNERS[name]
     table = Table("reference", "", (planner_key, REPEAT))
     values = check_table(table, raw, where, extra=planner.keys)
-    return fit_positions(values, raw, planner, n_outputs, robot, where)
+    return fit_positions(values, raw, planner, tuple(outputs), robot, where)
 
 
-def fit_positions(values: dict[str, Any], raw: dict[str, Any], planner: Planner, n_outputs: int, robot: str,
-                  where: str) -> dict[str, Any]:
-    """The platform positions of a planner's values with the robot's ``n_outputs`` coordinates.
+def fit_positions(values: dict[str, Any], raw: dict[str, Any], planner: Planner, outputs: tuple[str, ...],
+                  robot: str, where: str) -> dict[str, Any]:
+    """The platform positions of a planner's values in the robot's ``outputs``.
 
-    A position given with another count is refused; a default (x, z) on a 3-DOF platform gets
-    phi = 0. On a 2-DOF platform the orientation keys must stay 0; on a 3-DOF platform only the
-    planners of ``ROTATING_PLANNERS`` apply.
+    A position given with another count is refused; a default (x, z) gets the robot's other
+    coordinates 0 (phi = 0, y = 0). Without phi the orientation keys must stay 0; with phi only
+    the planners of ``ROTATING_PLANNERS`` apply, with y only those of ``SPATIAL_PLANNERS``.
 
     Raises
     ------
     ScenarioError
         One line naming the key, the robot and the coordinates it expects.
     """
-    out = dict(values)
-    expected = f"{n_outputs} coordinates ({_COORDINATES[n_outputs]})"
-    if n_outputs == 3 and planner.name not in ROTATING_PLANNERS:
+    out, n = dict(values), len(outputs)
+    expected = f"{n} coordinates ({coordinates(outputs)})"
+    dof = f"a {n}-DOF platform" + (f" ({', '.join(outputs)})" if "y" in outputs else "")
+    if "phi" in outputs and planner.name not in ROTATING_PLANNERS:
         raise ScenarioError(f"{where}.planner: {planner.name!r} plans (x, z) only; robot {robot!r} has a 3-DOF platform "
                             f"(use one of {', '.join(ROTATING_PLANNERS)})")
+    if "y" in outputs and planner.name not in SPATIAL_PLANNERS:
+        raise ScenarioError(f"{where}.planner: {planner.name!r} plans in the plane (x, z) only; robot {robot!r} moves "
+                            f"in space ({', '.join(outputs)}) (use one of {', '.join(SPATIAL_PLANNERS)})")
     for key in planner.keys:
         value = out.get(key.name)
-        if key.kind == "position" and value is not None and len(value) != n_outputs:
-            if key.name in raw or len(value) > n_outputs:
-                raise ScenarioError(f"{where}.{key.name}: robot {robot!r} has a {n_outputs}-DOF platform: expected "
+        if key.kind == "position" and value is not None and len(value) != n:
+            if key.name in raw or len(value) > n:
+                raise ScenarioError(f"{where}.{key.name}: robot {robot!r} has {dof}: expected "
                                     f"{expected}, got {len(value)}")
-            out[key.name] = tuple(value) + (0.0,)
-        if n_outputs == 2 and key.name in ("phi_start", "phi_end") and value:
-            raise ScenarioError(f"{where}.{key.name}: robot {robot!r} has a 2-DOF platform (x, z): it does not turn")
+            named = dict(zip(("x", "z", "phi"), value))  # a default (x, z): the other coordinates 0
+            out[key.name] = tuple(float(named.get(o, 0.0)) for o in outputs)
+        elif key.kind == "position" and value is not None and "y" in outputs:
+            for name, v in zip(outputs, value):  # the schema read a third number as phi: here it is z [m]
+                if _UNITS[name] == "m" and not key.lo <= v <= key.hi:
+                    raise ScenarioError(f"{where}.{key.name}: {name} = {v:g} m is out of range [{key.lo:g}, {key.hi:g}]")
+        if "phi" not in outputs and key.name in ("phi_start", "phi_end") and value:
+            raise ScenarioError(f"{where}.{key.name}: robot {robot!r} has a {n}-DOF platform ({', '.join(outputs)}): "
+                                "it does not turn")
     return out
 
 
@@ -373,6 +423,8 @@ def build(values: dict[str, Any], model: RobotModel, ts: float, where: str, base
         traj = planner.build(vals, model, ts)
     except SlidingStarError as exc:
         raise ScenarioError(f"{where} (planner {planner.name!r}): {exc}") from None
+    if "y" in model.output_names and traj.dim == 2 and planner.name != "file":
+        traj = traj.in_space()  # a planar path at y = 0
     try:
         pos = platform_columns(traj, model.output_names)[0]
     except ScenarioError as exc:

@@ -78,13 +78,7 @@ class Prepared:
 
 
 def _mjcf_path(scn: Scenario) -> Path:
-    name = Path(scn.plant["mjcf"])
-    candidates = [scn.path.parent / name, mjcf.MJCF_DIR / name] if not name.is_absolute() else [name]
-    for c in candidates:
-        if c.is_file():
-            return c
-    raise ScenarioError(f"{scn.where('plant', 'mjcf')}: MJCF file {str(name)!r} not found (looked in "
-                        + ", ".join(str(c.parent) for c in candidates) + ")")
+    return robot_mod.mjcf_path(scn.plant["mjcf"], scn.path.parent, scn.where("plant", "mjcf"))
 
 
 def build_models(scn: Scenario) -> tuple[mujoco.MjModel, mujoco.MjModel, Any]:
@@ -98,7 +92,7 @@ def build_models(scn: Scenario) -> tuple[mujoco.MjModel, mujoco.MjModel, Any]:
     ScenarioError
         Naming ``[plant]`` and what the model refused.
     """
-    robot = robot_mod.robot(scn.plant["robot"])
+    robot = scn.robot
     path = _mjcf_path(scn) if "mjcf" in robot.plant_keys else None
     try:
         plant_model, own_model = robot.plant_models(scn.plant, path)
@@ -142,7 +136,7 @@ def prepare(scn: Scenario, only: list[str] | None = None, duration: float | None
         Random seed, overriding the scenario's.
     """
     budget.check_run(scn, duration, 1 if only else None)  # exactly again below, once planned
-    robot = robot_mod.robot(scn.plant["robot"])
+    robot = scn.robot
     plant_model, own_model, nominal = build_models(scn)
     trajectory = references.build(scn.reference, nominal, scn.timing["ts"], scn.where("reference"),
                                   base=scn.path.parent)
@@ -214,7 +208,7 @@ def plant_effects(scn: Scenario, seed: int) -> effects_mod.PlantEffects:
         lugre = friction.LuGreConfig(static=p["lugre_static"], coulomb=p["lugre_coulomb"],
                                      stribeck_velocity=p["lugre_stribeck_velocity"], stiffness=p["lugre_stiffness"],
                                      damping_ratio=p["lugre_damping_ratio"], viscous=p["lugre_viscous"],
-                                     drive_mass=robot_mod.robot(p["robot"]).drive_mass)
+                                     drive_mass=scn.robot.drive_mass)
         lugre.check_step(scn.timing["dt"])
         return effects_mod.PlantEffects(
             hysteresis=effects_mod.HysteresisConfig(level=p["hysteresis_friction"], stiffness=p["hysteresis_stiffness"]),
@@ -396,8 +390,8 @@ def resolved_toml(prep: Prepared) -> str:
 
 def _portable_plant(scn: Scenario) -> dict[str, Any]:
     """``[plant]`` as it ran: the keys the robot takes, an MJCF as found from anywhere."""
-    keys = robot_mod.robot(scn.plant["robot"]).plant_keys
-    plant = {k: v for k, v in scn.plant.items() if k in keys}
+    keys = scn.robot.plant_keys
+    plant = {k: v for k, v in scn.plant.items() if k in keys and v is not None}
     return {**plant, "mjcf": _portable_mjcf(scn)} if "mjcf" in plant else plant
 
 

@@ -41,7 +41,8 @@ class Key:
         on a 3-DOF platform; ``lo``, ``hi`` bound x and z, phi lies in [-pi, pi]; the count is
         checked against the robot by ``scenarios.references``), ``"drives"`` (one number per
         drive of the robot, 3 on Sliding Star; the count is checked by ``scenarios.config``),
-        ``"points"`` (a list of [x, z] pairs) or ``"path"``.
+        ``"points"`` (a list of [x, z] pairs), ``"names"`` (a list of distinct non-empty strings;
+        ``choices`` bound them) or ``"path"``.
     default : Any
         Value when the key is absent; ``None`` for a required key (see ``required``).
     unit : str
@@ -137,7 +138,7 @@ class Key:
                 raise fail(what)
             return tuple(number(v, what) for v in value)
         if kind == "position":
-            what = f"a list of 2 numbers (x, z{unit}) or 3 (x, z{unit}, phi [rad])"
+            what = f"a list of 2 numbers (x, z{unit}) or 3 (x, z{unit}, phi [rad]; x, y, z{unit} in space)"
             if not isinstance(value, list) or len(value) not in (2, 3):
                 raise fail(what)
             xz = tuple(number(v, what) for v in value[:2])
@@ -149,6 +150,8 @@ class Key:
             if abs(phi) > math.pi:
                 raise ScenarioError(f"{where}: phi = {phi:g} rad is out of range [-pi, pi]")
             return xz + (float(phi),)
+        if kind == "names":
+            return self._names(value, where)
         if kind == "points":
             if not isinstance(value, list) or not 2 <= len(value) <= MAX_POINTS:
                 raise fail(f"a list of 2 to {MAX_POINTS} [x, z] points{unit}")
@@ -159,6 +162,17 @@ class Key:
                 out.append(tuple(number(v, f"[x, z] points{unit}") for v in p))
             return tuple(out)
         raise AssertionError(f"unknown key kind {kind}")
+
+    def _names(self, value: Any, where: str) -> tuple[str, ...]:
+        """A ``names`` value: distinct non-empty strings, among ``choices`` if any."""
+        if not isinstance(value, list) or not value or not all(isinstance(v, str) and v for v in value):
+            raise ScenarioError(f"{where}: expected a list of names, got {value!r}")
+        for v in value:
+            if self.choices and v not in self.choices:
+                raise ScenarioError(f"{where}: {v!r} is not one of {', '.join(self.choices)}{did_you_mean(v, self.choices)}")
+        if len(set(value)) != len(value):
+            raise ScenarioError(f"{where}: {value!r} names one twice")
+        return tuple(value)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from sliding_star.model.closed_form import RobotModel
 
 RNG_SEED = 16
 #: Platform coordinates of each robot.
-DOF = {"sliding_star": 2, "star4": 2, "rotary_platform": 3}
+DOF = {"sliding_star": 2, "star4": 2, "rotary_platform": 3, "delta4": 3}
 #: Impedances at which MuJoCo's soft loops are evaluated to extrapolate to rigid loops.
 IMPEDANCES = (0.9999, 0.9998, 0.9997)
 
@@ -35,15 +35,19 @@ def shipped():
 
 
 def random_states(gm: GenericModel, rng, count: int):
-    """Platform positions in a disk of 0.06 m (orientation within +-0.2 rad), velocities, drive inputs."""
+    """Platform positions in a disk of 0.06 m (orientation within +-0.2 rad; in space: a ball of
+    0.06 m), velocities, drive inputs."""
     k = gm.platform_index.size
     for _ in range(count):
         y = np.zeros(k)
         angle, radius = rng.uniform(0, 2 * np.pi), 0.06 * np.sqrt(rng.uniform())
         y[:2] = radius * np.array([np.cos(angle), np.sin(angle)])
         yd = rng.uniform(-0.5, 0.5, k)
-        if k == 3:
+        if "phi" in gm.output_names:
             y[2] = rng.uniform(-0.2, 0.2)
+        elif k == 3:  # in space
+            direction = rng.normal(size=3)
+            y[:] = 0.06 * rng.uniform() ** (1 / 3) * direction / np.linalg.norm(direction)
         u = rng.uniform(-1, 1, gm.model.nu) * gm.model.actuator_ctrlrange[:, 1]
         yield y, yd, u
 
@@ -114,7 +118,7 @@ def test_contract_and_parameters_are_checked(tmp_path):
     bad = tmp_path / "open.xml"
     bad.write_text('<mujoco><worldbody><body><joint name="a" type="slide"/><geom size="0.1"/></body>'
                    "</worldbody></mujoco>")
-    with pytest.raises(ModelError, match="no platform joint.*no actuator.*connect or weld"):
+    with pytest.raises(ModelError, match="no platform joint.*no actuator.*connect, weld or joint"):
         GenericModel.from_mjcf(bad)
     with pytest.raises(ModelError, match="not found"):
         GenericModel.from_mjcf(tmp_path / "missing.xml")

@@ -1,11 +1,12 @@
-"""A family of redundantly actuated planar parallel robots generated from parameters with MjSpec.
+"""A family of redundantly actuated parallel robots generated from parameters with MjSpec.
 
 Every robot follows the naming contract of ``sliding_star.model.mjcf_model``: the loops are cut at
 the platform and closed by ``<connect>`` equalities ``loop{i}``; the platform body ``platform``
-sits on the slide joints ``platform_x``, ``platform_z`` (and the hinge ``platform_phi`` when it
-also turns); the drives are the actuated joints ``drive{i}`` with motors ``drive{i}`` (gear 1).
-Plane x-z, z up, every hinge axis -y (angles grow counter-clockwise from +x towards +z), SI
-units, joint ``ref`` values at the home configuration so that ``qpos0`` is home. The solver
+sits on the slide joints ``platform_x``, ``platform_z`` (and ``platform_y`` when it moves in
+space, the hinge ``platform_phi`` when it also turns); the drives are the actuated joints
+``drive{i}`` with motors ``drive{i}`` (gear 1). The planar robots move in the plane x-z, z up,
+every hinge axis -y (angles grow counter-clockwise from +x towards +z); SI units, joint ``ref``
+values at the home configuration so that ``qpos0`` is home. The solver
 settings are those of the shipped Sliding Star for tight loop closure (mjcf/README.md): RK4 at
 dt = 0.5 ms, Newton with tolerance 1e-12, loop ``solref = (0.002, 1)``,
 ``solimp = (0.9999, 0.9999, 0.001, 0.5, 2)``; collisions off.
@@ -18,6 +19,12 @@ Robots:
 - ``RotaryPlatform``: a platform with position and orientation (x, z, phi: 3 DOF) on n legs of
   two links each, the first link turned by a rotary drive at the base, the second link's tip on
   a hinge at the platform's anchor point ``anchor{i}`` (joints ``drive{i}``, ``elbow{i}``).
+- ``LinearDelta``: a platform that moves in space without turning (x, y, z: 3 DOF) under n
+  vertical columns (a linear delta); on each column a carriage (prismatic drive ``drive{i}``
+  along +z) carries an arm on a universal joint (hinges ``arm{i}_swing`` and ``arm{i}_tilt``)
+  whose tip meets the platform's anchor ``anchor{i}`` in a spherical joint (the ``<connect>``).
+  The platform sits on the three slides: it translates as a delta's parallelograms keep it,
+  the parallelograms themselves not modelled. ``DELTA4`` has four columns (one drive redundant).
 """
 
 from __future__ import annotations
@@ -151,12 +158,84 @@ class RotaryPlatform:
                 raise ParameterError(f"{field} must be > 0, got {getattr(self, field)}")
 
 
+@dataclass(frozen=True)
+class LinearDelta:
+    """Parameters of a linear delta: a translating platform (x, y, z) under vertical columns.
+
+    Parameters
+    ----------
+    name : str
+        Model name (and file stem of the written MJCF).
+    column_angles : tuple of float
+        Direction of each column (and of the platform anchor below it) from the z axis, from +x
+        towards +y [deg]; one drive each.
+    column_radius, anchor_radius : float
+        Distance of the columns from the z axis and of the anchors from the platform centre [m].
+    arm_length : float
+        Arm length, carriage joint to tip [m]; must exceed column_radius - anchor_radius.
+    stroke : float
+        Drive range either side of the home position [m].
+    carriage_mass, arm_mass, platform_mass : float
+        Masses [kg]; the arm is a uniform rod (I = m L^2 / 12 about its centre).
+    force_limit : float
+        Largest drive force magnitude [N].
+    """
+
+    name: str = "delta4"
+    column_angles: tuple[float, ...] = (45.0, 135.0, 225.0, 315.0)
+    column_radius: float = 0.38
+    anchor_radius: float = 0.08
+    arm_length: float = 0.45
+    stroke: float = 0.2
+    carriage_mass: float = 1.0
+    arm_mass: float = 0.3
+    platform_mass: float = 0.8
+    force_limit: float = 150.0
+
+    def __post_init__(self) -> None:
+        if len(self.column_angles) < 4:
+            raise ParameterError(f"column_angles needs at least 4 columns for 3 DOF with redundancy, "
+                                 f"got {len(self.column_angles)}")
+        if not 0.0 <= self.anchor_radius < self.column_radius:
+            raise ParameterError(f"anchor_radius must lie in [0, column_radius), got {self.anchor_radius}")
+        if not self.arm_length > self.column_radius - self.anchor_radius:
+            raise ParameterError(f"arm_length must exceed column_radius - anchor_radius = "
+                                 f"{self.column_radius - self.anchor_radius} m, got {self.arm_length}")
+        for field in ("stroke", "carriage_mass", "arm_mass", "platform_mass", "force_limit"):
+            if not getattr(self, field) > 0.0:
+                raise ParameterError(f"{field} must be > 0, got {getattr(self, field)}")
+
+    @property
+    def home_drive(self) -> float:
+        """Drive position (carriage height above the platform) at home, sqrt(L^2 - (R - r)^2) [m]."""
+        return float(np.sqrt(self.arm_length**2 - (self.column_radius - self.anchor_radius)**2))
+
+
+Parameters = PrismaticStar | RotaryPlatform | LinearDelta
+
 #: The robots of the family by name.
-ROBOTS: dict[str, PrismaticStar | RotaryPlatform] = {
+ROBOTS: dict[str, Parameters] = {
     "sliding_star": PrismaticStar(),
     "star4": PrismaticStar(name="star4", guide_angles=(45.0, 135.0, 225.0, 315.0)),
     "rotary_platform": RotaryPlatform(),
+    "delta4": LinearDelta(),
 }
+
+
+def output_names(params: Parameters) -> tuple[str, ...]:
+    """The platform coordinates of a robot of the family: (x, z), (x, z, phi) or (x, y, z)."""
+    if isinstance(params, RotaryPlatform):
+        return ("x", "z", "phi")
+    if isinstance(params, LinearDelta):
+        return ("x", "y", "z")
+    return ("x", "z")
+
+
+def legs(params: Parameters) -> int:
+    """Number of legs (= drives) of a robot of the family."""
+    if isinstance(params, PrismaticStar):
+        return len(params.guide_angles)
+    return len(params.leg_angles if isinstance(params, RotaryPlatform) else params.column_angles)
 
 
 def _xz(v) -> list[float]:
@@ -196,13 +275,15 @@ def _new_spec(name: str) -> mujoco.MjSpec:
     return spec
 
 
-def _platform(spec: mujoco.MjSpec, mass: float, inertia: float, turns: bool) -> mujoco.MjsBody:
+def _platform(spec: mujoco.MjSpec, mass: float, inertia: float, turns: bool, spatial: bool = False) -> mujoco.MjsBody:
     body = spec.worldbody.add_body(name="platform", pos=[0.0, 0.0, 0.0])
     body.mass = mass
     body.ipos = [0.0, 0.0, 0.0]
     body.inertia = [inertia, inertia, inertia]
     body.explicitinertial = True
     body.add_joint(name="platform_x", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1.0, 0.0, 0.0])
+    if spatial:
+        body.add_joint(name="platform_y", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 1.0, 0.0])
     body.add_joint(name="platform_z", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0])
     if turns:
         body.add_joint(name="platform_phi", type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(HINGE_AXIS))
@@ -294,12 +375,55 @@ def _rotary_spec(p: RotaryPlatform) -> mujoco.MjSpec:
     return spec
 
 
-def build_spec(params: PrismaticStar | RotaryPlatform) -> mujoco.MjSpec:
+def _delta_spec(p: LinearDelta) -> mujoco.MjSpec:
+    """The spec of a linear delta: carriage on column i, arm on a universal joint to the anchor."""
+    spec = _new_spec(p.name)
+    platform = _platform(spec, p.platform_mass, 0.001, turns=False, spatial=True)
+    q0, home = p.home_drive, []
+    reach = p.column_radius - p.anchor_radius
+    for i, angle in enumerate(np.radians(p.column_angles), start=1):
+        e = np.array([np.cos(angle), np.sin(angle), 0.0])
+        tangent = np.array([-np.sin(angle), np.cos(angle), 0.0])
+        foot = p.column_radius * e
+        platform.add_site(name=f"anchor{i}", pos=(p.anchor_radius * e).tolist(), size=[0.006, 0, 0])
+        spec.worldbody.add_geom(name=f"rail{i}", type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.012, 0, 0],
+                                fromto=(foot + [0, 0, q0 - p.stroke - 0.05]).tolist() + (foot + [0, 0, q0 + p.stroke + 0.05]).tolist(),
+                                contype=0, conaffinity=0, rgba=[0.55, 0.57, 0.6, 1])
+        carriage = spec.worldbody.add_body(name=f"carriage{i}", pos=foot.tolist())
+        carriage.mass, carriage.inertia, carriage.explicitinertial = p.carriage_mass, [0.001] * 3, True
+        carriage.ipos = [0.0, 0.0, 0.0]
+        carriage.add_joint(name=f"drive{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0], ref=0.0,
+                           range=[q0 - p.stroke, q0 + p.stroke], limited=mujoco.mjtLimited.mjLIMITED_TRUE)
+        carriage.pos = (foot + [0.0, 0.0, q0]).tolist()
+        spec.joint(f"drive{i}").ref = q0
+        carriage.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.03, 0.04], contype=0, conaffinity=0,
+                          rgba=[0.2, 0.35, 0.7, 1])
+        # the arm's frame: x from the carriage to the anchor, y along the column's tangent (the swing axis)
+        u = (-reach * e - q0 * np.array([0.0, 0.0, 1.0])) / p.arm_length
+        body = carriage.add_body(name=f"arm{i}", xyaxes=u.tolist() + tangent.tolist())
+        _rod(body, p.arm_mass, p.arm_length)
+        body.add_joint(name=f"arm{i}_swing", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 1.0, 0.0])
+        body.add_joint(name=f"arm{i}_tilt", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0])
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, size=[0.01, 0, 0], contype=0, conaffinity=0,
+                      fromto=[0, 0, 0, p.arm_length, 0, 0], rgba=[0.85, 0.55, 0.15, 1])
+        body.add_site(name=f"arm{i}_tip", pos=[p.arm_length, 0.0, 0.0], size=[0.006, 0, 0])
+        home += [q0, 0.0, 0.0]
+    for i in range(1, len(p.column_angles) + 1):
+        _loop(spec, i, f"arm{i}_tip", f"anchor{i}")
+    for i in range(1, len(p.column_angles) + 1):
+        _motor(spec, i, p.force_limit)
+    spec.add_key(name="home", qpos=[0.0, 0.0, 0.0] + home)
+    return spec
+
+
+def build_spec(params: Parameters) -> mujoco.MjSpec:
     """The MjSpec of a robot of the family from its parameters."""
     if isinstance(params, PrismaticStar):
         return _star_spec(params)
     if isinstance(params, RotaryPlatform):
         return _rotary_spec(params)
+    if isinstance(params, LinearDelta):
+        return _delta_spec(params)
     raise ParameterError(f"unknown robot parameters {type(params).__name__}")
 
 
@@ -321,7 +445,7 @@ def add_scene(spec: mujoco.MjSpec, extent: float = SCENE_EXTENT) -> mujoco.MjSpe
     return spec
 
 
-def build_model(params: PrismaticStar | RotaryPlatform | str, scene: bool = False) -> mujoco.MjModel:
+def build_model(params: Parameters | str, scene: bool = False) -> mujoco.MjModel:
     """The compiled model of a robot of the family, from its parameters or its name in ``ROBOTS``;
     with ``scene`` the scene's light and camera added (``add_scene``), exact like the robot."""
     if isinstance(params, str):
@@ -332,7 +456,7 @@ def build_model(params: PrismaticStar | RotaryPlatform | str, scene: bool = Fals
     return (add_scene(spec) if scene else spec).compile()
 
 
-def write_mjcf(params: PrismaticStar | RotaryPlatform, folder: str | Path) -> tuple[Path, Path]:
+def write_mjcf(params: Parameters, folder: str | Path) -> tuple[Path, Path]:
     """Write the robot's MJCF ``<name>.xml`` and its scene ``<name>_scene.xml`` into ``folder``.
 
     Returns

@@ -114,9 +114,14 @@ class RobotPerturbation:
         return tuple(float(v) for v in values)
 
 
-def legs(params: generators.PrismaticStar | generators.RotaryPlatform) -> int:
+def legs(params: generators.Parameters) -> int:
     """Number of legs (= drives) of a generated robot."""
-    return len(params.guide_angles if isinstance(params, generators.PrismaticStar) else params.leg_angles)
+    return generators.legs(params)
+
+
+def _prismatic(params: generators.Parameters) -> bool:
+    """Whether a generated robot's legs are carriages with arms (a star or a linear delta)."""
+    return not isinstance(params, generators.RotaryPlatform)
 
 
 def _rod(body, mass: float, length: float) -> None:
@@ -126,7 +131,7 @@ def _rod(body, mass: float, length: float) -> None:
     body.inertia = [float(np.min(body.inertia)), mass * length**2 / 12.0, mass * length**2 / 12.0]
 
 
-def perturb(spec: mujoco.MjSpec, params: generators.PrismaticStar | generators.RotaryPlatform,
+def perturb(spec: mujoco.MjSpec, params: generators.Parameters,
             p: RobotPerturbation) -> None:
     """Edit a generated robot's spec in place by a perturbation (backlash included).
 
@@ -136,7 +141,7 @@ def perturb(spec: mujoco.MjSpec, params: generators.PrismaticStar | generators.R
         A perturbation the robot does not have, or per-leg values of the wrong count (naming
         the robot).
     """
-    star, n, name = isinstance(params, generators.PrismaticStar), legs(params), params.name
+    star, n, name = _prismatic(params), legs(params), params.name
     if not star and p.carriage_mass_scale != 1.0:
         raise ParameterError(f"robot '{name}': perturbation carriage_mass_scale needs carriages (prismatic drives)")
     deltas = p.per_leg("arm_length_delta", n, name)
@@ -171,7 +176,7 @@ def _driven_body(spec: mujoco.MjSpec, star: bool, i: int):
     return spec.body(f"carriage{i}" if star else f"upper{i}")
 
 
-def add_backlash(spec: mujoco.MjSpec, params: generators.PrismaticStar | generators.RotaryPlatform,
+def add_backlash(spec: mujoco.MjSpec, params: generators.Parameters,
                  gaps: tuple[float, ...], motor_mass: float, motor_inertia: float) -> None:
     """Add a motor body in a dead zone of +-gap/2 to every drive with a gap (module docstring).
 
@@ -180,7 +185,7 @@ def add_backlash(spec: mujoco.MjSpec, params: generators.PrismaticStar | generat
     ParameterError
         A motor mass (inertia) not below the carriage's mass (the link's inertia), naming the robot.
     """
-    star = isinstance(params, generators.PrismaticStar)
+    star = _prismatic(params)
     for i, gap in enumerate(gaps, start=1):
         if gap <= 0.0:
             continue
@@ -217,12 +222,12 @@ def add_backlash(spec: mujoco.MjSpec, params: generators.PrismaticStar | generat
             spec.delete(k)
 
 
-def rigid_twin(spec: mujoco.MjSpec, params: generators.PrismaticStar | generators.RotaryPlatform) -> bool:
+def rigid_twin(spec: mujoco.MjSpec, params: generators.Parameters) -> bool:
     """Weld every motor body of a spec with backlash to its driven body and put each drive back on
     its drive joint (gear 1): the plant without its gaps in the plant's coordinates. The weld
     keeps the relative pose of qpos0, where the motor is in the middle of its gap. Edits ``spec``
     in place; returns whether it had any motor."""
-    star, any_motor = isinstance(params, generators.PrismaticStar), False
+    star, any_motor = _prismatic(params), False
     for i in range(1, legs(params) + 1):
         if spec.body(f"motor{i}") is None:
             continue
@@ -237,7 +242,7 @@ def rigid_twin(spec: mujoco.MjSpec, params: generators.PrismaticStar | generator
     return any_motor
 
 
-def build(params: generators.PrismaticStar | generators.RotaryPlatform, p: RobotPerturbation | None
+def build(params: generators.Parameters, p: RobotPerturbation | None
           ) -> tuple[mujoco.MjModel, mujoco.MjModel | None]:
     """The plant model of a generated robot (its scene's light and camera added, perturbed) and,
     with backlash, its ``rigid_twin`` (else None)."""

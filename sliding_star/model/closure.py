@@ -70,11 +70,14 @@ class LoopClosure:
         qpos indices of the platform coordinates (k,) and of the drive joints (nu,).
     ne : int
         Number of equality rows MuJoCo makes.
+    home : ndarray, shape (nq,), optional
+        Where a closure without a guess starts (default ``qpos0``).
     """
 
     def __init__(self, model: mujoco.MjModel, rows: np.ndarray, platform: np.ndarray, drive: np.ndarray,
-                 ne: int) -> None:
+                 ne: int, home: np.ndarray | None = None) -> None:
         self.model, self.data = model, mujoco.MjData(model)
+        self.home = np.array(model.qpos0 if home is None else home, dtype=float)
         self._ne, self._rows, self._platform, self._drive = ne, rows, platform, drive
         nv = model.nv
         others = np.ones(nv, dtype=bool)
@@ -180,7 +183,7 @@ class LoopClosure:
             s = self._warm_newton(s, near.inverse)
             if s is not None:
                 return s, True
-        s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
+        s = np.array(self.home if guess is None else guess, dtype=float)
         s[self._platform] = y
         return self._close_loops(s, "platform position"), guess is None
 
@@ -250,7 +253,7 @@ class LoopClosure:
                 max(map(abs, map(sub, np.asarray(guess, dtype=float).tolist(), last[0].tolist()))) <= WARM_RADIUS:
             s = last[0] + last[1] @ (q - last[2])  # first-order prediction along ds/dq
         else:
-            s = np.array(self.model.qpos0 if guess is None else guess, dtype=float)
+            s = np.array(self.home if guess is None else guess, dtype=float)
         s[drive] = q
         factor = None  # the LU of the last full iteration's normal equations, if the next may reuse it
         for iteration in range(MAX_NEWTON_ITERATIONS):

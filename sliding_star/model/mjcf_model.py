@@ -6,12 +6,17 @@ Planning", eqs. (1)-(6), for a mechanism given only as an MJCF file; Sliding Sta
 
 Naming contract (checked by ``GenericModel``, refused in one message):
 
-- the loops are cut and closed by ``<connect>`` or ``<weld>`` equalities (all equalities of the
-  model are loop closures); every joint is a hinge or a slide (nq = nv, so s' = qvel);
-- the platform coordinates y are the joints named ``platform_x``, ``platform_z`` (slides, [m])
-  and ``platform_phi`` (hinge, [rad]), those present, in this order;
+- the loops are cut and closed by ``<connect>``, ``<weld>`` or ``<joint>`` equalities (all active
+  equalities of the model are loop closures); every joint is a hinge or a slide (nq = nv, so
+  s' = qvel);
+- the platform coordinates y are the joints named ``platform_x``, ``platform_y``, ``platform_z``
+  (slides, [m]) and ``platform_phi`` (hinge, [rad]), those present in this order, or those
+  ``outputs`` names in its order (a user's file whose outputs are a site's coordinates gets such
+  joints on an output body: ``sliding_star.builders.user_mjcf``);
 - the drives are the model's actuators, each with a joint transmission (``T`` has the gear in
-  the row of that joint); u are the actuator controls (forces [N] or torques [N m]).
+  the row of that joint); u are the actuator controls (forces [N] or torques [N m]);
+- the home configuration is ``qpos0``, or the ``home`` given (a user's keyframe ``home``): the
+  loop closures start there (its assembly mode).
 
 Physical coordinates s = qpos; the loop closures f(s) = 0 have MuJoCo's constraint Jacobian
 Phi_s (the equality rows of ``efc_J``, rows identically zero in a planar model dropped once at
@@ -34,7 +39,7 @@ along s' by a fourth-order central difference (truncation ~1e-13 at the step use
 The configuration s of a platform position y (inverse kinematics, drive positions from y) and
 the platform position of drive positions (forward kinematics) come from Newton's method on the
 loop residuals (MuJoCo's ``efc_pos``) with the given coordinates held fixed, started from the
-home configuration ``qpos0`` or a given guess: the assembly mode is the one nearest the guess.
+home configuration (``qpos0`` unless given) or a given guess: the assembly mode is the one nearest the guess.
 
 Warm start: without a guess, or with one within ``WARM_RADIUS`` of a recent configuration (as a
 controller passing the last evaluation's s), a platform position within ``WARM_RADIUS`` of one
@@ -42,8 +47,8 @@ of the last ``WARM_CONFIGURATIONS`` solved (from qpos0 or by this continuation) 
 configuration moved along R (Newton's method then needs one or two updates), falling back to
 Newton from qpos0 (or the guess) if that does not converge quickly. Both stop at the
 closure tolerance, so the results differ from a cold start by rounding (~1e-13), not by
-history; the assembly mode is the one continued from qpos0 along the positions solved, which is
-qpos0's own wherever the workspace has no singularity between them.
+history; the assembly mode is the one continued from home along the positions solved, which is
+home's own wherever the workspace has no singularity between them.
 
 The evaluations, the workspace check (``check_workspace``, ``conditioning``: the loops closed,
 R and the drive Jacobian only) and the forward kinematics each close the loops with their own
@@ -72,7 +77,7 @@ __all__ = ["CLOSURE_TOLERANCE", "JACOBIAN_STEP", "MAX_NEWTON_ITERATIONS", "MAX_W
            "GenericModel"]
 
 #: Names of the platform joints, in the order of the platform coordinates y.
-PLATFORM_JOINT_NAMES = ("platform_x", "platform_z", "platform_phi")
+PLATFORM_JOINT_NAMES = ("platform_x", "platform_y", "platform_z", "platform_phi")
 #: Step of the central difference of Phi_s along s', in coordinate units [m or rad].
 JACOBIAN_STEP = 1e-3
 #: Number of recent configurations kept for warm starts (a controller's measured y and the
@@ -81,7 +86,10 @@ WARM_CONFIGURATIONS = 4
 
 
 #: Names of the platform coordinates y of each platform joint, and their units.
-OUTPUT_NAMES = {"platform_x": ("x", "m"), "platform_z": ("z", "m"), "platform_phi": ("phi", "rad")}
+OUTPUT_NAMES = {"platform_x": ("x", "m"), "platform_y": ("y", "m"), "platform_z": ("z", "m"),
+                "platform_phi": ("phi", "rad")}
+#: Rows MuJoCo makes per loop-closure equality type.
+EQUALITY_ROWS = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6, int(mujoco.mjtEq.mjEQ_JOINT): 1}
 #: Smallest conditioning (1/cond of the drive Jacobian) of a usable platform position.
 MIN_CONDITIONING = 0.02
 
@@ -114,6 +122,11 @@ class GenericModel:
         Compiled model following the naming contract of this module.
     source : str
         Name used in error messages.
+    outputs : sequence of str, optional
+        The platform coordinates y by name (``"x"``, ``"y"``, ``"z"``, ``"phi"``: the joints
+        ``platform_<name>``), in the order of y; default every platform joint present.
+    home : array_like, shape (nq,), optional
+        The home configuration the loop closures start from (default ``qpos0``).
 
     Raises
     ------
@@ -121,15 +134,20 @@ class GenericModel:
         A model that breaks the naming contract (one message naming every problem).
     """
 
-    def __init__(self, model: mujoco.MjModel, source: str = "MJCF") -> None:
+    def __init__(self, model: mujoco.MjModel, source: str = "MJCF", outputs: Sequence[str] | None = None,
+                 home: np.ndarray | None = None) -> None:
         self.model = model
         self._source = source
         self._data = mujoco.MjData(model)
         self._check(model, source)
         self._ne = self._ne_expected()
         names = _named_ids(model, mujoco.mjtObj.mjOBJ_JOINT, model.njnt)
-        #: Names of the platform joints present, in the order of y.
-        self.platform_names = tuple(n for n in PLATFORM_JOINT_NAMES if n in names)
+        #: Names of the platform joints, in the order of y.
+        self.platform_names = self._platform_joints(names, outputs, source)
+        #: The home configuration (nq,): where the loop closures start (qpos0 unless given).
+        self.home = self._home(home, source)
+        self._outputs_given = None if outputs is None else tuple(outputs)
+        self._home_given = home is not None
         #: Indices of the platform coordinates in qpos (= qvel).
         self.platform_index = np.array([model.jnt_qposadr[names.index(n)] for n in self.platform_names])
         others = np.ones(model.nv, dtype=bool)
@@ -143,7 +161,7 @@ class GenericModel:
         self.transmission = np.zeros((model.nv, model.nu))
         self.transmission[self.drive_index, np.arange(model.nu)] = model.actuator_gear[:, 0]
         self._rows = self._nonzero_rows()
-        closure = (model, self._rows, self.platform_index, self.drive_index, self._ne)
+        closure = (model, self._rows, self.platform_index, self.drive_index, self._ne, self.home)
         # One MjData each for the evaluations, the workspace check and the forward kinematics:
         # none moves the data or the warm starts of another.
         self._closure, self._check_closure, self._fk_closure = (LoopClosure(*closure) for _ in range(3))
@@ -184,8 +202,10 @@ class GenericModel:
         self._velocity_passive = bool(any(np.any(getattr(model, f, 0.0)) for f in damping)
                                       or model.opt.viscosity or model.opt.density)
         #: The compiled evaluate, acceleration and forward kinematics (``mjcf_compiled``); None: the reference.
-        self._compiled = compiled_model(model, self._rows, self.platform_index, self.drive_index, self._ne,
-                                        self._points, self._velocity_passive, WARM_CONFIGURATIONS)
+        self._compiled = None
+        if np.array_equal(self.home, model.qpos0):  # the compiled closures start from qpos0
+            self._compiled = compiled_model(model, self._rows, self.platform_index, self.drive_index, self._ne,
+                                            self._points, self._velocity_passive, WARM_CONFIGURATIONS)
 
     @property
     def compiled(self) -> bool:
@@ -212,6 +232,26 @@ class GenericModel:
         return cls(model, str(path))
 
     @staticmethod
+    def _platform_joints(names: list[str], outputs: Sequence[str] | None, source: str) -> tuple[str, ...]:
+        """The platform joints of y: those ``outputs`` names (x, y, z, phi), else every one present."""
+        if outputs is None:
+            return tuple(n for n in PLATFORM_JOINT_NAMES if n in names)
+        joints = tuple(f"platform_{n}" for n in outputs)
+        missing = [j for j in joints if j not in names]
+        if missing or len(set(joints)) != len(joints) or not joints:
+            raise ModelError(f"{source}: outputs {list(outputs)}: need distinct platform joints, "
+                             f"missing {', '.join(missing) or 'none'}")
+        return joints
+
+    def _home(self, home: np.ndarray | None, source: str) -> np.ndarray:
+        if home is None:
+            return np.array(self.model.qpos0, dtype=float)
+        home = np.array(home, dtype=float)
+        if home.shape != (self.model.nq,) or not np.all(np.isfinite(home)):
+            raise ModelError(f"{source}: home must be {self.model.nq} finite joint coordinates, got shape {home.shape}")
+        return home
+
+    @staticmethod
     def _check(model: mujoco.MjModel, source: str) -> None:
         """Refuse a model outside the naming contract, naming every problem in one message."""
         problems = []
@@ -220,8 +260,8 @@ class GenericModel:
         bad = [n for n, t in zip(names, model.jnt_type) if int(t) not in simple]
         if bad:
             problems.append("only hinge and slide joints are allowed, not " + ", ".join(bad))
-        kinds = {"platform_x": mujoco.mjtJoint.mjJNT_SLIDE, "platform_z": mujoco.mjtJoint.mjJNT_SLIDE,
-                 "platform_phi": mujoco.mjtJoint.mjJNT_HINGE}
+        kinds = {"platform_x": mujoco.mjtJoint.mjJNT_SLIDE, "platform_y": mujoco.mjtJoint.mjJNT_SLIDE,
+                 "platform_z": mujoco.mjtJoint.mjJNT_SLIDE, "platform_phi": mujoco.mjtJoint.mjJNT_HINGE}
         present = [n for n in PLATFORM_JOINT_NAMES if n in names]
         if not present:
             problems.append("no platform joint (" + ", ".join(PLATFORM_JOINT_NAMES) + ")")
@@ -233,9 +273,8 @@ class GenericModel:
         for a, name in enumerate(_named_ids(model, mujoco.mjtObj.mjOBJ_ACTUATOR, model.nu)):
             if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
                 problems.append(f"actuator '{name}' must act on a joint")
-        loops = (int(mujoco.mjtEq.mjEQ_CONNECT), int(mujoco.mjtEq.mjEQ_WELD))
-        if model.neq == 0 or any(int(t) not in loops for t in model.eq_type):
-            problems.append("the loops must be closed by connect or weld equalities (and only those)")
+        if model.neq == 0 or any(int(t) not in EQUALITY_ROWS for t, on in zip(model.eq_type, model.eq_active0) if on):
+            problems.append("the loops must be closed by connect, weld or joint equalities (and only those)")
         if problems:
             raise ModelError(f"{source}: not a closed-loop model: " + "; ".join(problems))
 
@@ -243,7 +282,8 @@ class GenericModel:
     def __reduce__(self):
         """Pickle as the compiled model and its source name (MuJoCo pickles an MjModel); the
         working data and the last configuration are made anew."""
-        return (self.__class__, (self.model, self._source))
+        return (self.__class__, (self.model, self._source, self._outputs_given,
+                                 self.home if self._home_given else None))
 
     def _position(self, s: np.ndarray) -> mujoco.MjData:
         """The evaluations' MjData after MuJoCo's position stage at configuration s (kinematics
@@ -252,8 +292,7 @@ class GenericModel:
         return self._closure.position(s)
 
     def _ne_expected(self) -> int:
-        sizes = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6}
-        return int(sum(sizes[int(t)] for t, on in zip(self.model.eq_type, self.model.eq_active0) if on))
+        return int(sum(EQUALITY_ROWS[int(t)] for t, on in zip(self.model.eq_type, self.model.eq_active0) if on))
 
     def _raw_jacobian(self, d: mujoco.MjData) -> np.ndarray:
         return np.asarray(d.efc_J).reshape(-1, self.model.nv)[: d.ne]
@@ -263,7 +302,7 @@ class GenericModel:
         rng, d = np.random.default_rng(0), self._data
         peak = np.zeros(self._ne_expected())
         for k in range(4):
-            d.qpos[:] = self.model.qpos0 + (0.0 if k == 0 else rng.uniform(-0.3, 0.3, self.model.nq))
+            d.qpos[:] = self.home + (0.0 if k == 0 else rng.uniform(-0.3, 0.3, self.model.nq))
             mujoco.mj_fwdPosition(self.model, d)
             peak = np.maximum(peak, np.abs(self._raw_jacobian(d)).max(axis=1))
         return np.flatnonzero(peak > 1e-12)
@@ -314,8 +353,8 @@ class GenericModel:
         return np.asarray(d.efc_pos[: d.ne])[self._rows].copy()
 
     def degrees_of_freedom(self, s: np.ndarray | None = None) -> int:
-        """nv - rank Phi_s at s (default: the home configuration qpos0)."""
-        s = self.model.qpos0 if s is None else s
+        """nv - rank Phi_s at s (default: the home configuration)."""
+        s = self.home if s is None else s
         return int(self.model.nv - np.linalg.matrix_rank(self.constraint_jacobian_at(s), tol=1e-9))
 
     # ----------------------------------------------------------------------------- kinematics
@@ -327,7 +366,7 @@ class GenericModel:
         y : array_like, shape (k,)
             Platform coordinates.
         guess : array_like, shape (nv,), optional
-            Start of Newton's method (default: the home configuration qpos0, or the last
+            Start of Newton's method (default: the home configuration, or the last
             configuration near y): picks the assembly mode.
         """
         return self._point(y, guess).s.copy()
@@ -338,7 +377,7 @@ class GenericModel:
 
     def forward_kinematics(self, q: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
         """Platform position y (k,) of the drive positions q (nu,), loops closed from ``guess``
-        (default qpos0)."""
+        (default home)."""
         return self.forward_configuration(q, guess)[self.platform_index]
 
     def forward_configuration(self, q: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
@@ -542,7 +581,7 @@ class GenericModel:
         y, yd : array_like, shape (k,)
             Platform coordinates [m, rad] and velocities [m/s, rad/s].
         guess : array_like, shape (nv,), optional
-            Start of the loop closure (default: qpos0, or the last configuration near y).
+            Start of the loop closure (default: home, or the last configuration near y).
         """
         p = self._point(y, guess)
         return self._terms_of(p, p.r @ np.asarray(yd, dtype=float))

@@ -14,8 +14,13 @@ own *true model* (the plant's geometry in the plant's own coordinates), whose
 and the sensor model, whose ``forward_kinematics`` turns encoder readings into y. Sliding Star's
 closed form is a fast path of its model, not a second plant: its compiled forward kinematics
 (``sliding_star.model.kinematics.ForwardKinematics``) serve the sensor, and its platform
-position is the platform site's. The loop closure (the largest distance between the two points
-of a ``<connect>`` loop) is measured at every physics step, on floats.
+position is the platform site's. The loop closure (the largest gap of any loop closure: the two
+points of a ``<connect>``, a weld's frames, a joint equality's residual) is measured at every
+physics step (``sliding_star.plant.gauges.LoopGauge``; on floats where every loop is a connect
+between sites). A user's file whose outputs are a site's coordinates has an output body
+(``sliding_star.builders.user_mjcf``): the plant switches its equality off and keeps its
+coordinates at the site's (``sliding_star.plant.gauges.OutputBody``), so y is read from qpos as
+for any robot; its payload sits in a body of its own at the output point.
 
 Effects beyond the MJCF physics (``sliding_star.plant.effects.PlantEffects``, all off by default),
 on every robot in its drives' units: Dahl and LuGre friction of the drives (a force or torque on
@@ -39,6 +44,7 @@ import numpy as np
 
 from sliding_star.builders import sliding_star_mjcf as mjcf
 from sliding_star.builders.sliding_star_mjcf import Perturbation
+from sliding_star.builders.user_mjcf import PAYLOAD_BODY, platform_body
 from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model import kinematics as kin
 from sliding_star.model.closed_form import RobotModel
@@ -48,6 +54,7 @@ from sliding_star.model.protocol import Model
 from sliding_star.plant.effects import DahlFriction, PlantEffects, Sensor
 from sliding_star.plant.events import DriveEvents, PlantEvent
 from sliding_star.plant.friction import LuGreFriction
+from sliding_star.plant.gauges import LoopGauge, OutputBody
 
 __all__ = ["FORCE_CONSTANT", "TORQUE_CONSTANT", "WINDING_RESISTANCE", "Measurement", "Plant", "PlantEvent",
            "SensorKinematics", "drive_constants", "substeps"]
@@ -152,21 +159,6 @@ def _name(model: mujoco.MjModel) -> str:
     return model.names[: model.names.index(b"\0")].decode() or "MJCF"
 
 
-def _connected_pairs(model: mujoco.MjModel) -> list[tuple[int, int]]:
-    """Site ids of the two points of every active ``<connect>`` loop (``ParameterError`` for any
-    other equality)."""
-    pairs = []
-    for e in range(model.neq):
-        if not model.eq_active0[e]:
-            continue
-        if int(model.eq_type[e]) != int(mujoco.mjtEq.mjEQ_CONNECT) or \
-                int(model.eq_objtype[e]) != int(mujoco.mjtObj.mjOBJ_SITE):
-            raise ParameterError(f"{_name(model)}: the plant measures loops closed by <connect> equalities "
-                                 "between sites only")
-        pairs.append((int(model.eq_obj1id[e]), int(model.eq_obj2id[e])))
-    return pairs
-
-
 def _drive_joints(model: mujoco.MjModel) -> tuple[list[int], dict[int, int]]:
     """The drive joint of each actuator (nu,) and the backlash motor joints {drive number: joint}.
 
@@ -253,7 +245,11 @@ class Plant(DriveEvents):
         self._layout(model)
         self._sensor_fk = SensorKinematics(sm)
         self._fk = self._sensor_fk.function
-        self._platform_body = model.body("platform").id
+        payload = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, PAYLOAD_BODY)
+        #: The body a payload and an external force act on (a user file's payload body at its output point).
+        self._platform_body = payload if payload >= 0 else platform_body(model)
+        if self._platform_body < 0:
+            raise ParameterError(f"{_name(model)}: the plant needs a platform body (platform joints or an output site)")
         self._platform_mass = float(model.body_mass[self._platform_body])
         self._payload0 = self.effects.initial_payload  # payload already in the compiled platform mass
         self._bad_qacc = int(mujoco.mjtWarning.mjWARN_BADQACC)
@@ -266,10 +262,12 @@ class Plant(DriveEvents):
         """Where the drives, motors, platform and loops sit in the model's qpos and sites."""
         joints, motors = _drive_joints(model)
         names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)]
-        platform = [names.index(n) for n in PLATFORM_JOINT_NAMES if n in names]
+        wanted = tuple(getattr(self.true_model, "platform_names", ()))
+        wanted = wanted or tuple(n for n in PLATFORM_JOINT_NAMES if n in names)
+        platform = [names.index(n) for n in wanted if n in names]
         if len(platform) != self.n_outputs:
             raise ParameterError(f"{_name(model)}: the plant needs {self.n_outputs} platform joints "
-                                 f"({', '.join(PLATFORM_JOINT_NAMES[:self.n_outputs])}), found {len(platform)}")
+                                 f"({', '.join(wanted[:self.n_outputs])}), found {len(platform)}")
         #: qpos (= qvel) addresses of the drive joints (in actuator order) and of the platform coordinates.
         self.drive_index = np.array([model.jnt_qposadr[j] for j in joints])
         self.platform_index = np.array([model.jnt_qposadr[j] for j in platform])
@@ -281,9 +279,10 @@ class Plant(DriveEvents):
         self._encoders = _evenly_spaced(self.drive_index)
         self._drive_dof = [int(model.jnt_dofadr[j]) for j in joints]
         self._motor_qadr = {i: int(model.jnt_qposadr[j]) for i, j in motors.items()}
-        #: Site ids of the two connected points of each loop.
-        self._pairs = _connected_pairs(model)
-        self._site_xpos = self.data.site_xpos
+        #: The output body of a user file whose outputs are a site's (inactive otherwise).
+        self._output = OutputBody(model, self.data)
+        #: The loop closure of every loop at the current kinematics [m].
+        self.loop_violation = LoopGauge(model, self.data)
 
     @classmethod
     def from_mjcf(
@@ -329,6 +328,7 @@ class Plant(DriveEvents):
         if yd0.shape != (k,) or not np.all(np.isfinite(yd0)):
             raise ParameterError(f"initial platform velocity must be {k} finite numbers, got {yd0!r}")
         mujoco.mj_resetData(self.model, self.data)
+        self._output.reset()
         tm.check_workspace(y0, "initial platform position")
         s = tm.joint_coordinates(y0)
         self.data.qpos[:] = s
@@ -357,20 +357,6 @@ class Plant(DriveEvents):
     def geometry(self) -> Geometry | None:
         """The closed-form geometry of the plant's true model (Sliding Star), else None."""
         return closed_form(self.true_model)
-
-    def loop_violation(self) -> float:
-        """Largest distance between connected points [m] at the current kinematics (kept current
-        by ``reset`` and ``step``); one read of the site positions, on floats: it runs at every
-        physics step."""
-        xpos, worst = self._site_xpos.tolist(), 0.0
-        for a, b in self._pairs:
-            ax, ay, az = xpos[a]
-            bx, by, bz = xpos[b]
-            dx, dy, dz = ax - bx, ay - by, az - bz
-            d = dx * dx + dy * dy + dz * dz
-            if d > worst:
-                worst = d
-        return math.sqrt(worst)
 
     def platform_position(self) -> np.ndarray:
         """True platform coordinates (k,) [m, rad] (for metrics, not control)."""
@@ -446,22 +432,27 @@ class Plant(DriveEvents):
                 worst = v
         if d.warning[self._bad_qacc].number > 0 or not math.isfinite(float(d.qpos.sum())):
             raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
+        self._output.sync()
         self.step_loop_violation = worst
         self.max_loop_violation = max(self.max_loop_violation, worst)
         self.last_u = applied
         return applied
 
     def set_platform_force(self, force: np.ndarray) -> None:
-        """Apply an external force at the platform, held until changed: (fx, fz) [N], and with a
-        turning platform optionally a torque [N m] about its hinge axis -y (counter-clockwise)."""
+        """Apply an external force at the platform (a user file's output point), held until
+        changed: (fx, fz) [N], or one value per platform coordinate: fx, fy, fz [N] along x, y, z
+        and a torque [N m] about -y (counter-clockwise) for phi."""
         f = np.asarray(force, dtype=float)
         if f.shape not in ((2,), (self.n_outputs,)) or not np.all(np.isfinite(f)):
             raise ParameterError(f"platform force must be 2 or {self.n_outputs} finite numbers, got {force!r}")
         wrench = self.data.xfrc_applied[self._platform_body]
         wrench[:] = 0.0
-        wrench[[0, 2]] = f[:2]
-        if f.size == 3:
-            wrench[4] = -f[2]  # torque along -y
+        names = ("x", "z") if f.size == 2 else self.output_names
+        for name, value in zip(names, f.tolist()):
+            if name == "phi":
+                wrench[4] = -value  # torque along -y
+            else:
+                wrench["xyz".index(name)] = value
 
     def current(self, u: np.ndarray) -> np.ndarray:
         """Drive currents [A] of drive inputs u (nu,) [N or N m]: u / k_F or u / k_T."""

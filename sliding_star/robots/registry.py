@@ -12,7 +12,12 @@ scenario and the mass each drive's presliding friction spring moves (``drive_mas
   the scene's light and camera (the same model as ``mjcf/robots/<name>_scene.xml`` without the
   files' 6-digit rounding), perturbed by ``sliding_star.builders.robot_perturbation.RobotPerturbation``
   (backlash included), the ``GenericModel`` of the unperturbed robot as the nominal model and the
-  ``GenericModel`` of the plant (with backlash, of its ``rigid_twin``) as the true model.
+  ``GenericModel`` of the plant (with backlash, of its ``rigid_twin``) as the true model;
+- a user's own MJCF file (``from_file``): a record made from the file once its contract holds
+  (``sliding_star.model.contract``), named after the file's model, its plant the file with the
+  ``[plant]`` keys that apply to any file (``FILE_KEYS``: payload, platform mass, drive friction)
+  (``sliding_star.builders.user_mjcf``), its nominal and true models the ``GenericModel`` of
+  the file and of the plant, its drive mass measured from its model at home.
 
 Every robot's plant is ``sliding_star.plant.plant.Plant`` (``make_plant``).
 """
@@ -27,11 +32,15 @@ from typing import Any, Callable
 import mujoco
 import numpy as np
 
+import scipy.linalg
+
 from sliding_star.builders import generators
 from sliding_star.builders import robot_perturbation as perturbations
 from sliding_star.builders import sliding_star_mjcf as mjcf
+from sliding_star.builders import user_mjcf
 from sliding_star.builders.robot_perturbation import RobotPerturbation
 from sliding_star.errors import ModelError, ParameterError
+from sliding_star.model import contract
 from sliding_star.model.closed_form import RobotModel
 from sliding_star.model.kinematics import Geometry
 from sliding_star.model.mjcf_model import GenericModel
@@ -40,7 +49,8 @@ from sliding_star.plant.effects import PlantEffects
 from sliding_star.plant.friction import DRIVE_MASS
 from sliding_star.plant.plant import Plant
 
-__all__ = ["COMMON_KEYS", "LoadedRobot", "Robot", "RobotPerturbation", "info", "load", "make_plant", "names", "robots"]
+__all__ = ["COMMON_KEYS", "FILE_KEYS", "LoadedRobot", "Robot", "RobotPerturbation", "from_file", "info", "load",
+           "make_plant", "names", "robots"]
 
 #: ``[plant]`` keys every robot accepts: the robot, the model edits and the drives' friction.
 COMMON_KEYS = ("robot", "payload", "arm_length_delta", "arm_mass_scale", "platform_mass_scale", "viscous_friction",
@@ -49,28 +59,34 @@ COMMON_KEYS = ("robot", "payload", "arm_length_delta", "arm_mass_scale", "platfo
 #: Keys of prismatic drives (carriages) and of rotary drives.
 PRISMATIC_KEYS = ("carriage_mass_scale", "motor_mass")
 ROTARY_KEYS = ("motor_inertia",)
+#: ``[plant]`` keys of a user's own MJCF file: the file, its outputs, what edits any file (payload,
+#: platform mass, drive friction) and the drives' friction effects.
+FILE_KEYS = ("mjcf", "output_site", "outputs") + user_mjcf.FilePerturbation.keys() + (
+    "hysteresis_friction", "hysteresis_stiffness", "lugre_static", "lugre_coulomb", "lugre_stribeck_velocity",
+    "lugre_stiffness", "lugre_damping_ratio", "lugre_viscous")
 
 #: Drive-space mass of the generated robots' presliding friction springs (``Robot.drive_mass``):
 #: the generalized eigenvalues of the reduced mass (3) against J_q^T J_q at home, as measured
 #: (tests/test_robots.py): star4 2.50 kg (2.45-2.51 kg across its workspace); the rotary platform
-#: 0.095-0.106 kg m^2 (0.077-0.155 kg m^2).
+#: 0.095-0.106 kg m^2 (0.077-0.155 kg m^2); delta4 1.5 kg vertically, 1.83 kg sideways (their mean 1.73).
 STAR4_DRIVE_MASS = 2.5
 ROTARY_DRIVE_MASS = 0.1
+DELTA4_DRIVE_MASS = 1.7
 
 
 @dataclass(frozen=True)
 class Robot:
-    """One robot of the family.
+    """One robot of the family, or a user's own file.
 
     Attributes
     ----------
     name : str
     description : str
         One sentence (what ``sliding-star robots`` lists).
-    parameters : generators.PrismaticStar or generators.RotaryPlatform
-        The generator parameters (Sliding Star's are those of its shipped file).
+    parameters : generators parameters or None
+        The generator parameters (Sliding Star's are those of its shipped file); None for a file.
     default_scenario : str
-        The shipped scenario that shows the robot (benchmarks run it).
+        The shipped scenario that shows the robot (benchmarks run it); "" for a file.
     plant_keys : tuple of str
         The ``[plant]`` keys of a scenario it accepts (the others are refused for it).
     drive_mass : float
@@ -84,54 +100,52 @@ class Robot:
         ``model_of(robot, own MjModel) -> model``: the plant's true model (``true_model``).
     nominal : callable
         ``nominal(robot, mjcf_path) -> model``: the controllers' model (``nominal_model``).
+    drives, dof : int
+        Number of drives nu and of platform coordinates k (= nv - rank Phi_s).
+    output_names, output_units : tuple of str
+        The platform coordinates y and their units ("m", "rad").
+    drive_units : tuple of str
+        Unit of each drive input: "N" or "N m".
+    source : Path or None
+        A user's MJCF file (None for the family's robots).
+    output_site : str or None
+        The site whose coordinates are a user's file's outputs (None: its platform joints).
     """
 
     name: str
     description: str
-    parameters: generators.PrismaticStar | generators.RotaryPlatform
+    parameters: generators.PrismaticStar | generators.RotaryPlatform | generators.LinearDelta | None
     default_scenario: str
     plant_keys: tuple[str, ...]
     drive_mass: float
     build: Callable[..., tuple[mujoco.MjModel, mujoco.MjModel]]
     model_of: Callable[..., Model]
     nominal: Callable[..., Model]
+    drives: int
+    dof: int
+    output_names: tuple[str, ...]
+    output_units: tuple[str, ...]
+    drive_units: tuple[str, ...]
+    source: Path | None = None
+    output_site: str | None = None
 
     @property
     def prismatic(self) -> bool:
-        return isinstance(self.parameters, generators.PrismaticStar)
-
-    @property
-    def drives(self) -> int:
-        """Number of drives nu."""
-        return perturbations.legs(self.parameters)
-
-    @property
-    def dof(self) -> int:
-        """Platform coordinates k (= nv - rank Phi_s)."""
-        return 2 if self.prismatic else 3
+        """Whether every drive is prismatic (forces [N])."""
+        return all(u == "N" for u in self.drive_units)
 
     @property
     def drive_kind(self) -> str:
-        """``"prismatic"`` (forces [N], positions [m]) or ``"rotary"`` (torques [N m], angles [rad])."""
-        return "prismatic" if self.prismatic else "rotary"
-
-    @property
-    def output_names(self) -> tuple[str, ...]:
-        return ("x", "z") if self.prismatic else ("x", "z", "phi")
-
-    @property
-    def output_units(self) -> tuple[str, ...]:
-        return ("m", "m") if self.prismatic else ("m", "m", "rad")
-
-    @property
-    def drive_units(self) -> tuple[str, ...]:
-        """Unit of each drive input: "N" or "N m"."""
-        return ("N" if self.prismatic else "N m",) * self.drives
+        """``"prismatic"`` (forces [N], positions [m]), ``"rotary"`` (torques [N m], angles [rad])
+        or ``"mixed"``."""
+        if self.prismatic:
+            return "prismatic"
+        return "rotary" if all(u == "N m" for u in self.drive_units) else "mixed"
 
     @property
     def position_unit(self) -> str:
-        """Unit of a drive position (a gap, an encoder step): "m" or "rad"."""
-        return "m" if self.prismatic else "rad"
+        """Unit of a drive position (a gap, an encoder step): "m" or "rad" (mixed drives: "m, rad")."""
+        return {"prismatic": "m", "rotary": "rad"}.get(self.drive_kind, "m, rad")
 
     def plant_models(self, keys: Mapping[str, Any] | None = None, mjcf_path: Path | None = None
                      ) -> tuple[mujoco.MjModel, mujoco.MjModel]:
@@ -161,12 +175,15 @@ class Robot:
 
     def as_dict(self) -> dict:
         """Name, description, drives, dof, drive kind, outputs and units, default scenario and
-        plant keys (JSON-ready)."""
-        return {"name": self.name, "description": self.description, "drives": self.drives, "dof": self.dof,
-                "drive_kind": self.drive_kind, "output_names": list(self.output_names),
-                "outputs": list(self.output_names), "output_units": list(self.output_units),
-                "drive_units": list(self.drive_units), "default_scenario": self.default_scenario,
-                "plant_keys": list(self.plant_keys)}
+        plant keys (JSON-ready; a file's record with its file and output site)."""
+        out = {"name": self.name, "description": self.description, "drives": self.drives, "dof": self.dof,
+               "drive_kind": self.drive_kind, "output_names": list(self.output_names),
+               "outputs": list(self.output_names), "output_units": list(self.output_units),
+               "drive_units": list(self.drive_units), "default_scenario": self.default_scenario,
+               "plant_keys": list(self.plant_keys)}
+        if self.source is not None:
+            out.update(file=str(self.source), output_site=self.output_site)
+        return out
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -219,8 +236,12 @@ def _redundant(extra: int) -> str:
     return {1: "one drive", 2: "two drives"}.get(extra, f"{extra} drives") + " more than the platform needs"
 
 
-def description(params: generators.PrismaticStar | generators.RotaryPlatform) -> str:
+def description(params: generators.Parameters) -> str:
     """One sentence on a robot, from its generator parameters (what ``sliding-star robots`` lists)."""
+    if isinstance(params, generators.LinearDelta):
+        n = len(params.column_angles)
+        return (f"a platform that moves in space without turning (x, y, z) under {n} vertical columns (a linear "
+                f"delta): carriages with arms of {params.arm_length:g} m on universal joints; {_redundant(n - 3)}.")
     if isinstance(params, generators.RotaryPlatform):
         return (f"a platform that moves and turns (x, z, phi) on {len(params.leg_angles)} legs of two links "
                 f"({params.upper_length:g} m, {params.lower_length:g} m), rotary drives at the base; "
@@ -233,14 +254,18 @@ def description(params: generators.PrismaticStar | generators.RotaryPlatform) ->
 
 def _record(name: str, scenario: str, drive_mass: float) -> Robot:
     params = generators.ROBOTS[name]
-    star = isinstance(params, generators.PrismaticStar)
-    own = PRISMATIC_KEYS if star else ROTARY_KEYS
+    rotary = isinstance(params, generators.RotaryPlatform)
+    own = ROTARY_KEYS if rotary else PRISMATIC_KEYS
     sliding = name == "sliding_star"
+    outputs = generators.output_names(params)
     return Robot(name=name, description=description(params), parameters=params, default_scenario=scenario,
                  plant_keys=COMMON_KEYS + own + (("mjcf",) if sliding else ()), drive_mass=drive_mass,
                  build=_sliding_star_models if sliding else _generated_models,
                  model_of=_closed_form if sliding else _mjcf_model,
-                 nominal=_sliding_star_nominal if sliding else _generated_nominal)
+                 nominal=_sliding_star_nominal if sliding else _generated_nominal,
+                 drives=perturbations.legs(params), dof=len(outputs), output_names=outputs,
+                 output_units=tuple(user_mjcf.OUTPUT_UNITS[n] for n in outputs),
+                 drive_units=("N m" if rotary else "N",) * perturbations.legs(params))
 
 
 #: The robots by name, Sliding Star (the default) first.
@@ -248,6 +273,7 @@ ROBOTS: dict[str, Robot] = {r.name: r for r in (
     _record("sliding_star", "paper_experiment", DRIVE_MASS),
     _record("star4", "star4", STAR4_DRIVE_MASS),
     _record("rotary_platform", "rotary_platform", ROTARY_DRIVE_MASS),
+    _record("delta4", "delta4", DELTA4_DRIVE_MASS),
 )}
 
 
@@ -365,3 +391,71 @@ def make_plant(robot: str | LoadedRobot, ts: float = 0.002, effects: PlantEffect
     if dt is not None:
         robot.plant_model.opt.timestep = float(dt)
     return Plant(robot.plant_model, ts=ts, sensor_model=sensor_model, effects=effects, true_model=robot.true_model)
+
+
+# ------------------------------------------------------------------------------ a user's file
+def _file_models(robot: Robot, keys: Mapping[str, Any], mjcf_path: Path | None
+                 ) -> tuple[mujoco.MjModel, mujoco.MjModel]:
+    """A user's file with its outputs, payload body and the ``[plant]`` keys that edit it."""
+    perturbation = user_mjcf.FilePerturbation(**_fields_of(user_mjcf.FilePerturbation, keys)) if keys else None
+    models = user_mjcf.build(robot.source, robot.output_site, robot.output_names, perturbation)
+    return models.model, models.model
+
+
+def _file_model(robot: Robot, own: mujoco.MjModel) -> Model:
+    return GenericModel(own, f"{robot.name} plant", outputs=robot.output_names, home=user_mjcf.home_of(own))
+
+
+def _file_nominal(robot: Robot, mjcf_path: Path | None) -> Model:
+    models = user_mjcf.build(robot.source, robot.output_site, robot.output_names)
+    return GenericModel(models.model, robot.name, outputs=models.outputs, home=models.home)
+
+
+def drive_space_mass(model: GenericModel) -> float:
+    """The mass (inertia) a drive's presliding spring moves: the mean of the generalized
+    eigenvalues of the reduced mass (3) against J_q^T J_q at home [kg or kg m^2]."""
+    y0 = model.home[model.platform_index]
+    jac = model.drive_jacobian(y0)
+    values = scipy.linalg.eigh(model.reduced_mass(y0), jac.T @ jac, eigvals_only=True)
+    return float(np.mean(values))
+
+
+def _file_name(model: mujoco.MjModel, path: Path) -> str:
+    name = model.names[: model.names.index(b"\0")].decode() if model.names else ""
+    return name if name and name != "MuJoCo Model" else path.stem
+
+
+def from_file(path: str | Path, output_site: str | None = None, outputs: Any = None) -> Robot:
+    """The record of a user's own MJCF file (module docstring), its contract checked.
+
+    Parameters
+    ----------
+    path : str or Path
+        The MJCF file.
+    output_site : str, optional
+        The site whose coordinates are the outputs (default: the file's platform joints).
+    outputs : sequence of str, optional
+        The outputs (``sliding_star.builders.user_mjcf.OUTPUT_NAMES``).
+
+    Raises
+    ------
+    ModelError
+        One line naming the file and every point of its contract that fails
+        (``sliding_star.model.contract``).
+    """
+    path = Path(path)
+    found = contract.inspect_file(path, output_site, outputs)
+    found.require()
+    models = found.models
+    nominal = GenericModel(models.model, str(path), outputs=models.outputs, home=models.home)
+    name = _file_name(models.model, path)
+    units = tuple(nominal.drive_units)
+    kinds = sorted({d.kind for d in found.drives})
+    where = f"site '{output_site}'" if output_site else "its platform joints"
+    text = (f"{path.name}: {len(units)} {' and '.join(kinds)} drive(s), outputs ({', '.join(models.outputs)}) of "
+            f"{where}; {_redundant(found.redundancy) if found.redundancy else 'no redundant drive'}.")
+    return Robot(name=name, description=text, parameters=None, default_scenario="", plant_keys=FILE_KEYS,
+                 drive_mass=drive_space_mass(nominal), build=_file_models, model_of=_file_model, nominal=_file_nominal,
+                 drives=len(units), dof=found.dof, output_names=tuple(models.outputs),
+                 output_units=tuple(nominal.output_units), drive_units=units, source=path.resolve(),
+                 output_site=output_site)

@@ -1,0 +1,303 @@
+"""A user's own closed-loop MJCF as the testbed runs it: its outputs, its payload and its perturbation.
+
+Any file whose loops are closed by MuJoCo equality constraints (``connect``, ``weld``, ``joint``)
+and whose drives are its actuators runs here. Its outputs y are either
+
+- its platform joints ``platform_x``, ``platform_y``, ``platform_z`` (slides, [m]) and
+  ``platform_phi`` (a hinge about -y, [rad]), those present (or those ``outputs`` names, in its
+  order); or
+- a site (``output_site``) and the coordinates of it that ``outputs`` names: its world position
+  x, y, z [m] and, where it turns in the x-z plane, its turn phi about -y from its orientation at
+  home [rad].
+
+A site's coordinates become joint coordinates of the model by an *output body* (``OUTPUT_BODY``):
+a body of negligible mass (``VIRTUAL_MASS``, its weight compensated) on three slides along x, y,
+z (and, with phi, three hinges about -y, x and z), tied to the site by an equality (a connect, or
+with phi a weld) and added after the file's bodies, so the file's joint coordinates keep their
+places in qpos and the output body's follow. The slides named by ``outputs`` are the platform
+joints ``platform_x`` ... ``platform_phi``; the others are coordinates like any other, closed with
+the loops. The model then reads y as it reads any platform joints (loop closure, null space (2),
+reduced model (3)-(6)); the plant deactivates the output equality and sets the output body's
+coordinates from the site at every step (``sliding_star.plant.plant``). At home the output body's
+coordinates are the site's (the home keyframe extended by them): x, y, z its position, phi and
+the other turns 0.
+
+A payload sits in a body of its own (``PAYLOAD_BODY``, no joint) at the output point: the output
+site, or the origin of the platform joints' body; ``platform_mass_scale`` scales the mass and
+inertia of the body that carries it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from sliding_star.builders import mjcf_files
+from sliding_star.errors import ModelError, ParameterError
+
+__all__ = ["ORIENTATION_OUTPUTS", "OUTPUT_BODY", "OUTPUT_NAMES", "OUTPUT_UNITS", "PAYLOAD_BODY", "PLATFORM_JOINTS",
+           "POSITION_OUTPUTS", "VIRTUAL_MASS", "FileModels", "FilePerturbation", "build", "check_output_names",
+           "home_of", "platform_body", "platform_outputs"]
+
+#: Name of the output body, its site and its equality (reserved).
+OUTPUT_BODY = "sliding_star_output"
+#: Name of the payload's body (reserved).
+PAYLOAD_BODY = "sliding_star_payload"
+#: The output coordinates a platform can have, in the order platform joints are taken.
+OUTPUT_NAMES = ("x", "y", "z", "phi")
+POSITION_OUTPUTS = ("x", "y", "z")
+ORIENTATION_OUTPUTS = ("phi",)
+#: Units of the outputs and the platform joint of each.
+OUTPUT_UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad"}
+PLATFORM_JOINTS = {name: f"platform_{name}" for name in OUTPUT_NAMES}
+#: Mass [kg] and inertia [kg m^2] of the output body (below any rounding of the reduced model (3)).
+VIRTUAL_MASS = 1e-12
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+#: The output body's hinges with phi: the turn about -y first, then about x and z.
+_TURNS = (("phi", (0.0, -1.0, 0.0)), ("rx", (1.0, 0.0, 0.0)), ("rz", (0.0, 0.0, 1.0)))
+
+
+def home_of(model: mujoco.MjModel) -> np.ndarray:
+    """The home configuration of a model ``build`` compiled (its keyframe ``home``)."""
+    return np.asarray(model.key(mjcf_files.HOME_KEY).qpos, dtype=float).copy()
+
+
+def check_output_names(outputs: object, source: str) -> tuple[str, ...]:
+    """Output names as a tuple of distinct names of ``OUTPUT_NAMES``; ``ModelError`` otherwise."""
+    names = (outputs,) if isinstance(outputs, str) else outputs
+    try:
+        names = tuple(names)  # type: ignore[arg-type]
+    except TypeError:
+        raise ModelError(f"{source}: outputs must be a list of names among {', '.join(OUTPUT_NAMES)}, "
+                         f"got {outputs!r}") from None
+    unknown = [n for n in names if n not in OUTPUT_NAMES]
+    if unknown or not names:
+        what = f"unknown output {unknown[0]!r}" if unknown else "no output"
+        raise ModelError(f"{source}: outputs: {what}; an output is one of {', '.join(OUTPUT_NAMES)} "
+                         "(x, y, z [m] and phi [rad], the turn about -y)")
+    if len(set(names)) != len(names):
+        raise ModelError(f"{source}: outputs: {list(names)} names an output twice")
+    return names  # type: ignore[return-value]
+
+
+def platform_outputs(model: mujoco.MjModel) -> tuple[str, ...]:
+    """The outputs whose platform joints the model has, in the order of ``OUTPUT_NAMES``."""
+    return tuple(n for n in OUTPUT_NAMES if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, PLATFORM_JOINTS[n]) >= 0)
+
+
+def platform_body(model: mujoco.MjModel) -> int:
+    """The body a payload is added to: the body of the output site (through the output
+    equality), else of the platform joints, else the body named ``platform``; -1 if none."""
+    eq = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, OUTPUT_BODY)
+    if eq >= 0:
+        return int(model.site_bodyid[model.eq_obj1id[eq]])
+    for name in PLATFORM_JOINTS.values():
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if j >= 0:
+            return int(model.jnt_bodyid[j])
+    return int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "platform"))
+
+
+def _quat_of(xmat: np.ndarray) -> np.ndarray:
+    q = np.empty(4)
+    mujoco.mju_mat2Quat(q, np.asarray(xmat, dtype=float).reshape(-1))
+    return q
+
+
+def _output_body(spec: mujoco.MjSpec, model: mujoco.MjModel, home: np.ndarray, site: str,
+                 outputs: tuple[str, ...], source: str) -> np.ndarray:
+    """Add the output body tied to ``site`` (module docstring); returns its home coordinates."""
+    sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
+    if sid < 0:
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_SITE, i) for i in range(model.nsite)]
+        known = ", ".join(f"'{n}'" for n in names if n) or "none"
+        raise ModelError(f"{source}: output_site '{site}': the file has no site of that name (its sites: {known})")
+    present = platform_outputs(model)
+    if present:
+        raise ModelError(f"{source}: output_site '{site}': the file also has platform joints "
+                         f"({', '.join(PLATFORM_JOINTS[n] for n in present)}); give the outputs by one or the other")
+    if model.body_weldid[model.site_bodyid[sid]] == 0:
+        raise ModelError(f"{source}: output_site '{site}': its body does not move (it is fixed to the world)")
+    data = mujoco.MjData(model)
+    data.qpos[:] = home
+    mujoco.mj_kinematics(model, data)
+    position = data.site_xpos[sid].copy()
+    turns = any(n in ORIENTATION_OUTPUTS for n in outputs)
+    body = spec.worldbody.add_body(name=OUTPUT_BODY, pos=position.tolist(), mass=VIRTUAL_MASS,
+                                   inertia=[VIRTUAL_MASS] * 3, explicitinertial=True, gravcomp=1.0)
+    coordinates = []
+    for axis, value in zip(POSITION_OUTPUTS, position.tolist()):
+        name = PLATFORM_JOINTS[axis] if axis in outputs else f"{OUTPUT_BODY}_{axis}"
+        body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=list(_AXES[axis]), ref=value)
+        coordinates.append(value)  # the absolute coordinate (the slide's ref is the home position)
+    if turns:
+        for turn, axis in _TURNS:
+            name = PLATFORM_JOINTS[turn] if turn in outputs else f"{OUTPUT_BODY}_{turn}"
+            body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis))
+            coordinates.append(0.0)
+    # the output site: the site's frame at home (so that a weld holds at the home coordinates)
+    body.add_site(name=OUTPUT_BODY, pos=[0.0, 0.0, 0.0], quat=_quat_of(data.site_xmat[sid]).tolist(),
+                  size=[0.002, 0.002, 0.002])
+    kind = mujoco.mjtEq.mjEQ_WELD if turns else mujoco.mjtEq.mjEQ_CONNECT
+    spec.add_equality(name=OUTPUT_BODY, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, name1=site, name2=OUTPUT_BODY)
+    return np.array(coordinates, dtype=float)
+
+
+def _output_point(spec: mujoco.MjSpec, model: mujoco.MjModel, site: str | None) -> tuple[mujoco.MjsBody, list[float]]:
+    """The body carrying the output point and the point in its frame: the output site's, or the
+    origin of the platform joints' body."""
+    if site is not None:
+        s = spec.site(site)
+        return s.parent, list(np.asarray(s.pos, dtype=float))
+    body = platform_body(model)
+    if body < 0:
+        raise ModelError("no platform body (platform joints or an output site) to carry a payload")
+    return spec.body(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)), [0.0, 0.0, 0.0]
+
+
+@dataclass(frozen=True)
+class FilePerturbation:
+    """How the plant of a user's file differs from the file (all zero: the file as it is).
+
+    Parameters
+    ----------
+    payload : float
+        Mass added at the output point [kg], >= 0 (a body of its own, 1e-4 kg m^2 per kg).
+    platform_mass_scale : float
+        Factor (> 0) on the mass and inertia of the body carrying the output point.
+    viscous_friction, coulomb_friction : float or tuple of float
+        Viscous friction [N s/m or N m s/rad] and Coulomb friction [N or N m] of each drive's
+        joint (MuJoCo damping and frictionloss), >= 0: one value, or one per drive.
+    """
+
+    payload: float = 0.0
+    platform_mass_scale: float = 1.0
+    viscous_friction: float | tuple[float, ...] = 0.0
+    coulomb_friction: float | tuple[float, ...] = 0.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.payload) and self.payload >= 0.0):
+            raise ParameterError(f"perturbation payload must be >= 0 kg, got {self.payload}")
+        if not (np.isfinite(self.platform_mass_scale) and self.platform_mass_scale > 0.0):
+            raise ParameterError(f"perturbation platform_mass_scale must be > 0, got {self.platform_mass_scale}")
+        for name in ("viscous_friction", "coulomb_friction"):
+            values = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if not values.size or not np.all(np.isfinite(values)) or values.min() < 0.0:
+                raise ParameterError(f"perturbation {name} must be numbers >= 0, got {getattr(self, name)!r}")
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        """Its fields: the ``[plant]`` keys of a user's file that edit its MJCF."""
+        return tuple(f.name for f in fields(cls))
+
+    def per_drive(self, name: str, drives: int, source: str) -> np.ndarray:
+        """The per-drive field ``name`` as ``drives`` values (one value broadcast)."""
+        values = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+        if values.size == 1:
+            return np.full(drives, float(values[0]))
+        if values.size != drives:
+            raise ParameterError(f"{source}: perturbation {name} needs 1 or {drives} values (one per drive), "
+                                 f"got {values.size}")
+        return values
+
+
+def _perturb(spec: mujoco.MjSpec, model: mujoco.MjModel, p: FilePerturbation, site: str | None, source: str) -> None:
+    """Edit the spec by a perturbation: drive friction, the platform body's mass, the payload body."""
+    viscous = p.per_drive("viscous_friction", model.nu, source)
+    coulomb = p.per_drive("coulomb_friction", model.nu, source)
+    for a in range(model.nu):
+        if int(model.actuator_trntype[a]) != int(mujoco.mjtTrn.mjTRN_JOINT):
+            continue  # refused by the model's contract
+        joint = spec.joint(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, int(model.actuator_trnid[a, 0])))
+        damping = np.zeros_like(np.asarray(joint.damping, dtype=float))
+        damping[0] = viscous[a]
+        joint.damping = damping
+        joint.frictionloss = float(coulomb[a])
+    body, point = _output_point(spec, model, site)
+    if p.platform_mass_scale != 1.0:
+        b = int(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body.name))
+        body.mass = float(model.body_mass[b]) * p.platform_mass_scale
+        body.inertia = (np.asarray(model.body_inertia[b]) * p.platform_mass_scale).tolist()
+        body.ipos, body.iquat = model.body_ipos[b].tolist(), model.body_iquat[b].tolist()
+        body.explicitinertial = True
+    # The payload's body (no joint): its mass is the payload, changed by the plant's payload events.
+    body.add_body(name=PAYLOAD_BODY, pos=point, mass=p.payload, inertia=[p.payload * 1e-4] * 3, explicitinertial=True)
+
+
+@dataclass(frozen=True)
+class FileModels:
+    """A user's file compiled for the testbed.
+
+    Attributes
+    ----------
+    model : mujoco.MjModel
+        The file with its output body (if outputs come from a site), its payload body and the
+        perturbation; its one keyframe is ``home``.
+    home : ndarray, shape (nq,)
+        The home configuration of ``model`` (the file's keyframe ``home`` or qpos0, with the
+        output body's home coordinates; ``model``'s keyframe ``home``).
+    outputs : tuple of str
+        The outputs (names of ``OUTPUT_NAMES``), in the order of y.
+    file_nq : int
+        Joint coordinates of the file itself (those of the output body follow).
+    """
+
+    model: mujoco.MjModel
+    home: np.ndarray
+    outputs: tuple[str, ...]
+    file_nq: int
+
+
+def build(path: str | Path, output_site: str | None = None, outputs: object = None,
+          perturbation: FilePerturbation | None = None) -> FileModels:
+    """Compile a user's MJCF file with its outputs (module docstring), payload body and perturbation.
+
+    Parameters
+    ----------
+    path : str or Path
+        The MJCF file.
+    output_site : str, optional
+        The site whose coordinates are the outputs (default: the platform joints).
+    outputs : sequence of str, optional
+        The outputs, names of ``OUTPUT_NAMES`` (required with ``output_site``; default: every
+        platform joint of the file).
+    perturbation : FilePerturbation, optional
+
+    Raises
+    ------
+    ModelError
+        A file MuJoCo cannot load, a bad home keyframe, a missing output site, outputs that are
+        unknown or not platform joints of the file (one line naming the file and the element).
+    """
+    source = str(path)
+    spec = mjcf_files.read_spec(path)
+    model, home, _ = mjcf_files.compile_with_home(spec, source)
+    for name in (OUTPUT_BODY, PAYLOAD_BODY):
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0:
+            raise ModelError(f"{source}: body '{name}': the name is reserved for the testbed, rename it")
+    if output_site is not None:
+        if outputs is None:
+            raise ModelError(f"{source}: output_site '{output_site}' needs outputs, the site's coordinates to "
+                             "control (such as [\"x\", \"z\"])")
+        names = check_output_names(outputs, source)
+        extra = _output_body(spec, model, home, output_site, names, source)
+    else:
+        present = platform_outputs(model)
+        names = present if outputs is None else check_output_names(outputs, source)
+        missing = [n for n in names if n not in present]
+        if missing or not names:
+            have = ", ".join(PLATFORM_JOINTS[n] for n in present) or "none"
+            raise ModelError(f"{source}: outputs: {'no platform joint' if not names else repr(missing[0])} - the file's "
+                             f"platform joints are {have}; name its outputs by platform joints "
+                             f"(platform_x, platform_y, platform_z, platform_phi) or give output_site")
+        extra = np.zeros(0)
+    _perturb(spec, model, perturbation or FilePerturbation(), output_site, source)
+    full_home = np.concatenate([home, extra])
+    for key in list(spec.keys):  # the keyframes no longer fit the coordinates: home alone is kept
+        spec.delete(key)
+    spec.add_key(name=mjcf_files.HOME_KEY, qpos=full_home.tolist())
+    compiled = mjcf_files.compile_spec(spec, source)
+    return FileModels(model=compiled, home=full_home, outputs=names, file_nq=int(model.nq))
