@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from sliding_star.scenarios import boundary, catalogue, config, outputs, planning, report, runner, signals, sweep
+from sliding_star.scenarios import boundary, catalogue, config, outputs, planning, report, robot_check, runner, signals, sweep
 from sliding_star.scenarios import export_c
 from sliding_star.scenarios.identify import command as identify_command
 from sliding_star.scenarios.boundary import EXIT_BAD_INPUT, EXIT_FAILED_RUN, EXIT_OK
@@ -102,13 +102,20 @@ _TEXTS: dict[str, tuple[str, str, str]] = {
         "  sliding-star controllers\n"
         "  sliding-star controllers examples/user_pd.toml --format json"),
     "robots": (
-        "list the robots a scenario can run: drives, DOF, description",
+        "list the robots a scenario can run; check your own MJCF file (robots check FILE)",
         "List the robots of the family a scenario can name with [plant] robot = \"NAME\": the number of "
         "drives, the platform's degrees of freedom (from MuJoCo's constraint Jacobian), its coordinates, the "
-        "drives' unit and a description.",
+        "drives' unit and a description. 'robots check FILE' checks your own closed-loop MJCF file before a "
+        "scenario runs it with [plant] mjcf = \"FILE\": the contract it found (drives, outputs, loop closures), "
+        "its DOF nv - rank Phi_s and redundancy, the loop residual at home, a gravity-hold test, the condition "
+        "number of the force distribution (6) over the reachable workspace (a PNG map, --map) and the singular "
+        "poses found; each failed point says what to change in the file. Exit status 0 when the file is "
+        "usable, 2 when not.",
         "examples:\n"
         "  sliding-star robots\n"
-        "  sliding-star robots --format json"),
+        "  sliding-star robots --format json\n"
+        "  sliding-star robots check examples/own_robot/rr3.xml --output-site tool --outputs x,z\n"
+        "  sliding-star robots check mine.xml --map mine.png --format json"),
     "replay": (
         "open a run's recording in the Rerun viewer",
         "Open the recording of a run folder (or an .rrd file) in the native Rerun viewer, or serve the "
@@ -261,8 +268,17 @@ def cmd_controllers(args: argparse.Namespace) -> int:
 
 
 def cmd_robots(args: argparse.Namespace) -> int:
-    print(catalogue.robots_json() if args.format == "json" else catalogue.robots_text())
-    return EXIT_OK
+    if not args.what:
+        print(catalogue.robots_json() if args.format == "json" else catalogue.robots_text())
+        return EXIT_OK
+    if args.what[0] != "check" or len(args.what) != 2:
+        raise ScenarioError(f"robots {' '.join(args.what)}: expected 'robots' or 'robots check FILE'")
+    outputs = None if args.outputs is None else [o.strip() for o in args.outputs.split(",") if o.strip()]
+    file = Path(args.what[1])
+    map_path = Path(args.map) if args.map else Path(f"{file.stem}_conditioning.png")
+    report = robot_check.check_file(file, args.output_site, outputs, map_path)
+    print(json.dumps(report.as_dict(), indent=2) if args.format == "json" else robot_check.report_text(report))
+    return EXIT_OK if report.usable else EXIT_BAD_INPUT
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
@@ -446,6 +462,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_controllers)
 
     p = sub.add_parser("robots", **_texts("robots"))
+    p.add_argument("what", nargs="*", metavar="check FILE", help="check your own MJCF file")
+    p.add_argument("--output-site", metavar="SITE", help="check FILE: the site whose coordinates are the outputs")
+    p.add_argument("--outputs", metavar="NAMES", help="check FILE: the outputs, comma separated (x,y,z,phi)")
+    p.add_argument("--map", metavar="PNG", help="check FILE: where the condition number map goes "
+                   "(default: FILE's stem + _conditioning.png in the working directory)")
     p.add_argument("--format", choices=("text", "json"), default="text", help="text (default) or json")
     p.set_defaults(func=cmd_robots)
 

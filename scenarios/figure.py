@@ -45,6 +45,7 @@ _MAX_EVENT_LINES = 6
 # Same colours as the recording: drives in Dark2, error components in a neutral pair.
 _DRIVE_COLORS = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02"]
 _EX_COLOR, _EZ_COLOR, _NORM_COLOR = "#4c72b0", "#dd8452", "#222222"
+_EY_COLOR = "#55a868"
 _STYLE = {
     "font.size": 9,
     "axes.titlesize": 10,
@@ -59,6 +60,16 @@ _STYLE = {
     "axes.spines.right": False,
     "svg.hashsalt": "sliding-star",
 }
+
+
+def _positions(run: ControllerRun) -> list[int]:
+    """Columns of a run's platform coordinates in metres (x, z; x, y, z in space)."""
+    return [i for i, unit in enumerate(run.output_units) if unit == "m"]
+
+
+def _norm(e: np.ndarray) -> np.ndarray:
+    """|e| of position errors (K, 2 or 3) (``np.hypot`` of the planar pair, as the metrics)."""
+    return np.hypot(e[:, 0], e[:, 1]) if e.shape[1] == 2 else np.linalg.norm(e, axis=1)
 
 
 def _rms_mm(err: np.ndarray) -> float:
@@ -78,7 +89,7 @@ def error_scale(runs: list[ControllerRun]) -> tuple[float, float] | None:
     """The error axis of the figure: ``None`` for one linear scale, or the limits (lo, hi) [mm] of
     one logarithmic scale when the largest and smallest peak errors differ by more than
     ``ERROR_SHARE_RATIO``."""
-    peaks = [_peak(np.hypot(r.error[:, 0], r.error[:, 1])) * 1e3 for r in runs if r.steps]
+    peaks = [_peak(_norm(r.error[:, _positions(r)])) * 1e3 for r in runs if r.steps]
     peaks = [p for p in peaks if p > 0]
     if len(peaks) < 2 or max(peaks) <= ERROR_SHARE_RATIO * min(peaks):
         return None
@@ -152,7 +163,8 @@ def _draw_column(axes, run: ControllerRun, robot: RobotDescription, limit: float
     """
     ax_e, ax_i = axes[0], axes[-1]
     status = "" if run.status == "ok" else "  (stopped early)"
-    rms = _rms_mm(run.error[:, :2])
+    positions = _positions(run)
+    rms = _rms_mm(run.error[:, positions])
     rms_text = f"RMS error {rms:.4g} mm" if np.isfinite(rms) else "RMS error not finite"
     if phi is not None and run.steps:
         rms_text += f", {float(np.sqrt(np.mean(run.error[:, phi] ** 2))) * 1e3:.4g} mrad"
@@ -164,11 +176,13 @@ def _draw_column(axes, run: ControllerRun, robot: RobotDescription, limit: float
                     color="#b00000")
         return
     t = run.t
-    e = run.error[:, :2] * 1e3
-    norm = np.hypot(e[:, 0], e[:, 1])
+    e = run.error[:, positions] * 1e3
+    norm = _norm(e)
     if log_range is None:
-        ax_e.plot(t, e[:, 0], color=_EX_COLOR, lw=0.9, label="$e_x$")
-        ax_e.plot(t, e[:, 1], color=_EZ_COLOR, lw=0.9, label="$e_z$")
+        names = [run.output_names[i] for i in positions]
+        colors = [_EX_COLOR, _EZ_COLOR] if len(names) == 2 else [_EX_COLOR, _EY_COLOR, _EZ_COLOR]
+        for j, name in enumerate(names):
+            ax_e.plot(t, e[:, j], color=colors[j % len(colors)], lw=0.9, label=f"$e_{name}$")
         ax_e.plot(t, norm, color=_NORM_COLOR, lw=1.3, label="$|e|$")
     else:  # values below the axis are drawn at its floor (zero has no logarithm)
         ax_e.plot(t, np.maximum(norm, log_range[0]), color=_NORM_COLOR, lw=1.2, label="$|e|$")

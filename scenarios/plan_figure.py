@@ -29,6 +29,7 @@ TIME_MARK = 0.1
 
 _DRIVE_COLORS = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02"]  # as in the run figure
 _X_COLOR, _Z_COLOR, _NORM_COLOR = "#4c72b0", "#dd8452", "#222222"
+_Y_COLOR = "#55a868"
 _STYLE = {
     "font.size": 9, "axes.titlesize": 10, "axes.labelsize": 9, "legend.fontsize": 8, "xtick.labelsize": 8,
     "ytick.labelsize": 8, "axes.grid": True, "grid.alpha": 0.35, "grid.linewidth": 0.6,
@@ -69,18 +70,19 @@ def build_plan_figure(traj: Trajectory, drive_force: np.ndarray, force_limit: np
         FigureCanvasAgg(fig)
         rows = 4 if turns else 3
         grid = fig.add_gridspec(rows, 2, width_ratios=[1.0, 1.25])
-        ax_path = fig.add_subplot(grid[:, 0])
+        ax_path = fig.add_subplot(grid[:, 0], **({"projection": "3d"} if traj.dim == 3 else {}))
         ax_v = fig.add_subplot(grid[0, 1])
         ax_a = fig.add_subplot(grid[1, 1], sharex=ax_v)
         ax_u = fig.add_subplot(grid[rows - 1, 1], sharex=ax_v)
         if turns:
             _draw_rotation(fig.add_subplot(grid[2, 1], sharex=ax_v), traj)
-        _draw_path(ax_path, traj)
+        (_draw_path if traj.dim == 2 else _draw_path_in_space)(ax_path, traj)
         t = traj.t
+        colors = (_X_COLOR, _Z_COLOR) if traj.dim == 2 else (_X_COLOR, _Y_COLOR, _Z_COLOR)
         for ax, values, name, unit in ((ax_v, traj.velocity, "v", "m/s"), (ax_a, traj.acceleration, "a", "m/s²")):
-            ax.plot(t, values[:, 0], color=_X_COLOR, lw=0.9, label=f"${name}_x$")
-            ax.plot(t, values[:, 1], color=_Z_COLOR, lw=0.9, label=f"${name}_z$")
-            ax.plot(t, np.linalg.norm(values[:, :2], axis=1), color=_NORM_COLOR, lw=1.3, label=f"$|{name}|$")
+            for j, axis in enumerate(traj.axes):
+                ax.plot(t, values[:, j], color=colors[j], lw=0.9, label=f"${name}_{axis}$")
+            ax.plot(t, np.linalg.norm(values, axis=1), color=_NORM_COLOR, lw=1.3, label=f"$|{name}|$")
             ax.set_ylabel(f"{'velocity' if name == 'v' else 'acceleration'} [{unit}]")
             ax.axhline(0.0, color="#999999", lw=0.6)
             ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
@@ -111,6 +113,26 @@ def _draw_rotation(ax, traj: Trajectory) -> None:
     ax.set_ylabel("rotation [rad, rad/s]")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
     ax.tick_params(labelbottom=False)
+
+
+def _draw_path_in_space(ax, traj: Trajectory) -> None:
+    """A 3-D path [mm] in perspective (z up): line, time dots, start and end, its shadow on the
+    floor of the box."""
+    p = traj.position * 1e3
+    every = max(1, int(round(TIME_MARK / traj.ts)))
+    floor = float(p[:, 2].min()) - 0.1 * max(1e-9, float(np.ptp(p[:, 2])) or 1.0)
+    ax.plot(p[:, 0], p[:, 1], np.full(p.shape[0], floor), color="#bbbbbb", lw=0.8)
+    ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_NORM_COLOR, lw=1.2)
+    ax.plot(p[::every, 0], p[::every, 1], p[::every, 2], ls="none", marker="o", ms=2.5, color="#4c72b0",
+            label=f"every {TIME_MARK:g} s")
+    ax.plot(*p[0], marker="o", ms=8, mfc="white", mec="#1a7f37", mew=2, ls="none", label="start")
+    ax.plot(*p[-1], marker="s", ms=7, mfc="#b00000", mec="#b00000", ls="none", label="end")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_zlabel("z [mm] (up)")
+    ax.set_box_aspect((float(np.ptp(p[:, 0])) or 1.0, float(np.ptp(p[:, 1])) or 1.0, float(np.ptp(p[:, 2])) or 1.0))
+    ax.set_title(f"path: {traj.duration:.3f} s, peak speed {float(np.max(np.linalg.norm(traj.velocity, axis=1))):.3f} m/s")
+    ax.legend(loc="upper left", frameon=True, framealpha=0.85)
 
 
 def _draw_path(ax, traj: Trajectory) -> None:

@@ -78,13 +78,31 @@ def drive_colors(n: int) -> list[tuple[int, int, int]]:
     return [DRIVE_COLORS[i % len(DRIVE_COLORS)] for i in range(n)]
 
 
-def xyz(points: np.ndarray) -> np.ndarray:
-    """(..., 2) points (x, z) of the vertical plane (further columns ignored) → (..., 3) points (x, 0, z)."""
+def xyz(points: np.ndarray, names: tuple[str, ...] | None = None) -> np.ndarray:
+    """(..., k) platform points → (..., 3) points in space: by default (x, z) of the vertical
+    plane (further columns ignored) at y = 0; with ``names`` (the outputs) the columns named x,
+    y, z where they are (a missing one 0)."""
     points = np.asarray(points, dtype=float)
     out = np.zeros(points.shape[:-1] + (3,))
-    out[..., 0] = points[..., 0]
-    out[..., 2] = points[..., 1]
+    if names is None or "y" not in names:
+        out[..., 0] = points[..., 0]
+        out[..., 2] = points[..., 1]
+        return out
+    for axis, name in enumerate("xyz"):
+        if name in names and names.index(name) < points.shape[-1]:
+            out[..., axis] = points[..., names.index(name)]
     return out
+
+
+def position_columns(units: tuple[str, ...]) -> list[int]:
+    """The columns of the platform coordinates in metres."""
+    return [i for i, unit in enumerate(units) if unit == "m"]
+
+
+def error_norm(error: np.ndarray, units: tuple[str, ...]) -> np.ndarray:
+    """|e| (K,) of the position part of errors (K, k) [m] (hypot of the planar pair)."""
+    e = np.asarray(error, dtype=float)[:, position_columns(units)]
+    return np.hypot(e[:, 0], e[:, 1]) if e.shape[1] == 2 else np.linalg.norm(e, axis=1)
 
 
 #: Arrow types of a 3-D point and of a line strip (Rerun's ``LineStrip3D``: a list of points).

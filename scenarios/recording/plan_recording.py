@@ -98,8 +98,9 @@ def write_plan_recording(name: str, seed: int, traj: Trajectory, drive_force: np
     seed : int
         The scenario's seed (part of the fixed recording id).
     traj : Trajectory
-        A planar reference: position (n, 2) [m], velocity [m/s], acceleration [m/s²], and the
-        rotation psi [rad] with its rate and acceleration when it turns the platform.
+        A reference: position (n, 2) (x, z) or (n, 3) (x, y, z) [m], velocity [m/s],
+        acceleration [m/s²], and the rotation psi [rad] with its rate and acceleration when it
+        turns the platform.
     drive_force : ndarray, shape (n, nu)
         Nominal drive forces [N] (or torques [N m]) along the reference.
     robot : mujoco.MjModel or Geometry
@@ -121,17 +122,18 @@ def write_plan_recording(name: str, seed: int, traj: Trajectory, drive_force: np
         w = Writer(rec)
         w.static("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
         log_static_robot(w, description, geometry)
-        position = xyz(np.asarray(traj.position[:, :2], dtype=float))
+        position = np.asarray(traj.position, dtype=float) if traj.dim == 3 else xyz(np.asarray(traj.position[:, :2], dtype=float))
         idx = indexes(traj.t, traj.ts)
         if position.shape[0] >= 2:
             w.static(REFERENCE_PATH, rr.LineStrips3D([position], radii=0.0015, colors=(20, 20, 20),
                                                      labels="reference", show_labels=False))
         w.static(REFERENCE_POINT, rr.Points3D.from_fields(radii=-5.0, colors=(20, 20, 20)))
         w.columns(REFERENCE_POINT, idx, rr.Points3D.columns(positions=position))
-        vel, acc = traj.velocity[:, :2], traj.acceleration[:, :2]
-        w.scalars(PLAN_VELOCITY, idx, vel, ["v_x", "v_z"], [_X_COLOR, _Z_COLOR], widths=1.0)
+        vel, acc = traj.velocity, traj.acceleration
+        colors = [_X_COLOR, _Z_COLOR] if traj.dim == 2 else [_X_COLOR, _NORM_COLOR, _Z_COLOR]
+        w.scalars(PLAN_VELOCITY, idx, vel, [f"v_{a}" for a in traj.axes], colors, widths=1.0)
         w.scalars(PLAN_SPEED, idx, np.linalg.norm(vel, axis=1), "|v|", [_NORM_COLOR])
-        w.scalars(PLAN_ACCELERATION, idx, acc, ["a_x", "a_z"], [_X_COLOR, _Z_COLOR], widths=1.0)
+        w.scalars(PLAN_ACCELERATION, idx, acc, [f"a_{a}" for a in traj.axes], colors, widths=1.0)
         w.scalars(PLAN_ACCELERATION_NORM, idx, np.linalg.norm(acc, axis=1), "|a|", [_NORM_COLOR])
         if turns:
             w.scalars(PLAN_ANGLE, idx, traj.psi, "psi", [_NORM_COLOR])

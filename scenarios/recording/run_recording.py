@@ -45,6 +45,7 @@ from sliding_star.scenarios.recording.entities import (
     Writer,
     controller_path,
     drive_colors,
+    error_norm,
     indexes,
     recording_id,
     xyz,
@@ -74,6 +75,7 @@ __all__ = [
 ]
 
 _EX_COLOR, _EZ_COLOR = (95, 95, 95), (175, 175, 175)  # error components: greys beside the controller colour
+_EY_COLOR = (135, 135, 135)
 _REFERENCE_COLOR = (20, 20, 20)
 _PATH_RADIUS = 0.0015
 # The reference point in UI points (a negative radius in Rerun): the same size at any zoom.
@@ -89,29 +91,31 @@ def _log_reference(w: Writer, robot: RobotDescription, result: RunResult) -> Non
     """The reference path (*static*), the animated reference point and its coordinates over time."""
     ref = np.asarray(result.reference_position, dtype=float)
     if ref.shape[0] >= 2:
-        w.static(REFERENCE_PATH, rr.LineStrips3D([xyz(ref)], radii=_PATH_RADIUS, colors=_REFERENCE_COLOR,
+        w.static(REFERENCE_PATH, rr.LineStrips3D([xyz(ref, robot.output_names)], radii=_PATH_RADIUS, colors=_REFERENCE_COLOR,
                                                  labels="reference", show_labels=False))
     if ref.shape[0] >= 1:
         index = indexes(result.reference_t, result.ts)
         w.static(REFERENCE_POINT, rr.Points3D.from_fields(radii=_REFERENCE_POINT_UI_RADIUS, colors=_REFERENCE_COLOR))
-        w.columns(REFERENCE_POINT, index, rr.Points3D.columns(positions=xyz(ref)))
+        w.columns(REFERENCE_POINT, index, rr.Points3D.columns(positions=xyz(ref, robot.output_names)))
         for i, name in enumerate(robot.output_names[: ref.shape[1]]):
             w.scalars(f"{REFERENCE}/{name}", index, ref[:, i], f"reference {name}", [_REFERENCE_COLOR], widths=2.0)
 
 
 def _log_errors(w: Writer, robot: RobotDescription, run: ControllerRun, index: list, color) -> None:
-    """Errors per coordinate in SI units and, for the plots, in mm (x, z, |e|) and mrad (phi)."""
+    """Errors per coordinate in SI units and, for the plots, in mm (x, (y,) z, |e|) and mrad (phi)."""
     label, err = run.label, run.error
-    norm = np.hypot(err[:, 0], err[:, 1])
+    norm = error_norm(err, robot.output_units)
     for i, name in enumerate(robot.output_names):
         w.scalars(controller_path(label, "error", name), index, err[:, i], f"{label} e_{name}", [color])
     w.scalars(controller_path(label, "error", "norm"), index, norm, f"{label} |e|", [color])
     # The same errors in mm and mrad for the plots (Rerun's plots have no unit scaling).
-    greys = [_EX_COLOR, _EZ_COLOR]
+    greys = [_EX_COLOR, _EZ_COLOR] if robot.output_units.count("m") == 2 else [_EX_COLOR, _EY_COLOR, _EZ_COLOR]
+    metre = 0
     for i, name in enumerate(robot.output_names):
         if robot.output_units[i] == "m":
             w.scalars(controller_path(label, ERROR_MM, name), index, err[:, i] * 1e3, f"e_{name}",
-                      [greys[i % 2]], widths=1.0)
+                      [greys[metre % len(greys)]], widths=1.0)
+            metre += 1
         else:
             w.scalars(controller_path(label, ERROR_MRAD, name), index, err[:, i] * 1e3, label, [color], widths=2.0)
     w.scalars(controller_path(label, ERROR_MM, "norm"), index, norm * 1e3, label, [color], widths=2.0)
@@ -182,7 +186,7 @@ def _summary(result: RunResult, robot: RobotDescription) -> str:
         "|---|---|---:|---|---:|---:|" + ("---:|" if turns else ""),
     ]
     for run in result.runs:
-        e = np.hypot(run.error[:, 0], run.error[:, 1]) if run.steps else np.zeros(0)
+        e = error_norm(run.error, robot.output_units) if run.steps else np.zeros(0)
         emax = float(np.max(e)) * 1e3 if e.size else float("nan")
         row = f"| {run.label} | {run.name} | {run.steps} | {run.status} | {_rms(e) * 1e3:.4g} | {emax:.4g} |"
         if turns:

@@ -25,6 +25,7 @@ __all__ = ["RobotDescription", "describe", "describe_model", "log_robot", "log_s
 
 #: Names and units of the platform coordinates by their number k (results without a plant model).
 _OUTPUTS = {2: (("x", "z"), ("m", "m")), 3: (("x", "z", "phi"), ("m", "m", "rad"))}
+_UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad"}
 
 # Sizes in the 3-D view [m] and colours.
 _GUIDE_RADIUS = 0.006
@@ -47,7 +48,8 @@ class RobotDescription:
     name : str
         The robot's model name.
     output_names, output_units : tuple of str
-        Platform coordinates y (``"x"``, ``"z"``[, ``"phi"``]) and their units (``"m"``, ``"rad"``).
+        Platform coordinates y (``"x"``, ``"z"``[, ``"phi"``]; ``"x"``, ``"y"``, ``"z"`` in space)
+        and their units (``"m"``, ``"rad"``).
     drive_units : tuple of str
         Unit of each drive input, ``"N"`` or ``"N m"``.
     force_limit : ndarray, shape (nu,)
@@ -99,7 +101,12 @@ def describe(result: RunResult) -> RobotDescription:
     its logged arrays (k platform coordinates, nu force drives) and Sliding Star's geometry."""
     model = getattr(result, "plant_model", None)
     if model is not None:
-        return describe_model(model)
+        described = describe_model(model)
+        names = next((tuple(r.output_names) for r in result.runs), described.output_names)
+        if names != described.output_names and set(names) == set(described.output_names):
+            described = RobotDescription(described.name, names, tuple(_UNITS[n] for n in names),
+                                         described.drive_units, described.force_limit, described.drawing)
+        return described
     ref = np.asarray(result.reference_position)
     k = _shape(result, "position", ref.shape[1] if ref.ndim == 2 else 2)
     nu = _shape(result, "force", 3)
@@ -159,7 +166,7 @@ def log_robot(w: Writer, robot: RobotDescription, result: RunResult, run: Contro
     """One controller's robot over its steps: carriages, arms, the platform (and its outline when it
     turns) and the static path of the platform."""
     base, k = controller_path(run.label, "robot"), run.steps
-    platform = xyz(run.position)
+    platform = xyz(run.position, robot.output_names)
     drawn = _frames(robot, result, run)
     if drawn is not None:
         frames, half_sizes = drawn

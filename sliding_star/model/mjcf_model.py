@@ -208,6 +208,11 @@ class GenericModel:
                                             self._points, self._velocity_passive, WARM_CONFIGURATIONS)
 
     @property
+    def drive_ranges(self) -> list[tuple[float, float] | None]:
+        """Each drive joint's range (lo, hi) [m or rad], None where unlimited."""
+        return list(self._drive_range)
+
+    @property
     def compiled(self) -> bool:
         """Whether the compiled evaluations (``mjcf_compiled``) run, rather than the reference."""
         return self._compiled is not None
