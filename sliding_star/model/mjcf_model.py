@@ -6,13 +6,11 @@ Planning", eqs. (1)-(6), for a mechanism given only as an MJCF file; Sliding Sta
 
 Naming contract (checked by ``GenericModel``, refused in one message):
 
-- the loops are cut and closed by ``<connect>``, ``<weld>`` or ``<joint>`` equalities (all active
-  equalities of the model are loop closures); every joint is a hinge or a slide (nq = nv, so
-  s' = qvel);
-- the platform coordinates y are the joints named ``platform_x``, ``platform_y``, ``platform_z``
-  (slides, [m]) and ``platform_phi`` (hinge, [rad]), those present in this order, or those
-  ``outputs`` names in its order (a user's file whose outputs are a site's coordinates gets such
-  joints on an output body: ``sliding_star.builders.user_mjcf``);
+- the loops are cut and closed by ``<connect>``, ``<weld>`` or ``<joint>`` equalities (every active
+  equality closes a loop); every joint is a hinge or a slide (nq = nv, so s' = qvel);
+- the platform coordinates y are the joints ``platform_x``, ``platform_y``, ``platform_z`` (slides,
+  [m]) and ``platform_phi`` (hinge, [rad]) present, in this order or that of ``outputs`` (a site's
+  coordinates get such joints on an output body: ``sliding_star.builders.user_mjcf``);
 - the drives are the model's actuators, each with a joint transmission (``T`` has the gear in
   the row of that joint); u are the actuator controls (forces [N] or torques [N m]);
 - the home configuration is ``qpos0``, or the ``home`` given (a user's keyframe ``home``): the
@@ -146,8 +144,7 @@ class GenericModel:
         self.platform_names = self._platform_joints(names, outputs, source)
         #: The home configuration (nq,): where the loop closures start (qpos0 unless given).
         self.home = self._home(home, source)
-        self._outputs_given = None if outputs is None else tuple(outputs)
-        self._home_given = home is not None
+        self._outputs_given, self._home_given = None if outputs is None else tuple(outputs), home is not None
         #: Indices of the platform coordinates in qpos (= qvel).
         self.platform_index = np.array([model.jnt_qposadr[names.index(n)] for n in self.platform_names])
         others = np.ones(model.nv, dtype=bool)
@@ -209,8 +206,7 @@ class GenericModel:
 
     @property
     def drive_ranges(self) -> list[tuple[float, float] | None]:
-        """Each drive joint's range (lo, hi) [m or rad], None where unlimited."""
-        return list(self._drive_range)
+        return list(self._drive_range)  # each drive joint's (lo, hi) [m or rad], None where unlimited
 
     @property
     def compiled(self) -> bool:
@@ -249,9 +245,7 @@ class GenericModel:
         return joints
 
     def _home(self, home: np.ndarray | None, source: str) -> np.ndarray:
-        if home is None:
-            return np.array(self.model.qpos0, dtype=float)
-        home = np.array(home, dtype=float)
+        home = np.array(self.model.qpos0 if home is None else home, dtype=float)
         if home.shape != (self.model.nq,) or not np.all(np.isfinite(home)):
             raise ModelError(f"{source}: home must be {self.model.nq} finite joint coordinates, got shape {home.shape}")
         return home
