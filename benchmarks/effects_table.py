@@ -3,7 +3,7 @@
     python -m benchmarks.effects_table [--hold S] [--robot NAME] [--write]
 
 Per robot of the registry and per effect (``EFFECTS``, in the robot's units: N or N m, m or rad),
-a point-to-point move (``MOVES``: 50 mm at 0.2 m/s, 2 m/s^2; the rotary platform also turns by
+a point-to-point move (``MOVE``: 50 mm at 0.2 m/s, 2 m/s^2; the rotary platform also turns by
 0.1 rad) held for ``--hold`` seconds, run by ``gpc-incremental`` (default settings but where the
 effect's row says) on the plant without the effect and with it: the RMS error over the run and
 the tail statistics of ``scenarios/metrics.py`` (mean of |e| over the last 0.5 s). The same
@@ -30,8 +30,8 @@ if __package__ in (None, ""):  # python benchmarks/effects_table.py
 from sliding_star.robots import registry  # noqa: E402
 from sliding_star.scenarios import config, runner  # noqa: E402
 
-#: The move of each kind of robot: start and end platform positions [m, rad].
-MOVES = {"prismatic": ([0.0, 0.0], [0.04, 0.03]), "rotary": ([0.0, 0.0, 0.0], [0.04, 0.03, 0.1])}
+#: The move of every robot: from home (0) to this end in each of its platform coordinates [m, rad].
+MOVE = {"x": 0.04, "y": 0.02, "z": 0.03, "phi": 0.1}
 CONTROLLER = "gpc-incremental"
 #: docs/realism.md: the generated table lies between these lines.
 BEGIN, END = "<!-- effects table: begin -->", "<!-- effects table: end -->"
@@ -145,7 +145,7 @@ def scenario(robot: str, fx: Effect | None, hold: float = 1.0, params: dict[str,
     """The point-to-point scenario of ``robot`` with the effect ``fx`` (None: the plant without it)
     and ``gpc-incremental`` (the effect's parameters, or ``params``)."""
     record = registry.info(robot)
-    start, end = MOVES[record.drive_kind]
+    start, end = [0.0] * record.dof, [MOVE[name] for name in record.output_names]
     tables = fx.tables(record) if fx is not None else {}
     plant = {"robot": robot, **tables.get("plant", {})}
     controller = {"name": CONTROLLER, **(params if params is not None else (fx.params if fx is not None else {}))}

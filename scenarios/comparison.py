@@ -118,10 +118,16 @@ CASES: dict[str, Case] = {
     "rotary-antagonism": Case("rotary_platform", plant={"arm_length_delta": [0.001, 0.0, 0.0, 0.0]}, extra=(_FF,),
                               only=("gpc-incremental", "psd+gravity", "psd-ff"), params=_HOLD_QU,
                               note="link 1 1 mm longer than the model's, GPC at qu = 3e-6, + psd-ff"),
+    "delta4": Case("delta4", extra=(_FF,), note="+ psd-ff"),
+    "delta4-payload": Case("delta4", plant={"payload": 0.5}, only=("gpc-full", "gpc-incremental"),
+                           note="0.5 kg payload unknown to the model"),
+    "delta4-antagonism": Case("delta4", plant={"arm_length_delta": [0.001, 0.0, 0.0, 0.0]}, extra=(_FF,),
+                              only=("gpc-incremental", "psd+gravity", "psd-ff"), params=_HOLD_QU,
+                              note="arm 1 1 mm longer than the model's, GPC at qu = 3e-6, + psd-ff"),
 }
 
 _T = "Tracking the test trajectory"
-_S, _R = "Four-drive star", "Rotary platform (x, z, phi)"
+_S, _R, _D = "Four-drive star", "Rotary platform (x, z, phi)", "Linear delta (x, y, z)"
 #: The same claims on the other robots of the family (their default scenarios).
 ROBOT_CLAIMS: tuple[Claim, ...] = (
     Claim(f"{_S}: GPC better than decentralised PSD", "star4", "gpc-incremental", "psd+gravity", "rms_error_mm",
@@ -142,6 +148,16 @@ ROBOT_CLAIMS: tuple[Claim, ...] = (
           "psd+gravity", "internal_torque_rms_Nm", "at_least", 200.0),
     Claim(f"{_R}, 1 mm link error: PSD with feedforward fights too", "rotary-antagonism", "gpc-incremental",
           "psd-ff", "internal_torque_rms_Nm", "at_least", 200.0),
+    Claim(f"{_D}: GPC better than decentralised PSD on the helix", "delta4", "gpc-incremental", "psd+gravity",
+          "rms_error_mm", "at_least", 20.0),
+    Claim(f"{_D}: PSD with feedforward as good as GPC on the helix, both within 3x of the 6 nm floor (does not "
+          "hold)", "delta4", "gpc-incremental", "psd-ff", "rms_error_mm", "at_most", 1.0),
+    Claim(f"{_D}, unknown 0.5 kg payload: incremental GPC offset-free; full-action GPC keeps an offset",
+          "delta4-payload", "gpc-incremental", "gpc-full", "final_error_um", "at_least", 100.0),
+    Claim(f"{_D}, 1 mm arm error: PSD's drives fight, GPC's do not", "delta4-antagonism", "gpc-incremental",
+          "psd+gravity", "internal_force_rms_N", "at_least", 200.0),
+    Claim(f"{_D}, 1 mm arm error: PSD with feedforward fights too", "delta4-antagonism", "gpc-incremental",
+          "psd-ff", "internal_force_rms_N", "at_least", 200.0),
 )
 CLAIMS: tuple[Claim, ...] = (
     Claim(f"{_T}: GPC better than decentralised PSD", "paper", "gpc-incremental", "psd+gravity", "rms_error_mm",

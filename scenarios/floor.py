@@ -24,7 +24,6 @@ from typing import Any
 import numpy as np
 
 from sliding_star.scenarios import closed_loop, runner
-from sliding_star.scenarios.schema import ScenarioError
 from sliding_star.errors import NumericalError, ParameterError
 
 __all__ = ["FloorConfig", "settled_floor"]
@@ -59,7 +58,7 @@ class FloorConfig:
 
 
 def settled_floor(prep: runner.Prepared, config: FloorConfig = FloorConfig()) -> float:
-    """The settled floor of a prepared Sliding Star scenario [m].
+    """The settled floor of a prepared scenario of any robot [m] (its position coordinates).
 
     Parameters
     ----------
@@ -72,18 +71,11 @@ def settled_floor(prep: runner.Prepared, config: FloorConfig = FloorConfig()) ->
     Returns
     -------
     float
-        |FK(q) - y| [m] at rest at the goal: FK the forward kinematics of the carriage positions q
-        through the controllers' (nominal) geometry, y the true platform position.
-
-    Raises
-    ------
-    ScenarioError
-        If the scenario's robot is not Sliding Star (the closed-form kinematics are its own).
+        |FK(q) - y| [m] at rest at the goal: FK the forward kinematics of the drive positions q
+        through the controllers' (nominal) model, y the true platform position, over the
+        coordinates in metres.
     """
     plant = runner.new_plant(prep)
-    if plant.geometry is None:
-        raise ScenarioError(f"{prep.scenario.path}: settled_floor needs Sliding Star's closed-form kinematics, not "
-                            f"robot {prep.scenario.plant['robot']!r}")
     ts = prep.scenario.timing["ts"]
     goal = np.array(prep.reference[0][-1], dtype=float)
     plant.reset(goal)
@@ -94,7 +86,8 @@ def settled_floor(prep: runner.Prepared, config: FloorConfig = FloorConfig()) ->
     if log.status != "ok":
         raise NumericalError(f"settled_floor of {prep.scenario.path}: the hold at the goal {log.status}")
     y = hold.fk(plant.data.qpos[plant.drive_index])
-    return float(np.linalg.norm(y - plant.platform_position()))
+    metre = [i for i, unit in enumerate(prep.nominal.output_units) if unit == "m"]
+    return float(np.linalg.norm((y - plant.platform_position())[metre]))
 
 
 class _GoalHold:

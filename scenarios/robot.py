@@ -14,7 +14,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from sliding_star.builders import mjcf_files
@@ -92,12 +91,12 @@ def resolve(plant: dict[str, Any], given: dict[str, Any], base: Path, where: str
     """
     if "mjcf" not in given and not any(k in given for k in ("output_site", "outputs")):
         return robot(plant["robot"])
+    if plant["robot"] != DEFAULT_ROBOT:
+        return robot(plant["robot"])  # check_robot_keys refuses the keys of files for it
     file = mjcf_path(plant["mjcf"], base, f"{where}.mjcf")
     own = plant["output_site"] is not None or plant["outputs"] is not None
     try:
         if not own and _is_sliding_star_file(file):
-            if plant["robot"] != DEFAULT_ROBOT:
-                return robot(plant["robot"])  # config refuses the mjcf key for it
             contract.inspect_file(file).require()  # its loops closed at home, its drives' ranges
             return robot(DEFAULT_ROBOT)
         if "robot" in given:

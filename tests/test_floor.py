@@ -65,9 +65,12 @@ def test_a_settled_controller_ends_on_the_floor(name, rel):
     assert final == pytest.approx(expected, rel=rel)
 
 
-def test_floor_needs_sliding_star():
-    with pytest.raises(config.ScenarioError, match="Sliding Star"):
-        floor.settled_floor(_prep("star4"))
+def test_floor_of_another_robot():
+    """Any robot has its floor (the loops' stretch under gravity, over its coordinates in
+    metres): star4 4.9 nm at the end of its figure-eight (home), delta4 6.1 nm at the end of its
+    helix."""
+    assert 3.0 <= floor.settled_floor(_prep("star4")) * 1e9 <= 8.0
+    assert 3.0 <= floor.settled_floor(_prep("delta4")) * 1e9 <= 10.0
 
 
 def test_floor_config_is_checked():

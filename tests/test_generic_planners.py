@@ -181,7 +181,9 @@ def test_platform_coordinates_in_the_robot_order():
         (lambda: plan_kinematic(Line((0, 0), (0.1, 0)), KinematicConfig(ts=0.01, t_final=0.2)).window(0, 3, ("x", "z", "phi")),
          "include the orientation phi, but the trajectory has no rotation psi"),
         (lambda: _turning().platform(("x", "z")), "turns the platform \\(psi up to 0.4 rad\\), but the platform coordinates \\(x, z\\)"),
-        (lambda: _turning().platform(("x", "y")), "distinct names among"),
+        (lambda: _turning().platform(("x", "y")), "a 2-D trajectory \\(x, z\\) lies in a plane, the platform coordinates "
+         "\\(x, y\\) are in space"),
+        (lambda: _turning().platform(("x", "w")), "distinct names among"),
         (lambda: _turning().window(0, 2, ("x", "x")), "distinct names among"),
         (lambda: Trajectory.from_platform([0.0], ("x", "phi"), [[0, 0]], [[0, 0]], [[0, 0]]), "needs the platform coordinates x and z"),
         (lambda: Trajectory(t=[0.0], position=[[0, 0]], velocity=[[0, 0]], acceleration=[[0, 0]], force=[[0, 0, 0]]),

@@ -37,8 +37,8 @@ def _without(robot: str, fx: et.Effect, hold: float) -> dict:
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_incremental_gpc_is_offset_free_under_lugre_friction(robot):
     """Tail mean of |e| <= 2 µm after a 1 s hold (measured: Sliding Star 0.67 µm, star4 0.0049 µm,
-    the rotary platform 0.61 µm), the friction acting on the move (RMS 50 to 100 times that
-    without it)."""
+    the rotary platform 0.61 µm, delta4 1.36 µm), the friction acting on the move (RMS 50 to 100
+    times that without it)."""
     fx = et.effect("LuGre friction")
     with_, without = _run(robot, fx.name, 1.0), _without(robot, fx, 1.0)
     assert with_["status"] == "ok"
@@ -47,9 +47,10 @@ def test_incremental_gpc_is_offset_free_under_lugre_friction(robot):
 
 
 #: Effects whose run may stop (diverge): motor encoders outside the gap on the rotary platform
-#: (its phi hunts across the gaps: stopped at 50 mm), an unannounced fault of a non-redundant pair.
+#: (its phi hunts across the gaps: stopped at 50 mm), an unannounced fault of a non-redundant pair
+#: (delta4: its one redundant drive fails, stopped at 50 mm).
 MAY_STOP = {("backlash, motor encoders", "rotary_platform"), ("drive fault", "sliding_star"),
-            ("drive fault", "rotary_platform")}
+            ("drive fault", "rotary_platform"), ("drive fault", "delta4")}
 #: Effects that leave the tracking as it was: a fault the controller is told of (it
 #: redistributes over the other drives: measured the same RMS to 3 digits).
 UNCHANGED = {"drive fault, controller notified", "LuGre friction"}

@@ -106,7 +106,7 @@ def test_drawing_equals_mujoco_kinematics(name):
     body positions, geom centres and box orientations at 40 random configurations to 1e-12."""
     model = mjcf.load_model() if name == "shipped" else robots.build_model(name)
     drawing = RobotDrawing(model)
-    assert drawing.planar
+    assert drawing.planar == (name != "delta4")  # the linear delta moves in space: the general recursion
     general = RobotDrawing(model)
     general.planar = False
     qpos = model.qpos0 + np.random.default_rng(3).uniform(-0.4, 0.4, (40, model.nq))

@@ -48,9 +48,9 @@ def test_robot_defaults_to_sliding_star_and_unknown_names_the_known(tmp_path):
 def test_keys_of_other_robots_are_refused(tmp_path):
     message = _refused(tmp_path, '[plant]\nrobot = "star4"\nmjcf = "other.xml"\n')
     star4 = registry.info("star4")
-    assert f"[plant].mjcf: applies to robot 'sliding_star' only, not to robot 'star4' (its keys: " \
+    assert f"[plant].mjcf: applies to robot 'sliding_star', a user's MJCF file only, not to robot 'star4' (its keys: " \
            f"{', '.join(star4.plant_keys)})" in message
-    assert "[plant].carriage_mass_scale: applies to robot 'sliding_star', 'star4' only, not to robot " \
+    assert "[plant].carriage_mass_scale: applies to robot 'sliding_star', 'star4', 'delta4' only, not to robot " \
            "'rotary_platform'" in _refused(tmp_path, '[plant]\nrobot = "rotary_platform"\ncarriage_mass_scale = 2.0\n')
     assert "[plant].motor_inertia" in _refused(tmp_path, '[plant]\nmotor_inertia = 0.001\n')
     # defaults written out (a resolved scenario) and the keys of every robot are accepted
@@ -106,7 +106,7 @@ def test_robots_command_json_and_table(capsys):
     assert cli.main(["robots", "--format", "json"]) == 0
     records = json.loads(capsys.readouterr().out)
     by_name = {r["name"]: r for r in records}
-    assert set(by_name) == {"sliding_star", "star4", "rotary_platform"}
+    assert set(by_name) == {"sliding_star", "star4", "rotary_platform", "delta4"}
     for name, r in by_name.items():
         assert set(r) >= {"name", "drives", "dof", "description", "outputs", "drive_units"}
         gm = GenericModel(build_model(name), name)  # MuJoCo's nv - rank Phi_s = the record's count
@@ -116,6 +116,7 @@ def test_robots_command_json_and_table(capsys):
     assert (by_name["star4"]["drives"], by_name["star4"]["dof"]) == (4, 2)
     assert by_name["rotary_platform"]["outputs"] == ["x", "z", "phi"]
     assert set(by_name["rotary_platform"]["drive_units"]) == {"N m"}
+    assert (by_name["delta4"]["drives"], by_name["delta4"]["outputs"]) == (4, ["x", "y", "z"])
     assert cli.main(["robots"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].split()[:3] == ["robot", "drives", "dof"]

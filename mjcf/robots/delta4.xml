@@ -25,7 +25,7 @@
       <site name="anchor4" size="0.006" pos="0.0565685 -0.0565685 0"/>
     </body>
     <body name="carriage1" pos="0.268701 0.268701 0.33541">
-      <inertial pos="0 0 0" mass="1" diaginertia="0.001 0.001 0.001"/>
+      <inertial pos="0 0 0" mass="1.5" diaginertia="0.001 0.001 0.001"/>
       <joint name="drive1" type="slide" range="0.13541 0.53541" ref="0.33541" limited="true"/>
       <geom size="0.03 0.03 0.04" type="box" contype="0" conaffinity="0" rgba="0.2 0.35 0.7 1"/>
       <body name="arm1" quat="0.377172 -0.349341 0.843383 0.15623">
@@ -37,7 +37,7 @@
       </body>
     </body>
     <body name="carriage2" pos="-0.268701 0.268701 0.33541">
-      <inertial pos="0 0 0" mass="1" diaginertia="0.001 0.001 0.001"/>
+      <inertial pos="0 0 0" mass="1.5" diaginertia="0.001 0.001 0.001"/>
       <joint name="drive2" type="slide" range="0.13541 0.53541" ref="0.33541" limited="true"/>
       <geom size="0.03 0.03 0.04" type="box" contype="0" conaffinity="0" rgba="0.2 0.35 0.7 1"/>
       <body name="arm2" quat="-0.15623 0.843383 -0.349341 -0.377172">
@@ -49,7 +49,7 @@
       </body>
     </body>
     <body name="carriage3" pos="-0.268701 -0.268701 0.33541">
-      <inertial pos="0 0 0" mass="1" diaginertia="0.001 0.001 0.001"/>
+      <inertial pos="0 0 0" mass="1.5" diaginertia="0.001 0.001 0.001"/>
       <joint name="drive3" type="slide" range="0.13541 0.53541" ref="0.33541" limited="true"/>
       <geom size="0.03 0.03 0.04" type="box" contype="0" conaffinity="0" rgba="0.2 0.35 0.7 1"/>
       <body name="arm3" quat="0.15623 0.843383 0.349341 -0.377172">
@@ -61,7 +61,7 @@
       </body>
     </body>
     <body name="carriage4" pos="0.268701 -0.268701 0.33541">
-      <inertial pos="0 0 0" mass="1" diaginertia="0.001 0.001 0.001"/>
+      <inertial pos="0 0 0" mass="1.5" diaginertia="0.001 0.001 0.001"/>
       <joint name="drive4" type="slide" range="0.13541 0.53541" ref="0.33541" limited="true"/>
       <geom size="0.03 0.03 0.04" type="box" contype="0" conaffinity="0" rgba="0.2 0.35 0.7 1"/>
       <body name="arm4" quat="0.377172 0.349341 0.843383 -0.15623">

@@ -31,8 +31,8 @@ class SweepSpec:
 
     Attributes
     ----------
-    scenario : str or Path
-        A shipped scenario name or a path to a TOML file.
+    scenario : str, Path or Scenario
+        A shipped scenario name, a path to a TOML file, or a validated scenario.
     axes : tuple of Axis
         The varied keys; the grid is their Cartesian product, the first axis slowest.
     seeds : int, optional
@@ -41,7 +41,7 @@ class SweepSpec:
         Simulated time of every run [s] (default: each variant's own).
     """
 
-    scenario: str | Path
+    scenario: str | Path | Scenario
     axes: tuple[Axis, ...] = ()
     seeds: int | None = None
     duration: float | None = None
@@ -114,7 +114,7 @@ def expand(spec: SweepSpec) -> Grid:
     ScenarioError
         One line naming the scenario file or the ``--param`` and the key.
     """
-    base = config.load(spec.scenario)
+    base = spec.scenario if isinstance(spec.scenario, Scenario) else config.load(spec.scenario)
     _check_spec(spec)
     budget.check_sweep_size(math.prod(len(a.values) for a in spec.axes) * (spec.seeds or 1))
     selectable = _controller_entries(base, spec.axes)

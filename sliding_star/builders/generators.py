@@ -187,7 +187,7 @@ class LinearDelta:
     anchor_radius: float = 0.08
     arm_length: float = 0.45
     stroke: float = 0.2
-    carriage_mass: float = 1.0
+    carriage_mass: float = 1.5
     arm_mass: float = 0.3
     platform_mass: float = 0.8
     force_limit: float = 150.0

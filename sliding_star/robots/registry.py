@@ -68,10 +68,10 @@ FILE_KEYS = ("mjcf", "output_site", "outputs") + user_mjcf.FilePerturbation.keys
 #: Drive-space mass of the generated robots' presliding friction springs (``Robot.drive_mass``):
 #: the generalized eigenvalues of the reduced mass (3) against J_q^T J_q at home, as measured
 #: (tests/test_robots.py): star4 2.50 kg (2.45-2.51 kg across its workspace); the rotary platform
-#: 0.095-0.106 kg m^2 (0.077-0.155 kg m^2); delta4 1.5 kg vertically, 1.83 kg sideways (their mean 1.73).
+#: 0.095-0.106 kg m^2 (0.077-0.155 kg m^2); delta4 2.0 kg vertically, 2.35 kg sideways (their mean 2.23).
 STAR4_DRIVE_MASS = 2.5
 ROTARY_DRIVE_MASS = 0.1
-DELTA4_DRIVE_MASS = 1.7
+DELTA4_DRIVE_MASS = 2.2
 
 
 @dataclass(frozen=True)
