@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -131,8 +132,8 @@ class Result:
         ImportError
             One line, when pandas is not installed.
         """
-        try:
-            import pandas  # noqa: PLC0415 - an optional extra, imported where it is used
+        try:  # an optional extra: loaded when a frame is asked for
+            pandas = importlib.import_module("pandas")
         except ImportError:
             raise ImportError("Result.to_dataframe needs pandas: pip install 'sliding-star[pandas]' "
                               "(or pip install pandas)") from None
@@ -243,6 +244,7 @@ class _Choice:
     chosen: list[str] = field(default_factory=list)
     added: list[dict[str, Any]] = field(default_factory=list)
     objects: list[tuple[str, Any]] = field(default_factory=list)
+    order: list[str] = field(default_factory=list)
 
 
 def _is_controller(item: Any) -> bool:
@@ -285,12 +287,14 @@ def _choose(scn: Scenario, items: Any) -> _Choice:
             if not _is_controller(made):
                 raise ScenarioError(f"controllers: factory {getattr(thing, '__name__', thing)!r} returned "
                                     f"{type(made).__name__}, not a controller (horizon, reset, control)")
-            choice.objects.append((label or getattr(thing, "__name__", type(made).__name__), made))
+            label = label or str(getattr(thing, "__name__", type(made).__name__))
+            choice.objects.append((label, made))
         else:
             raise ScenarioError(f"controllers: {thing!r} is neither a name nor a controller object nor a factory")
         if label in labels:
             raise ScenarioError(f"controllers: label {label!r} given twice; name them with (label, item) pairs")
         labels.add(label)
+        choice.order.append(label)
     return choice
 
 
@@ -320,6 +324,7 @@ def _prepared(scn: Scenario, items: Any, duration: float | None, seed: int | Non
             raise ScenarioError(f"{where}: horizon must be an integer >= 1, got {horizon!r}")
         prep.controllers.append({"name": f"object {type(ctrl).__name__}", "label": label, "params": {}})
         prep.built[label] = ctrl
+    prep.controllers.sort(key=lambda c: choice.order.index(c["label"]))  # the order they were given in
     return prep
 
 

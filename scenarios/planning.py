@@ -17,7 +17,6 @@ import numpy as np
 
 from sliding_star.planners import effort, inverse_dynamics
 from sliding_star.scenarios import budget, outputs, recording, references, runner
-from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.config import Scenario
 from sliding_star.scenarios.plan_figure import write_plan_figure
 from sliding_star.plant.plant import closed_form
@@ -50,7 +49,7 @@ def plan(scn: Scenario, out: Path | None = None, force: bool = False) -> PlanOut
         plant_model, own_model, nominal = runner.build_models(scn)
         traj = references.build(scn.reference, nominal, ts, scn.where("reference"), base=scn.path.parent)
         drive_force = traj.drive_force if traj.drive_force is not None else inverse_dynamics(nominal, traj)[1]
-        geometry = closed_form(robot_mod.robot(scn.plant["robot"]).true_model(own_model))  # Sliding Star: the recording draws it
+        geometry = closed_form(scn.robot.true_model(own_model))  # Sliding Star: the recording draws it
         force_limit = geometry.force_limit if geometry is not None else nominal.force_limit
         title = f"{scn.name} — planned reference ({scn.reference['planner']}), Ts = {ts * 1e3:g} ms"
         tmp = claim.staging

@@ -168,7 +168,11 @@ def _condition_map(nominal: Any) -> tuple[list[np.ndarray], np.ndarray]:
 
 def _draw_map(axes: list[np.ndarray], cond: np.ndarray, names: tuple[str, ...], units: tuple[str, ...],
               title: str, path: Path) -> None:
-    """The condition number map: one panel for 1 or 2 outputs, slices through home for more."""
+    """The condition number map: one panel for 1 or 2 outputs (home a circle, the singular poses
+    crosses), slices through home for more.
+
+    Long: the three layouts (a line, a map, three slices) share their labels and colour scale.
+    """
     scale = [1e3 if u == "m" else 1.0 for u in units]
     label = [f"{n} [{'mm' if u == 'm' else 'rad'}]" for n, u in zip(names, units)]
     with mpl.rc_context({"font.size": 9}):
@@ -193,6 +197,14 @@ def _draw_map(axes: list[np.ndarray], cond: np.ndarray, names: tuple[str, ...], 
             for j, (ax, values) in enumerate(zip(panels, rows)):
                 image = ax.imshow(np.log10(values).T, origin="lower", extent=extent, aspect="auto", cmap="viridis",
                                   vmin=0.0, vmax=max(vmax, 0.1))
+                if cond.ndim == 2:
+                    centre = [a[a.size // 2] * f for a, f in zip(axes, scale)]
+                    ax.plot(*centre, marker="o", ms=7, mfc="none", mec="white", mew=1.5, ls="none", label="home")
+                    bad = np.argwhere(np.isfinite(values) & (values > 1.0 / MIN_CONDITIONING))
+                    if bad.size:
+                        ax.plot(axes[0][bad[:, 0]] * scale[0], axes[1][bad[:, 1]] * scale[1], marker="x", ms=6,
+                                color="#d62728", ls="none", label="singular")
+                    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
                 ax.set_xlabel(label[0])
                 ax.set_ylabel(label[1])
                 if cond.ndim > 2:
@@ -250,7 +262,7 @@ def check_file(path: str | Path, output_site: str | None = None, outputs: Any = 
 
 
 def _at(names: tuple[str, ...], values: tuple[float, ...]) -> str:
-    return "(" + ", ".join(f"{n} {v:.4g}" for n, v in zip(names, values)) + ")"
+    return "(" + ", ".join(f"{n} {v if abs(v) > 1e-9 else 0.0:.4g}" for n, v in zip(names, values)) + ")"
 
 
 def report_text(report: CheckReport) -> str:

@@ -27,10 +27,10 @@ from sliding_star.model.kinematics import Geometry, inverse_kinematics
 from sliding_star.plant.plant import FORCE_CONSTANT
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "recording.md"
-ROW_TAGS = ("prismatic drives", "rotary drives", "turning platform")
+ROW_TAGS = ("prismatic drives", "rotary drives", "turning platform", "in space")
 #: The tagged rows of docs/recording.md that each robot has.
 TAGS = {"sliding_star": ("prismatic drives",), "star4": ("prismatic drives",),
-        "rotary_platform": ("rotary drives", "turning platform")}
+        "rotary_platform": ("rotary drives", "turning platform"), "delta4": ("prismatic drives", "in space")}
 TS = 0.002
 STEPS = 120
 

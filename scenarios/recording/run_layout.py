@@ -1,6 +1,7 @@
 """The default layout (blueprint) of a run's recording, for any robot of the family.
 
-Left: the robot in 3-D (camera looking along +y at the x-z plane) above the event log. Right, all
+Left: the robot in 3-D (camera looking along +y at the x-z plane; obliquely from above for a
+platform that moves in space) above the event log. Right, all
 on one time axis: the tracking errors (per controller [mm]; for a turning platform also the
 orientation error [mrad]; every controller on one scale), the drive currents [A] (or the drive
 torques [N m] of rotary drives) per controller, and tabs with the reference against the actual
@@ -72,13 +73,15 @@ def _reference_vs_actual(labels: list[str], robot: RobotDescription) -> rrb.Hori
 def blueprint(result: RunResult, robot: RobotDescription, include_timing: bool) -> rrb.Blueprint:
     """The default layout of the recording of ``result`` (its robot described by ``robot``)."""
     labels = [run.label for run in result.runs if run.steps > 0]
+    spatial = "y" in robot.output_names  # a platform that moves in space: an oblique view over the floor grid
     view = rrb.Spatial3DView(
-        name="Robot, x–z plane [m]",
+        name="Robot in space [m]" if spatial else "Robot, x–z plane [m]",
         origin="/",
         contents=["/robot/**"] + [controller_path(lab, "robot", "**") for lab in labels],
-        line_grid=rrb.LineGrid3D(visible=True, spacing=0.1, plane=rr.components.Plane3D.ZX),
-        eye_controls=rrb.EyeControls3D(kind="Orbital", position=(0.0, -1.6, 0.15), look_target=(0.0, 0.0, 0.0),
-                                       eye_up=(0.0, 0.0, 1.0)),
+        line_grid=rrb.LineGrid3D(visible=True, spacing=0.1,
+                                 plane=rr.components.Plane3D.XY if spatial else rr.components.Plane3D.ZX),
+        eye_controls=rrb.EyeControls3D(kind="Orbital", position=(0.9, -1.3, 0.7) if spatial else (0.0, -1.6, 0.15),
+                                       look_target=(0.0, 0.0, 0.0), eye_up=(0.0, 0.0, 1.0)),
     )
     unit = "N" if robot.force_drives else robot.drive_unit
     extra = [_series(labels, f"Internal force [{unit}]", "internal_force")]

@@ -270,8 +270,11 @@ def inspect_file(path: str | Path, output_site: str | None = None, outputs: obje
     home keyframe or bad outputs are its one problem."""
     source = str(path)
     try:
-        spec = mjcf_files.read_spec(path)
-        raw, raw_home, home_from = mjcf_files.compile_with_home(spec, source)
+        raw = mjcf_files.compile_spec(mjcf_files.read_spec(path), source)
+        structure = _joint_problems(raw) + _equality_problems(raw)
+        if structure:  # the file's joints and loops first: the rest follows from them
+            return Contract(source=source, nq=int(raw.nq), nv=int(raw.nv), problems=structure)
+        raw, raw_home, home_from = mjcf_files.compile_with_home(mjcf_files.read_spec(path), source)
         models = user_mjcf.build(path, output_site, outputs)
     except ModelError as exc:
         text = str(exc).removeprefix(f"{source}: ")
