@@ -150,8 +150,8 @@ ROBOT_CLAIMS: tuple[Claim, ...] = (
           "psd-ff", "internal_torque_rms_Nm", "at_least", 200.0),
     Claim(f"{_D}: GPC better than decentralised PSD on the helix", "delta4", "gpc-incremental", "psd+gravity",
           "rms_error_mm", "at_least", 20.0),
-    Claim(f"{_D}: PSD with feedforward as good as GPC on the helix, both within 3x of the 6 nm floor (does not "
-          "hold)", "delta4", "gpc-incremental", "psd-ff", "rms_error_mm", "at_most", 1.0),
+    Claim(f"{_D}: PSD with feedforward as good as GPC on the helix, both within 20 nm (does not hold)", "delta4",
+          "gpc-incremental", "psd-ff", "rms_error_mm", "at_most", 1.0),
     Claim(f"{_D}, unknown 0.5 kg payload: incremental GPC offset-free; full-action GPC keeps an offset",
           "delta4-payload", "gpc-incremental", "gpc-full", "final_error_um", "at_least", 100.0),
     Claim(f"{_D}, 1 mm arm error: PSD's drives fight, GPC's do not", "delta4-antagonism", "gpc-incremental",

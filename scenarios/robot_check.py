@@ -272,11 +272,12 @@ def report_text(report: CheckReport) -> str:
     """
     c = report.contract
     lines = [f"{c.source}: {'usable' if report.usable else 'NOT usable'}"]
-    if c.nv:
+    if c.drives:
         lines.append(f"  drives ({len(c.drives)}): " + ", ".join(
             f"{d.actuator} on joint {d.joint} ({d.kind}, ±{d.limit:g} {'N m' if d.kind == 'rotary' else 'N'})"
             for d in c.drives))
         lines.append(f"  outputs: {', '.join(f'{n} [{u}]' for n, u in zip(c.outputs, c.output_units))} of {c.output_from}")
+    if c.measured:
         lines.append(f"  loop closures ({len(c.loops)}): " + ", ".join(
             f"{r.name} ({r.kind}, {r.worst:.2g} {'m' if r.kind != 'joint' else 'm or rad'} at home)" for r in c.loops))
         lines.append(f"  home: {c.home_from}; largest loop residual there {c.home_residual:.3g} (tolerance "

@@ -2,8 +2,9 @@
 
 Every output of ``GenericModel.evaluate``, ``acceleration`` and ``forward_configuration`` on the
 compiled path must equal the reference's (the same model with the compiled path off) to 1e-12
-relative (of the largest entry of each output), on star4, rotary_platform and the MJCF of
-Sliding Star, at random reachable points: cold (far apart: Newton from qpos0), along paths with
+relative (of the largest entry of each output), on star4, rotary_platform, delta4, the MJCF of
+Sliding Star and a user's file whose outputs are a site's (its output body: a connect to the
+site, the slides of negligible mass), at random reachable points: cold (far apart: Newton from qpos0), along paths with
 the controllers' warm starts and guesses, with zero and non-zero velocities, and on the
 variants the kernel handles besides (loops closed between body anchors, damped drives). Where
 the reference raises, the kernel declines (None) and the model raises the reference's error.
@@ -19,11 +20,14 @@ import subprocess
 import sysconfig
 from pathlib import Path
 
+import sys
+
 import mujoco
 import numpy as np
 import pytest
 
 from sliding_star import mjcf
+from sliding_star.builders import user_mjcf
 from sliding_star.builders import generators as robots
 from sliding_star.errors import NumericalError, WorkspaceError
 from sliding_star.model import mjcf_compiled
@@ -35,9 +39,15 @@ SLIDING_STAR_MJCF = Path(mjcf.__file__).parent / "robots" / "sliding_star.xml"
 built = pytest.mark.skipif(mjcf_compiled.kernels is None, reason=f"not built: {mjcf_compiled.missing}")
 
 
-def load(name: str) -> mujoco.MjModel:
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import own_robot  # noqa: E402  (a user's 3-RR, written for the tests)
+
+
+def load(name: str, folder: Path | None = None) -> mujoco.MjModel:
     if name == "sliding_star.xml":
         return mujoco.MjModel.from_xml_path(str(SLIDING_STAR_MJCF))
+    if name == "three_rr site":
+        return user_mjcf.build(own_robot.write(folder, True), "tool", ["x", "z"]).model
     return robots.build_model(name)
 
 
@@ -54,14 +64,17 @@ def close(a, b, rtol: float = RTOL) -> bool:
 
 
 def reachable(gm: GenericModel, rng, count: int, radius: float = 0.06) -> list[np.ndarray]:
-    """Platform positions in a disk (orientation within +-0.2 rad) that pass the workspace check."""
+    """Platform positions in a disk (orientation within +-0.2 rad; in space a ball) that pass the
+    workspace check."""
     out = []
     while len(out) < count:
         y = np.zeros(gm.n_outputs)
         angle, r = rng.uniform(0, 2 * np.pi), radius * np.sqrt(rng.uniform())
         y[:2] = r * np.array([np.cos(angle), np.sin(angle)])
-        if y.size == 3:
+        if "phi" in gm.output_names:
             y[2] = rng.uniform(-0.2, 0.2)
+        elif y.size == 3:
+            y[2] = rng.uniform(-radius, radius)
         try:
             gm.check_workspace(y)
         except WorkspaceError:
@@ -82,9 +95,9 @@ def assert_same_evaluation(a, b) -> None:
     assert np.all(a.f[1] == 0.0)
 
 
-@pytest.fixture(scope="module", params=["star4", "rotary_platform", "sliding_star.xml"])
-def robot(request):
-    model = load(request.param)
+@pytest.fixture(scope="module", params=["star4", "rotary_platform", "delta4", "sliding_star.xml", "three_rr site"])
+def robot(request, tmp_path_factory):
+    model = load(request.param, tmp_path_factory.mktemp("own"))
     return request.param, model
 
 
@@ -239,6 +252,34 @@ def test_models_outside_the_kernel_run_the_reference():
     args = (gm.model, gm._rows, gm.platform_index, gm.drive_index, gm._ne)
     assert mjcf_compiled.compiled_model(*args, None, False, 4) is None  # a weld closes a loop
     assert mjcf_compiled.compiled_model(gm.model, gm._rows[:-1], *args[2:], gm._points, False, 4) is None
+
+
+@built
+def test_what_a_users_file_adds_beyond_the_kernel_runs_the_reference(tmp_path):
+    """An output site with phi (a weld to the output body), a loop closed by a joint equality, a
+    home keyframe other than qpos0: the reference runs (the kernel starts from qpos0 and takes
+    connects only)."""
+    path = own_robot.write(tmp_path, True)
+    turning = user_mjcf.build(path, "tool", ["x", "z", "phi"])
+    assert GenericModel(turning.model, outputs=("x", "z"), home=turning.home).compiled is False
+    text = own_robot.three_rr_xml().replace('qpos="0 0 0 0 0 0"', 'qpos="0.001 0 0 0 0 0"')
+    moved = user_mjcf.build(own_robot.write(tmp_path, name="moved.xml", text=text), "tool", ["x", "z"])
+    assert GenericModel(moved.model, home=moved.home).compiled is False
+    assert GenericModel(moved.model).compiled is True  # the same model from qpos0
+    # the tool on a hinge of its own that a joint equality holds at 0: the same mechanism, its loop
+    # rows one more
+    coupled = own_robot.three_rr_xml(keyframe=False).replace('<body name="tool_body" pos="0.27000000000000002 0 0">',
+                                                             '<body name="tool_body" pos="0.27000000000000002 0 0">'
+                                                             '<joint name="tool_turn"/>')
+    coupled = coupled.replace("  </equality>", '    <joint name="couple" joint1="tool_turn"/>\n  </equality>')
+    assert "tool_turn" in coupled
+    joint = user_mjcf.build(own_robot.write(tmp_path, name="coupled.xml", text=coupled), "tool", ["x", "z"])
+    plain = user_mjcf.build(path, "tool", ["x", "z"])
+    a, b = GenericModel(joint.model, home=joint.home), GenericModel(plain.model)
+    assert a.compiled is False and b.compiled is True
+    y = np.array([0.02, -0.01])
+    np.testing.assert_allclose(a.inverse_kinematics(y), b.inverse_kinematics(y), atol=1e-12)
+    np.testing.assert_allclose(a.gravity_force(y), b.gravity_force(y), rtol=1e-10)
 
 
 @built

@@ -91,6 +91,8 @@ class Contract:
     dof: int = 0
     problems: list[Problem] = field(default_factory=list)
     models: user_mjcf.FileModels | None = None
+    #: Whether the loops and the DOF were measured (they are once the joints, loops and drives are right).
+    measured: bool = False
 
     @property
     def usable(self) -> bool:
@@ -113,7 +115,8 @@ class Contract:
 
     def as_dict(self) -> dict:
         """JSON-ready: everything but the compiled models."""
-        return {"file": self.source, "usable": self.usable, "nq": self.nq, "nv": self.nv, "dof": self.dof,
+        return {"file": self.source, "usable": self.usable, "nq": self.nq, "nv": self.nv,
+                "dof": self.dof if self.measured else None,
                 "drives": [{**d.__dict__, "limit": d.limit if np.isfinite(d.limit) else None} for d in self.drives], "redundancy": self.redundancy,
                 "outputs": list(self.outputs), "output_units": list(self.output_units), "output_from": self.output_from,
                 "home_from": self.home_from, "home_residual": self.home_residual, "home_tolerance": HOME_TOLERANCE,
@@ -255,7 +258,7 @@ def inspect_model(models: user_mjcf.FileModels, raw: mujoco.MjModel, raw_home: n
     if c.problems:  # the rest needs a model of hinges, slides and loop closures
         return c
     c.loops = mjcf_files.equality_residuals(raw, raw_home)
-    c.dof = degrees_of_freedom(raw, raw_home)
+    c.dof, c.measured = degrees_of_freedom(raw, raw_home), True
     if len(c.drives) < c.dof:
         c.problems.append(Problem("<actuator>", f"{len(c.drives)} drive(s) for {c.dof} degrees of freedom",
                                   f"add {c.dof - len(c.drives)} drive(s): at least one per degree of freedom"))
