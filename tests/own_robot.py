@@ -45,7 +45,7 @@ def three_rr_xml(site: bool = True, tool: tuple[float, float] = (0.0, 0.0), keyf
     """The MJCF text of the test robot (module docstring); ``keyframe``: a keyframe ``home``."""
     legs = leg_angles(tool)
     rod = lambda m, length: (f'<inertial pos="{_f(length / 2)} 0 0" mass="{_f(m)}" '  # noqa: E731
-                             f'diaginertia="1e-5 {_f(m * length**2 / 12)} {_f(m * length**2 / 12)}"/>')
+                             f'diaginertia="1e-4 {_f(m * length**2 / 12)} {_f(m * length**2 / 12)}"/>')
     lines = ['<mujoco model="three_rr">', '  <compiler angle="radian" autolimits="true"/>',
              '  <option timestep="0.0005" integrator="RK4" solver="Newton" tolerance="1e-12" iterations="100">',
              '    <flag contact="disable"/>', '  </option>', '  <default>',

@@ -25,6 +25,17 @@ the other turns 0.
 A payload sits in a body of its own (``PAYLOAD_BODY``, no joint) at the output point: the output
 site, or the origin of the platform joints' body; ``platform_mass_scale`` scales the mass and
 inertia of the body that carries it.
+
+Backlash (``FilePerturbation.backlash``) is built as on the family's robots
+(``sliding_star.builders.robot_perturbation``): per drive with a gap a motor body
+``sliding_star_motor{i}`` in the driven body (the body of the drive's joint, which must be that
+body's first joint) on a joint along (about) the drive's axis, limited to [-gap/2, gap/2] with the
+family's stiff end stops, the actuator moved to a site transmission on the motor. A prismatic
+drive's motor takes ``motor_mass`` from the driven body and sits at its centre of mass; a rotary
+drive's motor sits on the axis with the rotor inertia ``motor_inertia`` about it, taken from the
+joint's armature if that holds it, else from the driven body's moment about the axis (the axis
+then a principal axis of that body's inertia along a body axis, the rest still a valid inertia). The true model is the plant's rigid twin (every motor welded to its body, the
+actuators back on their joints); the home keyframe gets the motors at the middle of their gaps.
 """
 
 from __future__ import annotations
@@ -36,11 +47,13 @@ import mujoco
 import numpy as np
 
 from sliding_star.builders import mjcf_files
+from sliding_star.builders.robot_perturbation import MAX_BACKLASH, MOTOR_SIDE_INERTIA, ROTOR_MASS
+from sliding_star.builders.sliding_star_mjcf import BACKLASH_SOLIMP, BACKLASH_SOLREF
 from sliding_star.errors import ModelError, ParameterError
 
 __all__ = ["ORIENTATION_OUTPUTS", "OUTPUT_BODY", "OUTPUT_NAMES", "OUTPUT_UNITS", "PAYLOAD_BODY", "PLATFORM_JOINTS",
            "POSITION_OUTPUTS", "VIRTUAL_MASS", "FileModels", "FilePerturbation", "build", "check_output_names",
-           "home_of", "platform_body", "platform_outputs"]
+           "home_of", "motor_name", "platform_body", "platform_outputs"]
 
 #: Name of the output body, its site and its equality (reserved).
 OUTPUT_BODY = "sliding_star_output"
@@ -171,22 +184,36 @@ class FilePerturbation:
     viscous_friction, coulomb_friction : float or tuple of float
         Viscous friction [N s/m or N m s/rad] and Coulomb friction [N or N m] of each drive's
         joint (MuJoCo damping and frictionloss), >= 0: one value, or one per drive.
+    backlash : float or tuple of float
+        Total gap in each drive's transmission [m or rad], in [0, 0.01) (module docstring).
+    motor_mass : float
+        Reflected motor mass of a prismatic drive [kg], taken from its driven body (with backlash).
+    motor_inertia : float
+        Rotor inertia of a rotary drive about its axis [kg m^2], taken from its driven body.
     """
 
     payload: float = 0.0
     platform_mass_scale: float = 1.0
     viscous_friction: float | tuple[float, ...] = 0.0
     coulomb_friction: float | tuple[float, ...] = 0.0
+    backlash: float | tuple[float, ...] = 0.0
+    motor_mass: float = 0.5
+    motor_inertia: float = 0.002
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.payload) and self.payload >= 0.0):
             raise ParameterError(f"perturbation payload must be >= 0 kg, got {self.payload}")
         if not (np.isfinite(self.platform_mass_scale) and self.platform_mass_scale > 0.0):
             raise ParameterError(f"perturbation platform_mass_scale must be > 0, got {self.platform_mass_scale}")
-        for name in ("viscous_friction", "coulomb_friction"):
+        for name in ("viscous_friction", "coulomb_friction", "backlash"):
             values = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
             if not values.size or not np.all(np.isfinite(values)) or values.min() < 0.0:
                 raise ParameterError(f"perturbation {name} must be numbers >= 0, got {getattr(self, name)!r}")
+        if np.max(self.backlash) >= MAX_BACKLASH:
+            raise ParameterError(f"perturbation backlash must lie in [0, {MAX_BACKLASH:g}), got {self.backlash!r}")
+        for name in ("motor_mass", "motor_inertia"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
+                raise ParameterError(f"perturbation {name} must be > 0, got {getattr(self, name)}")
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:
@@ -225,6 +252,89 @@ def _perturb(spec: mujoco.MjSpec, model: mujoco.MjModel, p: FilePerturbation, si
         body.explicitinertial = True
     # The payload's body (no joint): its mass is the payload, changed by the plant's payload events.
     body.add_body(name=PAYLOAD_BODY, pos=point, mass=p.payload, inertia=[p.payload * 1e-4] * 3, explicitinertial=True)
+    for a, gap in enumerate(p.per_drive("backlash", model.nu, source), start=1):
+        if gap > 0.0:
+            _add_motor(spec, model, a, float(gap), p, source)
+
+
+def motor_name(drive: int) -> str:
+    """Name of the motor body, joint and site of drive ``drive`` (1..nu) with backlash."""
+    return f"sliding_star_motor{drive}"
+
+
+def _add_motor(spec: mujoco.MjSpec, model: mujoco.MjModel, drive: int, gap: float, p: FilePerturbation,
+               source: str) -> None:
+    """The motor body of one drive in a dead zone of +-gap/2 (module docstring).
+
+    Long: the checks and the mass taken from the driven body differ by the drive's kind.
+    """
+    a = drive - 1
+    j = int(model.actuator_trnid[a, 0])
+    jname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+    b = int(model.jnt_bodyid[j])
+    where = f"{source}: backlash of actuator {drive} (joint '{jname}')"
+    if int(model.body_jntadr[b]) != j:
+        raise ParameterError(f"{where}: the drive's joint must be the first joint of its body")
+    body, joint = spec.body(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b)), spec.joint(jname)
+    axis = np.asarray(model.jnt_axis[j], dtype=float)
+    inertia = np.asarray(model.body_inertia[b], dtype=float).copy()
+    body.mass, body.ipos, body.iquat = float(model.body_mass[b]), model.body_ipos[b].tolist(), model.body_iquat[b].tolist()
+    body.explicitinertial = True
+    gear = float(model.actuator_gear[a, 0])
+    if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE):
+        if p.motor_mass >= body.mass:
+            raise ParameterError(f"{where}: motor_mass {p.motor_mass} kg must be below its body's mass {body.mass:g} kg")
+        body.mass = body.mass - p.motor_mass
+        kind, pos, mass, motor_inertia = mujoco.mjtJoint.mjJNT_SLIDE, model.body_ipos[b].tolist(), p.motor_mass, [MOTOR_SIDE_INERTIA] * 3
+        transmission = list(gear * axis) + [0.0, 0.0, 0.0]
+    else:
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, model.body_iquat[b])
+        principal = rot.reshape(3, 3).T @ axis  # the axis in the body's principal frame
+        k = int(np.argmax(np.abs(principal)))
+        along = int(np.argmax(np.abs(axis)))
+        if abs(abs(principal[k]) - 1.0) > 1e-9 or abs(abs(axis[along]) - 1.0) > 1e-9:
+            raise ParameterError(f"{where}: the drive's axis must lie along a body axis and a principal axis of its "
+                                 "body's inertia")
+        dof = int(model.jnt_dofadr[j])
+        if model.dof_armature[dof] >= p.motor_inertia:  # the reflected rotor inertia is the armature's
+            joint.armature = float(model.dof_armature[dof]) - p.motor_inertia
+        else:
+            inertia[k] -= p.motor_inertia
+            valid = all(inertia[i] + inertia[(i + 1) % 3] >= inertia[(i + 2) % 3] for i in range(3))
+            if inertia[k] <= 0.0 or not valid:
+                raise ParameterError(f"{where}: motor_inertia {p.motor_inertia:g} kg m^2 cannot be taken from its body's "
+                                     f"inertia {model.body_inertia[b].round(8).tolist()} kg m^2 about the axis (what "
+                                     "remains is no inertia): give the joint an armature of at least motor_inertia, "
+                                     "or a smaller motor_inertia")
+        kind, pos, mass = mujoco.mjtJoint.mjJNT_HINGE, model.jnt_pos[j].tolist(), ROTOR_MASS
+        motor_inertia = [p.motor_inertia / 2.0] * 3  # a thin disk about the axis
+        motor_inertia[along] = p.motor_inertia
+        transmission = [0.0, 0.0, 0.0] + list(gear * axis)
+    body.inertia = inertia.tolist()
+    name = motor_name(drive)
+    motor = body.add_body(name=name, pos=pos, mass=mass, inertia=motor_inertia, explicitinertial=True)
+    motor.add_joint(name=name, type=kind, axis=axis.tolist(), range=[-gap / 2.0, gap / 2.0],
+                    limited=mujoco.mjtLimited.mjLIMITED_TRUE, solref_limit=list(BACKLASH_SOLREF),
+                    solimp_limit=list(BACKLASH_SOLIMP), damping=0.0, armature=0.0, frictionloss=0.0)
+    motor.add_site(name=name, pos=[0.0, 0.0, 0.0], size=[0.005, 0.005, 0.005])
+    act = spec.actuator(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a))
+    act.trntype, act.target, act.gear = mujoco.mjtTrn.mjTRN_SITE, name, transmission
+
+
+def _rigid_twin(spec: mujoco.MjSpec, model: mujoco.MjModel) -> None:
+    """Weld every motor body to its driven body and put its actuator back on its joint."""
+    for a in range(model.nu):
+        name = motor_name(a + 1)
+        if spec.body(name) is None:
+            continue
+        j = int(model.actuator_trnid[a, 0])
+        act = spec.actuator(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a))
+        act.trntype, act.target = mujoco.mjtTrn.mjTRN_JOINT, mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)
+        act.gear = [float(model.actuator_gear[a, 0]), 0.0, 0.0, 0.0, 0.0, 0.0]
+        spec.add_equality(name=f"{name}_rigid", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                          name1=name, name2=mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(model.jnt_bodyid[j])),
+                          solref=[0.002, 1.0], solimp=[0.9999, 0.9999, 0.001, 0.5, 2.0])
 
 
 @dataclass(frozen=True)
@@ -251,8 +361,38 @@ class FileModels:
     file_nq: int
 
 
+def _by_name(before: mujoco.MjModel, qpos: np.ndarray, after: mujoco.MjModel) -> np.ndarray:
+    """A configuration of ``before`` in the coordinates of ``after`` (joints matched by name; new
+    joints, the motors, at 0)."""
+    out = np.zeros(after.nq)
+    for j in range(before.njnt):
+        name = mujoco.mj_id2name(before, mujoco.mjtObj.mjOBJ_JOINT, j)
+        out[after.jnt_qposadr[after.joint(name).id]] = qpos[before.jnt_qposadr[j]]
+    return out
+
+
+def _outputs(spec: mujoco.MjSpec, model: mujoco.MjModel, home: np.ndarray, output_site: str | None, outputs: object,
+             source: str) -> tuple[tuple[str, ...], np.ndarray]:
+    """The outputs (an output body added for a site) and the home with its coordinates."""
+    if output_site is not None:
+        if outputs is None:
+            raise ModelError(f"{source}: output_site '{output_site}' needs outputs, the site's coordinates to "
+                             "control (such as [\"x\", \"z\"])")
+        names = check_output_names(outputs, source)
+        return names, np.concatenate([home, _output_body(spec, model, home, output_site, names, source)])
+    present = platform_outputs(model)
+    names = present if outputs is None else check_output_names(outputs, source)
+    missing = [n for n in names if n not in present]
+    if missing or not names:
+        have = ", ".join(PLATFORM_JOINTS[n] for n in present) or "none"
+        raise ModelError(f"{source}: outputs: {'no platform joint' if not names else repr(missing[0])} - the file's "
+                         f"platform joints are {have}; name its outputs by platform joints "
+                         f"(platform_x, platform_y, platform_z, platform_phi) or give output_site")
+    return names, home
+
+
 def build(path: str | Path, output_site: str | None = None, outputs: object = None,
-          perturbation: FilePerturbation | None = None) -> FileModels:
+          perturbation: FilePerturbation | None = None, twin: bool = False) -> FileModels:
     """Compile a user's MJCF file with its outputs (module docstring), payload body and perturbation.
 
     Parameters
@@ -265,12 +405,16 @@ def build(path: str | Path, output_site: str | None = None, outputs: object = No
         The outputs, names of ``OUTPUT_NAMES`` (required with ``output_site``; default: every
         platform joint of the file).
     perturbation : FilePerturbation, optional
+    twin : bool
+        The plant's rigid twin (with backlash: the motors welded, the actuators on their joints).
 
     Raises
     ------
     ModelError
         A file MuJoCo cannot load, a bad home keyframe, a missing output site, outputs that are
         unknown or not platform joints of the file (one line naming the file and the element).
+    ParameterError
+        A perturbation the file cannot take (backlash on a drive whose body it does not fit).
     """
     source = str(path)
     spec = mjcf_files.read_spec(path)
@@ -278,26 +422,15 @@ def build(path: str | Path, output_site: str | None = None, outputs: object = No
     for name in (OUTPUT_BODY, PAYLOAD_BODY):
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0:
             raise ModelError(f"{source}: body '{name}': the name is reserved for the testbed, rename it")
-    if output_site is not None:
-        if outputs is None:
-            raise ModelError(f"{source}: output_site '{output_site}' needs outputs, the site's coordinates to "
-                             "control (such as [\"x\", \"z\"])")
-        names = check_output_names(outputs, source)
-        extra = _output_body(spec, model, home, output_site, names, source)
-    else:
-        present = platform_outputs(model)
-        names = present if outputs is None else check_output_names(outputs, source)
-        missing = [n for n in names if n not in present]
-        if missing or not names:
-            have = ", ".join(PLATFORM_JOINTS[n] for n in present) or "none"
-            raise ModelError(f"{source}: outputs: {'no platform joint' if not names else repr(missing[0])} - the file's "
-                             f"platform joints are {have}; name its outputs by platform joints "
-                             f"(platform_x, platform_y, platform_z, platform_phi) or give output_site")
-        extra = np.zeros(0)
-    _perturb(spec, model, perturbation or FilePerturbation(), output_site, source)
-    full_home = np.concatenate([home, extra])
+    names, home = _outputs(spec, model, home, output_site, outputs, source)
     for key in list(spec.keys):  # the keyframes no longer fit the coordinates: home alone is kept
         spec.delete(key)
+    with_outputs = mjcf_files.compile_spec(spec, source)
+    _perturb(spec, model, perturbation or FilePerturbation(), output_site, source)
+    if twin:
+        _rigid_twin(spec, model)
+    compiled = mjcf_files.compile_spec(spec, source)
+    full_home = _by_name(with_outputs, home, compiled)
     spec.add_key(name=mjcf_files.HOME_KEY, qpos=full_home.tolist())
     compiled = mjcf_files.compile_spec(spec, source)
     return FileModels(model=compiled, home=full_home, outputs=names, file_nq=int(model.nq))

@@ -399,7 +399,10 @@ def _file_models(robot: Robot, keys: Mapping[str, Any], mjcf_path: Path | None
     """A user's file with its outputs, payload body and the ``[plant]`` keys that edit it."""
     perturbation = user_mjcf.FilePerturbation(**_fields_of(user_mjcf.FilePerturbation, keys)) if keys else None
     models = user_mjcf.build(robot.source, robot.output_site, robot.output_names, perturbation)
-    return models.model, models.model
+    if perturbation is None or not np.any(perturbation.backlash):
+        return models.model, models.model
+    twin = user_mjcf.build(robot.source, robot.output_site, robot.output_names, perturbation, twin=True)
+    return models.model, twin.model
 
 
 def _file_model(robot: Robot, own: mujoco.MjModel) -> Model:
