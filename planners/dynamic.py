@@ -226,9 +226,7 @@ def inverse_dynamics(model: Model, traj: Trajectory) -> tuple[np.ndarray, np.nda
     From (5), ``F = g(y)^-1 (y'' - f(y, y'))``, and (6), ``u = distribute(y, F)``, in the model's
     platform coordinates (``Trajectory.platform(model.output_names)``).
     """
-    if traj.dim != 2:
-        raise ParameterError("inverse dynamics needs a 2-D trajectory in platform coordinates (x, z)")
-    pos, vel, acc = traj.platform(model.output_names)
+    pos, vel, acc = traj.platform(model.output_names)  # a 2-D (x, z) or, in space, a 3-D trajectory
     F = np.empty((len(traj), model.n_outputs))
     u = np.empty((len(traj), model.n_drives))
     point = None

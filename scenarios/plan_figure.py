@@ -129,7 +129,7 @@ def _draw_path_in_space(ax, traj: Trajectory) -> None:
     ax.plot(*p[-1], marker="s", ms=7, mfc="#b00000", mec="#b00000", ls="none", label="end")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
-    ax.set_zlabel("z [mm] (up)")
+    ax.set_zlabel("z [mm]", labelpad=1)
     ax.set_box_aspect((float(np.ptp(p[:, 0])) or 1.0, float(np.ptp(p[:, 1])) or 1.0, float(np.ptp(p[:, 2])) or 1.0))
     ax.set_title(f"path: {traj.duration:.3f} s, peak speed {float(np.max(np.linalg.norm(traj.velocity, axis=1))):.3f} m/s")
     ax.legend(loc="upper left", frameon=True, framealpha=0.85)

@@ -69,5 +69,5 @@ def test_bad_arguments_refused_with_the_command_lines_wording(kwargs, flag, caps
 
 @pytest.mark.parametrize("scenario", [None, 3, "", ["gravity_hold"]])
 def test_a_scenario_that_is_not_a_name_or_path(scenario):
-    with pytest.raises(ScenarioError, match="expected a shipped scenario name or a path to a .toml file"):
+    with pytest.raises(ScenarioError, match="expected a shipped scenario name, a path to a .toml file, a dict"):
         api.run(scenario)

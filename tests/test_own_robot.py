@@ -19,6 +19,7 @@ import pytest
 
 from sliding_star import controllers
 from sliding_star.model import contract
+from sliding_star.plant.plant import Plant
 from sliding_star.robots import registry
 from sliding_star.scenarios import api, cli, config
 from sliding_star.scenarios.recording import reading
@@ -276,3 +277,35 @@ def test_delta4_records_its_path_in_space(tmp_path):
     assert strip.shape[1] == 3 and np.ptp(strip[:, 1]) > 0.07  # the helix turns through y
     _, e_y = reading.read_scalar_series(path, "/controllers/gpc-incremental/error/y")
     np.testing.assert_array_equal(e_y, run.error[:, 1])
+    documented = set()
+    for line in (ROOT / "docs" / "recording.md").read_text().splitlines():
+        tags = ("rotary drives", "turning platform")  # what the linear delta does not have
+        if line.startswith("| `/") and not any(f"*{tag}:*" in line for tag in tags):
+            documented.add(line.split("`")[1].replace("{label}", "gpc-incremental"))
+    found = {p for p in reading.entity_paths(path) if not p.startswith("/__")}
+    assert found == documented, (sorted(found - documented), sorted(documented - found))
+    plan = tmp_path / "plan"
+    assert cli.main(["plan", "delta4", "--out", str(plan), "--quiet"]) == 0
+    assert (plan / "plan.png").is_file() and (plan / "trajectory.npz").is_file()
+
+
+def test_plant_measures_every_kind_of_loop_closure(tmp_path):
+    """Loop 2 closed between body anchors, loop 3 between sites: the plant's loop closure is the
+    larger of the two gaps as MuJoCo's kinematics put the points (each a few nanometres under
+    gravity), at every step."""
+    text = re.sub(r'<connect name="loop2" site1="tip2" site2="tool"/>',
+                  '<connect name="loop2" body1="lower2" body2="tool_body" anchor="0.27 0 0"/>', own_robot.three_rr_xml())
+    path = own_robot.write(tmp_path, name="anchored.xml", text=text)
+    robot = registry.from_file(path, "tool", ["x", "z"])
+    plant_model, own = robot.plant_models({})
+    plant = Plant(plant_model, true_model=robot.true_model(own))
+    model, data = plant.model, plant.data
+    nominal = robot.nominal_model()
+    plant.reset(np.array([0.01, -0.01]))
+    for _ in range(5):
+        plant.step(nominal.distribute(plant.measure().y, np.zeros(2)))
+        anchor = data.xpos[model.body("lower2").id] + data.xmat[model.body("lower2").id].reshape(3, 3) @ [0.27, 0, 0]
+        gaps = [np.linalg.norm(anchor - data.xpos[model.body("tool_body").id]),
+                np.linalg.norm(data.site_xpos[model.site("tip3").id] - data.site_xpos[model.site("tool").id])]
+        assert plant.loop_violation() == pytest.approx(max(gaps), rel=1e-9, abs=1e-15)
+        assert 0 < plant.loop_violation() < 1e-7

@@ -70,7 +70,7 @@ def _rerun_cli() -> str:
 
 #: The row tags of docs/recording.md (entities of robots that have them) that Sliding Star has.
 STAR_TAGS = ("prismatic drives",)
-ROW_TAGS = ("prismatic drives", "rotary drives", "turning platform")
+ROW_TAGS = ("prismatic drives", "rotary drives", "turning platform", "in space")
 
 
 def _documented_paths(labels, tags=STAR_TAGS) -> list[str]:
