@@ -100,3 +100,51 @@ def scenario(folder: Path, mjcf: Path, site: bool = True, extra: str = "", contr
     path = Path(folder) / (name or f"{Path(mjcf).stem}.toml")
     path.write_text(text)
     return path
+
+
+#: A turning platform for the tests: four legs of two links (the rotary platform's geometry) whose
+#: platform hangs on a hinge at the tip of leg 1, its centre a site: outputs x, z, phi of the site.
+PLATFORM_BASE, PLATFORM_ANCHOR, PLATFORM_ANGLES = 0.5, 0.08, (45.0, 135.0, 225.0, 315.0)
+PLATFORM_UPPER, PLATFORM_LOWER = 0.3, 0.35
+
+
+def turning_platform_xml() -> str:
+    """The MJCF text of the turning platform (home: the platform at the origin, not turned)."""
+    lines = ['<mujoco model="turning_platform">', '  <compiler angle="radian" autolimits="true"/>',
+             '  <option timestep="0.0005" integrator="RK4" solver="Newton" tolerance="1e-12" iterations="100">',
+             '    <flag contact="disable"/>', '  </option>', '  <default>', '    <joint axis="0 -1 0"/>',
+             '    <geom contype="0" conaffinity="0"/>',
+             '    <equality solref="0.002 1" solimp="0.9999 0.9999 0.001 0.5 2"/>', '  </default>', '  <worldbody>']
+    anchors = [PLATFORM_ANCHOR * np.array([np.cos(a), np.sin(a)]) for a in np.radians(PLATFORM_ANGLES)]
+    for i, a in enumerate(np.radians(PLATFORM_ANGLES), start=1):
+        base, anchor = PLATFORM_BASE * np.array([np.cos(a), np.sin(a)]), anchors[i - 1]
+        span = anchor - base
+        d, heading = float(np.linalg.norm(span)), float(np.arctan2(span[1], span[0]))
+        c = (PLATFORM_UPPER**2 + d**2 - PLATFORM_LOWER**2) / (2 * PLATFORM_UPPER * d)
+        upper = heading + float(np.arccos(c))
+        knee = base + PLATFORM_UPPER * np.array([np.cos(upper), np.sin(upper)])
+        lower = float(np.arctan2(*(anchor - knee)[::-1]))
+        lines += [f'    <body name="upper{i}" pos="{_f(base[0])} 0 {_f(base[1])}" euler="0 {_f(-upper)} 0">',
+                  f'      <joint name="drive{i}"/>',
+                  f'      <inertial pos="{_f(PLATFORM_UPPER / 2)} 0 0" mass="0.5" diaginertia="1e-4 0.00375 0.00375"/>',
+                  f'      <geom type="capsule" fromto="0 0 0 {_f(PLATFORM_UPPER)} 0 0" size="0.012"/>',
+                  f'      <body name="lower{i}" pos="{_f(PLATFORM_UPPER)} 0 0" euler="0 {_f(-(lower - upper))} 0">',
+                  f'        <joint name="elbow{i}"/>',
+                  f'        <inertial pos="{_f(PLATFORM_LOWER / 2)} 0 0" mass="0.4" '
+                  f'diaginertia="1e-4 {_f(0.4 * PLATFORM_LOWER**2 / 12)} {_f(0.4 * PLATFORM_LOWER**2 / 12)}"/>',
+                  f'        <geom type="capsule" fromto="0 0 0 {_f(PLATFORM_LOWER)} 0 0" size="0.01"/>',
+                  f'        <site name="tip{i}" pos="{_f(PLATFORM_LOWER)} 0 0"/>']
+        if i == 1:  # the platform on a hinge at leg 1's tip, its frame the world's at home
+            lines += [f'        <body name="platform_body" pos="{_f(PLATFORM_LOWER)} 0 0" euler="0 {_f(lower)} 0">',
+                      '          <joint name="carry"/>',
+                      f'          <inertial pos="{_f(-anchor[0])} 0 {_f(-anchor[1])}" mass="1.0" diaginertia="0.005 0.005 0.005"/>',
+                      f'          <site name="center" pos="{_f(-anchor[0])} 0 {_f(-anchor[1])}"/>']
+            lines += [f'          <site name="anchor{j}" pos="{_f(anchors[j - 1][0] - anchor[0])} 0 '
+                      f'{_f(anchors[j - 1][1] - anchor[1])}"/>' for j in range(2, len(PLATFORM_ANGLES) + 1)]
+            lines += ['        </body>']
+        lines += ['      </body>', '    </body>']
+    lines += ['  </worldbody>', '  <equality>']
+    lines += [f'    <connect name="loop{i}" site1="tip{i}" site2="anchor{i}"/>' for i in range(2, len(PLATFORM_ANGLES) + 1)]
+    lines += ['  </equality>', '  <actuator>']
+    lines += [f'    <motor name="drive{i}" joint="drive{i}" ctrlrange="-40 40"/>' for i in range(1, len(PLATFORM_ANGLES) + 1)]
+    return "\n".join(lines + ['  </actuator>', "</mujoco>"]) + "\n"

@@ -68,6 +68,31 @@ def test_site_and_platform_joints_give_one_mechanism(folder):
     assert site.degrees_of_freedom() == joints.degrees_of_freedom() == 2
 
 
+def test_a_turning_site_is_the_rotary_platform(tmp_path):
+    """Outputs x, z and phi of a site (an output body with hinges, welded to the site): the
+    rotary platform's legs with its platform hung on a hinge at leg 1's tip give the rotary
+    platform's model (its platform on joints) in the same coordinates - the same drive positions,
+    reduced mass (3), gravity force (4) and velocity terms (5) to 1e-9 - and track a move that
+    turns it by 0.1 rad."""
+    path = own_robot.write(tmp_path, name="turning.xml", text=own_robot.turning_platform_xml())
+    mine = registry.from_file(path, "center", ["x", "z", "phi"]).nominal_model()
+    shipped = registry.load("rotary_platform").nominal
+    home = shipped.inverse_kinematics(np.zeros(3))
+    for y, yd in (([0.02, -0.01, 0.1], [0.1, -0.2, 0.5]), ([0.0, 0.03, -0.15], [0.0, 0.1, -0.3])):
+        y, yd = np.array(y), np.array(yd)
+        np.testing.assert_allclose(mine.inverse_kinematics(y), shipped.inverse_kinematics(y) - home, atol=1e-12)
+        a, b = mine.evaluate(y, yd[None, :]), shipped.evaluate(y, yd[None, :])
+        for name in ("reduced_mass", "gravity_force", "f"):
+            ref = np.asarray(getattr(b, name))
+            assert np.abs(np.asarray(getattr(a, name)) - ref).max() <= 1e-9 * np.abs(ref).max(), name
+    scn = tmp_path / "turning.toml"
+    scn.write_text('[plant]\nmjcf = "turning.xml"\noutput_site = "center"\noutputs = ["x", "z", "phi"]\n'
+                   '[reference]\nplanner = "point_to_point"\nstart = [0.0, 0.0, 0.0]\nend = [0.02, 0.015, 0.1]\n'
+                   '[[controllers]]\nname = "gpc-incremental"\n')
+    m = api.run(scn).metrics["gpc-incremental"]
+    assert m["status"] == "ok" and m["rms_error_mm"] <= 0.01 and m["rms_error_phi_mrad"] <= 0.01, m
+
+
 def test_record_of_a_file(folder):
     """The registry's record of a file: named by its model, the plant keys that apply to any file,
     its drives and outputs; a key of the family's robots is refused for it, naming both."""
