@@ -27,10 +27,10 @@ from sliding_star.model.kinematics import Geometry, inverse_kinematics
 from sliding_star.plant.plant import FORCE_CONSTANT
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "recording.md"
-ROW_TAGS = ("prismatic drives", "rotary drives", "turning platform")
+ROW_TAGS = ("prismatic drives", "rotary drives", "turning platform", "in space")
 #: The tagged rows of docs/recording.md that each robot has.
 TAGS = {"sliding_star": ("prismatic drives",), "star4": ("prismatic drives",),
-        "rotary_platform": ("rotary drives", "turning platform")}
+        "rotary_platform": ("rotary drives", "turning platform"), "delta4": ("prismatic drives", "in space")}
 TS = 0.002
 STEPS = 120
 
@@ -106,7 +106,7 @@ def test_drawing_equals_mujoco_kinematics(name):
     body positions, geom centres and box orientations at 40 random configurations to 1e-12."""
     model = mjcf.load_model() if name == "shipped" else robots.build_model(name)
     drawing = RobotDrawing(model)
-    assert drawing.planar
+    assert drawing.planar == (name != "delta4")  # the linear delta moves in space: the general recursion
     general = RobotDrawing(model)
     general.planar = False
     qpos = model.qpos0 + np.random.default_rng(3).uniform(-0.4, 0.4, (40, model.nq))
