@@ -216,9 +216,8 @@ class GenericModel:
         return self._compiled
 
     def use_reference(self) -> None:
-        """Run the Python reference from now on, without the compiled evaluations (the same
-        numbers to rounding): what a transcription of the reference (the exported C) reproduces
-        bit for bit."""
+        """Run the Python reference from now on, not the compiled evaluations (the same numbers
+        to rounding): what a transcription of it (the exported C) reproduces bit for bit."""
         self._compiled = None
 
     @classmethod
