@@ -261,11 +261,11 @@ def test_what_a_users_file_adds_beyond_the_kernel_runs_the_reference(tmp_path):
     connects only)."""
     path = own_robot.write(tmp_path, True)
     turning = user_mjcf.build(path, "tool", ["x", "z", "phi"])
-    assert GenericModel(turning.model, outputs=("x", "z"), home=turning.home).compiled is False
+    assert GenericModel(turning.model, outputs=("x", "z"), home=turning.home).compiled is None
     text = own_robot.three_rr_xml().replace('qpos="0 0 0 0 0 0"', 'qpos="0.001 0 0 0 0 0"')
     moved = user_mjcf.build(own_robot.write(tmp_path, name="moved.xml", text=text), "tool", ["x", "z"])
-    assert GenericModel(moved.model, home=moved.home).compiled is False
-    assert GenericModel(moved.model).compiled is True  # the same model from qpos0
+    assert GenericModel(moved.model, home=moved.home).compiled is None
+    assert GenericModel(moved.model).compiled is not None  # the same model from qpos0
     # the tool on a hinge of its own that a joint equality holds at 0: the same mechanism, its loop
     # rows one more
     coupled = own_robot.three_rr_xml(keyframe=False).replace('<body name="tool_body" pos="0.27000000000000002 0 0">',
@@ -276,7 +276,7 @@ def test_what_a_users_file_adds_beyond_the_kernel_runs_the_reference(tmp_path):
     joint = user_mjcf.build(own_robot.write(tmp_path, name="coupled.xml", text=coupled), "tool", ["x", "z"])
     plain = user_mjcf.build(path, "tool", ["x", "z"])
     a, b = GenericModel(joint.model, home=joint.home), GenericModel(plain.model)
-    assert a.compiled is False and b.compiled is True
+    assert a.compiled is None and b.compiled is not None
     y = np.array([0.02, -0.01])
     np.testing.assert_allclose(a.inverse_kinematics(y), b.inverse_kinematics(y), atol=1e-12)
     np.testing.assert_allclose(a.gravity_force(y), b.gravity_force(y), rtol=1e-10)
