@@ -281,17 +281,5 @@ PyMODINIT_FUNC PyInit__generic_kernels(void) {
     if (load_model_kernels() < 0) return NULL;
     PyTypeObject *types[] = {&GenericGPCType, &GenericPSDType};
     const char *names[] = {"GenericGPC", "GenericPSD"};
-    for (int i = 0; i < 2; i++)
-        if (PyType_Ready(types[i]) < 0) return NULL;
-    PyObject *mod = PyModule_Create(&generic_kernels_module);
-    if (mod == NULL) return NULL;
-    for (int i = 0; i < 2; i++) {
-        Py_INCREF(types[i]);
-        if (PyModule_AddObject(mod, names[i], (PyObject *)types[i]) < 0) {
-            Py_DECREF(types[i]);
-            Py_DECREF(mod);
-            return NULL;
-        }
-    }
-    return mod;
+    return module_with_types(&generic_kernels_module, types, names, 2);
 }

@@ -82,17 +82,5 @@ PyMODINIT_FUNC PyInit__kernels(void) {
     ModelTypePtr = (PyTypeObject *)model_type; /* kept for the module's lifetime */
     PyTypeObject *types[] = {&PSDType, &GPCType};
     const char *names[] = {"PSD", "GPC"};
-    for (int i = 0; i < 2; i++)
-        if (PyType_Ready(types[i]) < 0) return NULL;
-    PyObject *mod = PyModule_Create(&kernels_module);
-    if (mod == NULL) return NULL;
-    for (int i = 0; i < 2; i++) {
-        Py_INCREF(types[i]);
-        if (PyModule_AddObject(mod, names[i], (PyObject *)types[i]) < 0) {
-            Py_DECREF(types[i]);
-            Py_DECREF(mod);
-            return NULL;
-        }
-    }
-    return mod;
+    return module_with_types(&kernels_module, types, names, 2);
 }

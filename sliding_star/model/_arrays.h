@@ -76,3 +76,22 @@ static int parse_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *w
     return 0;
 }
 
+
+/* ------------------------------------------------------------------------------ module */
+/* The module of def with n types, each made ready and added under its name: the module, or
+ * NULL with the Python error set (what every extension's PyInit returns). */
+static PyObject *module_with_types(PyModuleDef *def, PyTypeObject *const *types, const char *const *names, int n) {
+    for (int i = 0; i < n; i++)
+        if (PyType_Ready(types[i]) < 0) return NULL;
+    PyObject *mod = PyModule_Create(def);
+    if (mod == NULL) return NULL;
+    for (int i = 0; i < n; i++) {
+        Py_INCREF(types[i]);
+        if (PyModule_AddObject(mod, names[i], (PyObject *)types[i]) < 0) {
+            Py_DECREF(types[i]);
+            Py_DECREF(mod);
+            return NULL;
+        }
+    }
+    return mod;
+}

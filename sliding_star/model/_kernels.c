@@ -34,17 +34,5 @@ PyMODINIT_FUNC PyInit__kernels(void) {
     import_array();
     PyTypeObject *types[] = {&ModelType, &FKType};
     const char *names[] = {"Model", "ForwardKinematics"};
-    for (int i = 0; i < 2; i++)
-        if (PyType_Ready(types[i]) < 0) return NULL;
-    PyObject *mod = PyModule_Create(&model_kernels_module);
-    if (mod == NULL) return NULL;
-    for (int i = 0; i < 2; i++) {
-        Py_INCREF(types[i]);
-        if (PyModule_AddObject(mod, names[i], (PyObject *)types[i]) < 0) {
-            Py_DECREF(types[i]);
-            Py_DECREF(mod);
-            return NULL;
-        }
-    }
-    return mod;
+    return module_with_types(&model_kernels_module, types, names, 2);
 }

@@ -250,15 +250,10 @@ static struct PyModuleDef mjcf_kernels_module = {
 
 PyMODINIT_FUNC PyInit__mjcf_kernels(void) {
     import_array();
-    if (PyType_Ready(&ModelType) < 0) return NULL;
-    PyObject *mod = PyModule_Create(&mjcf_kernels_module);
+    PyTypeObject *types[] = {&ModelType};
+    const char *names[] = {"Model"};
+    PyObject *mod = module_with_types(&mjcf_kernels_module, types, names, 1);
     if (mod == NULL) return NULL;
-    Py_INCREF(&ModelType);
-    if (PyModule_AddObject(mod, "Model", (PyObject *)&ModelType) < 0) {
-        Py_DECREF(&ModelType);
-        Py_DECREF(mod);
-        return NULL;
-    }
     if (PyModule_AddIntConstant(mod, "MUJOCO_VERSION", mjVERSION_HEADER) < 0) {
         Py_DECREF(mod);
         return NULL;

@@ -138,7 +138,7 @@ static PyObject *FK_call(FKObject *self, PyObject *args, PyObject *kwds) {
     qobj = PyTuple_GET_ITEM(args, 0);
     double q[3], y[2];
     if (read_vector(qobj, q, 3, "drive positions q") < 0) return NULL;
-    if (forward_kinematics(&self->legs[0][0], self->tol, self->max_iter, q, y) != 0) Py_RETURN_NONE;
+    if (forward_kinematics((const double *)self->legs, self->tol, self->max_iter, q, y) != 0) Py_RETURN_NONE;
     return new_vector(y, 2);
 }
 
