@@ -17,6 +17,10 @@ the output itself closes a second loop of gain (g/2) Kp / u_0 (about 12 for the 
 and limit-cycles. While a motor crosses its gap (force reversal) the estimate is off by up to
 g_i; at rest and in steady motion it is the carriage position. It needs the gap; with carriage encoders the gap is
 inside the loop and nothing is to be corrected (use the controller alone).
+
+It runs on any robot of the model protocol (``sliding_star.model.protocol.Model``): nu drives,
+each prismatic (gap [m], force [N]) or rotary (gap [rad] of the driven link, torque [N m]), as
+``model.drive_units`` says; "carriage" above is then the driven link.
 """
 
 from __future__ import annotations
@@ -40,16 +44,21 @@ class BacklashCompensated:
     ----------
     inner : Controller
         The controller that sees the corrected readings.
-    gap : array_like, shape (3,)
-        Gap g_i per drive [m], >= 0.
+    gap : float or array_like, shape (nu,)
+        Gap g_i per drive [m on a prismatic drive, rad on a rotary one], in [0, 0.01]: one value
+        for every drive, or one per drive (the count checked against the robot's in ``reset``).
     u0 : float
-        Force scale of the sign switch [N], > 0.
+        Force (torque) scale of the sign switch [N, N m], > 0.
     """
 
     def __init__(self, inner: Controller, gap, u0: float = 1.0) -> None:
-        gap = np.broadcast_to(np.asarray(gap, dtype=float), (3,)).copy()
-        if not np.all(np.isfinite(gap)) or np.any(gap < 0) or np.any(gap > 0.01):
-            raise ParameterError(f"backlash gap must be 3 numbers in [0, 0.01] m, got {gap!r}")
+        try:
+            gap = np.array(gap, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"backlash gap must be a number or one number per drive, got {gap!r}") from None
+        if gap.ndim > 1 or gap.size == 0 or not np.all(np.isfinite(gap)) or np.any(gap < 0) or np.any(gap > 0.01):
+            raise ParameterError(f"backlash gap must be a number or one number per drive in [0, 0.01] (m or rad), "
+                                 f"got {gap.tolist()!r}")
         if not (isinstance(u0, (int, float)) and np.isfinite(u0) and u0 > 0):
             raise ParameterError(f"backlash u0 must be a number in (0, inf) N, got {u0!r}")
         self.inner, self.gap, self.u0 = inner, gap, float(u0)
@@ -57,16 +66,18 @@ class BacklashCompensated:
         self._model: Model | None = None
 
     def reset(self, model: Model, ts: float) -> None:
-        """Reset the inner controller.
+        """Reset the inner controller; the gap broadcast to the robot's nu drives.
 
         Raises
         ------
         ParameterError
-            A model other than Sliding Star's (the gap is given for its three prismatic drives).
+            A gap with one value per drive for another number of drives.
         """
-        if model.output_names != ("x", "z") or model.drive_units != ("N", "N", "N"):
-            raise ParameterError(f"backlash-compensated runs on Sliding Star's model only (platform x, z and three "
-                                 f"prismatic drives), not on robot '{model.name}'")
+        nu = int(model.n_drives)
+        if self.gap.ndim == 1 and self.gap.size != nu:
+            raise ParameterError(f"backlash gap has {self.gap.size} values, robot '{model.name}' has {nu} drives "
+                                 f"(give one value for all or {nu})")
+        self._gap = np.broadcast_to(self.gap, (nu,)).copy()
         self.inner.reset(model, ts)
         self.horizon = self.inner.horizon
         self._model = model
@@ -77,11 +88,11 @@ class BacklashCompensated:
             raise ParameterError("controller used before reset(model, ts)")
         u_ff = feedforward(self._model, *(np.asarray(getattr(reference, name)[0], dtype=float)
                                           for name in ("position", "velocity", "acceleration")))
-        q = np.asarray(measurement.q, dtype=float) - 0.5 * self.gap * np.tanh(u_ff / self.u0)
+        q = np.asarray(measurement.q, dtype=float) - 0.5 * self._gap * np.tanh(u_ff / self.u0)
         corrected = Measurement(measurement.t, q, self._model.forward_kinematics(q))
         u = np.asarray(self.inner.control(k, corrected, reference), dtype=float)
-        if u.shape != (3,) or not np.all(np.isfinite(u)):
-            raise NumericalError(f"controller output must be 3 finite forces in N, got {u!r} at step {k}")
+        if u.shape != self._gap.shape or not np.all(np.isfinite(u)):
+            raise NumericalError(f"controller output must be {self._gap.size} finite drive inputs, got {u!r} at step {k}")
         return u
 
     def notify_fault(self, drive: int, kind: str) -> None:
@@ -90,7 +101,7 @@ class BacklashCompensated:
 
 
 @register("backlash-compensated")
-def make_backlash_compensated(controller: str = "gpc-incremental", gap=(5e-4, 5e-4, 5e-4), u0: float = 1.0,
+def make_backlash_compensated(controller: str = "gpc-incremental", gap=5e-4, u0: float = 1.0,
                               **params) -> BacklashCompensated:
     """``controller`` (a registered name, ``params`` its parameters) on gap-corrected readings."""
     return BacklashCompensated(make(controller, **params), gap, u0)

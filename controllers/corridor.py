@@ -1,4 +1,4 @@
-"""On-line range-space control: incremental GPC that keeps its predicted platform inside a corridor.
+"""On-line range-space control: incremental GPC that keeps its predicted outputs inside a corridor.
 
 The range-space design of the paper (section 4.2.2, (27)-(28)) plans a trajectory through a
 corridor r_a <= y <= r_b off-line; the paper's conclusion names range-space predictive control
@@ -18,9 +18,10 @@ hold on the plant and not only on the model. The designed input u is accumulated
 u(k+j) = u(k-1) + Δu(k) + ... + Δu(k+j) (16), so the drive limits are rows of the same
 inequality system:
 
-* ``design="drives"`` (default): u are the three drive forces beyond the gravity compensation
+* ``design="drives"`` (default): u are the nu drive inputs beyond the gravity compensation
   u_g = distribute(y, 0) (input matrix ``[0; g J^T]``, the remark under (19)); the drive forces
-  are u_g + u, and a saturated drive's share moves onto the others through an internal force.
+  are u_g + u, and a saturated drive's share moves onto the others through an internal force
+  (on a redundant robot, nu > k).
   Before each step u(k-1) is re-projected on range(J(y(k))) (increments designed at earlier y
   would sum to an internal force); a saturated step designs its internal force in its increment.
 * ``design="force"``: u is the resultant F, the drive forces ``P (F - F_g)`` with
@@ -34,6 +35,12 @@ to brake within the limits over the horizon), the output bounds of the first ste
 in turn (from step N/4, N/2, then none) and the step is counted in ``released``. With
 ``keep_corridor=False`` the same controller tracks the centre (the same criterion, model and
 drive limits, without the output bounds): the baseline of the comparison.
+
+It runs on any robot through the model protocol (``sliding_star.model.protocol.Model``): k
+platform outputs y (x, z; x, z, phi; x, y, z; or a user's file's), nu drives of either kind
+(forces [N] or torques [N m]). The corridor bounds the outputs the reference's corridor gives
+(x and z, ``Trajectory.corridor``); an output it does not bound (y, phi: bounds -inf, inf) has no
+inequality and is tracked to the window's centre by the criterion only.
 """
 
 from __future__ import annotations
@@ -73,17 +80,17 @@ class CorridorConfig:
     n : int
         Prediction (= control) horizon N >= 1 [samples].
     qy : float
-        Square-root penalization of the distance to the corridor's centre [1/m], > 0.
+        Square-root penalization of the distance to the corridor's centre [1/m, 1/rad], > 0.
     qu : float
-        Square-root penalization of the increments of F [1/N], > 0.
+        Square-root penalization of the input increments [1/N, 1/(N m)], > 0.
     margin : float
-        The bounds are tightened by this on each side [m], >= 0.
+        The bounds are tightened by this on each side [m, rad as the output], >= 0.
     keep_corridor : bool
         Bound the predicted outputs (default True); False: track the centre only.
     force_limits : bool
         Bound the drive forces inside the optimisation (default True).
     design : {"drives", "force"}
-        Design the three drive forces beyond the gravity compensation directly (default: a
+        Design the nu drive inputs beyond the gravity compensation directly (default: a
         saturated drive's share can move onto the others through an internal force), or the
         resultant F distributed by (6).
     eps : float
@@ -134,49 +141,46 @@ class CorridorGPC:
     def reset(self, model: Model, ts: float) -> None:
         """Prepare a run with the nominal model and the sampling period Ts [s].
 
-        Raises
-        ------
-        ParameterError
-            A model other than Sliding Star's (the corridor is written for x, z and three drives).
+        Any robot of the model protocol: k = ``model.n_outputs`` outputs, nu = ``model.n_drives``
+        drives (nu >= k).
         """
-        if model.output_names != ("x", "z") or model.drive_units != ("N", "N", "N"):
-            raise ParameterError(f"gpc-corridor runs on Sliding Star's model only (platform x, z and three prismatic "
-                                 f"drives), not on robot '{model.name}'")
         self._model = model
         self._ts = check_ts(ts)
+        self._k = int(model.n_outputs)
         self._limit = np.asarray(model.force_limit, dtype=float)
         self._y_hist: list[np.ndarray] = []
-        self._nu = 3 if self.config.design == "drives" else 2
-        # u(k-1) of (16): the drive forces beyond gravity compensation, or F (F = 0 holds the platform at rest).
+        self._nu = int(model.n_drives) if self.config.design == "drives" else self._k
+        # u(k-1) of (16): the drive inputs beyond gravity compensation, or F (F = 0 holds the platform at rest).
         self._action = np.zeros(self._nu)
         self.released = 0
         self.active = 0
 
     def control(self, k: int, measurement: Measurement, reference: ReferenceWindow) -> np.ndarray:
-        """Drive forces u(k) (3,) [N] from the measurement at step k and the window (with its corridor)."""
+        """Drive inputs u(k) (nu,) [N, N m] from the measurement at step k and the window (with its corridor)."""
         if self._model is None:
             raise ParameterError("controller used before reset(model, ts)")
-        y = np.asarray(measurement.y, dtype=float)
-        if y.shape != (2,) or not np.all(np.isfinite(y)):
-            raise NumericalError(f"corridor GPC: measured platform position must be 2 finite numbers, got {y!r} at step {k}")
+        y, dof = np.asarray(measurement.y, dtype=float), self._k
+        if y.shape != (dof,) or not np.all(np.isfinite(y)):
+            raise NumericalError(f"corridor GPC: measured platform position must be {dof} finite numbers, got {y!r} "
+                                 f"at step {k}")
         n = self.config.n
-        w = window_positions(reference, n)
+        w = window_positions(reference, n, dof)
         bounds = self._bounds(reference, n) if self.config.keep_corridor else None
         hist = [y, *self._y_hist]
         self._y_hist = hist[:2]
-        v_k = (hist[0] - hist[1]) / self._ts if len(hist) > 1 else np.zeros(2)
-        v_prev = (hist[1] - hist[2]) / self._ts if len(hist) > 2 else np.zeros(2)
+        v_k = (hist[0] - hist[1]) / self._ts if len(hist) > 1 else np.zeros(dof)
+        v_prev = (hist[1] - hist[2]) / self._ts if len(hist) > 2 else np.zeros(dof)
         a_t, b_t, jac, f_g = self._incremental_model(y, v_k)
         x = np.concatenate([y, v_k, (v_k - v_prev) / self._ts])  # extended state (15)
-        if self._nu == 3:
+        if self.config.design == "drives":
             # Increments designed at earlier y sum to an internal force as J turns: keep only the part
             # of u(k-1) in range(J(y)) (a saturated step designs its internal force in its increment).
             self._action = jac @ np.linalg.solve(jac.T @ jac, jac.T @ self._action)
-        c = np.hstack([np.eye(2), np.zeros((2, 4))])
+        c = np.hstack([np.eye(dof), np.zeros((dof, 2 * dof))])
         f, g = gpc.prediction_matrices(a_t, b_t, c, n)  # eqs. (11)-(12)
         dv = self._solve(f, g, x, w, bounds, jac, f_g)
         self._action = self._action + dv[: self._nu]  # u(k) = u(k-1) + Δu(k), eq. (16)
-        if self._nu == 2:
+        if self.config.design == "force":
             u = jac @ np.linalg.solve(jac.T @ jac, self._action - f_g)  # eq. (6)
         else:
             u = jac @ np.linalg.solve(jac.T @ jac, -f_g) + self._action  # u_g, eq. (6) with F = 0, plus u
@@ -185,33 +189,33 @@ class CorridorGPC:
         return u
 
     def _bounds(self, reference: ReferenceWindow, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """The corridor over the horizon (N, 2) each, tightened by the margin."""
+        """The corridor over the horizon (N, k) each, tightened by the margin (-inf, inf where unbounded)."""
         if reference.lower is None or reference.upper is None:
             raise ParameterError("corridor GPC needs a reference with a corridor (lower and upper bounds); "
                                  "use a [reference] planner that gives one, e.g. planner = \"corridor\"")
-        lo = window_positions(ReferenceWindow(reference.lower, reference.lower, reference.lower), n)
-        hi = window_positions(ReferenceWindow(reference.upper, reference.upper, reference.upper), n)
+        lo = window_positions(ReferenceWindow(reference.lower, reference.lower, reference.lower), n, self._k)
+        hi = window_positions(ReferenceWindow(reference.upper, reference.upper, reference.upper), n, self._k)
         m = self.config.margin
         if np.any(hi - lo < 2.0 * m):
-            raise ParameterError(f"corridor GPC margin {m:g} m: the corridor is narrower than 2 margin "
+            raise ParameterError(f"corridor GPC margin {m:g}: the corridor is narrower than 2 margin "
                                  f"({float(np.min(hi - lo)):.4g} m) somewhere in the horizon")
         return lo + m, hi - m
 
     def _incremental_model(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Ã (6, 6), B̃ (6, nu) of (14) from the ZOH model (10) of the linearized (5), and J, F_g at y."""
-        model, ts = self._model, self._ts
+        """Ã (3k, 3k), B̃ (3k, nu) of (14) from the ZOH model (10) of the linearized (5), and J, F_g at y."""
+        model, ts, dof = self._model, self._ts, self._k
         f_x, g_y = model.dynamics(y, yd)  # eq. (5)
         lin = difference_linearization(lambda p, v: model.dynamics(p, v)[0], y, yd, f_x=f_x,
                                        eps=self.config.eps)  # (7)-(9)
         jac = model.drive_jacobian(y)
-        b_c = np.zeros((4, self._nu))
-        b_c[2:] = g_y if self._nu == 2 else g_y @ jac.T  # input F (5), or drive forces: F = J^T u (4)
+        b_c = np.zeros((2 * dof, self._nu))
+        b_c[dof:] = g_y if self.config.design == "force" else g_y @ jac.T  # input F (5), or drives: F = J^T u (4)
         a, b = gpc.zoh_discretize(lin.a_c, b_c, ts)  # (9) -> (10)
-        a_t = np.zeros((6, 6))  # eq. (14)
-        a_t[:2, :2] = np.eye(2)
-        a_t[:2, 2:] = a[:2] * ts
-        a_t[2:, 2:] = a
-        b_t = np.vstack([b[:2], b / ts])
+        a_t = np.zeros((3 * dof, 3 * dof))  # eq. (14)
+        a_t[:dof, :dof] = np.eye(dof)
+        a_t[:dof, dof:] = a[:dof] * ts
+        a_t[dof:, dof:] = a
+        b_t = np.vstack([b[:dof], b / ts])
         return a_t, b_t, jac, model.gravity_force(y)
 
     def _drive_rows(self, jac: np.ndarray, f_g: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -219,11 +223,11 @@ class CorridorGPC:
         (P = J (J^T J)^-1, eq. (6)) or ``u = u_g + action`` (drive design)."""
         p = jac @ np.linalg.inv(jac.T @ jac)
         cumulative = np.tril(np.ones((n, n)))  # u(k+j) - u(k-1) = sum_{i <= j} Δu(k+i), eq. (16)
-        if self._nu == 2:
+        if self.config.design == "force":
             d = np.kron(cumulative, p)
             offset = np.tile(p @ (self._action - f_g), n)
         else:
-            d = np.kron(cumulative, np.eye(3))
+            d = np.kron(cumulative, np.eye(self._nu))
             offset = np.tile(self._action - p @ f_g, n)
         lim = np.tile(self._limit, n)
         return d, -lim - offset, lim - offset
@@ -240,8 +244,11 @@ class CorridorGPC:
             return self._qp(stacked, rhs, rows)
         d_y, lo_y, hi_y = output_constraints(f, g, x, n, nu, 0.0, 0.0)  # ŷ = F x + G Δu, eq. (12)
         lo_y, hi_y = lo_y + bounds[0].reshape(-1), hi_y + bounds[1].reshape(-1)
+        bounded = np.isfinite(lo_y) | np.isfinite(hi_y)  # outputs the corridor bounds (x, z; not y, phi)
         for first in (0, n // 4, n // 2):  # release the first steps' output bounds if infeasible
-            out = (d_y[2 * first:], lo_y[2 * first:], hi_y[2 * first:])
+            keep = bounded.copy()
+            keep[: self._k * first] = False
+            out = (d_y[keep], lo_y[keep], hi_y[keep])
             res = self._qp(stacked, rhs, rows + [out], accept_infeasible=True)
             if res is not None:
                 self.released += first > 0

@@ -304,7 +304,7 @@ class Trajectory:
         -------
         controllers.api.ReferenceWindow
             position, velocity, acceleration of shape (N, k) (and the corridor's lower, upper
-            bounds if the trajectory has them; a corridor bounds x and z only).
+            bounds if the trajectory has them, ``corridor``: a corridor bounds x and z only).
         """
         outputs = check_outputs(outputs)
         if self.dim != 2 and "y" not in outputs:
@@ -313,15 +313,28 @@ class Trajectory:
             raise ParameterError(f"window horizon N must be an integer >= 1, got {n!r}")
         if int(k) != k or k < 0:
             raise ParameterError(f"window step k must be an integer >= 0, got {k!r}")
-        if self.lower is not None and "phi" in outputs:
-            raise ParameterError(f"the trajectory's corridor bounds x and z only, not the outputs ({', '.join(outputs)})")
         idx = np.clip(np.arange(int(k) + 1, int(k) + 1 + int(n)), 0, len(self) - 1)
         position, velocity, acceleration = self._platform_rows(idx, outputs)
         lower = upper = None
         if self.lower is not None:
-            cols = ["xz".index(name) for name in outputs]
-            lower, upper = self.lower[idx][:, cols], self.upper[idx][:, cols]
+            lower, upper = (a[idx] for a in self.corridor(outputs))
         return ReferenceWindow(position=position, velocity=velocity, acceleration=acceleration, lower=lower, upper=upper)
+
+    def corridor(self, outputs: tuple[str, ...] = ("x", "z")) -> tuple[np.ndarray, np.ndarray] | None:
+        """The corridor's bounds r_a, r_b (n, k) in the platform coordinates ``outputs``, or None.
+
+        A corridor bounds x and z [m]; the other outputs (y, phi) are not bounded by it: their
+        bounds are -inf and inf.
+        """
+        if self.lower is None:
+            return None
+        outputs = check_outputs(outputs)
+        n = len(self)
+        lo, hi = np.full((n, len(outputs)), -np.inf), np.full((n, len(outputs)), np.inf)
+        for i, name in enumerate(outputs):
+            if name in ("x", "z"):
+                lo[:, i], hi[:, i] = self.lower[:, "xz".index(name)], self.upper[:, "xz".index(name)]
+        return lo, hi
 
     def sample(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity, acceleration at sample k (held past either end)."""

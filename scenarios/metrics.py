@@ -231,8 +231,9 @@ def corridor_violation(run: ControllerRun, lower: np.ndarray, upper: np.ndarray)
     Parameters
     ----------
     run : ControllerRun
-    lower, upper : ndarray, shape (n, 2)
-        The reference's corridor r_a, r_b per sample (the last held past the end) [m].
+    lower, upper : ndarray, shape (n, k)
+        The reference's corridor r_a, r_b per sample in the platform coordinates (the last held
+        past the end) [m]; -inf, inf on an output the corridor does not bound.
     """
     k = np.minimum(np.arange(run.steps), len(lower) - 1)
     outside = np.maximum(lower[k] - run.position, run.position - upper[k])

@@ -15,7 +15,7 @@ paths lie in the plane x-z; on a robot that moves in space they run at y = 0 (``
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
@@ -31,9 +31,9 @@ from sliding_star.model.closed_form import RobotModel
 Builder = Callable[[dict[str, Any], RobotModel, float], Trajectory]
 
 #: Planners that plan a rotation of a 3-DOF platform (the others plan (x, z) only).
-ROTATING_PLANNERS = ("test_trajectory", "curve_based", "point_to_point", "path", "hold", "file")
+ROTATING_PLANNERS = ("test_trajectory", "curve_based", "point_to_point", "path", "hold", "file", "corridor")
 #: Planners that plan for a platform that moves in space (outputs with y).
-SPATIAL_PLANNERS = ("test_trajectory", "point_to_point", "path", "hold", "file", "helix")
+SPATIAL_PLANNERS = ("test_trajectory", "point_to_point", "path", "hold", "file", "helix", "corridor")
 _UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad"}
 
 
@@ -212,11 +212,18 @@ def _range_space(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
 
 
 def _corridor_reference(v: dict[str, Any], model: RobotModel, ts: float) -> Trajectory:
+    """The corridor's centre carrying its bounds on x and z; on a turning platform phi = 0 is held
+    (unbounded by the corridor), in space the centre runs at y = 0 (``build``)."""
     path = _corridor_path(v)
     if path is None:
-        return _bounds_corridor(v, ts).reference(ts)
-    center = kinematic.plan_kinematic(path, kinematic.KinematicConfig(ts=ts, v_max=v["v_max"], a_max=v["a_max"]))
-    return range_space.with_corridor(center, range_space.Corridor.around(center, *_widths(v)))
+        traj = _bounds_corridor(v, ts).reference(ts)
+    else:
+        center = kinematic.plan_kinematic(path, kinematic.KinematicConfig(ts=ts, v_max=v["v_max"], a_max=v["a_max"]))
+        traj = range_space.with_corridor(center, range_space.Corridor.around(center, *_widths(v)))
+    if "phi" in model.output_names:
+        zeros = np.zeros(len(traj))
+        traj = replace(traj, psi=zeros, psi_rate=zeros.copy(), psi_acceleration=zeros.copy())
+    return traj
 
 
 _CORRIDOR_KEYS = (

@@ -256,13 +256,9 @@ def _disturbance_steps(scn: Scenario) -> tuple[int, int]:
 
 
 def _corridor_columns(traj: Trajectory, outputs: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray] | None:
-    """The trajectory's corridor bounds (n, k) in the platform coordinates ``outputs``, or None."""
-    if traj.lower is None:
-        return None
-    if "phi" in outputs:
-        raise ScenarioError(f"the reference's corridor bounds x and z only, not the outputs ({', '.join(outputs)})")
-    cols = ["xz".index(name) for name in outputs]
-    return traj.lower[:, cols], traj.upper[:, cols]
+    """The trajectory's corridor bounds (n, k) in the platform coordinates ``outputs`` (x and z
+    bounded, y and phi not: -inf, inf), or None."""
+    return traj.corridor(outputs)
 
 
 def _controller_run(prep: Prepared, entry: dict, plant: Plant, log: closed_loop.LoopLog,
@@ -302,10 +298,10 @@ def execute(prep: Prepared, progress: Progress | None = None) -> RunResult:
         runs=runs, robot=scn.plant["robot"], plant_model=prep.plant_model,
     )
     result.metrics = {r.label: metrics_mod.compute(r, ts) for r in runs}
-    if prep.trajectory.lower is not None:  # a corridor: how far each controller left it
+    bounds = _corridor_columns(prep.trajectory, tuple(prep.nominal.output_names))
+    if bounds is not None:  # a corridor: how far each controller left it
         for r in runs:
-            result.metrics[r.label]["corridor_violation_um"] = metrics_mod.corridor_violation(
-                r, prep.trajectory.lower, prep.trajectory.upper) * 1e6
+            result.metrics[r.label]["corridor_violation_um"] = metrics_mod.corridor_violation(r, *bounds) * 1e6
     return result
 
 
