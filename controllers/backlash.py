@@ -34,7 +34,10 @@ from sliding_star.errors import NumericalError, ParameterError
 from sliding_star.model.protocol import Model
 from sliding_star.plant.plant import Measurement
 
-__all__ = ["BacklashCompensated"]
+__all__ = ["BacklashCompensated", "DEFAULT_GAP"]
+
+#: The gap of every drive when none is given [m on a prismatic drive, rad on a rotary one].
+DEFAULT_GAP = 5e-4
 
 
 class BacklashCompensated:
@@ -101,7 +104,8 @@ class BacklashCompensated:
 
 
 @register("backlash-compensated")
-def make_backlash_compensated(controller: str = "gpc-incremental", gap=5e-4, u0: float = 1.0,
+def make_backlash_compensated(controller: str = "gpc-incremental", gap=None, u0: float = 1.0,
                               **params) -> BacklashCompensated:
-    """``controller`` (a registered name, ``params`` its parameters) on gap-corrected readings."""
-    return BacklashCompensated(make(controller, **params), gap, u0)
+    """``controller`` (a registered name, ``params`` its parameters) on gap-corrected readings;
+    ``gap`` one value for every drive or one per drive [m, rad] (None: ``DEFAULT_GAP`` on every drive)."""
+    return BacklashCompensated(make(controller, **params), DEFAULT_GAP if gap is None else gap, u0)

@@ -34,6 +34,8 @@ Builder = Callable[[dict[str, Any], RobotModel, float], Trajectory]
 ROTATING_PLANNERS = ("test_trajectory", "curve_based", "point_to_point", "path", "hold", "file", "corridor")
 #: Planners that plan for a platform that moves in space (outputs with y).
 SPATIAL_PLANNERS = ("test_trajectory", "point_to_point", "path", "hold", "file", "helix", "corridor")
+#: Planners of the plane (x, z) that plan no rotation.
+PLANAR_PLANNERS = ("range_space",)
 _UNITS = {"x": "m", "y": "m", "z": "m", "phi": "rad"}
 
 
@@ -372,6 +374,9 @@ def fit_positions(values: dict[str, Any], raw: dict[str, Any], planner: Planner,
     if "phi" in outputs and planner.name not in ROTATING_PLANNERS:
         raise ScenarioError(f"{where}.planner: {planner.name!r} plans (x, z) only; robot {robot!r} has a 3-DOF platform "
                             f"(use one of {', '.join(ROTATING_PLANNERS)})")
+    if "y" not in outputs and planner.name not in ROTATING_PLANNERS + PLANAR_PLANNERS:
+        raise ScenarioError(f"{where}.planner: {planner.name!r} plans in space (x, y, z); robot {robot!r} moves in "
+                            f"the plane ({', '.join(outputs)})")
     if "y" in outputs and planner.name not in SPATIAL_PLANNERS:
         raise ScenarioError(f"{where}.planner: {planner.name!r} plans in the plane (x, z) only; robot {robot!r} moves "
                             f"in space ({', '.join(outputs)}) (use one of {', '.join(SPATIAL_PLANNERS)})")

@@ -352,11 +352,10 @@ def test_gravity_compensation_holds_without_internal_force(name):
     assert np.linalg.norm(gm.internal_force(y, u)) <= 1e-9
 
 
-def test_generic_models_refuse_what_is_written_for_sliding_star_only():
+def test_generic_models_refuse_what_does_not_fit_them():
     gm = generic("star4")
-    for name in ("gpc-corridor", "backlash-compensated"):
-        with pytest.raises(ParameterError, match="Sliding Star's model only"):
-            make(name).reset(gm, TS)
+    with pytest.raises(ParameterError, match="backlash gap has 3 values, robot 'star4' has 4 drives"):
+        make("backlash-compensated", gap=[1e-4] * 3).reset(gm, TS)
     with pytest.raises(ParameterError, match="reference route for a generic model"):
         make("gpc", design="drives", bounds=True, backend="compiled").reset(gm, TS)
     with pytest.raises(ParameterError, match="must bound the 3 platform coordinates"):

@@ -21,6 +21,9 @@ from sliding_star.scenarios.sweep.grammar import value_text
 from sliding_star.scenarios.sweep.grid import Grid
 from sliding_star.scenarios.sweep.results import TIMING_METRICS, SweepResult, table_metrics
 
+#: The columns a sweep's table can show: the metrics', and the internal torque of rotary drives.
+_COLUMNS = {**metrics.COLUMNS, **metrics.ROBOT_COLUMNS}
+
 
 def cell(value: Any) -> str:
     """A CSV cell: exact floats (``repr``), integers, strings, lists as TOML arrays."""
@@ -68,18 +71,19 @@ def summary_table(result: SweepResult) -> str:
     """Fixed-width table of the sweep: per grid point and controller, the mean over seeds of
     every deterministic metric (and how many runs stopped early)."""
     keys = [a.key for a in result.grid.axes if not a.is_controller]
-    metric_keys = table_metrics()
+    rows = result.rows()
+    metric_keys = table_metrics({k for row in rows for k in row})
     point_of = {r.index: r.point for r in result.grid.runs}
     groups: dict[tuple[int, str], list[dict[str, Any]]] = {}
-    for row in result.rows():
+    for row in rows:
         groups.setdefault((point_of[row["run"]], row["controller"]), []).append(row)
-    heads = keys + ["controller", "seeds"] + [f"{metrics.COLUMNS[k][0]} [{metrics.COLUMNS[k][1]}]" for k in metric_keys]
+    heads = keys + ["controller", "seeds"] + [f"{_COLUMNS[k][0]} [{_COLUMNS[k][1]}]" for k in metric_keys]
     body = []
     for (_, label), rows in groups.items():
         cells = [value_text(rows[0][k]) for k in keys] + [label, str(len(rows))]
         for k in metric_keys:
             vals = [float(r[k]) for r in rows]
-            cells.append(metrics.COLUMNS[k][2].format(statistics.fmean(vals)))
+            cells.append(_COLUMNS[k][2].format(statistics.fmean(vals)))
         stopped = sum(r["status"] != "ok" for r in rows)
         body.append((cells, f"   ({stopped} stopped)" if stopped else ""))
     widths = [max([len(h)] + [len(c[0][i]) for c in body]) for i, h in enumerate(heads)]
@@ -149,8 +153,8 @@ def sweep_summary(result: SweepResult) -> recording.SweepSummary:
     return recording.SweepSummary(
         recording_id=summary_recording_id(grid), name=f"{grid.base.name} sweep ({len(grid.runs)} runs)",
         markdown=summary_markdown(result), labels=tuple(labels),
-        metrics={k: (f"{metrics.COLUMNS[k][0]} [{metrics.COLUMNS[k][1]}]", _by_label(rows, k, labels))
-                 for k in table_metrics()},
+        metrics={k: (f"{_COLUMNS[k][0]} [{_COLUMNS[k][1]}]", _by_label(rows, k, labels))
+                 for k in table_metrics({k for row in rows for k in row})},
         timing=timing, params=params, run_index=run_index, run_lines=lines, run_ok=ok)
 
 

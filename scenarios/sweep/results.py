@@ -21,9 +21,16 @@ from sliding_star.scenarios.sweep.grid import Grid
 TIMING_METRICS = ("controller_time_median_us", "controller_time_p99_us", "real_time_factor")
 
 
-def table_metrics() -> list[str]:
-    """Metric columns of ``sweep.csv``: every metric of :data:`metrics.COLUMNS` but the timing ones."""
-    return [k for k in metrics.COLUMNS if k not in TIMING_METRICS]
+def table_metrics(present: set[str] | None = None) -> list[str]:
+    """Metric columns of ``sweep.csv``: every metric of :data:`metrics.COLUMNS` but the timing ones;
+    with the keys ``present`` in the runs' metrics, the internal torque in place of the internal
+    force where only rotary drives ran (the one a robot's metrics have, never a column of NaN)."""
+    keys = [k for k in metrics.COLUMNS if k not in TIMING_METRICS]
+    if present is not None and "internal_torque_rms_Nm" in present:
+        at = keys.index("internal_force_rms_N")
+        keys[at: at + 1] = ["internal_torque_rms_Nm"] if "internal_force_rms_N" not in present else \
+            ["internal_force_rms_N", "internal_torque_rms_Nm"]
+    return keys
 
 
 @dataclass
@@ -85,7 +92,7 @@ class SweepResult:
     def rows(self) -> list[dict[str, Any]]:
         """The deterministic table: one row per run × controller, in grid order."""
         rows = []
-        metric_keys = table_metrics()
+        metric_keys = table_metrics({k for oc in self.outcomes for m in oc.metrics.values() for k in m})
         value_keys = [a.key for a in self.grid.axes if not a.is_controller]
         for run, oc in zip(self.grid.runs, self.outcomes):
             vals = dict(run.values)

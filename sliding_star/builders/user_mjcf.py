@@ -34,7 +34,9 @@ family's stiff end stops, the actuator moved to a site transmission on the motor
 drive's motor takes ``motor_mass`` from the driven body and sits at its centre of mass; a rotary
 drive's motor sits on the axis with the rotor inertia ``motor_inertia`` about it, taken from the
 joint's armature if that holds it, else from the driven body's moment about the axis (the axis
-then a principal axis of that body's inertia along a body axis, the rest still a valid inertia). The true model is the plant's rigid twin (every motor welded to its body, the
+then a principal axis of that body's inertia along a body axis; on a thin link, whose moments
+would no longer be a valid inertia, a moment about another axis is lowered to the largest valid
+one, by at most motor_inertia). The true model is the plant's rigid twin (every motor welded to its body, the
 actuators back on their joints); the home keyframe gets the motors at the middle of their gaps.
 """
 
@@ -301,6 +303,8 @@ def _add_motor(spec: mujoco.MjSpec, model: mujoco.MjModel, drive: int, gap: floa
             joint.armature = float(model.dof_armature[dof]) - p.motor_inertia
         else:
             inertia[k] -= p.motor_inertia
+            for i in (k + 1) % 3, (k + 2) % 3:  # a thin link (I_k + I_other < I_i): I_i down to a valid tensor
+                inertia[i] = min(inertia[i], inertia[k] + inertia[3 - k - i])
             valid = all(inertia[i] + inertia[(i + 1) % 3] >= inertia[(i + 2) % 3] for i in range(3))
             if inertia[k] <= 0.0 or not valid:
                 raise ParameterError(f"{where}: motor_inertia {p.motor_inertia:g} kg m^2 cannot be taken from its body's "
