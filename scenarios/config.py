@@ -214,14 +214,12 @@ def check_model(raw: Any, plant: dict[str, Any], path: Path, robot: registry.Rob
     where = f"{path}: [model]"
     model = check_table(MODEL, raw, where)
     model["parameters"] = None
-    if model["identified"] is not None and robot.source is not None:
-        raise ScenarioError(f"{where}.identified: identification runs on the family's robots, not on a file "
-                            f"({robot.source.name})")
     if model["identified"] is not None:
         file = Path(model["identified"])
         file = (file if file.is_absolute() else path.parent / file).resolve()
         model["identified"] = str(file)
-        model["parameters"] = identified_mod.read(file, plant["robot"], PLANT, robot.drives, f"{where}.identified")
+        model["parameters"] = identified_mod.read(file, robot if robot.source is not None else plant["robot"], PLANT,
+                                                  robot.drives, f"{where}.identified")
     return model
 
 

@@ -92,7 +92,8 @@ def build_models(scn: Scenario) -> tuple[mujoco.MjModel, mujoco.MjModel, Any]:
         plant_model, own_model = robot.plant_models(scn.plant, path)
         nominal = robot.nominal_model(path)
         if scn.model["parameters"] is not None:  # [model] identified: the nominal MJCF with those parameters
-            nominal = identified.identified_model(scn.plant["robot"], scn.model["parameters"]["parameters"], path)
+            who = robot if robot.source is not None else scn.plant["robot"]
+            nominal = identified.identified_model(who, scn.model["parameters"]["parameters"], path)
     except SlidingStarError as exc:
         raise ScenarioError(f"{scn.where('plant')}: {exc}") from None
     plant_model.opt.timestep = own_model.opt.timestep = scn.timing["dt"]

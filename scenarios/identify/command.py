@@ -18,7 +18,6 @@ from sliding_star.scenarios.config import Scenario
 from sliding_star.scenarios.identify import core, excitation, report
 from sliding_star.scenarios.identify import model as model_mod
 from sliding_star.scenarios.progress import ProgressBar
-from sliding_star.scenarios.schema import ScenarioError
 
 #: Bytes an identification folder takes at most (figure, recording of the experiment, text).
 OUTPUT_BYTES_FIXED, OUTPUT_BYTES_PER_STEP = 1_000_000, 1_500
@@ -26,11 +25,8 @@ OUTPUT_BYTES_FIXED, OUTPUT_BYTES_PER_STEP = 1_000_000, 1_500
 
 def parse_keys(scn: Scenario, text: str | None) -> tuple[str, ...]:
     """``--parameters a,b,c`` as ``[plant]`` keys checked against the robot (default: the robot's set);
-    a user's own file is refused (the identification knows the family's parameters only)."""
-    if scn.robot.source is not None:
-        raise ScenarioError(f"{scn.path}: identify runs on the family's robots (sliding-star robots), not on a user's "
-                            f"MJCF file ({scn.robot.source.name})")
-    robot = scn.plant["robot"]
+    a user's own file takes the keys of its ``[plant]`` that the regressor describes."""
+    robot = scn.robot
     if text is None:
         return model_mod.default_keys(robot)
     return model_mod.check_keys(robot, [k.strip() for k in text.split(",") if k.strip()])

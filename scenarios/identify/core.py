@@ -1,5 +1,5 @@
 """An identification from start to end: the excitation, the experiment, the kinematic calibration
-and the least squares, for any robot of the family.
+and the least squares, for any robot of the family and a user's own MJCF file.
 
 ``identify(scn, ...)`` returns an ``Identification``: the estimates of the chosen ``[plant]``
 keys with their standard deviations, keyed as ``[plant]``, the excitation, the experiment and the
@@ -36,6 +36,7 @@ class Identification:
     Attributes
     ----------
     robot : str
+        The robot's name (a user's file: its record's).
     keys : tuple of str
         The ``[plant]`` keys estimated.
     parameters, std : dict
@@ -62,9 +63,10 @@ class Identification:
     validation: dict[str, Any]
     timing: dict[str, float] = field(default_factory=dict)
     columns: list[Unknown] = field(default_factory=list)
+    record: Any = None  # the robot's registry record (units, a user's file)
 
 
-def linear_columns(robot: str, keys: tuple[str, ...]) -> tuple[list[Unknown], tuple[str, ...], tuple[bool, bool]]:
+def linear_columns(robot: model_mod.RobotLike, keys: tuple[str, ...]) -> tuple[list[Unknown], tuple[str, ...], tuple[bool, bool]]:
     """The regressor's columns (inertial keys in order, then viscous, then Coulomb per drive),
     the inertial keys and which friction columns there are."""
     inertial = tuple(k for k in keys if k in INERTIAL)
@@ -130,7 +132,7 @@ def prepare_design(scn: Scenario, keys: tuple[str, ...], cfg: excitation.Excitat
     """The plant and nominal model of the scenario and the excitation designed for it, checked for
     identifiability before anything runs (``IdentificationError`` naming a parameter it cannot
     identify)."""
-    robot = scn.plant["robot"]
+    robot = scn.robot
     plant_model, _, nominal = runner.build_models(scn)
     mjcf_path = mjcf_of(scn)
     columns, inertial, friction = linear_columns(robot, keys)
@@ -168,7 +170,7 @@ def identify(scn: Scenario, keys: tuple[str, ...], controller: str | None = None
     Long: the stages in order, each a call, with their timing.
     """
     cfg, filt = cfg or excitation.ExcitationConfig(), filt or estimate.FilterConfig()
-    robot = scn.plant["robot"]
+    robot = scn.robot
     keys = model_mod.check_keys(robot, keys)
     timing: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -208,7 +210,7 @@ def identify(scn: Scenario, keys: tuple[str, ...], controller: str | None = None
     parameters = {k: parameters[k] for k in keys}
     std = {k: std[k] for k in keys}
     validation = validate(held, est.theta)
-    return Identification(robot, keys, parameters, std, exc, exp, est, cal, validation, timing, columns)
+    return Identification(robot.name, keys, parameters, std, exc, exp, est, cal, validation, timing, columns, robot)
 
 
 def validate(held: estimate.Equations, theta: np.ndarray) -> dict[str, Any]:
@@ -224,4 +226,4 @@ def validate(held: estimate.Equations, theta: np.ndarray) -> dict[str, Any]:
 
 def mjcf_of(scn: Scenario) -> Path | None:
     """Sliding Star's MJCF of the scenario (None for another robot)."""
-    return runner._mjcf_path(scn) if scn.plant["robot"] == robot_mod.DEFAULT_ROBOT else None
+    return runner._mjcf_path(scn) if scn.robot.name == robot_mod.DEFAULT_ROBOT and scn.robot.source is None else None

@@ -29,7 +29,7 @@ from sliding_star.scenarios.identify import model as model_mod
 from sliding_star.scenarios.schema import ScenarioError
 
 #: Largest amplitude tried per coordinate: x, z [m] and phi [rad].
-MAX_AMPLITUDE = {"x": 0.2, "z": 0.2, "phi": 0.6}
+MAX_AMPLITUDE = {"x": 0.2, "y": 0.2, "z": 0.2, "phi": 0.6}
 #: Time step of the finite differences of the joint coordinates at the design points [s].
 DIFFERENCE_STEP = 1e-3
 

@@ -29,7 +29,6 @@ import mujoco
 import numpy as np
 
 from sliding_star.model.closure import LoopClosure
-from sliding_star.robots import registry
 from sliding_star.scenarios import identified
 from sliding_star.scenarios.schema import ScenarioError
 
@@ -43,6 +42,10 @@ INERTIAL = ("payload", "platform_mass_scale", "carriage_mass_scale", "arm_mass_s
 #: The keys a robot's identification estimates unless told otherwise.
 DEFAULT_PRISMATIC = ("payload", "carriage_mass_scale", "viscous_friction", "coulomb_friction", "arm_length_delta")
 DEFAULT_ROTARY = ("payload", "arm_mass_scale", "viscous_friction", "coulomb_friction", "arm_length_delta")
+#: A user's own MJCF file: its payload and drive friction (its platform mass scale is, at a
+#: platform that barely turns, the payload again: ask for it with --parameters).
+DEFAULT_FILE = ("payload", "viscous_friction", "coulomb_friction")
+RobotLike = identified.RobotLike
 
 
 @dataclass(frozen=True)
@@ -67,40 +70,44 @@ class Unknown:
         return self.key if self.drive < 0 else f"{self.key} of drive{self.drive + 1}"
 
 
-def default_keys(robot: str) -> tuple[str, ...]:
-    """The keys identified by default on robot ``robot``."""
-    return DEFAULT_ROTARY if registry.info(robot).drive_kind == "rotary" else DEFAULT_PRISMATIC
+def default_keys(robot: RobotLike) -> tuple[str, ...]:
+    """The keys identified by default on robot ``robot`` (a name or a record)."""
+    rec = identified.record(robot)
+    if rec.source is not None:
+        return tuple(k for k in DEFAULT_FILE if k in identified.allowed_keys(rec))
+    return DEFAULT_ROTARY if rec.drive_kind == "rotary" else DEFAULT_PRISMATIC
 
 
-def units(robot: str) -> dict[str, str]:
+def units(robot: RobotLike) -> dict[str, str]:
     """The unit of each identifiable key on robot ``robot`` (rotary drives: torques)."""
-    rotary = registry.info(robot).drive_kind == "rotary"
+    rotary = identified.record(robot).drive_kind == "rotary"
     return {"payload": "kg", "platform_mass_scale": "", "carriage_mass_scale": "", "arm_mass_scale": "",
             "arm_length_delta": "m", "viscous_friction": "N m s/rad" if rotary else "N s/m",
             "coulomb_friction": "N m" if rotary else "N"}
 
 
-def check_keys(robot: str, keys: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+def check_keys(robot: RobotLike, keys: tuple[str, ...] | list[str]) -> tuple[str, ...]:
     """The keys to identify, checked against the robot's (``ScenarioError`` naming a wrong one)."""
     allowed = identified.allowed_keys(robot)
     for key in keys:
         if key not in allowed:
-            raise ScenarioError(f"--parameters: {key!r} is not a parameter of robot {robot!r}'s plant; "
+            raise ScenarioError(f"--parameters: {key!r} is not a parameter of robot "
+                                f"{identified.record(robot).name!r}'s plant; "
                                 f"known: {', '.join(allowed)}")
     if len(set(keys)) != len(keys) or not keys:
         raise ScenarioError(f"--parameters: expected distinct keys among {', '.join(allowed)}, got {list(keys)}")
     return tuple(keys)
 
 
-def unknowns(robot: str, keys: tuple[str, ...]) -> list[Unknown]:
+def unknowns(robot: RobotLike, keys: tuple[str, ...]) -> list[Unknown]:
     """The scalar unknowns of the keys (a per-drive key gives one per drive), in key order."""
-    nu, unit = registry.info(robot).drives, units(robot)
+    nu, unit = identified.record(robot).drives, units(robot)
     return [Unknown(k, i, unit[k]) for k in keys for i in (range(nu) if k in PER_DRIVE else (-1,))]
 
 
-def nominal_values(robot: str, keys: tuple[str, ...]) -> dict[str, Any]:
+def nominal_values(robot: RobotLike, keys: tuple[str, ...]) -> dict[str, Any]:
     """The nominal value of each key (per-drive keys as tuples)."""
-    nu = registry.info(robot).drives
+    nu = identified.record(robot).drives
     return {k: (NOMINAL[k],) * nu if k in PER_DRIVE else NOMINAL[k] for k in keys}
 
 
@@ -114,7 +121,8 @@ class JointDynamics:
 
     Parameters
     ----------
-    robot : str
+    robot : str or Robot
+        A robot's name, or its record (a user's own file).
     values : dict
         The candidate's ``[plant]`` values (nominal inertial parameters and the calibrated arm
         lengths); the regressor columns are taken about them.
@@ -124,12 +132,14 @@ class JointDynamics:
         Sliding Star's MJCF.
     """
 
-    def __init__(self, robot: str, values: dict[str, Any], inertial: tuple[str, ...] = (),
+    def __init__(self, robot: RobotLike, values: dict[str, Any], inertial: tuple[str, ...] = (),
                  mjcf_path: Path | None = None) -> None:
         self.model, self.interface = identified.candidate(robot, values, mjcf_path)
         self.nv = self.model.nv
         self._data = mujoco.MjData(self.model)
-        self.platform_dofs = _named_dofs(self.model, ("platform_x", "platform_z", "platform_phi"))
+        index = getattr(self.interface, "platform_index", None)  # the generic model's outputs, in order
+        self.platform_dofs = np.asarray(index, dtype=int) if index is not None else \
+            _named_dofs(self.model, ("platform_x", "platform_z", "platform_phi"))
         self.drive_dofs = np.array([self.model.jnt_dofadr[j] for j in self.model.actuator_trnid[:, 0]], dtype=int)
         self.transmission = np.zeros((self.nv, self.model.nu))  # T (nv, nu): gear on each drive's joint
         self.transmission[self.drive_dofs, np.arange(self.model.nu)] = self.model.actuator_gear[:, 0]

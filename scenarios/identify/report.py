@@ -44,6 +44,8 @@ def identified_toml(scn: Scenario, ident: Identification) -> str:
         "design_condition_number": _rounded(exc.condition_number), "equations": int(est.rows),
         "seed": int(scn.seed),
     }
+    if scn.robot.source is not None:  # a user's file: the file it was made for
+        excitation["file"] = str(scn.robot.source)
     if ident.calibration is not None:
         excitation["calibration_condition_number"] = _rounded(ident.calibration.condition_number)
     document = {"parameters": {k: _rounded(v) for k, v in ident.parameters.items()},
@@ -62,7 +64,7 @@ def metrics(scn: Scenario, ident: Identification) -> dict[str, Any]:
     out = {
         "scenario": scn.name, "robot": ident.robot, "seed": int(scn.seed), "keys": list(ident.keys),
         "parameters": ident.parameters, "std": ident.std, "plant": plant, "error": error,
-        "units": {k: units(ident.robot)[k] for k in ident.keys},
+        "units": {k: units(ident.record or ident.robot)[k] for k in ident.keys},
         "condition_number": ident.estimate.condition_number, "design_condition_number": ident.excitation.condition_number,
         "equations": ident.estimate.rows, "residual_std": ident.estimate.sigma.tolist(),
         "at_bound": [ident.columns[j].label for j in ident.estimate.at_bound],
@@ -84,7 +86,7 @@ def write_figure(ident: Identification, path: Path, title: str) -> None:
     """Measured against predicted drive forces on the held-out samples, one panel per drive."""
     val = ident.validation
     nu = val["measured"].shape[1] if val["samples"] else 0
-    unit = "N m" if "N m" in units(ident.robot)["coulomb_friction"] else "N"
+    unit = "N m" if "N m" in units(ident.record or ident.robot)["coulomb_friction"] else "N"
     with mpl.rc_context({"font.size": 9, "axes.grid": True, "grid.alpha": 0.35, "axes.spines.top": False,
                          "axes.spines.right": False, "svg.hashsalt": "sliding-star"}):
         fig = Figure(figsize=(8.0, 1.9 * max(nu, 1) + 0.8), dpi=110)
@@ -124,7 +126,7 @@ def _fmt(value: Any, digits: int = 5) -> str:
 
 def table(scn: Scenario, ident: Identification) -> str:
     """The terminal table: each key's estimate, standard deviation and the plant's value."""
-    unit = units(ident.robot)
+    unit = units(ident.record or ident.robot)
     rows = [("parameter", "estimate", "std", "plant")]
     for k in ident.keys:
         name = f"{k} [{unit[k]}]" if unit[k] else k
