@@ -113,13 +113,9 @@ static PyObject *PSD_step_feedforward(PSDObject *self, PyObject *const *args, Py
         for (int c = 0; c < 2; c++) mid[i][c] = 0.5 * (ref[i][c] + ref[3 + i][c]);
     Terms t;
     if (evaluate_terms(self->model, mid[0][0], mid[0][1], &t) != 0) Py_RETURN_NONE; /* eqs. (2)-(5) */
-    double h0 = 0.0, h1 = 0.0;
-    for (int i = 0; i < 3; i++) { /* h = R^T (g0 - M R' y') at w', eq. (3) */
-        double p = t.jphi[i][0] * mid[1][0] + t.jphi[i][1] * mid[1][1];
-        p *= p;
-        h0 += t.kv[i][0] * p;
-        h1 += t.kv[i][1] * p;
-    }
+    double h[2];
+    terms_velocity_term(&t, mid[1][0], mid[1][1], h); /* h = R^T (g0 - M R' y') - J^T B J y' at w', eq. (3) */
+    const double h0 = h[0], h1 = h[1];
     const double a0 = mid[2][0], a1 = mid[2][1];
     const double f0 = t.m11 * a0 + t.m12 * a1 - h0, f1 = t.m12 * a0 + t.m22 * a1 - h1; /* F = g^-1 (w'' - f), (5) */
     terms_distribute(&t, f0, f1, u_ff); /* eq. (6), gravity included */

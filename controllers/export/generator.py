@@ -108,11 +108,11 @@ def c_double(x: float) -> str:
 
 def _model_const(model: RobotModel) -> str:
     """The initializer of ``ssc_model`` (``ModelConst`` of ``_closed_form.h``): per leg (p0x, p0z, ex,
-    ez, L, rx, rz, m_arm, M_qq, M_phiphi, g_q), the platform's inertia and weight, gravity; the
-    values the compiled model kernel is made with (``RobotModel``)."""
+    ez, L, rx, rz, m_arm, M_qq, M_phiphi, g_q, b: the drive's viscous friction), the platform's
+    inertia and weight, gravity; the values the compiled model kernel is made with (``RobotModel``)."""
     g = model.geometry
     legs = [[g.p0[i, 0], g.p0[i, 1], g.e[i, 0], g.e[i, 1], g.length[i], g.arm_com[i, 0], g.arm_com[i, 1],
-             g.m_arm[i], model.m_qq[i], model.m_pp[i], model.drive_gravity[i]] for i in range(3)]
+             g.m_arm[i], model.m_qq[i], model.m_pp[i], model.drive_gravity[i], model.damping[i]] for i in range(3)]
     rows = ",\n        ".join("{" + ", ".join(c_double(v) for v in leg) + "}" for leg in legs)
     inertia, weight, gravity = model.platform_inertia, g.m_platform * g.gravity, g.gravity
     platform = {"mp0": inertia[0], "mp1": inertia[1], "gp0": weight[0], "gp1": weight[1],

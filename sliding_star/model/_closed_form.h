@@ -14,9 +14,10 @@
 #include <math.h>
 
 /* Per leg: guide point p0 (x, z), guide direction e (x, z), arm length L, arm com (r_x, r_z),
- * m_arm, M_qq, M_phiphi of eq. (1), gravity on the drive coordinate g_q (RobotModel's attributes). */
+ * m_arm, M_qq, M_phiphi of eq. (1), gravity on the drive coordinate g_q and the drive's viscous
+ * friction b [N s/m] (its joint damping) (RobotModel's attributes). */
 typedef struct {
-    double p0x, p0z, ex, ez, length, rx, rz, m_a, m_qq, m_pp, gq;
+    double p0x, p0z, ex, ez, length, rx, rz, m_a, m_qq, m_pp, gq, b;
 } LegConst;
 
 /* The model's constants: the legs, the platform's inertia (with its armature), its weight
@@ -32,6 +33,7 @@ typedef struct {
     double jq[3][2];      /* rows of R for the drives, J = dq/dy [-], eq. (2) */
     double jphi[3][2];    /* rows of R for the arms, dphi/dy [rad/m], eq. (2) */
     double kv[3][2];      /* R^T (g0 - M R' y') = sum_i kv_i (jphi_i . y')^2 [kg m], eq. (3) */
+    double b[3];          /* the drives' viscous friction [N s/m]: h gets -sum_i b_i jq_i (jq_i . y') */
     double m11, m12, m22; /* R^T M R, eq. (3) */
     double g11, g12, g22; /* g(y) = (R^T M R)^-1, eq. (5) */
     double fg0, fg1;      /* F_g, eq. (4) */
@@ -91,6 +93,7 @@ static inline int model_terms(const ModelConst *mo, double x, double z, Terms *t
         t->jq[i][1] = jqz;
         t->jphi[i][0] = jpx;
         t->jphi[i][1] = jpz;
+        t->b[i] = c->b;
     }
     m11 += mo->mp0;
     m22 += mo->mp1;
@@ -106,7 +109,8 @@ static inline int model_terms(const ModelConst *mo, double x, double z, Terms *t
     return 0;
 }
 
-/* h = R^T (g0 - M R' y') at y' = (v0, v1), eq. (3) [N] (RobotModel's velocity_term). */
+/* h = R^T (g0 - M R' y') - J^T B J y' at y' = (v0, v1), eq. (3) with the drives' viscous friction
+ * [N] (PointTerms.velocity_term). */
 static inline void terms_velocity_term(const Terms *t, double v0, double v1, double h[2]) {
     double h0 = 0.0, h1 = 0.0;
     for (int i = 0; i < 3; i++) {
@@ -114,6 +118,12 @@ static inline void terms_velocity_term(const Terms *t, double v0, double v1, dou
         p *= p;
         h0 += t->kv[i][0] * p;
         h1 += t->kv[i][1] * p;
+    }
+    for (int i = 0; i < 3; i++) {
+        if (t->b[i] == 0.0) continue;
+        const double qd = t->b[i] * (t->jq[i][0] * v0 + t->jq[i][1] * v1); /* the friction force b q' */
+        h0 -= t->jq[i][0] * qd;
+        h1 -= t->jq[i][1] * qd;
     }
     h[0] = h0;
     h[1] = h1;

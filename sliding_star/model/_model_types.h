@@ -2,12 +2,14 @@
  * platform sensor). Part of sliding_star.model._kernels: included once by _kernels.c. */
 static int Model_init(ModelObject *self, PyObject *args, PyObject *kwds) {
     static char *kwlist[] = {"p0", "e", "length", "arm_com", "m_arm", "m_qq", "m_pp", "g_q",
-                             "m_platform", "f_platform", "gravity", NULL};
-    PyObject *o[11];
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOO", kwlist, &o[0], &o[1], &o[2], &o[3], &o[4], &o[5],
-                                     &o[6], &o[7], &o[8], &o[9], &o[10]))
+                             "m_platform", "f_platform", "gravity", "damping", NULL};
+    PyObject *o[12] = {NULL};
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOO|O", kwlist, &o[0], &o[1], &o[2], &o[3], &o[4], &o[5],
+                                     &o[6], &o[7], &o[8], &o[9], &o[10], &o[11]))
         return -1;
     double p0[6], e[6], length[3], com[6], m_a[3], m_qq[3], m_pp[3], g_q[3], m_plat[2], f_plat[2], grav[2];
+    double damping[3] = {0.0, 0.0, 0.0}; /* the drives' viscous friction [N s/m], optional */
+    if (o[11] != NULL && read_flat(o[11], damping, 3, "damping (3,)") < 0) return -1;
     if (read_flat(o[0], p0, 6, "p0 (3, 2)") < 0 || read_flat(o[1], e, 6, "e (3, 2)") < 0 ||
         read_flat(o[2], length, 3, "length (3,)") < 0 || read_flat(o[3], com, 6, "arm_com (3, 2)") < 0 ||
         read_flat(o[4], m_a, 3, "m_arm (3,)") < 0 || read_flat(o[5], m_qq, 3, "m_qq (3,)") < 0 ||
@@ -19,7 +21,7 @@ static int Model_init(ModelObject *self, PyObject *args, PyObject *kwds) {
         LegConst *c = &self->c.leg[i];
         c->p0x = p0[2 * i], c->p0z = p0[2 * i + 1], c->ex = e[2 * i], c->ez = e[2 * i + 1], c->length = length[i];
         c->rx = com[2 * i], c->rz = com[2 * i + 1], c->m_a = m_a[i], c->m_qq = m_qq[i], c->m_pp = m_pp[i];
-        c->gq = g_q[i];
+        c->gq = g_q[i], c->b = damping[i];
     }
     ModelConst *mc = &self->c;
     mc->mp0 = m_plat[0], mc->mp1 = m_plat[1], mc->gp0 = f_plat[0], mc->gp1 = f_plat[1];

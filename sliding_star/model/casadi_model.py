@@ -55,6 +55,8 @@ def _leg_terms(model: RobotModel, y: ca.SX, yd: ca.SX) -> tuple[ca.SX, ca.SX, ca
         g0_q = m_arm * ca.dot(e, r) * phid**2  # minus the Coriolis and centrifugal force
         h_q = g0_q - (m_qq * qdd0 + m_qp * phidd0)
         h_p = -(m_qp * qdd0 + m_pp * phidd0)
+        if float(model.damping[i]) != 0.0:  # the drive's viscous friction -b q'
+            h_q = h_q - float(model.damping[i]) * ca.dot(jq, yd)
         mr += m_qq * (jq @ jq.T) + m_qp * (jq @ jp.T + jp @ jq.T) + m_pp * (jp @ jp.T)
         h += jq * h_q + jp * h_p
         fg += jq * ((float(g.m_carriage[i]) + m_arm) * ca.dot(e, grav)) + jp * (m_arm * ca.dot(w, grav))  # (4)

@@ -12,6 +12,9 @@ become, multiplied by R^T (R^T Phi_s^T = 0) and with s'' = R y'' + R' y',
     R^T M R y'' + R^T M R' y' = R^T (g0 + g_r) + R^T T u                      (3)
     y'' = f(y, y') + g(y) F,   F = R^T g_r + R^T T u = F_g + F_tau             (4), (5)
 
+The velocity term includes the drives' viscous friction (the MJCF's joint damping b_i on the drive
+joints, ``Geometry.damping_drive``): R^T (g0 - M R' y') - J^T B J y', B = diag(b).
+
 Everything is computed in closed form from a ``Geometry`` read off a *nominal* MJCF: the model
 never sees the plant's state. ``R^T T`` is the transposed drive Jacobian J^T = (dq/dy)^T.
 """
@@ -89,6 +92,8 @@ class PointTerms:
         F_g = R^T g_r [N], eq. (4).
     velocities : sequence of (float, float) or None
         The velocities ``f`` is evaluated at.
+    damping : tuple of 3 float or None
+        Viscous friction b_i of the drives [N s/m] (None: none), the term -J^T B J y' of h.
     """
 
     q: tuple
@@ -99,6 +104,7 @@ class PointTerms:
     g_entries: tuple
     fg: tuple
     velocities: Sequence | None = None
+    damping: tuple | None = None
 
     @property
     def reduced_mass(self) -> np.ndarray:
@@ -126,13 +132,19 @@ class PointTerms:
         return np.array([self.drift(v) for v in (self.velocities if self.velocities is not None else ())]).reshape(-1, 2)
 
     def velocity_term(self, v0: float, v1: float) -> tuple[float, float]:
-        """h = R^T (g0 - M R' y') [N] at y' = (v0, v1) [m/s], eq. (3)."""
+        """h = R^T (g0 - M R' y') - J^T B J y' [N] at y' = (v0, v1) [m/s], eq. (3) with the
+        drives' viscous friction."""
         h0 = h1 = 0.0
         for (px, pz), (k0, k1) in zip(self.jphi, self.kv):
             p = px * v0 + pz * v1
             p *= p
             h0 += k0 * p
             h1 += k1 * p
+        if self.damping is not None:
+            for (j0, j1), b in zip(self.jq, self.damping):
+                qd = b * (j0 * v0 + j1 * v1)  # the drive's friction force b q'
+                h0 -= j0 * qd
+                h1 -= j1 * qd
         return h0, h1
 
     def drift(self, v: Sequence[float]) -> tuple[float, float]:
@@ -281,6 +293,10 @@ class RobotModel:
         self.platform_inertia = g.m_platform + g.armature_platform
         #: Gravity on each drive coordinate, (m_carriage + m_arm) e . gravity [N] (3,), eq. (4).
         self.drive_gravity = np.array([(g.m_carriage[i] + g.m_arm[i]) * (g.e[i] @ g.gravity) for i in range(3)])
+        #: Viscous friction of the drives b (3,) [N s/m] (their joint damping), and as ``PointTerms``
+        #: takes it (None when every b is zero: the velocity term is then the paper's alone).
+        self.damping = np.asarray(g.damping_drive, dtype=float).copy()
+        self._damping = tuple(float(b) for b in self.damping) if np.any(self.damping != 0.0) else None
         #: The model in closed form compiled (``sliding_star.model._kernels.Model``: the terms of (2)-(6)
         #: at one y in one pass, for ``at`` and the compiled controllers), or None if the kernels are not built.
         self.kernel = None
@@ -288,7 +304,7 @@ class RobotModel:
             self.kernel = kernels.Model(
                 p0=g.p0, e=g.e, length=g.length, arm_com=g.arm_com, m_arm=g.m_arm, m_qq=self.m_qq, m_pp=self.m_pp,
                 g_q=self.drive_gravity, m_platform=self.platform_inertia,
-                f_platform=g.m_platform * g.gravity, gravity=g.gravity)
+                f_platform=g.m_platform * g.gravity, gravity=g.gravity, damping=self.damping)
 
     def __reduce__(self):
         # The compiled kernel does not pickle; the model is rebuilt from its geometry.
@@ -308,7 +324,7 @@ class RobotModel:
         if self.kernel is not None:
             fields = self.kernel.evaluate(float(y[0]), float(y[1]))
             if fields is not None:
-                return PointTerms(*fields, velocities)
+                return PointTerms(*fields, velocities, self._damping)
         return ClosedFormPoint(self, y, velocities)
 
     # ----------------------------------------------------------------------------- kinematics
@@ -395,7 +411,7 @@ class RobotModel:
         return m
 
     def _reduced(self, y: np.ndarray, yd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """R^T M R (2, 2), R^T (g0 - M R' y') (2,) and F_g (2,) in one pass over the legs."""
+        """R^T M R (2, 2), R^T (g0 - M R' y') - J^T B J y' (2,) and F_g (2,) in one pass over the legs."""
         g = self.geometry
         t = self.leg_terms(y)
         legs = t.legs
@@ -412,6 +428,8 @@ class RobotModel:
         h_q = g0_q - (self.m_qq * qdd0 + m_qp * phidd0)
         h_p = -(m_qp * qdd0 + self.m_pp * phidd0)
         jq, jp = t.jq, t.jphi
+        if self._damping is not None:
+            h_q = h_q - self.damping * (jq @ yd)  # the drives' viscous friction -b q'
         mr = (
             np.einsum("ia,i,ib->ab", jq, self.m_qq, jq)
             + np.einsum("ia,i,ib->ab", jq, m_qp, jp)
@@ -440,7 +458,7 @@ class RobotModel:
         Returns
         -------
         f : ndarray, shape (2,)
-            (R^T M R)^-1 R^T (g0 - M R' y') [m/s^2]; exactly zero when y' = 0.
+            (R^T M R)^-1 (R^T (g0 - M R' y') - J^T B J y') [m/s^2]; exactly zero when y' = 0.
         g : ndarray, shape (2, 2)
             (R^T M R)^-1 [1/kg].
         """

@@ -13,7 +13,7 @@ the nominal model each have their own geometry. Arrays: y (2,), q (3,), phi (3,)
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
@@ -73,6 +73,9 @@ class Geometry:
         Indices of platform_x, platform_z in qpos.
     nq : int
         Number of joint coordinates of the cut tree.
+    damping_drive : ndarray, shape (3,)
+        Viscous friction b of each drive [N s/m]: the joint damping of the drive joints (the
+        velocity term of (3) gets -b q').
     """
 
     p0: np.ndarray
@@ -95,6 +98,7 @@ class Geometry:
     qadr_arm: np.ndarray
     qadr_platform: np.ndarray
     nq: int
+    damping_drive: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> "Geometry":
@@ -106,7 +110,7 @@ class Geometry:
         xz = [0, 2]
         p0, e, length, phi_off, drange = [], [], [], [], []
         m_c, m_a, com, inertia, arm_d, arm_a = [], [], [], [], [], []
-        qd, qa = [], []
+        qd, qa, damping = [], [], []
         for i in mjcf.LEGS:
             jd, ja = model.joint(f"drive{i}"), model.joint(f"arm{i}")
             ei = data.xaxis[jd.id][xz]
@@ -136,6 +140,7 @@ class Geometry:
             m_a.append(model.body_mass[body.id])
             m_c.append(model.body_mass[model.body(f"carriage{i}").id])
             arm_d.append(model.dof_armature[jd.dofadr[0]])
+            damping.append(model.dof_damping[jd.dofadr[0]])
             arm_a.append(model.dof_armature[ja.dofadr[0]])
             qd.append(jd.qposadr[0])
             qa.append(ja.qposadr[0])
@@ -169,6 +174,7 @@ class Geometry:
             qadr_arm=np.array(qa),
             qadr_platform=qp,
             nq=int(model.nq),
+            damping_drive=np.array(damping, dtype=float),
         )
 
     @property
