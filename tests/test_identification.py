@@ -72,8 +72,9 @@ def test_identify_writes_the_folder_and_the_estimates_are_within_tolerance(slidi
 
 
 def test_gpc_with_the_identified_model_tracks_better(sliding):
-    """Full-action GPC on the test trajectory, plant as [plant] says: RMS error <= 0.6x and final
-    error <= 0.3x those of the nominal model (measured: 0.24x and 0.001x)."""
+    """Full-action GPC on the test trajectory, plant as [plant] says: RMS error <= 0.02x and final
+    error <= 0.01x those of the nominal model (measured: 0.0023x and 0.0013x; 0.24x RMS before the
+    closed form took the identified viscous friction)."""
     tmp, _ = sliding
     nominal_path = _scenario(tmp, "nominal", PLANT)
     ident_path = _scenario(tmp, "identified", PLANT, '\n[model]\nidentified = "id/identified.toml"\n')
@@ -82,8 +83,8 @@ def test_gpc_with_the_identified_model_tracks_better(sliding):
         scn = config.load(path)
         result = runner.execute(runner.prepare(scn))
         out[tag] = result.metrics["gpc-full"]
-    assert out["identified"]["rms_error_mm"] <= 0.6 * out["nominal"]["rms_error_mm"], out
-    assert out["identified"]["final_error_um"] <= 0.3 * out["nominal"]["final_error_um"], out
+    assert out["identified"]["rms_error_mm"] <= 0.02 * out["nominal"]["rms_error_mm"], out
+    assert out["identified"]["final_error_um"] <= 0.01 * out["nominal"]["final_error_um"], out
     assert runner.model_line(config.load(ident_path), ["gpc-full"]).startswith("model: identified (")
     assert runner.model_line(config.load(nominal_path), ["gpc-full"]) == "model: nominal sliding_star for gpc-full"
 
