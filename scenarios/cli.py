@@ -70,6 +70,7 @@ _TEXTS: dict[str, tuple[str, str, str]] = {
         "examples:\n"
         "  sliding-star identify offset_free --out /tmp/id       # then [model] identified = \"/tmp/id/identified.toml\"\n"
         "  sliding-star identify star4 --parameters payload,viscous_friction --controller psd+gravity\n"
+        "  sliding-star identify examples/own_robot/rr3.toml --parameters payload,viscous_friction  # your own MJCF\n"
         "  sliding-star identify gravity_hold --format json --quiet | python -m json.tool"),
     "list": ("list the shipped scenarios", "List the scenarios shipped with the package, with their descriptions.",
              "example:\n  sliding-star list"),
