@@ -6,8 +6,6 @@ generic model of the same MJCF (MuJoCo's dof damping as a velocity-dependent pas
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
 
@@ -16,6 +14,11 @@ from sliding_star.controllers.export import generator
 from sliding_star.model.closed_form import ClosedFormPoint, RobotModel
 from sliding_star.model.kinematics import Geometry
 from sliding_star.model.mjcf_model import GenericModel
+
+try:
+    from sliding_star.model.casadi_model import CasadiModel  # the optional extra casadi
+except ImportError:
+    CasadiModel = None
 
 DAMPING = (6.0, 6.0, 6.0)
 
@@ -69,9 +72,8 @@ def test_inverse_dynamics_and_acceleration_take_the_friction(models):
         assert np.allclose(a, generic.acceleration(y, v, u), rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("casadi") is None, reason="needs the extra casadi")
+@pytest.mark.skipif(CasadiModel is None, reason="needs the extra casadi")
 def test_the_casadi_twin_takes_the_friction(models):
-    from sliding_star.model.casadi_model import CasadiModel  # optional extra
     closed, _ = models
     cm = CasadiModel(closed)
     for y, v in _states(3):

@@ -50,6 +50,10 @@ class Identification:
         and the series for the figure (``t``, ``measured``, ``nominal``, ``identified``).
     timing : dict
         Seconds spent per stage.
+    columns : list of Unknown
+        What each regressor column is.
+    record : Robot
+        The robot's registry record (a user's file has no name in the registry).
     """
 
     robot: str
