@@ -29,7 +29,7 @@ from sliding_star.scenarios.schema import MAX_DRIVES, Key, ScenarioError, Table,
 from sliding_star.errors import SlidingStarError
 
 __all__ = ["SCENARIO_DIR", "TOP_LEVEL", "Key", "Scenario", "ScenarioError", "Table", "check_params", "check_table",
-           "defaults", "from_raw", "load", "resolve_path", "schema_markdown", "shipped_names"]
+           "defaults", "from_raw", "load", "read", "resolve_path", "schema_markdown", "shipped_names"]
 
 #: Folder of the shipped scenario files.
 SCENARIO_DIR = Path(__file__).resolve().parent
@@ -307,6 +307,19 @@ def load(name_or_path: str | Path) -> Scenario:
     ScenarioError
         One line naming the file, the key and what was expected.
     """
+    raw, path = read(name_or_path)
+    return from_raw(raw, path)
+
+
+def read(name_or_path: str | Path) -> tuple[dict[str, Any], Path]:
+    """The tables of a scenario file (``tomllib``'s, not yet validated: ``from_raw`` does) and
+    its path.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file: not found, too large, not UTF-8 or malformed TOML.
+    """
     path = resolve_path(name_or_path)
     try:
         size = path.stat().st_size
@@ -325,7 +338,7 @@ def load(name_or_path: str | Path) -> Scenario:
         raise ScenarioError(f"{path}: malformed TOML: nested too deeply") from None
     except OSError as exc:
         raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}") from None
-    return from_raw(raw, path)
+    return raw, path
 
 
 #: What a controller label may not hold: it names metrics keys, table rows, figure lines and the

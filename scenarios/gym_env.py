@@ -5,8 +5,15 @@ agent in the controller's place, one control period per ``step``.
 
     import gymnasium, sliding_star                     # importing sliding_star registers the id
     env = gymnasium.make("SlidingStar-v0", robot="star4")          # the robot's default scenario
+    env = gymnasium.make("SlidingStar-v0", mjcf="rr3.xml", output_site="tool", outputs=["x", "z"])  # your own
     obs, info = env.reset(seed=0)
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+A user's own robot (``mjcf=`` any closed-loop MJCF a scenario's ``[plant] mjcf`` accepts, with
+``output_site=`` and ``outputs=`` as ``[plant]`` takes them) is read by the scenario loader; without
+``scenario=`` it runs the test trajectory from home (``USER_REFERENCE``), with one its ``[plant] mjcf``
+is set to the file. A Sliding Star-contract file replaces the ``[plant].mjcf`` of a Sliding Star
+scenario (default ``paper_experiment``).
 
 The loop is the runner's (``closed_loop.LoopStepper``: the scenario's disturbance, faults,
 payload changes, sensors, abort error, in the same order), so that a controller driven through
@@ -53,7 +60,7 @@ from sliding_star.scenarios import metrics as metrics_mod
 from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.schema import ScenarioError
 
-__all__ = ["ENV_ID", "SlidingStarEnv", "default_scenario"]
+__all__ = ["ENV_ID", "USER_CONTROLLER", "USER_REFERENCE", "SlidingStarEnv", "default_scenario"]
 
 #: The id ``import sliding_star`` registers.
 ENV_ID = "SlidingStar-v0"
@@ -71,19 +78,93 @@ def _weight(name: str, value: Any, unit: str) -> float:
     return float(value)
 
 
-def _load_scenario(robot: str | None, scenario: str | Path | None, mjcf: str | Path | None) -> config.Scenario:
-    """The scenario of the environment (one-line errors naming an unknown robot or scenario)."""
+#: The reference of an environment made from a user's MJCF file without a scenario (the test
+#: trajectory: a figure-eight through home, every sample within 95 mm of it).
+USER_REFERENCE = {"planner": "test_trajectory"}
+#: The controller such a scenario names (none runs but the one ``residual_on`` names).
+USER_CONTROLLER = "gpc-incremental"
+
+
+def _file_keys(output_site: str | None, outputs: Any) -> dict[str, Any]:
+    """The ``[plant]`` keys of a user's file given to the environment (only those given)."""
+    keys: dict[str, Any] = {}
+    if output_site is not None:
+        keys["output_site"] = output_site
+    if outputs is not None:
+        keys["outputs"] = list(outputs) if isinstance(outputs, tuple) else outputs  # the loader checks them
+    return keys
+
+
+def _user_scenario(base: tuple[dict[str, Any], Path] | None, file: Path, keys: dict[str, Any]) -> config.Scenario:
+    """A scenario around a user's MJCF file through the scenario loader (``[plant] mjcf``): the
+    scenario file's tables ``base`` (tables, path) with its ``[plant] mjcf`` set (and the keys
+    given), or, without one, the test trajectory from home."""
+    if base is not None:
+        raw, path = base
+        plant = raw.get("plant", {})
+        return config.from_raw({**raw, "plant": {**(plant if isinstance(plant, dict) else {}), "mjcf": str(file), **keys}},
+                               path)
+    raw = {"scenario": {"description": f"{ENV_ID} on {file.name}: the test trajectory from home"},
+           "plant": {"mjcf": str(file), **keys}, "reference": dict(USER_REFERENCE),
+           "controllers": [{"name": USER_CONTROLLER}]}
+    return config.from_raw(raw, file.with_suffix(".toml"))
+
+
+def _is_users_file(file: Path, keys: dict[str, Any], base: tuple[dict[str, Any], Path] | None) -> bool:
+    """Whether ``file`` is a user's own robot (not a Sliding Star file), by the scenario loader's
+    rule (``robot.resolve``) with ``keys`` or else the ``[plant]`` output keys of the scenario
+    file's tables ``base`` (their values checked by the loader after)."""
+    plant = {"robot": robot_mod.DEFAULT_ROBOT, "mjcf": str(file), "output_site": None, "outputs": None}
+    given = {"mjcf": str(file)}
+    scenario_plant = base[0].get("plant", {}) if base is not None else {}
+    for key in ("output_site", "outputs"):
+        value = keys.get(key, scenario_plant.get(key) if isinstance(scenario_plant, dict) else None)
+        if value is not None:
+            plant[key] = given[key] = value
+    return robot_mod.resolve(plant, given, file.parent, f"{ENV_ID}: [plant]").source is not None
+
+
+def _load_scenario(robot: str | None, scenario: str | Path | None, mjcf: str | Path | None,
+                   output_site: str | None = None, outputs: Any = None) -> config.Scenario:
+    """The scenario of the environment (one-line errors naming an unknown robot or scenario, a
+    file the scenario loader refuses, ``robot`` with a user's file)."""
     if robot is not None and robot not in robot_mod.robot_names():
         raise ScenarioError(f"unknown robot {robot!r}; known: {', '.join(robot_mod.robot_names())}")
-    scn = config.load(scenario if scenario is not None else default_scenario(robot or robot_mod.DEFAULT_ROBOT))
+    keys = _file_keys(output_site, outputs)
+    if mjcf is None and keys:
+        raise ScenarioError(f"{', '.join(f'{k}=' for k in keys)}: a user's MJCF file's keys; give the file as mjcf=PATH")
+    if mjcf is not None and robot is not None and robot != robot_mod.DEFAULT_ROBOT:
+        raise ScenarioError(f"mjcf={str(mjcf)!r}: only Sliding Star runs an MJCF file of its own; robot {robot!r} is "
+                            "generated (a user's file is a robot of its own: leave out robot=)")
+    base = config.read(scenario) if scenario is not None else None  # its tables: its own [plant] mjcf not read yet
+    file = Path(mjcf).resolve() if mjcf is not None else None
+    if file is not None and _is_users_file(file, keys, base):
+        if robot is not None:
+            raise ScenarioError(f"robot={robot!r} with mjcf={str(mjcf)!r}: the file is not a Sliding Star file but a "
+                                "robot of its own; leave out robot=")
+        return _user_scenario(base, file, keys)
+    scn = config.from_raw(*base) if base is not None else config.load(default_scenario(robot or robot_mod.DEFAULT_ROBOT))
     if robot is not None and scn.plant["robot"] != robot:
         raise ScenarioError(f"scenario {scn.name!r} runs robot {scn.plant['robot']!r}, not {robot!r}")
-    if mjcf is not None:
+    if file is not None:
         if scn.plant["robot"] != robot_mod.DEFAULT_ROBOT:
             raise ScenarioError(f"mjcf={str(mjcf)!r}: only Sliding Star runs an MJCF file of its own; robot "
                                 f"{scn.plant['robot']!r} is generated")
-        scn = dataclasses.replace(scn, plant={**scn.plant, "mjcf": str(Path(mjcf).resolve())})
+        scn = dataclasses.replace(scn, plant={**scn.plant, "mjcf": str(file)})
     return scn
+
+
+def _prepare(scn: config.Scenario, duration: float | None, own_reference: bool) -> runner.Prepared:
+    """The scenario made ready (``runner.prepare``); ``own_reference``: the reference is the
+    default of a user's file (``USER_REFERENCE``), and a sample outside the robot's workspace
+    says how to give another."""
+    try:
+        return runner.prepare(scn, duration=duration)
+    except ScenarioError as exc:
+        if not own_reference or "[reference]" not in str(exc):
+            raise
+        raise ScenarioError(f"{exc} (the default reference of mjcf=, the test trajectory within 95 mm of home: "
+                            "give scenario=FILE.toml with a [reference] inside the robot's workspace)") from None
 
 
 def _residual_entry(scn: config.Scenario, name: str) -> dict[str, Any]:
@@ -107,8 +188,18 @@ class SlidingStarEnv(gymnasium.Env):
         A shipped scenario's name or a scenario file (default: the robot's default scenario).
         Its controllers are not run (except the one ``residual_on`` names).
     mjcf : str or Path, optional
-        A Sliding Star-contract MJCF file in place of the scenario's ``[plant].mjcf`` (Sliding
-        Star only).
+        An MJCF file (a path, relative to the working folder): a Sliding Star-contract file in
+        place of the scenario's ``[plant].mjcf`` (Sliding Star only, no ``output_site`` or
+        ``outputs``), or any closed-loop MJCF a scenario's ``[plant] mjcf`` accepts, the user's
+        own robot (read by the scenario loader, ``config.from_raw``; not with ``robot``): then
+        ``scenario``'s ``[plant] mjcf`` is set to it, or without ``scenario`` the environment runs
+        the test trajectory from home (``USER_REFERENCE``: a figure-eight within 95 mm of home,
+        every sample checked against the robot's workspace; a one-line error where it leaves it).
+    output_site : str, optional
+        With a user's ``mjcf``: the site whose coordinates are the outputs (``[plant]
+        output_site``; default the file's platform joints).
+    outputs : list of str, optional
+        With a user's ``mjcf``: the outputs among x, y, z [m] and phi [rad] (``[plant] outputs``).
     window : int
         Reference samples N in the observation, >= 1.
     residual_on : str, optional
@@ -133,7 +224,7 @@ class SlidingStarEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 500}
 
     def __init__(self, robot: str | None = None, scenario: str | Path | None = None, mjcf: str | Path | None = None,
-                 window: int = 10, residual_on: str | None = None, tracking_weight: float = 1.0,
+                 output_site: str | None = None, outputs: list[str] | tuple[str, ...] | None = None, window: int = 10, residual_on: str | None = None, tracking_weight: float = 1.0,
                  orientation_weight: float = 1.0, internal_weight: float = 0.01, duration: float | None = None,
                  abort_error: float | None = None, render_mode: str | None = None, width: int = 480,
                  height: int = 360) -> None:
@@ -144,12 +235,12 @@ class SlidingStarEnv(gymnasium.Env):
                         _weight("orientation_weight", orientation_weight, "mrad"),
                         _weight("internal_weight", internal_weight, "N or N m"))
         window = check_window(window)  # a bad window fails before anything is planned
-        scn = _load_scenario(robot, scenario, mjcf)
+        scn = _load_scenario(robot, scenario, mjcf, output_site, outputs)
         self._entry = _residual_entry(scn, residual_on) if residual_on else None
         if self._entry is not None:
             controller_factory(self._entry["name"], base=scn.path.parent)  # an unknown name, before the planning
-        self.prepared = runner.prepare(dataclasses.replace(scn, controllers=[self._entry] if self._entry else []),
-                                       duration=duration)
+        self.prepared = _prepare(dataclasses.replace(scn, controllers=[self._entry] if self._entry else []), duration,
+                                 own_reference=scenario is None and scn.robot.source is not None)
         self.scenario, self.nominal, self.ts = self.prepared.scenario, self.prepared.nominal, scn.timing["ts"]
         label = self._entry["label"] if self._entry else "policy"
         options = runner.loop_options(self.prepared, label)

@@ -24,7 +24,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import gym_policies  # the policies the scenarios below name ("gym_policies:NAME"): the same objects
+import own_robot  # the 3-RR written for the tests
 import sliding_star  # noqa: F401  (registers SlidingStar-v0)
+from sliding_star import planners
 from sliding_star.controllers.policy import ObservationLayout, PolicyController
 from sliding_star.errors import ParameterError
 from sliding_star.model.closed_form import RobotModel
@@ -32,6 +34,7 @@ from sliding_star.scenarios import api, config, gym_env, runner
 from sliding_star.scenarios.schema import ScenarioError
 
 ROBOTS = ("sliding_star", "star4", "rotary_platform")
+RR3 = Path(__file__).resolve().parents[1] / "examples" / "own_robot" / "rr3.xml"
 ADVISORY = ("we recommend using a symmetric and normalized space", "minimum value is -infinity",
             "maximum value is infinity")
 
@@ -236,6 +239,11 @@ def test_bad_actions_raise_value_error_naming_the_shape(tmp_path):
     ({"scenario": "paper_experimen"}, "paper_experimen: no such scenario"),
     ({"robot": "star4", "scenario": "paper_experiment"}, "runs robot 'sliding_star', not 'star4'"),
     ({"robot": "star4", "mjcf": "x.xml"}, "only Sliding Star runs an MJCF file"),
+    ({"robot": "sliding_star", "mjcf": str(RR3), "output_site": "tool", "outputs": ["x", "z"]},
+     "not a Sliding Star file but a robot of its own; leave out robot="),
+    ({"output_site": "tool"}, "output_site=: a user's MJCF file's keys; give the file as mjcf=PATH"),
+    ({"mjcf": str(RR3), "output_site": "nowhere", "outputs": ["x", "z"]}, "the file has no site of that name"),
+    ({"mjcf": str(RR3)}, "no platform joint"),
     ({"mjcf": "missing.xml"}, "MJCF file .* not found"),
     ({"residual_on": "gcp"}, "unknown controller 'gcp'"),
     ({"tracking_weight": -1.0}, "tracking_weight must be a finite number >= 0 per mm"),
@@ -282,3 +290,97 @@ def test_the_examples_linear_policy_tracks_as_documented():
     assert m["status"] == "ok"
     assert m["rms_error_mm"] == pytest.approx(0.004785, rel=0.01)
     assert m["internal_force_rms_N"] == pytest.approx(0.6559, rel=0.01)
+
+
+# ------------------------------------------------------------------------- a user's own MJCF
+def _user_env_kwargs(tmp_path: Path, which: str) -> dict:
+    """``gymnasium.make`` arguments of a user's robot: the example rr3 (its site ``tool``), the
+    tests' 3-RR with the output as a site, or as the platform joints (no output keyword)."""
+    if which == "rr3":
+        return {"mjcf": str(RR3), "output_site": "tool", "outputs": ["x", "z"]}
+    if which == "three_rr_site":
+        return {"mjcf": str(own_robot.write(tmp_path, site=True)), "output_site": "tool", "outputs": ("x", "z")}
+    return {"mjcf": str(own_robot.write(tmp_path, site=False))}
+
+
+USERS = ("rr3", "three_rr_site", "three_rr_joints")
+
+
+@pytest.mark.parametrize("which", USERS)
+def test_a_users_mjcf_passes_gymnasiums_checker(tmp_path, which):
+    """The file read by the scenario loader (its record, its drives and outputs), the test
+    trajectory from home as its reference, Gymnasium's checker with its advisory warnings only."""
+    env = gymnasium.make("SlidingStar-v0", duration=0.05, **_user_env_kwargs(tmp_path, which))
+    base = env.unwrapped
+    assert base.scenario.robot.source is not None and base.scenario.plant["mjcf"] == str(base.scenario.robot.source)
+    assert base.nominal.n_drives == 3 and tuple(base.nominal.output_names) == ("x", "z")
+    assert env.observation_space.shape == (2 * 3 + 2 * 2 + 3 * 10 * 2,)
+    np.testing.assert_array_equal(env.action_space.high, np.full(3, 30.0))  # the files' ctrlrange [N m]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(base, skip_render_check=True)
+    messages = [str(w.message) for w in caught]
+    assert all(any(a in m for a in ADVISORY) for m in messages), messages
+
+
+@pytest.mark.parametrize("which", ("rr3", "three_rr_joints"))
+def test_a_users_default_reference_is_the_test_trajectory_inside_its_workspace(tmp_path, which):
+    """Every sample of the default reference is the test trajectory's (a figure-eight within
+    95 mm of home) and inside the nominal model's workspace; incremental GPC tracks it on rr3 to
+    0.05 mm (the whole episode: 2007 steps, the figure-eight then its hold)."""
+    env = gymnasium.make("SlidingStar-v0", residual_on="gpc-incremental", **_user_env_kwargs(tmp_path, which))
+    base = env.unwrapped
+    position = base.prepared.reference[0]
+    figure = planners.test_trajectory(base.ts).position
+    np.testing.assert_array_equal(position, figure)
+    assert np.abs(position).max() <= 0.095 + 1e-12
+    for y in position[::10]:
+        base.nominal.check_workspace(y, "sample")  # raises outside the workspace
+    if which != "rr3":
+        return  # one episode is enough (the tests' 3-RR tracks as well)
+    _, infos = _episode(env, lambda obs: np.zeros(3), seed=0)
+    errors = np.array([np.linalg.norm(i["error"]) for i in infos[1:]])
+    assert infos[-1]["status"] == "ok" and len(infos) - 1 == base.prepared.steps
+    assert errors.max() < 5e-5, errors.max()
+
+
+def test_a_users_environment_repeats_a_seeded_episode_and_refuses_a_wrong_action(tmp_path):
+    """A scenario with sensor noise and ``mjcf=`` (its [plant] mjcf set to the tests' 3-RR): a
+    seeded reset repeats the episode exactly, another seed changes the noise; a wrong-shape
+    action is the ValueError of the other robots."""
+    kwargs = _user_env_kwargs(tmp_path, "three_rr_site")
+    scenario = own_robot.scenario(tmp_path, RR3, extra="", name="noisy.toml")  # rr3's file, replaced below
+    scenario.write_text(scenario.read_text().replace("[reference]", "[sensors]\nnoise = 1e-5\n\n[reference]"))
+    env = gymnasium.make("SlidingStar-v0", scenario=str(scenario), mjcf=kwargs["mjcf"], residual_on="gpc-incremental",
+                         duration=0.04)
+    base = env.unwrapped
+    assert base.scenario.plant["mjcf"] == kwargs["mjcf"] and base.scenario.robot.name == "three_rr"
+    assert base.scenario.sensors["noise"] == 1e-5 and tuple(base.scenario.plant["outputs"]) == ("x", "z")
+    zero = np.zeros(3)
+    a, b, c = (np.array(_episode(env, lambda obs: zero, seed=s)[0]) for s in (7, 7, 8))
+    assert a.shape == (21, base.layout.size)
+    np.testing.assert_array_equal(a, b)
+    assert np.abs(a[:, :3] - c[:, :3]).max() > 1e-6  # the encoders read other noise
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"action must have shape \(3,\) \(drive inputs \[N or N m\]\), got shape \(4,\)"):
+        env.step(np.zeros(4))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([0.0, np.inf, 0.0]))
+    with pytest.raises(ValueError, match="3 drive inputs"):
+        env.step("push")
+
+
+def test_a_sliding_star_file_replaces_the_scenarios_mjcf_as_before():
+    """A Sliding Star-contract file: the default scenario with only its [plant].mjcf replaced."""
+    path = Path(__file__).resolve().parents[1] / "mjcf" / "sliding_star.xml"
+    env = gymnasium.make("SlidingStar-v0", mjcf=str(path), duration=0.01)
+    scn, shipped = env.unwrapped.scenario, config.load("paper_experiment")
+    assert scn.name == "paper_experiment" and scn.robot.source is None
+    assert scn.plant == {**shipped.plant, "mjcf": str(path)} and scn.reference == shipped.reference
+
+
+def test_a_default_reference_outside_the_workspace_says_how_to_give_another(monkeypatch):
+    monkeypatch.setattr(gym_env, "USER_REFERENCE", {"planner": "point_to_point", "end": [0.5, 0.5]})
+    with pytest.raises(ScenarioError, match=r"outside the workspace.*give scenario=FILE.toml") as exc:
+        gymnasium.make("SlidingStar-v0", **_user_env_kwargs(None, "rr3"))
+    assert "\n" not in str(exc.value)
