@@ -46,10 +46,12 @@ def _check(model: GenericModel) -> mujoco.MjModel:
     if any(int(t) != connect for t in m.eq_type) or any(int(t) != site for t in m.eq_objtype) \
             or not np.all(m.eq_active0):
         _refuse(model, "a loop closure other than an active <connect> between sites")
-    passive = ("dof_damping", "jnt_stiffness", "body_gravcomp", "dof_frictionloss")
+    passive = ("dof_damping", "jnt_stiffness", "dof_frictionloss")
     for name in passive:
         if np.any(getattr(m, name)):
             _refuse(model, name)
+    if np.any(m.body_gravcomp) and np.any(getattr(m, "jnt_actgravcomp", 0)):
+        _refuse(model, "gravity compensation through actuators (jnt_actgravcomp)")
     if m.opt.viscosity or m.opt.density or m.ntendon or np.any(m.actuator_trntype != 0):
         _refuse(model, "a tendon, a fluid or a transmission other than a joint's")
     if model.n_constraints != m.nv - model.n_outputs:
@@ -96,6 +98,7 @@ def generic_tables(model: GenericModel, start: np.ndarray | None = None) -> Mode
     t.doubles = {"ssc_body_pos": m.body_pos.ravel(), "ssc_body_quat": m.body_quat.ravel(),
                  "ssc_body_ipos": m.body_ipos.ravel(), "ssc_body_iquat": m.body_iquat.ravel(),
                  "ssc_body_mass": m.body_mass, "ssc_body_inertia": m.body_inertia.ravel(),
+                 "ssc_body_weight": m.body_mass * (1.0 - m.body_gravcomp),  # gravcomp's share taken off its weight
                  "ssc_jnt_axis": m.jnt_axis.ravel(), "ssc_jnt_pos": m.jnt_pos.ravel(), "ssc_qpos0": m.qpos0,
                  "ssc_armature": m.dof_armature, "ssc_gravity": m.opt.gravity, "ssc_site_pos": m.site_pos[sites].ravel(),
                  "ssc_gear": m.actuator_gear[:, 0], "ssc_force_limit": model.force_limit,

@@ -276,12 +276,12 @@ static int point_terms(ssc_gpoint *p) {
     }
     mass_matrix(p, m);
     for (i = 0; i < SSC_NV; i++) g_r[i] = 0.0;
-    for (b = 1; b < SSC_NB; b++) /* gravity at the coms: g_r = sum Jv^T m g, eq. (4) */
+    for (b = 1; b < SSC_NB; b++) /* gravity at the coms: g_r = sum Jv^T m (1 - gravcomp) g, eq. (4) */
         for (c = 0; c < ssc_chain_len[b]; c++) {
             const int j2 = ssc_chain[b * SSC_NV + c];
             double col[3], w[3] = {ssc_gravity[0], ssc_gravity[1], ssc_gravity[2]};
             column(p, j2, p->com[b], col);
-            for (i = 0; i < 3; i++) w[i] *= ssc_body_mass[b];
+            for (i = 0; i < 3; i++) w[i] *= ssc_body_weight[b]; /* the mass less its gravcomp share */
             g_r[j2] += dot3(col, w);
         }
     for (i = 0; i < SSC_NV; i++)
