@@ -6,11 +6,15 @@ Each case records 1000 steps (a Python closed loop on the MuJoCo plant, one to t
 builds once (``cc``, about half a second). The deviations measured: 0 (bit for bit) for the
 unbounded GPCs and the PSD with feedforward on Sliding Star, 1.2e-13 for its bounded GPC (its QR
 is plain C, not LAPACK's blocked dgeqrf); on star4 and rotary_platform, whose C model is computed
-from the MJCF's tables (MuJoCo's kinematics bit for bit, its dynamics to rounding), 1e-13 to 1e-11.
+from the MJCF's tables (MuJoCo's kinematics bit for bit, its dynamics to rounding), 1e-13 to 1e-11;
+on a user's own file (examples/own_robot/rr3.toml: its tool site, the output body the loader adds
+with its weight compensated) 1.9e-11 (gpc-full), 7.5e-11 (gpc-incremental), 2.3e-11 (psd-ff) and
+1.3e-10 for the bounded GPC that saturates its 30 N m drives.
 """
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -42,6 +46,32 @@ design = "drives"
 bounds = true
 """
 
+#: A user's own robot (examples/own_robot/rr3.xml, output site ``tool``): a fast figure-eight with a
+#: 5 kg payload the model does not know, so that the bounded GPC meets the drives' 30 N m.
+RR3 = Path(__file__).resolve().parents[1] / "examples" / "own_robot" / "rr3.xml"
+RR3_BOUNDED = f"""[scenario]
+description = "rr3: a fast figure-eight with a payload the model does not know, bounded GPC"
+[plant]
+mjcf = "{RR3}"
+output_site = "tool"
+outputs = ["x", "z"]
+payload = 5.0
+[reference]
+planner = "test_trajectory"
+v_max = 1.2
+a_max = 40.0
+laps = 1
+[[controllers]]
+name = "gpc-full"
+label = "gpc-bounded"
+design = "drives"
+bounds = true
+"""
+#: Each case's drive limit [N or N m].
+LIMITS = {"rotary_platform": 40.0, "rr3": 30.0, "rr3_bounded": 30.0}
+#: The scenarios written for the tests (name -> text), beside the shipped ones and rr3.toml.
+WRITTEN = {"star4_bounded": STAR4_BOUNDED, "rr3_bounded": RR3_BOUNDED}
+
 CASES = [  # scenario, --controller, the inputs reach the drive limit (the bounded QP active)
     ("paper_experiment", "gpc-full", False),
     ("paper_experiment", "gpc-incremental", False),
@@ -51,6 +81,10 @@ CASES = [  # scenario, --controller, the inputs reach the drive limit (the bound
     ("star4_bounded", "gpc-bounded", True),
     ("rotary_platform", "gpc-full", False),
     ("rotary_platform", "psd-ff", False),
+    ("rr3", "gpc-incremental", False),
+    ("rr3", "gpc-full", False),
+    ("rr3", "psd-ff", False),
+    ("rr3_bounded", "gpc-bounded", True),
 ]
 
 
@@ -61,10 +95,11 @@ def _key(scenario: str, label: str) -> str:
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> dict[str, export_c.Exported]:
     root = tmp_path_factory.mktemp("export")
-    (root / "star4_bounded.toml").write_text(STAR4_BOUNDED, encoding="utf-8")
+    for name, text in WRITTEN.items():
+        (root / f"{name}.toml").write_text(text, encoding="utf-8")
     out = {}
     for scn, label, _ in CASES:
-        source = root / f"{scn}.toml" if scn == "star4_bounded" else scn
+        source = root / f"{scn}.toml" if scn in WRITTEN else RR3.with_suffix(".toml") if scn == "rr3" else scn
         out[_key(scn, label)] = export_c.export(config.load(source), label, root / _key(scn, label), steps=STEPS)
     return out
 
@@ -78,7 +113,7 @@ def test_c_step_matches_python_in_lockstep(exported, scenario, label, saturates)
     assert result.steps == STEPS
     assert result.deviation <= TOLERANCE, f"{label}: C against Python {result.deviation:.3g}"
     forces = np.loadtxt(done.folder / "expected.csv", delimiter=",", skiprows=1)[:, 1:]
-    limit = 40.0 if scenario == "rotary_platform" else 150.0  # [N m], [N]
+    limit = LIMITS.get(scenario, 150.0)  # [N m] on the rotary drives, [N] on the prismatic ones
     assert (np.abs(forces).max() >= limit - 1e-6) == saturates  # the bounded cases run their QP
 
 
@@ -167,3 +202,32 @@ def test_an_existing_folder_is_refused_unless_force(tmp_path, capsys):
     assert code == 0 and not (out / "keep.txt").exists()
     assert '"steps": 5' in stdout and (out / "inputs.csv").read_text(encoding="utf-8").count("\n") == 6
     assert sorted(p.name for p in Path(out).iterdir())[:2] == ["README.md", "expected.csv"]
+
+
+@needs_cc
+def test_a_users_file_exports_from_the_command_line_and_checks(tmp_path, capsys):
+    """``sliding-star export-c examples/own_robot/rr3.toml --controller psd-ff --check``: exit 0,
+    the C model of the file's tables built from the file's own scenario, within 1e-9 of Python."""
+    out = tmp_path / "rr3-psd-ff"
+    code, stdout, _ = run_cli(["export-c", str(RR3.with_suffix(".toml")), "--controller", "psd-ff", "--out", str(out),
+                               "--check", "--format", "json", "--quiet"], capsys)
+    summary = json.loads(stdout)
+    assert code == 0 and summary["status"] == "ok" and summary["steps"] == STEPS  # its 25 mm move held to 1000
+    assert summary["deviation"] <= TOLERANCE and "ssc_gmodel.c" in summary["files"]
+    tables = (out / "ssc_params.c").read_text(encoding="utf-8")
+    assert "ssc_body_weight" in tables  # its output body's weight compensated (gravcomp 1)
+
+
+def test_what_a_users_file_has_beyond_the_c_model_is_refused_by_name(tmp_path, capsys):
+    """rr3 with damping in its joints (a passive force the C model does not compute): exit 2, one
+    line naming the robot and the feature, nothing written."""
+    text = RR3.read_text(encoding="utf-8").replace('<joint axis="0 -1 0"/>', '<joint axis="0 -1 0" damping="0.01"/>')
+    assert "damping" in text
+    (tmp_path / "rr3.xml").write_text(text, encoding="utf-8")
+    scenario = tmp_path / "rr3.toml"
+    scenario.write_text(RR3.with_suffix(".toml").read_text(encoding="utf-8"), encoding="utf-8")
+    out = tmp_path / "x"
+    code, stdout, err = run_cli(["export-c", str(scenario), "--controller", "gpc-full", "--out", str(out)], capsys)
+    assert code == 2 and stdout == "" and err.count("\n") == 1
+    assert "robot 'rr3': dof_damping is not in the C export of a generic model" in err
+    assert not out.exists()
