@@ -2,7 +2,8 @@
 
 ``python -m benchmarks.bench_export`` exports, in one run, gpc-full, gpc-incremental and psd-ff of
 ``paper_experiment``, the bounded gpc-full of ``saturation``, gpc-incremental of ``star4`` and
-gpc-full and psd-ff of ``rotary_platform`` (the last three on the model generated from their MJCF;
+gpc-full and psd-ff of ``rotary_platform``, and gpc-incremental, gpc-full and psd-ff of a user's
+own file (``examples/own_robot/rr3.toml``) (the last six on the model generated from their MJCF;
 ``--steps`` steps of lockstep data each, default 1000), and for each prints:
 
 * the C-against-Python deviation over the whole run (largest |u_C - u_Python| over the largest
@@ -70,6 +71,9 @@ except ImportError:  # optional peer: pip install --no-deps tinympc (its metadat
 CASES = [("paper_experiment", "gpc-full"), ("paper_experiment", "gpc-incremental"), ("paper_experiment", "psd-ff"),
          ("saturation", "gpc-bounded"), ("star4", "gpc-incremental"), ("rotary_platform", "gpc-full"),
          ("rotary_platform", "psd-ff")]
+#: A user's own MJCF from its scenario file (the template 3-RR, its tool site the output).
+RR3 = str(Path(__file__).resolve().parents[1] / "examples" / "own_robot" / "rr3.toml")
+CASES += [(RR3, "gpc-incremental"), (RR3, "gpc-full"), (RR3, "psd-ff")]
 #: The peer's problem: N moves, the force box [N], the weights of the bounded GPC of ``saturation``.
 PEER_N, PEER_LIMIT, PEER_QY, PEER_QU = 20, 150.0, 1.0, 3e-7
 
@@ -257,9 +261,10 @@ def main(argv: list[str] | None = None) -> int:
     rows, saturation_inputs = [], None
     with tempfile.TemporaryDirectory(prefix="bench-export-") as tmp:
         for scenario, label in CASES:
-            done = export_c.export(config.load(scenario), label, Path(tmp) / f"{scenario}-{label}", steps=args.steps)
+            scn = config.load(scenario)
+            done = export_c.export(scn, label, Path(tmp) / f"{scn.name}-{label}", steps=args.steps)
             chk = export_c.check(done.folder, repeats=args.repeats)
-            rows.append({"scenario": scenario, "controller": label, "steps": chk.steps, "deviation": chk.deviation,
+            rows.append({"scenario": scn.name, "controller": label, "steps": chk.steps, "deviation": chk.deviation,
                          "c_step_us": chk.step_us, "python_step_us": done.python_step_us})
             if label == "gpc-bounded":
                 saturation_inputs = Path(tmp) / "peer_inputs.csv"

@@ -16,9 +16,11 @@ made and reset by the runner:
   plus the decentralised PID.
 
 The step allocates nothing (every array is in its ``ssc_controller`` struct, of a size fixed at
-compile time), needs libm only and no Python, MuJoCo or NumPy header. Anything else (a plug-in,
-a composition ``NAME+gravity``, another robot than Sliding Star, options the templates do not
-implement) is refused with one line naming it (``ParameterError``).
+compile time), needs libm only and no Python, MuJoCo or NumPy header. The model is Sliding Star's
+closed form, or for any other robot (the family's, a user's own MJCF) the one ``mjcf_constants``
+bakes from its compiled MJCF. Anything else (a plug-in, a composition ``NAME+gravity``, an MJCF
+feature that C model does not implement, options the templates do not implement) is refused
+with one line naming it (``ParameterError``).
 """
 
 from __future__ import annotations
