@@ -195,11 +195,6 @@ class SlidingStarEnv(gymnasium.Env):
         ``scenario``'s ``[plant] mjcf`` is set to it, or without ``scenario`` the environment runs
         the test trajectory from home (``USER_REFERENCE``: a figure-eight within 95 mm of home,
         every sample checked against the robot's workspace; a one-line error where it leaves it).
-    output_site : str, optional
-        With a user's ``mjcf``: the site whose coordinates are the outputs (``[plant]
-        output_site``; default the file's platform joints).
-    outputs : list of str, optional
-        With a user's ``mjcf``: the outputs among x, y, z [m] and phi [rad] (``[plant] outputs``).
     window : int
         Reference samples N in the observation, >= 1.
     residual_on : str, optional
@@ -219,15 +214,21 @@ class SlidingStarEnv(gymnasium.Env):
         ``render()`` returns an image (height, width, 3) of uint8 from the camera ``front``.
     width, height : int
         The image's size [pixels].
+    output_site : str, optional
+        With a user's ``mjcf``: the site whose coordinates are the outputs (``[plant]
+        output_site``; default the file's platform joints).
+    outputs : list of str, optional
+        With a user's ``mjcf``: the outputs among x, y, z [m] and phi [rad] (``[plant] outputs``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 500}
 
     def __init__(self, robot: str | None = None, scenario: str | Path | None = None, mjcf: str | Path | None = None,
-                 output_site: str | None = None, outputs: list[str] | tuple[str, ...] | None = None, window: int = 10, residual_on: str | None = None, tracking_weight: float = 1.0,
+                 window: int = 10, residual_on: str | None = None, tracking_weight: float = 1.0,
                  orientation_weight: float = 1.0, internal_weight: float = 0.01, duration: float | None = None,
                  abort_error: float | None = None, render_mode: str | None = None, width: int = 480,
-                 height: int = 360) -> None:
+                 height: int = 360, output_site: str | None = None,
+                 outputs: list[str] | tuple[str, ...] | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ParameterError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
                                  f"got {render_mode!r}")
