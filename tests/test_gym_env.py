@@ -31,18 +31,20 @@ from sliding_star.controllers.policy import ObservationLayout, PolicyController
 from sliding_star.errors import ParameterError
 from sliding_star.model.closed_form import RobotModel
 from sliding_star.scenarios import api, config, gym_env, runner
+from sliding_star.scenarios import robot as robot_mod
 from sliding_star.scenarios.schema import ScenarioError
 
-ROBOTS = ("sliding_star", "star4", "rotary_platform")
+ROBOTS = robot_mod.robot_names()  # every robot of the family (sliding-star robots)
 RR3 = Path(__file__).resolve().parents[1] / "examples" / "own_robot" / "rr3.xml"
 ADVISORY = ("we recommend using a symmetric and normalized space", "minimum value is -infinity",
             "maximum value is infinity")
 
 
 def _scenario(tmp_path: Path, robot: str, extra: str = "", controllers: str = 'name = "gpc-full"') -> Path:
-    """A short scenario of ``robot``: a 2 cm move (and a turn on the rotary platform), then a hold."""
-    start, end = ("[0.0, 0.0, 0.0]", "[0.02, 0.01, 0.05]") if robot == "rotary_platform" else ("[0.0, 0.0]",
-                                                                                                  "[0.02, 0.01]")
+    """A short scenario of ``robot``: a 2 cm move in its own coordinates (and a turn where it turns), then a hold."""
+    move = {"x": 0.02, "y": 0.01, "z": 0.01, "phi": 0.05}  # [m], [rad]
+    names = robot_mod.robot(robot).output_names
+    start, end = str([0.0] * len(names)), str([move[n] for n in names])
     path = tmp_path / f"{robot}_short.toml"
     path.write_text(f'[plant]\nrobot = "{robot}"\n\n[reference]\nplanner = "point_to_point"\nstart = {start}\n'
                     f'end = {end}\n\n[timing]\nhold = 0.05\n\n{extra}\n[[controllers]]\n{controllers}\n',
