@@ -11,6 +11,8 @@
 - ``sliding_star.controllers._generic_kernels`` (``controllers/c/``): the whole GPC and PSD steps
   of any robot's generic model (it includes the generic model's ``_mjcf_*.h`` and takes its
   objects), built where the generic model's kernel is;
+- ``sliding_star.plant._plant_kernels`` (``sliding_star/plant/``): one control period of the plant
+  (MuJoCo's ``mj_step`` and the loop closure), built where the generic model's kernel is;
 - ``sliding_star.controllers._riccati``: the square-root Riccati solver of the GPC criterion;
 - ``sliding_star.controllers._qp``: the dual active-set QP of bounded GPC.
 
@@ -33,6 +35,7 @@ from setuptools.errors import CCompilerError, CompileError, ExecError, LinkError
 
 FLAGS = ["-O3", "-std=c11", "-fno-fast-math"]
 MODEL_C = "sliding_star/model"
+PLANT_C = "sliding_star/plant"
 CONTROLLERS_C = "controllers/c"
 #: The parts of the model kernel (one translation unit).
 MODEL_PARTS = [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_closed_form.h", f"{MODEL_C}/_model_terms.h",
@@ -71,16 +74,19 @@ def mujoco_include() -> str | None:
 
 
 def mjcf_extensions() -> list[Extension]:
-    """The generic model's kernel, where it can be built: mujoco's headers found, a POSIX system."""
+    """The kernels on MuJoCo's C functions (the generic model, the generic steps, the plant's
+    period), where they can be built: mujoco's headers found, a POSIX system."""
     include = mujoco_include()
     if include is None or os.name != "posix":
         print("WARNING: not building sliding_star.model._mjcf_kernels (" +
               ("no mujoco headers found" if include is None else "not a POSIX system") +
-              "): the generic model runs on its Python reference", file=sys.stderr)
+              "): the generic model and the plant run on their Python reference", file=sys.stderr)
         return []
     return [extension("sliding_star.model._mjcf_kernels", f"{MODEL_C}/_mjcf_kernels.c", MJCF_PARTS, (include,)),
             extension("sliding_star.controllers._generic_kernels", f"{CONTROLLERS_C}/_generic_kernels.c",
-                      GENERIC_PARTS, (include,))]
+                      GENERIC_PARTS, (include,)),
+            extension("sliding_star.plant._plant_kernels", f"{PLANT_C}/_plant_kernels.c",
+                      [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_mjcf_api.h"], (include,))]
 
 
 BUILD_ERRORS = (CCompilerError, CompileError, ExecError, LinkError, PlatformError, OSError)

@@ -20,7 +20,8 @@ minutes apart only if the machine was as calm then. BLAS is pinned to one thread
 Targets, each a ratio of two numbers of this run (absolute times are printed, never a target):
 every robot's GPC step at most ``STEP_RATIO_GOAL`` times Sliding Star's at the same horizon;
 psd-ff's step no slower than the GPC's on the same robot; the GPC loop at least
-``LOOP_OVER_PLANT_GOAL`` as fast as the plant alone. Part of ``python -m benchmarks``.
+``LOOP_OVER_PLANT_GOAL`` as fast as the plant alone; the plant period at most
+``PLANT_OVER_PHYSICS_GOAL`` times the MuJoCo physics it runs (its n_sub ``mj_step`` calls). Part of ``python -m benchmarks``.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from typing import Any  # noqa: E402
 if __package__ in (None, ""):  # python benchmarks/bench_robots.py
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 from threadpoolctl import threadpool_limits  # noqa: E402
 
@@ -57,6 +59,8 @@ FEEDFORWARD = {"name": "psd-ff", "label": "psd-ff", "params": {}}
 STEP_RATIO_GOAL = 2.5
 FEEDFORWARD_GOAL = 1.0
 LOOP_OVER_PLANT_GOAL = 0.4
+#: Goal: the plant period over the n_sub ``mj_step`` calls it runs.
+PLANT_OVER_PHYSICS_GOAL = 1.1
 
 
 def _best_us(fn, number: int, rounds: int) -> float:
@@ -91,20 +95,32 @@ def prepared(scenarios: dict[str, config.Scenario | str]) -> dict[str, runner.Pr
 
 def model_and_plant(prep: runner.Prepared, number: int = 300) -> dict[str, Any]:
     """One generic-model evaluation of the plant's MJCF (y moving 0.1 mm per call, k + 1
-    velocities) and the plant period under gravity-holding inputs [us], one batch each."""
+    velocities), the plant period under gravity-holding inputs and the physics it runs (its n_sub
+    ``mj_step`` calls on a copy of its data at the same state, in batches alternating with the
+    plant's) [us], the fastest batch of each."""
     gm = GenericModel(prep.plant_model, prep.scenario.name)
     k = gm.n_outputs
     path = [np.full(k, 1e-4 * i) for i in range(100)]
     velocities = np.vstack([np.full(k, 0.1), np.tril(np.full((k, k), 0.1), -1)])
     count = iter(range(10**9))
     evaluate = _best_us(lambda: gm.evaluate(path[next(count) % 100], velocities), number, 1)
-    scn = prep.scenario
     plant = runner.new_plant(prep)
     y0 = prep.reference[0][0]
     plant.reset(y0)
     hold = gravity_compensation(prep.nominal, y0)
-    step = _best_us(lambda: plant.step(hold), number, 1)
-    return {"evaluate_us": evaluate, "plant_step_us": step, "plant_measure_us": _best_us(plant.measure, number, 1)}
+    m, d, n_sub = plant.model, mujoco.MjData(plant.model), plant.n_sub
+    d.qpos[:], d.ctrl[:] = plant.data.qpos, plant.step(hold)
+
+    def physics() -> None:
+        for _ in range(n_sub):
+            mujoco.mj_step(m, d)
+
+    step = physics_us = np.inf
+    for _ in range(3):
+        step = min(step, _best_us(lambda: plant.step(hold), number // 3, 1))
+        physics_us = min(physics_us, _best_us(physics, number // 3, 1))
+    return {"evaluate_us": evaluate, "plant_step_us": step, "physics_us": physics_us,
+            "plant_measure_us": _best_us(plant.measure, number, 1)}
 
 
 def bare_riccati_us(k: int, n: int = 20) -> float:
@@ -167,7 +183,8 @@ def measure(rounds: int = 3, mjcf: Path | None = None) -> dict[str, dict[str, An
                    step_over_sliding_star=row["controller_median_us"] / yard,
                    riccati_over_sliding_star=row["riccati_us"] / yard_riccati,
                    psd_ff_over_gpc=row["psd_ff_median_us"] / row["controller_median_us"],
-                   loop_over_plant=row["plant_step_us"] / row["loop_per_step_us"])
+                   loop_over_plant=row["plant_step_us"] / row["loop_per_step_us"],
+                   plant_over_physics=row["plant_step_us"] / row["physics_us"])
     return best
 
 
@@ -175,7 +192,8 @@ def targets(results: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """The goals as ratios of this run, over the robots: the worst of each, met or not."""
     worst = {"step_over_sliding_star": (max(r["step_over_sliding_star"] for r in results.values()), "<=", STEP_RATIO_GOAL),
              "psd_ff_over_gpc": (max(r["psd_ff_over_gpc"] for r in results.values()), "<=", FEEDFORWARD_GOAL),
-             "loop_over_plant": (min(r["loop_over_plant"] for r in results.values()), ">=", LOOP_OVER_PLANT_GOAL)}
+             "loop_over_plant": (min(r["loop_over_plant"] for r in results.values()), ">=", LOOP_OVER_PLANT_GOAL),
+             "plant_over_physics": (max(r["plant_over_physics"] for r in results.values()), "<=", PLANT_OVER_PHYSICS_GOAL)}
     return {name: {"value": v, "target": f"{op} {goal}", "met": bool(v <= goal if op == "<=" else v >= goal)}
             for name, (v, op, goal) in worst.items()}
 
@@ -184,13 +202,15 @@ def rows(results: dict[str, dict[str, Any]]) -> list[list[Any]]:
     """Table rows (``HEADER``)."""
     return [[name, r["drives"], r["dof"], r["controller_median_us"], r["step_over_sliding_star"], r["riccati_us"],
              r["riccati_over_sliding_star"], r["psd_ff_median_us"],
-             r["psd_ff_over_gpc"], r["plant_step_us"], r["loop_per_step_us"], r["loop_over_plant"], r["rtf"],
+             r["psd_ff_over_gpc"], r["plant_step_us"], r["physics_us"], r["plant_over_physics"], r["loop_per_step_us"],
+             r["loop_over_plant"], r["rtf"],
              r["evaluate_us"], r["rms_error_mm"], r.get("rms_error_phi_mrad", float("nan"))] for name, r in results.items()]
 
 
 HEADER = ["robot", "drives", "DOF", "GPC step [us]", "/ Sliding Star", "its Riccati [us]", "/ Sliding Star's",
           "psd-ff [us]", "psd-ff / GPC",
-          "plant step [us]", "loop/step [us]", "plant / loop", "RTF", "evaluate [us]", "RMS [mm]", "phi RMS [mrad]"]
+          "plant step [us]", "mj_step x n_sub", "plant / physics", "loop/step [us]", "plant / loop", "RTF",
+          "evaluate [us]", "RMS [mm]", "phi RMS [mrad]"]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -53,6 +53,7 @@ TARGETS = {
     "robot_step_over_sliding_star": ("<=", bench_robots.STEP_RATIO_GOAL),
     "robot_psd_ff_over_gpc": ("<=", bench_robots.FEEDFORWARD_GOAL),
     "robot_loop_over_plant": (">=", bench_robots.LOOP_OVER_PLANT_GOAL),
+    "robot_plant_over_physics": ("<=", bench_robots.PLANT_OVER_PHYSICS_GOAL),
 }
 
 
@@ -175,7 +176,8 @@ def robot_section(report: dict[str, Any]) -> dict[str, float]:
     goals = bench_robots.targets(res)
     return {"robot_step_over_sliding_star": goals["step_over_sliding_star"]["value"],
             "robot_psd_ff_over_gpc": goals["psd_ff_over_gpc"]["value"],
-            "robot_loop_over_plant": goals["loop_over_plant"]["value"]}
+            "robot_loop_over_plant": goals["loop_over_plant"]["value"],
+            "robot_plant_over_physics": goals["plant_over_physics"]["value"]}
 
 
 def solver_sections(prep: runner.Prepared, report: dict[str, Any]) -> None:

@@ -3,7 +3,8 @@
  * from SciPy (the capsules of scipy.linalg.cython_lapack: the routines the Python reference calls
  * through scipy.linalg.lapack). The extension links against neither; it is compiled against the
  * headers of the mujoco wheel, and `load_api` refuses a library of another version (the layout of
- * mjModel and mjData changes between versions). Part of sliding_star.model._mjcf_kernels. */
+ * mjModel and mjData changes between versions). Part of sliding_star.model._mjcf_kernels (and of
+ * sliding_star.plant._plant_kernels, which steps the physics: mj_step). */
 #ifndef SLIDING_STAR_MJCF_API_H
 #define SLIDING_STAR_MJCF_API_H
 
@@ -22,7 +23,7 @@ typedef void (*lapack_dgetrs_fn)(char *trans, int *n, int *nrhs, double *a, int 
 typedef struct {
     int (*version)(void);
     int (*is_sparse)(const mjModel *);
-    mj_stage_fn kinematics, com_pos, make_constraint, fwd_position, make_m, fwd_velocity, com_vel, rne_post;
+    mj_stage_fn kinematics, com_pos, make_constraint, fwd_position, make_m, fwd_velocity, com_vel, rne_post, step;
     void (*full_m)(const mjModel *, const mjData *, mjtNum *);
     void (*rne)(const mjModel *, mjData *, int, mjtNum *);
     lapack_dgesv_fn dgesv;
@@ -69,9 +70,9 @@ static int load_mujoco(const char *path) {
     }
     const char *names[] = {"mj_version", "mj_isSparse", "mj_kinematics", "mj_comPos", "mj_makeConstraint",
                            "mj_fwdPosition", "mj_makeM", "mj_fwdVelocity", "mj_comVel", "mj_rnePostConstraint",
-                           "mj_fullM", "mj_rne"};
-    void *found[12];
-    for (int i = 0; i < 12; i++) {
+                           "mj_fullM", "mj_rne", "mj_step"};
+    void *found[13];
+    for (int i = 0; i < 13; i++) {
         found[i] = dlsym(lib, names[i]);
         if (found[i] == NULL) {
             PyErr_Format(PyExc_ImportError, "MuJoCo's library %s has no %s", path, names[i]);
@@ -85,6 +86,7 @@ static int load_mujoco(const char *path) {
     for (int i = 0; i < 8; i++) *stages[i] = (mj_stage_fn)found[2 + i];
     api.full_m = (void (*)(const mjModel *, const mjData *, mjtNum *))found[10];
     api.rne = (void (*)(const mjModel *, mjData *, int, mjtNum *))found[11];
+    api.step = (mj_stage_fn)found[12];
     if (api.version() != mjVERSION_HEADER) {
         PyErr_Format(PyExc_ImportError, "MuJoCo's library is version %d, the extension was built for %d",
                      api.version(), mjVERSION_HEADER);

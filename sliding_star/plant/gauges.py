@@ -57,6 +57,11 @@ class LoopGauge:
         self._rows = rows
         self._site_xpos = data.site_xpos
 
+    @property
+    def pairs(self) -> list[tuple[int, int]] | None:
+        """The two site ids of each loop where every loop is a connect between sites, else None."""
+        return self._pairs
+
     def __call__(self) -> float:
         """The largest loop gap [m] (joint equalities: their residual) at the current kinematics."""
         if self._pairs is not None:

@@ -51,6 +51,7 @@ from sliding_star.model.closed_form import RobotModel
 from sliding_star.model.kinematics import Geometry
 from sliding_star.model.mjcf_model import PLATFORM_JOINT_NAMES, GenericModel
 from sliding_star.model.protocol import Model
+from sliding_star.plant import compiled
 from sliding_star.plant.effects import DahlFriction, PlantEffects, Sensor
 from sliding_star.plant.events import DriveEvents, PlantEvent
 from sliding_star.plant.friction import LuGreFriction
@@ -283,6 +284,8 @@ class Plant(DriveEvents):
         self._output = OutputBody(model, self.data)
         #: The loop closure of every loop at the current kinematics [m].
         self.loop_violation = LoopGauge(model, self.data)
+        #: The control period in C (``sliding_star.plant.compiled``), or None: the Python loop.
+        self.compiled = compiled.stepper(model, self.data, self.n_sub, self.loop_violation.pairs, self.force_limit)
 
     @classmethod
     def from_mjcf(
@@ -343,6 +346,7 @@ class Plant(DriveEvents):
         if self._dahl is not None:
             self._dahl.reset(self.data.qpos[self._drive_qadr])
         self._lugre = LuGreFriction(fx.lugre, self.dt, n, robot) if fx.lugre.enabled else None
+        self._period = self.compiled if self._dahl is None and self._lugre is None else None
         self._sensor = None if fx.sensors.ideal else Sensor(fx.sensors, fx.rng())
         self._motor_encoders = list(self._motor_qadr.items()) if fx.sensors.encoder == "motor" else []
         self._plain_encoders = self._sensor is None and not self._motor_encoders
@@ -399,15 +403,47 @@ class Plant(DriveEvents):
         """Hold drive inputs u (nu,) [N or N m] over one control period Ts; return those applied
         (after saturation and faults).
 
+        The period runs in one C call (``sliding_star.plant.compiled``: the same operations, the
+        same numbers) where it is built and every loop is a connect between sites; with Dahl or
+        LuGre friction (updated at every physics step in Python), or without the kernel, the
+        Python loop of ``_python_period`` runs it.
+
         Raises
         ------
         NumericalError
             If u is not nu finite numbers or the physics becomes unstable.
         """
-        u = np.asarray(u, dtype=float)
+        period = self._period
+        if period is None:
+            applied, worst = self._python_period(u)
+        else:
+            out = period.step(u, self._working, self._stuck) if self.failed else period.step(u)
+            if out is None:  # not nu finite numbers: nothing stepped
+                self._check_inputs(np.asarray(u, dtype=float))
+            applied, worst = out
+            if worst < 0.0:
+                self._unstable()
+        self._output.sync()
+        self.step_loop_violation = worst
+        if worst > self.max_loop_violation:
+            self.max_loop_violation = worst
+        self.last_u = applied
+        return applied
+
+    def _check_inputs(self, u: np.ndarray) -> None:
+        """Raise NumericalError unless u is nu finite numbers."""
         if u.shape != (self.n_drives,) or not np.isfinite(u).all():
             raise NumericalError(f"drive inputs must be {self.n_drives} finite numbers, got {u!r} "
                                  f"at t = {self.time:.4f} s")
+
+    def _unstable(self) -> None:
+        raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
+
+    def _python_period(self, u: np.ndarray) -> tuple[np.ndarray, float]:
+        """One control period in Python: the inputs applied (nu,) and the largest loop gap of its
+        physics steps [m] (the friction of the drives updated before each)."""
+        u = np.asarray(u, dtype=float)
+        self._check_inputs(u)
         applied = self.saturate(u)
         if self.failed:
             applied = applied * self._working + self._stuck
@@ -431,12 +467,8 @@ class Plant(DriveEvents):
             if v > worst:
                 worst = v
         if d.warning[self._bad_qacc].number > 0 or not math.isfinite(float(d.qpos.sum())):
-            raise NumericalError(f"the physics became unstable at t = {self.time:.4f} s")
-        self._output.sync()
-        self.step_loop_violation = worst
-        self.max_loop_violation = max(self.max_loop_violation, worst)
-        self.last_u = applied
-        return applied
+            self._unstable()
+        return applied, worst
 
     def set_platform_force(self, force: np.ndarray) -> None:
         """Apply an external force at the platform (a user file's output point), held until
