@@ -9,7 +9,9 @@ closure at each new state), the same operations in the same order as the Python 
 fallback: where the module is missing (no C compiler, ``SLIDING_STAR_NO_EXTENSIONS=1``), MuJoCo's
 library is of another version than the headers it was built with, or a loop is not a
 ``<connect>`` between two sites, ``stepper`` gives None; the plant also keeps the Python loop
-while Dahl or LuGre friction is on (updated in Python at every physics step).
+while Dahl or LuGre friction is on (updated in Python at every physics step). Like the compiled
+generic model, the C call leaves MuJoCo's fatal errors (``mju_error``: an arena too small for the
+model) to MuJoCo's error handler; the bindings' ``mj_step`` of the Python loop raises them.
 
 Attributes
 ----------

@@ -17,7 +17,8 @@ closed form is a fast path of its model, not a second plant: its compiled forwar
 position is the platform site's. The loop closure (the largest gap of any loop closure: the two
 points of a ``<connect>``, a weld's frames, a joint equality's residual) is measured at every
 physics step (``sliding_star.plant.gauges.LoopGauge``; on floats where every loop is a connect
-between sites). A user's file whose outputs are a site's coordinates has an output body
+between sites, and then the whole control period runs in one C call:
+``sliding_star.plant.compiled``). A user's file whose outputs are a site's coordinates has an output body
 (``sliding_star.builders.user_mjcf``): the plant switches its equality off and keeps its
 coordinates at the site's (``sliding_star.plant.gauges.OutputBody``), so y is read from qpos as
 for any robot; its payload sits in a body of its own at the output point.
