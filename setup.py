@@ -48,7 +48,7 @@ KERNEL_PARTS += [f"{CONTROLLERS_C}/{h}" for h in ("_riccati.h", "_qp.h", "_scipy
 KERNEL_PARTS += [f"{MODEL_C}/_arrays.h", f"{MODEL_C}/_closed_form.h", f"{MODEL_C}/_model_terms.h"]
 #: The plain-C Householder QR the Riccati recursion and the QP include (and the exported C copies).
 HOUSEHOLDER = f"{CONTROLLERS_C}/_householder.h"
-KERNEL_PARTS += [HOUSEHOLDER, f"{CONTROLLERS_C}/_linearization.h"]
+KERNEL_PARTS += [HOUSEHOLDER, f"{CONTROLLERS_C}/_linearization.h", f"{CONTROLLERS_C}/_gpc_prediction.h"]
 
 
 #: The parts of the generic model's kernel (one translation unit).

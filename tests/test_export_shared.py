@@ -1,8 +1,8 @@
 """The exported C shares the compiled kernels' plain C instead of holding copies of it.
 
 ``sliding-star export-c`` writes the kernels' own plain-C headers (``generator.KERNEL_HEADERS``: the
-model in closed form, the velocity part of the GPC's linearization, the Householder QR, the Riccati
-recursion, the QP) into the folder it exports, read from the installed package: line for line the
+model in closed form, the velocity part of the GPC's linearization, its prediction and stacked
+system, the Householder QR, the Riccati recursion, the QP) into the folder it exports, read from the installed package: line for line the
 same, but for their includes of one another (``_qp.h`` is ``ssc_qp.h`` there); the templates of the
 export repeat no run of a kernel's lines, so that a fix in a kernel reaches the export. The workspace sizes the generator bakes into ``ssc_params.h`` are those the shared headers'
 layouts need: a C program on the headers prints them (``ric_workspace_size``, ``qp_work_doubles``).

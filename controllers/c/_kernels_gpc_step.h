@@ -78,21 +78,21 @@ static int parse_step(GPCObject *self, PyObject *const *args, Py_ssize_t nargs, 
 }
 
 /* The linearization of the model terms t at y(k): A2 of (7)-(9) at y' = (v0, v1) and the input
- * block Bg (2, nu) of B_c; with drives lost (fault_aware) their rows of J zeroed in t first,
- * eqs. (4), (6). */
+ * block Bg (2, nu) of B_c (row-major, row stride 3); with drives lost (fault_aware) their rows of
+ * J zeroed in t first, eqs. (4), (6). */
 static void linearized_model(const GPCObject *self, const StepInput *in, double v0, double v1, Terms *t,
-                             double a2[4], double bg[2][3]) {
+                             double a2[4], double bg[6]) {
     if (in->masked)
         for (int i = 0; i < 3; i++) t->jq[i][0] *= in->mask[i], t->jq[i][1] *= in->mask[i];
     double f_x[2];
     terms_f(t, v0, v1, f_x);                          /* eq. (5) */
     velocity_matrix_2(t, v0, v1, f_x, self->eps, a2); /* eqs. (7)-(9) */
     if (self->nu == 2) { /* B_c = [0; g(y)], eq. (5) */
-        bg[0][0] = t->g11, bg[0][1] = t->g12, bg[1][0] = t->g12, bg[1][1] = t->g22;
+        bg[0] = t->g11, bg[1] = t->g12, bg[3] = t->g12, bg[4] = t->g22;
     } else { /* B_c = [0; g J^T]: drive forces beyond gravity compensation, eq. (4) */
         for (int i = 0; i < 3; i++) {
-            bg[0][i] = t->g11 * t->jq[i][0] + t->g12 * t->jq[i][1];
-            bg[1][i] = t->g12 * t->jq[i][0] + t->g22 * t->jq[i][1];
+            bg[i] = t->g11 * t->jq[i][0] + t->g12 * t->jq[i][1];
+            bg[3 + i] = t->g12 * t->jq[i][0] + t->g22 * t->jq[i][1];
         }
     }
 }
@@ -117,21 +117,24 @@ static void force_box(GPCObject *self, const StepInput *in, const Terms *t, doub
  * always with increment or output inequalities) on the stacked system (19) with the prediction
  * (11)-(12) and the QP. 0, or -1 (the step declines). */
 static int design_moves(GPCObject *self, const StepInput *in, const Terms *t, const double a2[4],
-                        const double bg[2][3], double *x, double *v) {
-    double a[4][4], b[4][3], ap[36], bp[18];
-    if (discrete_model(self, a2, bg, a, b) != 0) return -1;
-    state_model(self, a, b, ap, bp);
+                        const double bg[6], double *x, double *v) {
+    const gpc_problem g = GPC_problem(self);
+    double a[16], b[12], ap[36], bp[18];
+    if (gpc_discrete_model(&g, a2, bg, a, b) != 0) return -1; /* _gpc_prediction.h */
+    gpc_state_model(&g, a, b, ap, bp);
     if (in->past != NULL) present_state(self, ap, bp, in->past, in->past_rows, x);
     if (!self->constrained) return criterion_riccati(self, ap, bp, x, 1, v);
     double du0[3];
     force_box(self, in, t, du0);
-    if (self->p == 0 && criterion_riccati(self, ap, bp, x, self->n_u, v) == 0 && inside_box(self, v)) {
+    if (self->p == 0 && criterion_riccati(self, ap, bp, x, self->n_u, v) == 0 &&
+        qp_inside_box(self->cols, self->lb, self->ub, v)) {
         self->n_active = 0; /* no bound active: the unbounded minimiser is the bounded one */
         return 0;
     }
     const double yf[2] = {x[0], x[1]}, d[2] = {x[2], x[3]}; /* full actions only: x = [y, y'] */
     double *z = self->z;
-    if (markov(self, a2, bg, d, yf, d, self->freebuf, z, z + (npy_intp)self->n * 2 * self->nu) != 0) return -1;
+    if (gpc_markov(&g, a2, bg, d, yf, d, self->scratch, self->freebuf, z, z + (npy_intp)self->n * 2 * self->nu) != 0)
+        return -1; /* eqs. (11)-(12) */
     return criterion_bounded(self, self->freebuf, self->wbuf, du0, v);
 }
 
@@ -167,7 +170,7 @@ static PyObject *run_step(GPCObject *self, StepInput *in, Terms *t, double u_out
         d[0] = (v0 - (in->p[0] - in->pp[0]) / ts) / ts;
         d[1] = (v1 - (in->p[1] - in->pp[1]) / ts) / ts;
     }
-    double a2[4], bg[2][3], *v = self->vbuf;
+    double a2[4], bg[6], *v = self->vbuf;
     linearized_model(self, in, v0, v1, t, a2, bg);
     double x[6] = {yf[0], yf[1], d[0], d[1], 0.0, 0.0}; /* X(k) of (10), or of (14): [y, d1, d], eq. (15) */
     if (self->incremental) x[2] = d1[0], x[3] = d1[1], x[4] = d[0], x[5] = d[1];

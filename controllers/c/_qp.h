@@ -443,6 +443,16 @@ static int qp_solve_factored(int m, int n, const double *aug, int lda, int facto
     return qp_solve_triangular(n, aug, lda, v0, con, max_iter, x, active, upper, u, info, work + n, iwork);
 }
 
+/* Whether v (n,) lies in the box [lb, ub] within the QP's feasibility tolerance (then the
+ * unbounded minimiser is the bounded one). */
+static inline int qp_inside_box(int n, const double *lb, const double *ub, const double *v) {
+    for (int i = 0; i < n; i++) {
+        if (v[i] < lb[i] - QP_FEASIBILITY_TOL * (1.0 + fabs(lb[i]))) return 0;
+        if (v[i] > ub[i] + QP_FEASIBILITY_TOL * (1.0 + fabs(ub[i]))) return 0;
+    }
+    return 1;
+}
+
 /* min 1/2 ||S v - rhs||^2 subject to con. aug (m x (n+1), column-major, leading dimension
  * lda >= m, m >= n): [S | rhs] on entry, its QR on exit: by geqrf with tau (n+1) and lapack_work
  * (lwork >= qp_geqrf_lwork(geqrf, m, n+1)), or, with geqrf NULL (tau, lapack_work unused), by

@@ -5,7 +5,8 @@ nominal model's constants) and every number it steps with is written out as a C 
 reads back to the same double (``repr`` of a Python float is the shortest such decimal). The C
 templates beside this module (``c/``) compute the step from these constants alone, with the
 compiled kernels' own plain-C headers (``KERNEL_HEADERS``: the model in closed form, the velocity
-part of its linearization, the Householder QR, the Riccati recursion, the QP), which the export
+part of its linearization, the prediction and the stacked system, the Householder QR, the Riccati
+recursion, the QP), which the export
 copies into the folder (``_qp.h`` as ``ssc_qp.h``).
 """
 
@@ -32,7 +33,7 @@ __all__ = ["ExportSpec", "gpc_spec", "psd_ff_spec", "params_files"]
 #: The C files each kind of controller needs (besides the common ones): templates of ``c/`` and
 #: kernel headers (``KERNEL_HEADERS``).
 TEMPLATES = {
-    "gpc": ["ssc_gpc.c", "ssc_closed_form.h", "ssc_linearization.h", "ssc_householder.h"],
+    "gpc": ["ssc_gpc.c", "ssc_closed_form.h", "ssc_linearization.h", "ssc_gpc_prediction.h", "ssc_householder.h"],
     "gpc_riccati": ["ssc_riccati.h"],
     "gpc_bounded": ["ssc_qp.h"],
     "psd_ff": ["ssc_psd_ff.c", "ssc_closed_form.h"],
@@ -46,6 +47,7 @@ TEMPLATES = {
 KERNEL_HEADERS = {
     "ssc_closed_form.h": ("sliding_star.model", "_closed_form.h"),          # Sliding Star's model (2)-(6)
     "ssc_linearization.h": ("sliding_star.controllers", "c/_linearization.h"),  # the velocity part of (7)-(8)
+    "ssc_gpc_prediction.h": ("sliding_star.controllers", "c/_gpc_prediction.h"),  # series, (10)-(12), (14), (19)
     "ssc_householder.h": ("sliding_star.controllers", "c/_householder.h"),  # the plain-C QR (LAPACK's dgeqr2)
     "ssc_riccati.h": ("sliding_star.controllers", "c/_riccati.h"),          # criterion (17)-(19) by Riccati
     "ssc_qp.h": ("sliding_star.controllers", "c/_qp.h"),                    # the dual active-set QP
