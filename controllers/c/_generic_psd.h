@@ -98,7 +98,7 @@ static void generic_psd_law(GenericPSDObject *self, const double *q, const doubl
  * J (J^T J)^-1 (F - F_g); 0 or -1 (singular). */
 static int point_distribute(const MjcfModel *o, const Point *p, const double *force, double *u) {
     const int k = o->k, nd = o->nu;
-    double jac[EST_MAX_INPUTS * EST_MAX_N], rhs[EST_MAX_N];
+    double jac[EST_MAX_INPUTS * EST_MAX_N] = {0.0}, rhs[EST_MAX_N]; /* rows beyond nd: never read */
     for (int c = 0; c < nd; c++)
         for (int a = 0; a < k; a++) jac[c * k + a] = p->drive_map[a * nd + c];
     for (int a = 0; a < k; a++) rhs[a] = force[a] - p->gravity[a];

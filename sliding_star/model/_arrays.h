@@ -1,5 +1,6 @@
 /* Conversions between numpy arrays and C arrays, shared by the model's and the controllers'
- * compiled kernels (each includes it once). */
+ * compiled kernels (each includes it once; the helpers not every kernel calls are static inline,
+ * so that one leaving them unused compiles without a warning). */
 /* ------------------------------------------------------------------------ array helpers */
 /* Read n doubles from a 1-D float64 array of any stride (or any object numpy converts). */
 static int read_vector(PyObject *obj, double *out, npy_intp n, const char *what) {
@@ -26,7 +27,7 @@ static int read_vector(PyObject *obj, double *out, npy_intp n, const char *what)
 }
 
 /* Read n doubles from any array-like of n numbers (any shape, e.g. (3, 2) row-major). */
-static int read_flat(PyObject *obj, double *out, npy_intp n, const char *what) {
+static inline int read_flat(PyObject *obj, double *out, npy_intp n, const char *what) {
     PyArrayObject *a = (PyArrayObject *)PyArray_FROMANY(obj, NPY_DOUBLE, 0, 2, NPY_ARRAY_CARRAY_RO);
     if (a == NULL) return -1;
     if (PyArray_SIZE(a) != n) {
@@ -41,7 +42,7 @@ static int read_flat(PyObject *obj, double *out, npy_intp n, const char *what) {
 }
 
 /* A C-contiguous float64 array with exactly `size` elements, or NULL with an error set. */
-static double *contiguous_doubles(PyObject *obj, npy_intp size, const char *what) {
+static inline double *contiguous_doubles(PyObject *obj, npy_intp size, const char *what) {
     if (!PyArray_Check(obj) || PyArray_TYPE((PyArrayObject *)obj) != NPY_DOUBLE ||
         !PyArray_IS_C_CONTIGUOUS((PyArrayObject *)obj) || PyArray_SIZE((PyArrayObject *)obj) != size) {
         PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous float64 array of %zd elements", what,
@@ -51,13 +52,13 @@ static double *contiguous_doubles(PyObject *obj, npy_intp size, const char *what
     return (double *)PyArray_DATA((PyArrayObject *)obj);
 }
 
-static PyObject *new_vector(const double *v, npy_intp n) {
+static inline PyObject *new_vector(const double *v, npy_intp n) {
     PyObject *a = PyArray_SimpleNew(1, &n, NPY_DOUBLE);
     if (a != NULL) memcpy(PyArray_DATA((PyArrayObject *)a), v, (size_t)n * sizeof(double));
     return a;
 }
 
-static int parse_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *what) {
+static inline int parse_doubles(PyObject *seq, double *out, Py_ssize_t n, const char *what) {
     PyObject *fast = PySequence_Fast(seq, what);
     if (fast == NULL) return -1;
     if (PySequence_Fast_GET_SIZE(fast) != n) {

@@ -223,7 +223,7 @@ static int fk_gain(MjcfModel *o) {
 /* Joint coordinates s (nv,) of drive positions q (nu,) by Gauss-Newton on the loop residuals
  * (LoopClosure.forward), warm-started from the last solution when the guess is near it: 0, or
  * -1 where the reference raises. */
-static int forward_kinematics(MjcfModel *o, const double *q, const double *guess, double *s) {
+static inline int forward_kinematics(MjcfModel *o, const double *q, const double *guess, double *s) {
     const int nv = o->nv, nu = o->nu, nf = o->nf;
     int warm = guess != NULL && o->fk_valid && max_distance(guess, o->fk_s, nv) <= o->warm_radius;
     if (warm) {

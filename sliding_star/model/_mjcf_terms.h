@@ -214,7 +214,7 @@ static int acceleration_of(MjcfModel *o, const Point *p, const double *h, const 
 
 /* y'' (k,) of (4)-(5) at point p for the platform velocity yd (k,) under the drive inputs u (nu,)
  * (velocity_force, acceleration_of): 0, or -1 if R^T M R is singular. */
-static int point_acceleration(MjcfModel *o, const Point *p, const double *yd, const double *u, double *out) {
+static inline int point_acceleration(MjcfModel *o, const Point *p, const double *yd, const double *u, double *out) {
     double h[MAX_OUTPUTS];
     velocity_force(o, p, yd, h);
     return acceleration_of(o, p, h, u, out);
