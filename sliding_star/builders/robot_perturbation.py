@@ -23,6 +23,7 @@ qpos includes the motor joints, at 0), which ``sliding_star.model.mjcf_model.Gen
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -38,6 +39,69 @@ MAX_BACKLASH = 0.01
 ROTOR_MASS = 1e-3
 #: Inertia of a motor body about the axes it does not turn about [kg m^2] (as on Sliding Star).
 MOTOR_SIDE_INERTIA = 1e-5
+
+
+@dataclass(frozen=True)
+class Interval:
+    """The values a perturbation field may take: from lo to hi [unit], each end open or closed."""
+
+    lo: float
+    hi: float = math.inf
+    lo_open: bool = False
+    hi_open: bool = True
+    unit: str = ""
+
+    def holds(self, v: float) -> bool:
+        """Whether the number v is finite and in the interval."""
+        above = v > self.lo if self.lo_open else v >= self.lo
+        below = v < self.hi if self.hi_open else v <= self.hi
+        return bool(np.isfinite(v)) and above and below
+
+    def text(self) -> str:
+        """The interval as a message says it: ``>= 0 kg``, ``> 0`` or ``in (0, 1] kg``."""
+        unit = f" {self.unit}" if self.unit else ""
+        if math.isinf(self.hi):
+            return f"{'>' if self.lo_open else '>='} {self.lo:g}{unit}"
+        return f"in {'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}{')' if self.hi_open else ']'}{unit}"
+
+
+def check_fields(p: object, numbers: dict[str, Interval],
+                 per_drive: dict[str, Interval]) -> dict[str, float | tuple[float, ...]]:
+    """Check a perturbation's fields: each of ``numbers`` a number in its interval, each of
+    ``per_drive`` one number or a sequence of them (one per drive) in its interval.
+
+    Returns
+    -------
+    dict
+        The per-drive fields as floats (one number given) or tuples of floats.
+
+    Raises
+    ------
+    ParameterError
+        The first field out of its interval (named, with the interval).
+    """
+    for name, interval in numbers.items():
+        v = getattr(p, name)
+        if not interval.holds(v):
+            verb = "be" if math.isinf(interval.hi) else "lie"
+            raise ParameterError(f"perturbation {name} must {verb} {interval.text()}, got {v}")
+    out: dict[str, float | tuple[float, ...]] = {}
+    for name, interval in per_drive.items():
+        raw = getattr(p, name)
+        values = tuple(float(v) for v in np.atleast_1d(np.asarray(raw, dtype=float)))
+        if not values or not all(interval.holds(v) for v in values):
+            raise ParameterError(f"perturbation {name} must be numbers {interval.text()}, got {raw!r}")
+        out[name] = values if np.ndim(raw) else values[0]
+    return out
+
+
+#: The intervals of RobotPerturbation's fields: numbers, then per-drive values.
+ROBOT_NUMBERS = {"payload": Interval(0.0, unit="kg"), "carriage_mass_scale": Interval(0.0, lo_open=True),
+                 "arm_mass_scale": Interval(0.0, lo_open=True), "platform_mass_scale": Interval(0.0, lo_open=True),
+                 "motor_inertia": Interval(0.0, lo_open=True),
+                 "motor_mass": Interval(0.0, 1.0, lo_open=True, hi_open=False, unit="kg")}
+ROBOT_PER_DRIVE = {"arm_length_delta": Interval(-0.1, 0.1, lo_open=True), "viscous_friction": Interval(0.0),
+                   "coulomb_friction": Interval(0.0), "backlash": Interval(0.0, MAX_BACKLASH)}
 
 
 @dataclass(frozen=True)
@@ -85,23 +149,8 @@ class RobotPerturbation:
     motor_inertia: float = 0.002
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.payload) and self.payload >= 0.0):
-            raise ParameterError(f"perturbation payload must be >= 0 kg, got {self.payload}")
-        for name in ("carriage_mass_scale", "arm_mass_scale", "platform_mass_scale", "motor_inertia"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0.0):
-                raise ParameterError(f"perturbation {name} must be > 0, got {v}")
-        if not (np.isfinite(self.motor_mass) and 0.0 < self.motor_mass <= 1.0):
-            raise ParameterError(f"perturbation motor_mass must lie in (0, 1] kg, got {self.motor_mass}")
-        for name, lo, hi in (("arm_length_delta", -0.1, 0.1), ("viscous_friction", 0.0, np.inf),
-                             ("coulomb_friction", 0.0, np.inf), ("backlash", 0.0, MAX_BACKLASH)):
-            raw = getattr(self, name)
-            values = tuple(float(v) for v in np.atleast_1d(np.asarray(raw, dtype=float)))
-            if not values or not all(np.isfinite(values)) or min(values) < lo or max(values) >= hi \
-                    or (lo < 0 and min(values) <= lo):
-                raise ParameterError(f"perturbation {name} must be numbers in "
-                                     f"{'(' if lo < 0 else '['}{lo:g}, {hi:g}), got {raw!r}")
-            object.__setattr__(self, name, values if np.ndim(raw) else values[0])
+        for name, value in check_fields(self, ROBOT_NUMBERS, ROBOT_PER_DRIVE).items():
+            object.__setattr__(self, name, value)
 
     def per_leg(self, name: str, legs: int, robot: str) -> tuple[float, ...]:
         """The per-leg field ``name`` as ``legs`` values (a number, or all zeros, broadcast)."""

@@ -49,7 +49,8 @@ import mujoco
 import numpy as np
 
 from sliding_star.builders import mjcf_files
-from sliding_star.builders.robot_perturbation import MAX_BACKLASH, MOTOR_SIDE_INERTIA, ROTOR_MASS
+from sliding_star.builders.robot_perturbation import (MAX_BACKLASH, MOTOR_SIDE_INERTIA, ROTOR_MASS, Interval,
+                                                       check_fields)
 from sliding_star.builders.sliding_star_mjcf import BACKLASH_SOLIMP, BACKLASH_SOLREF
 from sliding_star.errors import ModelError, ParameterError
 
@@ -173,6 +174,14 @@ def _output_point(spec: mujoco.MjSpec, model: mujoco.MjModel, site: str | None) 
     return spec.body(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body)), [0.0, 0.0, 0.0]
 
 
+#: The intervals of FilePerturbation's fields: numbers, then per-drive values (motor_mass and
+#: motor_inertia are checked against the driven body too, where a motor is added).
+FILE_NUMBERS = {"payload": Interval(0.0, unit="kg"), "platform_mass_scale": Interval(0.0, lo_open=True),
+                "motor_mass": Interval(0.0, lo_open=True), "motor_inertia": Interval(0.0, lo_open=True)}
+FILE_PER_DRIVE = {"viscous_friction": Interval(0.0), "coulomb_friction": Interval(0.0),
+                  "backlash": Interval(0.0, MAX_BACKLASH)}
+
+
 @dataclass(frozen=True)
 class FilePerturbation:
     """How the plant of a user's file differs from the file (all zero: the file as it is).
@@ -203,19 +212,7 @@ class FilePerturbation:
     motor_inertia: float = 0.002
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.payload) and self.payload >= 0.0):
-            raise ParameterError(f"perturbation payload must be >= 0 kg, got {self.payload}")
-        if not (np.isfinite(self.platform_mass_scale) and self.platform_mass_scale > 0.0):
-            raise ParameterError(f"perturbation platform_mass_scale must be > 0, got {self.platform_mass_scale}")
-        for name in ("viscous_friction", "coulomb_friction", "backlash"):
-            values = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
-            if not values.size or not np.all(np.isfinite(values)) or values.min() < 0.0:
-                raise ParameterError(f"perturbation {name} must be numbers >= 0, got {getattr(self, name)!r}")
-        if np.max(self.backlash) >= MAX_BACKLASH:
-            raise ParameterError(f"perturbation backlash must lie in [0, {MAX_BACKLASH:g}), got {self.backlash!r}")
-        for name in ("motor_mass", "motor_inertia"):
-            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0.0):
-                raise ParameterError(f"perturbation {name} must be > 0, got {getattr(self, name)}")
+        check_fields(self, FILE_NUMBERS, FILE_PER_DRIVE)  # the values as given (per_drive reads them)
 
     @classmethod
     def keys(cls) -> tuple[str, ...]:
