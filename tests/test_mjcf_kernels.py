@@ -43,17 +43,35 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import own_robot  # noqa: E402  (a user's 3-RR, written for the tests)
 
 
-def load(name: str, folder: Path | None = None) -> mujoco.MjModel:
+def flipped_home_xml() -> str:
+    """The test 3-RR with a keyframe ``home`` in the other assembly mode (every elbow flipped)."""
+    legs, flipped = own_robot.leg_angles(), own_robot.leg_angles(elbow=-1.0)
+    qpos = [v for (_, u, e), (_, u2, e2) in zip(legs, flipped) for v in (u2 - u, e2 - e)]
+    return own_robot.three_rr_xml().replace('qpos="0 0 0 0 0 0"', 'qpos="' + " ".join(f"{v:.17g}" for v in qpos) + '"')
+
+
+#: The user's files besides the template: a home keyframe in the other assembly mode.
+USER_VARIANTS = {"three_rr flipped home": (flipped_home_xml, ["x", "z"], None)}
+
+
+def load(name: str, folder: Path | None = None) -> tuple[mujoco.MjModel, dict]:
+    """A robot's model and the GenericModel options it needs (home, outputs)."""
     if name == "sliding_star.xml":
-        return mujoco.MjModel.from_xml_path(str(SLIDING_STAR_MJCF))
+        return mujoco.MjModel.from_xml_path(str(SLIDING_STAR_MJCF)), {}
     if name == "three_rr site":
-        return user_mjcf.build(own_robot.write(folder, True), "tool", ["x", "z"]).model
-    return robots.build_model(name)
+        return user_mjcf.build(own_robot.write(folder, True), "tool", ["x", "z"]).model, {}
+    if name in USER_VARIANTS:
+        text, outputs, model_outputs = USER_VARIANTS[name]
+        built_file = user_mjcf.build(own_robot.write(folder, name=name.replace(" ", "_") + ".xml", text=text()),
+                                     "tool", outputs)
+        options = {"home": built_file.home} | ({} if model_outputs is None else {"outputs": model_outputs})
+        return built_file.model, options
+    return robots.build_model(name), {}
 
 
-def pair(model: mujoco.MjModel, name: str = "MJCF") -> tuple[GenericModel, GenericModel]:
+def pair(model: mujoco.MjModel, name: str = "MJCF", **options) -> tuple[GenericModel, GenericModel]:
     """The model on its compiled path and the same model on the Python reference."""
-    compiled, reference = GenericModel(model, name), GenericModel(model, name)
+    compiled, reference = GenericModel(model, name, **options), GenericModel(model, name, **options)
     reference._compiled = None
     return compiled, reference
 
@@ -95,10 +113,11 @@ def assert_same_evaluation(a, b) -> None:
     assert np.all(a.f[1] == 0.0)
 
 
-@pytest.fixture(scope="module", params=["star4", "rotary_platform", "delta4", "sliding_star.xml", "three_rr site"])
+@pytest.fixture(scope="module", params=["star4", "rotary_platform", "delta4", "sliding_star.xml", "three_rr site",
+                                        *USER_VARIANTS])
 def robot(request, tmp_path_factory):
-    model = load(request.param, tmp_path_factory.mktemp("own"))
-    return request.param, model
+    model, options = load(request.param, tmp_path_factory.mktemp("own"))
+    return request.param, model, options
 
 
 def _c_compiler_works(tmp: Path) -> bool:
@@ -122,15 +141,15 @@ def test_kernel_is_built_wherever_a_c_compiler_works(tmp_path):
 
 @built
 def test_every_robot_of_the_family_runs_compiled(robot):
-    name, model = robot
-    assert GenericModel(model, name)._compiled is not None
+    name, model, options = robot
+    assert GenericModel(model, name, **options)._compiled is not None
 
 
 @built
 def test_evaluate_equals_the_reference_cold(robot):
     """Points further apart than the warm radius: both close the loops from qpos0 every call."""
-    name, model = robot
-    compiled, reference = pair(model, name)
+    name, model, options = robot
+    compiled, reference = pair(model, name, **options)
     rng = np.random.default_rng(1)
     for y in reachable(reference, rng, 15):
         v = velocities(rng, y.size)
@@ -141,8 +160,8 @@ def test_evaluate_equals_the_reference_cold(robot):
 def test_evaluate_and_acceleration_along_a_path_with_warm_starts(robot):
     """A controller's calls along a path in 0.1 mm (0.1 mrad) steps: acceleration at the new y
     (the velocity estimate), then evaluate at the same y with the last s as the guess."""
-    name, model = robot
-    compiled, reference = pair(model, name)
+    name, model, options = robot
+    compiled, reference = pair(model, name, **options)
     rng = np.random.default_rng(2)
     start = reachable(reference, rng, 1, radius=0.03)[0]
     guesses = [None, None]
@@ -159,8 +178,8 @@ def test_evaluate_and_acceleration_along_a_path_with_warm_starts(robot):
 
 @built
 def test_acceleration_equals_the_reference(robot):
-    name, model = robot
-    compiled, reference = pair(model, name)
+    name, model, options = robot
+    compiled, reference = pair(model, name, **options)
     rng = np.random.default_rng(3)
     for y in reachable(reference, rng, 15):
         yd = rng.uniform(-0.5, 0.5, y.size)
@@ -173,8 +192,8 @@ def test_acceleration_equals_the_reference(robot):
 def test_forward_kinematics_equals_the_reference(robot):
     """The drive positions of reachable points, cold (from qpos0), along a path with the last
     solution as the guess (warm starts), and slightly inconsistent (a least-squares fit)."""
-    name, model = robot
-    compiled, reference = pair(model, name)
+    name, model, options = robot
+    compiled, reference = pair(model, name, **options)
     rng = np.random.default_rng(4)
     for y in reachable(reference, rng, 10):
         q = reference.inverse_kinematics(y)
@@ -221,7 +240,7 @@ def test_body_anchored_loops_and_damped_drives_run_compiled():
 def test_the_kernel_declines_where_the_reference_raises():
     """Out of reach, impossible or non-finite drive positions: the kernel returns None and the
     model raises what the reference raises."""
-    compiled, reference = pair(load("star4"))
+    compiled, reference = pair(load("star4")[0])
     kernel = compiled._compiled
     far = np.array([1.0, 1.0])
     assert kernel.evaluate(far, np.zeros((1, 2)), None) is None
@@ -248,7 +267,7 @@ def test_the_kernel_declines_where_the_reference_raises():
 @built
 def test_models_outside_the_kernel_run_the_reference():
     """A loop closed by a weld (no connected points) or a non-square closure: no compiled model."""
-    gm = GenericModel(load("star4"))
+    gm = GenericModel(load("star4")[0])
     args = (gm.model, gm._rows, gm.platform_index, gm.drive_index, gm._ne)
     assert mjcf_compiled.compiled_model(*args, None, False, 4) is None  # a weld closes a loop
     assert mjcf_compiled.compiled_model(gm.model, gm._rows[:-1], *args[2:], gm._points, False, 4) is None
@@ -257,15 +276,14 @@ def test_models_outside_the_kernel_run_the_reference():
 @built
 def test_what_a_users_file_adds_beyond_the_kernel_runs_the_reference(tmp_path):
     """An output site with phi (a weld to the output body), a loop closed by a joint equality, a
-    home keyframe other than qpos0: the reference runs (the kernel starts from qpos0 and takes
-    connects only)."""
+    home keyframe other than qpos0 (now compiled): the reference runs (the kernel takes connects
+    only)."""
     path = own_robot.write(tmp_path, True)
     turning = user_mjcf.build(path, "tool", ["x", "z", "phi"])
     assert GenericModel(turning.model, outputs=("x", "z"), home=turning.home).compiled is None
     text = own_robot.three_rr_xml().replace('qpos="0 0 0 0 0 0"', 'qpos="0.001 0 0 0 0 0"')
     moved = user_mjcf.build(own_robot.write(tmp_path, name="moved.xml", text=text), "tool", ["x", "z"])
-    assert GenericModel(moved.model, home=moved.home).compiled is None
-    assert GenericModel(moved.model).compiled is not None  # the same model from qpos0
+    assert GenericModel(moved.model, home=moved.home).compiled is not None  # the closures start from home
     # the tool on a hinge of its own that a joint equality holds at 0: the same mechanism, its loop
     # rows one more
     coupled = own_robot.three_rr_xml(keyframe=False).replace('<body name="tool_body" pos="0.27000000000000002 0 0">',
@@ -283,8 +301,26 @@ def test_what_a_users_file_adds_beyond_the_kernel_runs_the_reference(tmp_path):
 
 
 @built
+def test_the_compiled_closures_start_from_home(tmp_path):
+    """A home keyframe in the other assembly mode: the compiled model closes the loops there
+    (every elbow flipped against the closure from qpos0), with the reference's numbers."""
+    model, options = load("three_rr flipped home", tmp_path)
+    compiled, reference = pair(model, **options)
+    from_qpos0 = GenericModel(model)
+    assert compiled.compiled is not None
+    elbows = np.array([model.jnt_qposadr[model.joint(f"elbow{i}").id] for i in (1, 2, 3)])
+    for y in (np.array([0.01, -0.02]), np.zeros(2)):
+        s, s0 = compiled.joint_coordinates(y), from_qpos0.joint_coordinates(y)
+        ev = compiled.evaluate(y, np.zeros((1, 2)))
+        assert close(ev.s, reference.evaluate(y, np.zeros((1, 2))).s)
+        assert np.all(np.abs(ev.s[elbows] - s0[elbows]) > 1.0) and close(ev.s, s)
+        q = reference.inverse_kinematics(y)
+        assert close(compiled.forward_configuration(q), reference.forward_configuration(q))
+
+
+@built
 def test_a_pickled_model_runs_compiled_with_the_same_numbers():
-    compiled, reference = pair(load("rotary_platform"), "rotary_platform")
+    compiled, reference = pair(load("rotary_platform")[0], "rotary_platform")
     copy = pickle.loads(pickle.dumps(compiled))
     assert copy._compiled is not None
     y, v = np.array([0.01, -0.02, 0.05]), np.array([[0.1, 0.0, -0.2], [0.0, 0.0, 0.0]])

@@ -39,7 +39,7 @@ typedef struct {
     int nv, k, nu, nm, no, nf, np, ne; /* coordinates, outputs, drives, kept rows, other, free, points, rows made */
     int light, general, sites;
     int *rows, *platform, *other, *drive, *free_, *body, *site, *root, *site_a, *site_b, *piv, *fk_piv;
-    double *gear, *anchor;
+    double *gear, *anchor, *home; /* home (nv,): where a closure without a guess starts */
     double closure_tol, step_tol, warm_radius, singular_gain, miss_limit;
     int max_newton, max_warm, keep;
     Point *pool;         /* keep + 1 points: the recent ones and one being made */
@@ -233,7 +233,7 @@ static int forward_kinematics(MjcfModel *o, const double *q, const double *guess
             s[i] = o->fk_s[i] + acc; /* first-order prediction along ds/dq */
         }
     } else {
-        memcpy(s, guess != NULL ? guess : o->m->qpos0, (size_t)nv * sizeof(double));
+        memcpy(s, guess != NULL ? guess : o->home, (size_t)nv * sizeof(double));
     }
     for (int c = 0; c < nu; c++) s[o->drive[c]] = q[c];
     int factor = 0; /* whether the next iteration reuses the last factorization */

@@ -82,6 +82,7 @@ static size_t carve(MjcfModel *o, double *base) {
     TAKE(o->acc, 3 * np); TAKE(o->phi_dot, nm); TAKE(o->work, 64 * nv + nu * k); TAKE(o->fk_phi, nm * nv);
     TAKE(o->fk_lhs, nf * nv); TAKE(o->fk_lu, nf * nf); TAKE(o->fk_rhs, nf + 1); TAKE(o->fk_gain_rhs, nf * nu);
     TAKE(o->fk_gain, nv * nu); TAKE(o->fk_gain_new, nv * nu); TAKE(o->fk_s, nv); TAKE(o->fk_q, nu);
+    TAKE(o->home, nv);
 #undef TAKE
     return at;
 }
@@ -133,19 +134,19 @@ static int check_indices(const int *v, int n, int limit, const char *what) {
 }
 
 /* Model(model, data, fk_data, evaluation_type, rows, platform, drive, bodies, sites, anchors,
- *       roots, site_first, site_second, ne, light, general, tolerances, counts).
+ *       roots, site_first, site_second, ne, light, general, tolerances, counts, home).
  * Long: one argument each, checked and copied in order. */
 static int Model_init(MjcfModel *o, PyObject *args, PyObject *kwds) {
-    PyObject *model, *data, *fk, *etype, *rows, *platform, *drive, *bodies, *sites, *anchors, *roots, *sa, *sb;
+    PyObject *model, *data, *fk, *etype, *rows, *platform, *drive, *bodies, *sites, *anchors, *roots, *sa, *sb, *home;
     int ne, light, general, max_newton, max_warm, keep;
     double tol[5];
     static char *kwlist[] = {"model", "data", "fk_data", "evaluation_type", "rows", "platform", "drive",
                              "bodies", "sites", "anchors", "roots", "site_first", "site_second", "ne", "light",
-                             "general", "tolerances", "counts", NULL};
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOOOipp(ddddd)(iii)", kwlist, &model, &data, &fk, &etype,
+                             "general", "tolerances", "counts", "home", NULL};
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOOOipp(ddddd)(iii)O", kwlist, &model, &data, &fk, &etype,
                                      &rows, &platform, &drive, &bodies, &sites, &anchors, &roots, &sa, &sb, &ne,
                                      &light, &general, &tol[0], &tol[1], &tol[2], &tol[3], &tol[4], &max_newton,
-                                     &max_warm, &keep))
+                                     &max_warm, &keep, &home))
         return -1;
     if (!api.ready) {
         PyErr_SetString(PyExc_RuntimeError, "load(path) MuJoCo's library first");
@@ -200,6 +201,7 @@ static int Model_init(MjcfModel *o, PyObject *args, PyObject *kwds) {
     }
     for (int c = 0; c < o->nu; c++) o->gear[c] = o->m->actuator_gear[6 * c]; /* T: the gear of each drive */
     if (read_flat(anchors, o->anchor, 3 * o->np, "anchors (P, 3)") < 0) return -1;
+    if (read_flat(home, o->home, o->nv, "home (nv,)") < 0) return -1;
     o->here = -1;
     return 0;
 }

@@ -248,7 +248,7 @@ static int nearest(const MjcfModel *o, const double *y, const double *guess, dou
 }
 
 /* The velocity-free terms at the platform position y (k,), loops closed from the nearest recent
- * point or else from the guess (or qpos0) (GenericModel._point): the pool index of the point
+ * point or else from the guess (or home) (GenericModel._point): the pool index of the point
  * (MuJoCo's data left at it), or -1 where the reference raises. */
 static int closed_point(MjcfModel *o, const double *y, const double *guess) {
     const int nv = o->nv, k = o->k;
@@ -280,7 +280,7 @@ static int closed_point(MjcfModel *o, const double *y, const double *guess) {
         closed = continues = warm_newton(o, p->s) == 0;
     }
     if (!closed) {
-        memcpy(p->s, guess != NULL ? guess : o->m->qpos0, (size_t)nv * sizeof(double));
+        memcpy(p->s, guess != NULL ? guess : o->home, (size_t)nv * sizeof(double));
         for (int c = 0; c < k; c++) p->s[o->platform[c]] = y[c];
         if (close_loops(o, p->s) < 0) return -1;
         continues = guess == NULL;

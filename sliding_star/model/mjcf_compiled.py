@@ -4,7 +4,7 @@
 the package is installed (``setup.py``, against the headers of the mujoco wheel): the
 evaluations of ``GenericModel`` that a controller and the platform sensor call every step
 (``evaluate``, ``acceleration``, ``forward_configuration``), each in one C call on MuJoCo's own
-functions, with the same steps, LAPACK routines and warm starts as the Python reference
+functions, with the same steps, LAPACK routines, warm starts and home configuration as the Python reference
 (``sliding_star.model.mjcf_model``, ``closure``), which stays the fallback: where the module is
 missing, MuJoCo's library is of another version than the headers it was built with, or the model
 is outside what the kernel handles (loops closed by welds, more loop rows than coordinates to
@@ -71,7 +71,7 @@ kernels, missing = _load()
 
 def compiled_model(model: mujoco.MjModel, rows: np.ndarray, platform: np.ndarray, drive: np.ndarray, ne: int,
                    points: tuple[np.ndarray, np.ndarray, np.ndarray] | None, velocity_passive: bool,
-                   keep: int) -> Any | None:
+                   keep: int, home: np.ndarray | None = None) -> Any | None:
     """The compiled generic model of ``model`` (``_mjcf_kernels.Model``, with its own two MjData:
     evaluations and forward kinematics), or None where the reference must run.
 
@@ -91,6 +91,8 @@ def compiled_model(model: mujoco.MjModel, rows: np.ndarray, platform: np.ndarray
         Whether MuJoCo's passive forces change with the velocity.
     keep : int
         Number of recent configurations kept for warm starts.
+    home : ndarray, shape (nq,), optional
+        Where a loop closure without a guess starts (default ``qpos0``).
     """
     if kernels is None or points is None or rows.size != model.nv - platform.size or mujoco.mj_isSparse(model):
         return None
@@ -101,4 +103,5 @@ def compiled_model(model: mujoco.MjModel, rows: np.ndarray, platform: np.ndarray
     return kernels.Model(model, mujoco.MjData(model), mujoco.MjData(model), PointEvaluation, rows, platform, drive,
                          bodies, sites, np.asarray(anchors, dtype=float).reshape(-1, 3), model.body_rootid[bodies],
                          first, second, ne, light_position_stage(model), velocity_passive, tolerances,
-                         (MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS, keep))
+                         (MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS, keep),
+                         np.array(model.qpos0 if home is None else home, dtype=float))

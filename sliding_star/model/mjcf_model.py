@@ -200,9 +200,8 @@ class GenericModel:
                                       or model.opt.viscosity or model.opt.density)
         #: The compiled evaluate, acceleration and forward kinematics (``mjcf_compiled``); None: the reference.
         self._compiled = None
-        if np.array_equal(self.home, model.qpos0):  # the compiled closures start from qpos0
-            self._compiled = compiled_model(model, self._rows, self.platform_index, self.drive_index, self._ne,
-                                            self._points, self._velocity_passive, WARM_CONFIGURATIONS)
+        self._compiled = compiled_model(model, self._rows, self.platform_index, self.drive_index, self._ne,
+                                        self._points, self._velocity_passive, WARM_CONFIGURATIONS, self.home)
 
     @property
     def drive_ranges(self) -> list[tuple[float, float] | None]:
