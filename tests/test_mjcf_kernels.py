@@ -6,8 +6,13 @@ relative (of the largest entry of each output), on star4, rotary_platform, delta
 Sliding Star and a user's file whose outputs are a site's (its output body: a connect to the
 site, the slides of negligible mass), at random reachable points: cold (far apart: Newton from qpos0), along paths with
 the controllers' warm starts and guesses, with zero and non-zero velocities, and on the
-variants the kernel handles besides (loops closed between body anchors, damped drives). Where
-the reference raises, the kernel declines (None) and the model raises the reference's error.
+variants the kernel handles besides (loops closed between body anchors, damped drives; a user's
+file with a home keyframe in the other assembly mode, a loop closed by a weld, a joint equality).
+Where a weld or a joint equality closes a loop, both take Phi_s' s' by the same central
+difference of MuJoCo's Phi_s, whose rounding (~1e-16 in Phi_s over the step, ~1e-13 relative)
+follows the last bit of the joint velocity s' = R y' (numpy's matrix product against the
+kernel's loop): there the velocity terms agree to ``RTOL_DIFFERENCES``. Where the reference
+raises, the kernel declines (None) and the model raises the reference's error.
 No timing here (``benchmarks/model_candidates.py``).
 """
 
@@ -34,6 +39,8 @@ from sliding_star.model import mjcf_compiled
 from sliding_star.model.mjcf_model import GenericModel
 
 RTOL = 1e-12
+#: The velocity terms' tolerance where Phi_s' s' is taken by differences (module docstring).
+RTOL_DIFFERENCES = 1e-10
 FIELDS = ("s", "reduced_mass", "g", "drive_jacobian", "gravity_force", "f")
 SLIDING_STAR_MJCF = Path(mjcf.__file__).parent / "robots" / "sliding_star.xml"
 built = pytest.mark.skipif(mjcf_compiled.kernels is None, reason=f"not built: {mjcf_compiled.missing}")
@@ -50,8 +57,32 @@ def flipped_home_xml() -> str:
     return own_robot.three_rr_xml().replace('qpos="0 0 0 0 0 0"', 'qpos="' + " ".join(f"{v:.17g}" for v in qpos) + '"')
 
 
-#: The user's files besides the template: a home keyframe in the other assembly mode.
-USER_VARIANTS = {"three_rr flipped home": (flipped_home_xml, ["x", "z"], None)}
+def weld_loop_xml() -> str:
+    """The test 3-RR with leg 3's loop closed by a weld: a link on a hinge at its tip welded to
+    the tool body (the hinge takes the turn the connect left free)."""
+    tip = '        <site name="tip3" pos="0.27000000000000002 0 0"/>'
+    link = ('        <body name="tip3_link" pos="0.27000000000000002 0 0"><joint name="tip3_turn"/>'
+            '<inertial pos="0 0 0" mass="0.01" diaginertia="1e-5 1e-5 1e-5"/></body>')
+    text = own_robot.three_rr_xml().replace(tip, tip + "\n" + link).replace('qpos="0 0 0 0 0 0"', 'qpos="0 0 0 0 0 0 0"')
+    return text.replace('<connect name="loop3" site1="tip3" site2="tool"/>',
+                        '<weld name="loop3" body1="tip3_link" body2="tool_body"/>')
+
+
+def joint_coupled_xml() -> str:
+    """The test 3-RR with the tool on a hinge of its own that a joint equality holds at 0 (the
+    same mechanism, its loop rows one more)."""
+    body = '<body name="tool_body" pos="0.27000000000000002 0 0">'
+    text = own_robot.three_rr_xml(keyframe=False).replace(body, body + '<joint name="tool_turn"/>')
+    return text.replace("  </equality>", '    <joint name="couple" joint1="tool_turn"/>\n  </equality>')
+
+
+#: The user's files besides the template (MJCF text, the build's outputs, the model's outputs):
+#: a home keyframe in the other assembly mode, a loop closed by a weld, a joint equality, and
+#: the output site with phi (a weld to the output body) for the outputs x, z.
+USER_VARIANTS = {"three_rr flipped home": (flipped_home_xml, ["x", "z"], None),
+                 "three_rr weld loop": (weld_loop_xml, ["x", "z"], None),
+                 "three_rr joint equality": (joint_coupled_xml, ["x", "z"], None),
+                 "three_rr output weld": (own_robot.three_rr_xml, ["x", "z", "phi"], ("x", "z"))}
 
 
 def load(name: str, folder: Path | None = None) -> tuple[mujoco.MjModel, dict]:
@@ -107,9 +138,9 @@ def velocities(rng, k: int) -> np.ndarray:
     return np.vstack([yd, np.zeros(k), yd * np.triu(np.ones(k), 1)[0], np.full(k, 1e-3)])
 
 
-def assert_same_evaluation(a, b) -> None:
+def assert_same_evaluation(a, b, rtol_f: float = RTOL) -> None:
     for field in FIELDS:
-        assert close(getattr(a, field), getattr(b, field)), field
+        assert close(getattr(a, field), getattr(b, field), rtol_f if field == "f" else RTOL), field
     assert np.all(a.f[1] == 0.0)
 
 
@@ -118,6 +149,11 @@ def assert_same_evaluation(a, b) -> None:
 def robot(request, tmp_path_factory):
     model, options = load(request.param, tmp_path_factory.mktemp("own"))
     return request.param, model, options
+
+
+def velocity_tolerance(model: mujoco.MjModel) -> float:
+    """``RTOL``, or ``RTOL_DIFFERENCES`` where not every loop is a connect (module docstring)."""
+    return RTOL if GenericModel(model)._points is not None else RTOL_DIFFERENCES
 
 
 def _c_compiler_works(tmp: Path) -> bool:
@@ -153,7 +189,7 @@ def test_evaluate_equals_the_reference_cold(robot):
     rng = np.random.default_rng(1)
     for y in reachable(reference, rng, 15):
         v = velocities(rng, y.size)
-        assert_same_evaluation(compiled.evaluate(y, v), reference.evaluate(y, v))
+        assert_same_evaluation(compiled.evaluate(y, v), reference.evaluate(y, v), velocity_tolerance(model))
 
 
 @built
@@ -169,10 +205,10 @@ def test_evaluate_and_acceleration_along_a_path_with_warm_starts(robot):
     for i in range(60):
         y = start + 1e-4 * i * np.linspace(1.0, -0.5, start.size)
         yd = rng.uniform(-0.3, 0.3, y.size) * (i % 5 != 0)  # now and then at rest
-        assert close(compiled.acceleration(y, yd, u), reference.acceleration(y, yd, u))
+        assert close(compiled.acceleration(y, yd, u), reference.acceleration(y, yd, u), velocity_tolerance(model))
         v = velocities(rng, y.size)
         ev = [gm.evaluate(y, v, g) for gm, g in zip((compiled, reference), guesses)]
-        assert_same_evaluation(*ev)
+        assert_same_evaluation(*ev, velocity_tolerance(model))
         guesses = [e.s for e in ev]
 
 
@@ -185,7 +221,7 @@ def test_acceleration_equals_the_reference(robot):
         yd = rng.uniform(-0.5, 0.5, y.size)
         u = rng.uniform(-1, 1, model.nu) * model.actuator_ctrlrange[:, 1]
         for v in (yd, np.zeros_like(yd)):
-            assert close(compiled.acceleration(y, v, u), reference.acceleration(y, v, u))
+            assert close(compiled.acceleration(y, v, u), reference.acceleration(y, v, u), velocity_tolerance(model))
 
 
 @built
@@ -266,38 +302,34 @@ def test_the_kernel_declines_where_the_reference_raises():
 
 @built
 def test_models_outside_the_kernel_run_the_reference():
-    """A loop closed by a weld (no connected points) or a non-square closure: no compiled model."""
+    """A non-square closure (more kept rows than other coordinates): no compiled model."""
     gm = GenericModel(load("star4")[0])
     args = (gm.model, gm._rows, gm.platform_index, gm.drive_index, gm._ne)
-    assert mjcf_compiled.compiled_model(*args, None, False, 4) is None  # a weld closes a loop
+    assert mjcf_compiled.compiled_model(*args, None, False, 4) is not None  # Phi_s' s' by differences
     assert mjcf_compiled.compiled_model(gm.model, gm._rows[:-1], *args[2:], gm._points, False, 4) is None
 
 
 @built
-def test_what_a_users_file_adds_beyond_the_kernel_runs_the_reference(tmp_path):
-    """An output site with phi (a weld to the output body), a loop closed by a joint equality, a
-    home keyframe other than qpos0 (now compiled): the reference runs (the kernel takes connects
-    only)."""
+def test_welds_joint_equalities_and_homes_run_compiled(tmp_path):
+    """A loop closed by a weld, a joint equality, a home keyframe other than qpos0 and an output
+    site with phi (a weld to the output body): compiled; the joint-coupled file is the template's
+    mechanism (the same kinematics and gravity force); with phi among the outputs the rows are
+    not square (the reference runs)."""
     path = own_robot.write(tmp_path, True)
     turning = user_mjcf.build(path, "tool", ["x", "z", "phi"])
-    assert GenericModel(turning.model, outputs=("x", "z"), home=turning.home).compiled is None
+    assert GenericModel(turning.model, outputs=("x", "z"), home=turning.home).compiled is not None
+    assert GenericModel(turning.model, home=turning.home).compiled is None  # 10 rows, 9 other coordinates
     text = own_robot.three_rr_xml().replace('qpos="0 0 0 0 0 0"', 'qpos="0.001 0 0 0 0 0"')
     moved = user_mjcf.build(own_robot.write(tmp_path, name="moved.xml", text=text), "tool", ["x", "z"])
     assert GenericModel(moved.model, home=moved.home).compiled is not None  # the closures start from home
-    # the tool on a hinge of its own that a joint equality holds at 0: the same mechanism, its loop
-    # rows one more
-    coupled = own_robot.three_rr_xml(keyframe=False).replace('<body name="tool_body" pos="0.27000000000000002 0 0">',
-                                                             '<body name="tool_body" pos="0.27000000000000002 0 0">'
-                                                             '<joint name="tool_turn"/>')
-    coupled = coupled.replace("  </equality>", '    <joint name="couple" joint1="tool_turn"/>\n  </equality>')
-    assert "tool_turn" in coupled
-    joint = user_mjcf.build(own_robot.write(tmp_path, name="coupled.xml", text=coupled), "tool", ["x", "z"])
+    joint = user_mjcf.build(own_robot.write(tmp_path, name="coupled.xml", text=joint_coupled_xml()), "tool", ["x", "z"])
     plain = user_mjcf.build(path, "tool", ["x", "z"])
     a, b = GenericModel(joint.model, home=joint.home), GenericModel(plain.model)
-    assert a.compiled is None and b.compiled is not None
-    y = np.array([0.02, -0.01])
+    assert a.compiled is not None and b.compiled is not None
+    y, v = np.array([0.02, -0.01]), np.array([[0.2, -0.1]])
     np.testing.assert_allclose(a.inverse_kinematics(y), b.inverse_kinematics(y), atol=1e-12)
     np.testing.assert_allclose(a.gravity_force(y), b.gravity_force(y), rtol=1e-10)
+    np.testing.assert_allclose(a.evaluate(y, v).f, b.evaluate(y, v).f, rtol=1e-9)  # by differences vs exact
 
 
 @built

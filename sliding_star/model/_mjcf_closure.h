@@ -36,11 +36,12 @@ typedef struct {
     const mjModel *m;
     mjData *d;  /* the evaluations' data */
     mjData *fk; /* the forward kinematics' data */
-    int nv, k, nu, nm, no, nf, np, ne; /* coordinates, outputs, drives, kept rows, other, free, points, rows made */
+    int nv, k, nu, nm, no, nf, np, ne; /* coordinates, outputs, drives, kept rows, other, free, points (0: no
+                                        * connects only), rows made */
     int light, general, sites;
     int *rows, *platform, *other, *drive, *free_, *body, *site, *root, *site_a, *site_b, *piv, *fk_piv;
     double *gear, *anchor, *home; /* home (nv,): where a closure without a guess starts */
-    double closure_tol, step_tol, warm_radius, singular_gain, miss_limit;
+    double closure_tol, step_tol, warm_radius, singular_gain, miss_limit, jacobian_step;
     int max_newton, max_warm, keep;
     Point *pool;         /* keep + 1 points: the recent ones and one being made */
     int *recent, n_recent, here; /* pool indices, most recent first; the point MuJoCo's data holds (-1: none) */
@@ -49,6 +50,7 @@ typedef struct {
     /* scratch */
     double *guess, *phi_o, *phi_y, *res, *x, *full_m, *mr, *g_r, *forces, *sd, *acc, *phi_dot, *work;
     double *fk_phi, *fk_lhs, *fk_lu, *fk_rhs, *fk_gain_rhs, *fk_gain_new;
+    double *shifted, *dphi_one, *dphi_two; /* Phi_s' s' by differences: s + c s' (nv), two (m, nv) */
     double *doubles;
     int *ints;
 } MjcfModel;

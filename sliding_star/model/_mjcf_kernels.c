@@ -14,8 +14,9 @@
  * A kernel never raises for a numerical reason: it returns None where the reference would
  * raise or where its input is not what it expects, and the caller then runs the reference.
  * The Python wrapper (sliding_star.model.mjcf_compiled) builds a Model only for the models it
- * handles: loops closed by <connect> equalities, as many kept rows as other coordinates, a
- * dense constraint Jacobian.
+ * handles: loops closed by <connect>, <weld> or <joint> equalities (Phi_s' s' from the connected
+ * points' accelerations where every loop is a connect, else by differences of MuJoCo's Phi_s),
+ * as many kept rows as other coordinates, a dense constraint Jacobian.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -82,7 +83,7 @@ static size_t carve(MjcfModel *o, double *base) {
     TAKE(o->acc, 3 * np); TAKE(o->phi_dot, nm); TAKE(o->work, 64 * nv + nu * k); TAKE(o->fk_phi, nm * nv);
     TAKE(o->fk_lhs, nf * nv); TAKE(o->fk_lu, nf * nf); TAKE(o->fk_rhs, nf + 1); TAKE(o->fk_gain_rhs, nf * nu);
     TAKE(o->fk_gain, nv * nu); TAKE(o->fk_gain_new, nv * nu); TAKE(o->fk_s, nv); TAKE(o->fk_q, nu);
-    TAKE(o->home, nv);
+    TAKE(o->home, nv); TAKE(o->shifted, nv); TAKE(o->dphi_one, nm * nv); TAKE(o->dphi_two, nm * nv);
 #undef TAKE
     return at;
 }
@@ -139,13 +140,13 @@ static int check_indices(const int *v, int n, int limit, const char *what) {
 static int Model_init(MjcfModel *o, PyObject *args, PyObject *kwds) {
     PyObject *model, *data, *fk, *etype, *rows, *platform, *drive, *bodies, *sites, *anchors, *roots, *sa, *sb, *home;
     int ne, light, general, max_newton, max_warm, keep;
-    double tol[5];
+    double tol[6];
     static char *kwlist[] = {"model", "data", "fk_data", "evaluation_type", "rows", "platform", "drive",
                              "bodies", "sites", "anchors", "roots", "site_first", "site_second", "ne", "light",
                              "general", "tolerances", "counts", "home", NULL};
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOOOipp(ddddd)(iii)O", kwlist, &model, &data, &fk, &etype,
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOOOipp(dddddd)(iii)O", kwlist, &model, &data, &fk, &etype,
                                      &rows, &platform, &drive, &bodies, &sites, &anchors, &roots, &sa, &sb, &ne,
-                                     &light, &general, &tol[0], &tol[1], &tol[2], &tol[3], &tol[4], &max_newton,
+                                     &light, &general, &tol[0], &tol[1], &tol[2], &tol[3], &tol[4], &tol[5], &max_newton,
                                      &max_warm, &keep, &home))
         return -1;
     if (!api.ready) {
@@ -164,7 +165,7 @@ static int Model_init(MjcfModel *o, PyObject *args, PyObject *kwds) {
     o->model_obj = model, o->data_obj = data, o->fk_obj = fk, o->evaluation_type = etype;
     o->nv = o->m->nv, o->nu = o->m->nu, o->ne = ne, o->light = light, o->general = general;
     o->closure_tol = tol[0], o->step_tol = tol[1], o->warm_radius = tol[2], o->singular_gain = tol[3];
-    o->miss_limit = tol[4], o->max_newton = max_newton, o->max_warm = max_warm, o->keep = keep;
+    o->miss_limit = tol[4], o->jacobian_step = tol[5], o->max_newton = max_newton, o->max_warm = max_warm, o->keep = keep;
     if ((o->rows = int_array(rows, -1, &o->nm, "rows")) == NULL ||
         (o->platform = int_array(platform, -1, &o->k, "platform")) == NULL ||
         (o->drive = int_array(drive, o->nu, NULL, "drive")) == NULL ||
@@ -180,12 +181,12 @@ static int Model_init(MjcfModel *o, PyObject *args, PyObject *kwds) {
         PyErr_NoMemory();
         return -1;
     }
-    int beyond = 0;
-    for (int r = 0; r < o->nm; r++) beyond |= o->rows[r] / 3 >= o->np / 2;
-    if (o->no != o->nm || o->np != 2 * (ne / 3) || o->k < 1 || o->k > MAX_OUTPUTS || o->nu > MAX_DRIVES ||
-        o->nu > o->nv || beyond) {
+    int beyond = 0; /* connected points (np > 0): two per <connect>, every equality a connect */
+    for (int r = 0; r < o->nm; r++) beyond |= o->np > 0 && o->rows[r] / 3 >= o->np / 2;
+    if (o->no != o->nm || (o->np > 0 && o->np != 2 * (ne / 3)) || o->k < 1 || o->k > MAX_OUTPUTS ||
+        o->nu > MAX_DRIVES || o->nu > o->nv || beyond) {
         PyErr_SetString(PyExc_ValueError, "the compiled model needs as many kept rows as other coordinates "
-                                          "and two connected points per <connect>");
+                                          "and two connected points per <connect> (or none)");
         return -1;
     }
     o->sites = sa != Py_None;

@@ -74,6 +74,10 @@ static PyObject *Model_evaluate(MjcfModel *o, PyObject *const *args, Py_ssize_t 
     double *fo = PyArray_DATA((PyArrayObject *)f);
     for (npy_intp j = 0; j < n; j++) point_drift(o, p, g, v + j * k, fo + j * k); /* eq. (5) */
     Py_DECREF(vel);
+    if (!isfinite(max_abs(fo, (int)(n * k)))) { /* a velocity pass that failed (difference_phi_dot) */
+        Py_DECREF(f);
+        Py_RETURN_NONE;
+    }
     return point_evaluation(o, p, g, f);
 }
 
@@ -90,7 +94,8 @@ static PyObject *Model_acceleration(MjcfModel *o, PyObject *const *args, Py_ssiz
     if (input_vector(args[0], y, k) < 0 || input_vector(args[1], yd, k) < 0 || input_vector(args[2], u, nu) < 0)
         Py_RETURN_NONE;
     int slot = closed_point(o, y, NULL);
-    if (slot < 0 || point_acceleration(o, &o->pool[slot], yd, u, h) < 0) Py_RETURN_NONE; /* eqs. (4)-(5) */
+    if (slot < 0 || point_acceleration(o, &o->pool[slot], yd, u, h) < 0 || !isfinite(max_abs(h, k)))
+        Py_RETURN_NONE; /* eqs. (4)-(5) */
     return new_vector(h, k);
 }
 

@@ -89,12 +89,81 @@ static int point_terms(MjcfModel *o, Point *p) {
     return 0;
 }
 
+/* Phi_s' s' (m,) into o->phi_dot from the connected points' accelerations at s'' = 0 (MuJoCo's
+ * data at p->s, its velocity stage at s'): a = a_o + alpha x r + w x (v_o + w x r) from MuJoCo's
+ * com-based bias accelerations (cacc at qacc = 0) and velocities (cvel) of their bodies, first
+ * point of each loop minus the second (GenericModel._velocity_pass, PointTransport). */
+static void point_phi_dot(MjcfModel *o, const Point *p) {
+    const mjModel *m = o->m;
+    mjData *d = o->d;
+    api.rne_post(m, d);
+    for (int q = 0; q < o->np; q++) {
+        const double *a6 = d->cacc + 6 * o->body[q], *v6 = d->cvel + 6 * o->body[q], *r = p->lever + 3 * q;
+        const double *w = v6;
+        double v[3], *a = o->acc + 3 * q;
+        v[0] = v6[3] + (w[1] * r[2] - w[2] * r[1]); /* v_o + w x r */
+        v[1] = v6[4] + (w[2] * r[0] - w[0] * r[2]);
+        v[2] = v6[5] + (w[0] * r[1] - w[1] * r[0]);
+        a[0] = a6[3] + (a6[1] * r[2] - a6[2] * r[1]) + (w[1] * v[2] - w[2] * v[1]);
+        a[1] = a6[4] + (a6[2] * r[0] - a6[0] * r[2]) + (w[2] * v[0] - w[0] * v[2]);
+        a[2] = a6[5] + (a6[0] * r[1] - a6[1] * r[0]) + (w[0] * v[1] - w[1] * v[0]);
+    }
+    for (int i = 0; i < o->nm; i++) { /* first point of the loop minus the second, on the kept rows */
+        int row = o->rows[i], loop = row / 3, axis = row % 3;
+        o->phi_dot[i] = o->acc[3 * (2 * loop) + axis] - o->acc[3 * (2 * loop + 1) + axis];
+    }
+}
+
+/* Phi_s (m, nv) of the kept rows at s + c sd, row-major, into out (MuJoCo's data moved there):
+ * 0, or -1 if MuJoCo made another number of equality rows. */
+static int shifted_jacobian(MjcfModel *o, const double *s, const double *sd, double c, double *out) {
+    const int nv = o->nv;
+    double *x = o->shifted;
+    for (int i = 0; i < nv; i++) x[i] = s[i] + c * sd[i];
+    if (position(o, o->d, x) < 0) return -1;
+    for (int i = 0; i < o->nm; i++) memcpy(out + (size_t)i * nv, o->d->efc_J + (size_t)o->rows[i] * nv,
+                                           (size_t)nv * sizeof(double));
+    return 0;
+}
+
+/* Phi_s' s' (m,) into o->phi_dot as the derivative of Phi_s along s' by a fourth-order central
+ * difference (GenericModel.phi_dot_sd_difference: loops closed by welds or joint equalities),
+ * MuJoCo's data back at p->s after it: 0, or -1 if MuJoCo made another number of rows. */
+static int difference_phi_dot(MjcfModel *o, const Point *p, const double *sd) {
+    const int nv = o->nv, nm = o->nm, size = nm * nv;
+    double scale = max_abs(sd, nv);
+    if (scale == 0.0) {
+        memset(o->phi_dot, 0, (size_t)nm * sizeof(double));
+        return 0;
+    }
+    double h = o->jacobian_step / scale, *one = o->dphi_one, *two = o->dphi_two, *x = o->shifted;
+    if (shifted_jacobian(o, p->s, sd, -1.0 * h, one) < 0) return -1;
+    for (int i = 0; i < nv; i++) x[i] = p->s[i] + (1.0 * h) * sd[i];
+    if (position(o, o->d, x) < 0) return -1;
+    for (int i = 0; i < nm; i++)
+        for (int j = 0; j < nv; j++) one[i * nv + j] = o->d->efc_J[o->rows[i] * nv + j] - one[i * nv + j];
+    if (shifted_jacobian(o, p->s, sd, -2.0 * h, two) < 0) return -1;
+    for (int i = 0; i < nv; i++) x[i] = p->s[i] + (2.0 * h) * sd[i];
+    if (position(o, o->d, x) < 0) return -1;
+    for (int i = 0; i < nm; i++)
+        for (int j = 0; j < nv; j++) two[i * nv + j] = o->d->efc_J[o->rows[i] * nv + j] - two[i * nv + j];
+    for (int e = 0; e < size; e++) one[e] = (8.0 * one[e] - two[e]) / (12.0 * h); /* dPhi_s/dt along s' */
+    for (int i = 0; i < nm; i++) {
+        double acc = 0.0;
+        for (int j = 0; j < nv; j++) acc += one[i * nv + j] * sd[j];
+        o->phi_dot[i] = acc;
+    }
+    if (position(o, o->d, p->s) < 0) return -1;
+    o->here = (int)(p - o->pool);
+    return 0;
+}
+
 /* h = R^T (g0 - M R' y') (k,) of (5) at point p (MuJoCo's data at p->s) for the joint velocity
  * sd (nv,), and Phi_s' s' (m,) into o->phi_dot (GenericModel._velocity_pass): g0 from MuJoCo's
- * bias forces at s' less those at rest; Phi_s' s' the difference of the connected points'
- * accelerations at s'' = 0, a = a_o + alpha x r + w x (v_o + w x r) from MuJoCo's com-based
- * bias accelerations (cacc at qacc = 0) and velocities (cvel) of their bodies. */
-static void velocity_terms(MjcfModel *o, const Point *p, const double *sd, double *h) {
+ * bias forces at s' less those at rest; Phi_s' s' from the connected points' accelerations
+ * (point_phi_dot) or, where a weld or a joint equality closes a loop, by differences
+ * (difference_phi_dot). 0, or -1 (h NaN) if MuJoCo made another number of rows. */
+static int velocity_terms(MjcfModel *o, const Point *p, const double *sd, double *h) {
     const mjModel *m = o->m;
     mjData *d = o->d;
     const int nv = o->nv, k = o->k;
@@ -114,27 +183,18 @@ static void velocity_terms(MjcfModel *o, const Point *p, const double *sd, doubl
         for (int i = 0; i < nv; i++) acc += hv[i] * p->r[i * k + c];
         h[c] = acc;
     }
-    api.rne_post(m, d);
-    for (int q = 0; q < o->np; q++) {
-        const double *a6 = d->cacc + 6 * o->body[q], *v6 = d->cvel + 6 * o->body[q], *r = p->lever + 3 * q;
-        const double *w = v6;
-        double v[3], *a = o->acc + 3 * q;
-        v[0] = v6[3] + (w[1] * r[2] - w[2] * r[1]); /* v_o + w x r */
-        v[1] = v6[4] + (w[2] * r[0] - w[0] * r[2]);
-        v[2] = v6[5] + (w[0] * r[1] - w[1] * r[0]);
-        a[0] = a6[3] + (a6[1] * r[2] - a6[2] * r[1]) + (w[1] * v[2] - w[2] * v[1]);
-        a[1] = a6[4] + (a6[2] * r[0] - a6[0] * r[2]) + (w[2] * v[0] - w[0] * v[2]);
-        a[2] = a6[5] + (a6[0] * r[1] - a6[1] * r[0]) + (w[0] * v[1] - w[1] * v[0]);
-    }
-    for (int i = 0; i < o->nm; i++) { /* first point of the loop minus the second, on the kept rows */
-        int row = o->rows[i], loop = row / 3, axis = row % 3;
-        o->phi_dot[i] = o->acc[3 * (2 * loop) + axis] - o->acc[3 * (2 * loop + 1) + axis];
+    if (o->np > 0) {
+        point_phi_dot(o, p);
+    } else if (difference_phi_dot(o, p, sd) < 0) {
+        for (int c = 0; c < k; c++) h[c] = NAN; /* the methods decline a non-finite result */
+        return -1;
     }
     for (int c = 0; c < k; c++) {
         double acc = 0.0;
         for (int i = 0; i < o->nm; i++) acc += o->phi_dot[i] * p->rdot_map[i * k + c];
         h[c] += acc; /* - R^T M R' y', eq. (5) */
     }
+    return 0;
 }
 
 /* The inverse (k, k) of a small row-major matrix by dgetrf and dgetri (terms.small_inverse): 0 or -1. */

@@ -32,6 +32,9 @@ MAX_NEWTON_ITERATIONS = 50
 MAX_WARM_ITERATIONS = 8
 #: Step of the forward kinematics' Gauss-Newton iteration at which it stops [m or rad].
 STEP_TOLERANCE = 1e-13
+#: Step of the central difference of Phi_s along s' (loops closed by welds or joint equalities),
+#: in coordinate units [m or rad].
+JACOBIAN_STEP = 1e-3
 #: Largest coordinate change [m or rad] from a solved configuration for which the loop closure
 #: starts from it (``sliding_star.model.mjcf_model``: warm start).
 WARM_RADIUS = 0.02

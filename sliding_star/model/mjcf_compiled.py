@@ -4,12 +4,13 @@
 the package is installed (``setup.py``, against the headers of the mujoco wheel): the
 evaluations of ``GenericModel`` that a controller and the platform sensor call every step
 (``evaluate``, ``acceleration``, ``forward_configuration``), each in one C call on MuJoCo's own
-functions, with the same steps, LAPACK routines, warm starts and home configuration as the Python reference
-(``sliding_star.model.mjcf_model``, ``closure``), which stays the fallback: where the module is
-missing, MuJoCo's library is of another version than the headers it was built with, or the model
-is outside what the kernel handles (loops closed by welds, more loop rows than coordinates to
-close them, a sparse constraint Jacobian), ``compiled_model`` gives None; where a kernel call
-declines (a point out of reach, input it does not expect) the reference runs it.
+functions, with the same steps, LAPACK routines, warm starts and home configuration as the
+Python reference (``sliding_star.model.mjcf_model``, ``closure``; loops closed by connects, welds
+or joint equalities, Phi_s' s' by the same differences where not every loop is a connect), which
+stays the fallback: where the module is missing, MuJoCo's library is of another version than the
+headers it was built with, or the model is outside what the kernel handles (more loop rows than
+coordinates to close them, a sparse constraint Jacobian), ``compiled_model`` gives None; where a
+kernel call declines (a point out of reach, input it does not expect) the reference runs it.
 
 Attributes
 ----------
@@ -28,7 +29,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from sliding_star.model.closure import (CLOSURE_TOLERANCE, MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS,
+from sliding_star.model.closure import (CLOSURE_TOLERANCE, JACOBIAN_STEP, MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS,
                                           STEP_TOLERANCE, WARM_RADIUS, _site_rows, light_position_stage)
 from sliding_star.model.kinematics import FK_MISS_LIMIT
 from sliding_star.model.terms import SINGULAR_GAIN, PointEvaluation
@@ -86,7 +87,8 @@ def compiled_model(model: mujoco.MjModel, rows: np.ndarray, platform: np.ndarray
         Number of equality rows MuJoCo makes.
     points : (bodies, sites, anchors) or None
         The connected points, two per ``<connect>`` (``GenericModel._connect_points``); None
-        when a weld closes a loop.
+        when a weld or a joint equality closes a loop (Phi_s' s' is then taken by differences,
+        ``GenericModel.phi_dot_sd_difference``).
     velocity_passive : bool
         Whether MuJoCo's passive forces change with the velocity.
     keep : int
@@ -94,12 +96,13 @@ def compiled_model(model: mujoco.MjModel, rows: np.ndarray, platform: np.ndarray
     home : ndarray, shape (nq,), optional
         Where a loop closure without a guess starts (default ``qpos0``).
     """
-    if kernels is None or points is None or rows.size != model.nv - platform.size or mujoco.mj_isSparse(model):
+    if kernels is None or rows.size != model.nv - platform.size or mujoco.mj_isSparse(model):
         return None
-    bodies, sites, anchors = points
+    none = np.zeros(0, dtype=int)
+    bodies, sites, anchors = (none, none, np.zeros((0, 3))) if points is None else points
     pairs = _site_rows(model, rows)
     first, second = (None, None) if pairs is None else pairs
-    tolerances = (CLOSURE_TOLERANCE, STEP_TOLERANCE, WARM_RADIUS, SINGULAR_GAIN, FK_MISS_LIMIT)
+    tolerances = (CLOSURE_TOLERANCE, STEP_TOLERANCE, WARM_RADIUS, SINGULAR_GAIN, FK_MISS_LIMIT, JACOBIAN_STEP)
     return kernels.Model(model, mujoco.MjData(model), mujoco.MjData(model), PointEvaluation, rows, platform, drive,
                          bodies, sites, np.asarray(anchors, dtype=float).reshape(-1, 3), model.body_rootid[bodies],
                          first, second, ne, light_position_stage(model), velocity_passive, tolerances,

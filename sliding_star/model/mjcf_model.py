@@ -65,7 +65,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from sliding_star.errors import ModelError, NumericalError, WorkspaceError
-from sliding_star.model.closure import (CLOSURE_TOLERANCE, MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS,
+from sliding_star.model.closure import (CLOSURE_TOLERANCE, JACOBIAN_STEP, MAX_NEWTON_ITERATIONS, MAX_WARM_ITERATIONS,
                                           STEP_TOLERANCE, WARM_RADIUS, Closure, LoopClosure)
 from sliding_star.model.mjcf_compiled import compiled_model
 from sliding_star.model.terms import ClosedPoint, ModelTerms, PointEvaluation, PointTransport, cross3, small_inverse
@@ -76,8 +76,6 @@ __all__ = ["CLOSURE_TOLERANCE", "JACOBIAN_STEP", "MAX_NEWTON_ITERATIONS", "MAX_W
 
 #: Names of the platform joints, in the order of the platform coordinates y.
 PLATFORM_JOINT_NAMES = ("platform_x", "platform_y", "platform_z", "platform_phi")
-#: Step of the central difference of Phi_s along s', in coordinate units [m or rad].
-JACOBIAN_STEP = 1e-3
 #: Number of recent configurations kept for warm starts (a controller's measured y and the
 #: reference samples it checks ahead lie apart).
 WARM_CONFIGURATIONS = 4
