@@ -82,6 +82,32 @@ def three_rr_xml(site: bool = True, tool: tuple[float, float] = (0.0, 0.0), keyf
     return "\n".join(lines + ["</mujoco>"]) + "\n"
 
 
+def flipped_home_xml() -> str:
+    """The test 3-RR with a keyframe ``home`` in the other assembly mode (every elbow flipped)."""
+    legs, flipped = leg_angles(), leg_angles(elbow=-1.0)
+    qpos = [v for (_, u, e), (_, u2, e2) in zip(legs, flipped) for v in (u2 - u, e2 - e)]
+    return three_rr_xml().replace('qpos="0 0 0 0 0 0"', 'qpos="' + " ".join(f"{v:.17g}" for v in qpos) + '"')
+
+
+def weld_loop_xml() -> str:
+    """The test 3-RR with leg 3's loop closed by a weld: a link on a hinge at its tip welded to
+    the tool body (the hinge takes the turn the connect left free)."""
+    tip = '        <site name="tip3" pos="0.27000000000000002 0 0"/>'
+    link = ('        <body name="tip3_link" pos="0.27000000000000002 0 0"><joint name="tip3_turn"/>'
+            '<inertial pos="0 0 0" mass="0.01" diaginertia="1e-5 1e-5 1e-5"/></body>')
+    text = three_rr_xml().replace(tip, tip + "\n" + link).replace('qpos="0 0 0 0 0 0"', 'qpos="0 0 0 0 0 0 0"')
+    return text.replace('<connect name="loop3" site1="tip3" site2="tool"/>',
+                        '<weld name="loop3" body1="tip3_link" body2="tool_body"/>')
+
+
+def joint_coupled_xml() -> str:
+    """The test 3-RR with the tool on a hinge of its own that a joint equality holds at 0 (the
+    same mechanism, its loop rows one more)."""
+    body = '<body name="tool_body" pos="0.27000000000000002 0 0">'
+    text = three_rr_xml(keyframe=False).replace(body, body + '<joint name="tool_turn"/>')
+    return text.replace("  </equality>", '    <joint name="couple" joint1="tool_turn"/>\n  </equality>')
+
+
 def write(folder: Path, site: bool = True, name: str | None = None, text: str | None = None) -> Path:
     """Write the test robot (or ``text``) to ``folder`` as ``three_rr_site.xml`` / ``three_rr_joints.xml``."""
     path = Path(folder) / (name or f"three_rr_{'site' if site else 'joints'}.xml")

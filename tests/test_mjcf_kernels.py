@@ -50,38 +50,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import own_robot  # noqa: E402  (a user's 3-RR, written for the tests)
 
 
-def flipped_home_xml() -> str:
-    """The test 3-RR with a keyframe ``home`` in the other assembly mode (every elbow flipped)."""
-    legs, flipped = own_robot.leg_angles(), own_robot.leg_angles(elbow=-1.0)
-    qpos = [v for (_, u, e), (_, u2, e2) in zip(legs, flipped) for v in (u2 - u, e2 - e)]
-    return own_robot.three_rr_xml().replace('qpos="0 0 0 0 0 0"', 'qpos="' + " ".join(f"{v:.17g}" for v in qpos) + '"')
-
-
-def weld_loop_xml() -> str:
-    """The test 3-RR with leg 3's loop closed by a weld: a link on a hinge at its tip welded to
-    the tool body (the hinge takes the turn the connect left free)."""
-    tip = '        <site name="tip3" pos="0.27000000000000002 0 0"/>'
-    link = ('        <body name="tip3_link" pos="0.27000000000000002 0 0"><joint name="tip3_turn"/>'
-            '<inertial pos="0 0 0" mass="0.01" diaginertia="1e-5 1e-5 1e-5"/></body>')
-    text = own_robot.three_rr_xml().replace(tip, tip + "\n" + link).replace('qpos="0 0 0 0 0 0"', 'qpos="0 0 0 0 0 0 0"')
-    return text.replace('<connect name="loop3" site1="tip3" site2="tool"/>',
-                        '<weld name="loop3" body1="tip3_link" body2="tool_body"/>')
-
-
-def joint_coupled_xml() -> str:
-    """The test 3-RR with the tool on a hinge of its own that a joint equality holds at 0 (the
-    same mechanism, its loop rows one more)."""
-    body = '<body name="tool_body" pos="0.27000000000000002 0 0">'
-    text = own_robot.three_rr_xml(keyframe=False).replace(body, body + '<joint name="tool_turn"/>')
-    return text.replace("  </equality>", '    <joint name="couple" joint1="tool_turn"/>\n  </equality>')
-
-
 #: The user's files besides the template (MJCF text, the build's outputs, the model's outputs):
 #: a home keyframe in the other assembly mode, a loop closed by a weld, a joint equality, and
 #: the output site with phi (a weld to the output body) for the outputs x, z.
-USER_VARIANTS = {"three_rr flipped home": (flipped_home_xml, ["x", "z"], None),
-                 "three_rr weld loop": (weld_loop_xml, ["x", "z"], None),
-                 "three_rr joint equality": (joint_coupled_xml, ["x", "z"], None),
+USER_VARIANTS = {"three_rr flipped home": (own_robot.flipped_home_xml, ["x", "z"], None),
+                 "three_rr weld loop": (own_robot.weld_loop_xml, ["x", "z"], None),
+                 "three_rr joint equality": (own_robot.joint_coupled_xml, ["x", "z"], None),
                  "three_rr output weld": (own_robot.three_rr_xml, ["x", "z", "phi"], ("x", "z"))}
 
 
@@ -322,7 +296,8 @@ def test_welds_joint_equalities_and_homes_run_compiled(tmp_path):
     text = own_robot.three_rr_xml().replace('qpos="0 0 0 0 0 0"', 'qpos="0.001 0 0 0 0 0"')
     moved = user_mjcf.build(own_robot.write(tmp_path, name="moved.xml", text=text), "tool", ["x", "z"])
     assert GenericModel(moved.model, home=moved.home).compiled is not None  # the closures start from home
-    joint = user_mjcf.build(own_robot.write(tmp_path, name="coupled.xml", text=joint_coupled_xml()), "tool", ["x", "z"])
+    coupled = own_robot.write(tmp_path, name="coupled.xml", text=own_robot.joint_coupled_xml())
+    joint = user_mjcf.build(coupled, "tool", ["x", "z"])
     plain = user_mjcf.build(path, "tool", ["x", "z"])
     a, b = GenericModel(joint.model, home=joint.home), GenericModel(plain.model)
     assert a.compiled is not None and b.compiled is not None

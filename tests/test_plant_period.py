@@ -1,7 +1,7 @@
 """The plant's control period in C (``sliding_star.plant.compiled``) against the Python loop of
 ``Plant.step``: the same states, inputs applied and loop closure to the bit, on every robot of
-the family and on a user's file whose output is a site (an output body), with saturated inputs
-and drive faults; the same one-line errors for bad inputs; friction keeps the Python loop."""
+the family, on a user's file whose output is a site (an output body) and on ones with a loop
+closed by a weld or a joint equality, with saturated inputs and drive faults; the same one-line errors for bad inputs; friction keeps the Python loop."""
 
 from __future__ import annotations
 
@@ -78,6 +78,17 @@ def test_compiled_period_with_an_output_body(tmp_path):
     prep = _prepared(own_robot.scenario(tmp_path, path, site=True))
     fast, slow = _twins(prep)
     assert fast._output.active
+    _lockstep(fast, slow, 0.2 * _inputs(prep))
+
+
+@pytest.mark.parametrize("variant", ["weld_loop_xml", "joint_coupled_xml"])
+def test_compiled_period_with_a_weld_or_a_joint_equality(tmp_path, variant):
+    """A user's 3-RR with a loop closed by a weld, or a joint equality: the loop closure from
+    MuJoCo's equality rows, in C as in Python."""
+    path = own_robot.write(tmp_path, name=f"{variant}.xml", text=getattr(own_robot, variant)())
+    prep = _prepared(own_robot.scenario(tmp_path, path, site=True))
+    fast, slow = _twins(prep)
+    assert fast.loop_violation.pairs is None
     _lockstep(fast, slow, 0.2 * _inputs(prep))
 
 

@@ -7,10 +7,12 @@
  * The same computation as the Python loop of Plant.step, in the same order: per physics step
  * MuJoCo's mj_step, then mj_kinematics at the new state and the largest distance between the
  * two sites of any loop's <connect> (LoopGauge's fast path, the same floating-point operations),
- * so the state and every number agree to the bit. MuJoCo's functions are taken from the library
+ * or, where a loop is closed otherwise (a weld, a joint equality, a connect of body anchors),
+ * MuJoCo's equality rows at that state and each loop's gap from them (its general path), so the
+ * state and every number agree to the bit. MuJoCo's functions are taken from the library
  * the mujoco package has loaded (sliding_star/model/_mjcf_api.h, as the compiled generic model
  * does), on the model and data of the Python objects (their `_address`). Friction updated at
- * every physics step (Dahl, LuGre) and loops other than connects between sites stay in Python.
+ * every physics step (Dahl, LuGre) stays in Python.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -28,8 +30,9 @@ typedef struct {
     PyObject *model_obj, *data_obj; /* kept alive: the pointers below are theirs */
     const mjModel *m;
     mjData *d;
-    int n_sub, nu, np;
+    int n_sub, nu, np, nr;
     int *site_a, *site_b; /* the two sites of each loop (np,) */
+    int *rows;            /* otherwise each loop's (first row, rows, equality type) among efc_pos (nr, 3) */
     double *limit;        /* the drive limits (nu,) */
     double *u;            /* scratch (nu,) */
 } Stepper;
@@ -69,16 +72,45 @@ static int read_sites(PyObject *obj, int **out, int *np, int nsite) {
     return 0;
 }
 
-/* Stepper(model, data, n_sub, site_a, site_b, limit). */
+/* Each loop's (first row, number of rows, equality type) (nr, 3) as a new C array: 0, or -1 with
+ * an error set. */
+static int read_rows(PyObject *obj, Stepper *o) {
+    PyArrayObject *a = (PyArrayObject *)PyArray_FROMANY(obj, NPY_INT, 2, 2, NPY_ARRAY_CARRAY_RO | NPY_ARRAY_FORCECAST);
+    if (a == NULL) return -1;
+    int n = (int)PyArray_DIM(a, 0);
+    if (PyArray_DIM(a, 1) != 3) {
+        Py_DECREF(a);
+        PyErr_SetString(PyExc_ValueError, "rows must be (loops, 3): first row, rows, equality type");
+        return -1;
+    }
+    o->rows = malloc((size_t)(3 * n + 1) * sizeof(int));
+    if (o->rows == NULL) {
+        Py_DECREF(a);
+        PyErr_NoMemory();
+        return -1;
+    }
+    memcpy(o->rows, PyArray_DATA(a), (size_t)(3 * n) * sizeof(int));
+    Py_DECREF(a);
+    o->nr = n;
+    for (int i = 0; i < n; i++)
+        if (o->rows[3 * i] < 0 || o->rows[3 * i + 1] < 0) {
+            PyErr_SetString(PyExc_ValueError, "rows: negative first row or count");
+            return -1;
+        }
+    return 0;
+}
+
+/* Stepper(model, data, n_sub, site_a, site_b, limit, rows=None): the loop gap from the sites'
+ * positions, or where `rows` is given from MuJoCo's equality rows (site_a, site_b then empty). */
 static int Stepper_init(Stepper *o, PyObject *args, PyObject *kwds) {
     (void)kwds;
-    PyObject *model, *data, *site_a, *site_b, *limit;
+    PyObject *model, *data, *site_a, *site_b, *limit, *rows = Py_None;
     int n_sub;
     if (!api.ready) {
         PyErr_SetString(PyExc_RuntimeError, "load(path) MuJoCo's library first");
         return -1;
     }
-    if (!PyArg_ParseTuple(args, "OOiOOO", &model, &data, &n_sub, &site_a, &site_b, &limit)) return -1;
+    if (!PyArg_ParseTuple(args, "OOiOOO|O", &model, &data, &n_sub, &site_a, &site_b, &limit, &rows)) return -1;
     if (n_sub < 1) {
         PyErr_SetString(PyExc_ValueError, "n_sub must be at least 1");
         return -1;
@@ -95,6 +127,7 @@ static int Stepper_init(Stepper *o, PyObject *args, PyObject *kwds) {
     o->np = -1;
     if (read_sites(site_a, &o->site_a, &o->np, o->m->nsite) < 0) return -1;
     if (read_sites(site_b, &o->site_b, &o->np, o->m->nsite) < 0) return -1;
+    if (rows != Py_None && read_rows(rows, o) < 0) return -1;
     o->limit = malloc((size_t)(o->nu + 1) * sizeof(double));
     o->u = malloc((size_t)(o->nu + 1) * sizeof(double));
     if (o->limit == NULL || o->u == NULL) {
@@ -116,6 +149,33 @@ static double loop_gap(const Stepper *o) {
         if (d > worst) worst = d;
     }
     return sqrt(worst);
+}
+
+/* The largest loop gap [m] (joint equalities: their residual) from MuJoCo's equality rows at the
+ * current kinematics (LoopGauge.__call__'s general path, the same operations): the norm of a
+ * connect's or weld's first three rows, the largest magnitude of another's. */
+static double row_gap(const Stepper *o) {
+    const mjModel *m = o->m;
+    mjData *d = o->d;
+    api.com_pos(m, d);
+    api.make_constraint(m, d);
+    const mjtNum *pos = d->efc_pos;
+    double worst = 0.0;
+    for (int i = 0; i < o->nr; i++) {
+        int start = o->rows[3 * i], n = o->rows[3 * i + 1], kind = o->rows[3 * i + 2];
+        double gap = 0.0;
+        if (start + n > d->ne) return -1.0; /* not the rows expected: reported as unstable */
+        if (kind == mjEQ_CONNECT || kind == mjEQ_WELD) {
+            double x = pos[start], y = pos[start + 1], z = pos[start + 2];
+            gap = sqrt(x * x + y * y + z * z);
+        } else if (n > 0) {
+            gap = fabs(pos[start]);
+            for (int r = 1; r < n; r++)
+                if (fabs(pos[start + r]) > gap) gap = fabs(pos[start + r]);
+        }
+        if (gap > worst) worst = gap;
+    }
+    return worst;
 }
 
 /* step(u, working=None, stuck=None): (applied (nu,), worst loop gap [m]) over one period; the
@@ -159,14 +219,16 @@ static PyObject *Stepper_step(Stepper *o, PyObject *const *args, Py_ssize_t narg
     mjData *d = o->d;
     memcpy(d->ctrl, a, (size_t)nu * sizeof(double));
     double worst = 0.0;
+    int lost = 0; /* MuJoCo made fewer equality rows than the loops' */
     for (int k = 0; k < o->n_sub; k++) {
         api.step(m, d);
         /* after mj_step the kinematics describe an earlier stage: recompute them at the new state */
         api.kinematics(m, d);
-        double v = loop_gap(o);
+        double v = o->rows != NULL ? row_gap(o) : loop_gap(o);
+        lost |= v < 0.0;
         if (v > worst) worst = v;
     }
-    int stable = d->warning[mjWARN_BADQACC].number == 0;
+    int stable = d->warning[mjWARN_BADQACC].number == 0 && !lost;
     for (int i = 0; stable && i < m->nq; i++) stable = isfinite(d->qpos[i]);
     return Py_BuildValue("(Nd)", applied, stable ? worst : -1.0);
 }
@@ -176,6 +238,7 @@ static void Stepper_dealloc(Stepper *o) {
     Py_XDECREF(o->data_obj);
     free(o->site_a);
     free(o->site_b);
+    free(o->rows);
     free(o->limit);
     free(o->u);
     Py_TYPE(o)->tp_free((PyObject *)o);

@@ -7,8 +7,9 @@ runs the period's physics steps (MuJoCo's ``mj_step``, then ``mj_kinematics`` an
 closure at each new state), the same operations in the same order as the Python loop of
 ``Plant.step``, so the states and the loop closure agree to the bit. The Python loop stays the
 fallback: where the module is missing (no C compiler, ``SLIDING_STAR_NO_EXTENSIONS=1``), MuJoCo's
-library is of another version than the headers it was built with, or a loop is not a
-``<connect>`` between two sites, ``stepper`` gives None; the plant also keeps the Python loop
+library is of another version than the headers it was built with, ``stepper`` gives None (a
+loop that is not a ``<connect>`` between two sites is measured from MuJoCo's equality rows, as
+``LoopGauge`` does, in C too); the plant also keeps the Python loop
 while Dahl or LuGre friction is on (updated in Python at every physics step). Like the compiled
 generic model, the C call leaves MuJoCo's fatal errors (``mju_error``: an arena too small for the
 model) to MuJoCo's error handler; the bindings' ``mj_step`` of the Python loop raises them.
@@ -59,7 +60,7 @@ kernels, missing = _load()
 
 
 def stepper(model: mujoco.MjModel, data: mujoco.MjData, n_sub: int, pairs: list[tuple[int, int]] | None,
-            limit: np.ndarray) -> Any | None:
+            limit: np.ndarray, rows: list[tuple[int, int, int]] | None = None) -> Any | None:
     """The compiled control period of a plant (``_plant_kernels.Stepper``), or None where the
     Python loop must run.
 
@@ -75,9 +76,17 @@ def stepper(model: mujoco.MjModel, data: mujoco.MjData, n_sub: int, pairs: list[
         some loop is closed otherwise.
     limit : ndarray, shape (nu,)
         The drive limits [N or N m].
+    rows : list of (int, int, int), optional
+        Each loop's first row, number of rows and equality type among MuJoCo's equality rows
+        (``LoopGauge.rows``): the loop gap where ``pairs`` is None. Neither: None.
     """
-    if kernels is None or pairs is None:
+    if kernels is None or (pairs is None and rows is None):
         return None
+    limit = np.asarray(limit, dtype=float)
+    if pairs is None:
+        none = np.zeros(0, dtype=np.intc)
+        table = np.array(rows, dtype=np.intc).reshape(-1, 3)
+        return kernels.Stepper(model, data, int(n_sub), none, none, limit, table)
     site_a = np.array([a for a, _ in pairs], dtype=np.intc)
     site_b = np.array([b for _, b in pairs], dtype=np.intc)
-    return kernels.Stepper(model, data, int(n_sub), site_a, site_b, np.asarray(limit, dtype=float))
+    return kernels.Stepper(model, data, int(n_sub), site_a, site_b, limit)

@@ -4,7 +4,8 @@ and a user file's outputs taken from a site.
 ``LoopGauge`` measures the loop closure at every physics step: the largest gap of a ``connect``
 or ``weld`` [m] (and the residual of a ``joint`` equality, in its joint's unit). Where every loop
 is a ``connect`` between two sites (the family's robots) it reads the site positions on floats;
-otherwise it has MuJoCo make the equality rows at the current kinematics (``efc_pos``).
+otherwise it has MuJoCo make the equality rows at the current kinematics (``efc_pos``) and takes
+each loop's gap from them on floats (the plant's compiled period repeats both to the bit).
 
 ``OutputBody`` keeps the coordinates of a user file's output body
 (``sliding_star.builders.user_mjcf``) at the output site's: the plant simulates the file's own
@@ -62,6 +63,11 @@ class LoopGauge:
         """The two site ids of each loop where every loop is a connect between sites, else None."""
         return self._pairs
 
+    @property
+    def rows(self) -> list[tuple[int, int, int]]:
+        """Each loop's (first row, number of rows, equality type) among MuJoCo's equality rows."""
+        return list(self._rows)
+
     def __call__(self) -> float:
         """The largest loop gap [m] (joint equalities: their residual) at the current kinematics."""
         if self._pairs is not None:
@@ -78,10 +84,15 @@ class LoopGauge:
         mujoco.mj_comPos(m, d)
         mujoco.mj_makeConstraint(m, d)
         pos, worst = d.efc_pos, 0.0
-        for start, n, kind in self._rows:
-            values = pos[start: start + n]
-            gap = float(np.linalg.norm(values[:3])) if kind in (_CONNECT, _WELD) else float(np.abs(values).max())
-            worst = max(worst, gap)
+        for start, n, kind in self._rows:  # on floats, in the order the plant's C period repeats
+            values = pos[start: start + n].tolist()
+            if kind in (_CONNECT, _WELD):
+                x, y, z = values[:3]
+                gap = math.sqrt(x * x + y * y + z * z)
+            else:
+                gap = max((abs(v) for v in values), default=0.0)
+            if gap > worst:
+                worst = gap
         return worst
 
 

@@ -17,8 +17,8 @@ closed form is a fast path of its model, not a second plant: its compiled forwar
 position is the platform site's. The loop closure (the largest gap of any loop closure: the two
 points of a ``<connect>``, a weld's frames, a joint equality's residual) is measured at every
 physics step (``sliding_star.plant.gauges.LoopGauge``; on floats where every loop is a connect
-between sites, and then the whole control period runs in one C call:
-``sliding_star.plant.compiled``). A user's file whose outputs are a site's coordinates has an output body
+between sites, else from MuJoCo's equality rows), and the whole control period runs in one C
+call (``sliding_star.plant.compiled``). A user's file whose outputs are a site's coordinates has an output body
 (``sliding_star.builders.user_mjcf``): the plant switches its equality off and keeps its
 coordinates at the site's (``sliding_star.plant.gauges.OutputBody``), so y is read from qpos as
 for any robot; its payload sits in a body of its own at the output point.
@@ -286,7 +286,8 @@ class Plant(DriveEvents):
         #: The loop closure of every loop at the current kinematics [m].
         self.loop_violation = LoopGauge(model, self.data)
         #: The control period in C (``sliding_star.plant.compiled``), or None: the Python loop.
-        self.compiled = compiled.stepper(model, self.data, self.n_sub, self.loop_violation.pairs, self.force_limit)
+        self.compiled = compiled.stepper(model, self.data, self.n_sub, self.loop_violation.pairs, self.force_limit,
+                                        self.loop_violation.rows)
 
     @classmethod
     def from_mjcf(
@@ -405,7 +406,7 @@ class Plant(DriveEvents):
         (after saturation and faults).
 
         The period runs in one C call (``sliding_star.plant.compiled``: the same operations, the
-        same numbers) where it is built and every loop is a connect between sites; with Dahl or
+        same numbers) where it is built, for loops of any kind; with Dahl or
         LuGre friction (updated at every physics step in Python), or without the kernel, the
         Python loop of ``_python_period`` runs it.
 
