@@ -50,13 +50,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import own_robot  # noqa: E402  (a user's 3-RR, written for the tests)
 
 
-#: The user's files besides the template (MJCF text, the build's outputs, the model's outputs):
-#: a home keyframe in the other assembly mode, a loop closed by a weld, a joint equality, and
-#: the output site with phi (a weld to the output body) for the outputs x, z.
-USER_VARIANTS = {"three_rr flipped home": (own_robot.flipped_home_xml, ["x", "z"], None),
-                 "three_rr weld loop": (own_robot.weld_loop_xml, ["x", "z"], None),
-                 "three_rr joint equality": (own_robot.joint_coupled_xml, ["x", "z"], None),
-                 "three_rr output weld": (own_robot.three_rr_xml, ["x", "z", "phi"], ("x", "z"))}
+#: The user's files besides the template (MJCF text, output site, the build's outputs, the
+#: model's outputs): a home keyframe in the other assembly mode, a loop closed by a weld, a joint
+#: equality, the output site with phi (a weld to the output body) for the outputs x, z, and the
+#: turning platform's site with x, z, phi.
+USER_VARIANTS = {"three_rr flipped home": (own_robot.flipped_home_xml, "tool", ["x", "z"], None),
+                 "three_rr weld loop": (own_robot.weld_loop_xml, "tool", ["x", "z"], None),
+                 "three_rr joint equality": (own_robot.joint_coupled_xml, "tool", ["x", "z"], None),
+                 "three_rr output weld": (own_robot.three_rr_xml, "tool", ["x", "z", "phi"], ("x", "z")),
+                 "turning platform phi": (own_robot.turning_platform_xml, "center", ["x", "z", "phi"], None)}
 
 
 def load(name: str, folder: Path | None = None) -> tuple[mujoco.MjModel, dict]:
@@ -66,9 +68,9 @@ def load(name: str, folder: Path | None = None) -> tuple[mujoco.MjModel, dict]:
     if name == "three_rr site":
         return user_mjcf.build(own_robot.write(folder, True), "tool", ["x", "z"]).model, {}
     if name in USER_VARIANTS:
-        text, outputs, model_outputs = USER_VARIANTS[name]
+        text, site, outputs, model_outputs = USER_VARIANTS[name]
         built_file = user_mjcf.build(own_robot.write(folder, name=name.replace(" ", "_") + ".xml", text=text()),
-                                     "tool", outputs)
+                                     site, outputs)
         options = {"home": built_file.home} | ({} if model_outputs is None else {"outputs": model_outputs})
         return built_file.model, options
     return robots.build_model(name), {}
