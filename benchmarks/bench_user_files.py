@@ -123,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
                else "-")
         plant = (f"{r['plant_period_reference_us']:8.1f} /{r['plant_period_compiled_us']:8.1f}"
                  if "plant_period_compiled_us" in r else "-")
-        print(f"{name:40s} {r['evaluate_reference_us']:10.1f} /{r['evaluate_compiled_us']:8.1f} {gpc:>22s} {plant:>24s}")
+        evaluate = f"{r['evaluate_reference_us']:10.1f} /{r['evaluate_compiled_us']:8.1f}"
+        print(f"{name:40s} {evaluate} {gpc:>22s} {plant:>24s}")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
     return 0

@@ -1,7 +1,8 @@
 """The plant's control period in C (``sliding_star.plant.compiled``) against the Python loop of
 ``Plant.step``: the same states, inputs applied and loop closure to the bit, on every robot of
 the family, on a user's file whose output is a site (an output body) and on ones with a loop
-closed by a weld or a joint equality, with saturated inputs and drive faults; the same one-line errors for bad inputs; friction keeps the Python loop."""
+closed by a weld or a joint equality, with saturated inputs and drive faults; the same one-line
+errors for bad inputs; friction keeps the Python loop."""
 
 from __future__ import annotations
 

@@ -146,8 +146,8 @@ static int Model_init(MjcfModel *o, PyObject *args, PyObject *kwds) {
                              "general", "tolerances", "counts", "home", NULL};
     if (!PyArg_ParseTupleAndKeywords(args, kwds, "OOOOOOOOOOOOOipp(dddddd)(iii)O", kwlist, &model, &data, &fk, &etype,
                                      &rows, &platform, &drive, &bodies, &sites, &anchors, &roots, &sa, &sb, &ne,
-                                     &light, &general, &tol[0], &tol[1], &tol[2], &tol[3], &tol[4], &tol[5], &max_newton,
-                                     &max_warm, &keep, &home))
+                                     &light, &general, &tol[0], &tol[1], &tol[2], &tol[3], &tol[4], &tol[5],
+                                     &max_newton, &max_warm, &keep, &home))
         return -1;
     if (!api.ready) {
         PyErr_SetString(PyExc_RuntimeError, "load(path) MuJoCo's library first");
@@ -165,7 +165,8 @@ static int Model_init(MjcfModel *o, PyObject *args, PyObject *kwds) {
     o->model_obj = model, o->data_obj = data, o->fk_obj = fk, o->evaluation_type = etype;
     o->nv = o->m->nv, o->nu = o->m->nu, o->ne = ne, o->light = light, o->general = general;
     o->closure_tol = tol[0], o->step_tol = tol[1], o->warm_radius = tol[2], o->singular_gain = tol[3];
-    o->miss_limit = tol[4], o->jacobian_step = tol[5], o->max_newton = max_newton, o->max_warm = max_warm, o->keep = keep;
+    o->miss_limit = tol[4], o->jacobian_step = tol[5];
+    o->max_newton = max_newton, o->max_warm = max_warm, o->keep = keep;
     if ((o->rows = int_array(rows, -1, &o->nm, "rows")) == NULL ||
         (o->platform = int_array(platform, -1, &o->k, "platform")) == NULL ||
         (o->drive = int_array(drive, o->nu, NULL, "drive")) == NULL ||
