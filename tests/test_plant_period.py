@@ -106,3 +106,15 @@ def test_friction_keeps_the_python_loop():
     loaded = family.load("star4")
     plant = family.make_plant(loaded, effects=PlantEffects(hysteresis=HysteresisConfig(level=(1.0,) * 4)))
     assert plant.compiled is not None and plant._period is None
+
+
+def test_a_fatal_error_of_mujoco_stops_the_run_with_its_message_on_both_paths():
+    """A fatal error of MuJoCo inside the physics (``mju_error``; here an integrator it does not
+    know, as an arena too small would be) is MuJoCo's message as a one-line NumericalError on
+    both paths: the C period does not leave it to MuJoCo's default handler (print, log file and
+    exit of the process)."""
+    prep = _prepared(family.info("star4").default_scenario)
+    for plant in _twins(prep):
+        plant.model.opt.integrator = 99
+        with pytest.raises(NumericalError, match=r"^MuJoCo stopped the physics at t = 0\.0000 s: .*integrator"):
+            plant.step(np.zeros(4))

@@ -212,8 +212,10 @@ static int parse_control(GenericGPCObject *self, PyObject *const *args, Py_ssize
 #include "_generic_control.h"
 #include "_generic_psd.h"
 
+MJ_GUARDED(guarded_GenericGPC_control, GenericGPC_control)
+
 static PyMethodDef GenericGPC_methods[] = {
-    {"control", (PyCFunction)(void (*)(void))GenericGPC_control, METH_FASTCALL,
+    {"control", (PyCFunction)(void (*)(void))guarded_GenericGPC_control, METH_FASTCALL,
      "control(y, w, action, age, past, mask) -> (u (nd,), designed (nu,)), None or False: the state "
      "estimate and the generic GPC step."},
     {"applied", (PyCFunction)(void (*)(void))GenericGPC_applied, METH_FASTCALL,

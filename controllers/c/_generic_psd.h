@@ -199,11 +199,14 @@ static PyObject *GenericPSD_step_feedforward(GenericPSDObject *self, PyObject *c
     return psd_result(self, u, kept);
 }
 
+MJ_GUARDED(guarded_GenericPSD_control, GenericPSD_control)
+MJ_GUARDED(guarded_GenericPSD_step_feedforward, GenericPSD_step_feedforward)
+
 static PyMethodDef GenericPSD_methods[] = {
-    {"control", (PyCFunction)(void (*)(void))GenericPSD_control, METH_FASTCALL,
+    {"control", (PyCFunction)(void (*)(void))guarded_GenericPSD_control, METH_FASTCALL,
      "control(q, w[, y]) -> ndarray (nd,) or None: PSD.control on the kernel, with y the gravity compensation "
      "at y added."},
-    {"step_feedforward", (PyCFunction)(void (*)(void))GenericPSD_step_feedforward, METH_FASTCALL,
+    {"step_feedforward", (PyCFunction)(void (*)(void))guarded_GenericPSD_step_feedforward, METH_FASTCALL,
      "step_feedforward(q, w0, v0, a0, w1, v1, a1) -> ndarray (nd,) or None: one step of controllers.psd_ff."},
     {NULL, NULL, 0, NULL},
 };

@@ -9,6 +9,9 @@
 #define SLIDING_STAR_MJCF_API_H
 
 #include <dlfcn.h>
+#include <setjmp.h>
+#include <stdio.h>
+#include <string.h>
 #include <mujoco/mujoco.h>
 
 typedef void (*mj_stage_fn)(const mjModel *, mjData *);
@@ -30,6 +33,8 @@ typedef struct {
     lapack_dgetrf_fn dgetrf;
     lapack_dgetri_fn dgetri;
     lapack_dgetrs_fn dgetrs;
+    void (**user_error)(const char *); /* MuJoCo's mju_user_error: where its fatal errors go */
+    PyObject *fatal_error;             /* mujoco.FatalError, what the bindings raise for them */
     int ready;
 } Api;
 
@@ -70,9 +75,9 @@ static int load_mujoco(const char *path) {
     }
     const char *names[] = {"mj_version", "mj_isSparse", "mj_kinematics", "mj_comPos", "mj_makeConstraint",
                            "mj_fwdPosition", "mj_makeM", "mj_fwdVelocity", "mj_comVel", "mj_rnePostConstraint",
-                           "mj_fullM", "mj_rne", "mj_step"};
-    void *found[13];
-    for (int i = 0; i < 13; i++) {
+                           "mj_fullM", "mj_rne", "mj_step", "mju_user_error"};
+    void *found[14];
+    for (int i = 0; i < 14; i++) {
         found[i] = dlsym(lib, names[i]);
         if (found[i] == NULL) {
             PyErr_Format(PyExc_ImportError, "MuJoCo's library %s has no %s", path, names[i]);
@@ -87,6 +92,7 @@ static int load_mujoco(const char *path) {
     api.full_m = (void (*)(const mjModel *, const mjData *, mjtNum *))found[10];
     api.rne = (void (*)(const mjModel *, mjData *, int, mjtNum *))found[11];
     api.step = (mj_stage_fn)found[12];
+    api.user_error = (void (**)(const char *))found[13];
     if (api.version() != mjVERSION_HEADER) {
         PyErr_Format(PyExc_ImportError, "MuJoCo's library is version %d, the extension was built for %d",
                      api.version(), mjVERSION_HEADER);
@@ -95,13 +101,63 @@ static int load_mujoco(const char *path) {
     return 0;
 }
 
+/* mujoco.FatalError, or -1 with ImportError set. */
+static int load_fatal_error(void) {
+    PyObject *mod = PyImport_ImportModule("mujoco");
+    if (mod == NULL) return -1;
+    Py_XDECREF(api.fatal_error);
+    api.fatal_error = PyObject_GetAttrString(mod, "FatalError");
+    Py_DECREF(mod);
+    return api.fatal_error == NULL ? -1 : 0;
+}
+
+/* MuJoCo's fatal errors (mju_error: an arena too small for the model, ...) inside a kernel call.
+ * Called outside the bindings, MuJoCo's default handler would print the message, write
+ * MUJOCO_LOG.TXT and exit the process; `guarded` installs a handler that jumps back to the call
+ * instead, which then raises mujoco.FatalError with MuJoCo's message, as the bindings' own calls
+ * do. The MjData of such a call is left as MuJoCo stopped it (not to be stepped on). */
+static jmp_buf mj_error_jump;
+static char mj_error_text[512];
+
+static void mj_error_trap(const char *msg) {
+    snprintf(mj_error_text, sizeof mj_error_text, "%s", msg);
+    longjmp(mj_error_jump, 1);
+}
+
+typedef PyObject *(*fastcall_fn)(PyObject *, PyObject *const *, Py_ssize_t);
+
+/* fn(self, args, nargs) with MuJoCo's fatal errors raised as mujoco.FatalError (re-entrant: an
+ * outer guarded call's jump is restored on return). */
+static PyObject *guarded(fastcall_fn fn, PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    void (*saved)(const char *) = *api.user_error;
+    jmp_buf outer;
+    memcpy(outer, mj_error_jump, sizeof(jmp_buf));
+    *api.user_error = mj_error_trap;
+    if (setjmp(mj_error_jump) != 0) {
+        *api.user_error = saved;
+        memcpy(mj_error_jump, outer, sizeof(jmp_buf));
+        PyErr_SetString(api.fatal_error, mj_error_text);
+        return NULL;
+    }
+    PyObject *result = fn(self, args, nargs);
+    *api.user_error = saved;
+    memcpy(mj_error_jump, outer, sizeof(jmp_buf));
+    return result;
+}
+
+/* NAME(self, args, nargs): IMPL through `guarded`, for a method table. */
+#define MJ_GUARDED(name, impl)                                                                          \
+    static PyObject *name(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {                   \
+        return guarded((fastcall_fn)(void (*)(void))(impl), self, args, nargs);                         \
+    }
+
 /* load(path): fill the function table from MuJoCo's library at `path` and SciPy's LAPACK. */
 static PyObject *load_api(PyObject *module, PyObject *arg) {
     (void)module;
     const char *path = PyUnicode_AsUTF8(arg);
     if (path == NULL) return NULL;
     api.ready = 0;
-    if (load_mujoco(path) < 0 || load_lapack() < 0) return NULL;
+    if (load_mujoco(path) < 0 || load_lapack() < 0 || load_fatal_error() < 0) return NULL;
     api.ready = 1;
     Py_RETURN_NONE;
 }

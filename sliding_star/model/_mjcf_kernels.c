@@ -221,12 +221,16 @@ static void Model_dealloc(MjcfModel *o) {
 
 #include "_mjcf_methods.h"
 
+MJ_GUARDED(guarded_Model_evaluate, Model_evaluate)
+MJ_GUARDED(guarded_Model_acceleration, Model_acceleration)
+MJ_GUARDED(guarded_Model_forward, Model_forward)
+
 static PyMethodDef Model_methods[] = {
-    {"evaluate", (PyCFunction)(void (*)(void))Model_evaluate, METH_FASTCALL,
+    {"evaluate", (PyCFunction)(void (*)(void))guarded_Model_evaluate, METH_FASTCALL,
      "evaluate(y, velocities, guess=None): GenericModel.evaluate's PointEvaluation, or None."},
-    {"acceleration", (PyCFunction)(void (*)(void))Model_acceleration, METH_FASTCALL,
+    {"acceleration", (PyCFunction)(void (*)(void))guarded_Model_acceleration, METH_FASTCALL,
      "acceleration(y, yd, u): GenericModel.acceleration's y'' (k,), or None."},
-    {"forward", (PyCFunction)(void (*)(void))Model_forward, METH_FASTCALL,
+    {"forward", (PyCFunction)(void (*)(void))guarded_Model_forward, METH_FASTCALL,
      "forward(q, guess=None): GenericModel.forward_configuration's s (nv,), or None."},
     {NULL, NULL, 0, NULL},
 };

@@ -244,8 +244,10 @@ static void Stepper_dealloc(Stepper *o) {
     Py_TYPE(o)->tp_free((PyObject *)o);
 }
 
+MJ_GUARDED(guarded_Stepper_step, Stepper_step)
+
 static PyMethodDef Stepper_methods[] = {
-    {"step", (PyCFunction)(void (*)(void))Stepper_step, METH_FASTCALL,
+    {"step", (PyCFunction)(void (*)(void))guarded_Stepper_step, METH_FASTCALL,
      "step(u, working=None, stuck=None): (applied, worst loop gap or -1 if unstable), or None for bad u."},
     {NULL, NULL, 0, NULL},
 };

@@ -10,9 +10,10 @@ fallback: where the module is missing (no C compiler, ``SLIDING_STAR_NO_EXTENSIO
 library is of another version than the headers it was built with, ``stepper`` gives None (a
 loop that is not a ``<connect>`` between two sites is measured from MuJoCo's equality rows, as
 ``LoopGauge`` does, in C too); the plant also keeps the Python loop
-while Dahl or LuGre friction is on (updated in Python at every physics step). Like the compiled
-generic model, the C call leaves MuJoCo's fatal errors (``mju_error``: an arena too small for the
-model) to MuJoCo's error handler; the bindings' ``mj_step`` of the Python loop raises them.
+while Dahl or LuGre friction is on (updated in Python at every physics step). MuJoCo's fatal errors
+(``mju_error``: an arena too small for the model) inside the C call raise ``mujoco.FatalError``
+with MuJoCo's message, as the bindings' ``mj_step`` of the Python loop does (``_mjcf_api.h``:
+``guarded``); ``Plant.step`` reports either as a one-line ``NumericalError``.
 
 Attributes
 ----------

@@ -413,18 +413,23 @@ class Plant(DriveEvents):
         Raises
         ------
         NumericalError
-            If u is not nu finite numbers or the physics becomes unstable.
+            If u is not nu finite numbers, the physics becomes unstable or MuJoCo stops it with
+            a fatal error (``mujoco.FatalError``: an arena too small for the model).
         """
         period = self._period
-        if period is None:
-            applied, worst = self._python_period(u)
-        else:
-            out = period.step(u, self._working, self._stuck) if self.failed else period.step(u)
-            if out is None:  # not nu finite numbers: nothing stepped
-                self._check_inputs(np.asarray(u, dtype=float))
-            applied, worst = out
-            if worst < 0.0:
-                self._unstable()
+        try:
+            if period is None:
+                applied, worst = self._python_period(u)
+            else:
+                out = period.step(u, self._working, self._stuck) if self.failed else period.step(u)
+                if out is None:  # not nu finite numbers: nothing stepped
+                    self._check_inputs(np.asarray(u, dtype=float))
+                applied, worst = out
+        except mujoco.FatalError as exc:  # MuJoCo stopped (an arena too small for the model, ...)
+            raise NumericalError(f"MuJoCo stopped the physics at t = {self.time:.4f} s: {exc} (for an arena "
+                                 "too small: a larger <size memory=...> in the MJCF)") from None
+        if worst < 0.0:
+            self._unstable()
         self._output.sync()
         self.step_loop_violation = worst
         if worst > self.max_loop_violation:
