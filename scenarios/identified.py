@@ -27,9 +27,9 @@ import mujoco
 import numpy as np
 
 from sliding_star.builders import sliding_star_mjcf as mjcf
+from sliding_star.builders import user_mjcf
 from sliding_star.errors import SlidingStarError
 from sliding_star.model.closed_form import RobotModel
-from sliding_star.builders import user_mjcf
 from sliding_star.model.kinematics import Geometry
 from sliding_star.model.mjcf_model import GenericModel
 from sliding_star.robots import registry
