@@ -25,7 +25,6 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 if __package__ in (None, ""):  # python benchmarks/bench_user_files.py
@@ -35,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import numpy as np  # noqa: E402
 
 import own_robot  # noqa: E402  (the test 3-RR and its variants)
+from benchmarks.bench_robots import _best_us  # noqa: E402  (the fastest batch [us per call])
 from sliding_star.builders import user_mjcf  # noqa: E402
 from sliding_star.model import mjcf_model  # noqa: E402
 from sliding_star.model.mjcf_model import GenericModel  # noqa: E402
@@ -46,16 +46,6 @@ VARIANTS = {"home keyframe (other assembly mode)": (own_robot.flipped_home_xml, 
             "joint equality": (own_robot.joint_coupled_xml, ["x", "z"], None),
             "output weld (x, z of a site with phi)": (own_robot.three_rr_xml, ["x", "z", "phi"], ("x", "z"))}
 CONTROLLER = {"name": "gpc-incremental", "label": "gpc-incremental", "params": {"n": 20, "n_u": 20}}
-
-
-def _best_us(fn, number: int, rounds: int) -> float:
-    best = np.inf
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / number * 1e6)
-    return float(best)
 
 
 def evaluate_us(path: Path, outputs: list[str], model_outputs, compiled: bool, rounds: int) -> float:
